@@ -1,0 +1,39 @@
+"""comanip_ros: the CoM dynamic manipulability ellipsoid (Azad, Babic, Mistry, ICRA 2017) for ROS 2.
+
+The public API is ROS-free (importing it never imports rclpy)::
+
+    from comanip_ros import RobotModel, Contact, ManipulabilityAnalyzer
+    robot = RobotModel.from_urdf("talos.urdf", floating_base=True)
+    analyzer = ManipulabilityAnalyzer(robot, [Contact("left_sole_link", "surface")], "torque_limits")
+    e = analyzer.compute(q, v)
+"""
+
+from .core import (
+    Contact,
+    Ellipsoid,
+    HorizontalProjection,
+    JointInfo,
+    ManipulabilityAnalyzer,
+    RobotModel,
+    Weighting,
+    WEIGHTINGS,
+)
+from .exceptions import (
+    ComanipError,
+    ConfigurationError,
+    ContactError,
+    ModelError,
+    PlaceholderLimitWarning,
+    TorqueLimitError,
+    UnknownFrameError,
+    UnknownJointError,
+    WeightingError,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ComanipError", "ConfigurationError", "Contact", "ContactError", "Ellipsoid", "HorizontalProjection",
+    "JointInfo", "ManipulabilityAnalyzer", "ModelError", "PlaceholderLimitWarning", "RobotModel",
+    "TorqueLimitError", "UnknownFrameError", "UnknownJointError", "Weighting", "WEIGHTINGS", "WeightingError",
+]

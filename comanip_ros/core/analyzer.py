@@ -1,0 +1,251 @@
+"""The per-cycle computation: from ``(q, v)`` and contacts to the :class:`Ellipsoid`.
+
+Notation of the specification (``M`` inertia, ``J`` CoM Jacobian, ``Jc`` stacked contact rows,
+``B`` actuated selection). With ``G = [J; Jc]`` and ``S = G M^-1 G^T`` partitioned into the CoM
+block ``j`` and the contact block ``c``:
+
+- ``K = S_jc S_cc^+ = J Jc#`` (3 x l), so ``J P M^-1 = J M^-1 - K Jc M^-1`` and
+  ``Jtau = J P M^-1 B`` (eq. 10) without forming ``P`` (nv x nv).
+- ``A = Jtau W^-1 Jtau^T`` (eq. 13).
+- ``v <- P v = v - M^-1 Jc^T S_cc^+ Jc v``: a measured velocity is projected onto the contacts.
+- ``cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v`` (eq. 11 expanded), with the drift terms
+  ``Jdot v`` and ``Jcdot v`` from one second-order forward kinematics at zero acceleration.
+
+``S_cc = Jc M^-1 Jc^T`` is singular for redundant contacts. It is factorised by Eigen's pivoted
+LDLT; when a pivot falls below ``rank_tolerance`` times the largest, the redundant rows are handled
+by the eigenvalue pseudo-inverse with the same relative tolerance. ``Jc#`` is then the same for any
+generalised inverse, so the result equals that of a non-redundant subset of the contacts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Optional
+
+import eigenpy
+import numpy as np
+import pinocchio as pin
+
+from .contacts import Contact, ContactLayout
+from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
+from .model import RobotModel
+from .weighting import Weighting, as_weighting
+
+#: Relative tolerance on the pivots / eigenvalues of ``Jc M^-1 Jc^T`` below which rows are redundant.
+RANK_TOLERANCE = 1e-9
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
+_ACCELERATION = pin.KinematicLevel.ACCELERATION
+
+
+class ManipulabilityAnalyzer:
+    """Evaluates the CoM dynamic manipulability ellipsoid of ``robot`` for given contacts.
+
+    :param robot: the :class:`RobotModel`.
+    :param contacts: active contacts (:class:`Contact`, ``(frame, kind)`` pairs or frame names for
+        point contacts); changeable with :attr:`contacts`.
+    :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
+    :param rank_tolerance: relative tolerance that decides redundant contact rows.
+
+    An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
+    One analyzer owns one ``pinocchio.Data``: use one analyzer per thread.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        contacts: Iterable = (),
+        weighting="torque_limits",
+        *,
+        rank_tolerance: float = RANK_TOLERANCE,
+    ):
+        self.robot = robot
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self.rank_tolerance = float(rank_tolerance)
+        self._layouts: dict[tuple, ContactLayout] = {}
+        self._buffers: dict[ContactLayout, tuple] = {}
+        act = robot.actuated_dofs
+        contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
+        self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
+        self._zero_v = np.zeros(robot.nv)
+        self.weighting = weighting
+        self.contacts = contacts
+        self._minverse_fills_jacobians = _minverse_fills_jacobians(robot.model)
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def contacts(self) -> tuple[Contact, ...]:
+        return self._layout.contacts
+
+    @contacts.setter
+    def contacts(self, contacts: Iterable) -> None:
+        self._layout = self._resolve(contacts)
+
+    def _resolve(self, contacts: Iterable) -> ContactLayout:
+        key = tuple(contacts)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = ContactLayout.resolve(self.robot, key)
+            if len(self._layouts) > 256:  # bounded: contact sets come from a small configured list
+                self._layouts.clear()
+                self._buffers.clear()
+            self._layouts[key] = layout
+            n = 4 + layout.num_rows
+            rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
+                         for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
+            self._buffers[layout] = (np.zeros((n, self.robot.nv)), np.empty((n, self.robot.nv)),
+                                     np.empty(layout.num_rows), rows)
+        return layout
+
+    @property
+    def weighting(self) -> Weighting:
+        return self._weighting
+
+    @weighting.setter
+    def weighting(self, spec) -> None:
+        weighting = as_weighting(spec)
+        winv = np.zeros(self.robot.nv)
+        wq = None
+        if weighting.is_diagonal:
+            winv[self.robot.actuated_dofs] = weighting.inverse_diagonal(self.robot)
+        else:
+            wq = weighting.joint_weight_matrix(self.robot)
+        # Assign together only once everything validated: a refused weighting leaves the old one.
+        self._weighting, self._winv, self._wq = weighting, winv, wq
+
+    # ------------------------------------------------------------------ evaluation
+    def compute(self, q, v=None, contacts: Optional[Iterable] = None) -> Ellipsoid:
+        """Evaluate the ellipsoid at configuration ``q`` (nq) and velocity ``v`` (nv, default zero).
+
+        ``q`` and ``v`` are Pinocchio-ordered; the base orientation is the free-flyer quaternion in
+        ``q``, so every output is in the world frame. ``contacts`` overrides the active contacts for
+        this call only. The velocity is first projected onto the contacts (``v <- P v``).
+
+        :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
+        """
+        q, v = self.robot.check_configuration(q, v)
+        layout = self._layout if contacts is None else self._resolve(contacts)
+        model, data = self._model, self._data
+        l = layout.num_rows
+        # G = [0; J; Jc] and GM = [v; J M^-1; Jc M^-1]: the v row rides along so that the same
+        # products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers: nothing
+        # returned refers to them.
+        G, GM, gamma, rows = self._buffers[layout]
+
+        # --- configuration-dependent part: G, M^-1, K, J P M^-1
+        if self._minverse_fills_jacobians:
+            Minv = pin.computeMinverse(model, data, q)
+        else:
+            pin.computeJointJacobians(model, data, q)
+        G[1:4] = pin.jacobianCenterOfMass(model, data, False)
+        com = data.com[0].copy()
+        for point, fid, g_rows, _ in rows:
+            if point:
+                G[g_rows] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+            else:
+                G[g_rows] = pin.getFrameJacobian(model, data, fid, _LOCAL)
+        if not self._minverse_fills_jacobians:
+            Minv = pin.computeMinverse(model, data, q)
+        np.matmul(G, Minv, out=GM)
+        GM[0] = v
+
+        if l:
+            JcM = GM[4:]
+            SGc = GM @ G[4:].T  # rows [(Jc v)^T; S_jc; S_cc], S_cc contiguous for Eigen
+            X, rank = self._solve_contacts(SGc[4:], SGc[:4])
+            vJPM = GM[:4] - X.T @ JcM  # rows [(P v)^T; J P M^-1]
+            v, JPM, K = vJPM[0], vJPM[1:], X[:, 1:].T
+            Jcv = SGc[0]
+            residual = math.sqrt(Jcv @ Jcv)
+        else:
+            JPM, K, rank, residual = GM[1:4], None, 0, 0.0
+
+        if self._wq is None:
+            A = (JPM * self._winv) @ JPM.T
+        else:
+            A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
+
+        # --- velocity and gravity part: cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v
+        nle = pin.nonLinearEffects(model, data, q, v)
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
+        if l:
+            for point, fid, _, c_rows in rows:
+                if point:
+                    gamma[c_rows] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+                else:
+                    gamma[c_rows] = pin.getFrameAcceleration(model, data, fid, _LOCAL).vector
+            center = data.acom[0] - (JPM @ nle + K @ gamma)
+        else:
+            center = data.acom[0] - JPM @ nle
+
+        radii, axes, volume = principal_axes(A)
+        return Ellipsoid(
+            matrix=A,
+            center=center,
+            radii=radii,
+            axes=axes,
+            volume=volume,
+            Jtau=JPM[:, self._actuated],
+            horizontal_area=horizontal_area(A),
+            com=com,
+            q=q,
+            floating_base=self.robot.floating_base,
+            contacts=layout.contacts,
+            weighting=self._weighting.name,
+            constraint_rows=l,
+            constraint_rank=rank,
+            contact_velocity_residual=residual,
+        )
+
+    def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
+        """``X = S_cc^+ R^T`` (l x 4 for the rows ``R = [(Jc v)^T; S_jc]``) and the rank of ``S_cc``."""
+        ldlt = eigenpy.LDLT(Scc)
+        pivots = ldlt.vectorD().tolist()
+        if min(pivots) > self.rank_tolerance * max(pivots):
+            return ldlt.solve(R.T), len(pivots)
+        # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
+        solver = eigenpy.SelfAdjointEigenSolver(Scc)
+        w, V = solver.eigenvalues(), solver.eigenvectors()
+        keep = w > self.rank_tolerance * max(w[-1], 0.0)
+        Vk = V[:, keep]
+        return (Vk / w[keep]) @ (Vk.T @ R.T), int(keep.sum())
+
+    def _joint_acceleration_matrix(self, Minv, GM, K, G) -> np.ndarray:
+        """``A = J U (U^T Wq U)^-1 U^T J^T``, ``U`` an orthonormal basis of range(``Jq``) (eq. 21)."""
+        act = self.robot.actuated_dofs
+        if K is None:
+            PMinv = Minv
+        else:
+            # P M^-1 = M^-1 - M^-1 Jc^T S_cc^+ Jc M^-1; K_c = S_cc^+ Jc M^-1 from the same factorisation.
+            JcM = GM[3:]
+            Scc = JcM @ G[3:].T
+            w, V = np.linalg.eigh(Scc)
+            keep = w > self.rank_tolerance * max(w[-1], 0.0)
+            Vk = V[:, keep]
+            PMinv = Minv - JcM.T @ ((Vk / w[keep]) @ (Vk.T @ JcM))
+        Jq = PMinv[:, act]
+        U, s, _ = np.linalg.svd(Jq, full_matrices=False)
+        if s.size == 0 or s[0] == 0.0:
+            return np.zeros((3, 3))
+        U = U[:, s > self.rank_tolerance * s[0]]
+        JU = G[:3] @ U
+        A = JU @ np.linalg.solve(U.T @ self._wq @ U, JU.T)
+        return 0.5 * (A + A.T)
+
+
+def _minverse_fills_jacobians(model: pin.Model) -> bool:
+    """Whether ``computeMinverse(q)`` leaves the world joint Jacobians in ``data.J``.
+
+    Pinocchio's world-frame ABA-based ``computeMinverse`` fills them on its way (checked here, once,
+    at a random configuration, against ``computeJointJacobians``), which saves one kinematic pass a
+    cycle. Where a version does not, the analyzer calls ``computeJointJacobians`` itself.
+    """
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    reference, probe = model.createData(), model.createData()
+    J = pin.computeJointJacobians(model, reference, q).copy()
+    pin.computeMinverse(model, probe, q)
+    Jcom = pin.jacobianCenterOfMass(model, reference, False).copy()
+    return bool(np.array_equal(probe.J, J) and np.array_equal(pin.jacobianCenterOfMass(model, probe, False), Jcom))

@@ -1,0 +1,198 @@
+"""The CoM dynamic manipulability ellipsoid and its horizontal projection (eqs. 12-16).
+
+The set of CoM accelerations reachable with ``tau^T W tau <= 1`` is
+``(cddot - c)^T A^-1 (cddot - c) <= 1`` with ``A = Jtau W^-1 Jtau^T`` (3x3, (m/s^2)^2) and centre
+``c = cddot_vg`` (m/s^2). Radii (m/s^2) are the square roots of the eigenvalues of ``A``, axes its
+unit eigenvectors. The balance measure is the shadow on the horizontal plane: the ellipse of matrix
+``A_xy`` (top-left 2x2 block of ``A`` in the world frame), area ``pi sqrt(det A_xy)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import eigenpy
+import numpy as np
+
+#: Eigenvalues of A below this fraction of the largest are round-off: reported as zero radii.
+ZERO_EIGENVALUE_RTOL = 1e-12
+
+
+@dataclass(eq=False, slots=True)
+class HorizontalProjection:
+    """The ellipse the ellipsoid casts on the world's horizontal plane.
+
+    - ``matrix``: ``A_xy`` (2x2, (m/s^2)^2), world x and y.
+    - ``semi_axes``: its semi-axes ``(semi_major, semi_minor)``, descending (m/s^2).
+    - ``angle``: direction of the major semi-axis from world x towards y (rad, in (-pi/2, pi/2]).
+    - ``area``: ``pi sqrt(det A_xy)`` ((m/s^2)^2); zero when the ellipse is degenerate.
+    """
+
+    xx: float
+    xy: float
+    yy: float
+    semi_major: float
+    semi_minor: float
+    angle: float
+    area: float
+
+    @classmethod
+    def from_matrix(cls, A) -> "HorizontalProjection":
+        """Closed-form 2x2 symmetric eigen-decomposition of the top-left block of ``A``."""
+        (a, b, _), (_, c, _) = A[:2].tolist()
+        major, minor, area = _xy_eigenvalues_and_area(a, b, c)
+        angle = 0.5 * math.atan2(2.0 * b, a - c)
+        if angle <= -0.5 * math.pi:
+            angle += math.pi
+        return cls(a, b, c, math.sqrt(major), math.sqrt(minor), angle, area)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return np.array([[self.xx, self.xy], [self.xy, self.yy]])
+
+    @property
+    def semi_axes(self) -> np.ndarray:
+        return np.array([self.semi_major, self.semi_minor])
+
+
+def _xy_eigenvalues_and_area(a: float, b: float, c: float) -> tuple[float, float, float]:
+    """Eigenvalues (major, minor) of ``[[a, b], [b, c]]`` and the area ``pi sqrt(det)``; a minor
+    eigenvalue at round-off level of the major one counts as zero (a degenerate ellipse, area 0)."""
+    mean, spread = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
+    major = max(mean + spread, 0.0)
+    minor = max(mean - spread, 0.0)
+    if minor <= ZERO_EIGENVALUE_RTOL * major:
+        return major, 0.0, 0.0
+    return major, minor, math.pi * math.sqrt(max(a * c - b * b, 0.0))
+
+
+def horizontal_area(A) -> float:
+    """Area of the horizontal projection of the ellipsoid of world-frame matrix ``A``, (m/s^2)^2."""
+    (a, b, _), (_, c, _) = A[:2].tolist()
+    return _xy_eigenvalues_and_area(a, b, c)[2]
+
+
+@dataclass(eq=False, slots=True)
+class Ellipsoid:
+    """One evaluation of the CoM dynamic manipulability ellipsoid, world frame.
+
+    - ``matrix``: ``A = Jtau W^-1 Jtau^T`` (3x3, (m/s^2)^2).
+    - ``center``: ``cddot_vg`` (m/s^2), the CoM acceleration at zero torque (gravity, velocity).
+    - ``radii``: descending (m/s^2); zero along directions the torques cannot accelerate.
+    - ``axes``: unit principal axes as columns matching ``radii``, right-handed (det = +1).
+    - ``volume``: ``4/3 pi r1 r2 r3`` ((m/s^2)^3).
+    - ``Jtau``: the 3 x k map from actuated torques to CoM acceleration.
+    - ``horizontal_area``: area of the horizontal projection, (m/s^2)^2: the balance measure;
+      :attr:`horizontal` gives the whole :class:`HorizontalProjection` (built on first access).
+    - ``com``: CoM position (m); ``q``: the (normalised) configuration it was evaluated at, whose
+      free-flyer quaternion gives :attr:`base_rotation`.
+    - ``constraint_rank``: rank of the stacked contact rows used (``Jc M^-1 Jc^T``); fewer than
+      ``constraint_rows`` means redundant contacts.
+    - ``contact_velocity_residual``: ``|Jc v|`` of the given velocity before it was projected.
+    """
+
+    matrix: np.ndarray
+    center: np.ndarray
+    radii: np.ndarray
+    axes: np.ndarray
+    volume: float
+    Jtau: np.ndarray
+    horizontal_area: float
+    com: np.ndarray
+    q: np.ndarray
+    floating_base: bool
+    contacts: tuple
+    weighting: str
+    constraint_rows: int
+    constraint_rank: int
+    contact_velocity_residual: float
+    world_matrix: np.ndarray = None  # A in the world frame, where the horizontal plane is defined
+    _horizontal: HorizontalProjection = None
+
+    def __post_init__(self) -> None:
+        if self.world_matrix is None:
+            self.world_matrix = self.matrix
+
+    @property
+    def horizontal(self) -> HorizontalProjection:
+        """The horizontal projection: matrix, semi-axes, orientation and area (world frame)."""
+        if self._horizontal is None:
+            self._horizontal = HorizontalProjection.from_matrix(self.world_matrix)
+        return self._horizontal
+
+    @property
+    def base_rotation(self) -> np.ndarray:
+        """World-from-base rotation (3x3) of the evaluated configuration; identity for a fixed base."""
+        if not self.floating_base:
+            return np.eye(3)
+        x, y, z, w = self.q[3:7].tolist()
+        return np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ])
+
+    def contains(self, cddot: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether the CoM acceleration ``cddot`` lies in the ellipsoid (pseudo-inverse on a
+        degenerate one; a point off its span is outside)."""
+        d = np.asarray(cddot, dtype=float) - self.center
+        return ellipsoid_norm(self.matrix, d) <= 1.0 + tol
+
+    def in_frame(self, rotation: np.ndarray) -> "Ellipsoid":
+        """The same ellipsoid with its vectors expressed in another frame.
+
+        ``rotation`` is world-from-frame (for the base frame, ``base_rotation``): the matrix becomes
+        ``R^T A R``; radii, volume and the horizontal projection (a world-frame notion) are unchanged.
+        """
+        R = np.asarray(rotation, dtype=float)
+        Rt = R.T
+        return Ellipsoid(
+            matrix=Rt @ self.matrix @ R,
+            center=Rt @ self.center,
+            radii=self.radii,
+            axes=Rt @ self.axes,
+            volume=self.volume,
+            Jtau=Rt @ self.Jtau,
+            horizontal_area=self.horizontal_area,
+            com=Rt @ self.com,
+            q=self.q,
+            floating_base=self.floating_base,
+            contacts=self.contacts,
+            weighting=self.weighting,
+            constraint_rows=self.constraint_rows,
+            constraint_rank=self.constraint_rank,
+            contact_velocity_residual=self.contact_velocity_residual,
+            world_matrix=self.world_matrix,
+            _horizontal=self._horizontal,
+        )
+
+
+def ellipsoid_norm(A: np.ndarray, d: np.ndarray, rtol: float = 1e-10) -> float:
+    """``sqrt(d^T A^+ d)``: the ellipsoid's norm of an offset ``d``; inf if ``d`` leaves its span."""
+    w, V = np.linalg.eigh(A)
+    keep = w > rtol * max(w[-1], 0.0)
+    coords = V.T @ d
+    off_span = coords[~keep]
+    if off_span.size and np.linalg.norm(off_span) > 1e-9 * max(np.linalg.norm(d), 1e-300):
+        return math.inf
+    return float(math.sqrt(np.sum(coords[keep] ** 2 / w[keep])))
+
+
+def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Radii (descending, m/s^2), right-handed unit axes (columns) and volume of a 3x3 PSD ``A``."""
+    solver = eigenpy.SelfAdjointEigenSolver(A)
+    w3, w2, w1 = solver.eigenvalues().tolist()  # ascending
+    floor = max(ZERO_EIGENVALUE_RTOL * w1, 0.0)
+    r1 = math.sqrt(w1) if w1 > floor else 0.0
+    r2 = math.sqrt(w2) if w2 > floor else 0.0
+    r3 = math.sqrt(w3) if w3 > floor else 0.0
+    axes = solver.eigenvectors()[:, ::-1]
+    # Eigenvectors' signs are arbitrary: flip the last one to make the frame right-handed.
+    (a, b, c), (d, e, f), (g, h, i) = axes.tolist()
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
+        axes = axes * _FLIP_LAST
+    return np.array((r1, r2, r3)), axes, 4.0 / 3.0 * math.pi * r1 * r2 * r3
+
+
+_FLIP_LAST = np.array([1.0, 1.0, -1.0])

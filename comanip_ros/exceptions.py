@@ -1,0 +1,61 @@
+"""Exceptions raised by comanip_ros.
+
+Every error a user can cause (a bad URDF, an unknown frame, a configuration with NaN, a missing
+torque limit ...) is a subclass of :class:`ComanipError`, so shells (node, CLI, bag tools) can
+catch one type, report its message and keep serving.
+"""
+
+
+class ComanipError(Exception):
+    """Base class of all comanip_ros errors."""
+
+
+class ModelError(ComanipError):
+    """The robot description cannot be loaded or does not fit the request."""
+
+
+class UnknownJointError(ModelError):
+    """A joint name does not exist in the model (or is not a movable joint)."""
+
+    def __init__(self, name: str, available: "list[str] | None" = None):
+        self.name = name
+        hint = ""
+        if available:
+            hint = f"; movable joints are: {', '.join(available[:12])}" + (" ..." if len(available) > 12 else "")
+        super().__init__(f"unknown joint '{name}'{hint}")
+
+
+class UnknownFrameError(ModelError):
+    """A frame name does not exist in the model."""
+
+    def __init__(self, name: str):
+        self.name = name
+        super().__init__(f"unknown frame '{name}' (not a link, joint or frame of the model)")
+
+
+class TorqueLimitError(ModelError):
+    """A torque-limit weighting needs a positive finite effort limit the joint does not have."""
+
+    def __init__(self, joints: "list[tuple[str, float | None]]"):
+        self.joints = [name for name, _ in joints]
+        described = ", ".join(f"'{name}' ({'missing' if value is None else value})" for name, value in joints)
+        super().__init__(
+            f"torque-limit weighting needs a positive finite effort limit for every actuated joint; "
+            f"bad: {described}. Give it in the URDF <limit effort=...> or as an effort_limits override"
+        )
+
+
+class ConfigurationError(ComanipError):
+    """A configuration or velocity vector has the wrong size or non-finite values."""
+
+
+class ContactError(ComanipError):
+    """A contact is ill-defined (unknown kind, unknown frame)."""
+
+
+class WeightingError(ComanipError):
+    """A weighting is unknown or its parameters are invalid."""
+
+
+class PlaceholderLimitWarning(UserWarning):
+    """Effort limits that look like URDF placeholders rather than real actuator limits."""

@@ -1,0 +1,42 @@
+"""comanip_ros: installable with colcon (ament_python) in a ROS 2 workspace or with pip anywhere.
+
+Under colcon (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
+declared to setuptools; with pip, the core pulls Pinocchio (`pin`) and numpy from PyPI.
+"""
+
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "comanip_ros"
+
+core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4"]
+bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
+test_requires = ["pytest>=7", "example-robot-data>=4.1"] + bag_requires
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,
+    extras_require={"bag": bag_requires, "test": test_requires},
+    zip_safe=True,
+    maintainer="comanip_ros maintainers",
+    maintainer_email="maintainers@users.noreply.github.com",
+    description="CoM dynamic manipulability ellipsoid and balance metrics for ROS 2 legged robots",
+    license="BSD-3-Clause",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "comanip = comanip_ros.cli.main:main",
+        ],
+    },
+)

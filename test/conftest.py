@@ -1,0 +1,20 @@
+"""Shared fixtures: real robots from example-robot-data, loaded once."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from comanip_ros import RobotModel
+from comanip_ros.core.robots import PRESETS
+
+
+@pytest.fixture(scope="session")
+def robots() -> dict[str, RobotModel]:
+    """Talos, Go2, G1, Solo12 (floating base) and Panda (fixed base), loaded once."""
+    return {name: preset.load() for name, preset in PRESETS.items()}
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20170529)  # ICRA 2017
