@@ -184,3 +184,19 @@ def test_ellipsoid_norm_helper():
     assert ellipsoid_norm(A, np.array([2.0, 0.0, 0.0])) == pytest.approx(1.0)
     assert ellipsoid_norm(A, np.array([0.0, 0.0, 1e-3])) == math.inf
     assert Contact("x").rows == 3
+
+
+def test_results_own_their_memory(robots, rng):
+    """eigenpy hands out views into solver storage; results must survive the solvers' reuse."""
+    import gc
+
+    robot = robots["go2"]
+    analyzer = ManipulabilityAnalyzer(robot, PRESETS["go2"].contacts)
+    e = analyzer.compute(robot.random_configuration(rng))
+    axes, radii = e.axes.copy(), e.radii.copy()
+    for _ in range(50):
+        analyzer.compute(robot.random_configuration(rng))
+    gc.collect()
+    np.testing.assert_array_equal(e.axes, axes)
+    np.testing.assert_array_equal(e.radii, radii)
+    assert e.axes.base is None or e.axes.base.flags.owndata

@@ -37,6 +37,8 @@ RANK_TOLERANCE = 1e-9
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _LOCAL = pin.ReferenceFrame.LOCAL
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
+_NO_ROWS = np.zeros(0)
+_NO_ROWS.flags.writeable = False
 
 
 class ManipulabilityAnalyzer:
@@ -156,11 +158,9 @@ class ManipulabilityAnalyzer:
             SGc = GM @ G[4:].T  # rows [(Jc v)^T; S_jc; S_cc], S_cc contiguous for Eigen
             X, rank = self._solve_contacts(SGc[4:], SGc[:4])
             vJPM = GM[:4] - X.T @ JcM  # rows [(P v)^T; J P M^-1]
-            v, JPM, K = vJPM[0], vJPM[1:], X[:, 1:].T
-            Jcv = SGc[0]
-            residual = math.sqrt(Jcv @ Jcv)
+            v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
-            JPM, K, rank, residual = GM[1:4], None, 0, 0.0
+            JPM, K, rank, Jcv = GM[1:4], None, 0, _NO_ROWS
 
         if self._wq is None:
             A = (JPM * self._winv) @ JPM.T
@@ -197,7 +197,8 @@ class ManipulabilityAnalyzer:
             weighting=self._weighting.name,
             constraint_rows=l,
             constraint_rank=rank,
-            contact_velocity_residual=residual,
+            contact_velocity=Jcv,
+            world_matrix=A,
         )
 
     def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
@@ -208,7 +209,7 @@ class ManipulabilityAnalyzer:
             return ldlt.solve(R.T), len(pivots)
         # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
         solver = eigenpy.SelfAdjointEigenSolver(Scc)
-        w, V = solver.eigenvalues(), solver.eigenvectors()
+        w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
         keep = w > self.rank_tolerance * max(w[-1], 0.0)
         Vk = V[:, keep]
         return (Vk / w[keep]) @ (Vk.T @ R.T), int(keep.sum())

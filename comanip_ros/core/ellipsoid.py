@@ -89,7 +89,8 @@ class Ellipsoid:
       free-flyer quaternion gives :attr:`base_rotation`.
     - ``constraint_rank``: rank of the stacked contact rows used (``Jc M^-1 Jc^T``); fewer than
       ``constraint_rows`` means redundant contacts.
-    - ``contact_velocity_residual``: ``|Jc v|`` of the given velocity before it was projected.
+    - ``contact_velocity``: ``Jc v`` of the given velocity before it was projected (m/s, rad/s);
+      :attr:`contact_velocity_residual` is its norm.
     """
 
     matrix: np.ndarray
@@ -106,13 +107,14 @@ class Ellipsoid:
     weighting: str
     constraint_rows: int
     constraint_rank: int
-    contact_velocity_residual: float
-    world_matrix: np.ndarray = None  # A in the world frame, where the horizontal plane is defined
+    contact_velocity: np.ndarray
+    world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
 
-    def __post_init__(self) -> None:
-        if self.world_matrix is None:
-            self.world_matrix = self.matrix
+    @property
+    def contact_velocity_residual(self) -> float:
+        """``|Jc v|`` of the measured velocity: how far it violated the contacts before projection."""
+        return float(math.sqrt(self.contact_velocity @ self.contact_velocity))
 
     @property
     def horizontal(self) -> HorizontalProjection:
@@ -162,7 +164,7 @@ class Ellipsoid:
             weighting=self.weighting,
             constraint_rows=self.constraint_rows,
             constraint_rank=self.constraint_rank,
-            contact_velocity_residual=self.contact_velocity_residual,
+            contact_velocity=self.contact_velocity,
             world_matrix=self.world_matrix,
             _horizontal=self._horizontal,
         )
@@ -187,12 +189,13 @@ def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     r1 = math.sqrt(w1) if w1 > floor else 0.0
     r2 = math.sqrt(w2) if w2 > floor else 0.0
     r3 = math.sqrt(w3) if w3 > floor else 0.0
-    axes = solver.eigenvectors()[:, ::-1]
-    # Eigenvectors' signs are arbitrary: flip the last one to make the frame right-handed.
-    (a, b, c), (d, e, f), (g, h, i) = axes.tolist()
-    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
-        axes = axes * _FLIP_LAST
-    return np.array((r1, r2, r3)), axes, 4.0 / 3.0 * math.pi * r1 * r2 * r3
+    # eigenpy returns a view into the solver's storage that does not keep the solver alive: copy.
+    V = solver.eigenvectors().copy()  # columns ascending
+    # Eigenvectors' signs are arbitrary. Reversing three columns negates the determinant, so the
+    # descending frame is right-handed when det(V) < 0; otherwise flip V's first column (its last).
+    (a, b, c), (d, e, f), (g, h, i) = V.tolist()
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0:
+        V[:, 0] *= -1.0
+    return np.array((r1, r2, r3)), V[:, ::-1], 4.0 / 3.0 * math.pi * r1 * r2 * r3
 
 
-_FLIP_LAST = np.array([1.0, 1.0, -1.0])

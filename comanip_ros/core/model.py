@@ -174,6 +174,7 @@ class RobotModel:
         # Joints whose configuration lives on a manifold (free-flyer quaternion, continuous
         # joints' (cos, sin)) must be normalised before Pinocchio uses q.
         self.needs_normalization = model.nq != model.nv
+        self._q_shape, self._v_shape = (model.nq,), (model.nv,)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -321,7 +322,7 @@ class RobotModel:
         :raises ConfigurationError: wrong length, NaN or inf, or a zero quaternion.
         """
         q = np.array(q, dtype=float)  # a copy: the result keeps the q it was computed at
-        if q.shape != (self.nq,):
+        if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
         # One dot product is the cheap finiteness test; the element-wise one only names the culprit.
         if not math.isfinite(q @ q):
@@ -335,7 +336,7 @@ class RobotModel:
         if v is None:
             return q, np.zeros(self.nv)
         v = np.asarray(v, dtype=float)
-        if v.shape != (self.nv,):
+        if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
         if not math.isfinite(v @ v):
             bad = np.flatnonzero(~np.isfinite(v)).tolist()
