@@ -97,8 +97,9 @@ class ManipulabilityAnalyzer:
             n = 4 + layout.num_rows
             rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
                          for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
-            self._buffers[layout] = (np.zeros((n, self.robot.nv)), np.empty((n, self.robot.nv)),
-                                     np.empty(layout.num_rows), rows)
+            G, GM = np.zeros((n, self.robot.nv)), np.empty((n, self.robot.nv))
+            # Views made once: G[4:].T is Jc^T, GM[:4] the v and J M^-1 rows, GM[4:] is Jc M^-1.
+            self._buffers[layout] = (G, GM, np.empty(layout.num_rows), rows, G[4:].T, GM[:4], GM[4:])
         return layout
 
     @property
@@ -134,7 +135,7 @@ class ManipulabilityAnalyzer:
         # G = [0; J; Jc] and GM = [v; J M^-1; Jc M^-1]: the v row rides along so that the same
         # products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers: nothing
         # returned refers to them.
-        G, GM, gamma, rows = self._buffers[layout]
+        G, GM, gamma, rows, JcT, GM4, JcM = self._buffers[layout]
 
         # --- configuration-dependent part: G, M^-1, K, J P M^-1
         if self._minverse_fills_jacobians:
@@ -154,10 +155,9 @@ class ManipulabilityAnalyzer:
         GM[0] = v
 
         if l:
-            JcM = GM[4:]
-            SGc = GM @ G[4:].T  # rows [(Jc v)^T; S_jc; S_cc], S_cc contiguous for Eigen
+            SGc = GM @ JcT  # rows [(Jc v)^T; S_jc; S_cc], S_cc contiguous for Eigen
             X, rank = self._solve_contacts(SGc[4:], SGc[:4])
-            vJPM = GM[:4] - X.T @ JcM  # rows [(P v)^T; J P M^-1]
+            vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
             JPM, K, rank, Jcv = GM[1:4], None, 0, _NO_ROWS
@@ -188,7 +188,8 @@ class ManipulabilityAnalyzer:
             radii=radii,
             axes=axes,
             volume=volume,
-            Jtau=JPM[:, self._actuated],
+            JPM=JPM,
+            actuated=self._actuated,
             horizontal_area=horizontal_area(A),
             com=com,
             q=q,

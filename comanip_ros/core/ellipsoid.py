@@ -69,8 +69,7 @@ def _xy_eigenvalues_and_area(a: float, b: float, c: float) -> tuple[float, float
 
 def horizontal_area(A) -> float:
     """Area of the horizontal projection of the ellipsoid of world-frame matrix ``A``, (m/s^2)^2."""
-    (a, b, _), (_, c, _) = A[:2].tolist()
-    return _xy_eigenvalues_and_area(a, b, c)[2]
+    return _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]
 
 
 @dataclass(eq=False, slots=True)
@@ -82,7 +81,8 @@ class Ellipsoid:
     - ``radii``: descending (m/s^2); zero along directions the torques cannot accelerate.
     - ``axes``: unit principal axes as columns matching ``radii``, right-handed (det = +1).
     - ``volume``: ``4/3 pi r1 r2 r3`` ((m/s^2)^3).
-    - ``Jtau``: the 3 x k map from actuated torques to CoM acceleration.
+    - :attr:`Jtau`: the 3 x k map from actuated torques to CoM acceleration, the actuated columns
+      of ``JPM`` (3 x nv).
     - ``horizontal_area``: area of the horizontal projection, (m/s^2)^2: the balance measure;
       :attr:`horizontal` gives the whole :class:`HorizontalProjection` (built on first access).
     - ``com``: CoM position (m); ``q``: the (normalised) configuration it was evaluated at, whose
@@ -98,7 +98,8 @@ class Ellipsoid:
     radii: np.ndarray
     axes: np.ndarray
     volume: float
-    Jtau: np.ndarray
+    JPM: np.ndarray  # J P M^-1 (3 x nv); Jtau is its actuated columns
+    actuated: object  # slice or index array of the actuated columns
     horizontal_area: float
     com: np.ndarray
     q: np.ndarray
@@ -110,6 +111,11 @@ class Ellipsoid:
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
+
+    @property
+    def Jtau(self) -> np.ndarray:
+        """``Jtau = J P M^-1 B`` (3 x k): CoM acceleration per unit actuated torque, (m/s^2)/(N m)."""
+        return self.JPM[:, self.actuated]
 
     @property
     def contact_velocity_residual(self) -> float:
@@ -155,7 +161,8 @@ class Ellipsoid:
             radii=self.radii,
             axes=Rt @ self.axes,
             volume=self.volume,
-            Jtau=Rt @ self.Jtau,
+            JPM=Rt @ self.JPM,
+            actuated=self.actuated,
             horizontal_area=self.horizontal_area,
             com=Rt @ self.com,
             q=self.q,
@@ -181,6 +188,10 @@ def ellipsoid_norm(A: np.ndarray, d: np.ndarray, rtol: float = 1e-10) -> float:
     return float(math.sqrt(np.sum(coords[keep] ** 2 / w[keep])))
 
 
+_KEEP = np.ones(3)
+_FLIP_FIRST = np.array([-1.0, 1.0, 1.0])
+
+
 def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Radii (descending, m/s^2), right-handed unit axes (columns) and volume of a 3x3 PSD ``A``."""
     solver = eigenpy.SelfAdjointEigenSolver(A)
@@ -189,13 +200,12 @@ def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     r1 = math.sqrt(w1) if w1 > floor else 0.0
     r2 = math.sqrt(w2) if w2 > floor else 0.0
     r3 = math.sqrt(w3) if w3 > floor else 0.0
-    # eigenpy returns a view into the solver's storage that does not keep the solver alive: copy.
-    V = solver.eigenvectors().copy()  # columns ascending
+    V = solver.eigenvectors()  # a view into the solver's storage: read it only while solver lives
     # Eigenvectors' signs are arbitrary. Reversing three columns negates the determinant, so the
     # descending frame is right-handed when det(V) < 0; otherwise flip V's first column (its last).
     (a, b, c), (d, e, f), (g, h, i) = V.tolist()
-    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0.0:
-        V[:, 0] *= -1.0
+    flip = _KEEP if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0 else _FLIP_FIRST
+    V = V * flip  # the product owns its memory
     return np.array((r1, r2, r3)), V[:, ::-1], 4.0 / 3.0 * math.pi * r1 * r2 * r3
 
 

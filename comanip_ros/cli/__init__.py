@@ -1,0 +1,1 @@
+"""Command-line shells: ``comanip demo``, ``comanip analyze`` (works without ROS)."""
