@@ -86,8 +86,8 @@ def _read_urdf(source: UrdfSource) -> str:
         raise ModelError(f"cannot read URDF file '{path}': {exc.strerror or exc}") from exc
 
 
-def _urdf_effort_limits(xml: str) -> tuple[str, dict[str, float | None]]:
-    """Robot name and ``{joint: effort or None}`` read from the URDF text itself.
+def _parse_urdf(xml: str) -> tuple[str, dict[str, float | None], str]:
+    """Robot name, ``{joint: effort or None}`` and root link, read from the URDF text itself.
 
     Read here rather than from ``model.effortLimit`` because Pinocchio versions differ in what they
     store for a joint without ``<limit>`` (0, inf or DBL_MAX), and we must tell "missing" apart.
@@ -110,7 +110,9 @@ def _urdf_effort_limits(xml: str) -> tuple[str, dict[str, float | None]]:
             efforts[name] = None if effort is None else float(effort)
         except ValueError:
             efforts[name] = math.nan
-    return root.get("name", ""), efforts
+    children = {c.get("link") for j in root.findall("joint") for c in j.findall("child")}
+    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
+    return root.get("name", ""), efforts, (roots[0] if roots else "")
 
 
 class RobotModel:
@@ -134,8 +136,11 @@ class RobotModel:
         urdf_efforts: Mapping[str, float | None] | None = None,
         effort_limits: Mapping[str, float] | None = None,
         name: str = "",
+        root_link: str = "",
     ):
         self.model = model
+        #: The URDF's root link (the base link of a legged robot): the default output frame.
+        self.root_link = root_link or (model.frames[1].name if len(model.frames) > 1 else "world")
         self.floating_base = floating_base
         self.name = name or model.name
         passive = tuple(passive_joints)
@@ -195,7 +200,7 @@ class RobotModel:
         :param gravity: world gravity vector in m/s^2; default ``(0, 0, -9.81)``.
         """
         xml = _read_urdf(urdf)
-        robot_name, urdf_efforts = _urdf_effort_limits(xml)
+        robot_name, urdf_efforts, root_link = _parse_urdf(xml)
         try:
             if floating_base:
                 model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
@@ -215,6 +220,7 @@ class RobotModel:
             urdf_efforts=urdf_efforts,
             effort_limits=effort_limits,
             name=robot_name,
+            root_link=root_link,
         )
 
     # ------------------------------------------------------------------ sizes and names

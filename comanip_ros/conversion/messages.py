@@ -1,0 +1,150 @@
+"""Message classes the conversion layer builds, from rclpy or from the rosbags typestore.
+
+The builders never import rclpy themselves: they take a :class:`MessageTypes`, made either from
+the ROS 2 Python message packages (:meth:`MessageTypes.from_ros`, in the node) or from the
+``rosbags`` typestore of ROS 2 Jazzy (:meth:`MessageTypes.from_rosbags`, in bag tools and tests).
+The two differ in ways that matter here:
+
+- rosbags classes are dataclasses that need every field; rclpy classes give defaults. The builders
+  therefore always give every field.
+- ``float64[]`` and ``uint8[]`` sequences are numpy arrays in rosbags and ``array.array`` in rclpy
+  (whose setters refuse numpy arrays): use :meth:`MessageTypes.float64s` / :meth:`MessageTypes.uint8s`.
+- ``byte`` fields (``DiagnosticStatus.level``) are ints in rosbags and ``bytes`` in rclpy: take the
+  constants from the class (``types.DiagnosticStatus.WARN``).
+
+Readers accept any sequence (``np.asarray`` reads numpy arrays, ``array.array`` and lists alike).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+#: ROS type name -> attribute of :class:`MessageTypes`.
+TYPE_NAMES = {
+    "builtin_interfaces/msg/Time": "Time",
+    "builtin_interfaces/msg/Duration": "Duration",
+    "std_msgs/msg/Header": "Header",
+    "std_msgs/msg/Bool": "Bool",
+    "std_msgs/msg/Float64": "Float64",
+    "std_msgs/msg/String": "String",
+    "std_msgs/msg/ColorRGBA": "ColorRGBA",
+    "geometry_msgs/msg/Vector3": "Vector3",
+    "geometry_msgs/msg/Vector3Stamped": "Vector3Stamped",
+    "geometry_msgs/msg/Point": "Point",
+    "geometry_msgs/msg/Quaternion": "Quaternion",
+    "geometry_msgs/msg/Pose": "Pose",
+    "geometry_msgs/msg/PoseStamped": "PoseStamped",
+    "geometry_msgs/msg/Wrench": "Wrench",
+    "geometry_msgs/msg/WrenchStamped": "WrenchStamped",
+    "geometry_msgs/msg/Twist": "Twist",
+    "geometry_msgs/msg/PoseWithCovariance": "PoseWithCovariance",
+    "geometry_msgs/msg/TwistWithCovariance": "TwistWithCovariance",
+    "sensor_msgs/msg/JointState": "JointState",
+    "sensor_msgs/msg/Imu": "Imu",
+    "sensor_msgs/msg/CompressedImage": "CompressedImage",
+    "nav_msgs/msg/Odometry": "Odometry",
+    "visualization_msgs/msg/Marker": "Marker",
+    "visualization_msgs/msg/MarkerArray": "MarkerArray",
+    "visualization_msgs/msg/MeshFile": "MeshFile",
+    "visualization_msgs/msg/UVCoordinate": "UVCoordinate",
+    "diagnostic_msgs/msg/DiagnosticArray": "DiagnosticArray",
+    "diagnostic_msgs/msg/DiagnosticStatus": "DiagnosticStatus",
+    "diagnostic_msgs/msg/KeyValue": "KeyValue",
+}
+
+
+@dataclass(frozen=True)
+class MessageTypes:
+    """The message classes, by short name (``types.Vector3Stamped``), plus sequence makers."""
+
+    classes: dict
+    float64s: Callable[[Sequence[float]], Any]
+    uint8s: Callable[[Sequence[int]], Any]
+    source: str
+
+    def __getattr__(self, name: str):
+        try:
+            return self.classes[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def type_name(self, cls) -> str:
+        """The ROS type name (``geometry_msgs/msg/Vector3``) of one of these classes."""
+        for full, short in TYPE_NAMES.items():
+            if self.classes.get(short) is cls:
+                return full
+        raise KeyError(cls)
+
+    @classmethod
+    def from_rosbags(cls, typestore=None) -> "MessageTypes":
+        """Classes of the rosbags typestore (default: ROS 2 Jazzy)."""
+        if typestore is None:
+            from rosbags.typesys import Stores, get_typestore
+
+            typestore = get_typestore(Stores.ROS2_JAZZY)
+        classes = {short: typestore.types[full] for full, short in TYPE_NAMES.items()}
+        return cls(classes, lambda v: np.asarray(v, dtype=np.float64), lambda v: np.asarray(v, dtype=np.uint8),
+                   "rosbags")
+
+    @classmethod
+    def from_ros(cls) -> "MessageTypes":
+        """Classes of the installed ROS 2 message packages (needs a ROS environment)."""
+        import importlib
+
+        classes = {}
+        for full, short in TYPE_NAMES.items():
+            package, _, name = full.split("/")
+            classes[short] = getattr(importlib.import_module(f"{package}.msg"), name)
+        return cls(classes, lambda v: array.array("d", v), lambda v: array.array("B", v), "ros")
+
+
+# ---------------------------------------------------------------------------- stamps and small types
+def stamp_to_seconds(stamp) -> float:
+    """``builtin_interfaces/Time`` -> seconds (float)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_stamp(types: MessageTypes, seconds: float):
+    sec = math.floor(seconds)
+    nanosec = int(round((seconds - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    return types.Time(sec=int(sec), nanosec=nanosec)
+
+
+def header(types: MessageTypes, stamp, frame_id: str):
+    return types.Header(stamp=stamp, frame_id=frame_id)
+
+
+def copy_stamp(types: MessageTypes, stamp):
+    """A stamp of ``types`` equal to ``stamp`` (of any message implementation)."""
+    return types.Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))
+
+
+def vector3(types: MessageTypes, v) -> Any:
+    x, y, z = (float(c) for c in v)
+    return types.Vector3(x=x, y=y, z=z)
+
+
+def point(types: MessageTypes, p) -> Any:
+    x, y, z = (float(c) for c in p)
+    return types.Point(x=x, y=y, z=z)
+
+
+def quaternion(types: MessageTypes, xyzw) -> Any:
+    x, y, z, w = (float(c) for c in xyzw)
+    return types.Quaternion(x=x, y=y, z=z, w=w)
+
+
+def color(types: MessageTypes, r: float, g: float, b: float, a: float = 1.0) -> Any:
+    return types.ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def duration(types: MessageTypes, seconds: float) -> Any:
+    sec = math.floor(seconds)
+    return types.Duration(sec=int(sec), nanosec=int(round((seconds - sec) * 1e9)))

@@ -1,0 +1,153 @@
+"""Output messages: the ellipsoid as ROS messages, RViz/Foxglove markers and diagnostics.
+
+All vectors are expressed in the output frame (by default the base frame, ``frame_id``), given as
+``R`` = world-from-output rotation; the horizontal plane is the world's (normal against gravity).
+
+Markers (namespaces stable, one id each, DELETE when they no longer apply):
+
+- ``comanip/ellipsoid``: a SPHERE at the CoM; RViz and Foxglove take ``scale`` as diameters, so
+  ``scale = 2 r * marker_scale``; its orientation is the right-handed frame of the principal axes.
+- ``comanip/axes``: LINE_LIST of the three principal semi-axes (red, green, blue: largest first).
+- ``comanip/horizontal``: LINE_STRIP of the horizontal projection, drawn in the horizontal plane
+  through the CoM.
+- ``comanip/center``: ARROW from the CoM along ``cddot_vg`` (the zero-torque acceleration).
+- ``comanip/label``: TEXT_VIEW_FACING with the area and radii.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..core.ellipsoid import Ellipsoid
+from .messages import MessageTypes, color, duration, header, point, quaternion, vector3
+
+MARKER_NAMESPACES = ("comanip/ellipsoid", "comanip/axes", "comanip/horizontal", "comanip/center", "comanip/label")
+_AXIS_COLORS = ((0.9, 0.2, 0.2), (0.2, 0.8, 0.2), (0.2, 0.4, 0.95))
+_ELLIPSE_POINTS = 48
+
+
+def rotation_to_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (det +1), w >= 0."""
+    x, y, z, w = pin.Quaternion(np.asarray(R, dtype=float)).normalized().coeffs().tolist()
+    if w < 0:
+        x, y, z, w = -x, -y, -z, -w
+    return (x, y, z, w)
+
+
+def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str):
+    """``(radii Vector3Stamped, axes PoseStamped, center Vector3Stamped, horizontal_area Float64)``.
+
+    ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m).
+    """
+    axes = R.T @ e.axes
+    center = R.T @ e.center
+    r1, r2, r3 = e.radii.tolist()
+    h = header(types, stamp, frame_id)
+    radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
+    pose = types.PoseStamped(
+        header=header(types, stamp, frame_id),
+        pose=types.Pose(position=point(types, com), orientation=quaternion(types, rotation_to_quaternion(axes))),
+    )
+    cvec = types.Vector3Stamped(header=header(types, stamp, frame_id), vector=vector3(types, center))
+    area = types.Float64(data=float(e.horizontal_area))
+    return radii, pose, cvec, area
+
+
+def _marker(types: MessageTypes, stamp, frame_id: str, ns: str, kind: int, action: int, *, position=(0, 0, 0),
+            orientation=(0, 0, 0, 1), scale=(1, 1, 1), rgba=(1, 1, 1, 1), points: Sequence = (),
+            colors: Sequence = (), text: str = "", lifetime: float = 0.0):
+    """A Marker with every field given (rosbags needs them; Jazzy has texture and mesh_file)."""
+    return types.Marker(
+        header=header(types, stamp, frame_id),
+        ns=ns,
+        id=0,
+        type=kind,
+        action=action,
+        pose=types.Pose(position=point(types, position), orientation=quaternion(types, orientation)),
+        scale=vector3(types, scale),
+        color=color(types, *rgba),
+        lifetime=duration(types, lifetime),
+        frame_locked=False,
+        points=list(points),
+        colors=list(colors),
+        texture_resource="",
+        texture=types.CompressedImage(header=header(types, stamp, ""), format="", data=types.uint8s([])),
+        uv_coordinates=[],
+        text=text,
+        mesh_resource="",
+        mesh_file=types.MeshFile(filename="", data=types.uint8s([])),
+        mesh_use_embedded_materials=False,
+    )
+
+
+def ellipsoid_markers(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str,
+                      scale: float, lifetime: float = 1.0):
+    """The MarkerArray of one evaluation (see the module docstring). ``scale``: m per m/s^2."""
+    M = types.Marker
+    axes = R.T @ e.axes
+    radii = e.radii
+    quat = rotation_to_quaternion(axes)
+    diam = [max(2.0 * r * scale, 1e-4) for r in radii.tolist()]  # a zero radius still draws, flat
+    markers = [
+        _marker(types, stamp, frame_id, MARKER_NAMESPACES[0], M.SPHERE, M.ADD, position=com, orientation=quat,
+                scale=diam, rgba=(0.2, 0.6, 1.0, 0.35), lifetime=lifetime),
+    ]
+    line_points, line_colors = [], []
+    for i in range(3):
+        tip = axes[:, i] * radii[i] * scale
+        line_points += [point(types, com - tip), point(types, com + tip)]
+        line_colors += [color(types, *_AXIS_COLORS[i]), color(types, *_AXIS_COLORS[i])]
+    width = max(0.05 * scale * float(radii[0]), 0.002)
+    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[1], M.LINE_LIST, M.ADD, scale=(width, 0, 0),
+                           points=line_points, colors=line_colors, lifetime=lifetime))
+    h = e.horizontal
+    u = np.array([math.cos(h.angle), math.sin(h.angle), 0.0])
+    w = np.array([-math.sin(h.angle), math.cos(h.angle), 0.0])
+    ring = []
+    for k in range(_ELLIPSE_POINTS + 1):
+        t = 2 * math.pi * k / _ELLIPSE_POINTS
+        world = scale * (h.semi_major * math.cos(t) * u + h.semi_minor * math.sin(t) * w)
+        ring.append(point(types, com + R.T @ world))
+    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[2], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
+                           rgba=(1.0, 0.75, 0.1, 1.0), points=ring, lifetime=lifetime))
+    center = R.T @ e.center * scale
+    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[3], M.ARROW, M.ADD,
+                           scale=(width, 2 * width, 3 * width), rgba=(0.8, 0.3, 0.9, 1.0),
+                           points=[point(types, com), point(types, com + center)], lifetime=lifetime))
+    up = R.T @ np.array([0.0, 0.0, 1.0])
+    label = (f"area {e.horizontal_area:.0f} (m/s^2)^2\n"
+             f"radii {radii[0]:.0f} {radii[1]:.0f} {radii[2]:.0f} m/s^2")
+    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[4], M.TEXT_VIEW_FACING, M.ADD,
+                           position=com + up * (scale * float(radii[0]) + 0.1), scale=(0, 0, 0.06),
+                           rgba=(1, 1, 1, 1), text=label, lifetime=lifetime))
+    return types.MarkerArray(markers=markers)
+
+
+def delete_markers(types: MessageTypes, stamp, frame_id: str, namespaces: Iterable[str] = MARKER_NAMESPACES):
+    """DELETE for each namespace (id 0): the markers no longer apply."""
+    M = types.Marker
+    return types.MarkerArray(markers=[_marker(types, stamp, frame_id, ns, M.SPHERE, M.DELETE) for ns in namespaces])
+
+
+# ---------------------------------------------------------------------------- diagnostics
+def diagnostic_status(types: MessageTypes, level: str, name: str, message: str, hardware_id: str,
+                      values: dict):
+    """One DiagnosticStatus; ``level`` is OK, WARN, ERROR or STALE (taken from the class: rclpy
+    spells levels as bytes, rosbags as ints)."""
+    cls = types.DiagnosticStatus
+    return cls(level=getattr(cls, level), name=name, message=message, hardware_id=hardware_id,
+               values=[types.KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()])
+
+
+def diagnostic_array(types: MessageTypes, stamp, statuses: list):
+    return types.DiagnosticArray(header=header(types, stamp, ""), status=statuses)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)

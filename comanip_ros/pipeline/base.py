@@ -1,0 +1,158 @@
+"""The base orientation (and twist) the evaluation uses, and where it came from.
+
+The horizontal area depends on the base tilt, so this is reported in the diagnostics. In order of
+preference (``base_orientation: auto``):
+
+1. ``odometry``: ``nav_msgs/Odometry`` pose orientation and twist (twist in the child frame, the base).
+2. ``imu``: ``sensor_msgs/Imu`` orientation and angular velocity (the IMU frame taken as the base's).
+3. ``contacts``: estimated from the contacts in force: the mean normal of the flat feet taken as
+   vertical, or else the plane through three or more point contacts taken as horizontal.
+4. ``level``: the base assumed level (identity).
+
+The estimated orientations leave the yaw at zero (the minimal rotation that levels the base):
+the horizontal area does not depend on yaw. Without odometry the base twist is zero before the
+velocity projection ``v <- P v``, which then gives the base the twist the stance contacts allow.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import pinocchio as pin
+
+from ..core.contacts import Contact
+from ..core.model import RobotModel
+
+_IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass
+class BaseState:
+    quaternion: tuple = _IDENTITY_QUAT  # world from base, (x, y, z, w)
+    twist: Optional[np.ndarray] = None  # (6,) linear, angular in the base frame; None: unknown
+    source: str = "level"
+    detail: str = "assumed level"
+
+
+@dataclass
+class _Measured:
+    quaternion: tuple
+    twist: Optional[np.ndarray]
+    stamp: float = -math.inf
+
+
+class BaseEstimator:
+    def __init__(self, robot: RobotModel, mode: str = "auto", timeout: float = 0.5,
+                 have_odometry: bool = False, have_imu: bool = False):
+        self.robot = robot
+        self.mode = mode
+        self.timeout = timeout
+        self.have_odometry, self.have_imu = have_odometry, have_imu
+        self._odometry: Optional[_Measured] = None
+        self._imu: Optional[_Measured] = None
+        self._data = robot.model.createData()
+        self.rejected = 0
+
+    # ------------------------------------------------------------------ measurements
+    def on_odometry(self, msg, now: float) -> bool:
+        o = msg.pose.pose.orientation
+        t = msg.twist.twist
+        quat = _unit_quaternion(o.x, o.y, o.z, o.w)
+        twist = np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z], dtype=float)
+        if quat is None or not np.all(np.isfinite(twist)):
+            self.rejected += 1
+            return False
+        self._odometry = _Measured(quat, twist, now)
+        return True
+
+    def on_imu(self, msg, now: float) -> bool:
+        cov = np.asarray(msg.orientation_covariance, dtype=float)
+        if cov.size and cov[0] == -1.0:  # REP 145: no orientation estimate in this message
+            self.rejected += 1
+            return False
+        o, w = msg.orientation, msg.angular_velocity
+        quat = _unit_quaternion(o.x, o.y, o.z, o.w)
+        omega = np.array([w.x, w.y, w.z], dtype=float)
+        if quat is None or not np.all(np.isfinite(omega)):
+            self.rejected += 1
+            return False
+        twist = np.concatenate([np.zeros(3), omega])
+        self._imu = _Measured(quat, twist, now)
+        return True
+
+    # ------------------------------------------------------------------ estimate
+    def estimate(self, q: np.ndarray, contacts: tuple[Contact, ...], now: float) -> BaseState:
+        """The base state for the joints in ``q`` (base part ignored) and the active contacts."""
+        if not self.robot.floating_base:
+            return BaseState(source="fixed", detail="fixed base")
+        order = ("odometry", "imu", "contacts", "level") if self.mode == "auto" else (self.mode,)
+        for source in order:
+            if source == "odometry" and self._fresh(self._odometry, now):
+                return BaseState(self._odometry.quaternion, self._odometry.twist, "odometry", "nav_msgs/Odometry")
+            if source == "imu" and self._fresh(self._imu, now):
+                return BaseState(self._imu.quaternion, self._imu.twist, "imu", "sensor_msgs/Imu")
+            if source == "contacts":
+                state = self._from_contacts(q, contacts)
+                if state is not None:
+                    return state
+        if self.mode in ("odometry", "imu"):
+            return BaseState(detail=f"assumed level: no fresh {self.mode} message")
+        return BaseState()
+
+    def _fresh(self, measured: Optional[_Measured], now: float) -> bool:
+        return measured is not None and now - measured.stamp <= self.timeout
+
+    def _from_contacts(self, q: np.ndarray, contacts) -> Optional[BaseState]:
+        if not contacts:
+            return None
+        model, data = self.robot.model, self._data
+        q_level = q.copy()
+        q_level[:7] = (0, 0, 0, 0, 0, 0, 1)
+        pin.framesForwardKinematics(model, data, q_level)
+        surfaces = [c for c in contacts if c.kind == "surface"]
+        if surfaces:
+            normals = [data.oMf[self.robot.frame_id(c.frame)].rotation[:, 2] for c in surfaces]
+            normal = np.mean(normals, axis=0)
+            detail = f"flat {'foot' if len(surfaces) == 1 else 'feet'} {', '.join(c.frame for c in surfaces)} level"
+        else:
+            points = np.array([data.oMf[self.robot.frame_id(c.frame)].translation for c in contacts])
+            if len(points) < 3:
+                return None
+            centroid = points.mean(axis=0)
+            _, s, Vt = np.linalg.svd(points - centroid)
+            if s[1] < 1e-6 * max(s[0], 1e-12):  # collinear: no plane
+                return None
+            normal = Vt[2]
+            if normal @ (-centroid) < 0:  # the base is above its feet
+                normal = -normal
+            detail = f"plane of {len(points)} point contacts horizontal"
+        norm = np.linalg.norm(normal)
+        if not norm > 1e-9:
+            return None
+        R = _rotation_onto_z(normal / norm)
+        return BaseState(tuple(pin.Quaternion(R).coeffs()), None, "contacts", detail)
+
+
+def _unit_quaternion(x, y, z, w) -> Optional[tuple]:
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(n) and n > 1e-6):
+        return None
+    return (x / n, y / n, z / n, w / n)
+
+
+def _rotation_onto_z(n: np.ndarray) -> np.ndarray:
+    """The minimal rotation R with R n = e_z (Rodrigues)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(n, z)
+    s, c = np.linalg.norm(axis), float(n @ z)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+__all__ = ["BaseEstimator", "BaseState"]

@@ -1,0 +1,307 @@
+"""The parameters of the pipeline: one schema for the ROS node and the bag tools.
+
+Parameter names are the node's ROS parameter names. A parameter file is the usual ROS 2 YAML
+(``/**: {ros__parameters: {...}}``); nested keys flatten with dots, so ``contact: {left_sole_link:
+{kind: surface}}`` is the parameter ``contact.left_sole_link.kind``. :func:`load_parameter_file`
+reads such a file; :meth:`PipelineConfig.from_parameters` validates a flat ``{name: value}`` dict
+and names the parameter in every error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..core.weighting import WEIGHTINGS
+from ..exceptions import ComanipError
+
+
+class ParameterError(ComanipError):
+    """A parameter is unknown, of the wrong type or out of range."""
+
+
+CONTACT_SOURCES = ("bool", "wrench", "always")
+STALE_POLICIES = ("hold", "release")
+BASE_SOURCES = ("auto", "odometry", "imu", "contacts", "level")
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    description: str
+    dynamic: bool = False  # changeable at run time
+
+
+#: Every top-level parameter (contacts add ``contact.<frame>.<key>``, see CONTACT_PARAMS).
+PARAMS: tuple[Param, ...] = (
+    Param("robot_description", "", "URDF XML of the robot (takes precedence over urdf_path and the topic)"),
+    Param("urdf_path", "", "URDF file; 'package://example-robot-data/robots/...' is resolved too"),
+    Param("robot_description_topic", "/robot_description",
+          "std_msgs/String topic with the URDF (transient local, as robot_state_publisher); '' disables"),
+    Param("floating_base", True, "the robot has a free-flying base (legged robots)"),
+    Param("passive_joints", [""], "joints without actuator (excluded from the torques)"),
+    Param("effort_limit_joints", [""], "joints whose URDF effort limit is overridden ..."),
+    Param("effort_limit_values", [0.0], "... and the limits (N m or N), same order"),
+    Param("weighting", "torque_limits", f"torque weighting: {', '.join(WEIGHTINGS)}", dynamic=True),
+    Param("weights", [0.0], "diagonal of W for weighting 'diagonal' (one per actuated joint)", dynamic=True),
+    Param("joint_weights", [1.0], "Wq for 'joint_accelerations': one value (scalar) or nv values", dynamic=True),
+    Param("contacts", [""], "contact frames; each has contact.<frame>.{kind,source,topic,...}"),
+    Param("stale_policy", "hold", "a silent contact source: 'hold' its last state or 'release' the contact"),
+    Param("joint_states_topics", ["joint_states"], "sensor_msgs/JointState topics, merged by joint name"),
+    Param("joint_timeout", 0.5, "s: a joint not updated for longer is stale and the cycle is skipped"),
+    Param("base_orientation", "auto",
+          "base orientation source: auto (odometry, imu, contacts, level), odometry, imu, contacts, level"),
+    Param("odometry_topic", "", "nav_msgs/Odometry with the base pose and twist; '' disables"),
+    Param("imu_topic", "", "sensor_msgs/Imu on the base; '' disables"),
+    Param("base_timeout", 0.5, "s: an odometry or IMU message older than this is not used"),
+    Param("max_rate", 0.0, "Hz: evaluate at most this often (0: on every joint_states message)", dynamic=True),
+    Param("frame_id", "", "frame of the outputs (default: the URDF root link, the base)"),
+    Param("marker_rate", 30.0, "Hz of ~/markers", dynamic=True),
+    Param("marker_scale", 0.002, "m of marker per m/s^2 of acceleration", dynamic=True),
+    Param("diagnostics_rate", 1.0, "Hz of /diagnostics", dynamic=True),
+    Param("area_warn", 0.0, "(m/s^2)^2: horizontal area below this is WARN (0 disables)", dynamic=True),
+    Param("area_error", 0.0, "(m/s^2)^2: horizontal area below this is ERROR (0 disables)", dynamic=True),
+)
+
+CONTACT_PARAMS: tuple[Param, ...] = (
+    Param("kind", "point", "point (3 rows) or surface (6 rows, a flat foot)"),
+    Param("source", "always", "bool (std_msgs/Bool), wrench (geometry_msgs/WrenchStamped) or always"),
+    Param("topic", "", "topic of the contact source"),
+    Param("force_on", 30.0, "N: wrench source in contact above this normal force ..."),
+    Param("force_off", 15.0, "N: ... and out of contact below this one (hysteresis)"),
+    Param("normal_axis", "z", "axis of the wrench frame along the contact normal (x, y or z)"),
+    Param("timeout", 0.25, "s: the source is stale after this long without a message"),
+)
+
+_PARAM_BY_NAME = {p.name: p for p in PARAMS}
+DYNAMIC = frozenset(p.name for p in PARAMS if p.dynamic)
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    frame: str
+    kind: str = "point"
+    source: str = "always"
+    topic: str = ""
+    force_on: float = 30.0
+    force_off: float = 15.0
+    normal_axis: str = "z"
+    timeout: float = 0.25
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    robot_description: str = ""
+    urdf_path: str = ""
+    robot_description_topic: str = "/robot_description"
+    floating_base: bool = True
+    passive_joints: tuple[str, ...] = ()
+    effort_limits: Mapping[str, float] = field(default_factory=dict)
+    weighting: str = "torque_limits"
+    weights: tuple[float, ...] = ()
+    joint_weights: tuple[float, ...] = (1.0,)
+    contacts: tuple[ContactConfig, ...] = ()
+    stale_policy: str = "hold"
+    joint_states_topics: tuple[str, ...] = ("joint_states",)
+    joint_timeout: float = 0.5
+    base_orientation: str = "auto"
+    odometry_topic: str = ""
+    imu_topic: str = ""
+    base_timeout: float = 0.5
+    max_rate: float = 0.0
+    frame_id: str = ""
+    marker_rate: float = 30.0
+    marker_scale: float = 0.002
+    diagnostics_rate: float = 1.0
+    area_warn: float = 0.0
+    area_error: float = 0.0
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> "PipelineConfig":
+        """Validate a flat ``{parameter name: value}`` mapping (missing names take defaults)."""
+        flat = flatten(params)
+        contacts = _strings(flat.get("contacts", []), "contacts")
+        known = set(_PARAM_BY_NAME) | {f"contact.{f}.{p.name}" for f in contacts for p in CONTACT_PARAMS}
+        unknown = sorted(k for k in flat if k not in known and k != "use_sim_time")
+        if unknown:
+            raise ParameterError(f"unknown parameter(s): {', '.join(unknown)}")
+        get = lambda name: flat.get(name, _PARAM_BY_NAME[name].default)  # noqa: E731
+        joints = _strings(get("effort_limit_joints"), "effort_limit_joints")
+        values = _floats(get("effort_limit_values"), "effort_limit_values") if joints else ()
+        if len(values) != len(joints):
+            raise ParameterError(f"effort_limit_values has {len(values)} values for {len(joints)} effort_limit_joints")
+        config = cls(
+            robot_description=_string(get("robot_description"), "robot_description"),
+            urdf_path=_string(get("urdf_path"), "urdf_path"),
+            robot_description_topic=_string(get("robot_description_topic"), "robot_description_topic"),
+            floating_base=_bool(get("floating_base"), "floating_base"),
+            passive_joints=_strings(get("passive_joints"), "passive_joints"),
+            effort_limits=dict(zip(joints, values)),
+            contacts=tuple(_contact(frame, flat) for frame in contacts),
+            stale_policy=_choice(get("stale_policy"), "stale_policy", STALE_POLICIES),
+            joint_states_topics=_strings(get("joint_states_topics"), "joint_states_topics"),
+            joint_timeout=_positive(get("joint_timeout"), "joint_timeout"),
+            base_orientation=_choice(get("base_orientation"), "base_orientation", BASE_SOURCES),
+            odometry_topic=_string(get("odometry_topic"), "odometry_topic"),
+            imu_topic=_string(get("imu_topic"), "imu_topic"),
+            base_timeout=_positive(get("base_timeout"), "base_timeout"),
+            frame_id=_string(get("frame_id"), "frame_id"),
+        )
+        if not config.joint_states_topics:
+            raise ParameterError("joint_states_topics: give at least one topic")
+        if len({c.frame for c in config.contacts}) != len(config.contacts):
+            raise ParameterError("contacts: a frame is listed twice")
+        if config.base_orientation == "odometry" and not config.odometry_topic:
+            raise ParameterError("base_orientation is 'odometry' but odometry_topic is empty")
+        if config.base_orientation == "imu" and not config.imu_topic:
+            raise ParameterError("base_orientation is 'imu' but imu_topic is empty")
+        return config.with_dynamic({name: flat[name] for name in DYNAMIC if name in flat})
+
+    def with_dynamic(self, changes: Mapping[str, Any]) -> "PipelineConfig":
+        """A copy with run-time parameters changed, validated; :raises ParameterError: naming it."""
+        values = {}
+        for name, value in changes.items():
+            if name not in DYNAMIC:
+                raise ParameterError(f"parameter '{name}' cannot be changed at run time")
+            if name == "weighting":
+                values[name] = _choice(value, name, WEIGHTINGS)
+            elif name in ("weights", "joint_weights"):
+                floats = _floats(value, name)
+                if any(not math.isfinite(x) for x in floats):
+                    raise ParameterError(f"{name}: values must be finite")
+                values[name] = floats
+            elif name in ("marker_rate", "diagnostics_rate", "marker_scale"):
+                values[name] = _positive(value, name)
+            else:  # max_rate, area_warn, area_error
+                values[name] = _non_negative(value, name)
+        config = replace(self, **values)
+        if config.area_warn and config.area_error and config.area_error > config.area_warn:
+            raise ParameterError(f"area_error ({config.area_error}) must not exceed area_warn ({config.area_warn})")
+        return config
+
+
+def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"contact": {"l": {"kind": "surface"}}}`` -> ``{"contact.l.kind": "surface"}``."""
+    flat: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_parameter_file(path) -> dict[str, Any]:
+    """The flat parameters of a ROS 2 parameter YAML file (the first ``ros__parameters`` block)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ParameterError(f"cannot read parameter file '{path}': {exc.strerror or exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file '{path}' is not valid YAML: {exc}") from exc
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"parameter file '{path}' must be a mapping")
+    block = _find_ros_parameters(data)
+    if block is None:
+        raise ParameterError(f"parameter file '{path}' has no 'ros__parameters' block")
+    return flatten(block)
+
+
+def _find_ros_parameters(data: Mapping):
+    if "ros__parameters" in data:
+        return data["ros__parameters"]
+    for value in data.values():
+        if isinstance(value, Mapping):
+            found = _find_ros_parameters(value)
+            if found is not None:
+                return found
+    return None
+
+
+# ---------------------------------------------------------------------------- validators
+def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
+    def get(key):
+        default = next(p.default for p in CONTACT_PARAMS if p.name == key)
+        return flat.get(f"contact.{frame}.{key}", default)
+
+    name = f"contact.{frame}"
+    from ..core.contacts import CONTACT_KINDS
+
+    c = ContactConfig(
+        frame=frame,
+        kind=_choice(get("kind"), f"{name}.kind", CONTACT_KINDS),
+        source=_choice(get("source"), f"{name}.source", CONTACT_SOURCES),
+        topic=_string(get("topic"), f"{name}.topic"),
+        force_on=_non_negative(get("force_on"), f"{name}.force_on"),
+        force_off=_non_negative(get("force_off"), f"{name}.force_off"),
+        normal_axis=_choice(get("normal_axis"), f"{name}.normal_axis", AXES),
+        timeout=_positive(get("timeout"), f"{name}.timeout"),
+    )
+    if c.source != "always" and not c.topic:
+        raise ParameterError(f"{name}.topic: a '{c.source}' contact source needs a topic")
+    if c.force_off >= c.force_on:
+        raise ParameterError(f"{name}: force_off ({c.force_off}) must be below force_on ({c.force_on})")
+    return c
+
+
+def _string(value, name: str) -> str:
+    if not isinstance(value, str):
+        raise ParameterError(f"{name}: expected a string, got {value!r}")
+    return value
+
+
+def _strings(value, name: str) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ParameterError(f"{name}: expected a list of strings, got {value!r}")
+    if not all(isinstance(v, str) for v in value):
+        raise ParameterError(f"{name}: expected a list of strings, got {value!r}")
+    return tuple(v for v in value if v)  # [""] is how ROS parameter files spell an empty list
+
+
+def _floats(value, name: str) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (float(value),)
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                       for v in value):
+        raise ParameterError(f"{name}: expected a list of numbers, got {value!r}")
+    return tuple(float(v) for v in value)
+
+
+def _number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _positive(value, name: str) -> float:
+    x = _number(value, name)
+    if x <= 0:
+        raise ParameterError(f"{name}: must be positive, got {value!r}")
+    return x
+
+
+def _non_negative(value, name: str) -> float:
+    x = _number(value, name)
+    if x < 0:
+        raise ParameterError(f"{name}: must not be negative, got {value!r}")
+    return x
+
+
+def _bool(value, name: str) -> bool:
+    if not isinstance(value, bool):
+        raise ParameterError(f"{name}: expected true or false, got {value!r}")
+    return value
+
+
+def _choice(value, name: str, choices) -> str:
+    if value not in choices:
+        raise ParameterError(f"{name}: must be one of {', '.join(choices)}; got {value!r}")
+    return value

@@ -1,0 +1,105 @@
+"""Which contacts are active: one source per configured contact frame.
+
+Sources: ``always`` (declared permanently in contact), ``bool`` (``std_msgs/Bool``) and
+``wrench`` (``geometry_msgs/WrenchStamped`` of a force sensor: in contact once the normal force,
+the absolute value of the force along ``normal_axis`` of the sensor frame, rises above
+``force_on``, out of contact once it falls below ``force_off``: hysteresis).
+
+A source silent for longer than its ``timeout`` is *stale*. The ``stale_policy`` says what then:
+``hold`` keeps its last state (the default: a dropped sensor does not make the robot fall in the
+metric), ``release`` takes the contact away. A source never heard from is *absent*: not in contact.
+Staleness is reported in the diagnostics either way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+from ..core.contacts import Contact
+from ..exceptions import ComanipError
+from .config import ContactConfig
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+class ContactMessageError(ComanipError):
+    """A contact message cannot be used (NaN force ...)."""
+
+
+@dataclass
+class ContactSource:
+    config: ContactConfig
+    in_contact: bool
+    last_update: float = -math.inf
+    normal_force: float = math.nan
+    switches: int = 0
+
+    @property
+    def contact(self) -> Contact:
+        return Contact(self.config.frame, self.config.kind)
+
+    def state(self, now: float) -> str:
+        """``always``, ``absent``, ``stale`` or ``fresh``."""
+        if self.config.source == "always":
+            return "always"
+        if self.last_update == -math.inf:
+            return "absent"
+        return "stale" if now - self.last_update > self.config.timeout else "fresh"
+
+
+class ContactMonitor:
+    """Contact state of every configured frame, and the active set at a given time."""
+
+    def __init__(self, configs: Iterable[ContactConfig], stale_policy: str = "hold"):
+        self.sources = {c.frame: ContactSource(c, in_contact=c.source == "always") for c in configs}
+        self.stale_policy = stale_policy
+        self._contacts = {frame: s.contact for frame, s in self.sources.items()}
+        self._active_cache: dict[tuple, tuple[Contact, ...]] = {}
+
+    def on_bool(self, frame: str, msg, now: float) -> None:
+        source = self.sources[frame]
+        state = bool(msg.data)
+        if state != source.in_contact:
+            source.switches += 1
+        source.in_contact = state
+        source.last_update = now
+
+    def on_wrench(self, frame: str, msg, now: float) -> None:
+        """Hysteresis on the normal force. :raises ContactMessageError: non-finite force."""
+        source = self.sources[frame]
+        f = msg.wrench.force
+        component = (f.x, f.y, f.z)[_AXIS[source.config.normal_axis]]
+        if not math.isfinite(component):
+            raise ContactMessageError(f"contact '{frame}': non-finite force in WrenchStamped")
+        force = abs(component)
+        state = source.in_contact
+        if not state and force > source.config.force_on:
+            state = True
+        elif state and force < source.config.force_off:
+            state = False
+        if state != source.in_contact:
+            source.switches += 1
+        source.in_contact = state
+        source.normal_force = force
+        source.last_update = now
+
+    def active(self, now: float) -> tuple[Contact, ...]:
+        """The contacts in force at ``now`` (configuration order), after the stale policy."""
+        key = tuple(self._in_force(s, now) for s in self.sources.values())
+        active = self._active_cache.get(key)
+        if active is None:
+            active = tuple(self._contacts[f] for f, on in zip(self.sources, key) if on)
+            self._active_cache[key] = active
+        return active
+
+    def _in_force(self, source: ContactSource, now: float) -> bool:
+        if not source.in_contact:
+            return False
+        if self.stale_policy == "release" and source.state(now) == "stale":
+            return False
+        return True
+
+    def stale(self, now: float) -> list[str]:
+        return [f for f, s in self.sources.items() if s.state(now) in ("stale", "absent")]

@@ -1,0 +1,134 @@
+"""Joint positions and velocities from ``sensor_msgs/JointState`` streams, merged by joint name.
+
+Real robots publish several JointState streams (legs, arms, hands); each message updates the joints
+it names. A message is rejected whole (and counted) when its arrays do not match its names, when a
+name repeats, or when a value is NaN or infinite. Names the model does not know are ignored, with
+one warning per set of names. A cycle needs a position for every movable joint, no older than
+``timeout``; velocities are optional (zero when a message has none).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.model import RobotModel
+from ..exceptions import ComanipError, ModelError
+
+LOG = logging.getLogger(__name__)
+
+
+class JointStateError(ComanipError):
+    """A JointState message or the merged joint state cannot be used; ``reason`` is a short key."""
+
+    def __init__(self, reason: str, message: str):
+        self.reason = reason
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class _NameMap:
+    joints: np.ndarray  # index of each known name in the model's joint list
+    fields: np.ndarray  # position of those names in the message arrays
+    unknown: tuple[str, ...]
+
+
+class JointStateMerger:
+    """Keeps the latest position and velocity of every single-DoF joint of ``robot``."""
+
+    def __init__(self, robot: RobotModel, timeout: float):
+        multi = [j.name for j in robot.joints if not j.single_dof]
+        if multi:
+            raise ModelError(f"joints with several DoF cannot come from sensor_msgs/JointState: {', '.join(multi)}")
+        self.robot = robot
+        self.timeout = float(timeout)
+        self.names = robot.joint_names
+        self._index = {name: i for i, name in enumerate(self.names)}
+        joints = robot.joints
+        self._positions = np.zeros(len(joints))
+        self._velocities = np.zeros(len(joints))
+        self._updated = np.full(len(joints), -math.inf)
+        cont = np.array([j.continuous for j in joints], dtype=bool)
+        self._plain = np.flatnonzero(~cont)
+        self._plain_q = np.array([j.idx_q for j in joints], dtype=int)[~cont]
+        self._cont = np.flatnonzero(cont)
+        self._cont_q = np.array([j.idx_q for j in joints], dtype=int)[cont]
+        self._v_index = np.array([j.idx_v for j in joints], dtype=int)
+        self._maps: dict[tuple, _NameMap] = {}
+        self.warned_unknown: set[str] = set()
+
+    def _name_map(self, names: tuple) -> _NameMap:
+        mapping = self._maps.get(names)
+        if mapping is None:
+            if len(set(names)) != len(names):
+                seen, dup = set(), []
+                for n in names:
+                    (dup.append(n) if n in seen else seen.add(n))
+                raise JointStateError("duplicate", f"joint names listed twice: {', '.join(sorted(set(dup)))}")
+            known = [(self._index[n], i) for i, n in enumerate(names) if n in self._index]
+            unknown = tuple(n for n in names if n not in self._index)
+            mapping = _NameMap(np.array([k for k, _ in known], dtype=int), np.array([i for _, i in known], dtype=int),
+                               unknown)
+            if unknown and not set(unknown) <= self.warned_unknown:
+                self.warned_unknown.update(unknown)
+                LOG.warning("ignoring joints the model does not have: %s", ", ".join(unknown))
+            if len(self._maps) > 64:  # streams have fixed name lists; do not grow without bound
+                self._maps.clear()
+            self._maps[names] = mapping
+        return mapping
+
+    def update(self, msg, now: float) -> None:
+        """Take one JointState. :raises JointStateError: the message is rejected (nothing changes)."""
+        names = tuple(msg.name)
+        position = np.asarray(msg.position, dtype=float)
+        velocity = np.asarray(msg.velocity, dtype=float)
+        n = len(names)
+        if position.shape != (n,):
+            raise JointStateError("length", f"JointState has {position.size} positions for {n} names")
+        if velocity.size not in (0, n):
+            raise JointStateError("length", f"JointState has {velocity.size} velocities for {n} names")
+        mapping = self._name_map(names)
+        if not math.isfinite(position @ position):
+            bad = [names[i] for i in np.flatnonzero(~np.isfinite(position))]
+            if bad:
+                raise JointStateError("nan", f"JointState has non-finite positions for {', '.join(bad)}")
+        if velocity.size and not math.isfinite(velocity @ velocity):
+            bad = [names[i] for i in np.flatnonzero(~np.isfinite(velocity))]
+            if bad:
+                raise JointStateError("nan", f"JointState has non-finite velocities for {', '.join(bad)}")
+        joints, fields = mapping.joints, mapping.fields
+        self._positions[joints] = position[fields]
+        self._velocities[joints] = velocity[fields] if velocity.size else 0.0
+        self._updated[joints] = now
+
+    def fill(self, q: np.ndarray, v: np.ndarray, now: float) -> None:
+        """Write the joints' part of ``q`` and ``v`` (the base part is left as it is).
+
+        :raises JointStateError: some joint was never received (``missing``) or is older than the
+            timeout (``stale``), naming the joints.
+        """
+        oldest = self._updated.min()
+        if now - oldest > self.timeout:
+            missing = [self.names[i] for i in np.flatnonzero(self._updated == -math.inf)]
+            if missing:
+                raise JointStateError("missing", f"no position received yet for {_few(missing)}")
+            stale = [self.names[i] for i in np.flatnonzero(now - self._updated > self.timeout)]
+            raise JointStateError("stale", f"positions older than {self.timeout:g} s for {_few(stale)}")
+        p = self._positions
+        q[self._plain_q] = p[self._plain]
+        if self._cont.size:
+            angles = p[self._cont]
+            q[self._cont_q] = np.cos(angles)
+            q[self._cont_q + 1] = np.sin(angles)
+        v[self._v_index] = self._velocities
+
+    def age(self, now: float) -> float:
+        """Age (s) of the oldest joint position; inf before every joint was received."""
+        return float(now - self._updated.min())
+
+
+def _few(names, limit: int = 6) -> str:
+    return ", ".join(names[:limit]) + (f" and {len(names) - limit} more" if len(names) > limit else "")

@@ -1,0 +1,388 @@
+"""The ROS-free pipeline: message objects in, message objects out.
+
+:class:`BalancePipeline` owns the robot model, the joint-state merger, the contact monitor and the
+base estimator, evaluates the ellipsoid on every joint_states message (or at most at ``max_rate``)
+and builds the output messages. The rclpy node and the bag tools only feed it messages with a time
+(``now``, seconds: the node's clock, or the bag's log time) and publish or write what it returns.
+Nothing it is fed can make it raise, except :meth:`set_robot_description` and
+:meth:`set_parameters`, whose errors the caller reports while the pipeline keeps its old state.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from ..conversion.messages import MessageTypes, copy_stamp, seconds_to_stamp
+from ..conversion.outputs import (
+    delete_markers,
+    diagnostic_array,
+    diagnostic_status,
+    ellipsoid_markers,
+    ellipsoid_messages,
+)
+from ..core import Contact, ManipulabilityAnalyzer, RobotModel, Weighting
+from ..core.ellipsoid import Ellipsoid
+from ..exceptions import ComanipError, ContactError, ModelError
+from .base import BaseEstimator, BaseState
+from .config import ParameterError, PipelineConfig
+from .contacts import ContactMessageError, ContactMonitor
+from .joints import JointStateError, JointStateMerger
+
+LOG = logging.getLogger("comanip_ros")
+
+
+@dataclass
+class CycleResult:
+    """One evaluation: the core result and the four per-cycle messages."""
+
+    stamp: object
+    now: float
+    ellipsoid: Ellipsoid
+    base: BaseState
+    contacts: tuple
+    radii: object
+    axes: object
+    center: object
+    horizontal_area: object
+    rotation: np.ndarray  # world from output frame
+    com: np.ndarray  # CoM in the output frame
+
+    @property
+    def area(self) -> float:
+        return float(self.ellipsoid.horizontal_area)
+
+
+class _Window:
+    """Counters since the last diagnostics, and totals."""
+
+    def __init__(self):
+        self.start = None
+        self.joint_states = 0
+        self.evaluations = 0
+        self.rate_skipped = 0
+        self.rejected: Counter = Counter()
+        self.eval_time_sum = 0.0
+        self.eval_time_max = 0.0
+
+    def reset(self, now: float) -> None:
+        self.__init__()
+        self.start = now
+
+
+def resolve_urdf_path(path: str) -> Path:
+    """A URDF path; ``package://example-robot-data/...`` and other ``package://`` URIs resolved."""
+    if path.startswith("package://"):
+        package, _, rest = path[len("package://"):].partition("/")
+        if package == "example-robot-data":
+            from ..core.robots import example_robot_data_dir
+
+            return example_robot_data_dir().parent / rest
+        try:
+            from ament_index_python.packages import get_package_share_directory
+        except ImportError:
+            raise ModelError(f"cannot resolve '{path}': ament_index_python is not available") from None
+        try:
+            return Path(get_package_share_directory(package)) / rest
+        except Exception as exc:  # PackageNotFoundError
+            raise ModelError(f"cannot resolve '{path}': {exc}") from exc
+    return Path(path).expanduser()
+
+
+def make_weighting(config: PipelineConfig, robot: RobotModel) -> Weighting:
+    """The core :class:`Weighting` for the configured name and parameters."""
+    if config.weighting == "diagonal":
+        w = np.asarray(config.weights, dtype=float)
+        if w.size == 1:
+            w = np.full(robot.num_actuated, w[0])
+        return Weighting("diagonal", weights=w)
+    if config.weighting == "joint_accelerations":
+        wq = np.asarray(config.joint_weights, dtype=float)
+        if wq.size == 1:
+            return Weighting("joint_accelerations", joint_weights=float(wq[0]))
+        if wq.size == robot.nv:
+            return Weighting("joint_accelerations", joint_weights=wq)
+        raise ParameterError(f"joint_weights: give 1 value or nv = {robot.nv} values, not {wq.size}")
+    return Weighting(config.weighting)
+
+
+class BalancePipeline:
+    """Joint states, contacts and base state in; ellipsoid messages, markers and diagnostics out."""
+
+    def __init__(self, config: PipelineConfig, types: MessageTypes, robot: Optional[RobotModel] = None,
+                 logger: logging.Logger = LOG):
+        self.config = config
+        self.types = types
+        self.log = logger
+        self.robot: Optional[RobotModel] = None
+        self.model_source = ""
+        self.model_error = "no robot description yet"
+        self.monitor = ContactMonitor(config.contacts, config.stale_policy)
+        self.window = _Window()
+        self.totals: Counter = Counter()
+        self.last: Optional[CycleResult] = None
+        self.last_error = ""
+        self._last_eval_now = -math.inf
+        self._markers_shown = False
+        if robot is not None:
+            self._build(robot, "given model")
+        elif config.robot_description:
+            self.set_robot_description(config.robot_description, "parameter robot_description")
+        elif config.urdf_path:
+            path = resolve_urdf_path(config.urdf_path)
+            self.set_robot_description(path, f"urdf_path {path}")
+
+    # ------------------------------------------------------------------ model
+    def set_robot_description(self, urdf, source: str) -> None:
+        """(Re)build the model from a URDF (XML string or path). On error, raise and keep the old one."""
+        try:
+            robot = RobotModel.from_urdf(urdf, floating_base=self.config.floating_base,
+                                         passive_joints=self.config.passive_joints,
+                                         effort_limits=self.config.effort_limits)
+            self._build(robot, source)
+        except ComanipError as exc:
+            self.model_error = f"{source}: {exc}"
+            raise
+
+    def _build(self, robot: RobotModel, source: str) -> None:
+        for c in self.config.contacts:
+            if not robot.has_frame(c.frame):
+                raise ContactError(f"contact frame '{c.frame}' is not in the model")
+        analyzer = ManipulabilityAnalyzer(robot, (), make_weighting(self.config, robot))
+        merger = JointStateMerger(robot, self.config.joint_timeout)
+        base = BaseEstimator(robot, self.config.base_orientation, self.config.base_timeout,
+                             bool(self.config.odometry_topic), bool(self.config.imu_topic))
+        # Everything built: switch over at once.
+        self.robot, self.analyzer, self.merger, self.base = robot, analyzer, merger, base
+        self.frame_id = self.config.frame_id or robot.root_link
+        self._q = robot.neutral()
+        self._v = np.zeros(robot.nv)
+        self.model_source, self.model_error = source, ""
+        self.last = None
+        self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, source, robot.nq,
+                      robot.nv, robot.num_actuated)
+
+    # ------------------------------------------------------------------ inputs
+    def _reject(self, reason: str, message: str) -> None:
+        self.window.rejected[reason] += 1
+        self.totals[f"rejected_{reason}"] += 1
+        self.last_error = message
+
+    def on_joint_state(self, msg, now: float) -> Optional[CycleResult]:
+        """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a reason)."""
+        self.window.joint_states += 1
+        self.totals["joint_states"] += 1
+        if self.robot is None:
+            self._reject("no_model", self.model_error)
+            return None
+        try:
+            self.merger.update(msg, now)
+        except JointStateError as exc:
+            self._reject(exc.reason, str(exc))
+            return None
+        if self.config.max_rate and now - self._last_eval_now < 1.0 / self.config.max_rate:
+            self.window.rate_skipped += 1
+            self.totals["rate_skipped"] += 1
+            return None
+        return self.evaluate(msg.header.stamp, now)
+
+    def on_contact(self, frame: str, msg, now: float) -> None:
+        """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
+        source = self.monitor.sources.get(frame)
+        if source is None:
+            self._reject("contact", f"message for unconfigured contact '{frame}'")
+            return
+        try:
+            if source.config.source == "wrench":
+                self.monitor.on_wrench(frame, msg, now)
+            elif source.config.source == "bool":
+                self.monitor.on_bool(frame, msg, now)
+        except ContactMessageError as exc:
+            self._reject("contact", str(exc))
+
+    def on_odometry(self, msg, now: float) -> None:
+        if self.robot is not None and not self.base.on_odometry(msg, now):
+            self._reject("base", "Odometry with a zero or non-finite orientation or twist")
+
+    def on_imu(self, msg, now: float) -> None:
+        if self.robot is not None and not self.base.on_imu(msg, now):
+            self._reject("base", "Imu without a usable orientation")
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, stamp, now: float) -> Optional[CycleResult]:
+        """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
+        if self.robot is None:
+            self._reject("no_model", self.model_error)
+            return None
+        q, v = self._q, self._v
+        try:
+            self.merger.fill(q, v, now)
+        except JointStateError as exc:
+            self._reject(exc.reason, str(exc))
+            return None
+        contacts = self.monitor.active(now)
+        base = self.base.estimate(q, contacts, now)
+        if self.robot.floating_base:
+            q[:3] = 0.0  # the base position changes nothing in the ellipsoid
+            q[3:7] = base.quaternion
+            v[:6] = 0.0 if base.twist is None else base.twist
+        start = time.perf_counter()
+        try:
+            e = self.analyzer.compute(q, v, contacts=contacts)
+        except ComanipError as exc:
+            self._reject("evaluation", str(exc))
+            return None
+        elapsed = time.perf_counter() - start
+        w = self.window
+        w.evaluations += 1
+        w.eval_time_sum += elapsed
+        w.eval_time_max = max(w.eval_time_max, elapsed)
+        self.totals["evaluations"] += 1
+        self._last_eval_now = now
+        R = e.base_rotation
+        com = R.T @ e.com  # base at the origin: the CoM in the base frame
+        types = self.types
+        stamp = stamp if isinstance(stamp, types.Time) else copy_stamp(types, stamp)
+        radii, axes, center, area = ellipsoid_messages(types, e, R, com, stamp, self.frame_id)
+        self.last = CycleResult(stamp, now, e, base, contacts, radii, axes, center, area, R, com)
+        return self.last
+
+    # ------------------------------------------------------------------ markers and diagnostics
+    def markers(self, now: float):
+        """MarkerArray of the last evaluation; DELETEs when it is missing or too old (once)."""
+        last = self.last
+        fresh = last is not None and now - last.now <= self.config.joint_timeout
+        if fresh:
+            self._markers_shown = True
+            lifetime = max(3.0 / self.config.marker_rate, 0.5)
+            return ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, last.stamp, self.frame_id,
+                                     self.config.marker_scale, lifetime)
+        if self._markers_shown:
+            self._markers_shown = False
+            return delete_markers(self.types, seconds_to_stamp(self.types, now), getattr(self, "frame_id", ""))
+        return None
+
+    def diagnostics(self, now: float):
+        """The DiagnosticArray for the window since the last call (which it then resets)."""
+        types, cfg, w = self.types, self.config, self.window
+        span = max(now - w.start, 1e-9) if w.start is not None else None
+        hw = self.robot.name if self.robot is not None else ""
+        statuses = []
+        # model
+        if self.robot is None:
+            statuses.append(diagnostic_status(types, "ERROR", "comanip: model", self.model_error, hw, {}))
+        else:
+            r = self.robot
+            statuses.append(diagnostic_status(
+                types, "ERROR" if self.model_error else "OK", "comanip: model",
+                self.model_error or f"{r.name} from {self.model_source}", hw,
+                {"nq": r.nq, "nv": r.nv, "actuated joints": r.num_actuated, "frame_id": self.frame_id,
+                 "weighting": cfg.weighting}))
+        # joint states
+        rejected = sum(w.rejected.values())
+        values = {"messages in window": w.joint_states, "rejected in window": rejected,
+                  "rejected total": sum(v for k, v in self.totals.items() if k.startswith("rejected_"))}
+        values.update({f"rejected ({k})": n for k, n in sorted(w.rejected.items())})
+        if span:
+            values["rate (Hz)"] = w.joint_states / span
+        if self.robot is not None:
+            age = self.merger.age(now)
+            values["oldest joint age (s)"] = age
+            if self.merger.warned_unknown:
+                values["ignored joint names"] = ", ".join(sorted(self.merger.warned_unknown))
+            if age == math.inf:
+                level, msg = "ERROR", "no position yet for every joint"
+            elif age > cfg.joint_timeout:
+                level, msg = "WARN", f"joint positions stale ({age:.2f} s)"
+            elif rejected:
+                level, msg = "WARN", f"{rejected} message(s) rejected: {self.last_error}"
+            else:
+                level, msg = "OK", "receiving"
+        else:
+            level, msg = "ERROR", "no robot model"
+        statuses.append(diagnostic_status(types, level, "comanip: joint_states", msg, hw, values))
+        # contacts
+        active = self.monitor.active(now)
+        values = {}
+        for frame, s in self.monitor.sources.items():
+            state = s.state(now)
+            force = "" if math.isnan(s.normal_force) else f", normal force {s.normal_force:.1f} N"
+            values[frame] = f"{s.config.kind}, {s.config.source}: {state}, " \
+                            f"{'in contact' if frame in {c.frame for c in active} else 'no contact'}{force}"
+        stale = self.monitor.stale(now)
+        statuses.append(diagnostic_status(
+            types, "WARN" if stale else "OK", "comanip: contacts",
+            (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "")
+            + f"in contact: {', '.join(c.frame for c in active) or 'none'}", hw, values))
+        # base orientation
+        base = self.last.base if self.last is not None else None
+        if base is None:
+            statuses.append(diagnostic_status(types, "STALE", "comanip: base orientation", "no evaluation yet", hw, {}))
+        else:
+            level = "WARN" if base.source == "level" and cfg.base_orientation != "level" else "OK"
+            statuses.append(diagnostic_status(types, level, "comanip: base orientation",
+                                              f"{base.source}: {base.detail}", hw,
+                                              {"source": base.source, "quaternion xyzw": _q(base.quaternion)}))
+        # evaluation
+        values = {"evaluations in window": w.evaluations, "skipped by max_rate": w.rate_skipped,
+                  "evaluations total": self.totals["evaluations"]}
+        if w.evaluations:
+            values["mean time (us)"] = 1e6 * w.eval_time_sum / w.evaluations
+            values["max time (us)"] = 1e6 * w.eval_time_max
+        if span:
+            values["rate (Hz)"] = w.evaluations / span
+        if w.rejected.get("evaluation"):
+            level, msg = "ERROR", self.last_error
+        elif w.evaluations == 0:
+            level, msg = "WARN", "no evaluation in the last period"
+        else:
+            level, msg = "OK", f"{w.evaluations} evaluations"
+        statuses.append(diagnostic_status(types, level, "comanip: evaluation", msg, hw, values))
+        # balance
+        statuses.append(self._balance_status(now, hw))
+        w.reset(now)
+        return diagnostic_array(types, seconds_to_stamp(types, now), statuses)
+
+    def _balance_status(self, now: float, hw: str):
+        cfg, last = self.config, self.last
+        if last is None or now - last.now > cfg.joint_timeout:
+            return diagnostic_status(self.types, "STALE", "comanip: balance", "no recent evaluation", hw, {})
+        area = last.area
+        level = balance_level(area, cfg.area_warn, cfg.area_error)
+        e = last.ellipsoid
+        return diagnostic_status(
+            self.types, level, "comanip: balance", f"horizontal area {area:.1f} (m/s^2)^2", hw,
+            {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
+             "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)})
+
+    # ------------------------------------------------------------------ parameters
+    def set_parameters(self, changes: dict) -> None:
+        """Apply run-time parameter changes. :raises ParameterError/ComanipError: with the reason;
+        nothing changes then."""
+        config = self.config.with_dynamic(changes)
+        if self.robot is not None and {"weighting", "weights", "joint_weights"} & set(changes):
+            self.analyzer.weighting = make_weighting(config, self.robot)
+        self.config = config
+
+
+def balance_level(area: float, warn: float, error: float) -> str:
+    """OK, WARN or ERROR for a horizontal area against the thresholds (0 disables one)."""
+    if error and area < error:
+        return "ERROR"
+    if warn and area < warn:
+        return "WARN"
+    return "OK"
+
+
+def _q(quat) -> str:
+    return " ".join(f"{c:.4f}" for c in quat)
+
+
+__all__ = ["BalancePipeline", "CycleResult", "Contact", "balance_level", "make_weighting", "resolve_urdf_path"]
