@@ -37,6 +37,7 @@ setup(
     entry_points={
         "console_scripts": [
             "comanip = comanip_ros.cli.main:main",
+            "comanip_node = comanip_ros.ros:main",
         ],
     },
 )

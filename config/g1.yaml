@@ -1,0 +1,15 @@
+# Unitree G1 29-DoF (example-robot-data g1_29dof_rev_1_0): two flat feet.
+/**:
+  ros__parameters:
+    urdf_path: package://example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf
+    floating_base: true
+    weighting: torque_limits
+    contacts: [left_ankle_roll_link, right_ankle_roll_link]
+    contact:
+      left_ankle_roll_link: {kind: surface, source: wrench, topic: /left_foot_wrench, force_on: 40.0, force_off: 20.0}
+      right_ankle_roll_link: {kind: surface, source: wrench, topic: /right_foot_wrench, force_on: 40.0, force_off: 20.0}
+    base_orientation: auto
+    imu_topic: /imu
+    marker_scale: 0.002
+    area_warn: 5000.0
+    area_error: 1000.0
