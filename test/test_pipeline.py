@@ -1,0 +1,410 @@
+"""The ROS-free pipeline on real ROS 2 Jazzy message classes (rosbags typestore)."""
+
+import logging
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from comanip_ros import ManipulabilityAnalyzer, RobotModel
+from comanip_ros.conversion.outputs import MARKER_NAMESPACES
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.pipeline import BalancePipeline, ParameterError, PipelineConfig, load_parameter_file
+from comanip_ros.pipeline.pipeline import balance_level
+from messages import T, boolean, imu, joint_state, joint_state_of, odometry, roundtrip, serialize, wrench
+
+TALOS_URDF = "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
+FEET = ("left_sole_link", "right_sole_link")
+
+
+def talos_config(**extra):
+    contacts = extra.pop("contacts", list(FEET))
+    params = {"urdf_path": TALOS_URDF, "contacts": contacts,
+              "contact": {f: {"kind": "surface", "source": "always"} for f in contacts if f}}
+    params.update(extra)
+    return PipelineConfig.from_parameters(params)
+
+
+@pytest.fixture(scope="module")
+def talos_pipeline_parts():
+    robot = PRESETS["talos"].load()
+    q = PRESETS["talos"].standing_configuration(robot)
+    return robot, q
+
+
+def _base_q(q, quat):
+    q = q.copy()
+    q[:3] = 0.0
+    q[3:7] = quat
+    return q
+
+
+def test_outputs_equal_direct_core_evaluation_with_odometry(talos_pipeline_parts, rng):
+    robot, q0 = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(odometry_topic="/odom"), T)
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.1, -0.05, 0.7)).coeffs()
+    q = _base_q(q0, quat)
+    pipeline.on_odometry(odometry(quat, t=0.0), now=0.0)
+    result = pipeline.on_joint_state(joint_state_of(robot, q, t=12.25), now=0.01)
+    assert result is not None and result.base.source == "odometry"
+    direct = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(q)
+    np.testing.assert_allclose([result.radii.vector.x, result.radii.vector.y, result.radii.vector.z], direct.radii,
+                               rtol=1e-12)
+    assert result.horizontal_area.data == pytest.approx(direct.horizontal_area, rel=1e-12)
+    R = direct.base_rotation
+    c = result.center.vector
+    np.testing.assert_allclose([c.x, c.y, c.z], R.T @ direct.center, rtol=1e-10, atol=1e-12)
+    o = result.axes.pose.orientation
+    axes_base = pin.Quaternion(o.w, o.x, o.y, o.z).matrix()
+    assert math.isclose(o.x**2 + o.y**2 + o.z**2 + o.w**2, 1.0, rel_tol=1e-12)
+    for i in range(3):  # the pose's x, y, z axes are the principal axes, largest first
+        assert abs(axes_base[:, i] @ (R.T @ direct.axes[:, i])) == pytest.approx(1.0, abs=1e-9)
+    p = result.axes.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], R.T @ (direct.com - q[:3]), atol=1e-12)
+    # stamps and frames: the joint_states stamp, the base frame (URDF root link)
+    for msg in (result.radii, result.axes, result.center):
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 250000000)
+        assert msg.header.frame_id == "base_link"
+    # Every field given with its Jazzy type: they serialise and read back unchanged.
+    back = roundtrip(result.radii)
+    assert (back.vector.x, back.header.frame_id, back.header.stamp.nanosec) == \
+        (result.radii.vector.x, "base_link", 250000000)
+    assert roundtrip(result.axes).pose.orientation.w == result.axes.pose.orientation.w
+    assert roundtrip(result.center).vector.z == result.center.vector.z
+    assert roundtrip(result.horizontal_area).data == result.horizontal_area.data
+
+
+def test_multiple_joint_state_streams_are_merged(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    legs = [j.name for j in robot.joints if j.name.startswith("leg")]
+    rest = [j.name for j in robot.joints if not j.name.startswith("leg")]
+    assert pipeline.on_joint_state(joint_state_of(robot, q, only=legs), now=0.0) is None
+    assert pipeline.window.rejected["missing"] == 1
+    merged = pipeline.on_joint_state(joint_state_of(robot, q, only=rest), now=0.001)
+    single = BalancePipeline(talos_config(), T).on_joint_state(joint_state_of(robot, q), now=0.0)
+    assert merged is not None
+    assert merged.horizontal_area.data == pytest.approx(single.horizontal_area.data, rel=1e-12)
+
+
+@pytest.mark.parametrize("bad, reason", [
+    ("nan", "nan"), ("inf_velocity", "nan"), ("short_position", "length"), ("long_velocity", "length"),
+    ("duplicate", "duplicate"),
+])
+def test_bad_joint_states_are_rejected_and_counted(bad, reason, talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    good = joint_state_of(robot, q, v=np.zeros(robot.nv))
+    assert pipeline.on_joint_state(good, now=0.0) is not None
+    names, pos, vel = list(good.name), good.position.copy(), good.velocity.copy()
+    if bad == "nan":
+        pos[3] = np.nan
+    elif bad == "inf_velocity":
+        vel[5] = np.inf
+    elif bad == "short_position":
+        pos = pos[:-1]
+    elif bad == "long_velocity":
+        vel = np.append(vel, 0.0)
+    elif bad == "duplicate":
+        names[1] = names[0]
+    assert pipeline.on_joint_state(joint_state(names, pos, vel), now=0.01) is None
+    assert pipeline.window.rejected[reason] == 1
+    assert names[0] in pipeline.last_error or "JointState" in pipeline.last_error
+    # The node keeps serving: the previous state was untouched and the next good message evaluates.
+    assert pipeline.on_joint_state(good, now=0.02) is not None
+    status = {s.name: s for s in pipeline.diagnostics(0.03).status}
+    assert status["comanip: joint_states"].level == T.DiagnosticStatus.WARN
+    assert status["comanip: joint_states"].message.startswith("1 message(s) rejected")
+
+
+def test_unknown_joints_ignored_with_one_warning(talos_pipeline_parts, caplog):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    msg = joint_state_of(robot, q)
+    msg = joint_state(list(msg.name) + ["hand_finger_7"], np.append(msg.position, 0.3))
+    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
+        assert pipeline.on_joint_state(msg, now=0.0) is not None
+        assert pipeline.on_joint_state(msg, now=0.01) is not None
+    warnings = [r for r in caplog.records if "hand_finger_7" in r.getMessage()]
+    assert len(warnings) == 1
+
+
+def test_stale_joints_skip_the_cycle(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(joint_timeout=0.1), T)
+    legs = [j.name for j in robot.joints if j.name.startswith("leg")]
+    pipeline.on_joint_state(joint_state_of(robot, q), now=0.0)
+    assert pipeline.on_joint_state(joint_state_of(robot, q, only=legs), now=0.5) is None
+    assert pipeline.window.rejected["stale"] == 1 and "arm_left_1_joint" in pipeline.last_error
+
+
+def test_continuous_joints_map_angles_to_cos_sin():
+    from test_model import MIXED
+
+    urdf = MIXED.format(wheel_limit='<limit effort="3" velocity="1"/>', slide_effort="50")
+    config = PipelineConfig.from_parameters({"robot_description": urdf, "floating_base": False})
+    pipeline = BalancePipeline(config, T)
+    result = pipeline.on_joint_state(joint_state(["arm_joint", "wheel_joint", "slide_joint"], [0.2, 2.5, 0.1]), 0.0)
+    robot = pipeline.robot
+    q = robot.neutral()
+    q[robot.joint("wheel_joint").q_slice] = (math.cos(2.5), math.sin(2.5))
+    q[robot.joint("slide_joint").idx_q] = 0.1
+    q[robot.joint("arm_joint").idx_q] = 0.2
+    direct = ManipulabilityAnalyzer(robot, (), "torque_limits").compute(q)
+    assert result.horizontal_area.data == pytest.approx(direct.horizontal_area, rel=1e-12)
+
+
+def test_wrench_contacts_hysteresis_timeout_and_policies(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    contact = {f: {"kind": "surface", "source": "wrench", "topic": f"/{f}_ft", "force_on": 60.0, "force_off": 30.0,
+                   "timeout": 0.2} for f in FEET}
+    for policy in ("hold", "release"):
+        pipeline = BalancePipeline(PipelineConfig.from_parameters(
+            {"urdf_path": TALOS_URDF, "contacts": list(FEET), "contact": contact, "stale_policy": policy}), T)
+        left = FEET[0]
+        states = []
+        for t, fz in enumerate([0.0, 50.0, 70.0, 45.0, 35.0, 25.0, 40.0, 61.0]):
+            pipeline.on_contact(left, wrench(-fz), now=0.01 * t)  # sign does not matter: |normal force|
+            states.append(left in {c.frame for c in pipeline.monitor.active(0.01 * t)})
+        assert states == [False, False, True, True, True, False, False, True]
+        # no message for longer than the timeout: stale
+        assert pipeline.monitor.sources[left].state(0.5) == "stale"
+        active = {c.frame for c in pipeline.monitor.active(0.5)}
+        assert (left in active) == (policy == "hold")
+        assert pipeline.monitor.sources[FEET[1]].state(0.5) == "absent" and FEET[1] not in active
+        pipeline.on_joint_state(joint_state_of(robot, q), now=0.5)
+        status = {s.name: s for s in pipeline.diagnostics(0.5).status}
+        assert status["comanip: contacts"].level == T.DiagnosticStatus.WARN
+        assert "stale or absent" in status["comanip: contacts"].message
+        pipeline.on_contact(left, wrench(float("nan")), now=0.6)
+        assert pipeline.window.rejected["contact"] == 1
+
+
+def test_contact_switching_changes_the_ellipsoid(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    contact = {f: {"kind": "surface", "source": "bool", "topic": f"/{f}"} for f in FEET}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(
+        {"urdf_path": TALOS_URDF, "contacts": list(FEET), "contact": contact, "base_orientation": "level"}), T)
+    pipeline.on_contact(FEET[0], boolean(True), 0.0)
+    pipeline.on_contact(FEET[1], boolean(True), 0.0)
+    double = pipeline.on_joint_state(joint_state_of(robot, q), 0.01)
+    pipeline.on_contact(FEET[1], boolean(False), 0.02)
+    single = pipeline.on_joint_state(joint_state_of(robot, q), 0.03)
+    assert double.contacts != single.contacts and len(single.contacts) == 1
+    qq = _base_q(q, (0, 0, 0, 1))
+    for result, contacts in ((double, PRESETS["talos"].contacts), (single, PRESETS["talos"].contacts[:1])):
+        direct = ManipulabilityAnalyzer(robot, contacts).compute(qq)
+        assert result.horizontal_area.data == pytest.approx(direct.horizontal_area, rel=1e-12)
+
+
+def _tilted_stance(robot, q, contacts, R):
+    """The posture q with the whole robot rotated by R (so its contacts are tilted by R)."""
+    q = q.copy()
+    base = pin.XYZQUATToSE3(q[:7])
+    q[:7] = pin.SE3ToXYZQUAT(pin.SE3(R, np.zeros(3)) * base)
+    return q
+
+
+def test_base_orientation_from_a_flat_foot(talos_pipeline_parts, rng):
+    """A posture whose left sole is exactly level (the robot rotated to make it so): the estimate
+    levels the foot, so the area equals the truth (which does not depend on yaw)."""
+    from comanip_ros.pipeline.base import _rotation_onto_z
+
+    robot, q_stand = talos_pipeline_parts
+    q = q_stand.copy()
+    q[7:] += rng.uniform(-0.1, 0.1, robot.nq - 7)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    q_true = _tilted_stance(robot, q, (), _rotation_onto_z(data.oMf[robot.frame_id(FEET[0])].rotation[:, 2]))
+    pin.framesForwardKinematics(robot.model, data, q_true)
+    assert data.oMf[robot.frame_id(FEET[0])].rotation[2, 2] == pytest.approx(1.0, abs=1e-12)  # the truth: level
+    assert abs(pin.Quaternion(q_true[3:7]).matrix()[2, 2] - 1.0) > 1e-4  # and the base is not
+    pipeline = BalancePipeline(talos_config(contacts=[FEET[0]]), T)
+    result = pipeline.on_joint_state(joint_state_of(robot, q_true), 0.0)
+    assert result.base.source == "contacts" and "flat foot left_sole_link" in result.base.detail
+    truth = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts[:1]).compute(q_true)
+    assert result.horizontal_area.data == pytest.approx(truth.horizontal_area, rel=1e-9)
+    level = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts[:1]).compute(_base_q(q_true, (0, 0, 0, 1)))
+    assert abs(level.horizontal_area - truth.horizontal_area) > 1e-6 * truth.horizontal_area  # tilt matters
+
+
+def test_base_orientation_from_point_contacts_plane(robots, rng):
+    robot = robots["go2"]
+    preset = PRESETS["go2"]
+    q = preset.standing_configuration(robot)
+    q[7:] += rng.uniform(-0.15, 0.15, robot.nq - 7)  # an uneven stance: the base is tilted over its feet
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    feet = np.array([data.oMf[robot.frame_id(c.frame)].translation for c in preset.contacts])
+    # Rotate the robot so that its four feet lie (in least squares) on a horizontal plane.
+    centroid = feet.mean(axis=0)
+    normal = np.linalg.svd(feet - centroid)[2][2]
+    normal = normal if normal[2] > 0 else -normal
+    from comanip_ros.pipeline.base import _rotation_onto_z
+
+    q_true = _tilted_stance(robot, q, preset.contacts, _rotation_onto_z(normal))
+    config = PipelineConfig.from_parameters({
+        "urdf_path": "package://example-robot-data/robots/go2_description/urdf/go2.urdf",
+        "contacts": [c.frame for c in preset.contacts]})
+    pipeline = BalancePipeline(config, T)
+    result = pipeline.on_joint_state(joint_state_of(robot, q_true), 0.0)
+    assert result.base.source == "contacts" and "plane of 4 point contacts" in result.base.detail
+    truth = ManipulabilityAnalyzer(robot, preset.contacts).compute(q_true)
+    assert result.horizontal_area.data == pytest.approx(truth.horizontal_area, rel=1e-9)
+
+
+def test_imu_and_fallbacks(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.2, 0.0, 0.0)).coeffs()
+    pipeline = BalancePipeline(talos_config(imu_topic="/imu", base_timeout=0.1), T)
+    pipeline.on_imu(imu(quat, omega=(0.1, 0, 0)), now=0.0)
+    r = pipeline.on_joint_state(joint_state_of(robot, q), now=0.05)
+    assert r.base.source == "imu" and np.allclose(r.base.quaternion, quat)
+    r = pipeline.on_joint_state(joint_state_of(robot, q), now=0.5)  # IMU stale: contacts
+    assert r.base.source == "contacts"
+    pipeline.on_imu(imu(quat, has_orientation=False), now=0.6)
+    assert pipeline.window.rejected["base"] == 1
+    status = {s.name: s for s in pipeline.diagnostics(0.7).status}
+    assert status["comanip: base orientation"].message.startswith("contacts")
+    level_only = BalancePipeline(talos_config(contacts=[""], base_orientation="auto"), T)
+    r = level_only.on_joint_state(joint_state_of(robot, q), 0.0)
+    assert r.base.source == "level"
+    status = {s.name: s for s in level_only.diagnostics(0.1).status}
+    assert status["comanip: base orientation"].level == T.DiagnosticStatus.WARN
+
+
+def test_markers_match_the_ellipsoid(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(marker_scale=0.004), T)
+    assert pipeline.markers(0.0) is None  # nothing yet, nothing to delete
+    result = pipeline.on_joint_state(joint_state_of(robot, q, t=3.0), 3.0)
+    markers = pipeline.markers(3.01).markers
+    assert [m.ns for m in markers] == list(MARKER_NAMESPACES) and all(m.id == 0 for m in markers)
+    sphere = markers[0]
+    assert sphere.type == T.Marker.SPHERE and sphere.header.frame_id == "base_link"
+    np.testing.assert_allclose([sphere.scale.x, sphere.scale.y, sphere.scale.z],
+                               2 * 0.004 * result.ellipsoid.radii, rtol=1e-12)
+    o = sphere.pose.orientation
+    assert o.x**2 + o.y**2 + o.z**2 + o.w**2 == pytest.approx(1.0, abs=1e-12)
+    R_marker = pin.Quaternion(o.w, o.x, o.y, o.z).matrix()
+    np.testing.assert_allclose(R_marker @ np.diag(result.ellipsoid.radii**2) @ R_marker.T,
+                               result.rotation.T @ result.ellipsoid.matrix @ result.rotation, rtol=1e-9, atol=1e-6)
+    ring = markers[2]
+    up = result.rotation.T @ np.array([0, 0, 1.0])
+    heights = [np.array([p.x, p.y, p.z]) @ up for p in ring.points]
+    assert np.ptp(heights) < 1e-12  # drawn in the horizontal plane
+    assert "area" in markers[4].text
+    for m in markers:
+        serialize(m)
+    # No evaluation for longer than joint_timeout: the markers are deleted, once.
+    deleted = pipeline.markers(10.0).markers
+    assert [m.action for m in deleted] == [T.Marker.DELETE] * 5
+    assert pipeline.markers(10.1) is None
+
+
+@pytest.mark.parametrize("area, warn, error, level", [
+    (100.0, 200.0, 50.0, "WARN"), (40.0, 200.0, 50.0, "ERROR"), (300.0, 200.0, 50.0, "OK"), (1.0, 0.0, 0.0, "OK")])
+def test_balance_levels(area, warn, error, level):
+    assert balance_level(area, warn, error) == level
+
+
+def test_balance_diagnostics_and_runtime_parameters(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(area_warn=1e9, area_error=1.0), T)
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.0)
+    array_msg = pipeline.diagnostics(0.5)
+    serialize(array_msg)
+    status = {s.name: s for s in array_msg.status}
+    assert status["comanip: balance"].level == T.DiagnosticStatus.WARN
+    assert status["comanip: evaluation"].level == T.DiagnosticStatus.OK
+    values = {kv.key: kv.value for kv in status["comanip: evaluation"].values}
+    assert float(values["mean time (us)"]) > 0
+    pipeline.set_parameters({"area_error": 1e8})
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.6)
+    assert {s.name: s for s in pipeline.diagnostics(0.7).status}["comanip: balance"].level == T.DiagnosticStatus.ERROR
+    before = pipeline.on_joint_state(joint_state_of(robot, q), 0.8).horizontal_area.data
+    with pytest.raises(ParameterError, match="weighting: must be one of"):
+        pipeline.set_parameters({"weighting": "fastest"})
+    with pytest.raises(ParameterError, match="cannot be changed at run time"):
+        pipeline.set_parameters({"urdf_path": "/tmp/other.urdf"})
+    with pytest.raises(ParameterError, match="must not exceed"):
+        pipeline.set_parameters({"area_error": 2e9})
+    with pytest.raises(Exception, match="72 values|32 values"):
+        pipeline.set_parameters({"weighting": "diagonal", "weights": [1.0, 2.0]})
+    assert pipeline.config.weighting == "torque_limits"
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.9).horizontal_area.data == pytest.approx(before)
+    pipeline.set_parameters({"weighting": "identity"})
+    after = pipeline.on_joint_state(joint_state_of(robot, q), 1.0).horizontal_area.data
+    assert after != pytest.approx(before)
+
+
+def test_max_rate_caps_evaluations(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(max_rate=100.0), T)
+    results = [pipeline.on_joint_state(joint_state_of(robot, q), now=0.001 * k) for k in range(50)]
+    assert sum(r is not None for r in results) == 5
+    assert pipeline.window.rate_skipped == 45
+
+
+def test_new_robot_description_rebuilds_the_model(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    first = pipeline.on_joint_state(joint_state_of(robot, q), 0.0).horizontal_area.data
+    xml = PRESETS["talos"].urdf_path().read_text().replace('effort="160"', 'effort="320"')
+    pipeline.set_robot_description(xml, "test")
+    second = pipeline.on_joint_state(joint_state_of(robot, q), 0.1).horizontal_area.data
+    assert second > first
+    with pytest.raises(Exception):
+        pipeline.set_robot_description("<robot name='broken'>", "bad topic message")
+    assert "bad topic message" in pipeline.model_error
+    # The previous model still serves.
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.2).horizontal_area.data == pytest.approx(second)
+
+
+def test_pipeline_without_a_model_reports_and_rejects(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(PipelineConfig.from_parameters({}), T)
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.0) is None
+    status = {s.name: s for s in pipeline.diagnostics(1.0).status}
+    assert status["comanip: model"].level == T.DiagnosticStatus.ERROR
+
+
+def test_model_errors_name_the_culprit():
+    with pytest.raises(Exception, match="contact frame 'left_foot' is not in the model"):
+        BalancePipeline(PipelineConfig.from_parameters({"urdf_path": TALOS_URDF, "contacts": ["left_foot"]}), T)
+    with pytest.raises(Exception, match="effort limit"):
+        no_limits = RobotModel  # noqa: F841
+        xml = PRESETS["talos"].urdf_path().read_text().replace('effort="300"', 'effort="0"')
+        BalancePipeline(PipelineConfig.from_parameters({"robot_description": xml}), T)
+    with pytest.raises(Exception, match="unknown joint 'knee'"):
+        BalancePipeline(PipelineConfig.from_parameters({"urdf_path": TALOS_URDF, "passive_joints": ["knee"]}), T)
+
+
+@pytest.mark.parametrize("params, message", [
+    ({"weighting": "torque"}, "weighting: must be one of"),
+    ({"max_rate": -1.0}, "max_rate: must not be negative"),
+    ({"marker_rate": 0.0}, "marker_rate: must be positive"),
+    ({"floating_base": "yes"}, "floating_base: expected true or false"),
+    ({"frobnicate": 1}, "unknown parameter"),
+    ({"contacts": ["l"], "contact": {"l": {"source": "wrench"}}}, "contact.l.topic"),
+    ({"contacts": ["l"], "contact": {"l": {"kind": "line"}}}, "contact.l.kind"),
+    ({"contacts": ["l"], "contact": {"l": {"force_on": 10.0, "force_off": 20.0}}}, "force_off"),
+    ({"contacts": ["l", "l"]}, "listed twice"),
+    ({"base_orientation": "odometry"}, "odometry_topic is empty"),
+    ({"effort_limit_joints": ["a", "b"], "effort_limit_values": [1.0]}, "1 values for 2"),
+    ({"area_warn": 10.0, "area_error": 20.0}, "must not exceed"),
+])
+def test_bad_parameters_are_refused_with_the_name(params, message):
+    with pytest.raises(ParameterError, match=message):
+        PipelineConfig.from_parameters(params)
+
+
+def test_shipped_parameter_files_are_valid():
+    from pathlib import Path
+
+    for path in sorted(Path(__file__).parents[1].joinpath("config").glob("*.yaml")):
+        config = PipelineConfig.from_parameters(load_parameter_file(path))
+        if config.urdf_path:
+            pipeline = BalancePipeline(config, T)
+            assert pipeline.robot is not None and pipeline.frame_id
