@@ -9,7 +9,9 @@ For Talos double support, Go2 on four feet and G1 double support it prints the m
 - one ``pinocchio.crba`` call,
 
 interleaved over rounds so that machine noise hits all three alike, and the ratios
-``full / crba`` and ``naive / full``. Run: ``python benchmarks/bench_core.py [--rounds N]``.
+``full / crba`` and ``naive / full`` (medians over rounds of the ratios measured back to back).
+Then the pipeline path (a JointState in, the four per-cycle messages out) against the core alone,
+and the cost of one MarkerArray. Run: ``python benchmarks/bench_core.py [--rounds N]``.
 """
 
 from __future__ import annotations
@@ -76,13 +78,78 @@ def measure(name: str, rounds: int, number: int) -> dict:
         "naive": lambda: naive_shape(robot, data, preset.contacts, q, winv),
         "crba": lambda: pin.crba(model, data, q),
     }
+    samples = _interleaved(functions, rounds, number)
+    med = {key: statistics.median(values) for key, values in samples.items()}
+    return {"median_us": med, "full_over_crba": _median_ratio(samples, "full", "crba"),
+            "naive_over_full": _median_ratio(samples, "naive", "full"), "agreement": agreement, "nv": robot.nv}
+
+
+def _interleaved(functions: dict, rounds: int, number: int) -> dict:
+    """Per round, each function's best of 3 timings of ``number`` calls (us per call)."""
     samples = {key: [] for key in functions}
     for _ in range(rounds):
         for key, fn in functions.items():
             samples[key].append(min(timeit.repeat(fn, number=number, repeat=3)) / number * 1e6)
-    med = {key: statistics.median(values) for key, values in samples.items()}
-    return {"median_us": med, "full_over_crba": med["full"] / med["crba"],
-            "naive_over_full": med["naive"] / med["full"], "agreement": agreement, "nv": robot.nv}
+    return samples
+
+
+def _median_ratio(samples: dict, a: str, b: str) -> float:
+    """Median over rounds of a/b: both timed back to back, so a slow spell of the machine cancels."""
+    return statistics.median(x / y for x, y in zip(samples[a], samples[b]))
+
+
+def measure_pipeline(rounds: int, number: int) -> dict:
+    """Talos double support: a JointState in, every per-cycle output message out (rosbags Jazzy
+    classes), against the bare core evaluation; markers timed on their own."""
+    from comanip_ros.conversion import MessageTypes
+    from comanip_ros.pipeline import BalancePipeline, PipelineConfig
+
+    types = MessageTypes.from_rosbags()
+    preset = PRESETS["talos"]
+    feet = [c.frame for c in preset.contacts]
+    config = PipelineConfig.from_parameters({
+        "urdf_path": "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf",
+        "contacts": feet, "contact": {f: {"kind": "surface"} for f in feet}, "odometry_topic": "/odom",
+        "base_timeout": 1e9})
+    pipeline = BalancePipeline(config, types)
+    robot = pipeline.robot
+    q = preset.standing_configuration(robot)
+    rng = np.random.default_rng(0)
+    v = 0.1 * rng.normal(size=robot.nv)
+    names = [j.name for j in robot.joints]
+    msg = types.JointState(
+        header=types.Header(stamp=types.Time(sec=1, nanosec=0), frame_id=""), name=names,
+        position=np.array([q[j.idx_q] for j in robot.joints]), velocity=np.array([v[j.idx_v] for j in robot.joints]),
+        effort=np.zeros(0))
+    odom = types.Odometry(
+        header=types.Header(stamp=types.Time(sec=1, nanosec=0), frame_id="odom"), child_frame_id="base_link",
+        pose=types.PoseWithCovariance(pose=types.Pose(position=types.Point(x=0.0, y=0.0, z=1.0),
+                                                      orientation=types.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                                      covariance=np.zeros(36)),
+        twist=types.TwistWithCovariance(twist=types.Twist(linear=types.Vector3(x=0.0, y=0.0, z=0.0),
+                                                          angular=types.Vector3(x=0.0, y=0.0, z=0.0)),
+                                        covariance=np.zeros(36)))
+    clock = [0.0]
+    pipeline.on_odometry(odom, 0.0)  # odometry has its own callback: fresh for the whole run
+
+    def cycle():
+        clock[0] += 1e-3
+        return pipeline.on_joint_state(msg, clock[0])
+
+    assert cycle() is not None
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts)
+    q_eval = q.copy()
+    q_eval[:7] = (0, 0, 0, 0, 0, 0, 1)
+
+    def core():
+        e = analyzer.compute(q_eval, v)
+        return e.radii, e.axes, e.center, e.horizontal_area
+
+    functions = {"pipeline": cycle, "core": core, "markers": lambda: pipeline.markers(clock[0])}
+    samples = _interleaved(functions, rounds, number)
+    result = {key: statistics.median(values) for key, values in samples.items()}
+    result["ratio"] = _median_ratio(samples, "pipeline", "core")
+    return result
 
 
 def main(argv=None) -> int:
@@ -97,6 +164,10 @@ def main(argv=None) -> int:
         m = r["median_us"]
         print(f"{label:24s} {r['nv']:3d} {m['full']:9.1f} {m['naive']:9.1f} {m['crba']:8.2f} "
               f"{r['full_over_crba']:10.2f} {r['naive_over_full']:11.2f}   (A agrees to {r['agreement']:.1e})")
+    m = measure_pipeline(args.rounds, args.number)
+    print(f"\npipeline, Talos double support (JointState in, radii/axes/center/area out): "
+          f"{m['pipeline']:.1f} us = {m['ratio']:.2f} x the core evaluation ({m['core']:.1f} us); "
+          f"markers {m['markers']:.1f} us per MarkerArray")
     return 0
 
 

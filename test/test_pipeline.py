@@ -408,3 +408,14 @@ def test_shipped_parameter_files_are_valid():
         if config.urdf_path:
             pipeline = BalancePipeline(config, T)
             assert pipeline.robot is not None and pipeline.frame_id
+
+
+def test_rotation_to_quaternion_every_branch(rng):
+    from comanip_ros.conversion.outputs import rotation_to_quaternion
+
+    rotations = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    rotations += [pin.Quaternion(rng.normal(size=4)).normalized().matrix() for _ in range(200)]
+    for R in rotations:
+        x, y, z, w = rotation_to_quaternion(R)
+        assert w >= 0 and x * x + y * y + z * z + w * w == pytest.approx(1.0, abs=1e-14)
+        np.testing.assert_allclose(pin.Quaternion(w, x, y, z).matrix(), R, atol=1e-12)

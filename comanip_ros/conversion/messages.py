@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import array
 import math
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -58,20 +57,14 @@ TYPE_NAMES = {
 }
 
 
-@dataclass(frozen=True)
 class MessageTypes:
-    """The message classes, by short name (``types.Vector3Stamped``), plus sequence makers."""
+    """The message classes as attributes (``types.Vector3Stamped``), plus sequence makers."""
 
-    classes: dict
-    float64s: Callable[[Sequence[float]], Any]
-    uint8s: Callable[[Sequence[int]], Any]
-    source: str
-
-    def __getattr__(self, name: str):
-        try:
-            return self.classes[name]
-        except KeyError:
-            raise AttributeError(name) from None
+    def __init__(self, classes: dict, float64s: Callable[[Sequence[float]], Any],
+                 uint8s: Callable[[Sequence[int]], Any], source: str):
+        self.classes = dict(classes)
+        self.__dict__.update(self.classes)  # plain attributes: looked up on the hot path
+        self.float64s, self.uint8s, self.source = float64s, uint8s, source
 
     def type_name(self, cls) -> str:
         """The ROS type name (``geometry_msgs/msg/Vector3``) of one of these classes."""
@@ -126,13 +119,17 @@ def copy_stamp(types: MessageTypes, stamp):
     return types.Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))
 
 
+def _xyz(v) -> list:
+    return v.tolist() if isinstance(v, np.ndarray) else [float(c) for c in v]
+
+
 def vector3(types: MessageTypes, v) -> Any:
-    x, y, z = (float(c) for c in v)
+    x, y, z = _xyz(v)
     return types.Vector3(x=x, y=y, z=z)
 
 
 def point(types: MessageTypes, p) -> Any:
-    x, y, z = (float(c) for c in p)
+    x, y, z = _xyz(p)
     return types.Point(x=x, y=y, z=z)
 
 

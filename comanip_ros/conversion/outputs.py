@@ -20,7 +20,6 @@ import math
 from typing import Iterable, Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from ..core.ellipsoid import Ellipsoid
 from .messages import MessageTypes, color, duration, header, point, quaternion, vector3
@@ -31,30 +30,45 @@ _ELLIPSE_POINTS = 48
 
 
 def rotation_to_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (det +1), w >= 0."""
-    x, y, z, w = pin.Quaternion(np.asarray(R, dtype=float)).normalized().coeffs().tolist()
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (det +1): Shepperd's method,
+    which divides by the largest of the four candidate terms (stable for every rotation)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    trace = m00 + m11 + m22
+    if trace > max(m00, m11, m22):
+        s = 2.0 * math.sqrt(1.0 + trace)
+        x, y, z, w = (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        x, y, z, w = 0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        x, y, z, w = (m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        x, y, z, w = (m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s
+    n = math.sqrt(x * x + y * y + z * z + w * w)
     if w < 0:
-        x, y, z, w = -x, -y, -z, -w
-    return (x, y, z, w)
+        n = -n
+    return (x / n, y / n, z / n, w / n)
 
 
 def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str):
     """``(radii Vector3Stamped, axes PoseStamped, center Vector3Stamped, horizontal_area Float64)``.
 
-    ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m).
+    ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m). The three
+    stamped messages share one Header object.
     """
-    axes = R.T @ e.axes
-    center = R.T @ e.center
+    Rt = R.T
     r1, r2, r3 = e.radii.tolist()
-    h = header(types, stamp, frame_id)
+    cx, cy, cz = (Rt @ e.center).tolist()
+    px, py, pz = com.tolist()
+    qx, qy, qz, qw = rotation_to_quaternion(Rt @ e.axes)
+    h = types.Header(stamp=stamp, frame_id=frame_id)
     radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
-    pose = types.PoseStamped(
-        header=header(types, stamp, frame_id),
-        pose=types.Pose(position=point(types, com), orientation=quaternion(types, rotation_to_quaternion(axes))),
-    )
-    cvec = types.Vector3Stamped(header=header(types, stamp, frame_id), vector=vector3(types, center))
-    area = types.Float64(data=float(e.horizontal_area))
-    return radii, pose, cvec, area
+    pose = types.PoseStamped(header=h, pose=types.Pose(position=types.Point(x=px, y=py, z=pz),
+                                                       orientation=types.Quaternion(x=qx, y=qy, z=qz, w=qw)))
+    center = types.Vector3Stamped(header=h, vector=types.Vector3(x=cx, y=cy, z=cz))
+    return radii, pose, center, types.Float64(data=float(e.horizontal_area))
 
 
 def _marker(types: MessageTypes, stamp, frame_id: str, ns: str, kind: int, action: int, *, position=(0, 0, 0),

@@ -35,12 +35,19 @@ class BaseState:
     twist: Optional[np.ndarray] = None  # (6,) linear, angular in the base frame; None: unknown
     source: str = "level"
     detail: str = "assumed level"
+    rotation: np.ndarray = None  # world from base (3x3), made once from the quaternion
+    pose: tuple = ()  # the free-flyer part of q: base at the origin, this orientation
+
+    def __post_init__(self) -> None:
+        if self.rotation is None:
+            x, y, z, w = self.quaternion
+            self.rotation = pin.Quaternion(w, x, y, z).normalized().matrix()
+        self.pose = (0.0, 0.0, 0.0, *self.quaternion)
 
 
 @dataclass
 class _Measured:
-    quaternion: tuple
-    twist: Optional[np.ndarray]
+    state: BaseState
     stamp: float = -math.inf
 
 
@@ -61,11 +68,11 @@ class BaseEstimator:
         o = msg.pose.pose.orientation
         t = msg.twist.twist
         quat = _unit_quaternion(o.x, o.y, o.z, o.w)
-        twist = np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z], dtype=float)
-        if quat is None or not np.all(np.isfinite(twist)):
+        values = [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z]
+        if quat is None or not math.isfinite(sum(values)):
             self.rejected += 1
             return False
-        self._odometry = _Measured(quat, twist, now)
+        self._odometry = _Measured(BaseState(quat, np.array(values, dtype=float), "odometry", "nav_msgs/Odometry"), now)
         return True
 
     def on_imu(self, msg, now: float) -> bool:
@@ -75,32 +82,32 @@ class BaseEstimator:
             return False
         o, w = msg.orientation, msg.angular_velocity
         quat = _unit_quaternion(o.x, o.y, o.z, o.w)
-        omega = np.array([w.x, w.y, w.z], dtype=float)
-        if quat is None or not np.all(np.isfinite(omega)):
+        omega = [w.x, w.y, w.z]
+        if quat is None or not math.isfinite(sum(omega)):
             self.rejected += 1
             return False
-        twist = np.concatenate([np.zeros(3), omega])
-        self._imu = _Measured(quat, twist, now)
+        twist = np.array([0.0, 0.0, 0.0, *omega], dtype=float)
+        self._imu = _Measured(BaseState(quat, twist, "imu", "sensor_msgs/Imu"), now)
         return True
 
     # ------------------------------------------------------------------ estimate
     def estimate(self, q: np.ndarray, contacts: tuple[Contact, ...], now: float) -> BaseState:
         """The base state for the joints in ``q`` (base part ignored) and the active contacts."""
         if not self.robot.floating_base:
-            return BaseState(source="fixed", detail="fixed base")
+            return _FIXED
         order = ("odometry", "imu", "contacts", "level") if self.mode == "auto" else (self.mode,)
         for source in order:
             if source == "odometry" and self._fresh(self._odometry, now):
-                return BaseState(self._odometry.quaternion, self._odometry.twist, "odometry", "nav_msgs/Odometry")
+                return self._odometry.state
             if source == "imu" and self._fresh(self._imu, now):
-                return BaseState(self._imu.quaternion, self._imu.twist, "imu", "sensor_msgs/Imu")
+                return self._imu.state
             if source == "contacts":
                 state = self._from_contacts(q, contacts)
                 if state is not None:
                     return state
         if self.mode in ("odometry", "imu"):
             return BaseState(detail=f"assumed level: no fresh {self.mode} message")
-        return BaseState()
+        return _LEVEL
 
     def _fresh(self, measured: Optional[_Measured], now: float) -> bool:
         return measured is not None and now - measured.stamp <= self.timeout
@@ -133,7 +140,11 @@ class BaseEstimator:
         if not norm > 1e-9:
             return None
         R = _rotation_onto_z(normal / norm)
-        return BaseState(tuple(pin.Quaternion(R).coeffs()), None, "contacts", detail)
+        return BaseState(tuple(pin.Quaternion(R).coeffs()), None, "contacts", detail, R)
+
+
+_FIXED = BaseState(source="fixed", detail="fixed base")
+_LEVEL = BaseState()
 
 
 def _unit_quaternion(x, y, z, w) -> Optional[tuple]:

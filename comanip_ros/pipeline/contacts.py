@@ -57,6 +57,9 @@ class ContactMonitor:
         self.stale_policy = stale_policy
         self._contacts = {frame: s.contact for frame, s in self.sources.items()}
         self._active_cache: dict[tuple, tuple[Contact, ...]] = {}
+        self._source_list = list(self.sources.values())
+        self._all_always = all(s.config.source == "always" for s in self._source_list)
+        self._always = tuple(self._contacts.values())
 
     def on_bool(self, frame: str, msg, now: float) -> None:
         source = self.sources[frame]
@@ -87,7 +90,9 @@ class ContactMonitor:
 
     def active(self, now: float) -> tuple[Contact, ...]:
         """The contacts in force at ``now`` (configuration order), after the stale policy."""
-        key = tuple(self._in_force(s, now) for s in self.sources.values())
+        if self._all_always:
+            return self._always
+        key = tuple([self._in_force(s, now) for s in self._source_list])
         active = self._active_cache.get(key)
         if active is None:
             active = tuple(self._contacts[f] for f, on in zip(self.sources, key) if on)

@@ -31,9 +31,16 @@ class JointStateError(ComanipError):
 
 @dataclass(frozen=True)
 class _NameMap:
-    joints: np.ndarray  # index of each known name in the model's joint list
-    fields: np.ndarray  # position of those names in the message arrays
+    joints: object  # index of each known name in the model's joint list (a slice when in order)
+    fields: object  # position of those names in the message arrays (a slice when in order)
     unknown: tuple[str, ...]
+
+
+def _as_slice(indices: np.ndarray):
+    """``slice`` for consecutive indices (copies by slice are several times cheaper), else the array."""
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
 
 
 class JointStateMerger:
@@ -52,11 +59,11 @@ class JointStateMerger:
         self._velocities = np.zeros(len(joints))
         self._updated = np.full(len(joints), -math.inf)
         cont = np.array([j.continuous for j in joints], dtype=bool)
-        self._plain = np.flatnonzero(~cont)
-        self._plain_q = np.array([j.idx_q for j in joints], dtype=int)[~cont]
+        self._plain = _as_slice(np.flatnonzero(~cont))
+        self._plain_q = _as_slice(np.array([j.idx_q for j in joints], dtype=int)[~cont])
         self._cont = np.flatnonzero(cont)
         self._cont_q = np.array([j.idx_q for j in joints], dtype=int)[cont]
-        self._v_index = np.array([j.idx_v for j in joints], dtype=int)
+        self._v_index = _as_slice(np.array([j.idx_v for j in joints], dtype=int))
         self._maps: dict[tuple, _NameMap] = {}
         self.warned_unknown: set[str] = set()
 
@@ -70,8 +77,8 @@ class JointStateMerger:
                 raise JointStateError("duplicate", f"joint names listed twice: {', '.join(sorted(set(dup)))}")
             known = [(self._index[n], i) for i, n in enumerate(names) if n in self._index]
             unknown = tuple(n for n in names if n not in self._index)
-            mapping = _NameMap(np.array([k for k, _ in known], dtype=int), np.array([i for _, i in known], dtype=int),
-                               unknown)
+            mapping = _NameMap(_as_slice(np.array([k for k, _ in known], dtype=int)),
+                               _as_slice(np.array([i for _, i in known], dtype=int)), unknown)
             if unknown and not set(unknown) <= self.warned_unknown:
                 self.warned_unknown.update(unknown)
                 LOG.warning("ignoring joints the model does not have: %s", ", ".join(unknown))
@@ -110,8 +117,7 @@ class JointStateMerger:
         :raises JointStateError: some joint was never received (``missing``) or is older than the
             timeout (``stale``), naming the joints.
         """
-        oldest = self._updated.min()
-        if now - oldest > self.timeout:
+        if now - min(self._updated.tolist()) > self.timeout:
             missing = [self.names[i] for i in np.flatnonzero(self._updated == -math.inf)]
             if missing:
                 raise JointStateError("missing", f"no position received yet for {_few(missing)}")

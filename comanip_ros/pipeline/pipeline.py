@@ -39,7 +39,7 @@ from .joints import JointStateError, JointStateMerger
 LOG = logging.getLogger("comanip_ros")
 
 
-@dataclass
+@dataclass(eq=False, slots=True)
 class CycleResult:
     """One evaluation: the core result and the four per-cycle messages."""
 
@@ -230,8 +230,7 @@ class BalancePipeline:
         contacts = self.monitor.active(now)
         base = self.base.estimate(q, contacts, now)
         if self.robot.floating_base:
-            q[:3] = 0.0  # the base position changes nothing in the ellipsoid
-            q[3:7] = base.quaternion
+            q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
             v[:6] = 0.0 if base.twist is None else base.twist
         start = time.perf_counter()
         try:
@@ -246,7 +245,7 @@ class BalancePipeline:
         w.eval_time_max = max(w.eval_time_max, elapsed)
         self.totals["evaluations"] += 1
         self._last_eval_now = now
-        R = e.base_rotation
+        R = base.rotation  # the rotation q was given (the identity for a fixed base)
         com = R.T @ e.com  # base at the origin: the CoM in the base frame
         types = self.types
         stamp = stamp if isinstance(stamp, types.Time) else copy_stamp(types, stamp)

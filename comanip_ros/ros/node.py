@@ -12,6 +12,7 @@ topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/cent
 from __future__ import annotations
 
 import array
+import gc
 import logging
 import sys
 
@@ -113,6 +114,10 @@ class ComanipNode(Node):
         self._make_timers()
         # Registered last: declare_parameter() would call it for every declaration.
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # Everything built so far lives as long as the node: keep the cyclic collector off it, so
+        # that collections on the 1 kHz path only look at the cycle's short-lived objects.
+        gc.collect()
+        gc.freeze()
         self.get_logger().info(
             f"comanip ready: {len(self.config.contacts)} contact(s), weighting {self.config.weighting}, "
             f"outputs in frame '{getattr(self.pipeline, 'frame_id', '') or '(model pending)'}'")
