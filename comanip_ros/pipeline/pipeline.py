@@ -129,6 +129,7 @@ class BalancePipeline:
         self.totals: Counter = Counter()
         self.last: Optional[CycleResult] = None
         self.last_error = ""
+        self.last_reason = ""  # why the last on_joint_state / evaluate returned None
         self._last_eval_now = -math.inf
         self._markers_shown = False
         if robot is not None:
@@ -174,9 +175,11 @@ class BalancePipeline:
         self.window.rejected[reason] += 1
         self.totals[f"rejected_{reason}"] += 1
         self.last_error = message
+        self.last_reason = reason
 
-    def on_joint_state(self, msg, now: float) -> Optional[CycleResult]:
-        """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a reason)."""
+    def on_joint_state(self, msg, now: float, messages: bool = True) -> Optional[CycleResult]:
+        """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a
+        reason in ``last_reason``). ``messages=False`` skips building the output messages."""
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
         if self.robot is None:
@@ -190,8 +193,9 @@ class BalancePipeline:
         if self.config.max_rate and now - self._last_eval_now < 1.0 / self.config.max_rate:
             self.window.rate_skipped += 1
             self.totals["rate_skipped"] += 1
+            self.last_reason = "max_rate"
             return None
-        return self.evaluate(msg.header.stamp, now)
+        return self.evaluate(msg.header.stamp, now, messages)
 
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
@@ -216,7 +220,7 @@ class BalancePipeline:
             self._reject("base", "Imu without a usable orientation")
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, stamp, now: float) -> Optional[CycleResult]:
+    def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
         if self.robot is None:
             self._reject("no_model", self.model_error)
@@ -249,7 +253,10 @@ class BalancePipeline:
         com = R.T @ e.com  # base at the origin: the CoM in the base frame
         types = self.types
         stamp = stamp if isinstance(stamp, types.Time) else copy_stamp(types, stamp)
-        radii, axes, center, area = ellipsoid_messages(types, e, R, com, stamp, self.frame_id)
+        if messages:
+            radii, axes, center, area = ellipsoid_messages(types, e, R, com, stamp, self.frame_id)
+        else:
+            radii = axes = center = area = None
         self.last = CycleResult(stamp, now, e, base, contacts, radii, axes, center, area, R, com)
         return self.last
 
