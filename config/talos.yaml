@@ -12,5 +12,5 @@
     base_orientation: auto
     imu_topic: /base_imu
     marker_scale: 0.002
-    area_warn: 2000.0
-    area_error: 500.0
+    area_warn: 2500.0
+    area_error: 1000.0

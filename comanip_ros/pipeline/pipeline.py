@@ -60,6 +60,17 @@ class CycleResult:
         return float(self.ellipsoid.horizontal_area)
 
 
+@dataclass(eq=False, slots=True)
+class PreparedState:
+    """What an evaluation needs: ``q`` and ``v`` (the pipeline's buffers: copy to keep them),
+    the active contacts and the base state."""
+
+    q: np.ndarray
+    v: np.ndarray
+    contacts: tuple
+    base: BaseState
+
+
 class _Window:
     """Counters since the last diagnostics, and totals."""
 
@@ -222,6 +233,11 @@ class BalancePipeline:
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
+        prepared = self.prepare(now)
+        return None if prepared is None else self.finish(prepared, stamp, now, messages)
+
+    def prepare(self, now: float) -> Optional[PreparedState]:
+        """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected)."""
         if self.robot is None:
             self._reject("no_model", self.model_error)
             return None
@@ -236,9 +252,13 @@ class BalancePipeline:
         if self.robot.floating_base:
             q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
             v[:6] = 0.0 if base.twist is None else base.twist
+        return PreparedState(q, v, contacts, base)
+
+    def finish(self, prepared: PreparedState, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
+        """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only)."""
         start = time.perf_counter()
         try:
-            e = self.analyzer.compute(q, v, contacts=contacts)
+            e = self.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
         except ComanipError as exc:
             self._reject("evaluation", str(exc))
             return None
@@ -249,15 +269,17 @@ class BalancePipeline:
         w.eval_time_max = max(w.eval_time_max, elapsed)
         self.totals["evaluations"] += 1
         self._last_eval_now = now
+        base = prepared.base
         R = base.rotation  # the rotation q was given (the identity for a fixed base)
         com = R.T @ e.com  # base at the origin: the CoM in the base frame
         types = self.types
-        stamp = stamp if isinstance(stamp, types.Time) else copy_stamp(types, stamp)
+        if stamp is not None and not isinstance(stamp, types.Time):
+            stamp = copy_stamp(types, stamp)
         if messages:
             radii, axes, center, area = ellipsoid_messages(types, e, R, com, stamp, self.frame_id)
         else:
             radii = axes = center = area = None
-        self.last = CycleResult(stamp, now, e, base, contacts, radii, axes, center, area, R, com)
+        self.last = CycleResult(stamp, now, e, base, prepared.contacts, radii, axes, center, area, R, com)
         return self.last
 
     # ------------------------------------------------------------------ markers and diagnostics

@@ -1,0 +1,248 @@
+"""Bag analysis on real rosbag2 recordings written by rosbags, both storage formats."""
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.bag.analysis import CSV_COLUMNS, BagError, analyze_bag
+from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
+from comanip_ros.bag.joint_state_cdr import JointStateDecoder
+from comanip_ros.cli.main import main as cli
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.pipeline import PipelineConfig
+from messages import TYPESTORE, T, boolean, joint_state, joint_state_of, serialize
+
+CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+
+
+@pytest.fixture(scope="module")
+def demo_bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bags")
+    return {storage: write_demo_bag(root / storage, duration=3.0, rate=100.0, storage=storage)
+            for storage in ("mcap", "sqlite3")}
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_demo_bag_analysis_both_formats(demo_bags, tmp_path):
+    results = {}
+    for storage, bag in demo_bags.items():
+        summary = analyze_bag(bag, CONFIG, tmp_path / storage)
+        rows = _rows(summary.csv)
+        assert list(rows[0]) == list(CSV_COLUMNS)
+        assert summary.samples_read == len(rows) == 301  # every sample accounted for
+        assert summary.evaluated + sum(summary.skipped.values()) == summary.samples_read
+        assert summary.evaluated == 301 and summary.decoder_fallbacks == 0
+        assert summary.figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert {r["contacts"] for r in rows} == {"left_sole_link|right_sole_link", "left_sole_link"}
+        assert summary.time_below["area_warn"] > 0.5  # single support is below 2500
+        results[storage] = [(r["t"], r["horizontal_area"], r["contacts"]) for r in rows]
+    assert results["mcap"] == results["sqlite3"]
+
+
+def _independent_replay(bag, config):
+    """Expected per-sample area and contact set, from rosbags' own deserialiser, a textbook
+    hysteresis and the core directly (no pipeline code)."""
+    robot = PRESETS["talos"].load()
+    analyzer = ManipulabilityAnalyzer(robot, ())
+    contacts = {c.topic: c for c in config.contacts}
+    in_contact = {c.frame: False for c in config.contacts}
+    imu = None
+    expected = []
+    with Reader(bag) as reader:
+        for conn, timestamp, raw in reader.messages():
+            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic in contacts:
+                c = contacts[conn.topic]
+                f = abs(msg.wrench.force.z)
+                if f > c.force_on:
+                    in_contact[c.frame] = True
+                elif f < c.force_off:
+                    in_contact[c.frame] = False
+            elif conn.topic == "/base_imu":
+                imu = (msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w)
+            elif conn.topic == "/joint_states":
+                q = robot.neutral()
+                q[3:7] = imu if imu is not None else (0, 0, 0, 1)
+                for name, p in zip(msg.name, msg.position):
+                    q[robot.joint(name).idx_q] = p
+                active = [c for c in PRESETS["talos"].contacts if in_contact[c.frame]]
+                e = analyzer.compute(q, contacts=active)
+                expected.append(("|".join(c.frame for c in active), e.horizontal_area, e.radii))
+    return expected
+
+
+def test_analysis_equals_direct_core_evaluation(demo_bags, tmp_path):
+    bag = demo_bags["mcap"]
+    summary = analyze_bag(bag, CONFIG, tmp_path, figure=False)
+    rows = _rows(summary.csv)
+    expected = _independent_replay(bag, CONFIG)
+    assert len(rows) == len(expected)
+    # The velocity is projected onto the contacts and the base twist comes from the IMU; the shape
+    # does not depend on velocity, so area and radii must match the static evaluation exactly.
+    for row, (cset, area, radii) in zip(rows, expected):
+        assert row["status"] == "ok" and row["contacts"] == cset
+        assert float(row["horizontal_area"]) == pytest.approx(area, rel=1e-8)
+        np.testing.assert_allclose([float(row[k]) for k in ("r1", "r2", "r3")], radii, rtol=1e-8)
+
+
+def _write_bag(path, messages, storage=StoragePlugin.MCAP):
+    """messages: (topic, msgtype, time_s, message or raw bytes)."""
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        conns = {}
+        for topic, msgtype, t, msg in messages:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            data = msg if isinstance(msg, bytes) else serialize(msg)
+            writer.write(conns[topic], int(round(1e9 * (100.0 + t))), data)
+    return path
+
+
+BOOL_FEET = {"urdf_path": TALOS_PARAMETERS["urdf_path"], "contacts": ["left_sole_link", "right_sole_link"],
+             "contact": {f: {"kind": "surface", "source": "bool", "topic": f"/{f}"}
+                         for f in ("left_sole_link", "right_sole_link")},
+             "base_orientation": "level"}
+
+
+def test_state_in_force_at_each_sample(tmp_path):
+    """A contact switching between two samples applies from the next sample on, not before."""
+    robot = PRESETS["talos"].load()
+    q = PRESETS["talos"].standing_configuration(robot)
+    msgs = [("/left_sole_link", "std_msgs/msg/Bool", 0.0, boolean(True)),
+            ("/right_sole_link", "std_msgs/msg/Bool", 0.0, boolean(True))]
+    for k in range(10):
+        msgs.append(("/joint_states", "sensor_msgs/msg/JointState", 0.01 + 0.1 * k, joint_state_of(robot, q)))
+    msgs.append(("/right_sole_link", "std_msgs/msg/Bool", 0.505, boolean(False)))
+    msgs.sort(key=lambda m: m[2])
+    for k in range(5):  # keep the sources fresh
+        msgs.append(("/left_sole_link", "std_msgs/msg/Bool", 0.2 * k + 0.001, boolean(True)))
+    msgs.sort(key=lambda m: m[2])
+    bag = _write_bag(tmp_path / "switch", msgs)
+    summary = analyze_bag(bag, PipelineConfig.from_parameters(BOOL_FEET), tmp_path / "out", figure=False)
+    rows = _rows(summary.csv)
+    sets = [r["contacts"] for r in rows]
+    assert sets == ["left_sole_link|right_sole_link"] * 5 + ["left_sole_link"] * 5
+
+
+def test_bad_samples_are_accounted_for(tmp_path):
+    robot = PRESETS["talos"].load()
+    q = PRESETS["talos"].standing_configuration(robot)
+    good = joint_state_of(robot, q)
+    nan = joint_state(good.name, np.where(np.arange(len(good.name)) == 3, np.nan, good.position))
+    partial = joint_state(list(good.name)[:-1], good.position[:-1])
+    msgs = [("/left_sole_link", "std_msgs/msg/Bool", 0.0, boolean(True)),
+            ("/right_sole_link", "std_msgs/msg/Bool", 0.0, boolean(False))]
+    msgs += [("/joint_states", "sensor_msgs/msg/JointState", 0.01, partial),  # a joint never received
+             ("/joint_states", "sensor_msgs/msg/JointState", 0.02, good),
+             ("/joint_states", "sensor_msgs/msg/JointState", 0.03, nan),
+             ("/joint_states", "sensor_msgs/msg/JointState", 0.04, good),
+             ("/joint_states", "sensor_msgs/msg/JointState", 0.05, b"\x00\x01\x00\x00garbage")]
+    bag = _write_bag(tmp_path / "bad", msgs)
+    summary = analyze_bag(bag, PipelineConfig.from_parameters(BOOL_FEET), tmp_path / "out", figure=False)
+    rows = _rows(summary.csv)
+    assert [r["status"] for r in rows] == ["missing", "ok", "nan", "ok", "undecodable"]
+    assert summary.samples_read == 5 and summary.evaluated == 2
+    assert summary.skipped == {"missing": 1, "nan": 1, "undecodable": 1}
+    assert "skipped (nan): 1" in summary.format()
+
+
+def test_bad_bags_fail_with_a_clear_message(demo_bags, tmp_path, capsys):
+    config_file = Path(__file__).parents[1] / "config" / "talos.yaml"
+    with pytest.raises(BagError, match="no bag at"):
+        analyze_bag(tmp_path / "missing", CONFIG, tmp_path / "o1")
+    # A truncated mcap file.
+    bag = demo_bags["mcap"]
+    broken = tmp_path / "truncated"
+    broken.mkdir()
+    for f in bag.iterdir():
+        data = f.read_bytes()
+        (broken / f.name).write_bytes(data[: len(data) // 2] if f.suffix == ".mcap" else data)
+    with pytest.raises(BagError, match="cannot open bag|corrupt or truncated"):
+        analyze_bag(broken, CONFIG, tmp_path / "o2")
+    # Garbage instead of a database.
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    for f in demo_bags["sqlite3"].iterdir():
+        (junk / f.name).write_bytes(b"not a database" * 100 if f.suffix == ".db3" else f.read_bytes())
+    with pytest.raises(BagError):
+        analyze_bag(junk, CONFIG, tmp_path / "o3")
+    # A topic of the wrong type, and a missing contact topic.
+    wrong = _write_bag(tmp_path / "wrong", [("/joint_states", "std_msgs/msg/Bool", 0.0, boolean(True))])
+    with pytest.raises(BagError, match="has type std_msgs/msg/Bool, expected sensor_msgs/msg/JointState"):
+        analyze_bag(wrong, CONFIG, tmp_path / "o4")
+    robot = PRESETS["talos"].load()
+    only_joints = _write_bag(tmp_path / "only", [("/joint_states", "sensor_msgs/msg/JointState", 0.0,
+                                                  joint_state_of(robot, robot.neutral()))])
+    with pytest.raises(BagError, match="topic '/left_ankle_ft'"):
+        analyze_bag(only_joints, CONFIG, tmp_path / "o5")
+    # The command line: one line and exit code 2, no traceback.
+    assert cli(["analyze", str(only_joints), "--config", str(config_file), "--out", str(tmp_path / "o6")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("comanip: error: topic '/left_ankle_ft'") and "Traceback" not in err
+    assert cli(["analyze", str(broken), "--config", str(config_file), "--out", str(tmp_path / "o7")]) == 2
+    assert cli(["analyze", str(bag), "--config", str(tmp_path / "none.yaml")]) == 2
+
+
+def test_several_processes_give_the_same_rows(demo_bags, tmp_path):
+    one = analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "one", figure=False)
+    two = analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "two", figure=False, jobs=2)
+    assert one.csv.read_text() == two.csv.read_text()
+
+
+def test_output_bag_reads_back(demo_bags, tmp_path):
+    out = tmp_path / "outputs"
+    summary = analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "o", write_bag=out, figure=False)
+    with Reader(out) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert types == {"/comanip/radii": "geometry_msgs/msg/Vector3Stamped",
+                         "/comanip/axes": "geometry_msgs/msg/PoseStamped",
+                         "/comanip/center": "geometry_msgs/msg/Vector3Stamped",
+                         "/comanip/horizontal_area": "std_msgs/msg/Float64",
+                         "/comanip/markers": "visualization_msgs/msg/MarkerArray",
+                         "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        assert counts["/comanip/radii"] == counts["/comanip/horizontal_area"] == summary.evaluated
+        assert 50 < counts["/comanip/markers"] <= 3.0 * 30 + 1
+        areas = [TYPESTORE.deserialize_cdr(raw, c.msgtype).data
+                 for c, _, raw in reader.messages() if c.topic == "/comanip/horizontal_area"]
+    rows = _rows(summary.csv)
+    np.testing.assert_allclose(areas, [float(r["horizontal_area"]) for r in rows], rtol=1e-8)
+    with pytest.raises(BagError, match="exists already"):
+        analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "o", write_bag=out)
+
+
+def test_demo_command_end_to_end(tmp_path, capsys):
+    assert cli(["demo", "--out", str(tmp_path), "--duration", "2", "--rate", "50", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "joint_states samples: 101 read, 101 evaluated" in out
+    for name in ("comanip.csv", "comanip.png", "summary.txt"):
+        assert (tmp_path / name).stat().st_size > 100
+
+
+def test_joint_state_decoder_matches_rosbags(demo_bags):
+    decoder = JointStateDecoder(TYPESTORE)
+    with Reader(demo_bags["sqlite3"]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/joint_states"]
+        for _, _, raw in reader.messages(connections=conns):
+            ref = TYPESTORE.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
+            fast = decoder.decode(raw)
+            assert fast.name == tuple(ref.name)
+            assert np.array_equal(fast.position, ref.position) and np.array_equal(fast.velocity, ref.velocity)
+            assert (fast.header.stamp.sec, fast.header.stamp.nanosec) == (ref.header.stamp.sec, ref.header.stamp.nanosec)
+    assert decoder.fallbacks == 0
+    # Names changing between messages are re-read; a truncated message falls back and raises.
+    a = serialize(joint_state(["a", "b"], [1.0, 2.0]))
+    b = serialize(joint_state(["a", "c", "d"], [1.0, 2.0, 3.0], [0.1, 0.2, 0.3]))
+    assert decoder.decode(a).name == ("a", "b") and decoder.decode(b).name == ("a", "c", "d")
+    assert decoder.decode(a).name == ("a", "b")
+    with pytest.raises(Exception):
+        decoder.decode(b[:-9])
+    assert math.isfinite(decoder.decode(b).velocity.sum())
