@@ -10,6 +10,7 @@ all of them. The pipeline's ``max_rate`` does not apply: every sample is evaluat
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
 import logging
 import math
@@ -27,7 +28,8 @@ from ..conversion.messages import MessageTypes
 from ..conversion.outputs import rotation_to_quaternion
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
-from .joint_state_cdr import JointStateDecoder
+from ..pipeline.pipeline import PreparedState
+from .cdr import JointStateDecoder
 
 LOG = logging.getLogger(__name__)
 
@@ -188,10 +190,11 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     decoder = JointStateDecoder(store)
     deserialize = store.deserialize_cdr
     writer = _OutputBag(write_bag, store, types, config) if write_bag is not None else None
-    parallel = _Parallel(jobs, config) if jobs > 1 and writer is None else None
+    parallel = _Parallel(jobs, config) if jobs > 1 and writer is None else None  # jobs: processes in all
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
     rows = _Rows()
+    batch = _Batch(pipeline, rows, writer, parallel)
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
@@ -206,8 +209,7 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
             role, arg = roles[topic]
             try:
                 if role == "joints":
-                    sample = decoder.decode(raw)
-                    _on_sample(pipeline, sample, now, rows, writer, parallel)
+                    _on_sample(pipeline, decoder.decode(raw), now, rows, batch)
                     continue
                 msg = deserialize(raw, connection.msgtype)
             except ComanipError:
@@ -225,6 +227,7 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
             elif role == "imu":
                 pipeline.on_imu(msg, now)
             elif role == "description":
+                batch.flush()  # samples before it were prepared with the old model
                 try:
                     pipeline.set_robot_description(msg.data, f"{topic} in the bag")
                 except ComanipError as exc:
@@ -237,6 +240,7 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     finally:
         if bar is not None:
             bar.close()
+    batch.flush()
     if parallel is not None:
         parallel.finish(rows)
     if writer is not None:
@@ -246,7 +250,8 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     return rows
 
 
-def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, writer, parallel) -> None:
+def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, batch: "_Batch") -> None:
+    """Prepare one joint_states sample: its state now, its evaluation in the next batch."""
     stamp = sample.header.stamp
     stamp_s = stamp.sec + stamp.nanosec * 1e-9
     pipeline.window.joint_states += 1
@@ -268,20 +273,42 @@ def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, write
     rows.stamp.append(stamp_s)
     rows.contacts.append("|".join(c.frame for c in prepared.contacts))
     rows.base.append(prepared.base.source)
-    if parallel is not None:
-        rows.status.append("pending")
-        rows.numbers.append(None)
-        parallel.add(len(rows.t) - 1, prepared)
-        return
-    result = pipeline.finish(prepared, stamp, now, messages=writer is not None)
-    if result is None:
-        rows.status.append(pipeline.last_reason)
-        rows.numbers.append(None)
-        return
-    rows.status.append("ok")
-    rows.numbers.append(_numbers(result.ellipsoid, result.rotation))
-    if writer is not None:
-        writer.write_cycle(pipeline, result, now)
+    rows.status.append("pending")
+    rows.numbers.append(None)
+    batch.add(len(rows.t) - 1, prepared, stamp, now)
+
+
+class _Batch:
+    """Evaluations run in batches: back to back, Pinocchio's data stays in the CPU caches that
+    reading the bag would otherwise flush between two evaluations (about twice as fast)."""
+
+    SIZE = 256
+
+    def __init__(self, pipeline: BalancePipeline, rows: _Rows, writer, parallel):
+        self.pipeline, self.rows, self.writer, self.parallel = pipeline, rows, writer, parallel
+        self.items: list = []
+
+    def add(self, index: int, prepared, stamp, now: float) -> None:
+        if self.parallel is not None:
+            self.parallel.add(index, prepared)
+            return
+        p = prepared
+        self.items.append((index, PreparedState(p.q.copy(), p.v.copy(), p.contacts, p.base), stamp, now))
+        if len(self.items) >= self.SIZE:
+            self.flush()
+
+    def flush(self) -> None:
+        pipeline, rows, writer = self.pipeline, self.rows, self.writer
+        for index, prepared, stamp, now in self.items:
+            result = pipeline.finish(prepared, stamp, now, messages=writer is not None)
+            if result is None:
+                rows.status[index] = pipeline.last_reason
+                continue
+            rows.status[index] = "ok"
+            rows.numbers[index] = _numbers(result.ellipsoid, result.rotation)
+            if writer is not None:
+                writer.write_cycle(pipeline, result, now)
+        self.items = []
 
 
 def _numbers(e, R) -> tuple:
@@ -384,71 +411,94 @@ _WORKER: dict = {}
 
 
 def _worker_init(config: PipelineConfig, urdf: str) -> None:
-    types = MessageTypes.from_rosbags()
-    pipeline = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""), types)
-    _WORKER["pipeline"] = pipeline
+    _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
+                                          MessageTypes.from_rosbags())
 
 
-def _worker_run(batch):
+def _worker_run(Q: np.ndarray, V: np.ndarray, set_index: np.ndarray, quats: np.ndarray, sets: list):
+    """Evaluate a batch of prepared states; returns (numbers n x 12 with NaN rows, reasons)."""
     from ..core.contacts import Contact
     from ..pipeline.base import BaseState
-    from ..pipeline.pipeline import PreparedState
 
     pipeline = _WORKER["pipeline"]
-    out = []
-    for index, q, v, frames, kinds, quat, rotation in batch:
-        prepared = PreparedState(q, v, tuple(Contact(f, k) for f, k in zip(frames, kinds)),
-                                 BaseState(quat, None, "", "", rotation))
-        result = pipeline.finish(prepared, None, 0.0, messages=False)
-        out.append((index, None if result is None else _numbers(result.ellipsoid, result.rotation),
-                    pipeline.last_reason))
-    return out
+    contact_sets = [tuple(Contact(f, k) for f, k in cset) for cset in sets]
+    numbers = np.full((len(Q), 12), np.nan)
+    reasons = [""] * len(Q)
+    for i in range(len(Q)):
+        base = BaseState(tuple(quats[i]), None, "", "")
+        result = pipeline.finish(PreparedState(Q[i], V[i], contact_sets[set_index[i]], base), None, 0.0,
+                                 messages=False)
+        if result is None:
+            reasons[i] = pipeline.last_reason
+        else:
+            numbers[i] = _numbers(result.ellipsoid, result.rotation)
+    return numbers, reasons
 
 
 class _Parallel:
-    """Evaluations spread over worker processes; the state (joints, contacts, base) is prepared in
-    order in the main process, so each sample still uses the state in force at its time."""
+    """``jobs`` processes in all: this one reads the bag and prepares every sample's state in
+    order (so each uses the state in force at its time), ``jobs - 1`` workers evaluate batches."""
 
-    BATCH = 2000
+    BATCH = 1000
 
     def __init__(self, jobs: int, config: PipelineConfig):
-        self.jobs, self.config = jobs, config
+        self.workers, self.config = jobs - 1, config
         self.pool = None
-        self.batch: list = []
         self.pending: list = []
+        self._reset()
+
+    def _reset(self) -> None:
+        self.index, self.Q, self.V, self.set_index, self.quats = [], [], [], [], []
+        self.sets: dict = {}
 
     def add(self, index: int, prepared) -> None:
         if self.pool is None:
-            self._start(prepared)
-        b = prepared.base
-        self.batch.append((index, prepared.q.copy(), prepared.v.copy(), [c.frame for c in prepared.contacts],
-                           [c.kind for c in prepared.contacts], b.quaternion, b.rotation))
-        if len(self.batch) >= self.BATCH:
-            self.pending.append(self.pool.apply_async(_worker_run, (self.batch,)))
-            self.batch = []
+            self._start()
+        key = tuple((c.frame, c.kind) for c in prepared.contacts)
+        self.index.append(index)
+        self.Q.append(prepared.q.copy())
+        self.V.append(prepared.v.copy())
+        self.set_index.append(self.sets.setdefault(key, len(self.sets)))
+        self.quats.append(prepared.base.quaternion)
+        if len(self.index) >= self.BATCH:
+            self._submit()
 
-    def _start(self, prepared) -> None:
+    def _submit(self) -> None:
+        if not self.index:
+            return
+        args = (np.array(self.Q), np.array(self.V), np.array(self.set_index), np.array(self.quats),
+                list(self.sets))
+        self.pending.append((self.index, self.pool.submit(_worker_run, *args)))
+        self._reset()
+        if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
+            concurrent.futures.wait([f for _, f in self.pending[:-2 * self.workers]])
+
+    def _start(self) -> None:
         urdf = self.config.robot_description
         if not urdf:
             from ..pipeline.pipeline import resolve_urdf_path
 
             urdf = resolve_urdf_path(self.config.urdf_path).read_text()
         context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
-        self.pool = context.Pool(self.jobs, initializer=_worker_init, initargs=(self.config, urdf))
+        # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
+        self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context,
+                                                           initializer=_worker_init, initargs=(self.config, urdf))
 
     def finish(self, rows: _Rows) -> None:
         if self.pool is None:
             return
-        if self.batch:
-            self.pending.append(self.pool.apply_async(_worker_run, (self.batch,)))
+        self._submit()
         try:
-            for job in self.pending:
-                for index, numbers, reason in job.get():
-                    rows.numbers[index] = numbers
-                    rows.status[index] = "ok" if numbers is not None else reason
+            for indices, job in self.pending:
+                numbers, reasons = job.result()
+                for index, row, reason in zip(indices, numbers.tolist(), reasons):
+                    ok = not reason
+                    rows.numbers[index] = tuple(row) if ok else None
+                    rows.status[index] = "ok" if ok else reason
+        except concurrent.futures.process.BrokenProcessPool as exc:
+            raise BagError(f"a worker process died ({exc}); run with --jobs 1") from exc
         finally:
-            self.pool.close()
-            self.pool.join()
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 __all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "analyze_bag"]

@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--config", required=True, help="the robot's parameter file (the node's format)")
     analyze.add_argument("--out", default="comanip_analysis", help="output folder (default: %(default)s)")
     analyze.add_argument("--write-bag", metavar="OUT", help="also write the node's output topics to this new bag")
-    analyze.add_argument("--jobs", type=int, default=1, help="evaluate in this many worker processes")
+    analyze.add_argument("--jobs", type=int, default=1, help="processes in all: this one reads the bag, the others evaluate (default: 1)")
     analyze.add_argument("--no-figure", action="store_true", help="do not draw the PNG figure")
     analyze.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     analyze.set_defaults(func=_analyze)

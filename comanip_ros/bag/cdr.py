@@ -1,7 +1,8 @@
 """Fast reading of ``sensor_msgs/msg/JointState`` from CDR bytes, for 1 kHz bags.
 
 ``rosbags``' generic deserialiser costs about 24 us for a 32-joint JointState, a third of an
-evaluation. This decoder reads the same little-endian CDR layout directly: header (stamp,
+evaluation (small fixed messages such as WrenchStamped cost it about 4 us: they stay with it).
+This decoder reads the little-endian CDR layout directly: header (stamp,
 frame_id), ``name`` (string sequence), ``position``, ``velocity``, ``effort`` (float64 sequences,
 8-byte aligned from the start of the payload). A bag repeats the same name list in every
 message, so the name block is compared as bytes with the previous message's and decoded only when
@@ -116,3 +117,4 @@ class JointStateDecoder:
             names.append(block[pos + 4:pos + 3 + length].decode())
             pos += 4 + length
         return tuple(names)
+

@@ -1,0 +1,75 @@
+"""Throughput of ``comanip analyze`` against bare core evaluations, measured in one run.
+
+Writes a 60 s, 1 kHz Talos bag (the demo's weight shift), then times ``analyze_bag`` (bag reading,
+decoding, pipeline, CSV; no figure) and ``ManipulabilityAnalyzer.compute`` on the same samples, and
+prints both throughputs and their ratio; then the same analysis with several worker processes.
+Run: ``python benchmarks/bench_bag.py [--seconds 60] [--rate 1000] [--jobs 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.bag.analysis import analyze_bag
+from comanip_ros.bag.demo import TALOS_PARAMETERS, synthesize_weight_shift, write_demo_bag
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.pipeline import PipelineConfig
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--rate", type=float, default=1000.0)
+    parser.add_argument("--jobs", type=int, default=2)
+    args = parser.parse_args(argv)
+    config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "talos"
+        t = time.perf_counter()
+        write_demo_bag(bag, duration=args.seconds, rate=args.rate)
+        print(f"wrote a {args.seconds:g} s, {args.rate:g} Hz Talos bag in {time.perf_counter() - t:.1f} s")
+
+        robot, frames = synthesize_weight_shift(min(args.seconds, 10.0), args.rate)
+        contacts = PRESETS["talos"].contacts
+        analyzer = ManipulabilityAnalyzer(robot, contacts)
+        samples = [(q, v) for _, q, v, _, _ in frames]
+
+        def core_rate() -> float:
+            gc.collect()
+            start = time.perf_counter()
+            for q, v in samples:
+                analyzer.compute(q, v)
+            return len(samples) / (time.perf_counter() - start)
+
+        def analyze_rate(jobs: int) -> tuple[float, int]:
+            gc.collect()
+            start = time.perf_counter()
+            summary = analyze_bag(bag, config, Path(tmp) / f"out{jobs}", figure=False, jobs=jobs)
+            return summary.samples_read / (time.perf_counter() - start), summary.samples_read
+
+        # Interleaved, best of three each: the machine's noise hits both alike.
+        core, analysis = [], []
+        for _ in range(3):
+            core.append(core_rate())
+            rate, n = analyze_rate(1)
+            analysis.append(rate)
+        c, a = max(core), max(analysis)
+        print(f"core evaluations: {c:,.0f} per s; analyze (1 process, {n} samples): {a:,.0f} samples per s "
+              f"= {a / c:.2f} x the core throughput")
+        if args.jobs > 1:
+            rate, _ = analyze_rate(args.jobs)
+            print(f"analyze --jobs {args.jobs}: {rate:,.0f} samples per s = {rate / c:.2f} x the single-process "
+                  f"core throughput")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
