@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rate", type=float, default=1000.0)
-    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--jobs", type=int, nargs="*", default=[2, 3], help="process counts to try as well")
     args = parser.parse_args(argv)
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,9 +64,9 @@ def main(argv=None) -> int:
         c, a = max(core), max(analysis)
         print(f"core evaluations: {c:,.0f} per s; analyze (1 process, {n} samples): {a:,.0f} samples per s "
               f"= {a / c:.2f} x the core throughput")
-        if args.jobs > 1:
-            rate, _ = analyze_rate(args.jobs)
-            print(f"analyze --jobs {args.jobs}: {rate:,.0f} samples per s = {rate / c:.2f} x the single-process "
+        for jobs in args.jobs:
+            rate, _ = analyze_rate(jobs)
+            print(f"analyze --jobs {jobs}: {rate:,.0f} samples per s = {rate / c:.2f} x the single-process "
                   f"core throughput")
     return 0
 

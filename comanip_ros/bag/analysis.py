@@ -194,12 +194,12 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
     rows = _Rows()
-    batch = _Batch(pipeline, rows, writer, parallel)
+    batch = _Batch(pipeline, rows, writer)
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
     try:
-        for connection, timestamp, raw in reader.messages(connections=connections):
+        for connection, timestamp, raw in _messages(reader, connections, summary):
             count += 1
             if bar is not None and count % 500 == 0:
                 bar.update(500)
@@ -207,17 +207,20 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
             topic = connection.topic
             summary.messages[topic] += 1
             role, arg = roles[topic]
-            try:
-                if role == "joints":
-                    _on_sample(pipeline, decoder.decode(raw), now, rows, batch)
+            if role == "joints":
+                if parallel is not None:
+                    parallel.add_raw(pipeline, rows, topic, now, raw)  # decoded by the workers
                     continue
-                msg = deserialize(raw, connection.msgtype)
-            except ComanipError:
-                raise
-            except Exception as exc:  # noqa: BLE001 - a message the library cannot read
-                if role == "joints":
+                try:
+                    sample = decoder.decode(raw)
+                except Exception:  # noqa: BLE001 - a message the library cannot read: counted
                     rows.skipped(now, math.nan, "undecodable")
                     continue
+                _on_sample(pipeline, sample, now, rows, batch)
+                continue
+            try:
+                msg = deserialize(raw, connection.msgtype)
+            except Exception as exc:  # noqa: BLE001 - the state after it would be unknown
                 raise BagError(f"cannot decode a {connection.msgtype} message on '{topic}' at "
                                f"{now:.3f} s: {exc}") from exc
             if role == "contact":
@@ -228,15 +231,12 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
                 pipeline.on_imu(msg, now)
             elif role == "description":
                 batch.flush()  # samples before it were prepared with the old model
+                if parallel is not None and parallel.pool is not None:
+                    raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
                 try:
                     pipeline.set_robot_description(msg.data, f"{topic} in the bag")
                 except ComanipError as exc:
                     LOG.warning("robot description at %.3f s refused: %s", now, exc)
-    except ComanipError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - storage-level damage
-        raise BagError(f"bag '{summary.bag}' is corrupt or truncated after {count} messages: "
-                       f"{type(exc).__name__}: {exc}") from exc
     finally:
         if bar is not None:
             bar.close()
@@ -248,6 +248,22 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     summary.decoder_fallbacks = decoder.fallbacks
     summary.duration = (reader.end_time - t0) * 1e-9 if count else 0.0
     return rows
+
+
+def _messages(reader, connections, summary: AnalysisSummary):
+    """The bag's messages; damage met while reading them (not while using them) is a BagError."""
+    iterator = reader.messages(connections=connections)
+    count = 0
+    while True:
+        try:
+            item = next(iterator)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
+            raise BagError(f"bag '{summary.bag}' is corrupt or truncated after {count} messages: "
+                           f"{type(exc).__name__}: {exc}") from exc
+        count += 1
+        yield item
 
 
 def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, batch: "_Batch") -> None:
@@ -284,14 +300,11 @@ class _Batch:
 
     SIZE = 256
 
-    def __init__(self, pipeline: BalancePipeline, rows: _Rows, writer, parallel):
-        self.pipeline, self.rows, self.writer, self.parallel = pipeline, rows, writer, parallel
+    def __init__(self, pipeline: BalancePipeline, rows: _Rows, writer):
+        self.pipeline, self.rows, self.writer = pipeline, rows, writer
         self.items: list = []
 
     def add(self, index: int, prepared, stamp, now: float) -> None:
-        if self.parallel is not None:
-            self.parallel.add(index, prepared)
-            return
         p = prepared
         self.items.append((index, PreparedState(p.q.copy(), p.v.copy(), p.contacts, p.base), stamp, now))
         if len(self.items) >= self.SIZE:
@@ -411,33 +424,61 @@ _WORKER: dict = {}
 
 
 def _worker_init(config: PipelineConfig, urdf: str) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
     _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
-                                          MessageTypes.from_rosbags())
+                                          MessageTypes.from_rosbags(store))
+    _WORKER["decoder"] = JointStateDecoder(store)
 
 
-def _worker_run(Q: np.ndarray, V: np.ndarray, set_index: np.ndarray, quats: np.ndarray, sets: list):
-    """Evaluate a batch of prepared states; returns (numbers n x 12 with NaN rows, reasons)."""
+def _worker_run(carry_in: list, samples: list, sets: list):
+    """Decode, merge and evaluate a batch of joint_states samples exactly as :func:`_on_sample`
+    would, given the state the main process recorded for each; returns one row part per sample."""
     from ..core.contacts import Contact
-    from ..pipeline.base import BaseState
+    from ..pipeline.joints import JointStateMerger
 
-    pipeline = _WORKER["pipeline"]
+    pipeline, decoder = _WORKER["pipeline"], _WORKER["decoder"]
+    pipeline.merger = JointStateMerger(pipeline.robot, pipeline.config.joint_timeout)
+    for now, raw in carry_in:  # the last message of every stream before the batch
+        try:
+            pipeline.merger.update(decoder.decode(raw), now)
+        except ComanipError:
+            pass
     contact_sets = [tuple(Contact(f, k) for f, k in cset) for cset in sets]
-    numbers = np.full((len(Q), 12), np.nan)
-    reasons = [""] * len(Q)
-    for i in range(len(Q)):
-        base = BaseState(tuple(quats[i]), None, "", "")
-        result = pipeline.finish(PreparedState(Q[i], V[i], contact_sets[set_index[i]], base), None, 0.0,
-                                 messages=False)
+    out = []
+    for now, raw, set_index, measurements in samples:
+        try:
+            sample = decoder.decode(raw)
+        except Exception:  # noqa: BLE001 - as in the main loop
+            out.append((math.nan, "undecodable", None, "", ""))
+            continue
+        stamp = sample.header.stamp
+        stamp_s = stamp.sec + stamp.nanosec * 1e-9
+        try:
+            pipeline.merger.update(sample, now)
+        except ComanipError as exc:
+            out.append((stamp_s, getattr(exc, "reason", "joint_state"), None, "", ""))
+            continue
+        pipeline.base.set_measurements(measurements)
+        prepared = pipeline.prepare(now, contact_sets[set_index])
+        if prepared is None:
+            out.append((stamp_s, pipeline.last_reason, None, "", ""))
+            continue
+        result = pipeline.finish(prepared, None, now, messages=False)
+        contacts = "|".join(c.frame for c in prepared.contacts)
         if result is None:
-            reasons[i] = pipeline.last_reason
+            out.append((stamp_s, pipeline.last_reason, None, contacts, prepared.base.source))
         else:
-            numbers[i] = _numbers(result.ellipsoid, result.rotation)
-    return numbers, reasons
+            out.append((stamp_s, "ok", _numbers(result.ellipsoid, result.rotation), contacts, prepared.base.source))
+    return out
 
 
 class _Parallel:
-    """``jobs`` processes in all: this one reads the bag and prepares every sample's state in
-    order (so each uses the state in force at its time), ``jobs - 1`` workers evaluate batches."""
+    """``jobs`` processes in all. This one reads the bag, keeps the contact and base state (cheap,
+    sequential) and records, for each joint_states sample, its raw bytes and the state in force at
+    its time; ``jobs - 1`` workers decode, merge and evaluate batches of samples, so each sample
+    gets exactly what the one-process analysis gives it."""
 
     BATCH = 1000
 
@@ -445,40 +486,41 @@ class _Parallel:
         self.workers, self.config = jobs - 1, config
         self.pool = None
         self.pending: list = []
+        self.last_raw: dict = {}  # topic -> (now, raw) of its last message
+        self.carry_in: list = []
         self._reset()
 
     def _reset(self) -> None:
-        self.index, self.Q, self.V, self.set_index, self.quats = [], [], [], [], []
+        self.index, self.samples = [], []
         self.sets: dict = {}
+        self.carry_in = sorted(self.last_raw.values(), key=lambda x: x[0])
 
-    def add(self, index: int, prepared) -> None:
+    def add_raw(self, pipeline: BalancePipeline, rows: _Rows, topic: str, now: float, raw) -> None:
         if self.pool is None:
-            self._start()
-        key = tuple((c.frame, c.kind) for c in prepared.contacts)
-        self.index.append(index)
-        self.Q.append(prepared.q.copy())
-        self.V.append(prepared.v.copy())
-        self.set_index.append(self.sets.setdefault(key, len(self.sets)))
-        self.quats.append(prepared.base.quaternion)
-        if len(self.index) >= self.BATCH:
+            self._start(pipeline)
+        contacts = pipeline.monitor.active(now)
+        key = tuple((c.frame, c.kind) for c in contacts)
+        raw = bytes(raw)
+        self.samples.append((now, raw, self.sets.setdefault(key, len(self.sets)), pipeline.base.measurements))
+        self.last_raw[topic] = (now, raw)
+        rows.skipped(now, math.nan, "pending")
+        self.index.append(len(rows.t) - 1)
+        if len(self.samples) >= self.BATCH:
             self._submit()
 
     def _submit(self) -> None:
-        if not self.index:
+        if not self.samples:
             return
-        args = (np.array(self.Q), np.array(self.V), np.array(self.set_index), np.array(self.quats),
-                list(self.sets))
-        self.pending.append((self.index, self.pool.submit(_worker_run, *args)))
+        future = self.pool.submit(_worker_run, self.carry_in, self.samples, list(self.sets))
+        self.pending.append((self.index, future))
         self._reset()
         if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
             concurrent.futures.wait([f for _, f in self.pending[:-2 * self.workers]])
 
-    def _start(self) -> None:
-        urdf = self.config.robot_description
-        if not urdf:
-            from ..pipeline.pipeline import resolve_urdf_path
-
-            urdf = resolve_urdf_path(self.config.urdf_path).read_text()
+    def _start(self, pipeline: BalancePipeline) -> None:
+        if pipeline.robot is None:
+            raise BagError("no robot model before the first joint_states sample: cannot start the workers")
+        urdf = pipeline.urdf_text
         context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
         # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
         self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context,
@@ -490,11 +532,9 @@ class _Parallel:
         self._submit()
         try:
             for indices, job in self.pending:
-                numbers, reasons = job.result()
-                for index, row, reason in zip(indices, numbers.tolist(), reasons):
-                    ok = not reason
-                    rows.numbers[index] = tuple(row) if ok else None
-                    rows.status[index] = "ok" if ok else reason
+                for index, (stamp_s, status, numbers, contacts, base) in zip(indices, job.result()):
+                    rows.stamp[index], rows.status[index], rows.numbers[index] = stamp_s, status, numbers
+                    rows.contacts[index], rows.base[index] = contacts, base
         except concurrent.futures.process.BrokenProcessPool as exc:
             raise BagError(f"a worker process died ({exc}); run with --jobs 1") from exc
         finally:

@@ -90,6 +90,15 @@ class BaseEstimator:
         self._imu = _Measured(BaseState(quat, twist, "imu", "sensor_msgs/Imu"), now)
         return True
 
+    @property
+    def measurements(self) -> tuple:
+        """The latest odometry and IMU measurements (immutable; None when none yet)."""
+        return self._odometry, self._imu
+
+    def set_measurements(self, measurements: tuple) -> None:
+        """Restore measurements taken with :attr:`measurements` (bag workers replaying a state)."""
+        self._odometry, self._imu = measurements
+
     # ------------------------------------------------------------------ estimate
     def estimate(self, q: np.ndarray, contacts: tuple[Contact, ...], now: float) -> BaseState:
         """The base state for the joints in ``q`` (base part ignored) and the active contacts."""

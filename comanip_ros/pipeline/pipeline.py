@@ -133,6 +133,7 @@ class BalancePipeline:
         self.types = types
         self.log = logger
         self.robot: Optional[RobotModel] = None
+        self.urdf_text = ""  # the URDF the model was built from
         self.model_source = ""
         self.model_error = "no robot description yet"
         self.monitor = ContactMonitor(config.contacts, config.stale_policy)
@@ -155,10 +156,15 @@ class BalancePipeline:
     def set_robot_description(self, urdf, source: str) -> None:
         """(Re)build the model from a URDF (XML string or path). On error, raise and keep the old one."""
         try:
-            robot = RobotModel.from_urdf(urdf, floating_base=self.config.floating_base,
+            text = urdf if isinstance(urdf, str) and urdf.lstrip().startswith("<") else Path(urdf).read_text()
+            robot = RobotModel.from_urdf(text, floating_base=self.config.floating_base,
                                          passive_joints=self.config.passive_joints,
                                          effort_limits=self.config.effort_limits)
             self._build(robot, source)
+            self.urdf_text = text
+        except OSError as exc:
+            self.model_error = f"{source}: cannot read the URDF: {exc.strerror or exc}"
+            raise ModelError(self.model_error) from exc
         except ComanipError as exc:
             self.model_error = f"{source}: {exc}"
             raise
@@ -236,8 +242,9 @@ class BalancePipeline:
         prepared = self.prepare(now)
         return None if prepared is None else self.finish(prepared, stamp, now, messages)
 
-    def prepare(self, now: float) -> Optional[PreparedState]:
-        """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected)."""
+    def prepare(self, now: float, contacts: Optional[tuple] = None) -> Optional[PreparedState]:
+        """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected).
+        ``contacts``: the active contacts, when known (default: the monitor's at ``now``)."""
         if self.robot is None:
             self._reject("no_model", self.model_error)
             return None
@@ -247,7 +254,8 @@ class BalancePipeline:
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
             return None
-        contacts = self.monitor.active(now)
+        if contacts is None:
+            contacts = self.monitor.active(now)
         base = self.base.estimate(q, contacts, now)
         if self.robot.floating_base:
             q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
