@@ -28,7 +28,6 @@ from ..conversion.messages import MessageTypes
 from ..conversion.outputs import rotation_to_quaternion
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
-from ..pipeline.pipeline import PreparedState
 from .cdr import JointStateDecoder
 
 LOG = logging.getLogger(__name__)
@@ -194,7 +193,6 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
     rows = _Rows()
-    batch = _Batch(pipeline, rows, writer)
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
@@ -216,7 +214,7 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
                 except Exception:  # noqa: BLE001 - a message the library cannot read: counted
                     rows.skipped(now, math.nan, "undecodable")
                     continue
-                _on_sample(pipeline, sample, now, rows, batch)
+                _on_sample(pipeline, sample, now, rows, writer)
                 continue
             try:
                 msg = deserialize(raw, connection.msgtype)
@@ -230,7 +228,6 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
             elif role == "imu":
                 pipeline.on_imu(msg, now)
             elif role == "description":
-                batch.flush()  # samples before it were prepared with the old model
                 if parallel is not None and parallel.pool is not None:
                     raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
                 try:
@@ -240,7 +237,6 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     finally:
         if bar is not None:
             bar.close()
-    batch.flush()
     if parallel is not None:
         parallel.finish(rows)
     if writer is not None:
@@ -266,8 +262,8 @@ def _messages(reader, connections, summary: AnalysisSummary):
         yield item
 
 
-def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, batch: "_Batch") -> None:
-    """Prepare one joint_states sample: its state now, its evaluation in the next batch."""
+def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, writer) -> None:
+    """Evaluate one joint_states sample with the state in force now; one row either way."""
     stamp = sample.header.stamp
     stamp_s = stamp.sec + stamp.nanosec * 1e-9
     pipeline.window.joint_states += 1
@@ -282,46 +278,18 @@ def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, batch
             pipeline._reject(getattr(exc, "reason", "joint_state"), str(exc))
         else:
             prepared = pipeline.prepare(now)
-    if prepared is None:
+    result = None if prepared is None else pipeline.finish(prepared, stamp, now, messages=writer is not None)
+    if result is None:
         rows.skipped(now, stamp_s, pipeline.last_reason)
         return
     rows.t.append(now)
     rows.stamp.append(stamp_s)
-    rows.contacts.append("|".join(c.frame for c in prepared.contacts))
-    rows.base.append(prepared.base.source)
-    rows.status.append("pending")
-    rows.numbers.append(None)
-    batch.add(len(rows.t) - 1, prepared, stamp, now)
-
-
-class _Batch:
-    """Evaluations run in batches: back to back, Pinocchio's data stays in the CPU caches that
-    reading the bag would otherwise flush between two evaluations (about twice as fast)."""
-
-    SIZE = 256
-
-    def __init__(self, pipeline: BalancePipeline, rows: _Rows, writer):
-        self.pipeline, self.rows, self.writer = pipeline, rows, writer
-        self.items: list = []
-
-    def add(self, index: int, prepared, stamp, now: float) -> None:
-        p = prepared
-        self.items.append((index, PreparedState(p.q.copy(), p.v.copy(), p.contacts, p.base), stamp, now))
-        if len(self.items) >= self.SIZE:
-            self.flush()
-
-    def flush(self) -> None:
-        pipeline, rows, writer = self.pipeline, self.rows, self.writer
-        for index, prepared, stamp, now in self.items:
-            result = pipeline.finish(prepared, stamp, now, messages=writer is not None)
-            if result is None:
-                rows.status[index] = pipeline.last_reason
-                continue
-            rows.status[index] = "ok"
-            rows.numbers[index] = _numbers(result.ellipsoid, result.rotation)
-            if writer is not None:
-                writer.write_cycle(pipeline, result, now)
-        self.items = []
+    rows.status.append("ok")
+    rows.contacts.append("|".join(c.frame for c in result.contacts))
+    rows.numbers.append(_numbers(result.ellipsoid, result.rotation))
+    rows.base.append(result.base.source)
+    if writer is not None:
+        writer.write_cycle(pipeline, result, now)
 
 
 def _numbers(e, R) -> tuple:
@@ -440,6 +408,7 @@ def _worker_run(carry_in: list, samples: list, sets: list):
 
     pipeline, decoder = _WORKER["pipeline"], _WORKER["decoder"]
     pipeline.merger = JointStateMerger(pipeline.robot, pipeline.config.joint_timeout)
+    pipeline.merger.warned_unknown = _WORKER.setdefault("warned", set())  # warn once per worker, not per batch
     for now, raw in carry_in:  # the last message of every stream before the batch
         try:
             pipeline.merger.update(decoder.decode(raw), now)

@@ -1,5 +1,5 @@
 """Conversion between ROS messages and the core (no rclpy import: classes are passed in)."""
 
-from .messages import MessageTypes, seconds_to_stamp, stamp_to_seconds
+from .messages import MessageTypes, seconds_to_stamp
 
-__all__ = ["MessageTypes", "seconds_to_stamp", "stamp_to_seconds"]
+__all__ = ["MessageTypes", "seconds_to_stamp"]

@@ -97,11 +97,6 @@ class MessageTypes:
 
 
 # ---------------------------------------------------------------------------- stamps and small types
-def stamp_to_seconds(stamp) -> float:
-    """``builtin_interfaces/Time`` -> seconds (float)."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def seconds_to_stamp(types: MessageTypes, seconds: float):
     sec = math.floor(seconds)
     nanosec = int(round((seconds - sec) * 1e9))

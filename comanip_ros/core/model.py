@@ -115,6 +115,15 @@ def _parse_urdf(xml: str) -> tuple[str, dict[str, float | None], str]:
     return root.get("name", ""), efforts, (roots[0] if roots else "")
 
 
+def _require_finite(x: np.ndarray, name: str) -> None:
+    """One dot product is the cheap finiteness test; the element-wise one only names the culprit
+    (and lets huge but finite values, whose square overflows, pass)."""
+    if not math.isfinite(x @ x):
+        bad = np.flatnonzero(~np.isfinite(x)).tolist()
+        if bad:
+            raise ConfigurationError(f"{name} has non-finite entries at indices {bad}")
+
+
 class RobotModel:
     """A Pinocchio model with joint bookkeeping, actuation selection and effort limits.
 
@@ -330,11 +339,7 @@ class RobotModel:
         q = np.array(q, dtype=float)  # a copy: the result keeps the q it was computed at
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
-        # One dot product is the cheap finiteness test; the element-wise one only names the culprit.
-        if not math.isfinite(q @ q):
-            bad = np.flatnonzero(~np.isfinite(q)).tolist()
-            if bad:
-                raise ConfigurationError(f"q has non-finite entries at indices {bad}")
+        _require_finite(q, "q")
         if self.needs_normalization and not pin.isNormalized(self.model, q, 1e-10):
             q = pin.normalize(self.model, q)
             if not pin.isNormalized(self.model, q, 1e-6):
@@ -344,17 +349,8 @@ class RobotModel:
         v = np.asarray(v, dtype=float)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
-        if not math.isfinite(v @ v):
-            bad = np.flatnonzero(~np.isfinite(v)).tolist()
-            if bad:
-                raise ConfigurationError(f"v has non-finite entries at indices {bad}")
+        _require_finite(v, "v")
         return q, v
-
-    def base_rotation(self, q: np.ndarray) -> np.ndarray:
-        """World-from-base rotation (3x3) from the free-flyer quaternion; identity for a fixed base."""
-        if not self.floating_base:
-            return np.eye(3)
-        return pin.Quaternion(np.asarray(q[3:7], dtype=float)).normalized().matrix()
 
     def __repr__(self) -> str:
         base = "floating" if self.floating_base else "fixed"
