@@ -110,3 +110,15 @@ def test_refused_weighting_keeps_the_previous_one(robots, rng):
     np.testing.assert_array_equal(analyzer.compute(q).matrix, before)
     analyzer.weighting = "torque_limits"
     assert not np.allclose(analyzer.compute(q).matrix, before)
+
+
+def test_switching_weightings_on_one_analyzer_equals_fresh_ones(robots, rng):
+    """The analyzer reuses buffers across weightings (general and centroidal forms): no leftovers."""
+    robot = robots["talos"]
+    q = robot.random_configuration(rng)
+    analyzer = ManipulabilityAnalyzer(robot, FEET, "torque_limits")
+    for name in ("joint_accelerations", "torque_limits", "identity", "joint_accelerations", "torque_limits"):
+        analyzer.weighting = name
+        mine, fresh = analyzer.compute(q), ManipulabilityAnalyzer(robot, FEET, name).compute(q)
+        np.testing.assert_allclose(mine.matrix, fresh.matrix, rtol=1e-12, atol=1e-12 * np.abs(fresh.matrix).max())
+        np.testing.assert_allclose(mine.center, fresh.center, rtol=1e-12, atol=1e-12)

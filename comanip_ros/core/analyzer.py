@@ -11,6 +11,14 @@ block ``j`` and the contact block ``c``:
 - ``cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v`` (eq. 11 expanded), with the drift terms
   ``Jdot v`` and ``Jcdot v`` from one second-order forward kinematics at zero acceleration.
 
+Floating base in contact (legged robots, diagonal weightings): the only external forces are gravity
+and the contact forces, so ``m (cddot - g) = E fc`` with ``E`` (3 x l) summing the contacts' linear
+force rows (every contact row is world-aligned, so its dual is the force in world axes). Eliminating
+``fc`` with eq. 3 gives the same ``Jtau`` and ``cddot_vg`` with ``K = E S_cc^+ / m``:
+``Jtau = -K Jc M^-1 B`` and ``cddot_vg = g - K Jcdot v + K Jc M^-1 (h + g)``. It needs neither the
+CoM Jacobian nor its drift (its ``J P M^-1`` rows are right on the actuated columns only, all the
+diagonal weightings use); the tests check both forms against constrained forward dynamics.
+
 ``S_cc = Jc M^-1 Jc^T`` is singular for redundant contacts. It is factorised by Eigen's pivoted
 LDLT; when a pivot falls below ``rank_tolerance`` times the largest, the redundant rows are handled
 by the eigenvalue pseudo-inverse with the same relative tolerance. ``Jc#`` is then the same for any
@@ -34,9 +42,21 @@ from .weighting import Weighting, as_weighting
 #: Relative tolerance on the pivots / eigenvalues of ``Jc M^-1 Jc^T`` below which rows are redundant.
 RANK_TOLERANCE = 1e-9
 
+# Bound once: module attribute look-ups add up on a path of fifty calls.
+_computeMinverse = pin.computeMinverse
+_computeJointJacobians = pin.computeJointJacobians
+_jacobianCenterOfMass = pin.jacobianCenterOfMass
+_getFrameJacobian = pin.getFrameJacobian
+_nonLinearEffects = pin.nonLinearEffects
+_forwardKinematics = pin.forwardKinematics
+_centerOfMass = pin.centerOfMass
+_getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
+_LDLT = eigenpy.LDLT
+_matmul = np.matmul
+
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_LOCAL = pin.ReferenceFrame.LOCAL
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
+_POSITION = pin.KinematicLevel.POSITION
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 
@@ -98,8 +118,11 @@ class ManipulabilityAnalyzer:
             rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
                          for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
             G, GM = np.zeros((n, self.robot.nv)), np.empty((n, self.robot.nv))
+            E = np.zeros((3, layout.num_rows))  # sums the world-aligned linear force rows
+            for off in layout.offsets:
+                E[:, off:off + 3] = np.eye(3)
             # Views made once: G[4:].T is Jc^T, GM[:4] the v and J M^-1 rows, GM[4:] is Jc M^-1.
-            self._buffers[layout] = (G, GM, np.empty(layout.num_rows), rows, G[4:].T, GM[:4], GM[4:])
+            self._buffers[layout] = (G, GM, np.empty(layout.num_rows), rows, G[4:].T, GM[:4], GM[4:], E)
         return layout
 
     @property
@@ -117,6 +140,12 @@ class ManipulabilityAnalyzer:
             wq = weighting.joint_weight_matrix(self.robot)
         # Assign together only once everything validated: a refused weighting leaves the old one.
         self._weighting, self._winv, self._wq = weighting, winv, wq
+        # The centroidal form (module docstring): a free base and a diagonal weighting. Its rows
+        # G[1:4] must be zero; the general form fills them with J, so reset them on a switch.
+        self._centroidal = self.robot.floating_base and wq is None
+        if self._centroidal:
+            for buffers in getattr(self, "_buffers", {}).values():
+                buffers[0][1:4] = 0.0
 
     # ------------------------------------------------------------------ evaluation
     def compute(self, q, v=None, contacts: Optional[Iterable] = None) -> Ellipsoid:
@@ -132,30 +161,36 @@ class ManipulabilityAnalyzer:
         layout = self._layout if contacts is None else self._resolve(contacts)
         model, data = self._model, self._data
         l = layout.num_rows
-        # G = [0; J; Jc] and GM = [v; J M^-1; Jc M^-1]: the v row rides along so that the same
-        # products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers: nothing
-        # returned refers to them.
-        G, GM, gamma, rows, JcT, GM4, JcM = self._buffers[layout]
+        centroidal = l and self._centroidal
+        # G = [0; J or 0; Jc] and GM = [v; J M^-1 or 0; Jc M^-1]: the v row rides along so that the
+        # same products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers:
+        # nothing returned refers to them.
+        G, GM, gamma, rows, JcT, GM4, JcM, E = self._buffers[layout]
 
         # --- configuration-dependent part: G, M^-1, K, J P M^-1
         if self._minverse_fills_jacobians:
-            Minv = pin.computeMinverse(model, data, q)
+            Minv = _computeMinverse(model, data, q)
         else:
-            pin.computeJointJacobians(model, data, q)
-        G[1:4] = pin.jacobianCenterOfMass(model, data, False)
-        com = data.com[0].copy()
+            _computeJointJacobians(model, data, q)
+        if centroidal:
+            com = _centerOfMass(model, data, _POSITION, False).copy()
+        else:
+            G[1:4] = _jacobianCenterOfMass(model, data, False)
+            com = data.com[0].copy()
         for point, fid, g_rows, _ in rows:
             if point:
-                G[g_rows] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
+                G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)[:3]
             else:
-                G[g_rows] = pin.getFrameJacobian(model, data, fid, _LOCAL)
+                G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
         if not self._minverse_fills_jacobians:
-            Minv = pin.computeMinverse(model, data, q)
-        np.matmul(G, Minv, out=GM)
+            Minv = _computeMinverse(model, data, q)
+        _matmul(G, Minv, out=GM)
         GM[0] = v
 
         if l:
-            SGc = GM @ JcT  # rows [(Jc v)^T; S_jc; S_cc], S_cc contiguous for Eigen
+            SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
+            if centroidal:
+                np.multiply(E, 1.0 / data.mass[0], out=SGc[1:4])
             X, rank = self._solve_contacts(SGc[4:], SGc[:4])
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
@@ -168,18 +203,22 @@ class ManipulabilityAnalyzer:
             A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
 
         # --- velocity and gravity part: cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v
-        nle = pin.nonLinearEffects(model, data, q, v)
-        pin.forwardKinematics(model, data, q, v, self._zero_v)
-        pin.centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
+        nle = _nonLinearEffects(model, data, q, v)
+        _forwardKinematics(model, data, q, v, self._zero_v)
+        if centroidal:
+            base = model.gravity.linear
+        else:
+            _centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
+            base = data.acom[0]
         if l:
             for point, fid, _, c_rows in rows:
                 if point:
-                    gamma[c_rows] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+                    gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).linear
                 else:
-                    gamma[c_rows] = pin.getFrameAcceleration(model, data, fid, _LOCAL).vector
-            center = data.acom[0] - (JPM @ nle + K @ gamma)
+                    gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            center = base - (JPM @ nle + K @ gamma)
         else:
-            center = data.acom[0] - JPM @ nle
+            center = base - JPM @ nle
 
         radii, axes, volume = principal_axes(A)
         return Ellipsoid(
@@ -204,7 +243,7 @@ class ManipulabilityAnalyzer:
 
     def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
         """``X = S_cc^+ R^T`` (l x 4 for the rows ``R = [(Jc v)^T; S_jc]``) and the rank of ``S_cc``."""
-        ldlt = eigenpy.LDLT(Scc)
+        ldlt = _LDLT(Scc)
         pivots = ldlt.vectorD().tolist()
         if min(pivots) > self.rank_tolerance * max(pivots):
             return ldlt.solve(R.T), len(pivots)
