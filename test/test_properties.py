@@ -186,17 +186,19 @@ def test_ellipsoid_norm_helper():
     assert Contact("x").rows == 3
 
 
-def test_results_own_their_memory(robots, rng):
-    """eigenpy hands out views into solver storage; results must survive the solvers' reuse."""
+@pytest.mark.parametrize("name", ["go2", "panda"])  # with contacts, and a fixed base without
+def test_results_own_their_memory(name, robots, rng):
+    """eigenpy hands out views into solver storage and the analyzer reuses its buffers: a result
+    must not change when later evaluations run."""
     import gc
 
-    robot = robots["go2"]
-    analyzer = ManipulabilityAnalyzer(robot, PRESETS["go2"].contacts)
-    e = analyzer.compute(robot.random_configuration(rng))
-    axes, radii = e.axes.copy(), e.radii.copy()
-    for _ in range(50):
-        analyzer.compute(robot.random_configuration(rng))
+    robot = robots[name]
+    analyzer = ManipulabilityAnalyzer(robot, PRESETS[name].contacts)
+    e = analyzer.compute(robot.random_configuration(rng), rng.normal(size=robot.nv))
+    fields = ("axes", "radii", "matrix", "center", "Jtau", "com", "q")
+    before = {f: getattr(e, f).copy() for f in fields}
+    for _ in range(20):
+        analyzer.compute(robot.random_configuration(rng), rng.normal(size=robot.nv))
     gc.collect()
-    np.testing.assert_array_equal(e.axes, axes)
-    np.testing.assert_array_equal(e.radii, radii)
-    assert e.axes.base is None or e.axes.base.flags.owndata
+    for f in fields:
+        np.testing.assert_array_equal(getattr(e, f), before[f], err_msg=f)

@@ -195,7 +195,7 @@ class ManipulabilityAnalyzer:
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
-            JPM, K, rank, Jcv = GM[1:4], None, 0, _NO_ROWS
+            JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
 
         if self._wq is None:
             A = (JPM * self._winv) @ JPM.T
@@ -227,8 +227,7 @@ class ManipulabilityAnalyzer:
             radii=radii,
             axes=axes,
             volume=volume,
-            JPM=JPM,
-            actuated=self._actuated,
+            Jtau=JPM[:, self._actuated],  # a view when the actuated DoF are contiguous
             horizontal_area=horizontal_area(A),
             com=com,
             q=q,

@@ -81,8 +81,7 @@ class Ellipsoid:
     - ``radii``: descending (m/s^2); zero along directions the torques cannot accelerate.
     - ``axes``: unit principal axes as columns matching ``radii``, right-handed (det = +1).
     - ``volume``: ``4/3 pi r1 r2 r3`` ((m/s^2)^3).
-    - :attr:`Jtau`: the 3 x k map from actuated torques to CoM acceleration, the actuated columns
-      of ``JPM`` (3 x nv).
+    - ``Jtau``: the 3 x k map from actuated torques to CoM acceleration, (m/s^2)/(N m).
     - ``horizontal_area``: area of the horizontal projection, (m/s^2)^2: the balance measure;
       :attr:`horizontal` gives the whole :class:`HorizontalProjection` (built on first access).
     - ``com``: CoM position (m); ``q``: the (normalised) configuration it was evaluated at, whose
@@ -98,8 +97,7 @@ class Ellipsoid:
     radii: np.ndarray
     axes: np.ndarray
     volume: float
-    JPM: np.ndarray  # J P M^-1 (3 x nv); Jtau is its actuated columns
-    actuated: object  # slice or index array of the actuated columns
+    Jtau: np.ndarray
     horizontal_area: float
     com: np.ndarray
     q: np.ndarray
@@ -111,11 +109,6 @@ class Ellipsoid:
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
-
-    @property
-    def Jtau(self) -> np.ndarray:
-        """``Jtau = J P M^-1 B`` (3 x k): CoM acceleration per unit actuated torque, (m/s^2)/(N m)."""
-        return self.JPM[:, self.actuated]
 
     @property
     def contact_velocity_residual(self) -> float:
@@ -161,8 +154,7 @@ class Ellipsoid:
             radii=self.radii,
             axes=Rt @ self.axes,
             volume=self.volume,
-            JPM=Rt @ self.JPM,
-            actuated=self.actuated,
+            Jtau=Rt @ self.Jtau,
             horizontal_area=self.horizontal_area,
             com=Rt @ self.com,
             q=self.q,
