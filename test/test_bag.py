@@ -246,3 +246,15 @@ def test_joint_state_decoder_matches_rosbags(demo_bags):
     with pytest.raises(Exception):
         decoder.decode(b[:-9])
     assert math.isfinite(decoder.decode(b).velocity.sum())
+
+
+def test_robots_command(capsys):
+    """``comanip robots`` prints each built-in robot's ellipsoid, standing (values from the core)."""
+    assert cli(["robots", "--robots", "go2", "panda"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    robot = PRESETS["go2"].load()
+    e = ManipulabilityAnalyzer(robot, PRESETS["go2"].contacts).compute(PRESETS["go2"].standing_configuration(robot))
+    go2 = next(line for line in out if line.startswith("go2"))
+    assert f"{e.horizontal_area:.1f}" in go2 and f"{e.radii[0]:.1f}" in go2
+    assert any(line.startswith("panda") and "fixed base" in line for line in out)
+    assert cli(["robots", "--weighting", "nonsense"]) == 2
