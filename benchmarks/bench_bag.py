@@ -15,7 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.bag.analysis import analyze_bag

@@ -15,7 +15,7 @@ from comanip_ros.bag.cdr import JointStateDecoder
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.pipeline import PipelineConfig
-from messages import TYPESTORE, T, boolean, joint_state, joint_state_of, serialize
+from messages import TYPESTORE, boolean, joint_state, joint_state_of, serialize
 
 CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
 

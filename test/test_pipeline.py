@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from comanip_ros import ManipulabilityAnalyzer, RobotModel
+from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.conversion.outputs import MARKER_NAMESPACES
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.pipeline import BalancePipeline, ParameterError, PipelineConfig, load_parameter_file
@@ -374,7 +374,6 @@ def test_model_errors_name_the_culprit():
     with pytest.raises(Exception, match="contact frame 'left_foot' is not in the model"):
         BalancePipeline(PipelineConfig.from_parameters({"urdf_path": TALOS_URDF, "contacts": ["left_foot"]}), T)
     with pytest.raises(Exception, match="effort limit"):
-        no_limits = RobotModel  # noqa: F841
         xml = PRESETS["talos"].urdf_path().read_text().replace('effort="300"', 'effort="0"')
         BalancePipeline(PipelineConfig.from_parameters({"robot_description": xml}), T)
     with pytest.raises(Exception, match="unknown joint 'knee'"):

@@ -28,7 +28,7 @@ from ..conversion.outputs import (
     ellipsoid_markers,
     ellipsoid_messages,
 )
-from ..core import Contact, ManipulabilityAnalyzer, RobotModel, Weighting
+from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
 from ..core.ellipsoid import Ellipsoid
 from ..exceptions import ComanipError, ContactError, ModelError
 from .base import BaseEstimator, BaseState
@@ -421,4 +421,4 @@ def _q(quat) -> str:
     return " ".join(f"{c:.4f}" for c in quat)
 
 
-__all__ = ["BalancePipeline", "CycleResult", "Contact", "balance_level", "make_weighting", "resolve_urdf_path"]
+__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "make_weighting", "resolve_urdf_path"]
