@@ -13,7 +13,8 @@ package_name = "comanip_ros"
 
 core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4"]
 bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
-test_requires = ["pytest>=7", "example-robot-data>=4.1"] + bag_requires
+demo_requires = bag_requires + ["example-robot-data>=4.1"]
+test_requires = ["pytest>=7"] + demo_requires
 
 setup(
     name=package_name,
@@ -27,7 +28,7 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,
-    extras_require={"bag": bag_requires, "test": test_requires},
+    extras_require={"bag": bag_requires, "demo": demo_requires, "test": test_requires},
     zip_safe=True,
     maintainer="comanip_ros maintainers",
     maintainer_email="maintainers@users.noreply.github.com",

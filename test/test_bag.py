@@ -258,3 +258,19 @@ def test_robots_command(capsys):
     assert f"{e.horizontal_area:.1f}" in go2 and f"{e.radii[0]:.1f}" in go2
     assert any(line.startswith("panda") and "fixed base" in line for line in out)
     assert cli(["robots", "--weighting", "nonsense"]) == 2
+
+
+def test_missing_optional_dependency_is_a_clear_error(monkeypatch, capsys, tmp_path):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_rosbags(name, *args, **kwargs):
+        if name.startswith("rosbags"):
+            raise ModuleNotFoundError("No module named 'rosbags'", name="rosbags")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_rosbags)
+    assert cli(["demo", "--out", str(tmp_path), "--duration", "1", "--rate", "20", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "needs the Python package 'rosbags'" in err and "comanip_ros[demo]" in err

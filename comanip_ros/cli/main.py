@@ -120,6 +120,11 @@ def main(argv=None) -> int:
     except ComanipError as exc:
         print(f"comanip: error: {exc}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:  # an optional dependency of the bag tools
+        extra = "demo" if args.command == "demo" else "bag"
+        print(f"comanip: error: '{args.command}' needs the Python package '{exc.name}': "
+              f"python3 -m pip install 'comanip_ros[{extra}]' (or -e '.[{extra}]' in a clone)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
     except Exception as exc:  # noqa: BLE001 - a clear line rather than a traceback
