@@ -25,7 +25,7 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..conversion.outputs import rotation_to_quaternion
+from ..conversion.outputs import output_frame
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder
@@ -266,38 +266,28 @@ def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, write
     """Evaluate one joint_states sample with the state in force now; one row either way."""
     stamp = sample.header.stamp
     stamp_s = stamp.sec + stamp.nanosec * 1e-9
-    pipeline.window.joint_states += 1
-    pipeline.totals["joint_states"] += 1
-    prepared = None
-    if pipeline.robot is None:
-        pipeline._reject("no_model", pipeline.model_error)
-    else:
-        try:
-            pipeline.merger.update(sample, now)
-        except ComanipError as exc:
-            pipeline._reject(getattr(exc, "reason", "joint_state"), str(exc))
-        else:
-            prepared = pipeline.prepare(now)
-    result = None if prepared is None else pipeline.finish(prepared, stamp, now, messages=writer is not None)
+    result = pipeline.on_joint_state(sample, now, messages=writer is not None)
     if result is None:
         rows.skipped(now, stamp_s, pipeline.last_reason)
         return
+    _, numbers, contacts, base = _row_values(result)
     rows.t.append(now)
     rows.stamp.append(stamp_s)
     rows.status.append("ok")
-    rows.contacts.append("|".join(c.frame for c in result.contacts))
-    rows.numbers.append(_numbers(result.ellipsoid, result.rotation))
-    rows.base.append(result.base.source)
+    rows.contacts.append(contacts)
+    rows.numbers.append(numbers)
+    rows.base.append(base)
     if writer is not None:
         writer.write_cycle(pipeline, result, now)
 
 
-def _numbers(e, R) -> tuple:
-    """r1 r2 r3, axes quaternion, centre (output frame), area, volume."""
-    qx, qy, qz, qw = rotation_to_quaternion(R.T @ e.axes)
-    cx, cy, cz = (R.T @ e.center).tolist()
-    r1, r2, r3 = e.radii.tolist()
-    return (r1, r2, r3, qx, qy, qz, qw, cx, cy, cz, float(e.horizontal_area), float(e.volume))
+def _row_values(result) -> tuple:
+    """(status, numbers, contacts, base source) of an evaluated sample; numbers are r1 r2 r3, axes
+    quaternion, centre (output frame), area, volume."""
+    e = result.ellipsoid
+    radii, quat, center = output_frame(e, result.rotation)
+    numbers = (*radii, *quat, *center, float(e.horizontal_area), float(e.volume))
+    return "ok", numbers, "|".join(c.frame for c in result.contacts), result.base.source
 
 
 def _write_csv(path: Path, rows: _Rows) -> None:
@@ -423,23 +413,12 @@ def _worker_run(carry_in: list, samples: list, sets: list):
             out.append((math.nan, "undecodable", None, "", ""))
             continue
         stamp = sample.header.stamp
-        stamp_s = stamp.sec + stamp.nanosec * 1e-9
-        try:
-            pipeline.merger.update(sample, now)
-        except ComanipError as exc:
-            out.append((stamp_s, getattr(exc, "reason", "joint_state"), None, "", ""))
-            continue
         pipeline.base.set_measurements(measurements)
-        prepared = pipeline.prepare(now, contact_sets[set_index])
-        if prepared is None:
-            out.append((stamp_s, pipeline.last_reason, None, "", ""))
-            continue
-        result = pipeline.finish(prepared, None, now, messages=False)
-        contacts = "|".join(c.frame for c in prepared.contacts)
+        result = pipeline.on_joint_state(sample, now, messages=False, contacts=contact_sets[set_index])
         if result is None:
-            out.append((stamp_s, pipeline.last_reason, None, contacts, prepared.base.source))
+            out.append((stamp.sec + stamp.nanosec * 1e-9, pipeline.last_reason, None, "", ""))
         else:
-            out.append((stamp_s, "ok", _numbers(result.ellipsoid, result.rotation), contacts, prepared.base.source))
+            out.append((stamp.sec + stamp.nanosec * 1e-9, *_row_values(result)))
     return out
 
 

@@ -52,17 +52,21 @@ def rotation_to_quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
     return (x / n, y / n, z / n, w / n)
 
 
+def output_frame(e: Ellipsoid, R: np.ndarray) -> tuple[list, tuple, list]:
+    """Radii, the principal axes as a quaternion (x, y, z, w) and the centre, in the output frame
+    whose world-from-output rotation is ``R``: what the messages and the bag CSV report."""
+    Rt = R.T
+    return e.radii.tolist(), rotation_to_quaternion(Rt @ e.axes), (Rt @ e.center).tolist()
+
+
 def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str):
     """``(radii Vector3Stamped, axes PoseStamped, center Vector3Stamped, horizontal_area Float64)``.
 
     ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m). The three
     stamped messages share one Header object.
     """
-    Rt = R.T
-    r1, r2, r3 = e.radii.tolist()
-    cx, cy, cz = (Rt @ e.center).tolist()
+    (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output_frame(e, R)
     px, py, pz = com.tolist()
-    qx, qy, qz, qw = rotation_to_quaternion(Rt @ e.axes)
     h = types.Header(stamp=stamp, frame_id=frame_id)
     radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
     pose = types.PoseStamped(header=h, pose=types.Pose(position=types.Point(x=px, y=py, z=pz),

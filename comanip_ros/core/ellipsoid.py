@@ -128,11 +128,7 @@ class Ellipsoid:
         if not self.floating_base:
             return np.eye(3)
         x, y, z, w = self.q[3:7].tolist()
-        return np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ])
+        return eigenpy.Quaternion(w, x, y, z).toRotationMatrix()
 
     def contains(self, cddot: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether the CoM acceleration ``cddot`` lies in the ellipsoid (pseudo-inverse on a

@@ -194,9 +194,11 @@ class BalancePipeline:
         self.last_error = message
         self.last_reason = reason
 
-    def on_joint_state(self, msg, now: float, messages: bool = True) -> Optional[CycleResult]:
+    def on_joint_state(self, msg, now: float, messages: bool = True,
+                       contacts: Optional[tuple] = None) -> Optional[CycleResult]:
         """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a
-        reason in ``last_reason``). ``messages=False`` skips building the output messages."""
+        reason in ``last_reason``). ``messages=False`` skips building the output messages;
+        ``contacts``: the active contacts when known (bag workers), else the monitor's."""
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
         if self.robot is None:
@@ -212,7 +214,7 @@ class BalancePipeline:
             self.totals["rate_skipped"] += 1
             self.last_reason = "max_rate"
             return None
-        return self.evaluate(msg.header.stamp, now, messages)
+        return self.evaluate(msg.header.stamp, now, messages, contacts)
 
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
@@ -237,9 +239,10 @@ class BalancePipeline:
             self._reject("base", "Imu without a usable orientation")
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
+    def evaluate(self, stamp, now: float, messages: bool = True,
+                 contacts: Optional[tuple] = None) -> Optional[CycleResult]:
         """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
-        prepared = self.prepare(now)
+        prepared = self.prepare(now, contacts)
         return None if prepared is None else self.finish(prepared, stamp, now, messages)
 
     def prepare(self, now: float, contacts: Optional[tuple] = None) -> Optional[PreparedState]:
