@@ -11,11 +11,12 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.bag.analysis import CSV_COLUMNS, BagError, analyze_bag
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
-from comanip_ros.bag.cdr import JointStateDecoder
+from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.pipeline import PipelineConfig
-from messages import TYPESTORE, boolean, joint_state, joint_state_of, serialize
+from comanip_ros.conversion.messages import imu_values, odometry_values, wrench_force
+from messages import TYPESTORE, boolean, imu, joint_state, joint_state_of, odometry, serialize, wrench
 
 CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
 
@@ -246,6 +247,32 @@ def test_joint_state_decoder_matches_rosbags(demo_bags):
     with pytest.raises(Exception):
         decoder.decode(b[:-9])
     assert math.isfinite(decoder.decode(b).velocity.sum())
+
+
+def test_value_decoders_match_rosbags():
+    """The fixed-layout readers give what the pipeline reads from the rosbags-decoded message, for
+    every frame_id length (the CDR padding differs), and fall back to rosbags for big-endian data."""
+    rng = np.random.default_rng(7)
+    for frame in ("", "a", "ab", "abc", "abcd", "left_sole_link", "x" * 37):
+        f = rng.normal(size=3) * 100
+        w = wrench(f[2], t=12.25, frame=frame, fx=f[0])
+        o = odometry(tuple(rng.normal(size=4)), tuple(rng.normal(size=6)), t=3.5)
+        o.child_frame_id, o.header.frame_id = frame[::-1], frame
+        i = imu(tuple(rng.normal(size=4)), tuple(rng.normal(size=3)), has_orientation=len(frame) % 2 == 0)
+        i.header.frame_id = frame
+        for msg, read in ((w, wrench_force), (o, odometry_values), (i, imu_values), (boolean(len(frame) % 2), None)):
+            decoder = ValueDecoder(TYPESTORE, msg.__msgtype__)
+            expected = read(msg) if read else bool(msg.data)
+            assert decoder.decode(serialize(msg)) == expected
+            assert decoder.decode(bytes(serialize(msg))) == expected
+            assert decoder.fallbacks == 0
+            big = TYPESTORE.serialize_cdr(msg, msg.__msgtype__, little_endian=False)
+            assert decoder.decode(big) == expected and decoder.fallbacks == 1
+    assert ValueDecoder(TYPESTORE, i.__msgtype__).decode(serialize(imu((0, 0, 0, 1), has_orientation=False)))[2] == -1.0
+    decoder = ValueDecoder(TYPESTORE, w.__msgtype__)
+    with pytest.raises(Exception):  # truncated: the fast reader refuses, rosbags raises
+        decoder.decode(bytes(serialize(w))[:-20])
+    assert decoder.fallbacks == 1
 
 
 def test_robots_command(capsys):

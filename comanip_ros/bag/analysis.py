@@ -28,7 +28,7 @@ from ..conversion.messages import MessageTypes
 from ..conversion.outputs import output_frame
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
-from .cdr import JointStateDecoder
+from .cdr import JointStateDecoder, ValueDecoder
 
 LOG = logging.getLogger(__name__)
 
@@ -187,12 +187,15 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     roles = _topics(reader, config, need_description=pipeline.robot is None)
     connections = [c for c in reader.connections if c.topic in roles]
     decoder = JointStateDecoder(store)
-    deserialize = store.deserialize_cdr
     writer = _OutputBag(write_bag, store, types, config) if write_bag is not None else None
     parallel = _Parallel(jobs, config) if jobs > 1 and writer is None else None  # jobs: processes in all
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
     rows = _Rows()
+    decoders = [decoder]
+    handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, rows, writer, parallel)
+                for c in connections}
+    counts = dict.fromkeys(handlers, 0)
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
@@ -201,49 +204,67 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
             count += 1
             if bar is not None and count % 500 == 0:
                 bar.update(500)
-            now = (timestamp - t0) * 1e-9
-            topic = connection.topic
-            summary.messages[topic] += 1
-            role, arg = roles[topic]
-            if role == "joints":
-                if parallel is not None:
-                    parallel.add_raw(pipeline, rows, topic, now, raw)  # decoded by the workers
-                    continue
-                try:
-                    sample = decoder.decode(raw)
-                except Exception:  # noqa: BLE001 - a message the library cannot read: counted
-                    rows.skipped(now, math.nan, "undecodable")
-                    continue
-                _on_sample(pipeline, sample, now, rows, writer)
-                continue
-            try:
-                msg = deserialize(raw, connection.msgtype)
-            except Exception as exc:  # noqa: BLE001 - the state after it would be unknown
-                raise BagError(f"cannot decode a {connection.msgtype} message on '{topic}' at "
-                               f"{now:.3f} s: {exc}") from exc
-            if role == "contact":
-                pipeline.on_contact(arg, msg, now)
-            elif role == "odometry":
-                pipeline.on_odometry(msg, now)
-            elif role == "imu":
-                pipeline.on_imu(msg, now)
-            elif role == "description":
-                if parallel is not None and parallel.pool is not None:
-                    raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
-                try:
-                    pipeline.set_robot_description(msg.data, f"{topic} in the bag")
-                except ComanipError as exc:
-                    LOG.warning("robot description at %.3f s refused: %s", now, exc)
+            counts[connection.id] += 1
+            handlers[connection.id](raw, (timestamp - t0) * 1e-9)
     finally:
         if bar is not None:
             bar.close()
+    for c in connections:
+        summary.messages[c.topic] += counts[c.id]
     if parallel is not None:
         parallel.finish(rows)
     if writer is not None:
         summary.output_bag = writer.close()
-    summary.decoder_fallbacks = decoder.fallbacks
+    summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = (reader.end_time - t0) * 1e-9 if count else 0.0
     return rows
+
+
+def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, rows: _Rows,
+             writer, parallel):
+    """The function that takes one raw message of ``connection`` and its time (s from the bag's
+    start). ``decoders[0]`` decodes joint states; a decoder made here is appended."""
+    role, arg = role
+    decoder = decoders[0]
+    topic, msgtype = connection.topic, connection.msgtype
+    if role == "joints":
+        if parallel is not None:
+            return lambda raw, now: parallel.add_raw(pipeline, rows, topic, now, raw)  # decoded by the workers
+
+        def on_joints(raw, now: float) -> None:
+            try:
+                sample = decoder.decode(raw)
+            except Exception:  # noqa: BLE001 - a message the library cannot read: counted
+                rows.skipped(now, math.nan, "undecodable")
+                return
+            _on_sample(pipeline, sample, now, rows, writer)
+
+        return on_joints
+    if role == "description":
+        def on_description(raw, now: float) -> None:
+            msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
+            if parallel is not None and parallel.pool is not None:
+                raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
+            try:
+                pipeline.set_robot_description(msg.data, f"{topic} in the bag")
+            except ComanipError as exc:
+                LOG.warning("robot description at %.3f s refused: %s", now, exc)
+
+        return on_description
+    decoders.append(ValueDecoder(store, msgtype))
+    decode = decoders[-1].decode
+    if role == "contact":
+        on_value = pipeline.on_contact_value
+        return lambda raw, now: on_value(arg, _decoded(decode, raw, topic, msgtype, now), now)
+    on_values = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
+    return lambda raw, now: on_values(*_decoded(decode, raw, topic, msgtype, now), now)
+
+
+def _decoded(decode, raw, topic: str, msgtype: str, now: float):
+    try:
+        return decode(raw)
+    except Exception as exc:  # noqa: BLE001 - the state after it would be unknown
+        raise BagError(f"cannot decode a {msgtype} message on '{topic}' at {now:.3f} s: {exc}") from exc
 
 
 def _messages(reader, connections, summary: AnalysisSummary):

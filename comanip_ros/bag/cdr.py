@@ -1,8 +1,11 @@
-"""Fast reading of ``sensor_msgs/msg/JointState`` from CDR bytes, for 1 kHz bags.
+"""Fast reading of the input messages from CDR bytes, for 1 kHz bags.
 
-``rosbags``' generic deserialiser costs about 24 us for a 32-joint JointState, a third of an
-evaluation (small fixed messages such as WrenchStamped cost it about 4 us: they stay with it).
-This decoder reads the little-endian CDR layout directly: header (stamp,
+``rosbags``' generic deserialiser builds every nested message object: about 24 us for a 32-joint
+JointState and 9 us for a WrenchStamped, as much as an evaluation for the messages of one sample.
+The decoders here read the little-endian CDR layout directly and return only what the pipeline
+reads: :class:`ValueDecoder` the values of ``conversion.messages`` (``wrench_force``, ``imu_values``,
+``odometry_values``, a Bool's state) in well under a microsecond, and :class:`JointStateDecoder` a
+JointState sample. For a JointState it reads: header (stamp,
 frame_id), ``name`` (string sequence), ``position``, ``velocity``, ``effort`` (float64 sequences,
 8-byte aligned from the start of the payload). A bag repeats the same name list in every
 message, so the name block is compared as bytes with the previous message's and decoded only when
@@ -13,36 +16,60 @@ it changes. Anything else (big-endian data, a truncated or inconsistent message)
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
-
 import numpy as np
 
+from ..conversion.messages import imu_values, odometry_values, wrench_force
+
 _U32 = struct.Struct("<I")
+_HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length
+_D3 = struct.Struct("<3d")
+_D4 = struct.Struct("<4d")
+_D6 = struct.Struct("<6d")
 _STAMP = struct.Struct("<iI")
 _LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")  # CDR_LE, PL_CDR_LE
 
 
-@dataclass(frozen=True)
 class Stamp:
-    sec: int
-    nanosec: int
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int):
+        self.sec, self.nanosec = sec, nanosec
 
 
-@dataclass(frozen=True)
 class _Header:
-    stamp: Stamp
-    frame_id: str
+    __slots__ = ("stamp", "frame_id")
+
+    def __init__(self, stamp: Stamp, frame_id: str):
+        self.stamp, self.frame_id = stamp, frame_id
 
 
-@dataclass(frozen=True)
 class JointStateSample:
-    """The fields of a JointState the pipeline reads (same attribute names as the message)."""
+    """The fields of a JointState the pipeline reads (same attribute names as the message).
+    Plain slotted classes: one is made per sample, at 1 kHz."""
 
-    header: _Header
-    name: tuple
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
+    __slots__ = ("header", "name", "position", "velocity", "effort")
+
+    def __init__(self, header: _Header, name: tuple, position: np.ndarray, velocity: np.ndarray,
+                 effort: np.ndarray):
+        self.header, self.name = header, name
+        self.position, self.velocity, self.effort = position, velocity, effort
+
+
+_EMPTY = np.empty(0)
+_EMPTY.flags.writeable = False
+
+
+def _float64s(raw: bytes, pos: int, end: int) -> tuple[np.ndarray, int]:
+    """The float64 sequence at ``pos`` (a read-only view of ``raw``) and the offset after it."""
+    pos += (-(pos - 4)) % 4
+    (n,) = _U32.unpack_from(raw, pos)
+    pos += 4
+    if not n:
+        return _EMPTY, pos
+    pos += (-(pos - 4)) % 8
+    if pos + 8 * n > end:
+        raise ValueError("truncated JointState")
+    return np.frombuffer(raw, dtype="<f8", count=n, offset=pos), pos + 8 * n
 
 
 class JointStateDecoder:
@@ -89,24 +116,11 @@ class JointStateDecoder:
             block = raw[names_start:pos]
             self._names = self._decode_names(block, count)
             self._names_block = block
-        names = self._names
-        arrays = []
-        for _ in range(3):  # position, velocity, effort
-            pos += (-(pos - 4)) % 4
-            (n,) = _U32.unpack_from(raw, pos)
-            pos += 4
-            if n:
-                pos += (-(pos - 4)) % 8
-                end = pos + 8 * n
-                if end > len(raw):
-                    raise ValueError("truncated JointState")
-                arrays.append(np.frombuffer(raw, dtype="<f8", count=n, offset=pos))
-                pos = end
-            else:
-                arrays.append(np.empty(0))
-        if pos > len(raw):
-            raise ValueError("truncated JointState")
-        return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), names, *arrays)
+        end = len(raw)
+        position, pos = _float64s(raw, pos, end)
+        velocity, pos = _float64s(raw, pos, end)
+        effort, pos = _float64s(raw, pos, end)
+        return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), self._names, position, velocity, effort)
 
     @staticmethod
     def _decode_names(block: bytes, count: int) -> tuple:
@@ -118,3 +132,78 @@ class JointStateDecoder:
             pos += 4 + length
         return tuple(names)
 
+
+
+# ---------------------------------------------------------------------------- fixed-layout inputs
+# Offsets count from the start of the buffer; CDR aligns from the payload (buffer offset 4).
+def _skip_string(raw: bytes, pos: int) -> int:
+    pos += (-(pos - 4)) % 4
+    (length,) = _U32.unpack_from(raw, pos)
+    return pos + 4 + length
+
+
+def _doubles_after_header(raw: bytes, strings: int = 0) -> int:
+    """Offset of the first float64 after the header and ``strings`` more strings."""
+    (length,) = _U32.unpack_from(raw, 12)
+    pos = 16 + length
+    for _ in range(strings):
+        pos = _skip_string(raw, pos)
+    return pos + (-(pos - 4)) % 8
+
+
+def _wrench_force(raw: bytes) -> tuple:
+    pos = _doubles_after_header(raw)
+    _D6.unpack_from(raw, pos)  # the whole wrench is there, or struct.error
+    return _D3.unpack_from(raw, pos)
+
+
+def _imu_values(raw: bytes) -> tuple:
+    pos = _doubles_after_header(raw)
+    if len(raw) < pos + 37 * 8:
+        raise ValueError("truncated Imu")
+    # orientation (4), orientation_covariance (9), angular_velocity (3), ...
+    return _D4.unpack_from(raw, pos), _D3.unpack_from(raw, pos + 13 * 8), struct.unpack_from("<d", raw, pos + 4 * 8)[0]
+
+
+def _odometry_values(raw: bytes) -> tuple:
+    pos = _doubles_after_header(raw, strings=1)  # child_frame_id
+    if len(raw) < pos + 85 * 8:
+        raise ValueError("truncated Odometry")
+    # pose: position (3), orientation (4), covariance (36); twist: linear (3), angular (3), ...
+    return _D4.unpack_from(raw, pos + 3 * 8), _D6.unpack_from(raw, pos + 43 * 8)
+
+
+def _bool_value(raw: bytes) -> bool:
+    if len(raw) < 5:
+        raise ValueError("truncated Bool")
+    return raw[4] != 0
+
+
+_VALUES = {
+    "geometry_msgs/msg/WrenchStamped": (_wrench_force, wrench_force),
+    "sensor_msgs/msg/Imu": (_imu_values, imu_values),
+    "nav_msgs/msg/Odometry": (_odometry_values, odometry_values),
+    "std_msgs/msg/Bool": (_bool_value, lambda msg: bool(msg.data)),
+}
+
+
+class ValueDecoder:
+    """The values the pipeline reads from one message type (``msgtype``, one of WrenchStamped, Imu,
+    Odometry and Bool), straight from little-endian CDR. Other encodings and messages this cannot
+    read go through ``rosbags`` (counted in ``fallbacks``), which raises for a corrupt message."""
+
+    TYPES = tuple(_VALUES)
+
+    def __init__(self, typestore, msgtype: str):
+        self._typestore, self._msgtype = typestore, msgtype
+        self._fast, self._from_message = _VALUES[msgtype]
+        self.fallbacks = 0
+
+    def decode(self, raw):
+        if raw[:2] in _LITTLE_ENDIAN_CDR:
+            try:
+                return self._fast(raw)
+            except (struct.error, ValueError):
+                pass
+        self.fallbacks += 1
+        return self._from_message(self._typestore.deserialize_cdr(bytes(raw), self._msgtype))

@@ -109,6 +109,30 @@ def header(types: MessageTypes, stamp, frame_id: str):
     return types.Header(stamp=stamp, frame_id=frame_id)
 
 
+# ---------------------------------------------------------------------------- input values
+# What the pipeline reads from its input messages, as plain floats. The bag tools read the same
+# values straight from CDR bytes (``bag.cdr``); the node gets them from rclpy messages here.
+def wrench_force(msg) -> tuple[float, float, float]:
+    """The force (N) of a ``WrenchStamped``, in its sensor frame."""
+    f = msg.wrench.force
+    return (f.x, f.y, f.z)
+
+
+def imu_values(msg) -> tuple[tuple, tuple, float]:
+    """``(orientation (x, y, z, w), angular velocity (rad/s), orientation_covariance[0])`` of an
+    ``Imu``; REP 145 marks a message without orientation by the covariance -1."""
+    o, w = msg.orientation, msg.angular_velocity
+    cov = msg.orientation_covariance
+    return (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), float(cov[0]) if len(cov) else 0.0
+
+
+def odometry_values(msg) -> tuple[tuple, tuple]:
+    """``(pose orientation (x, y, z, w), twist (linear m/s, angular rad/s, in the child frame))`` of
+    an ``Odometry``."""
+    o, t = msg.pose.pose.orientation, msg.twist.twist
+    return (o.x, o.y, o.z, o.w), (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
+
+
 def copy_stamp(types: MessageTypes, stamp):
     """A stamp of ``types`` equal to ``stamp`` (of any message implementation)."""
     return types.Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))

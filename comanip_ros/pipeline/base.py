@@ -23,6 +23,7 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
+from ..conversion.messages import imu_values, odometry_values
 from ..core.contacts import Contact
 from ..core.model import RobotModel
 
@@ -65,28 +66,33 @@ class BaseEstimator:
 
     # ------------------------------------------------------------------ measurements
     def on_odometry(self, msg, now: float) -> bool:
-        o = msg.pose.pose.orientation
-        t = msg.twist.twist
-        quat = _unit_quaternion(o.x, o.y, o.z, o.w)
-        values = [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z]
-        if quat is None or not math.isfinite(sum(values)):
+        return self.on_odometry_values(*odometry_values(msg), now)
+
+    def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> bool:
+        """Odometry's pose orientation (x, y, z, w) and twist (linear, angular; child frame).
+        False (counted) when unusable: a zero or non-finite quaternion or twist."""
+        quat = _unit_quaternion(*orientation)
+        if quat is None or not math.isfinite(sum(twist)):
             self.rejected += 1
             return False
-        self._odometry = _Measured(BaseState(quat, np.array(values, dtype=float), "odometry", "nav_msgs/Odometry"), now)
+        self._odometry = _Measured(BaseState(quat, np.array(twist, dtype=float), "odometry", "nav_msgs/Odometry"), now)
         return True
 
     def on_imu(self, msg, now: float) -> bool:
-        cov = np.asarray(msg.orientation_covariance, dtype=float)
-        if cov.size and cov[0] == -1.0:  # REP 145: no orientation estimate in this message
+        return self.on_imu_values(*imu_values(msg), now)
+
+    def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
+                      now: float) -> bool:
+        """An Imu's orientation (x, y, z, w), angular velocity (rad/s) and first orientation
+        covariance entry. False (counted) without a usable orientation."""
+        if orientation_covariance0 == -1.0:  # REP 145: no orientation estimate in this message
             self.rejected += 1
             return False
-        o, w = msg.orientation, msg.angular_velocity
-        quat = _unit_quaternion(o.x, o.y, o.z, o.w)
-        omega = [w.x, w.y, w.z]
-        if quat is None or not math.isfinite(sum(omega)):
+        quat = _unit_quaternion(*orientation)
+        if quat is None or not math.isfinite(sum(angular_velocity)):
             self.rejected += 1
             return False
-        twist = np.array([0.0, 0.0, 0.0, *omega], dtype=float)
+        twist = np.array([0.0, 0.0, 0.0, *angular_velocity], dtype=float)
         self._imu = _Measured(BaseState(quat, twist, "imu", "sensor_msgs/Imu"), now)
         return True
 

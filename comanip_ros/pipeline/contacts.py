@@ -14,7 +14,7 @@ Staleness is reported in the diagnostics either way.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable
 
 from ..core.contacts import Contact
@@ -35,6 +35,10 @@ class ContactSource:
     last_update: float = -math.inf
     normal_force: float = math.nan
     switches: int = 0
+    axis: int = field(init=False, default=2)  # index of normal_axis in (x, y, z)
+
+    def __post_init__(self) -> None:
+        self.axis = _AXIS[self.config.normal_axis]
 
     @property
     def contact(self) -> Contact:
@@ -62,18 +66,27 @@ class ContactMonitor:
         self._always = tuple(self._contacts.values())
 
     def on_bool(self, frame: str, msg, now: float) -> None:
+        self.on_state(frame, bool(msg.data), now)
+
+    def on_state(self, frame: str, state: bool, now: float) -> None:
+        """A contact state as such (a ``bool`` source's message)."""
         source = self.sources[frame]
-        state = bool(msg.data)
         if state != source.in_contact:
             source.switches += 1
         source.in_contact = state
         source.last_update = now
 
     def on_wrench(self, frame: str, msg, now: float) -> None:
-        """Hysteresis on the normal force. :raises ContactMessageError: non-finite force."""
-        source = self.sources[frame]
         f = msg.wrench.force
-        component = (f.x, f.y, f.z)[_AXIS[source.config.normal_axis]]
+        self.on_force(frame, (f.x, f.y, f.z), now)
+
+    def on_force(self, frame: str, force: tuple, now: float) -> None:
+        """Hysteresis on the normal force; ``force`` (N) in the sensor frame, as in a WrenchStamped.
+
+        :raises ContactMessageError: non-finite force.
+        """
+        source = self.sources[frame]
+        component = force[source.axis]
         if not math.isfinite(component):
             raise ContactMessageError(f"contact '{frame}': non-finite force in WrenchStamped")
         force = abs(component)

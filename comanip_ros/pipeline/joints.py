@@ -34,6 +34,7 @@ class _NameMap:
     joints: object  # index of each known name in the model's joint list (a slice when in order)
     fields: object  # position of those names in the message arrays (a slice when in order)
     unknown: tuple[str, ...]
+    complete: bool  # every joint of the model is named
 
 
 def _as_slice(indices: np.ndarray):
@@ -65,6 +66,8 @@ class JointStateMerger:
         self._cont_q = np.array([j.idx_q for j in joints], dtype=int)[cont]
         self._v_index = _as_slice(np.array([j.idx_v for j in joints], dtype=int))
         self._maps: dict[tuple, _NameMap] = {}
+        self._last_names, self._last_mapping = None, None
+        self._oldest = None  # known oldest update time, or None: look it up
         self.warned_unknown: set[str] = set()
 
     def _name_map(self, names: tuple) -> _NameMap:
@@ -78,7 +81,8 @@ class JointStateMerger:
             known = [(self._index[n], i) for i, n in enumerate(names) if n in self._index]
             unknown = tuple(n for n in names if n not in self._index)
             mapping = _NameMap(_as_slice(np.array([k for k, _ in known], dtype=int)),
-                               _as_slice(np.array([i for _, i in known], dtype=int)), unknown)
+                               _as_slice(np.array([i for _, i in known], dtype=int)), unknown,
+                               len(known) == len(self.names))
             if unknown and not set(unknown) <= self.warned_unknown:
                 self.warned_unknown.update(unknown)
                 LOG.warning("ignoring joints the model does not have: %s", ", ".join(unknown))
@@ -89,7 +93,12 @@ class JointStateMerger:
 
     def update(self, msg, now: float) -> None:
         """Take one JointState. :raises JointStateError: the message is rejected (nothing changes)."""
-        names = tuple(msg.name)
+        names = msg.name
+        if names is self._last_names:  # the bag decoder hands the same (immutable) tuple on
+            mapping = self._last_mapping
+        else:
+            mapping = None
+            names = tuple(names)
         position = np.asarray(msg.position, dtype=float)
         velocity = np.asarray(msg.velocity, dtype=float)
         n = len(names)
@@ -97,12 +106,15 @@ class JointStateMerger:
             raise JointStateError("length", f"JointState has {position.size} positions for {n} names")
         if velocity.size not in (0, n):
             raise JointStateError("length", f"JointState has {velocity.size} velocities for {n} names")
-        mapping = self._name_map(names)
-        if not math.isfinite(position @ position):
+        if mapping is None:
+            mapping = self._name_map(names)
+            if type(msg.name) is tuple:
+                self._last_names, self._last_mapping = msg.name, mapping
+        if not math.isfinite(position.dot(position)):
             bad = [names[i] for i in np.flatnonzero(~np.isfinite(position))]
             if bad:
                 raise JointStateError("nan", f"JointState has non-finite positions for {', '.join(bad)}")
-        if velocity.size and not math.isfinite(velocity @ velocity):
+        if velocity.size and not math.isfinite(velocity.dot(velocity)):
             bad = [names[i] for i in np.flatnonzero(~np.isfinite(velocity))]
             if bad:
                 raise JointStateError("nan", f"JointState has non-finite velocities for {', '.join(bad)}")
@@ -110,6 +122,8 @@ class JointStateMerger:
         self._positions[joints] = position[fields]
         self._velocities[joints] = velocity[fields] if velocity.size else 0.0
         self._updated[joints] = now
+        # The oldest update: ``now`` when the message names every joint (the usual single stream).
+        self._oldest = now if mapping.complete else None
 
     def fill(self, q: np.ndarray, v: np.ndarray, now: float) -> None:
         """Write the joints' part of ``q`` and ``v`` (the base part is left as it is).
@@ -117,7 +131,8 @@ class JointStateMerger:
         :raises JointStateError: some joint was never received (``missing``) or is older than the
             timeout (``stale``), naming the joints.
         """
-        if now - min(self._updated.tolist()) > self.timeout:
+        oldest = self._oldest if self._oldest is not None else min(self._updated.tolist())
+        if now - oldest > self.timeout:
             missing = [self.names[i] for i in np.flatnonzero(self._updated == -math.inf)]
             if missing:
                 raise JointStateError("missing", f"no position received yet for {_few(missing)}")

@@ -20,7 +20,14 @@ from typing import Optional
 
 import numpy as np
 
-from ..conversion.messages import MessageTypes, copy_stamp, seconds_to_stamp
+from ..conversion.messages import (
+    MessageTypes,
+    copy_stamp,
+    imu_values,
+    odometry_values,
+    seconds_to_stamp,
+    wrench_force,
+)
 from ..conversion.outputs import (
     delete_markers,
     diagnostic_array,
@@ -41,9 +48,9 @@ LOG = logging.getLogger("comanip_ros")
 
 @dataclass(eq=False, slots=True)
 class CycleResult:
-    """One evaluation: the core result and the four per-cycle messages."""
+    """One evaluation: the core result and the four per-cycle messages (None when not built)."""
 
-    stamp: object
+    stamp: object  # of the joint state, as it came (any message implementation)
     now: float
     ellipsoid: Ellipsoid
     base: BaseState
@@ -53,11 +60,15 @@ class CycleResult:
     center: object
     horizontal_area: object
     rotation: np.ndarray  # world from output frame
-    com: np.ndarray  # CoM in the output frame
 
     @property
     def area(self) -> float:
         return float(self.ellipsoid.horizontal_area)
+
+    @property
+    def com(self) -> np.ndarray:
+        """The CoM in the output frame (base at the origin), m."""
+        return self.rotation.T @ self.ellipsoid.com
 
 
 @dataclass(eq=False, slots=True)
@@ -222,20 +233,43 @@ class BalancePipeline:
         if source is None:
             self._reject("contact", f"message for unconfigured contact '{frame}'")
             return
+        kind = source.config.source
+        if kind == "wrench":
+            self.on_contact_value(frame, wrench_force(msg), now)
+        elif kind == "bool":
+            self.on_contact_value(frame, bool(msg.data), now)
+
+    def on_contact_value(self, frame: str, value, now: float) -> None:
+        """What a contact message carries: the force (N, sensor frame) for a ``wrench`` source, the
+        state for a ``bool`` source (the bag tools read these straight from the bytes)."""
+        source = self.monitor.sources.get(frame)
+        if source is None:
+            self._reject("contact", f"message for unconfigured contact '{frame}'")
+            return
         try:
             if source.config.source == "wrench":
-                self.monitor.on_wrench(frame, msg, now)
+                self.monitor.on_force(frame, value, now)
             elif source.config.source == "bool":
-                self.monitor.on_bool(frame, msg, now)
+                self.monitor.on_state(frame, value, now)
         except ContactMessageError as exc:
             self._reject("contact", str(exc))
 
     def on_odometry(self, msg, now: float) -> None:
-        if self.robot is not None and not self.base.on_odometry(msg, now):
+        self.on_odometry_values(*odometry_values(msg), now)
+
+    def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> None:
+        """See :meth:`BaseEstimator.on_odometry_values`."""
+        if self.robot is not None and not self.base.on_odometry_values(orientation, twist, now):
             self._reject("base", "Odometry with a zero or non-finite orientation or twist")
 
     def on_imu(self, msg, now: float) -> None:
-        if self.robot is not None and not self.base.on_imu(msg, now):
+        self.on_imu_values(*imu_values(msg), now)
+
+    def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
+                      now: float) -> None:
+        """See :meth:`BaseEstimator.on_imu_values`."""
+        if self.robot is not None and not self.base.on_imu_values(orientation, angular_velocity,
+                                                                  orientation_covariance0, now):
             self._reject("base", "Imu without a usable orientation")
 
     # ------------------------------------------------------------------ evaluation
@@ -280,18 +314,19 @@ class BalancePipeline:
         w.eval_time_max = max(w.eval_time_max, elapsed)
         self.totals["evaluations"] += 1
         self._last_eval_now = now
-        base = prepared.base
-        R = base.rotation  # the rotation q was given (the identity for a fixed base)
-        com = R.T @ e.com  # base at the origin: the CoM in the base frame
-        types = self.types
-        if stamp is not None and not isinstance(stamp, types.Time):
-            stamp = copy_stamp(types, stamp)
+        R = prepared.base.rotation  # the rotation q was given (the identity for a fixed base)
         if messages:
-            radii, axes, center, area = ellipsoid_messages(types, e, R, com, stamp, self.frame_id)
+            radii, axes, center, area = ellipsoid_messages(self.types, e, R, R.T @ e.com, self._stamp(stamp), self.frame_id)
         else:
             radii = axes = center = area = None
-        self.last = CycleResult(stamp, now, e, base, prepared.contacts, radii, axes, center, area, R, com)
+        self.last = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area, R)
         return self.last
+
+    def _stamp(self, stamp):
+        """``stamp`` as this pipeline's message type (the bag decoder's stamps are plain objects)."""
+        if stamp is not None and not isinstance(stamp, self.types.Time):
+            return copy_stamp(self.types, stamp)
+        return stamp
 
     # ------------------------------------------------------------------ markers and diagnostics
     def markers(self, now: float):
@@ -301,8 +336,8 @@ class BalancePipeline:
         if fresh:
             self._markers_shown = True
             lifetime = max(3.0 / self.config.marker_rate, 0.5)
-            return ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, last.stamp, self.frame_id,
-                                     self.config.marker_scale, lifetime)
+            return ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, self._stamp(last.stamp),
+                                     self.frame_id, self.config.marker_scale, lifetime)
         if self._markers_shown:
             self._markers_shown = False
             return delete_markers(self.types, seconds_to_stamp(self.types, now), getattr(self, "frame_id", ""))
