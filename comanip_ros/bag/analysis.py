@@ -6,16 +6,21 @@ the node uses, in log-time order, with ``now`` = the message's log time: each jo
 evaluated with the contact and base state in force at that time. Every joint_states sample becomes
 one CSV row, evaluated (``status = ok``) or not (``status`` = the reason), so the summary accounts for
 all of them. The pipeline's ``max_rate`` does not apply: every sample is evaluated.
+
+Each sample's inputs are prepared in order (:meth:`BalancePipeline.take_joint_state` and
+:meth:`~BalancePipeline.prepare`: the joint, contact and base state at its time) and evaluated
+(:meth:`~BalancePipeline.finish`) in blocks, so that the evaluations run back to back with their
+working set in the cache; with ``jobs > 1`` worker processes evaluate the blocks while this one
+reads on. With ``--write-bag`` each sample is evaluated at once, as in the node.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-import csv
+import gc
 import logging
 import math
 import multiprocessing
-import statistics
 import sys
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -25,9 +30,11 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..conversion.outputs import output_frame
+from ..conversion.outputs import output_frames
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.base import BaseState
+from ..pipeline.pipeline import PreparedState
 from .cdr import JointStateDecoder, ValueDecoder
 
 LOG = logging.getLogger(__name__)
@@ -78,23 +85,56 @@ class AnalysisSummary:
 
 @dataclass
 class _Rows:
-    """Columns of the CSV, filled sample by sample."""
+    """Columns of the CSV, one entry per joint_states sample; the numbers (r1 r2 r3, axes
+    quaternion, centre, area, volume) arrive in blocks, NaN where a sample was not evaluated."""
 
     t: list = field(default_factory=list)
     stamp: list = field(default_factory=list)
     status: list = field(default_factory=list)
-    contacts: list = field(default_factory=list)
-    numbers: list = field(default_factory=list)  # 12 floats or None
+    contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
     base: list = field(default_factory=list)
+    blocks: list = field(default_factory=list)  # (row indices, (n, 12) numbers)
+    numbers: Optional[np.ndarray] = None  # (rows, 12), made by close()
 
     def skipped(self, now: float, stamp: float, reason: str) -> None:
         """A sample that was not evaluated, with the reason."""
         self.t.append(now)
         self.stamp.append(stamp)
         self.status.append(reason)
-        self.contacts.append("")
-        self.numbers.append(None)
+        self.contacts.append(())
         self.base.append("")
+
+    def prepared(self, now: float, stamp: float, prepared: PreparedState) -> int:
+        """A sample about to be evaluated (``status`` ok unless the evaluation fails); its index."""
+        self.t.append(now)
+        self.stamp.append(stamp)
+        self.status.append("ok")
+        self.contacts.append(prepared.contacts)
+        self.base.append(prepared.base.source)
+        return len(self.t) - 1
+
+    def evaluated(self, indices: list, numbers: np.ndarray, failures: dict) -> None:
+        """Numbers for the rows ``indices``; ``failures``: position in the block -> reason."""
+        self.blocks.append((indices, numbers))
+        for k, reason in failures.items():
+            self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
+
+    def close(self) -> None:
+        self.numbers = np.full((len(self.t), 12), math.nan)
+        for indices, numbers in self.blocks:
+            self.numbers[indices] = numbers
+        self.blocks = []
+
+    def contact_labels(self) -> list:
+        """The ``contacts`` column: frames joined by ``|``."""
+        labels: dict = {}  # id -> (tuple, label): the tuples are few and kept alive here
+        out = []
+        for contacts in self.contacts:
+            entry = labels.get(id(contacts))
+            if entry is None:
+                entry = labels[id(contacts)] = (contacts, "|".join(c.frame for c in contacts))
+            out.append(entry[1])
+        return out
 
 
 def _typestore():
@@ -123,10 +163,14 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds for unreadable bags
         raise BagError(f"cannot open bag '{bag}': {exc}") from exc
+    # The objects made so far (typestore, model, modules) live to the end: keep the collector's
+    # full passes, frequent at 1 kHz of evaluations, from walking them all again and again.
+    gc.freeze()
     try:
         rows = _replay(reader, config, summary, write_bag, jobs, progress)
     finally:
         reader.close()
+        gc.unfreeze()
     summary.csv = out_dir / f"{name}.csv"
     _write_csv(summary.csv, rows)
     _summarise(summary, rows, config)
@@ -188,31 +232,44 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     connections = [c for c in reader.connections if c.topic in roles]
     decoder = JointStateDecoder(store)
     writer = _OutputBag(write_bag, store, types, config) if write_bag is not None else None
-    parallel = _Parallel(jobs, config) if jobs > 1 and writer is None else None  # jobs: processes in all
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
+        jobs = 1
     rows = _Rows()
+    evaluator = _Evaluator(pipeline, rows, config, writer, workers=jobs - 1)  # jobs: processes in all
+    if writer is None and sum(1 for role, _ in roles.values() if role == "joints") == 1:
+        evaluator.joint_block = _JointBlock(pipeline, decoder, evaluator)
     decoders = [decoder]
-    handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, rows, writer, parallel)
+    handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, evaluator)
                 for c in connections}
     counts = dict.fromkeys(handlers, 0)
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
     try:
-        for connection, timestamp, raw in _messages(reader, connections, summary):
+        messages = reader.messages(connections=connections)
+        while True:
+            try:
+                connection, timestamp, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
+                raise BagError(f"bag '{summary.bag}' is corrupt or truncated after {count} messages: "
+                               f"{type(exc).__name__}: {exc}") from exc
             count += 1
-            if bar is not None and count % 500 == 0:
+            cid = connection.id
+            counts[cid] += 1
+            handlers[cid](raw, (timestamp - t0) * 1e-9)
+            if bar is not None and not count % 500:
                 bar.update(500)
-            counts[connection.id] += 1
-            handlers[connection.id](raw, (timestamp - t0) * 1e-9)
+        evaluator.close()
     finally:
         if bar is not None:
             bar.close()
+        evaluator.shutdown()
     for c in connections:
         summary.messages[c.topic] += counts[c.id]
-    if parallel is not None:
-        parallel.finish(rows)
+    rows.close()
     if writer is not None:
         summary.output_bag = writer.close()
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
@@ -220,31 +277,36 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     return rows
 
 
-def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, rows: _Rows,
-             writer, parallel):
+def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, evaluator: "_Evaluator"):
     """The function that takes one raw message of ``connection`` and its time (s from the bag's
     start). ``decoders[0]`` decodes joint states; a decoder made here is appended."""
     role, arg = role
-    decoder = decoders[0]
     topic, msgtype = connection.topic, connection.msgtype
+    if role == "joints" and evaluator.joint_block is not None:
+        return evaluator.joint_block.add
     if role == "joints":
-        if parallel is not None:
-            return lambda raw, now: parallel.add_raw(pipeline, rows, topic, now, raw)  # decoded by the workers
+        decode, rows = decoders[0].decode, evaluator.rows
+        take, prepare, add = pipeline.take_joint_state, pipeline.prepare, evaluator.add
 
         def on_joints(raw, now: float) -> None:
             try:
-                sample = decoder.decode(raw)
+                sample = decode(raw)
             except Exception:  # noqa: BLE001 - a message the library cannot read: counted
                 rows.skipped(now, math.nan, "undecodable")
                 return
-            _on_sample(pipeline, sample, now, rows, writer)
+            stamp = sample.header.stamp
+            stamp_s = stamp.sec + stamp.nanosec * 1e-9
+            prepared = prepare(now) if take(sample, now) else None
+            if prepared is None:
+                rows.skipped(now, stamp_s, pipeline.last_reason)
+            else:
+                add(rows.prepared(now, stamp_s, prepared), prepared, stamp, now)
 
         return on_joints
     if role == "description":
         def on_description(raw, now: float) -> None:
             msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
-            if parallel is not None and parallel.pool is not None:
-                raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
+            evaluator.model_changes(now)
             try:
                 pipeline.set_robot_description(msg.data, f"{topic} in the bag")
             except ComanipError as exc:
@@ -267,76 +329,33 @@ def _decoded(decode, raw, topic: str, msgtype: str, now: float):
         raise BagError(f"cannot decode a {msgtype} message on '{topic}' at {now:.3f} s: {exc}") from exc
 
 
-def _messages(reader, connections, summary: AnalysisSummary):
-    """The bag's messages; damage met while reading them (not while using them) is a BagError."""
-    iterator = reader.messages(connections=connections)
-    count = 0
-    while True:
-        try:
-            item = next(iterator)
-        except StopIteration:
-            return
-        except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
-            raise BagError(f"bag '{summary.bag}' is corrupt or truncated after {count} messages: "
-                           f"{type(exc).__name__}: {exc}") from exc
-        count += 1
-        yield item
-
-
-def _on_sample(pipeline: BalancePipeline, sample, now: float, rows: _Rows, writer) -> None:
-    """Evaluate one joint_states sample with the state in force now; one row either way."""
-    stamp = sample.header.stamp
-    stamp_s = stamp.sec + stamp.nanosec * 1e-9
-    result = pipeline.on_joint_state(sample, now, messages=writer is not None)
-    if result is None:
-        rows.skipped(now, stamp_s, pipeline.last_reason)
-        return
-    _, numbers, contacts, base = _row_values(result)
-    rows.t.append(now)
-    rows.stamp.append(stamp_s)
-    rows.status.append("ok")
-    rows.contacts.append(contacts)
-    rows.numbers.append(numbers)
-    rows.base.append(base)
-    if writer is not None:
-        writer.write_cycle(pipeline, result, now)
-
-
-def _row_values(result) -> tuple:
-    """(status, numbers, contacts, base source) of an evaluated sample; numbers are r1 r2 r3, axes
-    quaternion, centre (output frame), area, volume."""
-    e = result.ellipsoid
-    radii, quat, center = output_frame(e, result.rotation)
-    numbers = (*radii, *quat, *center, float(e.horizontal_area), float(e.volume))
-    return "ok", numbers, "|".join(c.frame for c in result.contacts), result.base.source
-
-
 def _write_csv(path: Path, rows: _Rows) -> None:
+    evaluated = "%.6f,%.9f,%s,%s," + ",".join(["%.9g"] * 12) + ",%s\n"
+    skipped = "%.6f,%.9f,%s,,," + "," * 11 + "\n"
     with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(CSV_COLUMNS)
-        empty = ("",) * 12
-        for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contacts,
-                                                           rows.numbers, rows.base):
-            fields = (_NUMBERS % numbers).split(",") if numbers is not None else empty
-            writer.writerow((f"{t:.6f}", f"{stamp:.9f}", status, contacts, *fields, base))
+        f.write(",".join(CSV_COLUMNS) + "\n")
+        for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
+                                                           rows.numbers.tolist(), rows.base):
+            if status == "ok":
+                f.write(evaluated % (t, stamp, status, contacts, *numbers, base))
+            else:
+                f.write(skipped % (t, stamp, status))
 
 
 def _summarise(summary: AnalysisSummary, rows: _Rows, config: PipelineConfig) -> None:
     summary.samples_read = len(rows.t)
     summary.skipped = Counter(s for s in rows.status if s != "ok")
     summary.evaluated = summary.samples_read - sum(summary.skipped.values())
-    areas = [(t, n[10]) for t, n, s in zip(rows.t, rows.numbers, rows.status) if s == "ok"]
-    if not areas:
+    ok = np.array([s == "ok" for s in rows.status], dtype=bool)
+    if not ok.any():
         return
-    values = [a for _, a in areas]
-    summary.area = {"min": min(values), "median": statistics.median(values), "max": max(values)}
-    times = [t for t, _ in areas]
+    values = rows.numbers[ok, 10]
+    summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
+    times = np.asarray(rows.t)[ok]
     dts = np.diff(times)
-    typical = float(np.median(dts)) if len(dts) else 0.0
-    dts = np.append(dts, typical)
+    dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
     for name, threshold in summary.thresholds.items():
-        summary.time_below[name] = float(sum(dt for dt, a in zip(dts, values) if a < threshold))
+        summary.time_below[name] = float(dts[values < threshold].sum())
 
 
 def _progress(reader, connections, enabled: bool):
@@ -398,116 +417,263 @@ class _OutputBag:
         return self.path
 
 
-# ---------------------------------------------------------------------------- several processes
+# ---------------------------------------------------------------------------- evaluation in blocks
+def _numbers(results: list) -> np.ndarray:
+    """The (n, 12) CSV numbers of ``results`` (CycleResults; NaN rows for None: failed)."""
+    ok = [k for k, r in enumerate(results) if r is not None]
+    numbers = np.full((len(results), 12), math.nan)
+    if ok:
+        es = [results[k].ellipsoid for k in ok]
+        numbers[ok, :10] = output_frames(np.array([e.radii for e in es]), np.array([e.axes for e in es]),
+                                         np.array([e.center for e in es]),
+                                         np.array([results[k].rotation for k in ok]))
+        numbers[ok, 10] = [e.horizontal_area for e in es]
+        numbers[ok, 11] = [e.volume for e in es]
+    return numbers
+
+
+def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
+              stamps: list, nows: list) -> tuple[np.ndarray, dict]:
+    """Evaluate a block of prepared samples, back to back; (numbers, failures by position)."""
+    finish = pipeline.finish
+    results, failures = [], {}
+    for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
+        result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
+        if result is None:
+            failures[k] = pipeline.last_reason
+        results.append(result)
+    return _numbers(results), failures
+
+
 _WORKER: dict = {}
 
 
 def _worker_init(config: PipelineConfig, urdf: str) -> None:
     from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
     _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
-                                          MessageTypes.from_rosbags(store))
-    _WORKER["decoder"] = JointStateDecoder(store)
+                                          MessageTypes.from_rosbags(get_typestore(Stores.ROS2_JAZZY)))
 
 
-def _worker_run(carry_in: list, samples: list, sets: list):
-    """Decode, merge and evaluate a batch of joint_states samples exactly as :func:`_on_sample`
-    would, given the state the main process recorded for each; returns one row part per sample."""
-    from ..core.contacts import Contact
-    from ..pipeline.joints import JointStateMerger
-
-    pipeline, decoder = _WORKER["pipeline"], _WORKER["decoder"]
-    pipeline.merger = JointStateMerger(pipeline.robot, pipeline.config.joint_timeout)
-    pipeline.merger.warned_unknown = _WORKER.setdefault("warned", set())  # warn once per worker, not per batch
-    for now, raw in carry_in:  # the last message of every stream before the batch
-        try:
-            pipeline.merger.update(decoder.decode(raw), now)
-        except ComanipError:
-            pass
-    contact_sets = [tuple(Contact(f, k) for f, k in cset) for cset in sets]
-    out = []
-    for now, raw, set_index, measurements in samples:
-        try:
-            sample = decoder.decode(raw)
-        except Exception:  # noqa: BLE001 - as in the main loop
-            out.append((math.nan, "undecodable", None, "", ""))
-            continue
-        stamp = sample.header.stamp
-        pipeline.base.set_measurements(measurements)
-        result = pipeline.on_joint_state(sample, now, messages=False, contacts=contact_sets[set_index])
-        if result is None:
-            out.append((stamp.sec + stamp.nanosec * 1e-9, pipeline.last_reason, None, "", ""))
-        else:
-            out.append((stamp.sec + stamp.nanosec * 1e-9, *_row_values(result)))
-    return out
+def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray, nows: list):
+    """:func:`_evaluate` of a block sent compactly: the distinct contact sets and each sample's
+    index into them; of the base state only its rotation, all that an evaluation reads of it."""
+    contacts = [sets[i] for i in set_index]
+    bases = [BaseState(rotation=R) for R in rotations]
+    return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows)
 
 
-class _Parallel:
-    """``jobs`` processes in all. This one reads the bag, keeps the contact and base state (cheap,
-    sequential) and records, for each joint_states sample, its raw bytes and the state in force at
-    its time; ``jobs - 1`` workers decode, merge and evaluate batches of samples, so each sample
-    gets exactly what the one-process analysis gives it."""
+class _JointBlock:
+    """The joint_states messages of the bag's one joint topic, read ahead in blocks of ``SIZE``:
+    each kept raw with its time and the contact set and base measurements in force then, and all
+    decoded and taken through the pipeline at once. The messages that name every joint with one
+    layout (a recording's usual stream) go through :meth:`BalancePipeline.prepare_rows`, numpy
+    over the block; any other goes through :meth:`~BalancePipeline.take_joint_state` and
+    :meth:`~BalancePipeline.prepare` with the state recorded for it, so each gets what it would
+    get message by message (the tests compare both)."""
 
-    BATCH = 1000
+    SIZE = 256
 
-    def __init__(self, jobs: int, config: PipelineConfig):
-        self.workers, self.config = jobs - 1, config
-        self.pool = None
-        self.pending: list = []
-        self.last_raw: dict = {}  # topic -> (now, raw) of its last message
-        self.carry_in: list = []
-        self._reset()
+    def __init__(self, pipeline: BalancePipeline, decoder: JointStateDecoder, evaluator: "_Evaluator"):
+        self.pipeline, self.decoder, self.evaluator = pipeline, decoder, evaluator
+        self.monitor = pipeline.monitor
+        self._clear()
 
-    def _reset(self) -> None:
-        self.index, self.samples = [], []
-        self.sets: dict = {}
-        self.carry_in = sorted(self.last_raw.values(), key=lambda x: x[0])
+    def _clear(self) -> None:
+        self.raws, self.nows, self.contacts, self.measurements = [], [], [], []
 
-    def add_raw(self, pipeline: BalancePipeline, rows: _Rows, topic: str, now: float, raw) -> None:
-        if self.pool is None:
-            self._start(pipeline)
-        contacts = pipeline.monitor.active(now)
-        key = tuple((c.frame, c.kind) for c in contacts)
-        raw = bytes(raw)
-        self.samples.append((now, raw, self.sets.setdefault(key, len(self.sets)), pipeline.base.measurements))
-        self.last_raw[topic] = (now, raw)
-        rows.skipped(now, math.nan, "pending")
-        self.index.append(len(rows.t) - 1)
-        if len(self.samples) >= self.BATCH:
-            self._submit()
+    def add(self, raw, now: float) -> None:
+        self.raws.append(raw)
+        self.nows.append(now)
+        self.contacts.append(self.monitor.active(now))
+        self.measurements.append(self.pipeline.base.measurements)
+        if len(self.raws) == self.SIZE:
+            self.flush()
 
-    def _submit(self) -> None:
-        if not self.samples:
+    def flush(self) -> None:
+        raws, nows, contacts, measurements = self.raws, self.nows, self.contacts, self.measurements
+        if not raws:
             return
-        future = self.pool.submit(_worker_run, self.carry_in, self.samples, list(self.sets))
-        self.pending.append((self.index, future))
-        self._reset()
-        if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
-            concurrent.futures.wait([f for _, f in self.pending[:-2 * self.workers]])
+        self._clear()
+        pipeline, rows, n = self.pipeline, self.evaluator.rows, len(raws)
+        fast, block, mapping = np.zeros(n, dtype=bool), None, None
+        if pipeline.robot is not None and not pipeline.config.max_rate:
+            block = self.decoder.decode_block(raws)
+        if block is not None and len(block.rows):
+            mapping = pipeline.merger.complete_mapping(block.names, block.position.shape[1], block.velocity.shape[1])
+        if mapping is not None:
+            finite = np.isfinite(block.position).all(axis=1) & np.isfinite(block.velocity).all(axis=1)
+            fast[block.rows[finite]] = True
+            where = np.full(n, -1)
+            where[block.rows] = np.arange(len(block.rows))
+            stamps = block.sec + block.nanosec * 1e-9
+        start = len(rows.t)
+        evaluable, prepared_q, prepared_v, bases = [], [], [], []
+        k = 0
+        while k < n:
+            if fast[k]:  # a run of messages that each carry the whole joint state
+                end = k + 1
+                while end < n and fast[end]:
+                    end += 1
+                b = where[k:end]  # rows of the block, consecutive
+                q, v, run_bases = pipeline.prepare_rows(mapping, block.position[b], block.velocity[b], nows[k:end],
+                                                        contacts[k:end], measurements[k:end])
+                for j in range(k, end):
+                    rows.t.append(nows[j])
+                    rows.stamp.append(float(stamps[where[j]]))
+                    rows.status.append("ok")
+                    rows.contacts.append(contacts[j])
+                    rows.base.append(run_bases[j - k].source)
+                evaluable.extend(range(start + k, start + end))
+                prepared_q.append(q)
+                prepared_v.append(v)
+                bases.extend(run_bases)
+                k = end
+                continue
+            prepared = self._one(raws[k], nows[k], contacts[k], measurements[k])
+            if prepared is not None:
+                evaluable.append(start + k)
+                prepared_q.append(prepared.q[None, :].copy())
+                prepared_v.append(prepared.v[None, :].copy())
+                bases.append(prepared.base)
+            k += 1
+        if evaluable:
+            self.evaluator.submit(evaluable, np.vstack(prepared_q), np.vstack(prepared_v),
+                                  [rows.contacts[i] for i in evaluable], bases, [None] * len(evaluable),
+                                  [rows.t[i] for i in evaluable])
 
-    def _start(self, pipeline: BalancePipeline) -> None:
-        if pipeline.robot is None:
-            raise BagError("no robot model before the first joint_states sample: cannot start the workers")
-        urdf = pipeline.urdf_text
+    def _one(self, raw, now: float, contacts: tuple, measurements: tuple) -> Optional[PreparedState]:
+        """One message, as :func:`_handler`'s ``on_joints`` takes it, with the recorded state."""
+        pipeline, rows = self.pipeline, self.evaluator.rows
+        try:
+            sample = self.decoder.decode(raw)
+        except Exception:  # noqa: BLE001 - a message the library cannot read: counted
+            rows.skipped(now, math.nan, "undecodable")
+            return None
+        stamp = sample.header.stamp
+        stamp_s = stamp.sec + stamp.nanosec * 1e-9
+        prepared = None
+        if pipeline.take_joint_state(sample, now):
+            current = pipeline.base.measurements
+            pipeline.base.set_measurements(measurements)
+            prepared = pipeline.prepare(now, contacts)
+            pipeline.base.set_measurements(current)
+        if prepared is None:
+            rows.skipped(now, stamp_s, pipeline.last_reason)
+            return None
+        rows.prepared(now, stamp_s, prepared)
+        return prepared
+
+
+class _Evaluator:
+    """Evaluates prepared samples in blocks of ``BLOCK``: in this process, or with ``workers``
+    worker processes, each with its own pipeline built from the same URDF and parameters, so each
+    sample gets exactly what :meth:`BalancePipeline.on_joint_state` would give it. With an output
+    bag every sample is evaluated at once, in order, so the markers and diagnostics written after it
+    see the node's state."""
+
+    BLOCK = 256
+
+    def __init__(self, pipeline: BalancePipeline, rows: _Rows, config: PipelineConfig, writer, workers: int = 0):
+        self.pipeline, self.rows, self.config, self.writer = pipeline, rows, config, writer
+        self.workers = max(int(workers), 0)
+        self.joint_block: Optional[_JointBlock] = None  # joint_states read ahead, when the bag allows
+        self.pool = None
+        self.pending: list = []  # (row indices, future)
+        self._new_block()
+
+    def _new_block(self) -> None:
+        robot = self.pipeline.robot
+        self.n = 0
+        self.indices: list = []
+        self.contacts: list = []
+        self.bases: list = []
+        self.stamps: list = []
+        self.nows: list = []
+        self.q = np.empty((self.BLOCK, robot.nq)) if robot is not None else None
+        self.v = np.empty((self.BLOCK, robot.nv)) if robot is not None else None
+
+    def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
+        if self.writer is not None:
+            result = self.pipeline.finish(prepared, stamp, now, messages=True)
+            self.rows.evaluated([index], _numbers([result]), {0: self.pipeline.last_reason} if result is None else {})
+            if result is not None:
+                self.writer.write_cycle(self.pipeline, result, now)
+            return
+        if self.q is None or self.q.shape[1] != prepared.q.size:
+            self.flush()
+            self._new_block()
+        n = self.n
+        self.q[n] = prepared.q  # the pipeline's buffers: copied
+        self.v[n] = prepared.v
+        self.indices.append(index)
+        self.contacts.append(prepared.contacts)
+        self.bases.append(prepared.base)
+        self.stamps.append(stamp)
+        self.nows.append(now)
+        self.n = n + 1
+        if self.n == self.BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Evaluate (or hand to a worker) the block so far."""
+        if not self.n:
+            return
+        self.submit(self.indices, self.q[:self.n], self.v[:self.n], self.contacts, self.bases, self.stamps, self.nows)
+        self._new_block()
+
+    def submit(self, indices: list, q: np.ndarray, v: np.ndarray, contacts: list, bases: list, stamps: list,
+               nows: list) -> None:
+        """Evaluate (or hand to a worker) prepared samples: rows ``q``, ``v`` and the lists, in order."""
+        if self.workers:
+            if self.pool is None:
+                self._start()
+            sets: dict = {}  # id -> (index, contact set): the monitor's few cached tuples
+            set_index = [sets.setdefault(id(c), (len(sets), c))[0] for c in contacts]
+            rotations = np.array([b.rotation for b in bases])
+            future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index, rotations,
+                                      nows)
+            self.pending.append((indices, future))
+            if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
+                self._collect(len(self.pending) - 2 * self.workers)
+        else:
+            numbers, failures = _evaluate(self.pipeline, q, v, contacts, bases, stamps, nows)
+            self.rows.evaluated(indices, numbers, failures)
+
+    def model_changes(self, now: float) -> None:
+        """Called before the robot model changes: what was prepared with the old one is evaluated now."""
+        if self.pool is not None:
+            raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
+        if self.joint_block is not None:
+            self.joint_block.flush()
+        self.flush()
+
+    def _start(self) -> None:
         context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
         # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
-        self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context,
-                                                           initializer=_worker_init, initargs=(self.config, urdf))
+        self.pool = concurrent.futures.ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=_worker_init,
+            initargs=(self.config, self.pipeline.urdf_text))
 
-    def finish(self, rows: _Rows) -> None:
-        if self.pool is None:
-            return
-        self._submit()
+    def _collect(self, count: int) -> None:
+        done, self.pending = self.pending[:count], self.pending[count:]
         try:
-            for indices, job in self.pending:
-                for index, (stamp_s, status, numbers, contacts, base) in zip(indices, job.result()):
-                    rows.stamp[index], rows.status[index], rows.numbers[index] = stamp_s, status, numbers
-                    rows.contacts[index], rows.base[index] = contacts, base
+            for indices, future in done:
+                self.rows.evaluated(indices, *future.result())
         except concurrent.futures.process.BrokenProcessPool as exc:
             raise BagError(f"a worker process died ({exc}); run with --jobs 1") from exc
-        finally:
+
+    def close(self) -> None:
+        """Evaluate what is left and collect every block."""
+        if self.joint_block is not None:
+            self.joint_block.flush()
+        self.flush()
+        self._collect(len(self.pending))
+
+    def shutdown(self) -> None:
+        if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
 
 
 __all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "analyze_bag"]

@@ -16,6 +16,8 @@ it changes. Anything else (big-endian data, a truncated or inconsistent message)
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
+from typing import Optional
 import numpy as np
 
 from ..conversion.messages import imu_values, odometry_values, wrench_force
@@ -59,17 +61,36 @@ _EMPTY = np.empty(0)
 _EMPTY.flags.writeable = False
 
 
-def _float64s(raw: bytes, pos: int, end: int) -> tuple[np.ndarray, int]:
-    """The float64 sequence at ``pos`` (a read-only view of ``raw``) and the offset after it."""
+def _float64_sequence(raw: bytes, pos: int, end: int) -> tuple[int, int, int]:
+    """``(offset, count, next offset)`` of the float64 sequence whose length field is at ``pos``."""
     pos += (-(pos - 4)) % 4
     (n,) = _U32.unpack_from(raw, pos)
     pos += 4
     if not n:
-        return _EMPTY, pos
+        return pos, 0, pos
     pos += (-(pos - 4)) % 8
     if pos + 8 * n > end:
         raise ValueError("truncated JointState")
-    return np.frombuffer(raw, dtype="<f8", count=n, offset=pos), pos + 8 * n
+    return pos, n, pos + 8 * n
+
+
+def _float64s(raw: bytes, offset: int, count: int) -> np.ndarray:
+    """A read-only view of ``raw``."""
+    return np.frombuffer(raw, dtype="<f8", count=count, offset=offset) if count else _EMPTY
+
+
+@dataclass
+class JointStateBlock:
+    """Messages of one JointState stream decoded at once: those at ``rows`` (indices into the list
+    given) share the first one's layout (names, frame_id, array lengths) and are here, the others
+    are left to :meth:`JointStateDecoder.decode`. Arrays have one row per decoded message."""
+
+    rows: np.ndarray
+    names: tuple
+    sec: np.ndarray
+    nanosec: np.ndarray
+    position: np.ndarray  # (rows, names)
+    velocity: np.ndarray  # (rows, names), or (rows, 0) when the messages have none
 
 
 class JointStateDecoder:
@@ -78,6 +99,7 @@ class JointStateDecoder:
         self._msgtype = msgtype
         self._names_block = b""
         self._names: tuple = ()
+        self.layout = None  # (offset, count) of position, velocity, effort in the last message read
         self.fallbacks = 0
 
     def decode(self, raw) -> JointStateSample:
@@ -117,10 +139,37 @@ class JointStateDecoder:
             self._names = self._decode_names(block, count)
             self._names_block = block
         end = len(raw)
-        position, pos = _float64s(raw, pos, end)
-        velocity, pos = _float64s(raw, pos, end)
-        effort, pos = _float64s(raw, pos, end)
-        return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), self._names, position, velocity, effort)
+        p, n, pos = _float64_sequence(raw, pos, end)
+        v, nv, pos = _float64_sequence(raw, pos, end)
+        e, ne, pos = _float64_sequence(raw, pos, end)
+        self.layout = (p, n), (v, nv), (e, ne)
+        return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), self._names, _float64s(raw, p, n),
+                                _float64s(raw, v, nv), _float64s(raw, e, ne))
+
+    def decode_block(self, raws: list) -> Optional[JointStateBlock]:
+        """Decode many messages at once (numpy over the bytes laid side by side): those of the
+        first message's length whose bytes outside the stamp and the arrays equal the first's.
+        None when the first cannot be read this way (then decode them one by one)."""
+        first = bytes(raws[0])
+        if first[:2] not in _LITTLE_ENDIAN_CDR:
+            return None
+        try:
+            names = self._decode_le(first).name
+        except (struct.error, ValueError, IndexError, UnicodeDecodeError):
+            return None
+        (p, n), (v, nv), (e, ne) = self.layout
+        size = len(first)
+        rows = np.array([k for k, raw in enumerate(raws) if len(raw) == size], dtype=np.intp)
+        data = np.frombuffer(b"".join([raws[k] for k in rows]), dtype=np.uint8).reshape(len(rows), size)
+        same = np.ones(len(rows), dtype=bool)
+        # Everything but the stamp (bytes 4 to 12) and the three arrays is the layout.
+        for a, b in ((0, 4), (12, p), (p + 8 * n, v), (v + 8 * nv, e), (e + 8 * ne, size)):
+            if b > a:
+                same &= (data[:, a:b] == data[0, a:b]).all(axis=1)
+        if not same.all():
+            rows, data = rows[same], data[same]
+        return JointStateBlock(rows, names, data[:, 4:8].copy().view("<i4")[:, 0], data[:, 8:12].copy().view("<u4")[:, 0],
+                               data[:, p:p + 8 * n].copy().view("<f8"), data[:, v:v + 8 * nv].copy().view("<f8"))
 
     @staticmethod
     def _decode_names(block: bytes, count: int) -> tuple:

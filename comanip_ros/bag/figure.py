@@ -28,8 +28,9 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     fig, (ax_area, ax_radii) = plt.subplots(2, 1, sharex=True, figsize=(10, 6.5), constrained_layout=True)
     if ok:
         t = np.array([rows.t[i] for i in ok])
-        numbers = np.array([rows.numbers[i] for i in ok])
-        contacts = [rows.contacts[i] for i in ok]
+        numbers = rows.numbers[ok]
+        labels = rows.contact_labels()
+        contacts = [labels[i] for i in ok]
         palette = plt.get_cmap("Pastel1").colors
         sets = list(dict.fromkeys(contacts))
         for start, end, cset in _phases(t, contacts):

@@ -59,6 +59,40 @@ def output_frame(e: Ellipsoid, R: np.ndarray) -> tuple[list, tuple, list]:
     return e.radii.tolist(), rotation_to_quaternion(Rt @ e.axes), (Rt @ e.center).tolist()
 
 
+def rotations_to_quaternions(R: np.ndarray) -> np.ndarray:
+    """:func:`rotation_to_quaternion` of each of the ``(n, 3, 3)`` rotations ``R``, vectorised
+    (the same branches and operations, so the same numbers): ``(n, 4)`` as (x, y, z, w)."""
+    R = np.asarray(R, dtype=float)
+    m00, m01, m02 = R[:, 0, 0], R[:, 0, 1], R[:, 0, 2]
+    m10, m11, m12 = R[:, 1, 0], R[:, 1, 1], R[:, 1, 2]
+    m20, m21, m22 = R[:, 2, 0], R[:, 2, 1], R[:, 2, 2]
+    trace = m00 + m11 + m22
+    branch = np.where(trace > np.maximum(np.maximum(m00, m11), m22), 0,
+                      np.where((m00 >= m11) & (m00 >= m22), 1, np.where(m11 >= m22, 2, 3)))
+    with np.errstate(invalid="ignore", divide="ignore"):  # the branches not taken may be NaN
+        s = 2.0 * np.sqrt(np.choose(branch, (1.0 + trace, 1.0 + m00 - m11 - m22, 1.0 + m11 - m00 - m22,
+                                             1.0 + m22 - m00 - m11)))
+        candidates = np.array([
+            [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s],
+            [0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s],
+            [(m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s],
+            [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s],
+        ])  # (branch, component, n)
+    xyzw = candidates[branch, :, np.arange(len(branch))]
+    x, y, z, w = xyzw.T
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    n = np.where(w < 0, -n, n)
+    return xyzw / n[:, None]
+
+
+def output_frames(radii: np.ndarray, axes: np.ndarray, centers: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """:func:`output_frame` of ``n`` evaluations at once (bag analysis): ``radii`` (n, 3), ``axes``
+    (n, 3, 3, columns), ``centers`` (n, 3) in the world, ``R`` (n, 3, 3) world from output. Returns
+    ``(n, 10)``: r1 r2 r3, axes quaternion (x, y, z, w), centre in the output frame."""
+    Rt = np.transpose(R, (0, 2, 1))
+    return np.hstack((radii, rotations_to_quaternions(Rt @ axes), (Rt @ centers[:, :, None])[:, :, 0]))
+
+
 def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str):
     """``(radii Vector3Stamped, axes PoseStamped, center Vector3Stamped, horizontal_area Float64)``.
 

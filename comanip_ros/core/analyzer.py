@@ -87,6 +87,7 @@ class ManipulabilityAnalyzer:
         self.rank_tolerance = float(rank_tolerance)
         self._layouts: dict[tuple, ContactLayout] = {}
         self._buffers: dict[ContactLayout, tuple] = {}
+        self._last_contacts, self._last_layout = None, None
         act = robot.actuated_dofs
         contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
@@ -105,6 +106,8 @@ class ManipulabilityAnalyzer:
         self._layout = self._resolve(contacts)
 
     def _resolve(self, contacts: Iterable) -> ContactLayout:
+        if contacts is self._last_contacts:  # a tuple (immutable): the pipelines pass the same one on
+            return self._last_layout
         key = tuple(contacts)
         layout = self._layouts.get(key)
         if layout is None:
@@ -122,6 +125,8 @@ class ManipulabilityAnalyzer:
                 E[:, off:off + 3] = np.eye(3)
             # Views made once: G[4:].T is Jc^T, GM[:4] the v and J M^-1 rows, GM[4:] is Jc M^-1.
             self._buffers[layout] = (G, GM, np.empty(layout.num_rows), rows, G[4:].T, GM[:4], GM[4:], E)
+        if type(contacts) is tuple:
+            self._last_contacts, self._last_layout = contacts, layout
         return layout
 
     @property

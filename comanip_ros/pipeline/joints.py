@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -118,12 +119,51 @@ class JointStateMerger:
             bad = [names[i] for i in np.flatnonzero(~np.isfinite(velocity))]
             if bad:
                 raise JointStateError("nan", f"JointState has non-finite velocities for {', '.join(bad)}")
+        self._set(mapping, position, velocity, now)
+
+    def _set(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
         joints, fields = mapping.joints, mapping.fields
         self._positions[joints] = position[fields]
         self._velocities[joints] = velocity[fields] if velocity.size else 0.0
         self._updated[joints] = now
         # The oldest update: ``now`` when the message names every joint (the usual single stream).
         self._oldest = now if mapping.complete else None
+
+    # ------------------------------------------------------------------ many messages at once
+    def complete_mapping(self, names: tuple, width: int, velocity_width: int) -> Optional[_NameMap]:
+        """The name mapping of messages with ``names`` and arrays of these widths, when they name
+        every joint and :meth:`update` accepts them as laid out (else None)."""
+        if width != len(names) or velocity_width not in (0, width):
+            return None
+        try:
+            mapping = self._name_map(tuple(names))
+        except JointStateError:
+            return None
+        return mapping if mapping.complete else None
+
+    def fill_rows(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, q: np.ndarray,
+                  v: np.ndarray) -> None:
+        """:meth:`update` then :meth:`fill` for many messages (rows of ``position``, ``velocity``)
+        that each name every joint (``mapping.complete``), so each row is the whole joint state:
+        row k of ``q`` and ``v`` gets what message k alone gives. The state kept is unchanged
+        (:meth:`set_row` sets it to a row)."""
+        p = np.empty((len(position), len(self.names)))
+        p[:, mapping.joints] = position[:, mapping.fields]
+        q[:, self._plain_q] = p[:, self._plain]
+        if self._cont.size:
+            angles = p[:, self._cont]
+            q[:, self._cont_q] = np.cos(angles)
+            q[:, self._cont_q + 1] = np.sin(angles)
+        if velocity.shape[1]:
+            w = np.empty_like(p)
+            w[:, mapping.joints] = velocity[:, mapping.fields]
+            v[:, self._v_index] = w
+        else:
+            v[:, self._v_index] = 0.0
+
+    def set_row(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
+        """Keep one message's values, as :meth:`update` does (after :meth:`fill_rows`)."""
+        self._set(mapping, position, velocity, now)
 
     def fill(self, q: np.ndarray, v: np.ndarray, now: float) -> None:
         """Write the joints' part of ``q`` and ``v`` (the base part is left as it is).

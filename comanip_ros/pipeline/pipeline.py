@@ -205,27 +205,33 @@ class BalancePipeline:
         self.last_error = message
         self.last_reason = reason
 
-    def on_joint_state(self, msg, now: float, messages: bool = True,
-                       contacts: Optional[tuple] = None) -> Optional[CycleResult]:
+    def on_joint_state(self, msg, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a
-        reason in ``last_reason``). ``messages=False`` skips building the output messages;
-        ``contacts``: the active contacts when known (bag workers), else the monitor's."""
+        reason in ``last_reason``). ``messages=False`` skips building the output messages."""
+        if not self.take_joint_state(msg, now):
+            return None
+        return self.evaluate(msg.header.stamp, now, messages)
+
+    def take_joint_state(self, msg, now: float) -> bool:
+        """The input half of :meth:`on_joint_state`: count and merge the message. False (counted,
+        with ``last_reason``) when it is rejected or ``max_rate`` skips the cycle; True when the
+        cycle is to be evaluated (:meth:`evaluate`, or :meth:`prepare` then :meth:`finish`)."""
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
         if self.robot is None:
             self._reject("no_model", self.model_error)
-            return None
+            return False
         try:
             self.merger.update(msg, now)
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
-            return None
+            return False
         if self.config.max_rate and now - self._last_eval_now < 1.0 / self.config.max_rate:
             self.window.rate_skipped += 1
             self.totals["rate_skipped"] += 1
             self.last_reason = "max_rate"
-            return None
-        return self.evaluate(msg.header.stamp, now, messages, contacts)
+            return False
+        return True
 
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
@@ -273,14 +279,14 @@ class BalancePipeline:
             self._reject("base", "Imu without a usable orientation")
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, stamp, now: float, messages: bool = True,
-                 contacts: Optional[tuple] = None) -> Optional[CycleResult]:
+    def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
-        prepared = self.prepare(now, contacts)
+        prepared = self.prepare(now)
         return None if prepared is None else self.finish(prepared, stamp, now, messages)
 
     def prepare(self, now: float, contacts: Optional[tuple] = None) -> Optional[PreparedState]:
         """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected).
+        :meth:`finish` evaluates them, now or later (the bag tools evaluate blocks of them).
         ``contacts``: the active contacts, when known (default: the monitor's at ``now``)."""
         if self.robot is None:
             self._reject("no_model", self.model_error)
@@ -298,6 +304,33 @@ class BalancePipeline:
             q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
             v[:6] = 0.0 if base.twist is None else base.twist
         return PreparedState(q, v, contacts, base)
+
+    def prepare_rows(self, mapping, position: np.ndarray, velocity: np.ndarray, nows: list, contacts: list,
+                     measurements: list) -> tuple[np.ndarray, np.ndarray, list]:
+        """:meth:`take_joint_state` then :meth:`prepare` for many JointState messages of one
+        stream read ahead (bag replay): rows of ``position`` and ``velocity``, finite, that each
+        name every joint (``mapping`` from :meth:`JointStateMerger.complete_mapping`), each with
+        the active contacts and :attr:`BaseEstimator.measurements` in force at its time ``nows[k]``.
+        Returns ``(q, v, base states)``, one row each; the pipeline is then as after the last."""
+        n = len(nows)
+        self.window.joint_states += n
+        self.totals["joint_states"] += n
+        robot, base = self.robot, self.base
+        q = np.empty((n, robot.nq))
+        q[:] = self._q  # the base part is overwritten below (floating) or unused
+        v = np.empty((n, robot.nv))
+        self.merger.fill_rows(mapping, position, velocity, q, v)
+        current, bases = base.measurements, []
+        for k in range(n):
+            base.set_measurements(measurements[k])
+            state = base.estimate(q[k], contacts[k], nows[k])
+            bases.append(state)
+            if robot.floating_base:
+                q[k, :7] = state.pose
+                v[k, :6] = 0.0 if state.twist is None else state.twist
+        base.set_measurements(current)
+        self.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
+        return q, v, bases
 
     def finish(self, prepared: PreparedState, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only)."""
