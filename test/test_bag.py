@@ -301,3 +301,93 @@ def test_missing_optional_dependency_is_a_clear_error(monkeypatch, capsys, tmp_p
     assert cli(["demo", "--out", str(tmp_path), "--duration", "1", "--rate", "20", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "needs the Python package 'rosbags'" in err and "comanip_ros[demo]" in err
+
+
+def test_read_ahead_gives_what_each_message_gives(tmp_path):
+    """The block path (joint_states read ahead, decoded and merged with numpy) against the node's
+    path, message by message through ``BalancePipeline.on_joint_state``: over several blocks, with
+    messages that name every joint and others that do not (partial, reordered, NaN, no velocity,
+    efforts, undecodable), contacts switching by hysteresis and IMU messages that stop (contact
+    fallback) or carry no orientation."""
+    from comanip_ros.conversion.messages import MessageTypes
+    from comanip_ros.conversion.outputs import output_frame
+    from comanip_ros.pipeline import BalancePipeline
+
+    robot = PRESETS["talos"].load()
+    rng = np.random.default_rng(3)
+    q0 = PRESETS["talos"].standing_configuration(robot)
+    msgs, t = [], 0.0
+    for k in range(700):
+        t = 0.001 * k + (0.4 if k >= 500 else 0.0)  # a gap: the IMU and the feet go stale
+        if k < 450:  # the feet switch often, each on its own period (every contact set occurs)
+            left, right = (k // 7) % 2, (k // 11) % 3 != 0
+            msgs.append(("/left_ankle_ft", "geometry_msgs/msg/WrenchStamped", t - 2e-4, wrench(20 + 500 * left, t, "l")))
+            msgs.append(("/right_ankle_ft", "geometry_msgs/msg/WrenchStamped", t - 1e-4,
+                         wrench(20 + 500 * right, t, "r")))
+        if k % 2 == 0 and k < 400:
+            quat = rng.normal(size=4) * [0.05, 0.05, 0.05, 1.0]
+            msgs.append(("/base_imu", "sensor_msgs/msg/Imu", t - 3e-4, imu(tuple(quat), tuple(rng.normal(size=3)),
+                                                                         has_orientation=k % 50 != 0)))
+        q = q0.copy()
+        q[7:] += rng.normal(size=robot.nq - 7) * 0.05
+        v = rng.normal(size=robot.nv)
+        msg = joint_state_of(robot, q, v, t=t)
+        if k % 97 == 5:
+            msg = joint_state_of(robot, q, v, t=t, only=set(msg.name[::2]))  # partial
+        elif k % 89 == 7:
+            order = rng.permutation(len(msg.name))
+            msg = joint_state([msg.name[i] for i in order], msg.position[order], msg.velocity[order], t=t)
+        elif k % 83 == 11:
+            msg.position[4] = np.nan
+        elif k % 79 == 13:
+            msg = joint_state_of(robot, q, None, t=t)  # no velocities
+        elif k % 71 == 17:
+            msg.effort = rng.normal(size=len(msg.name))
+        data = b"\x00\x01\x00\x00broken" if k % 113 == 19 else msg
+        msgs.append(("/joint_states", "sensor_msgs/msg/JointState", t, data))
+    msgs.sort(key=lambda m: m[2])
+    bag = _write_bag(tmp_path / "mixed", msgs)
+    config = PipelineConfig.from_parameters({**TALOS_PARAMETERS, "base_timeout": 0.05, "stale_policy": "release"})
+    summary = analyze_bag(bag, config, tmp_path / "out", figure=False)
+    rows = _rows(summary.csv)
+
+    from dataclasses import replace
+
+    pipeline = BalancePipeline(replace(config, max_rate=0.0), MessageTypes.from_rosbags(TYPESTORE))
+    expected = []
+    with Reader(bag) as reader:
+        t0 = reader.start_time
+        for conn, timestamp, raw in reader.messages():
+            now = (timestamp - t0) * 1e-9
+            if conn.topic != "/joint_states":
+                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+                if conn.topic == "/base_imu":
+                    pipeline.on_imu(msg, now)
+                else:
+                    pipeline.on_contact("left_sole_link" if "left" in conn.topic else "right_sole_link", msg, now)
+                continue
+            try:
+                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001
+                expected.append(("undecodable",))
+                continue
+            result = pipeline.on_joint_state(msg, now, messages=False)
+            if result is None:
+                expected.append((pipeline.last_reason,))
+            else:
+                radii, quat, center = output_frame(result.ellipsoid, result.rotation)
+                expected.append(("ok", "|".join(c.frame for c in result.contacts), result.base.source,
+                                 [*radii, *quat, *center, result.ellipsoid.horizontal_area, result.ellipsoid.volume]))
+    assert len(rows) == len(expected) == 700
+    statuses = [r["status"] for r in rows]
+    assert statuses == [e[0] for e in expected]
+    assert {"nan", "undecodable", "ok"} <= set(statuses) and statuses.count("ok") > 600
+    assert {r["base_orientation"] for r in rows} >= {"imu", "contacts"}
+    assert {r["contacts"] for r in rows} >= {"left_sole_link|right_sole_link", "left_sole_link", "right_sole_link", ""}
+    numbers = CSV_COLUMNS[4:16]
+    for row, exp in zip(rows, expected):
+        if exp[0] == "ok":
+            assert (row["contacts"], row["base_orientation"]) == exp[1:3]
+            np.testing.assert_allclose([float(row[c]) for c in numbers], exp[3], rtol=1e-8, atol=1e-12)
+    two = analyze_bag(bag, config, tmp_path / "two", figure=False, jobs=2)
+    assert two.csv.read_text() == summary.csv.read_text()
