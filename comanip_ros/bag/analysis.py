@@ -332,14 +332,13 @@ def _decoded(decode, raw, topic: str, msgtype: str, now: float):
 def _write_csv(path: Path, rows: _Rows) -> None:
     evaluated = "%.6f,%.9f,%s,%s," + ",".join(["%.9g"] * 12) + ",%s\n"
     skipped = "%.6f,%.9f,%s,,," + "," * 11 + "\n"
+    lines = [",".join(CSV_COLUMNS) + "\n"]
+    for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
+                                                       rows.numbers.tolist(), rows.base):
+        lines.append(evaluated % (t, stamp, status, contacts, *numbers, base) if status == "ok"
+                     else skipped % (t, stamp, status))
     with open(path, "w", newline="") as f:
-        f.write(",".join(CSV_COLUMNS) + "\n")
-        for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
-                                                           rows.numbers.tolist(), rows.base):
-            if status == "ok":
-                f.write(evaluated % (t, stamp, status, contacts, *numbers, base))
-            else:
-                f.write(skipped % (t, stamp, status))
+        f.writelines(lines)
 
 
 def _summarise(summary: AnalysisSummary, rows: _Rows, config: PipelineConfig) -> None:
