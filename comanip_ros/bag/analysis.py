@@ -417,31 +417,44 @@ class _OutputBag:
 
 
 # ---------------------------------------------------------------------------- evaluation in blocks
-def _numbers(results: list) -> np.ndarray:
-    """The (n, 12) CSV numbers of ``results`` (CycleResults; NaN rows for None: failed)."""
-    ok = [k for k, r in enumerate(results) if r is not None]
-    numbers = np.full((len(results), 12), math.nan)
-    if ok:
-        es = [results[k].ellipsoid for k in ok]
-        numbers[ok, :10] = output_frames(np.array([e.radii for e in es]), np.array([e.axes for e in es]),
-                                         np.array([e.center for e in es]),
-                                         np.array([results[k].rotation for k in ok]))
-        numbers[ok, 10] = [e.horizontal_area for e in es]
-        numbers[ok, 11] = [e.volume for e in es]
-    return numbers
+class _Numbers:
+    """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
+    arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
+
+    def __init__(self, n: int):
+        self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
+        self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+        self.area, self.volume = np.zeros(n), np.zeros(n)
+        self.failed = np.zeros(n, dtype=bool)
+
+    def put(self, k: int, result) -> None:
+        """Row ``k``: a CycleResult, or None (failed: a NaN row)."""
+        if result is None:
+            self.failed[k] = True
+            return
+        e = result.ellipsoid
+        self.radii[k], self.axes[k], self.centers[k], self.rotations[k] = e.radii, e.axes, e.center, result.rotation
+        self.area[k], self.volume[k] = e.horizontal_area, e.volume
+
+    def array(self) -> np.ndarray:
+        """(n, 12): r1 r2 r3, axes quaternion, centre (output frame), area, volume."""
+        numbers = np.column_stack((output_frames(self.radii, self.axes, self.centers, self.rotations),
+                                   self.area, self.volume))
+        numbers[self.failed] = math.nan
+        return numbers
 
 
 def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
               stamps: list, nows: list) -> tuple[np.ndarray, dict]:
     """Evaluate a block of prepared samples, back to back; (numbers, failures by position)."""
     finish = pipeline.finish
-    results, failures = [], {}
+    numbers, failures = _Numbers(len(nows)), {}
     for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
         result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
         if result is None:
             failures[k] = pipeline.last_reason
-        results.append(result)
-    return _numbers(results), failures
+        numbers.put(k, result)
+    return numbers.array(), failures
 
 
 _WORKER: dict = {}
@@ -595,7 +608,9 @@ class _Evaluator:
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
             result = self.pipeline.finish(prepared, stamp, now, messages=True)
-            self.rows.evaluated([index], _numbers([result]), {0: self.pipeline.last_reason} if result is None else {})
+            numbers = _Numbers(1)
+            numbers.put(0, result)
+            self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {})
             if result is not None:
                 self.writer.write_cycle(self.pipeline, result, now)
             return
