@@ -59,3 +59,7 @@ class WeightingError(ComanipError):
 
 class PlaceholderLimitWarning(UserWarning):
     """Effort limits that look like URDF placeholders rather than real actuator limits."""
+
+
+class BagError(ComanipError):
+    """The bag cannot be analysed: unreadable, corrupt, missing topic, unexpected type ..."""

@@ -1,0 +1,59 @@
+"""The node's output topics written as a bag (``comanip analyze --write-bag``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..conversion.messages import MessageTypes
+from ..exceptions import BagError
+from ..pipeline import BalancePipeline, PipelineConfig
+
+
+class OutputBag:
+    """The node's output topics, written as a bag (mcap) that Foxglove or ``ros2 bag play`` shows."""
+
+    def __init__(self, path: Path, store, types: MessageTypes, config: PipelineConfig):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"output bag '{self.path}' exists already")
+        self.store, self.types, self.config = store, types, config
+        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        topics = {"/comanip/radii": "geometry_msgs/msg/Vector3Stamped", "/comanip/axes": "geometry_msgs/msg/PoseStamped",
+                  "/comanip/center": "geometry_msgs/msg/Vector3Stamped",
+                  "/comanip/horizontal_area": "std_msgs/msg/Float64",
+                  "/comanip/markers": "visualization_msgs/msg/MarkerArray",
+                  "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        self.connections = {t: self.writer.add_connection(t, m, typestore=store) for t, m in topics.items()}
+        self._next_markers = self._next_diagnostics = 0.0
+        self._t0 = None
+
+    def _write(self, topic: str, msg, now: float) -> None:
+        self.writer.write(self.connections[topic], int(round(now * 1e9)) + 1,
+                          self.store.serialize_cdr(msg, msg.__msgtype__))
+
+    def write_cycle(self, pipeline: BalancePipeline, result, now: float) -> None:
+        for topic, msg in (("/comanip/radii", result.radii), ("/comanip/axes", result.axes),
+                           ("/comanip/center", result.center), ("/comanip/horizontal_area", result.horizontal_area)):
+            self._write(topic, msg, now)
+        if now >= self._next_markers:
+            markers = pipeline.markers(now)
+            if markers is not None:
+                self._write("/comanip/markers", markers, now)
+            self._next_markers = now + 1.0 / self.config.marker_rate
+        if now >= self._next_diagnostics:
+            if self._t0 is not None:
+                self._write("/diagnostics", pipeline.diagnostics(now), now)
+            else:
+                pipeline.window.reset(now)
+            self._t0 = now
+            self._next_diagnostics = now + 1.0 / self.config.diagnostics_rate
+
+    def close(self) -> Path:
+        self.writer.close()
+        return self.path
+
+
+__all__ = ["OutputBag"]

@@ -1,0 +1,357 @@
+"""Replaying a bag's joint_states samples through the pipeline in blocks (``comanip analyze``).
+
+:class:`SampleRows` keeps one CSV row per joint_states sample. :class:`JointReadAhead` reads the
+samples of the bag's joint topic ahead, each with the contact set and base measurements in force
+at its time, and prepares them together (numpy over the block when each message names every joint,
+else one by one with the recorded state). :class:`BlockEvaluator` evaluates the prepared samples
+back to back (their working set stays in the cache), here or in worker processes, and puts the
+results in the output frame together.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import math
+import multiprocessing
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from ..conversion.messages import MessageTypes
+from ..conversion.outputs import output_frames
+from ..exceptions import BagError
+from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.base import BaseState
+from ..pipeline.pipeline import PreparedState
+from .cdr import JointStateDecoder
+
+
+@dataclass
+class SampleRows:
+    """Columns of the CSV, one entry per joint_states sample; the numbers (r1 r2 r3, axes
+    quaternion, centre, area, volume) arrive in blocks, NaN where a sample was not evaluated."""
+
+    t: list = field(default_factory=list)
+    stamp: list = field(default_factory=list)
+    status: list = field(default_factory=list)
+    contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
+    base: list = field(default_factory=list)
+    blocks: list = field(default_factory=list)  # (row indices, (n, 12) numbers)
+    numbers: Optional[np.ndarray] = None  # (rows, 12), made by close()
+
+    def skipped(self, now: float, stamp: float, reason: str) -> None:
+        """A sample that was not evaluated, with the reason."""
+        self.t.append(now)
+        self.stamp.append(stamp)
+        self.status.append(reason)
+        self.contacts.append(())
+        self.base.append("")
+
+    def prepared(self, now: float, stamp: float, prepared: PreparedState) -> int:
+        """A sample about to be evaluated (``status`` ok unless the evaluation fails); its index."""
+        self.t.append(now)
+        self.stamp.append(stamp)
+        self.status.append("ok")
+        self.contacts.append(prepared.contacts)
+        self.base.append(prepared.base.source)
+        return len(self.t) - 1
+
+    def evaluated(self, indices: list, numbers: np.ndarray, failures: dict) -> None:
+        """Numbers for the rows ``indices``; ``failures``: position in the block -> reason."""
+        self.blocks.append((indices, numbers))
+        for k, reason in failures.items():
+            self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
+
+    def close(self) -> None:
+        self.numbers = np.full((len(self.t), 12), math.nan)
+        for indices, numbers in self.blocks:
+            self.numbers[indices] = numbers
+        self.blocks = []
+
+    def contact_labels(self) -> list:
+        """The ``contacts`` column: frames joined by ``|``."""
+        labels: dict = {}  # id -> (tuple, label): the tuples are few and kept alive here
+        out = []
+        for contacts in self.contacts:
+            entry = labels.get(id(contacts))
+            if entry is None:
+                entry = labels[id(contacts)] = (contacts, "|".join(c.frame for c in contacts))
+            out.append(entry[1])
+        return out
+
+
+class _Numbers:
+    """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
+    arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
+
+    def __init__(self, n: int):
+        self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
+        self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+        self.area, self.volume = np.zeros(n), np.zeros(n)
+        self.failed = np.zeros(n, dtype=bool)
+
+    def put(self, k: int, result) -> None:
+        """Row ``k``: a CycleResult, or None (failed: a NaN row)."""
+        if result is None:
+            self.failed[k] = True
+            return
+        e = result.ellipsoid
+        self.radii[k], self.axes[k], self.centers[k], self.rotations[k] = e.radii, e.axes, e.center, result.rotation
+        self.area[k], self.volume[k] = e.horizontal_area, e.volume
+
+    def array(self) -> np.ndarray:
+        """(n, 12): r1 r2 r3, axes quaternion, centre (output frame), area, volume."""
+        numbers = np.column_stack((output_frames(self.radii, self.axes, self.centers, self.rotations),
+                                   self.area, self.volume))
+        numbers[self.failed] = math.nan
+        return numbers
+
+
+def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
+              stamps: list, nows: list) -> tuple[np.ndarray, dict]:
+    """Evaluate a block of prepared samples, back to back; (numbers, failures by position)."""
+    finish = pipeline.finish
+    numbers, failures = _Numbers(len(nows)), {}
+    for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
+        result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
+        if result is None:
+            failures[k] = pipeline.last_reason
+        numbers.put(k, result)
+    return numbers.array(), failures
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(config: PipelineConfig, urdf: str) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
+                                          MessageTypes.from_rosbags(get_typestore(Stores.ROS2_JAZZY)))
+
+
+def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray, nows: list):
+    """:func:`_evaluate` of a block sent compactly: the distinct contact sets and each sample's
+    index into them; of the base state only its rotation, all that an evaluation reads of it."""
+    contacts = [sets[i] for i in set_index]
+    bases = [BaseState(rotation=R) for R in rotations]
+    return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows)
+
+
+class JointReadAhead:
+    """The joint_states messages of the bag's one joint topic, read ahead in blocks of ``SIZE``:
+    each kept raw with its time and the contact set and base measurements in force then, and all
+    decoded and taken through the pipeline at once. The messages that name every joint with one
+    layout (a recording's usual stream) go through :meth:`BalancePipeline.prepare_rows`, numpy
+    over the block; any other goes through :meth:`~BalancePipeline.take_joint_state` and
+    :meth:`~BalancePipeline.prepare` with the state recorded for it, so each gets what it would
+    get message by message (the tests compare both)."""
+
+    SIZE = 256
+
+    def __init__(self, pipeline: BalancePipeline, decoder: JointStateDecoder, evaluator: "BlockEvaluator"):
+        self.pipeline, self.decoder, self.evaluator = pipeline, decoder, evaluator
+        self.monitor = pipeline.monitor
+        self._clear()
+
+    def _clear(self) -> None:
+        self.raws, self.nows, self.contacts, self.measurements = [], [], [], []
+
+    def add(self, raw, now: float) -> None:
+        self.raws.append(raw)
+        self.nows.append(now)
+        self.contacts.append(self.monitor.active(now))
+        self.measurements.append(self.pipeline.base.measurements)
+        if len(self.raws) == self.SIZE:
+            self.flush()
+
+    def flush(self) -> None:
+        raws, nows, contacts, measurements = self.raws, self.nows, self.contacts, self.measurements
+        if not raws:
+            return
+        self._clear()
+        pipeline, rows, n = self.pipeline, self.evaluator.rows, len(raws)
+        fast, block, mapping = np.zeros(n, dtype=bool), None, None
+        if pipeline.robot is not None and not pipeline.config.max_rate:
+            block = self.decoder.decode_block(raws)
+        if block is not None and len(block.rows):
+            mapping = pipeline.merger.complete_mapping(block.names, block.position.shape[1], block.velocity.shape[1])
+        if mapping is not None:
+            finite = np.isfinite(block.position).all(axis=1) & np.isfinite(block.velocity).all(axis=1)
+            fast[block.rows[finite]] = True
+            where = np.full(n, -1)
+            where[block.rows] = np.arange(len(block.rows))
+            stamps = block.sec + block.nanosec * 1e-9
+        start = len(rows.t)
+        evaluable, prepared_q, prepared_v, bases = [], [], [], []
+        k = 0
+        while k < n:
+            if fast[k]:  # a run of messages that each carry the whole joint state
+                end = k + 1
+                while end < n and fast[end]:
+                    end += 1
+                b = where[k:end]  # rows of the block, consecutive
+                q, v, run_bases = pipeline.prepare_rows(mapping, block.position[b], block.velocity[b], nows[k:end],
+                                                        contacts[k:end], measurements[k:end])
+                for j in range(k, end):
+                    rows.t.append(nows[j])
+                    rows.stamp.append(float(stamps[where[j]]))
+                    rows.status.append("ok")
+                    rows.contacts.append(contacts[j])
+                    rows.base.append(run_bases[j - k].source)
+                evaluable.extend(range(start + k, start + end))
+                prepared_q.append(q)
+                prepared_v.append(v)
+                bases.extend(run_bases)
+                k = end
+                continue
+            prepared = self._one(raws[k], nows[k], contacts[k], measurements[k])
+            if prepared is not None:
+                evaluable.append(start + k)
+                prepared_q.append(prepared.q[None, :].copy())
+                prepared_v.append(prepared.v[None, :].copy())
+                bases.append(prepared.base)
+            k += 1
+        if evaluable:
+            self.evaluator.submit(evaluable, np.vstack(prepared_q), np.vstack(prepared_v),
+                                  [rows.contacts[i] for i in evaluable], bases, [None] * len(evaluable),
+                                  [rows.t[i] for i in evaluable])
+
+    def _one(self, raw, now: float, contacts: tuple, measurements: tuple) -> Optional[PreparedState]:
+        """One message, as :func:`_handler`'s ``on_joints`` takes it, with the recorded state."""
+        pipeline, rows = self.pipeline, self.evaluator.rows
+        try:
+            sample = self.decoder.decode(raw)
+        except Exception:  # noqa: BLE001 - a message the library cannot read: counted
+            rows.skipped(now, math.nan, "undecodable")
+            return None
+        stamp = sample.header.stamp
+        stamp_s = stamp.sec + stamp.nanosec * 1e-9
+        prepared = None
+        if pipeline.take_joint_state(sample, now):
+            current = pipeline.base.measurements
+            pipeline.base.set_measurements(measurements)
+            prepared = pipeline.prepare(now, contacts)
+            pipeline.base.set_measurements(current)
+        if prepared is None:
+            rows.skipped(now, stamp_s, pipeline.last_reason)
+            return None
+        rows.prepared(now, stamp_s, prepared)
+        return prepared
+
+
+class BlockEvaluator:
+    """Evaluates prepared samples in blocks of ``BLOCK``: in this process, or with ``workers``
+    worker processes, each with its own pipeline built from the same URDF and parameters, so each
+    sample gets exactly what :meth:`BalancePipeline.on_joint_state` would give it. With an output
+    bag every sample is evaluated at once, in order, so the markers and diagnostics written after it
+    see the node's state."""
+
+    BLOCK = 256
+
+    def __init__(self, pipeline: BalancePipeline, rows: SampleRows, config: PipelineConfig, writer, workers: int = 0):
+        self.pipeline, self.rows, self.config, self.writer = pipeline, rows, config, writer
+        self.workers = max(int(workers), 0)
+        self.joint_block: Optional[JointReadAhead] = None  # joint_states read ahead, when the bag allows
+        self.pool = None
+        self.pending: list = []  # (row indices, future)
+        self._new_block()
+
+    def _new_block(self) -> None:
+        robot = self.pipeline.robot
+        self.n = 0
+        self.indices: list = []
+        self.contacts: list = []
+        self.bases: list = []
+        self.stamps: list = []
+        self.nows: list = []
+        self.q = np.empty((self.BLOCK, robot.nq)) if robot is not None else None
+        self.v = np.empty((self.BLOCK, robot.nv)) if robot is not None else None
+
+    def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
+        if self.writer is not None:
+            result = self.pipeline.finish(prepared, stamp, now, messages=True)
+            numbers = _Numbers(1)
+            numbers.put(0, result)
+            self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {})
+            if result is not None:
+                self.writer.write_cycle(self.pipeline, result, now)
+            return
+        if self.q is None or self.q.shape[1] != prepared.q.size:
+            self.flush()
+            self._new_block()
+        n = self.n
+        self.q[n] = prepared.q  # the pipeline's buffers: copied
+        self.v[n] = prepared.v
+        self.indices.append(index)
+        self.contacts.append(prepared.contacts)
+        self.bases.append(prepared.base)
+        self.stamps.append(stamp)
+        self.nows.append(now)
+        self.n = n + 1
+        if self.n == self.BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Evaluate (or hand to a worker) the block so far."""
+        if not self.n:
+            return
+        self.submit(self.indices, self.q[:self.n], self.v[:self.n], self.contacts, self.bases, self.stamps, self.nows)
+        self._new_block()
+
+    def submit(self, indices: list, q: np.ndarray, v: np.ndarray, contacts: list, bases: list, stamps: list,
+               nows: list) -> None:
+        """Evaluate (or hand to a worker) prepared samples: rows ``q``, ``v`` and the lists, in order."""
+        if self.workers:
+            if self.pool is None:
+                self._start()
+            sets: dict = {}  # id -> (index, contact set): the monitor's few cached tuples
+            set_index = [sets.setdefault(id(c), (len(sets), c))[0] for c in contacts]
+            rotations = np.array([b.rotation for b in bases])
+            future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index, rotations,
+                                      nows)
+            self.pending.append((indices, future))
+            if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
+                self._collect(len(self.pending) - 2 * self.workers)
+        else:
+            numbers, failures = _evaluate(self.pipeline, q, v, contacts, bases, stamps, nows)
+            self.rows.evaluated(indices, numbers, failures)
+
+    def model_changes(self, now: float) -> None:
+        """Called before the robot model changes: what was prepared with the old one is evaluated now."""
+        if self.pool is not None:
+            raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
+        if self.joint_block is not None:
+            self.joint_block.flush()
+        self.flush()
+
+    def _start(self) -> None:
+        context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
+        # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
+        self.pool = concurrent.futures.ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=_worker_init,
+            initargs=(self.config, self.pipeline.urdf_text))
+
+    def _collect(self, count: int) -> None:
+        done, self.pending = self.pending[:count], self.pending[count:]
+        try:
+            for indices, future in done:
+                self.rows.evaluated(indices, *future.result())
+        except concurrent.futures.process.BrokenProcessPool as exc:
+            raise BagError(f"a worker process died ({exc}); run with --jobs 1") from exc
+
+    def close(self) -> None:
+        """Evaluate what is left and collect every block."""
+        if self.joint_block is not None:
+            self.joint_block.flush()
+        self.flush()
+        self._collect(len(self.pending))
+
+    def shutdown(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+
+
+__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows"]
