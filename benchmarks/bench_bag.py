@@ -3,7 +3,9 @@
 Writes a 60 s, 1 kHz Talos bag (the demo's weight shift), then times ``analyze_bag`` (bag reading,
 decoding, pipeline, CSV; no figure) and ``ManipulabilityAnalyzer.compute`` on the same samples, and
 prints both throughputs and their ratio; then the same analysis with several worker processes.
-Run: ``python benchmarks/bench_bag.py [--seconds 60] [--rate 1000] [--jobs 2]``.
+Run: ``python benchmarks/bench_bag.py [--seconds 60] [--rate 1000] [--jobs 2] [--breakdown]``;
+``--breakdown`` also times, in each of three rounds, rosbags reading the bag alone and the parts of
+one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping those functions.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--jobs", type=int, nargs="*", default=[2, 3], help="process counts to try as well")
+    parser.add_argument("--breakdown", action="store_true", help="time the parts of one analysis per sample")
     args = parser.parse_args(argv)
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
     with tempfile.TemporaryDirectory() as tmp:
@@ -63,11 +66,60 @@ def main(argv=None) -> int:
         c, a = max(core), max(analysis)
         print(f"core evaluations: {c:,.0f} per s; analyze (1 process, {n} samples): {a:,.0f} samples per s "
               f"= {a / c:.2f} x the core throughput")
+        if args.breakdown:
+            _breakdown(bag, config, Path(tmp) / "breakdown", core_rate)
         for jobs in args.jobs:
             rate, _ = analyze_rate(jobs)
             print(f"analyze --jobs {jobs}: {rate:,.0f} samples per s = {rate / c:.2f} x the single-process "
                   f"core throughput")
     return 0
+
+
+def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
+    """Per-sample microseconds of the analysis' parts, median of three rounds."""
+    import statistics
+
+    from rosbags.rosbag2 import Reader
+
+    from comanip_ros.bag import analysis, replay
+
+    spent = {}
+
+    def timed(name, function):
+        def wrapper(*args):
+            start = time.perf_counter()
+            try:
+                return function(*args)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
+        return wrapper
+
+    originals = replay._evaluate, replay.JointReadAhead.flush, analysis._write_csv
+    replay._evaluate = timed("evaluation", originals[0])
+    replay.JointReadAhead.flush = timed("flush", originals[1])
+    analysis._write_csv = timed("csv", originals[2])
+    rounds = []
+    try:
+        for _ in range(3):
+            core = 1e6 / core_rate()
+            with Reader(bag) as reader:
+                start = time.perf_counter()
+                for _ in reader.messages():
+                    pass
+                reading = time.perf_counter() - start
+            spent.clear()
+            start = time.perf_counter()
+            n = analyze_bag(bag, config, out, figure=False).samples_read
+            total = time.perf_counter() - start
+            rounds.append({"bare core evaluation": core, "analysis": 1e6 * total / n,
+                           "evaluation": 1e6 * spent["evaluation"] / n,
+                           "joint-state preparation": 1e6 * (spent["flush"] - spent["evaluation"]) / n,
+                           "rosbags reading": 1e6 * reading / n, "CSV": 1e6 * spent["csv"] / n,
+                           "rest (message handling ...)": 1e6 * (total - spent["flush"] - spent["csv"] - reading) / n})
+    finally:
+        replay._evaluate, replay.JointReadAhead.flush, analysis._write_csv = originals
+    print("per sample, median of 3 rounds (us): " + ", ".join(
+        f"{k} {statistics.median(r[k] for r in rounds):.1f}" for k in rounds[0]))
 
 
 if __name__ == "__main__":
