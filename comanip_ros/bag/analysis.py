@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import gc
 import logging
-import math
 import sys
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -32,7 +31,7 @@ from ..exceptions import BagError, ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
-from .replay import BlockEvaluator, JointReadAhead, SampleRows
+from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
 
 LOG = logging.getLogger(__name__)
 
@@ -223,22 +222,12 @@ def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders
     if role == "joints" and evaluator.joint_block is not None:
         return evaluator.joint_block.add
     if role == "joints":
-        decode, rows = decoders[0].decode, evaluator.rows
-        take, prepare, add = pipeline.take_joint_state, pipeline.prepare, evaluator.add
+        decoder, rows, add = decoders[0], evaluator.rows, evaluator.add
 
         def on_joints(raw, now: float) -> None:
-            try:
-                sample = decode(raw)
-            except Exception:  # noqa: BLE001 - a message the library cannot read: counted
-                rows.skipped(now, math.nan, "undecodable")
-                return
-            stamp = sample.header.stamp
-            stamp_s = stamp.sec + stamp.nanosec * 1e-9
-            prepared = prepare(now) if take(sample, now) else None
-            if prepared is None:
-                rows.skipped(now, stamp_s, pipeline.last_reason)
-            else:
-                add(rows.prepared(now, stamp_s, prepared), prepared, stamp, now)
+            taken = prepare_sample(pipeline, decoder, rows, raw, now)
+            if taken is not None:
+                add(*taken, now)
 
         return on_joints
     if role == "description":

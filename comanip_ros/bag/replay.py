@@ -139,6 +139,34 @@ def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, 
     return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows)
 
 
+def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
+                   recorded: Optional[tuple] = None) -> Optional[tuple]:
+    """Decode one joint_states message and take it through the pipeline
+    (:meth:`~BalancePipeline.take_joint_state`, :meth:`~BalancePipeline.prepare`); one row either
+    way. ``recorded``: the contact set and base measurements in force at ``now``, for a message
+    taken later than it was read. Returns ``(row index, prepared state, stamp)``, or None."""
+    try:
+        sample = decoder.decode(raw)
+    except Exception:  # noqa: BLE001 - a message the library cannot read: counted
+        rows.skipped(now, math.nan, "undecodable")
+        return None
+    stamp = sample.header.stamp
+    stamp_s = stamp.sec + stamp.nanosec * 1e-9
+    prepared = None
+    if pipeline.take_joint_state(sample, now):
+        if recorded is None:
+            prepared = pipeline.prepare(now)
+        else:
+            current = pipeline.base.measurements
+            pipeline.base.set_measurements(recorded[1])
+            prepared = pipeline.prepare(now, recorded[0])
+            pipeline.base.set_measurements(current)
+    if prepared is None:
+        rows.skipped(now, stamp_s, pipeline.last_reason)
+        return None
+    return rows.prepared(now, stamp_s, prepared), prepared, stamp
+
+
 class JointReadAhead:
     """The joint_states messages of the bag's one joint topic, read ahead in blocks of ``SIZE``:
     each kept raw with its time and the contact set and base measurements in force then, and all
@@ -206,9 +234,10 @@ class JointReadAhead:
                 bases.extend(run_bases)
                 k = end
                 continue
-            prepared = self._one(raws[k], nows[k], contacts[k], measurements[k])
-            if prepared is not None:
-                evaluable.append(start + k)
+            taken = prepare_sample(pipeline, self.decoder, rows, raws[k], nows[k], (contacts[k], measurements[k]))
+            if taken is not None:
+                index, prepared, _ = taken
+                evaluable.append(index)
                 prepared_q.append(prepared.q[None, :].copy())
                 prepared_v.append(prepared.v[None, :].copy())
                 bases.append(prepared.base)
@@ -217,29 +246,6 @@ class JointReadAhead:
             self.evaluator.submit(evaluable, np.vstack(prepared_q), np.vstack(prepared_v),
                                   [rows.contacts[i] for i in evaluable], bases, [None] * len(evaluable),
                                   [rows.t[i] for i in evaluable])
-
-    def _one(self, raw, now: float, contacts: tuple, measurements: tuple) -> Optional[PreparedState]:
-        """One message, as :func:`_handler`'s ``on_joints`` takes it, with the recorded state."""
-        pipeline, rows = self.pipeline, self.evaluator.rows
-        try:
-            sample = self.decoder.decode(raw)
-        except Exception:  # noqa: BLE001 - a message the library cannot read: counted
-            rows.skipped(now, math.nan, "undecodable")
-            return None
-        stamp = sample.header.stamp
-        stamp_s = stamp.sec + stamp.nanosec * 1e-9
-        prepared = None
-        if pipeline.take_joint_state(sample, now):
-            current = pipeline.base.measurements
-            pipeline.base.set_measurements(measurements)
-            prepared = pipeline.prepare(now, contacts)
-            pipeline.base.set_measurements(current)
-        if prepared is None:
-            rows.skipped(now, stamp_s, pipeline.last_reason)
-            return None
-        rows.prepared(now, stamp_s, prepared)
-        return prepared
-
 
 class BlockEvaluator:
     """Evaluates prepared samples in blocks of ``BLOCK``: in this process, or with ``workers``
@@ -354,4 +360,4 @@ class BlockEvaluator:
             self.pool = None
 
 
-__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows"]
+__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "prepare_sample"]

@@ -23,7 +23,6 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
-from ..conversion.messages import imu_values, odometry_values
 from ..core.contacts import Contact
 from ..core.model import RobotModel
 
@@ -65,9 +64,6 @@ class BaseEstimator:
         self.rejected = 0
 
     # ------------------------------------------------------------------ measurements
-    def on_odometry(self, msg, now: float) -> bool:
-        return self.on_odometry_values(*odometry_values(msg), now)
-
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> bool:
         """Odometry's pose orientation (x, y, z, w) and twist (linear, angular; child frame).
         False (counted) when unusable: a zero or non-finite quaternion or twist."""
@@ -77,9 +73,6 @@ class BaseEstimator:
             return False
         self._odometry = _Measured(BaseState(quat, np.array(twist, dtype=float), "odometry", "nav_msgs/Odometry"), now)
         return True
-
-    def on_imu(self, msg, now: float) -> bool:
-        return self.on_imu_values(*imu_values(msg), now)
 
     def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
                       now: float) -> bool:

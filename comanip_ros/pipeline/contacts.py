@@ -65,9 +65,6 @@ class ContactMonitor:
         self._all_always = all(s.config.source == "always" for s in self._source_list)
         self._always = tuple(self._contacts.values())
 
-    def on_bool(self, frame: str, msg, now: float) -> None:
-        self.on_state(frame, bool(msg.data), now)
-
     def on_state(self, frame: str, state: bool, now: float) -> None:
         """A contact state as such (a ``bool`` source's message)."""
         source = self.sources[frame]
@@ -75,10 +72,6 @@ class ContactMonitor:
             source.switches += 1
         source.in_contact = state
         source.last_update = now
-
-    def on_wrench(self, frame: str, msg, now: float) -> None:
-        f = msg.wrench.force
-        self.on_force(frame, (f.x, f.y, f.z), now)
 
     def on_force(self, frame: str, force: tuple, now: float) -> None:
         """Hysteresis on the normal force; ``force`` (N) in the sensor frame, as in a WrenchStamped.

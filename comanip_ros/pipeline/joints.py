@@ -119,9 +119,10 @@ class JointStateMerger:
             bad = [names[i] for i in np.flatnonzero(~np.isfinite(velocity))]
             if bad:
                 raise JointStateError("nan", f"JointState has non-finite velocities for {', '.join(bad)}")
-        self._set(mapping, position, velocity, now)
+        self.set_row(mapping, position, velocity, now)
 
-    def _set(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
+    def set_row(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
+        """Keep one accepted message's values (``update`` checked them; ``fill_rows`` does not keep)."""
         joints, fields = mapping.joints, mapping.fields
         self._positions[joints] = position[fields]
         self._velocities[joints] = velocity[fields] if velocity.size else 0.0
@@ -160,10 +161,6 @@ class JointStateMerger:
             v[:, self._v_index] = w
         else:
             v[:, self._v_index] = 0.0
-
-    def set_row(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
-        """Keep one message's values, as :meth:`update` does (after :meth:`fill_rows`)."""
-        self._set(mapping, position, velocity, now)
 
     def fill(self, q: np.ndarray, v: np.ndarray, now: float) -> None:
         """Write the joints' part of ``q`` and ``v`` (the base part is left as it is).
