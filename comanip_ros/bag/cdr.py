@@ -182,7 +182,6 @@ class JointStateDecoder:
         return tuple(names)
 
 
-
 # ---------------------------------------------------------------------------- fixed-layout inputs
 # Offsets count from the start of the buffer; CDR aligns from the payload (buffer offset 4).
 def _skip_string(raw: bytes, pos: int) -> int:
@@ -240,8 +239,6 @@ class ValueDecoder:
     """The values the pipeline reads from one message type (``msgtype``, one of WrenchStamped, Imu,
     Odometry and Bool), straight from little-endian CDR. Other encodings and messages this cannot
     read go through ``rosbags`` (counted in ``fallbacks``), which raises for a corrupt message."""
-
-    TYPES = tuple(_VALUES)
 
     def __init__(self, typestore, msgtype: str):
         self._typestore, self._msgtype = typestore, msgtype

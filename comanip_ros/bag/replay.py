@@ -48,13 +48,13 @@ class SampleRows:
         self.contacts.append(())
         self.base.append("")
 
-    def prepared(self, now: float, stamp: float, prepared: PreparedState) -> int:
+    def prepared(self, now: float, stamp: float, contacts: tuple, base_source: str) -> int:
         """A sample about to be evaluated (``status`` ok unless the evaluation fails); its index."""
         self.t.append(now)
         self.stamp.append(stamp)
         self.status.append("ok")
-        self.contacts.append(prepared.contacts)
-        self.base.append(prepared.base.source)
+        self.contacts.append(contacts)
+        self.base.append(base_source)
         return len(self.t) - 1
 
     def evaluated(self, indices: list, numbers: np.ndarray, failures: dict) -> None:
@@ -164,7 +164,7 @@ def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: 
     if prepared is None:
         rows.skipped(now, stamp_s, pipeline.last_reason)
         return None
-    return rows.prepared(now, stamp_s, prepared), prepared, stamp
+    return rows.prepared(now, stamp_s, prepared.contacts, prepared.base.source), prepared, stamp
 
 
 class JointReadAhead:
@@ -211,7 +211,6 @@ class JointReadAhead:
             where = np.full(n, -1)
             where[block.rows] = np.arange(len(block.rows))
             stamps = block.sec + block.nanosec * 1e-9
-        start = len(rows.t)
         evaluable, prepared_q, prepared_v, bases = [], [], [], []
         k = 0
         while k < n:
@@ -222,13 +221,8 @@ class JointReadAhead:
                 b = where[k:end]  # rows of the block, consecutive
                 q, v, run_bases = pipeline.prepare_rows(mapping, block.position[b], block.velocity[b], nows[k:end],
                                                         contacts[k:end], measurements[k:end])
-                for j in range(k, end):
-                    rows.t.append(nows[j])
-                    rows.stamp.append(float(stamps[where[j]]))
-                    rows.status.append("ok")
-                    rows.contacts.append(contacts[j])
-                    rows.base.append(run_bases[j - k].source)
-                evaluable.extend(range(start + k, start + end))
+                evaluable.extend(rows.prepared(nows[j], float(stamps[where[j]]), contacts[j], run_bases[j - k].source)
+                                 for j in range(k, end))
                 prepared_q.append(q)
                 prepared_v.append(v)
                 bases.extend(run_bases)
@@ -246,6 +240,7 @@ class JointReadAhead:
             self.evaluator.submit(evaluable, np.vstack(prepared_q), np.vstack(prepared_v),
                                   [rows.contacts[i] for i in evaluable], bases, [None] * len(evaluable),
                                   [rows.t[i] for i in evaluable])
+
 
 class BlockEvaluator:
     """Evaluates prepared samples in blocks of ``BLOCK``: in this process, or with ``workers``

@@ -236,14 +236,9 @@ class BalancePipeline:
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
         source = self.monitor.sources.get(frame)
-        if source is None:
-            self._reject("contact", f"message for unconfigured contact '{frame}'")
-            return
-        kind = source.config.source
-        if kind == "wrench":
-            self.on_contact_value(frame, wrench_force(msg), now)
-        elif kind == "bool":
-            self.on_contact_value(frame, bool(msg.data), now)
+        kind = source.config.source if source is not None else ""
+        value = wrench_force(msg) if kind == "wrench" else bool(msg.data) if kind == "bool" else None
+        self.on_contact_value(frame, value, now)  # refuses an unconfigured frame
 
     def on_contact_value(self, frame: str, value, now: float) -> None:
         """What a contact message carries: the force (N, sensor frame) for a ``wrench`` source, the
@@ -300,10 +295,14 @@ class BalancePipeline:
         if contacts is None:
             contacts = self.monitor.active(now)
         base = self.base.estimate(q, contacts, now)
+        self._place_base(q, v, base)
+        return PreparedState(q, v, contacts, base)
+
+    def _place_base(self, q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
+        """The base part of ``q`` and ``v`` from the base state (nothing for a fixed base)."""
         if self.robot.floating_base:
             q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
             v[:6] = 0.0 if base.twist is None else base.twist
-        return PreparedState(q, v, contacts, base)
 
     def prepare_rows(self, mapping, position: np.ndarray, velocity: np.ndarray, nows: list, contacts: list,
                      measurements: list) -> tuple[np.ndarray, np.ndarray, list]:
@@ -325,9 +324,7 @@ class BalancePipeline:
             base.set_measurements(measurements[k])
             state = base.estimate(q[k], contacts[k], nows[k])
             bases.append(state)
-            if robot.floating_base:
-                q[k, :7] = state.pose
-                v[k, :6] = 0.0 if state.twist is None else state.twist
+            self._place_base(q[k], v[k], state)
         base.set_measurements(current)
         self.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
         return q, v, bases
