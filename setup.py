@@ -14,7 +14,8 @@ package_name = "comanip_ros"
 core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4"]
 bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
 demo_requires = bag_requires + ["example-robot-data>=4.1"]
-test_requires = ["pytest>=7"] + demo_requires
+# scipy and pycapacity: independent truth for the feasible sets (LPs, convex hulls, pycapacity's methods).
+test_requires = ["pytest>=7", "scipy>=1.8", "pycapacity>=2.1"] + demo_requires
 
 setup(
     name=package_name,
