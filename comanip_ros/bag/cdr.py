@@ -10,7 +10,12 @@ frame_id), ``name`` (string sequence), ``position``, ``velocity``, ``effort`` (f
 8-byte aligned from the start of the payload). A bag repeats the same name list in every
 message, so the name block is compared as bytes with the previous message's and decoded only when
 it changes. Anything else (big-endian data, a truncated or inconsistent message) falls back to
-``rosbags``, which raises its own error for a corrupt message. Tests compare both on real bags.
+``rosbags``, which raises its own error for a corrupt message.
+
+The fast readers refuse (and so leave to ``rosbags``) everything ``rosbags`` refuses: an
+encapsulation other than CDR little-endian, a string without its terminator, of length 0 or not
+UTF-8, a sequence longer than the bytes, more than 3 bytes after the message. Tests compare both
+on real bags and on byte-mutated messages.
 """
 
 from __future__ import annotations
@@ -28,7 +33,8 @@ _D3 = struct.Struct("<3d")
 _D4 = struct.Struct("<4d")
 _D6 = struct.Struct("<6d")
 _STAMP = struct.Struct("<iI")
-_LITTLE_ENDIAN_CDR = (b"\x00\x01", b"\x00\x03")  # CDR_LE, PL_CDR_LE
+#: CDR_LE, the one little-endian encapsulation rosbags reads (it refuses PL_CDR_LE, 0x0003).
+_LITTLE_ENDIAN_CDR = b"\x00\x01"
 
 
 class Stamp:
@@ -59,6 +65,22 @@ class JointStateSample:
 
 _EMPTY = np.empty(0)
 _EMPTY.flags.writeable = False
+
+
+def _string_end(raw: bytes, pos: int) -> int:
+    """End of the CDR string whose length field is at ``pos`` (4-aligned), checked as rosbags does:
+    length at least 1 (the terminator), inside the buffer, terminated by a zero byte."""
+    (length,) = _U32.unpack_from(raw, pos)
+    end = pos + 4 + length
+    if not length or end > len(raw) or raw[end - 1]:
+        raise ValueError("bad CDR string")
+    return end
+
+
+def _check_end(raw: bytes, pos: int) -> None:
+    """rosbags refuses a message followed by more than 3 bytes (its size does not match)."""
+    if pos + 3 < len(raw):
+        raise ValueError("CDR message size mismatch")
 
 
 def _float64_sequence(raw: bytes, pos: int, end: int) -> tuple[int, int, int]:
@@ -104,7 +126,7 @@ class JointStateDecoder:
 
     def decode(self, raw) -> JointStateSample:
         raw = bytes(raw)
-        if raw[:2] in _LITTLE_ENDIAN_CDR:
+        if raw[:2] == _LITTLE_ENDIAN_CDR:
             try:
                 return self._decode_le(raw)
             except (struct.error, ValueError, IndexError, UnicodeDecodeError):
@@ -117,10 +139,9 @@ class JointStateDecoder:
 
     def _decode_le(self, raw: bytes) -> JointStateSample:
         sec, nanosec = _STAMP.unpack_from(raw, 4)
-        pos = 12  # offsets count from the start of the buffer; CDR alignment from the payload (+4)
-        (length,) = _U32.unpack_from(raw, pos)
-        frame_id = raw[pos + 4:pos + 3 + length].decode() if length else ""
-        pos += 4 + length
+        # Offsets count from the start of the buffer; CDR alignment from the payload (+4).
+        pos = _string_end(raw, 12)
+        frame_id = raw[16:pos - 1].decode()
         pos += (-(pos - 4)) % 4
         names_start = pos
         cached = self._names_block
@@ -129,12 +150,11 @@ class JointStateDecoder:
         else:
             (count,) = _U32.unpack_from(raw, pos)
             pos += 4
+            if pos + 5 * count > len(raw):  # each string takes 5 bytes at least
+                raise ValueError("truncated JointState")
             for _ in range(count):
                 pos += (-(pos - 4)) % 4
-                (length,) = _U32.unpack_from(raw, pos)
-                pos += 4 + length
-            if pos > len(raw):
-                raise ValueError("truncated JointState")
+                pos = _string_end(raw, pos)
             block = raw[names_start:pos]
             self._names = self._decode_names(block, count)
             self._names_block = block
@@ -142,6 +162,7 @@ class JointStateDecoder:
         p, n, pos = _float64_sequence(raw, pos, end)
         v, nv, pos = _float64_sequence(raw, pos, end)
         e, ne, pos = _float64_sequence(raw, pos, end)
+        _check_end(raw, pos)
         self.layout = (p, n), (v, nv), (e, ne)
         return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), self._names, _float64s(raw, p, n),
                                 _float64s(raw, v, nv), _float64s(raw, e, ne))
@@ -151,7 +172,7 @@ class JointStateDecoder:
         first message's length whose bytes outside the stamp and the arrays equal the first's.
         None when the first cannot be read this way (then decode them one by one)."""
         first = bytes(raws[0])
-        if first[:2] not in _LITTLE_ENDIAN_CDR:
+        if first[:2] != _LITTLE_ENDIAN_CDR:
             return None
         try:
             names = self._decode_le(first).name
@@ -184,46 +205,46 @@ class JointStateDecoder:
 
 # ---------------------------------------------------------------------------- fixed-layout inputs
 # Offsets count from the start of the buffer; CDR aligns from the payload (buffer offset 4).
-def _skip_string(raw: bytes, pos: int) -> int:
-    pos += (-(pos - 4)) % 4
-    (length,) = _U32.unpack_from(raw, pos)
-    return pos + 4 + length
-
-
-def _doubles_after_header(raw: bytes, strings: int = 0) -> int:
-    """Offset of the first float64 after the header and ``strings`` more strings."""
-    (length,) = _U32.unpack_from(raw, 12)
-    pos = 16 + length
+def _doubles_after_header(raw: bytes, doubles: int, strings: int = 0) -> int:
+    """Offset of the first of ``doubles`` float64 that end the message, after the header and
+    ``strings`` more strings; every string and the message's size checked as rosbags does."""
+    pos = _string_end(raw, 12)
+    str(raw[16:pos - 1], "utf-8")  # rosbags refuses a frame_id that is not UTF-8 (raw: bytes or memoryview)
     for _ in range(strings):
-        pos = _skip_string(raw, pos)
-    return pos + (-(pos - 4)) % 8
+        start = pos + (-(pos - 4)) % 4
+        pos = _string_end(raw, start)
+        str(raw[start + 4:pos - 1], "utf-8")
+    pos += (-(pos - 4)) % 8
+    end = pos + 8 * doubles
+    if end > len(raw):
+        raise ValueError("truncated message")
+    _check_end(raw, end)
+    return pos
 
 
 def _wrench_force(raw: bytes) -> tuple:
-    pos = _doubles_after_header(raw)
-    _D6.unpack_from(raw, pos)  # the whole wrench is there, or struct.error
+    pos = _doubles_after_header(raw, 6)  # force, torque
     return _D3.unpack_from(raw, pos)
 
 
 def _imu_values(raw: bytes) -> tuple:
-    pos = _doubles_after_header(raw)
-    if len(raw) < pos + 37 * 8:
-        raise ValueError("truncated Imu")
-    # orientation (4), orientation_covariance (9), angular_velocity (3), ...
+    # orientation (4), orientation_covariance (9), angular_velocity (3), its covariance (9),
+    # linear_acceleration (3), its covariance (9)
+    pos = _doubles_after_header(raw, 37)
     return _D4.unpack_from(raw, pos), _D3.unpack_from(raw, pos + 13 * 8), struct.unpack_from("<d", raw, pos + 4 * 8)[0]
 
 
 def _odometry_values(raw: bytes) -> tuple:
-    pos = _doubles_after_header(raw, strings=1)  # child_frame_id
-    if len(raw) < pos + 85 * 8:
-        raise ValueError("truncated Odometry")
-    # pose: position (3), orientation (4), covariance (36); twist: linear (3), angular (3), ...
+    # child_frame_id; pose: position (3), orientation (4), covariance (36); twist: linear (3),
+    # angular (3), covariance (36)
+    pos = _doubles_after_header(raw, 85, strings=1)
     return _D4.unpack_from(raw, pos + 3 * 8), _D6.unpack_from(raw, pos + 43 * 8)
 
 
 def _bool_value(raw: bytes) -> bool:
     if len(raw) < 5:
         raise ValueError("truncated Bool")
+    _check_end(raw, 5)
     return raw[4] != 0
 
 
@@ -246,10 +267,10 @@ class ValueDecoder:
         self.fallbacks = 0
 
     def decode(self, raw):
-        if raw[:2] in _LITTLE_ENDIAN_CDR:
+        if raw[:2] == _LITTLE_ENDIAN_CDR:
             try:
                 return self._fast(raw)
-            except (struct.error, ValueError):
+            except (struct.error, ValueError):  # UnicodeDecodeError is a ValueError
                 pass
         self.fallbacks += 1
         return self._from_message(self._typestore.deserialize_cdr(bytes(raw), self._msgtype))
