@@ -11,6 +11,7 @@ from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.conversion.outputs import MARKER_NAMESPACES
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.pipeline import BalancePipeline, ParameterError, PipelineConfig, load_parameter_file
+from comanip_ros.exceptions import ModelError
 from comanip_ros.pipeline.pipeline import balance_level
 from messages import T, boolean, imu, joint_state, joint_state_of, odometry, roundtrip, serialize, wrench
 
@@ -349,10 +350,12 @@ def test_max_rate_caps_evaluations(talos_pipeline_parts):
 
 def test_new_robot_description_rebuilds_the_model(talos_pipeline_parts):
     robot, q = talos_pipeline_parts
-    pipeline = BalancePipeline(talos_config(), T)
+    params = {"contacts": list(FEET), "contact": {f: {"kind": "surface", "source": "always"} for f in FEET}}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(params), T)  # the model comes from the topic
+    xml = PRESETS["talos"].urdf_path().read_text()
+    assert pipeline.set_robot_description(xml, "topic /robot_description")
     first = pipeline.on_joint_state(joint_state_of(robot, q), 0.0).horizontal_area.data
-    xml = PRESETS["talos"].urdf_path().read_text().replace('effort="160"', 'effort="320"')
-    pipeline.set_robot_description(xml, "test")
+    assert pipeline.set_robot_description(xml.replace('effort="160"', 'effort="320"'), "topic /robot_description")
     second = pipeline.on_joint_state(joint_state_of(robot, q), 0.1).horizontal_area.data
     assert second > first
     with pytest.raises(Exception):
@@ -360,6 +363,46 @@ def test_new_robot_description_rebuilds_the_model(talos_pipeline_parts):
     assert "bad topic message" in pipeline.model_error
     # The previous model still serves.
     assert pipeline.on_joint_state(joint_state_of(robot, q), 0.2).horizontal_area.data == pytest.approx(second)
+
+
+@pytest.mark.parametrize("given", ["urdf_path", "robot_description"])
+def test_a_configured_model_takes_precedence_over_the_topic(given, talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    xml = PRESETS["talos"].urdf_path().read_text()
+    config = talos_config(**({"urdf_path": ""} if given == "robot_description" else {}),
+                          **({"robot_description": xml} if given == "robot_description" else {}))
+    pipeline = BalancePipeline(config, T)
+    first = pipeline.on_joint_state(joint_state_of(robot, q), 0.0).horizontal_area.data
+    stronger = xml.replace('effort="160"', 'effort="320"')
+    assert pipeline.set_robot_description(stronger, "topic /robot_description") is False
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.1).horizontal_area.data == first
+    model = {s.name: s for s in pipeline.diagnostics(1.0).status}["comanip: model"]
+    assert model.level == T.DiagnosticStatus.OK
+    assert {kv.key: kv.value for kv in model.values}["topic descriptions ignored"] == "1"
+
+
+@pytest.mark.parametrize("text", ["/etc/passwd", "  /etc/hostname", "\ufeffrelative/path.urdf", "robot", ""])
+def test_a_description_from_a_topic_is_xml_or_refused_never_a_file(text, tmp_path):
+    secret = tmp_path / "secret.urdf"
+    secret.write_text("<robot name='secret'>TOP SECRET " + "x" * 500 + "</robot>")
+    pipeline = BalancePipeline(PipelineConfig.from_parameters({}), T)
+    for candidate in (text, str(secret)):
+        with pytest.raises(ModelError, match="not URDF XML") as info:
+            pipeline.set_robot_description(candidate, "topic /robot_description")
+        assert "TOP SECRET" not in str(info.value) and "root:" not in str(info.value)
+        assert len(str(info.value)) < 200
+        status = {s.name: s for s in pipeline.diagnostics(1.0).status}["comanip: model"]
+        assert "TOP SECRET" not in status.message and "root:" not in status.message
+    assert pipeline.robot is None
+
+
+def test_refused_descriptions_quote_a_short_excerpt_only():
+    pipeline = BalancePipeline(PipelineConfig.from_parameters({}), T)
+    huge = "<robot name='x'><link name='a'/>" + "<!-- SECRET -->" * 100_000 + "<joint"
+    with pytest.raises(ModelError) as info:
+        pipeline.set_robot_description(huge, "topic /robot_description")
+    assert len(str(info.value)) <= 400 and "\n" not in str(info.value)
+    assert len(pipeline.model_error) <= 400
 
 
 def test_pipeline_without_a_model_reports_and_rejects(talos_pipeline_parts):
@@ -382,14 +425,25 @@ def test_model_errors_name_the_culprit():
 
 @pytest.mark.parametrize("params, message", [
     ({"weighting": "torque"}, "weighting: must be one of"),
-    ({"max_rate": -1.0}, "max_rate: must not be negative"),
-    ({"marker_rate": 0.0}, "marker_rate: must be positive"),
+    ({"max_rate": -1.0}, r"max_rate: must be within \[0, 10000\]"),
+    ({"marker_rate": 0.0}, r"marker_rate: must be within \[0.01, 100\]"),
+    ({"marker_rate": 1.0e-12}, "marker_rate: must be within"),
+    ({"diagnostics_rate": 1.0e-11}, "diagnostics_rate: must be within"),
+    ({"marker_rate": 1.0e+12}, "marker_rate: must be within"),
+    ({"diagnostics_rate": 1.0e+12}, "diagnostics_rate: must be within"),
+    ({"marker_scale": 1.0e+308}, "marker_scale: must be within"),
+    ({"weighting": "diagonal", "weights": [1.0e-308]}, r"weights: every value must be within \[1e-09, 1e\+09\]"),
+    ({"joint_weights": [1.0e-308]}, "joint_weights: every value must be within"),
+    ({"joint_weights": [1.0e+308]}, "joint_weights: every value must be within"),
+    ({"joint_weights": [float("nan")]}, "joint_weights: every value must be within"),
+    ({"joint_timeout": 1e300}, "joint_timeout: must be within"),
+    ({"contacts": ["l"], "contact": {"l": {"timeout": 0.0}}}, "contact.l.timeout: must be within"),
     ({"floating_base": "yes"}, "floating_base: expected true or false"),
     ({"frobnicate": 1}, "unknown parameter"),
     ({"contacts": ["l"], "contact": {"l": {"source": "wrench"}}}, "contact.l.topic"),
     ({"contacts": ["l"], "contact": {"l": {"kind": "line"}}}, "contact.l.kind"),
     ({"contacts": ["l"], "contact": {"l": {"force_on": 10.0, "force_off": 20.0}}}, "force_off"),
-    ({"contacts": ["l", "l"]}, "listed twice"),
+    ({"contacts": ["l", "l"]}, "listed twice: 'l'"),
     ({"base_orientation": "odometry"}, "odometry_topic is empty"),
     ({"effort_limit_joints": ["a", "b"], "effort_limit_values": [1.0]}, "1 values for 2"),
     ({"area_warn": 10.0, "area_error": 20.0}, "must not exceed"),
@@ -418,3 +472,212 @@ def test_rotation_to_quaternion_every_branch(rng):
         x, y, z, w = rotation_to_quaternion(R)
         assert w >= 0 and x * x + y * y + z * z + w * w == pytest.approx(1.0, abs=1e-14)
         np.testing.assert_allclose(pin.Quaternion(w, x, y, z).matrix(), R, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------- hostile input (issues 9, 12)
+@pytest.mark.parametrize("what", ["joint_velocity", "joint_position", "imu", "odometry"])
+def test_huge_finite_inputs_are_rejected_and_outputs_stay_finite(what, talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(imu_topic="/imu", odometry_topic="/odom"), T)
+    good = joint_state_of(robot, q, v=np.zeros(robot.nv))
+    assert pipeline.on_joint_state(good, now=0.0) is not None
+    for huge in (1e160, 1e200, 2e9):
+        if what.startswith("joint"):
+            msg = joint_state_of(robot, q, v=np.zeros(robot.nv))
+            (msg.velocity if what == "joint_velocity" else msg.position)[4] = huge
+            assert pipeline.on_joint_state(msg, now=0.01) is None
+            assert pipeline.last_reason == "range" and msg.name[4] in pipeline.last_error
+        elif what == "imu":
+            pipeline.on_imu(imu((0, 0, 0, 1), omega=(huge, 0, 0)), now=0.01)
+            assert pipeline.last_reason == "base"
+        else:
+            pipeline.on_odometry(odometry((0, 0, 0, 1), twist=(0, 0, 0, 0, 0, huge)), now=0.01)
+            assert pipeline.last_reason == "base"
+        # The next sample is evaluated with finite numbers: the bad input did not poison the state.
+        r = pipeline.on_joint_state(good, now=0.02)
+        assert r is not None and r.base.source == "contacts"
+        numbers = [r.center.vector.x, r.center.vector.y, r.center.vector.z, r.horizontal_area.data,
+                   r.radii.vector.x, r.axes.pose.orientation.w]
+        assert all(math.isfinite(x) for x in numbers)
+    status = {s.name: s for s in pipeline.diagnostics(0.03).status}
+    where = "comanip: joint_states" if what.startswith("joint") else "comanip: base orientation"
+    assert status[where].level == T.DiagnosticStatus.WARN and "rejected" in status[where].message
+    # A velocity of a plausible size still counts.
+    fast = joint_state_of(robot, q, v=np.full(robot.nv, 50.0))
+    assert pipeline.on_joint_state(fast, now=1.1) is not None
+
+
+def test_results_that_overflow_are_rejected_not_published(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    v = np.zeros(robot.nv)
+    v[6:] = 9.9e8 / math.sqrt(robot.nv - 6)  # just inside the norm bound: the squares still fit ...
+    assert pipeline.on_joint_state(joint_state_of(robot, q, v=v), now=0.0) is not None
+    prepared = pipeline.prepare(0.0)
+    prepared.v[:] = 1e200  # ... but nothing keeps an evaluation from overflowing: it is caught
+    assert pipeline.finish(prepared, None, 0.0) is None
+    assert pipeline.last_reason == "nonfinite"
+    status = {s.name: s for s in pipeline.diagnostics(1.0).status}["comanip: evaluation"]
+    assert status.level == T.DiagnosticStatus.ERROR and "non-finite" in status.message
+
+
+def test_bad_contact_and_base_messages_are_reported_where_users_look(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    contact = {f: {"kind": "surface", "source": "wrench", "topic": f"/{f}_ft"} for f in FEET}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(
+        {"urdf_path": TALOS_URDF, "contacts": list(FEET), "contact": contact, "imu_topic": "/imu"}), T)
+    for k in range(5):
+        for f in FEET:
+            pipeline.on_contact(f, wrench(400.0), now=0.01 * k)
+        pipeline.on_joint_state(joint_state_of(robot, q), now=0.01 * k)
+    pipeline.on_contact(FEET[0], wrench(float("nan")), now=0.05)
+    pipeline.on_imu(imu((0, 0, 0, 0)), now=0.05)
+    for f in FEET:
+        pipeline.on_contact(f, wrench(400.0), now=0.06)
+    assert pipeline.on_joint_state(joint_state_of(robot, q), now=0.06) is not None
+    status = {s.name: s for s in pipeline.diagnostics(0.07).status}
+    assert status["comanip: joint_states"].level == T.DiagnosticStatus.OK
+    assert status["comanip: contacts"].level == T.DiagnosticStatus.WARN
+    assert "1 message(s) rejected" in status["comanip: contacts"].message
+    assert "non-finite force" in status["comanip: contacts"].message
+    assert status["comanip: base orientation"].level == T.DiagnosticStatus.WARN
+    assert "Imu" in status["comanip: base orientation"].message
+
+
+def test_a_backward_clock_jump_resets_time_based_state(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(max_rate=5.0, imu_topic="/imu"), T)
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.1, 0.0, 0.0)).coeffs()
+    evaluated = []
+    for k in range(40):  # 10 s of joint states at 4 Hz ... then the bag loops back to 0
+        t = 0.25 * k
+        pipeline.on_imu(imu(quat), now=t)
+        evaluated.append(pipeline.on_joint_state(joint_state_of(robot, q), now=t) is not None)
+    assert all(evaluated)
+    assert pipeline.markers(9.8) is not None
+    # Back to 0.0: without the reset max_rate would hold every output until the clock passes 9.75 s.
+    r = pipeline.on_joint_state(joint_state_of(robot, q), now=0.0)
+    assert r is not None, pipeline.last_reason
+    assert r.base.source == "contacts"  # the IMU message from 'the future' is dropped, not reused
+    assert pipeline.clock_jumps == 1
+    status = {s.name: s for s in pipeline.diagnostics(0.05).status}["comanip: evaluation"]
+    assert status.level == T.DiagnosticStatus.WARN and "clock jumped back" in status.message
+    # The markers state started over too: fresh markers of the new evaluation, not the old ones.
+    markers = pipeline.markers(0.05)
+    assert markers.markers[0].action == T.Marker.ADD
+    assert (markers.markers[0].header.stamp.sec, markers.markers[0].header.stamp.nanosec) == (0, 0)
+    # Small backward steps (thread and clock jitter) are not jumps.
+    pipeline.on_joint_state(joint_state_of(robot, q), now=0.2)
+    pipeline.on_joint_state(joint_state_of(robot, q), now=0.15)
+    assert pipeline.clock_jumps == 1
+
+
+def test_a_clock_jump_withdraws_stale_markers(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    pipeline.on_joint_state(joint_state_of(robot, q), now=5.0)
+    assert pipeline.markers(5.01).markers[0].action == T.Marker.ADD
+    pipeline.on_contact_value("nope", True, now=1.0)  # any input at an earlier time: the jump
+    assert pipeline.clock_jumps == 1
+    assert pipeline.markers(1.01).markers[0].action == T.Marker.DELETE
+    assert pipeline.markers(1.02) is None
+
+
+def test_fast_diagnostics_judge_rates_over_a_long_enough_window(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(diagnostics_rate=100.0), T)
+    levels, rates = [], []
+    for k in range(300):  # 3 s of diagnostics at 100 Hz beside joint states at 20 Hz
+        t = 0.01 * k
+        if k % 5 == 0:
+            pipeline.on_joint_state(joint_state_of(robot, q), now=t)
+        status = {s.name: s for s in pipeline.diagnostics(t + 0.001).status}["comanip: evaluation"]
+        levels.append(status.level)
+        values = {kv.key: kv.value for kv in status.values}
+        if "rate (Hz)" in values and k > 120:
+            rates.append(float(values["rate (Hz)"]))
+    assert levels[5:].count(T.DiagnosticStatus.WARN) == 0
+    assert min(rates) > 15.0 and max(rates) < 25.0
+
+
+def test_unknown_joint_names_are_bounded_whatever_a_sender_sends(talos_pipeline_parts, caplog):
+    from comanip_ros.pipeline.joints import MAX_REMEMBERED_NAMES
+
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    good = joint_state_of(robot, q)
+    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
+        for k in range(300):
+            names = list(good.name) + [f"junk_{k}_{i}" for i in range(100)]
+            assert pipeline.on_joint_state(joint_state(names, np.append(good.position, np.zeros(100))),
+                                           now=0.01 * k) is not None
+        huge = list(good.name) + [f"name{i}" * 20 for i in range(10_000)]
+        pipeline.on_joint_state(joint_state(huge, np.append(good.position, np.zeros(10_000))), now=3.1)
+    assert len(pipeline.merger.warned_unknown) <= MAX_REMEMBERED_NAMES
+    assert pipeline.merger.unknown_names_seen == 300 * 100 + 10_000
+    assert len([r for r in caplog.records if "ignoring joints" in r.getMessage()]) <= 2
+    assert all(len(r.getMessage()) < 2000 for r in caplog.records)
+    status = {s.name: s for s in pipeline.diagnostics(3.2).status}["comanip: joint_states"]
+    value = {kv.key: kv.value for kv in status.values}["ignored joint names"]
+    assert value.startswith("40000: ") and len(value) < 400
+    later = {s.name: s for s in pipeline.diagnostics(4.5).status}
+    assert sum(len(kv.value) for s in later.values() for kv in s.values) < 4000
+
+
+def test_outputs_in_another_frame_of_the_model(talos_pipeline_parts):
+    robot, q0 = talos_pipeline_parts
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.05, -0.1, 0.3)).coeffs()
+    q = _base_q(q0, quat)
+    pipeline = BalancePipeline(talos_config(frame_id="left_sole_link", odometry_topic="/odom"), T)
+    pipeline.on_odometry(odometry(quat), now=0.0)
+    r = pipeline.on_joint_state(joint_state_of(robot, q), now=0.0)
+    direct = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(q)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    sole = data.oMf[robot.model.getFrameId("left_sole_link")]
+    c = r.center.vector
+    np.testing.assert_allclose([c.x, c.y, c.z], sole.rotation.T @ direct.center, rtol=1e-10, atol=1e-10)
+    p = r.axes.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], sole.rotation.T @ (direct.com - sole.translation), atol=1e-12)
+    o = r.axes.pose.orientation
+    axes = pin.Quaternion(o.w, o.x, o.y, o.z).matrix()
+    for i in range(3):
+        assert abs(axes[:, i] @ (sole.rotation.T @ direct.axes[:, i])) == pytest.approx(1.0, abs=1e-9)
+    assert r.radii.header.frame_id == "left_sole_link"
+    marker = pipeline.markers(0.01).markers[0]
+    assert marker.header.frame_id == "left_sole_link"
+    np.testing.assert_allclose([marker.pose.position.x, marker.pose.position.y, marker.pose.position.z],
+                               [p.x, p.y, p.z], atol=1e-12)
+
+
+def test_an_output_frame_outside_the_model_is_refused():
+    with pytest.raises(ModelError, match="frame_id 'no_such_frame' is not a frame of the model"):
+        BalancePipeline(talos_config(frame_id="no_such_frame"), T)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("/**:\n  ros__parameters: [1, 2]\n", "'ros__parameters' of '/\\*\\*' must be a mapping, got list"),
+    ("/**:\n  ros__parameters: hello\n", "must be a mapping, got str"),
+    ("/**:\n  ros__parameters:\n    contact: &a {x: *a}\n", "contains itself"),
+    ("/**:\n  ros__parameters:\n    contacts: &a [*a]\n", "contains itself"),
+    ("/**:\n  ros__parameters:\n    max_rate: [1\n", "not valid YAML: .* at line \\d+, column \\d+$"),
+    ("- a\n- b\n", "must be a mapping of node names"),
+    ("other_node:\n  ros__parameters: {max_rate: 5.0}\n", "no 'ros__parameters' block for node 'comanip'"),
+])
+def test_bad_parameter_files_give_one_line(text, message, tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=message) as info:
+        load_parameter_file(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+def test_parameter_files_with_several_nodes_apply_as_ros_does(tmp_path, caplog):
+    path = tmp_path / "params.yaml"
+    path.write_text("robot_state_publisher:\n  ros__parameters: {publish_frequency: 50.0}\n"
+                    "/**:\n  ros__parameters: {max_rate: 5.0, marker_rate: 10.0}\n"
+                    "/robot1/comanip:\n  ros__parameters: {max_rate: 7.0}\n")
+    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
+        params = load_parameter_file(path)
+    assert params == {"max_rate": 7.0, "marker_rate": 10.0}
+    assert any("robot_state_publisher" in r.getMessage() for r in caplog.records)

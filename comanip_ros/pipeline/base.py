@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from ..core.contacts import Contact
 from ..core.model import RobotModel
+from .joints import _MAX_NORM2, MAX_NORM  # noqa: F401 - MAX_NORM documents the bound
 
 _IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
 
@@ -66,9 +67,10 @@ class BaseEstimator:
     # ------------------------------------------------------------------ measurements
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> bool:
         """Odometry's pose orientation (x, y, z, w) and twist (linear, angular; child frame).
-        False (counted) when unusable: a zero or non-finite quaternion or twist."""
+        False (counted) when unusable: a zero or non-finite quaternion, a non-finite twist or one
+        of norm above :data:`~comanip_ros.pipeline.joints.MAX_NORM`."""
         quat = _unit_quaternion(*orientation)
-        if quat is None or not math.isfinite(sum(twist)):
+        if quat is None or not _plausible(twist):
             self.rejected += 1
             return False
         self._odometry = _Measured(BaseState(quat, np.array(twist, dtype=float), "odometry", "nav_msgs/Odometry"), now)
@@ -77,12 +79,13 @@ class BaseEstimator:
     def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
                       now: float) -> bool:
         """An Imu's orientation (x, y, z, w), angular velocity (rad/s) and first orientation
-        covariance entry. False (counted) without a usable orientation."""
+        covariance entry. False (counted) without a usable orientation, or with a non-finite
+        angular velocity or one of norm above :data:`~comanip_ros.pipeline.joints.MAX_NORM`."""
         if orientation_covariance0 == -1.0:  # REP 145: no orientation estimate in this message
             self.rejected += 1
             return False
         quat = _unit_quaternion(*orientation)
-        if quat is None or not math.isfinite(sum(angular_velocity)):
+        if quat is None or not _plausible(angular_velocity):
             self.rejected += 1
             return False
         twist = np.array([0.0, 0.0, 0.0, *angular_velocity], dtype=float)
@@ -153,6 +156,11 @@ class BaseEstimator:
 
 _FIXED = BaseState(source="fixed", detail="fixed base")
 _LEVEL = BaseState()
+
+
+def _plausible(values: tuple) -> bool:
+    """Finite, with a norm of at most :data:`MAX_NORM` (m/s, rad/s), as for joint velocities."""
+    return sum([x * x for x in values]) <= _MAX_NORM2  # NaN, inf and overflow fail
 
 
 def _unit_quaternion(x, y, z, w) -> Optional[tuple]:

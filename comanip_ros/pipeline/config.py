@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 from ..core.weighting import WEIGHTINGS
 from ..exceptions import ComanipError
@@ -34,6 +34,27 @@ class Param:
     default: Any
     description: str
     dynamic: bool = False  # changeable at run time
+    range: Optional[tuple[float, float]] = None  # inclusive bounds of a number (of each value of a list)
+
+    @property
+    def full_description(self) -> str:
+        """The description with the range, as ``ros2 param describe`` shows it."""
+        if self.range is None:
+            return self.description
+        return f"{self.description} [{_bound(self.range[0])} .. {_bound(self.range[1])}]"
+
+
+def _bound(x: float) -> str:
+    return f"{x:g}"
+
+
+# Ranges: what the computation and the node can represent and serve. A timer period is an int64 of
+# nanoseconds (rates far below 0.01 Hz overflow it, rates far above 1 kHz spin a core), weights
+# scale W^-1 (1e-308 or 1e308 leave double precision), and a marker larger than 1 m per m/s^2 is
+# kilometres wide.
+RATE_RANGE = (0.01, 100.0)
+TIMEOUT_RANGE = (0.001, 3600.0)
+WEIGHT_RANGE = (1e-9, 1e9)
 
 
 #: Every top-level parameter (contacts add ``contact.<frame>.<key>``, see CONTACT_PARAMS).
@@ -47,37 +68,44 @@ PARAMS: tuple[Param, ...] = (
     Param("effort_limit_joints", [""], "joints whose URDF effort limit is overridden ..."),
     Param("effort_limit_values", [0.0], "... and the limits (N m or N), same order"),
     Param("weighting", "torque_limits", f"torque weighting: {', '.join(WEIGHTINGS)}", dynamic=True),
-    Param("weights", [0.0], "diagonal of W for weighting 'diagonal' (one per actuated joint)", dynamic=True),
-    Param("joint_weights", [1.0], "Wq for 'joint_accelerations': one value (scalar) or nv values", dynamic=True),
+    Param("weights", [0.0], "diagonal of W for weighting 'diagonal' (one per actuated joint; [0.0]: unset)",
+          dynamic=True, range=WEIGHT_RANGE),
+    Param("joint_weights", [1.0], "Wq for 'joint_accelerations': one value (scalar) or nv values", dynamic=True,
+          range=WEIGHT_RANGE),
     Param("contacts", [""], "contact frames; each has contact.<frame>.{kind,source,topic,...}"),
     Param("stale_policy", "hold", "a silent contact source: 'hold' its last state or 'release' the contact"),
     Param("joint_states_topics", ["joint_states"], "sensor_msgs/JointState topics, merged by joint name"),
-    Param("joint_timeout", 0.5, "s: a joint not updated for longer is stale and the cycle is skipped"),
+    Param("joint_timeout", 0.5, "s: a joint not updated for longer is stale and the cycle is skipped",
+          range=TIMEOUT_RANGE),
     Param("base_orientation", "auto",
           "base orientation source: auto (odometry, imu, contacts, level), odometry, imu, contacts, level"),
     Param("odometry_topic", "", "nav_msgs/Odometry with the base pose and twist; '' disables"),
     Param("imu_topic", "", "sensor_msgs/Imu on the base; '' disables"),
-    Param("base_timeout", 0.5, "s: an odometry or IMU message older than this is not used"),
-    Param("max_rate", 0.0, "Hz: evaluate at most this often (0: on every joint_states message)", dynamic=True),
+    Param("base_timeout", 0.5, "s: an odometry or IMU message older than this is not used", range=TIMEOUT_RANGE),
+    Param("max_rate", 0.0, "Hz: evaluate at most this often (0: on every joint_states message)", dynamic=True,
+          range=(0.0, 10000.0)),
     Param("frame_id", "", "frame of the outputs (default: the URDF root link, the base)"),
-    Param("marker_rate", 30.0, "Hz of ~/markers", dynamic=True),
-    Param("marker_scale", 0.002, "m of marker per m/s^2 of acceleration", dynamic=True),
-    Param("diagnostics_rate", 1.0, "Hz of /diagnostics", dynamic=True),
-    Param("area_warn", 0.0, "(m/s^2)^2: horizontal area below this is WARN (0 disables)", dynamic=True),
-    Param("area_error", 0.0, "(m/s^2)^2: horizontal area below this is ERROR (0 disables)", dynamic=True),
+    Param("marker_rate", 30.0, "Hz of ~/markers", dynamic=True, range=RATE_RANGE),
+    Param("marker_scale", 0.002, "m of marker per m/s^2 of acceleration", dynamic=True, range=(1e-6, 1.0)),
+    Param("diagnostics_rate", 1.0, "Hz of /diagnostics", dynamic=True, range=RATE_RANGE),
+    Param("area_warn", 0.0, "(m/s^2)^2: horizontal area below this is WARN (0 disables)", dynamic=True,
+          range=(0.0, 1e12)),
+    Param("area_error", 0.0, "(m/s^2)^2: horizontal area below this is ERROR (0 disables)", dynamic=True,
+          range=(0.0, 1e12)),
 )
 
 CONTACT_PARAMS: tuple[Param, ...] = (
     Param("kind", "point", "point (3 rows) or surface (6 rows, a flat foot)"),
     Param("source", "always", "bool (std_msgs/Bool), wrench (geometry_msgs/WrenchStamped) or always"),
     Param("topic", "", "topic of the contact source"),
-    Param("force_on", 30.0, "N: wrench source in contact above this normal force ..."),
-    Param("force_off", 15.0, "N: ... and out of contact below this one (hysteresis)"),
+    Param("force_on", 30.0, "N: wrench source in contact above this normal force ...", range=(0.0, 1e6)),
+    Param("force_off", 15.0, "N: ... and out of contact below this one (hysteresis)", range=(0.0, 1e6)),
     Param("normal_axis", "z", "axis of the wrench frame along the contact normal (x, y or z)"),
-    Param("timeout", 0.25, "s: the source is stale after this long without a message"),
+    Param("timeout", 0.25, "s: the source is stale after this long without a message", range=TIMEOUT_RANGE),
 )
 
 _PARAM_BY_NAME = {p.name: p for p in PARAMS}
+_CONTACT_PARAM_BY_NAME = {p.name: p for p in CONTACT_PARAMS}
 DYNAMIC = frozenset(p.name for p in PARAMS if p.dynamic)
 
 
@@ -125,7 +153,7 @@ class PipelineConfig:
     def from_parameters(cls, params: Mapping[str, Any]) -> "PipelineConfig":
         """Validate a flat ``{parameter name: value}`` mapping (missing names take defaults)."""
         flat = flatten(params)
-        contacts = _strings(flat.get("contacts", []), "contacts")
+        contacts = check_contact_frames(flat.get("contacts", []))
         known = set(_PARAM_BY_NAME) | {f"contact.{f}.{p.name}" for f in contacts for p in CONTACT_PARAMS}
         unknown = sorted(k for k in flat if k not in known and k != "use_sim_time")
         if unknown:
@@ -145,17 +173,15 @@ class PipelineConfig:
             contacts=tuple(_contact(frame, flat) for frame in contacts),
             stale_policy=_choice(get("stale_policy"), "stale_policy", STALE_POLICIES),
             joint_states_topics=_strings(get("joint_states_topics"), "joint_states_topics"),
-            joint_timeout=_positive(get("joint_timeout"), "joint_timeout"),
+            joint_timeout=_ranged(get("joint_timeout"), "joint_timeout"),
             base_orientation=_choice(get("base_orientation"), "base_orientation", BASE_SOURCES),
             odometry_topic=_string(get("odometry_topic"), "odometry_topic"),
             imu_topic=_string(get("imu_topic"), "imu_topic"),
-            base_timeout=_positive(get("base_timeout"), "base_timeout"),
+            base_timeout=_ranged(get("base_timeout"), "base_timeout"),
             frame_id=_string(get("frame_id"), "frame_id"),
         )
         if not config.joint_states_topics:
             raise ParameterError("joint_states_topics: give at least one topic")
-        if len({c.frame for c in config.contacts}) != len(config.contacts):
-            raise ParameterError("contacts: a frame is listed twice")
         if config.base_orientation == "odometry" and not config.odometry_topic:
             raise ParameterError("base_orientation is 'odometry' but odometry_topic is empty")
         if config.base_orientation == "imu" and not config.imu_topic:
@@ -172,58 +198,132 @@ class PipelineConfig:
                 values[name] = _choice(value, name, WEIGHTINGS)
             elif name in ("weights", "joint_weights"):
                 floats = _floats(value, name)
-                if any(not math.isfinite(x) for x in floats):
-                    raise ParameterError(f"{name}: values must be finite")
+                if name == "weights" and floats == (0.0,):
+                    floats = ()  # the parameter files' spelling of "unset"
+                lo, hi = _PARAM_BY_NAME[name].range
+                bad = [x for x in floats if not lo <= x <= hi]  # NaN fails too
+                if bad:
+                    raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {bad[0]!r}")
                 values[name] = floats
-            elif name in ("marker_rate", "diagnostics_rate", "marker_scale"):
-                values[name] = _positive(value, name)
-            else:  # max_rate, area_warn, area_error
-                values[name] = _non_negative(value, name)
+            else:  # a number: max_rate, marker_rate, marker_scale, diagnostics_rate, area_warn, area_error
+                values[name] = _ranged(value, name)
         config = replace(self, **values)
         if config.area_warn and config.area_error and config.area_error > config.area_warn:
             raise ParameterError(f"area_error ({config.area_error}) must not exceed area_warn ({config.area_warn})")
         return config
 
 
-def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"contact": {"l": {"kind": "surface"}}}`` -> ``{"contact.l.kind": "surface"}``."""
+def check_contact_frames(value) -> tuple[str, ...]:
+    """The ``contacts`` parameter: frame names, each once (checked before the node declares the
+    ``contact.<frame>.*`` parameters, which a repeated frame would declare twice)."""
+    frames = _strings(value, "contacts")
+    repeated = sorted({f for f in frames if frames.count(f) > 1})
+    if repeated:
+        raise ParameterError(f"contacts: a frame is listed twice: {', '.join(map(repr, repeated))}")
+    return frames
+
+
+def flatten(params: Mapping[str, Any], prefix: str = "", _seen: tuple = ()) -> dict[str, Any]:
+    """``{"contact": {"l": {"kind": "surface"}}}`` -> ``{"contact.l.kind": "surface"}``.
+    :raises ParameterError: a mapping that contains itself (a recursive YAML alias)."""
+    if id(params) in _seen:
+        raise ParameterError(f"parameter '{prefix.rstrip('.')}' contains itself (a recursive YAML alias)")
     flat: dict[str, Any] = {}
     for key, value in params.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            flat.update(flatten(value, name + "."))
+            flat.update(flatten(value, name + ".", _seen + (id(params),)))
         else:
+            if isinstance(value, list) and _contains_itself(value):
+                raise ParameterError(f"parameter '{name}' contains itself (a recursive YAML alias)")
             flat[name] = value
     return flat
 
 
-def load_parameter_file(path) -> dict[str, Any]:
-    """The flat parameters of a ROS 2 parameter YAML file (the first ``ros__parameters`` block)."""
+def _contains_itself(value: list, _seen: tuple = ()) -> bool:
+    if id(value) in _seen:
+        return True
+    return any(isinstance(v, list) and _contains_itself(v, _seen + (id(value),)) for v in value)
+
+
+#: The node's name: a parameter file's blocks for other nodes do not apply to it.
+NODE_NAME = "comanip"
+
+
+def load_parameter_file(path, node_name: str = NODE_NAME) -> dict[str, Any]:
+    """The flat parameters a ROS 2 parameter YAML file gives the node ``node_name``.
+
+    As ``ros2 run ... --params-file`` does, the blocks of every key that names the node (``comanip``,
+    ``/comanip``, ``/ns/comanip``, wildcards ``/**``, ``/**/comanip``) apply, the wildcard ones
+    first and more specific ones over them; blocks of other nodes are left out (with a warning
+    naming them). :raises ParameterError: one line naming the file (and the line of a YAML error).
+    """
     import yaml
 
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except OSError as exc:
         raise ParameterError(f"cannot read parameter file '{path}': {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"parameter file '{path}' is not UTF-8 text (byte {exc.start})") from exc
     except yaml.YAMLError as exc:
-        raise ParameterError(f"parameter file '{path}' is not valid YAML: {exc}") from exc
+        raise ParameterError(f"parameter file '{path}' is not valid YAML: {_yaml_error(exc)}") from exc
+    except RecursionError:
+        raise ParameterError(f"parameter file '{path}' nests too deeply") from None
     if not isinstance(data, Mapping):
-        raise ParameterError(f"parameter file '{path}' must be a mapping")
-    block = _find_ros_parameters(data)
-    if block is None:
+        raise ParameterError(f"parameter file '{path}' must be a mapping of node names to 'ros__parameters'")
+    blocks = list(_ros_parameter_blocks(data))
+    if not blocks:
         raise ParameterError(f"parameter file '{path}' has no 'ros__parameters' block")
-    return flatten(block)
+    ours = [(key, block) for key, block in blocks if _names_node(key, node_name)]
+    others = [key for key, _ in blocks if not _names_node(key, node_name)]
+    if not ours:
+        raise ParameterError(f"parameter file '{path}' has no 'ros__parameters' block for node '{node_name}' "
+                             f"(it has: {', '.join(others)})")
+    if others:
+        import logging
+
+        logging.getLogger("comanip_ros").warning("parameter file '%s': blocks of other nodes left out: %s", path,
+                                                 ", ".join(others))
+    flat: dict[str, Any] = {}
+    for key, block in sorted(ours, key=lambda kb: "*" not in kb[0]):  # wildcards first, stable otherwise
+        if not isinstance(block, Mapping):
+            raise ParameterError(f"parameter file '{path}': 'ros__parameters' of '{key}' must be a mapping, "
+                                 f"got {type(block).__name__}")
+        try:
+            flat.update(flatten(block))
+        except ParameterError as exc:
+            raise ParameterError(f"parameter file '{path}': {exc}") from None
+    return flat
 
 
-def _find_ros_parameters(data: Mapping):
-    if "ros__parameters" in data:
-        return data["ros__parameters"]
-    for value in data.values():
-        if isinstance(value, Mapping):
-            found = _find_ros_parameters(value)
-            if found is not None:
-                return found
-    return None
+def _ros_parameter_blocks(data: Mapping, prefix: str = "", depth: int = 0):
+    """``(node key, ros__parameters value)`` of every block; nested namespaces join with '/'."""
+    if depth > 16:
+        return
+    for key, value in data.items():
+        key = str(key)
+        if key == "ros__parameters":
+            yield prefix or "/", value
+        elif isinstance(value, Mapping):
+            yield from _ros_parameter_blocks(value, f"{prefix}/{key.strip('/')}" if prefix else key, depth + 1)
+
+
+def _names_node(key: str, node_name: str) -> bool:
+    """Whether a parameter file's node key applies to ``node_name`` (in any namespace)."""
+    import fnmatch
+
+    last = key.rstrip("/").rsplit("/", 1)[-1]
+    return last == node_name or key.strip("/") in ("**", "*") or (
+        "*" in last and fnmatch.fnmatchcase(node_name, last)) or key.strip("/").endswith("**/" + node_name)
+
+
+def _yaml_error(exc) -> str:
+    """A YAML error on one line: the problem and where (line and column, 1-based)."""
+    problem = getattr(exc, "problem", None) or getattr(exc, "context", None) or type(exc).__name__
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return " ".join(f"{problem}{where}".split())
 
 
 # ---------------------------------------------------------------------------- validators
@@ -240,10 +340,10 @@ def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
         kind=_choice(get("kind"), f"{name}.kind", CONTACT_KINDS),
         source=_choice(get("source"), f"{name}.source", CONTACT_SOURCES),
         topic=_string(get("topic"), f"{name}.topic"),
-        force_on=_non_negative(get("force_on"), f"{name}.force_on"),
-        force_off=_non_negative(get("force_off"), f"{name}.force_off"),
+        force_on=_ranged(get("force_on"), f"{name}.force_on", _CONTACT_PARAM_BY_NAME["force_on"]),
+        force_off=_ranged(get("force_off"), f"{name}.force_off", _CONTACT_PARAM_BY_NAME["force_off"]),
         normal_axis=_choice(get("normal_axis"), f"{name}.normal_axis", AXES),
-        timeout=_positive(get("timeout"), f"{name}.timeout"),
+        timeout=_ranged(get("timeout"), f"{name}.timeout", _CONTACT_PARAM_BY_NAME["timeout"]),
     )
     if c.source != "always" and not c.topic:
         raise ParameterError(f"{name}.topic: a '{c.source}' contact source needs a topic")
@@ -281,17 +381,12 @@ def _number(value, name: str) -> float:
     return float(value)
 
 
-def _positive(value, name: str) -> float:
+def _ranged(value, name: str, param: Optional[Param] = None) -> float:
+    """A finite number within the parameter's range (``param``: default, the top-level one ``name``)."""
     x = _number(value, name)
-    if x <= 0:
-        raise ParameterError(f"{name}: must be positive, got {value!r}")
-    return x
-
-
-def _non_negative(value, name: str) -> float:
-    x = _number(value, name)
-    if x < 0:
-        raise ParameterError(f"{name}: must not be negative, got {value!r}")
+    lo, hi = (param or _PARAM_BY_NAME[name]).range
+    if not lo <= x <= hi:
+        raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {value!r}")
     return x
 
 

@@ -94,6 +94,13 @@ class ContactMonitor:
         source.normal_force = force
         source.last_update = now
 
+    def reset_time(self, now: float) -> None:
+        """After a backward clock jump: every heard-from source counts as stale from ``now`` (its
+        last state is of unknown age), so the stale policy applies until it is heard again."""
+        for s in self._source_list:
+            if s.last_update != -math.inf:
+                s.last_update = now - s.config.timeout - 1e-9
+
     def active(self, now: float) -> tuple[Contact, ...]:
         """The contacts in force at ``now`` (configuration order), after the stale policy."""
         if self._all_always:

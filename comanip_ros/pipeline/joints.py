@@ -2,15 +2,19 @@
 
 Real robots publish several JointState streams (legs, arms, hands); each message updates the joints
 it names. A message is rejected whole (and counted) when its arrays do not match its names, when a
-name repeats, or when a value is NaN or infinite. Names the model does not know are ignored, with
-one warning per set of names. A cycle needs a position for every movable joint, no older than
-``timeout``; velocities are optional (zero when a message has none).
+name repeats, when a value is NaN or infinite, or when the positions' or the velocities' norm
+exceeds :data:`MAX_NORM` (no sensor reports such values, and their squares in the dynamics would
+leave double precision). Names the model does not know are ignored, with a warning per new set of
+names (at most one each :data:`WARN_INTERVAL` seconds); what is kept of them is bounded, whatever a
+sender sends. A cycle needs a position for every movable joint, no older than ``timeout``;
+velocities are optional (zero when a message has none).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 from typing import Optional
 
@@ -20,6 +24,14 @@ from ..core.model import RobotModel
 from ..exceptions import ComanipError, ModelError
 
 LOG = logging.getLogger(__name__)
+
+#: Largest accepted norm of a message's positions (rad, m) and of its velocities (rad/s, m/s).
+MAX_NORM = 1e9
+_MAX_NORM2 = MAX_NORM * MAX_NORM
+#: Seconds between two warnings about unknown joint names.
+WARN_INTERVAL = 10.0
+#: Unknown names remembered (to warn once each); beyond this they are only counted.
+MAX_REMEMBERED_NAMES = 256
 
 
 class JointStateError(ComanipError):
@@ -34,7 +46,7 @@ class JointStateError(ComanipError):
 class _NameMap:
     joints: object  # index of each known name in the model's joint list (a slice when in order)
     fields: object  # position of those names in the message arrays (a slice when in order)
-    unknown: tuple[str, ...]
+    unknown: int  # how many names the model does not have
     complete: bool  # every joint of the model is named
 
 
@@ -69,7 +81,9 @@ class JointStateMerger:
         self._maps: dict[tuple, _NameMap] = {}
         self._last_names, self._last_mapping = None, None
         self._oldest = None  # known oldest update time, or None: look it up
-        self.warned_unknown: set[str] = set()
+        self.warned_unknown: set[str] = set()  # bounded: MAX_REMEMBERED_NAMES
+        self.unknown_names_seen = 0  # distinct unknown names, counted past the bound too
+        self._last_warning = -math.inf
 
     def _name_map(self, names: tuple) -> _NameMap:
         mapping = self._maps.get(names)
@@ -78,19 +92,39 @@ class JointStateMerger:
                 seen, dup = set(), []
                 for n in names:
                     (dup.append(n) if n in seen else seen.add(n))
-                raise JointStateError("duplicate", f"joint names listed twice: {', '.join(sorted(set(dup)))}")
+                raise JointStateError("duplicate", f"joint names listed twice: {_few(sorted(set(dup)))}")
             known = [(self._index[n], i) for i, n in enumerate(names) if n in self._index]
             unknown = tuple(n for n in names if n not in self._index)
             mapping = _NameMap(_as_slice(np.array([k for k, _ in known], dtype=int)),
-                               _as_slice(np.array([i for _, i in known], dtype=int)), unknown,
+                               _as_slice(np.array([i for _, i in known], dtype=int)), len(unknown),
                                len(known) == len(self.names))
-            if unknown and not set(unknown) <= self.warned_unknown:
-                self.warned_unknown.update(unknown)
-                LOG.warning("ignoring joints the model does not have: %s", ", ".join(unknown))
+            if unknown:
+                self._note_unknown(unknown)
             if len(self._maps) > 64:  # streams have fixed name lists; do not grow without bound
                 self._maps.clear()
-            self._maps[names] = mapping
+            if len(names) <= 4 * len(self.names) + 16:  # a sender's huge name lists are not kept
+                self._maps[names] = mapping
         return mapping
+
+    def _note_unknown(self, unknown: tuple) -> None:
+        """Remember (boundedly) and warn (throttled) about names the model does not have."""
+        new = [n for n in dict.fromkeys(unknown) if n not in self.warned_unknown]
+        if not new:
+            return
+        self.unknown_names_seen += len(new)
+        room = MAX_REMEMBERED_NAMES - len(self.warned_unknown)
+        self.warned_unknown.update(new[:max(room, 0)])
+        wall = time.monotonic()
+        if wall - self._last_warning >= WARN_INTERVAL:
+            self._last_warning = wall
+            LOG.warning("ignoring joints the model does not have: %s (%d unknown names so far)",
+                        _few([_short(n) for n in new]), self.unknown_names_seen)
+
+    def unknown_summary(self) -> str:
+        """The unknown names for the diagnostics: how many, and a few of them (bounded)."""
+        if not self.unknown_names_seen:
+            return ""
+        return f"{self.unknown_names_seen}: {_few([_short(n) for n in sorted(self.warned_unknown)], 5)}"
 
     def update(self, msg, now: float) -> None:
         """Take one JointState. :raises JointStateError: the message is rejected (nothing changes)."""
@@ -111,14 +145,10 @@ class JointStateMerger:
             mapping = self._name_map(names)
             if type(msg.name) is tuple:
                 self._last_names, self._last_mapping = msg.name, mapping
-        if not math.isfinite(position.dot(position)):
-            bad = [names[i] for i in np.flatnonzero(~np.isfinite(position))]
-            if bad:
-                raise JointStateError("nan", f"JointState has non-finite positions for {', '.join(bad)}")
-        if velocity.size and not math.isfinite(velocity.dot(velocity)):
-            bad = [names[i] for i in np.flatnonzero(~np.isfinite(velocity))]
-            if bad:
-                raise JointStateError("nan", f"JointState has non-finite velocities for {', '.join(bad)}")
+        if not position.dot(position) <= _MAX_NORM2:  # NaN, inf and overflow fail too
+            _refuse_values(position, names, "positions")
+        if velocity.size and not velocity.dot(velocity) <= _MAX_NORM2:
+            _refuse_values(velocity, names, "velocities")
         self.set_row(mapping, position, velocity, now)
 
     def set_row(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
@@ -183,9 +213,31 @@ class JointStateMerger:
             q[self._cont_q + 1] = np.sin(angles)
         v[self._v_index] = self._velocities
 
+    def reset_time(self) -> None:
+        """Forget when each joint was received (after a backward clock jump): every joint must be
+        received again before the next cycle."""
+        self._updated[:] = -math.inf
+        self._oldest = None
+
     def age(self, now: float) -> float:
         """Age (s) of the oldest joint position; inf before every joint was received."""
         return float(now - self._updated.min())
+
+
+def _refuse_values(values: np.ndarray, names, what: str) -> None:
+    """:raises JointStateError: ``nan`` naming the non-finite entries, else ``range``."""
+    bad = [names[i] for i in np.flatnonzero(~np.isfinite(values))]
+    if bad:
+        raise JointStateError("nan", f"JointState has non-finite {what} for {_few([_short(n) for n in bad])}")
+    largest = [names[i] for i in np.argsort(-np.abs(values))[:3]]
+    raise JointStateError("range", f"JointState {what} have a norm above {MAX_NORM:g} (largest: "
+                                   f"{_few([_short(n) for n in largest])})")
+
+
+def _short(name: str, limit: int = 40) -> str:
+    """A sender's name as a log or diagnostic shows it: escaped, at most ``limit`` characters."""
+    text = name if name.isprintable() else repr(name)[1:-1]
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _few(names, limit: int = 6) -> str:

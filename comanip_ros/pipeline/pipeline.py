@@ -6,6 +6,10 @@ and builds the output messages. The rclpy node and the bag tools only feed it me
 (``now``, seconds: the node's clock, or the bag's log time) and publish or write what it returns.
 Nothing it is fed can make it raise, except :meth:`set_robot_description` and
 :meth:`set_parameters`, whose errors the caller reports while the pipeline keeps its old state.
+
+Time (``now``) only goes forward. When it jumps back by more than :data:`CLOCK_JUMP_TOLERANCE`
+(``ros2 bag play --loop``, a restarted simulator, a stepped system clock) every time-based state is
+reset (joint, contact and base ages, the ``max_rate`` limiter, the markers) and the jump is reported.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
+import pinocchio as pin
 
 from ..conversion.messages import (
     MessageTypes,
@@ -37,6 +42,7 @@ from ..conversion.outputs import (
 )
 from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
 from ..core.ellipsoid import Ellipsoid
+from ..core.model import read_urdf_text
 from ..exceptions import ComanipError, ContactError, ModelError
 from .base import BaseEstimator, BaseState
 from .config import ParameterError, PipelineConfig
@@ -44,6 +50,16 @@ from .contacts import ContactMessageError, ContactMonitor
 from .joints import JointStateError, JointStateMerger
 
 LOG = logging.getLogger("comanip_ros")
+
+#: s: ``now`` going back by more than this is a clock jump (smaller steps are the jitter of the
+#: threads and clocks that give the times).
+CLOCK_JUMP_TOLERANCE = 0.1
+#: s: the shortest window the diagnostics judge rates over, whatever their rate.
+MIN_DIAGNOSTICS_WINDOW = 1.0
+#: Which diagnostic status reports the rejections of each reason (the rest: joint_states).
+REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model"}
+#: Characters of a sender's text that an error message quotes at most.
+EXCERPT_LENGTH = 60
 
 
 @dataclass(eq=False, slots=True)
@@ -60,6 +76,7 @@ class CycleResult:
     center: object
     horizontal_area: object
     rotation: np.ndarray  # world from output frame
+    origin: Optional[np.ndarray] = None  # the output frame's origin in the world (None: the base's, 0)
 
     @property
     def area(self) -> float:
@@ -68,7 +85,8 @@ class CycleResult:
     @property
     def com(self) -> np.ndarray:
         """The CoM in the output frame (base at the origin), m."""
-        return self.rotation.T @ self.ellipsoid.com
+        com = self.ellipsoid.com if self.origin is None else self.ellipsoid.com - self.origin
+        return self.rotation.T @ com
 
 
 @dataclass(eq=False, slots=True)
@@ -83,14 +101,17 @@ class PreparedState:
 
 
 class _Window:
-    """Counters since the last diagnostics, and totals."""
+    """Counters since the window's start (the diagnostics reset it), and totals."""
 
     def __init__(self):
         self.start = None
         self.joint_states = 0
         self.evaluations = 0
         self.rate_skipped = 0
+        self.nonfinite = 0
         self.rejected: Counter = Counter()
+        self.last_error: dict[str, str] = {}  # per input (REJECTION_INPUTS)
+        self.clock_jump = ""  # a backward clock jump in this window
         self.eval_time_sum = 0.0
         self.eval_time_max = 0.0
 
@@ -98,9 +119,21 @@ class _Window:
         self.__init__()
         self.start = now
 
+    def rejected_of(self, input_name: str) -> Counter:
+        """The rejections counted under one input's diagnostic status."""
+        return Counter({k: n for k, n in self.rejected.items() if REJECTION_INPUTS.get(k, "joint_states") == input_name})
+
+
+def excerpt(text: str, limit: int = EXCERPT_LENGTH) -> str:
+    """A short, escaped excerpt of a sender's text for an error message (never its whole content)."""
+    text = str(text)
+    shown = repr(text[:limit])
+    return shown + (f" ... ({len(text)} characters)" if len(text) > limit else "")
+
 
 def resolve_urdf_path(path: str) -> Path:
-    """A URDF path; ``package://example-robot-data/...`` and other ``package://`` URIs resolved."""
+    """A URDF path; ``package://example-robot-data/...`` and other ``package://`` URIs resolved.
+    :raises ModelError: a URI that cannot be resolved."""
     if path.startswith("package://"):
         package, _, rest = path[len("package://"):].partition("/")
         if package == "example-robot-data":
@@ -153,44 +186,92 @@ class BalancePipeline:
         self.last: Optional[CycleResult] = None
         self.last_error = ""
         self.last_reason = ""  # why the last on_joint_state / evaluate returned None
+        self.clock_jumps = 0
+        self.last_clock_jump = ""  # what the last backward jump was, for the diagnostics
+        self.ignored_descriptions = 0  # topic descriptions left out: a parameter gives the model
+        self._latest_now = -math.inf
         self._last_eval_now = -math.inf
+        self._rates: Optional[tuple[float, float]] = None  # joint_states and evaluations per s, last full window
         self._markers_shown = False
+        self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
             self._build(robot, "given model")
         elif config.robot_description:
-            self.set_robot_description(config.robot_description, "parameter robot_description")
+            self._load_xml(_xml_text(config.robot_description, "parameter robot_description"),
+                           "parameter robot_description")
         elif config.urdf_path:
             path = resolve_urdf_path(config.urdf_path)
-            self.set_robot_description(path, f"urdf_path {path}")
+            source = f"urdf_path {path}"
+            try:
+                text = read_urdf(path)
+            except ModelError as exc:
+                self.model_error = str(exc)
+                raise
+            self._load_xml(text, source)
 
     # ------------------------------------------------------------------ model
-    def set_robot_description(self, urdf, source: str) -> None:
-        """(Re)build the model from a URDF (XML string or path). On error, raise and keep the old one."""
+    @property
+    def model_from_parameters(self) -> bool:
+        """The model comes from ``robot_description`` or ``urdf_path``, which take precedence over
+        the description topic."""
+        return bool(self.config.robot_description or self.config.urdf_path)
+
+    def set_robot_description(self, urdf: str, source: str) -> bool:
+        """A URDF from the description topic (the node's subscription, a bag's recording): the XML
+        text itself, never a path. It (re)builds the model, unless the ``robot_description`` or
+        ``urdf_path`` parameter gives it (they take precedence: False, noted once in the log and in
+        the diagnostics). :raises ComanipError: it is refused (the old model stays); the message
+        quotes at most a short excerpt of the text."""
+        if self.model_from_parameters:
+            self.ignored_descriptions += 1
+            if self.ignored_descriptions == 1:
+                self.log.info("%s ignored: the %s parameter gives the model", source,
+                              "robot_description" if self.config.robot_description else "urdf_path")
+            return False
         try:
-            text = urdf if isinstance(urdf, str) and urdf.lstrip().startswith("<") else Path(urdf).read_text()
+            text = _xml_text(urdf, source)
+        except ModelError as exc:
+            self.model_error = str(exc)
+            raise
+        self._load_xml(text, source)
+        return True
+
+    def _load_xml(self, text: str, source: str) -> None:
+        """Build the model from URDF XML. On error, raise (one line, bounded) and keep the old one."""
+        try:
             robot = RobotModel.from_urdf(text, floating_base=self.config.floating_base,
                                          passive_joints=self.config.passive_joints,
                                          effort_limits=self.config.effort_limits)
             self._build(robot, source)
             self.urdf_text = text
-        except OSError as exc:
-            self.model_error = f"{source}: cannot read the URDF: {exc.strerror or exc}"
-            raise ModelError(self.model_error) from exc
         except ComanipError as exc:
-            self.model_error = f"{source}: {exc}"
+            message = " ".join(str(exc).split())
+            if len(message) > 300:
+                message = message[:297] + "..."
+            self.model_error = f"{source}: {message}"
+            if message != str(exc):
+                raise ModelError(self.model_error) from exc
             raise
 
     def _build(self, robot: RobotModel, source: str) -> None:
         for c in self.config.contacts:
             if not robot.has_frame(c.frame):
                 raise ContactError(f"contact frame '{c.frame}' is not in the model")
+        frame_id = self.config.frame_id or robot.root_link
+        output_frame = None
+        if frame_id != robot.root_link:
+            if not robot.has_frame(frame_id):
+                raise ModelError(f"frame_id '{frame_id}' is not a frame of the model (its root link is "
+                                 f"'{robot.root_link}')")
+            output_frame = robot.frame_id(frame_id)
         analyzer = ManipulabilityAnalyzer(robot, (), make_weighting(self.config, robot))
         merger = JointStateMerger(robot, self.config.joint_timeout)
         base = BaseEstimator(robot, self.config.base_orientation, self.config.base_timeout,
                              bool(self.config.odometry_topic), bool(self.config.imu_topic))
         # Everything built: switch over at once.
         self.robot, self.analyzer, self.merger, self.base = robot, analyzer, merger, base
-        self.frame_id = self.config.frame_id or robot.root_link
+        self.frame_id, self._output_frame = frame_id, output_frame
+        self._frame_data = robot.model.createData() if output_frame is not None else None
         self._q = robot.neutral()
         self._v = np.zeros(robot.nv)
         self.model_source, self.model_error = source, ""
@@ -198,10 +279,39 @@ class BalancePipeline:
         self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, source, robot.nq,
                       robot.nv, robot.num_actuated)
 
+    # ------------------------------------------------------------------ time
+    def _clock(self, now: float) -> None:
+        """Notice a backward jump of ``now`` (see the module docstring) and reset what depends on time."""
+        if now >= self._latest_now:
+            self._latest_now = now
+        elif now < self._latest_now - CLOCK_JUMP_TOLERANCE:
+            self.reset_time(now, f"clock jumped back {self._latest_now - now:.3f} s (to {now:.3f} s)")
+
+    def reset_time(self, now: float, why: str) -> None:
+        """Forget every time-based state (as after a backward clock jump): joints must be received
+        again, contact sources and base measurements count as stale, ``max_rate`` starts over and
+        the markers are withdrawn. Reported in the diagnostics and the log."""
+        self.clock_jumps += 1
+        self.totals["clock_jumps"] += 1
+        self.last_clock_jump = why
+        self.log.warning("%s: joint, contact and base ages and the rate limiter reset", why)
+        self._latest_now = now
+        self._last_eval_now = -math.inf
+        if self.robot is not None:
+            self.merger.reset_time()
+            self.base.set_measurements((None, None))
+        self.monitor.reset_time(now)
+        if self.last is not None:
+            self.last = None
+            self._markers_shown = True  # the next markers() withdraws them
+        self.window.reset(now)
+        self.window.clock_jump = why
+
     # ------------------------------------------------------------------ inputs
     def _reject(self, reason: str, message: str) -> None:
         self.window.rejected[reason] += 1
         self.totals[f"rejected_{reason}"] += 1
+        self.window.last_error[REJECTION_INPUTS.get(reason, "joint_states")] = message
         self.last_error = message
         self.last_reason = reason
 
@@ -216,6 +326,7 @@ class BalancePipeline:
         """The input half of :meth:`on_joint_state`: count and merge the message. False (counted,
         with ``last_reason``) when it is rejected or ``max_rate`` skips the cycle; True when the
         cycle is to be evaluated (:meth:`evaluate`, or :meth:`prepare` then :meth:`finish`)."""
+        self._clock(now)
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
         if self.robot is None:
@@ -233,6 +344,14 @@ class BalancePipeline:
             return False
         return True
 
+    def reject_input(self, reason: str, message: str) -> None:
+        """Count a message the caller could not even decode (``reason``: ``undecodable`` for
+        joint_states, ``contact``, ``base`` or ``description`` for the others)."""
+        if reason not in REJECTION_INPUTS:
+            self.window.joint_states += 1
+            self.totals["joint_states"] += 1
+        self._reject(reason, message)
+
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
         source = self.monitor.sources.get(frame)
@@ -243,9 +362,10 @@ class BalancePipeline:
     def on_contact_value(self, frame: str, value, now: float) -> None:
         """What a contact message carries: the force (N, sensor frame) for a ``wrench`` source, the
         state for a ``bool`` source (the bag tools read these straight from the bytes)."""
+        self._clock(now)
         source = self.monitor.sources.get(frame)
         if source is None:
-            self._reject("contact", f"message for unconfigured contact '{frame}'")
+            self._reject("contact", f"message for unconfigured contact {excerpt(frame)}")
             return
         try:
             if source.config.source == "wrench":
@@ -260,8 +380,10 @@ class BalancePipeline:
 
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> None:
         """See :meth:`BaseEstimator.on_odometry_values`."""
+        self._clock(now)
         if self.robot is not None and not self.base.on_odometry_values(orientation, twist, now):
-            self._reject("base", "Odometry with a zero or non-finite orientation or twist")
+            self._reject("base", "Odometry with a zero or non-finite orientation, or a non-finite or implausible "
+                                 "twist")
 
     def on_imu(self, msg, now: float) -> None:
         self.on_imu_values(*imu_values(msg), now)
@@ -269,9 +391,11 @@ class BalancePipeline:
     def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
                       now: float) -> None:
         """See :meth:`BaseEstimator.on_imu_values`."""
+        self._clock(now)
         if self.robot is not None and not self.base.on_imu_values(orientation, angular_velocity,
                                                                   orientation_covariance0, now):
-            self._reject("base", "Imu without a usable orientation")
+            self._reject("base", "Imu without a usable orientation, or with a non-finite or implausible angular "
+                                 "velocity")
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
@@ -312,6 +436,7 @@ class BalancePipeline:
         the active contacts and :attr:`BaseEstimator.measurements` in force at its time ``nows[k]``.
         Returns ``(q, v, base states)``, one row each; the pipeline is then as after the last."""
         n = len(nows)
+        self._clock(nows[-1])
         self.window.joint_states += n
         self.totals["joint_states"] += n
         robot, base = self.robot, self.base
@@ -330,7 +455,9 @@ class BalancePipeline:
         return q, v, bases
 
     def finish(self, prepared: PreparedState, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
-        """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only)."""
+        """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only).
+        A result with a non-finite number (inputs too large for double precision) is rejected
+        (``nonfinite``), never published."""
         start = time.perf_counter()
         try:
             e = self.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
@@ -339,18 +466,34 @@ class BalancePipeline:
             return None
         elapsed = time.perf_counter() - start
         w = self.window
+        if not math.isfinite(e.center.dot(e.center) + e.com.dot(e.com) + e.radii[0] + e.horizontal_area):
+            w.nonfinite += 1
+            self._reject("nonfinite", "the evaluation gave non-finite values (inputs too large for double precision)")
+            return None
         w.evaluations += 1
         w.eval_time_sum += elapsed
         w.eval_time_max = max(w.eval_time_max, elapsed)
         self.totals["evaluations"] += 1
         self._last_eval_now = now
-        R = prepared.base.rotation  # the rotation q was given (the identity for a fixed base)
+        R, origin = self._output_placement(prepared)
         if messages:
-            radii, axes, center, area = ellipsoid_messages(self.types, e, R, R.T @ e.com, self._stamp(stamp), self.frame_id)
+            com = R.T @ (e.com if origin is None else e.com - origin)
+            radii, axes, center, area = ellipsoid_messages(self.types, e, R, com, self._stamp(stamp), self.frame_id)
         else:
             radii = axes = center = area = None
-        self.last = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area, R)
+        self.last = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area, R,
+                                origin)
         return self.last
+
+    def _output_placement(self, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
+        """World-from-output rotation and the output frame's origin (None: the base's, at the
+        origin) for the evaluated configuration."""
+        if self._output_frame is None:
+            return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
+        model, data = self.robot.model, self._frame_data
+        pin.forwardKinematics(model, data, prepared.q)
+        placement = pin.updateFramePlacement(model, data, self._output_frame)
+        return placement.rotation.copy(), placement.translation.copy()
 
     def _stamp(self, stamp):
         """``stamp`` as this pipeline's message type (the bag decoder's stamps are plain objects)."""
@@ -361,8 +504,9 @@ class BalancePipeline:
     # ------------------------------------------------------------------ markers and diagnostics
     def markers(self, now: float):
         """MarkerArray of the last evaluation; DELETEs when it is missing or too old (once)."""
+        self._clock(now)
         last = self.last
-        fresh = last is not None and now - last.now <= self.config.joint_timeout
+        fresh = last is not None and 0.0 <= now - last.now <= self.config.joint_timeout
         if fresh:
             self._markers_shown = True
             lifetime = max(3.0 / self.config.marker_rate, 0.5)
@@ -374,85 +518,127 @@ class BalancePipeline:
         return None
 
     def diagnostics(self, now: float):
-        """The DiagnosticArray for the window since the last call (which it then resets)."""
-        types, cfg, w = self.types, self.config, self.window
+        """The DiagnosticArray for the window since its start; the window is reset once it spans
+        at least :data:`MIN_DIAGNOSTICS_WINDOW`, and rates are those of the last window that long."""
+        self._clock(now)
+        types, w = self.types, self.window
         span = max(now - w.start, 1e-9) if w.start is not None else None
+        if span is not None and span >= MIN_DIAGNOSTICS_WINDOW:
+            self._rates = (w.joint_states / span, w.evaluations / span)
         hw = self.robot.name if self.robot is not None else ""
-        statuses = []
-        # model
+        statuses = [self._model_status(hw), self._joint_states_status(now, hw), self._contacts_status(now, hw),
+                    self._base_status(hw), self._evaluation_status(now, hw), self._balance_status(now, hw)]
+        if span is None or span >= MIN_DIAGNOSTICS_WINDOW:
+            w.reset(now)
+        return diagnostic_array(types, seconds_to_stamp(types, now), statuses)
+
+    def _model_status(self, hw: str):
+        types, w = self.types, self.window
+        values = {}
+        if self.ignored_descriptions:
+            values["topic descriptions ignored"] = self.ignored_descriptions
+        refused = w.rejected.get("description", 0)
         if self.robot is None:
-            statuses.append(diagnostic_status(types, "ERROR", "comanip: model", self.model_error, hw, {}))
-        else:
-            r = self.robot
-            statuses.append(diagnostic_status(
-                types, "ERROR" if self.model_error else "OK", "comanip: model",
-                self.model_error or f"{r.name} from {self.model_source}", hw,
-                {"nq": r.nq, "nv": r.nv, "actuated joints": r.num_actuated, "frame_id": self.frame_id,
-                 "weighting": cfg.weighting}))
-        # joint states
-        rejected = sum(w.rejected.values())
+            return diagnostic_status(types, "ERROR", "comanip: model", self.model_error, hw, values)
+        r = self.robot
+        values.update({"nq": r.nq, "nv": r.nv, "actuated joints": r.num_actuated, "frame_id": self.frame_id,
+                       "weighting": self.config.weighting})
+        if refused:
+            return diagnostic_status(types, "WARN", "comanip: model",
+                                     f"new description refused, keeping {r.name} from {self.model_source}: "
+                                     f"{w.last_error.get('model', '')}", hw, values)
+        return diagnostic_status(types, "ERROR" if self.model_error else "OK", "comanip: model",
+                                 self.model_error or f"{r.name} from {self.model_source}", hw, values)
+
+    def _joint_states_status(self, now: float, hw: str):
+        cfg, w = self.config, self.window
+        mine = w.rejected_of("joint_states")
+        rejected = sum(mine.values())
         values = {"messages in window": w.joint_states, "rejected in window": rejected,
-                  "rejected total": sum(v for k, v in self.totals.items() if k.startswith("rejected_"))}
-        values.update({f"rejected ({k})": n for k, n in sorted(w.rejected.items())})
-        if span:
-            values["rate (Hz)"] = w.joint_states / span
-        if self.robot is not None:
-            age = self.merger.age(now)
-            values["oldest joint age (s)"] = age
-            if self.merger.warned_unknown:
-                values["ignored joint names"] = ", ".join(sorted(self.merger.warned_unknown))
-            if age == math.inf:
-                level, msg = "ERROR", "no position yet for every joint"
-            elif age > cfg.joint_timeout:
-                level, msg = "WARN", f"joint positions stale ({age:.2f} s)"
-            elif rejected:
-                level, msg = "WARN", f"{rejected} message(s) rejected: {self.last_error}"
-            else:
-                level, msg = "OK", "receiving"
+                  "rejected total": sum(v for k, v in self.totals.items()
+                                        if k.startswith("rejected_") and k[9:] not in REJECTION_INPUTS)}
+        values.update({f"rejected ({k})": n for k, n in sorted(mine.items())})
+        if self._rates is not None:
+            values["rate (Hz)"] = self._rates[0]
+        if self.robot is None:
+            return diagnostic_status(self.types, "ERROR", "comanip: joint_states", "no robot model", hw, values)
+        age = self.merger.age(now)
+        values["oldest joint age (s)"] = age
+        unknown = self.merger.unknown_summary()
+        if unknown:
+            values["ignored joint names"] = unknown
+        if age == math.inf:
+            level, msg = "ERROR", "no position yet for every joint"
+        elif age > cfg.joint_timeout:
+            level, msg = "WARN", f"joint positions stale ({age:.2f} s)"
+        elif rejected:
+            level, msg = "WARN", f"{rejected} message(s) rejected: {w.last_error.get('joint_states', '')}"
         else:
-            level, msg = "ERROR", "no robot model"
-        statuses.append(diagnostic_status(types, level, "comanip: joint_states", msg, hw, values))
-        # contacts
+            level, msg = "OK", "receiving"
+        return diagnostic_status(self.types, level, "comanip: joint_states", msg, hw, values)
+
+    def _contacts_status(self, now: float, hw: str):
+        cfg, w = self.config, self.window
         active = self.monitor.active(now)
+        active_frames = {c.frame for c in active}
         values = {}
         for frame, s in self.monitor.sources.items():
             state = s.state(now)
             force = "" if math.isnan(s.normal_force) else f", normal force {s.normal_force:.1f} N"
             values[frame] = f"{s.config.kind}, {s.config.source}: {state}, " \
-                            f"{'in contact' if frame in {c.frame for c in active} else 'no contact'}{force}"
+                            f"{'in contact' if frame in active_frames else 'no contact'}{force}"
+        rejected = w.rejected.get("contact", 0)
+        if rejected:
+            values["rejected in window"] = rejected
         stale = self.monitor.stale(now)
-        statuses.append(diagnostic_status(
-            types, "WARN" if stale else "OK", "comanip: contacts",
-            (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "")
-            + f"in contact: {', '.join(c.frame for c in active) or 'none'}", hw, values))
-        # base orientation
+        message = (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
+            + (f"{rejected} message(s) rejected: {w.last_error.get('contacts', '')}; " if rejected else "") \
+            + f"in contact: {', '.join(c.frame for c in active) or 'none'}"
+        return diagnostic_status(self.types, "WARN" if stale or rejected else "OK", "comanip: contacts", message, hw,
+                                 values)
+
+    def _base_status(self, hw: str):
+        cfg, w = self.config, self.window
+        rejected = w.rejected.get("base", 0)
+        values = {"rejected in window": rejected} if rejected else {}
+        note = f"; {rejected} message(s) rejected: {w.last_error.get('base orientation', '')}" if rejected else ""
         base = self.last.base if self.last is not None else None
         if base is None:
-            statuses.append(diagnostic_status(types, "STALE", "comanip: base orientation", "no evaluation yet", hw, {}))
-        else:
-            level = "WARN" if base.source == "level" and cfg.base_orientation != "level" else "OK"
-            statuses.append(diagnostic_status(types, level, "comanip: base orientation",
-                                              f"{base.source}: {base.detail}", hw,
-                                              {"source": base.source, "quaternion xyzw": _q(base.quaternion)}))
-        # evaluation
+            return diagnostic_status(self.types, "WARN" if rejected else "STALE", "comanip: base orientation",
+                                     "no evaluation yet" + note, hw, values)
+        level = "WARN" if (base.source == "level" and cfg.base_orientation != "level") or rejected else "OK"
+        values.update({"source": base.source, "quaternion xyzw": _q(base.quaternion)})
+        return diagnostic_status(self.types, level, "comanip: base orientation", f"{base.source}: {base.detail}{note}",
+                                 hw, values)
+
+    def _evaluation_status(self, now: float, hw: str):
+        cfg, w = self.config, self.window
         values = {"evaluations in window": w.evaluations, "skipped by max_rate": w.rate_skipped,
                   "evaluations total": self.totals["evaluations"]}
         if w.evaluations:
             values["mean time (us)"] = 1e6 * w.eval_time_sum / w.evaluations
             values["max time (us)"] = 1e6 * w.eval_time_max
-        if span:
-            values["rate (Hz)"] = w.evaluations / span
+        if self._rates is not None:
+            values["rate (Hz)"] = self._rates[1]
+        if w.nonfinite:
+            values["non-finite results in window"] = w.nonfinite
+        if self.clock_jumps:
+            values["clock jumps back"] = self.clock_jumps
+            values["last clock jump"] = self.last_clock_jump
+        # "No evaluation" is judged against the time since the last one, not the window's count,
+        # so that fast diagnostics beside slow joint_states do not cry wolf.
+        quiet = now - self._last_eval_now > max(cfg.joint_timeout, 1.0 / cfg.diagnostics_rate)
         if w.rejected.get("evaluation"):
             level, msg = "ERROR", self.last_error
-        elif w.evaluations == 0:
+        elif w.nonfinite:
+            level, msg = "ERROR", f"{w.nonfinite} evaluation(s) gave non-finite values, not published"
+        elif w.clock_jump:
+            level, msg = "WARN", f"{w.clock_jump}: time-based state reset"
+        elif quiet and w.evaluations == 0:
             level, msg = "WARN", "no evaluation in the last period"
         else:
             level, msg = "OK", f"{w.evaluations} evaluations"
-        statuses.append(diagnostic_status(types, level, "comanip: evaluation", msg, hw, values))
-        # balance
-        statuses.append(self._balance_status(now, hw))
-        w.reset(now)
-        return diagnostic_array(types, seconds_to_stamp(types, now), statuses)
+        return diagnostic_status(self.types, level, "comanip: evaluation", msg, hw, values)
 
     def _balance_status(self, now: float, hw: str):
         cfg, last = self.config, self.last
@@ -476,6 +662,23 @@ class BalancePipeline:
         self.config = config
 
 
+def read_urdf(path: Path) -> str:
+    """The text of a URDF file. :raises ModelError: it cannot be read (naming it)."""
+    return read_urdf_text(Path(path))
+
+
+def _xml_text(text, source: str) -> str:
+    """URDF XML as given by a topic or a parameter: text that starts with '<' (after a BOM and
+    white space). Anything else is refused, quoting only a short excerpt: a topic's text is never
+    taken as a file name (which would publish the file's contents)."""
+    if not isinstance(text, str):
+        raise ModelError(f"{source}: a URDF must be text, not {type(text).__name__}")
+    stripped = text.lstrip("\ufeff \t\r\n")
+    if not stripped.startswith("<"):
+        raise ModelError(f"{source}: not URDF XML (it must start with '<'; it starts with {excerpt(stripped, 40)})")
+    return stripped
+
+
 def balance_level(area: float, warn: float, error: float) -> str:
     """OK, WARN or ERROR for a horizontal area against the thresholds (0 disables one)."""
     if error and area < error:
@@ -489,4 +692,5 @@ def _q(quat) -> str:
     return " ".join(f"{c:.4f}" for c in quat)
 
 
-__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "make_weighting", "resolve_urdf_path"]
+__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "excerpt", "make_weighting",
+           "read_urdf", "resolve_urdf_path"]
