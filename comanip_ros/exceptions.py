@@ -63,3 +63,7 @@ class PlaceholderLimitWarning(UserWarning):
 
 class BagError(ComanipError):
     """The bag cannot be analysed: unreadable, corrupt, missing topic, unexpected type ..."""
+
+
+class OutputError(ComanipError):
+    """An output place (folder, file, bag) cannot be written: it is a file, not writable, exists ..."""

@@ -27,13 +27,15 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
+import math
 from typing import Iterable, Optional
 
 import eigenpy
 import numpy as np
 import pinocchio as pin
 
-from .contacts import Contact, ContactLayout
+from ..exceptions import ContactError, ModelError
+from .contacts import Contact, ContactLayout, as_contacts
 from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
@@ -67,9 +69,12 @@ class ManipulabilityAnalyzer:
     :param contacts: active contacts (:class:`Contact`, ``(frame, kind)`` pairs or frame names for
         point contacts); changeable with :attr:`contacts`.
     :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
-    :param rank_tolerance: relative tolerance that decides redundant contact rows.
+    :param rank_tolerance: relative tolerance that decides redundant contact rows, in (0, 1).
 
     An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
+    The base position in ``q`` changes nothing in the ellipsoid (the dynamics are invariant under a
+    translation of the whole robot): it is evaluated with the base at the origin, and only
+    :attr:`Ellipsoid.com` is moved back by it.
     One analyzer owns one ``pinocchio.Data``: use one analyzer per thread.
     """
 
@@ -81,13 +86,21 @@ class ManipulabilityAnalyzer:
         *,
         rank_tolerance: float = RANK_TOLERANCE,
     ):
+        if not isinstance(robot, RobotModel):
+            raise ModelError(f"robot must be a RobotModel (RobotModel.from_urdf(...)), not {type(robot).__name__}")
+        if isinstance(rank_tolerance, bool) or not isinstance(rank_tolerance, (int, float, np.floating, np.integer)) \
+                or not 0.0 < float(rank_tolerance) < 1.0:
+            raise ContactError(f"rank_tolerance (relative tolerance on the contact constraints' pivots) must be a "
+                               f"number in (0, 1), got {rank_tolerance!r}")
         self.robot = robot
         self._model = robot.model
         self._data = robot.model.createData()
         self.rank_tolerance = float(rank_tolerance)
+        self._floating = robot.floating_base
+        self._q_origin = robot.neutral()
         self._layouts: dict[tuple, ContactLayout] = {}
         self._buffers: dict[ContactLayout, tuple] = {}
-        self._last_contacts, self._last_layout = None, None
+        self._last_contacts, self._last_layout = object(), None  # nothing a caller passes is this
         act = robot.actuated_dofs
         contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
@@ -108,7 +121,7 @@ class ManipulabilityAnalyzer:
     def _resolve(self, contacts: Iterable) -> ContactLayout:
         if contacts is self._last_contacts:  # a tuple (immutable): the pipelines pass the same one on
             return self._last_layout
-        key = tuple(contacts)
+        key = as_contacts(contacts)
         layout = self._layouts.get(key)
         if layout is None:
             layout = ContactLayout.resolve(self.robot, key)
@@ -161,7 +174,13 @@ class ManipulabilityAnalyzer:
 
         :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
         """
-        q, v = self.robot.check_configuration(q, v)
+        q, v = self.robot.check_configuration(q, v)  # q is a copy
+        qe = q  # the configuration evaluated: with the base at the origin (the same, without round-off)
+        if self._floating:
+            x, y, z = q[:3].tolist()
+            if x or y or z:  # (the pipelines place the base at the origin already)
+                qe = self._q_origin  # its base position stays zero
+                qe[3:] = q[3:]
         layout = self._layout if contacts is None else self._resolve(contacts)
         model, data = self._model, self._data
         l = layout.num_rows
@@ -173,9 +192,9 @@ class ManipulabilityAnalyzer:
 
         # --- configuration-dependent part: G, M^-1, K, J P M^-1
         if self._minverse_fills_jacobians:
-            Minv = _computeMinverse(model, data, q)
+            Minv = _computeMinverse(model, data, qe)
         else:
-            _computeJointJacobians(model, data, q)
+            _computeJointJacobians(model, data, qe)
         if centroidal:
             com = _centerOfMass(model, data, _POSITION, False).copy()
         else:
@@ -187,7 +206,7 @@ class ManipulabilityAnalyzer:
             else:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
         if not self._minverse_fills_jacobians:
-            Minv = _computeMinverse(model, data, q)
+            Minv = _computeMinverse(model, data, qe)
         _matmul(G, Minv, out=GM)
         GM[0] = v
 
@@ -207,8 +226,8 @@ class ManipulabilityAnalyzer:
             A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
 
         # --- velocity and gravity part: cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v
-        nle = _nonLinearEffects(model, data, q, v)
-        _forwardKinematics(model, data, q, v, self._zero_v)
+        nle = _nonLinearEffects(model, data, qe, v)
+        _forwardKinematics(model, data, qe, v, self._zero_v)
         if centroidal:
             base = model.gravity.linear
         else:
@@ -225,6 +244,8 @@ class ManipulabilityAnalyzer:
             center = base - JPM @ nle
 
         radii, axes, volume = principal_axes(A)
+        if qe is not q:
+            com += q[:3]
         return Ellipsoid(
             matrix=A,
             center=center,

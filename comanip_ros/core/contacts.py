@@ -24,10 +24,10 @@ class Contact:
     kind: str = "point"
 
     def __post_init__(self) -> None:
-        if self.kind not in ROWS:
-            raise ContactError(f"contact '{self.frame}': kind must be one of {CONTACT_KINDS}, got '{self.kind}'")
         if not isinstance(self.frame, str) or not self.frame:
             raise ContactError(f"contact frame must be a non-empty string, got {self.frame!r}")
+        if not isinstance(self.kind, str) or self.kind not in ROWS:
+            raise ContactError(f"contact '{self.frame}': kind must be one of {CONTACT_KINDS}, got {self.kind!r}")
 
     @property
     def rows(self) -> int:
@@ -51,10 +51,30 @@ class ContactLayout:
             try:
                 frame_ids.append(robot.frame_id(contact.frame))
             except UnknownFrameError as exc:
-                raise ContactError(f"contact on unknown frame '{contact.frame}'") from exc
+                hint = (f" (a contact given as a (frame, kind) pair goes in a list: [(frame, '{contact.frame}')])"
+                        if contact.frame in ROWS else "")
+                raise ContactError(f"contact on unknown frame '{contact.frame}'{hint}") from exc
             offsets.append(row)
             row += contact.rows
         return cls(contacts, tuple(frame_ids), tuple(offsets), row)
+
+
+def as_contacts(contacts) -> tuple[Contact, ...]:
+    """Contacts as a tuple of :class:`Contact`: from an iterable of contacts, ``(frame, kind)``
+    pairs or frame names, or one :class:`Contact` or frame name alone (not its characters).
+    :raises ContactError: anything else, named."""
+    if isinstance(contacts, (Contact, str)):
+        return (_as_contact(contacts),)
+    if isinstance(contacts, (bytes, dict)) or contacts is None:
+        raise ContactError(f"contacts must be a Contact, a frame name or a list of them, got {contacts!r}")
+    try:
+        items = tuple(contacts)
+    except TypeError:
+        raise ContactError(f"contacts must be a Contact, a frame name or a list of them, got {contacts!r}") from None
+    for c in items:
+        if type(c) is not Contact:
+            return tuple(_as_contact(c) for c in items)
+    return items
 
 
 def _as_contact(item) -> Contact:
@@ -63,6 +83,6 @@ def _as_contact(item) -> Contact:
         return item
     if isinstance(item, str):
         return Contact(item)
-    if isinstance(item, Sequence) and len(item) == 2:
-        return Contact(str(item[0]), str(item[1]))
+    if isinstance(item, Sequence) and not isinstance(item, (bytes, bytearray)) and len(item) == 2:
+        return Contact(item[0], item[1])
     raise ContactError(f"cannot make a contact from {item!r}; use Contact(frame, 'point'|'surface')")

@@ -8,8 +8,15 @@ except the free-flyer and joints declared passive) and the effort limit of each 
 
 from __future__ import annotations
 
+import codecs
+import contextlib
 import logging
 import math
+import numbers
+import os
+import re
+import sys
+import tempfile
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -33,7 +40,12 @@ LOG = logging.getLogger(__name__)
 #: Effort limits at or above this (N m or N) are taken for URDF placeholders (Solo12 says 1000).
 PLACEHOLDER_EFFORT = 1000.0
 
-UrdfSource = Union[str, Path]
+UrdfSource = Union[str, bytes, Path]
+
+_FLOAT64 = np.dtype(np.float64)  # builtin dtypes are singletons: an identity test is the fast one
+
+#: A string longer than this, or of several lines, is URDF text, never a file name.
+_MAX_PATH = 4096
 
 
 @dataclass(frozen=True)
@@ -71,22 +83,134 @@ class JointInfo:
         return self.nv == 1
 
 
-def _read_urdf(source: UrdfSource) -> str:
-    if isinstance(source, Path):
-        path = source
-    elif isinstance(source, str) and source.lstrip().startswith("<"):
-        return source
-    elif isinstance(source, str):
+def _quoted(text: str, limit: int = 60) -> str:
+    """``text`` for a message: at most ``limit`` characters, repr-quoted."""
+    return repr(text[:limit]) + (" ..." if len(text) > limit else "")
+
+
+_DECLARATION = re.compile(r"""^(\s*<\?xml\b[^>]*?\bencoding\s*=\s*)(["'])([A-Za-z0-9._-]+)\2""")
+_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"), (codecs.BOM_UTF8, "utf-8-sig"),
+         (codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16"))
+
+
+def _normalized_xml(text: str) -> str:
+    """URDF text as Pinocchio and the XML parser take it: no BOM, and an XML declaration that
+    names another encoding than UTF-8 made to say UTF-8 (the text is handed on as UTF-8)."""
+    text = text.lstrip("\ufeff")
+    match = _DECLARATION.match(text)
+    if match and match.group(3).lower().replace("_", "-") not in ("utf-8", "utf8"):
+        text = f"{match.group(1)}{match.group(2)}UTF-8{match.group(2)}{text[match.end():]}"
+    return text
+
+
+def decode_urdf(data: bytes, name: str = "URDF") -> str:
+    """The text of URDF bytes, decoded as XML says: a byte-order mark, else the encoding of the
+    XML declaration, else UTF-8. :raises ModelError: binary data, bytes that are not text in that
+    encoding, an unknown encoding."""
+    encoding = None
+    for bom, codec in _BOMS:
+        if data.startswith(bom):
+            encoding = codec
+            break
+    if encoding is None:
+        if b"\x00" in data[:4096]:
+            raise ModelError(f"{name} is binary data, not a URDF (XML text)")
+        match = _DECLARATION.match(data[:512].decode("latin-1"))
+        encoding = match.group(3) if match else "utf-8"
+    try:
+        text = data.decode(encoding)
+    except LookupError:
+        raise ModelError(f"{name} declares an unknown encoding '{encoding}'") from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"{name} is not {encoding} text (byte {exc.start}: {data[exc.start:exc.start + 1]!r}); "
+                         f"declare its encoding in <?xml ... encoding=...?>") from None
+    return _normalized_xml(text)
+
+
+def read_urdf_text(source: UrdfSource) -> str:
+    """The URDF text of ``source``: a file path (``str`` or ``os.PathLike``), the XML text itself
+    (a ``str`` starting with ``<``, or ``bytes``). Files are decoded as XML says (:func:`decode_urdf`).
+
+    :raises ModelError: an unreadable file, a file or string that is not URDF text, a string that is
+        neither XML nor a plausible file name; the message names the file (shortened for a string).
+    """
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return decode_urdf(bytes(source))
+    if isinstance(source, str):
+        stripped = source.lstrip("\ufeff \t\r\n")
+        if stripped.startswith("<"):
+            return _normalized_xml(stripped)
+        if "\n" in source or "\x00" in source or len(source) > _MAX_PATH or not source.strip():
+            raise ModelError(f"URDF string is neither XML (it does not start with '<') nor a file name: "
+                             f"{_quoted(source)}")
         path = Path(source)
+    elif isinstance(source, os.PathLike):
+        path = Path(os.fspath(source))
     else:
         raise ModelError(f"URDF source must be a path or an XML string, not {type(source).__name__}")
     try:
-        return path.read_text()
+        data = path.read_bytes()
     except OSError as exc:
         raise ModelError(f"cannot read URDF file '{path}': {exc.strerror or exc}") from exc
+    text = decode_urdf(data, f"URDF file '{path}'")
+    if not text.lstrip().startswith("<"):
+        raise ModelError(f"URDF file '{path}' is not XML (it starts with {_quoted(text.lstrip(), 30)}); "
+                         f"a URDF file is expected")
+    return text
 
 
-def _parse_urdf(xml: str) -> tuple[str, dict[str, float | None], str]:
+@contextlib.contextmanager
+def _captured_stderr(lines: list):
+    """Collect what C++ code (urdfdom) writes to the process's stderr meanwhile into ``lines``.
+    Where the descriptor cannot be redirected, nothing is collected."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            capture.seek(0)
+            lines.extend(capture.read().decode("utf-8", "replace").splitlines())
+
+
+def _build_model(xml: str, floating_base: bool, name: str) -> pin.Model:
+    """Pinocchio's model of the URDF text; urdfdom's own messages (its ``Error:`` lines on stderr)
+    become one line of the :class:`ModelError`, and its other output goes on to stderr."""
+    output: list = []
+    try:
+        with _captured_stderr(output):
+            if floating_base:
+                return pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
+            return pin.buildModelFromXML(xml)
+    except (RuntimeError, ValueError) as exc:
+        errors = [line.strip() for line in output if line.strip()]
+        urdfdom = [line.split(":", 1)[1].strip() for line in errors if line.startswith("Error:")]
+        reason = "; ".join(urdfdom) or " ".join(str(exc).split())
+        where = _position_of(xml, reason)
+        raise ModelError(f"{name}{where}: Pinocchio cannot build a model from it: {reason}") from exc
+    finally:
+        other = [line for line in output if line.strip() and not line.startswith(("Error:", "         at line"))]
+        if other:
+            print("\n".join(other), file=sys.stderr)
+
+
+def _position_of(xml: str, reason: str) -> str:
+    """`` line N`` of the first element urdfdom's message names (``[name]``), when it is in the text."""
+    for name in re.findall(r"\[([^\[\]]+)\]", reason):
+        match = re.search(r"""<\w+\s[^>]*\bname\s*=\s*["']""" + re.escape(name) + r"""["']""", xml)
+        if match:
+            return f" line {xml.count(chr(10), 0, match.start()) + 1}"
+    return ""
+
+
+def _parse_urdf(xml: str, name: str = "URDF") -> tuple[str, dict[str, float | None], str]:
     """Robot name, ``{joint: effort or None}`` and root link, read from the URDF text itself.
 
     Read here rather than from ``model.effortLimit`` because Pinocchio versions differ in what they
@@ -95,9 +219,9 @@ def _parse_urdf(xml: str) -> tuple[str, dict[str, float | None], str]:
     try:
         root = ET.fromstring(xml)
     except ET.ParseError as exc:
-        raise ModelError(f"URDF is not well-formed XML: {exc}") from exc
+        raise ModelError(f"{name} is not well-formed XML: {exc}") from exc
     if root.tag != "robot":
-        raise ModelError(f"URDF root element must be <robot>, found <{root.tag}>")
+        raise ModelError(f"{name}: the root element must be <robot>, found <{root.tag}>")
     efforts: dict[str, float | None] = {}
     # Only the robot's own joints: <transmission> blocks also hold <joint name=...> elements.
     for joint in root.findall("joint"):
@@ -115,13 +239,63 @@ def _parse_urdf(xml: str) -> tuple[str, dict[str, float | None], str]:
     return root.get("name", ""), efforts, (roots[0] if roots else "")
 
 
+def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
+    """``values`` as a float array; :raises error: naming ``name`` for anything that is not real
+    numbers (complex, strings, booleans, objects, ragged lists)."""
+    try:
+        arr = np.asarray(values)
+    except (ValueError, TypeError) as exc:
+        raise error(f"{name} must be an array of real numbers: {exc}") from None
+    kind = arr.dtype.kind
+    if kind in "iuf":
+        return arr.astype(float)
+    if kind == "O":
+        try:
+            if all(isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) for x in arr.flat):
+                return arr.astype(float)
+        except (ValueError, TypeError, OverflowError):
+            pass
+    what = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes", "O": "objects other than real numbers"}
+    raise error(f"{name} must be an array of real numbers, got {what.get(kind, arr.dtype.name)}: {_short(values)}")
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _flag(value, name: str) -> bool:
+    """A true/false argument: a bool (``"false"`` is not one)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ModelError(f"{name} must be True or False, got {_short(value)}")
+
+
+def _names(value, name: str) -> tuple:
+    """A list of names; one name alone is taken as a list of one (not as its characters)."""
+    if isinstance(value, str):
+        return (value,) if value else ()
+    try:
+        names = tuple(value)
+    except TypeError:
+        raise ModelError(f"{name} must be a name or a list of names, got {_short(value)}") from None
+    bad = [n for n in names if not isinstance(n, str)]
+    if bad:
+        raise ModelError(f"{name} must be names (strings), got {_short(bad[0])}")
+    return names
+
+
 def _require_finite(x: np.ndarray, name: str) -> None:
-    """One dot product is the cheap finiteness test; the element-wise one only names the culprit
-    (and lets huge but finite values, whose square overflows, pass)."""
-    if not math.isfinite(x @ x):
+    """The sum is the cheap finiteness test (NaN or inf for any NaN or inf, with no warning; unlike
+    ``x @ x``, it overflows only for values near the largest float, and then the element-wise test
+    finds them finite); the element-wise test names the culprit."""
+    if not math.isfinite(_sum(x)):
         bad = np.flatnonzero(~np.isfinite(x)).tolist()
         if bad:
             raise ConfigurationError(f"{name} has non-finite entries at indices {bad}")
+
+
+_sum = np.add.reduce
 
 
 class RobotModel:
@@ -150,9 +324,9 @@ class RobotModel:
         self.model = model
         #: The URDF's root link (the base link of a legged robot): the default output frame.
         self.root_link = root_link or (model.frames[1].name if len(model.frames) > 1 else "world")
-        self.floating_base = floating_base
+        self.floating_base = _flag(floating_base, "floating_base")
         self.name = name or model.name
-        passive = tuple(passive_joints)
+        passive = _names(passive_joints, "passive_joints")
         first = 2 if floating_base else 1
         movable = [model.names[i] for i in range(first, model.njoints)]
         for joint_name in passive:
@@ -208,19 +382,19 @@ class RobotModel:
         :param effort_limits: ``{joint: limit}`` overrides of the URDF effort limits (N m or N).
         :param gravity: world gravity vector in m/s^2; default ``(0, 0, -9.81)``.
         """
-        xml = _read_urdf(urdf)
-        robot_name, urdf_efforts, root_link = _parse_urdf(xml)
-        try:
-            if floating_base:
-                model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer())
-            else:
-                model = pin.buildModelFromXML(xml)
-        except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Pinocchio cannot build a model from this URDF: {exc}") from exc
+        floating_base = _flag(floating_base, "floating_base")
+        xml = read_urdf_text(urdf)
+        name = "URDF"
+        if isinstance(urdf, os.PathLike) or (isinstance(urdf, str) and not urdf.lstrip("\ufeff \t\r\n").startswith("<")):
+            name = f"URDF file '{os.fspath(urdf)}'"
+        g = None
         if gravity is not None:
-            g = np.asarray(gravity, dtype=float)
+            g = _real_array(gravity, "gravity", ModelError)
             if g.shape != (3,) or not np.all(np.isfinite(g)):
                 raise ModelError(f"gravity must be 3 finite numbers, got {gravity!r}")
+        robot_name, urdf_efforts, root_link = _parse_urdf(xml, name)
+        model = _build_model(xml, floating_base, name)
+        if g is not None:
             model.gravity.linear = g
         return cls(
             model,
@@ -253,24 +427,35 @@ class RobotModel:
     def joint(self, name: str) -> JointInfo:
         try:
             return self._by_name[name]
-        except KeyError:
-            raise UnknownJointError(name, list(self._by_name)) from None
+        except (KeyError, TypeError):  # TypeError: not even hashable
+            raise UnknownJointError(name if isinstance(name, str) else repr(name), list(self._by_name)) from None
 
     def has_frame(self, name: str) -> bool:
-        return self.model.existFrame(name)
+        return isinstance(name, str) and self.model.existFrame(name)
 
     def frame_id(self, name: str) -> int:
-        if not self.model.existFrame(name):
-            raise UnknownFrameError(name)
+        if not self.has_frame(name):
+            raise UnknownFrameError(name if isinstance(name, str) else repr(name))
         return self.model.getFrameId(name)
 
     # ------------------------------------------------------------------ effort limits
     def set_effort_limits(self, overrides: Mapping[str, float]) -> None:
-        """Recompute ``effort_limits`` from the URDF values and ``{joint: limit}`` overrides."""
-        for joint_name in overrides:
+        """Recompute ``effort_limits`` from the URDF values and ``{joint: limit}`` overrides.
+
+        :raises ModelError: not a mapping, a value that is not a real number, a passive joint;
+            :class:`UnknownJointError` for an unknown joint.
+        """
+        if not isinstance(overrides, Mapping):
+            raise ModelError(f"effort_limits must be a mapping {{joint: limit}}, not {type(overrides).__name__}")
+        for joint_name, value in overrides.items():
+            if not isinstance(joint_name, str):
+                raise ModelError(f"effort_limits: joint names must be strings, got {joint_name!r}")
             joint = self.joint(joint_name)
             if not joint.actuated:
                 raise ModelError(f"effort limit given for passive joint '{joint_name}'")
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ModelError(f"effort limit of joint '{joint_name}' must be a real number (N m or N), "
+                                 f"got {value!r}")
         limits = []
         for j in self.joints:
             if not j.actuated:
@@ -336,7 +521,10 @@ class RobotModel:
         Unit quaternions and continuous joints' (cos, sin) pairs are renormalised (a copy).
         :raises ConfigurationError: wrong length, NaN or inf, or a zero quaternion.
         """
-        q = np.array(q, dtype=float)  # a copy: the result keeps the q it was computed at
+        if type(q) is np.ndarray and q.dtype is _FLOAT64:
+            q = q.copy()  # the result keeps the q it was computed at
+        else:
+            q = _real_array(q, "q", ConfigurationError).copy()
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
         _require_finite(q, "q")
@@ -346,7 +534,8 @@ class RobotModel:
                 raise ConfigurationError("q has a zero quaternion or (cos, sin) pair that cannot be normalised")
         if v is None:
             return q, np.zeros(self.nv)
-        v = np.asarray(v, dtype=float)
+        if type(v) is not np.ndarray or v.dtype is not _FLOAT64:
+            v = _real_array(v, "v", ConfigurationError)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
         _require_finite(v, "v")

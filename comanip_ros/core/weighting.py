@@ -24,6 +24,7 @@ from typing import Mapping, Union
 import numpy as np
 
 from ..exceptions import WeightingError
+from .model import _real_array
 
 WEIGHTINGS = ("torque_limits", "torque_limits_unscaled", "identity", "diagonal", "joint_accelerations")
 
@@ -42,7 +43,7 @@ class Weighting:
     joint_weights: Union[None, float, np.ndarray, list] = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        if self.name not in WEIGHTINGS:
+        if not isinstance(self.name, str) or self.name not in WEIGHTINGS:
             raise WeightingError(f"unknown weighting '{self.name}'; choose one of {', '.join(WEIGHTINGS)}")
         if self.name == "diagonal" and self.weights is None:
             raise WeightingError("weighting 'diagonal' needs weights (the diagonal of W, one per actuated joint)")
@@ -71,7 +72,7 @@ class Weighting:
         """``Wq`` (nv x nv, symmetric positive definite) for ``joint_accelerations``."""
         nv = robot.nv
         wq = 1.0 if self.joint_weights is None else self.joint_weights
-        arr = np.asarray(wq, dtype=float)
+        arr = _real_array(wq, "joint_weights (Wq)", WeightingError)
         if arr.ndim == 0:
             mat = float(arr) * np.eye(nv)
         elif arr.shape == (nv,):
@@ -94,11 +95,11 @@ def _per_actuated(values, robot) -> np.ndarray:
         missing = [n for n in robot.actuated_names if n not in values]
         unknown = [n for n in values if n not in robot.actuated_names]
         if unknown:
-            raise WeightingError(f"weights given for unknown or passive joints: {', '.join(unknown)}")
+            raise WeightingError(f"weights given for unknown or passive joints: {', '.join(map(str, unknown))}")
         if missing:
             raise WeightingError(f"weights missing for joints: {', '.join(missing)}")
-        return np.array([float(values[n]) for n in robot.actuated_names])
-    arr = np.asarray(values, dtype=float)
+        return _real_array([values[n] for n in robot.actuated_names], "weights", WeightingError)
+    arr = _real_array(values, "weights", WeightingError)
     if arr.ndim == 0:
         return np.full(robot.num_actuated, float(arr))
     if arr.shape != (robot.num_actuated,):
