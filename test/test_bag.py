@@ -14,6 +14,7 @@ from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
+from comanip_ros.exceptions import OutputError
 from comanip_ros.pipeline import PipelineConfig
 from comanip_ros.conversion.messages import imu_values, odometry_values, wrench_force
 from messages import TYPESTORE, boolean, imu, joint_state, joint_state_of, odometry, serialize, wrench
@@ -216,7 +217,7 @@ def test_output_bag_reads_back(demo_bags, tmp_path):
                  for c, _, raw in reader.messages() if c.topic == "/comanip/horizontal_area"]
     rows = _rows(summary.csv)
     np.testing.assert_allclose(areas, [float(r["horizontal_area"]) for r in rows], rtol=1e-8)
-    with pytest.raises(BagError, match="exists already"):
+    with pytest.raises(OutputError, match="exists already"):
         analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "o", write_bag=out)
 
 

@@ -16,9 +16,13 @@ reads on. With ``--write-bag`` each sample is evaluated at once, as in the node.
 
 from __future__ import annotations
 
+import csv
 import gc
+import io
 import logging
+import os
 import sys
+import tempfile
 from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -27,8 +31,10 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..exceptions import BagError, ComanipError
+from ..core.model import read_urdf_text
+from ..exceptions import BagError, ComanipError, ModelError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.pipeline import resolve_urdf_path
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
 from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
@@ -56,6 +62,11 @@ class AnalysisSummary:
     figure: Optional[Path] = None
     output_bag: Optional[Path] = None
     decoder_fallbacks: int = 0
+    warnings: list = field(default_factory=list)  # what the analysis found odd in the bag, one line each
+
+    def warn(self, message: str) -> None:
+        LOG.warning(message)
+        self.warnings.append(message)
 
     def format(self) -> str:
         lines = [f"bag: {self.bag}", f"duration: {self.duration:.2f} s",
@@ -68,6 +79,7 @@ class AnalysisSummary:
                          f"max {self.area['max']:.1f}")
         for name, seconds in self.time_below.items():
             lines.append(f"time below {name} ({self.thresholds[name]:g}): {seconds:.3f} s")
+        lines.extend(f"warning: {w}" for w in self.warnings)
         for path, label in ((self.csv, "csv"), (self.figure, "figure"), (self.output_bag, "output bag")):
             if path is not None:
                 lines.append(f"{label}: {path}")
@@ -84,22 +96,31 @@ def _typestore():
 
 def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: Optional[Path] = None,
                 jobs: int = 1, progress: bool = False, figure: bool = True, name: str = "comanip") -> AnalysisSummary:
-    """Analyse ``bag``; write ``<name>.csv`` and ``<name>.png`` into ``out_dir``. :raises BagError:."""
+    """Analyse ``bag``; write ``<name>.csv`` and ``<name>.png`` into ``out_dir``.
+
+    Every output place is checked before the analysis starts. :raises BagError: (the bag),
+    :raises OutputError: (an output place), :raises ModelError: (the URDF)."""
     from rosbags.rosbag2 import Reader
 
-    bag = Path(bag)
+    if not isinstance(config, PipelineConfig):
+        raise BagError(f"config must be a PipelineConfig (PipelineConfig.from_parameters(...)), "
+                       f"not {type(config).__name__}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise BagError(f"jobs must be a whole number of processes, at least 1; got {jobs!r}")
+    bag = _path(bag, "bag")
     if not bag.exists():
         raise BagError(f"no bag at '{bag}'")
-    config = replace(config, max_rate=0.0)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = prepare_output_dir(_path(out_dir, "out_dir"), [f"{name}.csv"] + ([f"{name}.png"] if figure else []))
+    if write_bag is not None:
+        write_bag = check_new_bag(_path(write_bag, "write_bag"))
+    config = _with_urdf_read(replace(config, max_rate=0.0))
     summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in (("area_warn", config.area_warn),
                                                                       ("area_error", config.area_error)) if v})
     try:
         reader = Reader(bag)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds for unreadable bags
-        raise BagError(f"cannot open bag '{bag}': {exc}") from exc
+        raise BagError(f"cannot open bag '{bag}': {_one_line(exc, bag)}") from exc
     # The objects made so far (typestore, model, modules) live to the end: keep the collector's
     # full passes, frequent at 1 kHz of evaluations, from walking them all again and again.
     gc.freeze()
@@ -109,14 +130,106 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
         reader.close()
         gc.unfreeze()
     summary.csv = out_dir / f"{name}.csv"
-    _write_csv(summary.csv, rows)
+    try:
+        _write_csv(summary.csv, rows)
+    except OSError as exc:
+        raise OutputError(f"cannot write '{summary.csv}': {exc.strerror or exc}") from exc
     _summarise(summary, rows, config)
     if figure:
         from .figure import plot_analysis
 
         summary.figure = out_dir / f"{name}.png"
-        plot_analysis(summary.figure, rows, config, title=bag.name)
+        try:
+            plot_analysis(summary.figure, rows, config, title=bag.name)
+        except OSError as exc:
+            raise OutputError(f"cannot write '{summary.figure}': {exc.strerror or exc}") from exc
     return summary
+
+
+def _path(value, name: str) -> Path:
+    if isinstance(value, (str, os.PathLike)) and not isinstance(value, bytes) and str(value):
+        return Path(value)
+    raise BagError(f"{name} must be a path, got {value!r}")
+
+
+def _one_line(exc: BaseException, bag: Path) -> str:
+    """The reason of an error as one line; a YAML error in the bag's metadata as its file,
+    line, column and problem."""
+    seen, e = set(), exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        mark, problem = getattr(e, "problem_mark", None), getattr(e, "problem", None)
+        if mark is not None and problem:
+            where = bag / "metadata.yaml" if bag.is_dir() else bag
+            return f"{where} line {mark.line + 1}, column {mark.column + 1}: {problem}"
+        e = e.__cause__ or e.__context__
+    return " ".join(str(exc).split())
+
+
+def prepare_output_dir(path: Path, files=()) -> Path:
+    """Create the output folder ``path`` if needed and check that it and ``files`` in it can be
+    written, before any work. :raises OutputError: naming the place and the reason."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"output folder '{path}' is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        blocker = next((p for p in reversed(path.parents) if p.exists() and not p.is_dir()), None)
+        raise OutputError(f"cannot create the output folder '{path}': '{blocker or path}' is a file") from None
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder '{path}': {exc.strerror or exc}") from exc
+    try:  # os.access is not enough (root, read-only or special file systems): try it
+        fd, probe = tempfile.mkstemp(prefix=".comanip-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(f"output folder '{path}' is not writable: {exc.strerror or exc}") from exc
+    for name in files:
+        target = path / name
+        if target.is_dir():
+            raise OutputError(f"cannot write '{target}': it is a folder")
+        if target.exists():
+            try:
+                open(target, "ab").close()  # appends nothing: the file is kept as it is
+            except OSError as exc:
+                raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
+    return path
+
+
+def check_new_bag(path: Path) -> Path:
+    """``path`` can be a new output bag: it does not exist and its nearest existing parent is a
+    writable folder. :raises OutputError:."""
+    path = Path(path)
+    if path.exists() or path.is_symlink():
+        raise OutputError(f"output bag '{path}' exists already")
+    parent = next((p for p in path.absolute().parents if p.exists()), None)
+    if parent is None or not parent.is_dir():
+        raise OutputError(f"cannot create the output bag '{path}': '{parent}' is a file")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".comanip-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(f"cannot create the output bag '{path}': '{parent}' is not writable: "
+                          f"{exc.strerror or exc}") from exc
+    return path
+
+
+def _with_urdf_read(config: PipelineConfig) -> PipelineConfig:
+    """The configured ``urdf_path`` read here, as the core reads a URDF (any XML encoding, a BOM,
+    a clear error for a file that is not a URDF), and given to the pipeline as its text when the
+    pipeline's plain UTF-8 reading would not give the same. :raises ModelError: naming the file."""
+    if config.robot_description or not config.urdf_path:
+        return config
+    path = resolve_urdf_path(config.urdf_path)
+    text = read_urdf_text(path)
+    try:
+        if path.read_text(encoding="utf-8") == text:
+            return config
+    except (OSError, ValueError):
+        pass
+    return replace(config, robot_description=text, urdf_path="")
 
 
 def _absolute(topic: str) -> str:
@@ -124,10 +237,14 @@ def _absolute(topic: str) -> str:
     return topic if topic.startswith("/") else "/" + topic
 
 
-def _topics(reader, config: PipelineConfig, need_description: bool) -> dict:
-    """topic -> (role, argument), checking presence and types. :raises BagError:."""
-    present = {c.topic: c.msgtype for c in reader.connections}
-    roles = {}
+def _topics(reader, config: PipelineConfig, need_description: bool, summary: AnalysisSummary) -> dict:
+    """topic -> [(role, argument), ...] (a topic can feed several contacts, as the node's one
+    subscription per contact does), checking presence and the type of every connection of every
+    configured topic. :raises BagError:."""
+    present: dict = {}
+    for c in reader.connections:
+        present.setdefault(c.topic, []).append(c.msgtype)
+    roles: dict = {}
 
     def want(topic, msgtype, role, arg=None, required=True):
         topic = _absolute(topic)
@@ -136,14 +253,22 @@ def _topics(reader, config: PipelineConfig, need_description: bool) -> dict:
                 raise BagError(f"topic '{topic}' ({msgtype}) is not in the bag; it has: "
                                f"{', '.join(sorted(present)) or 'no topics'}")
             return
-        if present[topic] != msgtype:
-            raise BagError(f"topic '{topic}' has type {present[topic]}, expected {msgtype}")
-        roles[topic] = (role, arg)
+        wrong = sorted(set(present[topic]) - {msgtype})
+        if wrong:
+            types = " and ".join(sorted(set(present[topic])))
+            several = f" ({len(present[topic])} connections: {types})" if len(present[topic]) > 1 else ""
+            raise BagError(f"topic '{topic}' has type {', '.join(wrong)}{several}, expected {msgtype}")
+        if (role, arg) not in roles.setdefault(topic, []):
+            roles[topic].append((role, arg))
 
-    found = [t for t in map(_absolute, config.joint_states_topics) if t in present]
+    topics = list(dict.fromkeys(map(_absolute, config.joint_states_topics)))  # one sample per message
+    found = [t for t in topics if t in present]
     if not found:
         raise BagError(f"none of the joint_states topics {list(config.joint_states_topics)} is in the bag; "
                        f"it has: {', '.join(sorted(present)) or 'no topics'}")
+    for topic in topics:
+        if topic not in present:
+            summary.warn(f"joint_states topic '{topic}' is not in the bag: its joints get no state from it")
     for topic in found:
         want(topic, JOINT_STATE, "joints")
     for c in config.contacts:
@@ -165,16 +290,26 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     store = _typestore()
     types = MessageTypes.from_rosbags(store)
     pipeline = BalancePipeline(config, types)
-    roles = _topics(reader, config, need_description=pipeline.robot is None)
+    roles = _topics(reader, config, pipeline.robot is None, summary)
     connections = [c for c in reader.connections if c.topic in roles]
     decoder = JointStateDecoder(store)
     writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
+    try:
+        return _replay_messages(reader, pipeline, roles, connections, decoder, store, config, summary, writer, jobs,
+                                progress)
+    finally:
+        if writer is not None:
+            summary.output_bag = writer.close()
+
+
+def _replay_messages(reader, pipeline, roles, connections, decoder, store, config, summary, writer, jobs,
+                     progress) -> SampleRows:
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
         jobs = 1
     rows = SampleRows()
     evaluator = BlockEvaluator(pipeline, rows, config, writer, workers=jobs - 1)  # jobs: processes in all
-    if writer is None and sum(1 for role, _ in roles.values() if role == "joints") == 1:
+    if writer is None and sum(1 for topic_roles in roles.values() for role, _ in topic_roles if role == "joints") == 1:
         evaluator.joint_block = JointReadAhead(pipeline, decoder, evaluator)
     decoders = [decoder]
     handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, evaluator)
@@ -192,8 +327,11 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
                 break
             except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
                 raise BagError(f"bag '{summary.bag}' is corrupt or truncated after {count} messages: "
-                               f"{type(exc).__name__}: {exc}") from exc
+                               f"{type(exc).__name__}: {_one_line(exc, Path(summary.bag))}") from exc
             count += 1
+            if type(timestamp) is not int:  # an sqlite3 database can hold any value there
+                raise BagError(f"bag '{summary.bag}' is corrupt: message {count} (on '{connection.topic}') has the "
+                               f"timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
             cid = connection.id
             counts[cid] += 1
             handlers[cid](raw, (timestamp - t0) * 1e-9)
@@ -206,17 +344,41 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
         evaluator.shutdown()
     for c in connections:
         summary.messages[c.topic] += counts[c.id]
+        if c.msgcount != counts[c.id]:
+            summary.warn(f"topic '{c.topic}' ({c.msgtype}): the bag's metadata counts {c.msgcount} messages, "
+                         f"its storage holds {counts[c.id]}")
     rows.close()
-    if writer is not None:
-        summary.output_bag = writer.close()
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = (reader.end_time - t0) * 1e-9 if count else 0.0
+    no_model = sum(1 for status in rows.status if status == "no_model")
+    if no_model:
+        summary.warn(f"{no_model} joint_states sample(s) without a usable robot model"
+                     + (f": {pipeline.model_error}" if pipeline.robot is None else " (it came later)"))
     return rows
 
 
-def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, evaluator: "BlockEvaluator"):
+def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders: list, evaluator: "BlockEvaluator"):
     """The function that takes one raw message of ``connection`` and its time (s from the bag's
-    start). ``decoders[0]`` decodes joint states; a decoder made here is appended."""
+    start). ``decoders[0]`` decodes joint states; a decoder made here is appended. Several roles
+    (contacts on one topic): the message is decoded once and given to each, in order."""
+    if len(roles) == 1:
+        return _role_handler(connection, roles[0], pipeline, store, decoders, evaluator)
+    if any(role != "contact" for role, _ in roles):  # one type per topic: only contacts can share one
+        raise BagError(f"topic '{connection.topic}' has several roles: {roles}")
+    decoders.append(ValueDecoder(store, connection.msgtype))
+    decode, on_value = decoders[-1].decode, pipeline.on_contact_value
+    frames = [arg for _, arg in roles]
+    topic, msgtype = connection.topic, connection.msgtype
+
+    def on_contacts(raw, now: float) -> None:
+        value = _decoded(decode, raw, topic, msgtype, now)
+        for frame in frames:
+            on_value(frame, value, now)
+
+    return on_contacts
+
+
+def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, evaluator):
     role, arg = role
     topic, msgtype = connection.topic, connection.msgtype
     if role == "joints" and evaluator.joint_block is not None:
@@ -234,8 +396,11 @@ def _handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders
         def on_description(raw, now: float) -> None:
             msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
             evaluator.model_changes(now)
+            urdf = msg.data.lstrip("\ufeff \t\r\n")  # a BOM or blank lines before the XML
             try:
-                pipeline.set_robot_description(msg.data, f"{topic} in the bag")
+                if not urdf.startswith("<"):  # never a file name: the text of a URDF or nothing
+                    raise ModelError(f"not a URDF (XML): it starts with {msg.data[:40]!r}")
+                pipeline.set_robot_description(urdf, f"{topic} in the bag")
             except ComanipError as exc:
                 LOG.warning("robot description at %.3f s refused: %s", now, exc)
 
@@ -256,14 +421,39 @@ def _decoded(decode, raw, topic: str, msgtype: str, now: float):
         raise BagError(f"cannot decode a {msgtype} message on '{topic}' at {now:.3f} s: {exc}") from exc
 
 
+def stamp_text(ns) -> str:
+    """A header stamp (int nanoseconds from sec and nanosec) as exact decimal seconds; ``nan``
+    when unknown (an undecodable message)."""
+    if ns is None:
+        return "nan"
+    if ns < 0:
+        return "-%d.%09d" % divmod(-ns, 1_000_000_000)
+    return "%d.%09d" % divmod(ns, 1_000_000_000)
+
+
+def _csv_field(text: str) -> str:
+    """``text`` quoted as the csv module quotes a field (frame names may hold commas or quotes)."""
+    if not any(ch in text for ch in ',"\r\n'):
+        return text
+    out = io.StringIO()
+    csv.writer(out, lineterminator="").writerow([text])
+    return out.getvalue()
+
+
 def _write_csv(path: Path, rows: SampleRows) -> None:
-    evaluated = "%.6f,%.9f,%s,%s," + ",".join(["%.9g"] * 12) + ",%s\n"
-    skipped = "%.6f,%.9f,%s,,," + "," * 11 + "\n"
+    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s\n"
+    skipped = "%.6f,%s,%s,,," + "," * 11 + "\n"
     lines = [",".join(CSV_COLUMNS) + "\n"]
+    quoted: dict = {}
     for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
                                                        rows.numbers.tolist(), rows.base):
-        lines.append(evaluated % (t, stamp, status, contacts, *numbers, base) if status == "ok"
-                     else skipped % (t, stamp, status))
+        if status == "ok":
+            label = quoted.get(contacts)
+            if label is None:
+                label = quoted[contacts] = _csv_field(contacts)
+            lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers, base))
+        else:
+            lines.append(skipped % (t, stamp_text(stamp), status))
     with open(path, "w", newline="") as f:
         f.writelines(lines)
 
@@ -295,4 +485,5 @@ def _progress(reader, connections, enabled: bool):
     return tqdm(total=total, unit="msg", file=sys.stderr, desc="analyzing", mininterval=0.5)
 
 
-__all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "analyze_bag"]
+__all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "OutputError", "analyze_bag", "check_new_bag",
+           "prepare_output_dir", "stamp_text"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..conversion.messages import MessageTypes
-from ..exceptions import BagError
+from ..exceptions import OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 
 
@@ -17,10 +17,13 @@ class OutputBag:
 
         self.path = Path(path)
         if self.path.exists():
-            raise BagError(f"output bag '{self.path}' exists already")
+            raise OutputError(f"output bag '{self.path}' exists already")
         self.store, self.types, self.config = store, types, config
-        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
+        try:
+            self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+            self.writer.open()
+        except Exception as exc:  # noqa: BLE001 - rosbags' WriterError, OSError ...
+            raise OutputError(f"cannot create the output bag '{self.path}': {' '.join(str(exc).split())}") from exc
         topics = {"/comanip/radii": "geometry_msgs/msg/Vector3Stamped", "/comanip/axes": "geometry_msgs/msg/PoseStamped",
                   "/comanip/center": "geometry_msgs/msg/Vector3Stamped",
                   "/comanip/horizontal_area": "std_msgs/msg/Float64",

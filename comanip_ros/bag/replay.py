@@ -33,14 +33,14 @@ class SampleRows:
     quaternion, centre, area, volume) arrive in blocks, NaN where a sample was not evaluated."""
 
     t: list = field(default_factory=list)
-    stamp: list = field(default_factory=list)
+    stamp: list = field(default_factory=list)  # header stamps, int nanoseconds (exact), None when unknown
     status: list = field(default_factory=list)
     contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
     base: list = field(default_factory=list)
     blocks: list = field(default_factory=list)  # (row indices, (n, 12) numbers)
     numbers: Optional[np.ndarray] = None  # (rows, 12), made by close()
 
-    def skipped(self, now: float, stamp: float, reason: str) -> None:
+    def skipped(self, now: float, stamp: Optional[int], reason: str) -> None:
         """A sample that was not evaluated, with the reason."""
         self.t.append(now)
         self.stamp.append(stamp)
@@ -48,7 +48,7 @@ class SampleRows:
         self.contacts.append(())
         self.base.append("")
 
-    def prepared(self, now: float, stamp: float, contacts: tuple, base_source: str) -> int:
+    def prepared(self, now: float, stamp: Optional[int], contacts: tuple, base_source: str) -> int:
         """A sample about to be evaluated (``status`` ok unless the evaluation fails); its index."""
         self.t.append(now)
         self.stamp.append(stamp)
@@ -148,23 +148,23 @@ def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: 
     try:
         sample = decoder.decode(raw)
     except Exception:  # noqa: BLE001 - a message the library cannot read: counted
-        rows.skipped(now, math.nan, "undecodable")
+        rows.skipped(now, None, "undecodable")
         return None
     stamp = sample.header.stamp
-    stamp_s = stamp.sec + stamp.nanosec * 1e-9
+    stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec  # exact: the CSV prints it digit for digit
     prepared = None
     if pipeline.take_joint_state(sample, now):
-        if recorded is None:
-            prepared = pipeline.prepare(now)
+        if recorded is None or recorded[1] is None:
+            prepared = pipeline.prepare(now, None if recorded is None else recorded[0])
         else:
             current = pipeline.base.measurements
             pipeline.base.set_measurements(recorded[1])
             prepared = pipeline.prepare(now, recorded[0])
             pipeline.base.set_measurements(current)
     if prepared is None:
-        rows.skipped(now, stamp_s, pipeline.last_reason)
+        rows.skipped(now, stamp_ns, pipeline.last_reason)
         return None
-    return rows.prepared(now, stamp_s, prepared.contacts, prepared.base.source), prepared, stamp
+    return rows.prepared(now, stamp_ns, prepared.contacts, prepared.base.source), prepared, stamp
 
 
 class JointReadAhead:
@@ -190,7 +190,9 @@ class JointReadAhead:
         self.raws.append(raw)
         self.nows.append(now)
         self.contacts.append(self.monitor.active(now))
-        self.measurements.append(self.pipeline.base.measurements)
+        # No model yet (it comes from the bag's description topic, later): no base estimator
+        # either; the sample is counted no_model when taken.
+        self.measurements.append(self.pipeline.base.measurements if self.pipeline.robot is not None else None)
         if len(self.raws) == self.SIZE:
             self.flush()
 
@@ -210,7 +212,7 @@ class JointReadAhead:
             fast[block.rows[finite]] = True
             where = np.full(n, -1)
             where[block.rows] = np.arange(len(block.rows))
-            stamps = block.sec + block.nanosec * 1e-9
+            stamps = (block.sec.astype(np.int64) * 1_000_000_000 + block.nanosec.astype(np.int64)).tolist()
         evaluable, prepared_q, prepared_v, bases = [], [], [], []
         k = 0
         while k < n:
@@ -221,7 +223,7 @@ class JointReadAhead:
                 b = where[k:end]  # rows of the block, consecutive
                 q, v, run_bases = pipeline.prepare_rows(mapping, block.position[b], block.velocity[b], nows[k:end],
                                                         contacts[k:end], measurements[k:end])
-                evaluable.extend(rows.prepared(nows[j], float(stamps[where[j]]), contacts[j], run_bases[j - k].source)
+                evaluable.extend(rows.prepared(nows[j], stamps[where[j]], contacts[j], run_bases[j - k].source)
                                  for j in range(k, end))
                 prepared_q.append(q)
                 prepared_v.append(v)
