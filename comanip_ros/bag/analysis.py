@@ -31,10 +31,8 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..core.model import read_urdf_text
-from ..exceptions import BagError, ComanipError, ModelError, OutputError
+from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
-from ..pipeline.pipeline import resolve_urdf_path
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
 from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
@@ -113,7 +111,7 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     out_dir = prepare_output_dir(_path(out_dir, "out_dir"), [f"{name}.csv"] + ([f"{name}.png"] if figure else []))
     if write_bag is not None:
         write_bag = check_new_bag(_path(write_bag, "write_bag"))
-    config = _with_urdf_read(replace(config, max_rate=0.0))
+    config = replace(config, max_rate=0.0)
     summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in (("area_warn", config.area_warn),
                                                                       ("area_error", config.area_error)) if v})
     try:
@@ -214,22 +212,6 @@ def check_new_bag(path: Path) -> Path:
         raise OutputError(f"cannot create the output bag '{path}': '{parent}' is not writable: "
                           f"{exc.strerror or exc}") from exc
     return path
-
-
-def _with_urdf_read(config: PipelineConfig) -> PipelineConfig:
-    """The configured ``urdf_path`` read here, as the core reads a URDF (any XML encoding, a BOM,
-    a clear error for a file that is not a URDF), and given to the pipeline as its text when the
-    pipeline's plain UTF-8 reading would not give the same. :raises ModelError: naming the file."""
-    if config.robot_description or not config.urdf_path:
-        return config
-    path = resolve_urdf_path(config.urdf_path)
-    text = read_urdf_text(path)
-    try:
-        if path.read_text(encoding="utf-8") == text:
-            return config
-    except (OSError, ValueError):
-        pass
-    return replace(config, robot_description=text, urdf_path="")
 
 
 def _absolute(topic: str) -> str:
@@ -396,11 +378,8 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
         def on_description(raw, now: float) -> None:
             msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
             evaluator.model_changes(now)
-            urdf = msg.data.lstrip("\ufeff \t\r\n")  # a BOM or blank lines before the XML
-            try:
-                if not urdf.startswith("<"):  # never a file name: the text of a URDF or nothing
-                    raise ModelError(f"not a URDF (XML): it starts with {msg.data[:40]!r}")
-                pipeline.set_robot_description(urdf, f"{topic} in the bag")
+            try:  # the XML text itself, never a file name (the pipeline refuses anything else)
+                pipeline.set_robot_description(msg.data, f"{topic} in the bag")
             except ComanipError as exc:
                 LOG.warning("robot description at %.3f s refused: %s", now, exc)
 
