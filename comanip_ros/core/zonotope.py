@@ -1,0 +1,999 @@
+"""The exact set of CoM accelerations the torque box can produce: a zonotope.
+
+With ``cddot = Jtau tau + cddot_vg`` (``docs: com-manipulability.md``), ``k`` actuated DoF and torque
+limits ``tau_max`` (N m), the CoM accelerations of every torque in the box ``|tau_i| <= tau_max_i`` are
+
+    Z = { c + Jtau tau : |tau_i| <= tau_max_i } = c + sum_i [-1, 1] g_i,    g_i = tau_max_i Jtau[:, i],
+
+with ``c = cddot_vg`` (m/s^2) and the generators ``g_i`` (m/s^2). The torque-limit ellipsoid (17)
+contains it. Everything about ``Z`` has a closed form (``docs: feasible-sets.md``, section 1):
+
+- generators, cleaned: those shorter than ``tolerance`` times the longest are dropped, parallel ones
+  (same or opposite direction) merged into one whose length is the sum of theirs;
+- support function ``h_Z(d) = d . c + sum_i |d . g_i|``;
+- facets: two generators ``g_i, g_j`` span the unit normal ``n = g_i x g_j / |g_i x g_j|`` of the two
+  facets ``+-n . x <= +-n . c + sum_l |n . g_l|``. The ``+n`` facet is the parallelogram (a larger
+  zonogon when more generators lie in the plane of ``g_i, g_j``) of those generators around
+  ``c + sum_{l off the plane} sign(n . g_l) g_l``; the ``-n`` facet is its mirror image through ``c``;
+- vertices ``c + sum_l s_l g_l`` for sign patterns ``s``: ``m (m - 1) + 2`` of them in general position;
+- volume ``8 sum_{i<j<l} |det(g_i, g_j, g_l)|``;
+- horizontal projection: the zonogon of the generators' ``(x, y)`` around ``(c_x, c_y)``, area
+  ``4 sum_{i<j} |p_i x p_j|``;
+- level cut ``cddot_z = 0``: the polygon where that plane crosses the facets;
+- guaranteed horizontal acceleration of a polygon ``Q``: the largest ``a`` such that every horizontal
+  acceleration of norm ``<= a`` lies in ``Q``, the minimum over its edges of the origin's signed distance
+  to the edge's line (negative when the origin is outside);
+- ellipsoid tightness ``s_in`` (largest scale with ``c + s E`` inside ``Z``) and ``s_out`` (smallest
+  with ``Z`` inside ``c + s E``) for the ellipsoid ``E = {d : d^T A^-1 d <= 1}``.
+
+:func:`torque_zonotope` builds a :class:`TorqueZonotope` from ``Jtau`` (3 x k), or a :class:`Zonogon`
+for a planar robot (``Jtau`` 2 x k). Every attribute is computed on first access and then kept, so a
+caller pays only for what it reads. Degenerate sets (no actuated joint, generators all coplanar or
+parallel) are answered, not refused: see each attribute.
+
+Speed (it runs every control cycle): everything is vectorised over the ``m (m - 1) / 2`` generator
+pairs, and numpy's per-call cost dominates at these sizes, so the code keeps the number of array
+operations low: every cross product ``u_i x u_j`` comes from one matrix product, row sums are products
+with a ones vector, rows are gathered with ``take``. The vertices come without any search for
+duplicates, from the structure of the normal fan (:meth:`TorqueZonotope._fan_vertices`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from functools import cached_property
+from typing import NamedTuple, Optional, Union
+
+import numpy as np
+
+#: Relative tolerance: generators shorter than this times the longest are dropped; two generators whose
+#: angle has a sine below it are parallel; a generator is in a plane when the sine of its angle to the
+#: plane is below it. Lengths (points on the cut plane, duplicate points) use it times the set's size.
+TOLERANCE = 1e-9
+
+#: Eigenvalues of ``A`` below this fraction of the largest count as zero (as for the ellipsoid's radii).
+ZERO_EIGENVALUE_RTOL = 1e-12
+
+_ONES2 = np.ones(2)
+_ONES3 = np.ones(3)
+# The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
+_CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
+_CORNER_J = np.array([-1.0, -1.0, 1.0, 1.0])
+_PLUS_MINUS = np.array([-1.0, 1.0])
+
+# Cross products of unit rows: u x v = K(u) v with K(u) = (u @ _SKEW).reshape(3, 3), since
+# (u x v)_a = eps_abc u_b v_c, so _SKEW[b, 3 a + c] = eps_abc.
+_SKEW = np.zeros((3, 9))
+for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _SKEW[_b, 3 * _a + _c], _SKEW[_c, 3 * _a + _b] = 1.0, -1.0
+
+# The frame of the vertex enumeration (_fan_vertices): any fixed directions in general position with
+# respect to the generators will do; these have no zero component and no simple ratio.
+_FAN_W = np.array([0.2940, 0.4611, 0.8372]) / np.linalg.norm([0.2940, 0.4611, 0.8372])
+_FAN_U = np.cross(_FAN_W, [0.7731, -0.6129, 0.1637])
+_FAN_U /= np.linalg.norm(_FAN_U)
+_FAN_Q = np.cross(_FAN_U, _FAN_W)
+#: Below this (relative), a generator or a facet normal is too close to the fan frame's special
+#: directions for its signs to be trusted: the vertices are then found from the facets' corners.
+_FAN_MARGIN = 1e-10
+
+#: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
+_KEY_BITS = 52
+
+
+def torque_zonotope(
+    Jtau,
+    tau_max,
+    center,
+    A=None,
+    *,
+    tolerance: float = TOLERANCE,
+) -> Union["TorqueZonotope", "Zonogon"]:
+    """The set of CoM accelerations of every torque in the box ``|tau_i| <= tau_max_i``.
+
+    :param Jtau: CoM acceleration per unit actuated torque, 3 x k ((m/s^2) / (N m)), world frame; a
+        planar robot may pass its 2 x k in-plane rows. ``Ellipsoid.Jtau`` is this matrix.
+    :param tau_max: the k torque limits (N m, or N for prismatic joints), ``>= 0``, in the order of
+        ``Jtau``'s columns (``RobotModel.torque_limits()``).
+    :param center: ``cddot_vg`` (3 or 2 values, m/s^2), the CoM acceleration at zero torque
+        (``Ellipsoid.center``).
+    :param A: the ellipsoid matrix (3 x 3 or 2 x 2, (m/s^2)^2, ``Ellipsoid.matrix``), needed only for
+        ``s_in`` and ``s_out``.
+    :param tolerance: see :data:`TOLERANCE`.
+    :returns: a :class:`TorqueZonotope` (3-D) or a :class:`Zonogon` (2-D).
+    :raises ValueError: on arrays of inconsistent shapes, non-finite values or a negative limit.
+    """
+    Jtau = np.asarray(Jtau, dtype=float)
+    if Jtau.ndim != 2 or Jtau.shape[0] not in (2, 3):
+        raise ValueError(f"Jtau must be 3 x k (or 2 x k for a planar robot), got shape {Jtau.shape}")
+    dim, k = Jtau.shape
+    tau_max = np.asarray(tau_max, dtype=float).reshape(-1)
+    if tau_max.shape != (k,):
+        raise ValueError(f"tau_max must have {k} values (one per column of Jtau), got {tau_max.size}")
+    center = np.asarray(center, dtype=float).reshape(-1)
+    if center.shape != (dim,):
+        raise ValueError(f"center must have {dim} values, got {center.size}")
+    if A is not None:
+        A = np.asarray(A, dtype=float)
+        if A.shape != (dim, dim):
+            raise ValueError(f"A must be {dim} x {dim}, got shape {A.shape}")
+    G = Jtau.T * tau_max[:, None]
+    # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
+    # huge but finite values, whose sum overflows, pass).
+    if not math.isfinite(float(G.sum() + tau_max.sum() + center.sum() + (0.0 if A is None else A.sum()))):
+        for name, value in (("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A)):
+            if value is not None and not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be finite")
+    if k and float(tau_max.min()) < 0.0:
+        raise ValueError("tau_max must be non-negative")
+    if dim == 2:
+        return Zonogon(G, center, A, tolerance)
+    return TorqueZonotope(G, center, A, tolerance)
+
+
+def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[float] = None) -> np.ndarray:
+    """Generators (rows of 2 or 3, m/s^2) without the negligible ones and with parallel ones merged.
+
+    A generator no longer than ``tolerance * scale`` (``scale``: the longest generator, by default) is
+    dropped: it changes the set by less than that. Generators whose angle has a sine at most
+    ``tolerance`` (same or opposite direction) are replaced by one along the first of them, of the summed
+    length: ``[-1, 1] a + [-1, 1] b = [-1, 1] (a + b)`` when ``a`` and ``b`` point the same way.
+    The result keeps the order of first appearance; no two of its rows are parallel.
+    """
+    G = np.asarray(generators, dtype=float)
+    norms = np.sqrt((G * G).sum(axis=1))
+    if scale is None:
+        scale = float(norms.max()) if norms.size else 0.0
+    keep = norms > tolerance * scale
+    G, norms = G[keep], norms[keep]  # a copy: the caller's array is never returned
+    m = len(G)
+    if m < 2:
+        return G
+    i, j = _pair_indices(m)[:2]
+    parallel = np.flatnonzero(_pair_sin2(G / norms[:, None]) <= tolerance * tolerance)
+    return _merge_parallel(G, i.take(parallel), j.take(parallel)) if len(parallel) else G
+
+
+def _merge_parallel(G: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``G`` with each group of parallel generators (linked by the pairs ``first[k], second[k]``)
+    replaced by one along the group's first member whose length is the sum of theirs."""
+    root = list(range(len(G)))
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            a = root[a]
+        return a
+
+    for a, b in zip(first.tolist(), second.tolist()):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[max(ra, rb)] = min(ra, rb)
+    merged, gone = G.copy(), []
+    for a in sorted(set(first.tolist()) | set(second.tolist())):
+        r = find(a)
+        if r != a:
+            merged[r] += G[a] if float(G[a] @ G[r]) >= 0.0 else -G[a]
+            gone.append(a)
+    return np.delete(merged, gone, axis=0)
+
+
+# ---------------------------------------------------------------------------------------------- 2-D
+
+
+class Zonogon:
+    """A zonogon ``c + sum_i [-1, 1] p_i`` in a plane: a planar robot's feasible set, or the horizontal
+    projection of a :class:`TorqueZonotope` (world x and y).
+
+    - ``generators``: the cleaned generators ``p_i`` (m x 2, m/s^2), no two parallel.
+    - ``center``: ``c`` (2, m/s^2).
+    - ``matrix``: the ellipse's ``A`` (2 x 2, (m/s^2)^2) or None.
+    - ``rank``: dimension of the set: 2 (a polygon), 1 (a segment), 0 (the point ``c``).
+    - ``vertices``: counter-clockwise (2m x 2, m/s^2), starting from the lowest; ``[c - p, c + p]``
+      for a segment, ``[c]`` for a point.
+    - ``area``: ``4 sum_{i<j} |p_i x p_j|`` ((m/s^2)^2); 0 for a segment or a point.
+    - ``normals``, ``offsets``: H-representation ``normals @ x <= offsets`` (unit normals; offsets in
+      m/s^2). For a polygon ``normals[t]`` is the outward normal of the edge from ``vertices[t]`` to
+      ``vertices[t + 1]``. A segment has its two sides (equal offsets up to sign: its line) and two
+      end caps; a point ``+-x`` and ``+-y``.
+    - ``guaranteed_acceleration``: the largest ``a`` (m/s^2) such that the disc of radius ``a`` around
+      the origin lies in the set: ``min(offsets)``, the origin's signed distance to the nearest edge
+      line, negative when the origin is outside. A segment or a point holds no disc: minus the
+      origin's distance to it (0 when the origin lies on it).
+    - ``s_in``, ``s_out``: tightness of the ellipse ``c + {d : d^T A^+ d <= 1}``, as for
+      :class:`TorqueZonotope`; they need ``matrix``.
+
+    Built from any generators (k x 2, m/s^2): they are cleaned (:func:`clean_generators`) when first
+    needed; area and guaranteed acceleration do not need it.
+    """
+
+    def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
+        self._raw = np.asarray(generators, dtype=float).reshape(-1, 2)
+        self.center = np.asarray(center, dtype=float).reshape(2)
+        self.matrix = None if matrix is None else np.asarray(matrix, dtype=float).reshape(2, 2)
+        self.tolerance = float(tolerance)
+        self._scale = scale  # what "negligible" is relative to (a projection: the 3-D generators)
+
+    def __repr__(self) -> str:
+        return f"Zonogon({len(self.generators)} generators, rank {self.rank}, area {self.area:.6g})"
+
+    def support(self, d) -> Union[float, np.ndarray]:
+        """``h(d) = d . c + sum_i |d . p_i|`` for a direction (2,) or directions (n x 2), m/s^2 when
+        ``d`` is a unit vector."""
+        d = np.asarray(d, dtype=float)
+        return d @ self.center + np.abs(d @ self._raw.T).sum(axis=-1)
+
+    def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
+        """Whether the point (2,) or points (n x 2) lie in the set, to ``tol`` (m/s^2)."""
+        return _contains(self.normals, self.offsets, x, tol)
+
+    @cached_property
+    def _cross(self) -> tuple[np.ndarray, np.ndarray]:
+        """``p_i x p_j`` of the raw generators (k x k) and their squared lengths."""
+        x, y = self._raw.T
+        return np.multiply.outer(x, y) - np.multiply.outer(y, x), x * x + y * y
+
+    @cached_property
+    def generators(self) -> np.ndarray:
+        C, n2 = self._cross
+        G = self._raw
+        if not len(G):
+            return G
+        tol2 = self.tolerance * self.tolerance
+        top = float(n2.max()) if self._scale is None else self._scale * self._scale
+        if float(n2.min()) <= tol2 * top:  # negligible generators out
+            keep = n2 > tol2 * top
+            G, C, n2 = G[keep], C[keep][:, keep], n2[keep]
+        if len(G) < 2:
+            return G
+        parallel = C * C <= tol2 * np.multiply.outer(n2, n2)
+        if np.count_nonzero(parallel) == len(G):  # only the diagonal
+            return G
+        first, second = np.nonzero(np.triu(parallel, 1))
+        return _merge_parallel(G, first, second)
+
+    @property
+    def rank(self) -> int:
+        return min(len(self.generators), 2)
+
+    @cached_property
+    def area(self) -> float:
+        return 2.0 * float(np.abs(self._cross[0]).sum())  # parallel or zero generators add nothing
+
+    @cached_property
+    def _sorted(self) -> np.ndarray:
+        """The generators turned into the upper half plane and sorted by angle: the edge directions
+        of the counter-clockwise boundary, from the lowest vertex on."""
+        if not len(self.generators):
+            return self.generators
+        return _sorted_upper(self.generators)[2]
+
+    @cached_property
+    def vertices(self) -> np.ndarray:
+        O = self._sorted
+        if not len(O):
+            return self.center[None].copy()
+        steps = 2.0 * np.concatenate((O, -O))
+        V = np.empty_like(steps)
+        V[0] = self.center - O.sum(axis=0)
+        np.cumsum(steps[:-1], axis=0, out=V[1:])
+        V[1:] += V[0]
+        return V
+
+    @cached_property
+    def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
+        O, c = self._sorted, self.center
+        if not len(O):
+            eye = np.eye(2)
+            return np.concatenate((eye, -eye)), np.concatenate((c, -c))
+        lengths = np.sqrt((O * O).sum(axis=1))
+        n = np.stack((O[:, 1], -O[:, 0]), axis=1) / lengths[:, None]  # outward, edge along +O
+        width = np.abs(n @ O.T).sum(axis=1)
+        nc = n @ c
+        normals, offsets = [n, -n], [nc + width, width - nc]
+        if len(O) == 1:  # a segment: its end caps too
+            u = O / lengths[:, None]
+            uc = u @ c
+            normals += [u, -u]
+            offsets += [uc + lengths, lengths - uc]
+        return np.concatenate(normals), np.concatenate(offsets)
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self._hrep[0]
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self._hrep[1]
+
+    @cached_property
+    def guaranteed_acceleration(self) -> float:
+        if self.rank == 2:
+            return float(self.offsets.min())
+        return -_origin_distance(self.vertices)
+
+    @cached_property
+    def s_in(self) -> float:
+        return _inner_scale(self.normals, self.offsets, self.center, _require(self.matrix, "s_in"))
+
+    @cached_property
+    def s_out(self) -> float:
+        return _outer_scale(self.vertices, self.center, _require(self.matrix, "s_out"), self.tolerance)
+
+
+class ConvexPolygon:
+    """A convex polygon of horizontal CoM accelerations (world x, y; m/s^2), possibly empty: the level
+    cut ``cddot_z = 0`` of a :class:`TorqueZonotope`.
+
+    - ``vertices``: counter-clockwise (n x 2, m/s^2); ``n = 0`` when empty, 1 for a point, 2 for a
+      segment (the plane only touches the set).
+    - ``is_empty``: no vertex.
+    - ``area``: (m/s^2)^2; 0 for a point, a segment or the empty set.
+    - ``guaranteed_acceleration``: the largest ``a`` (m/s^2) such that every acceleration of norm
+      ``<= a`` lies in it: the minimum over edges of the origin's signed distance to the edge's line
+      (negative when the origin is outside). A point or a segment holds no disc: minus the origin's
+      distance to it (0 when the origin lies on it). ``-inf`` when empty: no acceleration at all is
+      feasible.
+    """
+
+    def __init__(self, vertices, area: Optional[float] = None):
+        self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
+        if area is not None:
+            self.area = area  # known already: the cached property is not computed
+
+    def __repr__(self) -> str:
+        return f"ConvexPolygon({len(self.vertices)} vertices, area {self.area:.6g})"
+
+    @property
+    def is_empty(self) -> bool:
+        return not len(self.vertices)
+
+    @cached_property
+    def area(self) -> float:
+        p = self.vertices
+        if len(p) < 3:
+            return 0.0
+        q = _next_rows(p)
+        return 0.5 * float((p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]).sum())
+
+    @cached_property
+    def guaranteed_acceleration(self) -> float:
+        p = self.vertices
+        if not len(p):
+            return -math.inf
+        if len(p) < 3:
+            return -_origin_distance(p)
+        e = _next_rows(p) - p
+        return float(((p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]) / np.sqrt((e * e) @ np.ones(2))).min())
+
+
+# ---------------------------------------------------------------------------------------------- 3-D
+
+
+class _Facets(NamedTuple):
+    """The cleaned generators and, for every pair ``p = (i[p], j[p])``, ``i < j``, their plane."""
+
+    G: np.ndarray  # (m, 3) cleaned generators
+    norms: np.ndarray  # (m,)
+    i: np.ndarray  # (P,)
+    j: np.ndarray  # (P,)
+    area: np.ndarray  # (P,): |g_i x g_j|
+    N: np.ndarray  # (P, 3): unit normal of the plane of g_i, g_j
+    width: np.ndarray  # (P,): sum_l |N . g_l| = h_Z(N) - N . c
+    S: np.ndarray  # (P, m): sign(N . g_l), 0 for the generators in the plane
+    B: np.ndarray  # (P, 3): S @ G, the +N facet's centre minus c
+    in_plane: Optional[np.ndarray]  # (P, m) bool, None when every plane holds exactly two generators
+    keep: Optional[np.ndarray]  # (P,) bool: i, j are the first two of their plane; None: all
+
+
+class TorqueZonotope:
+    """The zonotope ``Z = c + sum_i [-1, 1] g_i`` of CoM accelerations under torque limits, world frame.
+
+    Built by :func:`torque_zonotope` (or from any generators, k x 3, m/s^2: they are cleaned when first
+    needed); every attribute is computed on first access.
+
+    - ``generators``: the cleaned generators ``g_i`` (m x 3, m/s^2), no two parallel.
+    - ``center``: ``c = cddot_vg`` (3, m/s^2).
+    - ``matrix``: the ellipsoid's ``A`` (3 x 3, (m/s^2)^2) or None.
+    - ``rank``: dimension of ``Z``: 3, 2 (every generator in one plane: a flat zonogon), 1 (a segment),
+      0 (no generator: the single point ``c``, e.g. no actuated joint).
+    - ``normals``, ``offsets``: the H-representation ``normals @ cddot <= offsets`` (F x 3 unit
+      normals, F offsets in m/s^2). Rank 3: one facet pair ``+-n`` per plane spanned by generators
+      (``m (m - 1)`` facets in general position): the ``+n`` facets first, then the ``-n`` ones in the
+      same order. Rank 2: the plane (``+-n0``, equal offsets up to sign) and the flat zonogon's edges.
+      Rank 1: the segment's end caps and two pairs for its line. Rank 0: ``+-x, +-y, +-z``.
+    - ``vertices``: (V x 3, m/s^2), ``m (m - 1) + 2`` in general position, in no particular order.
+    - ``triangles``: the boundary as (T x 3) index triples into ``vertices``, counter-clockwise seen
+      from outside (outward normals); the facets fanned from a corner (two triangles per
+      parallelogram). A flat zonogon (rank 2) is covered from both sides; rank 1 or 0: none.
+    - ``volume``: ``8 sum_{i<j<l} |det(g_i, g_j, g_l)|`` ((m/s^2)^3), 0 below rank 3.
+    - ``horizontal``: the horizontal projection, a :class:`Zonogon` (world x, y) with the ellipse of
+      ``A``'s top-left block; ``horizontal_area`` its area ((m/s^2)^2), as ``Ellipsoid.horizontal_area``
+      for the ellipsoid.
+    - ``level_cut``: ``Z`` cut by the plane ``cddot_z = 0`` (the horizontal accelerations that keep the
+      CoM height), a :class:`ConvexPolygon`; empty when no torque in the box can hold the CoM height.
+    - ``s_in``: the largest ``s`` with ``c + s E`` inside ``Z``, ``E = {d : d^T A^+ d <= 1}``:
+      ``min`` over facets of ``(b_f - n_f . c) / sqrt(n_f^T A n_f)``; facets along which the
+      ellipsoid is flat (``n^T A n = 0``) do not bound it (``inf`` if none does). 0 when ``Z`` is flat
+      and the ellipsoid is not.
+    - ``s_out``: the smallest ``s`` with ``Z`` inside ``c + s E``: the largest ``sqrt(d^T A^+ d)``
+      over the vertices ``c + d``; ``inf`` when ``Z`` leaves the span of a degenerate ``A``. With the
+      torque-limit weighting (17), ``s_out <= 1``.
+    """
+
+    def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE):
+        self._raw = np.asarray(generators, dtype=float).reshape(-1, 3)
+        self.center = np.asarray(center, dtype=float).reshape(3)
+        self.matrix = None if matrix is None else np.asarray(matrix, dtype=float).reshape(3, 3)
+        self.tolerance = float(tolerance)
+
+    def __repr__(self) -> str:
+        return f"TorqueZonotope({len(self.generators)} generators, rank {self.rank})"
+
+    # ------------------------------------------------------------------ basics
+    def support(self, d) -> Union[float, np.ndarray]:
+        """``h_Z(d) = d . c + sum_i |d . g_i|`` for a direction (3,) or directions (n x 3): the largest
+        ``d . cddot`` over the set (m/s^2 for a unit ``d``)."""
+        d = np.asarray(d, dtype=float)
+        return d @ self.center + np.abs(d @ self._raw.T).sum(axis=-1)
+
+    def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
+        """Whether the CoM acceleration (3,) or accelerations (n x 3) lie in the set, to ``tol`` (m/s^2)."""
+        return _contains(self.normals, self.offsets, x, tol)
+
+    @property
+    def generators(self) -> np.ndarray:
+        return self._facets.G
+
+    @cached_property
+    def _length_tolerance(self) -> float:
+        """Lengths below this (m/s^2) are zero: ``tolerance`` times the set's size."""
+        return self.tolerance * max(float(self._facets.norms.sum()), float(np.abs(self.center).max()), 1e-300)
+
+    @cached_property
+    def _facets(self) -> _Facets:
+        tol = self.tolerance
+        G = self._raw
+        n2 = (G * G) @ _ONES3
+        if len(G) and float(n2.min()) <= tol * tol * float(n2.max()):
+            G = G[n2 > tol * tol * float(n2.max())]  # negligible generators out
+            n2 = (G * G) @ _ONES3
+        X = sin2 = None
+        if len(G) >= 2:
+            U = G / np.sqrt(n2)[:, None]
+            X = _unit_crosses(U)
+            sin2 = (X * X) @ _ONES3
+            if float(sin2.min()) <= tol * tol:  # parallel generators: merge them, start again
+                i, j = _pair_indices(len(G))[:2]
+                parallel = np.flatnonzero(sin2 <= tol * tol)
+                G = _merge_parallel(G, i.take(parallel), j.take(parallel))
+                n2 = (G * G) @ _ONES3
+                if len(G) >= 2:
+                    U = G / np.sqrt(n2)[:, None]
+                    X = _unit_crosses(U)
+                    sin2 = (X * X) @ _ONES3
+        m = len(G)
+        norms = np.sqrt(n2)
+        i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
+        if m < 2:
+            empty = np.zeros((0, 3))
+            return _Facets(G, norms, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
+        sine = np.sqrt(sin2)
+        N = X / sine[:, None]
+        D = N @ np.ascontiguousarray(G.T)  # D[p, l] = N_p . g_l
+        absD = np.abs(D)
+        width = absD @ np.ones(m)
+        area = sine * norms.take(i) * norms.take(j)
+        in_plane = absD <= tol * norms
+        S = np.sign(D)
+        if np.count_nonzero(in_plane) == 2 * len(i):  # general position: only g_i and g_j in each plane
+            flat = S.reshape(-1)
+            flat[first_in_row] = 0.0
+            flat[second_in_row] = 0.0
+            in_plane, keep = None, None
+        else:
+            S[in_plane] = 0.0
+            keep = np.count_nonzero(in_plane & before_j, axis=1) == 1
+        return _Facets(G, norms, i, j, area, N, width, S, S @ G, in_plane, keep)
+
+    @cached_property
+    def rank(self) -> int:
+        facets = self._facets
+        m = len(facets.G)
+        if m < 2:
+            return m
+        if facets.in_plane is None:  # general position: each plane holds two generators
+            return 2 if m == 2 else 3
+        return 2 if facets.in_plane.all() else 3
+
+    def _kept(self, a: np.ndarray) -> np.ndarray:
+        """The rows of a per-pair array for the pairs that stand for their plane."""
+        keep = self._facets.keep
+        return a if keep is None else a[keep]
+
+    # ------------------------------------------------------------------ H-representation
+    @cached_property
+    def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
+        facets, c, rank = self._facets, self.center, self.rank
+        G = facets.G
+        if rank == 3:
+            N, width = self._kept(facets.N), self._kept(facets.width)
+            nc = N @ c
+            return np.concatenate((N, -N)), np.concatenate((nc + width, width - nc))
+        if rank == 2:
+            n0 = facets.N[0]
+            W = _cross(n0, G)  # in-plane normals of the flat zonogon's edges
+            W /= np.sqrt((W * W) @ _ONES3)[:, None]
+            width = np.abs(W @ G.T).sum(axis=1)
+            wc, n0c = W @ c, float(n0 @ c)
+            normals = np.concatenate((n0[None], -n0[None], W, -W))
+            return normals, np.concatenate(((n0c, -n0c), wc + width, width - wc))
+        if rank == 1:
+            length = float(facets.norms[0])
+            u = G[0] / length
+            e1, e2 = _orthonormal_complement(u)
+            E = np.stack((u, e1, e2))
+            Ec = E @ c
+            half = np.array((length, 0.0, 0.0))
+            return np.concatenate((E, -E)), np.concatenate((Ec + half, half - Ec))
+        eye = np.eye(3)
+        return np.concatenate((eye, -eye)), np.concatenate((c, -c))
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self._hrep[0]
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return self._hrep[1]
+
+    # ------------------------------------------------------------------ vertices and boundary
+    @cached_property
+    def _vertex_signs(self) -> Optional[np.ndarray]:
+        """Sign patterns ``s`` of half the vertices, ``c + s @ G``; the other half mirrors them through
+        ``c``. None when the fan frame is not in general position for these generators."""
+        return self._fan_vertices() if self.rank == 3 else None
+
+    def _fan_vertices(self) -> Optional[np.ndarray]:
+        """The vertices' sign patterns from the normal fan, one for each vertex and its mirror.
+
+        A vertex ``v`` of ``Z`` is the maximiser of ``d . x`` for the directions ``d`` of an open cell of
+        the arrangement of the great circles ``d . g_l = 0`` on the sphere; the facet normals are the
+        cells' corners. Seen through the central projection of the hemisphere ``w . d > 0`` onto the
+        plane ``w . d = 1`` the circles are lines, and with a height ``u`` in that plane each corner
+        (facet normal ``n``, oriented ``w . n > 0``) is the lowest point of exactly ``r - 1`` cells: the
+        wedges between its ``r`` upward rays (``r`` generators in the facet's plane: one parallelogram
+        corner in general position). No cell has two lowest points, and a cell and its mirror are
+        never both bounded below, except the pair of cells that contain ``+-q``, ``q = u x w``, which
+        are not bounded below at all. So the vertices are: for each facet its wedges' vertices, the
+        vertex of ``q``, and the mirrors of all those, each once. Needs every ``w . n`` and every
+        ``q . g_l`` away from zero (returns None otherwise).
+        """
+        facets = self._facets
+        G, S, N = facets.G, facets.S, facets.N
+        side = N @ _FAN_W  # w . N: which of +-N lies in the upper hemisphere
+        height = G @ _FAN_Q  # q . g_l = u . (w x g_l): whether line l's direction w x g_l rises
+        if float(np.abs(side).min()) <= _FAN_MARGIN or float((np.abs(height) / facets.norms).min()) <= _FAN_MARGIN:
+            return None
+        up = np.sign(side)
+        rising = np.sign(height)
+        i, j = facets.i, facets.j
+        if facets.keep is None:
+            # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
+            # sign(g_i . a_j) = -up rising_j and sign(g_j . a_i) = up rising_i; the others' signs are n's.
+            signs = S * up[:, None]
+            flat = signs.reshape(-1)
+            _, _, _, _, first_in_row, second_in_row, _ = _pair_indices(len(G))
+            flat[first_in_row] = -up * rising.take(j)
+            flat[second_in_row] = up * rising.take(i)
+            return np.concatenate((signs, rising[None]))
+        rows = [rising[None]]
+        count = np.count_nonzero(facets.in_plane, axis=1)
+        quads = np.flatnonzero(facets.keep & (count == 2))
+        signs = S[quads] * up[quads, None]
+        signs[np.arange(len(quads)), i[quads]] = -up[quads] * rising[j[quads]]
+        signs[np.arange(len(quads)), j[quads]] = up[quads] * rising[i[quads]]
+        rows.append(signs)
+        for p in np.flatnonzero(facets.keep & (count > 2)):
+            L = np.flatnonzero(facets.in_plane[p])
+            rays = rising[L, None] * _cross(_FAN_W, G[L])  # w x g_l, turned upward
+            rays /= np.sqrt((rays * rays) @ _ONES3)[:, None]
+            rays = rays[np.argsort((rays @ np.cross(_FAN_W, _FAN_U)) / (rays @ _FAN_U))]
+            wedges = rays[:-1] + rays[1:]  # r - 1 directions, one inside each wedge
+            patterns = np.repeat((S[p] * up[p])[None], len(wedges), axis=0)
+            patterns[:, L] = np.sign(wedges @ G[L].T)
+            rows.append(patterns)
+        return np.concatenate(rows[1:] + rows[:1])
+
+    @cached_property
+    def vertices(self) -> np.ndarray:
+        signs = self._vertex_signs
+        if signs is None:
+            return self._corner_vertices[0]
+        half = signs @ self._facets.G + self.center
+        return np.concatenate((half, 2.0 * self.center - half))
+
+    @cached_property
+    def _vertex_keys(self) -> np.ndarray:
+        bits, full = _key_weights(len(self._facets.G))
+        signs = self._vertex_signs
+        if signs is None:
+            return self._corner_vertices[1]
+        half = np.maximum(signs, 0.0) @ bits
+        return np.concatenate((half, full - half))
+
+    @cached_property
+    def _rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The facets as rings of corners, counter-clockwise seen from outside, in groups of equal
+        size: ``(positions (n, r, 3), keys (n, r, w))``. A corner's key encodes its sign pattern
+        ``s`` (``c + s @ G``), the same for every facet that shares the vertex. Rank 1 gives the
+        segment as one ring of two corners, rank 0 the point as a ring of one."""
+        facets, c, rank = self._facets, self.center, self.rank
+        G, m = facets.G, len(facets.G)
+        bits, full = _key_weights(m)
+        if rank == 0:
+            return [(c.reshape(1, 1, 3), np.zeros((1, 1, bits.shape[1])))]
+        if rank == 1:
+            corners = np.stack((c - G[0], c + G[0]))[None]
+            return [(corners, np.stack((np.zeros_like(full), bits[0]))[None])]
+        if rank == 2:
+            return _mirrored(*self._zonogon_ring(facets.N[0], np.arange(m), np.zeros(m)), c, full)
+        rings = []
+        quads = self._quads
+        if len(quads):
+            S = facets.S[quads]
+            base = c + facets.B[quads]
+            base_key = np.maximum(S, 0.0) @ bits
+            i, j = facets.i[quads], facets.j[quads]
+            corners = base[:, None] + _CORNER_I[:, None] * G[i][:, None] + _CORNER_J[:, None] * G[j][:, None]
+            ki, kj = bits[i], bits[j]
+            keys = np.stack((base_key, base_key + ki, base_key + ki + kj, base_key + kj), axis=1)
+            rings += _mirrored(corners, keys, c, full)
+        return rings + self._coplanar_rings
+
+    @cached_property
+    def _coplanar_rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The rings of the facets with three or more generators in their plane (rank 3)."""
+        facets, rings = self._facets, []
+        _, full = _key_weights(len(facets.G))
+        for p in self._coplanar:
+            L = np.flatnonzero(facets.in_plane[p])
+            rings += _mirrored(*self._zonogon_ring(facets.N[p], L, facets.S[p]), self.center, full)
+        return rings
+
+    @cached_property
+    def _quads(self) -> np.ndarray:
+        """The pairs whose facets are parallelograms (exactly two generators in the plane)."""
+        facets = self._facets
+        if facets.keep is None:
+            return np.arange(len(facets.i))
+        return np.flatnonzero(facets.keep & (np.count_nonzero(facets.in_plane, axis=1) == 2))
+
+    @cached_property
+    def _coplanar(self) -> np.ndarray:
+        """The pairs whose facets are larger zonogons (three or more generators in the plane)."""
+        facets = self._facets
+        if facets.keep is None:
+            return np.zeros(0, dtype=np.intp)
+        return np.flatnonzero(facets.keep & (np.count_nonzero(facets.in_plane, axis=1) > 2))
+
+    def _zonogon_ring(self, n: np.ndarray, L: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The facet of normal ``n`` spanned by the generators ``L`` (a zonogon) around
+        ``c + S @ G``: its corners counter-clockwise about ``n`` and their keys, as one ring."""
+        facets = self._facets
+        G = facets.G
+        e1 = G[L[0]] / facets.norms[L[0]]
+        e2 = _cross(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
+        signs = _ring_signs(G[L] @ np.stack((e1, e2)).T)  # (2r, r)
+        bits, _ = _key_weights(len(G))
+        corners = self.center + S @ G + signs @ G[L]
+        keys = np.maximum(S, 0.0) @ bits + np.maximum(signs, 0.0) @ bits[L]
+        return corners[None], keys[None]
+
+    @cached_property
+    def _corner_vertices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The distinct facet corners (by sign pattern) and their keys: the vertices found the slow
+        way, for the cases the fan enumeration does not take."""
+        positions = np.concatenate([P.reshape(-1, 3) for P, _ in self._rings])
+        keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in self._rings])
+        first, _ = _unique_rows(keys)
+        return positions[first], keys[first]
+
+    @cached_property
+    def triangles(self) -> np.ndarray:
+        rings = [(P, K) for P, K in self._rings if P.shape[1] >= 3]
+        if not rings:
+            return np.zeros((0, 3), dtype=np.intp)
+        vertex_keys = self._vertex_keys
+        corner_keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in rings])
+        _, inverse = _unique_rows(np.concatenate((vertex_keys, corner_keys)))
+        vertex_of = np.empty(len(vertex_keys) + len(corner_keys), dtype=np.intp)
+        vertex_of[inverse[:len(vertex_keys)]] = np.arange(len(vertex_keys))
+        index = vertex_of[inverse[len(vertex_keys):]]
+        fans, start = [], 0
+        for P, _ in rings:
+            n, r = P.shape[:2]
+            idx = index[start:start + n * r].reshape(n, r)
+            start += n * r
+            apex = np.broadcast_to(idx[:, :1], (n, r - 2))
+            fans.append(np.stack((apex, idx[:, 1:-1], idx[:, 2:]), axis=-1).reshape(-1, 3))
+        return np.concatenate(fans)
+
+    # ------------------------------------------------------------------ measures
+    @cached_property
+    def volume(self) -> float:
+        if self.rank < 3:
+            return 0.0
+        # sum_p |g_i x g_j| sum_l |n_p . g_l| = sum_{p, l} |det(g_i, g_j, g_l)| counts each triple 3 times.
+        facets = self._facets
+        return 8.0 / 3.0 * float(facets.area @ facets.width)
+
+    @cached_property
+    def horizontal(self) -> Zonogon:
+        scale = float(np.sqrt(((self._raw * self._raw) @ _ONES3).max())) if len(self._raw) else 0.0
+        A = None if self.matrix is None else self.matrix[:2, :2]
+        return Zonogon(self._raw[:, :2], self.center[:2], A, self.tolerance, scale=scale)
+
+    @property
+    def horizontal_area(self) -> float:
+        return self.horizontal.area
+
+    @cached_property
+    def level_cut(self) -> ConvexPolygon:
+        facets, c, tol = self._facets, self.center, self._length_tolerance
+        reach = float(np.abs(facets.G[:, 2]).sum())
+        if c[2] - reach > tol or c[2] + reach < -tol:
+            return ConvexPolygon(np.zeros((0, 2)))
+        if self.rank < 3:
+            rings = [P for P, _ in self._rings]
+        else:
+            # The parallelograms that reach the plane: centre c +- B, corners +-g_i +-g_j.
+            quads = self._quads
+            B, i, j = facets.B.take(quads, axis=0), facets.i.take(quads), facets.j.take(quads)
+            gz = np.abs(facets.G[:, 2])
+            reach = gz.take(i) + gz.take(j) + tol
+            plus = np.flatnonzero(np.abs(c[2] + B[:, 2]) <= reach)
+            minus = np.flatnonzero(np.abs(c[2] - B[:, 2]) <= reach)
+            sel = np.concatenate((plus, minus))
+            base = c + np.concatenate((B.take(plus, axis=0), -B.take(minus, axis=0)))
+            gi, gj = facets.G.take(i.take(sel), axis=0), facets.G.take(j.take(sel), axis=0)
+            corners = base[:, None] + _CORNER_I[:, None] * gi[:, None] + _CORNER_J[:, None] * gj[:, None]
+            corners[len(plus):] = corners[len(plus):, ::-1].copy()  # the -N facets turn the other way
+            rings = [corners] + [P for P, _ in self._coplanar_rings]
+        points = np.concatenate([_cut_ring(P, tol) for P in rings])
+        return _convex_polygon(points, tol, self.tolerance)
+
+    @cached_property
+    def s_in(self) -> float:
+        A = _require(self.matrix, "s_in")
+        if self.rank == 3:  # +-n give the same ratio
+            facets = self._facets
+            return _inner_scale(self._kept(facets.N), self._kept(facets.width), None, A)
+        return _inner_scale(self.normals, self.offsets, self.center, A)
+
+    @cached_property
+    def s_out(self) -> float:
+        return _outer_scale(self.vertices, self.center, _require(self.matrix, "s_out"), self.tolerance)
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+
+
+def _unit_crosses(U: np.ndarray) -> np.ndarray:
+    """``u_i x u_j`` for the pairs ``i < j`` of unit rows (m x 3): P x 3, all from one matrix product
+    of the stacked skew matrices ``K(u_i)`` (3m x 3) with ``U^T``. Their norms are the sines of the
+    angles, exact for small angles (unlike ``1 - cos^2``)."""
+    m = len(U)
+    return ((U @ _SKEW).reshape(3 * m, 3) @ U.T).take(_pair_indices(m)[2])
+
+
+def _pair_sin2(U: np.ndarray) -> np.ndarray:
+    """The squared sines of the angles of the pairs ``i < j`` of unit rows (2 or 3 columns)."""
+    if U.shape[1] == 3:
+        X = _unit_crosses(U)
+        return (X * X) @ _ONES3
+    x, y = U.T
+    return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(_pair_indices(len(U))[3]) ** 2
+
+
+def _cross(n: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``n x g`` for every row ``g`` of ``G`` (m x 3)."""
+    out = np.empty_like(G)
+    out[:, 0] = n[1] * G[:, 2] - n[2] * G[:, 1]
+    out[:, 1] = n[2] * G[:, 0] - n[0] * G[:, 2]
+    out[:, 2] = n[0] * G[:, 1] - n[1] * G[:, 0]
+    return out
+
+
+def _orthonormal_complement(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing the unit ``u`` to a right-handed orthonormal frame."""
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = _cross(u, helper[None])[0]
+    e1 /= np.sqrt(e1 @ e1)
+    return e1, _cross(u, e1[None])[0]
+
+
+def _sorted_upper(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """2-D generators turned into the upper half plane (angle in [0, pi)) and sorted by angle:
+    ``(order, flip, sorted)`` with ``flip`` the +-1 applied to each input row."""
+    flip = np.where((P[:, 1] < 0.0) | ((P[:, 1] == 0.0) & (P[:, 0] < 0.0)), -1.0, 1.0)
+    O = P * flip[:, None]
+    order = np.argsort(np.arctan2(O[:, 1], O[:, 0]))
+    return order, flip, O.take(order, axis=0)
+
+
+def _ring_signs(P: np.ndarray) -> np.ndarray:
+    """Sign patterns (2r x r, columns in the order of ``P``'s rows) of the zonogon's vertices
+    counter-clockwise, the vertex ``-sum`` of the upper-half-plane generators first: vertex ``t``
+    has the sorted generators ``t - r .. t - 1`` (cyclically) added, the others subtracted."""
+    r = len(P)
+    order, flip, _ = _sorted_upper(P)
+    position = np.empty(r, dtype=np.intp)
+    position[order] = np.arange(r)
+    t = np.arange(2 * r)[:, None]
+    added = (position < t) & (t <= position + r)
+    return np.where(added, 1.0, -1.0) * flip
+
+
+def _mirrored(corners: np.ndarray, keys: np.ndarray, c: np.ndarray, full: np.ndarray) -> list:
+    """The rings and their mirror images through ``c`` (the opposite facets: ``Z`` is symmetric
+    about its centre), reversed so that they too turn counter-clockwise seen from outside; the
+    mirror of a sign pattern is its negation, ``full - key``."""
+    return [(corners, keys), ((2.0 * c - corners)[:, ::-1], (full - keys)[:, ::-1])]
+
+
+@functools.lru_cache(maxsize=64)
+def _pair_indices(m: int) -> tuple[np.ndarray, ...]:
+    """For the pairs ``i < j`` of m generators: ``i``, ``j``; where ``u_i x u_j`` sits in the product
+    of the stacked skew matrices (3m x m) with ``U^T`` (P x 3 flat indices); the flat indices of
+    ``(i, j)`` in an m x m array, and of ``(p, i[p])`` and ``(p, j[p])`` in a P x m array; the mask
+    ``l < j[p]`` (P x m)."""
+    i, j = np.triu_indices(m, 1)
+    cross_index = (3 * i[:, None] + np.arange(3)) * m + j[:, None]
+    rows = np.arange(len(i)) * m
+    arrays = (i, j, cross_index, i * m + j, rows + i, rows + j, np.arange(m) < j[:, None])
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+@functools.lru_cache(maxsize=64)
+def _key_weights(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``bits`` (m x w): generator l's weight in the key of a sign pattern (``2^(l mod 52)`` in column
+    ``l // 52``), and ``full`` (w,): the key of all plus signs. ``max(s, 0) @ bits`` is the key of ``s``."""
+    w = max(1, -(-m // _KEY_BITS))
+    bits = np.zeros((m, w))
+    l = np.arange(m)
+    bits[l, l // _KEY_BITS] = 2.0 ** (l % _KEY_BITS)
+    full = bits.sum(axis=0)
+    bits.flags.writeable = False
+    full.flags.writeable = False
+    return bits, full
+
+
+@functools.lru_cache(maxsize=64)
+def _next_corner(r: int) -> np.ndarray:
+    """``1, 2, ..., r - 1, 0``: the next corner of each in a ring of r."""
+    following = np.concatenate((np.arange(1, r), [0]))
+    following.flags.writeable = False
+    return following
+
+
+def _next_rows(p: np.ndarray) -> np.ndarray:
+    """``p`` shifted up by one row, cyclically (the next vertex of each)."""
+    return np.concatenate((p[1:], p[:1]))
+
+
+def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One row index per distinct key row, and for every row the index of its distinct key."""
+    if keys.shape[1] == 1:
+        k = keys[:, 0]
+        order = np.argsort(k)  # not stable: any row of a key will do
+        sorted_keys = k[order]
+        new = np.empty(len(k), dtype=bool)
+        new[0] = True
+        np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=new[1:])
+        inverse = np.empty(len(k), dtype=np.intp)
+        inverse[order] = np.cumsum(new) - 1
+        return order[new], inverse
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
+def _cut_ring(P: np.ndarray, tol: float) -> np.ndarray:
+    """Where the plane ``z = 0`` meets the closed rings of corners ``P`` (n, r, 3), as (x, y) points:
+    the corners within ``tol`` of it and the crossings of the edges that go up through it. A closed
+    surface walks every edge both ways, once in each of the two facets that share it: counting the
+    upward walks finds each crossing once."""
+    z = P[..., 2]
+    following = _next_corner(P.shape[1])
+    zn = z.take(following, axis=1)
+    up = (z < -tol) & (zn > tol)
+    rows, k = np.nonzero(up)
+    a, b = P[rows, k], P[rows, following.take(k)]
+    za = z[rows, k]
+    t = (za / (za - zn[rows, k]))[:, None]
+    return np.concatenate((P[np.abs(z) <= tol][:, :2], a[:, :2] + t * (b[:, :2] - a[:, :2])))
+
+
+def _convex_polygon(points: np.ndarray, length_tol: float, area_tol: float) -> ConvexPolygon:
+    """The convex polygon whose boundary points (in convex position, with repeats) are ``points``:
+    sorted by angle about their mean, repeats within ``length_tol`` dropped. A polygon whose area is
+    at most ``area_tol`` times its squared size lies on a line: its two ends (or a point)."""
+    if not len(points):
+        return ConvexPolygon(points)
+    mean = points.sum(axis=0) / len(points)
+    d = points - mean
+    p = points.take(np.argsort(np.arctan2(d[:, 1], d[:, 0])), axis=0)
+    gap = _next_rows(p) - p
+    distinct = (gap * gap) @ _ONES2 > length_tol * length_tol
+    if not distinct.all():
+        if not distinct.any():
+            return ConvexPolygon(p[:1], 0.0)
+        p = p[distinct]
+    d = p - mean
+    size2 = float(((d * d) @ _ONES2).max())
+    if len(p) >= 3:
+        q = _next_rows(p)
+        area = 0.5 * float((p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]).sum())
+        if area > area_tol * size2:
+            return ConvexPolygon(p, area)
+    far = d[np.argmax((d * d) @ _ONES2)]
+    along = d @ far
+    ends = p[[int(np.argmin(along)), int(np.argmax(along))]]
+    if float(np.sqrt(((ends[1] - ends[0]) ** 2).sum())) <= length_tol:
+        return ConvexPolygon(ends[:1], 0.0)
+    return ConvexPolygon(ends, 0.0)
+
+
+def _origin_distance(points: np.ndarray) -> float:
+    """Distance from the origin to a point (1 x 2) or a segment (2 x 2)."""
+    a = points[0]
+    if len(points) == 1:
+        return float(np.sqrt(a @ a))
+    e = points[1] - a
+    t = min(max(-(a @ e) / (e @ e), 0.0), 1.0) if e @ e > 0.0 else 0.0
+    closest = a + t * e
+    return float(np.sqrt(closest @ closest))
+
+
+def _contains(normals: np.ndarray, offsets: np.ndarray, x, tol: float):
+    x = np.asarray(x, dtype=float)
+    slack = (offsets + tol).reshape((-1,) + (1,) * (x.ndim - 1))
+    inside = np.all(normals @ x.T <= slack, axis=0)
+    return bool(inside) if x.ndim == 1 else inside
+
+
+def _require(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
+    if matrix is None:
+        raise ValueError(f"{name} needs the ellipsoid matrix: pass A to torque_zonotope")
+    return 0.5 * (matrix + matrix.T)
+
+
+def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
+    """``min_f (b_f - n_f . c) / sqrt(n_f^T A n_f)`` over the facets the ellipsoid is not flat along
+    (``offsets`` are already ``b_f - n_f . c`` when ``center`` is None)."""
+    width = offsets if center is None else np.maximum(offsets - normals @ center, 0.0)
+    extent2 = ((normals @ A) * normals) @ np.ones(A.shape[0])
+    bounding = extent2 > ZERO_EIGENVALUE_RTOL * max(float(np.trace(A)), 0.0)
+    if not bounding.all():
+        if not bounding.any():
+            return math.inf
+        width, extent2 = width[bounding], extent2[bounding]
+    return float((width / np.sqrt(extent2)).min())
+
+
+def _outer_scale(points: np.ndarray, center: np.ndarray, A: np.ndarray, tolerance: float) -> float:
+    """``max sqrt(d^T A^+ d)`` over ``d = points - center``; ``inf`` if some ``d`` leaves ``A``'s span."""
+    d = points - center
+    w, V = np.linalg.eigh(A)
+    coords = d @ V
+    span = w > ZERO_EIGENVALUE_RTOL * max(float(w[-1]), 0.0)
+    if not span.all():
+        size = float(np.abs(d).max())
+        if size == 0.0:
+            return 0.0
+        if float(np.abs(coords[:, ~span]).max()) > tolerance * size:
+            return math.inf
+        coords, w = coords[:, span], w[span]
+    return float(np.sqrt(((coords * coords) @ (1.0 / w)).max()))
