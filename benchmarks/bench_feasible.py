@@ -1,0 +1,128 @@
+"""Benchmark of the exact torque-limit set (``core/zonotope.py``), as ratios measured in one run.
+
+For Talos double support (its standing configuration and contacts, a small random velocity) it times:
+
+- ``feasible``: the whole feasible object from the evaluation's ``Jtau``, ``center`` and ``matrix``:
+  facets (normals, offsets), vertices, volume, horizontal projection (vertices, area), level cut,
+  both guaranteed horizontal accelerations, ``s_in`` and ``s_out``;
+- ``triangles``: the triangulated boundary on top of that (what a TRIANGLE_LIST marker needs);
+- ``ellipsoid``: one full ``ManipulabilityAnalyzer.compute`` (radii, axes, centre, horizontal area read),
+  the per-cycle cost the feasible set is compared with;
+- ``pycapacity``: pycapacity's ``hyper_plane_shift_method`` on the same ``Jtau`` and limits (facets only),
+  timed in fewer rounds (it takes tens of milliseconds).
+
+The fast ones are interleaved over rounds so that machine noise hits them alike, and the ratios are
+medians over rounds of ratios measured back to back. Targets (issue 10): ``feasible / ellipsoid <= 2``,
+``pycapacity / feasible >= 100``. Run: ``python benchmarks/bench_feasible.py [--rounds N] [--robot talos]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import timeit
+
+import numpy as np
+import pinocchio as pin
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.core.zonotope import torque_zonotope
+
+
+def whole(e, tau_max):
+    """Every per-cycle attribute of the feasible set, from a fresh object."""
+    z = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
+    shadow, cut = z.horizontal, z.level_cut
+    return (z.normals, z.offsets, z.vertices, z.volume, shadow.vertices, shadow.area, cut.vertices, cut.area,
+            shadow.guaranteed_acceleration, cut.guaranteed_acceleration, z.s_in, z.s_out)
+
+
+def with_triangles(e, tau_max):
+    z = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
+    shadow, cut = z.horizontal, z.level_cut
+    return (z.normals, z.offsets, z.vertices, z.volume, shadow.vertices, shadow.area, cut.vertices, cut.area,
+            shadow.guaranteed_acceleration, cut.guaranteed_acceleration, z.s_in, z.s_out, z.triangles)
+
+
+def _interleaved(functions: dict, rounds: int, number: int) -> dict:
+    """Per round, each function's best of 3 timings of ``number`` calls (us per call)."""
+    samples = {key: [] for key in functions}
+    for _ in range(rounds):
+        for key, fn in functions.items():
+            samples[key].append(min(timeit.repeat(fn, number=number, repeat=3)) / number * 1e6)
+    return samples
+
+
+def _median_ratio(samples: dict, a: str, b: str) -> float:
+    return statistics.median(x / y for x, y in zip(samples[a], samples[b]))
+
+
+def measure(name: str, rounds: int, number: int, slow_rounds: int) -> dict:
+    preset = PRESETS[name]
+    robot = preset.load()
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts, "torque_limits")
+    q = preset.standing_configuration(robot)
+    v = 0.1 * np.random.default_rng(0).normal(size=robot.nv)
+    e = analyzer.compute(q, v)
+    tau_max = robot.torque_limits()
+    z = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
+
+    def ellipsoid():
+        x = analyzer.compute(q, v)
+        return x.radii, x.axes, x.center, x.horizontal_area
+
+    from pycapacity.algorithms import hyper_plane_shift_method
+
+    def pycapacity():
+        return hyper_plane_shift_method(e.Jtau, -tau_max, tau_max)
+
+    samples = _interleaved({"feasible": lambda: whole(e, tau_max), "triangles": lambda: with_triangles(e, tau_max),
+                            "ellipsoid": ellipsoid}, rounds, number)
+    # pycapacity is slow: a few rounds of one call each, each followed by the feasible set timed
+    # right after it, so that this ratio too is measured back to back.
+    slow = {"pycapacity": [], "feasible": []}
+    for _ in range(slow_rounds):
+        slow["pycapacity"].append(timeit.timeit(pycapacity, number=1) * 1e6)
+        slow["feasible"].append(min(timeit.repeat(lambda: whole(e, tau_max), number=number, repeat=3)) / number * 1e6)
+    med = {key: statistics.median(values) for key, values in samples.items()}
+    med["pycapacity"] = statistics.median(slow["pycapacity"])
+    return {
+        "median_us": med,
+        "feasible_over_ellipsoid": _median_ratio(samples, "feasible", "ellipsoid"),
+        "triangles_over_ellipsoid": _median_ratio(samples, "triangles", "ellipsoid"),
+        "pycapacity_over_feasible": _median_ratio(slow, "pycapacity", "feasible"),
+        "k": robot.num_actuated, "m": len(z.generators), "facets": len(z.normals), "vertices": len(z.vertices),
+        "cut_vertices": len(z.level_cut.vertices),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--robot", default="talos", choices=sorted(PRESETS), help="preset (standing, its contacts)")
+    parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds (median over them)")
+    parser.add_argument("--number", type=int, default=200, help="calls per timing")
+    parser.add_argument("--slow-rounds", type=int, default=5, help="rounds for pycapacity (one call each)")
+    args = parser.parse_args(argv)
+    print(f"pinocchio {pin.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}")
+    r = measure(args.robot, args.rounds, args.number, args.slow_rounds)
+    m = r["median_us"]
+    print(f"{args.robot} standing, its contacts: k = {r['k']} actuated, m = {r['m']} generators after cleaning, "
+          f"{r['facets']} facets, {r['vertices']} vertices, {r['cut_vertices']} level-cut vertices")
+    print(f"  feasible set (facets, vertices, volume, projection, cut, guaranteed accelerations, s_in/s_out): "
+          f"{m['feasible']:8.1f} us")
+    print(f"  ... and the triangulated boundary:                                                          "
+          f"{m['triangles']:8.1f} us")
+    print(f"  ellipsoid, full evaluation:                                                                  "
+          f"{m['ellipsoid']:8.1f} us")
+    print(f"  pycapacity hyper_plane_shift_method (facets only):                                            "
+          f"{m['pycapacity'] / 1e3:8.1f} ms")
+    print(f"feasible / ellipsoid = {r['feasible_over_ellipsoid']:.2f} (target <= 2), "
+          f"with triangles {r['triangles_over_ellipsoid']:.2f}; "
+          f"pycapacity / feasible = {r['pycapacity_over_feasible']:.0f} (target >= 100)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
