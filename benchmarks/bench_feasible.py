@@ -11,8 +11,9 @@ For Talos double support (its standing configuration and contacts, a small rando
 - ``pycapacity``: pycapacity's ``hyper_plane_shift_method`` on the same ``Jtau`` and limits (facets only),
   timed in fewer rounds (it takes tens of milliseconds).
 
-The fast ones are interleaved over rounds so that machine noise hits them alike, and the ratios are
-medians over rounds of ratios measured back to back. Targets (issue 10): ``feasible / ellipsoid <= 2``,
+Times are CPU time of this thread (``time.thread_time``), so that other processes on a shared machine
+do not count; the fast ones are interleaved over rounds so that the remaining noise hits them alike,
+and the ratios are medians over rounds of ratios measured back to back. Targets (issue 10): ``feasible / ellipsoid <= 2``,
 ``pycapacity / feasible >= 100``. Run: ``python benchmarks/bench_feasible.py [--rounds N] [--robot talos]``.
 """
 
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 import timeit
 
 import numpy as np
@@ -51,8 +53,13 @@ def _interleaved(functions: dict, rounds: int, number: int) -> dict:
     samples = {key: [] for key in functions}
     for _ in range(rounds):
         for key, fn in functions.items():
-            samples[key].append(min(timeit.repeat(fn, number=number, repeat=3)) / number * 1e6)
+            samples[key].append(_best(fn, number))
     return samples
+
+
+def _best(fn, number: int) -> float:
+    """Best of 3 timings of ``number`` calls, us of CPU time per call."""
+    return min(timeit.repeat(fn, number=number, repeat=3, timer=time.thread_time)) / number * 1e6
 
 
 def _median_ratio(samples: dict, a: str, b: str) -> float:
@@ -84,8 +91,8 @@ def measure(name: str, rounds: int, number: int, slow_rounds: int) -> dict:
     # right after it, so that this ratio too is measured back to back.
     slow = {"pycapacity": [], "feasible": []}
     for _ in range(slow_rounds):
-        slow["pycapacity"].append(timeit.timeit(pycapacity, number=1) * 1e6)
-        slow["feasible"].append(min(timeit.repeat(lambda: whole(e, tau_max), number=number, repeat=3)) / number * 1e6)
+        slow["pycapacity"].append(timeit.timeit(pycapacity, number=1, timer=time.thread_time) * 1e6)
+        slow["feasible"].append(_best(lambda: whole(e, tau_max), number))
     med = {key: statistics.median(values) for key, values in samples.items()}
     med["pycapacity"] = statistics.median(slow["pycapacity"])
     return {

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import functools
 import math
-from functools import cached_property
 from typing import NamedTuple, Optional, Union
 
 import numpy as np
@@ -56,6 +55,7 @@ TOLERANCE = 1e-9
 ZERO_EIGENVALUE_RTOL = 1e-12
 
 _ONES2 = np.ones(2)
+_TO_RIGHT = np.array([[0.0, -1.0], [1.0, 0.0]])  # (x, y) @ _TO_RIGHT = (y, -x): a quarter turn clockwise
 _ONES3 = np.ones(3)
 # The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
 _CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
@@ -78,8 +78,33 @@ _FAN_Q = np.cross(_FAN_U, _FAN_W)
 #: directions for its signs to be trusted: the vertices are then found from the facets' corners.
 _FAN_MARGIN = 1e-10
 
+#: Consecutive facet traces in the level cut closer to parallel than this (sine of their angle) are
+#: intersected from the facets' corners instead (the intersection of nearly parallel lines is
+#: ill-conditioned).
+_TRACE_SINE = 1e-7
+
 #: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
 _KEY_BITS = 52
+
+
+class cached_property:
+    """An attribute computed on first access and then stored on the instance. Like
+    ``functools.cached_property`` without its lock (Python < 3.12 takes one on every first access,
+    which costs more than most of the attributes here)."""
+
+    def __init__(self, function):
+        self.function = function
+        self.name = function.__name__
+        self.__doc__ = function.__doc__
+
+    def __set_name__(self, owner, name) -> None:
+        self.name = name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.function(instance)
+        return value
 
 
 def torque_zonotope(
@@ -121,7 +146,7 @@ def torque_zonotope(
     G = Jtau.T * tau_max[:, None]
     # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
     # huge but finite values, whose sum overflows, pass).
-    if not math.isfinite(float(G.sum() + tau_max.sum() + center.sum() + (0.0 if A is None else A.sum()))):
+    if not math.isfinite(float(G.sum() + center.sum() + (0.0 if A is None else A.sum()))):
         for name, value in (("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A)):
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{name} must be finite")
@@ -156,26 +181,23 @@ def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[f
 
 
 def _merge_parallel(G: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """``G`` with each group of parallel generators (linked by the pairs ``first[k], second[k]``)
+    """``G`` with each group of parallel generators (linked by the pairs ``first[k] < second[k]``)
     replaced by one along the group's first member whose length is the sum of theirs."""
-    root = list(range(len(G)))
-
-    def find(a: int) -> int:
-        while root[a] != a:
-            a = root[a]
-        return a
-
-    for a, b in zip(first.tolist(), second.tolist()):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            root[max(ra, rb)] = min(ra, rb)
-    merged, gone = G.copy(), []
-    for a in sorted(set(first.tolist()) | set(second.tolist())):
-        r = find(a)
-        if r != a:
-            merged[r] += G[a] if float(G[a] @ G[r]) >= 0.0 else -G[a]
-            gone.append(a)
-    return np.delete(merged, gone, axis=0)
+    rep = np.arange(len(G))
+    rep[second] = first  # each generator joins one before it that it is parallel to ...
+    while True:  # ... and that one's group, down to the group's first member
+        deeper = rep.take(rep)
+        if np.array_equal(deeper, rep):
+            break
+        rep = deeper
+    joining = np.flatnonzero(rep != np.arange(len(G)))
+    into = rep.take(joining)
+    sign = np.where((G.take(joining, axis=0) * G.take(into, axis=0)).sum(axis=1) < 0.0, -1.0, 1.0)
+    merged = G.copy()
+    np.add.at(merged, into, sign[:, None] * G.take(joining, axis=0))
+    stays = np.ones(len(G), dtype=bool)
+    stays[joining] = False
+    return merged[stays]
 
 
 # ---------------------------------------------------------------------------------------------- 2-D
@@ -228,74 +250,54 @@ class Zonogon:
         return _contains(self.normals, self.offsets, x, tol)
 
     @cached_property
-    def _cross(self) -> tuple[np.ndarray, np.ndarray]:
-        """``p_i x p_j`` of the raw generators (k x k) and their squared lengths."""
-        x, y = self._raw.T
-        return np.multiply.outer(x, y) - np.multiply.outer(y, x), x * x + y * y
+    def _edges(self) -> _Edges:
+        P, tol = self._raw, self.tolerance
+        if len(P):
+            lengths = np.hypot(P[:, 0], P[:, 1])
+            top = float(lengths.max()) if self._scale is None else self._scale
+            if float(lengths.min()) <= tol * top:
+                P = P[lengths > tol * top]  # negligible generators out
+        edges = _zonogon_edges(P, self.center, tol)
+        if edges is None:  # parallel generators: merge them first
+            edges = _zonogon_edges(clean_generators(P, tol), self.center, tol)
+        return edges
 
-    @cached_property
+    @property
     def generators(self) -> np.ndarray:
-        C, n2 = self._cross
-        G = self._raw
-        if not len(G):
-            return G
-        tol2 = self.tolerance * self.tolerance
-        top = float(n2.max()) if self._scale is None else self._scale * self._scale
-        if float(n2.min()) <= tol2 * top:  # negligible generators out
-            keep = n2 > tol2 * top
-            G, C, n2 = G[keep], C[keep][:, keep], n2[keep]
-        if len(G) < 2:
-            return G
-        parallel = C * C <= tol2 * np.multiply.outer(n2, n2)
-        if np.count_nonzero(parallel) == len(G):  # only the diagonal
-            return G
-        first, second = np.nonzero(np.triu(parallel, 1))
-        return _merge_parallel(G, first, second)
+        """The cleaned generators, turned into the upper half plane and sorted by angle: the edge
+        directions of the counter-clockwise boundary from the lowest vertex on (m x 2, m/s^2)."""
+        return self._edges.O
 
     @property
     def rank(self) -> int:
-        return min(len(self.generators), 2)
+        return min(len(self._edges.O), 2)
 
     @cached_property
     def area(self) -> float:
-        return 2.0 * float(np.abs(self._cross[0]).sum())  # parallel or zero generators add nothing
-
-    @cached_property
-    def _sorted(self) -> np.ndarray:
-        """The generators turned into the upper half plane and sorted by angle: the edge directions
-        of the counter-clockwise boundary, from the lowest vertex on."""
-        if not len(self.generators):
-            return self.generators
-        return _sorted_upper(self.generators)[2]
+        # Each generator p_l gives two edges of length 2 |p_l| at the distance w_l from the centre.
+        edges = self._edges
+        return 2.0 * float(edges.lengths @ edges.width)
 
     @cached_property
     def vertices(self) -> np.ndarray:
-        O = self._sorted
+        O, c = self._edges.O, self.center
         if not len(O):
-            return self.center[None].copy()
-        steps = 2.0 * np.concatenate((O, -O))
-        V = np.empty_like(steps)
-        V[0] = self.center - O.sum(axis=0)
-        np.cumsum(steps[:-1], axis=0, out=V[1:])
-        V[1:] += V[0]
-        return V
+            return c[None].copy()
+        return np.cumsum(np.concatenate(((c - O.sum(axis=0))[None], 2.0 * O, -2.0 * O[:-1])), axis=0)
 
     @cached_property
     def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
-        O, c = self._sorted, self.center
-        if not len(O):
+        edges, c = self._edges, self.center
+        if not len(edges.O):
             eye = np.eye(2)
             return np.concatenate((eye, -eye)), np.concatenate((c, -c))
-        lengths = np.sqrt((O * O).sum(axis=1))
-        n = np.stack((O[:, 1], -O[:, 0]), axis=1) / lengths[:, None]  # outward, edge along +O
-        width = np.abs(n @ O.T).sum(axis=1)
-        nc = n @ c
+        n, width, nc = edges.n, edges.width, edges.nc
         normals, offsets = [n, -n], [nc + width, width - nc]
-        if len(O) == 1:  # a segment: its end caps too
-            u = O / lengths[:, None]
+        if len(edges.O) == 1:  # a segment: its end caps too
+            u = edges.O / edges.lengths[:, None]
             uc = u @ c
             normals += [u, -u]
-            offsets += [uc + lengths, lengths - uc]
+            offsets += [uc + edges.lengths, edges.lengths - uc]
         return np.concatenate(normals), np.concatenate(offsets)
 
     @property
@@ -308,8 +310,9 @@ class Zonogon:
 
     @cached_property
     def guaranteed_acceleration(self) -> float:
-        if self.rank == 2:
-            return float(self.offsets.min())
+        if self.rank == 2:  # min(offsets): each edge line pair +-n_l, offsets w_l +- n_l . c
+            edges = self._edges
+            return float((edges.width - np.abs(edges.nc)).min())
         return -_origin_distance(self.vertices)
 
     @cached_property
@@ -318,7 +321,33 @@ class Zonogon:
 
     @cached_property
     def s_out(self) -> float:
-        return _outer_scale(self.vertices, self.center, _require(self.matrix, "s_out"), self.tolerance)
+        return _outer_scale(self.vertices - self.center, _require(self.matrix, "s_out"), self.tolerance)
+
+
+class _Edges(NamedTuple):
+    """A zonogon's generators as its edges."""
+
+    O: np.ndarray  # (m, 2): the generators in the upper half plane, sorted by angle
+    lengths: np.ndarray  # (m,)
+    n: np.ndarray  # (m, 2): outward unit normal of the edge along +O (the -O edge has -n)
+    width: np.ndarray  # (m,): sum_j |n . o_j|, the distance from the centre to that edge's line
+    nc: np.ndarray  # (m,): n . c
+
+
+def _zonogon_edges(P: np.ndarray, c: np.ndarray, tol: float) -> Optional[_Edges]:
+    """:class:`_Edges` of the generators ``P`` (none negligible); None when two are parallel."""
+    if not len(P):
+        empty = np.zeros((0, 2))
+        return _Edges(empty, np.zeros(0), empty, np.zeros(0), np.zeros(0))
+    # Into the closed upper half plane (angles in [0, pi]; two horizontal ones would be parallel).
+    O = P * np.copysign(1.0, P[:, 1])[:, None]
+    O = O.take(np.argsort(np.arctan2(O[:, 1], O[:, 0])), axis=0)
+    lengths = np.hypot(O[:, 0], O[:, 1])
+    n = (O @ _TO_RIGHT) / lengths[:, None]
+    M = np.abs(n @ O.T)  # |n_l . o_j| = |o_l x o_j| / |o_l|
+    if np.count_nonzero(M <= tol * lengths) > len(O):  # more than the diagonal: parallel ones
+        return None
+    return _Edges(O, lengths, n, M @ np.ones(len(O)), n @ c)
 
 
 class ConvexPolygon:
@@ -336,10 +365,13 @@ class ConvexPolygon:
       feasible.
     """
 
-    def __init__(self, vertices, area: Optional[float] = None):
+    def __init__(self, vertices, area: Optional[float] = None, guaranteed_acceleration: Optional[float] = None):
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 2)
+        # Known already to whoever built it: then the cached properties are not computed.
         if area is not None:
-            self.area = area  # known already: the cached property is not computed
+            self.area = area
+        if guaranteed_acceleration is not None:
+            self.guaranteed_acceleration = guaranteed_acceleration
 
     def __repr__(self) -> str:
         return f"ConvexPolygon({len(self.vertices)} vertices, area {self.area:.6g})"
@@ -377,7 +409,7 @@ class _Facets(NamedTuple):
     norms: np.ndarray  # (m,)
     i: np.ndarray  # (P,)
     j: np.ndarray  # (P,)
-    area: np.ndarray  # (P,): |g_i x g_j|
+    sine: np.ndarray  # (P,): |u_i x u_j|, the sine of the angle of g_i and g_j
     N: np.ndarray  # (P, 3): unit normal of the plane of g_i, g_j
     width: np.ndarray  # (P,): sum_l |N . g_l| = h_Z(N) - N . c
     S: np.ndarray  # (P, m): sign(N . g_l), 0 for the generators in the plane
@@ -458,43 +490,41 @@ class TorqueZonotope:
         if len(G) and float(n2.min()) <= tol * tol * float(n2.max()):
             G = G[n2 > tol * tol * float(n2.max())]  # negligible generators out
             n2 = (G * G) @ _ONES3
-        X = sin2 = None
-        if len(G) >= 2:
-            U = G / np.sqrt(n2)[:, None]
-            X = _unit_crosses(U)
+        for attempt in range(2):
+            m = len(G)
+            norms = np.sqrt(n2)
+            i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
+            if m < 2:
+                empty = np.zeros((0, 3))
+                return _Facets(G, norms, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
+            UT = G.T / norms  # unit generators, as columns
+            X = _unit_crosses(UT.T)
             sin2 = (X * X) @ _ONES3
-            if float(sin2.min()) <= tol * tol:  # parallel generators: merge them, start again
-                i, j = _pair_indices(len(G))[:2]
-                parallel = np.flatnonzero(sin2 <= tol * tol)
-                G = _merge_parallel(G, i.take(parallel), j.take(parallel))
-                n2 = (G * G) @ _ONES3
-                if len(G) >= 2:
-                    U = G / np.sqrt(n2)[:, None]
-                    X = _unit_crosses(U)
-                    sin2 = (X * X) @ _ONES3
-        m = len(G)
-        norms = np.sqrt(n2)
-        i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
-        if m < 2:
-            empty = np.zeros((0, 3))
-            return _Facets(G, norms, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
+            if float(sin2.min()) > tol * tol:
+                break
+            parallel = np.flatnonzero(sin2 <= tol * tol)  # merge them, start again
+            G = _merge_parallel(G, i.take(parallel), j.take(parallel))
+            n2 = (G * G) @ _ONES3
         sine = np.sqrt(sin2)
         N = X / sine[:, None]
-        D = N @ np.ascontiguousarray(G.T)  # D[p, l] = N_p . g_l
+        D = N @ UT  # D[p, l] = N_p . u_l: the sine of g_l's angle to the plane of pair p
         absD = np.abs(D)
-        width = absD @ np.ones(m)
-        area = sine * norms.take(i) * norms.take(j)
-        in_plane = absD <= tol * norms
+        width = absD @ norms
         S = np.sign(D)
-        if np.count_nonzero(in_plane) == 2 * len(i):  # general position: only g_i and g_j in each plane
-            flat = S.reshape(-1)
+        flat, flat_abs = S.reshape(-1), absD.reshape(-1)
+        flat_abs[first_in_row] = math.inf  # g_i and g_j themselves are in the plane
+        flat_abs[second_in_row] = math.inf
+        if float(flat_abs.min()) > tol:  # general position: no other generator in any pair's plane
             flat[first_in_row] = 0.0
             flat[second_in_row] = 0.0
             in_plane, keep = None, None
         else:
+            in_plane = absD <= tol
+            in_plane.reshape(-1)[first_in_row] = True
+            in_plane.reshape(-1)[second_in_row] = True
             S[in_plane] = 0.0
             keep = np.count_nonzero(in_plane & before_j, axis=1) == 1
-        return _Facets(G, norms, i, j, area, N, width, S, S @ G, in_plane, keep)
+        return _Facets(G, norms, i, j, sine, N, width, S, S @ G, in_plane, keep)
 
     @cached_property
     def rank(self) -> int:
@@ -549,12 +579,41 @@ class TorqueZonotope:
 
     # ------------------------------------------------------------------ vertices and boundary
     @cached_property
-    def _vertex_signs(self) -> Optional[np.ndarray]:
-        """Sign patterns ``s`` of half the vertices, ``c + s @ G``; the other half mirrors them through
-        ``c``. None when the fan frame is not in general position for these generators."""
-        return self._fan_vertices() if self.rank == 3 else None
+    def _fan(self) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """For the vertex enumeration (:meth:`_fan_vertices`): ``up = sign(w . N_p)`` per pair and
+        ``rising = sign(q . g_l)`` per generator; None below rank 3 or when some ``w . N_p`` or
+        ``q . g_l`` is too close to zero for its sign to be trusted."""
+        if self.rank < 3:
+            return None
+        facets = self._facets
+        side = facets.N @ _FAN_W
+        height = facets.G @ _FAN_Q
+        if float(np.abs(side).min()) <= _FAN_MARGIN or float((np.abs(height) / facets.norms).min()) <= _FAN_MARGIN:
+            return None
+        return np.sign(side), np.sign(height)
 
-    def _fan_vertices(self) -> Optional[np.ndarray]:
+    @cached_property
+    def _half(self) -> Optional[np.ndarray]:
+        """``v - c`` for half the vertices (each vertex's mirror ``2 c - v`` is the other half), from the
+        normal fan (:meth:`_fan_vertices`); None when the fan does not apply."""
+        if self._fan is None:
+            return None
+        facets = self._facets
+        if facets.keep is not None:
+            return self._vertex_signs @ facets.G
+        # General position: the wedge of corner n = up N between the upward rays of g_i and g_j has
+        # the signs of n for the others and -up rising_j for g_i, up rising_i for g_j (_fan_vertices).
+        up, rising = self._fan
+        G, i, j = facets.G, facets.i, facets.j
+        d = facets.B - rising.take(j)[:, None] * G.take(i, axis=0) + rising.take(i)[:, None] * G.take(j, axis=0)
+        return np.concatenate((up[:, None] * d, rising[None] @ G))
+
+    @cached_property
+    def _vertex_signs(self) -> Optional[np.ndarray]:
+        """Sign patterns ``s`` of the vertices ``c + s @ G`` of :attr:`_half`; None without the fan."""
+        return self._fan_vertices() if self._fan is not None else None
+
+    def _fan_vertices(self) -> np.ndarray:
         """The vertices' sign patterns from the normal fan, one for each vertex and its mirror.
 
         A vertex ``v`` of ``Z`` is the maximiser of ``d . x`` for the directions ``d`` of an open cell of
@@ -567,17 +626,11 @@ class TorqueZonotope:
         never both bounded below, except the pair of cells that contain ``+-q``, ``q = u x w``, which
         are not bounded below at all. So the vertices are: for each facet its wedges' vertices, the
         vertex of ``q``, and the mirrors of all those, each once. Needs every ``w . n`` and every
-        ``q . g_l`` away from zero (returns None otherwise).
+        ``q . g_l`` away from zero (:attr:`_fan`).
         """
         facets = self._facets
-        G, S, N = facets.G, facets.S, facets.N
-        side = N @ _FAN_W  # w . N: which of +-N lies in the upper hemisphere
-        height = G @ _FAN_Q  # q . g_l = u . (w x g_l): whether line l's direction w x g_l rises
-        if float(np.abs(side).min()) <= _FAN_MARGIN or float((np.abs(height) / facets.norms).min()) <= _FAN_MARGIN:
-            return None
-        up = np.sign(side)
-        rising = np.sign(height)
-        i, j = facets.i, facets.j
+        G, S, i, j = facets.G, facets.S, facets.i, facets.j
+        up, rising = self._fan
         if facets.keep is None:
             # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
             # sign(g_i . a_j) = -up rising_j and sign(g_j . a_i) = up rising_i; the others' signs are n's.
@@ -587,14 +640,13 @@ class TorqueZonotope:
             flat[first_in_row] = -up * rising.take(j)
             flat[second_in_row] = up * rising.take(i)
             return np.concatenate((signs, rising[None]))
-        rows = [rising[None]]
-        count = np.count_nonzero(facets.in_plane, axis=1)
-        quads = np.flatnonzero(facets.keep & (count == 2))
+        rows = []
+        quads = self._quads
         signs = S[quads] * up[quads, None]
         signs[np.arange(len(quads)), i[quads]] = -up[quads] * rising[j[quads]]
         signs[np.arange(len(quads)), j[quads]] = up[quads] * rising[i[quads]]
         rows.append(signs)
-        for p in np.flatnonzero(facets.keep & (count > 2)):
+        for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
             rays = rising[L, None] * _cross(_FAN_W, G[L])  # w x g_l, turned upward
             rays /= np.sqrt((rays * rays) @ _ONES3)[:, None]
@@ -603,15 +655,15 @@ class TorqueZonotope:
             patterns = np.repeat((S[p] * up[p])[None], len(wedges), axis=0)
             patterns[:, L] = np.sign(wedges @ G[L].T)
             rows.append(patterns)
-        return np.concatenate(rows[1:] + rows[:1])
+        rows.append(rising[None])
+        return np.concatenate(rows)
 
     @cached_property
     def vertices(self) -> np.ndarray:
-        signs = self._vertex_signs
-        if signs is None:
+        half = self._half
+        if half is None:
             return self._corner_vertices[0]
-        half = signs @ self._facets.G + self.center
-        return np.concatenate((half, 2.0 * self.center - half))
+        return np.concatenate((self.center + half, self.center - half))
 
     @cached_property
     def _vertex_keys(self) -> np.ndarray:
@@ -726,13 +778,15 @@ class TorqueZonotope:
             return 0.0
         # sum_p |g_i x g_j| sum_l |n_p . g_l| = sum_{p, l} |det(g_i, g_j, g_l)| counts each triple 3 times.
         facets = self._facets
-        return 8.0 / 3.0 * float(facets.area @ facets.width)
+        area = facets.sine * facets.norms.take(facets.i) * facets.norms.take(facets.j)  # |g_i x g_j|
+        return 8.0 / 3.0 * float(area @ facets.width)
 
     @cached_property
     def horizontal(self) -> Zonogon:
-        scale = float(np.sqrt(((self._raw * self._raw) @ _ONES3).max())) if len(self._raw) else 0.0
+        norms = self._facets.norms
+        scale = float(norms.max()) if len(norms) else 0.0
         A = None if self.matrix is None else self.matrix[:2, :2]
-        return Zonogon(self._raw[:, :2], self.center[:2], A, self.tolerance, scale=scale)
+        return Zonogon(self.generators[:, :2], self.center[:2], A, self.tolerance, scale=scale)
 
     @property
     def horizontal_area(self) -> float:
@@ -744,24 +798,42 @@ class TorqueZonotope:
         reach = float(np.abs(facets.G[:, 2]).sum())
         if c[2] - reach > tol or c[2] + reach < -tol:
             return ConvexPolygon(np.zeros((0, 2)))
-        if self.rank < 3:
-            rings = [P for P, _ in self._rings]
-        else:
-            # The parallelograms that reach the plane: centre c +- B, corners +-g_i +-g_j.
-            quads = self._quads
-            B, i, j = facets.B.take(quads, axis=0), facets.i.take(quads), facets.j.take(quads)
-            gz = np.abs(facets.G[:, 2])
-            reach = gz.take(i) + gz.take(j) + tol
-            plus = np.flatnonzero(np.abs(c[2] + B[:, 2]) <= reach)
-            minus = np.flatnonzero(np.abs(c[2] - B[:, 2]) <= reach)
-            sel = np.concatenate((plus, minus))
-            base = c + np.concatenate((B.take(plus, axis=0), -B.take(minus, axis=0)))
-            gi, gj = facets.G.take(i.take(sel), axis=0), facets.G.take(j.take(sel), axis=0)
-            corners = base[:, None] + _CORNER_I[:, None] * gi[:, None] + _CORNER_J[:, None] * gj[:, None]
-            corners[len(plus):] = corners[len(plus):, ::-1].copy()  # the -N facets turn the other way
-            rings = [corners] + [P for P, _ in self._coplanar_rings]
-        points = np.concatenate([_cut_ring(P, tol) for P in rings])
+        if self.rank == 3:
+            cut = self._cut_by_facet_lines()
+            if cut is not None:
+                return cut
+        # The plane touches an edge or a vertex, or the set is flat: from the facets' corners.
+        points = np.concatenate([_cut_ring(P, tol) for P, _ in self._rings])
         return _convex_polygon(points, tol, self.tolerance)
+
+    def _cut_by_facet_lines(self) -> Optional[ConvexPolygon]:
+        """The level cut as the intersection of the traces ``n_xy . x <= b`` of the facets the plane
+        crosses: each gives one edge, and sorted by the angle of ``n_xy`` consecutive ones meet at the
+        vertices. None when the plane passes (within the tolerance) through a vertex or along an edge
+        of ``Z``, or two consecutive traces are nearly parallel, or some facet is not a parallelogram:
+        :attr:`level_cut` then takes the facets' corners."""
+        facets, c, tol = self._facets, self.center, self._length_tolerance
+        if facets.keep is not None:
+            return None
+        gz = np.abs(facets.G[:, 2])
+        half_height = gz.take(facets.i) + gz.take(facets.j)  # of each parallelogram about its centre
+        Bz = facets.B[:, 2]
+        # Heights of the facets' centres c +- B above the plane, less their half-heights: < 0 crosses.
+        clearance = np.abs(np.concatenate((c[2] + Bz, c[2] - Bz))) - np.concatenate((half_height, half_height))
+        if float(np.abs(clearance).min()) <= tol:
+            return None  # a facet only touches the plane
+        crossing = np.flatnonzero(clearance < 0.0)  # rows of normals and offsets: +N facets, then -N
+        n, b = self.normals.take(crossing, axis=0)[:, :2], self.offsets.take(crossing)
+        order = np.argsort(np.arctan2(n[:, 1], n[:, 0]))
+        n, b = n.take(order, axis=0), b.take(order)
+        n2, b2 = _next_rows(n), np.concatenate((b[1:], b[:1]))
+        lengths = np.hypot(n[:, 0], n[:, 1])
+        det = n[:, 0] * n2[:, 1] - n[:, 1] * n2[:, 0]
+        if len(b) < 3 or float((det / (lengths * np.concatenate((lengths[1:], lengths[:1])))).min()) <= _TRACE_SINE:
+            return None
+        # Where n . x = b and n2 . x = b2 meet (Cramer's rule).
+        vertices = ((b[:, None] * n2 - b2[:, None] * n) @ _TO_RIGHT) / det[:, None]
+        return ConvexPolygon(vertices, guaranteed_acceleration=float((b / lengths).min()))
 
     @cached_property
     def s_in(self) -> float:
@@ -773,7 +845,11 @@ class TorqueZonotope:
 
     @cached_property
     def s_out(self) -> float:
-        return _outer_scale(self.vertices, self.center, _require(self.matrix, "s_out"), self.tolerance)
+        A = _require(self.matrix, "s_out")
+        half = self._half
+        if half is not None:  # the mirrored half gives the same values
+            return _outer_scale(half, A, self.tolerance)
+        return _outer_scale(self.vertices - self.center, A, self.tolerance)
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -967,7 +1043,7 @@ def _contains(normals: np.ndarray, offsets: np.ndarray, x, tol: float):
 def _require(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
     if matrix is None:
         raise ValueError(f"{name} needs the ellipsoid matrix: pass A to torque_zonotope")
-    return 0.5 * (matrix + matrix.T)
+    return matrix
 
 
 def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
@@ -975,25 +1051,27 @@ def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.n
     (``offsets`` are already ``b_f - n_f . c`` when ``center`` is None)."""
     width = offsets if center is None else np.maximum(offsets - normals @ center, 0.0)
     extent2 = ((normals @ A) * normals) @ np.ones(A.shape[0])
-    bounding = extent2 > ZERO_EIGENVALUE_RTOL * max(float(np.trace(A)), 0.0)
-    if not bounding.all():
+    floor = ZERO_EIGENVALUE_RTOL * max(float(np.trace(A)), 0.0)
+    if float(extent2.min()) <= floor:
+        bounding = extent2 > floor
         if not bounding.any():
             return math.inf
         width, extent2 = width[bounding], extent2[bounding]
     return float((width / np.sqrt(extent2)).min())
 
 
-def _outer_scale(points: np.ndarray, center: np.ndarray, A: np.ndarray, tolerance: float) -> float:
-    """``max sqrt(d^T A^+ d)`` over ``d = points - center``; ``inf`` if some ``d`` leaves ``A``'s span."""
-    d = points - center
+def _outer_scale(d: np.ndarray, A: np.ndarray, tolerance: float) -> float:
+    """``max sqrt(d^T A^+ d)`` over the rows of ``d``; ``inf`` if some ``d`` leaves ``A``'s span."""
     w, V = np.linalg.eigh(A)
+    if float(w[0]) > ZERO_EIGENVALUE_RTOL * float(w[-1]):  # A is positive definite
+        coords = d @ (V / np.sqrt(w))
+        return float(np.sqrt(((coords * coords) @ np.ones(len(w))).max()))
     coords = d @ V
     span = w > ZERO_EIGENVALUE_RTOL * max(float(w[-1]), 0.0)
-    if not span.all():
-        size = float(np.abs(d).max())
-        if size == 0.0:
-            return 0.0
-        if float(np.abs(coords[:, ~span]).max()) > tolerance * size:
-            return math.inf
-        coords, w = coords[:, span], w[span]
+    size = float(np.abs(d).max()) if d.size else 0.0
+    if size == 0.0:
+        return 0.0
+    if float(np.abs(coords[:, ~span]).max()) > tolerance * size:
+        return math.inf
+    coords, w = coords[:, span], w[span]
     return float(np.sqrt(((coords * coords) @ (1.0 / w)).max()))
