@@ -24,6 +24,8 @@ try:
     from std_msgs.msg import Bool, Float64
     from visualization_msgs.msg import MarkerArray
 except ImportError as exc:  # not a ROS 2 machine
+    if os.environ.get("COMANIP_REQUIRE_ROS") == "1":  # CI's ROS leg: a broken set-up must not pass as skipped
+        raise
     pytest.skip(f"ROS 2 (rclpy, launch_testing) is not installed ({exc}); the node tests run under "
                 "`colcon test` on a ROS 2 Jazzy machine", allow_module_level=True)
 

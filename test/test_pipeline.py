@@ -511,7 +511,7 @@ def test_results_that_overflow_are_rejected_not_published(talos_pipeline_parts):
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(), T)
     v = np.zeros(robot.nv)
-    v[6:] = 9.9e8 / math.sqrt(robot.nv - 6)  # just inside the norm bound: the squares still fit ...
+    v[6:] = 9.9e8  # just inside the bound: the squares still fit ...
     assert pipeline.on_joint_state(joint_state_of(robot, q, v=v), now=0.0) is not None
     prepared = pipeline.prepare(0.0)
     prepared.v[:] = 1e200  # ... but nothing keeps an evaluation from overflowing: it is caught
@@ -681,3 +681,23 @@ def test_parameter_files_with_several_nodes_apply_as_ros_does(tmp_path, caplog):
         params = load_parameter_file(path)
     assert params == {"max_rate": 7.0, "marker_rate": 10.0}
     assert any("robot_state_publisher" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "abc", "abcd", "base_link", "abcdefgh", "pelvis_ütf8"])
+def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_id, talos_pipeline_parts, rng):
+    """The node publishes CDR bytes of its own (CycleEncoder): byte for byte what the output
+    messages serialise to, for every frame_id length (the string's padding changes with it)."""
+    from comanip_ros.conversion.cdr import CycleEncoder
+
+    robot, q0 = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(odometry_topic="/odom"), T)
+    pipeline.frame_id = frame_id
+    encoder = CycleEncoder(frame_id)
+    for k in range(5):
+        quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()
+        pipeline.on_odometry(odometry(quat, twist=rng.normal(size=6)), now=0.01 * k)
+        v = rng.normal(size=robot.nv)
+        result = pipeline.on_joint_state(joint_state_of(robot, q0, v=v, t=1234.5 + 0.001 * k), now=0.01 * k)
+        ours = encoder.cycle(result)
+        theirs = [serialize(m) for m in (result.radii, result.axes, result.center, result.horizontal_area)]
+        assert list(ours) == theirs

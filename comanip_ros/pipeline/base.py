@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from ..core.contacts import Contact
 from ..core.model import RobotModel
-from .joints import _MAX_NORM2, MAX_NORM  # noqa: F401 - MAX_NORM documents the bound
+from .joints import MAX_ABS
 
 _IDENTITY_QUAT = (0.0, 0.0, 0.0, 1.0)
 
@@ -68,7 +68,7 @@ class BaseEstimator:
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> bool:
         """Odometry's pose orientation (x, y, z, w) and twist (linear, angular; child frame).
         False (counted) when unusable: a zero or non-finite quaternion, a non-finite twist or one
-        of norm above :data:`~comanip_ros.pipeline.joints.MAX_NORM`."""
+        with a component beyond :data:`~comanip_ros.pipeline.joints.MAX_ABS`."""
         quat = _unit_quaternion(*orientation)
         if quat is None or not _plausible(twist):
             self.rejected += 1
@@ -80,7 +80,7 @@ class BaseEstimator:
                       now: float) -> bool:
         """An Imu's orientation (x, y, z, w), angular velocity (rad/s) and first orientation
         covariance entry. False (counted) without a usable orientation, or with a non-finite
-        angular velocity or one of norm above :data:`~comanip_ros.pipeline.joints.MAX_NORM`."""
+        angular velocity or one with a component beyond :data:`~comanip_ros.pipeline.joints.MAX_ABS`."""
         if orientation_covariance0 == -1.0:  # REP 145: no orientation estimate in this message
             self.rejected += 1
             return False
@@ -159,8 +159,8 @@ _LEVEL = BaseState()
 
 
 def _plausible(values: tuple) -> bool:
-    """Finite, with a norm of at most :data:`MAX_NORM` (m/s, rad/s), as for joint velocities."""
-    return sum([x * x for x in values]) <= _MAX_NORM2  # NaN, inf and overflow fail
+    """Finite, each at most :data:`MAX_ABS` in magnitude (m/s, rad/s), as joint velocities."""
+    return all(-MAX_ABS <= x <= MAX_ABS for x in values)  # NaN fails
 
 
 def _unit_quaternion(x, y, z, w) -> Optional[tuple]:

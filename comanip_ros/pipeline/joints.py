@@ -2,9 +2,9 @@
 
 Real robots publish several JointState streams (legs, arms, hands); each message updates the joints
 it names. A message is rejected whole (and counted) when its arrays do not match its names, when a
-name repeats, when a value is NaN or infinite, or when the positions' or the velocities' norm
-exceeds :data:`MAX_NORM` (no sensor reports such values, and their squares in the dynamics would
-leave double precision). Names the model does not know are ignored, with a warning per new set of
+name repeats, when a value is NaN or infinite, or when a position or a velocity exceeds
+:data:`MAX_ABS` in magnitude (no sensor reports such values, and their squares in the dynamics
+would leave double precision). Names the model does not know are ignored, with a warning per new set of
 names (at most one each :data:`WARN_INTERVAL` seconds); what is kept of them is bounded, whatever a
 sender sends. A cycle needs a position for every movable joint, no older than ``timeout``;
 velocities are optional (zero when a message has none).
@@ -25,9 +25,9 @@ from ..exceptions import ComanipError, ModelError
 
 LOG = logging.getLogger(__name__)
 
-#: Largest accepted norm of a message's positions (rad, m) and of its velocities (rad/s, m/s).
-MAX_NORM = 1e9
-_MAX_NORM2 = MAX_NORM * MAX_NORM
+#: Largest accepted magnitude of a joint position (rad, m) or velocity (rad/s, m/s), and of the
+#: base twist and angular velocity from odometry or an IMU.
+MAX_ABS = 1e9
 #: Seconds between two warnings about unknown joint names.
 WARN_INTERVAL = 10.0
 #: Unknown names remembered (to warn once each); beyond this they are only counted.
@@ -145,9 +145,9 @@ class JointStateMerger:
             mapping = self._name_map(names)
             if type(msg.name) is tuple:
                 self._last_names, self._last_mapping = msg.name, mapping
-        if not position.dot(position) <= _MAX_NORM2:  # NaN, inf and overflow fail too
+        if not np.abs(position).max(initial=0.0) <= MAX_ABS:  # NaN fails too
             _refuse_values(position, names, "positions")
-        if velocity.size and not velocity.dot(velocity) <= _MAX_NORM2:
+        if velocity.size and not np.abs(velocity).max() <= MAX_ABS:
             _refuse_values(velocity, names, "velocities")
         self.set_row(mapping, position, velocity, now)
 
@@ -229,9 +229,8 @@ def _refuse_values(values: np.ndarray, names, what: str) -> None:
     bad = [names[i] for i in np.flatnonzero(~np.isfinite(values))]
     if bad:
         raise JointStateError("nan", f"JointState has non-finite {what} for {_few([_short(n) for n in bad])}")
-    largest = [names[i] for i in np.argsort(-np.abs(values))[:3]]
-    raise JointStateError("range", f"JointState {what} have a norm above {MAX_NORM:g} (largest: "
-                                   f"{_few([_short(n) for n in largest])})")
+    large = [names[i] for i in np.flatnonzero(np.abs(values) > MAX_ABS)]
+    raise JointStateError("range", f"JointState has {what} beyond +-{MAX_ABS:g} for {_few([_short(n) for n in large])}")
 
 
 def _short(name: str, limit: int = 40) -> str:

@@ -100,6 +100,20 @@ class PreparedState:
     base: BaseState
 
 
+@dataclass(eq=False)
+class PipelineModel:
+    """A robot model and the pipeline parts made for it (see :meth:`BalancePipeline.load_description`)."""
+
+    robot: RobotModel
+    source: str
+    text: str  # the URDF, for worker processes ('' for a given model)
+    analyzer: ManipulabilityAnalyzer
+    merger: JointStateMerger
+    base: BaseEstimator
+    frame_id: str
+    output_frame: Optional[int]  # frame index of frame_id when it is not the base
+
+
 class _Window:
     """Counters since the window's start (the diagnostics reset it), and totals."""
 
@@ -195,10 +209,10 @@ class BalancePipeline:
         self._markers_shown = False
         self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
-            self._build(robot, "given model")
+            self.install_model(self._make_model(robot, "given model", ""))
         elif config.robot_description:
-            self._load_xml(_xml_text(config.robot_description, "parameter robot_description"),
-                           "parameter robot_description")
+            source = "parameter robot_description"
+            self.install_model(self._load_xml(_xml_text(config.robot_description, source), source))
         elif config.urdf_path:
             path = resolve_urdf_path(config.urdf_path)
             source = f"urdf_path {path}"
@@ -207,7 +221,7 @@ class BalancePipeline:
             except ModelError as exc:
                 self.model_error = str(exc)
                 raise
-            self._load_xml(text, source)
+            self.install_model(self._load_xml(text, source))
 
     # ------------------------------------------------------------------ model
     @property
@@ -222,28 +236,37 @@ class BalancePipeline:
         ``urdf_path`` parameter gives it (they take precedence: False, noted once in the log and in
         the diagnostics). :raises ComanipError: it is refused (the old model stays); the message
         quotes at most a short excerpt of the text."""
+        model = self.load_description(urdf, source)
+        if model is None:
+            return False
+        self.install_model(model)
+        return True
+
+    def load_description(self, urdf: str, source: str) -> Optional["PipelineModel"]:
+        """The first half of :meth:`set_robot_description`: build the model (which takes a while)
+        without touching the pipeline's state but for the error it reports; None when the
+        parameters take precedence. The node builds it beside the evaluations, then installs it
+        (:meth:`install_model`) between two of them."""
         if self.model_from_parameters:
             self.ignored_descriptions += 1
             if self.ignored_descriptions == 1:
                 self.log.info("%s ignored: the %s parameter gives the model", source,
                               "robot_description" if self.config.robot_description else "urdf_path")
-            return False
+            return None
         try:
             text = _xml_text(urdf, source)
         except ModelError as exc:
             self.model_error = str(exc)
             raise
-        self._load_xml(text, source)
-        return True
+        return self._load_xml(text, source)
 
-    def _load_xml(self, text: str, source: str) -> None:
-        """Build the model from URDF XML. On error, raise (one line, bounded) and keep the old one."""
+    def _load_xml(self, text: str, source: str) -> "PipelineModel":
+        """The model of URDF XML. On error, raise (one line, bounded); the pipeline keeps its model."""
         try:
             robot = RobotModel.from_urdf(text, floating_base=self.config.floating_base,
                                          passive_joints=self.config.passive_joints,
                                          effort_limits=self.config.effort_limits)
-            self._build(robot, source)
-            self.urdf_text = text
+            return self._make_model(robot, source, text)
         except ComanipError as exc:
             message = " ".join(str(exc).split())
             if len(message) > 300:
@@ -253,31 +276,39 @@ class BalancePipeline:
                 raise ModelError(self.model_error) from exc
             raise
 
-    def _build(self, robot: RobotModel, source: str) -> None:
-        for c in self.config.contacts:
+    def _make_model(self, robot: RobotModel, source: str, text: str) -> "PipelineModel":
+        config = self.config
+        for c in config.contacts:
             if not robot.has_frame(c.frame):
                 raise ContactError(f"contact frame '{c.frame}' is not in the model")
-        frame_id = self.config.frame_id or robot.root_link
+        frame_id = config.frame_id or robot.root_link
         output_frame = None
         if frame_id != robot.root_link:
             if not robot.has_frame(frame_id):
                 raise ModelError(f"frame_id '{frame_id}' is not a frame of the model (its root link is "
                                  f"'{robot.root_link}')")
             output_frame = robot.frame_id(frame_id)
-        analyzer = ManipulabilityAnalyzer(robot, (), make_weighting(self.config, robot))
-        merger = JointStateMerger(robot, self.config.joint_timeout)
-        base = BaseEstimator(robot, self.config.base_orientation, self.config.base_timeout,
-                             bool(self.config.odometry_topic), bool(self.config.imu_topic))
-        # Everything built: switch over at once.
-        self.robot, self.analyzer, self.merger, self.base = robot, analyzer, merger, base
-        self.frame_id, self._output_frame = frame_id, output_frame
-        self._frame_data = robot.model.createData() if output_frame is not None else None
+        return PipelineModel(
+            robot, source, text, ManipulabilityAnalyzer(robot, (), make_weighting(config, robot)),
+            JointStateMerger(robot, config.joint_timeout),
+            BaseEstimator(robot, config.base_orientation, config.base_timeout, bool(config.odometry_topic),
+                          bool(config.imu_topic)),
+            frame_id, output_frame)
+
+    def install_model(self, model: "PipelineModel") -> None:
+        """Switch to a model made by :meth:`load_description` (at once: every part together)."""
+        robot = model.robot
+        self.robot, self.analyzer, self.merger, self.base = robot, model.analyzer, model.merger, model.base
+        self.frame_id, self._output_frame = model.frame_id, model.output_frame
+        self._frame_data = robot.model.createData() if model.output_frame is not None else None
         self._q = robot.neutral()
         self._v = np.zeros(robot.nv)
-        self.model_source, self.model_error = source, ""
+        if model.text:
+            self.urdf_text = model.text
+        self.model_source, self.model_error = model.source, ""
         self.last = None
-        self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, source, robot.nq,
-                      robot.nv, robot.num_actuated)
+        self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, model.source,
+                      robot.nq, robot.nv, robot.num_actuated)
 
     # ------------------------------------------------------------------ time
     def _clock(self, now: float) -> None:

@@ -1,8 +1,12 @@
 """``comanip_node``: the thin rclpy shell around :class:`~comanip_ros.pipeline.BalancePipeline`.
 
-It declares the parameters (with descriptions; run-time ones writable), validates them with the
-pipeline's schema, and wires subscriptions, publishers and timers to the pipeline. All the logic
-lives in the pipeline, which the bag tools share and the tests exercise without ROS.
+It declares the parameters (with descriptions and ranges; run-time ones writable), validates them
+with the pipeline's schema (unknown names included, as the bag tools do), and wires the pipeline to
+ROS: the inputs (joint states, contacts, odometry, IMU) go through :class:`~.inputs.InputLoop`,
+which takes them as raw CDR in send order in a thread of its own and whose outputs are published
+as serialised messages (:class:`~comanip_ros.conversion.cdr.CycleEncoder`); the executor runs the
+parameter services, ``/robot_description``, ``/clock`` and the markers and diagnostics timers. One
+lock keeps the two threads from using the pipeline at once.
 
 Topics: subscribes ``joint_states`` (configurable list), ``/robot_description``, each contact's
 topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/center``,
@@ -15,18 +19,28 @@ import array
 import gc
 import logging
 import sys
+import threading
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterAlreadyDeclaredException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
-from ..conversion.messages import MessageTypes
+from ..bag.cdr import JointStateDecoder, ValueDecoder
+from ..conversion.cdr import CycleEncoder
+from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
-from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS
+from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
+from ..pipeline.pipeline import excerpt
+from .inputs import Input, InputLoop, TakenByInputLoop
 
 # BEST_EFFORT subscriptions match reliable and best-effort publishers alike.
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -41,18 +55,29 @@ class _RclpyLogHandler(logging.Handler):
 
     def __init__(self, logger):
         super().__init__()
-        self._logger = logger
+        self._rclpy_logger = logger
 
     def emit(self, record: logging.LogRecord) -> None:
         message = self.format(record)
         if record.levelno >= logging.ERROR:
-            self._logger.error(message)
+            self._rclpy_logger.error(message)
         elif record.levelno >= logging.WARNING:
-            self._logger.warning(message)
+            self._rclpy_logger.warning(message)
         elif record.levelno >= logging.INFO:
-            self._logger.info(message)
+            self._rclpy_logger.info(message)
         else:
-            self._logger.debug(message)
+            self._rclpy_logger.debug(message)
+
+
+class _RclpyStore:
+    """What the CDR decoders fall back to for what they do not read themselves (another encoding):
+    rclpy's deserialiser, which raises for a corrupt message."""
+
+    def __init__(self, types: MessageTypes):
+        self._classes = {full: types.classes[short] for full, short in TYPE_NAMES.items()}
+
+    def deserialize_cdr(self, raw, msgtype: str):
+        return deserialize_message(bytes(raw), self._classes[msgtype])
 
 
 def _plain(value):
@@ -63,6 +88,8 @@ def _plain(value):
 
 
 class ComanipNode(Node):
+    # Attribute names here must not shadow rclpy.node.Node's own (``_subscriptions``, ``_timers``,
+    # ``_clock`` ...): a test checks it.
     def __init__(self, **kwargs):
         super().__init__("comanip", **kwargs)
         self.types = MessageTypes.from_ros()
@@ -78,39 +105,22 @@ class ComanipNode(Node):
         self.pipeline = BalancePipeline(self.config, self.types)
         if self.pipeline.robot is None and not self.config.robot_description_topic:
             raise ComanipError("no robot model: set robot_description, urdf_path or robot_description_topic")
+        self.pipeline_lock = threading.Lock()
+        self.callback_errors = 0
 
-        self._callback_errors = 0
         self.pub_radii = self.create_publisher(self.types.Vector3Stamped, "~/radii", OUTPUT_QOS)
         self.pub_axes = self.create_publisher(self.types.PoseStamped, "~/axes", OUTPUT_QOS)
         self.pub_center = self.create_publisher(self.types.Vector3Stamped, "~/center", OUTPUT_QOS)
         self.pub_area = self.create_publisher(self.types.Float64, "~/horizontal_area", OUTPUT_QOS)
         self.pub_markers = self.create_publisher(self.types.MarkerArray, "~/markers", OUTPUT_QOS)
         self.pub_diagnostics = self.create_publisher(self.types.DiagnosticArray, "/diagnostics", OUTPUT_QOS)
+        self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
-        self._subscriptions = []
-        for topic in self.config.joint_states_topics:
-            self._subscriptions.append(
-                self.create_subscription(self.types.JointState, topic, self._guard(self._on_joint_state), SENSOR_QOS))
-        if self.config.robot_description_topic:
-            self._subscriptions.append(self.create_subscription(
-                self.types.String, self.config.robot_description_topic, self._guard(self._on_description),
-                DESCRIPTION_QOS))
-        for c in self.config.contacts:
-            if c.source == "always":
-                continue
-            cls = self.types.Bool if c.source == "bool" else self.types.WrenchStamped
-            callback = self._guard(lambda msg, frame=c.frame: self.pipeline.on_contact(frame, msg, self._now()))
-            self._subscriptions.append(self.create_subscription(cls, c.topic, callback, SENSOR_QOS))
-        if self.config.odometry_topic:
-            self._subscriptions.append(self.create_subscription(
-                self.types.Odometry, self.config.odometry_topic,
-                self._guard(lambda msg: self.pipeline.on_odometry(msg, self._now())), SENSOR_QOS))
-        if self.config.imu_topic:
-            self._subscriptions.append(self.create_subscription(
-                self.types.Imu, self.config.imu_topic,
-                self._guard(lambda msg: self.pipeline.on_imu(msg, self._now())), SENSOR_QOS))
-
-        self._marker_timer = self._diagnostics_timer = None
+        self.input_loop = InputLoop(self.context, self._make_inputs(), self._process_inputs, self._input_error)
+        if self.config.robot_description_topic and not self.pipeline.model_from_parameters:
+            self.create_subscription(self.types.String, self.config.robot_description_topic,
+                                     self._guard(self._on_description), DESCRIPTION_QOS)
+        self.marker_timer = self.diagnostics_timer = None
         self._make_timers()
         # Registered last: declare_parameter() would call it for every declaration.
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -122,46 +132,147 @@ class ComanipNode(Node):
             f"comanip ready: {len(self.config.contacts)} contact(s), weighting {self.config.weighting}, "
             f"outputs in frame '{getattr(self.pipeline, 'frame_id', '') or '(model pending)'}'")
 
+    def start(self) -> None:
+        """Start taking inputs (the executor's spin does the rest)."""
+        self.input_loop.start()
+
+    def stop(self) -> None:
+        """Stop taking inputs; call before :meth:`destroy_node`."""
+        self.input_loop.stop()
+
     # ------------------------------------------------------------------ parameters
-    def _declare(self, name: str, default, description: str, dynamic: bool):
-        descriptor = ParameterDescriptor(description=description, read_only=not dynamic)
+    def _declare(self, name: str, default, param) -> object:
+        descriptor = ParameterDescriptor(description=param.full_description, read_only=not param.dynamic)
+        if param.range is not None and isinstance(default, float):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(param.range[0]),
+                                                                  to_value=float(param.range[1]), step=0.0)]
         try:
             return _plain(self.declare_parameter(name, default, descriptor).value)
         except InvalidParameterTypeException as exc:
             raise ComanipError(f"parameter '{name}' has the wrong type: {exc} (default is {default!r})") from exc
+        except InvalidParameterValueException as exc:
+            raise ComanipError(f"parameter '{name}': {exc}") from exc
+        except ParameterAlreadyDeclaredException as exc:
+            raise ComanipError(f"parameter '{name}' is given twice") from exc
 
     def _declare_parameters(self) -> dict:
-        params = {p.name: self._declare(p.name, p.default, p.description, p.dynamic) for p in PARAMS}
-        for frame in [f for f in params["contacts"] if f]:
+        rclpy_own = set(self._parameters)  # use_sim_time, start_type_description_service ...
+        params = {p.name: self._declare(p.name, p.default, p) for p in PARAMS}
+        for frame in check_contact_frames(params["contacts"]):  # a repeated frame: refused before declaring
             for p in CONTACT_PARAMS:
                 name = f"contact.{frame}.{p.name}"
-                params[name] = self._declare(name, p.default, p.description, False)
+                params[name] = self._declare(name, p.default, p)
+        # Overrides of names we do not declare are dropped by rclpy without a word: hand them to the
+        # schema, which refuses unknown names as it does for the bag tools. (rclpy keeps the
+        # overrides in a private attribute; there is no public accessor.)
+        for name, parameter in getattr(self, "_parameter_overrides", {}).items():
+            if name not in params and name not in rclpy_own and not name.startswith("qos_overrides."):
+                params[name] = _plain(parameter.value)
         return params
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: _plain(p.value) for p in parameters if p.name in DYNAMIC}
         if not changes:
             return SetParametersResult(successful=True, reason="")
-        try:
-            self.pipeline.set_parameters(changes)
-        except ComanipError as exc:
-            self.get_logger().warning(f"refused parameter change {changes}: {exc}")
-            return SetParametersResult(successful=False, reason=str(exc))
-        self.config = self.pipeline.config
+        with self.pipeline_lock:
+            try:
+                self.pipeline.set_parameters(changes)
+            except ComanipError as exc:
+                self.get_logger().warning(f"refused parameter change {changes}: {exc}")
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.config = self.pipeline.config
         if {"marker_rate", "diagnostics_rate"} & set(changes):
             self._make_timers()
         self.get_logger().info(f"parameters changed: {changes}")
         return SetParametersResult(successful=True, reason="")
 
     def _make_timers(self) -> None:
-        for timer in (self._marker_timer, self._diagnostics_timer):
+        for timer in (self.marker_timer, self.diagnostics_timer):
             if timer is not None:
                 self.destroy_timer(timer)
-        self._marker_timer = self.create_timer(1.0 / self.config.marker_rate, self._guard(self._publish_markers))
-        self._diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate,
-                                                    self._guard(self._publish_diagnostics))
+        self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, self._guard(self._publish_markers))
+        self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate,
+                                                   self._guard(self._publish_diagnostics))
 
-    # ------------------------------------------------------------------ callbacks
+    # ------------------------------------------------------------------ inputs
+    def _make_inputs(self) -> list[Input]:
+        """One raw subscription per input topic, taken by the input loop (not the executor)."""
+        group = TakenByInputLoop()
+        store = _RclpyStore(self.types)
+        inputs = []
+
+        def subscribe(cls, topic: str, handle) -> None:
+            sub = self.create_subscription(cls, topic, _never_called, SENSOR_QOS, callback_group=group, raw=True)
+            inputs.append(Input(sub, handle))
+
+        for topic in self.config.joint_states_topics:
+            subscribe(self.types.JointState, topic, self._joint_state_handler(JointStateDecoder(store), topic))
+        for c in self.config.contacts:
+            if c.source == "always":
+                continue
+            cls = self.types.Bool if c.source == "bool" else self.types.WrenchStamped
+            decoder = ValueDecoder(store, self.types.type_name(cls))
+            subscribe(cls, c.topic, self._value_handler(decoder, c.topic, "contact",
+                                                        lambda value, now, f=c.frame:
+                                                        self.pipeline.on_contact_value(f, value, now)))
+        if self.config.odometry_topic:
+            decoder = ValueDecoder(store, "nav_msgs/msg/Odometry")
+            subscribe(self.types.Odometry, self.config.odometry_topic,
+                      self._value_handler(decoder, self.config.odometry_topic, "base",
+                                          lambda values, now: self.pipeline.on_odometry_values(*values, now)))
+        if self.config.imu_topic:
+            decoder = ValueDecoder(store, "sensor_msgs/msg/Imu")
+            subscribe(self.types.Imu, self.config.imu_topic,
+                      self._value_handler(decoder, self.config.imu_topic, "base",
+                                          lambda values, now: self.pipeline.on_imu_values(*values, now)))
+        return inputs
+
+    def _joint_state_handler(self, decoder: JointStateDecoder, topic: str):
+        pipeline = self.pipeline
+        publishers = (self.pub_radii.publish, self.pub_axes.publish, self.pub_center.publish, self.pub_area.publish)
+
+        def handle(raw: bytes, now: float) -> None:
+            try:
+                sample = decoder.decode(raw)
+            except Exception as exc:  # noqa: BLE001 - whatever the deserialiser raises for a corrupt message
+                pipeline.reject_input("undecodable", f"undecodable JointState on {topic}: {excerpt(exc)}")
+                return
+            result = pipeline.on_joint_state(sample, now, messages=False)
+            if result is not None:
+                encoder = self._encoder
+                if encoder.frame_id != pipeline.frame_id:  # a new model: a new root link
+                    encoder = self._encoder = CycleEncoder(pipeline.frame_id)
+                for publish, data in zip(publishers, encoder.cycle(result)):
+                    publish(data)
+
+        return handle
+
+    def _value_handler(self, decoder: ValueDecoder, topic: str, reason: str, take):
+        pipeline = self.pipeline
+
+        def handle(raw: bytes, now: float) -> None:
+            try:
+                value = decoder.decode(raw)
+            except Exception as exc:  # noqa: BLE001 - whatever the deserialiser raises for a corrupt message
+                pipeline.reject_input(reason, f"undecodable message on {topic}: {excerpt(exc)}")
+                return
+            take(value, now)
+
+        return handle
+
+    def _process_inputs(self, batch: list) -> None:
+        """A batch of input messages in send order (the input loop's thread)."""
+        with self.pipeline_lock:
+            now = self._now()
+            for handle, raw in batch:
+                handle(raw, now)
+
+    def _input_error(self, exc: BaseException) -> None:
+        self.callback_errors += 1
+        self.get_logger().error(f"{type(exc).__name__} while taking inputs: {excerpt(exc, 200)}",
+                                throttle_duration_sec=5.0)
+
+    # ------------------------------------------------------------------ executor callbacks
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -172,41 +283,48 @@ class ComanipNode(Node):
             try:
                 callback(*args)
             except Exception as exc:  # noqa: BLE001 - a bad message must not stop the node
-                self._callback_errors += 1
-                self.get_logger().error(f"{type(exc).__name__} in {getattr(callback, '__name__', 'callback')}: {exc}",
-                                        throttle_duration_sec=5.0)
+                self.callback_errors += 1
+                self.get_logger().error(f"{type(exc).__name__} in {getattr(callback, '__name__', 'callback')}: "
+                                        f"{excerpt(exc, 200)}", throttle_duration_sec=5.0)
 
         return guarded
 
-    def _on_joint_state(self, msg) -> None:
-        result = self.pipeline.on_joint_state(msg, self._now())
-        if result is not None:
-            self.pub_radii.publish(result.radii)
-            self.pub_axes.publish(result.axes)
-            self.pub_center.publish(result.center)
-            self.pub_area.publish(result.horizontal_area)
-
     def _on_description(self, msg) -> None:
+        source = f"topic {self.config.robot_description_topic}"
         try:
-            self.pipeline.set_robot_description(msg.data, f"topic {self.config.robot_description_topic}")
+            model = self.pipeline.load_description(msg.data, source)  # slow: outside the lock
         except ComanipError as exc:
+            with self.pipeline_lock:
+                self.pipeline.reject_input("description", str(exc))
             self.get_logger().error(f"new robot description refused, keeping the previous model: {exc}")
+            return
+        if model is not None:
+            with self.pipeline_lock:
+                self.pipeline.install_model(model)
 
     def _publish_markers(self) -> None:
-        markers = self.pipeline.markers(self._now())
+        with self.pipeline_lock:
+            markers = self.pipeline.markers(self._now())
         if markers is not None:
             self.pub_markers.publish(markers)
 
     def _publish_diagnostics(self) -> None:
-        self.pub_diagnostics.publish(self.pipeline.diagnostics(self._now()))
+        with self.pipeline_lock:
+            diagnostics = self.pipeline.diagnostics(self._now())
+        self.pub_diagnostics.publish(diagnostics)
+
+
+def _never_called(msg) -> None:
+    raise AssertionError("input subscriptions are taken by the input loop, not the executor")
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: spin() returns, exit code 0
     node = None
     code = 0
     try:
         node = ComanipNode()
+        node.start()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -216,7 +334,13 @@ def main(args=None) -> int:
         code = 2
     finally:
         if node is not None:
+            node.stop()
             node.destroy_node()
+            if code == 0:
+                try:  # the logger may be shut down already, and a killed ros2 launch takes the pipe with it
+                    print("[comanip] stopped", file=sys.stderr, flush=True)
+                except OSError:
+                    pass
         rclpy.try_shutdown()
     return code
 

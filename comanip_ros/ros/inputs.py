@@ -1,0 +1,133 @@
+"""The node's input path: every input message taken in a thread of its own, in send order.
+
+Why not subscription callbacks: rclpy's executor rebuilds its wait set in Python and makes a task
+for every message of every topic. On the machines this was measured on that is about 340 us of
+CPU per message for a bare raw subscription (a wait set of our own: about 100 us, DDS included),
+and a Talos at 1 kHz with contact and odometry topics beside it falls behind. And a backlogged
+executor takes one message per topic per wait, so a queued joint state met contact messages sent
+after it ("contacts from the future").
+
+So the input subscriptions (joint states, contacts, odometry, IMU) belong to a callback group the
+executor never runs, and :class:`InputLoop` waits on them with one wait set of its own. Each time
+it wakes it takes every queued message of every input (raw CDR bytes), orders them by their DDS
+source timestamp (the publishers' clocks: keep them synchronised, as for TF) and hands them on in
+that order, so every joint state is evaluated with the contact and base state in force when it was
+sent. The executor keeps the rest: parameters, timers, ``/clock``, ``/robot_description``.
+
+This uses ``rclpy``'s C extension (``rclpy.impl.implementation_singleton``) as rclpy's own
+executor does: the wait set and the take are not in rclpy's Python API.
+"""
+
+from __future__ import annotations
+
+import threading
+from contextlib import ExitStack
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+#: ns: the wait's timeout, after which the loop checks that the context still runs.
+WAIT_TIMEOUT_NS = 100_000_000
+
+
+class TakenByInputLoop(CallbackGroup):
+    """A callback group the executor never runs: its entities are waited on and taken by an
+    :class:`InputLoop` (the executor leaves entities whose group cannot execute out of its wait set)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class Input:
+    """One input subscription (``raw=True``) and what handles each of its messages (it gets the
+    raw CDR bytes; :class:`InputLoop` hands it on to ``process`` as is)."""
+
+    subscription: object
+    handle: Callable[[bytes], None]
+
+
+class InputLoop:
+    """Waits on the inputs' subscriptions in a thread; each wake takes every queued message of
+    every input and calls ``process(batch)`` with ``[(handle, raw), ...]`` in send order."""
+
+    def __init__(self, context, inputs: Sequence[Input], process: Callable[[list], None],
+                 on_error: Callable[[BaseException], None]):
+        self._context = context
+        self._inputs = list(inputs)
+        self._process = process
+        self._on_error = on_error
+        self._stop = threading.Event()
+        self._wake = GuardCondition(None, None, context=context)
+        self._thread = threading.Thread(target=self._run, name="comanip inputs", daemon=True)
+        self.batches = 0
+        self.messages = 0
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Ask the thread to end, wake it and wait for it."""
+        self._stop.set()
+        try:
+            self._wake.trigger()
+        except Exception:  # noqa: BLE001 - the context may be shut down already
+            pass
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+        self._wake.destroy()
+
+    def _run(self) -> None:
+        subscriptions = [i.subscription for i in self._inputs]
+        handles = [i.handle for i in self._inputs]
+        with ExitStack() as held:  # the handles stay valid while the thread waits on them
+            held.enter_context(self._context.handle)
+            held.enter_context(self._wake.handle)
+            for sub in subscriptions:
+                held.enter_context(sub.handle)
+            wait_set = _rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self._context.handle)
+            takes = [(sub.handle.take_message, sub.msg_type, handle) for sub, handle in zip(subscriptions, handles)]
+            while not self._stop.is_set() and self._context.ok():
+                wait_set.clear_entities()
+                for sub in subscriptions:
+                    wait_set.add_subscription(sub.handle)
+                wait_set.add_guard_condition(self._wake.handle)
+                try:
+                    wait_set.wait(WAIT_TIMEOUT_NS)
+                except Exception as exc:  # noqa: BLE001 - the context was shut down while waiting
+                    if self._stop.is_set() or not self._context.ok():
+                        break
+                    self._on_error(exc)
+                    continue
+                if self._stop.is_set():
+                    break
+                batch = []
+                for take, msg_type, handle in takes:
+                    while True:
+                        taken = take(msg_type, True)
+                        if taken is None:
+                            break
+                        raw, info = taken
+                        batch.append((info["source_timestamp"], len(batch), handle, raw))
+                if not batch:
+                    continue
+                if len(batch) > 1:
+                    batch.sort()
+                self.batches += 1
+                self.messages += len(batch)
+                try:
+                    self._process([(handle, raw) for _, _, handle, raw in batch])
+                except Exception as exc:  # noqa: BLE001 - the loop keeps serving
+                    self._on_error(exc)
+
+
+__all__ = ["Input", "InputLoop", "TakenByInputLoop", "WAIT_TIMEOUT_NS"]
