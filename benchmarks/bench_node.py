@@ -7,6 +7,11 @@ A benchmark, not a test: it runs the real node on a real ROS 2 runtime and print
     python benchmarks/bench_node.py                  # 1 kHz, 20 s measured per target (2 rounds of 10 s)
     python benchmarks/bench_node.py --rate 1000 500 --lean --breakdown --json out.json
     python benchmarks/bench_node.py --breakdown-only # only where the time goes (about 40 s)
+    # another version of the package, e.g. a commit, while the checkout changes under you:
+    git archive <commit> comanip_ros | tar -x -C /tmp/tree && PYTHONPATH=/tmp/tree:$PYTHONPATH python benchmarks/bench_node.py
+
+``--rounds 4`` gives steadier ratios on a busy machine; ``--logs DIR`` keeps the processes' stderr.
+A run warns when another process publishes on its topics (a leftover run in the same domain).
 
 Processes (each its own interpreter, so that CPU is attributed by process):
 
@@ -144,7 +149,7 @@ def _write_node_params(path: Path) -> None:
 
 
 # ============================================================================ the relay
-class make_relay:  # noqa: N801 - used as a function
+class Relay:
     """The relay's subscription, publishers and callback on ``node`` (the benchmark's relay process
     and the breakdown's in-process copy are the same code)."""
 
@@ -179,7 +184,7 @@ def run_relay(ros_args: list) -> int:
 
     rclpy.init(args=["relay", *ros_args])
     node = rclpy.create_node("relay", namespace=RELAY_NS)
-    make_relay(node)
+    Relay(node)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -259,7 +264,9 @@ def run_recorder(out: str, record: list, sink: list, diagnostics: bool) -> int:
         if all(sub.get_publisher_count() > 0 for sub, _, _, kind, _ in entries if kind == "record"):
             break
         time.sleep(0.05)
-    print("READY", flush=True)
+    time.sleep(0.5)  # discovery of any other publisher on these topics
+    print("READY " + json.dumps({topic: sub.get_publisher_count() for sub, _, _, kind, topic in entries
+                                 if kind == "record"}), flush=True)
     with contextlib.ExitStack() as stack:
         handles = [sub.handle for sub, *_ in entries]
         for h in handles:  # kept alive while the loop uses them, as rclpy's executor does
@@ -502,7 +509,11 @@ class Run:
         rec = _start_recorder(self.record_out, [f"geometry_msgs/msg/Vector3Stamped:{TARGETS[t]['out']}"
                                                 for t in self.args.targets], diagnostics=True)
         self.procs["recorder"] = rec
-        self._expect(rec, "READY", "recorder (waiting for the node's and relay's outputs)")
+        publishers = json.loads(self._expect(rec, "READY", "recorder (waiting for the targets' outputs)") or "{}")
+        for topic, count in publishers.items():
+            if count != 1:
+                print(f"WARNING: {count} publishers on {topic}: another run (or a leftover process) in "
+                      f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID')}? The figures would be wrong.", flush=True)
         driver = self._popen("driver", [sys.executable, os.path.abspath(__file__), "--driver"],
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         self._expect(driver, "READY", "driver")
@@ -512,12 +523,13 @@ class Run:
                                 "(given by --node-cmd)")
         print(f"node process runs {self.node_source}", flush=True)
 
-    def _expect(self, proc, word: str, what: str):
+    def _expect(self, proc, word: str, what: str) -> str:
         line = proc.stdout.readline()
-        if line.strip() != word:
+        if line.split(" ", 1)[0].strip() != word:
             self.stop()
             logs = "".join(f"\n--- {n}.log\n" + (self.tmp / f"{n}.log").read_text()[-3000:] for n in self.logs)
             raise RuntimeError(f"{what} did not start (exit {proc.poll()}){logs}")
+        return line.split(" ", 1)[1] if " " in line.strip() else ""
 
     def round(self, targets: list, rate: float) -> dict:
         a = self.args
@@ -540,14 +552,15 @@ class Run:
                 series, meta = _stop_recorder(rec, self.record_out)
             except Exception as exc:  # noqa: BLE001
                 print(f"recorder: {exc}", file=sys.stderr)
+            if rec.poll() is None:
+                rec.kill()
         driver = self.procs.get("driver")
         if driver is not None and driver.poll() is None:
             driver.stdin.write(json.dumps({"op": "quit"}) + "\n")
             driver.stdin.flush()
         codes = {}
-        for name in ("node", "relay", "lean", "driver"):
-            p = self.procs.get(name)
-            if p is None:
+        for name, p in self.procs.items():
+            if name == "recorder":
                 continue
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -653,6 +666,12 @@ def run_benchmark(args) -> dict:
                               f"load {os.getloadavg()[0]:.2f}", flush=True)
         finally:
             stopped = run.stop()
+            if args.logs:  # the processes' stderr (the node's log included)
+                import shutil
+
+                Path(args.logs).mkdir(parents=True, exist_ok=True)
+                for log in Path(tmp).glob("*.log"):
+                    shutil.copy(log, Path(args.logs) / log.name)
         series, meta = stopped["series"], stopped["meta"]
         if series is None:
             raise RuntimeError("no recording")
@@ -830,7 +849,7 @@ def run_breakdown(args) -> list:
                                               output)
         diagnostics_pub = helper.create_publisher(_msg_class("diagnostic_msgs/msg/DiagnosticArray"),
                                                   f"{ns}/obj/diagnostics", output)
-        sink_ready = sink.stdout.readline().strip() == "READY"
+        sink_ready = sink.stdout.readline().startswith("READY")
         _wait_matched(obj_pubs + raw_pubs + [markers_pub])
         if not sink_ready:
             print("  (the sink did not start: publishing costs are to no subscriber)")
@@ -961,7 +980,7 @@ def run_breakdown(args) -> list:
         # node and a lean prototype, fed from a thread at the rate (+ Bools and odometry at 200 Hz)
         print("  end to end in this process, fed from a thread (CPU of this process minus the feeder's thread, "
               "per joint_states message):")
-        cases = _end_to_end_cases(helper, ns, params_yaml, stream, fresh_js, odom, true, _rclpy, value_decoders, decoder,
+        cases = _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, value_decoders, decoder,
                                   types)
         for rate in rates:
             totals = {name: [0.0, 0.0, 0] for name, *_ in cases}
@@ -979,6 +998,8 @@ def run_breakdown(args) -> list:
     finally:
         with contextlib.suppress(Exception):
             _stop_recorder(sink, str(tmp / "sink"))
+        if sink.poll() is None:
+            sink.kill()
         rclpy.try_shutdown()
     return rows
 
@@ -1036,7 +1057,7 @@ def _node_shape(params_yaml: Path, ns: str) -> dict:
     return shape
 
 
-def _end_to_end_cases(helper, ns, params_yaml, stream, fresh_js, odom, true, _rclpy, value_decoders, decoder, types):
+def _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, value_decoders, decoder, types):
     """(name, spin_once, feeds(rate), counter) for the relay, the node and the lean prototype."""
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -1064,7 +1085,7 @@ def _end_to_end_cases(helper, ns, params_yaml, stream, fresh_js, odom, true, _rc
         return at
 
     # the relay, as its process runs it
-    relay = make_relay(rclpy.create_node("relay", namespace=f"{ns}/r"))
+    relay = Relay(rclpy.create_node("relay", namespace=f"{ns}/r"))
     relay_executor = SingleThreadedExecutor()
     relay_executor.add_node(relay.node)
     relay_feed = feeds_for(f"{ns}/r")
@@ -1378,6 +1399,7 @@ def main(argv=None) -> int:
     parser.add_argument("--breakdown-passes", type=int, default=4, help="interleaved passes per executor variant")
     parser.add_argument("--breakdown-pass", type=float, default=0.5, help="s of one pass")
     parser.add_argument("--json", help="write the results here")
+    parser.add_argument("--logs", help="copy the processes' logs (stderr) into this folder")
     # internal roles
     parser.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--lean-node", dest="lean_node", action="store_true", help=argparse.SUPPRESS)
