@@ -208,6 +208,42 @@ def test_level_cut_equals_the_hull_section(robots, rng, name):
         assert np.all(z.contains(on_plane, tol=1e-9 * scale))
 
 
+@pytest.mark.parametrize("along_an_edge", [False, True])
+def test_level_cut_through_a_vertex_or_along_an_edge(robots, rng, along_an_edge):
+    """The plane through a vertex of the set, or along one of its edges (a horizontal generator), is
+    where the cut's vertices are not plain edge crossings; the result still equals the hull's section."""
+    robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
+    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    tau_max = robot.torque_limits()
+    J = e.Jtau.copy()
+    d = np.array([0.6, 0.8, 0.0])  # a horizontal direction: its support point is halfway up
+    if along_an_edge:
+        J[2, 4] = 0.0  # generator 4 horizontal ...
+        d = np.cross(J[:, 4], [0.0, 0.0, 1.0])  # ... and orthogonal to d: d's support is an edge along it
+    signs = np.sign(d @ J)
+    if along_an_edge:
+        signs[4] = 0.0  # d . g_4 = 0 (up to round-off): the middle of the edge
+    support = e.center + J @ (signs * tau_max)  # a vertex, or the middle of that edge
+    center = e.center - [0.0, 0.0, support[2]]  # lifted or lowered onto the plane
+    z = torque_zonotope(J, tau_max, center, e.matrix)
+    corners = box_corners(J, tau_max, center)
+    truth = hull_section(corners)
+    scale = float(np.abs(corners - center).max())
+    assert z._cut_by_facet_lines() is None  # the facets' corners are used here
+    assert_same_points(z.level_cut.vertices, truth, 1e-8 * scale)
+    assert z.level_cut.area == pytest.approx(ConvexHull(truth).volume, rel=1e-9)
+    assert z.level_cut.guaranteed_acceleration == pytest.approx(polygon_guaranteed(truth), rel=1e-9)
+
+    def is_cut_vertex(point):
+        return np.abs(z.level_cut.vertices - point).max(axis=1).min() <= 1e-8 * scale
+
+    if along_an_edge:  # both ends of the edge
+        half_edge = J[:2, 4] * tau_max[4]
+        assert is_cut_vertex(support[:2] + half_edge) and is_cut_vertex(support[:2] - half_edge)
+    else:
+        assert is_cut_vertex(support[:2])
+
+
 def test_level_cut_is_empty_when_the_torques_cannot_hold_the_height(robots, rng):
     robot, contacts, q, v = robot_states(robots, "go2", rng, 1)[0]
     e, tau_max, z = evaluate(robot, contacts, q, v, tau_scale=0.02)
@@ -409,6 +445,9 @@ def test_planar_chains_get_their_zonogon(links, end_fixed, rng):
         assert not flat.contains(np.array([*e.center[:2], 1e-3 * scale]))
         assert flat.s_out == pytest.approx(z.s_out, rel=1e-9) and flat.s_in == pytest.approx(z.s_in, rel=1e-9)
         assert len(flat.triangles) == 2 * (len(flat.vertices) - 2)  # a fan on each side
+        # Lifted off the plane z = 0, it has no level cut at all.
+        lifted = torque_zonotope(e.Jtau, tau_max, e.center + [0.0, 0.0, 0.5], A)
+        assert lifted.level_cut.is_empty and lifted.horizontal_area == pytest.approx(z.area, rel=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------- degenerate cases
@@ -455,6 +494,22 @@ def test_parallel_generators_merge_into_one(go2_state):
     corners = box_corners(J, limits, e.center)  # 2^14: still brute force
     assert z.volume == pytest.approx(ConvexHull(corners).volume, rel=1e-9)
     assert_same_points(z.vertices, corners[ConvexHull(corners).vertices], 1e-9 * float(np.abs(corners).max()))
+
+
+def test_generators_parallel_only_in_the_horizontal_projection(go2_state):
+    e, tau_max = go2_state
+    J = e.Jtau.copy()
+    J[:2, 1] = -0.7 * J[:2, 0]  # same horizontal direction, another vertical part
+    J[2, 1] = J[2, 0] + 0.3 * np.abs(J).max()
+    z = torque_zonotope(J, tau_max, e.center, e.matrix)
+    corners = box_corners(J, tau_max, e.center)
+    flat = ConvexHull(corners[:, :2])
+    scale = float(np.abs(corners - e.center).max())
+    assert len(z.generators) == len(tau_max) and len(z.horizontal.generators) == len(tau_max) - 1
+    assert z.horizontal_area == pytest.approx(flat.volume, rel=1e-9)
+    assert_same_points(z.horizontal.vertices, corners[flat.vertices, :2], 1e-9 * scale)
+    assert z.horizontal.guaranteed_acceleration == pytest.approx(
+        polygon_guaranteed(corners[flat.vertices, :2]), rel=1e-9)
 
 
 def test_three_generators_in_one_plane_make_a_zonogon_facet(go2_state, rng):

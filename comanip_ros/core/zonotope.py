@@ -44,6 +44,7 @@ import functools
 import math
 from typing import NamedTuple, Optional, Union
 
+import eigenpy
 import numpy as np
 
 #: Relative tolerance: generators shorter than this times the longest are dropped; two generators whose
@@ -192,9 +193,10 @@ def _merge_parallel(G: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.
         rep = deeper
     joining = np.flatnonzero(rep != np.arange(len(G)))
     into = rep.take(joining)
-    sign = np.where((G.take(joining, axis=0) * G.take(into, axis=0)).sum(axis=1) < 0.0, -1.0, 1.0)
+    joiners = G.take(joining, axis=0)
+    sign = np.copysign(1.0, (joiners * G.take(into, axis=0)).sum(axis=1))
     merged = G.copy()
-    np.add.at(merged, into, sign[:, None] * G.take(joining, axis=0))
+    np.add.at(merged, into, sign[:, None] * joiners)
     stays = np.ones(len(G), dtype=bool)
     stays[joining] = False
     return merged[stays]
@@ -396,7 +398,7 @@ class ConvexPolygon:
         if len(p) < 3:
             return -_origin_distance(p)
         e = _next_rows(p) - p
-        return float(((p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]) / np.sqrt((e * e) @ np.ones(2))).min())
+        return float(((p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]) / np.sqrt((e * e) @ _ONES2)).min())
 
 
 # ---------------------------------------------------------------------------------------------- 3-D
@@ -407,6 +409,7 @@ class _Facets(NamedTuple):
 
     G: np.ndarray  # (m, 3) cleaned generators
     norms: np.ndarray  # (m,)
+    UT: np.ndarray  # (3, m): the unit generators as columns
     i: np.ndarray  # (P,)
     j: np.ndarray  # (P,)
     sine: np.ndarray  # (P,): |u_i x u_j|, the sine of the angle of g_i and g_j
@@ -490,21 +493,21 @@ class TorqueZonotope:
         if len(G) and float(n2.min()) <= tol * tol * float(n2.max()):
             G = G[n2 > tol * tol * float(n2.max())]  # negligible generators out
             n2 = (G * G) @ _ONES3
-        for attempt in range(2):
-            m = len(G)
-            norms = np.sqrt(n2)
-            i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
-            if m < 2:
-                empty = np.zeros((0, 3))
-                return _Facets(G, norms, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
-            UT = G.T / norms  # unit generators, as columns
-            X = _unit_crosses(UT.T)
-            sin2 = (X * X) @ _ONES3
-            if float(sin2.min()) > tol * tol:
-                break
-            parallel = np.flatnonzero(sin2 <= tol * tol)  # merge them, start again
-            G = _merge_parallel(G, i.take(parallel), j.take(parallel))
-            n2 = (G * G) @ _ONES3
+        UT = G.T / np.sqrt(n2)  # unit generators, as columns
+        if len(G) >= 2:
+            parallel = _parallel_pairs(UT, tol)
+            if parallel is not None:  # merge them first
+                G = _merge_parallel(G, *parallel)
+                n2 = (G * G) @ _ONES3
+                UT = G.T / np.sqrt(n2)
+        m = len(G)
+        norms = np.sqrt(n2)
+        i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
+        if m < 2:
+            empty = np.zeros((0, 3))
+            return _Facets(G, norms, UT, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
+        X = _unit_crosses(UT.T)
+        sin2 = (X * X) @ _ONES3
         sine = np.sqrt(sin2)
         N = X / sine[:, None]
         D = N @ UT  # D[p, l] = N_p . u_l: the sine of g_l's angle to the plane of pair p
@@ -524,7 +527,7 @@ class TorqueZonotope:
             in_plane.reshape(-1)[second_in_row] = True
             S[in_plane] = 0.0
             keep = np.count_nonzero(in_plane & before_j, axis=1) == 1
-        return _Facets(G, norms, i, j, sine, N, width, S, S @ G, in_plane, keep)
+        return _Facets(G, norms, UT, i, j, sine, N, width, S, S @ G, in_plane, keep)
 
     @cached_property
     def rank(self) -> int:
@@ -587,8 +590,8 @@ class TorqueZonotope:
             return None
         facets = self._facets
         side = facets.N @ _FAN_W
-        height = facets.G @ _FAN_Q
-        if float(np.abs(side).min()) <= _FAN_MARGIN or float((np.abs(height) / facets.norms).min()) <= _FAN_MARGIN:
+        height = _FAN_Q @ facets.UT  # q . u_l
+        if float(np.abs(side).min()) <= _FAN_MARGIN or float(np.abs(height).min()) <= _FAN_MARGIN:
             return None
         return np.sign(side), np.sign(height)
 
@@ -863,6 +866,21 @@ def _unit_crosses(U: np.ndarray) -> np.ndarray:
     return ((U @ _SKEW).reshape(3 * m, 3) @ U.T).take(_pair_indices(m)[2])
 
 
+def _parallel_pairs(UT: np.ndarray, tolerance: float) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """The pairs ``i < j`` of parallel unit generators (columns of ``UT``, 3 x m), or None: those whose
+    cosine is within round-off of +-1 (one m x m product), confirmed by their sine, the length of
+    ``u_i - cos u_j`` (exact for small angles, unlike ``1 - cos^2``)."""
+    cos = UT.T @ UT
+    i, j = np.nonzero(np.abs(cos) >= 1.0 - 1e-12)  # sines below about 1.4e-6, and the diagonal
+    upper = i < j
+    if not upper.any():
+        return None
+    i, j = i[upper], j[upper]
+    r = UT[:, i] - cos[i, j] * UT[:, j]
+    parallel = _ONES3 @ (r * r) <= tolerance * tolerance
+    return (i[parallel], j[parallel]) if parallel.any() else None
+
+
 def _pair_sin2(U: np.ndarray) -> np.ndarray:
     """The squared sines of the angles of the pairs ``i < j`` of unit rows (2 or 3 columns)."""
     if U.shape[1] == 3:
@@ -1050,7 +1068,7 @@ def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.n
     """``min_f (b_f - n_f . c) / sqrt(n_f^T A n_f)`` over the facets the ellipsoid is not flat along
     (``offsets`` are already ``b_f - n_f . c`` when ``center`` is None)."""
     width = offsets if center is None else np.maximum(offsets - normals @ center, 0.0)
-    extent2 = ((normals @ A) * normals) @ np.ones(A.shape[0])
+    extent2 = ((normals @ A) * normals).sum(axis=1)
     floor = ZERO_EIGENVALUE_RTOL * max(float(np.trace(A)), 0.0)
     if float(extent2.min()) <= floor:
         bounding = extent2 > floor
@@ -1062,10 +1080,11 @@ def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.n
 
 def _outer_scale(d: np.ndarray, A: np.ndarray, tolerance: float) -> float:
     """``max sqrt(d^T A^+ d)`` over the rows of ``d``; ``inf`` if some ``d`` leaves ``A``'s span."""
-    w, V = np.linalg.eigh(A)
+    solver = eigenpy.SelfAdjointEigenSolver(A)
+    w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
     if float(w[0]) > ZERO_EIGENVALUE_RTOL * float(w[-1]):  # A is positive definite
         coords = d @ (V / np.sqrt(w))
-        return float(np.sqrt(((coords * coords) @ np.ones(len(w))).max()))
+        return float(np.sqrt((coords * coords).sum(axis=1).max()))
     coords = d @ V
     span = w > ZERO_EIGENVALUE_RTOL * max(float(w[-1]), 0.0)
     size = float(np.abs(d).max()) if d.size else 0.0
