@@ -6,6 +6,9 @@ For Talos double support (its standing configuration and contacts, a small rando
   facets (normals, offsets), vertices, volume, horizontal projection (vertices, area), level cut,
   both guaranteed horizontal accelerations, ``s_in`` and ``s_out``;
 - ``triangles``: the triangulated boundary on top of that (what a TRIANGLE_LIST marker needs);
+- ``projection``: the horizontal projection alone (polygon, area, guaranteed acceleration): what a
+  balance monitor needs, without the facets;
+- ``cut``: the level cut alone (polygon, area, guaranteed acceleration), which needs the facets;
 - ``ellipsoid``: one full ``ManipulabilityAnalyzer.compute`` (radii, axes, centre, horizontal area read),
   the per-cycle cost the feasible set is compared with;
 - ``pycapacity``: pycapacity's ``hyper_plane_shift_method`` on the same ``Jtau`` and limits (facets only),
@@ -48,6 +51,16 @@ def with_triangles(e, tau_max):
             shadow.guaranteed_acceleration, cut.guaranteed_acceleration, z.s_in, z.s_out, z.triangles)
 
 
+def projection(e, tau_max):
+    shadow = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix).horizontal
+    return shadow.vertices, shadow.area, shadow.guaranteed_acceleration
+
+
+def cut(e, tau_max):
+    polygon = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix).level_cut
+    return polygon.vertices, polygon.area, polygon.guaranteed_acceleration
+
+
 def _interleaved(functions: dict, rounds: int, number: int) -> dict:
     """Per round, each function's best of 3 timings of ``number`` calls (us per call)."""
     samples = {key: [] for key in functions}
@@ -86,6 +99,7 @@ def measure(name: str, rounds: int, number: int, slow_rounds: int) -> dict:
         return hyper_plane_shift_method(e.Jtau, -tau_max, tau_max)
 
     samples = _interleaved({"feasible": lambda: whole(e, tau_max), "triangles": lambda: with_triangles(e, tau_max),
+                            "projection": lambda: projection(e, tau_max), "cut": lambda: cut(e, tau_max),
                             "ellipsoid": ellipsoid}, rounds, number)
     # pycapacity is slow: a few rounds of one call each, each followed by the feasible set timed
     # right after it, so that this ratio too is measured back to back.
@@ -99,6 +113,8 @@ def measure(name: str, rounds: int, number: int, slow_rounds: int) -> dict:
         "median_us": med,
         "feasible_over_ellipsoid": _median_ratio(samples, "feasible", "ellipsoid"),
         "triangles_over_ellipsoid": _median_ratio(samples, "triangles", "ellipsoid"),
+        "projection_over_ellipsoid": _median_ratio(samples, "projection", "ellipsoid"),
+        "cut_over_ellipsoid": _median_ratio(samples, "cut", "ellipsoid"),
         "pycapacity_over_feasible": _median_ratio(slow, "pycapacity", "feasible"),
         "k": robot.num_actuated, "m": len(z.generators), "facets": len(z.normals), "vertices": len(z.vertices),
         "cut_vertices": len(z.level_cut.vertices),
@@ -121,12 +137,17 @@ def main(argv=None) -> int:
           f"{m['feasible']:8.1f} us")
     print(f"  ... and the triangulated boundary:                                                          "
           f"{m['triangles']:8.1f} us")
+    print(f"  the horizontal projection alone (polygon, area, guaranteed acceleration):                      "
+          f"{m['projection']:8.1f} us")
+    print(f"  the level cut alone (polygon, area, guaranteed acceleration):                                  "
+          f"{m['cut']:8.1f} us")
     print(f"  ellipsoid, full evaluation:                                                                  "
           f"{m['ellipsoid']:8.1f} us")
     print(f"  pycapacity hyper_plane_shift_method (facets only):                                            "
           f"{m['pycapacity'] / 1e3:8.1f} ms")
     print(f"feasible / ellipsoid = {r['feasible_over_ellipsoid']:.2f} (target <= 2), "
-          f"with triangles {r['triangles_over_ellipsoid']:.2f}; "
+          f"with triangles {r['triangles_over_ellipsoid']:.2f}, projection alone "
+          f"{r['projection_over_ellipsoid']:.2f}, level cut alone {r['cut_over_ellipsoid']:.2f}; "
           f"pycapacity / feasible = {r['pycapacity_over_feasible']:.0f} (target >= 100)")
     return 0
 

@@ -32,10 +32,13 @@ caller pays only for what it reads. Degenerate sets (no actuated joint, generato
 parallel) are answered, not refused: see each attribute.
 
 Speed (it runs every control cycle): everything is vectorised over the ``m (m - 1) / 2`` generator
-pairs, and numpy's per-call cost dominates at these sizes, so the code keeps the number of array
-operations low: every cross product ``u_i x u_j`` comes from one matrix product, row sums are products
-with a ones vector, rows are gathered with ``take``. The vertices come without any search for
-duplicates, from the structure of the normal fan (:meth:`TorqueZonotope._fan_vertices`).
+pairs, and numpy's per-call cost dominates at these sizes (m = 29 for Talos), so the code keeps the
+number of array operations low: every cross product ``u_i x u_j`` comes from one matrix product,
+parallel generators are looked for in the Gram matrix first, rows are gathered with ``take``. The
+vertices come without any search for duplicates, from the structure of the normal fan
+(:meth:`TorqueZonotope._fan_vertices`); the level cut from the traces of the facets that cross the
+plane. The horizontal projection needs only the cleaned generators, not the facets. The triangulated
+boundary (for markers) matches corners to vertices by their sign patterns and costs more than the rest.
 """
 
 from __future__ import annotations
@@ -61,7 +64,6 @@ _ONES3 = np.ones(3)
 # The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
 _CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
 _CORNER_J = np.array([-1.0, -1.0, 1.0, 1.0])
-_PLUS_MINUS = np.array([-1.0, 1.0])
 
 # Cross products of unit rows: u x v = K(u) v with K(u) = (u @ _SKEW).reshape(3, 3), since
 # (u x v)_a = eps_abc u_b v_c, so _SKEW[b, 3 a + c] = eps_abc.
@@ -227,8 +229,8 @@ class Zonogon:
     - ``s_in``, ``s_out``: tightness of the ellipse ``c + {d : d^T A^+ d <= 1}``, as for
       :class:`TorqueZonotope`; they need ``matrix``.
 
-    Built from any generators (k x 2, m/s^2): they are cleaned (:func:`clean_generators`) when first
-    needed; area and guaranteed acceleration do not need it.
+    Built from any generators (k x 2, m/s^2), cleaned (:func:`clean_generators`) when first needed;
+    ``support`` takes them as given.
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
@@ -259,9 +261,9 @@ class Zonogon:
             top = float(lengths.max()) if self._scale is None else self._scale
             if float(lengths.min()) <= tol * top:
                 P = P[lengths > tol * top]  # negligible generators out
-        edges = _zonogon_edges(P, self.center, tol)
-        if edges is None:  # parallel generators: merge them first
-            edges = _zonogon_edges(clean_generators(P, tol), self.center, tol)
+        edges, parallel = _zonogon_edges(P, self.center, tol)
+        if edges is None:  # parallel generators: merged first
+            edges, _ = _zonogon_edges(_merge_parallel(*parallel), self.center, tol)
         return edges
 
     @property
@@ -336,20 +338,23 @@ class _Edges(NamedTuple):
     nc: np.ndarray  # (m,): n . c
 
 
-def _zonogon_edges(P: np.ndarray, c: np.ndarray, tol: float) -> Optional[_Edges]:
-    """:class:`_Edges` of the generators ``P`` (none negligible); None when two are parallel."""
+def _zonogon_edges(P: np.ndarray, c: np.ndarray, tol: float) -> tuple[Optional[_Edges], Optional[tuple]]:
+    """``(edges, None)``: the :class:`_Edges` of the generators ``P`` (none negligible); or, when some
+    are parallel, ``(None, (generators, first, second))``: what :func:`_merge_parallel` merges."""
     if not len(P):
         empty = np.zeros((0, 2))
-        return _Edges(empty, np.zeros(0), empty, np.zeros(0), np.zeros(0))
+        return _Edges(empty, np.zeros(0), empty, np.zeros(0), np.zeros(0)), None
     # Into the closed upper half plane (angles in [0, pi]; two horizontal ones would be parallel).
     O = P * np.copysign(1.0, P[:, 1])[:, None]
     O = O.take(np.argsort(np.arctan2(O[:, 1], O[:, 0])), axis=0)
     lengths = np.hypot(O[:, 0], O[:, 1])
     n = (O @ _TO_RIGHT) / lengths[:, None]
     M = np.abs(n @ O.T)  # |n_l . o_j| = |o_l x o_j| / |o_l|
-    if np.count_nonzero(M <= tol * lengths) > len(O):  # more than the diagonal: parallel ones
-        return None
-    return _Edges(O, lengths, n, M @ np.ones(len(O)), n @ c)
+    parallel = M <= tol * lengths  # the sine of their angle at most tol (and the diagonal)
+    if np.count_nonzero(parallel) > len(O):
+        first, second = np.nonzero(np.triu(parallel, 1))
+        return None, (O, first, second)
+    return _Edges(O, lengths, n, M @ np.ones(len(O)), n @ c), None
 
 
 class ConvexPolygon:
@@ -478,30 +483,37 @@ class TorqueZonotope:
 
     @property
     def generators(self) -> np.ndarray:
-        return self._facets.G
+        return self._clean[0]
 
     @cached_property
     def _length_tolerance(self) -> float:
         """Lengths below this (m/s^2) are zero: ``tolerance`` times the set's size."""
-        return self.tolerance * max(float(self._facets.norms.sum()), float(np.abs(self.center).max()), 1e-300)
+        return self.tolerance * max(float(self._clean[1].sum()), float(np.abs(self.center).max()), 1e-300)
 
     @cached_property
-    def _facets(self) -> _Facets:
+    def _clean(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The cleaned generators (:func:`clean_generators`), their lengths and their directions as
+        columns (3 x m)."""
         tol = self.tolerance
         G = self._raw
         n2 = (G * G) @ _ONES3
         if len(G) and float(n2.min()) <= tol * tol * float(n2.max()):
             G = G[n2 > tol * tol * float(n2.max())]  # negligible generators out
             n2 = (G * G) @ _ONES3
-        UT = G.T / np.sqrt(n2)  # unit generators, as columns
+        UT = G.T / np.sqrt(n2)
         if len(G) >= 2:
             parallel = _parallel_pairs(UT, tol)
-            if parallel is not None:  # merge them first
+            if parallel is not None:  # merged
                 G = _merge_parallel(G, *parallel)
                 n2 = (G * G) @ _ONES3
                 UT = G.T / np.sqrt(n2)
+        return G, np.sqrt(n2), UT
+
+    @cached_property
+    def _facets(self) -> _Facets:
+        tol = self.tolerance
+        G, norms, UT = self._clean
         m = len(G)
-        norms = np.sqrt(n2)
         i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
         if m < 2:
             empty = np.zeros((0, 3))
@@ -761,10 +773,14 @@ class TorqueZonotope:
             return np.zeros((0, 3), dtype=np.intp)
         vertex_keys = self._vertex_keys
         corner_keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in rings])
-        _, inverse = _unique_rows(np.concatenate((vertex_keys, corner_keys)))
-        vertex_of = np.empty(len(vertex_keys) + len(corner_keys), dtype=np.intp)
-        vertex_of[inverse[:len(vertex_keys)]] = np.arange(len(vertex_keys))
-        index = vertex_of[inverse[len(vertex_keys):]]
+        if vertex_keys.shape[1] == 1:  # one key column: look the corners up among the sorted vertices
+            order = np.argsort(vertex_keys[:, 0])
+            index = order.take(np.searchsorted(vertex_keys[:, 0].take(order), corner_keys[:, 0]))
+        else:
+            _, inverse = _unique_rows(np.concatenate((vertex_keys, corner_keys)))
+            vertex_of = np.empty(len(vertex_keys) + len(corner_keys), dtype=np.intp)
+            vertex_of[inverse[:len(vertex_keys)]] = np.arange(len(vertex_keys))
+            index = vertex_of[inverse[len(vertex_keys):]]
         fans, start = [], 0
         for P, _ in rings:
             n, r = P.shape[:2]
@@ -786,10 +802,10 @@ class TorqueZonotope:
 
     @cached_property
     def horizontal(self) -> Zonogon:
-        norms = self._facets.norms
+        G, norms, _ = self._clean  # not the facets
         scale = float(norms.max()) if len(norms) else 0.0
         A = None if self.matrix is None else self.matrix[:2, :2]
-        return Zonogon(self.generators[:, :2], self.center[:2], A, self.tolerance, scale=scale)
+        return Zonogon(G[:, :2], self.center[:2], A, self.tolerance, scale=scale)
 
     @property
     def horizontal_area(self) -> float:
