@@ -27,6 +27,36 @@ def talos_config(**extra):
     return PipelineConfig.from_parameters(params)
 
 
+class _Records(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.records = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+@pytest.fixture
+def logged():
+    """The records of the package's loggers, taken at the package's logger. (pytest's caplog
+    listens at the root; where ROS 2 is installed, launch_testing's plugin makes every logger
+    created after it a LaunchLogger that does not propagate: the package's module loggers are made
+    to propagate for the test.)"""
+    handler, logger = _Records(), logging.getLogger("comanip_ros")
+    modules = [lg for name, lg in logging.root.manager.loggerDict.items()
+               if name.startswith("comanip_ros.") and isinstance(lg, logging.Logger)]
+    propagate = [lg.propagate for lg in modules]
+    for lg in modules:
+        lg.propagate = True
+    logger.addHandler(handler)
+    level, logger.level = logger.level, logging.DEBUG
+    yield handler.records
+    logger.removeHandler(handler)
+    logger.setLevel(level)
+    for lg, p in zip(modules, propagate):
+        lg.propagate = p
+
+
 @pytest.fixture(scope="module")
 def talos_pipeline_parts():
     robot = PRESETS["talos"].load()
@@ -119,15 +149,14 @@ def test_bad_joint_states_are_rejected_and_counted(bad, reason, talos_pipeline_p
     assert status["comanip: joint_states"].message.startswith("1 message(s) rejected")
 
 
-def test_unknown_joints_ignored_with_one_warning(talos_pipeline_parts, caplog):
+def test_unknown_joints_ignored_with_one_warning(talos_pipeline_parts, logged):
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(), T)
     msg = joint_state_of(robot, q)
     msg = joint_state(list(msg.name) + ["hand_finger_7"], np.append(msg.position, 0.3))
-    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
-        assert pipeline.on_joint_state(msg, now=0.0) is not None
-        assert pipeline.on_joint_state(msg, now=0.01) is not None
-    warnings = [r for r in caplog.records if "hand_finger_7" in r.getMessage()]
+    assert pipeline.on_joint_state(msg, now=0.0) is not None
+    assert pipeline.on_joint_state(msg, now=0.01) is not None
+    warnings = [r for r in logged if "hand_finger_7" in r.getMessage()]
     assert len(warnings) == 1
 
 
@@ -600,23 +629,22 @@ def test_fast_diagnostics_judge_rates_over_a_long_enough_window(talos_pipeline_p
     assert min(rates) > 15.0 and max(rates) < 25.0
 
 
-def test_unknown_joint_names_are_bounded_whatever_a_sender_sends(talos_pipeline_parts, caplog):
+def test_unknown_joint_names_are_bounded_whatever_a_sender_sends(talos_pipeline_parts, logged):
     from comanip_ros.pipeline.joints import MAX_REMEMBERED_NAMES
 
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(), T)
     good = joint_state_of(robot, q)
-    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
-        for k in range(300):
-            names = list(good.name) + [f"junk_{k}_{i}" for i in range(100)]
-            assert pipeline.on_joint_state(joint_state(names, np.append(good.position, np.zeros(100))),
-                                           now=0.01 * k) is not None
-        huge = list(good.name) + [f"name{i}" * 20 for i in range(10_000)]
-        pipeline.on_joint_state(joint_state(huge, np.append(good.position, np.zeros(10_000))), now=3.1)
+    for k in range(300):
+        names = list(good.name) + [f"junk_{k}_{i}" for i in range(100)]
+        assert pipeline.on_joint_state(joint_state(names, np.append(good.position, np.zeros(100))),
+                                       now=0.01 * k) is not None
+    huge = list(good.name) + [f"name{i}" * 20 for i in range(10_000)]
+    pipeline.on_joint_state(joint_state(huge, np.append(good.position, np.zeros(10_000))), now=3.1)
     assert len(pipeline.merger.warned_unknown) <= MAX_REMEMBERED_NAMES
     assert pipeline.merger.unknown_names_seen == 300 * 100 + 10_000
-    assert len([r for r in caplog.records if "ignoring joints" in r.getMessage()]) <= 2
-    assert all(len(r.getMessage()) < 2000 for r in caplog.records)
+    assert 1 <= len([r for r in logged if "ignoring joints" in r.getMessage()]) <= 2
+    assert all(len(r.getMessage()) < 2000 for r in logged)
     status = {s.name: s for s in pipeline.diagnostics(3.2).status}["comanip: joint_states"]
     value = {kv.key: kv.value for kv in status.values}["ignored joint names"]
     assert value.startswith("40000: ") and len(value) < 400
@@ -672,15 +700,14 @@ def test_bad_parameter_files_give_one_line(text, message, tmp_path):
     assert "\n" not in str(info.value) and str(path) in str(info.value)
 
 
-def test_parameter_files_with_several_nodes_apply_as_ros_does(tmp_path, caplog):
+def test_parameter_files_with_several_nodes_apply_as_ros_does(tmp_path, logged):
     path = tmp_path / "params.yaml"
     path.write_text("robot_state_publisher:\n  ros__parameters: {publish_frequency: 50.0}\n"
                     "/**:\n  ros__parameters: {max_rate: 5.0, marker_rate: 10.0}\n"
                     "/robot1/comanip:\n  ros__parameters: {max_rate: 7.0}\n")
-    with caplog.at_level(logging.WARNING, logger="comanip_ros"):
-        params = load_parameter_file(path)
+    params = load_parameter_file(path)
     assert params == {"max_rate": 7.0, "marker_rate": 10.0}
-    assert any("robot_state_publisher" in r.getMessage() for r in caplog.records)
+    assert any("robot_state_publisher" in r.getMessage() for r in logged)
 
 
 @pytest.mark.parametrize("frame_id", ["", "a", "abc", "abcd", "base_link", "abcdefgh", "pelvis_ütf8"])

@@ -12,7 +12,9 @@ executor never runs, and :class:`InputLoop` waits on them with one wait set of i
 it wakes it takes every queued message of every input (raw CDR bytes), orders them by their DDS
 source timestamp (the publishers' clocks: keep them synchronised, as for TF) and hands them on in
 that order, so every joint state is evaluated with the contact and base state in force when it was
-sent. The executor keeps the rest: parameters, timers, ``/clock``, ``/robot_description``.
+sent. The markers and diagnostics timers are in the same wait set and run in the same thread,
+between two batches, so the cycle never waits for them (nor for a lock they hold). The executor
+keeps the rest: the parameter services, ``/clock`` and ``/robot_description``.
 
 This uses ``rclpy``'s C extension (``rclpy.impl.implementation_singleton``) as rclpy's own
 executor does: the wait set and the take are not in rclpy's Python API.
@@ -57,13 +59,17 @@ class Input:
 
 
 class InputLoop:
-    """Waits on the inputs' subscriptions in a thread; each wake takes every queued message of
-    every input and calls ``process(batch)`` with ``[(handle, raw), ...]`` in send order."""
+    """Waits on the inputs' subscriptions and on ``timers`` in a thread. Each wake takes every
+    queued message of every input and calls ``process(batch)`` with ``[(handle, raw), ...]`` in
+    send order, then calls the callback of every timer that is due. ``timers``: ``(rclpy Timer,
+    callback)`` pairs, the timers made in a :class:`TakenByInputLoop` group (their period may be
+    changed while the loop runs: ``timer.timer_period_ns``)."""
 
     def __init__(self, context, inputs: Sequence[Input], process: Callable[[list], None],
-                 on_error: Callable[[BaseException], None]):
+                 timers: Sequence[tuple], on_error: Callable[[BaseException], None]):
         self._context = context
         self._inputs = list(inputs)
+        self._timers = list(timers)
         self._process = process
         self._on_error = on_error
         self._stop = threading.Event()
@@ -94,12 +100,17 @@ class InputLoop:
             held.enter_context(self._wake.handle)
             for sub in subscriptions:
                 held.enter_context(sub.handle)
-            wait_set = _rclpy.WaitSet(len(subscriptions), 1, 0, 0, 0, 0, self._context.handle)
+            for timer, _ in self._timers:
+                held.enter_context(timer.handle)
+            wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(self._timers), 0, 0, 0, self._context.handle)
             takes = [(sub.handle.take_message, sub.msg_type, handle) for sub, handle in zip(subscriptions, handles)]
+            timers = [(timer.handle, callback) for timer, callback in self._timers]
             while not self._stop.is_set() and self._context.ok():
                 wait_set.clear_entities()
                 for sub in subscriptions:
                     wait_set.add_subscription(sub.handle)
+                for timer, _ in timers:
+                    wait_set.add_timer(timer)
                 wait_set.add_guard_condition(self._wake.handle)
                 try:
                     wait_set.wait(WAIT_TIMEOUT_NS)
@@ -118,16 +129,22 @@ class InputLoop:
                             break
                         raw, info = taken
                         batch.append((info["source_timestamp"], len(batch), handle, raw))
-                if not batch:
-                    continue
-                if len(batch) > 1:
-                    batch.sort()
-                self.batches += 1
-                self.messages += len(batch)
-                try:
-                    self._process([(handle, raw) for _, _, handle, raw in batch])
-                except Exception as exc:  # noqa: BLE001 - the loop keeps serving
-                    self._on_error(exc)
+                if batch:
+                    if len(batch) > 1:
+                        batch.sort()
+                    self.batches += 1
+                    self.messages += len(batch)
+                    try:
+                        self._process([(handle, raw) for _, _, handle, raw in batch])
+                    except Exception as exc:  # noqa: BLE001 - the loop keeps serving
+                        self._on_error(exc)
+                for timer, callback in timers:
+                    if timer.is_timer_ready():
+                        timer.call_timer()
+                        try:
+                            callback()
+                        except Exception as exc:  # noqa: BLE001 - the loop keeps serving
+                            self._on_error(exc)
 
 
 __all__ = ["Input", "InputLoop", "TakenByInputLoop", "WAIT_TIMEOUT_NS"]

@@ -4,9 +4,9 @@ It declares the parameters (with descriptions and ranges; run-time ones writable
 with the pipeline's schema (unknown names included, as the bag tools do), and wires the pipeline to
 ROS: the inputs (joint states, contacts, odometry, IMU) go through :class:`~.inputs.InputLoop`,
 which takes them as raw CDR in send order in a thread of its own and whose outputs are published
-as serialised messages (:class:`~comanip_ros.conversion.cdr.CycleEncoder`); the executor runs the
-parameter services, ``/robot_description``, ``/clock`` and the markers and diagnostics timers. One
-lock keeps the two threads from using the pipeline at once.
+as serialised messages (:class:`~comanip_ros.conversion.cdr.CycleEncoder`); the markers and
+diagnostics timers run in that thread too. The executor runs the parameter services,
+``/robot_description`` and ``/clock``; one lock keeps the two threads from using the pipeline at once.
 
 Topics: subscribes ``joint_states`` (configurable list), ``/robot_description``, each contact's
 topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/center``,
@@ -116,12 +116,16 @@ class ComanipNode(Node):
         self.pub_diagnostics = self.create_publisher(self.types.DiagnosticArray, "/diagnostics", OUTPUT_QOS)
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
-        self.input_loop = InputLoop(self.context, self._make_inputs(), self._process_inputs, self._input_error)
+        group = TakenByInputLoop()
+        self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, _never_called, callback_group=group)
+        self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate, _never_called,
+                                                   callback_group=group)
+        self.input_loop = InputLoop(self.context, self._make_inputs(group), self._process_inputs,
+                                    [(self.marker_timer, self._publish_markers),
+                                     (self.diagnostics_timer, self._publish_diagnostics)], self._input_error)
         if self.config.robot_description_topic and not self.pipeline.model_from_parameters:
             self.create_subscription(self.types.String, self.config.robot_description_topic,
                                      self._guard(self._on_description), DESCRIPTION_QOS)
-        self.marker_timer = self.diagnostics_timer = None
-        self._make_timers()
         # Registered last: declare_parameter() would call it for every declaration.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # Everything built so far lives as long as the node: keep the cyclic collector off it, so
@@ -181,23 +185,16 @@ class ComanipNode(Node):
                 self.get_logger().warning(f"refused parameter change {changes}: {exc}")
                 return SetParametersResult(successful=False, reason=str(exc))
             self.config = self.pipeline.config
-        if {"marker_rate", "diagnostics_rate"} & set(changes):
-            self._make_timers()
+        for timer, rate in ((self.marker_timer, "marker_rate"), (self.diagnostics_timer, "diagnostics_rate")):
+            if rate in changes:  # the input loop waits on these timers: change them, do not replace them
+                timer.timer_period_ns = int(round(1e9 / getattr(self.config, rate)))
+                timer.reset()
         self.get_logger().info(f"parameters changed: {changes}")
         return SetParametersResult(successful=True, reason="")
 
-    def _make_timers(self) -> None:
-        for timer in (self.marker_timer, self.diagnostics_timer):
-            if timer is not None:
-                self.destroy_timer(timer)
-        self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, self._guard(self._publish_markers))
-        self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate,
-                                                   self._guard(self._publish_diagnostics))
-
     # ------------------------------------------------------------------ inputs
-    def _make_inputs(self) -> list[Input]:
+    def _make_inputs(self, group: TakenByInputLoop) -> list[Input]:
         """One raw subscription per input topic, taken by the input loop (not the executor)."""
-        group = TakenByInputLoop()
         store = _RclpyStore(self.types)
         inputs = []
 
@@ -269,7 +266,7 @@ class ComanipNode(Node):
 
     def _input_error(self, exc: BaseException) -> None:
         self.callback_errors += 1
-        self.get_logger().error(f"{type(exc).__name__} while taking inputs: {excerpt(exc, 200)}",
+        self.get_logger().error(f"{type(exc).__name__} in the input loop: {excerpt(exc, 200)}",
                                 throttle_duration_sec=5.0)
 
     # ------------------------------------------------------------------ executor callbacks
@@ -302,7 +299,7 @@ class ComanipNode(Node):
             with self.pipeline_lock:
                 self.pipeline.install_model(model)
 
-    def _publish_markers(self) -> None:
+    def _publish_markers(self) -> None:  # (the input loop's thread, between two batches)
         with self.pipeline_lock:
             markers = self.pipeline.markers(self._now())
         if markers is not None:
@@ -314,8 +311,8 @@ class ComanipNode(Node):
         self.pub_diagnostics.publish(diagnostics)
 
 
-def _never_called(msg) -> None:
-    raise AssertionError("input subscriptions are taken by the input loop, not the executor")
+def _never_called(*args) -> None:
+    raise AssertionError("the input loop takes these subscriptions and timers, not the executor")
 
 
 def main(args=None) -> int:
