@@ -31,7 +31,7 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..exceptions import BagError, ComanipError, OutputError
+from ..exceptions import BagError, ComanipError, ModelError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
@@ -271,7 +271,13 @@ def _topics(reader, config: PipelineConfig, need_description: bool, summary: Ana
 def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag, jobs: int, progress: bool) -> SampleRows:
     store = _typestore()
     types = MessageTypes.from_rosbags(store)
-    pipeline = BalancePipeline(config, types)
+    try:
+        pipeline = BalancePipeline(config, types)
+    except ModelError as exc:  # name the file when the pipeline's error does not
+        if type(exc) is not ModelError or config.robot_description or not config.urdf_path \
+                or config.urdf_path in str(exc):
+            raise
+        raise ModelError(f"urdf_path {config.urdf_path}: {exc}") from exc
     roles = _topics(reader, config, pipeline.robot is None, summary)
     connections = [c for c in reader.connections if c.topic in roles]
     decoder = JointStateDecoder(store)
@@ -320,6 +326,9 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
             if bar is not None and not count % 500:
                 bar.update(500)
         evaluator.close()
+    except BaseException:  # an error, Ctrl-C, SIGTERM: the workers are ended at once
+        evaluator.shutdown(abort=True)
+        raise
     finally:
         if bar is not None:
             bar.close()

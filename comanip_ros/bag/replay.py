@@ -11,8 +11,13 @@ results in the output frame together.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import math
 import multiprocessing
+import os
+import signal
+import threading
+import time
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
@@ -123,9 +128,49 @@ def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts:
 
 _WORKER: dict = {}
 
+# Interrupts (SIGTERM, Ctrl-C) raised while a worker is being started would leave it half made
+# (a truncated start-up message, or queues gone before it opens them: a traceback on stderr).
+# The command line's signal handlers defer them to the end of such a section.
+_DEFERRING = [0]
+_DEFERRED: list = []
+
+
+@contextlib.contextmanager
+def interrupts_deferred():
+    _DEFERRING[0] += 1
+    try:
+        yield
+    finally:
+        _DEFERRING[0] -= 1
+        if not _DEFERRING[0] and _DEFERRED:
+            raise_it = _DEFERRED.pop()
+            _DEFERRED.clear()
+            raise_it()
+
+
+def defer_interrupt(raise_it) -> bool:
+    """From a signal handler: True when the interrupt (``raise_it``, which raises it) is deferred
+    to the end of the current :func:`interrupts_deferred` section; False when there is none."""
+    if _DEFERRING[0]:
+        _DEFERRED.append(raise_it)
+        return True
+    return False
+
+
+def _watch_parent(parent: int) -> None:
+    """A worker ends itself once the process that started it is gone (killed, say): it must not
+    live on holding that process's pipes (a reader of its output would wait for ever)."""
+    while os.getppid() == parent:
+        time.sleep(0.25)
+    os._exit(1)
+
 
 def _worker_init(config: PipelineConfig, urdf: str) -> None:
     from rosbags.typesys import Stores, get_typestore
+
+    # Ctrl-C reaches the whole process group: the parent handles it and ends the workers.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="comanip-parent-watch", daemon=True).start()
 
     _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
                                           MessageTypes.from_rosbags(get_typestore(Stores.ROS2_JAZZY)))
@@ -312,8 +357,9 @@ class BlockEvaluator:
             sets: dict = {}  # id -> (index, contact set): the monitor's few cached tuples
             set_index = [sets.setdefault(id(c), (len(sets), c))[0] for c in contacts]
             rotations = np.array([b.rotation for b in bases])
-            future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index, rotations,
-                                      nows)
+            with interrupts_deferred():  # a submit may start a worker: not to be cut short
+                future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index,
+                                          rotations, nows)
             self.pending.append((indices, future))
             if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
                 self._collect(len(self.pending) - 2 * self.workers)
@@ -351,10 +397,26 @@ class BlockEvaluator:
         self.flush()
         self._collect(len(self.pending))
 
-    def shutdown(self) -> None:
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            self.pool = None
+    def shutdown(self, abort: bool = False) -> None:
+        """Stop the workers: once their blocks are collected, or at once (``abort``: an error, a
+        signal), ending them without waiting for the blocks they are on."""
+        pool, self.pool = self.pool, None
+        if pool is None:
+            return
+        if not abort:
+            pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # Ended first, before the executor lets its queues go: a worker still starting would find
+        # their semaphores gone and print a traceback.
+        processes = list((getattr(pool, "_processes", None) or {}).values())  # private, but in 3.8 to 3.14
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=5.0)
+        # The workers gone, the executor's manager thread sees them end and stops: wait for it, or
+        # its wake-up pipe is written after it closed, at interpreter exit (an ignored exception).
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 __all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "prepare_sample"]

@@ -5,58 +5,132 @@
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3).
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
 
-Errors (unreadable or corrupt bag, missing topic or joint, bad parameter) print one clear line and
-exit with code 2; nothing ends in a traceback unless ``--verbose`` asks for it.
+Errors (unreadable or corrupt bag, missing topic or joint, bad parameter or argument, an output
+place that cannot be written) print one line ``comanip: error: ...`` and exit with code 2, before
+any work where they can be known before it; nothing ends in a traceback unless ``--verbose`` asks
+for it. A reader that closes the output early (``comanip robots | head -1``) ends the command
+quietly (exit code 141, as a SIGPIPE would); SIGTERM ends it and every process it started (143).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 
 from ..core.robots import PRESETS, preset
-from ..exceptions import ComanipError
+from ..exceptions import ComanipError, OutputError
 
 LOG = logging.getLogger("comanip")
 
+#: Bounds of ``comanip demo``: the synthesis and the analysis must end in reasonable time.
+MAX_DEMO_DURATION = 600.0  # s
+MAX_DEMO_RATE = 2000.0  # Hz
+MAX_DEMO_SAMPLES = 240_000  # duration x rate: 2 min at 2 kHz, 10 min at 400 Hz
+
+_DEMO_BAG_FILES = (".mcap", ".db3", ".yaml", ".db3-shm", ".db3-wal")
+
+
+def _max_jobs() -> int:
+    return max(8, 2 * (os.cpu_count() or 1))
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line ``comanip: error: ...`` (exit code 2), not a usage block."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        _error_line(f"{message} (see '{self.prog} --help')")
+        raise SystemExit(2)
+
+
+def _error_line(message: str) -> None:
+    print(f"comanip: error: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def _positive_number(upper: float, unit: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0.0 or value > upper:
+            raise argparse.ArgumentTypeError(f"must be a number in (0, {upper:g}] {unit}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes, got {text!r}") from None
+    if not 1 <= value <= _max_jobs():
+        raise argparse.ArgumentTypeError(f"must be between 1 and {_max_jobs()} processes, got {text!r}")
+    return value
+
+
+def _write_summary(out: Path, text: str) -> None:
+    path = out / "summary.txt"
+    try:
+        path.write_text(text + "\n")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
+
 
 def _analyze(args: argparse.Namespace) -> int:
-    from ..bag.analysis import analyze_bag
+    from ..bag.analysis import analyze_bag, check_new_bag, prepare_output_dir
     from ..pipeline import PipelineConfig, load_parameter_file
 
     config = PipelineConfig.from_parameters(load_parameter_file(args.config))
-    out = Path(args.out)
-    summary = analyze_bag(Path(args.bag), config, out, write_bag=Path(args.write_bag) if args.write_bag else None,
-                          jobs=args.jobs, progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure)
+    # Every output place before the analysis: a bad one fails now, not after it.
+    out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv"] + ([] if args.no_figure else ["comanip.png"]))
+    write_bag = check_new_bag(Path(args.write_bag)) if args.write_bag else None
+    summary = analyze_bag(Path(args.bag), config, out, write_bag=write_bag, jobs=args.jobs,
+                          progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure)
     text = summary.format()
-    (out / "summary.txt").write_text(text + "\n")
+    _write_summary(out, text)
     print(text)
     return 0
 
 
+def _remove_previous(path: Path, what: str) -> None:
+    """Remove a previous demo bag at ``path``; anything else there is left alone and refused."""
+    if not path.exists() and not path.is_symlink():
+        return
+    if path.is_symlink() or not path.is_dir():
+        raise OutputError(f"'{path}' is in the way of the demo's {what} and is not one: remove or move it")
+    entries = list(path.iterdir())
+    if not (path / "metadata.yaml").is_file() or not all(e.is_file() and e.name.endswith(_DEMO_BAG_FILES)
+                                                          for e in entries):
+        raise OutputError(f"'{path}' is in the way of the demo's {what} and does not look like a bag: "
+                          f"remove or move it")
+    shutil.rmtree(path)
+
+
 def _demo(args: argparse.Namespace) -> int:
-    from ..bag.analysis import analyze_bag
+    from ..bag.analysis import analyze_bag, prepare_output_dir
     from ..bag.demo import TALOS_PARAMETERS, write_demo_bag
     from ..pipeline import PipelineConfig
 
-    out = Path(args.out)
+    config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+    out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv", "comanip.png"])
     bag = out / f"talos_weight_shift_{args.storage}"
-    if bag.exists():
-        shutil.rmtree(bag)
-    out.mkdir(parents=True, exist_ok=True)
+    output_bag = out / "comanip_outputs"
+    _remove_previous(bag, "bag")  # only now, every argument and place checked
+    if args.write_bag:
+        _remove_previous(output_bag, "output bag")
     print(f"synthesising {args.duration:g} s of Talos shifting its weight at {args.rate:g} Hz -> {bag}")
     write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage)
-    output_bag = out / "comanip_outputs"
-    if output_bag.exists():
-        shutil.rmtree(output_bag)
-    summary = analyze_bag(bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), out,
-                          write_bag=output_bag if args.write_bag else None,
+    summary = analyze_bag(bag, config, out, write_bag=output_bag if args.write_bag else None,
                           progress=not args.quiet and sys.stderr.isatty())
     text = summary.format()
-    (out / "summary.txt").write_text(text + "\n")
+    _write_summary(out, text)
     print(text)
     print(f"\nresults in {out.resolve()}: comanip.csv, comanip.png, summary.txt")
     return 0
@@ -74,29 +148,32 @@ def _robots(args: argparse.Namespace) -> int:
         contacts = f"{len(p.contacts)} {p.contacts[0].kind}" if p.contacts else "none (fixed base)"
         radii = " ".join(f"{r:7.1f}" for r in e.radii)
         centre = " ".join(f"{c:7.2f}" for c in e.center)
-        print(f"{name:8s} {contacts:20s} {radii:>24s} {e.horizontal_area:16.1f} {centre:>24s}")
+        print(f"{name:8s} {contacts:20s} {radii:>24s} {e.horizontal_area:16.1f} {centre:>24s}", flush=True)
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="comanip", description="CoM dynamic manipulability of legged robots")
+    parser = _Parser(prog="comanip", description="CoM dynamic manipulability of legged robots")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug information and tracebacks")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     analyze = sub.add_parser("analyze", help="analyse a rosbag2 recording (mcap or sqlite3)")
     analyze.add_argument("bag", help="the bag directory (or file)")
     analyze.add_argument("--config", required=True, help="the robot's parameter file (the node's format)")
     analyze.add_argument("--out", default="comanip_analysis", help="output folder (default: %(default)s)")
     analyze.add_argument("--write-bag", metavar="OUT", help="also write the node's output topics to this new bag")
-    analyze.add_argument("--jobs", type=int, default=1, help="processes in all: this one reads the bag, the others evaluate (default: 1)")
+    analyze.add_argument("--jobs", type=_jobs, default=1,
+                         help="processes in all: this one reads the bag, the others evaluate (default: 1)")
     analyze.add_argument("--no-figure", action="store_true", help="do not draw the PNG figure")
     analyze.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     analyze.set_defaults(func=_analyze)
 
     demo = sub.add_parser("demo", help="synthesise a Talos weight shift as a bag and analyse it (no robot, no ROS)")
     demo.add_argument("--out", default="comanip_demo", help="output folder (default: %(default)s)")
-    demo.add_argument("--duration", type=float, default=12.0, help="seconds of motion (default: %(default)s)")
-    demo.add_argument("--rate", type=float, default=200.0, help="joint_states rate in Hz (default: %(default)s)")
+    demo.add_argument("--duration", type=_positive_number(MAX_DEMO_DURATION, "s"), default=12.0,
+                      help=f"seconds of motion, at most {MAX_DEMO_DURATION:g} (default: %(default)s)")
+    demo.add_argument("--rate", type=_positive_number(MAX_DEMO_RATE, "Hz"), default=200.0,
+                      help=f"joint_states rate in Hz, at most {MAX_DEMO_RATE:g} (default: %(default)s)")
     demo.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage format")
     demo.add_argument("--write-bag", action="store_true", help="also write the output topics as a bag")
     demo.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -109,30 +186,90 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM: unwinds like KeyboardInterrupt, so that worker processes are ended on the way."""
+
+
+def _raise_terminated():
+    raise _Terminated()
+
+
+def _raise_interrupt():
+    raise KeyboardInterrupt()
+
+
+def _deferred(raise_it) -> bool:
+    """While the bag tools start a worker process, an interrupt waits until it is started."""
+    replay = sys.modules.get("comanip_ros.bag.replay")
+    return replay is not None and replay.defer_interrupt(raise_it)
+
+
+def _on_sigterm(signum, frame):
+    if not _deferred(_raise_terminated):
+        _raise_terminated()
+
+
+def _on_sigint(signum, frame):
+    if not _deferred(_raise_interrupt):
+        _raise_interrupt()
+
+
+def _quiet_stdout() -> None:
+    """After a closed pipe: what is still buffered for stdout goes nowhere (no second error at exit)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
-    if getattr(args, "jobs", 1) < 1:
-        parser.error("--jobs must be at least 1")
     try:
-        return args.func(args)
+        args = parser.parse_args(argv)
+        if args.command == "demo":
+            samples = args.duration * args.rate
+            if not 1.0 <= samples <= MAX_DEMO_SAMPLES:
+                parser.error(f"--duration x --rate is {samples:g} samples; the demo makes 1 to {MAX_DEMO_SAMPLES:,}")
+    except SystemExit as exc:  # argparse: --help (0) or a bad argument (2, its one line printed)
+        return exc.code if isinstance(exc.code, int) else 0
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    previous = {}
+    try:
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _on_sigterm)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, _on_sigint)
+    except ValueError:  # not the main thread: leave the signals alone
+        pass
+    try:
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
     except ComanipError as exc:
-        print(f"comanip: error: {exc}", file=sys.stderr)
+        _error_line(exc)
         return 2
     except ModuleNotFoundError as exc:  # an optional dependency of the bag tools
         extra = "demo" if args.command == "demo" else "bag"
-        print(f"comanip: error: '{args.command}' needs the Python package '{exc.name}': "
-              f"python3 -m pip install 'comanip_ros[{extra}]' (or -e '.[{extra}]' in a clone)", file=sys.stderr)
+        _error_line(f"'{args.command}' needs the Python package '{exc.name}': "
+                    f"python3 -m pip install 'comanip_ros[{extra}]' (or -e '.[{extra}]' in a clone)")
         return 2
+    except BrokenPipeError:  # the reader has gone (`comanip robots | head -1`): not an error to report
+        _quiet_stdout()
+        return 128 + signal.SIGPIPE if hasattr(signal, "SIGPIPE") else 1
     except KeyboardInterrupt:
         return 130
+    except _Terminated:
+        return 128 + signal.SIGTERM
     except Exception as exc:  # noqa: BLE001 - a clear line rather than a traceback
         if args.verbose:
             raise
-        print(f"comanip: unexpected error: {type(exc).__name__}: {exc} (run with --verbose for details)",
-              file=sys.stderr)
+        print(f"comanip: unexpected error: {' '.join(f'{type(exc).__name__}: {exc}'.split())} "
+              f"(run with --verbose for details)", file=sys.stderr)
         return 3
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":
