@@ -20,7 +20,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 from comanip_ros import Contact, ManipulabilityAnalyzer, RobotModel
 from comanip_ros.core import zonotope as zonotope_module
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.zonotope import ConvexPolygon, TorqueZonotope, Zonogon, torque_zonotope
+from comanip_ros.core.zonotope import ConvexPolygon, TorqueZonotope, Zonogon, clean_generators, torque_zonotope
 from oracle import consistent_velocity
 from planar import planar_chain_urdf
 
@@ -479,6 +479,7 @@ def test_zero_and_negligible_generators_are_dropped(go2_state):
     same_set(z, reference, float(np.abs(reference.vertices - e.center).max()))
     zero_limits = torque_zonotope(e.Jtau, np.where(np.arange(len(tau_max)) < 3, 0.0, tau_max), e.center)
     assert len(zero_limits.generators) == len(tau_max) - 3
+    np.testing.assert_array_equal(clean_generators((J * limits).T), (e.Jtau * tau_max).T)
 
 
 def test_parallel_generators_merge_into_one(go2_state):
@@ -491,6 +492,8 @@ def test_parallel_generators_merge_into_one(go2_state):
     merged[0] *= 1.0 + 1.0 + 0.25
     reference = torque_zonotope(e.Jtau, merged, e.center, e.matrix)
     same_set(z, reference, float(np.abs(reference.vertices - e.center).max()))
+    np.testing.assert_allclose(z.generators, clean_generators((J * limits).T), rtol=1e-12)
+    np.testing.assert_allclose(z.generators[0], merged[0] * e.Jtau[:, 0], rtol=1e-12)  # along the first
     corners = box_corners(J, limits, e.center)  # 2^14: still brute force
     assert z.volume == pytest.approx(ConvexHull(corners).volume, rel=1e-9)
     assert_same_points(z.vertices, corners[ConvexHull(corners).vertices], 1e-9 * float(np.abs(corners).max()))
