@@ -16,8 +16,9 @@ For Talos double support (its standing configuration and contacts, a small rando
 
 Times are CPU time of this thread (``time.thread_time``), so that other processes on a shared machine
 do not count; the fast ones are interleaved over rounds so that the remaining noise hits them alike,
-and the ratios are medians over rounds of ratios measured back to back. Targets (issue 10): ``feasible / ellipsoid <= 2``,
-``pycapacity / feasible >= 100``. Run: ``python benchmarks/bench_feasible.py [--rounds N] [--robot talos]``.
+and the ratios are medians over rounds of ratios measured back to back. Targets (issue 10):
+``feasible / ellipsoid <= 2``, ``pycapacity / feasible >= 100``.
+Run: ``python benchmarks/bench_feasible.py [--rounds N] [--number N] [--robot talos]``.
 """
 
 from __future__ import annotations
@@ -133,18 +134,15 @@ def main(argv=None) -> int:
     m = r["median_us"]
     print(f"{args.robot} standing, its contacts: k = {r['k']} actuated, m = {r['m']} generators after cleaning, "
           f"{r['facets']} facets, {r['vertices']} vertices, {r['cut_vertices']} level-cut vertices")
-    print(f"  feasible set (facets, vertices, volume, projection, cut, guaranteed accelerations, s_in/s_out): "
-          f"{m['feasible']:8.1f} us")
-    print(f"  ... and the triangulated boundary:                                                          "
-          f"{m['triangles']:8.1f} us")
-    print(f"  the horizontal projection alone (polygon, area, guaranteed acceleration):                      "
-          f"{m['projection']:8.1f} us")
-    print(f"  the level cut alone (polygon, area, guaranteed acceleration):                                  "
-          f"{m['cut']:8.1f} us")
-    print(f"  ellipsoid, full evaluation:                                                                  "
-          f"{m['ellipsoid']:8.1f} us")
-    print(f"  pycapacity hyper_plane_shift_method (facets only):                                            "
-          f"{m['pycapacity'] / 1e3:8.1f} ms")
+    rows = (("feasible set (facets, vertices, volume, projection, cut, guaranteed accelerations, s_in/s_out)",
+             m["feasible"]),
+            ("... and the triangulated boundary", m["triangles"]),
+            ("the horizontal projection alone (polygon, area, guaranteed acceleration)", m["projection"]),
+            ("the level cut alone (polygon, area, guaranteed acceleration)", m["cut"]),
+            ("ellipsoid, full evaluation", m["ellipsoid"]),
+            ("pycapacity hyper_plane_shift_method (facets only)", m["pycapacity"]))
+    for label, us in rows:
+        print(f"  {label + ':':100s} {us:10.1f} us")
     print(f"feasible / ellipsoid = {r['feasible_over_ellipsoid']:.2f} (target <= 2), "
           f"with triangles {r['triangles_over_ellipsoid']:.2f}, projection alone "
           f"{r['projection_over_ellipsoid']:.2f}, level cut alone {r['cut_over_ellipsoid']:.2f}; "
