@@ -728,3 +728,33 @@ def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_i
         ours = encoder.cycle(result)
         theirs = [serialize(m) for m in (result.radii, result.axes, result.center, result.horizontal_area)]
         assert list(ours) == theirs
+
+
+def readme_parameter_table() -> str:
+    """The README's parameter table as the schema gives it."""
+    from comanip_ros.pipeline.config import CONTACT_PARAMS, PARAMS
+
+    def default(v):
+        if isinstance(v, list):
+            v = [x for x in v if x != ""]
+            return "`" + (repr(v) if v and v != [0.0] else "[]") + "`"
+        if isinstance(v, bool):
+            return f"`{str(v).lower()}`"
+        return f"`{v}`" if v != "" else '`""`'
+
+    def bounds(p):
+        return "" if p.range is None else f"{p.range[0]:g} .. {p.range[1]:g}"
+
+    rows = ["| parameter | default | run time | range | meaning |", "|---|---|---|---|---|"]
+    rows += [f"| `{p.name}` | {default(p.default)} | {'yes' if p.dynamic else ''} | {bounds(p)} | {p.description} |"
+             for p in PARAMS]
+    rows += [f"| `contact.<frame>.{p.name}` | {default(p.default)} |  | {bounds(p)} | {p.description} |"
+             for p in CONTACT_PARAMS]
+    return "\n".join(rows)
+
+
+def test_the_readme_parameter_table_is_the_schema():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert readme_parameter_table() in readme

@@ -84,7 +84,7 @@ PARAMS: tuple[Param, ...] = (
     Param("base_timeout", 0.5, "s: an odometry or IMU message older than this is not used", range=TIMEOUT_RANGE),
     Param("max_rate", 0.0, "Hz: evaluate at most this often (0: on every joint_states message)", dynamic=True,
           range=(0.0, 10000.0)),
-    Param("frame_id", "", "frame of the outputs (default: the URDF root link, the base)"),
+    Param("frame_id", "", "frame of the outputs, a frame of the model (default: the URDF root link, the base)"),
     Param("marker_rate", 30.0, "Hz of ~/markers", dynamic=True, range=RATE_RANGE),
     Param("marker_scale", 0.002, "m of marker per m/s^2 of acceleration", dynamic=True, range=(1e-6, 1.0)),
     Param("diagnostics_rate", 1.0, "Hz of /diagnostics", dynamic=True, range=RATE_RANGE),
