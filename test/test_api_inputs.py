@@ -165,6 +165,10 @@ def test_other_bad_arguments_are_named(talos):
     assert robot.has_frame(3) is False
     with pytest.raises(ModelError, match="URDF source must be a path or an XML string, not int"):
         RobotModel.from_urdf(3)
+    from comanip_ros.core.robots import preset
+
+    with pytest.raises(ModelError, match="unknown robot preset"):
+        preset(["talos"])
 
 
 # ---------------------------------------------------------------------------- item 4

@@ -4,6 +4,7 @@ for; a bad input is one clear error."""
 
 import csv
 import os
+import re
 import sqlite3
 import shutil
 from pathlib import Path
@@ -89,6 +90,26 @@ def test_model_from_the_bag_after_the_first_samples(talos, tmp_path):
     summary = analyze_bag(silent, params, tmp_path / "four", figure=False)
     assert [r["status"] for r in rows(summary)] == ["no_model"] * 8
     assert any("no robot description yet" in w for w in summary.warnings)
+
+
+def test_model_changing_in_the_bag_with_worker_processes(talos, tmp_path):
+    """A second description later in the bag (other effort limits): the samples after it are
+    evaluated with it, with worker processes as in one process (they were refused before)."""
+    robot, q = talos
+    urdf = PRESETS["talos"].urdf_path().read_text()
+    weaker = re.sub(r'effort="([0-9.eE+-]+)"', lambda m: f'effort="{float(m.group(1)) / 2}"', urdf)  # halved
+    assert weaker != urdf
+    conns = [("d", "/robot_description", STRING), ("j", "/joint_states", JS)]
+    msgs = [("d", 0.0, T.String(data=urdf)), ("d", 0.3, T.String(data=weaker))]
+    msgs += [("j", 0.001 * k, joint_state_of(robot, q)) for k in range(600)]
+    bag = write_bag(tmp_path / "two_models", sorted(msgs, key=lambda m: m[1]), conns)
+    params = config(contacts=["left_sole_link"], contact={"left_sole_link": {"kind": "surface"}})
+    one = analyze_bag(bag, params, tmp_path / "one", figure=False)
+    two = analyze_bag(bag, params, tmp_path / "two", figure=False, jobs=2)
+    assert two.csv.read_text() == one.csv.read_text()
+    areas = [float(r["horizontal_area"]) for r in rows(one)]
+    assert len(areas) == 600 and len(set(areas[:300])) == 1 and len(set(areas[300:])) == 1
+    assert areas[300] < areas[0]
 
 
 # ---------------------------------------------------------------------------- item 2
@@ -296,6 +317,10 @@ def test_bad_jobs_or_config_arguments(demo_bag, tmp_path, jobs):
         analyze_bag(demo_bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path, figure=False, jobs=jobs)
     with pytest.raises(BagError, match="config must be a PipelineConfig"):
         analyze_bag(demo_bag, TALOS_PARAMETERS, tmp_path, figure=False)
+    for name in ("../outside", "", "a/b", None):
+        with pytest.raises(BagError, match="name must be a plain file name"):
+            analyze_bag(demo_bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path / "in", name=name)
+    assert not (tmp_path / "outside.csv").exists()
 
 
 def test_description_from_the_bag_is_never_a_file_name(talos, tmp_path):

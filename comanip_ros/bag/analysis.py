@@ -105,6 +105,8 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
                        f"not {type(config).__name__}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise BagError(f"jobs must be a whole number of processes, at least 1; got {jobs!r}")
+    if not isinstance(name, str) or not name or name in (".", "..") or Path(name).name != name:
+        raise BagError(f"name must be a plain file name (the CSV and figure are <name>.csv, <name>.png), got {name!r}")
     bag = _path(bag, "bag")
     if not bag.exists():
         raise BagError(f"no bag at '{bag}'")
@@ -386,7 +388,8 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
     if role == "description":
         def on_description(raw, now: float) -> None:
             msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
-            evaluator.model_changes(now)
+            if not getattr(pipeline, "model_from_parameters", False):  # the parameters' model stays
+                evaluator.model_changes(now)
             try:  # the XML text itself, never a file name (the pipeline refuses anything else)
                 pipeline.set_robot_description(msg.data, f"{topic} in the bag")
             except ComanipError as exc:

@@ -368,12 +368,15 @@ class BlockEvaluator:
             self.rows.evaluated(indices, numbers, failures)
 
     def model_changes(self, now: float) -> None:
-        """Called before the robot model changes: what was prepared with the old one is evaluated now."""
-        if self.pool is not None:
-            raise BagError(f"the robot description changes at {now:.3f} s: analyse this bag with --jobs 1")
+        """Called before the robot model may change: what was prepared with the old one is evaluated
+        now, and the workers, built with the old one, are collected and stopped (the next block
+        starts new ones with the model then in force)."""
         if self.joint_block is not None:
             self.joint_block.flush()
         self.flush()
+        if self.pool is not None:
+            self._collect(len(self.pending))
+            self.shutdown()
 
     def _start(self) -> None:
         context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state

@@ -111,5 +111,5 @@ PRESETS: dict[str, RobotPreset] = {
 def preset(name: str) -> RobotPreset:
     try:
         return PRESETS[name]
-    except KeyError:
-        raise ModelError(f"unknown robot preset '{name}'; known: {', '.join(PRESETS)}") from None
+    except (KeyError, TypeError):  # TypeError: not even hashable
+        raise ModelError(f"unknown robot preset {name!r}; known: {', '.join(PRESETS)}") from None
