@@ -141,6 +141,11 @@ def test_jobs_are_bounded(demo_bag, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_robots_refuses_a_bad_weighting_before_printing(capsys):
+    assert cli(["robots", "--weighting", "diagonal"]) == 2  # 'diagonal' needs weights the command has not
+    assert capsys.readouterr().out == ""
+
+
 # ---------------------------------------------------------------------------- item 6
 def test_a_closed_output_pipe_ends_quietly():
     """``comanip robots | head -1``: the reader goes after one line; no traceback, no error."""

@@ -137,14 +137,15 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _robots(args: argparse.Namespace) -> int:
-    from ..core import ManipulabilityAnalyzer
+    from ..core import ManipulabilityAnalyzer, Weighting
 
+    weighting = Weighting(args.weighting)  # a bad one is refused before any line is printed
     names = args.robots or list(PRESETS)
     print(f"{'robot':8s} {'contacts':20s} {'radii (m/s^2)':>24s} {'horizontal area':>16s} {'centre (m/s^2)':>24s}")
     for name in names:
         p = preset(name)
         robot = p.load()
-        e = ManipulabilityAnalyzer(robot, p.contacts, args.weighting).compute(p.standing_configuration(robot))
+        e = ManipulabilityAnalyzer(robot, p.contacts, weighting).compute(p.standing_configuration(robot))
         contacts = f"{len(p.contacts)} {p.contacts[0].kind}" if p.contacts else "none (fixed base)"
         radii = " ".join(f"{r:7.1f}" for r in e.radii)
         centre = " ".join(f"{c:7.2f}" for c in e.center)
