@@ -92,8 +92,9 @@ def test_output_places_of_the_demo_are_checked_first(tmp_path, capsys):
     (tmp_path / "file_out" / "talos_weight_shift_mcap").write_text("a file")
     assert cli(["demo", "--out", str(tmp_path / "file_out"), "--duration", "0.2", "--rate", "20", "--quiet"]) == 2
     assert "is in the way of the demo's bag" in one_error_line(capsys)
-    # A previous demo is replaced.
+    # A previous demo is replaced, also one killed before it wrote its bag's metadata.
     assert cli(["demo", "--out", str(out / "again"), "--duration", "0.2", "--rate", "20", "--quiet"]) == 0
+    (out / "again" / "talos_weight_shift_mcap" / "metadata.yaml").unlink()
     assert cli(["demo", "--out", str(out / "again"), "--duration", "0.2", "--rate", "20", "--quiet"]) == 0
     assert "joint_states samples: 5 read, 5 evaluated" in capsys.readouterr().out
 
@@ -157,6 +158,12 @@ def test_a_closed_output_pipe_ends_quietly():
     process.wait(timeout=60)
     assert first.startswith(b"robot")
     assert err == "" and process.returncode == 141
+    # --help into a reader that reads nothing.
+    process = subprocess.Popen([*COMANIP, "analyze", "--help"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()
+    err = process.stderr.read().decode()
+    process.wait(timeout=60)
+    assert err == "" and process.returncode in (0, 141)
 
 
 # ---------------------------------------------------------------------------- item 20

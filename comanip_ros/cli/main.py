@@ -105,9 +105,8 @@ def _remove_previous(path: Path, what: str) -> None:
         return
     if path.is_symlink() or not path.is_dir():
         raise OutputError(f"'{path}' is in the way of the demo's {what} and is not one: remove or move it")
-    entries = list(path.iterdir())
-    if not (path / "metadata.yaml").is_file() or not all(e.is_file() and e.name.endswith(_DEMO_BAG_FILES)
-                                                          for e in entries):
+    # A bag's files only (metadata.yaml may be missing: a demo killed while it wrote its bag).
+    if not all(e.is_file() and e.name.endswith(_DEMO_BAG_FILES) for e in path.iterdir()):
         raise OutputError(f"'{path}' is in the way of the demo's {what} and does not look like a bag: "
                           f"remove or move it")
     shutil.rmtree(path)
@@ -226,6 +225,14 @@ def _quiet_stdout() -> None:
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # the reader has gone (`comanip robots | head -1`): not an error to report
+        _quiet_stdout()
+        return 128 + signal.SIGPIPE if hasattr(signal, "SIGPIPE") else 1
+
+
+def _main(argv) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -234,6 +241,7 @@ def main(argv=None) -> int:
             if not 1.0 <= samples <= MAX_DEMO_SAMPLES:
                 parser.error(f"--duration x --rate is {samples:g} samples; the demo makes 1 to {MAX_DEMO_SAMPLES:,}")
     except SystemExit as exc:  # argparse: --help (0) or a bad argument (2, its one line printed)
+        sys.stdout.flush()
         return exc.code if isinstance(exc.code, int) else 0
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
     previous = {}
@@ -255,9 +263,8 @@ def main(argv=None) -> int:
         _error_line(f"'{args.command}' needs the Python package '{exc.name}': "
                     f"python3 -m pip install 'comanip_ros[{extra}]' (or -e '.[{extra}]' in a clone)")
         return 2
-    except BrokenPipeError:  # the reader has gone (`comanip robots | head -1`): not an error to report
-        _quiet_stdout()
-        return 128 + signal.SIGPIPE if hasattr(signal, "SIGPIPE") else 1
+    except BrokenPipeError:
+        raise  # for main()
     except KeyboardInterrupt:
         return 130
     except _Terminated:
