@@ -10,13 +10,17 @@ The public API is ROS-free (importing it never imports rclpy)::
 
 from .core import (
     Contact,
+    ConvexPolygon,
     Ellipsoid,
     HorizontalProjection,
     JointInfo,
     ManipulabilityAnalyzer,
     RobotModel,
+    TorqueZonotope,
     Weighting,
     WEIGHTINGS,
+    Zonogon,
+    torque_zonotope,
 )
 from .exceptions import (
     ComanipError,
@@ -33,7 +37,8 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "ComanipError", "ConfigurationError", "Contact", "ContactError", "Ellipsoid", "HorizontalProjection",
-    "JointInfo", "ManipulabilityAnalyzer", "ModelError", "PlaceholderLimitWarning", "RobotModel",
-    "TorqueLimitError", "UnknownFrameError", "UnknownJointError", "Weighting", "WEIGHTINGS", "WeightingError",
+    "ComanipError", "ConfigurationError", "Contact", "ContactError", "ConvexPolygon", "Ellipsoid",
+    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "ModelError", "PlaceholderLimitWarning",
+    "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
+    "WEIGHTINGS", "WeightingError", "Zonogon", "torque_zonotope",
 ]

@@ -157,6 +157,36 @@ def test_outputs_equal_the_core_for_the_published_state(probe, talos, rng):
         assert node.stop() == 0
 
 
+def test_the_torque_limit_set_topics(probe, talos):
+    from geometry_msgs.msg import PolygonStamped
+
+    robot, q = talos
+    with NodeProcess(talos_params(feasible_set="torque", guaranteed_acceleration_warn=1e3)) as node:
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        guaranteed = probe.subscribe(Float64, node.topic("feasible/guaranteed_acceleration"))
+        polygon = probe.subscribe(PolygonStamped, node.topic("feasible/horizontal_polygon"))
+        markers = probe.subscribe(MarkerArray, node.topic("markers"))
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        talk = Talker(probe, robot, q)
+        assert wait_for(lambda: len(polygon) > 2 and len(markers) > 1 and len(diagnostics) > 1, 30.0, talk), \
+            node.output()
+        z = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(q).feasible
+        assert area.last().data == pytest.approx(z.horizontal.area, rel=1e-9)
+        assert guaranteed.last().data == pytest.approx(z.horizontal.guaranteed_acceleration, rel=1e-9)
+        assert len(polygon.last().polygon.points) == len(z.horizontal.vertices)
+        assert polygon.last().header.frame_id == "base_link"
+        assert "comanip/feasible" in {m.ns for m in markers.last().markers}
+        balance = statuses(diagnostics)["comanip: balance"]
+        assert balance.level == DiagnosticStatus.WARN and "guaranteed horizontal acceleration" in balance.message
+        assert probe.set_parameters(node.name, feasible_set="none")[0].successful
+        time.sleep(0.3)
+        area.clear()
+        wait_for(lambda: False, 1.0, talk)
+        assert len(area) == 0
+        assert not probe.set_parameters(node.name, feasible_set="friction_cones")[0].successful
+        assert node.stop() == 0
+
+
 def test_each_joint_state_meets_the_contacts_in_force_when_it_was_sent(probe, talos):
     """A backlog (the node stopped, then continued) is taken in send order: the joint states sent
     before a foot lifted are evaluated in double support, the ones after in single support."""

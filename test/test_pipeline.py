@@ -758,3 +758,75 @@ def test_the_readme_parameter_table_is_the_schema():
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
     assert readme_parameter_table() in readme
+
+
+# ---------------------------------------------------------------------------- the torque-limit set (issue 10)
+def test_the_torque_limit_set_beside_the_ellipsoid(talos_pipeline_parts, rng):
+    from comanip_ros.conversion.cdr import CycleEncoder
+    from comanip_ros.conversion.outputs import FEASIBLE_NAMESPACES
+
+    robot, q0 = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(odometry_topic="/odom", feasible_set="torque", marker_scale=0.003), T)
+    quat = pin.Quaternion(pin.rpy.rpyToMatrix(0.1, -0.05, 0.4)).coeffs()
+    q = _base_q(q0, quat)
+    pipeline.on_odometry(odometry(quat), now=0.0)
+    r = pipeline.on_joint_state(joint_state_of(robot, q, t=5.5), now=0.0)
+    direct = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(q)
+    z = direct.feasible
+    area, guaranteed, polygon = r.feasible
+    assert area.data == pytest.approx(z.horizontal.area, rel=1e-9)
+    assert guaranteed.data == pytest.approx(z.horizontal.guaranteed_acceleration, rel=1e-9)
+    # the polygon: in the horizontal plane through the CoM, the projection's shape around cddot_vg, scaled
+    R = direct.base_rotation
+    points = np.array([[p.x, p.y, p.z] for p in polygon.polygon.points])
+    world = (points - R.T @ direct.com) @ R.T / 0.003  # back to world accelerations relative to cddot_vg
+    assert np.abs(world[:, 2]).max() < 1e-4  # float32
+    np.testing.assert_allclose(world[:, :2], z.horizontal.vertices - z.center[:2], atol=1e-3)
+    assert polygon.header.frame_id == "base_link" and (polygon.header.stamp.sec, polygon.header.stamp.nanosec) == (5, 5e8)
+    # the node's serialised messages are these, byte for byte
+    ours = CycleEncoder("base_link").feasible(r, 0.003)
+    assert list(ours) == [serialize(m) for m in r.feasible]
+    # markers: the zonotope's triangles and its projection, withdrawn when switched off at run time
+    markers = pipeline.markers(0.01)
+    by_ns = {m.ns: m for m in markers.markers}
+    triangles = by_ns["comanip/feasible"]
+    assert triangles.type == T.Marker.TRIANGLE_LIST and len(triangles.points) % 3 == 0 and triangles.color.a < 1
+    corners = np.array([[p.x, p.y, p.z] for p in triangles.points])
+    hull = (corners - R.T @ direct.com) @ R.T / 0.003 + z.center
+    assert np.all(z.contains(hull, tol=1e-6))
+    pipeline.set_parameters({"feasible_set": "none"})
+    pipeline.on_joint_state(joint_state_of(robot, q, t=5.6), now=0.02)
+    withdrawn = {m.ns: m.action for m in pipeline.markers(0.03).markers}
+    assert all(withdrawn[ns] == T.Marker.DELETE for ns in FEASIBLE_NAMESPACES)
+    assert "comanip/feasible" not in {m.ns for m in pipeline.markers(0.04).markers}
+
+
+def test_the_guaranteed_acceleration_drives_the_balance_status(talos_pipeline_parts):
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(feasible_set="torque"), T)
+    r = pipeline.on_joint_state(joint_state_of(robot, q), now=0.0)
+    guaranteed = r.ellipsoid.feasible.horizontal.guaranteed_acceleration
+    assert guaranteed > 0
+    levels = {}
+    for warn, error in ((0.0, 0.0), (guaranteed * 2, 0.0), (guaranteed * 3, guaranteed * 2)):
+        pipeline.set_parameters({"guaranteed_acceleration_warn": warn, "guaranteed_acceleration_error": error})
+        status = {s.name: s for s in pipeline.diagnostics(0.01).status}["comanip: balance"]
+        levels[(warn, error)] = status.level
+        assert "guaranteed horizontal acceleration" in status.message
+    assert list(levels.values()) == [T.DiagnosticStatus.OK, T.DiagnosticStatus.WARN, T.DiagnosticStatus.ERROR]
+    with pytest.raises(ParameterError, match="guaranteed_acceleration_error"):
+        pipeline.set_parameters({"guaranteed_acceleration_warn": 1.0, "guaranteed_acceleration_error": 2.0})
+
+
+def test_the_torque_limit_set_needs_torque_limits():
+    from test_model import MIXED
+
+    urdf = MIXED.format(wheel_limit="", slide_effort="50")
+    with pytest.raises(ParameterError, match="feasible_set 'torque' needs torque limits.*wheel_joint"):
+        BalancePipeline(PipelineConfig.from_parameters(
+            {"robot_description": urdf, "floating_base": False, "weighting": "identity", "feasible_set": "torque"}), T)
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(
+        {"robot_description": urdf, "floating_base": False, "weighting": "identity"}), T)
+    with pytest.raises(ParameterError, match="wheel_joint"):
+        pipeline.set_parameters({"feasible_set": "torque"})
+    assert pipeline.config.feasible_set == "none"

@@ -641,3 +641,42 @@ def test_bad_inputs_are_refused_with_the_culprit_named():
         torque_zonotope(J, [1, 1], np.zeros(3), np.eye(2))
     with pytest.raises(ValueError, match="needs the ellipsoid matrix"):
         torque_zonotope(J, [1, 1], np.zeros(3)).s_out
+
+
+# ---------------------------------------------------------------------------- the result's e.feasible
+def test_an_evaluation_gives_its_zonotope_on_request_in_the_world_frame(robots, rng):
+    preset = PRESETS["talos"]
+    robot = robots["talos"]
+    q = preset.standing_configuration(robot)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.1, -0.2, 0.7)).coeffs()
+    e = ManipulabilityAnalyzer(robot, preset.contacts).compute(q, consistent_velocity(robot, preset.contacts, q, rng))
+    assert e._feasible is None  # the evaluation did not pay for it
+    z = e.feasible
+    direct = torque_zonotope(e.Jtau, robot.torque_limits(), e.center, e.matrix)
+    assert z.horizontal.area == pytest.approx(direct.horizontal.area, rel=1e-12)
+    assert z.level_cut.area == pytest.approx(direct.level_cut.area, rel=1e-12)
+    assert z.s_out == pytest.approx(direct.s_out, rel=1e-12) and z.s_out <= 1.0 + 1e-12
+    assert e.feasible is z  # computed once
+    base = e.in_frame(e.base_rotation)
+    assert base.feasible is z  # a world-frame notion, like the horizontal area
+    np.testing.assert_allclose(base.Jtau, e.base_rotation.T @ e.Jtau)
+
+
+def test_the_zonotope_of_a_model_without_torque_limits_names_the_joints():
+    from comanip_ros import TorqueLimitError
+    from test_model import mixed
+
+    robot = mixed(wheel_limit="", floating_base=False)
+    e = ManipulabilityAnalyzer(robot, (), "identity").compute(robot.neutral())  # the ellipsoid needs no limit
+    with pytest.raises(TorqueLimitError, match="wheel_joint"):
+        e.feasible
+
+
+def test_the_zonotope_follows_effort_limit_overrides(robots):
+    preset = PRESETS["go2"]
+    robot = RobotModel.from_urdf(preset.urdf_path(), floating_base=True)
+    q = preset.standing_configuration(robot)
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts)
+    first = analyzer.compute(q).feasible.horizontal.area
+    robot.set_effort_limits({name: 2 * limit for name, limit in zip(robot.actuated_names, robot.torque_limits())})
+    assert analyzer.compute(q).feasible.horizontal.area == pytest.approx(4 * first, rel=1e-9)

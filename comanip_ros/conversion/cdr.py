@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import struct
 
-from .outputs import output_frame
+from .outputs import feasible_polygon, output_frame
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 _FLOAT64 = struct.Struct("<4sd")
@@ -36,6 +36,8 @@ class CycleEncoder:
         self._frame = (len(frame), frame)
         self._vector3_stamped = struct.Struct(layout + "3d")
         self._pose_stamped = struct.Struct(layout + "7d")
+        # PolygonStamped: the header, then a sequence of Point32 (uint32 count, float32 x y z each)
+        self._polygon_head = struct.Struct(f"<4siII{len(frame)}s{-(8 + 4 + len(frame)) % 4}xI")
 
     def vector3_stamped(self, sec: int, nanosec: int, x: float, y: float, z: float) -> bytes:
         """``geometry_msgs/Vector3Stamped``."""
@@ -49,6 +51,19 @@ class CycleEncoder:
     def float64(value: float) -> bytes:
         """``std_msgs/Float64``."""
         return _FLOAT64.pack(_ENCAPSULATION, value)
+
+    def feasible(self, result, scale: float) -> tuple[bytes, bytes, bytes]:
+        """``(~/feasible/horizontal_area, ~/feasible/guaranteed_acceleration,
+        ~/feasible/horizontal_polygon)`` of a cycle's torque-limit set
+        (:func:`~comanip_ros.conversion.outputs.feasible_messages`), ``scale`` as the markers'."""
+        z = result.ellipsoid.feasible
+        h = z.horizontal
+        points = feasible_polygon(z, result.rotation, result.com, scale)
+        stamp = result.stamp
+        head = self._polygon_head.pack(_ENCAPSULATION, int(stamp.sec), int(stamp.nanosec), *self._frame, len(points))
+        return (_FLOAT64.pack(_ENCAPSULATION, float(h.area)),
+                _FLOAT64.pack(_ENCAPSULATION, float(h.guaranteed_acceleration)),
+                head + points.astype("<f4").tobytes())
 
     def cycle(self, result) -> tuple[bytes, bytes, bytes, bytes]:
         """``(radii, axes, center, horizontal_area)`` of a

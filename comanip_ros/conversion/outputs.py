@@ -12,6 +12,13 @@ Markers (namespaces stable, one id each, DELETE when they no longer apply):
   through the CoM.
 - ``comanip/center``: ARROW from the CoM along ``cddot_vg`` (the zero-torque acceleration).
 - ``comanip/label``: TEXT_VIEW_FACING with the area and radii.
+
+With the exact torque-limit set (``feasible_set: torque``), drawn like the ellipsoid (around the CoM,
+relative to ``cddot_vg``, scaled by ``marker_scale``) so that the two overlay:
+
+- ``comanip/feasible``: TRIANGLE_LIST of the zonotope's boundary, semi-transparent;
+- ``comanip/feasible_horizontal``: LINE_STRIP of its horizontal projection (a convex polygon), in the
+  horizontal plane through the CoM, as ``~/feasible/horizontal_polygon`` gives it.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from ..core.ellipsoid import Ellipsoid
 from .messages import MessageTypes, color, duration, header, point, quaternion, vector3
 
 MARKER_NAMESPACES = ("comanip/ellipsoid", "comanip/axes", "comanip/horizontal", "comanip/center", "comanip/label")
+FEASIBLE_NAMESPACES = ("comanip/feasible", "comanip/feasible_horizontal")
 _AXIS_COLORS = ((0.9, 0.2, 0.2), (0.2, 0.8, 0.2), (0.2, 0.4, 0.95))
 _ELLIPSE_POINTS = 48
 
@@ -109,6 +117,28 @@ def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np
     return radii, pose, center, types.Float64(data=float(e.horizontal_area))
 
 
+def feasible_polygon(zonotope, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:
+    """The horizontal projection of the torque-limit set as drawn: ``(n, 3)`` points in the output
+    frame (world-from-output ``R``), in the horizontal plane through the CoM ``com`` (output frame,
+    m), its vertices taken relative to ``cddot_vg`` and scaled by ``scale`` (m per m/s^2)."""
+    h = zonotope.horizontal
+    vertices = np.asarray(h.vertices, dtype=float).reshape(-1, 2) - zonotope.center[:2]
+    world = np.zeros((len(vertices), 3))
+    world[:, :2] = scale * vertices
+    return com + world @ R  # rows: R^T (scale v)
+
+
+def feasible_messages(types: MessageTypes, result, scale: float, stamp, frame_id: str):
+    """``(~/feasible/horizontal_area Float64, ~/feasible/guaranteed_acceleration Float64,
+    ~/feasible/horizontal_polygon PolygonStamped)`` of a cycle's torque-limit set."""
+    z = result.ellipsoid.feasible
+    points = feasible_polygon(z, result.rotation, result.com, scale).tolist()
+    polygon = types.PolygonStamped(header=header(types, stamp, frame_id), polygon=types.Polygon(
+        points=[types.Point32(x=float(x), y=float(y), z=float(zz)) for x, y, zz in points]))
+    return (types.Float64(data=float(z.horizontal.area)),
+            types.Float64(data=float(z.horizontal.guaranteed_acceleration)), polygon)
+
+
 def _marker(types: MessageTypes, stamp, frame_id: str, ns: str, kind: int, action: int, *, position=(0, 0, 0),
             orientation=(0, 0, 0, 1), scale=(1, 1, 1), rgba=(1, 1, 1, 1), points: Sequence = (),
             colors: Sequence = (), text: str = "", lifetime: float = 0.0):
@@ -177,6 +207,25 @@ def ellipsoid_markers(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.
                            position=com + up * (scale * float(radii[0]) + 0.1), scale=(0, 0, 0.06),
                            rgba=(1, 1, 1, 1), text=label, lifetime=lifetime))
     return types.MarkerArray(markers=markers)
+
+
+def feasible_markers(types: MessageTypes, zonotope, R: np.ndarray, com: np.ndarray, stamp, frame_id: str,
+                     scale: float, lifetime: float = 1.0) -> list:
+    """The torque-limit set's markers (see the module docstring): its boundary as triangles and its
+    horizontal projection as a closed line, both around the CoM like the ellipsoid's."""
+    M = types.Marker
+    corners = zonotope.vertices[zonotope.triangles.reshape(-1)] - zonotope.center
+    points = (com + scale * corners @ R).tolist()  # rows: R^T (scale v), in the output frame
+    ring = feasible_polygon(zonotope, R, com, scale).tolist()
+    ring.append(ring[0])
+    width = max(0.02 * scale * float(np.abs(corners).max(initial=0.0)), 0.002)
+    return [
+        _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD, rgba=(0.95, 0.55, 0.1, 0.25),
+                points=[types.Point(x=x, y=y, z=z) for x, y, z in points], lifetime=lifetime),
+        _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
+                rgba=(0.95, 0.4, 0.05, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
+                lifetime=lifetime),
+    ]
 
 
 def delete_markers(types: MessageTypes, stamp, frame_id: str, namespaces: Iterable[str] = MARKER_NAMESPACES):

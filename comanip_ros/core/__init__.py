@@ -1,12 +1,15 @@
-"""The ROS-free core: robot model, contacts, weighting and the ellipsoid computation."""
+"""The ROS-free core: robot model, contacts, weighting, the ellipsoid computation and the exact
+torque-limit set (the zonotope)."""
 
 from .analyzer import RANK_TOLERANCE, ManipulabilityAnalyzer
 from .contacts import Contact, ContactLayout
 from .ellipsoid import Ellipsoid, HorizontalProjection, principal_axes
 from .model import JointInfo, RobotModel
 from .weighting import WEIGHTINGS, Weighting
+from .zonotope import ConvexPolygon, TorqueZonotope, Zonogon, torque_zonotope
 
 __all__ = [
-    "Contact", "ContactLayout", "Ellipsoid", "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer",
-    "RANK_TOLERANCE", "RobotModel", "WEIGHTINGS", "Weighting", "principal_axes",
+    "Contact", "ContactLayout", "ConvexPolygon", "Ellipsoid", "HorizontalProjection", "JointInfo",
+    "ManipulabilityAnalyzer", "RANK_TOLERANCE", "RobotModel", "TorqueZonotope", "WEIGHTINGS", "Weighting", "Zonogon",
+    "principal_axes", "torque_zonotope",
 ]

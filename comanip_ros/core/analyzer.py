@@ -108,6 +108,7 @@ class ManipulabilityAnalyzer:
         self.weighting = weighting
         self.contacts = contacts
         self._minverse_fills_jacobians = _minverse_fills_jacobians(robot.model)
+        self._limits, self._limits_key = None, None
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -263,7 +264,16 @@ class ManipulabilityAnalyzer:
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,
+            torque_limits=self._torque_limits,
         )
+
+    def _torque_limits(self) -> np.ndarray:
+        """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, checked once for each set
+        of effort limits (:meth:`RobotModel.torque_limits`: it raises or warns naming the joints)."""
+        key = self.robot.effort_limits.tobytes()
+        if self._limits_key != key:
+            self._limits, self._limits_key = self.robot.torque_limits(), key
+        return self._limits
 
     def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
         """``X = S_cc^+ R^T`` (l x 4 for the rows ``R = [(Jc v)^T; S_jc]``) and the rank of ``S_cc``."""

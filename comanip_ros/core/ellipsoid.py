@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Optional
 
 import eigenpy
 import numpy as np
+
+from ..exceptions import TorqueLimitError
 
 #: Eigenvalues of A below this fraction of the largest are round-off: reported as zero radii.
 ZERO_EIGENVALUE_RTOL = 1e-12
@@ -90,6 +93,8 @@ class Ellipsoid:
       ``constraint_rows`` means redundant contacts.
     - ``contact_velocity``: ``Jc v`` of the given velocity before it was projected (m/s, rad/s);
       :attr:`contact_velocity_residual` is its norm.
+    - :attr:`feasible`: the exact set the torque box gives (a :class:`~comanip_ros.core.zonotope.TorqueZonotope`,
+      world frame), computed on first access: the evaluation itself does not pay for it.
     """
 
     matrix: np.ndarray
@@ -109,6 +114,9 @@ class Ellipsoid:
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
+    torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF (checked), on demand
+    _feasible: object = None
+    _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
 
     @property
     def contact_velocity_residual(self) -> float:
@@ -121,6 +129,26 @@ class Ellipsoid:
         if self._horizontal is None:
             self._horizontal = HorizontalProjection.from_matrix(self.world_matrix)
         return self._horizontal
+
+    @property
+    def feasible(self):
+        """The exact set of CoM accelerations of the torque box ``|tau| <= tau_max``, the zonotope
+        ``cddot_vg + Jtau [-tau_max, tau_max]`` (``docs: feasible-sets.md``, section 1), in the world
+        frame whatever frame this result is expressed in: facets, vertices, volume, the horizontal
+        projection and the level cut with their guaranteed accelerations, and ``s_in``/``s_out``
+        against this ellipsoid. Computed on first access.
+
+        :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
+        """
+        if self._world is not None:
+            return self._world.feasible
+        if self._feasible is None:
+            from .zonotope import torque_zonotope
+
+            if self.torque_limits is None:
+                raise TorqueLimitError([("(no torque limits given with this result)", None)])
+            self._feasible = torque_zonotope(self.Jtau, self.torque_limits(), self.center, self.world_matrix)
+        return self._feasible
 
     @property
     def base_rotation(self) -> np.ndarray:
@@ -162,6 +190,8 @@ class Ellipsoid:
             contact_velocity=self.contact_velocity,
             world_matrix=self.world_matrix,
             _horizontal=self._horizontal,
+            torque_limits=self.torque_limits,
+            _world=self._world or self,
         )
 
 

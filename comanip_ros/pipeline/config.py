@@ -25,6 +25,7 @@ class ParameterError(ComanipError):
 CONTACT_SOURCES = ("bool", "wrench", "always")
 STALE_POLICIES = ("hold", "release")
 BASE_SOURCES = ("auto", "odometry", "imu", "contacts", "level")
+FEASIBLE_SETS = ("none", "torque")
 AXES = ("x", "y", "z")
 
 
@@ -92,6 +93,12 @@ PARAMS: tuple[Param, ...] = (
           range=(0.0, 1e12)),
     Param("area_error", 0.0, "(m/s^2)^2: horizontal area below this is ERROR (0 disables)", dynamic=True,
           range=(0.0, 1e12)),
+    Param("feasible_set", "none", "exact feasible set evaluated beside the ellipsoid: none, or torque (the "
+          "torque-limit zonotope, every cycle)", dynamic=True),
+    Param("guaranteed_acceleration_warn", 0.0, "m/s^2: guaranteed horizontal acceleration of the feasible set below "
+          "this is WARN (0 disables)", dynamic=True, range=(0.0, 1e4)),
+    Param("guaranteed_acceleration_error", 0.0, "m/s^2: guaranteed horizontal acceleration of the feasible set below "
+          "this is ERROR (0 disables)", dynamic=True, range=(0.0, 1e4)),
 )
 
 CONTACT_PARAMS: tuple[Param, ...] = (
@@ -147,6 +154,9 @@ class PipelineConfig:
     diagnostics_rate: float = 1.0
     area_warn: float = 0.0
     area_error: float = 0.0
+    feasible_set: str = "none"
+    guaranteed_acceleration_warn: float = 0.0
+    guaranteed_acceleration_error: float = 0.0
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -196,6 +206,8 @@ class PipelineConfig:
                 raise ParameterError(f"parameter '{name}' cannot be changed at run time")
             if name == "weighting":
                 values[name] = _choice(value, name, WEIGHTINGS)
+            elif name == "feasible_set":
+                values[name] = _choice(value, name, FEASIBLE_SETS)
             elif name in ("weights", "joint_weights"):
                 floats = _floats(value, name)
                 if name == "weights" and floats == (0.0,):
@@ -208,8 +220,10 @@ class PipelineConfig:
             else:  # a number: max_rate, marker_rate, marker_scale, diagnostics_rate, area_warn, area_error
                 values[name] = _ranged(value, name)
         config = replace(self, **values)
-        if config.area_warn and config.area_error and config.area_error > config.area_warn:
-            raise ParameterError(f"area_error ({config.area_error}) must not exceed area_warn ({config.area_warn})")
+        for kind in ("area", "guaranteed_acceleration"):
+            warn, error = getattr(config, f"{kind}_warn"), getattr(config, f"{kind}_error")
+            if warn and error and error > warn:
+                raise ParameterError(f"{kind}_error ({error}) must not exceed {kind}_warn ({warn})")
         return config
 
 

@@ -34,11 +34,15 @@ from ..conversion.messages import (
     wrench_force,
 )
 from ..conversion.outputs import (
+    FEASIBLE_NAMESPACES,
+    MARKER_NAMESPACES,
     delete_markers,
     diagnostic_array,
     diagnostic_status,
     ellipsoid_markers,
     ellipsoid_messages,
+    feasible_markers,
+    feasible_messages,
 )
 from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
 from ..core.ellipsoid import Ellipsoid
@@ -77,6 +81,7 @@ class CycleResult:
     horizontal_area: object
     rotation: np.ndarray  # world from output frame
     origin: Optional[np.ndarray] = None  # the output frame's origin in the world (None: the base's, 0)
+    feasible: Optional[tuple] = None  # the feasible set's three messages (feasible_set torque, messages built)
 
     @property
     def area(self) -> float:
@@ -207,6 +212,7 @@ class BalancePipeline:
         self._last_eval_now = -math.inf
         self._rates: Optional[tuple[float, float]] = None  # joint_states and evaluations per s, last full window
         self._markers_shown = False
+        self._feasible_shown = False
         self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
             self.install_model(self._make_model(robot, "given model", ""))
@@ -281,6 +287,7 @@ class BalancePipeline:
         for c in config.contacts:
             if not robot.has_frame(c.frame):
                 raise ContactError(f"contact frame '{c.frame}' is not in the model")
+        check_feasible_set(config, robot)
         frame_id = config.frame_id or robot.root_link
         output_frame = None
         if frame_id != robot.root_link:
@@ -512,9 +519,12 @@ class BalancePipeline:
             radii, axes, center, area = ellipsoid_messages(self.types, e, R, com, self._stamp(stamp), self.frame_id)
         else:
             radii = axes = center = area = None
-        self.last = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area, R,
-                                origin)
-        return self.last
+        self.last = result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area,
+                                         R, origin)
+        if messages and self.config.feasible_set == "torque":
+            result.feasible = feasible_messages(self.types, result, self.config.marker_scale, radii.header.stamp,
+                                                self.frame_id)
+        return result
 
     def _output_placement(self, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """World-from-output rotation and the output frame's origin (None: the base's, at the
@@ -541,11 +551,23 @@ class BalancePipeline:
         if fresh:
             self._markers_shown = True
             lifetime = max(3.0 / self.config.marker_rate, 0.5)
-            return ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, self._stamp(last.stamp),
-                                     self.frame_id, self.config.marker_scale, lifetime)
+            stamp = self._stamp(last.stamp)
+            array = ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, stamp, self.frame_id,
+                                      self.config.marker_scale, lifetime)
+            if self.config.feasible_set == "torque":
+                array.markers.extend(feasible_markers(self.types, last.ellipsoid.feasible, last.rotation, last.com,
+                                                      stamp, self.frame_id, self.config.marker_scale, lifetime))
+                self._feasible_shown = True
+            elif self._feasible_shown:  # switched off at run time: withdraw them
+                self._feasible_shown = False
+                array.markers.extend(delete_markers(self.types, stamp, self.frame_id, FEASIBLE_NAMESPACES).markers)
+            return array
         if self._markers_shown:
             self._markers_shown = False
-            return delete_markers(self.types, seconds_to_stamp(self.types, now), getattr(self, "frame_id", ""))
+            namespaces = MARKER_NAMESPACES + (FEASIBLE_NAMESPACES if self._feasible_shown else ())
+            self._feasible_shown = False
+            return delete_markers(self.types, seconds_to_stamp(self.types, now), getattr(self, "frame_id", ""),
+                                  namespaces)
         return None
 
     def diagnostics(self, now: float):
@@ -678,10 +700,22 @@ class BalancePipeline:
         area = last.area
         level = balance_level(area, cfg.area_warn, cfg.area_error)
         e = last.ellipsoid
-        return diagnostic_status(
-            self.types, level, "comanip: balance", f"horizontal area {area:.1f} (m/s^2)^2", hw,
-            {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
-             "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)})
+        message = f"horizontal area {area:.1f} (m/s^2)^2"
+        values = {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
+                  "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)}
+        if cfg.feasible_set == "torque":
+            z = e.feasible
+            guaranteed = z.horizontal.guaranteed_acceleration
+            level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
+                                                     cfg.guaranteed_acceleration_error))
+            message += f"; torque-limit set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
+            values.update({"feasible horizontal area": z.horizontal.area, "guaranteed acceleration (m/s^2)": guaranteed,
+                           "level cut area": z.level_cut.area,
+                           "level cut guaranteed acceleration (m/s^2)": z.level_cut.guaranteed_acceleration,
+                           "s_in": z.s_in, "s_out": z.s_out,
+                           "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
+                           "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
+        return diagnostic_status(self.types, level, "comanip: balance", message, hw, values)
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, changes: dict) -> None:
@@ -690,6 +724,8 @@ class BalancePipeline:
         config = self.config.with_dynamic(changes)
         if self.robot is not None and {"weighting", "weights", "joint_weights"} & set(changes):
             self.analyzer.weighting = make_weighting(config, self.robot)
+        if self.robot is not None and "feasible_set" in changes:
+            check_feasible_set(config, self.robot)
         self.config = config
 
 
@@ -710,13 +746,30 @@ def _xml_text(text, source: str) -> str:
     return stripped
 
 
-def balance_level(area: float, warn: float, error: float) -> str:
-    """OK, WARN or ERROR for a horizontal area against the thresholds (0 disables one)."""
-    if error and area < error:
+def balance_level(value: float, warn: float, error: float) -> str:
+    """OK, WARN or ERROR for a balance measure (a horizontal area, a guaranteed acceleration)
+    against the thresholds (0 disables one)."""
+    if error and value < error:
         return "ERROR"
-    if warn and area < warn:
+    if warn and value < warn:
         return "WARN"
     return "OK"
+
+
+_LEVELS = ("OK", "WARN", "ERROR")
+
+
+def worst_level(*levels: str) -> str:
+    return max(levels, key=_LEVELS.index)
+
+
+def check_feasible_set(config: PipelineConfig, robot: RobotModel) -> None:
+    """:raises ParameterError: the configured feasible set needs what the model lacks (torque limits)."""
+    if config.feasible_set == "torque":
+        try:
+            robot.torque_limits()
+        except ComanipError as exc:
+            raise ParameterError(f"feasible_set 'torque' needs torque limits: {exc}") from exc
 
 
 def _q(quat) -> str:

@@ -10,7 +10,9 @@ diagnostics timers run in that thread too. The executor runs the parameter servi
 
 Topics: subscribes ``joint_states`` (configurable list), ``/robot_description``, each contact's
 topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/center``,
-``~/horizontal_area``, ``~/markers`` and ``/diagnostics``.
+``~/horizontal_area``, ``~/markers``, ``/diagnostics`` and, with ``feasible_set: torque``,
+``~/feasible/horizontal_area``, ``~/feasible/guaranteed_acceleration`` and
+``~/feasible/horizontal_polygon``.
 """
 
 from __future__ import annotations
@@ -114,6 +116,12 @@ class ComanipNode(Node):
         self.pub_area = self.create_publisher(self.types.Float64, "~/horizontal_area", OUTPUT_QOS)
         self.pub_markers = self.create_publisher(self.types.MarkerArray, "~/markers", OUTPUT_QOS)
         self.pub_diagnostics = self.create_publisher(self.types.DiagnosticArray, "/diagnostics", OUTPUT_QOS)
+        # the torque-limit set's outputs (feasible_set: torque; switchable at run time)
+        self.pub_feasible_area = self.create_publisher(self.types.Float64, "~/feasible/horizontal_area", OUTPUT_QOS)
+        self.pub_guaranteed = self.create_publisher(self.types.Float64, "~/feasible/guaranteed_acceleration",
+                                                    OUTPUT_QOS)
+        self.pub_feasible_polygon = self.create_publisher(self.types.PolygonStamped, "~/feasible/horizontal_polygon",
+                                                          OUTPUT_QOS)
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
         group = TakenByInputLoop()
@@ -227,6 +235,8 @@ class ComanipNode(Node):
     def _joint_state_handler(self, decoder: JointStateDecoder, topic: str):
         pipeline = self.pipeline
         publishers = (self.pub_radii.publish, self.pub_axes.publish, self.pub_center.publish, self.pub_area.publish)
+        feasible_publishers = (self.pub_feasible_area.publish, self.pub_guaranteed.publish,
+                               self.pub_feasible_polygon.publish)
 
         def handle(raw: bytes, now: float) -> None:
             try:
@@ -241,6 +251,10 @@ class ComanipNode(Node):
                     encoder = self._encoder = CycleEncoder(pipeline.frame_id)
                 for publish, data in zip(publishers, encoder.cycle(result)):
                     publish(data)
+                config = pipeline.config
+                if config.feasible_set == "torque":
+                    for publish, data in zip(feasible_publishers, encoder.feasible(result, config.marker_scale)):
+                        publish(data)
 
         return handle
 
