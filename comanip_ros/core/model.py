@@ -197,7 +197,7 @@ def _build_model(xml: str, floating_base: bool, name: str) -> pin.Model:
         raise ModelError(f"{name}{where}: Pinocchio cannot build a model from it: {reason}") from exc
     finally:
         other = [line for line in output if line.strip() and not line.startswith(("Error:", "         at line"))]
-        if other:
+        if other and sys.stderr is not None:  # what else it said goes on to stderr
             print("\n".join(other), file=sys.stderr)
 
 
