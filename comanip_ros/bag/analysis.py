@@ -394,6 +394,7 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
                 pipeline.set_robot_description(msg.data, f"{topic} in the bag")
             except ComanipError as exc:
                 LOG.warning("robot description at %.3f s refused: %s", now, exc)
+            evaluator.model_changed()
 
         return on_description
     decoders.append(ValueDecoder(store, msgtype))

@@ -303,6 +303,7 @@ class BlockEvaluator:
         self.workers = max(int(workers), 0)
         self.joint_block: Optional[JointReadAhead] = None  # joint_states read ahead, when the bag allows
         self.pool = None
+        self._pool_urdf = ""  # the URDF the workers were built with
         self.pending: list = []  # (row indices, future)
         self._new_block()
 
@@ -368,18 +369,22 @@ class BlockEvaluator:
             self.rows.evaluated(indices, numbers, failures)
 
     def model_changes(self, now: float) -> None:
-        """Called before the robot model may change: what was prepared with the old one is evaluated
-        now, and the workers, built with the old one, are collected and stopped (the next block
-        starts new ones with the model then in force)."""
+        """Called before the robot model may change: what was prepared with the old one is
+        evaluated (or handed to the workers) now."""
         if self.joint_block is not None:
             self.joint_block.flush()
         self.flush()
-        if self.pool is not None:
+
+    def model_changed(self) -> None:
+        """Called after: workers built with another URDF finish their blocks and stop; the next
+        block starts new ones with the model in force (the same URDF again keeps them)."""
+        if self.pool is not None and self._pool_urdf != self.pipeline.urdf_text:
             self._collect(len(self.pending))
             self.shutdown()
 
     def _start(self) -> None:
         context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
+        self._pool_urdf = self.pipeline.urdf_text
         # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
         self.pool = concurrent.futures.ProcessPoolExecutor(
             self.workers, mp_context=context, initializer=_worker_init,
