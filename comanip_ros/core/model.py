@@ -285,17 +285,15 @@ def _names(value, name: str) -> tuple:
     return names
 
 
-def _require_finite(x: np.ndarray, name: str) -> None:
-    """The sum is the cheap finiteness test (NaN or inf for any NaN or inf, with no warning; unlike
-    ``x @ x``, it overflows only for values near the largest float, and then the element-wise test
-    finds them finite); the element-wise test names the culprit."""
-    if not math.isfinite(_sum(x)):
+def _require_finite(x: np.ndarray, ones: np.ndarray, name: str) -> None:
+    """The sum (a dot product with ones, the cheapest numpy call) is the finiteness test: NaN or
+    inf for any NaN or inf, without a warning (unlike ``x @ x``, it overflows only for values near
+    the largest float, which the element-wise test then finds finite); the element-wise test names
+    the culprit."""
+    if not math.isfinite(x.dot(ones)):
         bad = np.flatnonzero(~np.isfinite(x)).tolist()
         if bad:
             raise ConfigurationError(f"{name} has non-finite entries at indices {bad}")
-
-
-_sum = np.add.reduce
 
 
 class RobotModel:
@@ -363,6 +361,7 @@ class RobotModel:
         # joints' (cos, sin)) must be normalised before Pinocchio uses q.
         self.needs_normalization = model.nq != model.nv
         self._q_shape, self._v_shape = (model.nq,), (model.nv,)
+        self._ones_q, self._ones_v = np.ones(model.nq), np.ones(model.nv)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -527,7 +526,7 @@ class RobotModel:
             q = _real_array(q, "q", ConfigurationError).copy()
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
-        _require_finite(q, "q")
+        _require_finite(q, self._ones_q, "q")
         if self.needs_normalization and not pin.isNormalized(self.model, q, 1e-10):
             q = pin.normalize(self.model, q)
             if not pin.isNormalized(self.model, q, 1e-6):
@@ -538,7 +537,7 @@ class RobotModel:
             v = _real_array(v, "v", ConfigurationError)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
-        _require_finite(v, "v")
+        _require_finite(v, self._ones_v, "v")
         return q, v
 
     def __repr__(self) -> str:
