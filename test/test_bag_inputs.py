@@ -112,6 +112,21 @@ def test_model_changing_in_the_bag_with_worker_processes(talos, tmp_path):
     assert areas[300] < areas[0]
 
 
+def test_an_undecodable_contact_message_is_skipped_not_fatal(talos, tmp_path):
+    """As the node, which never receives it: the contact state in force stays, every sample is
+    evaluated, and the summary says how many messages of which topic were skipped."""
+    robot, q = talos
+    conns = [("l", "/left_sole_link", BOOL), ("r", "/right_sole_link", BOOL), ("j", "/joint_states", JS)]
+    msgs = [("l", 0.0, boolean(True)), ("r", 0.0, boolean(True)), ("j", 0.01, joint_state_of(robot, q)),
+            ("r", 0.015, b"\x00\x01\x00\x00garbage"), ("j", 0.02, joint_state_of(robot, q)),
+            ("r", 0.025, boolean(False)), ("j", 0.03, joint_state_of(robot, q))]
+    bag = write_bag(tmp_path / "garbled", msgs, conns)
+    summary = analyze_bag(bag, config(**BOOL_FEET), tmp_path / "out", figure=False)
+    assert [r["contacts"] for r in rows(summary)] == ["left_sole_link|right_sole_link"] * 2 + ["left_sole_link"]
+    assert summary.undecodable == {"/right_sole_link": 1}
+    assert "warning: topic '/right_sole_link': 1 message(s) that cannot be decoded skipped" in summary.format()
+
+
 # ---------------------------------------------------------------------------- item 2
 @pytest.mark.parametrize("order", [(BOOL, WRENCH), (WRENCH, BOOL)])
 def test_every_connection_of_a_contact_topic_is_type_checked(talos, tmp_path, order):

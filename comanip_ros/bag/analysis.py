@@ -61,6 +61,7 @@ class AnalysisSummary:
     output_bag: Optional[Path] = None
     decoder_fallbacks: int = 0
     warnings: list = field(default_factory=list)  # what the analysis found odd in the bag, one line each
+    undecodable: Counter = field(default_factory=Counter)  # contact, base, description messages skipped, per topic
 
     def warn(self, message: str) -> None:
         LOG.warning(message)
@@ -302,7 +303,7 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
     if writer is None and sum(1 for topic_roles in roles.values() for role, _ in topic_roles if role == "joints") == 1:
         evaluator.joint_block = JointReadAhead(pipeline, decoder, evaluator)
     decoders = [decoder]
-    handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, evaluator)
+    handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, evaluator, summary.undecodable)
                 for c in connections}
     counts = dict.fromkeys(handlers, 0)
     bar = _progress(reader, connections, progress)
@@ -335,6 +336,8 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
         if bar is not None:
             bar.close()
         evaluator.shutdown()
+    for topic, n in sorted(summary.undecodable.items()):
+        summary.warn(f"topic '{topic}': {n} message(s) that cannot be decoded skipped (as if lost)")
     for c in connections:
         summary.messages[c.topic] += counts[c.id]
         if c.msgcount != counts[c.id]:
@@ -350,12 +353,13 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
     return rows
 
 
-def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders: list, evaluator: "BlockEvaluator"):
+def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders: list, evaluator: "BlockEvaluator",
+             undecodable: Counter):
     """The function that takes one raw message of ``connection`` and its time (s from the bag's
     start). ``decoders[0]`` decodes joint states; a decoder made here is appended. Several roles
     (contacts on one topic): the message is decoded once and given to each, in order."""
     if len(roles) == 1:
-        return _role_handler(connection, roles[0], pipeline, store, decoders, evaluator)
+        return _role_handler(connection, roles[0], pipeline, store, decoders, evaluator, undecodable)
     if any(role != "contact" for role, _ in roles):  # one type per topic: only contacts can share one
         raise BagError(f"topic '{connection.topic}' has several roles: {roles}")
     decoders.append(ValueDecoder(store, connection.msgtype))
@@ -364,14 +368,16 @@ def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders
     topic, msgtype = connection.topic, connection.msgtype
 
     def on_contacts(raw, now: float) -> None:
-        value = _decoded(decode, raw, topic, msgtype, now)
-        for frame in frames:
-            on_value(frame, value, now)
+        value = _decoded(decode, raw, topic, undecodable)
+        if value is not None:
+            for frame in frames:
+                on_value(frame, value, now)
 
     return on_contacts
 
 
-def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, evaluator):
+def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list, evaluator,
+                  undecodable: Counter):
     role, arg = role
     topic, msgtype = connection.topic, connection.msgtype
     if role == "joints" and evaluator.joint_block is not None:
@@ -387,7 +393,9 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
         return on_joints
     if role == "description":
         def on_description(raw, now: float) -> None:
-            msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, msgtype, now)
+            msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, undecodable)
+            if msg is None:
+                return
             if not getattr(pipeline, "model_from_parameters", False):  # the parameters' model stays
                 evaluator.model_changes(now)
             try:  # the XML text itself, never a file name (the pipeline refuses anything else)
@@ -401,16 +409,31 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
     decode = decoders[-1].decode
     if role == "contact":
         on_value = pipeline.on_contact_value
-        return lambda raw, now: on_value(arg, _decoded(decode, raw, topic, msgtype, now), now)
+
+        def on_contact(raw, now: float) -> None:
+            value = _decoded(decode, raw, topic, undecodable)
+            if value is not None:
+                on_value(arg, value, now)
+
+        return on_contact
     on_values = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
-    return lambda raw, now: on_values(*_decoded(decode, raw, topic, msgtype, now), now)
+
+    def on_base(raw, now: float) -> None:
+        values = _decoded(decode, raw, topic, undecodable)
+        if values is not None:
+            on_values(*values, now)
+
+    return on_base
 
 
-def _decoded(decode, raw, topic: str, msgtype: str, now: float):
+def _decoded(decode, raw, topic: str, undecodable: Counter):
+    """The decoded message or values; None for a message that cannot be decoded, counted: it is
+    skipped, as the node, which never receives it, would (the state in force stays)."""
     try:
         return decode(raw)
-    except Exception as exc:  # noqa: BLE001 - the state after it would be unknown
-        raise BagError(f"cannot decode a {msgtype} message on '{topic}' at {now:.3f} s: {exc}") from exc
+    except Exception:  # noqa: BLE001 - rosbags raises several kinds
+        undecodable[topic] += 1
+        return None
 
 
 def stamp_text(ns) -> str:
