@@ -110,7 +110,7 @@ def measure_pipeline(rounds: int, number: int) -> dict:
     config = PipelineConfig.from_parameters({
         "urdf_path": "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf",
         "contacts": feet, "contact": {f: {"kind": "surface"} for f in feet}, "odometry_topic": "/odom",
-        "base_timeout": 1e9})
+        "base_timeout": 3600.0})
     pipeline = BalancePipeline(config, types)
     robot = pipeline.robot
     q = preset.standing_configuration(robot)

@@ -23,10 +23,12 @@ from .core import (
     torque_zonotope,
 )
 from .exceptions import (
+    BagError,
     ComanipError,
     ConfigurationError,
     ContactError,
     ModelError,
+    OutputError,
     PlaceholderLimitWarning,
     TorqueLimitError,
     UnknownFrameError,
@@ -37,8 +39,8 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "ComanipError", "ConfigurationError", "Contact", "ContactError", "ConvexPolygon", "Ellipsoid",
-    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "ModelError", "PlaceholderLimitWarning",
+    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ConvexPolygon", "Ellipsoid",
+    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "ModelError", "OutputError", "PlaceholderLimitWarning",
     "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
     "WEIGHTINGS", "WeightingError", "Zonogon", "torque_zonotope",
 ]

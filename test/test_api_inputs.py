@@ -234,3 +234,18 @@ def test_every_error_class_is_a_comanip_error():
 
     for cls in (ModelError, ConfigurationError, ContactError, WeightingError, BagError, OutputError):
         assert issubclass(cls, ComanipError)
+
+
+def test_in_frame_and_contains_refuse_what_is_not_a_rotation_or_an_acceleration(robots):
+    from comanip_ros.core.robots import PRESETS
+
+    preset = PRESETS["go2"]
+    e = ManipulabilityAnalyzer(robots["go2"], preset.contacts).compute(preset.standing_configuration(robots["go2"]))
+    for bad in (np.eye(3) * (1 + 1j), np.eye(2), np.full((3, 3), np.nan), 2 * np.eye(3), np.diag([1.0, 1.0, -1.0]),
+                "identity"):
+        with pytest.raises(ConfigurationError, match="rotation"):
+            e.in_frame(bad)
+    for bad in ([1.0, 2.0], [1j, 0, 0], [np.nan, 0, 0], "up"):
+        with pytest.raises(ConfigurationError, match="cddot"):
+            e.contains(bad)
+    assert e.contains(e.center) and e.in_frame(np.eye(3)).radii.tolist() == e.radii.tolist()

@@ -344,6 +344,8 @@ def test_read_ahead_gives_what_each_message_gives(tmp_path):
             msg = joint_state_of(robot, q, None, t=t)  # no velocities
         elif k % 71 == 17:
             msg.effort = rng.normal(size=len(msg.name))
+        elif k % 67 == 23:
+            msg.velocity[3] = 1e160  # finite but beyond what the dynamics can represent: 'range'
         data = b"\x00\x01\x00\x00broken" if k % 113 == 19 else msg
         msgs.append(("/joint_states", "sensor_msgs/msg/JointState", t, data))
     msgs.sort(key=lambda m: m[2])
@@ -382,7 +384,7 @@ def test_read_ahead_gives_what_each_message_gives(tmp_path):
     assert len(rows) == len(expected) == 700
     statuses = [r["status"] for r in rows]
     assert statuses == [e[0] for e in expected]
-    assert {"nan", "undecodable", "ok"} <= set(statuses) and statuses.count("ok") > 600
+    assert {"nan", "range", "undecodable", "ok"} <= set(statuses) and statuses.count("ok") > 600
     assert {r["base_orientation"] for r in rows} >= {"imu", "contacts"}
     assert {r["contacts"] for r in rows} >= {"left_sole_link|right_sole_link", "left_sole_link", "right_sole_link", ""}
     numbers = CSV_COLUMNS[4:16]

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from rosnode import LATCHED, NodeProcess, Probe, wait_for, write_params  # noqa: I100 - skips first
+from rosnode import LATCHED, NodeProcess, Probe, wait_for  # noqa: I100 - skips first
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402

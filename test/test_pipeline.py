@@ -473,6 +473,8 @@ def test_model_errors_name_the_culprit():
     ({"contacts": ["l"], "contact": {"l": {"kind": "line"}}}, "contact.l.kind"),
     ({"contacts": ["l"], "contact": {"l": {"force_on": 10.0, "force_off": 20.0}}}, "force_off"),
     ({"contacts": ["l", "l"]}, "listed twice: 'l'"),
+    ({"contacts": ["foot|1"]}, "must not contain '\\|'"),
+    ({"joint_states_topics": ["/legs", "/arms", "/legs"]}, "joint_states_topics: a topic is listed twice: '/legs'"),
     ({"base_orientation": "odometry"}, "odometry_topic is empty"),
     ({"effort_limit_joints": ["a", "b"], "effort_limit_values": [1.0]}, "1 values for 2"),
     ({"area_warn": 10.0, "area_error": 20.0}, "must not exceed"),

@@ -31,7 +31,7 @@ from typing import Optional
 import numpy as np
 
 from ..conversion.messages import MessageTypes
-from ..exceptions import BagError, ComanipError, ModelError, OutputError
+from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
@@ -274,13 +274,7 @@ def _topics(reader, config: PipelineConfig, need_description: bool, summary: Ana
 def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag, jobs: int, progress: bool) -> SampleRows:
     store = _typestore()
     types = MessageTypes.from_rosbags(store)
-    try:
-        pipeline = BalancePipeline(config, types)
-    except ModelError as exc:  # name the file when the pipeline's error does not
-        if type(exc) is not ModelError or config.robot_description or not config.urdf_path \
-                or config.urdf_path in str(exc):
-            raise
-        raise ModelError(f"urdf_path {config.urdf_path}: {exc}") from exc
+    pipeline = BalancePipeline(config, types)
     roles = _topics(reader, config, pipeline.robot is None, summary)
     connections = [c for c in reader.connections if c.topic in roles]
     decoder = JointStateDecoder(store)
@@ -365,7 +359,7 @@ def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders
     decoders.append(ValueDecoder(store, connection.msgtype))
     decode, on_value = decoders[-1].decode, pipeline.on_contact_value
     frames = [arg for _, arg in roles]
-    topic, msgtype = connection.topic, connection.msgtype
+    topic = connection.topic
 
     def on_contacts(raw, now: float) -> None:
         value = _decoded(decode, raw, topic, undecodable)

@@ -28,6 +28,7 @@ from ..conversion.outputs import output_frames
 from ..exceptions import BagError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.base import BaseState
+from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import PreparedState
 from .cdr import JointStateDecoder
 
@@ -253,8 +254,9 @@ class JointReadAhead:
         if block is not None and len(block.rows):
             mapping = pipeline.merger.complete_mapping(block.names, block.position.shape[1], block.velocity.shape[1])
         if mapping is not None:
-            finite = np.isfinite(block.position).all(axis=1) & np.isfinite(block.velocity).all(axis=1)
-            fast[block.rows[finite]] = True
+            # what JointStateMerger.update accepts (NaN fails the comparison); the rest go one by one
+            plausible = (np.abs(block.position) <= MAX_ABS).all(axis=1) & (np.abs(block.velocity) <= MAX_ABS).all(axis=1)
+            fast[block.rows[plausible]] = True
             where = np.full(n, -1)
             where[block.rows] = np.arange(len(block.rows))
             stamps = (block.sec.astype(np.int64) * 1_000_000_000 + block.nanosec.astype(np.int64)).tolist()

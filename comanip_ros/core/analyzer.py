@@ -27,7 +27,6 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
-import math
 from typing import Iterable, Optional
 
 import eigenpy

@@ -16,7 +16,7 @@ from typing import Callable, Optional
 import eigenpy
 import numpy as np
 
-from ..exceptions import TorqueLimitError
+from ..exceptions import ConfigurationError, TorqueLimitError
 
 #: Eigenvalues of A below this fraction of the largest are round-off: reported as zero radii.
 ZERO_EIGENVALUE_RTOL = 1e-12
@@ -161,7 +161,7 @@ class Ellipsoid:
     def contains(self, cddot: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether the CoM acceleration ``cddot`` lies in the ellipsoid (pseudo-inverse on a
         degenerate one; a point off its span is outside)."""
-        d = np.asarray(cddot, dtype=float) - self.center
+        d = _real_vector(cddot, "cddot", len(self.center)) - self.center
         return ellipsoid_norm(self.matrix, d) <= 1.0 + tol
 
     def in_frame(self, rotation: np.ndarray) -> "Ellipsoid":
@@ -170,7 +170,7 @@ class Ellipsoid:
         ``rotation`` is world-from-frame (for the base frame, ``base_rotation``): the matrix becomes
         ``R^T A R``; radii, volume and the horizontal projection (a world-frame notion) are unchanged.
         """
-        R = np.asarray(rotation, dtype=float)
+        R = _rotation(rotation)
         Rt = R.T
         return Ellipsoid(
             matrix=Rt @ self.matrix @ R,
@@ -193,6 +193,24 @@ class Ellipsoid:
             torque_limits=self.torque_limits,
             _world=self._world or self,
         )
+
+
+def _real_vector(value, name: str, size: int) -> np.ndarray:
+    x = np.asarray(value)
+    if x.dtype.kind not in "fiu" or x.shape != (size,) or not np.isfinite(x).all():
+        raise ConfigurationError(f"{name} must be {size} finite real numbers, got {value!r}")
+    return x.astype(float)
+
+
+def _rotation(value) -> np.ndarray:
+    """A rotation matrix: real, finite, 3 x 3, orthonormal with determinant +1 (to 1e-6)."""
+    R = np.asarray(value)
+    if R.dtype.kind not in "fiu" or R.shape != (3, 3) or not np.isfinite(R).all():
+        raise ConfigurationError(f"rotation must be a real 3 x 3 matrix, got {value!r}")
+    R = R.astype(float)
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+        raise ConfigurationError("rotation must be orthonormal with determinant +1 (a rotation matrix)")
+    return R
 
 
 def ellipsoid_norm(A: np.ndarray, d: np.ndarray, rtol: float = 1e-10) -> float:

@@ -192,6 +192,9 @@ class PipelineConfig:
         )
         if not config.joint_states_topics:
             raise ParameterError("joint_states_topics: give at least one topic")
+        repeated = sorted({t for t in config.joint_states_topics if config.joint_states_topics.count(t) > 1})
+        if repeated:  # the node would take each message twice
+            raise ParameterError(f"joint_states_topics: a topic is listed twice: {', '.join(map(repr, repeated))}")
         if config.base_orientation == "odometry" and not config.odometry_topic:
             raise ParameterError("base_orientation is 'odometry' but odometry_topic is empty")
         if config.base_orientation == "imu" and not config.imu_topic:
@@ -231,6 +234,9 @@ def check_contact_frames(value) -> tuple[str, ...]:
     """The ``contacts`` parameter: frame names, each once (checked before the node declares the
     ``contact.<frame>.*`` parameters, which a repeated frame would declare twice)."""
     frames = _strings(value, "contacts")
+    odd = [f for f in frames if "|" in f]
+    if odd:  # the bag tools' CSV joins the frames in contact with '|'
+        raise ParameterError(f"contacts: a frame name must not contain '|': {odd[0]!r}")
     repeated = sorted({f for f in frames if frames.count(f) > 1})
     if repeated:
         raise ParameterError(f"contacts: a frame is listed twice: {', '.join(map(repr, repeated))}")

@@ -278,7 +278,7 @@ class BalancePipeline:
             if len(message) > 300:
                 message = message[:297] + "..."
             self.model_error = f"{source}: {message}"
-            if message != str(exc):
+            if type(exc) is ModelError or message != str(exc):  # name the source (its subclasses name the culprit)
                 raise ModelError(self.model_error) from exc
             raise
 
