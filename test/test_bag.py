@@ -394,3 +394,51 @@ def test_read_ahead_gives_what_each_message_gives(tmp_path):
             np.testing.assert_allclose([float(row[c]) for c in numbers], exp[3], rtol=1e-8, atol=1e-12)
     two = analyze_bag(bag, config, tmp_path / "two", figure=False, jobs=2)
     assert two.csv.read_text() == summary.csv.read_text()
+
+
+def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
+    """With feasible_set torque: six more CSV columns equal to a direct evaluation's zonotope, the
+    same with worker processes, the figure's third panel, the summary's lines and the output bag's
+    three topics."""
+    from dataclasses import replace
+
+    from comanip_ros.bag.analysis import csv_columns
+    from comanip_ros.bag.replay import FEASIBLE_NUMBERS
+    from comanip_ros.conversion.messages import MessageTypes
+    from comanip_ros.pipeline import BalancePipeline
+
+    config = replace(CONFIG, feasible_set="torque", guaranteed_acceleration_warn=12.0)
+    bag = demo_bags["mcap"]
+    summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs")
+    rows = _rows(summary.csv)
+    assert tuple(rows[0].keys()) == csv_columns(True) == CSV_COLUMNS + FEASIBLE_NUMBERS
+    pipeline = BalancePipeline(replace(config, max_rate=0.0), MessageTypes.from_rosbags(TYPESTORE))
+    expected = []
+    with Reader(bag) as reader:
+        t0 = reader.start_time
+        for conn, timestamp, raw in reader.messages():
+            now = (timestamp - t0) * 1e-9
+            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == "/joint_states":
+                result = pipeline.on_joint_state(msg, now, messages=False)
+                z = result.ellipsoid.feasible
+                expected.append([z.horizontal.area, z.horizontal.guaranteed_acceleration, z.level_cut.area,
+                                 z.level_cut.guaranteed_acceleration, z.s_in, z.s_out])
+            elif conn.topic == "/base_imu":
+                pipeline.on_imu(msg, now)
+            elif conn.topic != "/robot_description":
+                pipeline.on_contact("left_sole_link" if "left" in conn.topic else "right_sole_link", msg, now)
+    assert len(rows) == len(expected) and all(r["status"] == "ok" for r in rows)
+    np.testing.assert_allclose([[float(r[c]) for c in FEASIBLE_NUMBERS] for r in rows], expected, rtol=1e-8)
+    # single support shrinks the guaranteed acceleration below the threshold: counted, as for the area
+    assert summary.time_below["guaranteed_acceleration_warn"] > 0.1
+    assert "torque-limit set, guaranteed acceleration" in summary.format()
+    assert summary.figure.stat().st_size > 10_000
+    two = analyze_bag(bag, config, tmp_path / "two", figure=False, jobs=2)
+    assert two.csv.read_text() == summary.csv.read_text()
+    with Reader(tmp_path / "outputs") as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/comanip/feasible/horizontal_area"] == counts["/comanip/feasible/horizontal_polygon"] == len(rows)
+        areas = [TYPESTORE.deserialize_cdr(raw, c.msgtype).data for c, _, raw in reader.messages()
+                 if c.topic == "/comanip/feasible/horizontal_area"]
+    np.testing.assert_allclose(areas, [e[0] for e in expected], rtol=1e-8)

@@ -35,7 +35,7 @@ from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
-from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
+from .replay import FEASIBLE_NUMBERS, BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
 
 LOG = logging.getLogger(__name__)
 
@@ -43,6 +43,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 EXPECTED_TYPES = {"bool": "std_msgs/msg/Bool", "wrench": "geometry_msgs/msg/WrenchStamped"}
 CSV_COLUMNS = ("t", "stamp", "status", "contacts", "r1", "r2", "r3", "axes_qx", "axes_qy", "axes_qz", "axes_qw",
                "center_x", "center_y", "center_z", "horizontal_area", "volume", "base_orientation")
+#: With ``feasible_set: torque``, the torque-limit set's columns follow (see replay.FEASIBLE_NUMBERS).
 
 
 @dataclass
@@ -53,6 +54,7 @@ class AnalysisSummary:
     skipped: Counter = field(default_factory=Counter)
     duration: float = 0.0
     area: dict = field(default_factory=dict)  # min, median, max
+    feasible: dict = field(default_factory=dict)  # the torque-limit set: quantity -> min, median, max
     time_below: dict = field(default_factory=dict)  # threshold name -> seconds
     thresholds: dict = field(default_factory=dict)
     messages: Counter = field(default_factory=Counter)  # per topic
@@ -76,6 +78,12 @@ class AnalysisSummary:
         if self.area:
             lines.append(f"horizontal area (m/s^2)^2: min {self.area['min']:.1f}, median {self.area['median']:.1f}, "
                          f"max {self.area['max']:.1f}")
+        for quantity, unit in (("feasible_area", "(m/s^2)^2"), ("guaranteed_acceleration", "m/s^2"),
+                               ("level_cut_guaranteed_acceleration", "m/s^2")):
+            if quantity in self.feasible:
+                stats = self.feasible[quantity]
+                lines.append(f"torque-limit set, {quantity.replace('_', ' ')} {unit}: min {stats['min']:.2f}, "
+                             f"median {stats['median']:.2f}, max {stats['max']:.2f}")
         for name, seconds in self.time_below.items():
             lines.append(f"time below {name} ({self.thresholds[name]:g}): {seconds:.3f} s")
         lines.extend(f"warning: {w}" for w in self.warnings)
@@ -115,8 +123,11 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     if write_bag is not None:
         write_bag = check_new_bag(_path(write_bag, "write_bag"))
     config = replace(config, max_rate=0.0)
-    summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in (("area_warn", config.area_warn),
-                                                                      ("area_error", config.area_error)) if v})
+    thresholds = [("area_warn", config.area_warn), ("area_error", config.area_error)]
+    if config.feasible_set == "torque":
+        thresholds += [("guaranteed_acceleration_warn", config.guaranteed_acceleration_warn),
+                       ("guaranteed_acceleration_error", config.guaranteed_acceleration_error)]
+    summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in thresholds if v})
     try:
         reader = Reader(bag)
         reader.open()
@@ -292,7 +303,7 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
         jobs = 1
-    rows = SampleRows()
+    rows = SampleRows(feasible=config.feasible_set == "torque")
     evaluator = BlockEvaluator(pipeline, rows, config, writer, workers=jobs - 1)  # jobs: processes in all
     if writer is None and sum(1 for topic_roles in roles.values() for role, _ in topic_roles if role == "joints") == 1:
         evaluator.joint_block = JointReadAhead(pipeline, decoder, evaluator)
@@ -449,10 +460,17 @@ def _csv_field(text: str) -> str:
     return out.getvalue()
 
 
+def csv_columns(feasible: bool) -> tuple:
+    """The CSV's columns (with the torque-limit set's when ``feasible``)."""
+    return CSV_COLUMNS + (FEASIBLE_NUMBERS if feasible else ())
+
+
 def _write_csv(path: Path, rows: SampleRows) -> None:
-    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s\n"
-    skipped = "%.6f,%s,%s,,," + "," * 11 + "\n"
-    lines = [",".join(CSV_COLUMNS) + "\n"]
+    extra = len(FEASIBLE_NUMBERS) if rows.feasible else 0
+    # the ellipsoid's 12 numbers, the base source, then the torque-limit set's
+    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s" + ",%.9g" * extra + "\n"
+    skipped = "%.6f,%s,%s,,," + "," * (11 + extra) + "\n"
+    lines = [",".join(csv_columns(rows.feasible)) + "\n"]
     quoted: dict = {}
     for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
                                                        rows.numbers.tolist(), rows.base):
@@ -460,7 +478,7 @@ def _write_csv(path: Path, rows: SampleRows) -> None:
             label = quoted.get(contacts)
             if label is None:
                 label = quoted[contacts] = _csv_field(contacts)
-            lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers, base))
+            lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base, *numbers[12:]))
         else:
             lines.append(skipped % (t, stamp_text(stamp), status))
     with open(path, "w", newline="") as f:
@@ -476,11 +494,18 @@ def _summarise(summary: AnalysisSummary, rows: SampleRows, config: PipelineConfi
         return
     values = rows.numbers[ok, 10]
     summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
+    if rows.feasible:
+        for j, quantity in enumerate(FEASIBLE_NUMBERS):
+            column = rows.numbers[ok, 12 + j]
+            summary.feasible[quantity] = {"min": float(column.min()), "median": float(np.median(column)),
+                                          "max": float(column.max())}
     times = np.asarray(rows.t)[ok]
     dts = np.diff(times)
     dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
     for name, threshold in summary.thresholds.items():
-        summary.time_below[name] = float(dts[values < threshold].sum())
+        column = rows.numbers[ok, 12 + FEASIBLE_NUMBERS.index("guaranteed_acceleration")] \
+            if name.startswith("guaranteed_acceleration") else values
+        summary.time_below[name] = float(dts[column < threshold].sum())
 
 
 def _progress(reader, connections, enabled: bool):
@@ -494,5 +519,5 @@ def _progress(reader, connections, enabled: bool):
     return tqdm(total=total, unit="msg", file=sys.stderr, desc="analyzing", mininterval=0.5)
 
 
-__all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "OutputError", "analyze_bag", "check_new_bag",
+__all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "csv_columns", "OutputError", "analyze_bag", "check_new_bag",
            "prepare_output_dir", "stamp_text"]

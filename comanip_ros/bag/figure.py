@@ -1,4 +1,6 @@
-"""The analysis figure: horizontal area and radii over time, contact phases shaded, thresholds drawn."""
+"""The analysis figure: horizontal area and radii over time, contact phases shaded, thresholds drawn;
+with the torque-limit set (``feasible_set: torque``) a third panel: its guaranteed horizontal
+accelerations (projection and level cut) and their thresholds."""
 
 from __future__ import annotations
 
@@ -25,7 +27,10 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     ok = [i for i, s in enumerate(rows.status) if s == "ok"]
-    fig, (ax_area, ax_radii) = plt.subplots(2, 1, sharex=True, figsize=(10, 6.5), constrained_layout=True)
+    feasible = getattr(rows, "feasible", False)
+    fig, axes = plt.subplots(3 if feasible else 2, 1, sharex=True, figsize=(10, 9.0 if feasible else 6.5),
+                             constrained_layout=True)
+    ax_area, ax_radii = axes[0], axes[1]
     if ok:
         t = np.array([rows.t[i] for i in ok])
         numbers = rows.numbers[ok]
@@ -35,11 +40,29 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
         sets = list(dict.fromkeys(contacts))
         for start, end, cset in _phases(t, contacts):
             color = palette[sets.index(cset) % len(palette)]
-            for ax in (ax_area, ax_radii):
+            for ax in axes:
                 ax.axvspan(start, end, color=color, alpha=0.6, lw=0)
         handles = [plt.Rectangle((0, 0), 1, 1, color=palette[k % len(palette)], alpha=0.6) for k in range(len(sets))]
         labels = [("contacts: " + s.replace("|", ", ")) if s else "no contact" for s in sets]
-        ax_area.plot(t, numbers[:, 10], color="black", lw=1.4, label="horizontal area")
+        ax_area.plot(t, numbers[:, 10], color="black", lw=1.4, label="horizontal area (ellipse)")
+        if feasible:
+            from .replay import FEASIBLE_NUMBERS
+
+            column = {name: 12 + j for j, name in enumerate(FEASIBLE_NUMBERS)}
+            ax_area.plot(t, numbers[:, column["feasible_area"]], color="tab:orange", lw=1.2,
+                         label="horizontal area (torque-limit set)")
+            ax_g = axes[2]
+            ax_g.plot(t, numbers[:, column["guaranteed_acceleration"]], color="tab:orange", lw=1.3,
+                      label="projection")
+            cut = numbers[:, column["level_cut_guaranteed_acceleration"]]
+            ax_g.plot(t, np.where(np.isfinite(cut), cut, np.nan), color="tab:purple", lw=1.1,
+                      label="level cut (CoM height held)")
+            for value, name, color in ((config.guaranteed_acceleration_warn, "WARN", "orange"),
+                                       (config.guaranteed_acceleration_error, "ERROR", "red")):
+                if value:
+                    ax_g.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+            ax_g.axhline(0.0, color="grey", lw=0.8)
+            ax_g.legend(loc="upper right", fontsize=8)
         for value, name, color in ((config.area_warn, "WARN", "orange"), (config.area_error, "ERROR", "red")):
             if value:
                 ax_area.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
@@ -54,11 +77,14 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
         ax_area.text(0.5, 0.5, "no sample could be evaluated", ha="center", va="center", transform=ax_area.transAxes)
     ax_area.set_ylabel("horizontal area ((m/s²)²)")
     ax_radii.set_ylabel("radii (m/s²)")
-    ax_radii.set_xlabel("time (s)")
+    axes[-1].set_xlabel("time (s)")
     ax_area.set_title(f"CoM dynamic manipulability{': ' + title if title else ''}")
     for ax in (ax_area, ax_radii):
-        ax.grid(alpha=0.3)
         ax.set_ylim(bottom=0)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if feasible:
+        axes[2].set_ylabel("guaranteed horizontal\nacceleration (m/s²)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

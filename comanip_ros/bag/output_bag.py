@@ -8,6 +8,11 @@ from ..conversion.messages import MessageTypes
 from ..exceptions import OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 
+#: The torque-limit set's topics (``feasible_set: torque``), as the node publishes them.
+FEASIBLE_TOPICS = ("/comanip/feasible/horizontal_area", "/comanip/feasible/guaranteed_acceleration",
+                   "/comanip/feasible/horizontal_polygon")
+FEASIBLE_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64", "geometry_msgs/msg/PolygonStamped")
+
 
 class OutputBag:
     """The node's output topics, written as a bag (mcap) that Foxglove or ``ros2 bag play`` shows."""
@@ -29,6 +34,8 @@ class OutputBag:
                   "/comanip/horizontal_area": "std_msgs/msg/Float64",
                   "/comanip/markers": "visualization_msgs/msg/MarkerArray",
                   "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        if config.feasible_set == "torque":
+            topics.update({topic: msgtype for topic, msgtype in zip(FEASIBLE_TOPICS, FEASIBLE_TYPES)})
         self.connections = {t: self.writer.add_connection(t, m, typestore=store) for t, m in topics.items()}
         self._next_markers = self._next_diagnostics = 0.0
         self._t0 = None
@@ -41,6 +48,9 @@ class OutputBag:
         for topic, msg in (("/comanip/radii", result.radii), ("/comanip/axes", result.axes),
                            ("/comanip/center", result.center), ("/comanip/horizontal_area", result.horizontal_area)):
             self._write(topic, msg, now)
+        if result.feasible is not None and FEASIBLE_TOPICS[0] in self.connections:
+            for topic, msg in zip(FEASIBLE_TOPICS, result.feasible):
+                self._write(topic, msg, now)
         if now >= self._next_markers:
             markers = pipeline.markers(now)
             if markers is not None:

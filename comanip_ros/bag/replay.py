@@ -36,15 +36,21 @@ from .cdr import JointStateDecoder
 @dataclass
 class SampleRows:
     """Columns of the CSV, one entry per joint_states sample; the numbers (r1 r2 r3, axes
-    quaternion, centre, area, volume) arrive in blocks, NaN where a sample was not evaluated."""
+    quaternion, centre, area, volume, and the torque-limit set's :data:`FEASIBLE_NUMBERS` when
+    ``feasible``) arrive in blocks, NaN where a sample was not evaluated."""
 
     t: list = field(default_factory=list)
     stamp: list = field(default_factory=list)  # header stamps, int nanoseconds (exact), None when unknown
     status: list = field(default_factory=list)
     contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
     base: list = field(default_factory=list)
-    blocks: list = field(default_factory=list)  # (row indices, (n, 12) numbers)
-    numbers: Optional[np.ndarray] = None  # (rows, 12), made by close()
+    blocks: list = field(default_factory=list)  # (row indices, (n, width) numbers)
+    numbers: Optional[np.ndarray] = None  # (rows, width), made by close()
+    feasible: bool = False  # the torque-limit set's numbers follow the ellipsoid's
+
+    @property
+    def width(self) -> int:
+        return 12 + (len(FEASIBLE_NUMBERS) if self.feasible else 0)
 
     def skipped(self, now: float, stamp: Optional[int], reason: str) -> None:
         """A sample that was not evaluated, with the reason."""
@@ -70,7 +76,7 @@ class SampleRows:
             self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
 
     def close(self) -> None:
-        self.numbers = np.full((len(self.t), 12), math.nan)
+        self.numbers = np.full((len(self.t), self.width), math.nan)
         for indices, numbers in self.blocks:
             self.numbers[indices] = numbers
         self.blocks = []
@@ -87,14 +93,20 @@ class SampleRows:
         return out
 
 
+#: The torque-limit set's CSV numbers (``feasible_set: torque``), after the ellipsoid's.
+FEASIBLE_NUMBERS = ("feasible_area", "guaranteed_acceleration", "level_cut_area", "level_cut_guaranteed_acceleration",
+                    "s_in", "s_out")
+
+
 class _Numbers:
     """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
     arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, feasible: bool = False):
         self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
         self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
         self.area, self.volume = np.zeros(n), np.zeros(n)
+        self.feasible = np.zeros((n, len(FEASIBLE_NUMBERS))) if feasible else None
         self.failed = np.zeros(n, dtype=bool)
 
     def put(self, k: int, result) -> None:
@@ -105,11 +117,19 @@ class _Numbers:
         e = result.ellipsoid
         self.radii[k], self.axes[k], self.centers[k], self.rotations[k] = e.radii, e.axes, e.center, result.rotation
         self.area[k], self.volume[k] = e.horizontal_area, e.volume
+        if self.feasible is not None:
+            z = e.feasible
+            h, cut = z.horizontal, z.level_cut
+            self.feasible[k] = (h.area, h.guaranteed_acceleration, cut.area, cut.guaranteed_acceleration, z.s_in,
+                                z.s_out)
 
     def array(self) -> np.ndarray:
-        """(n, 12): r1 r2 r3, axes quaternion, centre (output frame), area, volume."""
-        numbers = np.column_stack((output_frames(self.radii, self.axes, self.centers, self.rotations),
-                                   self.area, self.volume))
+        """(n, 12 or 18): r1 r2 r3, axes quaternion, centre (output frame), area, volume, then
+        :data:`FEASIBLE_NUMBERS` when asked for."""
+        columns = (output_frames(self.radii, self.axes, self.centers, self.rotations), self.area, self.volume)
+        if self.feasible is not None:
+            columns += (self.feasible,)
+        numbers = np.column_stack(columns)
         numbers[self.failed] = math.nan
         return numbers
 
@@ -118,7 +138,7 @@ def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts:
               stamps: list, nows: list) -> tuple[np.ndarray, dict]:
     """Evaluate a block of prepared samples, back to back; (numbers, failures by position)."""
     finish = pipeline.finish
-    numbers, failures = _Numbers(len(nows)), {}
+    numbers, failures = _Numbers(len(nows), pipeline.config.feasible_set == "torque"), {}
     for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
         result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
         if result is None:
@@ -323,7 +343,7 @@ class BlockEvaluator:
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
             result = self.pipeline.finish(prepared, stamp, now, messages=True)
-            numbers = _Numbers(1)
+            numbers = _Numbers(1, self.config.feasible_set == "torque")
             numbers.put(0, result)
             self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {})
             if result is not None:

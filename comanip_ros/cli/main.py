@@ -4,6 +4,7 @@
   a real bag and analysed; CSV, figure and summary are left in the output folder.
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3).
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
+- ``comanip figures``: the paper's figures (1 and 4) drawn from this package's computations.
 
 Errors (unreadable or corrupt bag, missing topic or joint, bad parameter or argument, an output
 place that cannot be written) print one line ``comanip: error: ...`` and exit with code 2, before
@@ -152,6 +153,23 @@ def _robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures(args: argparse.Namespace) -> int:
+    from ..bag.analysis import prepare_output_dir
+    from ..paper.figures import draw_figures
+
+    which = sorted(set(args.figure))
+    out = prepare_output_dir(Path(args.out), [f"fig{n}.png" for n in which] + ["figures.txt"])
+    lines = []
+    for path, panels in draw_figures(out, which):
+        lines.append(f"{path.name}:")
+        lines.extend(f"  {panel.line()}" for panel in panels)
+    text = "\n".join(lines)
+    (out / "figures.txt").write_text(text + "\n")
+    print(text)
+    print(f"\nfigures in {out.resolve()}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="comanip", description="CoM dynamic manipulability of legged robots")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug information and tracebacks")
@@ -183,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
     robots.add_argument("--robots", nargs="*", choices=sorted(PRESETS), help="robots to evaluate (default: all)")
     robots.add_argument("--weighting", default="torque_limits", help="weighting of the torque norm")
     robots.set_defaults(func=_robots)
+
+    figures = sub.add_parser("figures", help="the paper's figures, drawn from this package's computations")
+    figures.add_argument("--out", default="comanip_figures", help="output folder (default: %(default)s)")
+    figures.add_argument("--figure", type=int, nargs="+", choices=(1, 4), default=[1, 4],
+                         help="which figures (default: all)")
+    figures.set_defaults(func=_figures)
     return parser
 
 

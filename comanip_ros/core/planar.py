@@ -1,0 +1,52 @@
+"""The paper's illustrative robots: planar serial chains.
+
+Every link has unit mass and unit length with its CoM at the middle; the first joint attaches the
+chain to the ground and is passive, the others are actuated revolute joints (axis z, so the chain
+moves in the world's xy plane). A ``tip`` frame marks the end point of the last link: a point
+contact there is the paper's "end point fixed". With gravity in the plane of motion (``gravity``
+along -y, say) the chain stands in a vertical plane, as in the paper's Figs. 2 and 3.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+from .model import RobotModel
+
+
+def planar_chain_urdf(links: int, effort: float = 1.0) -> str:
+    """The URDF of a chain of ``links`` unit links (effort limit ``effort`` on every joint, N m)."""
+    parts = ['<?xml version="1.0"?>', f'<robot name="planar_{links}">', '  <link name="ground"/>']
+    for i in range(1, links + 1):
+        parts.append(
+            f'  <link name="link{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+            f'<inertia ixx="0.001" iyy="{1 / 12}" izz="{1 / 12}" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        parent = "ground" if i == 1 else f"link{i - 1}"
+        offset = "0 0 0" if i == 1 else "1 0 0"
+        parts.append(
+            f'  <joint name="joint{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
+            f'<origin xyz="{offset}"/><axis xyz="0 0 1"/>'
+            f'<limit effort="{effort}" lower="-3.1416" upper="3.1416" velocity="10"/></joint>'
+        )
+    parts.append('  <link name="tip"/>')
+    parts.append(
+        f'  <joint name="tip_joint" type="fixed"><parent link="link{links}"/><child link="tip"/>'
+        '<origin xyz="1 0 0"/></joint>'
+    )
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
+def planar_chain(links: int, torque_limits: Optional[Sequence[float]] = None,
+                 gravity: Sequence[float] = (0.0, 0.0, 0.0)) -> RobotModel:
+    """The chain as a fixed-base model, first joint passive; ``torque_limits`` (N m) of the
+    ``links - 1`` actuated joints (default 1 each), ``gravity`` (m/s^2, world frame)."""
+    robot = RobotModel.from_urdf(planar_chain_urdf(links), floating_base=False, passive_joints=("joint1",),
+                                 gravity=gravity)
+    if torque_limits is not None:
+        robot.set_effort_limits({f"joint{i + 2}": float(t) for i, t in enumerate(torque_limits)})
+    return robot
+
+
+__all__ = ["planar_chain", "planar_chain_urdf"]
