@@ -11,11 +11,12 @@ from setuptools import find_packages, setup
 
 package_name = "comanip_ros"
 
-core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4"]
+# scipy: the convex programmes of the paper's figures and the friction set's LPs (HiGHS)
+core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4", "scipy>=1.8"]
 bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
 demo_requires = bag_requires + ["example-robot-data>=4.1"]
-# scipy and pycapacity: independent truth for the feasible sets (LPs, convex hulls, pycapacity's methods).
-test_requires = ["pytest>=7", "scipy>=1.8", "pycapacity>=2.1"] + demo_requires
+# pycapacity: independent truth for the feasible sets (its hyper-plane shifting and convex hull methods).
+test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires
 
 setup(
     name=package_name,
