@@ -1,0 +1,204 @@
+"""What a unilateral contact with friction allows of its contact wrench: linear inequalities ``C lambda <= d``.
+
+``lambda`` is the wrench the ground exerts on the robot through one contact, in the rows' frames of the
+constrained dynamics (``docs: feasible-sets.md``, section 2):
+
+- a **point** contact: the force ``f`` (3, N) at the frame origin in world-aligned axes;
+- a **surface** contact: ``(f, tau)`` (6: N, N m), force and moment about the frame origin in the
+  frame's own axes (Pinocchio's LOCAL). The sole is a rectangle in the plane through its centre ``p``
+  (``sole_offset``, m, in the frame) normal to the frame's z, half-length ``X`` along the frame's x and
+  half-width ``Y`` along its y.
+
+**Point contacts**: with the unit normal ``n`` and tangents ``t1, t2`` (a right-handed frame
+``(t1, t2, n)``), the force must satisfy ``f . n >= f_min`` and lie in the friction pyramid inscribed in
+the Coulomb cone ``|f_t| <= mu f . n``: with ``N`` faces (``faces``), the rows
+``cos(a_k) f . t1 + sin(a_k) f . t2 <= mu cos(pi / N) f . n``, ``a_k = 2 pi k / N``. The default ``N = 4`` is
+the inner linearised pyramid ``|f . t1| <= mu / sqrt 2 f . n``, ``|f . t2| <= mu / sqrt 2 f . n``; larger
+``N`` approach the cone from inside (every force the rows allow is in the Coulomb cone).
+
+**Surface contacts**: the contact wrench cone of a rectangular sole in closed form (S. Caron, Q.-C. Pham,
+Y. Nakamura, "Stability of surface contacts for humanoid robots: closed-form formulae of the contact
+wrench cone for rectangular support areas", ICRA 2015). A wrench ``(f, tau)`` at the sole centre, in sole
+axes, is the resultant of four forces at the corners ``(+-X, +-Y)``, each in the pyramid
+``|f_x| <= m f_z``, ``|f_y| <= m f_z``, if and only if (16 rows)
+
+- ``|f_x| <= m f_z``, ``|f_y| <= m f_z`` (friction on the resultant);
+- ``|tau_x| <= Y f_z``, ``|tau_y| <= X f_z`` (centre of pressure in the rectangle);
+- ``tau_min <= tau_z <= tau_max`` (yaw), with
+  ``tau_min = -m (X + Y) f_z + |Y f_x - m tau_x| + |X f_y - m tau_y|`` and
+  ``tau_max = +m (X + Y) f_z - |Y f_x + m tau_x| - |X f_y + m tau_y|``, each absolute value split into
+  its two signs (4 rows for each bound).
+
+The corners' pyramid coefficient is ``m = mu / sqrt 2``: the same inner pyramid as a point contact with
+four faces, so every wrench of the cone is the resultant of corner forces inside their Coulomb cones of
+coefficient ``mu``. A 17th row is ``f_z >= f_min`` (the total normal force; ``f_z >= 0`` is implied by
+the centre-of-pressure rows). The wrench at the frame origin maps to the centre as
+``(f, tau - p x f)``, so the rows on the contact's ``lambda`` are the closed-form ones times that map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+#: Friction coefficient of rubber soles on common floors (dimensionless).
+DEFAULT_MU = 0.7
+#: Half-length (along the frame's x) and half-width (along its y) of a Talos-like sole, 0.2 x 0.1 m (m).
+DEFAULT_HALF_LENGTH = 0.1
+DEFAULT_HALF_WIDTH = 0.05
+#: Faces of a point contact's friction pyramid: 4 is the inner linearised pyramid.
+DEFAULT_FACES = 4
+
+AXES = {"x": (0, 1.0), "y": (1, 1.0), "z": (2, 1.0), "-x": (0, -1.0), "-y": (1, -1.0), "-z": (2, -1.0)}
+NORMAL_FRAMES = ("world", "contact")
+
+#: Rows of a surface contact's cone: the 16 closed-form rows and ``f_z >= f_min``.
+SURFACE_ROWS = 17
+
+
+@dataclass(frozen=True)
+class ContactFriction:
+    """Friction description of one contact (units: N, m; ``mu`` dimensionless).
+
+    - ``mu``: Coulomb friction coefficient, ``> 0`` and finite (default 0.7).
+    - ``f_min``: minimum normal force (N, ``>= 0``, default 0): the contact must push at least this hard.
+    - ``normal_frame``, ``normal_axis`` (point contacts): the contact normal, pointing from the ground
+      into the robot, is the axis ``normal_axis`` (``"x"``, ``"y"``, ``"z"`` or ``"-x"``, ``"-y"``,
+      ``"-z"``) of the world (``normal_frame="world"``, the default: world z, a level floor) or of the
+      contact frame (``"contact"``). Surface contacts always use their frame's z.
+    - ``faces`` (point contacts): faces of the inscribed friction pyramid, ``>= 3`` (default 4, the
+      inner linearised pyramid ``|f . t_i| <= mu / sqrt 2 f . n``).
+    - ``half_length``, ``half_width`` (surface contacts): the sole's half-extent ``X`` along the frame's x
+      and ``Y`` along its y (m, ``> 0``; defaults 0.1 and 0.05, a Talos-like 0.2 x 0.1 m sole).
+    - ``sole_offset`` (surface contacts): the sole centre in the contact frame (3 values, m, default the
+      frame origin); the sole lies in the plane through it normal to the frame's z.
+    """
+
+    mu: float = DEFAULT_MU
+    f_min: float = 0.0
+    normal_frame: str = "world"
+    normal_axis: str = "z"
+    faces: int = DEFAULT_FACES
+    half_length: float = DEFAULT_HALF_LENGTH
+    half_width: float = DEFAULT_HALF_WIDTH
+    sole_offset: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mu", _number(self.mu, "mu", positive=True))
+        object.__setattr__(self, "f_min", _number(self.f_min, "f_min"))
+        object.__setattr__(self, "half_length", _number(self.half_length, "half_length", positive=True))
+        object.__setattr__(self, "half_width", _number(self.half_width, "half_width", positive=True))
+        if self.normal_frame not in NORMAL_FRAMES:
+            raise ValueError(f"normal_frame must be one of {NORMAL_FRAMES}, got {self.normal_frame!r}")
+        if self.normal_axis not in AXES:
+            raise ValueError(f"normal_axis must be one of {tuple(AXES)}, got {self.normal_axis!r}")
+        if isinstance(self.faces, bool) or not isinstance(self.faces, (int, np.integer)) or self.faces < 3:
+            raise ValueError(f"faces must be an integer >= 3, got {self.faces!r}")
+        object.__setattr__(self, "faces", int(self.faces))
+        offset = tuple(_number(x, "sole_offset", signed=True) for x in np.asarray(self.sole_offset, float).reshape(-1))
+        if len(offset) != 3:
+            raise ValueError(f"sole_offset must have 3 values (m, in the contact frame), got {len(offset)}")
+        object.__setattr__(self, "sole_offset", offset)
+
+
+def _number(value, name: str, positive: bool = False, signed: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x) or (positive and x <= 0.0) or (not signed and x < 0.0):
+        need = "finite and > 0" if positive else ("finite" if signed else "finite and >= 0")
+        raise ValueError(f"{name} must be {need}, got {value!r}")
+    return x
+
+
+def pyramid_rows(mu: float, faces: int) -> np.ndarray:
+    """The inscribed friction pyramid on ``(f . t1, f . t2, f . n)``: ``faces`` x 3 rows ``R`` with
+    ``R @ (f . t1, f . t2, f . n) <= 0``, the ``k``-th ``(cos a_k, sin a_k, -mu cos(pi / faces))``,
+    ``a_k = 2 pi k / faces``."""
+    a = 2.0 * math.pi * np.arange(faces) / faces
+    return np.column_stack((np.cos(a), np.sin(a), np.full(faces, -mu * math.cos(math.pi / faces))))
+
+
+def surface_wrench_cone(half_length: float, half_width: float, mu: float) -> np.ndarray:
+    """Caron, Pham and Nakamura's 16 x 6 rows ``W`` with ``W @ (f, tau) <= 0`` for a wrench at the centre
+    of the sole ``[-X, X] x [-Y, Y]`` in sole axes (z the normal), ``mu`` the corners' pyramid coefficient
+    (``|f_x| <= mu f_z``, ``|f_y| <= mu f_z`` at each corner). Columns: ``f_x, f_y, f_z, tau_x, tau_y, tau_z``."""
+    X, Y, m = half_length, half_width, mu
+    s = -m * (X + Y)
+    return np.array([
+        [-1.0, 0.0, -m, 0.0, 0.0, 0.0],  # |f_x| <= mu f_z
+        [1.0, 0.0, -m, 0.0, 0.0, 0.0],
+        [0.0, -1.0, -m, 0.0, 0.0, 0.0],  # |f_y| <= mu f_z
+        [0.0, 1.0, -m, 0.0, 0.0, 0.0],
+        [0.0, 0.0, -Y, -1.0, 0.0, 0.0],  # |tau_x| <= Y f_z
+        [0.0, 0.0, -Y, 1.0, 0.0, 0.0],
+        [0.0, 0.0, -X, 0.0, -1.0, 0.0],  # |tau_y| <= X f_z
+        [0.0, 0.0, -X, 0.0, 1.0, 0.0],
+        # tau_min <= tau_z: -mu (X + Y) f_z + |Y f_x - mu tau_x| + |X f_y - mu tau_y| - tau_z <= 0
+        [-Y, -X, s, m, m, -1.0],
+        [-Y, X, s, m, -m, -1.0],
+        [Y, -X, s, -m, m, -1.0],
+        [Y, X, s, -m, -m, -1.0],
+        # tau_z <= tau_max: -mu (X + Y) f_z + |Y f_x + mu tau_x| + |X f_y + mu tau_y| + tau_z <= 0
+        [Y, X, s, m, m, 1.0],
+        [Y, -X, s, m, -m, 1.0],
+        [-Y, X, s, -m, m, 1.0],
+        [-Y, -X, s, -m, -m, 1.0],
+    ])
+
+
+def point_cone(friction: ContactFriction, rotation: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(C, d)`` with ``C @ f <= d`` for a point contact's world-aligned force ``f`` (N): the pyramid's
+    ``faces`` rows, then ``-f . n <= -f_min``. ``rotation`` (world-from-frame, 3 x 3) is needed when the
+    normal is an axis of the contact frame."""
+    basis = normal_basis(friction, rotation)  # columns t1, t2, n in world axes
+    rows = pyramid_rows(friction.mu, friction.faces) @ basis.T
+    C = np.vstack((rows, -basis[:, 2][None]))
+    d = np.zeros(len(C))
+    d[-1] = -friction.f_min
+    return C, d
+
+
+def normal_basis(friction: ContactFriction, rotation: Optional[np.ndarray] = None) -> np.ndarray:
+    """A point contact's right-handed frame as columns ``(t1, t2, n)`` in world axes: the chosen axis of
+    the world or contact frame is ``n``, the next two axes in cyclic order (``x -> y -> z``) give ``t1``
+    and ``t2`` (for world z: world x and y). A negated axis negates ``n`` and ``t2``."""
+    index, sign = AXES[friction.normal_axis]
+    if friction.normal_frame == "world":
+        R = np.eye(3)
+    elif rotation is None:
+        raise ValueError("a normal along an axis of the contact frame needs the frame's rotation")
+    else:
+        R = np.asarray(rotation, dtype=float)
+    n = sign * R[:, index]
+    t1 = R[:, (index + 1) % 3]
+    t2 = sign * R[:, (index + 2) % 3]
+    return np.column_stack((t1, t2, n))
+
+
+def surface_cone(friction: ContactFriction) -> tuple[np.ndarray, np.ndarray]:
+    """``(C, d)`` (17 x 6 and 17) with ``C @ (f, tau) <= d`` for a surface contact's wrench at the frame
+    origin in frame axes (N, N m): Caron's rows with the corners' coefficient ``mu / sqrt 2``, moved from
+    the sole centre ``p`` to the frame origin (``tau_centre = tau - p x f``), then ``-f_z <= -f_min``."""
+    W = surface_wrench_cone(friction.half_length, friction.half_width, friction.mu / math.sqrt(2.0))
+    px, py, pz = friction.sole_offset
+    to_centre = np.eye(6)
+    to_centre[3:, :3] = -np.array([[0.0, -pz, py], [pz, 0.0, -px], [-py, px, 0.0]])  # -[p]x
+    C = np.vstack((W @ to_centre, [[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]]))
+    d = np.zeros(SURFACE_ROWS)
+    d[-1] = -friction.f_min
+    return C, d
+
+
+def contact_cone(kind: str, friction: ContactFriction, rotation: Optional[np.ndarray] = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The rows ``(C, d)`` on one contact's ``lambda``: :func:`point_cone` for ``"point"`` (3 columns),
+    :func:`surface_cone` for ``"surface"`` (6 columns)."""
+    if kind == "point":
+        return point_cone(friction, rotation)
+    if kind == "surface":
+        return surface_cone(friction)
+    raise ValueError(f"unknown contact kind {kind!r}")
