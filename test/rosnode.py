@@ -274,12 +274,15 @@ class NodeProcess:
                 pass
         return members
 
-    def stop(self, sig: int = signal.SIGINT, group: bool = False, timeout: float = 20.0):
-        """Send ``sig``, wait until every process of the group has ended, and return the exit
-        code of the process started (None: it did not end). What is still running after
-        ``timeout`` is killed and listed in ``self.leftovers``."""
-        if self.process.poll() is None:
-            self.send(sig, group)
+    def stop(self, sig: int = signal.SIGINT, group: bool = False, timeout: float = 20.0, repeat: int = 1):
+        """Send ``sig`` (``repeat`` times, 20 ms apart), wait until every process of the group has
+        ended, and return the exit code of the process started (None: it did not end). What is
+        still running after ``timeout`` is killed and listed in ``self.leftovers``."""
+        for k in range(repeat):
+            if self.process.poll() is None:
+                if k:
+                    time.sleep(0.02)
+                self.send(sig, group)
         code = self.wait(timeout)
         wait_for(lambda: not self.group_members(), timeout, period=0.05)
         self.leftovers = [" ".join(p.cmdline()) for p in self.group_members()]

@@ -444,18 +444,20 @@ def test_use_sim_time_follows_clock(probe, talos):
 
 
 # ---------------------------------------------------------------------------- start and stop
-@pytest.mark.parametrize("how, sig, group", [
-    ("module", signal.SIGINT, False), ("module", signal.SIGTERM, False),
-    ("run", signal.SIGINT, True), ("run", signal.SIGTERM, True),
-    ("launch", signal.SIGINT, False), ("launch", signal.SIGTERM, True),
+@pytest.mark.parametrize("how, sig, group, repeat", [
+    ("module", signal.SIGINT, False, 1), ("module", signal.SIGTERM, False, 1), ("module", signal.SIGINT, False, 3),
+    ("run", signal.SIGINT, True, 1), ("run", signal.SIGTERM, True, 1),
+    ("launch", signal.SIGINT, False, 1), ("launch", signal.SIGINT, True, 1), ("launch", signal.SIGTERM, True, 1),
 ])
-def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, tmp_path):
+def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, repeat, tmp_path):
     """Ctrl-C and SIGTERM end the node cleanly: exit code 0, no traceback, nothing left running.
     ``python -m`` gets the signal itself. ``ros2 run`` forwards none and ``ros2 launch`` forwards
     SIGINT only (SIGTERM kills it and orphans its processes, by design upstream), so for those the
     signal goes to the process group, as a terminal's Ctrl-C or systemd's stop does; their exit
     code is then the node's (ros2 run, SIGINT; ros2 launch, SIGINT) or their own death by the
-    signal, and the node's clean end shows in its "stopped" line."""
+    signal, and the node's clean end shows in its "stopped" line. A Ctrl-C to ``ros2 launch``'s
+    group reaches the node twice (the terminal's and the one launch forwards), and an impatient
+    user presses it again: neither may interrupt the shutdown."""
 
     params = write_params(talos_params(), tmp_path)
     launch_args = [f"params_file:={params}"] if how == "launch" else []
@@ -463,7 +465,7 @@ def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, tmp_path):
     with node:
         assert node.wait_output("comanip ready", 40.0), node.output()
         time.sleep(0.5)
-        code = node.stop(sig, group=group)
+        code = node.stop(sig, group=group, repeat=repeat)
     output = node.output()
     assert "Traceback" not in output, output
     if not (how == "launch" and sig == signal.SIGTERM):  # (a killed launch takes the node's output pipe along)
@@ -473,6 +475,26 @@ def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, tmp_path):
     if how == "launch" and sig == signal.SIGINT:
         assert "process has finished cleanly" in output, output
     assert not node.leftovers, node.leftovers
+
+
+def test_an_unreadable_parameter_file_is_one_line_and_exit_code_2(tmp_path):
+    for path in (tmp_path / "missing.yaml", tmp_path / "broken.yaml"):
+        if path.name == "broken.yaml":
+            path.write_text("/**:\n  ros__parameters: {max_rate: [1\n")
+        with NodeProcess(path) as node:
+            assert node.wait() == 2, node.output()
+            output = node.output()
+            errors = [line for line in output.splitlines() if line.startswith("[comanip] error")]
+            assert len(errors) == 1 and "params file" in errors[0] and ".c:" not in errors[0], output
+            assert "Traceback" not in output
+
+
+def test_empty_lists_may_be_written_as_such(probe, talos, tmp_path):
+    robot, q = talos
+    params = talos_params(passive_joints=[], effort_limit_joints=[], effort_limit_values=[])
+    with NodeProcess(params) as node:
+        area = probe.subscribe(Float64, node.topic("horizontal_area"))
+        assert wait_for(lambda: len(area) > 2, 30.0, Talker(probe, robot, q)), node.output()
 
 
 def test_a_namespace_moves_every_topic_and_the_node(probe, talos):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import array
 import gc
 import logging
+import signal
 import sys
 import threading
 
@@ -31,6 +32,7 @@ from rclpy.exceptions import (
     ParameterAlreadyDeclaredException,
 )
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -50,6 +52,7 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=R
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
 
 
 class _RclpyLogHandler(logging.Handler):
@@ -159,7 +162,9 @@ class ComanipNode(Node):
             descriptor.floating_point_range = [FloatingPointRange(from_value=float(param.range[0]),
                                                                   to_value=float(param.range[1]), step=0.0)]
         try:
-            return _plain(self.declare_parameter(name, default, descriptor).value)
+            value = _plain(self.declare_parameter(name, default, descriptor).value)
+            # `name: []` in a parameter file has no type for rcl: it arrives unset (None). An empty list.
+            return [] if value is None and isinstance(default, list) else value
         except InvalidParameterTypeException as exc:
             raise ComanipError(f"parameter '{name}' has the wrong type: {exc} (default is {default!r})") from exc
         except InvalidParameterValueException as exc:
@@ -329,8 +334,26 @@ def _never_called(*args) -> None:
     raise AssertionError("the input loop takes these subscriptions and timers, not the executor")
 
 
+def _rcl_error_line(exc: BaseException) -> str:
+    """rcl's error (``failed to initialize rcl: Couldn't parse params file: ..., at parser.c:271, at ...``)
+    without the C source positions, on one line."""
+    text = " ".join(str(exc).split())
+    return text.split(", at /")[0].split(" at /")[0]
+
+
 def main(args=None) -> int:
-    rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: spin() returns, exit code 0
+    try:
+        return _run(args)
+    except KeyboardInterrupt:  # a second Ctrl-C before the shutdown could ignore it: still a clean end
+        return 0
+
+
+def _run(args) -> int:
+    try:
+        rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: spin() returns, exit code 0
+    except RCLError as exc:  # a parameter file rcl cannot open or parse, bad --ros-args
+        print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:
@@ -343,7 +366,14 @@ def main(args=None) -> int:
         logging.getLogger("comanip_ros").handlers.clear()
         print(f"[comanip] error: {exc}", file=sys.stderr)
         code = 2
+    except RCLError as exc:
+        print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
+        code = 2
     finally:
+        # The first signal ended the spin; a second one (Ctrl-C in a terminal reaches the node, and
+        # ros2 launch forwards another) must not interrupt the shutdown with a KeyboardInterrupt.
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN)
         if node is not None:
             node.stop()
             node.destroy_node()
