@@ -23,6 +23,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- the bag tools (comanip analyze, demo, figures); rosbags itself is not a rosdep key: pip -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>eigenpy</exec_depend>
 

@@ -41,7 +41,8 @@ class TorqueLimitError(ModelError):
         described = ", ".join(f"'{name}' ({'missing' if value is None else value})" for name, value in joints)
         super().__init__(
             f"torque-limit weighting needs a positive finite effort limit for every actuated joint; "
-            f"bad: {described}. Give it in the URDF <limit effort=...> or as an effort_limits override"
+            f"bad: {described}. Give it in the URDF <limit effort=...> or as an override (effort_limits= in the Python "
+            f"API, effort_limit_joints/effort_limit_values parameters for the node and the bag tools)"
         )
 
 

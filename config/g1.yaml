@@ -6,10 +6,10 @@
     weighting: torque_limits
     contacts: [left_ankle_roll_link, right_ankle_roll_link]
     contact:
-      left_ankle_roll_link: {kind: surface, source: wrench, topic: /left_foot_wrench, force_on: 40.0, force_off: 20.0}
-      right_ankle_roll_link: {kind: surface, source: wrench, topic: /right_foot_wrench, force_on: 40.0, force_off: 20.0}
+      left_ankle_roll_link: {kind: surface, source: wrench, topic: left_foot_wrench, force_on: 40.0, force_off: 20.0}
+      right_ankle_roll_link: {kind: surface, source: wrench, topic: right_foot_wrench, force_on: 40.0, force_off: 20.0}
     base_orientation: auto
-    imu_topic: /imu
+    imu_topic: imu
     marker_scale: 0.002
     area_warn: 5000.0
     area_error: 1000.0

@@ -6,12 +6,12 @@
     weighting: torque_limits
     contacts: [FL_foot, FR_foot, RL_foot, RR_foot]
     contact:
-      FL_foot: {kind: point, source: bool, topic: /foot_contact/FL}
-      FR_foot: {kind: point, source: bool, topic: /foot_contact/FR}
-      RL_foot: {kind: point, source: bool, topic: /foot_contact/RL}
-      RR_foot: {kind: point, source: bool, topic: /foot_contact/RR}
+      FL_foot: {kind: point, source: bool, topic: foot_contact/FL}
+      FR_foot: {kind: point, source: bool, topic: foot_contact/FR}
+      RL_foot: {kind: point, source: bool, topic: foot_contact/RL}
+      RR_foot: {kind: point, source: bool, topic: foot_contact/RR}
     base_orientation: auto
-    odometry_topic: /odom
+    odometry_topic: odom
     marker_scale: 0.003
     area_warn: 1500.0
     area_error: 300.0

@@ -7,10 +7,10 @@
     joint_states_topics: [joint_states]
     contacts: [left_sole_link, right_sole_link]
     contact:
-      left_sole_link: {kind: surface, source: wrench, topic: /left_ankle_ft, force_on: 60.0, force_off: 30.0}
-      right_sole_link: {kind: surface, source: wrench, topic: /right_ankle_ft, force_on: 60.0, force_off: 30.0}
+      left_sole_link: {kind: surface, source: wrench, topic: left_ankle_ft, force_on: 60.0, force_off: 30.0}
+      right_sole_link: {kind: surface, source: wrench, topic: right_ankle_ft, force_on: 60.0, force_off: 30.0}
     base_orientation: auto
-    imu_topic: /base_imu
+    imu_topic: base_imu
     marker_scale: 0.002
     area_warn: 2500.0
     area_error: 1000.0

@@ -517,13 +517,15 @@ def test_every_shipped_parameter_file_launches_and_serves(robot_name, probe, rob
         q = preset.standing_configuration(robot)
         joints = probe.publisher(JointState, f"{ns}/joint_states")
         contact_pubs = []
+        # the shipped files name the sensor topics relative: they follow the namespace
         if robot_name == "talos":
-            contact_pubs = [(probe.publisher(WrenchStamped, t), "wrench") for t in ("/left_ankle_ft", "/right_ankle_ft")]
+            contact_pubs = [(probe.publisher(WrenchStamped, f"{ns}/{t}"), "wrench")
+                            for t in ("left_ankle_ft", "right_ankle_ft")]
         elif robot_name == "g1":
-            contact_pubs = [(probe.publisher(WrenchStamped, t), "wrench") for t in ("/left_foot_wrench",
-                                                                                       "/right_foot_wrench")]
+            contact_pubs = [(probe.publisher(WrenchStamped, f"{ns}/{t}"), "wrench")
+                            for t in ("left_foot_wrench", "right_foot_wrench")]
         elif robot_name == "go2":
-            contact_pubs = [(probe.publisher(Bool, f"/foot_contact/{leg}"), "bool") for leg in ("FL", "FR", "RL", "RR")]
+            contact_pubs = [(probe.publisher(Bool, f"{ns}/foot_contact/{leg}"), "bool") for leg in ("FL", "FR", "RL", "RR")]
         else:  # default.yaml: the model comes from /robot_description
             description = probe.publisher(String, "/robot_description", LATCHED)
             description.publish(String(data=preset.urdf_path().read_text()))

@@ -69,8 +69,8 @@ PARAMS: tuple[Param, ...] = (
     Param("effort_limit_joints", [""], "joints whose URDF effort limit is overridden ..."),
     Param("effort_limit_values", [0.0], "... and the limits (N m or N), same order"),
     Param("weighting", "torque_limits", f"torque weighting: {', '.join(WEIGHTINGS)}", dynamic=True),
-    Param("weights", [0.0], "diagonal of W for weighting 'diagonal' (one per actuated joint; [0.0]: unset)",
-          dynamic=True, range=WEIGHT_RANGE),
+    Param("weights", [0.0], "diagonal of W for weighting 'diagonal': one value for every actuated joint, or one per "
+          "actuated joint ([0.0]: unset)", dynamic=True, range=WEIGHT_RANGE),
     Param("joint_weights", [1.0], "Wq for 'joint_accelerations': one value (scalar) or nv values", dynamic=True,
           range=WEIGHT_RANGE),
     Param("contacts", [""], "contact frames; each has contact.<frame>.{kind,source,topic,...}"),
