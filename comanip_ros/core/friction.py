@@ -715,6 +715,7 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
 
 
 _AXES6 = np.vstack((np.eye(3), -np.eye(3)))
+_KEY_BASE = 1 << 20  # more than the hull's points (at most MAX_LPS + 14): three indices in one int64
 _DIAGONALS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)]) / math.sqrt(3.0)
 
 
@@ -760,50 +761,75 @@ def _iterative_hull(owner: FrictionSet, tolerance: Optional[float], max_lps: int
     # Every LP's support plane n . x <= h_F(n): their intersection is an outer polytope. A facet n . x <= b
     # of the hull with h_outer(n) - b <= tol needs no LP: h_F(n) <= h_outer(n).
     planes = [np.append(direction, -float(direction @ p)) for direction, p in zip(_AXES6, points)]
+    # As planes are only added, the outer polytope only shrinks: a facet found within the tolerance stays
+    # so while it is on the hull (kept by its corners' indices, one integer each).
+    closed = np.zeros(0, dtype=np.int64)
     hull = ConvexHull(np.array(points), incremental=True)
     converged = False
     while True:
         equations = hull.equations
+        corners = np.sort(hull.simplices, axis=1).astype(np.int64)
+        keys = (corners[:, 0] * _KEY_BASE + corners[:, 1]) * _KEY_BASE + corners[:, 2]
+        todo = np.flatnonzero(~np.isin(keys, closed))
         outer = _polytope_vertices(np.array(planes), hull.points[hull.vertices].mean(axis=0))
         if outer is None:  # (qhull could not intersect them: test every facet)
-            bounds = np.full(len(equations), math.inf)
+            bounds = np.full(len(todo), math.inf)
         else:
-            bounds = (equations[:, :3] @ outer.T).max(axis=1) + equations[:, 3]
-        open_facets = np.flatnonzero(bounds > tol)
+            bounds = _largest_products(equations[todo, :3], outer) + equations[todo, 3]
+        closed = np.concatenate((closed, keys[todo[bounds <= tol]]))
+        open_facets, bounds = todo[bounds > tol], bounds[bounds > tol]
         if not len(open_facets):
             converged = True
             break
         if owner.lp_count - lps0 >= max_lps:
             break
-        new_x, new_points = [], []
-        tested: dict = {}  # coplanar triangles share one LP
-        # The most open facets first; a facet that a point found in this pass can see is gone from the
-        # next hull (no LP for it now).
-        for f in open_facets[np.argsort(-bounds[open_facets])].tolist():
-            equation = equations[f]
-            plane = tuple(np.round(equation / tol, 3).tolist())
-            if plane in tested or owner.lp_count - lps0 >= max_lps:
+        # The most open facets first, coplanar triangles once; each LP from the basis of the facet's corner
+        # whose support direction is nearest its normal (a few pivots away).
+        open_facets = open_facets[np.argsort(-bounds)]
+        _, first = np.unique(np.round(equations[open_facets] / tol, 3), axis=0, return_index=True)
+        open_facets = open_facets[np.sort(first)]
+        normals, offsets = equations[open_facets, :3], equations[open_facets, 3]
+        corners = hull.simplices[open_facets]  # (m, 3)
+        directions = np.array([x[2] for x in xs])
+        best = np.einsum("mij,mj->mi", directions[corners], normals).argmax(axis=1)
+        starts = corners[np.arange(len(corners)), best].tolist()
+        found_points = np.empty((len(open_facets), 3))
+        new_x, count = [], 0
+        for f in range(len(open_facets)):
+            if owner.lp_count - lps0 >= max_lps:
+                break
+            normal, offset = normals[f], float(offsets[f])
+            # A facet that a point found in this pass sees is gone from the next hull: no LP for it now.
+            if count and float((found_points[:count] @ normal).max()) + offset > tol:
                 continue
-            if new_points and float((np.array(new_points) @ equation[:3]).max()) + equation[3] > tol:
-                continue
-            # From the basis of the facet's corner whose support direction is nearest its normal.
-            corner = max(hull.simplices[f].tolist(), key=lambda i: float(xs[i][2] @ equation[:3]))
-            found = tested[plane] = lp(equation[:3], xs[corner][1])
+            found = lp(normal, xs[starts[f]][1])
             p = P @ found[0] + c
-            planes.append(np.append(equation[:3], -float(equation[:3] @ p)))
-            if float(equation[:3] @ p + equation[3]) > tol:
+            h = float(normal @ p)
+            planes.append(np.append(normal, -h))
+            if h + offset > tol:
                 new_x.append(found)
-                new_points.append(p)
-        if new_points:
+                found_points[count] = p
+                count += 1
+        if count:
             xs.extend(new_x)
             try:
-                hull.add_points(np.array(new_points))
+                hull.add_points(found_points[:count])
             except QhullError:  # precision trouble with nearly coplanar points: the hull afresh
                 hull.close()
                 hull = ConvexHull(np.array([P @ x[0] + c for x in xs]), incremental=True)
     result = _polytope_from_hull(owner, hull, xs, tol, converged, owner.lp_count - lps0)
     hull.close()
     return result
+
+
+def _largest_products(N: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """``max_j N[i] . V[j]`` for every row of ``N`` (m x 3) over the rows of ``V`` (p x 3), by three outer
+    products: ``N @ V.T`` is a matrix product that OpenBLAS spreads over threads, whose spinning costs
+    more CPU than the product on a machine of two cores."""
+    products = np.multiply.outer(N[:, 0], V[:, 0])
+    products += np.multiply.outer(N[:, 1], V[:, 1])
+    products += np.multiply.outer(N[:, 2], V[:, 2])
+    return products.max(axis=1)
 
 
 def _polytope_vertices(halfspaces: np.ndarray, interior: np.ndarray) -> Optional[np.ndarray]:
