@@ -59,7 +59,6 @@ TOLERANCE = 1e-9
 ZERO_EIGENVALUE_RTOL = 1e-12
 
 _ONES2 = np.ones(2)
-_TO_RIGHT = np.array([[0.0, -1.0], [1.0, 0.0]])  # (x, y) @ _TO_RIGHT = (y, -x): a quarter turn clockwise
 _ONES3 = np.ones(3)
 # The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
 _CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
@@ -146,18 +145,18 @@ def torque_zonotope(
         A = np.asarray(A, dtype=float)
         if A.shape != (dim, dim):
             raise ValueError(f"A must be {dim} x {dim}, got shape {A.shape}")
-    G = Jtau.T * tau_max[:, None]
+    GT = np.multiply(Jtau, tau_max, order="C")  # the generators g_i as columns
     # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
     # huge but finite values, whose sum overflows, pass).
-    if not math.isfinite(float(G.sum() + center.sum() + (0.0 if A is None else A.sum()))):
+    if not math.isfinite(float(GT.sum() + center.sum() + (0.0 if A is None else A.sum()))):
         for name, value in (("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A)):
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{name} must be finite")
     if k and float(tau_max.min()) < 0.0:
         raise ValueError("tau_max must be non-negative")
     if dim == 2:
-        return Zonogon(G, center, A, tolerance)
-    return TorqueZonotope(G, center, A, tolerance)
+        return Zonogon._from_columns(GT, center, A, float(tolerance))
+    return TorqueZonotope._from_columns(GT, center, A, float(tolerance))
 
 
 def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[float] = None) -> np.ndarray:
@@ -166,7 +165,7 @@ def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[f
     A generator no longer than ``tolerance * scale`` (``scale``: the longest generator, by default) is
     dropped: it changes the set by less than that. Generators whose angle has a sine at most
     ``tolerance`` (same or opposite direction) are replaced by one along the first of them, of the summed
-    length: ``[-1, 1] a + [-1, 1] b = [-1, 1] (a + b)`` when ``a`` and ``b`` point the same way.
+    length: ``[-1, 1] a + [-1, 1] b = [-1, 1] (|a| + |b|) a / |a|`` when ``b`` is parallel to ``a``.
     The result keeps the order of first appearance; no two of its rows are parallel.
     """
     G = np.asarray(generators, dtype=float)
@@ -178,30 +177,26 @@ def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[f
     m = len(G)
     if m < 2:
         return G
-    i, j = _pair_indices(m)[:2]
+    pairs = _pair_indices(m)
     parallel = np.flatnonzero(_pair_sin2(G / norms[:, None]) <= tolerance * tolerance)
-    return _merge_parallel(G, i.take(parallel), j.take(parallel)) if len(parallel) else G
+    if not len(parallel):
+        return G
+    lengths, stays = _merged_lengths(norms, pairs.i.take(parallel), pairs.j.take(parallel))
+    return G[stays] * (lengths / norms[stays])[:, None]
 
 
-def _merge_parallel(G: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """``G`` with each group of parallel generators (linked by the pairs ``first[k] < second[k]``)
-    replaced by one along the group's first member whose length is the sum of theirs."""
-    rep = np.arange(len(G))
+def _merged_lengths(norms: np.ndarray, first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merging parallel generators (lengths ``norms``; groups linked by the pairs ``first[k] < second[k]``)
+    into one along each group's first member whose length is the sum of theirs: ``(the lengths of the
+    kept ones, the mask of the kept ones)``. The kept generators keep their directions exactly."""
+    rep = np.arange(len(norms))
     rep[second] = first  # each generator joins one before it that it is parallel to ...
-    while True:  # ... and that one's group, down to the group's first member
-        deeper = rep.take(rep)
-        if np.array_equal(deeper, rep):
-            break
-        rep = deeper
-    joining = np.flatnonzero(rep != np.arange(len(G)))
-    into = rep.take(joining)
-    joiners = G.take(joining, axis=0)
-    sign = np.copysign(1.0, (joiners * G.take(into, axis=0)).sum(axis=1))
-    merged = G.copy()
-    np.add.at(merged, into, sign[:, None] * joiners)
-    stays = np.ones(len(G), dtype=bool)
-    stays[joining] = False
-    return merged[stays]
+    deeper = rep.take(rep)
+    while (deeper != rep).any():  # ... and that one's group, down to the group's first member
+        rep, deeper = deeper, deeper.take(deeper)
+    stays = np.ones(len(norms), dtype=bool)
+    stays[second] = False
+    return np.bincount(rep, weights=norms, minlength=len(norms))[stays], stays
 
 
 # ---------------------------------------------------------------------------------------------- 2-D
@@ -234,11 +229,25 @@ class Zonogon:
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
-        self._raw = np.asarray(generators, dtype=float).reshape(-1, 2)
-        self.center = np.asarray(center, dtype=float).reshape(2)
-        self.matrix = None if matrix is None else np.asarray(matrix, dtype=float).reshape(2, 2)
-        self.tolerance = float(tolerance)
+        self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 2).T),
+                   np.asarray(center, dtype=float).reshape(2),
+                   None if matrix is None else np.asarray(matrix, dtype=float).reshape(2, 2), float(tolerance), scale)
+
+    def _init(self, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
+              scale: Optional[float]) -> None:
+        self._rawT = PT  # (2, k): the generators as columns
+        self.center = center
+        self.matrix = matrix
+        self.tolerance = tolerance
         self._scale = scale  # what "negligible" is relative to (a projection: the 3-D generators)
+
+    @classmethod
+    def _from_columns(cls, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
+                      scale: Optional[float] = None) -> "Zonogon":
+        """From arrays already checked: ``PT`` (2 x k), ``center`` (2,), ``matrix`` (2 x 2) or None."""
+        z = cls.__new__(cls)
+        z._init(PT, center, matrix, tolerance, scale)
+        return z
 
     def __repr__(self) -> str:
         return f"Zonogon({len(self.generators)} generators, rank {self.rank}, area {self.area:.6g})"
@@ -247,7 +256,7 @@ class Zonogon:
         """``h(d) = d . c + sum_i |d . p_i|`` for a direction (2,) or directions (n x 2), m/s^2 when
         ``d`` is a unit vector."""
         d = np.asarray(d, dtype=float)
-        return d @ self.center + np.abs(d @ self._raw.T).sum(axis=-1)
+        return d @ self.center + np.abs(d @ self._rawT).sum(axis=-1)
 
     def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
         """Whether the point (2,) or points (n x 2) lie in the set, to ``tol`` (m/s^2)."""
@@ -255,26 +264,29 @@ class Zonogon:
 
     @cached_property
     def _edges(self) -> _Edges:
-        P, tol = self._raw, self.tolerance
-        if len(P):
-            lengths = np.hypot(P[:, 0], P[:, 1])
+        PT, tol = self._rawT, self.tolerance
+        lengths = np.hypot(PT[0], PT[1])
+        if lengths.size:
             top = float(lengths.max()) if self._scale is None else self._scale
             if float(lengths.min()) <= tol * top:
-                P = P[lengths > tol * top]  # negligible generators out
-        edges, parallel = _zonogon_edges(P, self.center, tol)
+                keep = lengths > tol * top  # negligible generators out
+                PT, lengths = PT[:, keep], lengths[keep]
+        edges, parallel = _zonogon_edges(PT, lengths, self.center, tol)
         if edges is None:  # parallel generators: merged first
-            edges, _ = _zonogon_edges(_merge_parallel(*parallel), self.center, tol)
+            OT, lengths, first, second = parallel
+            merged, stays = _merged_lengths(lengths, first, second)
+            edges, _ = _zonogon_edges(OT[:, stays] * (merged / lengths[stays]), merged, self.center, tol)
         return edges
 
     @property
     def generators(self) -> np.ndarray:
         """The cleaned generators, turned into the upper half plane and sorted by angle: the edge
         directions of the counter-clockwise boundary from the lowest vertex on (m x 2, m/s^2)."""
-        return self._edges.O
+        return self._edges.OT.T
 
     @property
     def rank(self) -> int:
-        return min(len(self._edges.O), 2)
+        return min(len(self._edges.lengths), 2)
 
     @cached_property
     def area(self) -> float:
@@ -284,25 +296,31 @@ class Zonogon:
 
     @cached_property
     def vertices(self) -> np.ndarray:
-        O, c = self._edges.O, self.center
-        if not len(O):
+        OT, c = self._edges.OT, self.center
+        m = OT.shape[1]
+        if not m:
             return c[None].copy()
-        return np.cumsum(np.concatenate(((c - O.sum(axis=0))[None], 2.0 * O, -2.0 * O[:-1])), axis=0)
+        # From the lowest vertex c - sum o_l on, the edges 2 o_1, ..., 2 o_m, -2 o_1, ..., -2 o_(m-1).
+        V = np.empty((2, 2 * m))
+        V[:, 0] = c - OT.sum(axis=1)
+        np.multiply(OT, 2.0, out=V[:, 1:m + 1])
+        np.multiply(OT[:, :-1], -2.0, out=V[:, m + 1:])
+        return np.cumsum(V, axis=1, out=V).T
 
     @cached_property
     def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
         edges, c = self._edges, self.center
-        if not len(edges.O):
+        if not len(edges.lengths):
             eye = np.eye(2)
             return np.concatenate((eye, -eye)), np.concatenate((c, -c))
-        n, width, nc = edges.n, edges.width, edges.nc
-        normals, offsets = [n, -n], [nc + width, width - nc]
-        if len(edges.O) == 1:  # a segment: its end caps too
-            u = edges.O / edges.lengths[:, None]
-            uc = u @ c
-            normals += [u, -u]
+        nT, width, nc = edges.nT, edges.width, edges.nc
+        normals, offsets = [nT, -nT], [nc + width, width - nc]
+        if len(edges.lengths) == 1:  # a segment: its end caps too
+            uT = edges.OT / edges.lengths
+            uc = c @ uT
+            normals += [uT, -uT]
             offsets += [uc + edges.lengths, edges.lengths - uc]
-        return np.concatenate(normals), np.concatenate(offsets)
+        return np.concatenate(normals, axis=1).T, np.concatenate(offsets)
 
     @property
     def normals(self) -> np.ndarray:
@@ -321,40 +339,43 @@ class Zonogon:
 
     @cached_property
     def s_in(self) -> float:
-        return _inner_scale(self.normals, self.offsets, self.center, _require(self.matrix, "s_in"))
+        return _inner_scale(self.normals.T, self.offsets, self.center, _require(self.matrix, "s_in"))
 
     @cached_property
     def s_out(self) -> float:
-        return _outer_scale(self.vertices - self.center, _require(self.matrix, "s_out"), self.tolerance)
+        return _outer_scale((self.vertices - self.center).T, _require(self.matrix, "s_out"), self.tolerance)
 
 
 class _Edges(NamedTuple):
-    """A zonogon's generators as its edges."""
+    """A zonogon's generators as its edges, as columns."""
 
-    O: np.ndarray  # (m, 2): the generators in the upper half plane, sorted by angle
+    OT: np.ndarray  # (2, m): the generators in the upper half plane, sorted by angle
     lengths: np.ndarray  # (m,)
-    n: np.ndarray  # (m, 2): outward unit normal of the edge along +O (the -O edge has -n)
+    nT: np.ndarray  # (2, m): outward unit normal of the edge along +o (the -o edge has -n)
     width: np.ndarray  # (m,): sum_j |n . o_j|, the distance from the centre to that edge's line
     nc: np.ndarray  # (m,): n . c
 
 
-def _zonogon_edges(P: np.ndarray, c: np.ndarray, tol: float) -> tuple[Optional[_Edges], Optional[tuple]]:
-    """``(edges, None)``: the :class:`_Edges` of the generators ``P`` (none negligible); or, when some
-    are parallel, ``(None, (generators, first, second))``: what :func:`_merge_parallel` merges."""
-    if not len(P):
-        empty = np.zeros((0, 2))
+def _zonogon_edges(PT: np.ndarray, lengths: np.ndarray, c: np.ndarray,
+                   tol: float) -> tuple[Optional[_Edges], Optional[tuple]]:
+    """``(edges, None)``: the :class:`_Edges` of the generators ``PT`` (2 x m, none negligible; their
+    lengths); or, when some are parallel, ``(None, (generators, lengths, first, second))``: what
+    :func:`_merged_lengths` merges."""
+    if not len(lengths):
+        empty = np.zeros((2, 0))
         return _Edges(empty, np.zeros(0), empty, np.zeros(0), np.zeros(0)), None
     # Into the closed upper half plane (angles in [0, pi]; two horizontal ones would be parallel).
-    O = P * np.copysign(1.0, P[:, 1])[:, None]
-    O = O.take(np.argsort(np.arctan2(O[:, 1], O[:, 0])), axis=0)
-    lengths = np.hypot(O[:, 0], O[:, 1])
-    n = (O @ _TO_RIGHT) / lengths[:, None]
-    M = np.abs(n @ O.T)  # |n_l . o_j| = |o_l x o_j| / |o_l|
+    OT = PT * np.copysign(1.0, PT[1])
+    order = np.argsort(np.arctan2(OT[1], OT[0]))
+    OT, lengths = OT.take(order, axis=1), lengths.take(order)
+    nT = OT[::-1] / lengths  # (o_y, o_x) / |o| ...
+    nT[1] *= -1.0  # ... and n = (o_y, -o_x) / |o|, to the right of o
+    M = np.abs(nT.T @ OT)  # |n_l . o_j| = |o_l x o_j| / |o_l|
     parallel = M <= tol * lengths  # the sine of their angle at most tol (and the diagonal)
-    if np.count_nonzero(parallel) > len(O):
+    if np.count_nonzero(parallel) > len(lengths):
         first, second = np.nonzero(np.triu(parallel, 1))
-        return None, (O, first, second)
-    return _Edges(O, lengths, n, M @ np.ones(len(O)), n @ c), None
+        return None, (OT, lengths, first, second)
+    return _Edges(OT, lengths, nT, M @ _ones(len(lengths)), c @ nT), None
 
 
 class ConvexPolygon:
@@ -409,21 +430,39 @@ class ConvexPolygon:
 # ---------------------------------------------------------------------------------------------- 3-D
 
 
-class _Facets(NamedTuple):
-    """The cleaned generators and, for every pair ``p = (i[p], j[p])``, ``i < j``, their plane."""
+class _Clean(NamedTuple):
+    """The cleaned generators, turned so that ``q . g_l >= 0`` for the fan frame's ``q``
+    (:attr:`TorqueZonotope._fan`; a generator's sign does not change the set), and the cross products of
+    their directions. Arrays of 3-vectors are stored a component per row (3 x n, C order): numpy's
+    element-wise operations and broadcasts are about twice as fast along rows of length n as along
+    rows of length 3."""
 
-    G: np.ndarray  # (m, 3) cleaned generators
+    GT: np.ndarray  # (3, m): the turned generators h_l = flip_l g_l as columns
+    norms: np.ndarray  # (m,)
+    UT: np.ndarray  # (3, m): their directions u_l
+    flip: np.ndarray  # (m,): +-1, the turn of each cleaned generator (g_l = flip_l h_l)
+    XT: np.ndarray  # (3, P): u_i x u_j for the pairs i < j of _pair_indices
+    sine: np.ndarray  # (P,): |u_i x u_j|, the sine of the angle of g_i and g_j (> tolerance)
+
+
+class _Facets(NamedTuple):
+    """The cleaned (turned) generators and, for every pair ``p = (i[p], j[p])``, ``i < j``, their plane.
+    The row views (``G``, ``N``, ``B``) and the column arrays (``NT``, ``BT``) share their data."""
+
+    G: np.ndarray  # (m, 3): the turned generators h_l (a view of GT)
     norms: np.ndarray  # (m,)
     UT: np.ndarray  # (3, m): the unit generators as columns
     i: np.ndarray  # (P,)
     j: np.ndarray  # (P,)
     sine: np.ndarray  # (P,): |u_i x u_j|, the sine of the angle of g_i and g_j
-    N: np.ndarray  # (P, 3): unit normal of the plane of g_i, g_j
+    N: np.ndarray  # (P, 3): unit normal of the plane of g_i, g_j (h_i x h_j normalised)
     width: np.ndarray  # (P,): sum_l |N . g_l| = h_Z(N) - N . c
-    S: np.ndarray  # (P, m): sign(N . g_l), 0 for the generators in the plane
+    S: np.ndarray  # (P, m): sign(N . h_l), 0 for the generators in the plane
     B: np.ndarray  # (P, 3): S @ G, the +N facet's centre minus c
     in_plane: Optional[np.ndarray]  # (P, m) bool, None when every plane holds exactly two generators
     keep: Optional[np.ndarray]  # (P,) bool: i, j are the first two of their plane; None: all
+    NT: np.ndarray  # (3, P): N as columns
+    BT: np.ndarray  # (3, P): B as columns
 
 
 class TorqueZonotope:
@@ -440,8 +479,9 @@ class TorqueZonotope:
     - ``normals``, ``offsets``: the H-representation ``normals @ cddot <= offsets`` (F x 3 unit
       normals, F offsets in m/s^2). Rank 3: one facet pair ``+-n`` per plane spanned by generators
       (``m (m - 1)`` facets in general position): the ``+n`` facets first, then the ``-n`` ones in the
-      same order. Rank 2: the plane (``+-n0``, equal offsets up to sign) and the flat zonogon's edges.
-      Rank 1: the segment's end caps and two pairs for its line. Rank 0: ``+-x, +-y, +-z``.
+      same order (which of a pair is ``+n`` is arbitrary). Rank 2: the plane (``+-n0``, equal offsets
+      up to sign) and the flat zonogon's edges. Rank 1: the segment's end caps and two pairs for its
+      line. Rank 0: ``+-x, +-y, +-z``.
     - ``vertices``: (V x 3, m/s^2), ``m (m - 1) + 2`` in general position, in no particular order.
     - ``triangles``: the boundary as (T x 3) index triples into ``vertices``, counter-clockwise seen
       from outside (outward normals); the facets fanned from a corner (two triangles per
@@ -459,13 +499,28 @@ class TorqueZonotope:
     - ``s_out``: the smallest ``s`` with ``Z`` inside ``c + s E``: the largest ``sqrt(d^T A^+ d)``
       over the vertices ``c + d``; ``inf`` when ``Z`` leaves the span of a degenerate ``A``. With the
       torque-limit weighting (17), ``s_out <= 1``.
+
+    Arrays of 3-vectors returned (``normals``, ``vertices``) may be transposed views (Fortran order).
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE):
-        self._raw = np.asarray(generators, dtype=float).reshape(-1, 3)
-        self.center = np.asarray(center, dtype=float).reshape(3)
-        self.matrix = None if matrix is None else np.asarray(matrix, dtype=float).reshape(3, 3)
-        self.tolerance = float(tolerance)
+        self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 3).T),
+                   np.asarray(center, dtype=float).reshape(3),
+                   None if matrix is None else np.asarray(matrix, dtype=float).reshape(3, 3), float(tolerance))
+
+    def _init(self, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float) -> None:
+        self._rawT = GT  # (3, k), C order: the generators as columns
+        self.center = center
+        self.matrix = matrix
+        self.tolerance = tolerance
+
+    @classmethod
+    def _from_columns(cls, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray],
+                      tolerance: float) -> "TorqueZonotope":
+        """From arrays already checked (:func:`torque_zonotope`): ``GT`` (3 x k, C order)."""
+        z = cls.__new__(cls)
+        z._init(GT, center, matrix, tolerance)
+        return z
 
     def __repr__(self) -> str:
         return f"TorqueZonotope({len(self.generators)} generators, rank {self.rank})"
@@ -475,71 +530,80 @@ class TorqueZonotope:
         """``h_Z(d) = d . c + sum_i |d . g_i|`` for a direction (3,) or directions (n x 3): the largest
         ``d . cddot`` over the set (m/s^2 for a unit ``d``)."""
         d = np.asarray(d, dtype=float)
-        return d @ self.center + np.abs(d @ self._raw.T).sum(axis=-1)
+        return d @ self.center + np.abs(d @ self._rawT).sum(axis=-1)
 
     def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
         """Whether the CoM acceleration (3,) or accelerations (n x 3) lie in the set, to ``tol`` (m/s^2)."""
         return _contains(self.normals, self.offsets, x, tol)
 
-    @property
+    @cached_property
     def generators(self) -> np.ndarray:
-        return self._clean[0]
+        clean = self._clean
+        return (clean.GT * clean.flip).T  # turned back
 
     @cached_property
     def _length_tolerance(self) -> float:
         """Lengths below this (m/s^2) are zero: ``tolerance`` times the set's size."""
-        return self.tolerance * max(float(self._clean[1].sum()), float(np.abs(self.center).max()), 1e-300)
+        return self.tolerance * max(float(self._clean.norms.sum()), float(np.abs(self.center).max()), 1e-300)
 
     @cached_property
-    def _clean(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The cleaned generators (:func:`clean_generators`), their lengths and their directions as
-        columns (3 x m)."""
+    def _clean(self) -> _Clean:
+        """The cleaned generators (:func:`clean_generators`), their lengths and directions, turned so
+        that ``q . g_l >= 0``, and the cross products of the pairs of directions (which find the
+        parallel ones, and which the facets need)."""
         tol = self.tolerance
-        G = self._raw
-        n2 = (G * G) @ _ONES3
-        if len(G) and float(n2.min()) <= tol * tol * float(n2.max()):
-            G = G[n2 > tol * tol * float(n2.max())]  # negligible generators out
-            n2 = (G * G) @ _ONES3
-        UT = G.T / np.sqrt(n2)
-        if len(G) >= 2:
-            parallel = _parallel_pairs(UT, tol)
-            if parallel is not None:  # merged
-                G = _merge_parallel(G, *parallel)
-                n2 = (G * G) @ _ONES3
-                UT = G.T / np.sqrt(n2)
-        return G, np.sqrt(n2), UT
+        GT = self._rawT
+        n2 = _ONES3 @ (GT * GT)
+        if n2.size and float(n2.min()) <= tol * tol * float(n2.max()):
+            GT = GT[:, n2 > tol * tol * float(n2.max())]  # negligible generators out
+            n2 = _ONES3 @ (GT * GT)
+        norms = np.sqrt(n2)
+        # Turned so that the fan frame's q . g_l >= 0 (the vertex enumeration is simpler then, _half).
+        flip = np.copysign(1.0, _FAN_Q @ GT)
+        scale = flip / norms
+        UT = GT * scale
+        GT = GT * flip
+        XT, sin2 = _pair_crosses(UT)
+        if sin2.size and float(sin2.min()) <= tol * tol:  # parallel generators: merged
+            pairs = _pair_indices(len(norms))
+            parallel = np.flatnonzero(sin2 <= tol * tol)
+            norms, stays = _merged_lengths(norms, pairs.i.take(parallel), pairs.j.take(parallel))
+            UT, flip = UT[:, stays], flip[stays]  # the kept generators' directions do not change
+            GT = UT * norms
+            XT, sin2 = _pair_crosses(UT)
+        return _Clean(GT, norms, UT, flip, XT, np.sqrt(sin2))
 
     @cached_property
     def _facets(self) -> _Facets:
         tol = self.tolerance
-        G, norms, UT = self._clean
-        m = len(G)
-        i, j, _, _, first_in_row, second_in_row, before_j = _pair_indices(m)
+        GT, norms, UT, _, XT, sine = self._clean
+        m = len(norms)
+        pairs = _pair_indices(m)
+        i, j = pairs.i, pairs.j
         if m < 2:
-            empty = np.zeros((0, 3))
-            return _Facets(G, norms, UT, i, j, np.zeros(0), empty, np.zeros(0), np.zeros((0, m)), empty, None, None)
-        X = _unit_crosses(UT.T)
-        sin2 = (X * X) @ _ONES3
-        sine = np.sqrt(sin2)
-        N = X / sine[:, None]
-        D = N @ UT  # D[p, l] = N_p . u_l: the sine of g_l's angle to the plane of pair p
-        absD = np.abs(D)
-        width = absD @ norms
-        S = np.sign(D)
-        flat, flat_abs = S.reshape(-1), absD.reshape(-1)
-        flat_abs[first_in_row] = math.inf  # g_i and g_j themselves are in the plane
-        flat_abs[second_in_row] = math.inf
+            empty = np.zeros((3, 0))
+            return _Facets(GT.T, norms, UT, i, j, np.zeros(0), empty.T, np.zeros(0), np.zeros((0, m)), empty.T,
+                           None, None, empty, empty)
+        NT = XT / sine
+        DT = UT.T @ NT  # DT[l, p] = u_l . N_p: the sine of g_l's angle to the plane of pair p
+        absD = np.abs(DT)
+        width = norms @ absD
+        flat_abs = absD.reshape(-1)
+        flat_abs[pairs.own_columns] = math.inf  # g_i and g_j themselves are in the plane
         if float(flat_abs.min()) > tol:  # general position: no other generator in any pair's plane
-            flat[first_in_row] = 0.0
-            flat[second_in_row] = 0.0
-            in_plane, keep = None, None
+            # sign(D), and 0 for g_i and g_j (|D| is inf there); a quotient costs less than np.sign.
+            ST = DT / absD
+            S, in_plane, keep = ST.T, None, None
         else:
+            D, absD = DT.T.copy(), absD.T.copy()  # rows per pair, for the rarer paths
+            S = np.sign(D)
             in_plane = absD <= tol
-            in_plane.reshape(-1)[first_in_row] = True
-            in_plane.reshape(-1)[second_in_row] = True
+            in_plane.reshape(-1)[pairs.own] = True
             S[in_plane] = 0.0
-            keep = np.count_nonzero(in_plane & before_j, axis=1) == 1
-        return _Facets(G, norms, UT, i, j, sine, N, width, S, S @ G, in_plane, keep)
+            keep = np.count_nonzero(in_plane & pairs.before_j, axis=1) == 1
+            ST = S.T
+        BT = GT @ ST
+        return _Facets(GT.T, norms, UT, i, j, sine, NT.T, width, S, BT.T, in_plane, keep, NT, BT)
 
     @cached_property
     def rank(self) -> int:
@@ -552,19 +616,26 @@ class TorqueZonotope:
         return 2 if facets.in_plane.all() else 3
 
     def _kept(self, a: np.ndarray) -> np.ndarray:
-        """The rows of a per-pair array for the pairs that stand for their plane."""
+        """The last-axis entries of a per-pair array (P,) or (3, P) for the pairs that stand for their plane."""
         keep = self._facets.keep
-        return a if keep is None else a[keep]
+        return a if keep is None else a[..., keep]
 
     # ------------------------------------------------------------------ H-representation
     @cached_property
-    def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
+    def _halfspaces(self) -> np.ndarray:
+        """``[normals^T; offsets]``: (4, F), a facet per column."""
         facets, c, rank = self._facets, self.center, self.rank
         G = facets.G
         if rank == 3:
-            N, width = self._kept(facets.N), self._kept(facets.width)
-            nc = N @ c
-            return np.concatenate((N, -N)), np.concatenate((nc + width, width - nc))
+            NT, width = self._kept(facets.NT), self._kept(facets.width)
+            P = len(width)
+            H = np.empty((4, 2 * P))
+            H[:3, :P] = NT
+            np.negative(NT, out=H[:3, P:])
+            nc = c @ NT
+            np.add(width, nc, out=H[3, :P])
+            np.subtract(width, nc, out=H[3, P:])
+            return H
         if rank == 2:
             n0 = facets.N[0]
             W = _cross(n0, G)  # in-plane normals of the flat zonogon's edges
@@ -572,62 +643,69 @@ class TorqueZonotope:
             width = np.abs(W @ G.T).sum(axis=1)
             wc, n0c = W @ c, float(n0 @ c)
             normals = np.concatenate((n0[None], -n0[None], W, -W))
-            return normals, np.concatenate(((n0c, -n0c), wc + width, width - wc))
-        if rank == 1:
+            offsets = np.concatenate(((n0c, -n0c), wc + width, width - wc))
+        elif rank == 1:
             length = float(facets.norms[0])
             u = G[0] / length
             e1, e2 = _orthonormal_complement(u)
             E = np.stack((u, e1, e2))
             Ec = E @ c
             half = np.array((length, 0.0, 0.0))
-            return np.concatenate((E, -E)), np.concatenate((Ec + half, half - Ec))
-        eye = np.eye(3)
-        return np.concatenate((eye, -eye)), np.concatenate((c, -c))
+            normals, offsets = np.concatenate((E, -E)), np.concatenate((Ec + half, half - Ec))
+        else:
+            eye = np.eye(3)
+            normals, offsets = np.concatenate((eye, -eye)), np.concatenate((c, -c))
+        return np.concatenate((normals.T, offsets[None]))
 
     @property
     def normals(self) -> np.ndarray:
-        return self._hrep[0]
+        return self._halfspaces[:3].T
 
     @property
     def offsets(self) -> np.ndarray:
-        return self._hrep[1]
+        return self._halfspaces[3]
 
     # ------------------------------------------------------------------ vertices and boundary
     @cached_property
     def _fan(self) -> Optional[tuple[np.ndarray, np.ndarray]]:
         """For the vertex enumeration (:meth:`_fan_vertices`): ``up = sign(w . N_p)`` per pair and
-        ``rising = sign(q . g_l)`` per generator; None below rank 3 or when some ``w . N_p`` or
-        ``q . g_l`` is too close to zero for its sign to be trusted."""
+        ``rising = sign(q . g_l)`` per generator (all +1: the generators are turned so, :attr:`_clean`);
+        None below rank 3 or when some ``w . N_p`` or ``q . g_l`` is too close to zero for its sign to
+        be trusted."""
         if self.rank < 3:
             return None
         facets = self._facets
-        side = facets.N @ _FAN_W
+        side = _FAN_W @ facets.NT
         height = _FAN_Q @ facets.UT  # q . u_l
-        if float(np.abs(side).min()) <= _FAN_MARGIN or float(np.abs(height).min()) <= _FAN_MARGIN:
+        if float(np.abs(side).min()) <= _FAN_MARGIN or float(height.min()) <= _FAN_MARGIN:
             return None
         return np.sign(side), np.sign(height)
 
     @cached_property
     def _half(self) -> Optional[np.ndarray]:
-        """``v - c`` for half the vertices (each vertex's mirror ``2 c - v`` is the other half), from the
-        normal fan (:meth:`_fan_vertices`); None when the fan does not apply."""
+        """``v - c`` for half the vertices, as columns (3 x n; each vertex's mirror ``2 c - v`` is the other
+        half), from the normal fan (:meth:`_fan_vertices`); None when the fan does not apply."""
         if self._fan is None:
             return None
         facets = self._facets
         if facets.keep is not None:
-            return self._vertex_signs @ facets.G
-        # General position: the wedge of corner n = up N between the upward rays of g_i and g_j has
-        # the signs of n for the others and -up rising_j for g_i, up rising_i for g_j (_fan_vertices).
-        up, rising = self._fan
-        G, i, j = facets.G, facets.i, facets.j
-        d = facets.B - rising.take(j)[:, None] * G.take(i, axis=0) + rising.take(i)[:, None] * G.take(j, axis=0)
-        return np.concatenate((up[:, None] * d, rising[None] @ G))
+            return (self._vertex_signs @ facets.G).T
+        # General position, the generators turned so that rising = +1: the wedge of corner n = up N
+        # between the upward rays of g_i and g_j has the signs of n for the others, -up for g_i and up
+        # for g_j (_fan_vertices): up (B + g_j - g_i). The last vertex is q's, all signs +1.
+        up = self._fan[0]
+        GT, P = self._clean.GT, len(up)
+        half = np.empty((3, P + 1))
+        np.matmul(GT, _pair_differences(len(facets.norms)), out=half[:, :P])  # g_j - g_i
+        half[:, :P] += facets.BT
+        half[:, :P] *= up
+        np.sum(GT, axis=1, out=half[:, P])
+        return half
 
     @cached_property
     def _vertex_signs(self) -> Optional[np.ndarray]:
         """Sign patterns ``s`` of the vertices ``c + s @ G`` of :attr:`_half`; None without the fan."""
         return self._fan_vertices() if self._fan is not None else None
-
     def _fan_vertices(self) -> np.ndarray:
         """The vertices' sign patterns from the normal fan, one for each vertex and its mirror.
 
@@ -650,10 +728,9 @@ class TorqueZonotope:
             # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
             # sign(g_i . a_j) = -up rising_j and sign(g_j . a_i) = up rising_i; the others' signs are n's.
             signs = S * up[:, None]
-            flat = signs.reshape(-1)
-            _, _, _, _, first_in_row, second_in_row, _ = _pair_indices(len(G))
-            flat[first_in_row] = -up * rising.take(j)
-            flat[second_in_row] = up * rising.take(i)
+            rows = np.arange(len(up))
+            signs[rows, i] = -up * rising.take(j)
+            signs[rows, j] = up * rising.take(i)
             return np.concatenate((signs, rising[None]))
         rows = []
         quads = self._quads
@@ -678,7 +755,11 @@ class TorqueZonotope:
         half = self._half
         if half is None:
             return self._corner_vertices[0]
-        return np.concatenate((self.center + half, self.center - half))
+        n, c = half.shape[1], self.center[:, None]
+        V = np.empty((3, 2 * n))
+        np.add(c, half, out=V[:, :n])
+        np.subtract(c, half, out=V[:, n:])
+        return V.T
 
     @cached_property
     def _vertex_keys(self) -> np.ndarray:
@@ -797,15 +878,16 @@ class TorqueZonotope:
             return 0.0
         # sum_p |g_i x g_j| sum_l |n_p . g_l| = sum_{p, l} |det(g_i, g_j, g_l)| counts each triple 3 times.
         facets = self._facets
-        area = facets.sine * facets.norms.take(facets.i) * facets.norms.take(facets.j)  # |g_i x g_j|
+        norms = facets.norms
+        area = facets.sine * np.multiply.outer(norms, norms).take(_pair_indices(len(norms)).flat)  # |g_i x g_j|
         return 8.0 / 3.0 * float(area @ facets.width)
 
     @cached_property
     def horizontal(self) -> Zonogon:
-        G, norms, _ = self._clean  # not the facets
-        scale = float(norms.max()) if len(norms) else 0.0
+        clean = self._clean  # not the facets
+        scale = float(clean.norms.max()) if len(clean.norms) else 0.0
         A = None if self.matrix is None else self.matrix[:2, :2]
-        return Zonogon(G[:, :2], self.center[:2], A, self.tolerance, scale=scale)
+        return Zonogon._from_columns(clean.GT[:2], self.center[:2], A, self.tolerance, scale)
 
     @property
     def horizontal_area(self) -> float:
@@ -813,54 +895,62 @@ class TorqueZonotope:
 
     @cached_property
     def level_cut(self) -> ConvexPolygon:
-        facets, c, tol = self._facets, self.center, self._length_tolerance
-        reach = float(np.abs(facets.G[:, 2]).sum())
+        c, tol = self.center, self._length_tolerance
+        gz = np.abs(self._clean.GT[2])
+        reach = float(gz.sum())
         if c[2] - reach > tol or c[2] + reach < -tol:
             return ConvexPolygon(np.zeros((0, 2)))
         if self.rank == 3:
-            cut = self._cut_by_facet_lines()
+            cut = self._cut_by_facet_lines(gz)
             if cut is not None:
                 return cut
         # The plane touches an edge or a vertex, or the set is flat: from the facets' corners.
         points = np.concatenate([_cut_ring(P, tol) for P, _ in self._rings])
         return _convex_polygon(points, tol, self.tolerance)
 
-    def _cut_by_facet_lines(self) -> Optional[ConvexPolygon]:
+    def _cut_by_facet_lines(self, gz: Optional[np.ndarray] = None) -> Optional[ConvexPolygon]:
         """The level cut as the intersection of the traces ``n_xy . x <= b`` of the facets the plane
         crosses: each gives one edge, and sorted by the angle of ``n_xy`` consecutive ones meet at the
         vertices. None when the plane passes (within the tolerance) through a vertex or along an edge
         of ``Z``, or two consecutive traces are nearly parallel, or some facet is not a parallelogram:
-        :attr:`level_cut` then takes the facets' corners."""
+        :attr:`level_cut` then takes the facets' corners. ``gz``: the generators' ``|g_z|``."""
         facets, c, tol = self._facets, self.center, self._length_tolerance
         if facets.keep is not None:
             return None
-        gz = np.abs(facets.G[:, 2])
-        half_height = gz.take(facets.i) + gz.take(facets.j)  # of each parallelogram about its centre
-        Bz = facets.B[:, 2]
-        # Heights of the facets' centres c +- B above the plane, less their half-heights: < 0 crosses.
+        if gz is None:
+            gz = np.abs(self._clean.GT[2])
+        # |g_iz| + |g_jz|: the half-height of each parallelogram about its centre c +- B.
+        half_height = np.add.outer(gz, gz).take(_pair_indices(len(gz)).flat)
+        Bz = facets.BT[2]
+        # Heights of the facets' centres above the plane, less their half-heights: < 0 crosses.
         clearance = np.abs(np.concatenate((c[2] + Bz, c[2] - Bz))) - np.concatenate((half_height, half_height))
         if float(np.abs(clearance).min()) <= tol:
             return None  # a facet only touches the plane
-        crossing = np.flatnonzero(clearance < 0.0)  # rows of normals and offsets: +N facets, then -N
-        n, b = self.normals.take(crossing, axis=0)[:, :2], self.offsets.take(crossing)
-        order = np.argsort(np.arctan2(n[:, 1], n[:, 0]))
-        n, b = n.take(order, axis=0), b.take(order)
-        n2, b2 = _next_rows(n), np.concatenate((b[1:], b[:1]))
-        lengths = np.hypot(n[:, 0], n[:, 1])
-        det = n[:, 0] * n2[:, 1] - n[:, 1] * n2[:, 0]
-        if len(b) < 3 or float((det / (lengths * np.concatenate((lengths[1:], lengths[:1])))).min()) <= _TRACE_SINE:
+        # Columns n_x, n_y, n_z, b of the crossing facets (+N facets, then -N), by the angle of n_xy.
+        lines = self._halfspaces.take(np.flatnonzero(clearance < 0.0), axis=1)
+        lines = lines.take(np.argsort(np.arctan2(lines[1], lines[0])), axis=1)
+        lines /= np.hypot(lines[0], lines[1])  # unit n_xy; b becomes the origin's distance to the trace
+        following = np.concatenate((lines[:, 1:], lines[:, :1]), axis=1)
+        nx, ny, _, b = lines
+        nx2, ny2, _, b2 = following
+        sine = nx * ny2 - ny * nx2  # of the angle from one trace to the next
+        if len(b) < 3 or float(sine.min()) <= _TRACE_SINE:
             return None
-        # Where n . x = b and n2 . x = b2 meet (Cramer's rule).
-        vertices = ((b[:, None] * n2 - b2[:, None] * n) @ _TO_RIGHT) / det[:, None]
-        return ConvexPolygon(vertices, guaranteed_acceleration=float((b / lengths).min()))
+        # Where n . x = b and n2 . x = b2 meet (Cramer's rule): with Q = b n2 - b2 n, x = (Q_y, -Q_x) / sine.
+        vertices = b * following[1::-1] - b2 * lines[1::-1]  # rows Q_y, Q_x
+        vertices /= sine
+        vertices[1] *= -1.0
+        shifted = np.concatenate((vertices[:, 1:], vertices[:, :1]), axis=1)
+        area = 0.5 * (float(vertices[0] @ shifted[1]) - float(vertices[1] @ shifted[0]))  # shoelace
+        return ConvexPolygon(vertices.T, area, guaranteed_acceleration=float(b.min()))
 
     @cached_property
     def s_in(self) -> float:
         A = _require(self.matrix, "s_in")
         if self.rank == 3:  # +-n give the same ratio
             facets = self._facets
-            return _inner_scale(self._kept(facets.N), self._kept(facets.width), None, A)
-        return _inner_scale(self.normals, self.offsets, self.center, A)
+            return _inner_scale(self._kept(facets.NT), self._kept(facets.width), None, A)
+        return _inner_scale(self.normals.T, self.offsets, self.center, A)
 
     @cached_property
     def s_out(self) -> float:
@@ -868,42 +958,27 @@ class TorqueZonotope:
         half = self._half
         if half is not None:  # the mirrored half gives the same values
             return _outer_scale(half, A, self.tolerance)
-        return _outer_scale(self.vertices - self.center, A, self.tolerance)
+        return _outer_scale((self.vertices - self.center).T, A, self.tolerance)
 
 
 # ---------------------------------------------------------------------------------------------- helpers
 
 
-def _unit_crosses(U: np.ndarray) -> np.ndarray:
-    """``u_i x u_j`` for the pairs ``i < j`` of unit rows (m x 3): P x 3, all from one matrix product
-    of the stacked skew matrices ``K(u_i)`` (3m x 3) with ``U^T``. Their norms are the sines of the
-    angles, exact for small angles (unlike ``1 - cos^2``)."""
-    m = len(U)
-    return ((U @ _SKEW).reshape(3 * m, 3) @ U.T).take(_pair_indices(m)[2])
-
-
-def _parallel_pairs(UT: np.ndarray, tolerance: float) -> Optional[tuple[np.ndarray, np.ndarray]]:
-    """The pairs ``i < j`` of parallel unit generators (columns of ``UT``, 3 x m), or None: those whose
-    cosine is within round-off of +-1 (one m x m product), confirmed by their sine, the length of
-    ``u_i - cos u_j`` (exact for small angles, unlike ``1 - cos^2``)."""
-    cos = UT.T @ UT
-    i, j = np.nonzero(np.abs(cos) >= 1.0 - 1e-12)  # sines below about 1.4e-6, and the diagonal
-    upper = i < j
-    if not upper.any():
-        return None
-    i, j = i[upper], j[upper]
-    r = UT[:, i] - cos[i, j] * UT[:, j]
-    parallel = _ONES3 @ (r * r) <= tolerance * tolerance
-    return (i[parallel], j[parallel]) if parallel.any() else None
+def _pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``u_i x u_j`` for the pairs ``i < j`` of unit columns (3 x m) as columns (3 x P), all from one
+    matrix product of the stacked skew matrices ``K(u_i)`` (3m x 3) with ``UT``, and their squared
+    norms: the squared sines of the angles, exact for small angles (unlike ``1 - cos^2``)."""
+    m = UT.shape[1]
+    XT = ((UT.T @ _SKEW).reshape(3 * m, 3) @ UT).take(_pair_indices(m).cross_index)
+    return XT, _ONES3 @ (XT * XT)
 
 
 def _pair_sin2(U: np.ndarray) -> np.ndarray:
     """The squared sines of the angles of the pairs ``i < j`` of unit rows (2 or 3 columns)."""
     if U.shape[1] == 3:
-        X = _unit_crosses(U)
-        return (X * X) @ _ONES3
+        return _pair_crosses(np.ascontiguousarray(U.T))[1]
     x, y = U.T
-    return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(_pair_indices(len(U))[3]) ** 2
+    return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(_pair_indices(len(U)).flat) ** 2
 
 
 def _cross(n: np.ndarray, G: np.ndarray) -> np.ndarray:
@@ -952,19 +1027,55 @@ def _mirrored(corners: np.ndarray, keys: np.ndarray, c: np.ndarray, full: np.nda
     return [(corners, keys), ((2.0 * c - corners)[:, ::-1], (full - keys)[:, ::-1])]
 
 
+class _Pairs(NamedTuple):
+    """Index arrays for the ``P = m (m - 1) / 2`` pairs ``i < j`` of m generators (read-only, cached)."""
+
+    i: np.ndarray  # (P,)
+    j: np.ndarray  # (P,)
+    cross_index: np.ndarray  # (3, P): where component a of u_i x u_j sits in the product (3m x m) of _pair_crosses
+    flat: np.ndarray  # (P,): i m + j, the flat index of (i, j) in an m x m array
+    first_in_row: np.ndarray  # (P,): the flat index of (p, i[p]) in a P x m array
+    second_in_row: np.ndarray  # (P,): the flat index of (p, j[p]) in a P x m array
+    before_j: np.ndarray  # (P, m) bool: l < j[p]
+    own: np.ndarray  # (2P,): first_in_row, then second_in_row
+    own_columns: np.ndarray  # (2P,): the flat indices of (i[p], p), then of (j[p], p), in an m x P array
+
+
 @functools.lru_cache(maxsize=64)
-def _pair_indices(m: int) -> tuple[np.ndarray, ...]:
-    """For the pairs ``i < j`` of m generators: ``i``, ``j``; where ``u_i x u_j`` sits in the product
-    of the stacked skew matrices (3m x m) with ``U^T`` (P x 3 flat indices); the flat indices of
-    ``(i, j)`` in an m x m array, and of ``(p, i[p])`` and ``(p, j[p])`` in a P x m array; the mask
-    ``l < j[p]`` (P x m)."""
+def _pair_indices(m: int) -> _Pairs:
+    """The :class:`_Pairs` of m generators."""
     i, j = np.triu_indices(m, 1)
-    cross_index = (3 * i[:, None] + np.arange(3)) * m + j[:, None]
-    rows = np.arange(len(i)) * m
-    arrays = (i, j, cross_index, i * m + j, rows + i, rows + j, np.arange(m) < j[:, None])
-    for a in arrays:
+    P = len(i)
+    cross_index = (3 * i + np.arange(3)[:, None]) * m + j
+    rows = np.arange(P) * m
+    first_in_row, second_in_row = rows + i, rows + j
+    columns = np.arange(P)
+    pairs = _Pairs(i, j, cross_index, i * m + j, first_in_row, second_in_row, np.arange(m) < j[:, None],
+                   np.concatenate((first_in_row, second_in_row)), np.concatenate((i * P + columns, j * P + columns)))
+    for a in pairs:
         a.flags.writeable = False
-    return arrays
+    return pairs
+
+
+@functools.lru_cache(maxsize=16)
+def _pair_differences(m: int) -> np.ndarray:
+    """``E`` (m x P, read-only, cached): column p is ``e_j - e_i``, so that ``GT @ E`` has the columns
+    ``g_j - g_i`` of the pairs (one product instead of two gathers and a difference)."""
+    pairs = _pair_indices(m)
+    columns = np.arange(len(pairs.i))
+    E = np.zeros((m, len(columns)))
+    E[pairs.j, columns] = 1.0
+    E[pairs.i, columns] = -1.0
+    E.flags.writeable = False
+    return E
+
+
+@functools.lru_cache(maxsize=64)
+def _ones(m: int) -> np.ndarray:
+    """``m`` ones (read-only, cached): ``M @ _ones(m)`` sums the rows of M faster than ``M.sum(axis=1)``."""
+    ones = np.ones(m)
+    ones.flags.writeable = False
+    return ones
 
 
 @functools.lru_cache(maxsize=64)
@@ -1080,11 +1191,12 @@ def _require(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
     return matrix
 
 
-def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
-    """``min_f (b_f - n_f . c) / sqrt(n_f^T A n_f)`` over the facets the ellipsoid is not flat along
-    (``offsets`` are already ``b_f - n_f . c`` when ``center`` is None)."""
-    width = offsets if center is None else np.maximum(offsets - normals @ center, 0.0)
-    extent2 = ((normals @ A) * normals).sum(axis=1)
+def _inner_scale(normalsT: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
+    """``min_f (b_f - n_f . c) / sqrt(n_f^T A n_f)`` over the facets (unit normals as columns,
+    ``normalsT``) the ellipsoid is not flat along (``offsets`` are already ``b_f - n_f . c`` when
+    ``center`` is None)."""
+    width = offsets if center is None else np.maximum(offsets - center @ normalsT, 0.0)
+    extent2 = ((A @ normalsT) * normalsT).sum(axis=0)  # n^T A n
     floor = ZERO_EIGENVALUE_RTOL * max(float(np.trace(A)), 0.0)
     if float(extent2.min()) <= floor:
         bounding = extent2 > floor
@@ -1094,19 +1206,19 @@ def _inner_scale(normals: np.ndarray, offsets: np.ndarray, center: Optional[np.n
     return float((width / np.sqrt(extent2)).min())
 
 
-def _outer_scale(d: np.ndarray, A: np.ndarray, tolerance: float) -> float:
-    """``max sqrt(d^T A^+ d)`` over the rows of ``d``; ``inf`` if some ``d`` leaves ``A``'s span."""
+def _outer_scale(dT: np.ndarray, A: np.ndarray, tolerance: float) -> float:
+    """``max sqrt(d^T A^+ d)`` over the columns of ``dT``; ``inf`` if some ``d`` leaves ``A``'s span."""
     solver = eigenpy.SelfAdjointEigenSolver(A)
     w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
     if float(w[0]) > ZERO_EIGENVALUE_RTOL * float(w[-1]):  # A is positive definite
-        coords = d @ (V / np.sqrt(w))
-        return float(np.sqrt((coords * coords).sum(axis=1).max()))
-    coords = d @ V
-    span = w > ZERO_EIGENVALUE_RTOL * max(float(w[-1]), 0.0)
-    size = float(np.abs(d).max()) if d.size else 0.0
+        coords = (V / np.sqrt(w)).T @ dT
+        return float(np.sqrt((coords * coords).sum(axis=0).max()))
+    size = float(np.abs(dT).max()) if dT.size else 0.0
     if size == 0.0:
         return 0.0
-    if float(np.abs(coords[:, ~span]).max()) > tolerance * size:
+    coords = V.T @ dT
+    span = w > ZERO_EIGENVALUE_RTOL * max(float(w[-1]), 0.0)
+    if float(np.abs(coords[~span]).max()) > tolerance * size:
         return math.inf
-    coords, w = coords[:, span], w[span]
-    return float(np.sqrt(((coords * coords) @ (1.0 / w)).max()))
+    coords, w = coords[span], w[span]
+    return float(np.sqrt(((1.0 / w) @ (coords * coords)).max()))
