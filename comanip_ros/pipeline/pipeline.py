@@ -275,8 +275,8 @@ class BalancePipeline:
             return self._make_model(robot, source, text)
         except ComanipError as exc:
             message = " ".join(str(exc).split())
-            if len(message) > 300:
-                message = message[:297] + "..."
+            if len(message) > 600:  # bounded: an error may quote what a sender sent
+                message = message[:597] + "..."
             self.model_error = f"{source}: {message}"
             if type(exc) is ModelError or message != str(exc):  # name the source (its subclasses name the culprit)
                 raise ModelError(self.model_error) from exc
