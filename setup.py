@@ -11,8 +11,9 @@ from setuptools import find_packages, setup
 
 package_name = "comanip_ros"
 
-# scipy: the convex programmes of the paper's figures and the friction set's LPs (HiGHS)
-core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4", "scipy>=1.8"]
+# scipy: the convex programmes of the paper's figures; highspy: the friction set's LPs (HiGHS, one model
+# kept between LPs; without it scipy's HiGHS, twenty times slower)
+core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4", "scipy>=1.8", "highspy>=1.7"]
 bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
 demo_requires = bag_requires + ["example-robot-data>=4.1"]
 # pycapacity: independent truth for the feasible sets (its hyper-plane shifting and convex hull methods).

@@ -10,8 +10,11 @@ The public API is ROS-free (importing it never imports rclpy)::
 
 from .core import (
     Contact,
+    ContactFriction,
     ConvexPolygon,
     Ellipsoid,
+    FrictionSet,
+    FrictionSetSolver,
     HorizontalProjection,
     JointInfo,
     ManipulabilityAnalyzer,
@@ -20,6 +23,7 @@ from .core import (
     Weighting,
     WEIGHTINGS,
     Zonogon,
+    friction_set,
     torque_zonotope,
 )
 from .exceptions import (
@@ -39,8 +43,8 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ConvexPolygon", "Ellipsoid",
+    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "FrictionSet", "FrictionSetSolver",
     "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "ModelError", "OutputError", "PlaceholderLimitWarning",
     "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
-    "WEIGHTINGS", "WeightingError", "Zonogon", "torque_zonotope",
+    "WEIGHTINGS", "WeightingError", "Zonogon", "friction_set", "torque_zonotope",
 ]

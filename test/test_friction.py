@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
@@ -35,6 +36,7 @@ from comanip_ros.core.wrench_cone import (
     surface_wrench_cone,
 )
 from comanip_ros.core.zonotope import torque_zonotope
+from comanip_ros.exceptions import ComanipError
 from oracle import constraint_jacobian, consistent_velocity
 from planar import planar_chain_urdf
 
@@ -208,12 +210,12 @@ def test_contact_friction_is_checked():
     for bad in (dict(mu=0.0), dict(mu=-1.0), dict(mu=math.inf), dict(f_min=-1.0), dict(faces=2), dict(faces=4.0),
                 dict(half_length=0.0), dict(half_width=math.nan), dict(normal_axis="w"), dict(normal_frame="base"),
                 dict(sole_offset=(0.0, 0.0)), dict(mu="0.7"), dict(f_min=True)):
-        with pytest.raises(ValueError):
+        with pytest.raises(ComanipError):
             ContactFriction(**bad)
     assert ContactFriction(sole_offset=np.array([0.01, 0, 0])).sole_offset == (0.01, 0.0, 0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ComanipError):
         point_cone(ContactFriction(normal_frame="contact"))  # needs the frame's rotation
-    with pytest.raises(ValueError):
+    with pytest.raises(ComanipError):
         contact_cone("line", ContactFriction())
 
 
@@ -223,13 +225,13 @@ def test_frictions_argument(robots):
     solver = FrictionSetSolver(robot, TALOS, {left: ContactFriction(mu=0.3)})
     assert solver.frictions == (ContactFriction(mu=0.3), ContactFriction())
     assert FrictionSetSolver(robot, TALOS, ContactFriction(mu=0.2)).frictions == (ContactFriction(mu=0.2),) * 2
-    with pytest.raises(ValueError):
+    with pytest.raises(ComanipError):
         FrictionSetSolver(robot, TALOS, {"not_a_contact": ContactFriction()})
-    with pytest.raises(ValueError):
+    with pytest.raises(ComanipError):
         FrictionSetSolver(robot, TALOS, [ContactFriction()])
-    with pytest.raises(TypeError):
+    with pytest.raises(ComanipError):
         FrictionSetSolver(robot, TALOS, [ContactFriction(), 0.7])
-    with pytest.raises(ValueError):
+    with pytest.raises(ComanipError):
         FrictionSetSolver(robot, TALOS, tau_max=np.ones(3))
 
 
@@ -596,3 +598,24 @@ def test_without_highspy_scipy_gives_the_same_set(robots, rng, monkeypatch):
     np.testing.assert_allclose(slow.support(d), fast.support(d), rtol=1e-7)
     weak = friction_set(robot, q, v, contacts, ContactFriction(mu=0.7, f_min=1e4))
     assert weak.empty and weak.most_violated in {c.frame for c in contacts} and weak.horizontal.is_empty
+
+
+# ---------------------------------------------------------------------------- the result's e.friction
+def test_an_evaluation_gives_its_friction_set_on_request(robots, rng):
+    preset = PRESETS["talos"]
+    robot = robots["talos"]
+    q = preset.standing_configuration(robot)
+    v = consistent_velocity(robot, preset.contacts, q, rng)
+    frictions = {preset.contacts[0].frame: ContactFriction(mu=0.4)}
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts, frictions=frictions)
+    buffer = v.copy()
+    e = analyzer.compute(q, buffer)
+    buffer[:] = 1e3  # the caller's buffer changes after the evaluation (the pipelines reuse theirs) ...
+    direct = FrictionSetSolver(robot, preset.contacts, frictions).compute(q, v)
+    assert e._friction is None  # not paid for until read
+    assert e.friction.horizontal.area == pytest.approx(direct.horizontal.area, rel=1e-9)  # ... its own v counts
+    assert e.friction is e.friction and e.in_frame(e.base_rotation).friction is e.friction
+    # one contact only: the mapping's other frame is not a contact then
+    single = analyzer.compute(q, v, contacts=preset.contacts[:1]).friction
+    assert single.horizontal.area == pytest.approx(
+        FrictionSetSolver(robot, preset.contacts[:1], frictions).compute(q, v).horizontal.area, rel=1e-9)

@@ -27,6 +27,8 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
+import functools
+
 from typing import Iterable, Optional
 
 import eigenpy
@@ -69,6 +71,8 @@ class ManipulabilityAnalyzer:
         point contacts); changeable with :attr:`contacts`.
     :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
     :param rank_tolerance: relative tolerance that decides redundant contact rows, in (0, 1).
+    :param frictions: the contacts' :class:`~comanip_ros.core.wrench_cone.ContactFriction` for
+        :attr:`Ellipsoid.friction` (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
 
     An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
     The base position in ``q`` changes nothing in the ellipsoid (the dynamics are invariant under a
@@ -84,6 +88,7 @@ class ManipulabilityAnalyzer:
         weighting="torque_limits",
         *,
         rank_tolerance: float = RANK_TOLERANCE,
+        frictions=None,
     ):
         if not isinstance(robot, RobotModel):
             raise ModelError(f"robot must be a RobotModel (RobotModel.from_urdf(...)), not {type(robot).__name__}")
@@ -108,6 +113,7 @@ class ManipulabilityAnalyzer:
         self.contacts = contacts
         self._minverse_fills_jacobians = _minverse_fills_jacobians(robot.model)
         self._limits, self._limits_key = None, None
+        self.frictions = frictions
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -264,7 +270,33 @@ class ManipulabilityAnalyzer:
             contact_velocity=Jcv,
             world_matrix=A,
             torque_limits=self._torque_limits,
+            friction_source=functools.partial(self._friction, layout.contacts, q, v.copy()),
         )
+
+    @property
+    def frictions(self):
+        """The contacts' friction descriptions for :attr:`Ellipsoid.friction` (see the constructor)."""
+        return self._frictions
+
+    @frictions.setter
+    def frictions(self, frictions) -> None:
+        self._frictions = frictions
+        self._friction_solvers: dict = {}
+
+    def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray):
+        """The friction set at ``(q, v)`` with ``contacts`` (one solver per contact set, kept: its
+        LP model warm-starts the next evaluation)."""
+        from .friction import FrictionSetSolver
+
+        key = (contacts, self.robot.effort_limits.tobytes())
+        solver = self._friction_solvers.get(key)
+        if solver is None:
+            if len(self._friction_solvers) > 64:
+                self._friction_solvers.clear()
+            solver = self._friction_solvers[key] = FrictionSetSolver(
+                self.robot, contacts, _frictions_of(self._frictions, contacts), self._torque_limits(),
+                rank_tolerance=self.rank_tolerance)
+        return solver.compute(q, v)
 
     def _torque_limits(self) -> np.ndarray:
         """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, checked once for each set
@@ -308,6 +340,17 @@ class ManipulabilityAnalyzer:
         JU = G[:3] @ U
         A = JU @ np.linalg.solve(U.T @ self._wq @ U, JU.T)
         return 0.5 * (A + A.T)
+
+
+def _frictions_of(frictions, contacts: tuple):
+    """The frictions of the contacts in force: a mapping keeps its frames that are in contact (the
+    others are not contacts now); one for all, or None, as given."""
+    from collections.abc import Mapping
+
+    if isinstance(frictions, Mapping):
+        frames = {c.frame for c in contacts}
+        return {frame: f for frame, f in frictions.items() if frame in frames}
+    return frictions
 
 
 def _minverse_fills_jacobians(model: pin.Model) -> bool:

@@ -16,7 +16,7 @@ from typing import Callable, Optional
 import eigenpy
 import numpy as np
 
-from ..exceptions import ConfigurationError, TorqueLimitError
+from ..exceptions import ConfigurationError, ContactError, TorqueLimitError
 
 #: Eigenvalues of A below this fraction of the largest are round-off: reported as zero radii.
 ZERO_EIGENVALUE_RTOL = 1e-12
@@ -115,7 +115,9 @@ class Ellipsoid:
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
     torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF (checked), on demand
+    friction_source: Optional[Callable[[], object]] = None  # makes the friction set, on demand
     _feasible: object = None
+    _friction: object = None
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
 
     @property
@@ -149,6 +151,24 @@ class Ellipsoid:
                 raise TorqueLimitError([("(no torque limits given with this result)", None)])
             self._feasible = torque_zonotope(self.Jtau, self.torque_limits(), self.center, self.world_matrix)
         return self._feasible
+
+    @property
+    def friction(self):
+        """The CoM accelerations the torque box gives while every contact stays unilateral, inside its
+        friction cone and (flat feet) with its centre of pressure in the sole (``docs:
+        feasible-sets.md``, section 2): a :class:`~comanip_ros.core.friction.FrictionSet` (world
+        frame) whose horizontal projection, level cut and polytope are computed, by LPs, on first
+        access. The contacts' friction comes from the analyzer's ``frictions``.
+
+        :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
+        """
+        if self._world is not None:
+            return self._world.friction
+        if self._friction is None:
+            if self.friction_source is None:
+                raise ContactError("this result carries no friction set (it was not made by an analyzer)")
+            self._friction = self.friction_source()
+        return self._friction
 
     @property
     def base_rotation(self) -> np.ndarray:
@@ -191,6 +211,7 @@ class Ellipsoid:
             world_matrix=self.world_matrix,
             _horizontal=self._horizontal,
             torque_limits=self.torque_limits,
+            friction_source=self.friction_source,
             _world=self._world or self,
         )
 

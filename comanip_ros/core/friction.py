@@ -65,6 +65,7 @@ try:  # HiGHS's own bindings: one model kept between LPs (see the module docstri
 except ImportError:  # scipy's HiGHS, a new model each LP: the same answers, about 20 times slower
     highspy = None
 
+from ..exceptions import ConfigurationError, ContactError, ModelError
 from .analyzer import RANK_TOLERANCE
 from .contacts import ContactLayout, as_contacts
 from .model import RobotModel
@@ -236,7 +237,7 @@ class FrictionSet:
         self.contact_names = tuple(contact_names)
         self.contact_rows = tuple(contact_rows)
         if not tolerance >= 0.0:
-            raise ValueError(f"tolerance must be >= 0, got {tolerance!r}")
+            raise ConfigurationError(f"tolerance must be >= 0, got {tolerance!r}")
         self.tolerance = float(tolerance)
         self.max_lps = int(max_lps)
         # One sum is the cheap finiteness test (huge but finite values whose sum overflows are looked at).
@@ -244,9 +245,9 @@ class FrictionSet:
                                    + self.C.sum() + self.d.sum() + self.null.sum() + self.tau_max.sum())):
             for name in ("Jtau", "center", "tau_max", "Lambda", "lambda_0", "C", "d", "null"):
                 if not np.all(np.isfinite(getattr(self, name))):
-                    raise ValueError(f"the friction set's {name} must be finite")
+                    raise ConfigurationError(f"the friction set's {name} must be finite")
         if k and float(self.tau_max.min()) < 0.0:
-            raise ValueError("tau_max must be non-negative")
+            raise ConfigurationError("tau_max must be non-negative")
         self.lp_count = 0
         self._workspace = _Workspace()  # a solver gives its own, shared by the sets it makes
 
@@ -419,7 +420,7 @@ class FrictionSet:
         cache = self.__dict__.setdefault("_polytopes", {})
         if tolerance not in cache:
             if tolerance is not None and not tolerance > 0.0:
-                raise ValueError(f"tolerance must be > 0 (m/s^2), got {tolerance!r}")
+                raise ConfigurationError(f"tolerance must be > 0 (m/s^2), got {tolerance!r}")
             cache[tolerance] = _iterative_hull(self, tolerance, self.max_lps)
         return cache[tolerance]
 
@@ -441,11 +442,33 @@ class _Workspace:
     @property
     def highs(self):
         if self._highs is None:
-            h = highspy.Highs()
+            h = _quiet_highs()
             for name, value in _HIGHS_OPTIONS:
                 h.setOptionValue(name, value)
             self._highs = h
         return self._highs
+
+
+def _quiet_highs():
+    """A ``highspy.Highs``. Its first construction in a process prints a copyright banner on the C
+    stdout, whatever the options (HiGHS issue 2749): that would end up in a command's output or a
+    CSV on stdout, so the descriptor is pointed at /dev/null for that moment."""
+    import os
+    import sys
+
+    try:
+        fd = sys.__stdout__.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (embedded, captured): nothing to keep clean
+        return highspy.Highs()
+    sys.__stdout__.flush()
+    saved, devnull = os.dup(fd), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        return highspy.Highs()
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _new_model(h, lower: np.ndarray, upper: np.ndarray, A: np.ndarray, row_upper: np.ndarray) -> None:
@@ -900,15 +923,15 @@ class FrictionSetSolver:
     def __init__(self, robot: RobotModel, contacts: Iterable = (), frictions: FrictionSpec = None, tau_max=None,
                  *, rank_tolerance: float = RANK_TOLERANCE):
         if not isinstance(robot, RobotModel):
-            raise TypeError(f"robot must be a RobotModel, not {type(robot).__name__}")
+            raise ModelError(f"robot must be a RobotModel, not {type(robot).__name__}")
         self.robot = robot
         self._data = robot.model.createData()
         self.rank_tolerance = float(rank_tolerance)
         self.tau_max = robot.torque_limits() if tau_max is None else np.asarray(tau_max, dtype=float).reshape(-1)
         if self.tau_max.shape != (robot.num_actuated,):
-            raise ValueError(f"tau_max must have {robot.num_actuated} values, got {self.tau_max.size}")
+            raise ConfigurationError(f"tau_max must have {robot.num_actuated} values, got {self.tau_max.size}")
         if not np.all(np.isfinite(self.tau_max)) or (self.tau_max.size and float(self.tau_max.min()) < 0.0):
-            raise ValueError("tau_max must be finite and non-negative")
+            raise ConfigurationError("tau_max must be finite and non-negative")
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
         self.frictions = _frictions_for(self._layout.contacts, frictions)
         self._workspace = _Workspace()
@@ -1002,15 +1025,15 @@ def _frictions_for(contacts: tuple, frictions: FrictionSpec) -> tuple[ContactFri
     if isinstance(frictions, Mapping):
         unknown = set(frictions) - {c.frame for c in contacts}
         if unknown:
-            raise ValueError(f"frictions given for frames that are not contacts: {sorted(unknown)}")
+            raise ContactError(f"frictions given for frames that are not contacts: {sorted(unknown)}")
         out = tuple(frictions.get(c.frame, ContactFriction()) for c in contacts)
     else:
         out = tuple(frictions)
         if len(out) != len(contacts):
-            raise ValueError(f"frictions: {len(out)} given for {len(contacts)} contacts")
+            raise ContactError(f"frictions: {len(out)} given for {len(contacts)} contacts")
     for f in out:
         if not isinstance(f, ContactFriction):
-            raise TypeError(f"frictions must be ContactFriction, got {type(f).__name__}")
+            raise ContactError(f"frictions must be ContactFriction, got {type(f).__name__}")
     return out
 
 

@@ -44,6 +44,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..exceptions import ContactError
+
 #: Friction coefficient of rubber soles on common floors (dimensionless).
 DEFAULT_MU = 0.7
 #: Half-length (along the frame's x) and half-width (along its y) of a Talos-like sole, 0.2 x 0.1 m (m).
@@ -92,25 +94,25 @@ class ContactFriction:
         object.__setattr__(self, "half_length", _number(self.half_length, "half_length", positive=True))
         object.__setattr__(self, "half_width", _number(self.half_width, "half_width", positive=True))
         if self.normal_frame not in NORMAL_FRAMES:
-            raise ValueError(f"normal_frame must be one of {NORMAL_FRAMES}, got {self.normal_frame!r}")
+            raise ContactError(f"normal_frame must be one of {NORMAL_FRAMES}, got {self.normal_frame!r}")
         if self.normal_axis not in AXES:
-            raise ValueError(f"normal_axis must be one of {tuple(AXES)}, got {self.normal_axis!r}")
+            raise ContactError(f"normal_axis must be one of {tuple(AXES)}, got {self.normal_axis!r}")
         if isinstance(self.faces, bool) or not isinstance(self.faces, (int, np.integer)) or self.faces < 3:
-            raise ValueError(f"faces must be an integer >= 3, got {self.faces!r}")
+            raise ContactError(f"faces must be an integer >= 3, got {self.faces!r}")
         object.__setattr__(self, "faces", int(self.faces))
         offset = tuple(_number(x, "sole_offset", signed=True) for x in np.asarray(self.sole_offset, float).reshape(-1))
         if len(offset) != 3:
-            raise ValueError(f"sole_offset must have 3 values (m, in the contact frame), got {len(offset)}")
+            raise ContactError(f"sole_offset must have 3 values (m, in the contact frame), got {len(offset)}")
         object.__setattr__(self, "sole_offset", offset)
 
 
 def _number(value, name: str, positive: bool = False, signed: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
+        raise ContactError(f"{name} must be a real number, got {value!r}")
     x = float(value)
     if not math.isfinite(x) or (positive and x <= 0.0) or (not signed and x < 0.0):
         need = "finite and > 0" if positive else ("finite" if signed else "finite and >= 0")
-        raise ValueError(f"{name} must be {need}, got {value!r}")
+        raise ContactError(f"{name} must be {need}, got {value!r}")
     return x
 
 
@@ -170,7 +172,7 @@ def normal_basis(friction: ContactFriction, rotation: Optional[np.ndarray] = Non
     if friction.normal_frame == "world":
         R = np.eye(3)
     elif rotation is None:
-        raise ValueError("a normal along an axis of the contact frame needs the frame's rotation")
+        raise ContactError("a normal along an axis of the contact frame needs the frame's rotation")
     else:
         R = np.asarray(rotation, dtype=float)
     n = sign * R[:, index]
@@ -201,4 +203,4 @@ def contact_cone(kind: str, friction: ContactFriction, rotation: Optional[np.nda
         return point_cone(friction, rotation)
     if kind == "surface":
         return surface_cone(friction)
-    raise ValueError(f"unknown contact kind {kind!r}")
+    raise ContactError(f"unknown contact kind {kind!r}")

@@ -85,6 +85,12 @@ _FAN_MARGIN = 1e-10
 #: ill-conditioned).
 _TRACE_SINE = 1e-7
 
+_PLUS_MINUS = np.array([[1.0], [-1.0]])
+
+# Reductions called as ufunc methods: ``a.min()`` and ``a.sum()`` go through a Python function first,
+# which costs about as much as the reduction itself on these small arrays.
+_MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+
 #: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
 _KEY_BITS = 52
 
@@ -148,11 +154,11 @@ def torque_zonotope(
     GT = np.multiply(Jtau, tau_max, order="C")  # the generators g_i as columns
     # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
     # huge but finite values, whose sum overflows, pass).
-    if not math.isfinite(float(GT.sum() + center.sum() + (0.0 if A is None else A.sum()))):
+    if not math.isfinite(float(_SUM(GT, None) + _SUM(center) + (0.0 if A is None else _SUM(A, None)))):
         for name, value in (("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A)):
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{name} must be finite")
-    if k and float(tau_max.min()) < 0.0:
+    if k and float(_MIN(tau_max)) < 0.0:
         raise ValueError("tau_max must be non-negative")
     if dim == 2:
         return Zonogon._from_columns(GT, center, A, float(tolerance))
@@ -185,17 +191,40 @@ def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[f
     return G[stays] * (lengths / norms[stays])[:, None]
 
 
-def _merged_lengths(norms: np.ndarray, first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merging parallel generators (lengths ``norms``; groups linked by the pairs ``first[k] < second[k]``)
-    into one along each group's first member whose length is the sum of theirs: ``(the lengths of the
-    kept ones, the mask of the kept ones)``. The kept generators keep their directions exactly."""
-    rep = np.arange(len(norms))
+@functools.lru_cache(maxsize=64)
+def _merge_plan(m: int, parallel: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How :func:`_merged_lengths` merges m generators whose parallel pairs are the pairs numbered
+    ``parallel`` (``np.intp`` bytes, in the order of :func:`_pair_indices`): ``(rep, kept, pairs_kept)``
+    with ``rep`` each generator's group (its first member), ``kept`` the first members and
+    ``pairs_kept`` the pairs of two kept generators, in the order of the kept generators' own pairs.
+    Cached (read-only arrays): a robot's parallel joints are the same from one cycle to the next."""
+    pairs = _pair_indices(m)
+    index = np.frombuffer(parallel, dtype=np.intp)
+    rep = _group_representatives(m, pairs.i[index], pairs.j[index])
+    stays = rep == np.arange(m)
+    kept, pairs_kept = stays.nonzero()[0], (stays[pairs.i] & stays[pairs.j]).nonzero()[0]
+    for a in (rep, kept, pairs_kept):
+        a.flags.writeable = False
+    return rep, kept, pairs_kept
+
+
+def _group_representatives(m: int, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """For m generators linked by the pairs ``first[k] < second[k]``, each one's group, named by the
+    group's first member."""
+    rep = np.arange(m)
     rep[second] = first  # each generator joins one before it that it is parallel to ...
     deeper = rep.take(rep)
     while (deeper != rep).any():  # ... and that one's group, down to the group's first member
         rep, deeper = deeper, deeper.take(deeper)
-    stays = np.ones(len(norms), dtype=bool)
-    stays[second] = False
+    return rep
+
+
+def _merged_lengths(norms: np.ndarray, first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merging parallel generators (lengths ``norms``; groups linked by the pairs ``first[k] < second[k]``)
+    into one along each group's first member whose length is the sum of theirs: ``(the lengths of the
+    kept ones, the mask of the kept ones)``. The kept generators keep their directions exactly."""
+    rep = _group_representatives(len(norms), first, second)
+    stays = rep == np.arange(len(norms))
     return np.bincount(rep, weights=norms, minlength=len(norms))[stays], stays
 
 
@@ -401,6 +430,13 @@ class ConvexPolygon:
         if guaranteed_acceleration is not None:
             self.guaranteed_acceleration = guaranteed_acceleration
 
+    @classmethod
+    def _known(cls, vertices: np.ndarray, area: float, guaranteed_acceleration: float) -> "ConvexPolygon":
+        """From vertices already checked (n x 2 floats) and their area and guaranteed acceleration."""
+        polygon = cls.__new__(cls)
+        polygon.vertices, polygon.area, polygon.guaranteed_acceleration = vertices, area, guaranteed_acceleration
+        return polygon
+
     def __repr__(self) -> str:
         return f"ConvexPolygon({len(self.vertices)} vertices, area {self.area:.6g})"
 
@@ -544,34 +580,30 @@ class TorqueZonotope:
     @cached_property
     def _length_tolerance(self) -> float:
         """Lengths below this (m/s^2) are zero: ``tolerance`` times the set's size."""
-        return self.tolerance * max(float(self._clean.norms.sum()), float(np.abs(self.center).max()), 1e-300)
+        return self.tolerance * max(float(_SUM(self._clean.norms)), max(map(abs, self.center.tolist())), 1e-300)
 
     @cached_property
     def _clean(self) -> _Clean:
         """The cleaned generators (:func:`clean_generators`), their lengths and directions, turned so
         that ``q . g_l >= 0``, and the cross products of the pairs of directions (which find the
         parallel ones, and which the facets need)."""
-        tol = self.tolerance
+        tol2 = self.tolerance * self.tolerance
         GT = self._rawT
         n2 = _ONES3 @ (GT * GT)
-        if n2.size and float(n2.min()) <= tol * tol * float(n2.max()):
-            GT = GT[:, n2 > tol * tol * float(n2.max())]  # negligible generators out
+        if n2.size and float(_MIN(n2)) <= tol2 * float(_MAX(n2)):
+            GT = GT[:, n2 > tol2 * float(_MAX(n2))]  # negligible generators out
             n2 = _ONES3 @ (GT * GT)
         norms = np.sqrt(n2)
         # Turned so that the fan frame's q . g_l >= 0 (the vertex enumeration is simpler then, _half).
         flip = np.copysign(1.0, _FAN_Q @ GT)
-        scale = flip / norms
-        UT = GT * scale
-        GT = GT * flip
+        UT = GT * (flip / norms)
         XT, sin2 = _pair_crosses(UT)
-        if sin2.size and float(sin2.min()) <= tol * tol:  # parallel generators: merged
-            pairs = _pair_indices(len(norms))
-            parallel = np.flatnonzero(sin2 <= tol * tol)
-            norms, stays = _merged_lengths(norms, pairs.i.take(parallel), pairs.j.take(parallel))
-            UT, flip = UT[:, stays], flip[stays]  # the kept generators' directions do not change
-            GT = UT * norms
-            XT, sin2 = _pair_crosses(UT)
-        return _Clean(GT, norms, UT, flip, XT, np.sqrt(sin2))
+        if sin2.size and float(_MIN(sin2)) <= tol2:  # parallel generators: merged
+            rep, kept, pairs_kept = _merge_plan(len(norms), (sin2 <= tol2).nonzero()[0].tobytes())
+            norms = np.bincount(rep, weights=norms, minlength=len(rep))[kept]  # summed over each group
+            UT, flip = UT.take(kept, axis=1), flip[kept]  # the kept generators' directions do not change, ...
+            XT, sin2 = XT.take(pairs_kept, axis=1), sin2[pairs_kept]  # ... nor the kept pairs' crosses
+        return _Clean(UT * norms, norms, UT, flip, XT, np.sqrt(sin2))
 
     @cached_property
     def _facets(self) -> _Facets:
@@ -582,15 +614,14 @@ class TorqueZonotope:
         i, j = pairs.i, pairs.j
         if m < 2:
             empty = np.zeros((3, 0))
-            return _Facets(GT.T, norms, UT, i, j, np.zeros(0), empty.T, np.zeros(0), np.zeros((0, m)), empty.T,
+            return _Facets(GT.T, norms, UT, i, j, sine, empty.T, np.zeros(0), np.zeros((0, m)), empty.T,
                            None, None, empty, empty)
         NT = XT / sine
         DT = UT.T @ NT  # DT[l, p] = u_l . N_p: the sine of g_l's angle to the plane of pair p
         absD = np.abs(DT)
         width = norms @ absD
-        flat_abs = absD.reshape(-1)
-        flat_abs[pairs.own_columns] = math.inf  # g_i and g_j themselves are in the plane
-        if float(flat_abs.min()) > tol:  # general position: no other generator in any pair's plane
+        absD.reshape(-1)[pairs.own_columns] = math.inf  # g_i and g_j themselves are in the plane
+        if float(_MIN(absD, None)) > tol:  # general position: no other generator in any pair's plane
             # sign(D), and 0 for g_i and g_j (|D| is inf there); a quotient costs less than np.sign.
             ST = DT / absD
             S, in_plane, keep = ST.T, None, None
@@ -676,10 +707,9 @@ class TorqueZonotope:
             return None
         facets = self._facets
         side = _FAN_W @ facets.NT
-        height = _FAN_Q @ facets.UT  # q . u_l
-        if float(np.abs(side).min()) <= _FAN_MARGIN or float(height.min()) <= _FAN_MARGIN:
+        if float(_MIN(np.abs(side))) <= _FAN_MARGIN or float(_MIN(_FAN_Q @ facets.UT)) <= _FAN_MARGIN:
             return None
-        return np.sign(side), np.sign(height)
+        return np.sign(side), _ones(len(facets.norms))
 
     @cached_property
     def _half(self) -> Optional[np.ndarray]:
@@ -699,13 +729,14 @@ class TorqueZonotope:
         np.matmul(GT, _pair_differences(len(facets.norms)), out=half[:, :P])  # g_j - g_i
         half[:, :P] += facets.BT
         half[:, :P] *= up
-        np.sum(GT, axis=1, out=half[:, P])
+        _SUM(GT, 1, out=half[:, P])
         return half
 
     @cached_property
     def _vertex_signs(self) -> Optional[np.ndarray]:
         """Sign patterns ``s`` of the vertices ``c + s @ G`` of :attr:`_half`; None without the fan."""
         return self._fan_vertices() if self._fan is not None else None
+
     def _fan_vertices(self) -> np.ndarray:
         """The vertices' sign patterns from the normal fan, one for each vertex and its mirror.
 
@@ -879,7 +910,7 @@ class TorqueZonotope:
         # sum_p |g_i x g_j| sum_l |n_p . g_l| = sum_{p, l} |det(g_i, g_j, g_l)| counts each triple 3 times.
         facets = self._facets
         norms = facets.norms
-        area = facets.sine * np.multiply.outer(norms, norms).take(_pair_indices(len(norms)).flat)  # |g_i x g_j|
+        area = facets.sine * norms[facets.i] * norms[facets.j]  # |g_i x g_j|
         return 8.0 / 3.0 * float(area @ facets.width)
 
     @cached_property
@@ -897,7 +928,7 @@ class TorqueZonotope:
     def level_cut(self) -> ConvexPolygon:
         c, tol = self.center, self._length_tolerance
         gz = np.abs(self._clean.GT[2])
-        reach = float(gz.sum())
+        reach = float(_SUM(gz))
         if c[2] - reach > tol or c[2] + reach < -tol:
             return ConvexPolygon(np.zeros((0, 2)))
         if self.rank == 3:
@@ -914,51 +945,68 @@ class TorqueZonotope:
         vertices. None when the plane passes (within the tolerance) through a vertex or along an edge
         of ``Z``, or two consecutive traces are nearly parallel, or some facet is not a parallelogram:
         :attr:`level_cut` then takes the facets' corners. ``gz``: the generators' ``|g_z|``."""
-        facets, c, tol = self._facets, self.center, self._length_tolerance
+        facets, cz, tol = self._facets, float(self.center[2]), self._length_tolerance
         if facets.keep is not None:
             return None
         if gz is None:
             gz = np.abs(self._clean.GT[2])
-        # |g_iz| + |g_jz|: the half-height of each parallelogram about its centre c +- B.
-        half_height = np.add.outer(gz, gz).take(_pair_indices(len(gz)).flat)
-        Bz = facets.BT[2]
-        # Heights of the facets' centres above the plane, less their half-heights: < 0 crosses.
-        clearance = np.abs(np.concatenate((c[2] + Bz, c[2] - Bz))) - np.concatenate((half_height, half_height))
-        if float(np.abs(clearance).min()) <= tol:
+        # Heights of the facets' centres c +- B above the plane (the +N facets, then the -N ones), less
+        # the parallelograms' half-heights |g_iz| + |g_jz|: < 0 crosses the plane.
+        clearance = _PLUS_MINUS * facets.BT[2]
+        clearance += cz
+        np.abs(clearance, out=clearance)
+        clearance -= gz[facets.i] + gz[facets.j]
+        if float(_MIN(np.abs(clearance), None)) <= tol:
             return None  # a facet only touches the plane
-        # Columns n_x, n_y, n_z, b of the crossing facets (+N facets, then -N), by the angle of n_xy.
-        lines = self._halfspaces.take(np.flatnonzero(clearance < 0.0), axis=1)
-        lines = lines.take(np.argsort(np.arctan2(lines[1], lines[0])), axis=1)
+        # Columns n_x, n_y, n_z, b of the crossing facets, by the angle of n_xy.
+        lines = self._halfspaces.take((clearance < 0.0).reshape(-1).nonzero()[0], axis=1)
+        lines = lines.take(np.arctan2(lines[1], lines[0]).argsort(), axis=1)
         lines /= np.hypot(lines[0], lines[1])  # unit n_xy; b becomes the origin's distance to the trace
-        following = np.concatenate((lines[:, 1:], lines[:, :1]), axis=1)
+        following = lines.take(_next_corner(lines.shape[1]), axis=1)
         nx, ny, _, b = lines
         nx2, ny2, _, b2 = following
         sine = nx * ny2 - ny * nx2  # of the angle from one trace to the next
-        if len(b) < 3 or float(sine.min()) <= _TRACE_SINE:
+        if len(b) < 3 or float(_MIN(sine)) <= _TRACE_SINE:
             return None
         # Where n . x = b and n2 . x = b2 meet (Cramer's rule): with Q = b n2 - b2 n, x = (Q_y, -Q_x) / sine.
         vertices = b * following[1::-1] - b2 * lines[1::-1]  # rows Q_y, Q_x
         vertices /= sine
         vertices[1] *= -1.0
-        shifted = np.concatenate((vertices[:, 1:], vertices[:, :1]), axis=1)
-        area = 0.5 * (float(vertices[0] @ shifted[1]) - float(vertices[1] @ shifted[0]))  # shoelace
-        return ConvexPolygon(vertices.T, area, guaranteed_acceleration=float(b.min()))
+        x, y = vertices
+        x2, y2 = vertices.take(_next_corner(len(x)), axis=1)
+        area = 0.5 * (float(x @ y2) - float(y @ x2))  # the shoelace formula
+        return ConvexPolygon._known(vertices.T, area, float(_MIN(b)))
+
+    @cached_property
+    def _inverse(self) -> Optional[np.ndarray]:
+        """``A^-1`` when ``A`` is safely positive definite (smallest eigenvalue above
+        ``ZERO_EIGENVALUE_RTOL`` times the trace, which bounds the largest), else None. From the
+        cofactors, in Python floats: cheaper than an eigen-solver at 3 x 3."""
+        return _spd_inverse3(_require(self.matrix, "s_in and s_out"))
 
     @cached_property
     def s_in(self) -> float:
         A = _require(self.matrix, "s_in")
         if self.rank == 3:  # +-n give the same ratio
             facets = self._facets
-            return _inner_scale(self._kept(facets.NT), self._kept(facets.width), None, A)
+            NT, width = self._kept(facets.NT), self._kept(facets.width)
+            if self._inverse is None:
+                return _inner_scale(NT, width, None, A)
+            # n^T A n >= the smallest eigenvalue > 0 for a unit n: every facet bounds the ellipsoid.
+            return math.sqrt(float(_MIN(width * width / (_ONES3 @ ((A @ NT) * NT)))))
         return _inner_scale(self.normals.T, self.offsets, self.center, A)
 
     @cached_property
     def s_out(self) -> float:
         A = _require(self.matrix, "s_out")
         half = self._half
-        if half is not None:  # the mirrored half gives the same values
+        if half is None:
+            half = (self.vertices - self.center).T
+        # (the mirrored half of the vertices gives the same values)
+        inverse = self._inverse
+        if inverse is None:
             return _outer_scale(half, A, self.tolerance)
-        return _outer_scale((self.vertices - self.center).T, A, self.tolerance)
+        return math.sqrt(float(_MAX(_ONES3 @ ((inverse @ half) * half))))
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -1189,6 +1237,23 @@ def _require(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
     if matrix is None:
         raise ValueError(f"{name} needs the ellipsoid matrix: pass A to torque_zonotope")
     return matrix
+
+
+def _spd_inverse3(A: np.ndarray) -> Optional[np.ndarray]:
+    """The inverse of the symmetric 3 x 3 ``A`` (its lower triangle, as the eigen-solver reads it) when
+    it is positive definite (Sylvester's criterion) with ``lambda_min > ZERO_EIGENVALUE_RTOL trace(A)``,
+    guaranteed by ``4 det / trace^2 > ZERO_EIGENVALUE_RTOL trace`` (for positive eigenvalues,
+    ``lambda_mid lambda_max <= trace^2 / 4``, so ``lambda_min >= 4 det / trace^2``); else None."""
+    (a00, _, _), (a01, a11, _), (a02, a12, a22) = A.tolist()
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    trace = a00 + a11 + a22
+    if not (a00 > 0.0 and a00 * a11 - a01 * a01 > 0.0 and det > 0.0
+            and 4.0 * det > ZERO_EIGENVALUE_RTOL * trace * trace * trace):
+        return None
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    r = 1.0 / det
+    return np.array((c00 * r, c01 * r, c02 * r, c01 * r, c11 * r, c12 * r, c02 * r, c12 * r, c22 * r)).reshape(3, 3)
 
 
 def _inner_scale(normalsT: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
