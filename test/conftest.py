@@ -18,3 +18,19 @@ def robots() -> dict[str, RobotModel]:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20170529)  # ICRA 2017
+
+
+@pytest.fixture(scope="module")
+def probe():
+    """A ROS 2 probe node for a module of node tests (rosnode.py; those modules skip without ROS)."""
+    from rosnode import Probe
+
+    p = Probe()
+    yield p
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def talos(robots):
+    """Talos (example-robot-data) and its standing configuration."""
+    return robots["talos"], PRESETS["talos"].standing_configuration(robots["talos"])

@@ -303,3 +303,4 @@ class NodeProcess:
             self.stop()
         elif not self._log.closed:
             self._log.close()
+

@@ -15,8 +15,8 @@ from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import OutputError
-from comanip_ros.pipeline import PipelineConfig
-from comanip_ros.conversion.messages import imu_values, odometry_values, wrench_force
+from comanip_ros.pipeline import BalancePipeline, PipelineConfig
+from comanip_ros.conversion.messages import MessageTypes, imu_values, odometry_values, wrench_force
 from messages import TYPESTORE, boolean, imu, joint_state, joint_state_of, odometry, serialize, wrench
 
 CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
@@ -304,15 +304,38 @@ def test_missing_optional_dependency_is_a_clear_error(monkeypatch, capsys, tmp_p
     assert "needs the Python package 'rosbags'" in err and "comanip_ros[demo]" in err
 
 
+def _pipeline_replay(bag, config):
+    """Each joint_states message of a Talos bag through a pipeline, message by message, decoded by
+    rosbags: the CycleResult, or why the sample was skipped (``undecodable`` when rosbags refuses it)."""
+    from dataclasses import replace
+
+    pipeline = BalancePipeline(replace(config, max_rate=0.0), MessageTypes.from_rosbags(TYPESTORE))
+    with Reader(bag) as reader:
+        t0 = reader.start_time
+        for conn, timestamp, raw in reader.messages():
+            now = (timestamp - t0) * 1e-9
+            try:
+                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001 - a corrupt message
+                if conn.topic == "/joint_states":
+                    yield "undecodable"
+                continue
+            if conn.topic == "/joint_states":
+                result = pipeline.on_joint_state(msg, now, messages=False)
+                yield pipeline.last_reason if result is None else result
+            elif conn.topic == "/base_imu":
+                pipeline.on_imu(msg, now)
+            elif "ankle" in conn.topic or "sole" in conn.topic:
+                pipeline.on_contact("left_sole_link" if "left" in conn.topic else "right_sole_link", msg, now)
+
+
 def test_read_ahead_gives_what_each_message_gives(tmp_path):
     """The block path (joint_states read ahead, decoded and merged with numpy) against the node's
     path, message by message through ``BalancePipeline.on_joint_state``: over several blocks, with
     messages that name every joint and others that do not (partial, reordered, NaN, no velocity,
     efforts, undecodable), contacts switching by hysteresis and IMU messages that stop (contact
     fallback) or carry no orientation."""
-    from comanip_ros.conversion.messages import MessageTypes
     from comanip_ros.conversion.outputs import output_frame
-    from comanip_ros.pipeline import BalancePipeline
 
     robot = PRESETS["talos"].load()
     rng = np.random.default_rng(3)
@@ -354,33 +377,14 @@ def test_read_ahead_gives_what_each_message_gives(tmp_path):
     summary = analyze_bag(bag, config, tmp_path / "out", figure=False)
     rows = _rows(summary.csv)
 
-    from dataclasses import replace
-
-    pipeline = BalancePipeline(replace(config, max_rate=0.0), MessageTypes.from_rosbags(TYPESTORE))
     expected = []
-    with Reader(bag) as reader:
-        t0 = reader.start_time
-        for conn, timestamp, raw in reader.messages():
-            now = (timestamp - t0) * 1e-9
-            if conn.topic != "/joint_states":
-                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-                if conn.topic == "/base_imu":
-                    pipeline.on_imu(msg, now)
-                else:
-                    pipeline.on_contact("left_sole_link" if "left" in conn.topic else "right_sole_link", msg, now)
-                continue
-            try:
-                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-            except Exception:  # noqa: BLE001
-                expected.append(("undecodable",))
-                continue
-            result = pipeline.on_joint_state(msg, now, messages=False)
-            if result is None:
-                expected.append((pipeline.last_reason,))
-            else:
-                radii, quat, center = output_frame(result.ellipsoid, result.rotation)
-                expected.append(("ok", "|".join(c.frame for c in result.contacts), result.base.source,
-                                 [*radii, *quat, *center, result.ellipsoid.horizontal_area, result.ellipsoid.volume]))
+    for result in _pipeline_replay(bag, config):
+        if isinstance(result, str):
+            expected.append((result,))
+        else:
+            radii, quat, center = output_frame(result.ellipsoid, result.rotation)
+            expected.append(("ok", "|".join(c.frame for c in result.contacts), result.base.source,
+                             [*radii, *quat, *center, result.ellipsoid.horizontal_area, result.ellipsoid.volume]))
     assert len(rows) == len(expected) == 700
     statuses = [r["status"] for r in rows]
     assert statuses == [e[0] for e in expected]
@@ -404,30 +408,17 @@ def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
 
     from comanip_ros.bag.analysis import csv_columns
     from comanip_ros.bag.replay import FEASIBLE_NUMBERS
-    from comanip_ros.conversion.messages import MessageTypes
-    from comanip_ros.pipeline import BalancePipeline
 
     config = replace(CONFIG, feasible_set="torque", guaranteed_acceleration_warn=12.0)
     bag = demo_bags["mcap"]
     summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs")
     rows = _rows(summary.csv)
     assert tuple(rows[0].keys()) == csv_columns(True) == CSV_COLUMNS + FEASIBLE_NUMBERS
-    pipeline = BalancePipeline(replace(config, max_rate=0.0), MessageTypes.from_rosbags(TYPESTORE))
     expected = []
-    with Reader(bag) as reader:
-        t0 = reader.start_time
-        for conn, timestamp, raw in reader.messages():
-            now = (timestamp - t0) * 1e-9
-            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == "/joint_states":
-                result = pipeline.on_joint_state(msg, now, messages=False)
-                z = result.ellipsoid.feasible
-                expected.append([z.horizontal.area, z.horizontal.guaranteed_acceleration, z.level_cut.area,
-                                 z.level_cut.guaranteed_acceleration, z.s_in, z.s_out])
-            elif conn.topic == "/base_imu":
-                pipeline.on_imu(msg, now)
-            elif conn.topic != "/robot_description":
-                pipeline.on_contact("left_sole_link" if "left" in conn.topic else "right_sole_link", msg, now)
+    for result in _pipeline_replay(bag, config):
+        z = result.ellipsoid.feasible
+        expected.append([z.horizontal.area, z.horizontal.guaranteed_acceleration, z.level_cut.area,
+                         z.level_cut.guaranteed_acceleration, z.s_in, z.s_out])
     assert len(rows) == len(expected) and all(r["status"] == "ok" for r in rows)
     np.testing.assert_allclose([[float(r[c]) for c in FEASIBLE_NUMBERS] for r in rows], expected, rtol=1e-8)
     # single support shrinks the guaranteed acceleration below the threshold: counted, as for the area

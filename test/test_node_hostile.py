@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from rosnode import LATCHED, NodeProcess, Probe, wait_for  # noqa: I100 - skips first
+from rosnode import LATCHED, NodeProcess, wait_for  # noqa: I100 - skips first
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
@@ -20,20 +20,6 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from comanip_ros.core.robots import PRESETS  # noqa: E402
 from test_node_ros import FEET, Talker, joint_state, message_of, statuses, talos_params, values  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def probe():
-    p = Probe()
-    yield p
-    p.close()
-
-
-@pytest.fixture(scope="module")
-def talos():
-    preset = PRESETS["talos"]
-    robot = preset.load()
-    return robot, preset.standing_configuration(robot)
 
 
 def _started(node) -> bool:

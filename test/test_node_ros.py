@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rosnode import LATCHED, NodeProcess, Probe, wait_for, write_params  # noqa: I100 - skips first
+from rosnode import LATCHED, NodeProcess, wait_for, write_params  # noqa: I100 - skips first
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped  # noqa: E402
@@ -38,20 +38,6 @@ def talos_params(**extra) -> dict:
               "odometry_topic": "/test/odom", "diagnostics_rate": 5.0, "marker_rate": 10.0}
     params.update(extra)
     return params
-
-
-@pytest.fixture(scope="module")
-def probe():
-    p = Probe()
-    yield p
-    p.close()
-
-
-@pytest.fixture(scope="module")
-def talos():
-    preset = PRESETS["talos"]
-    robot = preset.load()
-    return robot, preset.standing_configuration(robot)
 
 
 def joint_state(robot, q, v=None, stamp=(0, 0), names=None) -> JointState:
