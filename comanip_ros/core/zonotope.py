@@ -296,8 +296,8 @@ class Zonogon:
         PT, tol = self._rawT, self.tolerance
         lengths = np.hypot(PT[0], PT[1])
         if lengths.size:
-            top = float(lengths.max()) if self._scale is None else self._scale
-            if float(lengths.min()) <= tol * top:
+            top = float(_MAX(lengths)) if self._scale is None else self._scale
+            if float(_MIN(lengths)) <= tol * top:
                 keep = lengths > tol * top  # negligible generators out
                 PT, lengths = PT[:, keep], lengths[keep]
         edges, parallel = _zonogon_edges(PT, lengths, self.center, tol)
@@ -331,10 +331,10 @@ class Zonogon:
             return c[None].copy()
         # From the lowest vertex c - sum o_l on, the edges 2 o_1, ..., 2 o_m, -2 o_1, ..., -2 o_(m-1).
         V = np.empty((2, 2 * m))
-        V[:, 0] = c - OT.sum(axis=1)
+        V[:, 0] = c - _SUM(OT, 1)
         np.multiply(OT, 2.0, out=V[:, 1:m + 1])
         np.multiply(OT[:, :-1], -2.0, out=V[:, m + 1:])
-        return np.cumsum(V, axis=1, out=V).T
+        return V.cumsum(axis=1, out=V).T
 
     @cached_property
     def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
@@ -363,7 +363,7 @@ class Zonogon:
     def guaranteed_acceleration(self) -> float:
         if self.rank == 2:  # min(offsets): each edge line pair +-n_l, offsets w_l +- n_l . c
             edges = self._edges
-            return float((edges.width - np.abs(edges.nc)).min())
+            return float(_MIN(edges.width - np.abs(edges.nc)))
         return -_origin_distance(self.vertices)
 
     @cached_property
@@ -395,8 +395,8 @@ def _zonogon_edges(PT: np.ndarray, lengths: np.ndarray, c: np.ndarray,
         return _Edges(empty, np.zeros(0), empty, np.zeros(0), np.zeros(0)), None
     # Into the closed upper half plane (angles in [0, pi]; two horizontal ones would be parallel).
     OT = PT * np.copysign(1.0, PT[1])
-    order = np.argsort(np.arctan2(OT[1], OT[0]))
-    OT, lengths = OT.take(order, axis=1), lengths.take(order)
+    order = np.arctan2(OT[1], OT[0]).argsort()
+    OT, lengths = OT.take(order, axis=1), lengths[order]
     nT = OT[::-1] / lengths  # (o_y, o_x) / |o| ...
     nT[1] *= -1.0  # ... and n = (o_y, -o_x) / |o|, to the right of o
     M = np.abs(nT.T @ OT)  # |n_l . o_j| = |o_l x o_j| / |o_l|
@@ -646,11 +646,6 @@ class TorqueZonotope:
             return 2 if m == 2 else 3
         return 2 if facets.in_plane.all() else 3
 
-    def _kept(self, a: np.ndarray) -> np.ndarray:
-        """The last-axis entries of a per-pair array (P,) or (3, P) for the pairs that stand for their plane."""
-        keep = self._facets.keep
-        return a if keep is None else a[..., keep]
-
     # ------------------------------------------------------------------ H-representation
     @cached_property
     def _halfspaces(self) -> np.ndarray:
@@ -658,7 +653,8 @@ class TorqueZonotope:
         facets, c, rank = self._facets, self.center, self.rank
         G = facets.G
         if rank == 3:
-            NT, width = self._kept(facets.NT), self._kept(facets.width)
+            NT, width = (facets.NT, facets.width) if facets.keep is None else (facets.NT[:, facets.keep],
+                                                                               facets.width[facets.keep])
             P = len(width)
             H = np.empty((4, 2 * P))
             H[:3, :P] = NT
@@ -726,8 +722,7 @@ class TorqueZonotope:
         up = self._fan[0]
         GT, P = self._clean.GT, len(up)
         half = np.empty((3, P + 1))
-        np.matmul(GT, _pair_differences(len(facets.norms)), out=half[:, :P])  # g_j - g_i
-        half[:, :P] += facets.BT
+        np.add(facets.BT, GT @ _pair_differences(len(facets.norms)), out=half[:, :P])  # B + g_j - g_i
         half[:, :P] *= up
         _SUM(GT, 1, out=half[:, P])
         return half
@@ -916,7 +911,7 @@ class TorqueZonotope:
     @cached_property
     def horizontal(self) -> Zonogon:
         clean = self._clean  # not the facets
-        scale = float(clean.norms.max()) if len(clean.norms) else 0.0
+        scale = float(_MAX(clean.norms)) if len(clean.norms) else 0.0
         A = None if self.matrix is None else self.matrix[:2, :2]
         return Zonogon._from_columns(clean.GT[:2], self.center[:2], A, self.tolerance, scale)
 
@@ -989,7 +984,8 @@ class TorqueZonotope:
         A = _require(self.matrix, "s_in")
         if self.rank == 3:  # +-n give the same ratio
             facets = self._facets
-            NT, width = self._kept(facets.NT), self._kept(facets.width)
+            NT, width = (facets.NT, facets.width) if facets.keep is None else (facets.NT[:, facets.keep],
+                                                                               facets.width[facets.keep])
             if self._inverse is None:
                 return _inner_scale(NT, width, None, A)
             # n^T A n >= the smallest eigenvalue > 0 for a unit n: every facet bounds the ellipsoid.
