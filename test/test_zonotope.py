@@ -499,6 +499,46 @@ def test_parallel_generators_merge_into_one(go2_state):
     assert_same_points(z.vertices, corners[ConvexHull(corners).vertices], 1e-9 * float(np.abs(corners).max()))
 
 
+def test_merging_the_same_parallel_pairs_again_takes_each_sets_own_lengths(go2_state):
+    """How parallel generators merge is worked out once per pattern of parallel pairs (and reused); the
+    merged lengths are each set's own."""
+    e, tau_max = go2_state
+    for scale in (1.0, 0.3, -2.0, 1.0):
+        J = np.column_stack((e.Jtau, scale * e.Jtau[:, 2]))
+        limits = np.concatenate((tau_max, [tau_max[2]]))
+        z = torque_zonotope(J, limits, e.center, e.matrix)
+        merged = tau_max.copy()
+        merged[2] *= 1.0 + abs(scale)
+        reference = torque_zonotope(e.Jtau, merged, e.center, e.matrix)
+        same_set(z, reference, float(np.abs(reference.vertices - e.center).max()))
+        np.testing.assert_allclose(z.generators, clean_generators((J * limits).T), rtol=1e-12)
+        assert z.s_in == pytest.approx(reference.s_in, rel=1e-9) and z.s_out == pytest.approx(reference.s_out, rel=1e-9)
+
+
+def test_s_in_and_s_out_of_a_flat_or_nearly_flat_ellipsoid(go2_state):
+    """An ellipsoid flat along u (A u = 0) or within ZERO_EIGENVALUE_RTOL of it: facets it is flat along
+    would not bound s_in, and s_out is inf (the set leaves its span). Slightly thicker it is a thin full
+    ellipsoid (the positive definite path). Against the brute-force values."""
+    e, tau_max = go2_state
+    corners = box_corners(e.Jtau, tau_max, e.center)
+    eq = ConvexHull(corners).equations
+    n, b = eq[:, :3], -eq[:, 3]
+    u = np.array([0.6, 0.0, 0.8])
+    P = np.eye(3) - np.outer(u, u)
+    flat = P @ e.matrix @ P
+    for eps, thin in ((0.0, False), (1e-14, False), (1e-9, True)):
+        A = flat + eps * np.trace(flat) * np.outer(u, u)
+        z = torque_zonotope(e.Jtau, tau_max, e.center, A)
+        extent2 = np.einsum("ij,jk,ik->i", n, A, n)
+        bounding = extent2 > zonotope_module.ZERO_EIGENVALUE_RTOL * np.trace(A)
+        assert z.s_in == pytest.approx(((b - n @ e.center)[bounding] / np.sqrt(extent2[bounding])).min(), rel=1e-9)
+        if thin:
+            # About 1e9 between the largest and the smallest eigenvalue: round-off of that order times eps.
+            assert z.s_out == pytest.approx(math.sqrt(ellipsoid_quadratic(A, corners - e.center).max()), rel=1e-6)
+        else:
+            assert z.s_out == math.inf
+
+
 def test_generators_parallel_only_in_the_horizontal_projection(go2_state):
     e, tau_max = go2_state
     J = e.Jtau.copy()
