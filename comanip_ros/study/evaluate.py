@@ -1,0 +1,235 @@
+"""Evaluating a study: every case's ellipsoid, torque-limit zonotope and (when asked) friction set.
+
+Each case is evaluated at zero velocity, as :class:`~comanip_ros.core.analyzer.ManipulabilityAnalyzer`
+``.compute(q, contacts=...)`` evaluates it, on the case's robot variant (effort limits and link masses
+scaled); the torque-limit set is that result's ``feasible`` zonotope; the friction set comes from
+:class:`~comanip_ros.core.friction.FrictionSetSolver` with the same state. The results are a numpy
+structured array, one row per case (:data:`METRICS` for the numbers; see :func:`table_fields`).
+
+For the paper's planar chains (motion in the world's xy plane, no gravity by default) the
+"horizontal" quantities are those of the chain's plane: the ellipse, the torque polygon and its area.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Optional, Union
+
+import numpy as np
+
+from ..core.analyzer import ManipulabilityAnalyzer
+from ..core.friction import FrictionSetSolver
+from ..core.model import RobotModel
+from ..exceptions import PlaceholderLimitWarning
+from .cases import Case, generate_cases
+from .robot import StudyRobot
+from .spec import StudySpec, StudyWarning, load_spec
+
+#: Robot variants (with their analyzer and friction solvers) kept at once: a sweep's cases use few at a
+#: time, in order; each is a loaded model.
+VARIANT_CACHE = 16
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A number of the table: its column, unit, meaning, and whether the summary ranks it (higher is
+    better for every ranked metric)."""
+
+    name: str
+    unit: str
+    meaning: str
+    ranked: bool = True
+
+
+#: The ellipsoid's and the torque-limit zonotope's numbers, in table order.
+METRICS = (
+    Metric("r1", "m/s^2", "largest radius of the ellipsoid"),
+    Metric("r2", "m/s^2", "middle radius"),
+    Metric("r3", "m/s^2", "smallest radius"),
+    *(Metric(f"axis{i}_{c}", "", f"world {c} of the unit axis of r{i}", ranked=False) for i in (1, 2, 3) for c in "xyz"),
+    Metric("horizontal_area", "(m/s^2)^2", "area of the ellipsoid's horizontal projection (the balance measure)"),
+    Metric("volume", "(m/s^2)^3", "volume of the ellipsoid"),
+    Metric("center_x", "m/s^2", "centre cddot_vg (CoM acceleration at zero torque), world x", ranked=False),
+    Metric("center_y", "m/s^2", "centre, world y", ranked=False),
+    Metric("center_z", "m/s^2", "centre, world z", ranked=False),
+    Metric("com_x", "m", "CoM position, world x (base on the ground)", ranked=False),
+    Metric("com_y", "m", "CoM position, world y", ranked=False),
+    Metric("com_z", "m", "CoM height above the lowest contact", ranked=False),
+    Metric("zonotope_area", "(m/s^2)^2", "area of the torque-limit set's horizontal projection"),
+    Metric("zonotope_guaranteed", "m/s^2", "largest horizontal acceleration reachable in every direction (projection)"),
+    Metric("zonotope_level_area", "(m/s^2)^2", "area of the torque-limit set at constant CoM height (cddot_z = 0)"),
+    Metric("zonotope_level_guaranteed", "m/s^2", "guaranteed horizontal acceleration at constant CoM height"),
+    Metric("zonotope_volume", "(m/s^2)^3", "volume of the torque-limit set"),
+    Metric("s_in", "", "the ellipsoid scaled by s_in fits inside the torque-limit set"),
+    Metric("s_out", "", "the ellipsoid scaled by s_out contains the torque-limit set (<= 1 for torque_limits)"),
+)
+
+#: The friction set's numbers (with ``friction:`` in the study), after :data:`METRICS`.
+FRICTION_METRICS = (
+    Metric("friction_area", "(m/s^2)^2", "area of the friction set's horizontal projection (0 when empty)"),
+    Metric("friction_guaranteed", "m/s^2", "guaranteed horizontal acceleration of the friction set (-inf when empty)"),
+)
+
+
+@dataclass(frozen=True)
+class CaseGeometry:
+    """What the figure draws of a case, in the horizontal plane (world x, y; m/s^2, absolute):
+    the ellipse (matrix ``A_xy`` around ``center``), the torque-limit set's projection and level cut,
+    and the friction set's projection (None without friction)."""
+
+    ellipse: np.ndarray  # 2 x 2, (m/s^2)^2
+    center: np.ndarray  # 2
+    zonotope: np.ndarray  # n x 2, counter-clockwise
+    level_cut: np.ndarray  # n x 2 (0 rows: empty)
+    friction: Optional[np.ndarray]  # n x 2 (0 rows: empty)
+
+
+@dataclass
+class StudyResult:
+    """A study evaluated: the spec, its robot, its cases, the table (one row per case), what the figure
+    draws, the warnings (one line each) and the evaluation time (s)."""
+
+    spec: StudySpec
+    robot: StudyRobot
+    cases: list
+    table: np.ndarray
+    geometry: list
+    warnings: list
+    seconds: float
+
+
+def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = None) -> StudyResult:
+    """Evaluate every case of a study (a :class:`StudySpec`, a dict or a YAML file's path).
+
+    :param clip: clip joint values to the URDF limits (True), warn only (False), or as the file says (None).
+    Each warning line is also issued as a :class:`StudyWarning`.
+    :raises ComanipError: a bad study (:mod:`.spec`, :mod:`.cases`), a robot that cannot be loaded, a
+        missing torque limit (the zonotope needs every actuated joint's).
+    """
+    if not isinstance(spec, StudySpec):
+        spec = load_spec(spec, clip=clip)
+    elif clip is not None and clip != spec.clip:
+        spec = dataclasses.replace(spec, clip=bool(clip))
+    start = time.perf_counter()
+    robot = StudyRobot(spec.robot)
+    cases, lines = generate_cases(spec, robot)
+    for line in lines:
+        warnings.warn(line, StudyWarning, stacklevel=2)
+    evaluator = _Evaluator(spec, robot)
+    rows, geometry = [], []
+    # Placeholder effort limits are warned about by every variant's analyzer: kept once, as a line.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PlaceholderLimitWarning)
+        for case in cases:
+            row, geo = evaluator.evaluate(case)
+            rows.append(row)
+            geometry.append(geo)
+    for w in caught:
+        message = str(w.message)
+        if not issubclass(w.category, PlaceholderLimitWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        elif message not in lines:
+            lines.append(message)
+            warnings.warn(message, PlaceholderLimitWarning, stacklevel=2)
+    table = make_table(spec, robot.base, cases, rows)
+    return StudyResult(spec, robot, cases, table, geometry, lines, time.perf_counter() - start)
+
+
+class _Evaluator:
+    """Analyzers and friction solvers of the robot variants, kept for the cases that follow."""
+
+    def __init__(self, spec: StudySpec, robot: StudyRobot):
+        self.spec, self.robot = spec, robot
+        self._variants: collections.OrderedDict = collections.OrderedDict()
+
+    def _variant(self, case: Case) -> list:
+        key = (tuple(sorted(case.torque_scales.items())), tuple(sorted(case.mass_scales.items())))
+        entry = self._variants.get(key)
+        if entry is None:
+            model = self.robot.variant(case.torque_scales, case.mass_scales)
+            entry = [model, ManipulabilityAnalyzer(model, (), self.spec.weighting), {}]
+            self._variants[key] = entry
+            if len(self._variants) > VARIANT_CACHE:
+                self._variants.popitem(last=False)
+        else:
+            self._variants.move_to_end(key)
+        return entry
+
+    def evaluate(self, case: Case) -> tuple[dict, CaseGeometry]:
+        model, analyzer, solvers = self._variant(case)
+        e = analyzer.compute(case.q, contacts=case.contacts)
+        z = e.feasible
+        projection, cut = z.horizontal, z.level_cut
+        row = {"r1": e.radii[0], "r2": e.radii[1], "r3": e.radii[2]}
+        for i in range(3):
+            for j, c in enumerate("xyz"):
+                row[f"axis{i + 1}_{c}"] = e.axes[j, i]
+        row.update(horizontal_area=e.horizontal_area, volume=e.volume,
+                   center_x=e.center[0], center_y=e.center[1], center_z=e.center[2],
+                   com_x=e.com[0], com_y=e.com[1], com_z=e.com[2],
+                   zonotope_area=projection.area, zonotope_guaranteed=projection.guaranteed_acceleration,
+                   zonotope_level_area=cut.area, zonotope_level_guaranteed=cut.guaranteed_acceleration,
+                   zonotope_volume=z.volume, s_in=z.s_in, s_out=z.s_out)
+        friction_vertices = None
+        if self.spec.friction is not None:
+            solver = solvers.get(case.contacts)
+            if solver is None:
+                solver = FrictionSetSolver(model, case.contacts, self.spec.friction.for_contacts(case.contacts))
+                solvers[case.contacts] = solver
+            f = solver.compute(case.q)
+            polygon = f.horizontal  # its first LP answers f.empty too
+            row.update(friction_area=polygon.area, friction_guaranteed=polygon.guaranteed_acceleration,
+                       friction_empty=f.empty, friction_most_violated=f.most_violated or "")
+            friction_vertices = polygon.vertices
+        geometry = CaseGeometry(e.horizontal.matrix, e.center[:2].copy(), projection.vertices.copy(),
+                                cut.vertices.copy(), friction_vertices)
+        return row, geometry
+
+
+# ---------------------------------------------------------------------------------------------- the table
+def table_fields(spec: StudySpec) -> list[str]:
+    """The table's columns (but ``q``), in order: ``case``, ``label``, one per axis (its ``name``),
+    ``contacts``, ``off_ground``, ``lift``, ``tilt``, ``out_of_limits``, :data:`METRICS`, then with friction
+    :data:`FRICTION_METRICS`, ``friction_empty`` and ``friction_most_violated``."""
+    fields = ["case", "label", *(a.name for a in spec.axes), "contacts", "off_ground", "lift", "tilt",
+              "out_of_limits", *(m.name for m in METRICS)]
+    if spec.friction is not None:
+        fields += [m.name for m in FRICTION_METRICS] + ["friction_empty", "friction_most_violated"]
+    return fields
+
+
+def make_table(spec: StudySpec, robot: RobotModel, cases: list, rows: list) -> np.ndarray:
+    """The structured array of the cases and their rows of numbers. String columns join names with
+    ``|``; ``q`` holds each case's configuration (nq values, Pinocchio order)."""
+    records = []
+    for case, row in zip(cases, rows):
+        record = {"case": case.index, "label": case.label, "contacts": "|".join(c.frame for c in case.contacts),
+                  "off_ground": "|".join(case.off_ground), "lift": case.lift, "tilt": case.tilt,
+                  "out_of_limits": "|".join(case.out_of_limits), "q": case.q}
+        record.update(dict(case.parameters))
+        record.update(row)
+        records.append(record)
+    numeric_axes = {a.name for a in spec.axes if a.numeric}
+    dtype = []
+    for name in table_fields(spec):
+        if name == "case":
+            dtype.append((name, np.int64))
+        elif name == "friction_empty":
+            dtype.append((name, np.bool_))
+        elif name in ("label", "contacts", "off_ground", "out_of_limits", "friction_most_violated") or \
+                (name in {a.name for a in spec.axes} and name not in numeric_axes):
+            width = max([1] + [len(str(r[name])) for r in records])
+            dtype.append((name, f"U{width}"))
+        else:
+            dtype.append((name, np.float64))
+    dtype.append(("q", np.float64, (robot.nq,)))
+    names = [d[0] for d in dtype]
+    return np.array([tuple(r[n] for n in names) for r in records], dtype=dtype)
+
+
+__all__ = ["CaseGeometry", "FRICTION_METRICS", "METRICS", "Metric", "StudyResult", "evaluate_study", "make_table",
+           "table_fields"]
