@@ -31,14 +31,18 @@ for a planar robot (``Jtau`` 2 x k). Every attribute is computed on first access
 caller pays only for what it reads. Degenerate sets (no actuated joint, generators all coplanar or
 parallel) are answered, not refused: see each attribute.
 
-Speed (it runs every control cycle): everything is vectorised over the ``m (m - 1) / 2`` generator
-pairs, and numpy's per-call cost dominates at these sizes (m = 29 for Talos), so the code keeps the
-number of array operations low: every cross product ``u_i x u_j`` comes from one matrix product,
-parallel generators are looked for in the Gram matrix first, rows are gathered with ``take``. The
-vertices come without any search for duplicates, from the structure of the normal fan
-(:meth:`TorqueZonotope._fan_vertices`); the level cut from the traces of the facets that cross the
-plane. The horizontal projection needs only the cleaned generators, not the facets. The triangulated
-boundary (for markers) matches corners to vertices by their sign patterns and costs more than the rest.
+Speed (it runs every control cycle): at these sizes (m = 29 generators, 406 pairs for Talos) a numpy
+call costs about a microsecond whatever it computes, so the code keeps their number low. Arrays of
+3-vectors are stored a component per row (3 x n), where broadcasts run along long rows; every cross
+product ``u_i x u_j`` comes from one matrix product, which also finds the parallel generators; the
+facets' signs are one quotient ``D / |D|``. The vertices come from the normal fan's sign patterns,
+without any search for duplicates (:meth:`TorqueZonotope._fan_vertices`; with the generators turned so
+that the fan's ``q . g > 0``, one product with a cached pair-difference matrix), the zonogon's from a
+cached matrix of its sign patterns; the level cut from the traces of the facets that cross the plane;
+``s_in`` and ``s_out`` from a cofactor inverse. Index bookkeeping that depends only on m (or on which
+generators are parallel) is cached. The horizontal projection needs only the cleaned generators, not
+the facets. The triangulated boundary (for markers) matches corners to vertices by their sign patterns
+and costs more than the rest.
 """
 
 from __future__ import annotations
@@ -85,7 +89,7 @@ _FAN_MARGIN = 1e-10
 #: ill-conditioned).
 _TRACE_SINE = 1e-7
 
-_PLUS_MINUS = np.array([[1.0], [-1.0]])
+_PLUS_MINUS = np.array([[1.0], [-1.0]])  # times a row: the row and its negation, as a 2 x n array
 
 # Reductions called as ufunc methods: ``a.min()`` and ``a.sum()`` go through a Python function first,
 # which costs about as much as the reduction itself on these small arrays.
@@ -329,12 +333,8 @@ class Zonogon:
         m = OT.shape[1]
         if not m:
             return c[None].copy()
-        # From the lowest vertex c - sum o_l on, the edges 2 o_1, ..., 2 o_m, -2 o_1, ..., -2 o_(m-1).
-        V = np.empty((2, 2 * m))
-        V[:, 0] = c - _SUM(OT, 1)
-        np.multiply(OT, 2.0, out=V[:, 1:m + 1])
-        np.multiply(OT[:, :-1], -2.0, out=V[:, m + 1:])
-        return V.cumsum(axis=1, out=V).T
+        # Each vertex from its sign pattern (one product, no running sum): from the lowest, c - sum o_l.
+        return (OT @ _zonogon_signs(m) + c[:, None]).T
 
     @cached_property
     def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
@@ -950,7 +950,7 @@ class TorqueZonotope:
         clearance = _PLUS_MINUS * facets.BT[2]
         clearance += cz
         np.abs(clearance, out=clearance)
-        clearance -= gz[facets.i] + gz[facets.j]
+        clearance -= (gz[:, None] + gz).take(_pair_indices(len(gz)).flat)
         if float(_MIN(np.abs(clearance), None)) <= tol:
             return None  # a facet only touches the plane
         # Columns n_x, n_y, n_z, b of the crossing facets, by the angle of n_xy.
@@ -958,18 +958,16 @@ class TorqueZonotope:
         lines = lines.take(np.arctan2(lines[1], lines[0]).argsort(), axis=1)
         lines /= np.hypot(lines[0], lines[1])  # unit n_xy; b becomes the origin's distance to the trace
         following = lines.take(_next_corner(lines.shape[1]), axis=1)
-        nx, ny, _, b = lines
-        nx2, ny2, _, b2 = following
-        sine = nx * ny2 - ny * nx2  # of the angle from one trace to the next
+        b, b2 = lines[3], following[3]
+        sine = lines[0] * following[1] - lines[1] * following[0]  # of the angle from one trace to the next
         if len(b) < 3 or float(_MIN(sine)) <= _TRACE_SINE:
             return None
         # Where n . x = b and n2 . x = b2 meet (Cramer's rule): with Q = b n2 - b2 n, x = (Q_y, -Q_x) / sine.
         vertices = b * following[1::-1] - b2 * lines[1::-1]  # rows Q_y, Q_x
         vertices /= sine
         vertices[1] *= -1.0
-        x, y = vertices
-        x2, y2 = vertices.take(_next_corner(len(x)), axis=1)
-        area = 0.5 * (float(x @ y2) - float(y @ x2))  # the shoelace formula
+        shifted = vertices.take(_next_corner(len(b)), axis=1)
+        area = 0.5 * (float(vertices[0] @ shifted[1]) - float(vertices[1] @ shifted[0]))  # the shoelace formula
         return ConvexPolygon._known(vertices.T, area, float(_MIN(b)))
 
     @cached_property
@@ -1112,6 +1110,17 @@ def _pair_differences(m: int) -> np.ndarray:
     E[pairs.i, columns] = -1.0
     E.flags.writeable = False
     return E
+
+
+@functools.lru_cache(maxsize=64)
+def _zonogon_signs(m: int) -> np.ndarray:
+    """The sign patterns (m x 2m, read-only, cached) of the vertices of a zonogon whose m generators are
+    in the upper half plane and sorted by angle, counter-clockwise from the lowest vertex: vertex t has
+    the generators ``t - m .. t - 1`` (cyclically) added and the others subtracted."""
+    t, l = np.arange(2 * m), np.arange(m)[:, None]
+    signs = np.where((l < t) & (t <= l + m), 1.0, -1.0)
+    signs.flags.writeable = False
+    return signs
 
 
 @functools.lru_cache(maxsize=64)
