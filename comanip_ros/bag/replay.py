@@ -28,6 +28,7 @@ from ..conversion.outputs import output_frames
 from ..exceptions import BagError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.base import BaseState
+from ..pipeline.friction import friction_numbers
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import PreparedState
 from .cdr import JointStateDecoder
@@ -47,10 +48,18 @@ class SampleRows:
     blocks: list = field(default_factory=list)  # (row indices, (n, width) numbers)
     numbers: Optional[np.ndarray] = None  # (rows, width), made by close()
     feasible: bool = False  # the torque-limit set's numbers follow the ellipsoid's
+    friction_every: int = 0  # > 0: the friction set's numbers for every this many samples (row index)
+    most_violated: dict = field(default_factory=dict)  # row -> the contact an empty friction set cannot keep
 
     @property
     def width(self) -> int:
-        return 12 + (len(FEASIBLE_NUMBERS) if self.feasible else 0)
+        return 12 + (len(FEASIBLE_NUMBERS) if self.feasible else 0) + (len(FRICTION_NUMBERS) if self.friction_every
+                                                                      else 0)
+
+    def wants_friction(self, indices: list) -> Optional[list]:
+        """Which of the rows ``indices`` get the friction set (None: none of them can)."""
+        every = self.friction_every
+        return [i % every == 0 for i in indices] if every else None
 
     def skipped(self, now: float, stamp: Optional[int], reason: str) -> None:
         """A sample that was not evaluated, with the reason."""
@@ -69,9 +78,12 @@ class SampleRows:
         self.base.append(base_source)
         return len(self.t) - 1
 
-    def evaluated(self, indices: list, numbers: np.ndarray, failures: dict) -> None:
-        """Numbers for the rows ``indices``; ``failures``: position in the block -> reason."""
+    def evaluated(self, indices: list, numbers: np.ndarray, failures: dict, violated: Optional[dict] = None) -> None:
+        """Numbers for the rows ``indices``; ``failures``: position in the block -> reason;
+        ``violated``: position -> the most violated contact of an empty friction set."""
         self.blocks.append((indices, numbers))
+        for k, frame in (violated or {}).items():
+            self.most_violated[indices[k]] = frame
         for k, reason in failures.items():
             self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
 
@@ -96,17 +108,25 @@ class SampleRows:
 #: The torque-limit set's CSV numbers (``feasible_set: torque``), after the ellipsoid's.
 FEASIBLE_NUMBERS = ("feasible_area", "guaranteed_acceleration", "level_cut_area", "level_cut_guaranteed_acceleration",
                     "s_in", "s_out")
+#: The friction set's CSV numbers (``feasible_set: friction``, the samples ``--feasible-every`` picks; empty 0/1),
+#: then its text column ``friction_most_violated``.
+FRICTION_NUMBERS = ("friction_area", "friction_guaranteed_acceleration", "friction_level_cut_area",
+                    "friction_level_cut_guaranteed_acceleration", "friction_empty")
 
 
 class _Numbers:
     """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
     arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
 
-    def __init__(self, n: int, feasible: bool = False):
+    def __init__(self, n: int, feasible: bool = False, friction: Optional[list] = None):
         self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
         self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
         self.area, self.volume = np.zeros(n), np.zeros(n)
         self.feasible = np.zeros((n, len(FEASIBLE_NUMBERS))) if feasible else None
+        self.wants_friction = friction  # per row, or None
+        self.friction = np.full((n, len(FRICTION_NUMBERS)), math.nan) if friction is not None else None
+        self.violated: dict = {}
+        self.last_friction = None  # the FrictionNumbers of the last row that got one
         self.failed = np.zeros(n, dtype=bool)
 
     def put(self, k: int, result) -> None:
@@ -122,29 +142,38 @@ class _Numbers:
             h, cut = z.horizontal, z.level_cut
             self.feasible[k] = (h.area, h.guaranteed_acceleration, cut.area, cut.guaranteed_acceleration, z.s_in,
                                 z.s_out)
+        if self.wants_friction is not None and self.wants_friction[k]:
+            f = self.last_friction = friction_numbers(e.friction)
+            self.friction[k] = (f.area, f.guaranteed_acceleration, f.level_cut_area,
+                                f.level_cut_guaranteed_acceleration, float(f.empty))
+            if f.empty:
+                self.violated[k] = f.most_violated
 
     def array(self) -> np.ndarray:
-        """(n, 12 or 18): r1 r2 r3, axes quaternion, centre (output frame), area, volume, then
-        :data:`FEASIBLE_NUMBERS` when asked for."""
+        """(n, 12 to 18): r1 r2 r3, axes quaternion, centre (output frame), area, volume, then
+        :data:`FEASIBLE_NUMBERS` or :data:`FRICTION_NUMBERS` when asked for."""
         columns = (output_frames(self.radii, self.axes, self.centers, self.rotations), self.area, self.volume)
         if self.feasible is not None:
             columns += (self.feasible,)
+        if self.friction is not None:
+            columns += (self.friction,)
         numbers = np.column_stack(columns)
         numbers[self.failed] = math.nan
         return numbers
 
 
 def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
-              stamps: list, nows: list) -> tuple[np.ndarray, dict]:
-    """Evaluate a block of prepared samples, back to back; (numbers, failures by position)."""
+              stamps: list, nows: list, friction: Optional[list] = None) -> tuple[np.ndarray, dict, dict]:
+    """Evaluate a block of prepared samples, back to back; (numbers, failures by position, empty
+    friction sets' most violated contacts by position). ``friction``: which samples get the friction set."""
     finish = pipeline.finish
-    numbers, failures = _Numbers(len(nows), pipeline.config.feasible_set == "torque"), {}
+    numbers, failures = _Numbers(len(nows), pipeline.config.feasible_set == "torque", friction), {}
     for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
         result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
         if result is None:
             failures[k] = pipeline.last_reason
         numbers.put(k, result)
-    return numbers.array(), failures
+    return numbers.array(), failures, numbers.violated
 
 
 _WORKER: dict = {}
@@ -197,12 +226,13 @@ def _worker_init(config: PipelineConfig, urdf: str) -> None:
                                           MessageTypes.from_rosbags(get_typestore(Stores.ROS2_JAZZY)))
 
 
-def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray, nows: list):
+def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray, nows: list,
+                     friction: Optional[list] = None):
     """:func:`_evaluate` of a block sent compactly: the distinct contact sets and each sample's
     index into them; of the base state only its rotation, all that an evaluation reads of it."""
     contacts = [sets[i] for i in set_index]
     bases = [BaseState(rotation=R) for R in rotations]
-    return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows)
+    return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows, friction)
 
 
 def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
@@ -343,11 +373,14 @@ class BlockEvaluator:
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
             result = self.pipeline.finish(prepared, stamp, now, messages=True)
-            numbers = _Numbers(1, self.config.feasible_set == "torque")
+            numbers = _Numbers(1, self.config.feasible_set == "torque", self.rows.wants_friction([index]))
             numbers.put(0, result)
-            self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {})
+            self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {},
+                                numbers.violated)
             if result is not None:
-                self.writer.write_cycle(self.pipeline, result, now)
+                if numbers.last_friction is not None:
+                    self.pipeline.set_friction(numbers.last_friction, result)
+                self.writer.write_cycle(self.pipeline, result, now, numbers.last_friction)
             return
         if self.q is None or self.q.shape[1] != prepared.q.size:
             self.flush()
@@ -382,13 +415,13 @@ class BlockEvaluator:
             rotations = np.array([b.rotation for b in bases])
             with interrupts_deferred():  # a submit may start a worker: not to be cut short
                 future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index,
-                                          rotations, nows)
+                                          rotations, nows, self.rows.wants_friction(indices))
             self.pending.append((indices, future))
             if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
                 self._collect(len(self.pending) - 2 * self.workers)
         else:
-            numbers, failures = _evaluate(self.pipeline, q, v, contacts, bases, stamps, nows)
-            self.rows.evaluated(indices, numbers, failures)
+            self.rows.evaluated(indices, *_evaluate(self.pipeline, q, v, contacts, bases, stamps, nows,
+                                                    self.rows.wants_friction(indices)))
 
     def model_changes(self, now: float) -> None:
         """Called before the robot model may change: what was prepared with the old one is
@@ -436,6 +469,13 @@ class BlockEvaluator:
         if not abort:
             pool.shutdown(wait=True, cancel_futures=True)
             return
+        # A block may still be on its way to the workers: the call queue's feeder thread then blocks
+        # on a full pipe nobody reads any more, and the executor's manager thread, which notices the
+        # workers' end at once, would wait for it forever (Python 3.11.2's concurrent.futures): the
+        # queue is to go without that thread, said before the workers end.
+        call_queue = getattr(pool, "_call_queue", None)  # private, as _processes
+        if call_queue is not None:
+            call_queue.cancel_join_thread()
         # Ended first, before the executor lets its queues go: a worker still starting would find
         # their semaphores gone and print a traceback.
         processes = list((getattr(pool, "_processes", None) or {}).values())  # private, but in 3.8 to 3.14
