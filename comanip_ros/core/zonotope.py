@@ -720,11 +720,10 @@ class TorqueZonotope:
         # between the upward rays of g_i and g_j has the signs of n for the others, -up for g_i and up
         # for g_j (_fan_vertices): up (B + g_j - g_i). The last vertex is q's, all signs +1.
         up = self._fan[0]
-        GT, P = self._clean.GT, len(up)
-        half = np.empty((3, P + 1))
-        np.add(facets.BT, GT @ _pair_differences(len(facets.norms)), out=half[:, :P])  # B + g_j - g_i
+        P = len(up)
+        half = self._clean.GT @ _pair_differences(len(facets.norms))  # g_j - g_i per pair, then sum g
+        half[:, :P] += facets.BT
         half[:, :P] *= up
-        _SUM(GT, 1, out=half[:, P])
         return half
 
     @cached_property
@@ -1101,13 +1100,15 @@ def _pair_indices(m: int) -> _Pairs:
 
 @functools.lru_cache(maxsize=16)
 def _pair_differences(m: int) -> np.ndarray:
-    """``E`` (m x P, read-only, cached): column p is ``e_j - e_i``, so that ``GT @ E`` has the columns
-    ``g_j - g_i`` of the pairs (one product instead of two gathers and a difference)."""
+    """``E`` (m x (P + 1), read-only, cached): column p is ``e_j - e_i`` for pair p and the last one is
+    all ones, so that ``GT @ E`` has the columns ``g_j - g_i`` of the pairs and then ``sum_l g_l`` (one
+    product instead of two gathers, a difference and a sum)."""
     pairs = _pair_indices(m)
     columns = np.arange(len(pairs.i))
-    E = np.zeros((m, len(columns)))
+    E = np.zeros((m, len(columns) + 1))
     E[pairs.j, columns] = 1.0
     E[pairs.i, columns] = -1.0
+    E[:, -1] = 1.0
     E.flags.writeable = False
     return E
 
