@@ -24,12 +24,11 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Mapping, Optional, Union
+from typing import Mapping, Optional
 
 import numpy as np
 import pinocchio as pin
 
-from ..core.contacts import Contact
 from ..core.model import JointInfo, RobotModel
 from .robot import StudyRobot, _some
 from .spec import Axis, StudySpec, StudySpecError, UnknownNameError
@@ -296,7 +295,8 @@ class _Ground:
             self._standing[key] = (h0 - h0.min(), n0)
         h0, n0 = self._standing[key]
         change = np.abs(heights - lowest - h0)
-        turn = np.arccos(np.clip(np.einsum("ij,ij->i", normals, n0), -1.0, 1.0))
+        # The angle between the normals from atan2 (arccos loses half the digits near 0).
+        turn = np.arctan2(np.linalg.norm(np.cross(normals, n0), axis=1), np.einsum("ij,ij->i", normals, n0))
         surface = np.array([c.kind == "surface" for c in contacts])
         turn = np.where(surface, turn, 0.0)
         off = tuple(c.frame for c, dh, dn in zip(contacts, change, turn)

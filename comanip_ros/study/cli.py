@@ -9,6 +9,7 @@ The study file and the output folder are checked before any evaluation.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import warnings
 from pathlib import Path
@@ -42,8 +43,8 @@ def run_study_command(args: argparse.Namespace) -> int:
     spec = load_spec(Path(args.spec), clip=True if args.clip else None)
     files = [CSV_NAME, SUMMARY_NAME] + ([] if args.no_figure else [FIGURE_NAME])
     out = prepare_output_dir(Path(args.out) if args.out else Path(f"{OUTPUT_PREFIX}{spec.name}"), files)
-    if not args.no_figure:
-        import matplotlib  # noqa: F401 - missing, it is reported now (main names the extra), not after the work
+    if not args.no_figure:  # missing, matplotlib is reported now (main names the extra), not after the work
+        importlib.import_module("matplotlib")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = evaluate_study(spec)

@@ -167,8 +167,7 @@ def _heat_maps(result: StudyResult, path: Path) -> Path:
     names = dict(_panels_names())
     for ax, metric in zip(grid.flat, metrics):
         values = _finite(table[metric]).reshape(shape)
-        cmap = plt.get_cmap("viridis").copy()
-        cmap.set_bad("0.8")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")  # no value (an empty set): grey
         # rows: the second axis (y), columns: the first (x)
         image = ax.imshow(np.ma.masked_invalid(values.T), origin="lower", cmap=cmap, aspect="auto")
         fig.colorbar(image, ax=ax, shrink=0.9)

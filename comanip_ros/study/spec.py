@@ -24,7 +24,7 @@ Top-level keys (``robot`` required, one of ``postures`` and ``sweep`` required, 
       straight: {leg_left_4_joint: 0.0}
     sweep:                         # one or two axes (with postures: one)
       - joints: {leg_left_4_joint: 1.0, leg_left_3_joint: -0.5}   # or joint: NAME, or joints: [NAME, ...]
-        name: knee                 # the parameter's column (default: the joint, or the kind)
+        name: knee                 # the parameter's column (default: the joint, the kind, or contact_set)
         from: 0.0                  # a range: from, to, steps ...
         to: 2.4
         steps: 13
@@ -402,7 +402,7 @@ def _contact_friction(fields: Mapping, where: str) -> ContactFriction:
         values["sole_offset"] = tuple(_number(x, f"{where}.sole_offset") for x in offset)
     try:
         return ContactFriction(**values)
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ComanipError) as exc:  # (ContactError in newer cores)
         raise StudySpecError(f"{where}: {exc}") from None
 
 
@@ -438,7 +438,7 @@ def _axis(item, where: str) -> Axis:
             raise EmptySweepError(f"{where}.contacts: has no contact set")
         labels = tuple(str(k) for k in sets)
         settings = tuple(_contacts(v if v is not None else [], f"{where}.contacts.{k}") for k, v in sets.items())
-        return Axis("contacts", _axis_name(item, "contacts", where), where, labels, None, settings)
+        return Axis("contacts", _axis_name(item, "contact_set", where), where, labels, None, settings)
     _check_keys(item, (kind,) + _RANGE_KEYS, where)
     values = _values(item, where, positive=kind in ("torque_scale", "mass_scale"))
     if kind in ("joint", "joints"):
