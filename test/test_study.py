@@ -617,6 +617,10 @@ def test_the_study_file_is_named_in_its_errors(tmp_path):
     path = write_spec(tmp_path, {"robot": "talos", "sweep": [{"joint": "knee", "values": [1.0]}]})
     with pytest.raises(UnknownNameError, match=f"study '{path}': sweep"):
         run(path)
+    path = write_spec(tmp_path, {"robot": {"preset": "go2", "effort_limits": {"knee": 3.0}},
+                                 "sweep": [{"joint": "FL_hip_joint", "values": [0.1]}]}, "efforts.yaml")
+    with pytest.raises(UnknownNameError, match=f"study '{path}': robot.effort_limits: unknown joint 'knee'"):
+        run(path)
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot: talos\nsweep:\n  - joint: [unclosed\n")
     with pytest.raises(StudySpecError, match=r"bad.yaml' line \d+ column \d+: not valid YAML"):

@@ -81,24 +81,21 @@ def generate_cases(spec: StudySpec, robot: StudyRobot) -> tuple[list[Case], list
     (one line each: joints beyond their limits).
 
     :raises UnknownNameError: a joint, link or frame the model lacks (or a joint of the wrong kind).
-    :raises StudySpecError: a joint set by two axes.
+    :raises StudySpecError: a joint set by two axes. (Messages name the place in the file, not the file:
+        :func:`~comanip_ros.study.evaluate.evaluate_study` adds it.)
     """
     model = robot.base
-    prefix = f"study '{spec.source}': " if spec.source is not None else "study: "
-    try:
-        standing_joints = _joint_values(model, spec.robot.standing, spec, "robot.standing")
-        _check_contacts(model, robot.contacts, "robot.contacts")
-        axes = [_settings(axis, spec, robot) for axis in spec.axes]
-        _check_overlaps(spec.axes, axes)
-        if spec.friction is not None:
-            frames = {c.frame for c in robot.contacts}
-            frames |= {c.frame for settings in axes for s in settings if s.contacts for c in s.contacts}
-            for frame in spec.friction.frames:
-                if frame not in frames:
-                    raise UnknownNameError(f"friction.frames: '{frame}' is not a contact of the study "
-                                           f"(contacts: {', '.join(sorted(frames)) or 'none'})")
-    except StudySpecError as exc:
-        raise type(exc)(prefix + str(exc)) from None
+    standing_joints = _joint_values(model, spec.robot.standing, spec, "robot.standing")
+    _check_contacts(model, robot.contacts, "robot.contacts")
+    axes = [_settings(axis, spec, robot) for axis in spec.axes]
+    _check_overlaps(spec.axes, axes)
+    if spec.friction is not None:
+        frames = {c.frame for c in robot.contacts}
+        frames |= {c.frame for settings in axes for s in settings if s.contacts for c in s.contacts}
+        for frame in spec.friction.frames:
+            if frame not in frames:
+                raise UnknownNameError(f"friction.frames: '{frame}' is not a contact of the study "
+                                       f"(contacts: {', '.join(sorted(frames)) or 'none'})")
 
     limits = _Limits(model, spec)
     reference = robot.standing.copy()
@@ -125,15 +122,14 @@ def generate_cases(spec: StudySpec, robot: StudyRobot) -> tuple[list[Case], list
             parameters.append((axis.name, value))
             labels.append(f"{axis.name}={value:g}" if axis.numeric else str(value))
         q = robot.standing.copy()
-        beyond = []
+        evaluated, beyond = {}, []
         for name, value in joints.items():
-            applied, outside = limits.apply(name, value, index)
+            evaluated[name], outside = limits.apply(name, value, index)
             if outside:
                 beyond.append(name)
-                joints[name] = applied
-            _set_joint(q, model.joint(name), applied)
+            _set_joint(q, model.joint(name), evaluated[name])
         off, lift, tilt = ground.place(q, contacts)
-        cases.append(Case(index=index, label=", ".join(labels), parameters=tuple(parameters), joints=joints,
+        cases.append(Case(index=index, label=", ".join(labels), parameters=tuple(parameters), joints=evaluated,
                           torque_scales={k: v for k, v in torque_scales.items() if v != 1.0},
                           mass_scales={k: v for k, v in mass_scales.items() if v != 1.0}, contacts=tuple(contacts),
                           q=q, out_of_limits=tuple(beyond), off_ground=off, lift=lift, tilt=tilt))

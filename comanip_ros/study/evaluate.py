@@ -27,7 +27,7 @@ from ..core.model import RobotModel
 from ..exceptions import PlaceholderLimitWarning
 from .cases import Case, generate_cases
 from .robot import StudyRobot
-from .spec import StudySpec, StudyWarning, load_spec
+from .spec import StudySpec, StudySpecError, StudyWarning, load_spec, located
 
 #: Robot variants (with their analyzer and friction solvers) kept at once: a sweep's cases use few at a
 #: time, in order; each is a loaded model.
@@ -115,8 +115,11 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
     elif clip is not None and clip != spec.clip:
         spec = dataclasses.replace(spec, clip=bool(clip))
     start = time.perf_counter()
-    robot = StudyRobot(spec.robot)
-    cases, lines = generate_cases(spec, robot)
+    try:  # names in the study checked against the model
+        robot = StudyRobot(spec.robot)
+        cases, lines = generate_cases(spec, robot)
+    except StudySpecError as exc:
+        raise located(exc, spec.source) from None
     for line in lines:
         warnings.warn(line, StudyWarning, stacklevel=2)
     evaluator = _Evaluator(spec, robot)

@@ -4,7 +4,8 @@
   one (postures, contact sets, one line per value): the metrics against the swept parameter, six
   panels (the ellipsoid's horizontal area; the torque-limit and friction sets' horizontal areas; their
   guaranteed horizontal accelerations; the radii; ``s_in`` and ``s_out``; the CoM height). Cases with a
-  contact off the ground are shaded grey; an empty friction set is a red cross on the zero line.
+  contact off the ground are ringed in red (and shaded grey without a categorical axis); an empty friction
+  set is a red cross on the zero line.
 - **two numeric axes**: heat maps of the ellipsoid's horizontal area, the torque-limit set's area and
   guaranteed accelerations (and the friction set's); cases off the ground crossed out.
 - **categorical axes only** (named postures, contact sets): side by side, one panel per case on the same
@@ -117,20 +118,25 @@ def _curves(result: StudyResult, path: Path) -> Path:
                 colour = _COLOURS[(k if groups else m) % len(_COLOURS)]
                 style = _STYLES[m % len(_STYLES)] if groups else "-"
                 label = _LABELS.get(metric, metric) + (f" — {name}" if groups else "")
-                ax.plot(x, _finite(table[metric][rows]), style, color=colour, marker="o", ms=3, lw=1.4, label=label)
+                y = _finite(table[metric][rows])
+                ax.plot(x, y, style, color=colour, marker="o", ms=3, lw=1.4, label=label)
+                lifted = off[rows]
+                if lifted.any():  # ringed: evaluated with a contact the posture does not make
+                    ax.plot(x[lifted], y[lifted], "o", mfc="none", mec="red", ms=8, mew=1.2)
         if "friction_guaranteed" in metrics and "friction_empty" in table.dtype.names:
             empty = table["friction_empty"]
             if empty.any():
                 ax.plot(x_all[empty], np.zeros(int(empty.sum())), "x", color="red", ms=8, mew=2,
                         label="friction set empty")
-        _shade_off_ground(ax, x_all, off)
+        if not groups:
+            _shade_off_ground(ax, x_all, off)
         ax.set_title(title, fontsize=10)
         ax.set_xlabel(f"{x_axis.name} ({_unit(x_axis, spec)})")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         if len(metrics) > 1 or groups:
             ax.legend(fontsize=7)
-    fig.suptitle(_title(result) + ("; grey: a contact off the ground" if off.any() else ""))
+    fig.suptitle(_title(result) + ("; red rings (and grey): a contact off the ground" if off.any() else ""))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
@@ -141,9 +147,9 @@ def _shade_off_ground(ax, x: np.ndarray, off: np.ndarray) -> None:
     values = np.unique(x)
     if len(values) < 2 or not off.any():
         return
-    half = np.diff(values) / 2.0
-    lower = np.concatenate(([values[0] - half[0]], values[1:] - half))
-    upper = np.concatenate((values[:-1] + half, [values[-1] + half[-1]]))
+    half = np.diff(values) / 2.0  # each band reaches halfway to the neighbouring values, not beyond the ends
+    lower = np.concatenate(([values[0]], values[1:] - half))
+    upper = np.concatenate((values[:-1] + half, [values[-1]]))
     for value, lo, hi in zip(values, lower, upper):
         if off[x == value].any():
             ax.axvspan(lo, hi, color="0.85", zorder=0, lw=0)

@@ -94,7 +94,7 @@ def summary_text(result: StudyResult) -> str:
         lines.append(f"warning: {warning}")
     off = [c for c in cases if c.off_ground]
     if off:
-        ranked = "not ranked" if len(off) < len(cases) else "every case: all ranked"
+        ranked = "not ranked" if len(off) < len(cases) else "every case has one, so all are ranked"
         lines.append(f"contact off the ground ({ranked}; tolerances {spec.ground_tolerance:g} m, "
                      f"{spec.tilt_tolerance:g} rad):")
         for c in off:

@@ -234,11 +234,16 @@ def _read_yaml(path: Path) -> Mapping:
 def parse_spec(data: Mapping, *, source: Optional[Path] = None, default_name: str = "study",
                clip: Optional[bool] = None) -> StudySpec:
     """The :class:`StudySpec` of the study's mapping ``data`` (see :func:`load_spec`)."""
-    prefix = f"study '{source}': " if source is not None else "study: "
     try:
         return _parse(data, source, default_name, clip)
     except StudySpecError as exc:
-        raise type(exc)(prefix + str(exc)) from None
+        raise located(exc, source) from None
+
+
+def located(error: StudySpecError, source: Optional[Path]) -> StudySpecError:
+    """The same error with the study (its file, when there is one) named first: ``study 'x.yaml': ...``."""
+    prefix = f"study '{source}': " if source is not None else "study: "
+    return type(error)(prefix + str(error))
 
 
 def _parse(data: Mapping, source: Optional[Path], default_name: str, clip: Optional[bool]) -> StudySpec:
@@ -606,4 +611,4 @@ def _short(value) -> str:
 
 __all__ = ["AXIS_KINDS", "Axis", "EmptySweepError", "FrictionSpec", "MAX_AXES", "MAX_CASES", "RESERVED_COLUMNS",
            "RobotSpec", "StudyError", "StudySpec", "StudySpecError", "StudyWarning", "UnknownNameError", "load_spec",
-           "parse_spec"]
+           "located", "parse_spec"]
