@@ -95,6 +95,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -128,8 +129,10 @@ def _msg_class(name: str):
     return getattr(importlib.import_module(f"{package}.msg"), cls)
 
 
-def _write_node_params(path: Path) -> None:
-    """config/talos.yaml, with Bool contacts and odometry (topics relative: in the node's namespace)."""
+def _write_node_params(path: Path, extra: Optional[list] = None) -> None:
+    """config/talos.yaml, with Bool contacts and odometry (topics relative: in the node's namespace);
+    ``extra``: more ``name=value`` parameters (``--param``, e.g. ``feasible_set=torque``)."""
+    lines = "".join(f"    {name}: {value}\n" for name, _, value in (p.partition("=") for p in extra or ()))
     path.write_text(f"""/**:
   ros__parameters:
     urdf_path: {TALOS_URDF}
@@ -145,7 +148,7 @@ def _write_node_params(path: Path) -> None:
     marker_scale: 0.002
     area_warn: 2500.0
     area_error: 1000.0
-""")
+{lines}""")
 
 
 # ============================================================================ the relay
@@ -496,7 +499,7 @@ class Run:
 
     def start(self):
         params = self.tmp / "talos_bench.yaml"
-        _write_node_params(params)
+        _write_node_params(params, self.args.param)
         node_cmd = shlex.split(self.args.node_cmd) if self.args.node_cmd else [
             sys.executable, "-c", "import sys, hashlib, comanip_ros.ros.node as m; "
             "print('BENCH node.py', m.__file__, hashlib.sha1(open(m.__file__, 'rb').read()).hexdigest()[:10], "
@@ -1398,6 +1401,8 @@ def main(argv=None) -> int:
     parser.add_argument("--breakdown-only", action="store_true")
     parser.add_argument("--breakdown-passes", type=int, default=4, help="interleaved passes per executor variant")
     parser.add_argument("--breakdown-pass", type=float, default=0.5, help="s of one pass")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="another parameter of the node (repeatable), e.g. feasible_set=torque")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--logs", help="copy the processes' logs (stderr) into this folder")
     # internal roles

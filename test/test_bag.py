@@ -433,3 +433,48 @@ def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
         areas = [TYPESTORE.deserialize_cdr(raw, c.msgtype).data for c, _, raw in reader.messages()
                  if c.topic == "/comanip/feasible/horizontal_area"]
     np.testing.assert_allclose(areas, [e[0] for e in expected], rtol=1e-8)
+
+
+def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
+    """With feasible_set friction: the friction set's columns for every Nth sample (blank for the
+    others), equal to the friction set of the same state evaluated directly, the same with worker
+    processes; an empty set names its most violated contact; the output bag's friction topics."""
+    from dataclasses import replace
+
+    from comanip_ros.bag.analysis import csv_columns
+    from comanip_ros.bag.replay import FRICTION_NUMBERS
+
+    config = replace(CONFIG, feasible_set="friction")
+    bag = demo_bags["mcap"]
+    summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs", feasible_every=7)
+    rows = _rows(summary.csv)
+    assert tuple(rows[0].keys()) == csv_columns(False, True)
+    direct = list(_pipeline_replay(bag, config))
+    assert len(rows) == len(direct)
+    computed = 0
+    for k, (row, result) in enumerate(zip(rows, direct)):
+        if k % 7:
+            assert all(row[c] == "" for c in FRICTION_NUMBERS + ("friction_most_violated",))
+            continue
+        computed += 1
+        f = result.ellipsoid.friction
+        assert float(row["friction_area"]) == pytest.approx(f.horizontal.area, rel=1e-8)
+        assert float(row["friction_guaranteed_acceleration"]) == pytest.approx(f.horizontal.guaranteed_acceleration,
+                                                                                 rel=1e-8)
+        assert float(row["friction_level_cut_area"]) == pytest.approx(f.level_cut.area, rel=1e-8)
+        assert row["friction_empty"] == "0" and row["friction_most_violated"] == ""
+    assert summary.friction_sets == computed and summary.friction_empty == 0
+    assert "friction sets: %d computed" % computed in summary.format()
+    two = analyze_bag(bag, config, tmp_path / "two", figure=False, jobs=2, feasible_every=7)
+    assert two.csv.read_text() == summary.csv.read_text()
+    with Reader(tmp_path / "outputs") as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts["/comanip/feasible/friction_empty"] == counts["/comanip/feasible/horizontal_area"] == computed
+
+    # A contact that must push with five body weights cannot be kept: empty, naming it.
+    heavy = replace(config, contacts=tuple(replace(c, f_min=5000.0) if c.frame == "left_sole_link" else c
+                                           for c in config.contacts))
+    summary = analyze_bag(bag, heavy, tmp_path / "heavy", figure=False, feasible_every=50)
+    rows = [r for r in _rows(summary.csv) if r["friction_empty"]]
+    assert rows and all(r["friction_empty"] == "1" and r["friction_most_violated"] == "left_sole_link" for r in rows)
+    assert summary.friction_empty == len(rows)

@@ -173,6 +173,46 @@ def test_the_torque_limit_set_topics(probe, talos):
         assert node.stop() == 0
 
 
+def test_the_friction_set_topics(probe, talos):
+    """feasible_set friction: a worker process computes it at feasible_rate beside the evaluations;
+    its topics equal the friction set of the same state; an unkeepable contact makes it empty,
+    an ERROR naming the contact."""
+    from geometry_msgs.msg import PolygonStamped
+
+    robot, q = talos
+    with NodeProcess(talos_params(feasible_set="friction", feasible_rate=20.0, diagnostics_rate=4.0)) as node:
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        empty = probe.subscribe(Bool, node.topic("feasible/friction_empty"))
+        polygon = probe.subscribe(PolygonStamped, node.topic("feasible/horizontal_polygon"))
+        radii = probe.subscribe(Vector3Stamped, node.topic("radii"))
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        talk = Talker(probe, robot, q)
+        assert wait_for(lambda: len(area) > 3 and len(diagnostics) > 1, 40.0, talk), node.output()
+        f = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(q).friction
+        assert area.last().data == pytest.approx(f.horizontal.area, rel=1e-6)
+        assert empty.last().data is False and len(polygon.last().polygon.points) == len(f.horizontal.vertices)
+        assert wait_for(lambda: "friction set: guaranteed horizontal acceleration" in message_of(
+            diagnostics, "comanip: balance"), 5.0, talk)
+        # the friction sets come at about feasible_rate while every joint state is evaluated
+        area.clear()
+        radii.clear()
+        wait_for(lambda: False, 2.0, talk)
+        assert 10 <= len(area) <= 45 and len(radii) > 100
+        assert node.stop() == 0
+    params = talos_params(feasible_set="friction", feasible_rate=20.0, diagnostics_rate=4.0)
+    params["contact"]["left_sole_link"]["f_min"] = 5000.0  # five body weights on the left foot: cannot be kept
+    with NodeProcess(params) as node:
+        empty = probe.subscribe(Bool, node.topic("feasible/friction_empty"))
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        talk = Talker(probe, robot, q)
+        assert wait_for(lambda: len(empty) > 2 and "EMPTY" in message_of(diagnostics, "comanip: balance"), 40.0,
+                        talk), node.output()
+        assert empty.last().data is True
+        balance = statuses(diagnostics)["comanip: balance"]
+        assert balance.level == DiagnosticStatus.ERROR and "left_sole_link" in balance.message
+        assert node.stop() == 0
+
+
 def test_each_joint_state_meets_the_contacts_in_force_when_it_was_sent(probe, talos):
     """A backlog (the node stopped, then continued) is taken in send order: the joint states sent
     before a foot lifted are evaluated in double support, the ones after in single support."""
@@ -455,7 +495,7 @@ def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, repeat, tm
     output = node.output()
     assert "Traceback" not in output, output
     if not (how == "launch" and sig == signal.SIGTERM):  # (a killed launch takes the node's output pipe along)
-        assert "[comanip] stopped" in output, output
+        assert "[comanip] stopped" in output, (output, "still running after 20 s:", node.leftovers)
     if how == "module" or sig == signal.SIGINT:
         assert code == 0, output
     if how == "launch" and sig == signal.SIGINT:

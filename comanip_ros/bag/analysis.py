@@ -20,6 +20,7 @@ import csv
 import gc
 import io
 import logging
+import math
 import os
 import sys
 import tempfile
@@ -35,7 +36,7 @@ from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 from .cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
-from .replay import FEASIBLE_NUMBERS, BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
+from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
 
 LOG = logging.getLogger(__name__)
 
@@ -43,7 +44,8 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 EXPECTED_TYPES = {"bool": "std_msgs/msg/Bool", "wrench": "geometry_msgs/msg/WrenchStamped"}
 CSV_COLUMNS = ("t", "stamp", "status", "contacts", "r1", "r2", "r3", "axes_qx", "axes_qy", "axes_qz", "axes_qw",
                "center_x", "center_y", "center_z", "horizontal_area", "volume", "base_orientation")
-#: With ``feasible_set: torque``, the torque-limit set's columns follow (see replay.FEASIBLE_NUMBERS).
+#: With ``feasible_set: torque``, the torque-limit set's columns follow (replay.FEASIBLE_NUMBERS); with
+#: ``friction``, the friction set's (replay.FRICTION_NUMBERS, then friction_most_violated).
 
 
 @dataclass
@@ -54,7 +56,9 @@ class AnalysisSummary:
     skipped: Counter = field(default_factory=Counter)
     duration: float = 0.0
     area: dict = field(default_factory=dict)  # min, median, max
-    feasible: dict = field(default_factory=dict)  # the torque-limit set: quantity -> min, median, max
+    feasible: dict = field(default_factory=dict)  # the feasible set: quantity -> min, median, max
+    friction_sets: int = 0  # samples that got the friction set (feasible_set friction)
+    friction_empty: int = 0  # ... of which empty: no torque in the box keeps every contact
     time_below: dict = field(default_factory=dict)  # threshold name -> seconds
     thresholds: dict = field(default_factory=dict)
     messages: Counter = field(default_factory=Counter)  # per topic
@@ -79,11 +83,18 @@ class AnalysisSummary:
             lines.append(f"horizontal area (m/s^2)^2: min {self.area['min']:.1f}, median {self.area['median']:.1f}, "
                          f"max {self.area['max']:.1f}")
         for quantity, unit in (("feasible_area", "(m/s^2)^2"), ("guaranteed_acceleration", "m/s^2"),
-                               ("level_cut_guaranteed_acceleration", "m/s^2")):
+                               ("level_cut_guaranteed_acceleration", "m/s^2"), ("friction_area", "(m/s^2)^2"),
+                               ("friction_guaranteed_acceleration", "m/s^2"),
+                               ("friction_level_cut_guaranteed_acceleration", "m/s^2")):
             if quantity in self.feasible:
                 stats = self.feasible[quantity]
-                lines.append(f"torque-limit set, {quantity.replace('_', ' ')} {unit}: min {stats['min']:.2f}, "
-                             f"median {stats['median']:.2f}, max {stats['max']:.2f}")
+                what = "friction set" if quantity.startswith("friction") else "torque-limit set"
+                label = quantity.replace("friction_", "").replace("feasible_", "").replace("_", " ")
+                lines.append(f"{what}, {label} {unit}: min {stats['min']:.2f}, median {stats['median']:.2f}, "
+                             f"max {stats['max']:.2f}")
+        if self.friction_sets:
+            lines.append(f"friction sets: {self.friction_sets} computed, {self.friction_empty} empty (no torque in "
+                         f"the box keeps every contact)")
         for name, seconds in self.time_below.items():
             lines.append(f"time below {name} ({self.thresholds[name]:g}): {seconds:.3f} s")
         lines.extend(f"warning: {w}" for w in self.warnings)
@@ -102,7 +113,8 @@ def _typestore():
 
 
 def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: Optional[Path] = None,
-                jobs: int = 1, progress: bool = False, figure: bool = True, name: str = "comanip") -> AnalysisSummary:
+                jobs: int = 1, progress: bool = False, figure: bool = True, name: str = "comanip",
+                feasible_every: int = 1) -> AnalysisSummary:
     """Analyse ``bag``; write ``<name>.csv`` and ``<name>.png`` into ``out_dir``.
 
     Every output place is checked before the analysis starts. :raises BagError: (the bag),
@@ -114,6 +126,8 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
                        f"not {type(config).__name__}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise BagError(f"jobs must be a whole number of processes, at least 1; got {jobs!r}")
+    if isinstance(feasible_every, bool) or not isinstance(feasible_every, int) or feasible_every < 1:
+        raise BagError(f"feasible_every must be a whole number of samples, at least 1; got {feasible_every!r}")
     if not isinstance(name, str) or not name or name in (".", "..") or Path(name).name != name:
         raise BagError(f"name must be a plain file name (the CSV and figure are <name>.csv, <name>.png), got {name!r}")
     bag = _path(bag, "bag")
@@ -124,7 +138,7 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
         write_bag = check_new_bag(_path(write_bag, "write_bag"))
     config = replace(config, max_rate=0.0)
     thresholds = [("area_warn", config.area_warn), ("area_error", config.area_error)]
-    if config.feasible_set == "torque":
+    if config.feasible_set in ("torque", "friction"):
         thresholds += [("guaranteed_acceleration_warn", config.guaranteed_acceleration_warn),
                        ("guaranteed_acceleration_error", config.guaranteed_acceleration_error)]
     summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in thresholds if v})
@@ -137,7 +151,7 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     # full passes, frequent at 1 kHz of evaluations, from walking them all again and again.
     gc.freeze()
     try:
-        rows = _replay(reader, config, summary, write_bag, jobs, progress)
+        rows = _replay(reader, config, summary, write_bag, jobs, progress, feasible_every)
     finally:
         reader.close()
         gc.unfreeze()
@@ -282,7 +296,8 @@ def _topics(reader, config: PipelineConfig, need_description: bool, summary: Ana
     return roles
 
 
-def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag, jobs: int, progress: bool) -> SampleRows:
+def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag, jobs: int, progress: bool,
+            feasible_every: int = 1) -> SampleRows:
     store = _typestore()
     types = MessageTypes.from_rosbags(store)
     pipeline = BalancePipeline(config, types)
@@ -291,19 +306,20 @@ def _replay(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag,
     decoder = JointStateDecoder(store)
     writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
     try:
+        rows = SampleRows(feasible=config.feasible_set == "torque",
+                          friction_every=feasible_every if config.feasible_set == "friction" else 0)
         return _replay_messages(reader, pipeline, roles, connections, decoder, store, config, summary, writer, jobs,
-                                progress)
+                                progress, rows)
     finally:
         if writer is not None:
             summary.output_bag = writer.close()
 
 
 def _replay_messages(reader, pipeline, roles, connections, decoder, store, config, summary, writer, jobs,
-                     progress) -> SampleRows:
+                     progress, rows: SampleRows) -> SampleRows:
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
         jobs = 1
-    rows = SampleRows(feasible=config.feasible_set == "torque")
     evaluator = BlockEvaluator(pipeline, rows, config, writer, workers=jobs - 1)  # jobs: processes in all
     if writer is None and sum(1 for topic_roles in roles.values() for role, _ in topic_roles if role == "joints") == 1:
         evaluator.joint_block = JointReadAhead(pipeline, decoder, evaluator)
@@ -460,25 +476,33 @@ def _csv_field(text: str) -> str:
     return out.getvalue()
 
 
-def csv_columns(feasible: bool) -> tuple:
-    """The CSV's columns (with the torque-limit set's when ``feasible``)."""
-    return CSV_COLUMNS + (FEASIBLE_NUMBERS if feasible else ())
+def csv_columns(feasible: bool, friction: bool = False) -> tuple:
+    """The CSV's columns (with the torque-limit set's when ``feasible``, the friction set's when ``friction``)."""
+    return CSV_COLUMNS + (FEASIBLE_NUMBERS if feasible else ()) + \
+        (FRICTION_NUMBERS + ("friction_most_violated",) if friction else ())
 
 
 def _write_csv(path: Path, rows: SampleRows) -> None:
-    extra = len(FEASIBLE_NUMBERS) if rows.feasible else 0
-    # the ellipsoid's 12 numbers, the base source, then the torque-limit set's
-    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s" + ",%.9g" * extra + "\n"
-    skipped = "%.6f,%s,%s,,," + "," * (11 + extra) + "\n"
-    lines = [",".join(csv_columns(rows.feasible)) + "\n"]
+    friction = bool(rows.friction_every)
+    extra = len(FEASIBLE_NUMBERS) if rows.feasible else (len(FRICTION_NUMBERS) if friction else 0)
+    # the ellipsoid's 12 numbers, the base source, then the feasible set's (and its most violated contact)
+    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s" + ("%s" if friction else ",%.9g" * extra) + "\n"
+    skipped = "%.6f,%s,%s,,," + "," * (11 + extra + friction) + "\n"
+    lines = [",".join(csv_columns(rows.feasible, friction)) + "\n"]
     quoted: dict = {}
-    for t, stamp, status, contacts, numbers, base in zip(rows.t, rows.stamp, rows.status, rows.contact_labels(),
-                                                       rows.numbers.tolist(), rows.base):
+    violated = rows.most_violated
+    for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
+            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.numbers.tolist(), rows.base)):
         if status == "ok":
             label = quoted.get(contacts)
             if label is None:
                 label = quoted[contacts] = _csv_field(contacts)
-            lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base, *numbers[12:]))
+            if friction:  # samples without a friction set leave its columns blank
+                tail = "".join("," if math.isnan(x) else ",%.9g" % x for x in numbers[12:])
+                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base,
+                                          tail + "," + _csv_field(violated.get(k, ""))))
+            else:
+                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base, *numbers[12:]))
         else:
             lines.append(skipped % (t, stamp_text(stamp), status))
     with open(path, "w", newline="") as f:
@@ -494,18 +518,33 @@ def _summarise(summary: AnalysisSummary, rows: SampleRows, config: PipelineConfi
         return
     values = rows.numbers[ok, 10]
     summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
-    if rows.feasible:
-        for j, quantity in enumerate(FEASIBLE_NUMBERS):
-            column = rows.numbers[ok, 12 + j]
+    names = FEASIBLE_NUMBERS if rows.feasible else (FRICTION_NUMBERS[:-1] if rows.friction_every else ())
+    for j, quantity in enumerate(names):
+        column = rows.numbers[ok, 12 + j]
+        column = column[np.isfinite(column)] if rows.friction_every else column
+        if column.size:
             summary.feasible[quantity] = {"min": float(column.min()), "median": float(np.median(column)),
                                           "max": float(column.max())}
+    if rows.friction_every:
+        computed = np.isfinite(rows.numbers[ok, 12])
+        summary.friction_sets = int(computed.sum())
+        summary.friction_empty = int(np.nansum(rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_empty")]))
     times = np.asarray(rows.t)[ok]
     dts = np.diff(times)
     dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
     for name, threshold in summary.thresholds.items():
-        column = rows.numbers[ok, 12 + FEASIBLE_NUMBERS.index("guaranteed_acceleration")] \
-            if name.startswith("guaranteed_acceleration") else values
-        summary.time_below[name] = float(dts[column < threshold].sum())
+        if not name.startswith("guaranteed_acceleration"):
+            summary.time_below[name] = float(dts[values < threshold].sum())
+        elif rows.feasible:
+            column = rows.numbers[ok, 12 + FEASIBLE_NUMBERS.index("guaranteed_acceleration")]
+            summary.time_below[name] = float(dts[column < threshold].sum())
+        else:  # the friction set of every Nth sample stands for the N samples from it (NaN < x is False)
+            column = rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_guaranteed_acceleration")]
+            held = column.copy()
+            for i in range(1, len(held)):
+                if not np.isfinite(held[i]):
+                    held[i] = held[i - 1]
+            summary.time_below[name] = float(dts[held < threshold].sum())
 
 
 def _progress(reader, connections, enabled: bool):

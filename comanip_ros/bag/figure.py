@@ -1,6 +1,6 @@
 """The analysis figure: horizontal area and radii over time, contact phases shaded, thresholds drawn;
-with the torque-limit set (``feasible_set: torque``) a third panel: its guaranteed horizontal
-accelerations (projection and level cut) and their thresholds."""
+with the torque-limit set or the friction set (``feasible_set``) a third panel: its guaranteed
+horizontal accelerations (projection and level cut) and their thresholds, empty friction sets marked."""
 
 from __future__ import annotations
 
@@ -28,7 +28,9 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
 
     ok = [i for i, s in enumerate(rows.status) if s == "ok"]
     feasible = getattr(rows, "feasible", False)
-    fig, axes = plt.subplots(3 if feasible else 2, 1, sharex=True, figsize=(10, 9.0 if feasible else 6.5),
+    friction = bool(getattr(rows, "friction_every", 0))
+    third = feasible or friction
+    fig, axes = plt.subplots(3 if third else 2, 1, sharex=True, figsize=(10, 9.0 if third else 6.5),
                              constrained_layout=True)
     ax_area, ax_radii = axes[0], axes[1]
     if ok:
@@ -63,6 +65,28 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
                     ax_g.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
+        if friction:
+            from .replay import FRICTION_NUMBERS
+
+            column = {name: 12 + j for j, name in enumerate(FRICTION_NUMBERS)}
+            got = np.isfinite(numbers[:, column["friction_area"]])
+            ax_area.plot(t[got], numbers[got, column["friction_area"]], color="tab:green", lw=1.2, marker=".", ms=3,
+                         label="horizontal area (friction set)")
+            ax_g = axes[2]
+            ax_g.plot(t[got], numbers[got, column["friction_guaranteed_acceleration"]], color="tab:green", lw=1.3,
+                      marker=".", ms=3, label="friction set: projection")
+            cut = numbers[got, column["friction_level_cut_guaranteed_acceleration"]]
+            ax_g.plot(t[got], np.where(np.isfinite(cut), cut, np.nan), color="tab:olive", lw=1.1,
+                      label="friction set: level cut (CoM height held)")
+            empty = got & (numbers[:, column["friction_empty"]] > 0.5)
+            if empty.any():
+                ax_g.plot(t[empty], np.zeros(empty.sum()), "rx", ms=6, label="empty: a contact cannot be kept")
+            for value, name, color in ((config.guaranteed_acceleration_warn, "WARN", "orange"),
+                                       (config.guaranteed_acceleration_error, "ERROR", "red")):
+                if value:
+                    ax_g.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+            ax_g.axhline(0.0, color="grey", lw=0.8)
+            ax_g.legend(loc="upper right", fontsize=8)
         for value, name, color in ((config.area_warn, "WARN", "orange"), (config.area_error, "ERROR", "red")):
             if value:
                 ax_area.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
@@ -83,7 +107,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
         ax.set_ylim(bottom=0)
     for ax in axes:
         ax.grid(alpha=0.3)
-    if feasible:
+    if third:
         axes[2].set_ylabel("guaranteed horizontal\nacceleration (m/s²)")
     fig.savefig(path, dpi=110)
     plt.close(fig)

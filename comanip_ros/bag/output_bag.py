@@ -12,6 +12,7 @@ from ..pipeline import BalancePipeline, PipelineConfig
 FEASIBLE_TOPICS = ("/comanip/feasible/horizontal_area", "/comanip/feasible/guaranteed_acceleration",
                    "/comanip/feasible/horizontal_polygon")
 FEASIBLE_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64", "geometry_msgs/msg/PolygonStamped")
+FRICTION_EMPTY_TOPIC = "/comanip/feasible/friction_empty"
 
 
 class OutputBag:
@@ -34,8 +35,10 @@ class OutputBag:
                   "/comanip/horizontal_area": "std_msgs/msg/Float64",
                   "/comanip/markers": "visualization_msgs/msg/MarkerArray",
                   "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
-        if config.feasible_set == "torque":
+        if config.feasible_set in ("torque", "friction"):
             topics.update({topic: msgtype for topic, msgtype in zip(FEASIBLE_TOPICS, FEASIBLE_TYPES)})
+        if config.feasible_set == "friction":
+            topics[FRICTION_EMPTY_TOPIC] = "std_msgs/msg/Bool"
         self.connections = {t: self.writer.add_connection(t, m, typestore=store) for t, m in topics.items()}
         self._next_markers = self._next_diagnostics = 0.0
         self._t0 = None
@@ -44,12 +47,16 @@ class OutputBag:
         self.writer.write(self.connections[topic], int(round(now * 1e9)) + 1,
                           self.store.serialize_cdr(msg, msg.__msgtype__))
 
-    def write_cycle(self, pipeline: BalancePipeline, result, now: float) -> None:
+    def write_cycle(self, pipeline: BalancePipeline, result, now: float, friction=None) -> None:
+        """The cycle's outputs (``friction``: its friction set's numbers, when it got one)."""
         for topic, msg in (("/comanip/radii", result.radii), ("/comanip/axes", result.axes),
                            ("/comanip/center", result.center), ("/comanip/horizontal_area", result.horizontal_area)):
             self._write(topic, msg, now)
         if result.feasible is not None and FEASIBLE_TOPICS[0] in self.connections:
             for topic, msg in zip(FEASIBLE_TOPICS, result.feasible):
+                self._write(topic, msg, now)
+        if friction is not None and FRICTION_EMPTY_TOPIC in self.connections:
+            for topic, msg in zip(FEASIBLE_TOPICS + (FRICTION_EMPTY_TOPIC,), pipeline.friction_messages(friction)):
                 self._write(topic, msg, now)
         if now >= self._next_markers:
             markers = pipeline.markers(now)

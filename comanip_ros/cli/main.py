@@ -76,6 +76,16 @@ def _jobs(text: str) -> int:
     return value
 
 
+def _samples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of samples, got {text!r}") from None
+    if not 1 <= value <= 1_000_000:
+        raise argparse.ArgumentTypeError(f"must be between 1 and 1000000 samples, got {text!r}")
+    return value
+
+
 def _write_summary(out: Path, text: str) -> None:
     path = out / "summary.txt"
     try:
@@ -93,7 +103,8 @@ def _analyze(args: argparse.Namespace) -> int:
     out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv"] + ([] if args.no_figure else ["comanip.png"]))
     write_bag = check_new_bag(Path(args.write_bag)) if args.write_bag else None
     summary = analyze_bag(Path(args.bag), config, out, write_bag=write_bag, jobs=args.jobs,
-                          progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure)
+                          progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
+                          feasible_every=args.feasible_every)
     text = summary.format()
     _write_summary(out, text)
     print(text)
@@ -182,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--write-bag", metavar="OUT", help="also write the node's output topics to this new bag")
     analyze.add_argument("--jobs", type=_jobs, default=1,
                          help="processes in all: this one reads the bag, the others evaluate (default: 1)")
+    analyze.add_argument("--feasible-every", type=_samples, default=1, metavar="N",
+                         help="with feasible_set friction: the friction set of every Nth sample (default: every one)")
     analyze.add_argument("--no-figure", action="store_true", help="do not draw the PNG figure")
     analyze.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     analyze.set_defaults(func=_analyze)

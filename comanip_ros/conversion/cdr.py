@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import struct
 
-from .outputs import feasible_polygon, output_frame
+from .outputs import feasible_polygon, horizontal_polygon, output_frame
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 _FLOAT64 = struct.Struct("<4sd")
+_BOOL = struct.Struct("<4s?")
 
 
 class CycleEncoder:
@@ -64,6 +65,15 @@ class CycleEncoder:
         return (_FLOAT64.pack(_ENCAPSULATION, float(h.area)),
                 _FLOAT64.pack(_ENCAPSULATION, float(h.guaranteed_acceleration)),
                 head + points.astype("<f4").tobytes())
+
+    def friction(self, numbers, scale: float) -> tuple[bytes, bytes, bytes, bytes]:
+        """The friction set's :func:`~comanip_ros.conversion.outputs.friction_messages`."""
+        points = horizontal_polygon(numbers.vertices, numbers.center, numbers.rotation, numbers.com, scale)
+        stamp = numbers.stamp
+        head = self._polygon_head.pack(_ENCAPSULATION, int(stamp.sec), int(stamp.nanosec), *self._frame, len(points))
+        return (_FLOAT64.pack(_ENCAPSULATION, float(numbers.area)),
+                _FLOAT64.pack(_ENCAPSULATION, float(numbers.guaranteed_acceleration)),
+                head + points.astype("<f4").tobytes(), _BOOL.pack(_ENCAPSULATION, bool(numbers.empty)))
 
     def cycle(self, result) -> tuple[bytes, bytes, bytes, bytes]:
         """``(radii, axes, center, horizontal_area)`` of a

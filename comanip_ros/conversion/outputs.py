@@ -19,6 +19,9 @@ relative to ``cddot_vg``, scaled by ``marker_scale``) so that the two overlay:
 - ``comanip/feasible``: TRIANGLE_LIST of the zonotope's boundary, semi-transparent;
 - ``comanip/feasible_horizontal``: LINE_STRIP of its horizontal projection (a convex polygon), in the
   horizontal plane through the CoM, as ``~/feasible/horizontal_polygon`` gives it.
+
+With the friction set (``feasible_set: friction``) the same namespaces show its projection and, at a
+lower rate, its 3-D polytope (green).
 """
 
 from __future__ import annotations
@@ -117,26 +120,43 @@ def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np
     return radii, pose, center, types.Float64(data=float(e.horizontal_area))
 
 
-def feasible_polygon(zonotope, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:
-    """The horizontal projection of the torque-limit set as drawn: ``(n, 3)`` points in the output
-    frame (world-from-output ``R``), in the horizontal plane through the CoM ``com`` (output frame,
-    m), its vertices taken relative to ``cddot_vg`` and scaled by ``scale`` (m per m/s^2)."""
-    h = zonotope.horizontal
-    vertices = np.asarray(h.vertices, dtype=float).reshape(-1, 2) - zonotope.center[:2]
+def horizontal_polygon(vertices, center, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:
+    """A polygon of horizontal CoM accelerations as drawn: its ``vertices`` (n, 2; world x, y, m/s^2)
+    taken relative to ``center`` (``cddot_vg``), scaled by ``scale`` (m per m/s^2) and put in the
+    horizontal plane through the CoM ``com`` (output frame, m): ``(n, 3)`` points in the output frame
+    (world-from-output ``R``)."""
+    vertices = np.asarray(vertices, dtype=float).reshape(-1, 2) - np.asarray(center, dtype=float)[:2]
     world = np.zeros((len(vertices), 3))
     world[:, :2] = scale * vertices
     return com + world @ R  # rows: R^T (scale v)
+
+
+def feasible_polygon(zonotope, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:
+    """The horizontal projection of the torque-limit set as drawn (:func:`horizontal_polygon`)."""
+    return horizontal_polygon(zonotope.horizontal.vertices, zonotope.center, R, com, scale)
+
+
+def polygon_stamped(types: MessageTypes, points: np.ndarray, stamp, frame_id: str):
+    return types.PolygonStamped(header=header(types, stamp, frame_id), polygon=types.Polygon(
+        points=[types.Point32(x=float(x), y=float(y), z=float(z)) for x, y, z in points.tolist()]))
 
 
 def feasible_messages(types: MessageTypes, result, scale: float, stamp, frame_id: str):
     """``(~/feasible/horizontal_area Float64, ~/feasible/guaranteed_acceleration Float64,
     ~/feasible/horizontal_polygon PolygonStamped)`` of a cycle's torque-limit set."""
     z = result.ellipsoid.feasible
-    points = feasible_polygon(z, result.rotation, result.com, scale).tolist()
-    polygon = types.PolygonStamped(header=header(types, stamp, frame_id), polygon=types.Polygon(
-        points=[types.Point32(x=float(x), y=float(y), z=float(zz)) for x, y, zz in points]))
+    polygon = polygon_stamped(types, feasible_polygon(z, result.rotation, result.com, scale), stamp, frame_id)
     return (types.Float64(data=float(z.horizontal.area)),
             types.Float64(data=float(z.horizontal.guaranteed_acceleration)), polygon)
+
+
+def friction_messages(types: MessageTypes, numbers, scale: float, frame_id: str):
+    """The same three messages for a friction set (``numbers``: a
+    :class:`~comanip_ros.pipeline.friction.FrictionNumbers` of a cycle), and ``~/feasible/friction_empty``
+    (Bool): no torque in the box keeps every contact."""
+    points = horizontal_polygon(numbers.vertices, numbers.center, numbers.rotation, numbers.com, scale)
+    return (types.Float64(data=float(numbers.area)), types.Float64(data=float(numbers.guaranteed_acceleration)),
+            polygon_stamped(types, points, numbers.stamp, frame_id), types.Bool(data=bool(numbers.empty)))
 
 
 def _marker(types: MessageTypes, stamp, frame_id: str, ns: str, kind: int, action: int, *, position=(0, 0, 0),
@@ -226,6 +246,29 @@ def feasible_markers(types: MessageTypes, zonotope, R: np.ndarray, com: np.ndarr
                 rgba=(0.95, 0.4, 0.05, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
                 lifetime=lifetime),
     ]
+
+
+def friction_markers(types: MessageTypes, numbers, stamp, frame_id: str, scale: float, lifetime: float = 1.0) -> list:
+    """A friction set's markers: its horizontal projection as a closed line and, when computed, its
+    3-D polytope as triangles, in the namespaces of the torque-limit set's (one feasible set at a time)."""
+    M = types.Marker
+    R, com = numbers.rotation, numbers.com
+    ring = horizontal_polygon(numbers.vertices, numbers.center, R, com, scale).tolist()
+    markers = []
+    if numbers.polytope is not None:
+        vertices, triangles = numbers.polytope
+        corners = vertices[triangles.reshape(-1)] - numbers.center
+        points = (com + scale * corners @ R).tolist()
+        markers.append(_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD,
+                               rgba=(0.2, 0.75, 0.35, 0.25), points=[types.Point(x=x, y=y, z=z) for x, y, z in points],
+                               lifetime=lifetime))
+    if ring:
+        ring.append(ring[0])
+        width = max(0.02 * scale * float(np.abs(np.asarray(numbers.vertices) - numbers.center[:2]).max()), 0.002)
+        markers.append(_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
+                               rgba=(0.1, 0.6, 0.2, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
+                               lifetime=lifetime))
+    return markers
 
 
 def delete_markers(types: MessageTypes, stamp, frame_id: str, namespaces: Iterable[str] = MARKER_NAMESPACES):

@@ -181,6 +181,7 @@ class ManipulabilityAnalyzer:
         :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
         """
         q, v = self.robot.check_configuration(q, v)  # q is a copy
+        v_given = v.copy()  # for the friction set, which projects it itself (the caller may reuse its buffer)
         qe = q  # the configuration evaluated: with the base at the origin (the same, without round-off)
         if self._floating:
             x, y, z = q[:3].tolist()
@@ -270,7 +271,8 @@ class ManipulabilityAnalyzer:
             contact_velocity=Jcv,
             world_matrix=A,
             torque_limits=self._torque_limits,
-            friction_source=functools.partial(self._friction, layout.contacts, q, v.copy()),
+            friction_source=functools.partial(self._friction, layout.contacts, q, v_given),
+            v=v_given,
         )
 
     @property

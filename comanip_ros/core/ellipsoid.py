@@ -116,6 +116,7 @@ class Ellipsoid:
     _horizontal: HorizontalProjection = None
     torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF (checked), on demand
     friction_source: Optional[Callable[[], object]] = None  # makes the friction set, on demand
+    v: Optional[np.ndarray] = None  # the velocity given, before its projection onto the contacts (a copy)
     _feasible: object = None
     _friction: object = None
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
@@ -212,6 +213,7 @@ class Ellipsoid:
             _horizontal=self._horizontal,
             torque_limits=self.torque_limits,
             friction_source=self.friction_source,
+            v=self.v,
             _world=self._world or self,
         )
 

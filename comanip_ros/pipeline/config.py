@@ -25,7 +25,8 @@ class ParameterError(ComanipError):
 CONTACT_SOURCES = ("bool", "wrench", "always")
 STALE_POLICIES = ("hold", "release")
 BASE_SOURCES = ("auto", "odometry", "imu", "contacts", "level")
-FEASIBLE_SETS = ("none", "torque")
+FEASIBLE_SETS = ("none", "torque", "friction")
+FRICTION_NORMALS = ("world", "x", "y", "z", "-x", "-y", "-z")
 AXES = ("x", "y", "z")
 
 
@@ -93,8 +94,11 @@ PARAMS: tuple[Param, ...] = (
           range=(0.0, 1e12)),
     Param("area_error", 0.0, "(m/s^2)^2: horizontal area below this is ERROR (0 disables)", dynamic=True,
           range=(0.0, 1e12)),
-    Param("feasible_set", "none", "exact feasible set evaluated beside the ellipsoid: none, or torque (the "
-          "torque-limit zonotope, every cycle)", dynamic=True),
+    Param("feasible_set", "none", "exact feasible set evaluated beside the ellipsoid: none, torque (the "
+          "torque-limit zonotope, every cycle) or friction (torque limits and unilateral contacts with friction, "
+          "at feasible_rate)", dynamic=True),
+    Param("feasible_rate", 50.0, "Hz: the friction set's rate (the node computes it beside the evaluations)",
+          dynamic=True, range=(0.1, 1000.0)),
     Param("guaranteed_acceleration_warn", 0.0, "m/s^2: guaranteed horizontal acceleration of the feasible set below "
           "this is WARN (0 disables)", dynamic=True, range=(0.0, 1e4)),
     Param("guaranteed_acceleration_error", 0.0, "m/s^2: guaranteed horizontal acceleration of the feasible set below "
@@ -109,6 +113,16 @@ CONTACT_PARAMS: tuple[Param, ...] = (
     Param("force_off", 15.0, "N: ... and out of contact below this one (hysteresis)", range=(0.0, 1e6)),
     Param("normal_axis", "z", "axis of the wrench frame along the contact normal (x, y or z)"),
     Param("timeout", 0.25, "s: the source is stale after this long without a message", range=TIMEOUT_RANGE),
+    Param("mu", 0.7, "friction coefficient (feasible_set friction)", range=(1e-3, 100.0)),
+    Param("f_min", 0.0, "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
+    Param("friction_normal", "world", "point contacts: the contact normal, world (z up) or an axis of the contact "
+          "frame (x, y, z, -x, -y, -z)"),
+    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone (>= 3)"),
+    Param("sole_half_length", 0.1, "m: surface contacts: half the sole's length, along the frame's x",
+          range=(1e-4, 10.0)),
+    Param("sole_half_width", 0.05, "m: surface contacts: half the sole's width, along the frame's y",
+          range=(1e-4, 10.0)),
+    Param("sole_offset", [0.0, 0.0, 0.0], "m: surface contacts: the sole's centre in the contact frame (x, y, z)"),
 )
 
 _PARAM_BY_NAME = {p.name: p for p in PARAMS}
@@ -126,6 +140,23 @@ class ContactConfig:
     force_off: float = 15.0
     normal_axis: str = "z"
     timeout: float = 0.25
+    mu: float = 0.7
+    f_min: float = 0.0
+    friction_normal: str = "world"
+    pyramid_faces: int = 4
+    sole_half_length: float = 0.1
+    sole_half_width: float = 0.05
+    sole_offset: tuple = (0.0, 0.0, 0.0)
+
+    def friction(self):
+        """The contact's :class:`~comanip_ros.core.wrench_cone.ContactFriction`."""
+        from ..core.wrench_cone import ContactFriction
+
+        normal_frame = "world" if self.friction_normal == "world" else "contact"
+        axis = "z" if self.friction_normal == "world" else self.friction_normal
+        return ContactFriction(mu=self.mu, f_min=self.f_min, normal_frame=normal_frame, normal_axis=axis,
+                               faces=self.pyramid_faces, half_length=self.sole_half_length,
+                               half_width=self.sole_half_width, sole_offset=self.sole_offset)
 
 
 @dataclass(frozen=True)
@@ -155,6 +186,7 @@ class PipelineConfig:
     area_warn: float = 0.0
     area_error: float = 0.0
     feasible_set: str = "none"
+    feasible_rate: float = 50.0
     guaranteed_acceleration_warn: float = 0.0
     guaranteed_acceleration_error: float = 0.0
 
@@ -364,6 +396,15 @@ def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
         force_off=_ranged(get("force_off"), f"{name}.force_off", _CONTACT_PARAM_BY_NAME["force_off"]),
         normal_axis=_choice(get("normal_axis"), f"{name}.normal_axis", AXES),
         timeout=_ranged(get("timeout"), f"{name}.timeout", _CONTACT_PARAM_BY_NAME["timeout"]),
+        mu=_ranged(get("mu"), f"{name}.mu", _CONTACT_PARAM_BY_NAME["mu"]),
+        f_min=_ranged(get("f_min"), f"{name}.f_min", _CONTACT_PARAM_BY_NAME["f_min"]),
+        friction_normal=_choice(get("friction_normal"), f"{name}.friction_normal", FRICTION_NORMALS),
+        pyramid_faces=_integer(get("pyramid_faces"), f"{name}.pyramid_faces", 3, 64),
+        sole_half_length=_ranged(get("sole_half_length"), f"{name}.sole_half_length",
+                                 _CONTACT_PARAM_BY_NAME["sole_half_length"]),
+        sole_half_width=_ranged(get("sole_half_width"), f"{name}.sole_half_width",
+                                _CONTACT_PARAM_BY_NAME["sole_half_width"]),
+        sole_offset=_vector3(get("sole_offset"), f"{name}.sole_offset"),
     )
     if c.source != "always" and not c.topic:
         raise ParameterError(f"{name}.topic: a '{c.source}' contact source needs a topic")
@@ -408,6 +449,19 @@ def _ranged(value, name: str, param: Optional[Param] = None) -> float:
     if not lo <= x <= hi:
         raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {value!r}")
     return x
+
+
+def _integer(value, name: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _vector3(value, name: str) -> tuple[float, float, float]:
+    values = _floats(value, name)
+    if len(values) != 3 or not all(math.isfinite(x) and abs(x) <= 10.0 for x in values):
+        raise ParameterError(f"{name}: expected 3 finite numbers within [-10, 10] (m), got {value!r}")
+    return values
 
 
 def _bool(value, name: str) -> bool:

@@ -43,6 +43,8 @@ from ..conversion.outputs import (
     ellipsoid_messages,
     feasible_markers,
     feasible_messages,
+    friction_markers,
+    friction_messages,
 )
 from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
 from ..core.ellipsoid import Ellipsoid
@@ -170,6 +172,11 @@ def resolve_urdf_path(path: str) -> Path:
     return Path(path).expanduser()
 
 
+def make_frictions(config: PipelineConfig) -> dict:
+    """``{frame: ContactFriction}`` of the configured contacts (``contact.<frame>.mu`` ...)."""
+    return {c.frame: c.friction() for c in config.contacts}
+
+
 def make_weighting(config: PipelineConfig, robot: RobotModel) -> Weighting:
     """The core :class:`Weighting` for the configured name and parameters."""
     if config.weighting == "diagonal":
@@ -208,11 +215,14 @@ class BalancePipeline:
         self.clock_jumps = 0
         self.last_clock_jump = ""  # what the last backward jump was, for the diagnostics
         self.ignored_descriptions = 0  # topic descriptions left out: a parameter gives the model
+        self.friction = None  # the latest FrictionNumbers (feasible_set friction)
+        self.friction_error = ""
         self._latest_now = -math.inf
         self._last_eval_now = -math.inf
         self._rates: Optional[tuple[float, float]] = None  # joint_states and evaluations per s, last full window
         self._markers_shown = False
         self._feasible_shown = False
+        self._friction_asked = -math.inf
         self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
             self.install_model(self._make_model(robot, "given model", ""))
@@ -296,7 +306,8 @@ class BalancePipeline:
                                  f"'{robot.root_link}')")
             output_frame = robot.frame_id(frame_id)
         return PipelineModel(
-            robot, source, text, ManipulabilityAnalyzer(robot, (), make_weighting(config, robot)),
+            robot, source, text, ManipulabilityAnalyzer(robot, (), make_weighting(config, robot),
+                                                        frictions=make_frictions(config)),
             JointStateMerger(robot, config.joint_timeout),
             BaseEstimator(robot, config.base_orientation, config.base_timeout, bool(config.odometry_topic),
                           bool(config.imu_topic)),
@@ -314,6 +325,7 @@ class BalancePipeline:
             self.urdf_text = model.text
         self.model_source, self.model_error = model.source, ""
         self.last = None
+        self.friction = None
         self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, model.source,
                       robot.nq, robot.nv, robot.num_actuated)
 
@@ -339,6 +351,7 @@ class BalancePipeline:
             self.merger.reset_time()
             self.base.set_measurements((None, None))
         self.monitor.reset_time(now)
+        self.friction = None
         if self.last is not None:
             self.last = None
             self._markers_shown = True  # the next markers() withdraws them
@@ -554,9 +567,14 @@ class BalancePipeline:
             stamp = self._stamp(last.stamp)
             array = ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, stamp, self.frame_id,
                                       self.config.marker_scale, lifetime)
+            friction = self.fresh_friction(now)
             if self.config.feasible_set == "torque":
                 array.markers.extend(feasible_markers(self.types, last.ellipsoid.feasible, last.rotation, last.com,
                                                       stamp, self.frame_id, self.config.marker_scale, lifetime))
+                self._feasible_shown = True
+            elif self.config.feasible_set == "friction" and friction is not None:
+                array.markers.extend(friction_markers(self.types, friction, self._stamp(friction.stamp),
+                                                      self.frame_id, self.config.marker_scale, lifetime))
                 self._feasible_shown = True
             elif self._feasible_shown:  # switched off at run time: withdraw them
                 self._feasible_shown = False
@@ -703,6 +721,26 @@ class BalancePipeline:
         message = f"horizontal area {area:.1f} (m/s^2)^2"
         values = {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
                   "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)}
+        if cfg.feasible_set == "friction":
+            f = self.fresh_friction(now)
+            if f is None:
+                message += "; friction set: none yet" + (f" ({self.friction_error})" if self.friction_error else "")
+            elif f.empty:
+                level = "ERROR"
+                message += f"; friction set EMPTY: no torque in the box keeps every contact ({f.most_violated} " \
+                           f"the most violated)"
+                values.update({"friction set empty": True, "most violated contact": f.most_violated})
+            else:
+                level = worst_level(level, balance_level(f.guaranteed_acceleration, cfg.guaranteed_acceleration_warn,
+                                                         cfg.guaranteed_acceleration_error))
+                message += f"; friction set: guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
+                values.update({"friction horizontal area": f.area,
+                               "guaranteed acceleration (m/s^2)": f.guaranteed_acceleration,
+                               "level cut area": f.level_cut_area,
+                               "level cut guaranteed acceleration (m/s^2)": f.level_cut_guaranteed_acceleration,
+                               "friction set empty": False, "LPs": f.lp_count,
+                               "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
+                               "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
         if cfg.feasible_set == "torque":
             z = e.feasible
             guaranteed = z.horizontal.guaranteed_acceleration
@@ -716,6 +754,34 @@ class BalancePipeline:
                            "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                            "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
         return diagnostic_status(self.types, level, "comanip: balance", message, hw, values)
+
+    # ------------------------------------------------------------------ the friction set (feasible_set friction)
+    def friction_due(self, now: float) -> bool:
+        """Whether the friction set of the cycle just evaluated is due (``feasible_rate``)."""
+        if self.config.feasible_set != "friction":
+            return False
+        due = self.friction is None or now - self._friction_asked >= 1.0 / self.config.feasible_rate \
+            or now < self._friction_asked
+        return due
+
+    def asked_friction(self, now: float) -> None:
+        self._friction_asked = now
+
+    def set_friction(self, numbers, result: CycleResult) -> None:
+        """The friction set of ``result``'s cycle (computed elsewhere: the node's worker)."""
+        numbers.stamp, numbers.now, numbers.rotation, numbers.com = result.stamp, result.now, result.rotation, result.com
+        self.friction, self.friction_error = numbers, ""
+
+    def fresh_friction(self, now: float):
+        """The latest friction set, unless it is older than the evaluations may be (``joint_timeout``,
+        or three of its periods)."""
+        f = self.friction
+        if f is None or now - f.now > max(self.config.joint_timeout, 3.0 / self.config.feasible_rate):
+            return None
+        return f
+
+    def friction_messages(self, numbers):
+        return friction_messages(self.types, numbers, self.config.marker_scale, self.frame_id)
 
     # ------------------------------------------------------------------ parameters
     def set_parameters(self, changes: dict) -> None:
@@ -765,16 +831,17 @@ def worst_level(*levels: str) -> str:
 
 def check_feasible_set(config: PipelineConfig, robot: RobotModel) -> None:
     """:raises ParameterError: the configured feasible set needs what the model lacks (torque limits)."""
-    if config.feasible_set == "torque":
+    if config.feasible_set in ("torque", "friction"):
         try:
             robot.torque_limits()
         except ComanipError as exc:
-            raise ParameterError(f"feasible_set 'torque' needs torque limits: {exc}") from exc
+            raise ParameterError(f"feasible_set '{config.feasible_set}' needs torque limits: {exc}") from exc
 
 
 def _q(quat) -> str:
     return " ".join(f"{c:.4f}" for c in quat)
 
 
-__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "excerpt", "make_weighting",
+__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "excerpt", "make_frictions",
+           "make_weighting",
            "read_urdf", "resolve_urdf_path"]

@@ -23,6 +23,7 @@ import logging
 import signal
 import sys
 import threading
+from typing import Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -43,6 +44,7 @@ from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
+from ..pipeline.friction import FrictionWorker
 from ..pipeline.pipeline import excerpt
 from .inputs import Input, InputLoop, TakenByInputLoop
 
@@ -125,12 +127,17 @@ class ComanipNode(Node):
                                                     OUTPUT_QOS)
         self.pub_feasible_polygon = self.create_publisher(self.types.PolygonStamped, "~/feasible/horizontal_polygon",
                                                           OUTPUT_QOS)
+        self.pub_friction_empty = self.create_publisher(self.types.Bool, "~/feasible/friction_empty", OUTPUT_QOS)
+        # feasible_set friction: a worker process, and the cycle its pending friction set belongs to
+        self.friction_worker: Optional[FrictionWorker] = None
+        self._friction_cycle = None
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
         group = TakenByInputLoop()
         self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, _never_called, callback_group=group)
         self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate, _never_called,
                                                    callback_group=group)
+        self._update_friction_worker()
         self.input_loop = InputLoop(self.context, self._make_inputs(group), self._process_inputs,
                                     [(self.marker_timer, self._publish_markers),
                                      (self.diagnostics_timer, self._publish_diagnostics)], self._input_error)
@@ -152,8 +159,11 @@ class ComanipNode(Node):
         self.input_loop.start()
 
     def stop(self) -> None:
-        """Stop taking inputs; call before :meth:`destroy_node`."""
+        """Stop taking inputs (and the friction worker); call before :meth:`destroy_node`."""
         self.input_loop.stop()
+        if self.friction_worker is not None:
+            self.friction_worker.close()
+            self.friction_worker = None
 
     # ------------------------------------------------------------------ parameters
     def _declare(self, name: str, default, param) -> object:
@@ -198,6 +208,8 @@ class ComanipNode(Node):
                 self.get_logger().warning(f"refused parameter change {changes}: {exc}")
                 return SetParametersResult(successful=False, reason=str(exc))
             self.config = self.pipeline.config
+        if "feasible_set" in changes:
+            self._update_friction_worker()
         for timer, rate in ((self.marker_timer, "marker_rate"), (self.diagnostics_timer, "diagnostics_rate")):
             if rate in changes:  # the input loop waits on these timers: change them, do not replace them
                 timer.timer_period_ns = int(round(1e9 / getattr(self.config, rate)))
@@ -260,6 +272,12 @@ class ComanipNode(Node):
                 if config.feasible_set == "torque":
                     for publish, data in zip(feasible_publishers, encoder.feasible(result, config.marker_scale)):
                         publish(data)
+                elif config.feasible_set == "friction" and pipeline.friction_due(now):
+                    worker = self.friction_worker
+                    if worker is not None and worker.submit(result.ellipsoid.q, result.ellipsoid.v, result.contacts,
+                                                            {}):
+                        self._friction_cycle = result
+                        pipeline.asked_friction(now)
 
         return handle
 
@@ -305,6 +323,34 @@ class ComanipNode(Node):
 
         return guarded
 
+    # ------------------------------------------------------------------ the friction set
+    def _update_friction_worker(self) -> None:
+        """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise."""
+        wanted = self.config.feasible_set == "friction" and self.pipeline.robot is not None
+        worker = self.friction_worker
+        if worker is not None and (not wanted or worker.urdf_text != self.pipeline.urdf_text):
+            self.friction_worker = None
+            worker.close()
+        if wanted and self.friction_worker is None:
+            self.friction_worker = FrictionWorker(self.pipeline.config, self.pipeline.urdf_text, self._on_friction)
+
+    def _on_friction(self, meta, numbers, error: str) -> None:
+        """A friction set from the worker (its results thread): keep it for the diagnostics and markers
+        and publish it."""
+        with self.pipeline_lock:
+            cycle = self._friction_cycle
+            if numbers is None or cycle is None:
+                self.pipeline.friction_error = error
+                if error:
+                    self.get_logger().error(f"friction set: {error}", throttle_duration_sec=10.0)
+                return
+            self.pipeline.set_friction(numbers, cycle)
+            encoder = self._encoder
+            data = encoder.friction(numbers, self.pipeline.config.marker_scale)
+        for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
+                                     self.pub_feasible_polygon.publish, self.pub_friction_empty.publish), data):
+            publish(message)
+
     def _on_description(self, msg) -> None:
         source = f"topic {self.config.robot_description_topic}"
         try:
@@ -317,6 +363,7 @@ class ComanipNode(Node):
         if model is not None:
             with self.pipeline_lock:
                 self.pipeline.install_model(model)
+            self._update_friction_worker()
 
     def _publish_markers(self) -> None:  # (the input loop's thread, between two batches)
         with self.pipeline_lock:
