@@ -832,3 +832,29 @@ def test_the_torque_limit_set_needs_torque_limits():
     with pytest.raises(ParameterError, match="wheel_joint"):
         pipeline.set_parameters({"feasible_set": "torque"})
     assert pipeline.config.feasible_set == "none"
+
+
+def test_the_friction_set_messages_and_their_serialised_form(talos_pipeline_parts):
+    """The friction set's four messages (as the node publishes them, serialised by CycleEncoder and
+    byte-equal to the messages), its markers and its balance status."""
+    from comanip_ros.conversion.cdr import CycleEncoder
+    from comanip_ros.pipeline.friction import friction_numbers
+
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(feasible_set="friction", feasible_rate=10.0), T)
+    r = pipeline.on_joint_state(joint_state_of(robot, q, t=3.5), now=0.0)
+    assert pipeline.friction_due(0.0)
+    numbers = friction_numbers(r.ellipsoid.friction, polytope=True)
+    pipeline.asked_friction(0.0)
+    pipeline.set_friction(numbers, r)
+    assert not pipeline.friction_due(0.05) and pipeline.friction_due(0.11)
+    messages = pipeline.friction_messages(numbers)
+    assert messages[0].data == pytest.approx(r.ellipsoid.friction.horizontal.area, rel=1e-12)
+    assert messages[3].data is False and len(messages[2].polygon.points) == len(numbers.vertices)
+    assert list(CycleEncoder("base_link").friction(numbers, pipeline.config.marker_scale)) == \
+        [serialize(m) for m in messages]
+    by_ns = {m.ns: m for m in pipeline.markers(0.01).markers}
+    assert by_ns["comanip/feasible"].type == T.Marker.TRIANGLE_LIST  # the polytope
+    assert len(by_ns["comanip/feasible_horizontal"].points) == len(numbers.vertices) + 1
+    balance = {s.name: s for s in pipeline.diagnostics(0.02).status}["comanip: balance"]
+    assert "friction set: guaranteed horizontal acceleration" in balance.message
