@@ -650,3 +650,28 @@ def test_the_default_output_folder_is_named_after_the_study(comanip, tmp_path, m
     assert comanip(["study", str(EXAMPLES / "paper_fig4.yaml"), "--no-figure"]) == 0
     assert (tmp_path / "study_paper_fig4" / "study.csv").is_file()
     assert (tmp_path / "study_paper_fig4" / "summary.txt").read_text().startswith("study 'paper_fig4'")
+
+
+def test_an_empty_friction_set_is_reported_with_its_most_violated_contact(comanip, tmp_path, capsys):
+    """Feet asked to push 5 kN each: no torque in Go2's box does it, so the friction set is empty in
+    every case (area 0, guaranteed -inf, the most violated contact named), in the table, the CSV, the
+    summary and the figure."""
+    spec = {"name": "go2_crushing", "robot": "go2", "friction": {"f_min": 5000.0},
+            "sweep": [{"name": "width", "joints": {"FL_hip_joint": 1.0, "FR_hip_joint": -1.0}, "values": [0.0, 0.2]}]}
+    result = evaluate_study(spec)
+    t = result.table
+    robot = PRESETS["go2"].load()
+    for case, row in zip(result.cases, t):
+        f = FrictionSetSolver(robot, case.contacts, ContactFriction(f_min=5000.0)).compute(case.q)
+        assert f.empty and bool(row["friction_empty"])
+        assert row["friction_most_violated"] == f.most_violated
+        assert row["friction_most_violated"] in {c.frame for c in case.contacts}
+        assert row["friction_area"] == 0.0 and row["friction_guaranteed"] == -math.inf
+    assert "friction set empty (no torque in the box keeps every contact)" in summary_text(result)
+    path = write_spec(tmp_path, spec)
+    assert comanip(["study", str(path), "--out", str(tmp_path / "out")]) == 0
+    capsys.readouterr()
+    rows = list(csv.DictReader((tmp_path / "out" / "study.csv").open()))
+    assert [r["friction_guaranteed"] for r in rows] == ["-inf", "-inf"]
+    assert [r["friction_empty"] for r in rows] == ["true", "true"]
+    assert (tmp_path / "out" / "study.png").stat().st_size > 20_000
