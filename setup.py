@@ -28,6 +28,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/examples", glob("examples/*.yaml")),
     ],
     python_requires=">=3.10",
     install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,

@@ -205,7 +205,7 @@ def run_lean() -> int:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rosbags.typesys import Stores, get_typestore
 
-    from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
+    from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
     from comanip_ros.conversion.messages import MessageTypes
 
     rclpy.init(args=["lean"])
@@ -879,7 +879,7 @@ def run_breakdown(args) -> list:
         try:
             from rosbags.typesys import Stores, get_typestore
 
-            from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
+            from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
 
             store = get_typestore(Stores.ROS2_JAZZY)
             decoder = JointStateDecoder(store)

@@ -11,7 +11,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.bag.analysis import CSV_COLUMNS, BagError, analyze_bag
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
-from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
+from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import OutputError

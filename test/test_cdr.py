@@ -1,10 +1,10 @@
-"""The fast CDR readers of the bag tools (comanip_ros.bag.cdr) against rosbags' own deserialiser on
+"""The fast CDR readers of the bag tools (comanip_ros.conversion.cdr, the bag tools and the node) against rosbags' own deserialiser on
 byte-mutated messages: whatever rosbags refuses, they refuse; whatever both read, they read alike."""
 
 import numpy as np
 import pytest
 
-from comanip_ros.bag.cdr import JointStateDecoder, ValueDecoder
+from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.conversion.messages import imu_values, odometry_values, wrench_force
 from messages import TYPESTORE, boolean, imu, joint_state, odometry, serialize, wrench
 

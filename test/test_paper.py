@@ -111,6 +111,32 @@ def test_the_figures_command_draws_and_prints(tmp_path, capsys):
     assert cli(["figures", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "4 links, end point fixed: polygon area" in out and "configuration 2: joint accelerations" in out
-    for name in ("fig1.png", "fig4.png", "figures.txt"):
+    for name in ("fig1.png", "fig2.png", "fig3.png", "fig4.png", "figures.txt"):
         assert (tmp_path / name).stat().st_size > 1000
-    assert cli(["figures", "--figure", "2"]) == 2
+    assert "double support, moving twice as fast: ellipse area" in out
+    assert cli(["figures", "--figure", "5"]) == 2
+
+
+@pytest.mark.parametrize("figure", [2, 3])
+def test_figures_2_and_3_the_friction_sets_lie_in_the_torque_set_and_the_cone(figure):
+    """The standing chains: the friction set lies in the torque-limit set and, the contact forces
+    being the only external ones beside gravity (m cddot = sum f + m g), in the friction cone drawn
+    from g; velocity moves the ellipse without changing its shape, and changes the friction set's."""
+    from comanip_ros.paper.figures import figure_2_panels, figure_3_panels
+
+    panels = figure_2_panels() if figure == 2 else figure_3_panels()
+    assert len(panels) == 3
+    for panel in panels:
+        (gx, gz), mu = panel.cone
+        torque, friction = panel.polygons[0][0], panel.polygons[1][0]
+        # inside the cone (both contacts have the same normal: the total force's cone is the same)
+        assert np.all(np.abs(friction[:, 0] - gx) <= mu * (friction[:, 1] - gz) + 1e-6)
+        # inside the torque-limit polygon: every friction point within its hull
+        hull = ConvexHull(torque)
+        assert np.all(hull.equations[:, :2] @ friction.T + hull.equations[:, 2:] <= 1e-6)
+    areas = [p.numbers["ellipse area"] for p in panels]
+    assert max(areas) - min(areas) < 1e-9 * max(areas)
+    centres = np.array([[p.numbers["centre x"], p.numbers["centre z"]] for p in panels])
+    assert np.linalg.norm(centres[2] - centres[0]) > 1.0
+    friction = [p.numbers["friction set area"] for p in panels]
+    assert friction[0] > friction[1] > friction[2] > 0  # faster: less is left to the torques

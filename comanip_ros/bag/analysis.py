@@ -34,7 +34,7 @@ import numpy as np
 from ..conversion.messages import MessageTypes
 from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
-from .cdr import JointStateDecoder, ValueDecoder
+from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from .output_bag import OutputBag
 from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
 

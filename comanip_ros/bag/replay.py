@@ -31,7 +31,7 @@ from ..pipeline.base import BaseState
 from ..pipeline.friction import friction_numbers
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import PreparedState
-from .cdr import JointStateDecoder
+from ..conversion.cdr import JointStateDecoder
 
 
 @dataclass

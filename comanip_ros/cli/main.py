@@ -4,7 +4,8 @@
   a real bag and analysed; CSV, figure and summary are left in the output folder.
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3).
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
-- ``comanip figures``: the paper's figures (1 and 4) drawn from this package's computations.
+- ``comanip figures``: the paper's figures (1 to 4) drawn from this package's computations.
+- ``comanip study SPEC.yaml``: a design study (named postures or sweeps) from a YAML file: CSV, figure, summary.
 
 Errors (unreadable or corrupt bag, missing topic or joint, bad parameter or argument, an output
 place that cannot be written) print one line ``comanip: error: ...`` and exit with code 2, before
@@ -26,6 +27,7 @@ from pathlib import Path
 
 from ..core.robots import PRESETS, preset
 from ..exceptions import ComanipError, OutputError
+from ..study.cli import register as register_study
 
 LOG = logging.getLogger("comanip")
 
@@ -217,9 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     figures = sub.add_parser("figures", help="the paper's figures, drawn from this package's computations")
     figures.add_argument("--out", default="comanip_figures", help="output folder (default: %(default)s)")
-    figures.add_argument("--figure", type=int, nargs="+", choices=(1, 4), default=[1, 4],
+    figures.add_argument("--figure", type=int, nargs="+", choices=(1, 2, 3, 4), default=[1, 2, 3, 4],
                          help="which figures (default: all)")
     figures.set_defaults(func=_figures)
+
+    register_study(sub)
     return parser
 
 

@@ -1,23 +1,292 @@
-"""The per-cycle output messages as CDR bytes, for publishing serialised at 1 kHz.
+"""CDR bytes <-> values: the input messages read straight from their bytes, the per-cycle outputs
+written as bytes. Both serve the 1 kHz paths, the node's and the bag tools'.
 
-Building four rclpy message objects per cycle costs more than the evaluation's Python around
-Pinocchio (each field setter is a Python call); publishing bytes skips that: rclpy's
-``Publisher.publish`` takes ``bytes`` as a serialised message. The layout is ROS 2's little-endian
-CDR (encapsulation ``CDR_LE``): a 4-byte encapsulation header, then the fields in order, each
-aligned to its size from the start of the payload (strings: a uint32 length that counts the NUL,
-the bytes, the NUL).
+**Reading** (:class:`JointStateDecoder`, :class:`ValueDecoder`). ``rosbags``' generic deserialiser
+builds every nested message object: about 24 us for a 32-joint JointState and 9 us for a
+WrenchStamped, as much as an evaluation for the messages of one sample (rclpy's is no faster). The
+decoders here read the little-endian CDR layout directly and return only what the pipeline reads:
+:class:`ValueDecoder` the values of ``conversion.messages`` (``wrench_force``, ``imu_values``,
+``odometry_values``, a Bool's state) in well under a microsecond, and :class:`JointStateDecoder` a
+JointState sample. For a JointState it reads: header (stamp, frame_id), ``name`` (string sequence),
+``position``, ``velocity``, ``effort`` (float64 sequences, 8-byte aligned from the start of the
+payload). A stream repeats the same name list in every message, so the name block is compared as
+bytes with the previous message's and decoded only when it changes. Anything else (big-endian data,
+a truncated or inconsistent message) falls back to the given store's deserialiser (rosbags', or
+rclpy's in the node), which raises its own error for a corrupt message. Tests compare both on real
+bags and on byte-mutated messages.
 
-The numbers are those :func:`~comanip_ros.conversion.outputs.ellipsoid_messages` puts in the
-messages (the same :func:`~comanip_ros.conversion.outputs.output_frame`): the tests compare the
-bytes with rosbags' and rclpy's serialisation of those messages.
+**Writing** (:class:`CycleEncoder`). Building four rclpy message objects per cycle costs more than
+the evaluation's Python around Pinocchio (each field setter is a Python call); publishing bytes
+skips that: rclpy's ``Publisher.publish`` takes ``bytes`` as a serialised message. The layout is ROS
+2's little-endian CDR (encapsulation ``CDR_LE``): a 4-byte encapsulation header, then the fields in
+order, each aligned to its size from the start of the payload (strings: a uint32 length that counts
+the NUL, the bytes, the NUL). The numbers are those
+:func:`~comanip_ros.conversion.outputs.ellipsoid_messages` puts in the messages (the same
+:func:`~comanip_ros.conversion.outputs.output_frame`): the tests compare the bytes with rosbags' and
+rclpy's serialisation of those messages.
 """
 
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
+from typing import Optional
 
+import numpy as np
+
+from .messages import imu_values, odometry_values, wrench_force
 from .outputs import feasible_polygon, horizontal_polygon, output_frame
 
+_U32 = struct.Struct("<I")
+_HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length
+_D3 = struct.Struct("<3d")
+_D4 = struct.Struct("<4d")
+_D6 = struct.Struct("<6d")
+_STAMP = struct.Struct("<iI")
+#: CDR_LE, the one little-endian encapsulation rosbags reads (it refuses PL_CDR_LE, 0x0003).
+_LITTLE_ENDIAN_CDR = b"\x00\x01"
+
+
+class Stamp:
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int):
+        self.sec, self.nanosec = sec, nanosec
+
+
+class _Header:
+    __slots__ = ("stamp", "frame_id")
+
+    def __init__(self, stamp: Stamp, frame_id: str):
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class JointStateSample:
+    """The fields of a JointState the pipeline reads (same attribute names as the message).
+    Plain slotted classes: one is made per sample, at 1 kHz."""
+
+    __slots__ = ("header", "name", "position", "velocity", "effort")
+
+    def __init__(self, header: _Header, name: tuple, position: np.ndarray, velocity: np.ndarray,
+                 effort: np.ndarray):
+        self.header, self.name = header, name
+        self.position, self.velocity, self.effort = position, velocity, effort
+
+
+_EMPTY = np.empty(0)
+_EMPTY.flags.writeable = False
+
+
+def _string_end(raw: bytes, pos: int) -> int:
+    """End of the CDR string whose length field is at ``pos`` (4-aligned), checked as rosbags does:
+    length at least 1 (the terminator), inside the buffer, terminated by a zero byte."""
+    (length,) = _U32.unpack_from(raw, pos)
+    end = pos + 4 + length
+    if not length or end > len(raw) or raw[end - 1]:
+        raise ValueError("bad CDR string")
+    return end
+
+
+def _check_end(raw: bytes, pos: int) -> None:
+    """rosbags refuses a message followed by more than 3 bytes (its size does not match)."""
+    if pos + 3 < len(raw):
+        raise ValueError("CDR message size mismatch")
+
+
+def _float64_sequence(raw: bytes, pos: int, end: int) -> tuple[int, int, int]:
+    """``(offset, count, next offset)`` of the float64 sequence whose length field is at ``pos``."""
+    pos += (-(pos - 4)) % 4
+    (n,) = _U32.unpack_from(raw, pos)
+    pos += 4
+    if not n:
+        return pos, 0, pos
+    pos += (-(pos - 4)) % 8
+    if pos + 8 * n > end:
+        raise ValueError("truncated JointState")
+    return pos, n, pos + 8 * n
+
+
+def _float64s(raw: bytes, offset: int, count: int) -> np.ndarray:
+    """A read-only view of ``raw``."""
+    return np.frombuffer(raw, dtype="<f8", count=count, offset=offset) if count else _EMPTY
+
+
+@dataclass
+class JointStateBlock:
+    """Messages of one JointState stream decoded at once: those at ``rows`` (indices into the list
+    given) share the first one's layout (names, frame_id, array lengths) and are here, the others
+    are left to :meth:`JointStateDecoder.decode`. Arrays have one row per decoded message."""
+
+    rows: np.ndarray
+    names: tuple
+    sec: np.ndarray
+    nanosec: np.ndarray
+    position: np.ndarray  # (rows, names)
+    velocity: np.ndarray  # (rows, names), or (rows, 0) when the messages have none
+
+
+class JointStateDecoder:
+    def __init__(self, typestore, msgtype: str = "sensor_msgs/msg/JointState"):
+        self._typestore = typestore
+        self._msgtype = msgtype
+        self._names_block = b""
+        self._names: tuple = ()
+        self.layout = None  # (offset, count) of position, velocity, effort in the last message read
+        self.fallbacks = 0
+
+    def decode(self, raw) -> JointStateSample:
+        raw = bytes(raw)
+        if raw[:2] == _LITTLE_ENDIAN_CDR:
+            try:
+                return self._decode_le(raw)
+            except (struct.error, ValueError, IndexError, UnicodeDecodeError):
+                pass
+        self.fallbacks += 1
+        msg = self._typestore.deserialize_cdr(raw, self._msgtype)
+        return JointStateSample(_Header(Stamp(msg.header.stamp.sec, msg.header.stamp.nanosec), msg.header.frame_id),
+                                tuple(msg.name), np.asarray(msg.position, dtype=float),
+                                np.asarray(msg.velocity, dtype=float), np.asarray(msg.effort, dtype=float))
+
+    def _decode_le(self, raw: bytes) -> JointStateSample:
+        sec, nanosec = _STAMP.unpack_from(raw, 4)
+        # Offsets count from the start of the buffer; CDR alignment from the payload (+4).
+        pos = _string_end(raw, 12)
+        frame_id = raw[16:pos - 1].decode()
+        pos += (-(pos - 4)) % 4
+        names_start = pos
+        cached = self._names_block
+        if cached and raw.startswith(cached, names_start) and (names_start - 4) % 4 == 0:
+            pos = names_start + len(cached)  # the same names as the previous message
+        else:
+            (count,) = _U32.unpack_from(raw, pos)
+            pos += 4
+            if pos + 5 * count > len(raw):  # each string takes 5 bytes at least
+                raise ValueError("truncated JointState")
+            for _ in range(count):
+                pos += (-(pos - 4)) % 4
+                pos = _string_end(raw, pos)
+            block = raw[names_start:pos]
+            self._names = self._decode_names(block, count)
+            self._names_block = block
+        end = len(raw)
+        p, n, pos = _float64_sequence(raw, pos, end)
+        v, nv, pos = _float64_sequence(raw, pos, end)
+        e, ne, pos = _float64_sequence(raw, pos, end)
+        _check_end(raw, pos)
+        self.layout = (p, n), (v, nv), (e, ne)
+        return JointStateSample(_Header(Stamp(sec, nanosec), frame_id), self._names, _float64s(raw, p, n),
+                                _float64s(raw, v, nv), _float64s(raw, e, ne))
+
+    def decode_block(self, raws: list) -> Optional[JointStateBlock]:
+        """Decode many messages at once (numpy over the bytes laid side by side): those of the
+        first message's length whose bytes outside the stamp and the arrays equal the first's.
+        None when the first cannot be read this way (then decode them one by one)."""
+        first = bytes(raws[0])
+        if first[:2] != _LITTLE_ENDIAN_CDR:
+            return None
+        try:
+            names = self._decode_le(first).name
+        except (struct.error, ValueError, IndexError, UnicodeDecodeError):
+            return None
+        (p, n), (v, nv), (e, ne) = self.layout
+        size = len(first)
+        rows = np.array([k for k, raw in enumerate(raws) if len(raw) == size], dtype=np.intp)
+        data = np.frombuffer(b"".join([raws[k] for k in rows]), dtype=np.uint8).reshape(len(rows), size)
+        same = np.ones(len(rows), dtype=bool)
+        # Everything but the stamp (bytes 4 to 12) and the three arrays is the layout.
+        for a, b in ((0, 4), (12, p), (p + 8 * n, v), (v + 8 * nv, e), (e + 8 * ne, size)):
+            if b > a:
+                same &= (data[:, a:b] == data[0, a:b]).all(axis=1)
+        if not same.all():
+            rows, data = rows[same], data[same]
+        return JointStateBlock(rows, names, data[:, 4:8].copy().view("<i4")[:, 0], data[:, 8:12].copy().view("<u4")[:, 0],
+                               data[:, p:p + 8 * n].copy().view("<f8"), data[:, v:v + 8 * nv].copy().view("<f8"))
+
+    @staticmethod
+    def _decode_names(block: bytes, count: int) -> tuple:
+        names, pos = [], 4
+        for _ in range(count):
+            pos += (-pos) % 4  # the block starts 4-aligned in the payload
+            (length,) = _U32.unpack_from(block, pos)
+            names.append(block[pos + 4:pos + 3 + length].decode())
+            pos += 4 + length
+        return tuple(names)
+
+
+# ---------------------------------------------------------------------------- fixed-layout inputs
+# Offsets count from the start of the buffer; CDR aligns from the payload (buffer offset 4).
+def _doubles_after_header(raw: bytes, doubles: int, strings: int = 0) -> int:
+    """Offset of the first of ``doubles`` float64 that end the message, after the header and
+    ``strings`` more strings; every string and the message's size checked as rosbags does."""
+    pos = _string_end(raw, 12)
+    str(raw[16:pos - 1], "utf-8")  # rosbags refuses a frame_id that is not UTF-8 (raw: bytes or memoryview)
+    for _ in range(strings):
+        start = pos + (-(pos - 4)) % 4
+        pos = _string_end(raw, start)
+        str(raw[start + 4:pos - 1], "utf-8")
+    pos += (-(pos - 4)) % 8
+    end = pos + 8 * doubles
+    if end > len(raw):
+        raise ValueError("truncated message")
+    _check_end(raw, end)
+    return pos
+
+
+def _wrench_force(raw: bytes) -> tuple:
+    pos = _doubles_after_header(raw, 6)  # force, torque
+    return _D3.unpack_from(raw, pos)
+
+
+def _imu_values(raw: bytes) -> tuple:
+    # orientation (4), orientation_covariance (9), angular_velocity (3), its covariance (9),
+    # linear_acceleration (3), its covariance (9)
+    pos = _doubles_after_header(raw, 37)
+    return _D4.unpack_from(raw, pos), _D3.unpack_from(raw, pos + 13 * 8), struct.unpack_from("<d", raw, pos + 4 * 8)[0]
+
+
+def _odometry_values(raw: bytes) -> tuple:
+    # child_frame_id; pose: position (3), orientation (4), covariance (36); twist: linear (3),
+    # angular (3), covariance (36)
+    pos = _doubles_after_header(raw, 85, strings=1)
+    return _D4.unpack_from(raw, pos + 3 * 8), _D6.unpack_from(raw, pos + 43 * 8)
+
+
+def _bool_value(raw: bytes) -> bool:
+    if len(raw) < 5:
+        raise ValueError("truncated Bool")
+    _check_end(raw, 5)
+    return raw[4] != 0
+
+
+_VALUES = {
+    "geometry_msgs/msg/WrenchStamped": (_wrench_force, wrench_force),
+    "sensor_msgs/msg/Imu": (_imu_values, imu_values),
+    "nav_msgs/msg/Odometry": (_odometry_values, odometry_values),
+    "std_msgs/msg/Bool": (_bool_value, lambda msg: bool(msg.data)),
+}
+
+
+class ValueDecoder:
+    """The values the pipeline reads from one message type (``msgtype``, one of WrenchStamped, Imu,
+    Odometry and Bool), straight from little-endian CDR. Other encodings and messages this cannot
+    read go through ``rosbags`` (counted in ``fallbacks``), which raises for a corrupt message."""
+
+    def __init__(self, typestore, msgtype: str):
+        self._typestore, self._msgtype = typestore, msgtype
+        self._fast, self._from_message = _VALUES[msgtype]
+        self.fallbacks = 0
+
+    def decode(self, raw):
+        if raw[:2] == _LITTLE_ENDIAN_CDR:
+            try:
+                return self._fast(raw)
+            except (struct.error, ValueError):  # UnicodeDecodeError is a ValueError
+                pass
+        self.fallbacks += 1
+        return self._from_message(self._typestore.deserialize_cdr(bytes(raw), self._msgtype))
+
+
+# ---------------------------------------------------------------------------- writing the outputs
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 _FLOAT64 = struct.Struct("<4sd")
 _BOOL = struct.Struct("<4s?")
@@ -87,4 +356,4 @@ class CycleEncoder:
                 _FLOAT64.pack(_ENCAPSULATION, float(result.ellipsoid.horizontal_area)))
 
 
-__all__ = ["CycleEncoder"]
+__all__ = ["CycleEncoder", "JointStateBlock", "JointStateDecoder", "JointStateSample", "Stamp", "ValueDecoder"]

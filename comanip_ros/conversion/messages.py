@@ -113,8 +113,9 @@ def header(types: MessageTypes, stamp, frame_id: str):
 
 
 # ---------------------------------------------------------------------------- input values
-# What the pipeline reads from its input messages, as plain floats. The bag tools read the same
-# values straight from CDR bytes (``bag.cdr``); the node gets them from rclpy messages here.
+# What the pipeline reads from its input messages, as plain floats. The bag tools and the node read
+# the same values straight from CDR bytes (``conversion.cdr``); these read them from message objects
+# (the CDR readers' fallback, the tests).
 def wrench_force(msg) -> tuple[float, float, float]:
     """The force (N) of a ``WrenchStamped``, in its sensor frame."""
     f = msg.wrench.force

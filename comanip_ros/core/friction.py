@@ -378,6 +378,20 @@ class FrictionSet:
                     out[i] = float(direction @ (program.P @ x) + direction @ self.center)
         return float(out[0]) if D.ndim == 1 else out
 
+    def support_points(self, directions) -> np.ndarray:
+        """A point of the set that reaches ``h_F(d)`` for each direction (rows of ``directions``, n x 3):
+        (n, 3) CoM accelerations (m/s^2); NaN rows when the set is empty. For sets in another plane than
+        the horizontal one (the paper's chains standing in a vertical plane) or other views."""
+        rows = np.asarray(directions, dtype=float).reshape(-1, 3)
+        out = np.full((len(rows), 3), math.nan)
+        if not self.empty:
+            program = self._program
+            for i, direction in enumerate(rows):
+                x = program.solve(direction @ program.P)
+                if x is not None:
+                    out[i] = program.P @ x + self.center
+        return out
+
     # ------------------------------------------------------------------ polygons
     @cached_property
     def horizontal(self) -> FrictionPolygon:

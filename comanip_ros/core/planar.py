@@ -49,4 +49,42 @@ def planar_chain(links: int, torque_limits: Optional[Sequence[float]] = None,
     return robot
 
 
-__all__ = ["planar_chain", "planar_chain_urdf"]
+def standing_chain_urdf(links: int, effort: float = 50.0) -> str:
+    """A chain of ``links`` unit links standing in the vertical xz plane (joints about y, gravity
+    along -z): a planar free base (``base_x``, ``base_z`` prismatic, passive) carries the first joint
+    (passive, the ankle). The frame ``foot`` at the ankle translates with the base and does not
+    rotate (its axes are the world's): a point contact there is the chain's foot on the ground, as in
+    the paper's Figs. 2 and 3; ``tip`` is the end point of the last link (the second foot of Fig. 3)."""
+    parts = ['<?xml version="1.0"?>', f'<robot name="standing_{links}">', '  <link name="ground"/>',
+             '  <link name="slider_x"/>', '  <link name="foot"/>',
+             '  <joint name="base_x" type="prismatic"><parent link="ground"/><child link="slider_x"/>'
+             '<axis xyz="1 0 0"/><limit effort="1" lower="-100" upper="100" velocity="10"/></joint>',
+             '  <joint name="base_z" type="prismatic"><parent link="slider_x"/><child link="foot"/>'
+             '<axis xyz="0 0 1"/><limit effort="1" lower="-100" upper="100" velocity="10"/></joint>']
+    for i in range(1, links + 1):
+        parts.append(
+            f'  <link name="link{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+            f'<inertia ixx="0.001" iyy="{1 / 12}" izz="{1 / 12}" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        parent = "foot" if i == 1 else f"link{i - 1}"
+        offset = "0 0 0" if i == 1 else "1 0 0"
+        parts.append(
+            f'  <joint name="joint{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
+            f'<origin xyz="{offset}"/><axis xyz="0 1 0"/>'
+            f'<limit effort="{effort}" lower="-6.3" upper="6.3" velocity="10"/></joint>'
+        )
+    parts.append('  <link name="tip"/>')
+    parts.append(f'  <joint name="tip_joint" type="fixed"><parent link="link{links}"/><child link="tip"/>'
+                 '<origin xyz="1 0 0"/></joint>')
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
+def standing_chain(links: int, effort: float = 50.0) -> RobotModel:
+    """:func:`standing_chain_urdf` as a model: the base slides and the ankle are passive; every
+    other joint has the torque limit ``effort`` (N m); gravity along -z."""
+    return RobotModel.from_urdf(standing_chain_urdf(links, effort), floating_base=False,
+                                passive_joints=("base_x", "base_z", "joint1"))
+
+
+__all__ = ["planar_chain", "planar_chain_urdf", "standing_chain", "standing_chain_urdf"]

@@ -4,6 +4,14 @@
   configuration with random torque limits, free and with the end point fixed: the exact set of CoM
   accelerations of the torque box (a polygon, :class:`~comanip_ros.core.zonotope.Zonogon`) and the
   torque-limit ellipse (17) that contains it.
+- **Fig. 2**: the five-link chain standing in a vertical plane on one unilateral contact with
+  friction (``mu = 0.5``) at its first link, gravity on, three velocities: the torque-limit set, the
+  friction set (what keeps the foot on the ground without slipping) and the ellipse (17). Velocity
+  moves the ellipse and the sets; the friction cone, drawn in CoM-acceleration space as
+  ``g + cone / m`` (the contact force is the only external force besides gravity), stays.
+- **Fig. 3**: a four-link chain standing on both ends (two point contacts, ``mu = 0.5``: double
+  support), three velocities: the friction set, limited by each contact's cone, changes shape with
+  velocity while the ellipse only moves; the cone of the total contact force is drawn too.
 - **Fig. 4**: the five-link chain in two configurations, every torque limit 1, no gravity, no
   velocity: the torque polygon with its ellipse (17), and the CoM accelerations of the torques in
   the box whose joint accelerations (4) also have ``|qddot| <= 1`` and ``|qddot| <= 3`` (Euclidean
@@ -26,7 +34,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Contact, ManipulabilityAnalyzer, Weighting
-from ..core.planar import planar_chain
+from ..core.planar import planar_chain, standing_chain
+from ..core.wrench_cone import ContactFriction
 from ..core.zonotope import torque_zonotope
 
 #: Directions (over the full turn) of the support-function boundaries of Fig. 4's sets.
@@ -157,6 +166,74 @@ def figure_4_panels(configurations=FIGURE_4_CONFIGURATIONS) -> list[Panel]:
     return panels
 
 
+#: The standing chains' friction: mu 0.5 as in the paper, a fine pyramid (the chain's forces are planar).
+STANDING_FRICTION = ContactFriction(mu=0.5, faces=32)
+#: Their three velocities: at rest, then a joint-velocity pattern at this speed and twice it (rad/s).
+STANDING_SPEED = 3.0
+FIGURE_2_CONFIGURATION = np.array([0.0, 0.0, -1.35, 0.35, -0.3, 0.45, -0.35])  # base x, z; ankle; joints
+FIGURE_2_VELOCITY = np.array([0.0, 0.0, 0.3, -0.8, 1.0, -0.6, 0.9])
+
+
+def _arch() -> np.ndarray:
+    """A configuration of the standing four-link chain with both ends on the ground (z = 0)."""
+    from scipy.optimize import brentq
+
+    first = (-1.2, 1.1, 0.7)
+
+    def tip_height(last: float) -> float:
+        return float(-np.sin(np.cumsum([*first, last])).sum())
+
+    return np.array([0.0, 0.0, *first, brentq(tip_height, -0.5, 1.0)])
+
+
+def _xz(A: np.ndarray) -> np.ndarray:
+    """The x, z block of a 3 x 3 matrix (the vertical plane the standing chains move in)."""
+    return A[np.ix_((0, 2), (0, 2))]
+
+
+def _standing_panels(robot, q: np.ndarray, contacts: tuple, velocity: np.ndarray, name: str) -> list[Panel]:
+    """Three panels (at rest, moving, moving twice as fast: velocity acts quadratically) of a
+    standing chain in ``contacts``."""
+    angles = np.linspace(0.0, 2 * math.pi, DIRECTIONS // 2, endpoint=False)
+    directions = np.column_stack((np.cos(angles), np.zeros_like(angles), np.sin(angles)))
+    analyzer = ManipulabilityAnalyzer(robot, contacts, "torque_limits", frictions=STANDING_FRICTION)
+    g = robot.model.gravity.linear[[0, 2]]
+    panels = []
+    for scale, label in ((0.0, "at rest"), (1.0, "moving"), (2.0, "moving twice as fast")):
+        e = analyzer.compute(q, STANDING_SPEED * scale * velocity)
+        z = torque_zonotope(e.Jtau[[0, 2]], robot.torque_limits(), e.center[[0, 2]], _xz(e.matrix))
+        friction = e.friction
+        panel = Panel(f"{name}, {label}", q, len(q) - 2, len(contacts) > 1)
+        panel.cone = (g, STANDING_FRICTION.mu)  # in CoM-acceleration space: apex g, half-slope mu
+        panel.polygons.append((z.vertices, "torque-limit set", "tab:orange"))
+        panel.ellipses.append((_xz(e.matrix), e.center[[0, 2]], "ellipse (17)", "tab:blue"))
+        numbers = {"ellipse area": math.pi * math.sqrt(max(np.linalg.det(_xz(e.matrix)), 0.0)),
+                   "torque set area": z.area}
+        if friction.empty:
+            numbers["friction set area"] = 0.0
+        else:
+            points = friction.support_points(directions)[:, [0, 2]]
+            panel.polygons.append((points, "friction set (contacts kept)", "tab:green"))
+            numbers["friction set area"] = _shoelace(points)
+        numbers["centre x"], numbers["centre z"] = float(e.center[0]), float(e.center[2])
+        panel.numbers = numbers
+        panels.append(panel)
+    return panels
+
+
+def figure_2_panels() -> list[Panel]:
+    """Fig. 2: the five-link standing chain on its foot, three velocities."""
+    return _standing_panels(standing_chain(5), FIGURE_2_CONFIGURATION, (Contact("foot", "point"),),
+                            FIGURE_2_VELOCITY, "one foot")
+
+
+def figure_3_panels() -> list[Panel]:
+    """Fig. 3: the four-link standing chain on both ends (double support), three velocities."""
+    velocity = np.array([0.0, 0.0, 0.4, -1.0, 1.2, -0.5])  # projected onto the two contacts by the analyzer
+    return _standing_panels(standing_chain(4), _arch(), (Contact("foot", "point"), Contact("tip", "point")),
+                            velocity, "double support")
+
+
 # ---------------------------------------------------------------------------- drawing
 def _ellipse_points(A: np.ndarray, centre: np.ndarray, n: int = 200) -> np.ndarray:
     w, V = np.linalg.eigh(A)
@@ -164,13 +241,20 @@ def _ellipse_points(A: np.ndarray, centre: np.ndarray, n: int = 200) -> np.ndarr
     return centre[:, None] + (V * np.sqrt(np.maximum(w, 0.0))) @ np.vstack((np.cos(t), np.sin(t)))
 
 
-def _chain_points(q: np.ndarray) -> np.ndarray:
-    angles = np.cumsum(q)
-    return np.vstack((np.zeros(2), np.cumsum(np.column_stack((np.cos(angles), np.sin(angles))), axis=0)))
+def _chain_points(q: np.ndarray, plane: str = "xy") -> np.ndarray:
+    """The joints' positions of a chain: in the xy plane (the free chains), or standing in the xz
+    plane (``q`` then starts with the base's x and z; joints about y turn x towards -z)."""
+    if plane == "xy":
+        angles = np.cumsum(q)
+        return np.vstack((np.zeros(2), np.cumsum(np.column_stack((np.cos(angles), np.sin(angles))), axis=0)))
+    angles = np.cumsum(q[2:])
+    steps = np.column_stack((np.cos(angles), -np.sin(angles)))
+    return np.vstack((q[:2], q[:2] + np.cumsum(steps, axis=0)))
 
 
-def draw(panels: list[Panel], path: Path, title: str, columns: int) -> Path:
-    """The panels in a grid of ``columns``; each with a sketch of the chain's posture."""
+def draw(panels: list[Panel], path: Path, title: str, columns: int, plane: str = "xy") -> Path:
+    """The panels in a grid of ``columns``; each with a sketch of the chain's posture (``plane``:
+    ``xy`` for the free chains, ``xz`` for the standing ones, whose friction cone is drawn too)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -188,14 +272,21 @@ def draw(panels: list[Panel], path: Path, title: str, columns: int) -> Path:
             e = _ellipse_points(A, centre)
             ax.plot(e[0], e[1], color=colour, lw=1.2, ls="--", label=label)
         ax.plot([0], [0], "k+", ms=8)
+        cone = getattr(panel, "cone", None)
+        if cone is not None:  # its lines from the apex g, as far as the sets reach
+            (gx, gz), mu = cone
+            reach = 1.1 * max(float(np.abs(np.vstack([v for v, _, _ in panel.polygons])).max()), 1.0)
+            for side in (-1.0, 1.0):
+                ax.plot([gx, gx + side * mu * reach], [gz, gz + reach], color="grey", lw=1.0, ls=":")
+            ax.plot([gx], [gz], "v", color="grey", ms=5, label="friction cone, from g")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
         ax.set_title(panel.title, fontsize=10)
         ax.set_xlabel("CoM acceleration x (m/s²)", fontsize=8)
-        ax.set_ylabel("y (m/s²)", fontsize=8)
+        ax.set_ylabel("z (m/s²)" if plane == "xz" else "y (m/s²)", fontsize=8)
         ax.legend(fontsize=6.5, loc="upper right")
         inset = ax.inset_axes([0.01, 0.7, 0.28, 0.28])
-        chain = _chain_points(panel.q)
+        chain = _chain_points(panel.q, plane)
         inset.plot(chain[:, 0], chain[:, 1], "k-o", ms=2.5, lw=1.5)
         inset.plot([0], [0], "ks", ms=5)
         if panel.end_fixed:
@@ -214,14 +305,22 @@ def draw(panels: list[Panel], path: Path, title: str, columns: int) -> Path:
     return path
 
 
-def draw_figures(out: Path, which=(1, 4)) -> list[tuple[Path, list[Panel]]]:
-    """Draw the figures asked for into ``out`` (``fig1.png``, ``fig4.png``); their panels."""
+def draw_figures(out: Path, which=(1, 2, 3, 4)) -> list[tuple[Path, list[Panel]]]:
+    """Draw the figures asked for into ``out`` (``fig1.png`` ... ``fig4.png``); their panels."""
     out = Path(out)
     made = []
     if 1 in which:
         panels = figure_1_panels()
         made.append((draw(panels, out / "fig1.png", "Fig. 1: planar chains, torque-limit set and ellipse (17)", 4),
                      panels))
+    if 2 in which:
+        panels = figure_2_panels()
+        made.append((draw(panels, out / "fig2.png", "Fig. 2: five-link chain on one unilateral contact with friction "
+                          "(mu 0.5), three velocities", 3, plane="xz"), panels))
+    if 3 in which:
+        panels = figure_3_panels()
+        made.append((draw(panels, out / "fig3.png", "Fig. 3: four-link chain on two unilateral contacts with friction "
+                          "(mu 0.5), three velocities", 3, plane="xz"), panels))
     if 4 in which:
         panels = figure_4_panels()
         made.append((draw(panels, out / "fig4.png", "Fig. 4: five-link chain, torque and joint-acceleration limits",
@@ -230,4 +329,5 @@ def draw_figures(out: Path, which=(1, 4)) -> list[tuple[Path, list[Panel]]]:
 
 
 __all__ = ["FIGURE_4_CONFIGURATIONS", "Panel", "acceleration_limited_support", "draw", "draw_figures",
-           "ellipse_scales", "figure_1_panels", "figure_4_panels", "joint_acceleration_map"]
+           "ellipse_scales", "figure_1_panels", "figure_2_panels", "figure_3_panels", "figure_4_panels",
+           "joint_acceleration_map"]

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from ..bag.cdr import JointStateDecoder, ValueDecoder
+from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from ..conversion.cdr import CycleEncoder
 from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..exceptions import ComanipError
