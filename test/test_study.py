@@ -4,7 +4,6 @@ parameters on the paper's chains and real robots, the ground check, joint limits
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import xml.etree.ElementTree as ET
@@ -120,22 +119,10 @@ def assert_row(row, expected: dict, rtol: float = RTOL, atol: float = 1e-9) -> N
 
 # ---------------------------------------------------------------------------------------------- the CLI
 @pytest.fixture
-def comanip(monkeypatch):
-    """``comanip`` as a function of its arguments: comanip_ros.cli.main.main with the study subcommand
-    (registered here until cli/main.py registers it itself)."""
+def comanip():
+    """``comanip`` as a function of its arguments (comanip_ros.cli.main.main, which has ``study``)."""
     from comanip_ros.cli import main as cli
-    from comanip_ros.study.cli import register
 
-    build = cli.build_parser
-
-    def with_study():
-        parser = build()
-        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-        if "study" not in sub.choices:
-            register(sub)
-        return parser
-
-    monkeypatch.setattr(cli, "build_parser", with_study)
     return cli.main
 
 
