@@ -30,6 +30,13 @@
     #     force_off: 15.0                 # N: ... out of contact below this one
     #     normal_axis: z                  # axis of the wrench frame along the contact normal
     #     timeout: 0.25                   # s: silent longer than this = stale
+    #     mu: 0.7                         # friction coefficient (feasible_set: friction)
+    #     f_min: 0.0                      # N: least normal force
+    #     friction_normal: world          # point contacts: world (z up) | x | y | z | -x | -y | -z of the frame
+    #     pyramid_faces: 4                # point contacts: faces of the linearised friction cone
+    #     sole_half_length: 0.1           # m: surface contacts: half the sole's length (frame x)
+    #     sole_half_width: 0.05           # m: surface contacts: half the sole's width (frame y)
+    #     sole_offset: [0.0, 0.0, 0.0]    # m: surface contacts: the sole's centre in the frame
     stale_policy: hold                    # stale contact source: hold its last state | release the contact
     base_orientation: auto                # auto | odometry | imu | contacts | level
     odometry_topic: ""                    # nav_msgs/Odometry of the base ("" disables)
@@ -43,3 +50,9 @@
     diagnostics_rate: 1.0                 # Hz of /diagnostics
     area_warn: 0.0                        # (m/s^2)^2: WARN below this horizontal area (0 disables)
     area_error: 0.0                       # (m/s^2)^2: ERROR below this horizontal area (0 disables)
+
+    # --- the exact feasible sets (changeable at run time)
+    feasible_set: none                    # none | torque (the torque-limit zonotope, every cycle) | friction
+    feasible_rate: 50.0                   # Hz of the friction set (computed beside the evaluations)
+    guaranteed_acceleration_warn: 0.0     # m/s^2: WARN below this guaranteed horizontal acceleration (0 disables)
+    guaranteed_acceleration_error: 0.0    # m/s^2: ERROR below it (0 disables)

@@ -494,6 +494,33 @@ def test_shipped_parameter_files_are_valid():
             assert pipeline.robot is not None and pipeline.frame_id
 
 
+def test_default_yaml_documents_every_parameter():
+    """config/default.yaml says it documents every parameter: each one is set there (the contact ones
+    in its commented example), with the schema's default."""
+    from pathlib import Path
+
+    import yaml
+
+    from comanip_ros.pipeline.config import CONTACT_PARAMS, PARAMS
+
+    path = Path(__file__).parents[1] / "config" / "default.yaml"
+    params = load_parameter_file(path)
+    for p in PARAMS:
+        assert p.name in params, p.name
+        value = params[p.name]
+        assert value == p.default or (value in ([""], [0.0]) and p.default in ([""], [0.0])), p.name
+    lines = path.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip() == "# contact:")
+    block = []
+    for line in lines[start:]:
+        if not line.startswith("    # ") or line.startswith("    # ---"):
+            break
+        block.append(line[len("    # "):])
+    example = yaml.safe_load("\n".join(block))
+    documented = set(next(iter(example["contact"].values())))
+    assert documented == {p.name for p in CONTACT_PARAMS}, documented ^ {p.name for p in CONTACT_PARAMS}
+
+
 def test_rotation_to_quaternion_every_branch(rng):
     from comanip_ros.conversion.outputs import rotation_to_quaternion
 
