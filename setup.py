@@ -16,8 +16,13 @@ package_name = "comanip_ros"
 core_requires = ["numpy>=1.23", "pin>=3.1", "pyyaml>=5.4", "scipy>=1.8", "highspy>=1.7"]
 bag_requires = ["rosbags>=0.10", "matplotlib>=3.5", "tqdm>=4.60"]
 demo_requires = bag_requires + ["example-robot-data>=4.1"]
+# comanip analyze --format parquet. pyarrow 26 refuses to import under numpy 1.x (Ubuntu 24.04's 1.26, the
+# jazzy-numpy CI leg) and declares no numpy requirement pip could resolve against: 16 to 25 run with both.
+parquet_requires = ["pyarrow>=16,<26"]
+# comanip analyze --executor: a fleet's bags as tasks of a dask.distributed cluster.
+dask_requires = ["dask[distributed]>=2024.8"]
 # pycapacity: independent truth for the feasible sets (its hyper-plane shifting and convex hull methods).
-test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires
+test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires
 
 setup(
     name=package_name,
@@ -32,7 +37,8 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,
-    extras_require={"bag": bag_requires, "demo": demo_requires, "test": test_requires},
+    extras_require={"bag": bag_requires, "demo": demo_requires, "parquet": parquet_requires, "dask": dask_requires,
+                    "test": test_requires},
     zip_safe=True,
     maintainer="comanip_ros maintainers",
     maintainer_email="maintainers@users.noreply.github.com",

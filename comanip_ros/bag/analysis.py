@@ -63,11 +63,15 @@ class AnalysisSummary:
     thresholds: dict = field(default_factory=dict)
     messages: Counter = field(default_factory=Counter)  # per topic
     csv: Optional[Path] = None
+    parquet: Optional[Path] = None  # the per-sample table instead of the CSV (table_format parquet)
     figure: Optional[Path] = None
     output_bag: Optional[Path] = None
     decoder_fallbacks: int = 0
     warnings: list = field(default_factory=list)  # what the analysis found odd in the bag, one line each
     undecodable: Counter = field(default_factory=Counter)  # contact, base, description messages skipped, per topic
+    robot: str = ""  # the robot model's name (its URDF's) at the end of the bag; '' without one
+    # The per-sample rows, for the fleet's worst moments (fleet.py); not printed, not compared.
+    rows: Optional[SampleRows] = field(default=None, repr=False, compare=False)
 
     def warn(self, message: str) -> None:
         LOG.warning(message)
@@ -98,7 +102,8 @@ class AnalysisSummary:
         for name, seconds in self.time_below.items():
             lines.append(f"time below {name} ({self.thresholds[name]:g}): {seconds:.3f} s")
         lines.extend(f"warning: {w}" for w in self.warnings)
-        for path, label in ((self.csv, "csv"), (self.figure, "figure"), (self.output_bag, "output bag")):
+        for path, label in ((self.csv, "csv"), (self.parquet, "parquet"), (self.figure, "figure"),
+                            (self.output_bag, "output bag")):
             if path is not None:
                 lines.append(f"{label}: {path}")
         return "\n".join(lines)
@@ -114,8 +119,9 @@ def _typestore():
 
 def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: Optional[Path] = None,
                 jobs: int = 1, progress: bool = False, figure: bool = True, name: str = "comanip",
-                feasible_every: int = 1) -> AnalysisSummary:
-    """Analyse ``bag``; write ``<name>.csv`` and ``<name>.png`` into ``out_dir``.
+                feasible_every: int = 1, table_format: str = "csv") -> AnalysisSummary:
+    """Analyse ``bag``; write ``<name>.csv`` (``<name>.parquet`` with ``table_format`` parquet:
+    tables.py) and ``<name>.png`` into ``out_dir``.
 
     Every output place is checked before the analysis starts. :raises BagError: (the bag),
     :raises OutputError: (an output place), :raises ModelError: (the URDF)."""
@@ -130,10 +136,17 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
         raise BagError(f"feasible_every must be a whole number of samples, at least 1; got {feasible_every!r}")
     if not isinstance(name, str) or not name or name in (".", "..") or Path(name).name != name:
         raise BagError(f"name must be a plain file name (the CSV and figure are <name>.csv, <name>.png), got {name!r}")
+    if table_format not in ("csv", "parquet"):
+        raise BagError(f"table_format must be 'csv' or 'parquet', got {table_format!r}")
+    if table_format == "parquet":  # a missing pyarrow is found now, not after the analysis
+        from .tables import require_pyarrow
+
+        require_pyarrow()
     bag = _path(bag, "bag")
     if not bag.exists():
         raise BagError(f"no bag at '{bag}'")
-    out_dir = prepare_output_dir(_path(out_dir, "out_dir"), [f"{name}.csv"] + ([f"{name}.png"] if figure else []))
+    out_dir = prepare_output_dir(_path(out_dir, "out_dir"),
+                                 [f"{name}.{table_format}"] + ([f"{name}.png"] if figure else []))
     if write_bag is not None:
         write_bag = check_new_bag(_path(write_bag, "write_bag"))
     config = replace(config, max_rate=0.0)
@@ -155,12 +168,19 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     finally:
         reader.close()
         gc.unfreeze()
-    summary.csv = out_dir / f"{name}.csv"
+    table = out_dir / f"{name}.{table_format}"
     try:
-        _write_csv(summary.csv, rows)
+        if table_format == "parquet":
+            from .tables import write_samples
+
+            summary.parquet = write_samples(table, rows, bag=str(bag))
+        else:
+            summary.csv = table
+            _write_csv(table, rows)
     except OSError as exc:
-        raise OutputError(f"cannot write '{summary.csv}': {exc.strerror or exc}") from exc
+        raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
     _summarise(summary, rows, config)
+    summary.rows = rows
     if figure:
         from .figure import plot_analysis
 
@@ -365,6 +385,7 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
             summary.warn(f"topic '{c.topic}' ({c.msgtype}): the bag's metadata counts {c.msgcount} messages, "
                          f"its storage holds {counts[c.id]}")
     rows.close()
+    summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = (reader.end_time - t0) * 1e-9 if count else 0.0
     no_model = sum(1 for status in rows.status if status == "no_model")

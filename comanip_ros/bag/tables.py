@@ -1,0 +1,147 @@
+"""Tables written as files: the per-sample table as Parquet (``--format parquet``), and the summary
+records (a bag's summary row, the fleet's rows, its worst moments) as CSV or Parquet.
+
+The Parquet per-sample table has the CSV's columns, typed: ``t`` float64 (s since the bag's start,
+not rounded to the CSV's microseconds), ``stamp`` int64 nanoseconds (the header stamp exactly as
+:class:`~comanip_ros.bag.replay.SampleRows` holds it; null when unknown), ``status``, ``contacts``,
+``base_orientation`` and ``friction_most_violated`` strings, every number float64, ``friction_empty``
+bool. Where the CSV leaves a field blank the table has a null: the numbers, contacts and base source
+of a sample that was not evaluated, and the friction set's columns of a sample without one.
+``contacts`` is ``""`` for an evaluated sample without contact (null: not evaluated).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+import numpy as np
+
+from .extras import require
+from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, SampleRows
+
+#: A record column: (name, kind), kind one of "str", "int", "float", "stamp" (int nanoseconds: exact
+#: decimal seconds in a CSV, as the per-sample CSV prints them; int64 in Parquet).
+Column = tuple
+
+
+def require_pyarrow():
+    """pyarrow and pyarrow.parquet; :raises MissingExtraError: naming the ``parquet`` extra."""
+    pa = require("pyarrow", "parquet", "--format parquet")
+    pq = require("pyarrow.parquet", "parquet", "--format parquet")
+    return pa, pq
+
+
+def _csv_columns(rows: SampleRows) -> tuple:
+    from .analysis import csv_columns  # analysis imports this module lazily: no cycle at import time
+
+    return csv_columns(rows.feasible, bool(rows.friction_every))
+
+
+def sample_table(rows: SampleRows, bag: str = ""):
+    """The per-sample table of ``rows`` (closed) as a pyarrow Table, the CSV's columns in its order."""
+    pa, _ = require_pyarrow()
+    n = len(rows.t)
+    ok = np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=n)
+    skipped = ~ok
+    labels = rows.contact_labels()
+    numbers = rows.numbers if rows.numbers is not None else np.full((n, rows.width), math.nan)
+    names = _csv_columns(rows)
+    columns = {
+        "t": pa.array(np.asarray(rows.t, dtype=np.float64)),
+        "stamp": pa.array(rows.stamp, type=pa.int64()),  # Python ints: exact, None -> null
+        "status": pa.array(rows.status, type=pa.string()),
+        "contacts": pa.array([label if good else None for label, good in zip(labels, ok.tolist())], type=pa.string()),
+    }
+    ellipsoid = names[4:16]  # r1 ... volume: numbers[:, 0:12]
+    for j, name in enumerate(ellipsoid):
+        columns[name] = pa.array(numbers[:, j], mask=skipped)
+    columns["base_orientation"] = pa.array([b if good else None for b, good in zip(rows.base, ok.tolist())],
+                                           type=pa.string())
+    if rows.feasible:
+        for j, name in enumerate(FEASIBLE_NUMBERS):
+            columns[name] = pa.array(numbers[:, 12 + j], mask=skipped)
+    if rows.friction_every:
+        for j, name in enumerate(FRICTION_NUMBERS):
+            column = numbers[:, 12 + j]
+            missing = np.isnan(column)  # no friction set for this sample: blank in the CSV
+            columns[name] = pa.array(column > 0.5, mask=missing) if name == "friction_empty" else \
+                pa.array(column, mask=missing)
+        violated = [None] * n
+        for k, frame in rows.most_violated.items():
+            violated[k] = frame
+        columns["friction_most_violated"] = pa.array(violated, type=pa.string())
+    assert tuple(columns) == names, (tuple(columns), names)  # the CSV's columns, in its order
+    metadata = {"comanip": json.dumps({"bag": bag, "t": "s since the bag's start",
+                                       "stamp": "header stamp, int64 ns", "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"})}
+    return pa.table(columns).replace_schema_metadata(metadata)
+
+
+def write_samples(path: Path, rows: SampleRows, bag: str = "") -> Path:
+    """Write the per-sample table of ``rows`` to ``path`` (Parquet); ``path``."""
+    _, pq = require_pyarrow()
+    pq.write_table(sample_table(rows, bag), str(path))
+    return Path(path)
+
+
+def record_columns(records: Sequence[dict], order: Sequence[Column]) -> list:
+    """The columns of ``order`` that any of ``records`` has (a column of every record stays even when
+    all its values are None)."""
+    present = set()
+    for record in records:
+        present.update(record)
+    return [(name, kind) for name, kind in order if name in present]
+
+
+def write_records_parquet(path: Path, records: Sequence[dict], columns: Sequence[Column]) -> Path:
+    """``records`` (dicts; a missing key or None is null) as a typed Parquet table of ``columns``."""
+    pa, pq = require_pyarrow()
+    types = {"str": pa.string(), "int": pa.int64(), "float": pa.float64(), "stamp": pa.int64()}
+    arrays = {name: pa.array([r.get(name) for r in records], type=types[kind]) for name, kind in columns}
+    schema = pa.schema([(name, types[kind]) for name, kind in columns])
+    pq.write_table(pa.table(arrays, schema=schema), str(path))
+    return Path(path)
+
+
+def _field(value, kind: str) -> str:
+    from .analysis import _csv_field, stamp_text  # the per-sample CSV's own quoting and stamps
+
+    if value is None:
+        return ""
+    if kind == "str":
+        return _csv_field(str(value))
+    if kind == "int":
+        return "%d" % value
+    if kind == "stamp":
+        return stamp_text(value)
+    return "%.9g" % value
+
+
+def write_records_csv(path: Path, records: Iterable[dict], columns: Sequence[Column]) -> Path:
+    """``records`` as CSV: a header of the column names, numbers as the per-sample CSV prints them
+    (9 significant digits), None blank."""
+    lines = [",".join(name for name, _ in columns) + "\n"]
+    for record in records:
+        lines.append(",".join(_field(record.get(name), kind) for name, kind in columns) + "\n")
+    with open(path, "w", newline="") as f:
+        f.writelines(lines)
+    return Path(path)
+
+
+def write_records(path: Path, records: Sequence[dict], columns: Sequence[Column], table_format: str) -> Path:
+    """``records`` to ``path`` as ``table_format`` (csv or parquet)."""
+    if table_format == "parquet":
+        return write_records_parquet(path, records, columns)
+    return write_records_csv(path, records, columns)
+
+
+def read_table(path: Path) -> Optional[object]:
+    """A Parquet file as a pyarrow Table (for the tests and the benchmark)."""
+    _, pq = require_pyarrow()
+    return pq.read_table(str(path))
+
+
+__all__ = ["require_pyarrow", "sample_table", "write_samples", "record_columns", "write_records",
+           "write_records_csv", "write_records_parquet", "read_table"]
