@@ -164,6 +164,17 @@ def test_the_torque_limit_set_topics(probe, talos):
         assert "comanip/feasible" in {m.ns for m in markers.last().markers}
         balance = statuses(diagnostics)["comanip: balance"]
         assert balance.level == DiagnosticStatus.WARN and "guaranteed horizontal acceleration" in balance.message
+        # the thresholds at run time: good values take effect, bad ones are refused with the reason
+        assert probe.set_parameters(node.name, guaranteed_acceleration_warn=0.0)[0].successful
+        assert wait_for(lambda: statuses(diagnostics)["comanip: balance"].level == DiagnosticStatus.OK, 5.0, talk)
+        assert probe.set_parameters(node.name, guaranteed_acceleration_error=1e3)[0].successful
+        assert wait_for(lambda: statuses(diagnostics)["comanip: balance"].level == DiagnosticStatus.ERROR, 5.0, talk)
+        refused = probe.set_parameters(node.name, guaranteed_acceleration_warn=10.0)[0]  # below the error one
+        assert not refused.successful and "guaranteed_acceleration_error" in refused.reason
+        for name, value in (("guaranteed_acceleration_warn", -1.0), ("feasible_rate", 1e9), ("feasible_rate", 0.0)):
+            result = probe.set_parameters(node.name, **{name: value})[0]
+            assert not result.successful and (name in result.reason or "range" in result.reason), (name, result.reason)
+        assert probe.set_parameters(node.name, feasible_rate=10.0)[0].successful
         assert probe.set_parameters(node.name, feasible_set="none")[0].successful
         time.sleep(0.3)
         area.clear()

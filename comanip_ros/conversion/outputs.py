@@ -16,7 +16,8 @@ Markers (namespaces stable, one id each, DELETE when they no longer apply):
 With the exact torque-limit set (``feasible_set: torque``), drawn like the ellipsoid (around the CoM,
 relative to ``cddot_vg``, scaled by ``marker_scale``) so that the two overlay:
 
-- ``comanip/feasible``: TRIANGLE_LIST of the zonotope's boundary, semi-transparent;
+- ``comanip/feasible``: TRIANGLE_LIST of the zonotope's boundary, semi-transparent (thousands of
+  points for a humanoid: sent every :data:`~comanip_ros.pipeline.pipeline.MESH_PERIOD` only);
 - ``comanip/feasible_horizontal``: LINE_STRIP of its horizontal projection (a convex polygon), in the
   horizontal plane through the CoM, as ``~/feasible/horizontal_polygon`` gives it.
 
@@ -27,7 +28,7 @@ lower rate, its 3-D polytope (green).
 from __future__ import annotations
 
 import math
-from typing import Iterable, Sequence
+from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
@@ -230,38 +231,44 @@ def ellipsoid_markers(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.
 
 
 def feasible_markers(types: MessageTypes, zonotope, R: np.ndarray, com: np.ndarray, stamp, frame_id: str,
-                     scale: float, lifetime: float = 1.0) -> list:
-    """The torque-limit set's markers (see the module docstring): its boundary as triangles and its
-    horizontal projection as a closed line, both around the CoM like the ellipsoid's."""
+                     scale: float, lifetime: float = 1.0, mesh_lifetime: Optional[float] = None) -> list:
+    """The torque-limit set's markers (see the module docstring): its horizontal projection as a
+    closed line and, when ``mesh_lifetime`` is given, its boundary as triangles (thousands of points
+    for a humanoid: the caller sends them less often, to last that long), both around the CoM like the
+    ellipsoid's."""
     M = types.Marker
-    corners = zonotope.vertices[zonotope.triangles.reshape(-1)] - zonotope.center
-    points = (com + scale * corners @ R).tolist()  # rows: R^T (scale v), in the output frame
     ring = feasible_polygon(zonotope, R, com, scale).tolist()
     ring.append(ring[0])
-    width = max(0.02 * scale * float(np.abs(corners).max(initial=0.0)), 0.002)
-    return [
-        _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD, rgba=(0.95, 0.55, 0.1, 0.25),
-                points=[types.Point(x=x, y=y, z=z) for x, y, z in points], lifetime=lifetime),
-        _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
-                rgba=(0.95, 0.4, 0.05, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
-                lifetime=lifetime),
-    ]
+    reach = float(np.abs(np.asarray(zonotope.horizontal.vertices) - zonotope.center[:2]).max(initial=0.0))
+    width = max(0.02 * scale * reach, 0.002)
+    markers = [_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
+                       rgba=(0.95, 0.4, 0.05, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
+                       lifetime=lifetime)]
+    if mesh_lifetime is not None:
+        corners = zonotope.vertices[zonotope.triangles.reshape(-1)] - zonotope.center
+        points = (com + scale * corners @ R).tolist()  # rows: R^T (scale v), in the output frame
+        markers.insert(0, _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD,
+                                  rgba=(0.95, 0.55, 0.1, 0.25), points=[types.Point(x=x, y=y, z=z) for x, y, z in points],
+                                  lifetime=mesh_lifetime))
+    return markers
 
 
-def friction_markers(types: MessageTypes, numbers, stamp, frame_id: str, scale: float, lifetime: float = 1.0) -> list:
-    """A friction set's markers: its horizontal projection as a closed line and, when computed, its
-    3-D polytope as triangles, in the namespaces of the torque-limit set's (one feasible set at a time)."""
+def friction_markers(types: MessageTypes, numbers, stamp, frame_id: str, scale: float, lifetime: float = 1.0,
+                     mesh_lifetime: Optional[float] = None) -> list:
+    """A friction set's markers: its horizontal projection as a closed line and, when computed and
+    ``mesh_lifetime`` is given, its 3-D polytope as triangles, in the namespaces of the torque-limit
+    set's (one feasible set at a time)."""
     M = types.Marker
     R, com = numbers.rotation, numbers.com
     ring = horizontal_polygon(numbers.vertices, numbers.center, R, com, scale).tolist()
     markers = []
-    if numbers.polytope is not None:
+    if numbers.polytope is not None and mesh_lifetime is not None:
         vertices, triangles = numbers.polytope
         corners = vertices[triangles.reshape(-1)] - numbers.center
         points = (com + scale * corners @ R).tolist()
         markers.append(_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD,
                                rgba=(0.2, 0.75, 0.35, 0.25), points=[types.Point(x=x, y=y, z=z) for x, y, z in points],
-                               lifetime=lifetime))
+                               lifetime=mesh_lifetime))
     if ring:
         ring.append(ring[0])
         width = max(0.02 * scale * float(np.abs(np.asarray(numbers.vertices) - numbers.center[:2]).max()), 0.002)

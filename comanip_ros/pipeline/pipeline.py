@@ -64,6 +64,9 @@ CLOCK_JUMP_TOLERANCE = 0.1
 MIN_DIAGNOSTICS_WINDOW = 1.0
 #: Which diagnostic status reports the rejections of each reason (the rest: joint_states).
 REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model"}
+#: s between two sendings of a feasible set's mesh marker (TRIANGLE_LIST, thousands of points for a
+#: humanoid), which lasts three of them; the other markers go at marker_rate.
+MESH_PERIOD = 0.5
 #: Characters of a sender's text that an error message quotes at most.
 EXCERPT_LENGTH = 60
 
@@ -223,6 +226,7 @@ class BalancePipeline:
         self._markers_shown = False
         self._feasible_shown = False
         self._friction_asked = -math.inf
+        self._mesh_sent = -math.inf
         self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
             self.install_model(self._make_model(robot, "given model", ""))
@@ -568,13 +572,16 @@ class BalancePipeline:
             array = ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, stamp, self.frame_id,
                                       self.config.marker_scale, lifetime)
             friction = self.fresh_friction(now)
+            mesh = None  # the sets' meshes: less often than the rest
+            if self.config.feasible_set != "none" and not 0.0 <= now - self._mesh_sent < MESH_PERIOD:
+                mesh, self._mesh_sent = max(3.0 * MESH_PERIOD, lifetime), now
             if self.config.feasible_set == "torque":
                 array.markers.extend(feasible_markers(self.types, last.ellipsoid.feasible, last.rotation, last.com,
-                                                      stamp, self.frame_id, self.config.marker_scale, lifetime))
+                                                      stamp, self.frame_id, self.config.marker_scale, lifetime, mesh))
                 self._feasible_shown = True
             elif self.config.feasible_set == "friction" and friction is not None:
                 array.markers.extend(friction_markers(self.types, friction, self._stamp(friction.stamp),
-                                                      self.frame_id, self.config.marker_scale, lifetime))
+                                                      self.frame_id, self.config.marker_scale, lifetime, mesh))
                 self._feasible_shown = True
             elif self._feasible_shown:  # switched off at run time: withdraw them
                 self._feasible_shown = False
