@@ -112,3 +112,69 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: The fleet figure shows at most this many bags (the lowest minimum areas); the table has them all.
+FLEET_FIGURE_BAGS = 40
+
+
+def plot_fleet(path: Path, rows: list) -> Path:
+    """The fleet's bags ranked by their lowest horizontal area (the worst at the top): each bag's
+    min / median / max with its own WARN and ERROR thresholds, and the time it spent below them
+    (share of its duration); failed bags listed with their reason."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    analysed = sorted((r for r in rows if r.get("status") == "ok" and r.get("area_min") is not None),
+                      key=lambda r: (r["area_min"], r["bag"]))
+    unevaluated = [r for r in rows if r.get("status") == "ok" and r.get("area_min") is None]
+    failed = [r for r in rows if r.get("status") != "ok"]
+    shown = analysed[:FLEET_FIGURE_BAGS]
+    notes = [f"{r['bag']}: no sample evaluated" for r in unevaluated] + \
+        [f"{r['bag']}: FAILED: {r.get('reason') or ''}" for r in failed]
+    if len(analysed) > len(shown):
+        notes.insert(0, f"{len(analysed) - len(shown)} more bags (higher minima) in the fleet table")
+    notes = [n if len(n) <= 150 else n[:147] + "..." for n in notes]
+    height = 1.8 + 0.32 * max(len(shown), 1) + 0.2 * min(len(notes), 12)
+    fig, (ax, ax_time) = plt.subplots(1, 2, sharey=True, figsize=(12, height), gridspec_kw={"width_ratios": [3, 1]},
+                                      constrained_layout=True)
+    y = np.arange(len(shown))
+    for k, r in enumerate(shown):
+        ax.plot([r["area_min"], r["area_max"]], [k, k], color="grey", lw=2, solid_capstyle="butt")
+        for key, color in (("area_warn", "orange"), ("area_error", "red")):
+            if r.get(key):
+                ax.plot([r[key]] * 2, [k - 0.35, k + 0.35], color=color, lw=1.5)
+    if shown:
+        ax.plot([r["area_min"] for r in shown], y, "v", color="tab:red", label="min")
+        ax.plot([r["area_median"] for r in shown], y, "o", color="black", ms=4, label="median")
+        ax.plot([r["area_max"] for r in shown], y, "|", color="grey", ms=10, label="max")
+        ax.plot([], [], color="orange", lw=1.5, label="WARN threshold")
+        ax.plot([], [], color="red", lw=1.5, label="ERROR threshold")
+        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08 - 0.6 / height), ncol=5, fontsize=8, frameon=False)
+        for key, color, offset in (("time_below_area_warn_s", "orange", -0.18), ("time_below_area_error_s", "red",
+                                                                                   0.18)):
+            share = [100.0 * (r.get(key) or 0.0) / r["duration_s"] if r.get("duration_s") else 0.0 for r in shown]
+            ax_time.barh(y + offset, share, height=0.34, color=color, label="below " + key[len("time_below_"):-2])
+        ax_time.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08 - 0.6 / height), ncol=2, fontsize=8,
+                       frameon=False)
+    else:
+        ax.text(0.5, 0.5, "no bag with an evaluated sample", ha="center", va="center", transform=ax.transAxes)
+    ax.set_yticks(y)
+    ax.set_yticklabels([f"{r['bag']} ({r.get('robot') or '?'})" for r in shown], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("horizontal area ((m/s²)²)")
+    ax.set_xlim(left=0)
+    ax.set_title(f"fleet: {len(rows)} bags ranked by their lowest horizontal area")
+    ax_time.set_xlabel("time below threshold (% of the bag)")
+    ax_time.set_xlim(0, 100)
+    for a in (ax, ax_time):
+        a.grid(alpha=0.3, axis="x")
+    if notes:
+        shown_notes = notes[:12] + ([f"... {len(notes) - 12} more"] if len(notes) > 12 else [])
+        fig.text(0.01, 0.0, "\n".join(shown_notes), fontsize=7, color="darkred", va="bottom", ha="left")
+        fig.get_layout_engine().set(rect=(0, 0.2 * len(shown_notes) / height, 1, 1 - 0.2 * len(shown_notes) / height))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

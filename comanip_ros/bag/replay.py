@@ -469,24 +469,30 @@ class BlockEvaluator:
         if not abort:
             pool.shutdown(wait=True, cancel_futures=True)
             return
-        # A block may still be on its way to the workers: the call queue's feeder thread then blocks
-        # on a full pipe nobody reads any more, and the executor's manager thread, which notices the
-        # workers' end at once, would wait for it forever (Python 3.11.2's concurrent.futures): the
-        # queue is to go without that thread, said before the workers end.
-        call_queue = getattr(pool, "_call_queue", None)  # private, as _processes
-        if call_queue is not None:
-            call_queue.cancel_join_thread()
-        # Ended first, before the executor lets its queues go: a worker still starting would find
-        # their semaphores gone and print a traceback.
-        processes = list((getattr(pool, "_processes", None) or {}).values())  # private, but in 3.8 to 3.14
-        for process in processes:
-            if process.is_alive():
-                process.terminate()
-        for process in processes:
-            process.join(timeout=5.0)
-        # The workers gone, the executor's manager thread sees them end and stops: wait for it, or
-        # its wake-up pipe is written after it closed, at interpreter exit (an ignored exception).
-        pool.shutdown(wait=True, cancel_futures=True)
+        end_pool_now(pool)
 
 
-__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "prepare_sample"]
+def end_pool_now(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """End a process pool's workers at once, without waiting for what they are on (an error, a
+    signal), and the pool with them (also the fleet's pool of bags, fleet.py)."""
+    # A block may still be on its way to the workers: the call queue's feeder thread then blocks
+    # on a full pipe nobody reads any more, and the executor's manager thread, which notices the
+    # workers' end at once, would wait for it forever (Python 3.11.2's concurrent.futures): the
+    # queue is to go without that thread, said before the workers end.
+    call_queue = getattr(pool, "_call_queue", None)  # private, as _processes
+    if call_queue is not None:
+        call_queue.cancel_join_thread()
+    # Ended first, before the executor lets its queues go: a worker still starting would find
+    # their semaphores gone and print a traceback.
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # private, but in 3.8 to 3.14
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5.0)
+    # The workers gone, the executor's manager thread sees them end and stops: wait for it, or
+    # its wake-up pipe is written after it closed, at interpreter exit (an ignored exception).
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "end_pool_now", "prepare_sample"]

@@ -2,7 +2,9 @@
 
 - ``comanip demo``: the main job on a built-in default: a Talos weight shift synthesised, written as
   a real bag and analysed; CSV, figure and summary are left in the output folder.
-- ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3).
+- ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3); several
+  bags, a folder of bags or a glob: a fleet (bag/fleet.py), each bag into its own folder, and the fleet's
+  summary; ``--executor`` runs the bags on a dask.distributed cluster.
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
 - ``comanip figures``: the paper's figures (1 to 4) drawn from this package's computations.
 - ``comanip study SPEC.yaml``: a design study (named postures or sweeps) from a YAML file: CSV, figure, summary.
@@ -88,6 +90,25 @@ def _samples(text: str) -> int:
     return value
 
 
+def _executor(text: str):
+    from ..bag.fleet import Executor
+
+    try:
+        return Executor.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _worst(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of moments, got {text!r}") from None
+    if not 1 <= value <= 10_000:
+        raise argparse.ArgumentTypeError(f"must be between 1 and 10000 moments, got {text!r}")
+    return value
+
+
 def _write_summary(out: Path, text: str) -> None:
     path = out / "summary.txt"
     try:
@@ -97,20 +118,58 @@ def _write_summary(out: Path, text: str) -> None:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from ..bag.analysis import analyze_bag, check_new_bag, prepare_output_dir
-    from ..pipeline import PipelineConfig, load_parameter_file
+    from ..bag import fleet
 
-    config = PipelineConfig.from_parameters(load_parameter_file(args.config))
-    # Every output place before the analysis: a bad one fails now, not after it.
-    out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv"] + ([] if args.no_figure else ["comanip.png"]))
-    write_bag = check_new_bag(Path(args.write_bag)) if args.write_bag else None
-    summary = analyze_bag(Path(args.bag), config, out, write_bag=write_bag, jobs=args.jobs,
-                          progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
-                          feasible_every=args.feasible_every)
-    text = summary.format()
-    _write_summary(out, text)
-    print(text)
-    return 0
+    if args.executor is None and fleet.single_bag(args.bag):  # one bag: as it always was
+        bag = fleet.FleetBag(Path(args.bag[0]), Path(args.bag[0]).name)
+        config_file = fleet.choose_configs(args.config, [bag])[bag.label]
+        config = fleet.load_configs([config_file])[config_file]
+        summary = fleet.analyse_one(bag.path, config, Path(args.out), write_bag=args.write_bag, jobs=args.jobs or 1,
+                                    progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
+                                    feasible_every=args.feasible_every, table_format=args.format,
+                                    config_file=config_file)
+        print(summary.format())
+        return 0
+    return _analyze_fleet(args, fleet)
+
+
+def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
+    """Several bags (bag/fleet.py): every argument, file and dependency checked before the first bag."""
+    from ..bag.analysis import prepare_output_dir
+
+    executor = args.executor or fleet.Executor()
+    if args.write_bag:
+        raise OutputError("--write-bag writes one output bag: it takes one bag, not a fleet")
+    if executor.kind != "local" and args.jobs is not None:
+        raise fleet.ExecutorError(f"--jobs is the local, engine-free way; with --executor {executor.kind} the "
+                                  f"cluster's workers share the bags (local-dask:N for N workers)")
+    bags = fleet.find_bags(args.bag, must_exist=executor.kind != "dask")
+    files = fleet.choose_configs(args.config, bags)
+    configs = fleet.load_configs(list(files.values()))
+    if args.format == "parquet":
+        from ..bag.tables import require_pyarrow
+
+        require_pyarrow()
+    fleet.check_executor(executor)
+    out = prepare_output_dir(Path(args.out), fleet.fleet_output_files(args.format, not args.no_figure))
+    jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
+                         config_file=files[b.label], table_format=args.format, figure=not args.no_figure,
+                         feasible_every=args.feasible_every, worst=args.worst) for b in bags]
+    done = [0]
+
+    def progress(outcome) -> None:
+        done[0] += 1
+        if not args.quiet:
+            what = f"{outcome.row.get('samples_read', 0)} samples" if outcome.ok else f"FAILED: {outcome.reason}"
+            print(f"comanip: [{done[0]}/{len(jobs)}] {outcome.label}: {what} ({outcome.seconds:.1f} s)",
+                  file=sys.stderr, flush=True)
+
+    if not args.quiet:
+        print(f"comanip: {len(jobs)} bags on {executor.describe()}", file=sys.stderr, flush=True)
+    outcomes = fleet.run_fleet(jobs, executor, processes=args.jobs or 1, on_outcome=progress)
+    report = fleet.write_fleet(out, outcomes, args.format, worst=args.worst, figure=not args.no_figure)
+    print(report.text)
+    return 1 if report.failed else 0  # the summary is written; some bag failed (its row says why)
 
 
 def _remove_previous(path: Path, what: str) -> None:
@@ -188,13 +247,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug information and tracebacks")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    analyze = sub.add_parser("analyze", help="analyse a rosbag2 recording (mcap or sqlite3)")
-    analyze.add_argument("bag", help="the bag directory (or file)")
-    analyze.add_argument("--config", required=True, help="the robot's parameter file (the node's format)")
+    analyze = sub.add_parser("analyze", help="analyse a rosbag2 recording (mcap or sqlite3), or a fleet of them")
+    analyze.add_argument("bag", nargs="+", metavar="BAG",
+                         help="the bag directory (or file); several, a folder of bags or a glob: a fleet")
+    analyze.add_argument("--config", required=True, action="append", metavar="FILE|GLOB=FILE",
+                         help="the robot's parameter file (the node's format); GLOB=FILE: for the bags whose name or "
+                              "path matches (repeatable, the first match wins, a plain FILE for the others)")
     analyze.add_argument("--out", default="comanip_analysis", help="output folder (default: %(default)s)")
     analyze.add_argument("--write-bag", metavar="OUT", help="also write the node's output topics to this new bag")
-    analyze.add_argument("--jobs", type=_jobs, default=1,
-                         help="processes in all: this one reads the bag, the others evaluate (default: 1)")
+    analyze.add_argument("--jobs", type=_jobs, default=None,
+                         help="processes in all: this one reads the bag, the others evaluate (default: 1); "
+                              "a fleet: bags analysed at a time, each in its own process")
+    analyze.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                         help="the per-sample table and summaries as CSV or Parquet (pyarrow) (default: %(default)s)")
+    analyze.add_argument("--executor", type=_executor, metavar="local|local-dask[:N]|dask://HOST:PORT",
+                         help="a fleet's bags as tasks of a dask.distributed cluster: a LocalCluster of N workers, or "
+                              "the scheduler of an existing one (default: this machine)")
+    analyze.add_argument("--worst", type=_worst, default=20, metavar="N",
+                         help="a fleet: the N worst moments across it (default: %(default)s)")
     analyze.add_argument("--feasible-every", type=_samples, default=1, metavar="N",
                          help="with feasible_set friction: the friction set of every Nth sample (default: every one)")
     analyze.add_argument("--no-figure", action="store_true", help="do not draw the PNG figure")
@@ -300,7 +370,7 @@ def _main(argv) -> int:
         _error_line(exc)
         return 2
     except ModuleNotFoundError as exc:  # an optional dependency of the bag tools
-        extra = "demo" if args.command == "demo" else "bag"
+        extra = "demo" if args.command == "demo" else "bag"  # (parquet and dask: MissingExtraError)
         _error_line(f"'{args.command}' needs the Python package '{exc.name}': "
                     f"python3 -m pip install 'comanip_ros[{extra}]' (or -e '.[{extra}]' in a clone)")
         return 2

@@ -1,0 +1,712 @@
+"""Many bags at once (``comanip analyze BAG [BAG ...]``, a folder of bags, a glob): a fleet.
+
+Each bag is analysed exactly as alone (:func:`analyse_one`, the single-bag command's work: the same
+:func:`~comanip_ros.bag.analysis.analyze_bag`, then ``summary.txt``) into its own folder under the
+output folder, named by its path relative to the bags' common parent. Then the fleet's summary
+(:func:`write_fleet`): one row per bag (``fleet.csv`` or ``fleet.parquet``), a figure ranking the
+bags (``fleet.png``), the worst moments across the fleet (``worst.csv`` / ``.parquet``: bag, time,
+stamp, value) and the text printed (``fleet.txt``).
+
+Where the bags run (:class:`Executor`, :func:`run_fleet`):
+
+- ``local``, one process: one bag after the other, here;
+- ``local`` with N processes (``--jobs N``): N bags at a time, each in a worker process of a
+  ``concurrent.futures`` pool (no engine): the local, engine-free way;
+- ``local-dask[:N]``: a ``dask.distributed`` LocalCluster of N worker processes started here;
+- ``dask://HOST:PORT``: the scheduler of an existing ``dask.distributed`` cluster. Each bag is a task;
+  its worker reads the bag from its path (the worker must see it: a shared file system) and writes
+  the bag's outputs there; this process (the client) gathers the outcomes and writes the fleet's
+  summary.
+
+A bag that fails (corrupt, a missing topic, a bad model, an output place) and a bag whose worker
+dies are outcomes too, reported with their reason; the other bags go on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import fnmatch
+import glob
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import socket
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ..exceptions import BagError, ComanipError, OutputError
+from ..pipeline import PipelineConfig
+from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir, stamp_text
+from .extras import require
+from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, end_pool_now
+from .tables import record_columns, write_records
+
+LOG = logging.getLogger(__name__)
+
+#: What a bag is: a folder with rosbag2's metadata.yaml, or a single storage file rosbags opens.
+BAG_FILE_SUFFIXES = (".mcap", ".db3")
+#: The fleet's own files in the output folder (with the table format's suffix where it has one).
+FLEET_TABLES = ("fleet", "worst")
+FLEET_FILES = ("fleet.png", "fleet.txt")
+#: Two worst moments of one bag are more than this apart: one dip is one moment, not its neighbouring samples.
+WORST_SEPARATION = 1.0  # s
+#: How long the client waits for an existing scheduler to answer.
+CONNECT_TIMEOUT = 10.0  # s
+
+
+class ExecutorError(ComanipError):
+    """The executor cannot be used: an unreachable scheduler, a cluster that does not start."""
+
+
+# ------------------------------------------------------------------------------------ the bags
+@dataclass(frozen=True)
+class FleetBag:
+    """A bag of the fleet: its path and its label (its output folder, relative to ``--out``)."""
+
+    path: Path
+    label: str
+
+
+def is_bag(path: Path) -> bool:
+    """A rosbag2 folder (with metadata.yaml) or a storage file rosbags opens on its own."""
+    path = Path(path)
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file()
+    return path.is_file() and path.suffix in BAG_FILE_SUFFIXES
+
+
+def _bags_in(folder: Path) -> list:
+    """The bags under ``folder``, in path order; a bag folder's own files are not bags of their own."""
+    found = []
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        if "metadata.yaml" in files:
+            found.append(Path(root))
+            dirs[:] = []
+            continue
+        dirs.sort()
+        found.extend(Path(root) / f for f in sorted(files) if Path(f).suffix in BAG_FILE_SUFFIXES)
+    return sorted(found)
+
+
+def _has_magic(text: str) -> bool:
+    return glob.has_magic(text)
+
+
+def single_bag(inputs: Sequence[str]) -> bool:
+    """The command's inputs are one bag, analysed as ever (today's layout): one argument that is a
+    bag, or that does not exist (the analysis says so), and not a pattern nor a folder of bags."""
+    if len(inputs) != 1:
+        return False
+    path = Path(inputs[0])
+    if path.exists():
+        return is_bag(path) or not path.is_dir()
+    return not _has_magic(inputs[0])
+
+
+def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
+    """The fleet's bags from the command's inputs: bags, folders holding bags (searched below, in
+    path order), glob patterns (``**`` too). Each bag once; labels are the paths relative to the
+    bags' common parent. ``must_exist`` False (a Dask cluster, whose workers may see paths this
+    machine does not): a path that is not here is taken as a bag all the same.
+    :raises BagError: an input that holds or matches no bag, a missing path."""
+    bags: list = []
+    for text in inputs:
+        path = Path(text)
+        if path.exists():
+            found = [path] if is_bag(path) or not path.is_dir() else _bags_in(path)
+            if not found:
+                raise BagError(f"no bag found in '{path}' (a bag is a folder with metadata.yaml, or an .mcap or "
+                               f".db3 file)")
+        elif _has_magic(text):
+            found = []
+            for match in sorted(glob.glob(text, recursive=True)):
+                match = Path(match)
+                found.extend([match] if is_bag(match) else (_bags_in(match) if match.is_dir() else []))
+            if not found:
+                raise BagError(f"no bag matches '{text}'")
+        elif must_exist:
+            raise BagError(f"no bag at '{path}'")
+        else:
+            found = [path]
+        bags.extend(found)
+    unique = list(dict.fromkeys(Path(os.path.abspath(b)) for b in bags))
+    if not unique:
+        raise BagError("no bag given")
+    parents = [b.parent for b in unique]
+    base = Path(os.path.commonpath([str(p) for p in parents])) if len(parents) > 1 else parents[0]
+    return [FleetBag(path=b, label=b.relative_to(base).as_posix()) for b in unique]
+
+
+# ------------------------------------------------------------------------------------ configs
+@dataclass(frozen=True)
+class ConfigChoice:
+    """``--config FILE`` (every bag) or ``--config GLOB=FILE`` (the bags whose label or name match)."""
+
+    pattern: str  # '' for the default
+    path: str
+
+    @classmethod
+    def parse(cls, text: str) -> "ConfigChoice":
+        """A plain file, unless the text holds '=' and is not an existing file (a file name may hold one)."""
+        if "=" in text and not Path(text).exists():
+            pattern, path = text.split("=", 1)
+            if not pattern or not path:
+                raise BagError(f"--config '{text}': expected FILE or GLOB=FILE")
+            return cls(pattern, path)
+        return cls("", text)
+
+    def matches(self, bag: FleetBag) -> bool:
+        return not self.pattern or fnmatch.fnmatch(bag.label, self.pattern) or \
+            fnmatch.fnmatch(bag.path.name, self.pattern)
+
+
+def choose_configs(choices: Sequence[str], bags: Sequence[FleetBag]) -> dict:
+    """label -> parameter file: the first ``GLOB=FILE`` whose glob matches the bag, else the plain
+    FILE. :raises BagError: a bag that none fits."""
+    parsed = [ConfigChoice.parse(c) for c in choices]
+    patterns = [c for c in parsed if c.pattern]
+    defaults = [c for c in parsed if not c.pattern]
+    if len(defaults) > 1:
+        raise BagError(f"--config: several plain files ({', '.join(c.path for c in defaults)}); give the others as "
+                       f"GLOB=FILE (the bags they are for)")
+    chosen = {}
+    for bag in bags:
+        choice = next((c for c in patterns if c.matches(bag)), defaults[0] if defaults else None)
+        if choice is None:
+            raise BagError(f"no --config for bag '{bag.label}': none of "
+                           f"{', '.join(repr(c.pattern) for c in patterns)} matches it, and no plain --config FILE")
+        chosen[bag.label] = choice.path
+    return chosen
+
+
+def load_configs(files: Sequence[str]) -> dict:
+    """file -> PipelineConfig, each file read once. :raises ParameterError: one naming the file."""
+    from ..pipeline import load_parameter_file
+
+    return {f: PipelineConfig.from_parameters(load_parameter_file(f)) for f in dict.fromkeys(files)}
+
+
+# ------------------------------------------------------------------------------------ one bag
+def table_file(table_format: str, name: str = "comanip") -> str:
+    return f"{name}.{table_format}"
+
+
+def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Optional[Path] = None, jobs: int = 1,
+                progress: bool = False, figure: bool = True, feasible_every: int = 1, table_format: str = "csv",
+                label: str = "", config_file: str = "") -> AnalysisSummary:
+    """The single-bag command's work: every output place checked, :func:`analyze_bag` into ``out``,
+    ``summary.txt`` (with ``table_format`` parquet also ``summary.parquet``, the bag's summary row).
+    The fleet runs exactly this for each bag. :raises ComanipError: as analyze_bag."""
+    if table_format == "parquet":
+        from .tables import require_pyarrow
+
+        require_pyarrow()
+    names = ["summary.txt", table_file(table_format)] + ([] if not figure else ["comanip.png"]) + \
+        (["summary.parquet"] if table_format == "parquet" else [])
+    out = prepare_output_dir(Path(out), names)  # every output place before the analysis
+    write_bag = check_new_bag(Path(write_bag)) if write_bag else None
+    summary = analyze_bag(Path(bag), config, out, write_bag=write_bag, jobs=jobs, progress=progress, figure=figure,
+                          feasible_every=feasible_every, table_format=table_format)
+    path = out / "summary.txt"
+    try:
+        path.write_text(summary.format() + "\n")
+        if table_format == "parquet":
+            row = summary_row(label or Path(bag).name, summary, config_file, str(out))
+            path = out / "summary.parquet"
+            write_records(path, [row], record_columns([row], fleet_columns([row])), "parquet")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
+    return summary
+
+
+def summary_row(label: str, summary: AnalysisSummary, config_file: str = "", outputs: str = "") -> dict:
+    """The fleet's row of an analysed bag (:func:`fleet_columns` orders and types them)."""
+    row = {"bag": label, "path": summary.bag, "status": "ok", "reason": None, "robot": summary.robot or None,
+           "config": config_file or None, "duration_s": summary.duration, "samples_read": summary.samples_read,
+           "evaluated": summary.evaluated, "skipped": sum(summary.skipped.values())}
+    for reason, n in sorted(summary.skipped.items()):
+        row[f"skipped_{reason}"] = n
+    if summary.area:
+        row.update(area_min=summary.area["min"], area_min_t=_time_of_min(summary), area_median=summary.area["median"],
+                   area_max=summary.area["max"])
+    for name, value in summary.thresholds.items():
+        row[name] = value
+        row[f"time_below_{name}_s"] = summary.time_below.get(name)
+    for quantity, stats in summary.feasible.items():
+        for stat in ("min", "median", "max"):
+            row[f"{quantity}_{stat}"] = stats[stat]
+    if summary.friction_sets or (summary.rows is not None and summary.rows.friction_every):
+        row.update(friction_sets=summary.friction_sets, friction_empty=summary.friction_empty)
+    row["warnings"] = len(summary.warnings)
+    row["outputs"] = outputs or None
+    return row
+
+
+def _time_of_min(summary: AnalysisSummary) -> Optional[float]:
+    """When the bag's horizontal area was lowest (s from its start, the first such sample)."""
+    rows = summary.rows
+    if rows is None or rows.numbers is None:
+        return None
+    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
+    values = rows.numbers[ok, 10]
+    if not np.isfinite(values).any():
+        return None
+    return float(rows.t[int(ok[np.nanargmin(values)])])
+
+
+THRESHOLD_NAMES = ("area_warn", "area_error", "guaranteed_acceleration_warn", "guaranteed_acceleration_error")
+
+
+def fleet_columns(records: Sequence[dict]) -> list:
+    """The fleet table's columns in their order, typed (tables.Column), those ``records`` have."""
+    order = [("bag", "str"), ("path", "str"), ("status", "str"), ("reason", "str"), ("robot", "str"),
+             ("config", "str"), ("duration_s", "float"), ("samples_read", "int"), ("evaluated", "int"),
+             ("skipped", "int")]
+    order += [(name, "int") for name in sorted({k for r in records for k in r if k.startswith("skipped_")})]
+    order += [("area_min", "float"), ("area_min_t", "float"), ("area_median", "float"), ("area_max", "float")]
+    for name in THRESHOLD_NAMES:
+        order += [(name, "float"), (f"time_below_{name}_s", "float")]
+    for quantity in FEASIBLE_NUMBERS + FRICTION_NUMBERS[:-1]:
+        order += [(f"{quantity}_{stat}", "float") for stat in ("min", "median", "max")]
+    order += [("friction_sets", "int"), ("friction_empty", "int"), ("warnings", "int"), ("seconds", "float"),
+              ("worker", "str"), ("outputs", "str")]
+    return record_columns(records, order)
+
+
+WORST_COLUMNS = [("rank", "int"), ("bag", "str"), ("t", "float"), ("stamp", "stamp"), ("horizontal_area", "float"),
+                 ("below", "str"), ("contacts", "str"), ("robot", "str"), ("path", "str")]
+
+
+def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: float = WORST_SEPARATION) -> list:
+    """The ``count`` lowest horizontal areas of the bag, each the lowest of its dip: two are more than
+    ``separation`` s apart. Dicts of :data:`WORST_COLUMNS` (without rank), lowest first."""
+    rows = summary.rows
+    if rows is None or rows.numbers is None or count < 1:
+        return []
+    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
+    values = rows.numbers[ok, 10].copy()
+    values[~np.isfinite(values)] = np.inf
+    t = np.asarray(rows.t, dtype=float)[ok]  # log-time order: sorted
+    labels = rows.contact_labels()
+    # The thresholds from the lowest up: a value is below the first one it is under.
+    thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_"))
+    moments = []
+    while len(moments) < count and values.size:
+        k = int(np.argmin(values))
+        value = float(values[k])
+        if value == math.inf:
+            break
+        i = int(ok[k])
+        below = next((name for threshold, name in thresholds if value < threshold), None)
+        moments.append({"bag": label, "t": float(t[k]), "stamp": rows.stamp[i], "horizontal_area": value,
+                        "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag})
+        lo = int(np.searchsorted(t, t[k] - separation, side="left"))
+        hi = int(np.searchsorted(t, t[k] + separation, side="right"))
+        values[lo:hi] = np.inf  # the rest of this dip
+    return moments
+
+
+# ------------------------------------------------------------------------------------ a bag as a task
+@dataclass(frozen=True)
+class BagJob:
+    """What a worker needs to analyse one bag: plain, picklable values (its config already read)."""
+
+    bag: str
+    label: str
+    out_dir: str
+    config: PipelineConfig
+    config_file: str = ""
+    table_format: str = "csv"
+    figure: bool = True
+    feasible_every: int = 1
+    worst: int = 20
+
+
+@dataclass
+class BagOutcome:
+    """A bag's result, analysed or failed (``reason``): its fleet row and its worst moments."""
+
+    label: str
+    bag: str
+    ok: bool
+    reason: str = ""
+    row: dict = field(default_factory=dict)
+    worst: list = field(default_factory=list)
+    seconds: float = 0.0
+    worker: str = ""
+
+    @classmethod
+    def failed(cls, job: BagJob, reason: str, seconds: float = 0.0, worker: str = "") -> "BagOutcome":
+        reason = " ".join(str(reason).split())
+        row = {"bag": job.label, "path": job.bag, "status": "failed", "reason": reason,
+               "config": job.config_file or None, "seconds": seconds, "worker": worker or None,
+               "outputs": job.out_dir}
+        return cls(job.label, job.bag, False, reason, row, [], seconds, worker)
+
+
+# One analysis at a time in a process: it is GIL-bound (threads would not run two faster), and
+# pyplot's state and gc.freeze are the process's (a Dask worker may run several tasks in threads).
+_ONE_AT_A_TIME = threading.Lock()
+
+
+def run_bag(job: BagJob) -> BagOutcome:
+    """Analyse one bag (:func:`analyse_one` into ``job.out_dir``); a bag that fails is an outcome
+    with its reason, not an exception. Runs in this process, a pool worker or a Dask worker."""
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    start = time.perf_counter()
+    with _ONE_AT_A_TIME:
+        try:
+            summary = analyse_one(Path(job.bag), job.config, Path(job.out_dir), figure=job.figure,
+                                  feasible_every=job.feasible_every, table_format=job.table_format, label=job.label,
+                                  config_file=job.config_file)
+        except ComanipError as exc:
+            return BagOutcome.failed(job, str(exc), time.perf_counter() - start, worker)
+        except ModuleNotFoundError as exc:  # a worker without the bag tools' packages
+            return BagOutcome.failed(job, f"the worker lacks the Python package '{exc.name}': python3 -m pip install "
+                                          f"'comanip_ros[bag]' there", time.perf_counter() - start, worker)
+        except MemoryError:
+            return BagOutcome.failed(job, "out of memory", time.perf_counter() - start, worker)
+        except Exception as exc:  # noqa: BLE001 - any other failure of this bag is its outcome
+            LOG.debug("bag %s failed", job.bag, exc_info=True)
+            return BagOutcome.failed(job, f"unexpected error: {type(exc).__name__}: {exc}",
+                                     time.perf_counter() - start, worker)
+        seconds = time.perf_counter() - start
+        row = summary_row(job.label, summary, job.config_file, job.out_dir)
+        worst = worst_moments(job.label, summary, job.worst)
+        row.update(seconds=seconds, worker=worker)
+        summary.rows = None  # the samples stay here: only the row and the moments travel
+        return BagOutcome(job.label, job.bag, True, "", row, worst, seconds, worker)
+
+
+# ------------------------------------------------------------------------------------ executors
+@dataclass(frozen=True)
+class Executor:
+    """Where the bags run: ``local`` (here, or ``processes`` at a time in a pool), ``local-dask``
+    (a LocalCluster of ``workers``, 0: one per core) or ``dask`` (the scheduler at ``address``)."""
+
+    kind: str = "local"
+    address: str = ""  # tcp://HOST:PORT
+    workers: int = 0
+
+    @classmethod
+    def parse(cls, text: str) -> "Executor":
+        """``local``, ``local-dask``, ``local-dask:N`` or ``dask://HOST:PORT``. :raises ValueError:."""
+        if text == "local":
+            return cls()
+        if text == "local-dask" or text.startswith("local-dask:"):
+            count = text.partition(":")[2]
+            if not count:
+                return cls("local-dask")
+            if not count.isdigit() or not 1 <= int(count) <= 256:
+                raise ValueError(f"local-dask:N takes 1 to 256 worker processes, got {count!r}")
+            return cls("local-dask", workers=int(count))
+        if text.startswith("dask://"):
+            host, port = _host_port(text[len("dask://"):])
+            return cls("dask", address=f"tcp://{host}:{port}" if ":" not in host else f"tcp://[{host}]:{port}")
+        raise ValueError(f"expected local, local-dask[:N] or dask://HOST:PORT, got {text!r}")
+
+    @property
+    def host_port(self) -> tuple:
+        return _host_port(self.address[len("tcp://"):])
+
+    def describe(self) -> str:
+        if self.kind == "local-dask":
+            return f"a Dask LocalCluster of {self.workers or 'one per core'} workers"
+        return f"the Dask scheduler at {self.address}" if self.kind == "dask" else "this machine"
+
+
+def _host_port(text: str) -> tuple:
+    if text.startswith("["):  # [IPv6]:PORT
+        host, _, rest = text[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else ""
+    else:
+        host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535 or "/" in host:
+        raise ValueError(f"expected dask://HOST:PORT (a port 1 to 65535), got 'dask://{text}'")
+    return host, int(port)
+
+
+def require_dask():
+    """dask.distributed; :raises MissingExtraError: naming the ``dask`` extra."""
+    distributed = require("distributed", "dask", "--executor")
+    # Its loggers say INFO about every connection: the command's own level (--verbose: DEBUG) rules.
+    if not logging.getLogger().isEnabledFor(logging.INFO):
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+    return distributed
+
+
+def run_fleet(jobs: Sequence[BagJob], executor: Executor = Executor(), processes: int = 1,
+              on_outcome: Optional[Callable[[BagOutcome], None]] = None,
+              task: Callable[[BagJob], BagOutcome] = run_bag) -> list:
+    """Run ``task`` (:func:`run_bag`) for every job on ``executor`` (``processes``: a local pool's
+    size); the outcomes in the jobs' order, each also given to ``on_outcome`` as it comes.
+    :raises ExecutorError: a cluster that cannot be reached or started, :raises MissingExtraError:."""
+    jobs = list(jobs)
+    report = on_outcome or (lambda outcome: None)
+    if executor.kind in ("local-dask", "dask"):
+        return _run_dask(jobs, executor, report, task)
+    if processes > 1 and len(jobs) > 1:
+        return _run_pool(jobs, min(processes, len(jobs)), report, task)
+    outcomes = []
+    for job in jobs:
+        outcomes.append(task(job))
+        report(outcomes[-1])
+    return outcomes
+
+
+# --- the local pool: engine-free. A worker process that dies breaks a concurrent.futures pool (every
+# bag in it fails with BrokenProcessPool): the bags it had not started are given to a new pool, and
+# those it had started are tried again each alone, so that only the bag that kills its worker fails.
+_STARTED: list = []  # a pool worker's queue of started job indices
+
+
+def _pool_init(started) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the group: the parent ends the pool
+    _STARTED[:] = [started]
+    parent = os.getppid()
+
+    def watch() -> None:  # a worker must not outlive the command (killed, say) holding its pipes
+        while os.getppid() == parent:
+            time.sleep(0.25)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="comanip-parent-watch", daemon=True).start()
+
+
+def _pool_task(task: Callable, job: BagJob, index: int) -> BagOutcome:
+    _STARTED[0].put(index)  # a SimpleQueue: written at once, before the analysis
+    return task(job)
+
+
+def _pool_round(jobs: list, todo: list, processes: int, started, outcomes: dict, report, task) -> tuple:
+    """Run the jobs ``todo`` in a new pool; (not started, started but unfinished) when it broke."""
+    context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state (as replay.py)
+    pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=context, initializer=_pool_init,
+                                                  initargs=(started,))
+    try:
+        futures = {pool.submit(_pool_task, task, jobs[i], i): i for i in todo}
+        for future in concurrent.futures.as_completed(futures):
+            i = futures[future]
+            try:
+                outcomes[i] = future.result()
+            except concurrent.futures.process.BrokenProcessPool:
+                continue  # sorted out below
+            except Exception as exc:  # noqa: BLE001 - the task's own failure (run_bag returns them)
+                outcomes[i] = BagOutcome.failed(jobs[i], f"{type(exc).__name__}: {exc}")
+            report(outcomes[i])
+    except BaseException:  # Ctrl-C, SIGTERM: the workers are ended at once
+        end_pool_now(pool)
+        raise
+    pool.shutdown(wait=True)
+    begun = set()
+    while not started.empty():
+        begun.add(started.get())
+    unfinished = [i for i in todo if i not in outcomes]
+    return [i for i in unfinished if i not in begun], [i for i in unfinished if i in begun]
+
+
+def _run_pool(jobs: list, processes: int, report, task) -> list:
+    started = multiprocessing.get_context("spawn").SimpleQueue()
+    outcomes: dict = {}
+    todo, suspects = list(range(len(jobs))), []
+    while todo:
+        todo, broke = _pool_round(jobs, todo, processes, started, outcomes, report, task)
+        suspects += broke
+    for i in suspects:  # each alone: if it breaks its pool again, it is the one
+        _pool_round(jobs, [i], 1, started, outcomes, report, task)
+        if i not in outcomes:
+            outcomes[i] = BagOutcome.failed(jobs[i], "its worker process died while analysing it (killed, out of "
+                                                     "memory or a crash), also when analysed alone")
+            report(outcomes[i])
+    return [outcomes[i] for i in range(len(jobs))]
+
+
+# --- Dask
+def _check_reachable(executor: Executor) -> None:
+    """A scheduler that refuses the connection fails at once (dask's own client retries until its
+    timeout). :raises ExecutorError:."""
+    host, port = executor.host_port
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+    except OSError as exc:
+        raise ExecutorError(f"cannot reach the Dask scheduler at {executor.address}: "
+                            f"{exc.strerror or exc}") from exc
+
+
+def check_executor(executor: Executor) -> None:
+    """Before any work: the Dask extra is there and an existing scheduler answers.
+    :raises MissingExtraError:, :raises ExecutorError:."""
+    if executor.kind == "local":
+        return
+    require_dask()
+    if executor.kind == "dask":
+        _check_reachable(executor)
+
+
+def _start_client(executor: Executor):
+    """(client, cluster or None) for ``executor``. :raises ExecutorError:."""
+    distributed = require_dask()
+    if executor.kind == "local-dask":
+        workers = executor.workers or os.cpu_count() or 1
+        try:
+            # Its HTTP server (health, metrics) on a free port of the loopback: another cluster may have
+            # 8787; no dashboard (it needs bokeh).
+            # A bag whose worker dies is tried once more (on a new worker), then reported.
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                               host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0",
+                                                                 "allowed_failures": 1})
+        except Exception as exc:  # noqa: BLE001 - distributed raises several kinds
+            raise ExecutorError(f"cannot start a Dask LocalCluster of {workers} workers: "
+                                f"{type(exc).__name__}: {exc}") from exc
+        try:
+            return distributed.Client(cluster, set_as_default=False), cluster
+        except BaseException:
+            cluster.close()
+            raise
+    _check_reachable(executor)
+    try:
+        return distributed.Client(executor.address, timeout=CONNECT_TIMEOUT, set_as_default=False), None
+    except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a comm error ...
+        raise ExecutorError(f"cannot connect to the Dask scheduler at {executor.address}: "
+                            f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}") from exc
+
+
+def _engine_reason(exc: BaseException) -> str:
+    """Why a task failed on the cluster (not a bag's own failure, which run_bag returns)."""
+    name = type(exc).__name__
+    text = " ".join(str(exc).split())
+    if name == "KilledWorker":  # the scheduler gave up after distributed.scheduler.allowed-failures deaths
+        return f"its Dask worker died while analysing it (KilledWorker: {text.split('. ')[0][:300]})"
+    if isinstance(exc, ModuleNotFoundError):
+        return f"the Dask worker cannot run it: no module '{exc.name}' there (install comanip_ros on the workers)"
+    return f"the Dask task failed: {name}: {text[:300]}"
+
+
+def _run_dask(jobs: list, executor: Executor, report, task) -> list:
+    distributed = require_dask()
+    client, cluster = _start_client(executor)
+    run = uuid.uuid4().hex[:8]  # keys of this run: another client's fleet on the same cluster is apart
+    futures: dict = {}
+    try:
+        for i, job in enumerate(jobs):
+            futures[client.submit(task, job, key=f"comanip-{run}-{i}", pure=False)] = i
+        outcomes: dict = {}
+        for future in distributed.as_completed(list(futures), loop=client.loop):
+            i = futures[future]
+            if future.status == "finished":
+                try:
+                    outcomes[i] = future.result()
+                except Exception as exc:  # noqa: BLE001 - a result that cannot come back
+                    outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+            else:
+                try:
+                    exc = future.exception()
+                except Exception as error:  # noqa: BLE001 - cancelled (the scheduler went away)
+                    exc = error
+                outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+            report(outcomes[i])
+        return [outcomes[i] for i in range(len(jobs))]
+    finally:  # also on Ctrl-C and SIGTERM: the cluster is not left working for nobody
+        unfinished = [f for f in futures if not f.done()]
+        try:
+            if unfinished:
+                client.cancel(unfinished)
+        except Exception:  # noqa: BLE001 - a scheduler already gone
+            pass
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ------------------------------------------------------------------------------------ the fleet's summary
+@dataclass
+class FleetReport:
+    text: str
+    table: Path
+    worst: Path
+    figure: Optional[Path]
+    failed: int
+
+
+def fleet_output_files(table_format: str, figure: bool = True) -> list:
+    """The fleet's files in the output folder, checked before the analyses."""
+    return [table_file(table_format, name) for name in FLEET_TABLES] + \
+        [f for f in FLEET_FILES if figure or not f.endswith(".png")]
+
+
+def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "csv", worst: int = 20,
+                figure: bool = True) -> FleetReport:
+    """The fleet's table, worst moments, figure and text into ``out``. :raises OutputError:."""
+    rows = [o.row for o in outcomes]
+    moments = sorted((m for o in outcomes for m in o.worst), key=lambda m: (m["horizontal_area"], m["bag"], m["t"]))
+    moments = [{"rank": k + 1, **m} for k, m in enumerate(moments[:worst])]
+    table, worst_path = out / table_file(table_format, "fleet"), out / table_file(table_format, "worst")
+    figure_path = out / "fleet.png" if figure else None
+    text = format_fleet(outcomes, moments)
+    target = table
+    try:
+        write_records(table, rows, fleet_columns(rows), table_format)
+        target = worst_path
+        write_records(worst_path, moments, WORST_COLUMNS, table_format)
+        if figure_path is not None:
+            from .figure import plot_fleet
+
+            target = figure_path
+            plot_fleet(figure_path, rows)
+        lines = [f"fleet table: {table}", f"worst moments: {worst_path}"] + \
+            ([f"figure: {figure_path}"] if figure_path else [])
+        text = text + "\n" + "\n".join(lines)
+        target = out / "fleet.txt"
+        target.write_text(text + "\n")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
+    return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok))
+
+
+def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str:
+    """The fleet's summary as text: a line per bag, the failures, the worst moments."""
+    done = [o for o in outcomes if o.ok]
+    read = sum(o.row.get("samples_read", 0) for o in done)
+    evaluated = sum(o.row.get("evaluated", 0) for o in done)
+    seconds = sum(o.row.get("duration_s", 0.0) for o in done)
+    lines = [f"fleet: {len(outcomes)} bags, {len(done)} analysed, {len(outcomes) - len(done)} failed; "
+             f"{seconds:.1f} s recorded, joint_states samples: {read} read, {evaluated} evaluated"]
+    width = max([len(o.label) for o in outcomes] + [3])
+    lines.append(f"  {'bag':{width}s} {'robot':12s} {'duration':>9s} {'samples':>8s} {'skipped':>8s} "
+                 f"{'area min':>9s} {'median':>9s} {'below warn':>11s}")
+    for o in outcomes:
+        if not o.ok:
+            lines.append(f"  {o.label:{width}s} FAILED: {o.reason}")
+            continue
+        r = o.row
+
+        def number(key, fmt="%.1f"):
+            value = r.get(key)
+            return fmt % value if value is not None else "-"
+
+        below = number("time_below_area_warn_s", "%.3f s")
+        lines.append(f"  {o.label:{width}s} {(r.get('robot') or '-')[:12]:12s} {r['duration_s']:7.2f} s "
+                     f"{r['samples_read']:8d} {r['skipped']:8d} {number('area_min'):>9s} {number('area_median'):>9s} "
+                     f"{below:>11s}")
+    if moments:
+        lines.append("worst moments (horizontal area, (m/s^2)^2; t: s from the bag's start):")
+        for m in moments:
+            below = f" below {m['below']}" if m["below"] else ""
+            lines.append(f"  {m['rank']:3d}. {m['bag']} t {m['t']:.3f} s (stamp {stamp_text(m['stamp'])}): "
+                         f"{m['horizontal_area']:.1f}{below}, contacts {m['contacts'] or 'none'}")
+    return "\n".join(lines)
+
+
+__all__ = ["BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag", "FleetReport",
+           "analyse_one", "check_executor", "choose_configs", "find_bags", "fleet_columns", "fleet_output_files", "format_fleet",
+           "is_bag", "load_configs", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row",
+           "worst_moments", "write_fleet", "WORST_COLUMNS"]
