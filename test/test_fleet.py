@@ -1,0 +1,331 @@
+"""Fleet analysis (issue 14): several bags, each analysed exactly as alone into its own folder, in one
+process, with --jobs 2 and on a real dask.distributed LocalCluster of two workers; a corrupt bag and
+a worker that dies are reported and the other bags finish; the Parquet tables read back equal the
+CSV, stamps exact. Real bags (mcap and sqlite3) of Talos and Go2 with their shipped parameter files."""
+
+import csv
+import os
+import re
+import shutil
+import socket
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from rosbags.rosbag2 import StoragePlugin
+
+from comanip_ros.bag.analysis import analyze_bag, csv_columns
+from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
+from comanip_ros.bag.fleet import (BagJob, Executor, choose_configs, find_bags, run_bag, run_fleet, single_bag)
+from comanip_ros.cli.main import main as cli
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.exceptions import BagError
+from comanip_ros.pipeline import PipelineConfig, load_parameter_file
+from messages import boolean, joint_state_of, odometry
+from test_bag import _write_bag
+
+REPO = Path(__file__).parents[1]
+TALOS_YAML, GO2_YAML = REPO / "config" / "talos.yaml", REPO / "config" / "go2.yaml"
+CONFIGS = ["--config", f"talos/*={TALOS_YAML}", "--config", f"go2/*={GO2_YAML}"]
+GOOD = ("go2/trot_mcap", "go2/trot_sqlite", "talos/walk_mcap", "talos/walk_sqlite")
+CORRUPT = "talos/corrupt"
+BAG_FILES = {"comanip.csv", "comanip.png", "summary.txt"}
+
+
+def write_go2_bag(path: Path, seconds: float, storage=StoragePlugin.MCAP, rate: float = 100.0) -> Path:
+    """Go2 standing and swaying, its front left and rear right feet off the ground from 0.6 s to 1.2 s;
+    the topics of config/go2.yaml (joint states, four Bool foot contacts, odometry)."""
+    robot = PRESETS["go2"].load()
+    q0 = PRESETS["go2"].standing_configuration(robot)
+    messages = []
+    for k in range(int(round(seconds * rate)) + 1):
+        t = k / rate
+        lifted = 0.6 <= t < 1.2
+        for foot in ("FL", "FR", "RL", "RR"):
+            messages.append((f"/foot_contact/{foot}", "std_msgs/msg/Bool", t, boolean(not (foot in ("FL", "RR") and lifted))))
+        messages.append(("/odom", "nav_msgs/msg/Odometry", t, odometry((0.0, 0.0, 0.0, 1.0), t=t)))
+        q = q0.copy()
+        q[7:] += 0.05 * np.sin(2 * np.pi * t + np.arange(robot.nq - 7))
+        messages.append(("/joint_states", "sensor_msgs/msg/JointState", t + 1e-4, joint_state_of(robot, q, t=t)))
+    return _write_bag(path, messages, storage)
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory) -> Path:
+    """A fleet folder: talos/{walk_mcap, walk_sqlite, corrupt}, go2/{trot_mcap, trot_sqlite}."""
+    root = tmp_path_factory.mktemp("fleet")
+    write_demo_bag(root / "talos" / "walk_mcap", duration=3.0, rate=100.0, storage="mcap")
+    write_demo_bag(root / "talos" / "walk_sqlite", duration=2.0, rate=100.0, storage="sqlite3")
+    write_go2_bag(root / "go2" / "trot_mcap", 2.0)
+    write_go2_bag(root / "go2" / "trot_sqlite", 1.5, StoragePlugin.SQLITE3)
+    corrupt = root / "talos" / "corrupt"
+    corrupt.mkdir()
+    for f in (root / "talos" / "walk_mcap").iterdir():  # the mcap cut in half: not readable to its end
+        data = f.read_bytes()
+        (corrupt / f.name).write_bytes(data[: len(data) // 2] if f.suffix == ".mcap" else data)
+    return root
+
+
+@pytest.fixture(scope="module")
+def alone(fleet, tmp_path_factory) -> Path:
+    """Each good bag analysed alone by the single-bag command, into <root>/<label>."""
+    root = tmp_path_factory.mktemp("alone")
+    for label in GOOD:
+        config = TALOS_YAML if label.startswith("talos") else GO2_YAML
+        assert cli(["analyze", str(fleet / label), "--config", str(config), "--out", str(root / label), "-q"]) == 0
+    return root
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A real dask.distributed LocalCluster of two worker processes on the loopback; a task whose
+    worker dies is given up at once (allowed_failures 0), not retried on the other one."""
+    import distributed
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None,
+                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "allowed_failures": 0}) as c:
+        yield "dask://" + c.scheduler_address[len("tcp://"):]
+
+
+def _csv(path: Path) -> list:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _same_as_alone(out: Path, alone: Path, label: str, files=BAG_FILES) -> None:
+    """The bag's folder under the fleet's ``out`` holds what the single-bag command wrote, byte for
+    byte (the summary's lines naming the output folder aside)."""
+    mine, theirs = out / label, alone / label
+    assert {p.name for p in mine.iterdir()} == set(files)
+    for name in files:
+        if name == "summary.txt":
+            assert (mine / name).read_text().replace(str(out), "OUT") == \
+                (theirs / name).read_text().replace(str(alone), "OUT")
+        else:
+            assert (mine / name).read_bytes() == (theirs / name).read_bytes(), f"{label}/{name}"
+
+
+def _check_fleet_table(out: Path, alone: Path) -> dict:
+    rows = {r["bag"]: r for r in _csv(out / "fleet.csv")}
+    assert sorted(rows) == sorted(GOOD + (CORRUPT,))
+    assert rows[CORRUPT]["status"] == "failed"
+    assert "corrupt or truncated" in rows[CORRUPT]["reason"] or "cannot open bag" in rows[CORRUPT]["reason"]
+    for label in GOOD:
+        row, samples = rows[label], _csv(alone / label / "comanip.csv")
+        assert row["status"] == "ok" and row["reason"] == ""
+        assert row["robot"] == {"talos": "talos", "go2": "go2_description"}[label.split("/")[0]]  # the URDFs' names
+        assert int(row["samples_read"]) == len(samples) == int(row["evaluated"]) + int(row["skipped"])
+        areas = [float(s["horizontal_area"]) for s in samples if s["status"] == "ok"]
+        assert row["area_min"] == "%.9g" % min(areas) and row["area_max"] == "%.9g" % max(areas)
+        assert float(row["time_below_area_warn_s"]) > 0.0 if label.startswith("talos") else \
+            float(row["time_below_area_warn_s"]) == 0.0  # Talos' single support; Go2's two feet stay above
+    return rows
+
+
+def test_fleet_outputs_equal_each_bag_alone(fleet, alone, cluster, tmp_path, capsys):
+    """The fleet (a folder, a glob, a list of bags) in one process, with --jobs 2 and on the Dask
+    cluster: every good bag's folder as alone; the corrupt bag reported (exit code 1); the table,
+    the worst moments and the figure."""
+    runs = {"sequential": [str(fleet)],
+            "jobs": [str(fleet / "*" / "*"), "--jobs", "2"],
+            "dask": [str(fleet / label) for label in GOOD + (CORRUPT,)] + ["--executor", cluster]}
+    for name, arguments in runs.items():
+        out = tmp_path / name
+        assert cli(["analyze", *arguments, *CONFIGS, "--out", str(out), "-q"]) == 1, capsys.readouterr().err
+        printed = capsys.readouterr().out
+        assert "fleet: 5 bags, 4 analysed, 1 failed" in printed
+        assert re.search(rf"^  {CORRUPT} +FAILED: ", printed, re.M)
+        for label in GOOD:
+            _same_as_alone(out, alone, label)
+        rows = _check_fleet_table(out, alone)
+        assert (out / "fleet.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert (out / "fleet.txt").read_text().strip() == printed.strip()
+    # The worst moments: the lowest areas across the fleet, each one sample of a CSV, one per dip.
+    worst = _csv(tmp_path / "sequential" / "worst.csv")
+    values = [float(w["horizontal_area"]) for w in worst]
+    assert values == sorted(values) and [int(w["rank"]) for w in worst] == list(range(1, len(worst) + 1))
+    assert worst[0]["horizontal_area"] == min((rows[label]["area_min"] for label in GOOD), key=float)
+    for w in worst:
+        samples = {s["t"]: s for s in _csv(alone / w["bag"] / "comanip.csv")}
+        sample = samples["%.6f" % float(w["t"])]
+        assert (sample["stamp"], sample["horizontal_area"]) == (w["stamp"], w["horizontal_area"])
+    for label in GOOD:
+        times = sorted(float(w["t"]) for w in worst if w["bag"] == label)
+        assert times and all(b - a > 1.0 for a, b in zip(times, times[1:]))
+
+
+def crash_task(job: BagJob):
+    """run_bag, but the worker process dies on a bag labelled '.../crash'."""
+    if job.label.endswith("crash"):
+        os._exit(3)
+    return run_bag(job)
+
+
+def test_a_worker_that_dies_is_reported_and_the_others_finish(fleet, cluster, tmp_path):
+    config = PipelineConfig.from_parameters(load_parameter_file(TALOS_YAML))
+    jobs = [BagJob(bag=str(fleet / "talos" / "walk_sqlite"), label=label, out_dir=str(tmp_path / name / label),
+                   config=config, figure=False)
+            for name in ("dask", "pool") for label in ("talos/crash", "talos/fine")]
+    dask = run_fleet(jobs[:2], Executor.parse(cluster), task=crash_task)
+    pool = run_fleet(jobs[2:], processes=2, task=crash_task)
+    for crashed, fine in (dask, pool):
+        assert not crashed.ok and "died" in crashed.reason and crashed.row["status"] == "failed"
+        assert fine.ok and fine.row["samples_read"] == 201
+    assert "KilledWorker" in dask[0].reason
+    assert (tmp_path / "pool" / "talos" / "fine" / "comanip.csv").read_text() == \
+        (tmp_path / "dask" / "talos" / "fine" / "comanip.csv").read_text()
+
+
+def _stamp_ns(text: str) -> int:
+    sec, nsec = text.split(".")
+    return int(sec) * 1_000_000_000 + (int(nsec) if not sec.startswith("-") else -int(nsec))
+
+
+def _equal_to_csv(table, rows: list) -> None:
+    """A Parquet per-sample table against the CSV of the same analysis: every value as the CSV prints
+    it, a null where the CSV is blank, the stamps exact."""
+    names = list(rows[0])
+    assert table.column_names == names
+    assert table.schema.field("stamp").type == pa.int64() and table.schema.field("t").type == pa.float64()
+    assert table.schema.field("status").type == pa.string()
+    data = table.to_pylist()
+    assert len(data) == len(rows)
+    for got, row in zip(data, rows):
+        assert "%.6f" % got["t"] == row["t"]
+        assert got["stamp"] == _stamp_ns(row["stamp"]) and isinstance(got["stamp"], int)
+        for name in names[2:]:
+            value, text = got[name], row[name]
+            if value is None:
+                assert text == "", (name, row)
+            elif isinstance(value, bool):
+                assert text == ("1" if value else "0"), name
+            elif isinstance(value, float):
+                assert "%.9g" % value == text, (name, value, text)
+            else:
+                assert value == text, name
+
+
+def test_parquet_tables_read_back_equal_the_csv(fleet, alone, cluster, tmp_path, capsys):
+    out = tmp_path / "parquet"
+    assert cli(["analyze", str(fleet), *CONFIGS, "--out", str(out), "-q", "--no-figure", "--format", "parquet",
+                "--executor", cluster]) == 1
+    printed = capsys.readouterr().out
+    fleet_table = {r["bag"]: r for r in pq.read_table(out / "fleet.parquet").to_pylist()}
+    schema = pq.read_table(out / "fleet.parquet").schema
+    assert schema.field("samples_read").type == pa.int64() and schema.field("area_min").type == pa.float64()
+    assert fleet_table[CORRUPT]["status"] == "failed" and fleet_table[CORRUPT]["samples_read"] is None
+    for label in GOOD:
+        assert {p.name for p in (out / label).iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt"}
+        _equal_to_csv(pq.read_table(out / label / "comanip.parquet"), _csv(alone / label / "comanip.csv"))
+        (summary,) = pq.read_table(out / label / "summary.parquet").to_pylist()
+        for key, value in summary.items():
+            if key not in ("outputs",):
+                assert fleet_table[label][key] == value, key
+        assert f"joint_states samples: {summary['samples_read']} read" in (out / label / "summary.txt").read_text()
+    worst = pq.read_table(out / "worst.parquet")
+    assert worst.schema.field("stamp").type == pa.int64()
+    first = worst.to_pylist()[0]
+    assert f"(stamp {first['stamp'] // 10**9}.{first['stamp'] % 10**9:09d})" in printed
+
+
+def test_parquet_with_the_feasible_sets(fleet, tmp_path):
+    """The torque-limit set's and the friction set's columns (blank between friction sets, an empty
+    set's most violated contact) typed and equal to the CSV."""
+    bag = fleet / "talos" / "walk_sqlite"
+    base = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+    heavy = replace(base, feasible_set="friction",
+                    contacts=tuple(replace(c, f_min=5000.0) if c.frame == "left_sole_link" else c for c in base.contacts))
+    for name, config, every in (("torque", replace(base, feasible_set="torque"), 1), ("friction", heavy, 40)):
+        summaries = {fmt: analyze_bag(bag, config, tmp_path / name / fmt, figure=False, feasible_every=every,
+                                      table_format=fmt) for fmt in ("csv", "parquet")}
+        rows = _csv(summaries["csv"].csv)
+        table = pq.read_table(summaries["parquet"].parquet)
+        assert tuple(rows[0]) == csv_columns(name == "torque", name == "friction")
+        _equal_to_csv(table, rows)
+        assert summaries["parquet"].csv is None and summaries["parquet"].format().endswith(
+            f"parquet: {summaries['parquet'].parquet}")
+    assert table.schema.field("friction_empty").type == pa.bool_()
+    violated = table.column("friction_most_violated").to_pylist()
+    assert set(violated) == {None, "left_sole_link"} and violated.count("left_sole_link") == 6  # rows 0, 40 ... 200
+
+
+def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_path, capsys):
+    """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row);
+    given an executor, it is a fleet of one, in its own folder."""
+    bag = fleet / "talos" / "walk_sqlite"
+    assert single_bag([str(bag)]) and not single_bag([str(fleet)]) and not single_bag([str(fleet / "*" / "*")])
+    out = tmp_path / "parquet"
+    assert cli(["analyze", str(bag), "--config", str(TALOS_YAML), "--out", str(out), "-q", "--format", "parquet"]) == 0
+    assert {p.name for p in out.iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt", "comanip.png"}
+    assert (out / "comanip.png").read_bytes() == (alone / "talos" / "walk_sqlite" / "comanip.png").read_bytes()
+    assert "parquet: " in capsys.readouterr().out
+    out = tmp_path / "local_dask"
+    assert cli(["analyze", str(bag), "--config", str(TALOS_YAML), "--out", str(out), "-q",
+                "--executor", "local-dask:1"]) == 0
+    assert "fleet: 1 bags, 1 analysed, 0 failed" in capsys.readouterr().out
+    assert (out / "walk_sqlite" / "comanip.csv").read_bytes() == \
+        (alone / "talos" / "walk_sqlite" / "comanip.csv").read_bytes()
+
+
+def test_finding_the_bags_and_their_configs(fleet, tmp_path):
+    bags = find_bags([str(fleet)])
+    assert [b.label for b in bags] == sorted(GOOD + (CORRUPT,))
+    assert [b.label for b in find_bags([str(fleet / "go2" / "*")])] == ["trot_mcap", "trot_sqlite"]
+    assert [b.label for b in find_bags([str(fleet / "talos"), str(fleet / "go2" / "trot_mcap")])] == \
+        ["talos/corrupt", "talos/walk_mcap", "talos/walk_sqlite", "go2/trot_mcap"]  # in the order given
+    mcap = next((fleet / "talos" / "walk_mcap").glob("*.mcap"))
+    loose = tmp_path / "loose"
+    loose.mkdir()
+    shutil.copy(mcap, loose / "a.mcap")  # a storage file on its own is a bag (rosbags opens it)
+    assert [b.label for b in find_bags([str(loose)])] == ["a.mcap"]
+    chosen = choose_configs([f"go2/*={GO2_YAML}", str(TALOS_YAML)], bags)
+    assert chosen["go2/trot_mcap"] == str(GO2_YAML) and chosen["talos/walk_mcap"] == str(TALOS_YAML)
+    with pytest.raises(BagError, match="no --config for bag 'talos/corrupt'"):
+        choose_configs([f"go2/*={GO2_YAML}"], bags)
+    with pytest.raises(BagError, match="no bag at"):
+        find_bags([str(fleet / "talos" / "walk_mcap"), str(tmp_path / "nowhere")])
+    assert [b.label for b in find_bags([str(tmp_path / "nowhere")], must_exist=False)] == ["nowhere"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("comanip: error: "), err
+    return err[0]
+
+
+def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monkeypatch):
+    bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    out = tmp_path / "out"
+    cases = [([str(empty)], "no bag found in"), ([str(tmp_path / "none_*")], "no bag matches"),
+             ([*bags, str(tmp_path / "missing")], "no bag at"),
+             ([*bags, "--executor", f"dask://127.0.0.1:{_free_port()}"], "cannot reach the Dask scheduler at tcp://"),
+             ([*bags, "--executor", "spark://host:1"], "argument --executor: expected local, local-dask"),
+             ([*bags, "--executor", "dask://host"], "expected dask://HOST:PORT"),
+             ([*bags, "--executor", "local-dask", "--jobs", "2"], "--jobs is the local, engine-free way"),
+             ([*bags, "--write-bag", str(tmp_path / "ob")], "--write-bag writes one output bag"),
+             ([str(fleet / "go2")], "no --config for bag 'trot_mcap'")]
+    for arguments, match in cases:
+        assert cli(["analyze", *arguments, "--config", f"walk*={TALOS_YAML}", "--out", str(out), "-q"]) == 2
+        assert match in _one_error_line(capsys), arguments
+        assert not out.exists(), arguments  # refused before any work
+    for module in ("pyarrow", "pyarrow.parquet", "distributed"):  # as if not installed: import fails
+        monkeypatch.setitem(sys.modules, module, None)
+    for arguments, match in (([bags[0], "--format", "parquet"], "'pyarrow': python3 -m pip install 'comanip_ros[parquet]'"),
+                             ([*bags, "--format", "parquet"], "'pyarrow': python3 -m pip install 'comanip_ros[parquet]'"),
+                             ([*bags, "--executor", "local-dask"], "'distributed': python3 -m pip install 'comanip_ros[dask]'")):
+        assert cli(["analyze", *arguments, "--config", str(TALOS_YAML), "--out", str(out), "-q"]) == 2
+        assert match in _one_error_line(capsys), arguments
+    assert not out.exists()  # refused before any work
