@@ -161,7 +161,20 @@ def test_the_torque_limit_set_topics(probe, talos):
         assert guaranteed.last().data == pytest.approx(z.horizontal.guaranteed_acceleration, rel=1e-9)
         assert len(polygon.last().polygon.points) == len(z.horizontal.vertices)
         assert polygon.last().header.frame_id == "base_link"
-        assert "comanip/feasible" in {m.ns for m in markers.last().markers}
+        assert "comanip/feasible_horizontal" in {m.ns for m in markers.last().markers}
+
+        def mesh():  # the zonotope's triangles, sent every MESH_PERIOD
+            sent = [m for a in markers.all() for m in a.markers if m.ns == "comanip/feasible" and m.action == m.ADD]
+            return sent[-1] if sent else None
+
+        assert wait_for(lambda: mesh() is not None, 5.0, talk)
+        triangles = mesh()
+        assert triangles.type == triangles.TRIANGLE_LIST and len(triangles.points) > 1000
+        corners = np.array([[p.x, p.y, p.z] for p in triangles.points])
+        sphere = markers.last().markers[0].pose.position  # at the CoM, in the output frame
+        com = np.array([sphere.x, sphere.y, sphere.z])
+        hull = (corners - com) / 0.002 + z.center  # marker_scale's default; the base is the world's here
+        assert np.all(z.contains(hull, tol=1e-6))
         balance = statuses(diagnostics)["comanip: balance"]
         assert balance.level == DiagnosticStatus.WARN and "guaranteed horizontal acceleration" in balance.message
         # the thresholds at run time: good values take effect, bad ones are refused with the reason
@@ -617,3 +630,30 @@ def test_the_node_shadows_no_rclpy_node_attribute():
     defined = {n.name for n in tree.body[0].body if isinstance(n, ast.FunctionDef)} - {"__init__"}
     assert assigned, "the check found no assignment: it would pass whatever the code"
     assert not (assigned | defined) & taken, sorted((assigned | defined) & taken)
+
+
+def test_the_markers_bytes_are_what_rclpy_serialises():
+    """The node publishes ``~/markers`` as bytes of its own (``marker_array_bytes``): rclpy's
+    serialisation of the same MarkerArray built from rclpy's classes gives the same bytes, mesh,
+    DELETEs and non-ASCII frame included."""
+    from rclpy.serialization import serialize_message
+
+    from comanip_ros.conversion.cdr import marker_array_bytes
+    from comanip_ros.conversion.messages import MessageTypes
+    from comanip_ros.conversion.outputs import marker_array
+    from comanip_ros.pipeline import BalancePipeline, PipelineConfig
+
+    types = MessageTypes.from_ros()
+    robot = PRESETS["talos"].load()
+    q = PRESETS["talos"].standing_configuration(robot)
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(talos_params(feasible_set="torque")), types)
+    pipeline.frame_id = "pelvis_ütf8"
+    msg = JointState(name=[j.name for j in robot.joints], position=[float(q[j.idx_q]) for j in robot.joints])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+    pipeline.on_joint_state(msg, now=0.0)
+    markers = pipeline.marker_set(0.01)
+    assert any(len(m.points) > 1000 for m in markers.specs)  # the zonotope's mesh
+    assert marker_array_bytes(markers) == bytes(serialize_message(marker_array(types, markers)))
+    stale = pipeline.marker_set(100.0)
+    assert {m.action for m in stale.specs} == {2}
+    assert marker_array_bytes(stale) == bytes(serialize_message(marker_array(types, stale)))

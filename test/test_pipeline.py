@@ -885,3 +885,52 @@ def test_the_friction_set_messages_and_their_serialised_form(talos_pipeline_part
     assert len(by_ns["comanip/feasible_horizontal"].points) == len(numbers.vertices) + 1
     balance = {s.name: s for s in pipeline.diagnostics(0.02).status}["comanip: balance"]
     assert "friction set: guaranteed horizontal acceleration" in balance.message
+
+
+# ---------------------------------------------------------------------------- markers as bytes
+def test_the_marker_constants_are_the_message_definitions():
+    from comanip_ros.conversion import outputs
+
+    for name in ("ARROW", "SPHERE", "LINE_STRIP", "LINE_LIST", "TEXT_VIEW_FACING", "TRIANGLE_LIST", "ADD", "DELETE"):
+        assert getattr(outputs, name) == getattr(T.Marker, name), name
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "abc", "base_link", "pelvis_ütf8"])
+@pytest.mark.parametrize("feasible_set", ["none", "torque", "friction"])
+def test_the_serialised_markers_equal_the_marker_array_serialised_by_rosbags(frame_id, feasible_set,
+                                                                             talos_pipeline_parts, rng):
+    """The node publishes ``~/markers`` as bytes of its own (marker_array_bytes: a feasible set's
+    mesh is thousands of points): byte for byte the MarkerArray the bag tools write, for the
+    ellipsoid's markers, the sets' (mesh and projection, the friction set's own stamp), the DELETEs
+    when a set is switched off and when the evaluations stop."""
+    from comanip_ros.conversion.cdr import marker_array_bytes
+    from comanip_ros.conversion.outputs import marker_array
+    from comanip_ros.pipeline.friction import friction_numbers
+
+    robot, q0 = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(odometry_topic="/odom", feasible_set=feasible_set), T)
+    pipeline.frame_id = frame_id
+    sent = []
+    for k in range(3):
+        quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()
+        pipeline.on_odometry(odometry(quat), now=0.6 * k)
+        r = pipeline.on_joint_state(joint_state_of(robot, q0, v=rng.normal(size=robot.nv), t=77.25 + k), now=0.6 * k)
+        if feasible_set == "friction":
+            pipeline.asked_friction(0.6 * k)
+            numbers = friction_numbers(r.ellipsoid.friction, polytope=True)
+            numbers.stamp = type(r.stamp)(sec=70 + k, nanosec=5)
+            pipeline.set_friction(numbers, r)
+        sent.append(pipeline.marker_set(0.6 * k + 0.01))
+    pipeline.set_parameters({"feasible_set": "none"})
+    pipeline.on_joint_state(joint_state_of(robot, q0, t=80.0), now=2.0)
+    sent.append(pipeline.marker_set(2.01))  # the sets' DELETEs beside the ellipsoid's markers
+    sent.append(pipeline.marker_set(10.0))  # stale: every DELETE
+    kinds = set()
+    for markers in sent:
+        assert markers is not None
+        kinds |= {(m.ns, m.action, len(m.points) > 100) for m in markers.specs}
+        assert marker_array_bytes(markers) == serialize(marker_array(T, markers))
+    if feasible_set != "none":
+        assert ("comanip/feasible", T.Marker.ADD, True) in kinds  # a mesh was among them
+        assert ("comanip/feasible", T.Marker.DELETE, False) in kinds
+    assert ("comanip/label", T.Marker.DELETE, False) in kinds

@@ -34,7 +34,7 @@ from typing import Optional
 
 import numpy as np
 
-from .messages import imu_values, odometry_values, wrench_force
+from .messages import duration_parts, imu_values, odometry_values, wrench_force
 from .outputs import feasible_polygon, horizontal_polygon, output_frame
 
 _U32 = struct.Struct("<I")
@@ -356,4 +356,75 @@ class CycleEncoder:
                 _FLOAT64.pack(_ENCAPSULATION, float(result.ellipsoid.horizontal_area)))
 
 
-__all__ = ["CycleEncoder", "JointStateBlock", "JointStateDecoder", "JointStateSample", "Stamp", "ValueDecoder"]
+class _Writer:
+    """Little-endian CDR into a bytearray, each value aligned to its size from the payload's start."""
+
+    __slots__ = ("buf",)
+
+    def __init__(self):
+        self.buf = bytearray(_ENCAPSULATION)
+
+    def align(self, size: int) -> None:
+        self.buf += b"\x00" * (-(len(self.buf) - 4) % size)
+
+    def pack(self, size: int, fmt: struct.Struct, *values) -> None:
+        self.align(size)
+        self.buf += fmt.pack(*values)
+
+    def string(self, text: str) -> None:
+        data = text.encode("utf-8") + b"\x00"
+        self.pack(4, _U32, len(data))
+        self.buf += data
+
+    def stamp(self, stamp) -> None:
+        self.pack(4, _STAMP, int(stamp.sec), int(stamp.nanosec))
+
+    def array(self, values: np.ndarray, dtype: str, size: int) -> None:
+        """A sequence of fixed-size structs of ``size``-byte numbers (the rows of ``values``)."""
+        self.pack(4, _U32, len(values))
+        if len(values):
+            self.align(size)
+            self.buf += np.ascontiguousarray(values, dtype=dtype).tobytes()
+
+
+_F4 = struct.Struct("<4f")
+_I3 = struct.Struct("<3i")
+_DURATION = struct.Struct("<iI")
+_7D = struct.Struct("<7d")
+
+
+def marker_array_bytes(markers) -> bytes:
+    """``visualization_msgs/MarkerArray`` of a :class:`~comanip_ros.conversion.outputs.MarkerSet`
+    as serialised bytes (the same message :func:`~comanip_ros.conversion.outputs.marker_array` builds):
+    the points and colours are written as the arrays' bytes."""
+    w = _Writer()
+    w.pack(4, _U32, len(markers.specs))
+    for m in markers.specs:
+        stamp = markers.stamp if m.stamp is None else m.stamp
+        w.stamp(stamp)
+        w.string(markers.frame_id)
+        w.string(m.ns)
+        w.pack(4, _I3, 0, m.kind, m.action)
+        w.pack(8, _7D, *m.position, *m.orientation)
+        w.pack(8, _D3, *m.scale)
+        w.pack(4, _F4, *m.rgba)
+        w.pack(4, _DURATION, *duration_parts(m.lifetime))
+        w.buf += b"\x00"  # frame_locked
+        w.array(m.points, "<f8", 8)
+        w.array(m.colors, "<f4", 4)
+        w.string("")  # texture_resource
+        w.stamp(stamp)  # texture: CompressedImage (header, format, data)
+        w.string("")
+        w.string("")
+        w.pack(4, _U32, 0)
+        w.pack(4, _U32, 0)  # uv_coordinates
+        w.string(m.text)
+        w.string("")  # mesh_resource
+        w.string("")  # mesh_file: filename, data
+        w.pack(4, _U32, 0)
+        w.buf += b"\x00"  # mesh_use_embedded_materials
+    return bytes(w.buf)
+
+
+__all__ = ["CycleEncoder", "JointStateBlock", "JointStateDecoder", "JointStateSample", "Stamp", "ValueDecoder",
+           "marker_array_bytes"]

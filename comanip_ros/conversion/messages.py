@@ -165,6 +165,12 @@ def color(types: MessageTypes, r: float, g: float, b: float, a: float = 1.0) -> 
     return types.ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
 
 
-def duration(types: MessageTypes, seconds: float) -> Any:
+def duration_parts(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of a Duration of ``seconds`` (s)."""
     sec = math.floor(seconds)
-    return types.Duration(sec=int(sec), nanosec=int(round((seconds - sec) * 1e9)))
+    return int(sec), int(round((seconds - sec) * 1e9))
+
+
+def duration(types: MessageTypes, seconds: float) -> Any:
+    sec, nanosec = duration_parts(seconds)
+    return types.Duration(sec=sec, nanosec=nanosec)

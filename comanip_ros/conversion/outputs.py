@@ -28,12 +28,13 @@ lower rate, its 3-D polytope (green).
 from __future__ import annotations
 
 import math
-from typing import Iterable, Optional, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Iterable, NamedTuple, Optional
 
 import numpy as np
 
 from ..core.ellipsoid import Ellipsoid
-from .messages import MessageTypes, color, duration, header, point, quaternion, vector3
+from .messages import MessageTypes, color, copy_stamp, duration, header, point, quaternion, vector3
 
 MARKER_NAMESPACES = ("comanip/ellipsoid", "comanip/axes", "comanip/horizontal", "comanip/center", "comanip/label")
 FEASIBLE_NAMESPACES = ("comanip/feasible", "comanip/feasible_horizontal")
@@ -160,128 +161,159 @@ def friction_messages(types: MessageTypes, numbers, scale: float, frame_id: str)
             polygon_stamped(types, points, numbers.stamp, frame_id), types.Bool(data=bool(numbers.empty)))
 
 
-def _marker(types: MessageTypes, stamp, frame_id: str, ns: str, kind: int, action: int, *, position=(0, 0, 0),
-            orientation=(0, 0, 0, 1), scale=(1, 1, 1), rgba=(1, 1, 1, 1), points: Sequence = (),
-            colors: Sequence = (), text: str = "", lifetime: float = 0.0):
-    """A Marker with every field given (rosbags needs them; Jazzy has texture and mesh_file)."""
-    return types.Marker(
-        header=header(types, stamp, frame_id),
-        ns=ns,
-        id=0,
-        type=kind,
-        action=action,
-        pose=types.Pose(position=point(types, position), orientation=quaternion(types, orientation)),
-        scale=vector3(types, scale),
-        color=color(types, *rgba),
-        lifetime=duration(types, lifetime),
-        frame_locked=False,
-        points=list(points),
-        colors=list(colors),
-        texture_resource="",
-        texture=types.CompressedImage(header=header(types, stamp, ""), format="", data=types.uint8s([])),
-        uv_coordinates=[],
-        text=text,
-        mesh_resource="",
-        mesh_file=types.MeshFile(filename="", data=types.uint8s([])),
-        mesh_use_embedded_materials=False,
-    )
+#: Marker ``type`` and ``action`` values (fixed by ``visualization_msgs/Marker``; a test compares them).
+ARROW, SPHERE, LINE_STRIP, LINE_LIST, TEXT_VIEW_FACING, TRIANGLE_LIST = 0, 2, 4, 5, 9, 11
+ADD, DELETE = 0, 2
+_NO_POINTS = np.zeros((0, 3))
+_NO_COLORS = np.zeros((0, 4))
+_NO_POINTS.flags.writeable = _NO_COLORS.flags.writeable = False
 
 
-def ellipsoid_markers(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np.ndarray, stamp, frame_id: str,
-                      scale: float, lifetime: float = 1.0):
-    """The MarkerArray of one evaluation (see the module docstring). ``scale``: m per m/s^2."""
-    M = types.Marker
+@dataclass(frozen=True)
+class MarkerSpec:
+    """What one Marker (id 0 of its namespace) says, as numbers: :func:`marker_array` makes the
+    message objects of a list of them (bags, tests), :func:`~comanip_ros.conversion.cdr.marker_array_bytes`
+    its serialised bytes (the node). A feasible set's mesh has thousands of points: as an ``(n, 3)``
+    array they cost microseconds to serialise, as Point objects milliseconds."""
+
+    ns: str
+    kind: int
+    action: int = ADD
+    position: tuple = (0.0, 0.0, 0.0)  # m, output frame
+    orientation: tuple = (0.0, 0.0, 0.0, 1.0)  # x, y, z, w
+    scale: tuple = (1.0, 1.0, 1.0)
+    rgba: tuple = (1.0, 1.0, 1.0, 1.0)
+    points: np.ndarray = field(default_factory=lambda: _NO_POINTS)  # (n, 3), m, output frame
+    colors: np.ndarray = field(default_factory=lambda: _NO_COLORS)  # (n, 4) rgba, one per point or none
+    text: str = ""
+    lifetime: float = 0.0  # s; 0: until replaced
+    stamp: Any = None  # None: the array's
+
+
+class MarkerSet(NamedTuple):
+    """The markers of one sending: their specs, the stamp (``sec``, ``nanosec``) and frame of their headers."""
+
+    specs: list
+    stamp: Any
+    frame_id: str
+
+
+def marker_array(types: MessageTypes, markers: MarkerSet):
+    """The MarkerArray message of ``markers``, every field given (rosbags needs them; Jazzy has
+    texture and mesh_file)."""
+    out = []
+    for m in markers.specs:
+        stamp = markers.stamp if m.stamp is None else m.stamp
+        if not isinstance(stamp, types.Time):  # the bag decoders' plain stamps
+            stamp = copy_stamp(types, stamp)
+        out.append(types.Marker(
+            header=header(types, stamp, markers.frame_id),
+            ns=m.ns,
+            id=0,
+            type=m.kind,
+            action=m.action,
+            pose=types.Pose(position=point(types, m.position), orientation=quaternion(types, m.orientation)),
+            scale=vector3(types, m.scale),
+            color=color(types, *m.rgba),
+            lifetime=duration(types, m.lifetime),
+            frame_locked=False,
+            points=[types.Point(x=x, y=y, z=z) for x, y, z in m.points.tolist()],
+            colors=[types.ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in m.colors.tolist()],
+            texture_resource="",
+            texture=types.CompressedImage(header=header(types, stamp, ""), format="", data=types.uint8s([])),
+            uv_coordinates=[],
+            text=m.text,
+            mesh_resource="",
+            mesh_file=types.MeshFile(filename="", data=types.uint8s([])),
+            mesh_use_embedded_materials=False,
+        ))
+    return types.MarkerArray(markers=out)
+
+
+def ellipsoid_markers(e: Ellipsoid, R: np.ndarray, com: np.ndarray, scale: float, lifetime: float = 1.0) -> list:
+    """The markers of one evaluation (see the module docstring). ``scale``: m per m/s^2."""
     axes = R.T @ e.axes
     radii = e.radii
-    quat = rotation_to_quaternion(axes)
-    diam = [max(2.0 * r * scale, 1e-4) for r in radii.tolist()]  # a zero radius still draws, flat
-    markers = [
-        _marker(types, stamp, frame_id, MARKER_NAMESPACES[0], M.SPHERE, M.ADD, position=com, orientation=quat,
-                scale=diam, rgba=(0.2, 0.6, 1.0, 0.35), lifetime=lifetime),
-    ]
-    line_points, line_colors = [], []
-    for i in range(3):
-        tip = axes[:, i] * radii[i] * scale
-        line_points += [point(types, com - tip), point(types, com + tip)]
-        line_colors += [color(types, *_AXIS_COLORS[i]), color(types, *_AXIS_COLORS[i])]
+    com = np.asarray(com, dtype=float)
+    position = tuple(com.tolist())
+    diam = tuple(max(2.0 * r * scale, 1e-4) for r in radii.tolist())  # a zero radius still draws, flat
+    markers = [MarkerSpec(MARKER_NAMESPACES[0], SPHERE, position=position, orientation=rotation_to_quaternion(axes),
+                          scale=diam, rgba=(0.2, 0.6, 1.0, 0.35), lifetime=lifetime)]
+    tips = (axes * (radii * scale)).T  # row i: semi-axis i
+    line_points = np.empty((6, 3))
+    line_points[0::2], line_points[1::2] = com - tips, com + tips
+    line_colors = np.repeat(np.array([c + (1.0,) for c in _AXIS_COLORS]), 2, axis=0)
     width = max(0.05 * scale * float(radii[0]), 0.002)
-    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[1], M.LINE_LIST, M.ADD, scale=(width, 0, 0),
-                           points=line_points, colors=line_colors, lifetime=lifetime))
+    markers.append(MarkerSpec(MARKER_NAMESPACES[1], LINE_LIST, scale=(width, 0.0, 0.0), points=line_points,
+                              colors=line_colors, lifetime=lifetime))
     h = e.horizontal
-    u = np.array([math.cos(h.angle), math.sin(h.angle), 0.0])
-    w = np.array([-math.sin(h.angle), math.cos(h.angle), 0.0])
-    ring = []
-    for k in range(_ELLIPSE_POINTS + 1):
-        t = 2 * math.pi * k / _ELLIPSE_POINTS
-        world = scale * (h.semi_major * math.cos(t) * u + h.semi_minor * math.sin(t) * w)
-        ring.append(point(types, com + R.T @ world))
-    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[2], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
-                           rgba=(1.0, 0.75, 0.1, 1.0), points=ring, lifetime=lifetime))
+    t = np.linspace(0.0, 2.0 * math.pi, _ELLIPSE_POINTS + 1)
+    c, s = math.cos(h.angle), math.sin(h.angle)
+    world = np.zeros((_ELLIPSE_POINTS + 1, 3))
+    a, b = scale * h.semi_major * np.cos(t), scale * h.semi_minor * np.sin(t)
+    world[:, 0], world[:, 1] = a * c - b * s, a * s + b * c
+    markers.append(MarkerSpec(MARKER_NAMESPACES[2], LINE_STRIP, scale=(width, 0.0, 0.0), rgba=(1.0, 0.75, 0.1, 1.0),
+                              points=com + world @ R, lifetime=lifetime))  # rows: R^T world
     center = R.T @ e.center * scale
-    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[3], M.ARROW, M.ADD,
-                           scale=(width, 2 * width, 3 * width), rgba=(0.8, 0.3, 0.9, 1.0),
-                           points=[point(types, com), point(types, com + center)], lifetime=lifetime))
+    markers.append(MarkerSpec(MARKER_NAMESPACES[3], ARROW, scale=(width, 2 * width, 3 * width),
+                              rgba=(0.8, 0.3, 0.9, 1.0), points=np.array([com, com + center]), lifetime=lifetime))
     up = R.T @ np.array([0.0, 0.0, 1.0])
     label = (f"area {e.horizontal_area:.0f} (m/s^2)^2\n"
              f"radii {radii[0]:.0f} {radii[1]:.0f} {radii[2]:.0f} m/s^2")
-    markers.append(_marker(types, stamp, frame_id, MARKER_NAMESPACES[4], M.TEXT_VIEW_FACING, M.ADD,
-                           position=com + up * (scale * float(radii[0]) + 0.1), scale=(0, 0, 0.06),
-                           rgba=(1, 1, 1, 1), text=label, lifetime=lifetime))
-    return types.MarkerArray(markers=markers)
+    markers.append(MarkerSpec(MARKER_NAMESPACES[4], TEXT_VIEW_FACING,
+                              position=tuple((com + up * (scale * float(radii[0]) + 0.1)).tolist()),
+                              scale=(0.0, 0.0, 0.06), text=label, lifetime=lifetime))
+    return markers
 
 
-def feasible_markers(types: MessageTypes, zonotope, R: np.ndarray, com: np.ndarray, stamp, frame_id: str,
-                     scale: float, lifetime: float = 1.0, mesh_lifetime: Optional[float] = None) -> list:
+def _mesh(vertices: np.ndarray, triangles: np.ndarray, center: np.ndarray, R: np.ndarray, com: np.ndarray,
+          scale: float) -> np.ndarray:
+    """A TRIANGLE_LIST's points: each triangle's corners (acceleration vertices, world) relative to
+    ``center``, scaled and put around the CoM in the output frame."""
+    corners = vertices[triangles.reshape(-1)] - center
+    return com + scale * corners @ R  # rows: R^T (scale v)
+
+
+def feasible_markers(zonotope, R: np.ndarray, com: np.ndarray, scale: float, lifetime: float = 1.0,
+                     mesh_lifetime: Optional[float] = None) -> list:
     """The torque-limit set's markers (see the module docstring): its horizontal projection as a
     closed line and, when ``mesh_lifetime`` is given, its boundary as triangles (thousands of points
     for a humanoid: the caller sends them less often, to last that long), both around the CoM like the
     ellipsoid's."""
-    M = types.Marker
-    ring = feasible_polygon(zonotope, R, com, scale).tolist()
-    ring.append(ring[0])
+    ring = feasible_polygon(zonotope, R, com, scale)
     reach = float(np.abs(np.asarray(zonotope.horizontal.vertices) - zonotope.center[:2]).max(initial=0.0))
     width = max(0.02 * scale * reach, 0.002)
-    markers = [_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
-                       rgba=(0.95, 0.4, 0.05, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
-                       lifetime=lifetime)]
+    markers = [MarkerSpec(FEASIBLE_NAMESPACES[1], LINE_STRIP, scale=(width, 0.0, 0.0), rgba=(0.95, 0.4, 0.05, 1.0),
+                          points=np.vstack((ring, ring[:1])), lifetime=lifetime)]
     if mesh_lifetime is not None:
-        corners = zonotope.vertices[zonotope.triangles.reshape(-1)] - zonotope.center
-        points = (com + scale * corners @ R).tolist()  # rows: R^T (scale v), in the output frame
-        markers.insert(0, _marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD,
-                                  rgba=(0.95, 0.55, 0.1, 0.25), points=[types.Point(x=x, y=y, z=z) for x, y, z in points],
-                                  lifetime=mesh_lifetime))
+        markers.insert(0, MarkerSpec(FEASIBLE_NAMESPACES[0], TRIANGLE_LIST, rgba=(0.95, 0.55, 0.1, 0.25),
+                                     points=_mesh(zonotope.vertices, zonotope.triangles, zonotope.center, R, com,
+                                                  scale), lifetime=mesh_lifetime))
     return markers
 
 
-def friction_markers(types: MessageTypes, numbers, stamp, frame_id: str, scale: float, lifetime: float = 1.0,
-                     mesh_lifetime: Optional[float] = None) -> list:
-    """A friction set's markers: its horizontal projection as a closed line and, when computed and
-    ``mesh_lifetime`` is given, its 3-D polytope as triangles, in the namespaces of the torque-limit
-    set's (one feasible set at a time)."""
-    M = types.Marker
-    R, com = numbers.rotation, numbers.com
-    ring = horizontal_polygon(numbers.vertices, numbers.center, R, com, scale).tolist()
+def friction_markers(numbers, scale: float, lifetime: float = 1.0, mesh_lifetime: Optional[float] = None) -> list:
+    """A friction set's markers, stamped with its own stamp: its horizontal projection as a closed
+    line and, when computed and ``mesh_lifetime`` is given, its 3-D polytope as triangles, in the
+    namespaces of the torque-limit set's (one feasible set at a time)."""
+    R, com, stamp = numbers.rotation, numbers.com, numbers.stamp
     markers = []
     if numbers.polytope is not None and mesh_lifetime is not None:
         vertices, triangles = numbers.polytope
-        corners = vertices[triangles.reshape(-1)] - numbers.center
-        points = (com + scale * corners @ R).tolist()
-        markers.append(_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[0], M.TRIANGLE_LIST, M.ADD,
-                               rgba=(0.2, 0.75, 0.35, 0.25), points=[types.Point(x=x, y=y, z=z) for x, y, z in points],
-                               lifetime=mesh_lifetime))
-    if ring:
-        ring.append(ring[0])
+        markers.append(MarkerSpec(FEASIBLE_NAMESPACES[0], TRIANGLE_LIST, rgba=(0.2, 0.75, 0.35, 0.25),
+                                  points=_mesh(vertices, triangles, numbers.center, R, com, scale),
+                                  lifetime=mesh_lifetime, stamp=stamp))
+    ring = horizontal_polygon(numbers.vertices, numbers.center, R, com, scale)
+    if len(ring):
         width = max(0.02 * scale * float(np.abs(np.asarray(numbers.vertices) - numbers.center[:2]).max()), 0.002)
-        markers.append(_marker(types, stamp, frame_id, FEASIBLE_NAMESPACES[1], M.LINE_STRIP, M.ADD, scale=(width, 0, 0),
-                               rgba=(0.1, 0.6, 0.2, 1.0), points=[types.Point(x=x, y=y, z=z) for x, y, z in ring],
-                               lifetime=lifetime))
+        markers.append(MarkerSpec(FEASIBLE_NAMESPACES[1], LINE_STRIP, scale=(width, 0.0, 0.0), rgba=(0.1, 0.6, 0.2, 1.0),
+                                  points=np.vstack((ring, ring[:1])), lifetime=lifetime, stamp=stamp))
     return markers
 
 
-def delete_markers(types: MessageTypes, stamp, frame_id: str, namespaces: Iterable[str] = MARKER_NAMESPACES):
+def delete_markers(namespaces: Iterable[str] = MARKER_NAMESPACES) -> list:
     """DELETE for each namespace (id 0): the markers no longer apply."""
-    M = types.Marker
-    return types.MarkerArray(markers=[_marker(types, stamp, frame_id, ns, M.SPHERE, M.DELETE) for ns in namespaces])
+    return [MarkerSpec(ns, SPHERE, DELETE) for ns in namespaces]
 
 
 # ---------------------------------------------------------------------------- diagnostics

@@ -36,6 +36,7 @@ from ..conversion.messages import (
 from ..conversion.outputs import (
     FEASIBLE_NAMESPACES,
     MARKER_NAMESPACES,
+    MarkerSet,
     delete_markers,
     diagnostic_array,
     diagnostic_status,
@@ -45,6 +46,7 @@ from ..conversion.outputs import (
     feasible_messages,
     friction_markers,
     friction_messages,
+    marker_array,
 )
 from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
 from ..core.ellipsoid import Ellipsoid
@@ -561,38 +563,41 @@ class BalancePipeline:
 
     # ------------------------------------------------------------------ markers and diagnostics
     def markers(self, now: float):
-        """MarkerArray of the last evaluation; DELETEs when it is missing or too old (once)."""
+        """MarkerArray message of :meth:`marker_set` (None when it is None)."""
+        markers = self.marker_set(now)
+        return None if markers is None else marker_array(self.types, markers)
+
+    def marker_set(self, now: float) -> Optional[MarkerSet]:
+        """The markers of the last evaluation; DELETEs when it is missing or too old (once); None
+        when there is nothing to send."""
         self._clock(now)
         last = self.last
         fresh = last is not None and 0.0 <= now - last.now <= self.config.joint_timeout
         if fresh:
             self._markers_shown = True
             lifetime = max(3.0 / self.config.marker_rate, 0.5)
-            stamp = self._stamp(last.stamp)
-            array = ellipsoid_markers(self.types, last.ellipsoid, last.rotation, last.com, stamp, self.frame_id,
-                                      self.config.marker_scale, lifetime)
+            scale = self.config.marker_scale
+            specs = ellipsoid_markers(last.ellipsoid, last.rotation, last.com, scale, lifetime)
             friction = self.fresh_friction(now)
             mesh = None  # the sets' meshes: less often than the rest
             if self.config.feasible_set != "none" and not 0.0 <= now - self._mesh_sent < MESH_PERIOD:
                 mesh, self._mesh_sent = max(3.0 * MESH_PERIOD, lifetime), now
             if self.config.feasible_set == "torque":
-                array.markers.extend(feasible_markers(self.types, last.ellipsoid.feasible, last.rotation, last.com,
-                                                      stamp, self.frame_id, self.config.marker_scale, lifetime, mesh))
+                specs += feasible_markers(last.ellipsoid.feasible, last.rotation, last.com, scale, lifetime, mesh)
                 self._feasible_shown = True
             elif self.config.feasible_set == "friction" and friction is not None:
-                array.markers.extend(friction_markers(self.types, friction, self._stamp(friction.stamp),
-                                                      self.frame_id, self.config.marker_scale, lifetime, mesh))
+                specs += friction_markers(friction, scale, lifetime, mesh)
                 self._feasible_shown = True
             elif self._feasible_shown:  # switched off at run time: withdraw them
                 self._feasible_shown = False
-                array.markers.extend(delete_markers(self.types, stamp, self.frame_id, FEASIBLE_NAMESPACES).markers)
-            return array
+                specs += delete_markers(FEASIBLE_NAMESPACES)
+            return MarkerSet(specs, self._stamp(last.stamp), self.frame_id)
         if self._markers_shown:
             self._markers_shown = False
             namespaces = MARKER_NAMESPACES + (FEASIBLE_NAMESPACES if self._feasible_shown else ())
             self._feasible_shown = False
-            return delete_markers(self.types, seconds_to_stamp(self.types, now), getattr(self, "frame_id", ""),
-                                  namespaces)
+            return MarkerSet(delete_markers(namespaces), seconds_to_stamp(self.types, now),
+                             getattr(self, "frame_id", ""))
         return None
 
     def diagnostics(self, now: float):

@@ -38,8 +38,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from ..conversion.cdr import JointStateDecoder, ValueDecoder
-from ..conversion.cdr import CycleEncoder
+from ..conversion.cdr import CycleEncoder, JointStateDecoder, ValueDecoder, marker_array_bytes
 from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
@@ -367,9 +366,9 @@ class ComanipNode(Node):
 
     def _publish_markers(self) -> None:  # (the input loop's thread, between two batches)
         with self.pipeline_lock:
-            markers = self.pipeline.markers(self._now())
-        if markers is not None:
-            self.pub_markers.publish(markers)
+            markers = self.pipeline.marker_set(self._now())
+        if markers is not None:  # as bytes: a feasible set's mesh as Point objects took 10 ms
+            self.pub_markers.publish(marker_array_bytes(markers))
 
     def _publish_diagnostics(self) -> None:
         with self.pipeline_lock:
