@@ -96,10 +96,6 @@ def _bags_in(folder: Path) -> list:
     return sorted(found)
 
 
-def _has_magic(text: str) -> bool:
-    return glob.has_magic(text)
-
-
 def single_bag(inputs: Sequence[str]) -> bool:
     """The command's inputs are one bag, analysed as ever (today's layout): one argument that is a
     bag, or that does not exist (the analysis says so), and not a pattern nor a folder of bags."""
@@ -108,13 +104,13 @@ def single_bag(inputs: Sequence[str]) -> bool:
     path = Path(inputs[0])
     if path.exists():
         return is_bag(path) or not path.is_dir()
-    return not _has_magic(inputs[0])
+    return not glob.has_magic(inputs[0])
 
 
 def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
     """The fleet's bags from the command's inputs: bags, folders holding bags (searched below, in
-    path order), glob patterns (``**`` too). Each bag once; labels are the paths relative to the
-    bags' common parent. ``must_exist`` False (a Dask cluster, whose workers may see paths this
+    path order), glob patterns (``**`` too). Each bag once, by its absolute path (a worker's working
+    folder is not this one's); labels are the paths relative to the bags' common parent. ``must_exist`` False (a Dask cluster, whose workers may see paths this
     machine does not): a path that is not here is taken as a bag all the same.
     :raises BagError: an input that holds or matches no bag, a missing path."""
     bags: list = []
@@ -125,7 +121,7 @@ def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
             if not found:
                 raise BagError(f"no bag found in '{path}' (a bag is a folder with metadata.yaml, or an .mcap or "
                                f".db3 file)")
-        elif _has_magic(text):
+        elif glob.has_magic(text):
             found = []
             for match in sorted(glob.glob(text, recursive=True)):
                 match = Path(match)
