@@ -4,7 +4,8 @@
   a real bag and analysed; CSV, figure and summary are left in the output folder.
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3); several
   bags, a folder of bags or a glob: a fleet (bag/fleet.py), each bag into its own folder, and the fleet's
-  summary; ``--executor`` runs the bags on a dask.distributed cluster.
+  summary; ``--executor`` runs the bags on a dask.distributed cluster. A fleet in which some bag failed
+  (reported in its summary, the others analysed) exits with code 1.
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
 - ``comanip figures``: the paper's figures (1 to 4) drawn from this package's computations.
 - ``comanip study SPEC.yaml``: a design study (named postures or sweeps) from a YAML file: CSV, figure, summary.
@@ -255,7 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
                          help="the robot's parameter file (the node's format); GLOB=FILE: for the bags whose name or "
                               "path matches (repeatable, the first match wins, a plain FILE for the others)")
     analyze.add_argument("--out", default="comanip_analysis", help="output folder (default: %(default)s)")
-    analyze.add_argument("--write-bag", metavar="OUT", help="also write the node's output topics to this new bag")
+    analyze.add_argument("--write-bag", metavar="OUT",
+                         help="also write the node's output topics to this new bag (one bag, not a fleet)")
     analyze.add_argument("--jobs", type=_jobs, default=None,
                          help="processes in all: this one reads the bag, the others evaluate (default: 1); "
                               "a fleet: bags analysed at a time, each in its own process")
