@@ -83,6 +83,7 @@ import argparse
 import array
 import contextlib
 import json
+import importlib
 import math
 import os
 import shlex
@@ -960,13 +961,13 @@ def run_breakdown(args) -> list:
         print(f"  executor, per callback: main-thread CPU while a thread publishes JointState at {feed_rate:g} Hz "
               f"(no-op callback, raw take), {args.breakdown_passes} interleaved passes of {args.breakdown_pass:g} s")
         n_subs, n_pubs, n_timers, dup = shape["subs"], shape["pubs"], shape["timers"], shape["duplicated"]
-        specs = [(f"relay shape: 1 sub, 2 pubs, parameter services", SingleThreadedExecutor, 1, 2, 0, False, True, True),
+        specs = [("relay shape: 1 sub, 2 pubs, parameter services", SingleThreadedExecutor, 1, 2, 0, False, True, True),
                  (f"node shape{' now' if dup else ''}: {n_subs} subs{' each twice' if dup else ''}, {n_pubs} pubs, "
                   f"{n_timers} timers", SingleThreadedExecutor, n_subs, n_pubs, n_timers, dup, True, True)]
         if dup:
             specs.append((f"node shape fixed: {n_subs} subs once, {n_pubs} pubs, {n_timers} timers",
                           SingleThreadedExecutor, n_subs, n_pubs, n_timers, False, True, True))
-        specs += [(f"node shape without the default QoS-event handlers (use_default_callbacks=False)",
+        specs += [("node shape without the default QoS-event handlers (use_default_callbacks=False)",
                    SingleThreadedExecutor, n_subs, n_pubs, n_timers, False, True, False),
                   ("node shape without parameter services", SingleThreadedExecutor, n_subs, n_pubs, n_timers, False,
                    False, True),
@@ -1425,8 +1426,8 @@ def main(argv=None) -> int:
     if args.recorder:
         return run_recorder(args.out, args.record, args.sink, args.diagnostics)
     try:
-        import psutil  # noqa: F401
-        import rclpy  # noqa: F401
+        for module in ("psutil", "rclpy"):  # only their presence: the processes import them
+            importlib.import_module(module)
     except ImportError as exc:
         print(f"needs a ROS 2 runtime and psutil ({exc}): source ../shared/ros2-jazzy/activate.sh", file=sys.stderr)
         return 2
