@@ -14,26 +14,33 @@ from typing import Optional, Sequence
 from .model import RobotModel
 
 
-def planar_chain_urdf(links: int, effort: float = 1.0) -> str:
-    """The URDF of a chain of ``links`` unit links (effort limit ``effort`` on every joint, N m)."""
-    parts = ['<?xml version="1.0"?>', f'<robot name="planar_{links}">', '  <link name="ground"/>']
+def _unit_links(links: int, first_parent: str, axis: str, bound: float, effort: float) -> list:
+    """URDF lines of ``links`` unit links (1 kg, centre of mass at mid-length, inertia of a thin rod
+    about y and z) joined end to end by revolute joints about ``axis`` (limits +-``bound`` rad,
+    ``effort`` N m), the first carried by ``first_parent``, then a fixed ``tip`` at the end."""
+    parts = []
     for i in range(1, links + 1):
         parts.append(
             f'  <link name="link{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
             f'<inertia ixx="0.001" iyy="{1 / 12}" izz="{1 / 12}" ixy="0" ixz="0" iyz="0"/></inertial></link>'
         )
-        parent = "ground" if i == 1 else f"link{i - 1}"
+        parent = first_parent if i == 1 else f"link{i - 1}"
         offset = "0 0 0" if i == 1 else "1 0 0"
         parts.append(
             f'  <joint name="joint{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
-            f'<origin xyz="{offset}"/><axis xyz="0 0 1"/>'
-            f'<limit effort="{effort}" lower="-3.1416" upper="3.1416" velocity="10"/></joint>'
+            f'<origin xyz="{offset}"/><axis xyz="{axis}"/>'
+            f'<limit effort="{effort}" lower="-{bound}" upper="{bound}" velocity="10"/></joint>'
         )
     parts.append('  <link name="tip"/>')
-    parts.append(
-        f'  <joint name="tip_joint" type="fixed"><parent link="link{links}"/><child link="tip"/>'
-        '<origin xyz="1 0 0"/></joint>'
-    )
+    parts.append(f'  <joint name="tip_joint" type="fixed"><parent link="link{links}"/><child link="tip"/>'
+                 '<origin xyz="1 0 0"/></joint>')
+    return parts
+
+
+def planar_chain_urdf(links: int, effort: float = 1.0) -> str:
+    """The URDF of a chain of ``links`` unit links (effort limit ``effort`` on every joint, N m)."""
+    parts = ['<?xml version="1.0"?>', f'<robot name="planar_{links}">', '  <link name="ground"/>']
+    parts += _unit_links(links, "ground", "0 0 1", 3.1416, effort)
     parts.append("</robot>")
     return "\n".join(parts)
 
@@ -61,21 +68,7 @@ def standing_chain_urdf(links: int, effort: float = 50.0) -> str:
              '<axis xyz="1 0 0"/><limit effort="1" lower="-100" upper="100" velocity="10"/></joint>',
              '  <joint name="base_z" type="prismatic"><parent link="slider_x"/><child link="foot"/>'
              '<axis xyz="0 0 1"/><limit effort="1" lower="-100" upper="100" velocity="10"/></joint>']
-    for i in range(1, links + 1):
-        parts.append(
-            f'  <link name="link{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
-            f'<inertia ixx="0.001" iyy="{1 / 12}" izz="{1 / 12}" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-        )
-        parent = "foot" if i == 1 else f"link{i - 1}"
-        offset = "0 0 0" if i == 1 else "1 0 0"
-        parts.append(
-            f'  <joint name="joint{i}" type="revolute"><parent link="{parent}"/><child link="link{i}"/>'
-            f'<origin xyz="{offset}"/><axis xyz="0 1 0"/>'
-            f'<limit effort="{effort}" lower="-6.3" upper="6.3" velocity="10"/></joint>'
-        )
-    parts.append('  <link name="tip"/>')
-    parts.append(f'  <joint name="tip_joint" type="fixed"><parent link="link{links}"/><child link="tip"/>'
-                 '<origin xyz="1 0 0"/></joint>')
+    parts += _unit_links(links, "foot", "0 1 0", 6.3, effort)
     parts.append("</robot>")
     return "\n".join(parts)
 
