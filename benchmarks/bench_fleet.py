@@ -103,14 +103,16 @@ def main(argv=None) -> int:
                 results["one process"].append(fleet_rate(f"one{r}"))
                 results["--jobs 2"].append(fleet_rate(f"jobs{r}", processes=2))
                 results["LocalCluster, 2 workers"].append(fleet_rate(f"dask{r}", dask))
-            base = max(x[0] for x in results["one process"])
+            # The machine's noise hits two busy processes more than one: the median and the best of
+            # the rounds, each against the one process's.
+            base = [x[0] for x in results["one process"]]
             for name, runs in results.items():
+                rates = [x[0] for x in runs]
                 best = max(runs, key=lambda x: x[0])
-                print(f"{name:24s} {best[0]:8,.0f} samples/s = {best[0] / base:.2f} x one process "
-                      f"(best of {len(runs)}: {best[1]:.1f} s wall for {best[3]:,} samples; "
-                      f"{best[2]:.1f} s inside the bags)")
-            for name, runs in results.items():
-                print(f"  {name}: rounds " + ", ".join(f"{x[0]:,.0f}" for x in runs) + " samples/s")
+                print(f"{name:24s} median {statistics.median(rates):8,.0f} samples/s = "
+                      f"{statistics.median(rates) / statistics.median(base):.2f} x one process; best "
+                      f"{best[0]:,.0f} = {best[0] / max(base):.2f} x ({best[1]:.1f} s wall for {best[3]:,} samples, "
+                      f"{best[2]:.1f} s inside the bags); rounds " + ", ".join(f"{r:,.0f}" for r in rates))
             _engine_overhead(address, jobs("noop"), results["LocalCluster, 2 workers"])
         finally:
             cluster.stdin.close()
