@@ -31,6 +31,8 @@ from .exceptions import (
     ComanipError,
     ConfigurationError,
     ContactError,
+    ExecutorError,
+    MissingExtraError,
     ModelError,
     OutputError,
     PlaceholderLimitWarning,
@@ -43,8 +45,8 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "FrictionSet", "FrictionSetSolver",
-    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "ModelError", "OutputError", "PlaceholderLimitWarning",
+    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "ExecutorError", "FrictionSet", "FrictionSetSolver",
+    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "MissingExtraError", "ModelError", "OutputError", "PlaceholderLimitWarning",
     "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
     "WEIGHTINGS", "WeightingError", "Zonogon", "friction_set", "torque_zonotope",
 ]

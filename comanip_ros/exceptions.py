@@ -68,3 +68,11 @@ class BagError(ComanipError):
 
 class OutputError(ComanipError):
     """An output place (folder, file, bag) cannot be written: it is a file, not writable, exists ..."""
+
+
+class MissingExtraError(ComanipError):
+    """An optional dependency of the bag tools is missing, or cannot be imported (it names the pip extra)."""
+
+
+class ExecutorError(ComanipError):
+    """A fleet's executor cannot be used: an unreachable scheduler, a cluster that does not start."""

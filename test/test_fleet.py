@@ -13,9 +13,11 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
+
+_EXTRAS = "the fleet tests need the test extra's pyarrow: python3 -m pip install -e '.[test]'"
+pa = pytest.importorskip("pyarrow", reason=_EXTRAS)
+pq = pytest.importorskip("pyarrow.parquet", reason=_EXTRAS)
 from rosbags.rosbag2 import StoragePlugin
 
 from comanip_ros.bag.analysis import analyze_bag, csv_columns

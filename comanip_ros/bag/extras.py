@@ -9,11 +9,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-from ..exceptions import ComanipError
-
-
-class MissingExtraError(ComanipError):
-    """An optional dependency of the bag tools is missing, or cannot be imported (it names the pip extra)."""
+from ..exceptions import MissingExtraError
 
 
 def require(module: str, extra: str, purpose: str) -> ModuleType:

@@ -42,7 +42,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..exceptions import BagError, ComanipError, OutputError
+from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
 from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir, stamp_text
 from .extras import require
@@ -60,10 +60,6 @@ FLEET_FILES = ("fleet.png", "fleet.txt")
 WORST_SEPARATION = 1.0  # s
 #: How long the client waits for an existing scheduler to answer.
 CONNECT_TIMEOUT = 10.0  # s
-
-
-class ExecutorError(ComanipError):
-    """The executor cannot be used: an unreachable scheduler, a cluster that does not start."""
 
 
 # ------------------------------------------------------------------------------------ the bags
