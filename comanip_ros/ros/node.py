@@ -413,8 +413,12 @@ def _run(args) -> int:
         print(f"[comanip] error: {exc}", file=sys.stderr)
         code = 2
     except RCLError as exc:
-        print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
-        code = 2
+        # A signal that shuts the context down between the executor's ok() check and its making of
+        # a wait set makes rclpy raise "failed to initialize wait set: the given context is not
+        # valid" (seen in CI on SIGTERM): that is the requested shutdown, not an error.
+        if node is None or rclpy.ok():
+            print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
+            code = 2
     finally:
         # The first signal ended the spin; a second one (Ctrl-C in a terminal reaches the node, and
         # ros2 launch forwards another) must not interrupt the shutdown with a KeyboardInterrupt.
