@@ -8,8 +8,11 @@ process), the parameter services' answers and the node's exit codes. Skipped wit
 from __future__ import annotations
 
 import math
+import shutil
 import signal
+import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -525,6 +528,35 @@ def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, repeat, tm
     if how == "launch" and sig == signal.SIGINT:
         assert "process has finished cleanly" in output, output
     assert not node.leftovers, node.leftovers
+
+
+SHIMS = Path(__file__).parent / "shims"
+
+
+def test_sigterm_ends_the_node_even_when_the_executor_wakes_before_the_shutdown(tmp_path):
+    """rclpy's signal thread wakes the executors *before* it shuts the contexts down; an executor
+    woken in between waits again, and one with nothing of its own to wake it slept through the
+    shutdown for ever (seen 1 run in 4-25 in CI on SIGTERM). An LD_PRELOAD shim that delays
+    ``rcl_shutdown`` by 200 ms makes that window certain: the node must still end within seconds."""
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc or gcc) to build the LD_PRELOAD shim that delays rcl_shutdown")
+    shim = tmp_path / "slow_rcl_shutdown.so"
+    subprocess.run([compiler, "-shared", "-fPIC", "-o", str(shim), str(SHIMS / "slow_rcl_shutdown.c"), "-ldl"],
+                   check=True, capture_output=True)
+    node = NodeProcess(talos_params(), how="module",
+                       env={"LD_PRELOAD": str(shim), "SLOW_RCL_SHUTDOWN_MS": "200"})
+    with node:
+        assert node.wait_output("comanip ready", 40.0), node.output()
+        time.sleep(0.5)
+        node.send(signal.SIGTERM)
+        ended = wait_for(lambda: not node.alive(), 10.0, period=0.05)
+        output = node.output()
+        assert ended, ("still running 10 s after SIGTERM", output)
+        assert node.process.returncode == 0, output
+    assert "[comanip] stopped" in output, output
+    assert "Traceback" not in output and "input loop" not in output, output
 
 
 def test_an_unreadable_parameter_file_is_one_line_and_exit_code_2(tmp_path):

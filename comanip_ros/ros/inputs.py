@@ -137,14 +137,22 @@ class InputLoop:
                     try:
                         self._process([(handle, raw) for _, _, handle, raw in batch])
                     except Exception as exc:  # noqa: BLE001 - the loop keeps serving
-                        self._on_error(exc)
+                        self._failed(exc)
                 for timer, callback in timers:
                     if timer.is_timer_ready():
                         timer.call_timer()
                         try:
                             callback()
                         except Exception as exc:  # noqa: BLE001 - the loop keeps serving
-                            self._on_error(exc)
+                            self._failed(exc)
+
+    def _failed(self, exc: BaseException) -> None:
+        """An error of ``process`` or a timer's callback: reported, unless the context was shut
+        down meanwhile (a publish then fails with "publisher's context is invalid": the shutdown,
+        not an error; the loop ends at its next check)."""
+        if self._stop.is_set() or not self._context.ok():
+            return
+        self._on_error(exc)
 
 
 __all__ = ["Input", "InputLoop", "TakenByInputLoop", "WAIT_TIMEOUT_NS"]

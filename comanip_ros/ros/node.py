@@ -54,6 +54,11 @@ DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliabili
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
+#: s: the executor's longest wait. rclpy's signal thread wakes the executors (sigint guard
+#: conditions) *before* it shuts the contexts down; an executor woken in between sees a valid context,
+#: waits again and, with nothing of its own to wake it (our timers and inputs are the input loop's),
+#: would sleep through the shutdown for ever. A bounded wait sees the shut-down context within this.
+SPIN_TIMEOUT = 0.1
 
 
 class _RclpyLogHandler(logging.Handler):
@@ -387,6 +392,18 @@ def _rcl_error_line(exc: BaseException) -> str:
     return text.split(", at /")[0].split(" at /")[0]
 
 
+def _spin(node: Node) -> None:
+    """``rclpy.spin(node)`` with bounded waits (:data:`SPIN_TIMEOUT`): returns once the context is
+    shut down, even when the signal's wake-up came before the shutdown (see :data:`SPIN_TIMEOUT`)."""
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        while executor.context.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    finally:
+        executor.remove_node(node)
+
+
 def main(args=None) -> int:
     try:
         return _run(args)
@@ -396,7 +413,7 @@ def main(args=None) -> int:
 
 def _run(args) -> int:
     try:
-        rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: spin() returns, exit code 0
+        rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: _spin() returns, exit code 0
     except RCLError as exc:  # a parameter file rcl cannot open or parse, bad --ros-args
         print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
         return 2
@@ -405,7 +422,7 @@ def _run(args) -> int:
     try:
         node = ComanipNode()
         node.start()
-        rclpy.spin(node)
+        _spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ComanipError, InvalidParameterValueException) as exc:
@@ -432,7 +449,10 @@ def _run(args) -> int:
                     print("[comanip] stopped", file=sys.stderr, flush=True)
                 except OSError:
                     pass
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RCLError:  # "rcl_shutdown already called": the signal thread's shutdown came first
+            pass
     return code
 
 
