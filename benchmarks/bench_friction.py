@@ -22,7 +22,8 @@ Times are CPU time of this process (``time.process_time``: other processes on a 
 count, BLAS threads do); the fast ones are interleaved over rounds, and the ratios are medians over
 rounds of ratios measured back to back. Targets (issue 11): ``projection / ellipsoid <= 100`` and
 ``pycapacity / polytope >= 10``. The LP counts are printed (pycapacity's counted by wrapping the
-cvxopt LP call it makes).
+cvxopt LP call it makes), and the polytope's time in its LPs alone: pycapacity's time over that is
+the ratio this LP solver allows however fast the rest becomes.
 Run: ``python benchmarks/bench_friction.py [--rounds N] [--number N] [--slow-rounds N] [--tolerance T ...]``.
 """
 
@@ -38,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.core import friction
 from comanip_ros.core.friction import FrictionSetSolver
 from comanip_ros.core.robots import PRESETS
 
@@ -57,6 +59,27 @@ def _interleaved(functions: dict, rounds: int, numbers: dict) -> dict:
 
 def _median_ratio(samples: dict, a: str, b: str) -> float:
     return statistics.median(x / y for x, y in zip(samples[a], samples[b]))
+
+
+def _lp_time(fn) -> float:
+    """CPU time (us) that one call of ``fn`` spends in the friction set's LPs (``_Program.solve``: setting
+    the objective, HiGHS's run, reading the solution and the basis)."""
+    spent = [0.0]
+    solve = friction._Program.solve
+
+    def timed(self, *args, **kwargs):
+        start = time.process_time()
+        try:
+            return solve(self, *args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - start
+
+    friction._Program.solve = timed
+    try:
+        fn()
+    finally:
+        friction._Program.solve = solve
+    return spent[0] * 1e6
 
 
 def measure(rounds: int, number: int, slow_rounds: int, tolerances: list) -> dict:
@@ -137,10 +160,11 @@ def measure(rounds: int, number: int, slow_rounds: int, tolerances: list) -> dic
             for _ in range(slow_rounds):
                 slow["pycapacity"].append(timeit.timeit(pycapacity, number=1, timer=time.process_time) * 1e6)
                 slow["polytope"].append(_best(polytope, 1))
+            lp_us = statistics.median(_lp_time(polytope) for _ in range(slow_rounds))
             result["polytopes"].append({
                 "tolerance": tolerance, "polytope_us": statistics.median(slow["polytope"]),
                 "pycapacity_us": statistics.median(slow["pycapacity"]),
-                "ratio": _median_ratio(slow, "pycapacity", "polytope"),
+                "ratio": _median_ratio(slow, "pycapacity", "polytope"), "lp_us": lp_us,
                 "lps": mine.lp_count, "pycapacity_lps": pycapacity_lps, "vertices": len(mine.vertices),
                 "volume": mine.volume, "pycapacity_volume": float(ConvexHull(np.asarray(reference[0]).T).volume),
             })
@@ -174,6 +198,8 @@ def main(argv=None) -> int:
     for p in r["polytopes"]:
         rows.append((f"3-D polytope at {p['tolerance']:.4f} m/s^2 (with the wrench map): {p['vertices']} vertices, "
                      f"volume {p['volume']:.0f}", p["polytope_us"], f"{p['lps']} LPs"))
+        rows.append(("    of which the LPs (objective, HiGHS run, solution, basis)", p["lp_us"],
+                     f"{p['lp_us'] / p['lps']:.0f} us per LP"))
         rows.append((f"    pycapacity iterative_convex_hull_method, same tolerance: volume {p['pycapacity_volume']:.0f}",
                      p["pycapacity_us"], f"{p['pycapacity_lps']} LPs"))
     for label, us, lps in rows:
@@ -182,6 +208,8 @@ def main(argv=None) -> int:
     print(f"projection / ellipsoid = {r['projection_over_ellipsoid']:.1f} (target <= 100), with a fresh solver "
           f"{r['fresh_over_ellipsoid']:.1f}, level cut {r['cut_over_ellipsoid']:.1f}; "
           f"pycapacity / polytope = {ratios} (target >= 10)")
+    caps = ", ".join(f"{p['pycapacity_us'] / p['lp_us']:.1f}" for p in r["polytopes"])
+    print(f"pycapacity / the polytope's LPs alone = {caps}: the ratio if everything but the LPs took no time")
     return 0
 
 

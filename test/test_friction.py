@@ -381,6 +381,16 @@ def test_polytope_to_its_tolerance(robots, rng):
     assert F.polytope(P.tolerance / 4) is finer
 
 
+@pytest.mark.parametrize("rows", [1, 63, 64, 65, 200])
+def test_the_outer_bound_products_in_blocks(rows, rng):
+    """The hull's outer bound ``max_j n_i . v_j``, computed in blocks of rows, is the plain product's."""
+    from comanip_ros.core.friction import _largest_products
+
+    N, V = rng.normal(size=(rows, 3)), rng.normal(size=(150, 3))
+    np.testing.assert_allclose(_largest_products(N, V), (N[:, None, :] * V[None]).sum(axis=2).max(axis=1),
+                               rtol=1e-13, atol=1e-13)
+
+
 # ---------------------------------------------------------------------------------------------- against Z
 
 

@@ -860,13 +860,19 @@ def _iterative_hull(owner: FrictionSet, tolerance: Optional[float], max_lps: int
 
 
 def _largest_products(N: np.ndarray, V: np.ndarray) -> np.ndarray:
-    """``max_j N[i] . V[j]`` for every row of ``N`` (m x 3) over the rows of ``V`` (p x 3), by three outer
-    products: ``N @ V.T`` is a matrix product that OpenBLAS spreads over threads, whose spinning costs
-    more CPU than the product on a machine of two cores."""
-    products = np.multiply.outer(N[:, 0], V[:, 0])
-    products += np.multiply.outer(N[:, 1], V[:, 1])
-    products += np.multiply.outer(N[:, 2], V[:, 2])
-    return products.max(axis=1)
+    """``max_j N[i] . V[j]`` for every row of ``N`` (m x 3) over the rows of ``V`` (p x 3), as matrix
+    products of ``_PRODUCT_ROWS`` rows of ``N`` at a time: one product ``N @ V.T`` of this size is one
+    OpenBLAS spreads over threads, whose spinning costs more CPU than the product on a machine of two
+    cores; blocks of this size stay on one thread (about ten times less CPU than three outer products)."""
+    out = np.empty(len(N))
+    VT = np.ascontiguousarray(V.T)
+    for start in range(0, len(N), _PRODUCT_ROWS):
+        block = N[start:start + _PRODUCT_ROWS] @ VT
+        block.max(axis=1, out=out[start:start + _PRODUCT_ROWS])
+    return out
+
+
+_PRODUCT_ROWS = 64
 
 
 def _polytope_vertices(halfspaces: np.ndarray, interior: np.ndarray) -> Optional[np.ndarray]:
