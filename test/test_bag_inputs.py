@@ -3,6 +3,7 @@ written with rosbags, the real Talos model of example-robot-data. Every input sa
 for; a bad input is one clear error."""
 
 import csv
+import math
 import os
 import re
 import sqlite3
@@ -19,7 +20,7 @@ from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import BagError, OutputError
 from comanip_ros.pipeline import PipelineConfig
-from messages import TYPESTORE, T, boolean, joint_state_of, serialize, wrench
+from messages import TYPESTORE, T, boolean, imu, joint_state_of, serialize, wrench
 
 JS = "sensor_msgs/msg/JointState"
 BOOL = "std_msgs/msg/Bool"
@@ -225,6 +226,70 @@ def test_header_stamps_are_printed_exactly(talos, tmp_path, read_ahead):
     assert [r["stamp"] for r in rows(summary)] == ["1700000000.123456789", "1700000000.123456790",
                                                    "1700000000.123456791", "0.000000005", "-0.500000000",
                                                    "2147483647.999999999"]
+
+
+@pytest.mark.parametrize("bad", ["nan", "undecodable"])
+def test_one_bad_sample_changes_nothing_but_its_row(talos, tmp_path, bad, caplog):
+    """A bad joint_states sample inside a block read ahead is its own row and nothing else: no
+    "clock jumped back" (the contacts and IMU messages read since are later, not a jump), so no
+    reset that forgot the IMU's orientation and changed the rows after it."""
+    robot, q = talos
+    conns = [("j", "/joint_states", JS), ("i", "/imu", "sensor_msgs/msg/Imu")] + [(f, f"/{f}", BOOL) for f in FEET]
+    msgs = [(f, 0.5 * k, boolean(True)) for k in range(7) for f in FEET]
+    tilt = (math.sin(0.1), 0.0, 0.0, math.cos(0.1))  # 0.2 rad about x: another area than level's
+    msgs += [("i", 1.0 * k + 0.001, imu(tilt, t=1.0 * k)) for k in range(3)]
+
+    def bag(name, broken):
+        joints = []
+        for k in range(300):
+            msg = bytes(serialize(joint_state_of(robot, q, t=0.01 * k)))
+            if broken and k == 150:
+                if bad == "nan":
+                    sample = joint_state_of(robot, q, t=0.01 * k)
+                    sample.position[3] = float("nan")
+                    msg = bytes(serialize(sample))
+                else:
+                    msg = msg[:20]
+            joints.append(("j", 0.01 * k, msg))
+        return write_bag(tmp_path / name, sorted(msgs + joints, key=lambda m: m[1]), conns)
+
+    params = PipelineConfig.from_parameters({**BOOL_FEET, "imu_topic": "/imu", "base_timeout": 1.5})
+    clean = rows(analyze_bag(bag("clean", False), params, tmp_path / "clean", figure=False))
+    assert [r["base_orientation"] for r in clean[1:]] == ["imu"] * 299  # (the first is before the IMU's first)
+    with caplog.at_level("WARNING", logger="comanip_ros"):
+        broken = rows(analyze_bag(bag("broken", True), params, tmp_path / "broken", figure=False))
+    assert len(broken) == len(clean) == 300
+    assert broken[150]["status"] == bad and clean[150]["status"] == "ok"
+    assert [r for k, r in enumerate(broken) if k != 150] == [r for k, r in enumerate(clean) if k != 150]
+    assert "clock jumped back" not in caplog.text
+
+
+def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_path, caplog):
+    """A bag whose metadata lists its file twice plays it twice: the log time jumps back once. The
+    messages read ahead before the jump are taken at their own times, then the jump resets the
+    pipeline, exactly as when every sample is taken as it is read (with an output bag)."""
+    import yaml
+
+    robot, q = talos
+    conns = [("j", "/joint_states", JS), ("i", "/imu", "sensor_msgs/msg/Imu")] + [(f, f"/{f}", BOOL) for f in FEET]
+    msgs = [(f, 0.5 * k, boolean(True)) for k in range(4) for f in FEET]
+    msgs += [("i", 0.7 * k + 0.001, imu((math.sin(0.1), 0.0, 0.0, math.cos(0.1)), t=0.7 * k)) for k in range(3)]
+    msgs += [("j", 0.01 * k, joint_state_of(robot, q, t=0.01 * k)) for k in range(180)]
+    bag = write_bag(tmp_path / "twice", sorted(msgs, key=lambda m: m[1]), conns)
+    meta_path = bag / "metadata.yaml"
+    meta = yaml.safe_load(meta_path.read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] *= 2
+    info["files"] *= 2
+    meta_path.write_text(yaml.safe_dump(meta))
+    params = PipelineConfig.from_parameters({**BOOL_FEET, "imu_topic": "/imu", "base_timeout": 1.5})
+    with caplog.at_level("WARNING", logger="comanip_ros"):
+        ahead = rows(analyze_bag(bag, params, tmp_path / "ahead", figure=False))
+        jumps = caplog.text.count("clock jumped back")
+        one_by_one = rows(analyze_bag(bag, params, tmp_path / "one", figure=False, write_bag=tmp_path / "outputs"))
+    assert len(ahead) == 360 and jumps == 1
+    assert caplog.text.count("clock jumped back") == 2
+    assert ahead == one_by_one
 
 
 # ---------------------------------------------------------------------------- item 18

@@ -347,6 +347,7 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
     handlers = {c.id: _handler(c, roles[c.topic], pipeline, store, decoders, evaluator, summary.undecodable)
                 for c in connections}
     counts = dict.fromkeys(handlers, 0)
+    read_ahead = evaluator.joint_block
     bar = _progress(reader, connections, progress)
     t0 = reader.start_time
     count = 0
@@ -366,7 +367,10 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
                                f"timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
             cid = connection.id
             counts[cid] += 1
-            handlers[cid](raw, (timestamp - t0) * 1e-9)
+            now = (timestamp - t0) * 1e-9
+            if read_ahead is not None:
+                read_ahead.before(now)
+            handlers[cid](raw, now)
             if bar is not None and not count % 500:
                 bar.update(500)
         evaluator.close()

@@ -30,7 +30,7 @@ from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.base import BaseState
 from ..pipeline.friction import friction_numbers
 from ..pipeline.joints import MAX_ABS
-from ..pipeline.pipeline import PreparedState
+from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from ..conversion.cdr import JointStateDecoder
 
 
@@ -240,7 +240,8 @@ def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: 
     """Decode one joint_states message and take it through the pipeline
     (:meth:`~BalancePipeline.take_joint_state`, :meth:`~BalancePipeline.prepare`); one row either
     way. ``recorded``: the contact set and base measurements in force at ``now``, for a message
-    taken later than it was read. Returns ``(row index, prepared state, stamp)``, or None."""
+    taken later than it was read (its time then seen by ``notice_time`` already). Returns
+    ``(row index, prepared state, stamp)``, or None."""
     try:
         sample = decoder.decode(raw)
     except Exception:  # noqa: BLE001 - a message the library cannot read: counted
@@ -249,7 +250,7 @@ def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: 
     stamp = sample.header.stamp
     stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec  # exact: the CSV prints it digit for digit
     prepared = None
-    if pipeline.take_joint_state(sample, now):
+    if pipeline.take_joint_state(sample, now, clock=recorded is None):  # read ahead: its time was seen then
         if recorded is None or recorded[1] is None:
             prepared = pipeline.prepare(now, None if recorded is None else recorded[0])
         else:
@@ -282,7 +283,14 @@ class JointReadAhead:
     def _clear(self) -> None:
         self.raws, self.nows, self.contacts, self.measurements = [], [], [], []
 
+    def before(self, now: float) -> None:
+        """Called before any message of the bag is taken (``now``: its time): a jump back in time
+        first takes the messages read before it, at the times they belong to."""
+        if self.nows and now < self.nows[-1] - CLOCK_JUMP_TOLERANCE:
+            self.flush()
+
     def add(self, raw, now: float) -> None:
+        self.pipeline.notice_time(now)
         self.raws.append(raw)
         self.nows.append(now)
         self.contacts.append(self.monitor.active(now))

@@ -336,6 +336,11 @@ class BalancePipeline:
                       robot.nq, robot.nv, robot.num_actuated)
 
     # ------------------------------------------------------------------ time
+    def notice_time(self, now: float) -> None:
+        """Notice the time of a message read ahead of its taking (bag replay: :meth:`prepare_rows`,
+        ``take_joint_state(..., clock=False)``): a backward jump is reported where it happens."""
+        self._clock(now)
+
     def _clock(self, now: float) -> None:
         """Notice a backward jump of ``now`` (see the module docstring) and reset what depends on time."""
         if now >= self._latest_now:
@@ -379,11 +384,14 @@ class BalancePipeline:
             return None
         return self.evaluate(msg.header.stamp, now, messages)
 
-    def take_joint_state(self, msg, now: float) -> bool:
+    def take_joint_state(self, msg, now: float, clock: bool = True) -> bool:
         """The input half of :meth:`on_joint_state`: count and merge the message. False (counted,
         with ``last_reason``) when it is rejected or ``max_rate`` skips the cycle; True when the
-        cycle is to be evaluated (:meth:`evaluate`, or :meth:`prepare` then :meth:`finish`)."""
-        self._clock(now)
+        cycle is to be evaluated (:meth:`evaluate`, or :meth:`prepare` then :meth:`finish`).
+        ``clock=False``: a message read ahead, whose time :meth:`notice_time` saw when it was read
+        (later messages were read since: its time is no jump back)."""
+        if clock:
+            self._clock(now)
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
         if self.robot is None:
@@ -491,9 +499,9 @@ class BalancePipeline:
         stream read ahead (bag replay): rows of ``position`` and ``velocity``, finite, that each
         name every joint (``mapping`` from :meth:`JointStateMerger.complete_mapping`), each with
         the active contacts and :attr:`BaseEstimator.measurements` in force at its time ``nows[k]``.
-        Returns ``(q, v, base states)``, one row each; the pipeline is then as after the last."""
+        Returns ``(q, v, base states)``, one row each; the pipeline is then as after the last.
+        Their times were seen by :meth:`notice_time` when they were read."""
         n = len(nows)
-        self._clock(nows[-1])
         self.window.joint_states += n
         self.totals["joint_states"] += n
         robot, base = self.robot, self.base
