@@ -284,11 +284,13 @@ def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_
     meta_path.write_text(yaml.safe_dump(meta))
     params = PipelineConfig.from_parameters({**BOOL_FEET, "imu_topic": "/imu", "base_timeout": 1.5})
     with caplog.at_level("WARNING", logger="comanip_ros"):
-        ahead = rows(analyze_bag(bag, params, tmp_path / "ahead", figure=False))
-        jumps = caplog.text.count("clock jumped back")
+        summary = analyze_bag(bag, params, tmp_path / "ahead", figure=False)
+        ahead = rows(summary)
+        jumps = sum(r.getMessage().startswith("clock jumped back") for r in caplog.records)
         one_by_one = rows(analyze_bag(bag, params, tmp_path / "one", figure=False, write_bag=tmp_path / "outputs"))
+    assert any("log time jumped back 1 time(s)" in w for w in summary.warnings), summary.warnings
     assert len(ahead) == 360 and jumps == 1
-    assert caplog.text.count("clock jumped back") == 2
+    assert sum(r.getMessage().startswith("clock jumped back") for r in caplog.records) == 2
     assert ahead == one_by_one
 
 

@@ -388,6 +388,9 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
         if c.msgcount != counts[c.id]:
             summary.warn(f"topic '{c.topic}' ({c.msgtype}): the bag's metadata counts {c.msgcount} messages, "
                          f"its storage holds {counts[c.id]}")
+    if pipeline.totals["clock_jumps"]:  # (a bag's log time only goes back when its files repeat or overlap)
+        summary.warn(f"the bag's log time jumped back {pipeline.totals['clock_jumps']} time(s), the last: "
+                     f"{pipeline.last_clock_jump}; each reset the joint, contact and base states")
     rows.close()
     summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
