@@ -587,6 +587,11 @@ ERRORS = [
     ({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "from": 0, "to": 1, "steps": 101},
                                   {"joint": "leg_right_4_joint", "from": 0, "to": 1, "steps": 101}]},
      StudySpecError, "10201 cases: at most 10000"),
+    # refused before a value is made: 10^12 steps once filled the memory (MemoryError, exit 3)
+    ({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "from": 0, "to": 1, "steps": 10 ** 12}]},
+     StudySpecError, "steps: 1000000000000 values: a study has at most 10000 cases"),
+    ({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "values": [1e-6 * k for k in range(200_000)]}]},
+     StudySpecError, "values: 200000 values: a study has at most 10000 cases"),
 ]
 
 

@@ -496,10 +496,14 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
             raise StudySpecError(f"{where}.values: must be a list of numbers, got {_short(raw)}")
         if not raw:
             raise EmptySweepError(f"{where}.values: is empty")
+        if len(raw) > MAX_CASES:
+            raise StudySpecError(f"{where}.values: {len(raw)} values: a study has at most {MAX_CASES} cases")
         values = tuple(_number(x, f"{where}.values[{i}]", positive=positive) for i, x in enumerate(raw))
+        seen: dict = {}
         for i, x in enumerate(values):
-            if x in values[:i]:
+            if x in seen:
                 raise StudySpecError(f"{where}.values[{i}]: {x:g} is given twice")
+            seen[x] = i
         return values
     missing = [k for k in ("from", "to", "steps") if k not in item]
     if missing:
@@ -511,6 +515,8 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         raise StudySpecError(f"{where}.steps: must be a whole number of values, got {_short(steps)}")
     if steps < 1:
         raise EmptySweepError(f"{where}.steps: is {steps}: the sweep has no value")
+    if steps > MAX_CASES:  # before any value is made: a typo must not fill the memory
+        raise StudySpecError(f"{where}.steps: {steps} values: a study has at most {MAX_CASES} cases")
     if steps == 1 and start != stop:
         raise StudySpecError(f"{where}.steps: 1 value cannot run from {start:g} to {stop:g} (steps >= 2, or values: [...])")
     if steps > 1 and start == stop:
