@@ -8,9 +8,11 @@ process), the parameter services' answers and the node's exit codes. Skipped wit
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -18,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rosnode import LATCHED, NodeProcess, wait_for, write_params  # noqa: I100 - skips first
+from rosnode import LATCHED, ROOT, NodeProcess, wait_for, write_params  # noqa: I100 - skips first
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped  # noqa: E402
@@ -225,7 +227,10 @@ def test_the_friction_set_topics(probe, talos):
         radii.clear()
         wait_for(lambda: False, 2.0, talk)
         assert 10 <= len(area) <= 45 and len(radii) > 100
-        assert node.stop() == 0
+        # Ctrl-C in a terminal reaches the whole group, the worker too, while results are in flight:
+        # a clean stop, no traceback from the worker or the results thread.
+        assert node.stop(signal.SIGINT, group=True) == 0
+        assert "Traceback" not in node.output() and "[comanip] stopped" in node.output(), node.output()
     params = talos_params(feasible_set="friction", feasible_rate=20.0, diagnostics_rate=4.0)
     params["contact"]["left_sole_link"]["f_min"] = 5000.0  # five body weights on the left foot: cannot be kept
     with NodeProcess(params) as node:
@@ -557,6 +562,55 @@ def test_sigterm_ends_the_node_even_when_the_executor_wakes_before_the_shutdown(
         assert node.process.returncode == 0, output
     assert "[comanip] stopped" in output, output
     assert "Traceback" not in output and "input loop" not in output, output
+
+
+SIGNAL_AT = """
+import os, signal, sys, time
+import rclpy
+from comanip_ros.ros import node as comanip_node
+
+def shut_down_here():  # a real SIGTERM; rclpy's signal thread shuts the context down
+    os.kill(os.getpid(), signal.SIGTERM)
+    end = time.monotonic() + 5.0
+    while rclpy.ok() and time.monotonic() < end:
+        time.sleep(0.01)
+
+moment, cls = sys.argv[1], comanip_node.ComanipNode
+if moment == "building":  # at the node's first parameter: the rest is built on a shut-down context
+    declare, first = cls.declare_parameter, [True]
+    def declare_parameter(self, *args, **kwargs):
+        if first[0]:
+            first[0] = False
+            shut_down_here()
+        return declare(self, *args, **kwargs)
+    cls.declare_parameter = declare_parameter
+else:  # "starting": after "comanip ready", before the input loop and the spin start
+    start = cls.start
+    def start_late(self):
+        shut_down_here()
+        start(self)
+    cls.start = start_late
+sys.exit(comanip_node.main(["comanip_node"] + sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("moment", ["building", "starting"])
+def test_a_signal_while_the_node_is_built_or_starts_is_a_clean_stop(moment, tmp_path):
+    """SIGTERM while the node is being built (rcl then fails: "publisher's context is invalid") or
+    just after "comanip ready" (the input loop's wait set on a shut-down context; rclpy's global
+    executor already dropped) is the requested stop: exit code 0, the stopped line, no traceback and
+    no error (found by a probe: exit code 2, thread tracebacks, 1 run in 20 exit code 1)."""
+
+    params = write_params(talos_params(), tmp_path)
+    driver = tmp_path / "signal_at.py"
+    driver.write_text(SIGNAL_AT)
+    done = subprocess.run([sys.executable, str(driver), moment, "--ros-args", "--params-file", str(params)],
+                          capture_output=True, text=True, timeout=60, cwd=str(ROOT),
+                          env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0"))
+    output = done.stdout + done.stderr
+    assert done.returncode == 0, output
+    assert "[comanip] stopped" in output, output
+    assert "Traceback" not in output and "Exception" not in output and "error" not in output.lower(), output
 
 
 def test_an_unreadable_parameter_file_is_one_line_and_exit_code_2(tmp_path):

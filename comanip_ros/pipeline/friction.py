@@ -12,6 +12,7 @@ drops what it could not get to.
 
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing
 import threading
@@ -78,7 +79,11 @@ class FrictionRequest:
 
 
 def _serve(connection, config, urdf_text: str) -> None:
-    """The worker process: a pipeline's model and analyzer, then requests until the pipe closes."""
+    """The worker process: a pipeline's model and analyzer, then requests until the pipe closes.
+    Ctrl-C reaches the whole process group: the node handles it and closes the pipe, which ends this."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     from ..core import ManipulabilityAnalyzer, RobotModel
     from .pipeline import make_frictions, make_weighting
 
@@ -146,7 +151,11 @@ class FrictionWorker:
             except (EOFError, OSError):
                 return
             self._busy.clear()
-            self._on_result(meta, numbers, error)
+            try:
+                self._on_result(meta, numbers, error)
+            except Exception as exc:  # noqa: BLE001 - the thread keeps taking results
+                logging.getLogger("comanip_ros").error("friction set: its result could not be taken: %s: %s",
+                                                       type(exc).__name__, " ".join(str(exc).split())[:300])
 
     def close(self) -> None:
         try:

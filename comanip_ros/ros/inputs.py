@@ -96,13 +96,17 @@ class InputLoop:
         subscriptions = [i.subscription for i in self._inputs]
         handles = [i.handle for i in self._inputs]
         with ExitStack() as held:  # the handles stay valid while the thread waits on them
-            held.enter_context(self._context.handle)
-            held.enter_context(self._wake.handle)
-            for sub in subscriptions:
-                held.enter_context(sub.handle)
-            for timer, _ in self._timers:
-                held.enter_context(timer.handle)
-            wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(self._timers), 0, 0, 0, self._context.handle)
+            try:
+                held.enter_context(self._context.handle)
+                held.enter_context(self._wake.handle)
+                for sub in subscriptions:
+                    held.enter_context(sub.handle)
+                for timer, _ in self._timers:
+                    held.enter_context(timer.handle)
+                wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(self._timers), 0, 0, 0, self._context.handle)
+            except Exception as exc:  # noqa: BLE001 - a signal shut the context down as the loop started
+                self._failed(exc)
+                return
             takes = [(sub.handle.take_message, sub.msg_type, handle) for sub, handle in zip(subscriptions, handles)]
             timers = [(timer.handle, callback) for timer, callback in self._timers]
             while not self._stop.is_set() and self._context.ok():

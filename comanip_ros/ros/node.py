@@ -351,9 +351,13 @@ class ComanipNode(Node):
             self.pipeline.set_friction(numbers, cycle)
             encoder = self._encoder
             data = encoder.friction(numbers, self.pipeline.config.marker_scale)
-        for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
-                                     self.pub_feasible_polygon.publish, self.pub_friction_empty.publish), data):
-            publish(message)
+        try:
+            for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
+                                         self.pub_feasible_polygon.publish, self.pub_friction_empty.publish), data):
+                publish(message)
+        except RCLError:
+            if self.context.ok():  # (after a shutdown: "publisher's context is invalid", not an error)
+                raise
 
     def _on_description(self, msg) -> None:
         source = f"topic {self.config.robot_description_topic}"
@@ -394,8 +398,14 @@ def _rcl_error_line(exc: BaseException) -> str:
 
 def _spin(node: Node) -> None:
     """``rclpy.spin(node)`` with bounded waits (:data:`SPIN_TIMEOUT`): returns once the context is
-    shut down, even when the signal's wake-up came before the shutdown (see :data:`SPIN_TIMEOUT`)."""
+    shut down, even when the signal's wake-up came before the shutdown (see :data:`SPIN_TIMEOUT`),
+    and at once when a signal shut it down before the spin began (rclpy's global executor is then
+    None: it is dropped on shutdown)."""
+    if not node.context.ok():
+        return
     executor = rclpy.get_global_executor()
+    if executor is None:
+        return
     executor.add_node(node)
     try:
         while executor.context.ok():
@@ -425,16 +435,14 @@ def _run(args) -> int:
         _spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ComanipError, InvalidParameterValueException) as exc:
-        logging.getLogger("comanip_ros").handlers.clear()
-        print(f"[comanip] error: {exc}", file=sys.stderr)
-        code = 2
-    except RCLError as exc:
-        # A signal that shuts the context down between the executor's ok() check and its making of
-        # a wait set makes rclpy raise "failed to initialize wait set: the given context is not
-        # valid" (seen in CI on SIGTERM): that is the requested shutdown, not an error.
-        if node is None or rclpy.ok():
-            print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
+    except (ComanipError, InvalidParameterValueException, RCLError) as exc:
+        # A signal that shuts the context down while the node is built or starts makes rcl fail
+        # ("publisher's context is invalid", "failed to initialize wait set: the given context is
+        # not valid": seen in CI on SIGTERM): that is the requested shutdown, not an error.
+        if rclpy.ok():
+            logging.getLogger("comanip_ros").handlers.clear()
+            text = _rcl_error_line(exc) if isinstance(exc, RCLError) else str(exc)
+            print(f"[comanip] error: {text}", file=sys.stderr)
             code = 2
     finally:
         # The first signal ended the spin; a second one (Ctrl-C in a terminal reaches the node, and
@@ -444,11 +452,11 @@ def _run(args) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-            if code == 0:
-                try:  # the logger may be shut down already, and a killed ros2 launch takes the pipe with it
-                    print("[comanip] stopped", file=sys.stderr, flush=True)
-                except OSError:
-                    pass
+        if code == 0:  # (also when a signal came while the node was being built)
+            try:  # the logger may be shut down already, and a killed ros2 launch takes the pipe with it
+                print("[comanip] stopped", file=sys.stderr, flush=True)
+            except OSError:
+                pass
         try:
             rclpy.try_shutdown()
         except RCLError:  # "rcl_shutdown already called": the signal thread's shutdown came first
