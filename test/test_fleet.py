@@ -292,6 +292,51 @@ def test_finding_the_bags_and_their_configs(fleet, tmp_path):
     with pytest.raises(BagError, match="no bag at"):
         find_bags([str(fleet / "talos" / "walk_mcap"), str(tmp_path / "nowhere")])
     assert [b.label for b in find_bags([str(tmp_path / "nowhere")], must_exist=False)] == ["nowhere"]
+    # Linked bag folders are followed, each real bag once (a link and its target, a link cycle).
+    links = tmp_path / "links"
+    links.mkdir()
+    (links / "l1").symlink_to(fleet / "talos" / "walk_mcap")
+    (links / "l2").symlink_to(fleet / "go2" / "trot_sqlite")
+    (links / "loop").symlink_to(links)
+    assert [b.label for b in find_bags([str(links)])] == ["l1", "l2"]
+    assert [b.label for b in find_bags([str(links / "l1"), str(fleet / "talos" / "walk_mcap")])] == ["l1"]
+    with pytest.raises(BagError, match="an empty bag path"):
+        find_bags([""])  # an unset shell variable, not the current folder
+
+
+def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, caplog, capsys, tmp_path):
+    bags = find_bags([str(fleet / "talos")])
+    with caplog.at_level("WARNING", logger="comanip_ros"):
+        chosen = choose_configs([f"zzz*={GO2_YAML}", str(TALOS_YAML)], bags)
+    assert set(chosen.values()) == {str(TALOS_YAML)}
+    assert f"--config 'zzz*={GO2_YAML}': the glob matches none of the 3 bag(s)" in caplog.text
+    for command in ("analyze", "demo", "figures"):  # an unset shell variable is not the current folder
+        assert cli([command, *(["x", "--config", str(TALOS_YAML)] if command == "analyze" else []), "--out", ""]) == 2
+        assert "--out is empty" in capsys.readouterr().err
+
+
+def test_a_folder_that_cannot_be_read_is_an_error_not_a_bag_left_out(fleet, tmp_path, monkeypatch):
+    """An unreadable folder (PermissionError; as root chmod does not make one, so the OS call fails
+    here on purpose) is one clear error: its bags would otherwise be missing from the fleet unseen."""
+    shutil.copytree(fleet / "go2", tmp_path / "fleet" / "go2")
+    shutil.copytree(fleet / "talos" / "walk_sqlite", tmp_path / "fleet" / "locked" / "walk_sqlite")
+    locked = str(tmp_path / "fleet" / "locked")
+    scandir, stat = os.scandir, os.stat
+
+    def refused(path, *args, **kwargs):
+        if os.fspath(path).startswith(locked):
+            raise PermissionError(13, "Permission denied", os.fspath(path))
+        return (scandir if refused.what == "scandir" else stat)(path, *args, **kwargs)
+
+    refused.what = "scandir"
+    monkeypatch.setattr(os, "scandir", refused)
+    with pytest.raises(BagError, match=r"cannot read '.*locked': Permission denied \(its bags would be left out\)"):
+        find_bags([str(tmp_path / "fleet")])
+    monkeypatch.setattr(os, "scandir", scandir)
+    refused.what = "stat"
+    monkeypatch.setattr(os, "stat", refused)
+    with pytest.raises(BagError, match="cannot read '.*locked.*': Permission denied"):
+        find_bags([str(tmp_path / "fleet" / "locked" / "walk_sqlite")])
 
 
 def _free_port() -> int:
@@ -311,6 +356,9 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
     empty = tmp_path / "empty"
     empty.mkdir()
     out = tmp_path / "out"
+    named = tmp_path / "named"  # a bag folder named like a fleet file, beside another
+    shutil.copytree(fleet / "go2" / "trot_sqlite", named / "fleet.csv")
+    shutil.copytree(fleet / "talos" / "walk_sqlite", named / "walk_b")
     cases = [([str(empty)], "no bag found in"), ([str(tmp_path / "none_*")], "no bag matches"),
              ([*bags, str(tmp_path / "missing")], "no bag at"),
              ([*bags, "--executor", f"dask://127.0.0.1:{_free_port()}"], "cannot reach the Dask scheduler at tcp://"),
@@ -318,7 +366,11 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
              ([*bags, "--executor", "dask://host"], "expected dask://HOST:PORT"),
              ([*bags, "--executor", "local-dask", "--jobs", "2"], "--jobs is the local, engine-free way"),
              ([*bags, "--write-bag", str(tmp_path / "ob")], "--write-bag writes one output bag"),
-             ([str(fleet / "go2")], "no --config for bag 'trot_mcap'")]
+             ([str(fleet / "go2")], "no --config for bag 'trot_mcap'"),
+             ([""], "an empty bag path"),
+             ([str(named), "--config", str(GO2_YAML)],
+              "bag 'fleet.csv' would have its output folder at the fleet's file 'fleet.csv'"),
+             ([*bags, "--config", f"nothing*={tmp_path / 'missing.yaml'}"], "missing.yaml")]
     for arguments, match in cases:
         assert cli(["analyze", *arguments, "--config", f"walk*={TALOS_YAML}", "--out", str(out), "-q"]) == 2
         assert match in _one_error_line(capsys), arguments

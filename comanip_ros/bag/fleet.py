@@ -72,17 +72,40 @@ class FleetBag:
 
 
 def is_bag(path: Path) -> bool:
-    """A rosbag2 folder (with metadata.yaml) or a storage file rosbags opens on its own."""
+    """A rosbag2 folder (with metadata.yaml) or a storage file rosbags opens on its own.
+    :raises BagError: a folder that cannot be read."""
     path = Path(path)
-    if path.is_dir():
-        return (path / "metadata.yaml").is_file()
-    return path.is_file() and path.suffix in BAG_FILE_SUFFIXES
+    try:
+        if path.is_dir():
+            return (path / "metadata.yaml").is_file()
+        return path.is_file() and path.suffix in BAG_FILE_SUFFIXES
+    except OSError as exc:
+        raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
+
+
+def _exists(path: Path) -> bool:
+    """``path.exists()``, but a path under a folder that cannot be read is a :class:`BagError`."""
+    try:
+        return path.exists()
+    except OSError as exc:
+        raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
 
 
 def _bags_in(folder: Path) -> list:
-    """The bags under ``folder``, in path order; a bag folder's own files are not bags of their own."""
-    found = []
-    for root, dirs, files in os.walk(folder, followlinks=False):
+    """The bags under ``folder``, in path order; a bag folder's own files are not bags of their own.
+    Linked folders are followed (each real folder once: a link cycle ends).
+    :raises BagError: a folder below that cannot be read (its bags would be left out unseen)."""
+    found, seen = [], set()
+
+    def unreadable(exc: OSError) -> None:
+        raise BagError(f"cannot read '{exc.filename}': {exc.strerror or exc} (its bags would be left out)")
+
+    for root, dirs, files in os.walk(folder, onerror=unreadable, followlinks=True):
+        real = os.path.realpath(root)
+        if real in seen:
+            dirs[:] = []
+            continue
+        seen.add(real)
         if "metadata.yaml" in files:
             found.append(Path(root))
             dirs[:] = []
@@ -98,7 +121,7 @@ def single_bag(inputs: Sequence[str]) -> bool:
     if len(inputs) != 1:
         return False
     path = Path(inputs[0])
-    if path.exists():
+    if _exists(path):
         return is_bag(path) or not path.is_dir()
     return not glob.has_magic(inputs[0])
 
@@ -111,8 +134,10 @@ def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
     :raises BagError: an input that holds or matches no bag, a missing path."""
     bags: list = []
     for text in inputs:
+        if not text.strip():  # an unset shell variable: not "the current folder"
+            raise BagError(f"an empty bag path ({text!r})")
         path = Path(text)
-        if path.exists():
+        if _exists(path):
             found = [path] if is_bag(path) or not path.is_dir() else _bags_in(path)
             if not found:
                 raise BagError(f"no bag found in '{path}' (a bag is a folder with metadata.yaml, or an .mcap or "
@@ -129,7 +154,11 @@ def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
         else:
             found = [path]
         bags.extend(found)
-    unique = list(dict.fromkeys(Path(os.path.abspath(b)) for b in bags))
+    # Each bag once, also when a link and its target (or two links) name it.
+    first: dict = {}
+    for b in bags:
+        first.setdefault(os.path.realpath(b), Path(os.path.abspath(b)))
+    unique = list(first.values())
     if not unique:
         raise BagError("no bag given")
     parents = [b.parent for b in unique]
@@ -176,6 +205,9 @@ def choose_configs(choices: Sequence[str], bags: Sequence[FleetBag]) -> dict:
             raise BagError(f"no --config for bag '{bag.label}': none of "
                            f"{', '.join(repr(c.pattern) for c in patterns)} matches it, and no plain --config FILE")
         chosen[bag.label] = choice.path
+    for c in patterns:  # a typo in a glob would quietly give its bags the default file
+        if not any(c.matches(bag) for bag in bags):
+            LOG.warning("--config '%s=%s': the glob matches none of the %d bag(s)", c.pattern, c.path, len(bags))
     return chosen
 
 

@@ -146,14 +146,20 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
                                   f"cluster's workers share the bags (local-dask:N for N workers)")
     bags = fleet.find_bags(args.bag, must_exist=executor.kind != "dask")
     files = fleet.choose_configs(args.config, bags)
-    configs = fleet.load_configs(list(files.values()))
+    # Every file given is read, also one whose glob matches no bag: a mistake in it is one now.
+    configs = fleet.load_configs(list(files.values()) + [fleet.ConfigChoice.parse(c).path for c in args.config])
+    out_files = fleet.fleet_output_files(args.format, not args.no_figure)
+    for b in bags:  # a bag's own folder must not be one of the fleet's files, found only at the end
+        if b.label.split("/")[0] in out_files:
+            raise OutputError(f"bag '{b.label}' would have its output folder at the fleet's file "
+                              f"'{b.label.split('/')[0]}' in --out: rename the bag or analyse it apart")
     if args.format == "parquet":
         from ..bag.tables import require_pyarrow
 
         require_pyarrow()
     fleet.check_executor(executor)
     # Absolute, as the bags' paths: a Dask worker's working folder is not this one's.
-    out = prepare_output_dir(Path(args.out).absolute(), fleet.fleet_output_files(args.format, not args.no_figure))
+    out = prepare_output_dir(Path(args.out).absolute(), out_files)
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
                          config_file=files[b.label], table_format=args.format, figure=not args.no_figure,
                          feasible_every=args.feasible_every, worst=args.worst) for b in bags]
@@ -350,6 +356,8 @@ def _main(argv) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if args.command in ("analyze", "demo", "figures") and not args.out.strip():
+            parser.error("--out is empty: give an output folder (an unset shell variable?)")
         if args.command == "demo":
             samples = args.duration * args.rate
             if not 1.0 <= samples <= MAX_DEMO_SAMPLES:
