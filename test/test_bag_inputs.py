@@ -341,7 +341,7 @@ def test_sqlite3_metadata_counting_messages_the_database_lacks_warns(demo_bag, t
         (left,) = con.execute("SELECT COUNT(*) FROM messages WHERE topic_id = ?", (topic_id,)).fetchone()
     summary = analyze_bag(bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path / "out", figure=False)
     assert summary.samples_read == left
-    assert any(f"'/joint_states' ({JS}): the bag's metadata counts 51 messages, its storage holds {left}" in w
+    assert any(f"'/joint_states' ({JS}): the bag's metadata counts 51 messages, {left} could be read: the bag may be corrupt" in w
                for w in summary.warnings)
     assert "warning: topic '/joint_states'" in summary.format()
     # An intact bag: no warning.

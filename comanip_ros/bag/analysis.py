@@ -386,8 +386,10 @@ def _replay_messages(reader, pipeline, roles, connections, decoder, store, confi
     for c in connections:
         summary.messages[c.topic] += counts[c.id]
         if c.msgcount != counts[c.id]:
+            cause = ("the bag may be corrupt or truncated (its reader stops quietly at a damaged chunk), or its "
+                     "metadata wrong" if counts[c.id] < c.msgcount else "its metadata is wrong")
             summary.warn(f"topic '{c.topic}' ({c.msgtype}): the bag's metadata counts {c.msgcount} messages, "
-                         f"its storage holds {counts[c.id]}")
+                         f"{counts[c.id]} could be read: {cause}")
     if pipeline.totals["clock_jumps"]:  # (a bag's log time only goes back when its files repeat or overlap)
         summary.warn(f"the bag's log time jumped back {pipeline.totals['clock_jumps']} time(s), the last: "
                      f"{pipeline.last_clock_jump}; each reset the joint, contact and base states")
