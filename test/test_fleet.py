@@ -304,6 +304,23 @@ def test_finding_the_bags_and_their_configs(fleet, tmp_path):
         find_bags([""])  # an unset shell variable, not the current folder
 
 
+def test_a_scheduler_without_workers_is_an_error_not_a_wait(fleet, tmp_path, capsys, monkeypatch):
+    """An existing scheduler with no worker took the bags and never ran them: now an error after
+    WORKER_WAIT (found by a probe: the command waited until killed)."""
+    import distributed
+
+    from comanip_ros.bag import fleet as fleet_module
+
+    monkeypatch.setattr(fleet_module, "WORKER_WAIT", 1.0)
+    bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None,
+                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as idle:
+        address = idle.scheduler_address.split("://")[1]
+        assert cli(["analyze", *bags, "--config", str(TALOS_YAML), "--executor", f"dask://{address}",
+                    "--out", str(tmp_path / "out"), "-q"]) == 2
+    assert "has no worker (waited 1 s): start one with 'dask worker tcp://" in _one_error_line(capsys)
+
+
 def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, caplog, capsys, tmp_path):
     bags = find_bags([str(fleet / "talos")])
     with caplog.at_level("WARNING", logger="comanip_ros"):

@@ -60,6 +60,8 @@ FLEET_FILES = ("fleet.png", "fleet.txt")
 WORST_SEPARATION = 1.0  # s
 #: How long the client waits for an existing scheduler to answer.
 CONNECT_TIMEOUT = 10.0  # s
+#: How long the client waits for an existing scheduler to have a worker before it gives up.
+WORKER_WAIT = 60.0  # s
 
 
 # ------------------------------------------------------------------------------------ the bags
@@ -598,10 +600,17 @@ def _start_client(executor: Executor):
             raise
     _check_reachable(executor)
     try:
-        return distributed.Client(executor.address, timeout=CONNECT_TIMEOUT, set_as_default=False), None
+        client = distributed.Client(executor.address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a comm error ...
         raise ExecutorError(f"cannot connect to the Dask scheduler at {executor.address}: "
                             f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}") from exc
+    try:  # a scheduler without workers would take the bags and never run them
+        client.wait_for_workers(1, timeout=WORKER_WAIT)
+    except Exception as exc:  # noqa: BLE001 - TimeoutError, or the scheduler went away
+        client.close()
+        raise ExecutorError(f"the Dask scheduler at {executor.address} has no worker (waited {WORKER_WAIT:g} s): "
+                            f"start one with 'dask worker {executor.address}'") from exc
+    return client, None
 
 
 def _engine_reason(exc: BaseException) -> str:
