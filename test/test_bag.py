@@ -151,6 +151,7 @@ def test_bad_samples_are_accounted_for(tmp_path):
     summary = analyze_bag(bag, PipelineConfig.from_parameters(BOOL_FEET), tmp_path / "out", figure=False)
     rows = _rows(summary.csv)
     assert [r["status"] for r in rows] == ["missing", "ok", "nan", "ok", "undecodable"]
+    assert rows[4]["stamp"] == "" and rows[2]["stamp"] != ""  # unknown: blank, as the other unknown fields
     assert summary.samples_read == 5 and summary.evaluated == 2
     assert summary.skipped == {"missing": 1, "nan": 1, "undecodable": 1}
     assert "skipped (nan): 1" in summary.format()

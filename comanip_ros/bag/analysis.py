@@ -488,10 +488,10 @@ def _decoded(decode, raw, topic: str, undecodable: Counter):
 
 
 def stamp_text(ns) -> str:
-    """A header stamp (int nanoseconds from sec and nanosec) as exact decimal seconds; ``nan``
-    when unknown (an undecodable message)."""
+    """A header stamp (int nanoseconds from sec and nanosec) as exact decimal seconds; blank
+    when unknown (an undecodable message), as the other unknown fields (a null in the Parquet table)."""
     if ns is None:
-        return "nan"
+        return ""
     if ns < 0:
         return "-%d.%09d" % divmod(-ns, 1_000_000_000)
     return "%d.%09d" % divmod(ns, 1_000_000_000)
