@@ -617,6 +617,9 @@ def test_the_study_file_is_named_in_its_errors(tmp_path):
     bad.write_text("robot: talos\nsweep:\n  - joint: [unclosed\n")
     with pytest.raises(StudySpecError, match=r"bad.yaml' line \d+ column \d+: not valid YAML"):
         run(bad)
+    (tmp_path / "twice.yaml").write_text("robot: go2\nrobot: talos\nsweep: []\n")  # YAML keeps the last silently
+    with pytest.raises(StudySpecError, match=r"twice.yaml' line 2 column 1: not valid YAML: the key 'robot' is given twice"):
+        run(tmp_path / "twice.yaml")
     (tmp_path / "list.yaml").write_text("- robot: talos\n")
     with pytest.raises(StudySpecError, match="must hold a mapping"):
         run(tmp_path / "list.yaml")

@@ -218,8 +218,22 @@ def _read_yaml(path: Path) -> Mapping:
         raise StudySpecError(f"cannot read study file '{path}': {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise StudySpecError(f"study file '{path}' is not UTF-8 text") from None
+    class _UniqueKeys(yaml.SafeLoader):
+        """safe_load that refuses a key given twice in one mapping (YAML keeps the last silently)."""
+
+    def mapping(loader, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if isinstance(key_node, yaml.ScalarNode):
+                if key_node.value in seen:
+                    raise yaml.constructor.ConstructorError(None, None, f"the key '{key_node.value}' is given twice",
+                                                            key_node.start_mark)
+                seen.add(key_node.value)
+        return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+    _UniqueKeys.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeys)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
