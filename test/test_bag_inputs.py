@@ -229,7 +229,7 @@ def test_header_stamps_are_printed_exactly(talos, tmp_path, read_ahead):
 
 
 @pytest.mark.parametrize("bad", ["nan", "undecodable"])
-def test_one_bad_sample_changes_nothing_but_its_row(talos, tmp_path, bad, caplog):
+def test_one_bad_sample_changes_nothing_but_its_row(talos, tmp_path, bad, logged):
     """A bad joint_states sample inside a block read ahead is its own row and nothing else: no
     "clock jumped back" (the contacts and IMU messages read since are later, not a jump), so no
     reset that forgot the IMU's orientation and changed the rows after it."""
@@ -256,15 +256,14 @@ def test_one_bad_sample_changes_nothing_but_its_row(talos, tmp_path, bad, caplog
     params = PipelineConfig.from_parameters({**BOOL_FEET, "imu_topic": "/imu", "base_timeout": 1.5})
     clean = rows(analyze_bag(bag("clean", False), params, tmp_path / "clean", figure=False))
     assert [r["base_orientation"] for r in clean[1:]] == ["imu"] * 299  # (the first is before the IMU's first)
-    with caplog.at_level("WARNING", logger="comanip_ros"):
-        broken = rows(analyze_bag(bag("broken", True), params, tmp_path / "broken", figure=False))
+    broken = rows(analyze_bag(bag("broken", True), params, tmp_path / "broken", figure=False))
     assert len(broken) == len(clean) == 300
     assert broken[150]["status"] == bad and clean[150]["status"] == "ok"
     assert [r for k, r in enumerate(broken) if k != 150] == [r for k, r in enumerate(clean) if k != 150]
-    assert "clock jumped back" not in caplog.text
+    assert not [r for r in logged if "clock jumped back" in r.getMessage()]
 
 
-def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_path, caplog):
+def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_path, logged):
     """A bag whose metadata lists its file twice plays it twice: the log time jumps back once. The
     messages read ahead before the jump are taken at their own times, then the jump resets the
     pipeline, exactly as when every sample is taken as it is read (with an output bag)."""
@@ -283,14 +282,13 @@ def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_
     info["files"] *= 2
     meta_path.write_text(yaml.safe_dump(meta))
     params = PipelineConfig.from_parameters({**BOOL_FEET, "imu_topic": "/imu", "base_timeout": 1.5})
-    with caplog.at_level("WARNING", logger="comanip_ros"):
-        summary = analyze_bag(bag, params, tmp_path / "ahead", figure=False)
-        ahead = rows(summary)
-        jumps = sum(r.getMessage().startswith("clock jumped back") for r in caplog.records)
-        one_by_one = rows(analyze_bag(bag, params, tmp_path / "one", figure=False, write_bag=tmp_path / "outputs"))
+    summary = analyze_bag(bag, params, tmp_path / "ahead", figure=False)
+    ahead = rows(summary)
+    jumps = sum(r.getMessage().startswith("clock jumped back") for r in logged)
+    one_by_one = rows(analyze_bag(bag, params, tmp_path / "one", figure=False, write_bag=tmp_path / "outputs"))
     assert any("log time jumped back 1 time(s)" in w for w in summary.warnings), summary.warnings
     assert len(ahead) == 360 and jumps == 1
-    assert sum(r.getMessage().startswith("clock jumped back") for r in caplog.records) == 2
+    assert sum(r.getMessage().startswith("clock jumped back") for r in logged) == 2
     assert ahead == one_by_one
 
 

@@ -321,12 +321,11 @@ def test_a_scheduler_without_workers_is_an_error_not_a_wait(fleet, tmp_path, cap
     assert "has no worker (waited 1 s): start one with 'dask worker tcp://" in _one_error_line(capsys)
 
 
-def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, caplog, capsys, tmp_path):
+def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, logged, capsys, tmp_path):
     bags = find_bags([str(fleet / "talos")])
-    with caplog.at_level("WARNING", logger="comanip_ros"):
-        chosen = choose_configs([f"zzz*={GO2_YAML}", str(TALOS_YAML)], bags)
+    chosen = choose_configs([f"zzz*={GO2_YAML}", str(TALOS_YAML)], bags)
     assert set(chosen.values()) == {str(TALOS_YAML)}
-    assert f"--config 'zzz*={GO2_YAML}': the glob matches none of the 3 bag(s)" in caplog.text
+    assert [r.getMessage() for r in logged] == [f"--config 'zzz*={GO2_YAML}': the glob matches none of the 3 bag(s)"]
     for command in ("analyze", "demo", "figures"):  # an unset shell variable is not the current folder
         assert cli([command, *(["x", "--config", str(TALOS_YAML)] if command == "analyze" else []), "--out", ""]) == 2
         assert "--out is empty" in capsys.readouterr().err

@@ -1,6 +1,5 @@
 """The ROS-free pipeline on real ROS 2 Jazzy message classes (rosbags typestore)."""
 
-import logging
 import math
 
 import numpy as np
@@ -25,36 +24,6 @@ def talos_config(**extra):
               "contact": {f: {"kind": "surface", "source": "always"} for f in contacts if f}}
     params.update(extra)
     return PipelineConfig.from_parameters(params)
-
-
-class _Records(logging.Handler):
-    def __init__(self):
-        super().__init__(logging.DEBUG)
-        self.records = []
-
-    def emit(self, record):
-        self.records.append(record)
-
-
-@pytest.fixture
-def logged():
-    """The records of the package's loggers, taken at the package's logger. (pytest's caplog
-    listens at the root; where ROS 2 is installed, launch_testing's plugin makes every logger
-    created after it a LaunchLogger that does not propagate: the package's module loggers are made
-    to propagate for the test.)"""
-    handler, logger = _Records(), logging.getLogger("comanip_ros")
-    modules = [lg for name, lg in logging.root.manager.loggerDict.items()
-               if name.startswith("comanip_ros.") and isinstance(lg, logging.Logger)]
-    propagate = [lg.propagate for lg in modules]
-    for lg in modules:
-        lg.propagate = True
-    logger.addHandler(handler)
-    level, logger.level = logger.level, logging.DEBUG
-    yield handler.records
-    logger.removeHandler(handler)
-    logger.setLevel(level)
-    for lg, p in zip(modules, propagate):
-        lg.propagate = p
 
 
 @pytest.fixture(scope="module")

@@ -145,9 +145,9 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
         raise fleet.ExecutorError(f"--jobs is the local, engine-free way; with --executor {executor.kind} the "
                                   f"cluster's workers share the bags (local-dask:N for N workers)")
     bags = fleet.find_bags(args.bag, must_exist=executor.kind != "dask")
-    files = fleet.choose_configs(args.config, bags)
     # Every file given is read, also one whose glob matches no bag: a mistake in it is one now.
-    configs = fleet.load_configs(list(files.values()) + [fleet.ConfigChoice.parse(c).path for c in args.config])
+    configs = fleet.load_configs([fleet.ConfigChoice.parse(c).path for c in args.config])
+    files = fleet.choose_configs(args.config, bags)
     out_files = fleet.fleet_output_files(args.format, not args.no_figure)
     for b in bags:  # a bag's own folder must not be one of the fleet's files, found only at the end
         if b.label.split("/")[0] in out_files:
