@@ -235,6 +235,23 @@ def test_parquet_tables_read_back_equal_the_csv(fleet, alone, cluster, tmp_path,
     assert f"(stamp {first['stamp'] // 10**9}.{first['stamp'] % 10**9:09d})" in printed
 
 
+def test_an_earlier_runs_files_that_this_run_does_not_write_are_removed(fleet, tmp_path, capsys):
+    """A folder used again holds this run's files only (an old comanip.png beside a --no-figure run
+    would pass for this one's); files of other names are left alone."""
+    bag, out = str(fleet / "talos" / "walk_sqlite"), tmp_path / "again"
+    assert cli(["analyze", bag, "--config", str(TALOS_YAML), "--out", str(out), "-q"]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert {p.name for p in out.iterdir()} == BAG_FILES | {"notes.txt"}
+    assert cli(["analyze", bag, "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure",
+                "--format", "parquet"]) == 0
+    assert {p.name for p in out.iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt", "notes.txt"}
+    bags = [bag, str(fleet / "go2" / "trot_sqlite")]
+    assert cli(["analyze", *bags, *CONFIGS, "--out", str(out / "f"), "-q", "--format", "parquet"]) == 0
+    assert cli(["analyze", *bags, *CONFIGS, "--out", str(out / "f"), "-q", "--no-figure"]) == 0
+    assert {p.name for p in (out / "f").iterdir() if p.is_file()} == {"fleet.csv", "worst.csv", "fleet.txt"}
+    capsys.readouterr()
+
+
 def test_parquet_with_the_feasible_sets(fleet, tmp_path):
     """The torque-limit set's and the friction set's columns (blank between friction sets, an empty
     set's most violated contact) typed and equal to the CSV."""

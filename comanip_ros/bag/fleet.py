@@ -250,7 +250,25 @@ def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Opti
             write_records(path, [row], record_columns([row], fleet_columns([row])), "parquet")
     except OSError as exc:
         raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
+    remove_stale(out, names, BAG_OUTPUTS)
     return summary
+
+
+#: Every file a bag's analysis may write into its folder, whatever the options.
+BAG_OUTPUTS = ("summary.txt", "comanip.csv", "comanip.parquet", "comanip.png", "summary.parquet")
+
+
+def remove_stale(out: Path, written: Sequence[str], possible: Sequence[str]) -> None:
+    """Remove from ``out`` the files of ``possible`` (this command's own names) that this run did not
+    write: an earlier run's ``comanip.png`` beside a new ``--no-figure`` CSV would pass for this one's."""
+    for name in possible:
+        path = out / name
+        if name not in written and path.is_file():
+            try:
+                path.unlink()
+                LOG.info("removed '%s', an earlier run's (this one does not write it)", path)
+            except OSError as exc:
+                LOG.warning("cannot remove '%s', an earlier run's: %s", path, exc.strerror or exc)
 
 
 def summary_row(label: str, summary: AnalysisSummary, config_file: str = "", outputs: str = "") -> dict:
@@ -702,6 +720,8 @@ def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "
         target.write_text(text + "\n")
     except OSError as exc:
         raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
+    remove_stale(out, fleet_output_files(table_format, figure),
+                 fleet_output_files("csv") + fleet_output_files("parquet"))
     return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok))
 
 
@@ -741,5 +761,5 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
 
 __all__ = ["BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag", "FleetReport",
            "analyse_one", "check_executor", "choose_configs", "find_bags", "fleet_columns", "fleet_output_files", "format_fleet",
-           "is_bag", "load_configs", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row",
+           "is_bag", "load_configs", "remove_stale", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row",
            "worst_moments", "write_fleet", "WORST_COLUMNS"]
