@@ -286,7 +286,7 @@ class JointReadAhead:
     def before(self, now: float) -> None:
         """Called before any message of the bag is taken (``now``: its time): a jump back in time
         first takes the messages read before it, at the times they belong to."""
-        if self.nows and now < self.nows[-1] - CLOCK_JUMP_TOLERANCE:
+        if self.nows and now < self.pipeline.latest_now - CLOCK_JUMP_TOLERANCE:  # what the pipeline resets on
             self.flush()
 
     def add(self, raw, now: float) -> None:

@@ -336,6 +336,11 @@ class BalancePipeline:
                       robot.nq, robot.nv, robot.num_actuated)
 
     # ------------------------------------------------------------------ time
+    @property
+    def latest_now(self) -> float:
+        """The latest time seen (s): a time more than ``CLOCK_JUMP_TOLERANCE`` before it is a jump back."""
+        return self._latest_now
+
     def notice_time(self, now: float) -> None:
         """Notice the time of a message read ahead of its taking (bag replay: :meth:`prepare_rows`,
         ``take_joint_state(..., clock=False)``): a backward jump is reported where it happens."""
