@@ -245,6 +245,9 @@ def test_an_earlier_runs_files_that_this_run_does_not_write_are_removed(fleet, t
     assert cli(["analyze", bag, "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure",
                 "--format", "parquet"]) == 0
     assert {p.name for p in out.iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt", "notes.txt"}
+    # A bag that fails leaves no earlier run's outputs that would pass for its own.
+    assert cli(["analyze", str(fleet / CORRUPT), "--config", str(TALOS_YAML), "--out", str(out), "-q"]) == 2
+    assert {p.name for p in out.iterdir()} == {"notes.txt"}
     bags = [bag, str(fleet / "go2" / "trot_sqlite")]
     assert cli(["analyze", *bags, *CONFIGS, "--out", str(out / "f"), "-q", "--format", "parquet"]) == 0
     assert cli(["analyze", *bags, *CONFIGS, "--out", str(out / "f"), "-q", "--no-figure"]) == 0
@@ -315,7 +318,13 @@ def test_finding_the_bags_and_their_configs(fleet, tmp_path):
     (links / "l1").symlink_to(fleet / "talos" / "walk_mcap")
     (links / "l2").symlink_to(fleet / "go2" / "trot_sqlite")
     (links / "loop").symlink_to(links)
+    (links / "up").symlink_to(tmp_path)  # out of the folder given: not followed ...
+    (links / "root").symlink_to("/")  # ... nor a walk of the whole file system
     assert [b.label for b in find_bags([str(links)])] == ["l1", "l2"]
+    runs = tmp_path / "runs_folder"
+    shutil.copytree(fleet / "go2" / "trot_sqlite", runs / "runs" / "r1")
+    (runs / "a_latest").symlink_to(runs / "runs" / "r1")  # sorts first; the bag keeps its real path as label
+    assert [b.label for b in find_bags([str(runs)])] == ["r1"] and find_bags([str(runs)])[0].path.parent.name == "runs"
     assert [b.label for b in find_bags([str(links / "l1"), str(fleet / "talos" / "walk_mcap")])] == ["l1"]
     with pytest.raises(BagError, match="an empty bag path"):
         find_bags([""])  # an unset shell variable, not the current folder
@@ -338,11 +347,14 @@ def test_a_scheduler_without_workers_is_an_error_not_a_wait(fleet, tmp_path, cap
     assert "has no worker (waited 1 s): start one with 'dask worker tcp://" in _one_error_line(capsys)
 
 
-def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, logged, capsys, tmp_path):
+def test_a_config_glob_that_matches_no_bag_is_a_warning(fleet, logged, capsys, tmp_path, monkeypatch):
     bags = find_bags([str(fleet / "talos")])
     chosen = choose_configs([f"zzz*={GO2_YAML}", str(TALOS_YAML)], bags)
     assert set(chosen.values()) == {str(TALOS_YAML)}
     assert [r.getMessage() for r in logged] == [f"--config 'zzz*={GO2_YAML}': the glob matches none of the 3 bag(s)"]
+    monkeypatch.chdir(fleet / "talos" / "walk_sqlite")  # inside a bag: '' is still no bag
+    assert cli(["analyze", "", "--config", str(TALOS_YAML), "--out", str(tmp_path / "o")]) == 2
+    assert "an empty bag path ('')" in capsys.readouterr().err
     for command in ("analyze", "demo", "figures"):  # an unset shell variable is not the current folder
         assert cli([command, *(["x", "--config", str(TALOS_YAML)] if command == "analyze" else []), "--out", ""]) == 2
         assert "--out is empty" in capsys.readouterr().err

@@ -93,6 +93,14 @@ def _exists(path: Path) -> bool:
         raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
 
 
+def _leads_up(path: str, real_parent: str) -> bool:
+    """``path`` is a link to ``real_parent`` or to a folder above it."""
+    if not os.path.islink(path):
+        return False
+    target = os.path.realpath(path)
+    return real_parent == target or real_parent.startswith(target.rstrip(os.sep) + os.sep)
+
+
 def _bags_in(folder: Path) -> list:
     """The bags under ``folder``, in path order; a bag folder's own files are not bags of their own.
     Linked folders are followed (each real folder once: a link cycle ends).
@@ -112,7 +120,10 @@ def _bags_in(folder: Path) -> list:
             found.append(Path(root))
             dirs[:] = []
             continue
-        dirs.sort()
+        # Real folders before links (a bag keeps its own path as label); no link up to a folder
+        # this one is in (a loop, or out of the folder given: '..', '/').
+        dirs[:] = sorted((d for d in dirs if not _leads_up(os.path.join(root, d), real)),
+                         key=lambda d: (os.path.islink(os.path.join(root, d)), d))
         found.extend(Path(root) / f for f in sorted(files) if Path(f).suffix in BAG_FILE_SUFFIXES)
     return sorted(found)
 
@@ -239,6 +250,7 @@ def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Opti
         (["summary.parquet"] if table_format == "parquet" else [])
     out = prepare_output_dir(Path(out), names)  # every output place before the analysis
     write_bag = check_new_bag(Path(write_bag)) if write_bag else None
+    remove_stale(out, (), BAG_OUTPUTS)  # before: a bag that fails now leaves no earlier outputs
     summary = analyze_bag(Path(bag), config, out, write_bag=write_bag, jobs=jobs, progress=progress, figure=figure,
                           feasible_every=feasible_every, table_format=table_format)
     path = out / "summary.txt"
@@ -250,7 +262,6 @@ def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Opti
             write_records(path, [row], record_columns([row], fleet_columns([row])), "parquet")
     except OSError as exc:
         raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
-    remove_stale(out, names, BAG_OUTPUTS)
     return summary
 
 
@@ -259,8 +270,9 @@ BAG_OUTPUTS = ("summary.txt", "comanip.csv", "comanip.parquet", "comanip.png", "
 
 
 def remove_stale(out: Path, written: Sequence[str], possible: Sequence[str]) -> None:
-    """Remove from ``out`` the files of ``possible`` (this command's own names) that this run did not
-    write: an earlier run's ``comanip.png`` beside a new ``--no-figure`` CSV would pass for this one's."""
+    """Remove from ``out`` the files of ``possible`` (this command's own names) but ``written`` (those
+    this run has just written): an earlier run's ``comanip.png`` beside a new ``--no-figure`` CSV, or
+    its outputs beside a bag that now fails, would pass for this run's."""
     for name in possible:
         path = out / name
         if name not in written and path.is_file():
@@ -622,13 +634,17 @@ def _start_client(executor: Executor):
     except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a comm error ...
         raise ExecutorError(f"cannot connect to the Dask scheduler at {executor.address}: "
                             f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}") from exc
-    try:  # a scheduler without workers would take the bags and never run them
+    return client, None
+
+
+def _wait_for_a_worker(client, executor: Executor) -> None:
+    """After the bags are submitted (an adaptive cluster starts workers for pending tasks): a scheduler
+    that still has no worker after :data:`WORKER_WAIT` would hold them for ever. :raises ExecutorError:."""
+    try:
         client.wait_for_workers(1, timeout=WORKER_WAIT)
     except Exception as exc:  # noqa: BLE001 - TimeoutError, or the scheduler went away
-        client.close()
         raise ExecutorError(f"the Dask scheduler at {executor.address} has no worker (waited {WORKER_WAIT:g} s): "
                             f"start one with 'dask worker {executor.address}'") from exc
-    return client, None
 
 
 def _engine_reason(exc: BaseException) -> str:
@@ -650,6 +666,8 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
     try:
         for i, job in enumerate(jobs):
             futures[client.submit(task, job, key=f"comanip-{run}-{i}", pure=False)] = i
+        if cluster is None:
+            _wait_for_a_worker(client, executor)
         outcomes: dict = {}
         for future in distributed.as_completed(list(futures), loop=client.loop):
             i = futures[future]
@@ -673,7 +691,10 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
                 client.cancel(unfinished)
         except Exception:  # noqa: BLE001 - a scheduler already gone
             pass
-        client.close()
+        try:
+            client.close()
+        except Exception:  # noqa: BLE001 - a scheduler already gone
+            pass
         if cluster is not None:
             cluster.close()
 
@@ -697,6 +718,7 @@ def fleet_output_files(table_format: str, figure: bool = True) -> list:
 def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "csv", worst: int = 20,
                 figure: bool = True) -> FleetReport:
     """The fleet's table, worst moments, figure and text into ``out``. :raises OutputError:."""
+    remove_stale(out, fleet_output_files(table_format, figure), fleet_output_files("csv") + fleet_output_files("parquet"))
     rows = [o.row for o in outcomes]
     moments = sorted((m for o in outcomes for m in o.worst), key=lambda m: (m["horizontal_area"], m["bag"], m["t"]))
     moments = [{"rank": k + 1, **m} for k, m in enumerate(moments[:worst])]
@@ -720,8 +742,6 @@ def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "
         target.write_text(text + "\n")
     except OSError as exc:
         raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
-    remove_stale(out, fleet_output_files(table_format, figure),
-                 fleet_output_files("csv") + fleet_output_files("parquet"))
     return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok))
 
 

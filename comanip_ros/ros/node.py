@@ -406,12 +406,16 @@ def _spin(node: Node) -> None:
     executor = rclpy.get_global_executor()
     if executor is None:
         return
-    executor.add_node(node)
     try:
-        while executor.context.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    finally:
-        executor.remove_node(node)
+        executor.add_node(node)
+        try:
+            while executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        finally:
+            executor.remove_node(node)
+    except Exception:  # noqa: BLE001 - the signal thread's shutdown of the executor raced the spin
+        if node.context.ok():
+            raise
 
 
 def main(args=None) -> int:

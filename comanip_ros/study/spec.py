@@ -224,11 +224,12 @@ def _read_yaml(path: Path) -> Mapping:
     def mapping(loader, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
-            if isinstance(key_node, yaml.ScalarNode):
-                if key_node.value in seen:
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                key = loader.construct_object(key_node)  # as YAML reads it: '1' and 1 differ, yes and true do not
+                if key in seen:
                     raise yaml.constructor.ConstructorError(None, None, f"the key '{key_node.value}' is given twice",
                                                             key_node.start_mark)
-                seen.add(key_node.value)
+                seen.add(key)
         return yaml.SafeLoader.construct_mapping(loader, node, deep)
 
     _UniqueKeys.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
