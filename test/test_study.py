@@ -587,6 +587,8 @@ ERRORS = [
     ({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "from": 0, "to": 1, "steps": 101},
                                   {"joint": "leg_right_4_joint", "from": 0, "to": 1, "steps": 101}]},
      StudySpecError, "10201 cases: at most 10000"),
+    ({"robot": "talos", "sweep": [{"joints": {"leg_left_4_joint": 1e300}, "values": [0.5]}]}, StudySpecError,
+     "joints: joint 'leg_left_4_joint' would be set to 5e+299 (rad or m): beyond 1e+09"),
     # refused before a value is made: 10^12 steps once filled the memory (MemoryError, exit 3)
     ({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "from": 0, "to": 1, "steps": 10 ** 12}]},
      StudySpecError, "steps: 1000000000000 values: a study has at most 10000 cases"),

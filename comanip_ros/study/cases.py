@@ -173,12 +173,19 @@ def _check_overlaps(axes: tuple, settings: list) -> None:
             owner[name] = axis.where
 
 
+#: rad or m: a joint value beyond this is a mistake (the node and the bag tools refuse it too).
+MAX_JOINT_VALUE = 1e9
+
+
 def _joint_values(model: RobotModel, values: Mapping[str, float], spec: StudySpec, where: str) -> dict[str, float]:
     """``{joint: value}`` in the file's unit to rad (revolute, continuous) or m (prismatic), joints checked."""
     out = {}
     for name, value in values.items():
         joint = _joint(model, name, where)
         out[name] = value if _prismatic(joint) else value * spec.angle_factor
+        if not abs(out[name]) <= MAX_JOINT_VALUE:  # (NaN fails too) a coefficient times a value
+            raise StudySpecError(f"{where}: joint '{name}' would be set to {out[name]:g} (rad or m): beyond "
+                                 f"{MAX_JOINT_VALUE:g}, no joint value")
     return out
 
 
