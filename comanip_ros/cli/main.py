@@ -71,24 +71,18 @@ def _positive_number(upper: float, unit: str):
     return parse
 
 
-def _jobs(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of processes, got {text!r}") from None
-    if not 1 <= value <= _max_jobs():
-        raise argparse.ArgumentTypeError(f"must be between 1 and {_max_jobs()} processes, got {text!r}")
-    return value
+def _whole_number(upper: int, unit: str):
+    """argparse type: a whole number of ``unit`` from 1 to ``upper``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number of {unit}, got {text!r}") from None
+        if not 1 <= value <= upper:
+            raise argparse.ArgumentTypeError(f"must be between 1 and {upper} {unit}, got {text!r}")
+        return value
 
-
-def _samples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of samples, got {text!r}") from None
-    if not 1 <= value <= 1_000_000:
-        raise argparse.ArgumentTypeError(f"must be between 1 and 1000000 samples, got {text!r}")
-    return value
+    return parse
 
 
 def _executor(text: str):
@@ -98,16 +92,6 @@ def _executor(text: str):
         return Executor.parse(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _worst(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of moments, got {text!r}") from None
-    if not 1 <= value <= 10_000:
-        raise argparse.ArgumentTypeError(f"must be between 1 and 10000 moments, got {text!r}")
-    return value
 
 
 def _write_summary(out: Path, text: str) -> None:
@@ -267,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--out", default="comanip_analysis", help="output folder (default: %(default)s)")
     analyze.add_argument("--write-bag", metavar="OUT",
                          help="also write the node's output topics to this new bag (one bag, not a fleet)")
-    analyze.add_argument("--jobs", type=_jobs, default=None,
+    analyze.add_argument("--jobs", type=_whole_number(_max_jobs(), "processes"), default=None,
                          help="processes in all: this one reads the bag, the others evaluate (default: 1); "
                               "a fleet: bags analysed at a time, each in its own process")
     analyze.add_argument("--format", choices=("csv", "parquet"), default="csv",
@@ -275,9 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--executor", type=_executor, metavar="local|local-dask[:N]|dask://HOST:PORT",
                          help="a fleet's bags as tasks of a dask.distributed cluster: a LocalCluster of N workers, or "
                               "the scheduler of an existing one (default: this machine)")
-    analyze.add_argument("--worst", type=_worst, default=20, metavar="N",
+    analyze.add_argument("--worst", type=_whole_number(10_000, "moments"), default=20, metavar="N",
                          help="a fleet: the N worst moments across it (default: %(default)s)")
-    analyze.add_argument("--feasible-every", type=_samples, default=1, metavar="N",
+    analyze.add_argument("--feasible-every", type=_whole_number(1_000_000, "samples"), default=1, metavar="N",
                          help="with feasible_set friction: the friction set of every Nth sample (default: every one)")
     analyze.add_argument("--no-figure", action="store_true", help="do not draw the PNG figure")
     analyze.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
