@@ -20,6 +20,13 @@ def _phases(t, contacts):
     return phases
 
 
+def _thresholds(ax, warn: float, error: float) -> None:
+    """The WARN and ERROR levels (0: not set) as dashed lines."""
+    for value, name, color in ((warn, "WARN", "orange"), (error, "ERROR", "red")):
+        if value:
+            ax.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+
+
 def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     import matplotlib
 
@@ -59,10 +66,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             cut = numbers[:, column["level_cut_guaranteed_acceleration"]]
             ax_g.plot(t, np.where(np.isfinite(cut), cut, np.nan), color="tab:purple", lw=1.1,
                       label="level cut (CoM height held)")
-            for value, name, color in ((config.guaranteed_acceleration_warn, "WARN", "orange"),
-                                       (config.guaranteed_acceleration_error, "ERROR", "red")):
-                if value:
-                    ax_g.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+            _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         if friction:
@@ -81,15 +85,10 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             empty = got & (numbers[:, column["friction_empty"]] > 0.5)
             if empty.any():
                 ax_g.plot(t[empty], np.zeros(empty.sum()), "rx", ms=6, label="empty: a contact cannot be kept")
-            for value, name, color in ((config.guaranteed_acceleration_warn, "WARN", "orange"),
-                                       (config.guaranteed_acceleration_error, "ERROR", "red")):
-                if value:
-                    ax_g.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+            _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
-        for value, name, color in ((config.area_warn, "WARN", "orange"), (config.area_error, "ERROR", "red")):
-            if value:
-                ax_area.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
+        _thresholds(ax_area, config.area_warn, config.area_error)
         for k, color in enumerate(("tab:red", "tab:green", "tab:blue")):
             ax_radii.plot(t, numbers[:, k], color=color, lw=1.2, label=f"radius {k + 1}")
         area_legend = ax_area.legend(loc="upper right", fontsize=8)
