@@ -93,12 +93,16 @@ def _exists(path: Path) -> bool:
         raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
 
 
-def _leads_up(path: str, real_parent: str) -> bool:
-    """``path`` is a link to ``real_parent`` or to a folder above it."""
-    if not os.path.islink(path):
-        return False
-    target = os.path.realpath(path)
-    return real_parent == target or real_parent.startswith(target.rstrip(os.sep) + os.sep)
+def _at_or_above(target: str, real: str) -> bool:
+    """The real folder ``target`` is ``real`` or a folder above it."""
+    return real == target or real.startswith(target.rstrip(os.sep) + os.sep)
+
+
+def _no_empty_path(inputs: Sequence[str]) -> None:
+    """:raises BagError: an empty argument (an unset shell variable), which is not "the current folder"."""
+    for text in inputs:
+        if not text.strip():
+            raise BagError(f"an empty bag path ({text!r})")
 
 
 def _bags_in(folder: Path) -> list:
@@ -122,15 +126,22 @@ def _bags_in(folder: Path) -> list:
             continue
         # Real folders before links (a bag keeps its own path as label); no link up to a folder
         # this one is in (a loop, or out of the folder given: '..', '/').
-        dirs[:] = sorted((d for d in dirs if not _leads_up(os.path.join(root, d), real)),
-                         key=lambda d: (os.path.islink(os.path.join(root, d)), d))
+        kept = []
+        for d in dirs:
+            path = os.path.join(root, d)
+            link = os.path.islink(path)
+            if not (link and _at_or_above(os.path.realpath(path), real)):
+                kept.append((link, d))
+        dirs[:] = [d for _, d in sorted(kept)]
         found.extend(Path(root) / f for f in sorted(files) if Path(f).suffix in BAG_FILE_SUFFIXES)
     return sorted(found)
 
 
 def single_bag(inputs: Sequence[str]) -> bool:
     """The command's inputs are one bag, analysed as ever (today's layout): one argument that is a
-    bag, or that does not exist (the analysis says so), and not a pattern nor a folder of bags."""
+    bag, or that does not exist (the analysis says so), and not a pattern nor a folder of bags.
+    :raises BagError: an empty argument."""
+    _no_empty_path(inputs)
     if len(inputs) != 1:
         return False
     path = Path(inputs[0])
@@ -146,9 +157,8 @@ def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
     machine does not): a path that is not here is taken as a bag all the same.
     :raises BagError: an input that holds or matches no bag, a missing path."""
     bags: list = []
+    _no_empty_path(inputs)
     for text in inputs:
-        if not text.strip():  # an unset shell variable: not "the current folder"
-            raise BagError(f"an empty bag path ({text!r})")
         path = Path(text)
         if _exists(path):
             found = [path] if is_bag(path) or not path.is_dir() else _bags_in(path)

@@ -29,7 +29,7 @@ import sys
 from pathlib import Path
 
 from ..core.robots import PRESETS, preset
-from ..exceptions import BagError, ComanipError, OutputError
+from ..exceptions import ComanipError, OutputError
 from ..study.cli import register as register_study
 
 LOG = logging.getLogger("comanip")
@@ -105,9 +105,6 @@ def _write_summary(out: Path, text: str) -> None:
 def _analyze(args: argparse.Namespace) -> int:
     from ..bag import fleet
 
-    for text in args.bag:  # an unset shell variable is not "the current folder"
-        if not text.strip():
-            raise BagError(f"an empty bag path ({text!r})")
     if args.executor is None and fleet.single_bag(args.bag):  # one bag: as it always was
         bag = fleet.FleetBag(Path(args.bag[0]), Path(args.bag[0]).name)
         config_file = fleet.choose_configs(args.config, [bag])[bag.label]
