@@ -514,11 +514,11 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         if len(raw) > MAX_CASES:
             raise StudySpecError(f"{where}.values: {len(raw)} values: a study has at most {MAX_CASES} cases")
         values = tuple(_number(x, f"{where}.values[{i}]", positive=positive) for i, x in enumerate(raw))
-        seen: dict = {}
+        seen: set = set()
         for i, x in enumerate(values):
             if x in seen:
                 raise StudySpecError(f"{where}.values[{i}]: {x:g} is given twice")
-            seen[x] = i
+            seen.add(x)
         return values
     missing = [k for k in ("from", "to", "steps") if k not in item]
     if missing:
