@@ -11,6 +11,9 @@
   <maintainer email="maintainers@users.noreply.github.com">comanip_ros maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
+  <!-- the zonotope's compiled kernel (optional: without the headers the numpy code runs) -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

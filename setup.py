@@ -2,12 +2,17 @@
 
 Under colcon (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
 declared to setuptools; with pip, the core pulls Pinocchio (`pin`) and numpy from PyPI.
+
+The torque-limit zonotope's kernel (comanip_ros/core/_zonotope_kernel.c, plain C on Python's buffer
+protocol: no numpy headers) is built where a C compiler and Python's headers are. It is optional: where
+it cannot be built the install goes on without it and comanip_ros.core.zonotope uses its numpy code,
+which gives the same results at about three times the cost (`comanip_ros.core.zonotope.compiled()`).
 """
 
 import os
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = "comanip_ros"
 
@@ -24,10 +29,20 @@ dask_requires = ["dask[distributed]>=2024.8"]
 # pycapacity: independent truth for the feasible sets (its hyper-plane shifting and convex hull methods).
 test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires
 
+zonotope_kernel = Extension(
+    "comanip_ros.core._zonotope_kernel",
+    sources=["comanip_ros/core/_zonotope_kernel.c"],
+    # -O3 lets the compiler vectorise the loops over the facet pairs; no -ffast-math (round-off and
+    # non-finite values must behave as in numpy).
+    extra_compile_args=[] if os.name == "nt" else ["-O3"],
+    optional=True,
+)
+
 setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
+    ext_modules=[zonotope_kernel],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -39,7 +54,7 @@ setup(
     install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,
     extras_require={"bag": bag_requires, "demo": demo_requires, "parquet": parquet_requires, "dask": dask_requires,
                     "test": test_requires},
-    zip_safe=True,
+    zip_safe=False,  # a compiled module
     maintainer="comanip_ros maintainers",
     maintainer_email="maintainers@users.noreply.github.com",
     description="CoM dynamic manipulability ellipsoid and balance metrics for ROS 2 legged robots",

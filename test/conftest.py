@@ -3,12 +3,27 @@
 from __future__ import annotations
 
 import logging
+import os
 
 import numpy as np
 import pytest
 
 from comanip_ros import RobotModel
 from comanip_ros.core.robots import PRESETS
+
+
+def require_zonotope_kernel() -> None:
+    """Skip (fail with ``COMANIP_REQUIRE_KERNEL=1``, as in CI) where the zonotope's compiled kernel was
+    not built: the numpy code is then the only one, and its tests run."""
+    from comanip_ros.core import zonotope
+
+    if zonotope.compiled():
+        return
+    reason = ("the zonotope's compiled kernel is not built (no C compiler or no Python headers when the "
+              "package was installed): only the numpy code runs")
+    if os.environ.get("COMANIP_REQUIRE_KERNEL"):
+        pytest.fail(reason + ", and COMANIP_REQUIRE_KERNEL is set")
+    pytest.skip(reason)
 
 
 @pytest.fixture(scope="session")

@@ -54,6 +54,11 @@ from typing import NamedTuple, Optional, Union
 import eigenpy
 import numpy as np
 
+try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is
+    from comanip_ros.core import _zonotope_kernel as _kernel
+except ImportError:  # not built: the numpy code alone, the same results
+    _kernel = None
+
 #: Relative tolerance: generators shorter than this times the longest are dropped; two generators whose
 #: angle has a sine below it are parallel; a generator is in a plane when the sine of its angle to the
 #: plane is below it. Lengths (points on the cut plane, duplicate points) use it times the set's size.
@@ -97,6 +102,17 @@ _MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
 
 #: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
 _KEY_BITS = 52
+
+# What the kernel's functions return instead of a count for the cases they leave to the numpy code,
+# and for an empty level cut.
+_FALLBACK, _EMPTY = -1, -2
+
+
+def compiled() -> bool:
+    """Whether the compiled kernel (``core/_zonotope_kernel.c``) is in use. Without it (no C compiler
+    when the package was installed) every attribute comes from the numpy code, which gives the same
+    results to round-off and is the kernel's reference in the tests, at about three times the cost."""
+    return _kernel is not None
 
 
 class cached_property:
@@ -298,6 +314,10 @@ class Zonogon:
     @cached_property
     def _edges(self) -> _Edges:
         PT, tol = self._rawT, self.tolerance
+        if _kernel is not None and PT.flags.c_contiguous:
+            edges = self._compiled_edges(PT)
+            if edges is not None:
+                return edges
         lengths = np.hypot(PT[0], PT[1])
         if lengths.size:
             top = float(_MAX(lengths)) if self._scale is None else self._scale
@@ -310,6 +330,21 @@ class Zonogon:
             merged, stays = _merged_lengths(lengths, first, second)
             edges, _ = _zonogon_edges(OT[:, stays] * (merged / lengths[stays]), merged, self.center, tol)
         return edges
+
+    def _compiled_edges(self, PT: np.ndarray) -> Optional[_Edges]:
+        """:attr:`_edges`, and the area, vertices and guaranteed acceleration with them, from the kernel;
+        None for the cases it leaves to the numpy code (fewer than two generators, parallel ones)."""
+        k = PT.shape[1]
+        rows, V = np.empty((7, k)), np.empty((2, 2 * k))  # o_x, o_y, n_x, n_y, lengths, width, n . c
+        m, area, guaranteed = _kernel.zonogon(PT, k, self.center, self.tolerance,
+                                              -1.0 if self._scale is None else self._scale,
+                                              rows[:2], rows[4], rows[2:4], rows[5], rows[6], V)
+        if m == _FALLBACK:
+            return None
+        if m < k:
+            rows, V = rows[:, :m], V[:, :2 * m]
+        self.area, self.vertices, self.guaranteed_acceleration = area, V.T, guaranteed
+        return _Edges(rows[:2], rows[4], rows[2:4], rows[5], rows[6])
 
     @property
     def generators(self) -> np.ndarray:
@@ -589,6 +624,16 @@ class TorqueZonotope:
         parallel ones, and which the facets need)."""
         tol2 = self.tolerance * self.tolerance
         GT = self._rawT
+        if _kernel is not None:
+            k = GT.shape[1]
+            P = k * (k - 1) // 2
+            work = np.empty(8 * k + 4 * P)  # GT, norms, UT, flip, XT, sine
+            GT, norms, UT, flip = work[:3 * k], work[3 * k:4 * k], work[4 * k:7 * k], work[7 * k:8 * k]
+            XT, sine = work[8 * k:8 * k + 3 * P], work[8 * k + 3 * P:]
+            m = _kernel.clean(self._rawT, k, tol2, _FAN_Q, GT, norms, UT, flip, XT, sine)
+            P = m * (m - 1) // 2
+            return _Clean(GT[:3 * m].reshape(3, m), norms[:m], UT[:3 * m].reshape(3, m), flip[:m],
+                          XT[:3 * P].reshape(3, P), sine[:P])
         n2 = _ONES3 @ (GT * GT)
         if n2.size and float(_MIN(n2)) <= tol2 * float(_MAX(n2)):
             GT = GT[:, n2 > tol2 * float(_MAX(n2))]  # negligible generators out
@@ -616,6 +661,10 @@ class TorqueZonotope:
             empty = np.zeros((3, 0))
             return _Facets(GT.T, norms, UT, i, j, sine, empty.T, np.zeros(0), np.zeros((0, m)), empty.T,
                            None, None, empty, empty)
+        if _kernel is not None and m >= 3:
+            facets = self._compiled_facets()
+            if facets is not None:
+                return facets
         NT = XT / sine
         DT = UT.T @ NT  # DT[l, p] = u_l . N_p: the sine of g_l's angle to the plane of pair p
         absD = np.abs(DT)
@@ -635,6 +684,28 @@ class TorqueZonotope:
             ST = S.T
         BT = GT @ ST
         return _Facets(GT.T, norms, UT, i, j, sine, NT.T, width, S, BT.T, in_plane, keep, NT, BT)
+
+    def _compiled_facets(self) -> Optional[_Facets]:
+        """:attr:`_facets` in general position from the kernel, and with them the half-spaces, the
+        volume, the fan and (unless the fan frame is too close to some normal) the vertices; None when
+        some generator lies in some pair's plane (the numpy code takes it)."""
+        GT, norms, UT, _, XT, sine = self._clean
+        m, P = len(norms), len(sine)
+        pairs = _pair_indices(m)
+        work = np.empty(22 * P + 6 + m * P)
+        NT, width, BT = work[:3 * P].reshape(3, P), work[3 * P:4 * P], work[4 * P:7 * P].reshape(3, P)
+        H, up = work[7 * P:15 * P].reshape(4, 2 * P), work[15 * P:16 * P]
+        V, ST = work[16 * P:22 * P + 6].reshape(3, 2 * P + 2), work[22 * P + 6:].reshape(m, P)
+        status, volume = _kernel.facets(GT, norms, UT, XT, sine, m, self.center, self.tolerance, _FAN_W, _FAN_Q,
+                                        _FAN_MARGIN, NT, width, ST, BT, H, up, V)
+        if status == _FALLBACK:
+            return None
+        self.rank, self._halfspaces, self.volume = 3, H, volume
+        if status == 0:
+            self._fan, self.vertices = (up, _ones(m)), V.T
+        else:
+            self._fan = None
+        return _Facets(GT.T, norms, UT, pairs.i, pairs.j, sine, NT.T, width, ST.T, BT.T, None, None, NT, BT)
 
     @cached_property
     def rank(self) -> int:
@@ -921,6 +992,16 @@ class TorqueZonotope:
     @cached_property
     def level_cut(self) -> ConvexPolygon:
         c, tol = self.center, self._length_tolerance
+        if _kernel is not None and self.rank == 3 and self._facets.keep is None:
+            facets = self._facets
+            P = len(facets.width)
+            out = np.empty((2, 2 * P))
+            n, area, guaranteed = _kernel.level_cut(self._halfspaces, facets.BT, self._clean.GT[2], len(facets.G),
+                                                    float(c[2]), tol, _TRACE_SINE, out)
+            if n == _EMPTY:
+                return ConvexPolygon(np.zeros((0, 2)))
+            if n >= 0:
+                return ConvexPolygon._known(out[:, :n].T, area, guaranteed)
         gz = np.abs(self._clean.GT[2])
         reach = float(_SUM(gz))
         if c[2] - reach > tol or c[2] + reach < -tol:
@@ -986,17 +1067,23 @@ class TorqueZonotope:
             if self._inverse is None:
                 return _inner_scale(NT, width, None, A)
             # n^T A n >= the smallest eigenvalue > 0 for a unit n: every facet bounds the ellipsoid.
+            if _kernel is not None and NT.flags.c_contiguous and A.flags.c_contiguous:
+                return _kernel.inner_scale(NT, width, len(width), A)
             return math.sqrt(float(_MIN(width * width / (_ONES3 @ ((A @ NT) * NT)))))
         return _inner_scale(self.normals.T, self.offsets, self.center, A)
 
     @cached_property
     def s_out(self) -> float:
         A = _require(self.matrix, "s_out")
+        inverse = self._inverse
+        if _kernel is not None and inverse is not None:
+            VT = self.vertices.T
+            if VT.flags.c_contiguous:
+                return _kernel.outer_scale(VT, VT.shape[1], self.center, inverse)
         half = self._half
         if half is None:
             half = (self.vertices - self.center).T
         # (the mirrored half of the vertices gives the same values)
-        inverse = self._inverse
         if inverse is None:
             return _outer_scale(half, A, self.tolerance)
         return math.sqrt(float(_MAX(_ONES3 @ ((inverse @ half) * half))))

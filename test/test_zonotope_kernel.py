@@ -1,0 +1,207 @@
+"""The zonotope's compiled kernel (``core/_zonotope_kernel.c``) against the numpy code of
+``core/zonotope.py``, its reference: every attribute of the same sets, to round-off, on real robots and
+on the degenerate sets where the kernel leaves the work to the numpy code (each such hand-over is
+checked to happen). ``test_zonotope.py`` checks both against truth from outside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.core import zonotope as zonotope_module
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.core.zonotope import torque_zonotope
+from conftest import require_zonotope_kernel
+from test_zonotope import planar_robot, robot_states
+
+#: Relative agreement of the two codes (to the set's size): their sums run in other orders.
+RTOL = 1e-12
+
+
+@pytest.fixture(autouse=True)
+def kernel():
+    require_zonotope_kernel()
+    return zonotope_module._kernel
+
+
+def attributes(z) -> dict:
+    """Everything a caller can read of a zonotope (or of a planar robot's zonogon)."""
+    h = z.horizontal if isinstance(z, zonotope_module.TorqueZonotope) else z
+    read = {"generators": z.generators, "rank": z.rank, "normals": z.normals, "offsets": z.offsets,
+            "vertices": z.vertices, "horizontal.vertices": h.vertices, "horizontal.area": h.area,
+            "horizontal.guaranteed_acceleration": h.guaranteed_acceleration, "horizontal.normals": h.normals,
+            "horizontal.offsets": h.offsets, "horizontal.generators": h.generators}
+    if z.matrix is not None:
+        read.update(s_in=z.s_in, s_out=z.s_out)
+    if isinstance(z, zonotope_module.TorqueZonotope):
+        cut = z.level_cut
+        read.update({"volume": z.volume, "triangles": z.triangles, "level_cut.vertices": cut.vertices,
+                     "level_cut.area": cut.area, "level_cut.guaranteed_acceleration": cut.guaranteed_acceleration})
+    return read
+
+
+def both(monkeypatch, J, tau_max, center, A=None):
+    """The same set built on the kernel and on the numpy code: ``(compiled, numpy)`` zonotopes."""
+    compiled = torque_zonotope(J, tau_max, center, A)
+    with monkeypatch.context() as patch:
+        patch.setattr(zonotope_module, "_kernel", None)
+        reference = torque_zonotope(J, tau_max, center, A)
+        expected = attributes(reference)
+    return compiled, reference, expected
+
+
+def assert_agree(monkeypatch, J, tau_max, center, A=None, cut_rtol: float = RTOL):
+    """Every attribute of the kernel's set equals the numpy code's, in the same order; the level cut's
+    vertices to ``cut_rtol`` (Cramer's rule on two nearly parallel traces magnifies the round-off of
+    their normals by one over the sine of their angle, down to 1e-7)."""
+    compiled, _, expected = both(monkeypatch, J, tau_max, center, A)
+    got = attributes(compiled)
+    scale = max(float(np.abs(np.asarray(expected["vertices"]) - compiled.center).max()), 1e-300)
+    for key, want in expected.items():
+        value = got[key]
+        if key in ("triangles", "rank"):
+            np.testing.assert_array_equal(value, want, err_msg=key)
+            continue
+        want, value = np.asarray(want, dtype=float), np.asarray(value, dtype=float)
+        assert value.shape == want.shape, (key, value.shape, want.shape)
+        if key in ("horizontal.area", "volume", "level_cut.area"):  # (m/s^2)^2 and ^3
+            np.testing.assert_allclose(value, want, rtol=RTOL, err_msg=key)
+        elif key in ("normals", "horizontal.normals", "s_in", "s_out", "rank"):  # no unit
+            np.testing.assert_allclose(value, want, rtol=0.0, atol=RTOL * max(1.0, float(np.abs(want).max())),
+                                       err_msg=key)
+        else:
+            tol = (cut_rtol if key == "level_cut.vertices" else RTOL) * scale
+            np.testing.assert_allclose(value, want, rtol=0.0, atol=tol, err_msg=key)
+    return compiled
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_the_kernel_equals_the_numpy_code_on_real_robots(robots, rng, monkeypatch, name):
+    for robot, contacts, q, v in robot_states(robots, name, rng, 6):
+        for weighting in ("torque_limits", "identity"):
+            e = ManipulabilityAnalyzer(robot, contacts, weighting).compute(q, v)
+            z = assert_agree(monkeypatch, e.Jtau, robot.torque_limits(), e.center, e.matrix, cut_rtol=1e-8)
+            if z.rank == 3 and len(z.generators) >= 3:  # the kernel did the work (the usual case)
+                assert "vertices" in z.__dict__ and z.__dict__.get("_fan") is not None
+
+
+def test_negligible_and_parallel_generators_are_cleaned_by_the_kernel_as_by_numpy(robots, rng, monkeypatch):
+    robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
+    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    tau_max = robot.torque_limits()
+    # A zero column, a negligible one, joint 0 again (same and opposite direction, chained: 12 is
+    # parallel to 0 and to 13), joint 4 twice.
+    J = np.column_stack((e.Jtau, np.zeros(3), 1e-13 * e.Jtau[:, 1], 2.0 * e.Jtau[:, 0], -e.Jtau[:, 0],
+                         0.5 * e.Jtau[:, 4], e.Jtau[:, 4]))
+    limits = np.concatenate((tau_max, [3.0, 1.0, 0.5 * tau_max[0], 0.25 * tau_max[0], tau_max[4], tau_max[4]]))
+    z = assert_agree(monkeypatch, J, limits, e.center, e.matrix)
+    assert len(z.generators) == len(tau_max)
+
+
+def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, monkeypatch):
+    robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
+    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    tau_max = robot.torque_limits()
+    # A generator in the plane of two others: the facets (and everything after them) from numpy.
+    J = e.Jtau.copy()
+    J[:, 5] = 0.3 * J[:, 0] - 0.8 * J[:, 1]
+    z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
+    assert z._compiled_facets() is None and z._facets.keep is not None
+    # ... and tilted out of it by half the tolerance (still in the plane) or twice it (not any more).
+    normal = np.cross(J[:, 0], J[:, 1])
+    normal /= np.linalg.norm(normal)
+    for sine, in_plane in ((0.5e-9, True), (2e-9, False)):
+        tilted = J.copy()
+        tilted[:, 5] += sine * np.linalg.norm(J[:, 5]) * normal
+        z = assert_agree(monkeypatch, tilted, tau_max, e.center, e.matrix)
+        assert (z._facets.keep is not None) == in_plane
+    # A generator orthogonal to the fan frame's q: facets from the kernel, vertices from the corners.
+    J = e.Jtau.copy()
+    fan_q = zonotope_module._FAN_Q
+    J[:, 3] -= (fan_q @ J[:, 3]) * fan_q
+    z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
+    assert z._facets.keep is None and z._fan is None and z._vertex_signs is None
+    # Two generators parallel in the horizontal projection only: the projection from numpy.
+    J = e.Jtau.copy()
+    J[:2, 1] = -0.7 * J[:2, 0]
+    J[2, 1] = J[2, 0] + 0.3 * np.abs(J).max()
+    z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
+    assert z.horizontal._compiled_edges(z.horizontal._rawT) is None
+    assert len(z.horizontal.generators) == len(tau_max) - 1
+
+
+@pytest.mark.parametrize("height", ["through a vertex", "empty", "touching"])
+def test_the_level_cut_at_the_edge_of_the_set(robots, rng, monkeypatch, height):
+    """The plane z = 0 through a vertex (the numpy code's corners), missing the set (empty), and just
+    touching it from below (within the length tolerance: a point, from the corners)."""
+    robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
+    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    tau_max = robot.torque_limits()
+    z = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
+    top = z.vertices[np.argmax(z.vertices[:, 2])]
+    shift = {"through a vertex": z.vertices[3, 2], "empty": top[2] + 1.0, "touching": top[2]}[height]
+    center = e.center - np.array([0.0, 0.0, shift])
+    compiled = assert_agree(monkeypatch, e.Jtau, tau_max, center, e.matrix)
+    cut = compiled.level_cut
+    if height == "empty":
+        assert cut.is_empty and cut.guaranteed_acceleration == -np.inf
+    elif height == "touching":
+        assert len(cut.vertices) == 1
+    else:
+        assert compiled._cut_by_facet_lines() is None and len(cut.vertices) >= 3
+
+
+@pytest.mark.parametrize("links", [4, 5, 7, 10])
+def test_planar_robots_zonogons(rng, monkeypatch, links):
+    robot = planar_robot(links)
+    for _ in range(3):
+        e = ManipulabilityAnalyzer(robot, ()).compute(robot.random_configuration(rng))
+        assert_agree(monkeypatch, e.Jtau[:2], robot.torque_limits(), e.center[:2], e.matrix[:2, :2])
+
+
+def test_flat_and_lower_rank_sets(rng, monkeypatch):
+    """Rank 2 (a planar chain's set tilted in space), a segment, a point, two generators: the numpy
+    code's branches, the kernel's projection and cleaning."""
+    robot = planar_robot(5)
+    e = ManipulabilityAnalyzer(robot, ()).compute(robot.random_configuration(rng))
+    R = pin.rpy.rpyToMatrix(0.3, -0.5, 0.2)
+    tau_max = robot.torque_limits()
+    A = R @ e.matrix @ R.T
+    c = np.array([0.1, -0.2, 0.05])
+    assert assert_agree(monkeypatch, R @ e.Jtau, tau_max, c, A).rank == 2
+    assert assert_agree(monkeypatch, np.outer([0.3, -0.2, 0.9], np.ones(3)), np.ones(3), c).rank == 1
+    assert assert_agree(monkeypatch, np.zeros((3, 0)), np.zeros(0), c).rank == 0
+    two = assert_agree(monkeypatch, np.array([[1.0, 0.2], [0.1, 1.0], [0.3, -0.4]]), np.ones(2), c)
+    assert two.rank == 2
+
+
+def test_random_generators_and_centres(rng, monkeypatch):
+    """Random sets of 3 to 40 generators, some of them long and short together, centres in and out."""
+    for m in (3, 4, 7, 12, 25, 40):
+        for _ in range(3):
+            G = rng.normal(size=(3, m)) * np.exp(rng.uniform(-3.0, 3.0, size=m))
+            c = rng.normal(size=3) * np.abs(G).sum(axis=1) * rng.uniform(0.0, 1.2)
+            L = rng.normal(size=(3, 3))
+            assert_agree(monkeypatch, G, np.ones(m), c, L @ L.T + 0.1 * np.eye(3), cut_rtol=1e-8)
+
+
+def test_the_kernel_refuses_short_buffers_and_wrong_calls(kernel):
+    """Its functions check their buffers' sizes and argument counts (an error, never a write past an
+    array's end)."""
+    small, k = np.zeros(3), 5
+    with pytest.raises(ValueError, match="doubles needed"):
+        kernel.clean(np.zeros(3 * k), k, 1e-18, np.ones(3), small, small, small, small, small, small)
+    with pytest.raises(TypeError, match="takes 10 arguments"):
+        kernel.clean(np.zeros(3))
+    with pytest.raises(ValueError, match="m >= 3"):
+        kernel.facets(*([small] * 5), 2, small, 1e-9, small, small, 1e-10, *([small] * 7))
+    read_only = np.zeros(100)
+    read_only.flags.writeable = False
+    with pytest.raises((BufferError, ValueError)):
+        kernel.inner_scale(np.zeros(3), np.zeros(1), 1, np.eye(3).reshape(-1)[::2])  # not contiguous
+    with pytest.raises((BufferError, ValueError)):
+        kernel.zonogon(np.zeros(4), 2, np.zeros(2), 1e-9, -1.0, read_only, read_only, read_only, read_only,
+                       read_only, read_only)
