@@ -12,7 +12,9 @@ For Talos double support (its standing configuration and contacts, a small rando
 - ``ellipsoid``: one full ``ManipulabilityAnalyzer.compute`` (radii, axes, centre, horizontal area read),
   the per-cycle cost the feasible set is compared with;
 - ``pycapacity``: pycapacity's ``hyper_plane_shift_method`` on the same ``Jtau`` and limits (facets only),
-  timed in fewer rounds (it takes tens of milliseconds).
+  timed in fewer rounds (it takes tens of milliseconds);
+- ``numpy``: the whole object from the numpy code alone (``core/zonotope.py`` without its compiled
+  kernel, as on an install without a C compiler), when the kernel is built.
 
 With ``--groups`` it also times the whole object built up group by group (each step: a fresh object
 read up to that group, so that a group's time is what it adds to the ones before it): the cleaned
@@ -43,6 +45,7 @@ import pinocchio as pin
 
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.core.robots import PRESETS
+from comanip_ros.core import zonotope
 from comanip_ros.core.zonotope import torque_zonotope
 
 
@@ -89,6 +92,17 @@ def up_to_group(e, tau_max, count: int):
         z = torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
         return [group(z) for _, group in GROUPS[:count]]
     return read
+
+
+def without_kernel(fn):
+    """``fn`` run on the numpy code alone."""
+    def run():
+        kernel, zonotope._kernel = zonotope._kernel, None
+        try:
+            return fn()
+        finally:
+            zonotope._kernel = kernel
+    return run
 
 
 def load_baseline(path: str):
@@ -153,6 +167,8 @@ def measure(name: str, rounds: int, number: int, slow_rounds: int, groups: bool 
 
     functions = {"feasible": lambda: whole(e, tau_max), "triangles": lambda: with_triangles(e, tau_max),
                  "projection": lambda: projection(e, tau_max), "cut": lambda: cut(e, tau_max), "ellipsoid": ellipsoid}
+    if zonotope.compiled():
+        functions["numpy"] = without_kernel(lambda: whole(e, tau_max))
     if baseline:
         old = load_baseline(baseline)
         functions["baseline"] = lambda: whole(e, tau_max, old)
@@ -177,8 +193,11 @@ def measure(name: str, rounds: int, number: int, slow_rounds: int, groups: bool 
         "cut_over_ellipsoid": _median_ratio(samples, "cut", "ellipsoid"),
         "pycapacity_over_feasible": _median_ratio(slow, "pycapacity", "feasible"),
         "k": robot.num_actuated, "m": len(z.generators), "facets": len(z.normals), "vertices": len(z.vertices),
-        "cut_vertices": len(z.level_cut.vertices),
+        "cut_vertices": len(z.level_cut.vertices), "compiled": zonotope.compiled(),
     }
+    if zonotope.compiled():
+        result["numpy_over_ellipsoid"] = _median_ratio(samples, "numpy", "ellipsoid")
+        result["numpy_over_feasible"] = _median_ratio(samples, "numpy", "feasible")
     if baseline:
         result["baseline_over_ellipsoid"] = _median_ratio(samples, "baseline", "ellipsoid")
         result["baseline_over_feasible"] = _median_ratio(samples, "baseline", "feasible")
@@ -196,7 +215,8 @@ def main(argv=None) -> int:
     parser.add_argument("--groups", action="store_true", help="also time the object group by group")
     parser.add_argument("--baseline", metavar="FILE", help="another version of core/zonotope.py, timed alongside")
     args = parser.parse_args(argv)
-    print(f"pinocchio {pin.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}")
+    print(f"pinocchio {pin.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}; the zonotope's "
+          f"compiled kernel: {'in use' if zonotope.compiled() else 'not built (the numpy code alone)'}")
     r = measure(args.robot, args.rounds, args.number, args.slow_rounds, args.groups, args.baseline)
     m = r["median_us"]
     print(f"{args.robot} standing, its contacts: k = {r['k']} actuated, m = {r['m']} generators after cleaning, "
@@ -208,6 +228,8 @@ def main(argv=None) -> int:
             ("the level cut alone (polygon, area, guaranteed acceleration)", m["cut"]),
             ("ellipsoid, full evaluation", m["ellipsoid"]),
             ("pycapacity hyper_plane_shift_method (facets only)", m["pycapacity"]))
+    if r["compiled"]:
+        rows += (("the feasible set from the numpy code alone (no compiled kernel)", m["numpy"]),)
     if args.baseline:
         rows += ((f"the feasible set of {args.baseline}", m["baseline"]),)
     for label, us in rows:
@@ -216,6 +238,9 @@ def main(argv=None) -> int:
         print("the feasible set group by group (what each adds to the ones before it; x: over the ellipsoid):")
         for label, us, share in r["groups"]:
             print(f"  {label + ':':100s} {us:10.1f} us  {share:5.2f} x")
+    if r["compiled"]:
+        print(f"the numpy code alone: feasible / ellipsoid = {r['numpy_over_ellipsoid']:.2f}, "
+              f"{r['numpy_over_feasible']:.2f} x the kernel's time")
     if args.baseline:
         print(f"{args.baseline}: its feasible set / ellipsoid = {r['baseline_over_ellipsoid']:.2f}, "
               f"/ this one's = {r['baseline_over_feasible']:.2f}")
