@@ -188,6 +188,25 @@ def test_random_generators_and_centres(rng, monkeypatch):
             assert_agree(monkeypatch, G, np.ones(m), c, L @ L.T + 0.1 * np.eye(3), cut_rtol=1e-8)
 
 
+def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch):
+    """Views with strides (a caller's columns, every other value) work on the kernel's path too."""
+    robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
+    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    tau_max = robot.torque_limits()
+    wide = np.zeros((6, 2 * len(tau_max)))
+    wide[::2, ::2] = e.Jtau
+    centre = np.repeat(e.center, 2)[::2]
+    A = np.kron(e.matrix, np.ones((2, 2)))[::2, ::2]
+    assert not centre.flags.c_contiguous and not A.flags.c_contiguous
+    z = assert_agree(monkeypatch, wide[::2, ::2], np.repeat(tau_max, 2)[::2], centre, A)
+    np.testing.assert_allclose(z.vertices, torque_zonotope(e.Jtau, tau_max, e.center, e.matrix).vertices, rtol=1e-14)
+    for generators, c in ((z.generators, centre), (z.generators[:, :2], centre[:2])):
+        cls = zonotope_module.TorqueZonotope if generators.shape[1] == 3 else zonotope_module.Zonogon
+        direct = cls(np.asfortranarray(generators), np.repeat(c, 2)[::2])
+        reference = cls(generators, c)
+        np.testing.assert_allclose(direct.vertices, reference.vertices, rtol=1e-14)
+
+
 def test_the_kernel_refuses_short_buffers_and_wrong_calls(kernel):
     """Its functions check their buffers' sizes and argument counts (an error, never a write past an
     array's end)."""

@@ -164,7 +164,7 @@ def torque_zonotope(
     tau_max = np.asarray(tau_max, dtype=float).reshape(-1)
     if tau_max.shape != (k,):
         raise ValueError(f"tau_max must have {k} values (one per column of Jtau), got {tau_max.size}")
-    center = np.asarray(center, dtype=float).reshape(-1)
+    center = np.ascontiguousarray(np.asarray(center, dtype=float).reshape(-1))  # (the kernel reads buffers)
     if center.shape != (dim,):
         raise ValueError(f"center must have {dim} values, got {center.size}")
     if A is not None:
@@ -279,7 +279,7 @@ class Zonogon:
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
         self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 2).T),
-                   np.asarray(center, dtype=float).reshape(2),
+                   np.ascontiguousarray(np.asarray(center, dtype=float).reshape(2)),
                    None if matrix is None else np.asarray(matrix, dtype=float).reshape(2, 2), float(tolerance), scale)
 
     def _init(self, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
@@ -576,7 +576,7 @@ class TorqueZonotope:
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE):
         self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 3).T),
-                   np.asarray(center, dtype=float).reshape(3),
+                   np.ascontiguousarray(np.asarray(center, dtype=float).reshape(3)),
                    None if matrix is None else np.asarray(matrix, dtype=float).reshape(3, 3), float(tolerance))
 
     def _init(self, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float) -> None:
