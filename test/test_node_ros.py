@@ -506,9 +506,11 @@ def test_use_sim_time_follows_clock(probe, talos):
     ("module", signal.SIGINT, False, 1), ("module", signal.SIGTERM, False, 1), ("module", signal.SIGINT, False, 3),
     ("run", signal.SIGINT, True, 1), ("run", signal.SIGTERM, True, 1),
     ("launch", signal.SIGINT, False, 1), ("launch", signal.SIGINT, True, 1), ("launch", signal.SIGTERM, True, 1),
+    ("module", signal.SIGHUP, False, 1), ("run", signal.SIGHUP, True, 1),
 ])
-def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, repeat, tmp_path):
-    """Ctrl-C and SIGTERM end the node cleanly: exit code 0, no traceback, nothing left running.
+def test_the_node_ends_cleanly_on_sigint_sigterm_and_sighup(how, sig, group, repeat, tmp_path):
+    """Ctrl-C, SIGTERM and SIGHUP (a closed terminal; rclpy leaves it to its default, which kills the
+    process without its cleanup) end the node cleanly: exit code 0, no traceback, nothing left running.
     ``python -m`` gets the signal itself. ``ros2 run`` forwards none and ``ros2 launch`` forwards
     SIGINT only (SIGTERM kills it and orphans its processes, by design upstream), so for those the
     signal goes to the process group, as a terminal's Ctrl-C or systemd's stop does; their exit
@@ -529,7 +531,7 @@ def test_the_node_ends_cleanly_on_sigint_and_sigterm(how, sig, group, repeat, tm
     if not (how == "launch" and sig == signal.SIGTERM):  # (a killed launch takes the node's output pipe along)
         assert "[comanip] stopped" in output, (output, "still running after 20 s:", node.leftovers)
     if how == "module" or sig == signal.SIGINT:
-        assert code == 0, output
+        assert code == 0, output  # (ros2 run itself dies of SIGTERM and SIGHUP)
     if how == "launch" and sig == signal.SIGINT:
         assert "process has finished cleanly" in output, output
     assert not node.leftovers, node.leftovers

@@ -80,10 +80,13 @@ class FrictionRequest:
 
 def _serve(connection, config, urdf_text: str) -> None:
     """The worker process: a pipeline's model and analyzer, then requests until the pipe closes.
-    Ctrl-C reaches the whole process group: the node handles it and closes the pipe, which ends this."""
+    Ctrl-C (and a closed terminal's SIGHUP) reaches the whole process group: the node handles it and
+    closes the pipe, which ends this."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):  # (not on Windows)
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
     from ..core import ManipulabilityAnalyzer, RobotModel
     from .pipeline import make_frictions, make_weighting
 

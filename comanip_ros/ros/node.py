@@ -418,6 +418,18 @@ def _spin(node: Node) -> None:
             raise
 
 
+#: The signals that end the node cleanly: rclpy's own two, and the hang-up of a closed terminal.
+_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+def _stop_on_hang_up() -> None:
+    """SIGHUP (the terminal the node runs in closed, an ssh session lost) ends the node as SIGTERM does:
+    rclpy handles only SIGINT and SIGTERM, and SIGHUP's default kills the process without its cleanup.
+    The handler shuts the context down, which ends the spin (:func:`_spin`) and the input loop."""
+    if hasattr(signal, "SIGHUP") and signal.getsignal(signal.SIGHUP) is signal.SIG_DFL:  # (nohup: ignored)
+        signal.signal(signal.SIGHUP, lambda signum, frame: rclpy.try_shutdown())
+
+
 def main(args=None) -> int:
     try:
         return _run(args)
@@ -431,6 +443,7 @@ def _run(args) -> int:
     except RCLError as exc:  # a parameter file rcl cannot open or parse, bad --ros-args
         print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
         return 2
+    _stop_on_hang_up()
     node = None
     code = 0
     try:
@@ -451,7 +464,7 @@ def _run(args) -> int:
     finally:
         # The first signal ended the spin; a second one (Ctrl-C in a terminal reaches the node, and
         # ros2 launch forwards another) must not interrupt the shutdown with a KeyboardInterrupt.
-        for signum in (signal.SIGINT, signal.SIGTERM):
+        for signum in _STOP_SIGNALS:
             signal.signal(signum, signal.SIG_IGN)
         if node is not None:
             node.stop()
