@@ -634,6 +634,15 @@ done:
 
 /* ------------------------------------------------------------------------------------------ scales */
 
+/* v^T M v for the 3 x 3 M (row-major) as numpy's ((M @ v) * v).sum() computes it. */
+static double quadratic(const double *M, const double v[3])
+{
+    double e = 0.0;
+    for (int a = 0; a < 3; ++a)
+        e += (M[3 * a] * v[0] + M[3 * a + 1] * v[1] + M[3 * a + 2] * v[2]) * v[a];
+    return e;
+}
+
 static const char inner_scale_doc[] =
     "inner_scale(NT, width, P, A) -> s_in\n\n"
     "TorqueZonotope.s_in in general position with A positive definite: sqrt(min_p width_p^2 /\n"
@@ -656,10 +665,8 @@ static PyObject *inner_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
         goto done;
     double smallest = INFINITY;
     for (Py_ssize_t p = 0; p < P; ++p) {
-        double v[3] = {NT[p], NT[P + p], NT[2 * P + p]}, e = 0.0;
-        for (int a = 0; a < 3; ++a)
-            e += (A[3 * a] * v[0] + A[3 * a + 1] * v[1] + A[3 * a + 2] * v[2]) * v[a];
-        double r = width[p] * width[p] / e;
+        const double n[3] = {NT[p], NT[P + p], NT[2 * P + p]};
+        double r = width[p] * width[p] / quadratic(A, n);
         smallest = r < smallest ? r : smallest;
     }
     result = PyFloat_FromDouble(sqrt(smallest));
@@ -690,9 +697,8 @@ static PyObject *outer_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
         goto done;
     double largest = 0.0;
     for (Py_ssize_t t = 0; t < n; ++t) {
-        double d[3] = {V[t] - c[0], V[n + t] - c[1], V[2 * n + t] - c[2]}, e = 0.0;
-        for (int a = 0; a < 3; ++a)
-            e += (inv[3 * a] * d[0] + inv[3 * a + 1] * d[1] + inv[3 * a + 2] * d[2]) * d[a];
+        const double d[3] = {V[t] - c[0], V[n + t] - c[1], V[2 * n + t] - c[2]};
+        double e = quadratic(inv, d);
         largest = e > largest ? e : largest;
     }
     result = PyFloat_FromDouble(sqrt(largest));
