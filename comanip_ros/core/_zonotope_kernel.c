@@ -18,6 +18,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#if defined(_MSC_VER) && !defined(__clang__)
+#define restrict __restrict /* MSVC's C without /std:c11 */
+#endif
+
 #define FALLBACK (-1)
 #define EMPTY (-2)
 
