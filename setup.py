@@ -32,9 +32,10 @@ test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requi
 zonotope_kernel = Extension(
     "comanip_ros.core._zonotope_kernel",
     sources=["comanip_ros/core/_zonotope_kernel.c"],
-    # -O3 lets the compiler vectorise the loops over the facet pairs; no -ffast-math (round-off and
-    # non-finite values must behave as in numpy).
-    extra_compile_args=[] if os.name == "nt" else ["-O3"],
+    # -O3 lets the compiler vectorise the loops over the facet pairs. No -ffast-math, and no fused
+    # multiply-adds (gcc's default where the target has them): the kernel rounds as numpy's element-wise
+    # code does, so that signs of values near zero (which order vertices) come out the same.
+    extra_compile_args=[] if os.name == "nt" else ["-O3", "-ffp-contract=off"],
     optional=True,
 )
 

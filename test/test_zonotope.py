@@ -695,6 +695,36 @@ def test_bad_inputs_are_refused_with_the_culprit_named():
         torque_zonotope(J, [1, 1], np.zeros(3), np.eye(2))
     with pytest.raises(ValueError, match="needs the ellipsoid matrix"):
         torque_zonotope(J, [1, 1], np.zeros(3)).s_out
+    for tolerance in (np.nan, -1e-9, 1.0):
+        with pytest.raises(ValueError, match="tolerance must be in"):
+            torque_zonotope(J, [1, 1], np.zeros(3), tolerance=tolerance)
+
+
+@pytest.mark.parametrize("cls, dim", [(TorqueZonotope, 3), (Zonogon, 2)])
+def test_the_constructors_refuse_what_torque_zonotope_refuses(cls, dim):
+    """Non-finite generators, centre or matrix, and a tolerance outside [0, 1): an error naming it,
+    not a set quietly without the generator (nan compares false) or a guaranteed acceleration of inf."""
+    G, c, A = np.eye(dim), np.zeros(dim), np.eye(dim)
+    assert cls(G, c, A).rank == dim
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="generators must be finite"):
+            cls(np.vstack((G, np.full(dim, bad))), c, A)
+        with pytest.raises(ValueError, match="center must be finite"):
+            cls(G, np.full(dim, bad), A)
+        with pytest.raises(ValueError, match="matrix must be finite"):
+            cls(G, c, np.full((dim, dim), bad))
+    with pytest.raises(ValueError, match="tolerance must be in"):
+        cls(G, c, A, tolerance=np.nan)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # (numpy's, before the error)
+def test_generators_whose_squared_lengths_overflow_are_refused():
+    """Lengths beyond about 1e154 m/s^2 overflow when squared: every generator would then count as
+    negligible and the set would be its centre alone, silently."""
+    z = torque_zonotope(np.diag([1e200, 1.0, 1.0]), np.ones(3), np.zeros(3))
+    with pytest.raises(ValueError, match="overflows"):
+        z.vertices
+    assert torque_zonotope(np.diag([1e150, 3e149, 2e149]), np.ones(3), np.zeros(3)).rank == 3  # squares fit
 
 
 # ---------------------------------------------------------------------------- the result's e.feasible

@@ -72,9 +72,15 @@ def assert_agree(monkeypatch, J, tau_max, center, A=None, cut_rtol: float = RTOL
         elif key in ("normals", "horizontal.normals", "s_in", "s_out", "rank"):  # no unit
             np.testing.assert_allclose(value, want, rtol=0.0, atol=RTOL * max(1.0, float(np.abs(want).max())),
                                        err_msg=key)
+        elif key == "level_cut.vertices" and len(want):
+            # The same ring, possibly from another first vertex: where the plane meets an edge or a
+            # vertex the cut comes from the facets' corners sorted about their mean, whose round-off
+            # can move the start.
+            start = int(np.argmin(np.abs(value - want[0]).max(axis=1)))
+            np.testing.assert_allclose(np.roll(value, -start, axis=0), want, rtol=0.0, atol=cut_rtol * scale,
+                                       err_msg=key)
         else:
-            tol = (cut_rtol if key == "level_cut.vertices" else RTOL) * scale
-            np.testing.assert_allclose(value, want, rtol=0.0, atol=tol, err_msg=key)
+            np.testing.assert_allclose(value, want, rtol=0.0, atol=RTOL * scale, err_msg=key)
     return compiled
 
 
@@ -188,6 +194,37 @@ def test_random_generators_and_centres(rng, monkeypatch):
             assert_agree(monkeypatch, G, np.ones(m), c, L @ L.T + 0.1 * np.eye(3), cut_rtol=1e-8)
 
 
+def test_the_same_order_where_signs_of_zeros_and_near_zeros_decide_it(rng, monkeypatch):
+    """Vertices, level cuts and triangles come in the same order from both codes also where an exact
+    zero's sign (small-integer generators: a cross product's -0.0 sorted a cut's first vertex to the
+    other end) or a value within round-off of zero (a generator orthogonal to the fan frame's q: its
+    turn; a flat set's ring) decides it. Found by an adversarial review: 201 of 3000, 15 of 400 and 10 %
+    of such sets differed."""
+    for _ in range(300):  # small integers: exact zeros in the crosses
+        G = rng.integers(-3, 4, size=(3, 5)).astype(float)
+        c = rng.uniform(-2.0, 2.0, size=3).round(1)
+        assert_agree(monkeypatch, G, np.ones(5), c)
+    fan_q = zonotope_module._FAN_Q
+    for _ in range(150):  # q . g_3 within round-off of zero
+        G = rng.normal(size=(3, 7))
+        G[:, 3] -= (fan_q @ G[:, 3]) * fan_q
+        assert_agree(monkeypatch, G, np.ones(7), rng.normal(size=3))
+    for _ in range(100):  # flat: every generator in one plane
+        basis = rng.normal(size=(3, 2))
+        G = basis @ rng.normal(size=(2, int(rng.integers(2, 6))))
+        assert assert_agree(monkeypatch, G, np.ones(G.shape[1]), np.zeros(3)).rank == 2
+
+
+def test_s_out_of_a_thin_set_far_from_zero_acceleration(rng, monkeypatch):
+    """s_out from v - c recomputed out of the vertices lost digits with |c| over the set's thickness
+    (5.7e-11 relative at c_z = -100 and 1e-6 thickness): both codes take the vertices' offsets."""
+    for thin in (1e-3, 1e-6):
+        G = rng.normal(size=(3, 12))
+        G[2] *= thin
+        compiled, _, expected = both(monkeypatch, G, np.ones(12), np.array([0.2, -0.1, -100.0]), G @ G.T)
+        assert compiled.s_out == pytest.approx(expected["s_out"], rel=1e-14)
+
+
 def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch):
     """Views with strides (a caller's columns, every other value) work on the kernel's path too."""
     robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
@@ -216,7 +253,12 @@ def test_the_kernel_refuses_short_buffers_and_wrong_calls(kernel):
     with pytest.raises(TypeError, match="takes 10 arguments"):
         kernel.clean(np.zeros(3))
     with pytest.raises(ValueError, match="m >= 3"):
-        kernel.facets(*([small] * 5), 2, small, 1e-9, small, small, 1e-10, *([small] * 7))
+        kernel.facets(*([small] * 5), 2, small, 1e-9, small, small, 1e-10, *([small] * 8))
+    for k in (-1, 2**40):
+        with pytest.raises(ValueError, match="must be in 0"):
+            kernel.zonogon(np.zeros(4), k, np.zeros(2), 1e-9, -1.0, *([np.zeros(40)] * 6))
+    with pytest.raises(ValueError, match="must be in 0"):
+        kernel.outer_scale(np.zeros(3), 2**61 + 1, np.zeros(3), np.eye(3))
     read_only = np.zeros(100)
     read_only.flags.writeable = False
     with pytest.raises((BufferError, ValueError)):

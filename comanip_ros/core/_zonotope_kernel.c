@@ -24,6 +24,7 @@
 
 #define FALLBACK (-1)
 #define EMPTY (-2)
+#define OVERFLOW (-3) /* a squared generator length is not finite */
 
 /* ------------------------------------------------------------------------------------------ buffers */
 
@@ -65,6 +66,33 @@ static int check_count(Py_ssize_t nargs, Py_ssize_t expected, const char *name)
     return 0;
 }
 
+/* Bounds of the sizes taken: generators (at most MAX_GENERATORS, whose pairs fit an int) and the
+ * pairs and vertices that follow from them. Larger or negative sizes are refused. */
+#define MAX_GENERATORS 4096
+#define MAX_PAIRS ((Py_ssize_t)MAX_GENERATORS * (MAX_GENERATORS - 1) / 2)
+
+static int size_arg(PyObject *object, Py_ssize_t largest, const char *name, Py_ssize_t *out)
+{
+    Py_ssize_t value = PyLong_AsSsize_t(object);
+    if (value == -1 && PyErr_Occurred())
+        return -1;
+    if (value < 0 || value > largest) {
+        PyErr_Format(PyExc_ValueError, "%s = %zd: must be in 0 .. %zd", name, value, largest);
+        return -1;
+    }
+    *out = value;
+    return 0;
+}
+
+static int double_arg(PyObject *object, double *out)
+{
+    double value = PyFloat_AsDouble(object);
+    if (value == -1.0 && PyErr_Occurred())
+        return -1;
+    *out = value;
+    return 0;
+}
+
 static double sign_of(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
 
 /* ------------------------------------------------------------------------------------------ clean */
@@ -75,7 +103,8 @@ static const char clean_doc[] =
     "length at most tolerance2 times the largest), turned so that q . g >= 0, parallel ones (squared sine\n"
     "at most tolerance2) merged into the first of their group with the summed length. Writes GT (3 x m),\n"
     "norms (m), UT (3 x m), flip (m), XT (3 x P) and sine (P), contiguous from the start of each buffer\n"
-    "(sized for m = k), P = m (m - 1) / 2, m the number of cleaned generators (returned).";
+    "(sized for m = k), P = m (m - 1) / 2, m the number of cleaned generators (returned; OVERFLOW when a\n"
+    "squared length is not finite).";
 
 static PyObject *clean(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -85,9 +114,9 @@ static PyObject *clean(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     int *kept = NULL, *rep = NULL, *pair_kept = NULL;
     if (check_count(nargs, 10, "clean") < 0)
         return NULL;
-    Py_ssize_t k = PyLong_AsSsize_t(args[1]);
-    double tol2 = PyFloat_AsDouble(args[2]);
-    if (PyErr_Occurred())
+    Py_ssize_t k;
+    double tol2;
+    if (size_arg(args[1], MAX_GENERATORS, "k", &k) < 0 || double_arg(args[2], &tol2) < 0)
         return NULL;
     Py_ssize_t Pk = k * (k - 1) / 2;
     double *raw = doubles(&b, args[0], 3 * k, 0, "rawT");
@@ -115,6 +144,10 @@ static PyObject *clean(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         norms[l] = n2;
         if (n2 > largest)
             largest = n2;
+    }
+    if (!(largest < INFINITY)) {  /* (and NaN: the callers refuse non-finite generators) */
+        result = PyLong_FromLong(OVERFLOW);
+        goto done;
     }
     Py_ssize_t m = 0;
     for (Py_ssize_t l = 0; l < k; ++l)
@@ -258,15 +291,15 @@ static void own_pair(const Generator *g, Py_ssize_t p, const double *NT, Py_ssiz
 
 static const char facets_doc[] =
     "facets(GT, norms, UT, XT, sine, m, center, tolerance, w, q, margin,\n"
-    "       NT, width, ST, BT, H, up, V) -> (status, volume)\n\n"
+    "       NT, width, ST, BT, H, up, half, V) -> (status, volume)\n\n"
     "TorqueZonotope._facets, _halfspaces, _fan, _half and vertices in general position, m >= 3: for every\n"
     "pair p (i < j) the unit normal N_p (NT, 3 x P), width_p = sum_l |N_p . g_l|, the signs\n"
     "ST[l, p] = sign(u_l . N_p) (0 for g_i, g_j; m x P), BT = GT @ ST (3 x P), H = [normals; offsets]\n"
-    "(4 x 2P), up = sign(w . N_p) (P) and the vertices V (3 x 2 (P + 1)): c + half, then c - half, with\n"
-    "half[:, p] = up_p (B_p + g_j - g_i) and half[:, P] = sum_l g_l. Inputs as written by clean (3 x m\n"
-    "arrays with row strides m and P, contiguous). status 0: all written; 1: the fan frame is too close\n"
-    "to a normal or a generator (the vertices are not written); FALLBACK: some generator lies in some\n"
-    "pair's plane (nothing usable is written).";
+    "(4 x 2P), up = sign(w . N_p) (P), half (3 x (P + 1)): half[:, p] = up_p (B_p + g_j - g_i) and\n"
+    "half[:, P] = sum_l g_l, and the vertices V (3 x 2 (P + 1)): c + half, then c - half. Inputs as\n"
+    "written by clean (contiguous 3 x m and 3 x P arrays). status 0: all written; 1: the fan frame is\n"
+    "too close to a normal or a generator (half and the vertices are not written); FALLBACK: some\n"
+    "generator lies in some pair's plane (nothing usable is written).";
 
 static PyObject *facets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -274,11 +307,12 @@ static PyObject *facets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Buffers b = {.count = 0};
     PyObject *result = NULL;
     int *pi = NULL, *pj = NULL;
-    if (check_count(nargs, 18, "facets") < 0)
+    if (check_count(nargs, 19, "facets") < 0)
         return NULL;
-    Py_ssize_t m = PyLong_AsSsize_t(args[5]);
-    double tol = PyFloat_AsDouble(args[7]), margin = PyFloat_AsDouble(args[10]);
-    if (PyErr_Occurred())
+    Py_ssize_t m;
+    double tol, margin;
+    if (size_arg(args[5], MAX_GENERATORS, "m", &m) < 0 || double_arg(args[7], &tol) < 0 ||
+        double_arg(args[10], &margin) < 0)
         return NULL;
     if (m < 3) {
         PyErr_SetString(PyExc_ValueError, "facets needs m >= 3");
@@ -299,7 +333,8 @@ static PyObject *facets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double *BT = ST ? doubles(&b, args[14], 3 * P, 1, "BT") : NULL;
     double *H = BT ? doubles(&b, args[15], 8 * P, 1, "H") : NULL;
     double *up = H ? doubles(&b, args[16], P, 1, "up") : NULL;
-    double *V = up ? doubles(&b, args[17], 6 * (P + 1), 1, "V") : NULL;
+    double *half = up ? doubles(&b, args[17], 3 * (P + 1), 1, "half") : NULL;
+    double *V = half ? doubles(&b, args[18], 6 * (P + 1), 1, "V") : NULL;
     if (!V)
         goto done;
     pi = malloc(sizeof(int) * (size_t)P);
@@ -382,14 +417,14 @@ static PyObject *facets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 total[a] += GT[a * m + l];
         for (int a = 0; a < 3; ++a) {
             const double *g = GT + a * m, *B = BT + a * P;
-            double *row = V + a * stride;
-            for (p = 0; p < P; ++p) {
-                double h = (B[p] + (g[pj[p]] - g[pi[p]])) * up[p];
-                row[p] = c[a] + h;
-                row[n + p] = c[a] - h;
+            double *h = half + a * n, *row = V + a * stride;
+            for (p = 0; p < P; ++p)
+                h[p] = (B[p] + (g[pj[p]] - g[pi[p]])) * up[p];
+            h[P] = total[a];
+            for (p = 0; p < n; ++p) {
+                row[p] = c[a] + h[p];
+                row[n + p] = c[a] - h[p];
             }
-            row[P] = c[a] + total[a];
-            row[n + P] = c[a] - total[a];
         }
     }
     result = Py_BuildValue("(id)", status, volume);
@@ -433,9 +468,10 @@ static PyObject *zonogon(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Angle *order = NULL;
     if (check_count(nargs, 11, "zonogon") < 0)
         return NULL;
-    Py_ssize_t k = PyLong_AsSsize_t(args[1]);
-    double tol = PyFloat_AsDouble(args[3]), scale = PyFloat_AsDouble(args[4]);
-    if (PyErr_Occurred())
+    Py_ssize_t k;
+    double tol, scale;
+    if (size_arg(args[1], MAX_GENERATORS, "k", &k) < 0 || double_arg(args[3], &tol) < 0 ||
+        double_arg(args[4], &scale) < 0)
         return NULL;
     double *PT = doubles(&b, args[0], 2 * k, 0, "PT");
     double *c = PT ? doubles(&b, args[2], 2, 0, "center") : NULL;
@@ -551,9 +587,10 @@ static PyObject *level_cut(PyObject *self, PyObject *const *args, Py_ssize_t nar
     double *lines = NULL, *gz = NULL;
     if (check_count(nargs, 8, "level_cut") < 0)
         return NULL;
-    Py_ssize_t m = PyLong_AsSsize_t(args[3]);
-    double cz = PyFloat_AsDouble(args[4]), tol = PyFloat_AsDouble(args[5]), trace_sine = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred())
+    Py_ssize_t m;
+    double cz, tol, trace_sine;
+    if (size_arg(args[3], MAX_GENERATORS, "m", &m) < 0 || double_arg(args[4], &cz) < 0 ||
+        double_arg(args[5], &tol) < 0 || double_arg(args[6], &trace_sine) < 0)
         return NULL;
     Py_ssize_t P = m * (m - 1) / 2, F = 2 * P;
     double *H = doubles(&b, args[0], 4 * F, 0, "H");
@@ -591,7 +628,7 @@ static PyObject *level_cut(PyObject *self, PyObject *const *args, Py_ssize_t nar
                 }
                 if (clearance < 0.0) {
                     Py_ssize_t f = side ? P + p : p;
-                    order[n].angle = atan2(H[F + f], H[f]);
+                    order[n].angle = atan2(H[F + f] + 0.0, H[f]);  /* -0.0 sorts as +0.0, as in numpy */
                     order[n].index = (int)f;
                     ++n;
                 }
@@ -659,8 +696,8 @@ static PyObject *inner_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
     PyObject *result = NULL;
     if (check_count(nargs, 4, "inner_scale") < 0)
         return NULL;
-    Py_ssize_t P = PyLong_AsSsize_t(args[2]);
-    if (PyErr_Occurred())
+    Py_ssize_t P;
+    if (size_arg(args[2], MAX_PAIRS, "P", &P) < 0)
         return NULL;
     double *NT = doubles(&b, args[0], 3 * P, 0, "NT");
     double *width = NT ? doubles(&b, args[1], P, 0, "width") : NULL;
@@ -691,8 +728,8 @@ static PyObject *outer_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
     PyObject *result = NULL;
     if (check_count(nargs, 4, "outer_scale") < 0)
         return NULL;
-    Py_ssize_t n = PyLong_AsSsize_t(args[1]);
-    if (PyErr_Occurred())
+    Py_ssize_t n;
+    if (size_arg(args[1], 2 * (MAX_PAIRS + 1), "n", &n) < 0)
         return NULL;
     double *V = doubles(&b, args[0], 3 * n, 0, "VT");
     double *c = V ? doubles(&b, args[2], 3, 0, "center") : NULL;

@@ -105,7 +105,13 @@ _KEY_BITS = 52
 
 # What the kernel's functions return instead of a count for the cases they leave to the numpy code,
 # and for an empty level cut.
-_FALLBACK, _EMPTY = -1, -2
+_FALLBACK, _EMPTY, _OVERFLOW = -1, -2, -3
+_ZERO3 = np.zeros(3)
+
+
+def _overflow() -> ValueError:
+    return ValueError("a generator's squared length overflows (a value beyond about 1e154 m/s^2): "
+                      "the set cannot be computed in floating point")
 
 
 def compiled() -> bool:
@@ -180,9 +186,30 @@ def torque_zonotope(
                 raise ValueError(f"{name} must be finite")
     if k and float(_MIN(tau_max)) < 0.0:
         raise ValueError("tau_max must be non-negative")
+    tolerance = _checked_tolerance(tolerance)
     if dim == 2:
-        return Zonogon._from_columns(GT, center, A, float(tolerance))
-    return TorqueZonotope._from_columns(GT, center, A, float(tolerance))
+        return Zonogon._from_columns(GT, center, A, tolerance)
+    return TorqueZonotope._from_columns(GT, center, A, tolerance)
+
+
+def _checked_tolerance(tolerance) -> float:
+    tolerance = float(tolerance)
+    if not 0.0 <= tolerance < 1.0:
+        raise ValueError(f"tolerance must be in [0, 1), got {tolerance}")
+    return tolerance
+
+
+def _checked_inputs(generators, center, matrix, tolerance, dim: int) -> tuple:
+    """The constructors' inputs as the attributes hold them: the generators as contiguous columns
+    (dim x k), the centre, the matrix; each finite (:raises ValueError: naming the one that is not),
+    the tolerance in [0, 1)."""
+    GT = np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, dim).T)
+    c = np.ascontiguousarray(np.asarray(center, dtype=float).reshape(dim))
+    A = None if matrix is None else np.asarray(matrix, dtype=float).reshape(dim, dim)
+    for name, value in (("generators", GT), ("center", c), ("matrix", A)):
+        if value is not None and not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} must be finite")
+    return GT, c, A, _checked_tolerance(tolerance)
 
 
 def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[float] = None) -> np.ndarray:
@@ -278,9 +305,7 @@ class Zonogon:
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
-        self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 2).T),
-                   np.ascontiguousarray(np.asarray(center, dtype=float).reshape(2)),
-                   None if matrix is None else np.asarray(matrix, dtype=float).reshape(2, 2), float(tolerance), scale)
+        self._init(*_checked_inputs(generators, center, matrix, tolerance, 2), scale)
 
     def _init(self, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
               scale: Optional[float]) -> None:
@@ -575,9 +600,7 @@ class TorqueZonotope:
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE):
-        self._init(np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, 3).T),
-                   np.ascontiguousarray(np.asarray(center, dtype=float).reshape(3)),
-                   None if matrix is None else np.asarray(matrix, dtype=float).reshape(3, 3), float(tolerance))
+        self._init(*_checked_inputs(generators, center, matrix, tolerance, 3))
 
     def _init(self, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float) -> None:
         self._rawT = GT  # (3, k), C order: the generators as columns
@@ -631,16 +654,22 @@ class TorqueZonotope:
             GT, norms, UT, flip = work[:3 * k], work[3 * k:4 * k], work[4 * k:7 * k], work[7 * k:8 * k]
             XT, sine = work[8 * k:8 * k + 3 * P], work[8 * k + 3 * P:]
             m = _kernel.clean(self._rawT, k, tol2, _FAN_Q, GT, norms, UT, flip, XT, sine)
+            if m == _OVERFLOW:
+                raise _overflow()
             P = m * (m - 1) // 2
             return _Clean(GT[:3 * m].reshape(3, m), norms[:m], UT[:3 * m].reshape(3, m), flip[:m],
                           XT[:3 * P].reshape(3, P), sine[:P])
         n2 = _ONES3 @ (GT * GT)
+        if n2.size and not float(_MAX(n2)) < math.inf:
+            raise _overflow()
         if n2.size and float(_MIN(n2)) <= tol2 * float(_MAX(n2)):
             GT = GT[:, n2 > tol2 * float(_MAX(n2))]  # negligible generators out
             n2 = _ONES3 @ (GT * GT)
         norms = np.sqrt(n2)
         # Turned so that the fan frame's q . g_l >= 0 (the vertex enumeration is simpler then, _half).
-        flip = np.copysign(1.0, _FAN_Q @ GT)
+        # Element-wise, as the kernel computes it: a q . g_l near zero gets the same sign in both.
+        q0, q1, q2 = _FAN_Q.tolist()
+        flip = np.copysign(1.0, q0 * GT[0] + q1 * GT[1] + q2 * GT[2])
         UT = GT * (flip / norms)
         XT, sin2 = _pair_crosses(UT)
         if sin2.size and float(_MIN(sin2)) <= tol2:  # parallel generators: merged
@@ -692,17 +721,18 @@ class TorqueZonotope:
         GT, norms, UT, _, XT, sine = self._clean
         m, P = len(norms), len(sine)
         pairs = _pair_indices(m)
-        work = np.empty(22 * P + 6 + m * P)
+        work = np.empty(25 * P + 9 + m * P)
         NT, width, BT = work[:3 * P].reshape(3, P), work[3 * P:4 * P], work[4 * P:7 * P].reshape(3, P)
         H, up = work[7 * P:15 * P].reshape(4, 2 * P), work[15 * P:16 * P]
-        V, ST = work[16 * P:22 * P + 6].reshape(3, 2 * P + 2), work[22 * P + 6:].reshape(m, P)
+        half, V = work[16 * P:19 * P + 3].reshape(3, P + 1), work[19 * P + 3:25 * P + 9].reshape(3, 2 * P + 2)
+        ST = work[25 * P + 9:].reshape(m, P)
         status, volume = _kernel.facets(GT, norms, UT, XT, sine, m, self.center, self.tolerance, _FAN_W, _FAN_Q,
-                                        _FAN_MARGIN, NT, width, ST, BT, H, up, V)
+                                        _FAN_MARGIN, NT, width, ST, BT, H, up, half, V)
         if status == _FALLBACK:
             return None
         self.rank, self._halfspaces, self.volume = 3, H, volume
         if status == 0:
-            self._fan, self.vertices = (up, _ones(m)), V.T
+            self._fan, self._half, self.vertices = (up, _ones(m)), half, V.T
         else:
             self._fan = None
         return _Facets(GT.T, norms, UT, pairs.i, pairs.j, sine, NT.T, width, ST.T, BT.T, None, None, NT, BT)
@@ -928,7 +958,9 @@ class TorqueZonotope:
         G = facets.G
         e1 = G[L[0]] / facets.norms[L[0]]
         e2 = _cross(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
-        signs = _ring_signs(G[L] @ np.stack((e1, e2)).T)  # (2r, r)
+        in_plane = G[L] @ np.stack((e1, e2)).T
+        in_plane[0, 1] = 0.0  # g_L0 lies along e1: its round-off across would decide where the ring starts
+        signs = _ring_signs(in_plane)  # (2r, r)
         bits, _ = _key_weights(len(G))
         corners = self.center + S @ G + signs @ G[L]
         keys = np.maximum(S, 0.0) @ bits + np.maximum(signs, 0.0) @ bits[L]
@@ -1035,7 +1067,7 @@ class TorqueZonotope:
             return None  # a facet only touches the plane
         # Columns n_x, n_y, n_z, b of the crossing facets, by the angle of n_xy.
         lines = self._halfspaces.take((clearance < 0.0).reshape(-1).nonzero()[0], axis=1)
-        lines = lines.take(np.arctan2(lines[1], lines[0]).argsort(), axis=1)
+        lines = lines.take(np.arctan2(lines[1] + 0.0, lines[0]).argsort(), axis=1)  # (-0.0 sorts as +0.0)
         lines /= np.hypot(lines[0], lines[1])  # unit n_xy; b becomes the origin's distance to the trace
         following = lines.take(_next_corner(lines.shape[1]), axis=1)
         b, b2 = lines[3], following[3]
@@ -1075,17 +1107,15 @@ class TorqueZonotope:
     @cached_property
     def s_out(self) -> float:
         A = _require(self.matrix, "s_out")
-        inverse = self._inverse
-        if _kernel is not None and inverse is not None:
-            VT = self.vertices.T
-            if VT.flags.c_contiguous:
-                return _kernel.outer_scale(VT, VT.shape[1], self.center, inverse)
         half = self._half
         if half is None:
             half = (self.vertices - self.center).T
         # (the mirrored half of the vertices gives the same values)
+        inverse = self._inverse
         if inverse is None:
             return _outer_scale(half, A, self.tolerance)
+        if _kernel is not None and half.flags.c_contiguous:
+            return _kernel.outer_scale(half, half.shape[1], _ZERO3, inverse)
         return math.sqrt(float(_MAX(_ONES3 @ ((inverse @ half) * half))))
 
 
