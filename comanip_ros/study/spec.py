@@ -28,7 +28,7 @@ Top-level keys (``robot`` required, one of ``postures`` and ``sweep`` required, 
         from: 0.0                  # a range: from, to, steps ...
         to: 2.4
         steps: 13
-      - torque_scale: all          # or [joint, ...]; values: scales of the effort limits
+      - torque_scale: all          # or [joint, ...]; values: scales of the effort limits (1e-6 .. 1e6)
         values: [1.0, 0.5]         # ... or a list of values
       - mass_scale: [link, ...]    # scales of the links' masses and inertias
         values: [1.0, 2.0]
@@ -499,8 +499,14 @@ def _axis_name(item: Mapping, default: str, where: str) -> str:
     return name.strip()
 
 
+#: The scales a torque_scale or mass_scale axis may take: beyond them a model is no longer a robot
+#: (a torque limit scaled by 1e-300 gives an ellipsoid matrix of 1e-600, which underflows to zero).
+SCALE_RANGE = (1e-6, 1e6)
+
+
 def _values(item: Mapping, where: str, positive: bool) -> tuple:
-    """The axis's values: ``values: [...]`` or ``from``, ``to``, ``steps`` (evenly spaced, both ends in)."""
+    """The axis's values: ``values: [...]`` or ``from``, ``to``, ``steps`` (evenly spaced, both ends in).
+    ``positive``: scales, in :data:`SCALE_RANGE`."""
     has_list = "values" in item
     has_range = any(k in item for k in ("from", "to", "steps"))
     if has_list == has_range:
@@ -514,6 +520,9 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         if len(raw) > MAX_CASES:
             raise StudySpecError(f"{where}.values: {len(raw)} values: a study has at most {MAX_CASES} cases")
         values = tuple(_number(x, f"{where}.values[{i}]", positive=positive) for i, x in enumerate(raw))
+        if positive:
+            for i, x in enumerate(values):
+                _check_scale(x, f"{where}.values[{i}]")
         seen: set = set()
         for i, x in enumerate(values):
             if x in seen:
@@ -525,6 +534,9 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         raise StudySpecError(f"{where}: a range needs from:, to: and steps: ({', '.join(missing)} missing)")
     start = _number(item["from"], f"{where}.from", positive=positive)
     stop = _number(item["to"], f"{where}.to", positive=positive)
+    if positive:  # (the values between lie between)
+        _check_scale(start, f"{where}.from")
+        _check_scale(stop, f"{where}.to")
     steps = item["steps"]
     if isinstance(steps, bool) or not isinstance(steps, int):
         raise StudySpecError(f"{where}.steps: must be a whole number of values, got {_short(steps)}")
@@ -539,6 +551,12 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
     # The decimals meant, not linspace's round-off: 12 significant digits, and 0 rather than -2.8e-17.
     scale = max(abs(start), abs(stop))
     return tuple(0.0 if abs(x) <= 1e-12 * scale else float(f"{x:.12g}") for x in np.linspace(start, stop, steps))
+
+
+def _check_scale(x: float, where: str) -> None:
+    low, high = SCALE_RANGE
+    if not low <= x <= high:
+        raise StudySpecError(f"{where}: a scale of {x:g} is outside {low:g} .. {high:g}")
 
 
 def _contacts(value, where: str) -> tuple:
