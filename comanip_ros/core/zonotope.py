@@ -43,6 +43,13 @@ cached matrix of its sign patterns; the level cut from the traces of the facets 
 generators are parallel) is cached. The horizontal projection needs only the cleaned generators, not
 the facets. The triangulated boundary (for markers) matches corners to vertices by their sign patterns
 and costs more than the rest.
+
+Even so the numpy code spends most of its time in call overhead (Talos: 190 us, 3.3 x the ellipsoid's
+evaluation). Where the package was built with a C compiler, the general-position path of each group of
+attributes (cleaned generators; facets with half-spaces, volume and vertices; projection; level cut;
+``s_in``/``s_out``) runs in one call of the compiled kernel (``_zonotope_kernel.c``, 80 us), which
+returns the degenerate cases to the numpy code below; :func:`compiled` says whether it is in use. The
+two give the same results to round-off, in the same order (``test/test_zonotope_kernel.py``).
 """
 
 from __future__ import annotations
