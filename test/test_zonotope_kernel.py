@@ -94,6 +94,37 @@ def test_the_kernel_equals_the_numpy_code_on_real_robots(robots, rng, monkeypatc
                 assert "vertices" in z.__dict__ and z.__dict__.get("_fan") is not None
 
 
+READS = ("normals", "offsets", "vertices", "volume", "rank", "s_in", "s_out", "triangles", "level_cut", "horizontal",
+         "horizontal_area")
+
+
+@pytest.mark.parametrize("first", READS)
+def test_the_kernels_group_is_kept_whatever_is_read_first(robots, rng, monkeypatch, first):
+    """The kernel computes the facets with the half-spaces, the volume, the fan and the vertices (and the
+    projection with its area, vertices and guaranteed acceleration): whichever attribute is read first,
+    none of these is computed again by the numpy code, whose results would replace the kernel's one by
+    one (seen: read s_out first, a set near the fan frame's margin got the kernel's vertices and numpy's
+    fan, and 83 % of its triangles lay off the boundary)."""
+    def refuse(name):
+        def numpy_code(self):
+            raise AssertionError(f"{type(self).__name__}.{name} was computed again by the numpy code")
+        return numpy_code
+
+    for cls, names in ((zonotope_module.TorqueZonotope, ("rank", "_halfspaces", "_fan", "_half", "vertices", "volume")),
+                       (zonotope_module.Zonogon, ("area", "vertices", "guaranteed_acceleration"))):
+        for name in names:
+            monkeypatch.setattr(cls.__dict__[name], "function", refuse(name))
+    for robot, contacts, q, v in robot_states(robots, "talos", rng, 2):
+        e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+        z = torque_zonotope(e.Jtau, robot.torque_limits(), e.center, e.matrix)
+        getattr(z, first)
+        for name in READS:
+            getattr(z, name)
+        V, T = z.vertices, z.triangles
+        on_facet = np.abs(V @ z.normals.T - z.offsets) <= 1e-9 * float(np.abs(V - z.center).max())
+        assert all(np.any(on_facet[tri].all(axis=0)) for tri in T)  # every triangle in one facet
+
+
 def test_negligible_and_parallel_generators_are_cleaned_by_the_kernel_as_by_numpy(robots, rng, monkeypatch):
     robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
     e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)

@@ -131,10 +131,16 @@ def compiled() -> bool:
 class cached_property:
     """An attribute computed on first access and then stored on the instance. Like
     ``functools.cached_property`` without its lock (Python < 3.12 takes one on every first access,
-    which costs more than most of the attributes here)."""
+    which costs more than most of the attributes here).
 
-    def __init__(self, function):
+    ``source``: another attribute whose computation may store this one beside it (the compiled
+    kernel's groups: the facets come with the half-spaces, the volume and the vertices). It is computed
+    first, and what it stored is this attribute; a value stored meanwhile always wins over the one
+    computed here, so that related attributes come from one code."""
+
+    def __init__(self, function, source: Optional[str] = None):
         self.function = function
+        self.source = source
         self.name = function.__name__
         self.__doc__ = function.__doc__
 
@@ -144,8 +150,17 @@ class cached_property:
     def __get__(self, instance, owner=None):
         if instance is None:
             return self
-        value = instance.__dict__[self.name] = self.function(instance)
-        return value
+        stored = instance.__dict__
+        if self.source is not None:
+            getattr(instance, self.source)
+            if self.name in stored:
+                return stored[self.name]
+        return stored.setdefault(self.name, self.function(instance))
+
+
+def filled_by(source: str):
+    """A :class:`cached_property` that the computation of ``source`` may store first."""
+    return lambda function: cached_property(function, source)
 
 
 def torque_zonotope(
@@ -388,13 +403,13 @@ class Zonogon:
     def rank(self) -> int:
         return min(len(self._edges.lengths), 2)
 
-    @cached_property
+    @filled_by("_edges")
     def area(self) -> float:
         # Each generator p_l gives two edges of length 2 |p_l| at the distance w_l from the centre.
         edges = self._edges
         return 2.0 * float(edges.lengths @ edges.width)
 
-    @cached_property
+    @filled_by("_edges")
     def vertices(self) -> np.ndarray:
         OT, c = self._edges.OT, self.center
         m = OT.shape[1]
@@ -426,7 +441,7 @@ class Zonogon:
     def offsets(self) -> np.ndarray:
         return self._hrep[1]
 
-    @cached_property
+    @filled_by("_edges")
     def guaranteed_acceleration(self) -> float:
         if self.rank == 2:  # min(offsets): each edge line pair +-n_l, offsets w_l +- n_l . c
             edges = self._edges
@@ -744,7 +759,7 @@ class TorqueZonotope:
             self._fan = None
         return _Facets(GT.T, norms, UT, pairs.i, pairs.j, sine, NT.T, width, ST.T, BT.T, None, None, NT, BT)
 
-    @cached_property
+    @filled_by("_facets")
     def rank(self) -> int:
         facets = self._facets
         m = len(facets.G)
@@ -755,7 +770,7 @@ class TorqueZonotope:
         return 2 if facets.in_plane.all() else 3
 
     # ------------------------------------------------------------------ H-representation
-    @cached_property
+    @filled_by("_facets")
     def _halfspaces(self) -> np.ndarray:
         """``[normals^T; offsets]``: (4, F), a facet per column."""
         facets, c, rank = self._facets, self.center, self.rank
@@ -801,7 +816,7 @@ class TorqueZonotope:
         return self._halfspaces[3]
 
     # ------------------------------------------------------------------ vertices and boundary
-    @cached_property
+    @filled_by("_facets")
     def _fan(self) -> Optional[tuple[np.ndarray, np.ndarray]]:
         """For the vertex enumeration (:meth:`_fan_vertices`): ``up = sign(w . N_p)`` per pair and
         ``rising = sign(q . g_l)`` per generator (all +1: the generators are turned so, :attr:`_clean`);
@@ -810,12 +825,15 @@ class TorqueZonotope:
         if self.rank < 3:
             return None
         facets = self._facets
-        side = _FAN_W @ facets.NT
-        if float(_MIN(np.abs(side))) <= _FAN_MARGIN or float(_MIN(_FAN_Q @ facets.UT)) <= _FAN_MARGIN:
+        # Element-wise, as the kernel computes them: near the margin both decide alike.
+        (w0, w1, w2), (q0, q1, q2), NT, UT = _FAN_W.tolist(), _FAN_Q.tolist(), facets.NT, facets.UT
+        side = w0 * NT[0] + w1 * NT[1] + w2 * NT[2]
+        if (float(_MIN(np.abs(side))) <= _FAN_MARGIN
+                or float(_MIN(q0 * UT[0] + q1 * UT[1] + q2 * UT[2])) <= _FAN_MARGIN):
             return None
         return np.sign(side), _ones(len(facets.norms))
 
-    @cached_property
+    @filled_by("_facets")
     def _half(self) -> Optional[np.ndarray]:
         """``v - c`` for half the vertices, as columns (3 x n; each vertex's mirror ``2 c - v`` is the other
         half), from the normal fan (:meth:`_fan_vertices`); None when the fan does not apply."""
@@ -883,7 +901,7 @@ class TorqueZonotope:
         rows.append(rising[None])
         return np.concatenate(rows)
 
-    @cached_property
+    @filled_by("_facets")
     def vertices(self) -> np.ndarray:
         half = self._half
         if half is None:
@@ -1007,7 +1025,7 @@ class TorqueZonotope:
         return np.concatenate(fans)
 
     # ------------------------------------------------------------------ measures
-    @cached_property
+    @filled_by("_facets")
     def volume(self) -> float:
         if self.rank < 3:
             return 0.0
