@@ -506,7 +506,8 @@ def test_use_sim_time_follows_clock(probe, talos):
     ("module", signal.SIGINT, False, 1), ("module", signal.SIGTERM, False, 1), ("module", signal.SIGINT, False, 3),
     ("run", signal.SIGINT, True, 1), ("run", signal.SIGTERM, True, 1),
     ("launch", signal.SIGINT, False, 1), ("launch", signal.SIGINT, True, 1), ("launch", signal.SIGTERM, True, 1),
-    ("module", signal.SIGHUP, False, 1), ("run", signal.SIGHUP, True, 1),
+    ("module", signal.SIGHUP, False, 1), ("module", signal.SIGHUP, False, 2), ("run", signal.SIGHUP, True, 1),
+    ("launch", signal.SIGHUP, True, 1),
 ])
 def test_the_node_ends_cleanly_on_sigint_sigterm_and_sighup(how, sig, group, repeat, tmp_path):
     """Ctrl-C, SIGTERM and SIGHUP (a closed terminal; rclpy leaves it to its default, which kills the
@@ -528,13 +529,29 @@ def test_the_node_ends_cleanly_on_sigint_sigterm_and_sighup(how, sig, group, rep
         code = node.stop(sig, group=group, repeat=repeat)
     output = node.output()
     assert "Traceback" not in output, output
-    if not (how == "launch" and sig == signal.SIGTERM):  # (a killed launch takes the node's output pipe along)
+    if not (how == "launch" and sig != signal.SIGINT):  # (a killed launch takes the node's output pipe along)
         assert "[comanip] stopped" in output, (output, "still running after 20 s:", node.leftovers)
     if how == "module" or sig == signal.SIGINT:
         assert code == 0, output  # (ros2 run itself dies of SIGTERM and SIGHUP)
     if how == "launch" and sig == signal.SIGINT:
         assert "process has finished cleanly" in output, output
     assert not node.leftovers, node.leftovers
+
+
+def test_sighup_stays_ignored_under_nohup():
+    """Started under ``nohup`` (SIGHUP ignored), the node leaves SIGHUP ignored: it runs on when the
+    terminal closes, as nohup asks."""
+    from comanip_ros.ros import node
+
+    before = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        node._stop_on_hang_up()
+        assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+        node._stop_on_hang_up()
+        assert callable(signal.getsignal(signal.SIGHUP))
+    finally:
+        signal.signal(signal.SIGHUP, before)
 
 
 SHIMS = Path(__file__).parent / "shims"

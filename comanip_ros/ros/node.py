@@ -20,6 +20,7 @@ from __future__ import annotations
 import array
 import gc
 import logging
+import os
 import signal
 import sys
 import threading
@@ -425,9 +426,11 @@ _STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "S
 def _stop_on_hang_up() -> None:
     """SIGHUP (the terminal the node runs in closed, an ssh session lost) ends the node as SIGTERM does:
     rclpy handles only SIGINT and SIGTERM, and SIGHUP's default kills the process without its cleanup.
-    The handler shuts the context down, which ends the spin (:func:`_spin`) and the input loop."""
+    The handler sends the process a SIGTERM, which takes rclpy's own path. (Not rclpy's shutdown from
+    the handler: it runs between two bytecodes of the main thread, which may hold the context's lock
+    at that moment, in ``Context.ok()``, and the lock is not reentrant.)"""
     if hasattr(signal, "SIGHUP") and signal.getsignal(signal.SIGHUP) is signal.SIG_DFL:  # (nohup: ignored)
-        signal.signal(signal.SIGHUP, lambda signum, frame: rclpy.try_shutdown())
+        signal.signal(signal.SIGHUP, lambda signum, frame: os.kill(os.getpid(), signal.SIGTERM))
 
 
 def main(args=None) -> int:
