@@ -22,13 +22,17 @@
 #define restrict __restrict /* MSVC's C without /std:c11 */
 #endif
 
+/* The interface's version: zonotope.py uses a build of this file only if its VERSION is the one it
+ * was written for (a stale build left in place by an older install is not). */
+#define VERSION 1
+
 #define FALLBACK (-1)
 #define EMPTY (-2)
 #define OVERFLOW (-3) /* a squared generator length is not finite */
 
 /* ------------------------------------------------------------------------------------------ buffers */
 
-#define MAX_BUFFERS 16
+#define MAX_BUFFERS 20
 
 typedef struct {
     Py_buffer views[MAX_BUFFERS];
@@ -42,13 +46,24 @@ static void release(Buffers *b)
     b->count = 0;
 }
 
-/* The data of a C-contiguous buffer of at least n doubles (writable when asked), or NULL with an error. */
+/* The data of a C-contiguous buffer of at least n doubles (writable when asked), or NULL with an error.
+ * n is at most a few times MAX_PAIRS (checked by the callers' size arguments): no overflow. */
 static double *doubles(Buffers *b, PyObject *object, Py_ssize_t n, int writable, const char *name)
 {
+    if (b->count == MAX_BUFFERS) {
+        PyErr_SetString(PyExc_SystemError, "_zonotope_kernel: too many buffers for one call");
+        return NULL;
+    }
     Py_buffer *view = &b->views[b->count];
-    if (PyObject_GetBuffer(object, view, writable ? PyBUF_WRITABLE : PyBUF_SIMPLE) < 0)
+    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
         return NULL;
     b->count++;
+    const char *format = view->format ? view->format : "B";
+    if (view->itemsize != (Py_ssize_t)sizeof(double) || !(strcmp(format, "d") == 0 || strcmp(format, "<d") == 0 ||
+                                                        strcmp(format, "=d") == 0 || strcmp(format, "@d") == 0)) {
+        PyErr_Format(PyExc_TypeError, "%s: float64 values needed, the buffer holds '%s'", name, format);
+        return NULL;
+    }
     if (view->len < n * (Py_ssize_t)sizeof(double)) {
         PyErr_Format(PyExc_ValueError, "%s: %zd doubles needed, the buffer holds %zd", name, n,
                      view->len / (Py_ssize_t)sizeof(double));
@@ -766,4 +781,16 @@ static struct PyModuleDef module = {
     NULL, NULL, NULL, NULL,
 };
 
-PyMODINIT_FUNC PyInit__zonotope_kernel(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__zonotope_kernel(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (!m)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "VERSION", VERSION) < 0 || PyModule_AddIntConstant(m, "FALLBACK", FALLBACK) < 0 ||
+        PyModule_AddIntConstant(m, "EMPTY", EMPTY) < 0 || PyModule_AddIntConstant(m, "OVERFLOW", OVERFLOW) < 0 ||
+        PyModule_AddIntConstant(m, "MAX_GENERATORS", MAX_GENERATORS) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

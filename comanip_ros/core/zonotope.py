@@ -56,15 +56,33 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from typing import NamedTuple, Optional, Union
 
 import eigenpy
 import numpy as np
 
+#: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
+KERNEL_VERSION = 1
+
+
+
+def _usable(kernel):
+    """``kernel`` if it is a build of the interface this module is written for, else None with a warning
+    (a stale build left in place by an older install: its functions take other arguments)."""
+    if kernel is None or getattr(kernel, "VERSION", None) == KERNEL_VERSION:
+        return kernel
+    warnings.warn(f"comanip_ros: {getattr(kernel, '__file__', kernel)} is a build of another version of the zonotope "
+                  f"kernel: it is not used (the numpy code is, about 2.3 x slower); rebuild the package (pip "
+                  f"install, colcon build)", RuntimeWarning, stacklevel=2)
+    return None
+
+
 try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is
     from comanip_ros.core import _zonotope_kernel as _kernel
 except ImportError:  # not built: the numpy code alone, the same results
     _kernel = None
+_kernel = _usable(_kernel)
 
 #: Relative tolerance: generators shorter than this times the longest are dropped; two generators whose
 #: angle has a sine below it are parallel; a generator is in a plane when the sine of its angle to the
@@ -111,8 +129,9 @@ _MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
 _KEY_BITS = 52
 
 # What the kernel's functions return instead of a count for the cases they leave to the numpy code,
-# and for an empty level cut.
-_FALLBACK, _EMPTY, _OVERFLOW = -1, -2, -3
+# for an empty level cut and for an overflow; the most generators it takes (more: the numpy code).
+_FALLBACK, _EMPTY, _OVERFLOW, _KERNEL_MAX = ((_kernel.FALLBACK, _kernel.EMPTY, _kernel.OVERFLOW, _kernel.MAX_GENERATORS)
+                                             if _kernel is not None else (-1, -2, -3, 0))
 _ZERO3 = np.zeros(3)
 
 
@@ -196,7 +215,7 @@ def torque_zonotope(
     if center.shape != (dim,):
         raise ValueError(f"center must have {dim} values, got {center.size}")
     if A is not None:
-        A = np.asarray(A, dtype=float)
+        A = np.ascontiguousarray(A, dtype=float)  # (the kernel reads buffers)
         if A.shape != (dim, dim):
             raise ValueError(f"A must be {dim} x {dim}, got shape {A.shape}")
     GT = np.multiply(Jtau, tau_max, order="C")  # the generators g_i as columns
@@ -227,7 +246,7 @@ def _checked_inputs(generators, center, matrix, tolerance, dim: int) -> tuple:
     the tolerance in [0, 1)."""
     GT = np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, dim).T)
     c = np.ascontiguousarray(np.asarray(center, dtype=float).reshape(dim))
-    A = None if matrix is None else np.asarray(matrix, dtype=float).reshape(dim, dim)
+    A = None if matrix is None else np.ascontiguousarray(np.asarray(matrix, dtype=float).reshape(dim, dim))
     for name, value in (("generators", GT), ("center", c), ("matrix", A)):
         if value is not None and not np.all(np.isfinite(value)):
             raise ValueError(f"{name} must be finite")
@@ -361,7 +380,7 @@ class Zonogon:
     @cached_property
     def _edges(self) -> _Edges:
         PT, tol = self._rawT, self.tolerance
-        if _kernel is not None and PT.flags.c_contiguous:
+        if _kernel is not None and PT.flags.c_contiguous and PT.shape[1] <= _KERNEL_MAX:
             edges = self._compiled_edges(PT)
             if edges is not None:
                 return edges
@@ -669,12 +688,12 @@ class TorqueZonotope:
         parallel ones, and which the facets need)."""
         tol2 = self.tolerance * self.tolerance
         GT = self._rawT
-        if _kernel is not None:
+        if _kernel is not None and GT.shape[1] <= _KERNEL_MAX:
             k = GT.shape[1]
             P = k * (k - 1) // 2
-            work = np.empty(8 * k + 4 * P)  # GT, norms, UT, flip, XT, sine
-            GT, norms, UT, flip = work[:3 * k], work[3 * k:4 * k], work[4 * k:7 * k], work[7 * k:8 * k]
-            XT, sine = work[8 * k:8 * k + 3 * P], work[8 * k + 3 * P:]
+            # Sized for all k generators; the kernel writes the m it keeps from the start of each.
+            GT, norms, UT, flip, XT, sine = (np.empty(3 * k), np.empty(k), np.empty(3 * k), np.empty(k),
+                                             np.empty(3 * P), np.empty(P))
             m = _kernel.clean(self._rawT, k, tol2, _FAN_Q, GT, norms, UT, flip, XT, sine)
             if m == _OVERFLOW:
                 raise _overflow()
@@ -743,11 +762,8 @@ class TorqueZonotope:
         GT, norms, UT, _, XT, sine = self._clean
         m, P = len(norms), len(sine)
         pairs = _pair_indices(m)
-        work = np.empty(25 * P + 9 + m * P)
-        NT, width, BT = work[:3 * P].reshape(3, P), work[3 * P:4 * P], work[4 * P:7 * P].reshape(3, P)
-        H, up = work[7 * P:15 * P].reshape(4, 2 * P), work[15 * P:16 * P]
-        half, V = work[16 * P:19 * P + 3].reshape(3, P + 1), work[19 * P + 3:25 * P + 9].reshape(3, 2 * P + 2)
-        ST = work[25 * P + 9:].reshape(m, P)
+        NT, width, ST, BT = np.empty((3, P)), np.empty(P), np.empty((m, P)), np.empty((3, P))
+        H, up, half, V = np.empty((4, 2 * P)), np.empty(P), np.empty((3, P + 1)), np.empty((3, 2 * P + 2))
         status, volume = _kernel.facets(GT, norms, UT, XT, sine, m, self.center, self.tolerance, _FAN_W, _FAN_Q,
                                         _FAN_MARGIN, NT, width, ST, BT, H, up, half, V)
         if status == _FALLBACK:
