@@ -21,7 +21,7 @@ def require_zonotope_kernel() -> None:
         return
     reason = ("the zonotope's compiled kernel is not built (no C compiler or no Python headers when the "
               "package was installed): only the numpy code runs")
-    if os.environ.get("COMANIP_REQUIRE_KERNEL"):
+    if os.environ.get("COMANIP_REQUIRE_KERNEL") == "1":
         pytest.fail(reason + ", and COMANIP_REQUIRE_KERNEL is set")
     pytest.skip(reason)
 

@@ -27,6 +27,7 @@ from comanip_ros.core.zonotope import ConvexPolygon, TorqueZonotope, Zonogon, cl
 from conftest import require_zonotope_kernel
 from oracle import consistent_velocity
 from planar import planar_chain_urdf
+from states import perturbed, planar_robot, robot_states
 
 pycapacity = pytest.importorskip("pycapacity.algorithms")
 
@@ -121,35 +122,10 @@ def ellipsoid_quadratic(A: np.ndarray, d: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------- states
 
 
-def perturbed(robot: RobotModel, q: np.ndarray, rng, scale: float) -> np.ndarray:
-    """``q`` with every joint moved by about ``scale`` rad (the base left where it is)."""
-    dv = scale * rng.normal(size=robot.nv)
-    if robot.floating_base:
-        dv[:6] = 0.0
-    return pin.integrate(robot.model, q, dv)
-
-
-def robot_states(robots, name: str, rng, count: int, scale: float = 0.15):
-    """``(robot, contacts, q, v)``: the preset's standing configuration, then perturbed ones with
-    velocities that satisfy the contacts."""
-    preset, robot = PRESETS[name], robots[name]
-    q0 = preset.standing_configuration(robot)
-    states = [(robot, preset.contacts, q0, np.zeros(robot.nv))]
-    for _ in range(count - 1):
-        q = perturbed(robot, q0, rng, scale)
-        states.append((robot, preset.contacts, q, consistent_velocity(robot, preset.contacts, q, rng, scale=0.5)))
-    return states
-
-
 def evaluate(robot, contacts, q, v, weighting="torque_limits", tau_scale: float = 1.0):
     e = ManipulabilityAnalyzer(robot, contacts, weighting).compute(q, v)
     tau_max = tau_scale * robot.torque_limits()
     return e, tau_max, torque_zonotope(e.Jtau, tau_max, e.center, e.matrix)
-
-
-def planar_robot(links: int) -> RobotModel:
-    return RobotModel.from_urdf(planar_chain_urdf(links), floating_base=False, passive_joints=("joint1",),
-                                gravity=(0.0, 0.0, 0.0))
 
 
 # ---------------------------------------------------------------------------------------------- 3-D: brute force

@@ -15,16 +15,40 @@ from comanip_ros.core import zonotope as zonotope_module
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.core.zonotope import torque_zonotope
 from conftest import require_zonotope_kernel
-from test_zonotope import planar_robot, robot_states
+from states import planar_robot, robot_states
 
 #: Relative agreement of the two codes (to the set's size): their sums run in other orders.
 RTOL = 1e-12
 
 
+class Recorder:
+    """The kernel with every call's function and result recorded (results: statuses and counts)."""
+
+    def __init__(self, kernel):
+        self.kernel, self.calls = kernel, []
+
+    def __getattr__(self, name):
+        value = getattr(self.kernel, name)
+        if not callable(value):
+            return value
+
+        def call(*args):
+            result = value(*args)
+            self.calls.append((name, result))
+            return result
+        return call
+
+    def last(self, name):
+        """The result of the last call of ``name`` (None if there was none)."""
+        return next((result for called, result in reversed(self.calls) if called == name), None)
+
+
 @pytest.fixture(autouse=True)
-def kernel():
+def kernel(monkeypatch) -> Recorder:
     require_zonotope_kernel()
-    return zonotope_module._kernel
+    recorder = Recorder(zonotope_module._kernel)
+    monkeypatch.setattr(zonotope_module, "_kernel", recorder)
+    return recorder
 
 
 def attributes(z) -> dict:
@@ -69,7 +93,7 @@ def assert_agree(monkeypatch, J, tau_max, center, A=None, cut_rtol: float = RTOL
         assert value.shape == want.shape, (key, value.shape, want.shape)
         if key in ("horizontal.area", "volume", "level_cut.area"):  # (m/s^2)^2 and ^3
             np.testing.assert_allclose(value, want, rtol=RTOL, err_msg=key)
-        elif key in ("normals", "horizontal.normals", "s_in", "s_out", "rank"):  # no unit
+        elif key in ("normals", "horizontal.normals", "s_in", "s_out"):  # no unit
             np.testing.assert_allclose(value, want, rtol=0.0, atol=RTOL * max(1.0, float(np.abs(want).max())),
                                        err_msg=key)
         elif key == "level_cut.vertices" and len(want):
@@ -85,13 +109,23 @@ def assert_agree(monkeypatch, J, tau_max, center, A=None, cut_rtol: float = RTOL
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
-def test_the_kernel_equals_the_numpy_code_on_real_robots(robots, rng, monkeypatch, name):
+def test_the_kernel_equals_the_numpy_code_on_real_robots(robots, rng, monkeypatch, kernel, name):
+    general = 0
     for robot, contacts, q, v in robot_states(robots, name, rng, 6):
         for weighting in ("torque_limits", "identity"):
             e = ManipulabilityAnalyzer(robot, contacts, weighting).compute(q, v)
+            kernel.calls.clear()
             z = assert_agree(monkeypatch, e.Jtau, robot.torque_limits(), e.center, e.matrix, cut_rtol=1e-8)
-            if z.rank == 3 and len(z.generators) >= 3:  # the kernel did the work (the usual case)
-                assert "vertices" in z.__dict__ and z.__dict__.get("_fan") is not None
+            # The kernel did the work, except where a generator lies in a pair's plane (G1 has such
+            # configurations): then the numpy code found it so too.
+            status = kernel.last("facets")[0]
+            assert (status == zonotope_module._FALLBACK) == (z._facets.keep is not None)
+            assert kernel.last("zonogon")[0] >= 2
+            if status == 0:
+                general += 1
+                assert kernel.last("level_cut")[0] >= 3
+                assert {"inner_scale", "outer_scale"} <= {c for c, _ in kernel.calls}
+    assert general >= 6  # of the 12 sets
 
 
 READS = ("normals", "offsets", "vertices", "volume", "rank", "s_in", "s_out", "triangles", "level_cut", "horizontal",
@@ -138,7 +172,7 @@ def test_negligible_and_parallel_generators_are_cleaned_by_the_kernel_as_by_nump
     assert len(z.generators) == len(tau_max)
 
 
-def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, monkeypatch):
+def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, monkeypatch, kernel):
     robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
     e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
     tau_max = robot.torque_limits()
@@ -146,7 +180,7 @@ def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, mon
     J = e.Jtau.copy()
     J[:, 5] = 0.3 * J[:, 0] - 0.8 * J[:, 1]
     z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
-    assert z._compiled_facets() is None and z._facets.keep is not None
+    assert kernel.last("facets")[0] == zonotope_module._FALLBACK and z._facets.keep is not None
     # ... and tilted out of it by half the tolerance (still in the plane) or twice it (not any more).
     normal = np.cross(J[:, 0], J[:, 1])
     normal /= np.linalg.norm(normal)
@@ -155,23 +189,25 @@ def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, mon
         tilted[:, 5] += sine * np.linalg.norm(J[:, 5]) * normal
         z = assert_agree(monkeypatch, tilted, tau_max, e.center, e.matrix)
         assert (z._facets.keep is not None) == in_plane
+        assert kernel.last("facets")[0] == (zonotope_module._FALLBACK if in_plane else 0)
     # A generator orthogonal to the fan frame's q: facets from the kernel, vertices from the corners.
     J = e.Jtau.copy()
     fan_q = zonotope_module._FAN_Q
     J[:, 3] -= (fan_q @ J[:, 3]) * fan_q
     z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
+    assert kernel.last("facets")[0] == 1  # the facets from the kernel, the vertices from the corners
     assert z._facets.keep is None and z._fan is None and z._vertex_signs is None
     # Two generators parallel in the horizontal projection only: the projection from numpy.
     J = e.Jtau.copy()
     J[:2, 1] = -0.7 * J[:2, 0]
     J[2, 1] = J[2, 0] + 0.3 * np.abs(J).max()
     z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
-    assert z.horizontal._compiled_edges(z.horizontal._rawT) is None
+    assert kernel.last("zonogon")[0] == zonotope_module._FALLBACK
     assert len(z.horizontal.generators) == len(tau_max) - 1
 
 
 @pytest.mark.parametrize("height", ["through a vertex", "empty", "touching"])
-def test_the_level_cut_at_the_edge_of_the_set(robots, rng, monkeypatch, height):
+def test_the_level_cut_at_the_edge_of_the_set(robots, rng, monkeypatch, kernel, height):
     """The plane z = 0 through a vertex (the numpy code's corners), missing the set (empty), and just
     touching it from below (within the length tolerance: a point, from the corners)."""
     robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
@@ -181,14 +217,15 @@ def test_the_level_cut_at_the_edge_of_the_set(robots, rng, monkeypatch, height):
     top = z.vertices[np.argmax(z.vertices[:, 2])]
     shift = {"through a vertex": z.vertices[3, 2], "empty": top[2] + 1.0, "touching": top[2]}[height]
     center = e.center - np.array([0.0, 0.0, shift])
+    kernel.calls.clear()
     compiled = assert_agree(monkeypatch, e.Jtau, tau_max, center, e.matrix)
-    cut = compiled.level_cut
+    cut, answer = compiled.level_cut, kernel.last("level_cut")[0]
     if height == "empty":
-        assert cut.is_empty and cut.guaranteed_acceleration == -np.inf
+        assert answer == zonotope_module._EMPTY and cut.is_empty and cut.guaranteed_acceleration == -np.inf
     elif height == "touching":
-        assert len(cut.vertices) == 1
+        assert answer == zonotope_module._FALLBACK and len(cut.vertices) == 1
     else:
-        assert compiled._cut_by_facet_lines() is None and len(cut.vertices) >= 3
+        assert answer == zonotope_module._FALLBACK and len(cut.vertices) >= 3
 
 
 @pytest.mark.parametrize("links", [4, 5, 7, 10])
@@ -256,7 +293,7 @@ def test_s_out_of_a_thin_set_far_from_zero_acceleration(rng, monkeypatch):
         assert compiled.s_out == pytest.approx(expected["s_out"], rel=1e-14)
 
 
-def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch):
+def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch, kernel):
     """Views with strides (a caller's columns, every other value) work on the kernel's path too."""
     robot, contacts, q, v = robot_states(robots, "go2", rng, 2)[1]
     e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
@@ -267,6 +304,7 @@ def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch):
     A = np.kron(e.matrix, np.ones((2, 2)))[::2, ::2]
     assert not centre.flags.c_contiguous and not A.flags.c_contiguous
     z = assert_agree(monkeypatch, wide[::2, ::2], np.repeat(tau_max, 2)[::2], centre, A)
+    assert {"clean", "facets", "zonogon", "level_cut", "inner_scale", "outer_scale"} <= {c for c, _ in kernel.calls}
     np.testing.assert_allclose(z.vertices, torque_zonotope(e.Jtau, tau_max, e.center, e.matrix).vertices, rtol=1e-14)
     for generators, c in ((z.generators, centre), (z.generators[:, :2], centre[:2])):
         cls = zonotope_module.TorqueZonotope if generators.shape[1] == 3 else zonotope_module.Zonogon
@@ -276,8 +314,9 @@ def test_strided_inputs_are_read_as_well(robots, rng, monkeypatch):
 
 
 def test_the_kernel_refuses_short_buffers_and_wrong_calls(kernel):
-    """Its functions check their buffers' sizes and argument counts (an error, never a write past an
-    array's end)."""
+    """Its functions check their buffers' sizes and types, their sizes and argument counts (an error,
+    never a read or write past an array's end)."""
+    kernel = kernel.kernel
     small, k = np.zeros(3), 5
     with pytest.raises(ValueError, match="doubles needed"):
         kernel.clean(np.zeros(3 * k), k, 1e-18, np.ones(3), small, small, small, small, small, small)
@@ -292,8 +331,36 @@ def test_the_kernel_refuses_short_buffers_and_wrong_calls(kernel):
         kernel.outer_scale(np.zeros(3), 2**61 + 1, np.zeros(3), np.eye(3))
     read_only = np.zeros(100)
     read_only.flags.writeable = False
-    with pytest.raises((BufferError, ValueError)):
-        kernel.inner_scale(np.zeros(3), np.zeros(1), 1, np.eye(3).reshape(-1)[::2])  # not contiguous
-    with pytest.raises((BufferError, ValueError)):
+    with pytest.raises((BufferError, ValueError), match="contiguous"):
+        kernel.inner_scale(np.zeros(3), np.zeros(1), 1, np.eye(3).reshape(-1)[::2])
+    with pytest.raises((BufferError, ValueError), match="not writable|read-only"):
         kernel.zonogon(np.zeros(4), 2, np.zeros(2), 1e-9, -1.0, read_only, read_only, read_only, read_only,
                        read_only, read_only)
+    with pytest.raises(TypeError, match="float64 values needed"):
+        kernel.inner_scale(np.zeros(3, dtype=np.float32), np.zeros(1), 1, np.eye(3))
+    with pytest.raises(TypeError, match="float64 values needed"):
+        kernel.outer_scale(np.zeros(3, dtype=np.int64), 1, np.zeros(3), np.eye(3))
+
+
+def test_more_generators_than_the_kernel_takes_go_to_the_numpy_code(rng, monkeypatch, kernel):
+    """Beyond the kernel's MAX_GENERATORS (it refuses them) the numpy code takes the set: shown with the
+    bound lowered to 5, as 4097 generators would need 32 GiB in the numpy code."""
+    monkeypatch.setattr(zonotope_module, "_KERNEL_MAX", 5)
+    G = rng.normal(size=(6, 3))
+    assert assert_agree(monkeypatch, G.T, np.ones(6), np.zeros(3)).rank == 3
+    assert not {"clean", "zonogon"} & {c for c, _ in kernel.calls}
+    assert zonotope_module.Zonogon(G[:, :2], np.zeros(2)).area > 0.0 and "zonogon" not in {c for c, _ in kernel.calls}
+    with pytest.raises(ValueError, match="k = 4097: must be in 0 .. 4096"):
+        kernel.kernel.zonogon(np.zeros(2 * 4097), 4097, np.zeros(2), 1e-9, -1.0, *([np.zeros(4 * 4097)] * 6))
+
+
+def test_a_build_of_another_kernel_version_is_not_used(kernel):
+    """A stale build left in place by an older install (its functions take other arguments) is refused,
+    with a warning: the numpy code runs."""
+    import types
+
+    stale = types.ModuleType("_zonotope_kernel")
+    stale.VERSION, stale.__file__ = zonotope_module.KERNEL_VERSION + 1, "stale.so"
+    with pytest.warns(RuntimeWarning, match="stale.so is a build of another version of the zonotope kernel"):
+        assert zonotope_module._usable(stale) is None
+    assert zonotope_module._usable(kernel.kernel) is kernel.kernel and zonotope_module._usable(None) is None
