@@ -34,6 +34,7 @@ from comanip_ros.study import (
     run,
 )
 from comanip_ros.study.outputs import best_and_worst, csv_text, summary_text
+from comanip_ros.study.spec import parse_spec
 from comanip_ros.study.robot import scale_link_inertias, urdf_link_inertias
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -609,6 +610,16 @@ def test_errors_name_the_culprit_in_one_line(spec, error, message):
     assert isinstance(info.value, ComanipError)
     assert message in text
     assert "\n" not in text and len(text) < 700
+
+
+def test_a_scale_range_keeps_its_smallest_value():
+    """from 1e-6 to 1e6 in 2 steps: the round-off rule that writes 0 for -2.8e-17 must not make a scale
+    of 1e-6 a 0 (which the bound on the given ends let through)."""
+    spec = parse_spec({"robot": "talos", "sweep": [{"torque_scale": "all", "from": 1e-6, "to": 1e6, "steps": 2}]})
+    assert spec.axes[0].values == (1e-6, 1e6)
+    knees = parse_spec({"robot": "talos", "sweep": [{"joint": "leg_left_4_joint", "from": -0.3, "to": 0.3,
+                                                     "steps": 3}]})
+    assert knees.axes[0].values == (-0.3, 0.0, 0.3)
 
 
 def test_the_study_file_is_named_in_its_errors(tmp_path):

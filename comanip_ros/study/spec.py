@@ -548,8 +548,9 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         raise StudySpecError(f"{where}.steps: 1 value cannot run from {start:g} to {stop:g} (steps >= 2, or values: [...])")
     if steps > 1 and start == stop:
         raise StudySpecError(f"{where}: from and to are both {start:g}: {steps} equal values")
-    # The decimals meant, not linspace's round-off: 12 significant digits, and 0 rather than -2.8e-17.
-    scale = max(abs(start), abs(stop))
+    # The decimals meant, not linspace's round-off: 12 significant digits, and 0 rather than -2.8e-17
+    # (not for scales, which are all positive: from 1e-6 to 1e6 would have made its first one 0).
+    scale = 0.0 if positive else max(abs(start), abs(stop))
     return tuple(0.0 if abs(x) <= 1e-12 * scale else float(f"{x:.12g}") for x in np.linspace(start, stop, steps))
 
 
