@@ -6,13 +6,14 @@ declared to setuptools; with pip, the core pulls Pinocchio (`pin`) and numpy fro
 The torque-limit zonotope's kernel (comanip_ros/core/_zonotope_kernel.c, plain C on Python's buffer
 protocol: no numpy headers) is built where a C compiler and Python's headers are. It is optional: where
 it cannot be built the install goes on without it and comanip_ros.core.zonotope uses its numpy code,
-which gives the same results at about three times the cost (`comanip_ros.core.zonotope.compiled()`).
+which gives the same results at about 2.3 times the cost (`comanip_ros.core.zonotope.compiled()`).
 """
 
 import os
 from glob import glob
 
 from setuptools import Extension, find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 package_name = "comanip_ros"
 
@@ -32,18 +33,30 @@ test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requi
 zonotope_kernel = Extension(
     "comanip_ros.core._zonotope_kernel",
     sources=["comanip_ros/core/_zonotope_kernel.c"],
-    # -O3 lets the compiler vectorise the loops over the facet pairs. No -ffast-math, and no fused
-    # multiply-adds (gcc's default where the target has them): the kernel rounds as numpy's element-wise
-    # code does, so that signs of values near zero (which order vertices) come out the same.
-    extra_compile_args=[] if os.name == "nt" else ["-O3", "-ffp-contract=off"],
-    optional=True,
+    # Where it cannot be built the install goes on without it, except in CI, which requires it (and
+    # should show the compiler's error at the install, not a skipped test later).
+    optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1",
 )
+
+
+class BuildExt(build_ext):
+    """gcc and clang (also MinGW's): -O3, which lets them vectorise the loops over the facet pairs, and
+    no fused multiply-adds (gcc's default where the target has them): the kernel then rounds as numpy's
+    element-wise code does, so that signs of values near zero (which order vertices) come out the same.
+    No -ffast-math. MSVC: its defaults (/O2, /fp:precise, which does not contract)."""
+
+    def build_extensions(self) -> None:
+        if self.compiler.compiler_type in ("unix", "mingw32", "cygwin"):
+            for extension in self.extensions:
+                extension.extra_compile_args = ["-O3", "-ffp-contract=off"]
+        super().build_extensions()
 
 setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
     ext_modules=[zonotope_kernel],
+    cmdclass={"build_ext": BuildExt},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -143,7 +143,7 @@ def _overflow() -> ValueError:
 def compiled() -> bool:
     """Whether the compiled kernel (``core/_zonotope_kernel.c``) is in use. Without it (no C compiler
     when the package was installed) every attribute comes from the numpy code, which gives the same
-    results to round-off and is the kernel's reference in the tests, at about three times the cost."""
+    results to round-off and is the kernel's reference in the tests, at about 2.3 times the cost."""
     return _kernel is not None
 
 
