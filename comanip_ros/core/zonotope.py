@@ -66,7 +66,6 @@ import numpy as np
 KERNEL_VERSION = 1
 
 
-
 def _usable(kernel):
     """``kernel`` if it is a build of the interface this module is written for, else None with a warning
     (a stale build left in place by an older install: its functions take other arguments)."""
@@ -222,9 +221,7 @@ def torque_zonotope(
     # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
     # huge but finite values, whose sum overflows, pass).
     if not math.isfinite(float(_SUM(GT, None) + _SUM(center) + (0.0 if A is None else _SUM(A, None)))):
-        for name, value in (("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A)):
-            if value is not None and not np.all(np.isfinite(value)):
-                raise ValueError(f"{name} must be finite")
+        _require_finite(("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A))
     if k and float(_MIN(tau_max)) < 0.0:
         raise ValueError("tau_max must be non-negative")
     tolerance = _checked_tolerance(tolerance)
@@ -247,10 +244,15 @@ def _checked_inputs(generators, center, matrix, tolerance, dim: int) -> tuple:
     GT = np.ascontiguousarray(np.asarray(generators, dtype=float).reshape(-1, dim).T)
     c = np.ascontiguousarray(np.asarray(center, dtype=float).reshape(dim))
     A = None if matrix is None else np.ascontiguousarray(np.asarray(matrix, dtype=float).reshape(dim, dim))
-    for name, value in (("generators", GT), ("center", c), ("matrix", A)):
+    _require_finite(("generators", GT), ("center", c), ("matrix", A))
+    return GT, c, A, _checked_tolerance(tolerance)
+
+
+def _require_finite(*named) -> None:
+    """:raises ValueError: naming the first ``(name, array)`` (None: absent) with a non-finite value."""
+    for name, value in named:
         if value is not None and not np.all(np.isfinite(value)):
             raise ValueError(f"{name} must be finite")
-    return GT, c, A, _checked_tolerance(tolerance)
 
 
 def clean_generators(generators, tolerance: float = TOLERANCE, scale: Optional[float] = None) -> np.ndarray:
@@ -359,7 +361,8 @@ class Zonogon:
     @classmethod
     def _from_columns(cls, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
                       scale: Optional[float] = None) -> "Zonogon":
-        """From arrays already checked: ``PT`` (2 x k), ``center`` (2,), ``matrix`` (2 x 2) or None."""
+        """From arrays already checked: ``PT`` (2 x k), ``center`` (2,), ``matrix`` (2 x 2) or None;
+        ``PT`` and ``center`` C-contiguous (the kernel reads them as buffers)."""
         z = cls.__new__(cls)
         z._init(PT, center, matrix, tolerance, scale)
         return z
@@ -380,7 +383,7 @@ class Zonogon:
     @cached_property
     def _edges(self) -> _Edges:
         PT, tol = self._rawT, self.tolerance
-        if _kernel is not None and PT.flags.c_contiguous and PT.shape[1] <= _KERNEL_MAX:
+        if _kernel is not None and PT.shape[1] <= _KERNEL_MAX:
             edges = self._compiled_edges(PT)
             if edges is not None:
                 return edges
@@ -652,7 +655,8 @@ class TorqueZonotope:
     @classmethod
     def _from_columns(cls, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray],
                       tolerance: float) -> "TorqueZonotope":
-        """From arrays already checked (:func:`torque_zonotope`): ``GT`` (3 x k, C order)."""
+        """From arrays already checked (:func:`torque_zonotope`): ``GT`` (3 x k), ``center`` and
+        ``matrix`` C-contiguous (the kernel reads them as buffers)."""
         z = cls.__new__(cls)
         z._init(GT, center, matrix, tolerance)
         return z
@@ -708,9 +712,7 @@ class TorqueZonotope:
             n2 = _ONES3 @ (GT * GT)
         norms = np.sqrt(n2)
         # Turned so that the fan frame's q . g_l >= 0 (the vertex enumeration is simpler then, _half).
-        # Element-wise, as the kernel computes it: a q . g_l near zero gets the same sign in both.
-        q0, q1, q2 = _FAN_Q.tolist()
-        flip = np.copysign(1.0, q0 * GT[0] + q1 * GT[1] + q2 * GT[2])
+        flip = np.copysign(1.0, _dots(_FAN_Q, GT))
         UT = GT * (flip / norms)
         XT, sin2 = _pair_crosses(UT)
         if sin2.size and float(_MIN(sin2)) <= tol2:  # parallel generators: merged
@@ -841,11 +843,8 @@ class TorqueZonotope:
         if self.rank < 3:
             return None
         facets = self._facets
-        # Element-wise, as the kernel computes them: near the margin both decide alike.
-        (w0, w1, w2), (q0, q1, q2), NT, UT = _FAN_W.tolist(), _FAN_Q.tolist(), facets.NT, facets.UT
-        side = w0 * NT[0] + w1 * NT[1] + w2 * NT[2]
-        if (float(_MIN(np.abs(side))) <= _FAN_MARGIN
-                or float(_MIN(q0 * UT[0] + q1 * UT[1] + q2 * UT[2])) <= _FAN_MARGIN):
+        side = _dots(_FAN_W, facets.NT)
+        if float(_MIN(np.abs(side))) <= _FAN_MARGIN or float(_MIN(_dots(_FAN_Q, facets.UT))) <= _FAN_MARGIN:
             return None
         return np.sign(side), _ones(len(facets.norms))
 
@@ -1140,7 +1139,7 @@ class TorqueZonotope:
             if self._inverse is None:
                 return _inner_scale(NT, width, None, A)
             # n^T A n >= the smallest eigenvalue > 0 for a unit n: every facet bounds the ellipsoid.
-            if _kernel is not None and NT.flags.c_contiguous and A.flags.c_contiguous:
+            if _kernel is not None and NT.flags.c_contiguous:  # (NT[:, keep] comes in Fortran order)
                 return _kernel.inner_scale(NT, width, len(width), A)
             return math.sqrt(float(_MIN(width * width / (_ONES3 @ ((A @ NT) * NT)))))
         return _inner_scale(self.normals.T, self.offsets, self.center, A)
@@ -1178,6 +1177,14 @@ def _pair_sin2(U: np.ndarray) -> np.ndarray:
         return _pair_crosses(np.ascontiguousarray(U.T))[1]
     x, y = U.T
     return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(_pair_indices(len(U)).flat) ** 2
+
+
+def _dots(v: np.ndarray, XT: np.ndarray) -> np.ndarray:
+    """``v . x`` for every column ``x`` of ``XT`` (3 x n), element-wise in the kernel's order (not BLAS's,
+    which may fuse or reorder): the signs of values within round-off of zero, which decide the fan frame's
+    turns and its margin, come out the same in both codes."""
+    v0, v1, v2 = v.tolist()
+    return v0 * XT[0] + v1 * XT[1] + v2 * XT[2]
 
 
 def _cross(n: np.ndarray, G: np.ndarray) -> np.ndarray:
