@@ -82,7 +82,7 @@ def is_bag(path: Path) -> bool:
             return (path / "metadata.yaml").is_file()
         return path.is_file() and path.suffix in BAG_FILE_SUFFIXES
     except OSError as exc:
-        raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
+        raise _unreadable(path, exc) from exc
 
 
 def _exists(path: Path) -> bool:
@@ -90,7 +90,12 @@ def _exists(path: Path) -> bool:
     try:
         return path.exists()
     except OSError as exc:
-        raise BagError(f"cannot read '{path}': {exc.strerror or exc}") from exc
+        raise _unreadable(path, exc) from exc
+
+
+def _unreadable(path, exc: OSError, consequence: str = "") -> BagError:
+    """The error of a path the walk or a test cannot read (``consequence``: what it means, appended)."""
+    return BagError(f"cannot read '{path}': {exc.strerror or exc}{consequence}")
 
 
 def _at_or_above(target: str, real: str) -> bool:
@@ -112,7 +117,7 @@ def _bags_in(folder: Path) -> list:
     found, seen = [], set()
 
     def unreadable(exc: OSError) -> None:
-        raise BagError(f"cannot read '{exc.filename}': {exc.strerror or exc} (its bags would be left out)")
+        raise _unreadable(exc.filename, exc, " (its bags would be left out)")
 
     for root, dirs, files in os.walk(folder, onerror=unreadable, followlinks=True):
         real = os.path.realpath(root)
