@@ -68,20 +68,20 @@ def attributes(z) -> dict:
 
 
 def both(monkeypatch, J, tau_max, center, A=None):
-    """The same set built on the kernel and on the numpy code: ``(compiled, numpy)`` zonotopes."""
+    """The same set built on the kernel, and every attribute of it from the numpy code:
+    ``(compiled zonotope, numpy attributes)``."""
     compiled = torque_zonotope(J, tau_max, center, A)
     with monkeypatch.context() as patch:
         patch.setattr(zonotope_module, "_kernel", None)
-        reference = torque_zonotope(J, tau_max, center, A)
-        expected = attributes(reference)
-    return compiled, reference, expected
+        expected = attributes(torque_zonotope(J, tau_max, center, A))
+    return compiled, expected
 
 
 def assert_agree(monkeypatch, J, tau_max, center, A=None, cut_rtol: float = RTOL):
     """Every attribute of the kernel's set equals the numpy code's, in the same order; the level cut's
     vertices to ``cut_rtol`` (Cramer's rule on two nearly parallel traces magnifies the round-off of
     their normals by one over the sine of their angle, down to 1e-7)."""
-    compiled, _, expected = both(monkeypatch, J, tau_max, center, A)
+    compiled, expected = both(monkeypatch, J, tau_max, center, A)
     got = attributes(compiled)
     scale = max(float(np.abs(np.asarray(expected["vertices"]) - compiled.center).max()), 1e-300)
     for key, want in expected.items():
@@ -289,7 +289,7 @@ def test_s_out_of_a_thin_set_far_from_zero_acceleration(rng, monkeypatch):
     for thin in (1e-3, 1e-6):
         G = rng.normal(size=(3, 12))
         G[2] *= thin
-        compiled, _, expected = both(monkeypatch, G, np.ones(12), np.array([0.2, -0.1, -100.0]), G @ G.T)
+        compiled, expected = both(monkeypatch, G, np.ones(12), np.array([0.2, -0.1, -100.0]), G @ G.T)
         assert compiled.s_out == pytest.approx(expected["s_out"], rel=1e-14)
 
 
