@@ -23,6 +23,7 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
+from ..conversion.outputs import rotation_to_quaternion
 from ..core.contacts import Contact
 from ..core.model import RobotModel
 from .joints import MAX_ABS
@@ -151,7 +152,9 @@ class BaseEstimator:
         if not norm > 1e-9:
             return None
         R = _rotation_onto_z(normal / norm)
-        return BaseState(tuple(pin.Quaternion(R).coeffs()), None, "contacts", detail, R)
+        # Not pin.Quaternion(R): eigenpy's quaternion-from-matrix constructor leaks 80 B a call
+        # (eigenpy 3.x with Pinocchio 3.7 and 4.x), 0.3 GB an hour at 1 kHz.
+        return BaseState(rotation_to_quaternion(R), None, "contacts", detail, R)
 
 
 _FIXED = BaseState(source="fixed", detail="fixed base")
