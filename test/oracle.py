@@ -98,3 +98,33 @@ def constraint_dynamics_com_acceleration(robot: RobotModel, contacts, q, v, tau)
     a = pin.constraintDynamics(model, data, q, v, tau_full, models, datas, pin.ProximalSettings(1e-14, 0.0, 1))
     pin.centerOfMass(model, data, q, v, a)
     return data.acom[0].copy()
+
+
+def constrained_jtau(robot: RobotModel, contacts, q) -> np.ndarray:
+    """Truth for ``Jtau`` (3 x k, world frame): the CoM acceleration per unit actuated torque from the
+    dense KKT system of :func:`kkt_com_acceleration` (one right-hand side per actuated DoF, zero velocity
+    and gravity terms, which only move the centre), then the CoM Jacobian of ``centerOfMass``'s
+    ``J a``. None of comanip_ros's formulas (the analyzer's ``K``, ``S_cc``, centroidal form)."""
+    model = robot.model
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    B = np.zeros((model.nv, robot.num_actuated))
+    B[robot.actuated_dofs, np.arange(robot.num_actuated)] = 1.0
+    Jc = constraint_jacobian(robot, contacts, q)
+    l = len(Jc)
+    if l:
+        kkt = np.block([[M, -Jc.T], [Jc, np.zeros((l, l))]])
+        a = np.linalg.lstsq(kkt, np.vstack((B, np.zeros((l, B.shape[1])))), rcond=1e-13)[0][: model.nv]
+    else:
+        a = np.linalg.solve(M, B)
+    J = pin.jacobianCenterOfMass(model, data, q)
+    return J @ a
+
+
+def torque_limit_matrix(robot: RobotModel, contacts, q, tau_max=None) -> np.ndarray:
+    """Truth for the torque-limit ellipsoid's ``A = Jtau diag(k tau_max^2) Jtau^T`` (17), from
+    :func:`constrained_jtau` and the model's effort limits (or ``tau_max``)."""
+    Jtau = constrained_jtau(robot, contacts, q)
+    limits = robot.effort_limits if tau_max is None else np.asarray(tau_max, float)
+    return (Jtau * (robot.num_actuated * limits**2)) @ Jtau.T
