@@ -2,11 +2,13 @@
 point fixed: the ellipsoid is an ellipse in the plane, and it contains every sampled feasible CoM
 acceleration of the torque box (computed by the independent KKT oracle)."""
 
+import itertools
+
 import numpy as np
 import pytest
 
 from comanip_ros import Contact, ManipulabilityAnalyzer, RobotModel
-from oracle import consistent_velocity, kkt_com_acceleration
+from oracle import consistent_velocity, constrained_jtau, kkt_com_acceleration
 from planar import planar_chain_urdf
 
 
@@ -40,7 +42,16 @@ def test_feasible_accelerations_lie_in_the_ellipse(links, end_fixed, rng):
             assert abs(d[2]) < 1e-9
             worst = max(worst, d[:2] @ Axy_inv @ d[:2])
         assert worst <= 1.0 + 1e-9
-        assert worst > 1.0 / robot.num_actuated / 4  # and the ellipse is not absurdly loose
+        # And not too loose (a theorem of (17)): with s = tau / tau_max the ellipse's quadratic form is
+        # s^T P s / k, P the orthogonal projector onto the row space of Jtau diag(tau_max) (rank 2 here);
+        # over all 2^k vertices of the box (sign vectors s, mean of s s^T = I) its mean is trace(P) / k =
+        # 2 / k exactly, so the largest is >= 2 / k. Jtau from the oracle (constrained dynamics).
+        k = robot.num_actuated
+        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=k)))
+        corners = (signs * robot.effort_limits) @ constrained_jtau(robot, contacts, q)[:2].T
+        forms = np.einsum("ij,jk,ik->i", corners, Axy_inv, corners)
+        assert forms.mean() == pytest.approx(2.0 / k, rel=1e-8)
+        assert 2.0 / k <= forms.max() <= 1.0 + 1e-9
 
 
 def test_velocity_moves_the_ellipse_not_its_shape(rng):

@@ -32,8 +32,12 @@ def test_every_torque_box_vertex_maps_inside_torque_limit_ellipsoid(robots, rng)
         offsets = vertices @ e.Jtau.T  # cddot - cddot_vg for every vertex
         norms = np.einsum("ij,jk,ik->i", offsets, np.linalg.inv(e.matrix), offsets)
         assert norms.max() <= 1.0 + 1e-9
-        # The ellipsoid is not needlessly large: the box reaches at least 1/k of it.
-        assert norms.max() >= 1.0 / robot.num_actuated
+        # The ellipsoid is not needlessly large. With s = tau / tau_max, the quadratic form is
+        # s^T P s / k with P the orthogonal projector onto the row space of Jtau diag(tau_max) (rank 3);
+        # the box's vertices are the sign vectors, whose mean of s s^T is I: the mean of the forms over
+        # all 2^k vertices is exactly trace(P) / k = 3 / k (a theorem of (17)), so their largest is >= 3 / k.
+        assert norms.mean() == pytest.approx(3.0 / robot.num_actuated, rel=1e-9)
+        assert norms.max() >= 3.0 / robot.num_actuated
         # A few vertices checked through the true dynamics, not through Jtau.
         for tau in vertices[rng.choice(len(vertices), 4, replace=False)]:
             assert e.contains(kkt_com_acceleration(robot, contacts, q, v, tau))
@@ -57,6 +61,18 @@ def test_torque_box_inside_on_a_humanoid(robots, rng):
     taus = np.vstack([signs, worst]) * robot.effort_limits
     offsets = taus @ e.Jtau.T
     assert np.einsum("ij,jk,ik->i", offsets, Ainv, offsets).max() <= 1.0 + 1e-9
+    # From below (theorems of (17), k = 32): the box holds the W-ball of radius 1 / sqrt(k), so the
+    # ellipsoid scaled by 1 / sqrt(k) lies in the set, s_in >= 1 / sqrt(k); per direction d, the set
+    # reaches sum_i |d . g_i| >= sqrt(d^T A d / k) (Cauchy-Schwarz); the vertex of largest d . cddot
+    # along each axis has an ellipsoid norm >= that reach / sqrt(d^T A d).
+    k = robot.num_actuated
+    assert e.feasible.s_in >= (1.0 - 1e-9) / math.sqrt(k)
+    d = np.vstack((rng.normal(size=(500, 3)), e.axes.T))
+    reach = np.abs(d @ (e.Jtau * robot.effort_limits)).sum(axis=1)
+    width = np.sqrt(np.einsum("ij,jk,ik->i", d, e.matrix, d))
+    assert np.all(reach >= width / math.sqrt(k) * (1 - 1e-9))
+    worst_norms = np.einsum("ij,jk,ik->i", offsets[-3:], Ainv, offsets[-3:])
+    assert np.all(worst_norms >= (reach[-3:] / width[-3:]) ** 2 * (1 - 1e-9))
 
 
 def test_velocity_and_gravity_move_only_the_centre(robots, rng):

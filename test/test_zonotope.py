@@ -315,6 +315,14 @@ def test_the_torque_limit_ellipsoid_contains_the_zonotope_and_is_not_absurdly_lo
         assert all(e.contains(x) for x in z.vertices[:: max(1, len(z.vertices) // 50)])
         assert z.rank == 3 and z.s_in > 0.0
         assert z.s_in <= z.s_out
+        # ... and not too large: the box holds every torque of normalised norm sum (tau_i / tau_max_i)^2 <= 1,
+        # which is the W-ball of radius 1 / sqrt(k) of (17), so c + E / sqrt(k) lies in Z (a theorem).
+        k = robot.num_actuated
+        assert z.s_in >= (1.0 - 1e-9) / math.sqrt(k)
+        # The same per direction, from the generators alone: sum_i |d . g_i| >= sqrt(d^T A d / k) (Cauchy-Schwarz).
+        d = rng.normal(size=(200, 3))
+        reach = np.abs(d @ (e.Jtau * tau_max)).sum(axis=1)
+        assert np.all(reach >= np.sqrt(np.einsum("ij,jk,ik->i", d, e.matrix, d) / k) * (1 - 1e-9))
         # c + s_in E is inside Z and touches it: its extreme point along the binding facet is on it.
         ratios = (z.offsets - z.normals @ e.center) / np.sqrt(np.einsum("ij,jk,ik->i", z.normals, e.matrix, z.normals))
         f = int(np.argmin(ratios))
