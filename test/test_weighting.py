@@ -6,7 +6,7 @@ import pytest
 
 from comanip_ros import ManipulabilityAnalyzer, Weighting, WeightingError
 from comanip_ros.core.robots import PRESETS
-from oracle import constraint_jacobian
+from oracle import constrained_jtau, constraint_jacobian
 
 FEET = PRESETS["talos"].contacts
 
@@ -23,20 +23,27 @@ def _reference_Jq(robot, contacts, q):
 
 
 def test_identity_and_diagonal_against_definition(robots, rng):
+    """A = Jtau W^-1 Jtau^T with Jtau from the oracle (constrained forward dynamics), not the result's."""
     robot = robots["go2"]
     contacts = PRESETS["go2"].contacts
     q = robot.random_configuration(rng)
+    Jtau = constrained_jtau(robot, contacts, q)
+
+    def assert_matrix(e, winv):
+        A = (Jtau * winv) @ Jtau.T
+        np.testing.assert_allclose(e.matrix, A, rtol=1e-8, atol=1e-10 * np.abs(A).max())
+
     ident = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
-    np.testing.assert_allclose(ident.matrix, ident.Jtau @ ident.Jtau.T, rtol=1e-12)
+    assert_matrix(ident, np.ones(robot.num_actuated))
     w = rng.uniform(0.5, 3.0, robot.num_actuated)
     diag = ManipulabilityAnalyzer(robot, contacts, Weighting("diagonal", weights=w)).compute(q)
-    np.testing.assert_allclose(diag.matrix, diag.Jtau @ np.diag(1 / w) @ diag.Jtau.T, rtol=1e-12)
+    assert_matrix(diag, 1 / w)
     by_name = dict(zip(robot.actuated_names, w))
     named = ManipulabilityAnalyzer(robot, contacts, Weighting("diagonal", weights=by_name)).compute(q)
     np.testing.assert_allclose(named.matrix, diag.matrix, rtol=1e-14)
-    tl = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
     k = robot.num_actuated
-    np.testing.assert_allclose(tl.matrix, tl.Jtau @ np.diag(k * robot.effort_limits**2) @ tl.Jtau.T, rtol=1e-12)
+    assert_matrix(ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q), k * robot.effort_limits**2)
+    assert_matrix(ManipulabilityAnalyzer(robot, contacts, "torque_limits_unscaled").compute(q), robot.effort_limits**2)
 
 
 @pytest.mark.parametrize("form", ["scalar", "diagonal", "full"])
