@@ -19,12 +19,18 @@ from comanip_ros.paper.figures import (
     figure_4_panels,
     joint_acceleration_map,
 )
+from oracle import constrained_jtau
 from planar import planar_chain
 
 
 @pytest.fixture(scope="module")
 def fig1():
     return figure_1_panels()
+
+
+@pytest.fixture(scope="module")
+def fig4():
+    return figure_4_panels()
 
 
 def test_figure_1_polygons_are_the_hulls_of_the_torque_box_corners(fig1):
@@ -50,6 +56,40 @@ def test_figure_1_polygons_are_the_hulls_of_the_torque_box_corners(fig1):
             assert 0.5 < norms.max() <= 1.0 + 1e-12
             assert 0.0 < panel.numbers["s_in"] < panel.numbers["s_out"]
             assert panel.numbers["ellipse area"] > panel.numbers["polygon area"]
+
+
+def _truth_numbers(robot, contacts, q, tau_max):
+    """A panel's polygon area, ellipse area and s_out from outside the code under test: ``Jtau`` from the
+    oracle's constrained dynamics, the polygon as scipy's hull of the 2^k torque-box corners, the ellipse
+    (17) of area ``pi sqrt(det A)``."""
+    Jtau = constrained_jtau(robot, contacts, q)[:2]
+    k = len(tau_max)
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=k))) * tau_max @ Jtau.T
+    A = (Jtau * (k * tau_max**2)) @ Jtau.T
+    norms = np.sqrt(np.einsum("ij,jk,ik->i", corners, np.linalg.inv(A), corners))
+    return ConvexHull(corners).volume, math.pi * math.sqrt(np.linalg.det(A)), norms.max()
+
+
+def test_figure_1_and_4_numbers_against_an_independent_computation(fig1, fig4):
+    """Every Fig. 1 panel and Fig. 4's torque panels: the printed areas and s_out are the truth's (a scale
+    error common to the polygon and the ellipse would pass the comparisons between them)."""
+    rng = np.random.default_rng(2017)  # the panels' draws, made again
+    for links in (4, 5, 7, 10):
+        tau_max = rng.uniform(0.5, 2.0, links - 1)
+        robot = planar_chain(links, tau_max)
+        q = robot.random_configuration(rng, joint_range=0.5 * math.pi)
+        for end_fixed in (False, True):
+            panel = next(p for p in fig1 if p.links == links and p.end_fixed == end_fixed)
+            polygon, ellipse, s_out = _truth_numbers(robot, (Contact("tip", "point"),) if end_fixed else (), q, tau_max)
+            assert panel.numbers["polygon area"] == pytest.approx(polygon, rel=1e-8)
+            assert panel.numbers["ellipse area"] == pytest.approx(ellipse, rel=1e-8)
+            assert panel.numbers["s_out"] == pytest.approx(s_out, rel=1e-8)
+    robot = planar_chain(5)
+    for q, panel in zip(FIGURE_4_CONFIGURATIONS, fig4[::2]):
+        polygon, ellipse, s_out = _truth_numbers(robot, (), q, np.ones(4))
+        assert panel.numbers["polygon area"] == pytest.approx(polygon, rel=1e-8)
+        assert panel.numbers["ellipse area"] == pytest.approx(ellipse, rel=1e-8)
+        assert panel.numbers["s_out"] == pytest.approx(s_out, rel=1e-8)
 
 
 def test_figure_4_sets_are_what_the_box_and_the_acceleration_ball_allow(rng):
@@ -94,8 +134,8 @@ def test_figure_4_sets_are_what_the_box_and_the_acceleration_ball_allow(rng):
                 assert h[k] * (1 - 1e-3) <= -other.fun <= h[k] * (1 + 1e-6) + 1e-12
 
 
-def test_figure_4_numbers_hold_the_papers_properties():
-    panels = figure_4_panels()
+def test_figure_4_numbers_hold_the_papers_properties(fig4):
+    panels = fig4
     assert len(panels) == 4
     for torque, accel in zip(panels[::2], panels[1::2]):
         assert torque.numbers["s_out"] <= 1.0 + 1e-12  # (17) contains the box's set
