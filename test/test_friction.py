@@ -391,6 +391,77 @@ def test_the_outer_bound_products_in_blocks(rows, rng):
                                rtol=1e-13, atol=1e-13)
 
 
+# ---------------------------------------------------------------------------------------------- own contact model
+
+
+def _skew(p) -> np.ndarray:
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+def corner_force_support(truth: Dynamics, direction, tau_max, mu: float, half_length: float,
+                         half_width: float) -> float:
+    """``max direction . cddot`` from a contact model built here, not from ``F.C``, ``F.d`` or ``F.Lambda``
+    (the specification's brute-force check): each sole pushes with four forces at its corners
+    ``(+-X, +-Y, 0)`` of its frame, each in its pyramid ``|f_x|, |f_y| <= (mu / sqrt 2) f_z`` in the sole's
+    axes, their resultant entering the dynamics through the sole's LOCAL Jacobian; a point contact with
+    one force in ``|f_x|, |f_y| <= (mu / sqrt 2) f_z`` (world axes: a level floor). One dense LP over
+    ``(a, tau, corner forces)`` with ``M a + h = B tau + sum J^T f``, ``Jc a = -gamma``, ``|tau| <= tau_max``."""
+    nv, k = truth.M.shape[0], truth.B.shape[1]
+    m = mu / math.sqrt(2.0)
+    columns, row = [], 0
+    for c in truth.contacts:
+        if c.kind == "surface":
+            J6 = truth.Jc[row:row + 6]
+            row += 6
+            for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+                p = np.array([sx * half_length, sy * half_width, 0.0])
+                columns.append(J6.T @ np.vstack((np.eye(3), _skew(p))))  # force at p: wrench (f, p x f)
+        else:
+            columns.append(truth.Jc[row:row + 3].T)
+            row += 3
+    Jf = np.hstack(columns)
+    n = Jf.shape[1]
+    pyramid = np.array([[1.0, 0.0, -m], [-1.0, 0.0, -m], [0.0, 1.0, -m], [0.0, -1.0, -m]])
+    G = np.kron(np.eye(n // 3), pyramid)
+    l = len(truth.gamma)
+    A_eq = np.block([[truth.M, -truth.B, -Jf], [truth.Jc, np.zeros((l, k + n))]])
+    b_eq = np.concatenate((-truth.h, -truth.gamma))
+    A_ub = np.hstack((np.zeros((len(G), nv + k)), G))
+    bounds = [(None, None)] * nv + [(-t, t) for t in tau_max] + [(None, None)] * n
+    direction = np.asarray(direction, float)
+    cost = -np.concatenate((direction @ truth.J, np.zeros(k + n)))
+    res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(len(G)), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
+                  options=LP_OPTIONS)
+    assert res.status == 0, res.message
+    return float(-res.fun + direction @ truth.Jdot_v)
+
+
+@pytest.mark.parametrize("name", ["talos", "go2"])
+def test_support_equals_corner_forces_in_their_pyramids(name, robots, rng):
+    """End to end against the contact model above: the robot turned (yaw 0.7 rad) and tilted a little with
+    its floor, so that the soles' axes are not the world's, moving; 3-D support values and the exact
+    horizontal projection's."""
+    preset, robot = PRESETS[name], robots[name]
+    contacts = preset.contacts
+    q = preset.standing_configuration(robot)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.08, -0.05, 0.7)).coeffs()
+    v = consistent_velocity(robot, contacts, q, rng, 0.5)
+    friction = ContactFriction()
+    F = friction_set(robot, q, v, contacts, friction, tolerance=0.0)
+    assert not F.empty
+    truth = Dynamics(robot, contacts, q, v)
+
+    def expected(d):
+        return corner_force_support(truth, d, F.tau_max, friction.mu, friction.half_length, friction.half_width)
+
+    for d in directions(rng, 5):
+        assert F.support(d) == pytest.approx(expected(d), rel=1e-6, abs=1e-6)
+    for angle in rng.uniform(0, 2 * math.pi, 4):
+        u = np.array([math.cos(angle), math.sin(angle)])
+        assert float((F.horizontal.vertices @ u).max()) == pytest.approx(expected(np.append(u, 0.0)), rel=1e-6,
+                                                                          abs=1e-6)
+
+
 # ---------------------------------------------------------------------------------------------- against Z
 
 
