@@ -22,6 +22,7 @@ from comanip_ros import (
     UnknownJointError,
 )
 from comanip_ros.core.robots import PRESETS, example_robot_data_dir
+from oracle import constrained_jtau
 
 MIXED = """<?xml version="1.0"?>
 <robot name="mixed">
@@ -70,6 +71,53 @@ def test_fixed_base_passive_joints_and_overrides():
     analyzer = ManipulabilityAnalyzer(robot, [Contact("foot", "point")])
     e = analyzer.compute(robot.random_configuration(np.random.default_rng(1)))
     assert e.Jtau.shape == (3, 2) and np.all(np.isfinite(e.matrix))
+    # The override is in the ellipsoid as (17) says: A = Jtau diag(k tau_max^2) Jtau^T with the overridden
+    # limit, Jtau from the oracle (here without the contact, which locks the slide; the arm's links keep
+    # their CoM on its axis, so the slide's limit is the one that shows).
+    q = robot.random_configuration(np.random.default_rng(2))
+    Jtau = constrained_jtau(robot, (), q)
+    assert np.abs(Jtau[:, 0]).max() > 1e-3
+    for overrides, limits in (({"arm_joint": 9.0}, [50.0, 9.0]), ({"slide_joint": 20.0}, [20.0, 7.0])):
+        robot.set_effort_limits(overrides)
+        np.testing.assert_array_equal(robot.effort_limits, limits)
+        A = ManipulabilityAnalyzer(robot, ()).compute(q).matrix
+        expected = (Jtau * (2 * np.array(limits) ** 2)) @ Jtau.T
+        np.testing.assert_allclose(A, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+
+
+def test_an_effort_override_changes_a_real_robots_ellipsoid_by_its_column(robots, rng):
+    """Go2, one knee's limit doubled: A changes by the rank-one term k (new^2 - old^2) g g^T of that joint's
+    oracle column g (the ellipsoid of the unchanged joints stays), and the zonotope follows."""
+    preset = PRESETS["go2"]
+    robot = preset.load()  # its own: the session's robots keep their limits
+    q = robot.random_configuration(rng)
+    before = ManipulabilityAnalyzer(robot, preset.contacts).compute(q)
+    joint = "FL_calf_joint"
+    i = robot.actuated_names.index(joint)
+    old = robot.effort_limits[i]
+    robot.set_effort_limits({joint: 2.0 * old})
+    after = ManipulabilityAnalyzer(robot, preset.contacts).compute(q)
+    g = constrained_jtau(robot, preset.contacts, q)[:, i]
+    k = robot.num_actuated
+    expected = before.matrix + k * 3.0 * old**2 * np.outer(g, g)
+    np.testing.assert_allclose(after.matrix, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+    assert after.feasible.s_out <= 1.0 + 1e-9 and after.feasible.s_in >= (1.0 - 1e-9) / math.sqrt(k)
+
+
+@pytest.mark.xfail(strict=True, reason="the analyzer takes W^-1 from the effort limits when it is made: a later "
+                   "set_effort_limits changes its e.feasible (which reads the limits again) but not its ellipsoid, "
+                   "so that s_out > 1 against (17)")
+def test_an_analyzer_follows_effort_limit_overrides_made_after_it(rng):
+    preset = PRESETS["go2"]
+    robot = preset.load()
+    q = robot.random_configuration(rng)
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts)
+    analyzer.compute(q)
+    robot.set_effort_limits({name: 2.0 * limit for name, limit in zip(robot.actuated_names, robot.effort_limits)})
+    fresh = ManipulabilityAnalyzer(robot, preset.contacts).compute(q)
+    e = analyzer.compute(q)
+    assert e.feasible.s_out <= 1.0 + 1e-9
+    np.testing.assert_allclose(e.matrix, fresh.matrix, rtol=1e-12)
 
 
 def test_load_from_path_and_string_agree(tmp_path):
