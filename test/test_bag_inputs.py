@@ -21,6 +21,7 @@ from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import BagError, OutputError
 from comanip_ros.pipeline import PipelineConfig
 from messages import TYPESTORE, T, boolean, imu, joint_state_of, serialize, wrench
+from oracle import torque_limit_matrix
 
 JS = "sensor_msgs/msg/JointState"
 BOOL = "std_msgs/msg/Bool"
@@ -350,45 +351,73 @@ def test_sqlite3_metadata_counting_messages_the_database_lacks_warns(demo_bag, t
 # ---------------------------------------------------------------------------- item 5
 def _unwritable_folder(tmp_path) -> Path:
     """An existing folder this process cannot write into: a read-only one, or for root (who may
-    write anywhere on a normal file system) /sys, where nothing can be created."""
+    write anywhere on a normal file system) /sys or /proc, where nothing can be created. Skips (only
+    the case that needs it) where there is none."""
     if os.geteuid() != 0:
         folder = tmp_path / "read_only"
         folder.mkdir()
         folder.chmod(0o500)
         return folder
-    if Path("/sys").is_dir():
-        try:
-            (Path("/sys") / "comanip-probe").touch()
-        except OSError:
-            return Path("/sys")
+    for candidate in (Path("/sys"), Path("/proc")):
+        if candidate.is_dir():
+            try:
+                (candidate / "comanip-probe").touch()
+            except OSError:
+                return candidate
+            (candidate / "comanip-probe").unlink()
     pytest.skip("no unwritable folder on this machine")
 
 
-def test_output_places_are_checked_before_the_analysis(demo_bag, tmp_path):
-    """--out or --write-bag an existing file, a path under a file, an unwritable folder, a CSV name
-    taken by a folder: one OutputError naming it, before the bag is read (here a corrupt bag, which
-    would raise BagError once read)."""
-    junk = tmp_path / "junk"
+@pytest.fixture(scope="module")
+def junk_bag(demo_bag, tmp_path_factory):
+    """The demo bag with its database replaced by junk: reading it would raise BagError."""
+    junk = tmp_path_factory.mktemp("junk") / "junk"
     junk.mkdir()
     for f in demo_bag.iterdir():
         (junk / f.name).write_bytes(b"not a database" * 100 if f.suffix == ".db3" else f.read_bytes())
+    return junk
+
+
+def _output_place(tmp_path, place: str) -> Path:
+    if place in ("a file", "under a file"):
+        a_file = tmp_path / "a_file"
+        a_file.write_text("keep me")
+        return a_file if place == "a file" else a_file / "sub"
+    if place == "CSV name taken by a folder":
+        (tmp_path / "taken" / "comanip.csv").mkdir(parents=True)
+        return tmp_path / "taken"
+    unwritable = _unwritable_folder(tmp_path)  # skips this case alone where none can be had
+    return unwritable if place == "unwritable folder" else unwritable / "outputs"
+
+
+@pytest.mark.parametrize("option, place, match", [
+    ("out", "a file", "is a file, not a folder"),
+    ("out", "under a file", "is a file"),
+    ("out", "unwritable folder", "is not writable"),
+    ("out", "CSV name taken by a folder", "comanip.csv': it is a folder"),
+    ("write_bag", "a file", "exists already"),
+    ("write_bag", "under a file", "is a file"),
+    ("write_bag", "under an unwritable folder", "is not writable"),
+], ids=lambda x: x.replace(" ", "_") if isinstance(x, str) and " " in x else None)
+def test_output_places_are_checked_before_the_analysis(junk_bag, tmp_path, option, place, match):
+    """--out or --write-bag an existing file, a path under a file, an unwritable folder, a CSV name
+    taken by a folder: one OutputError naming it, before the bag is read (here a corrupt bag, which
+    would raise BagError once read). One case each: a place that cannot be set up skips only its own."""
     params = PipelineConfig.from_parameters(TALOS_PARAMETERS)
-    a_file = tmp_path / "a_file"
-    a_file.write_text("keep me")
-    taken = tmp_path / "taken"
-    (taken / "comanip.csv").mkdir(parents=True)
-    unwritable = _unwritable_folder(tmp_path)
-    for out, match in ((a_file, "is a file, not a folder"), (a_file / "sub", "is a file"),
-                       (unwritable, "is not writable"), (taken, "comanip.csv': it is a folder")):
-        with pytest.raises(OutputError, match=match):
-            analyze_bag(junk, params, out, figure=False)
-    for bag_out, match in ((a_file, "exists already"), (a_file / "sub", "is a file"),
-                           (unwritable / "outputs", "is not writable")):
-        with pytest.raises(OutputError, match=match):
-            analyze_bag(junk, params, tmp_path / "out", figure=False, write_bag=bag_out)
-    assert a_file.read_text() == "keep me"
-    with pytest.raises(BagError):  # and with good output places, the corrupt bag is what fails
-        analyze_bag(junk, params, tmp_path / "out", figure=False, write_bag=tmp_path / "new_bag")
+    where = _output_place(tmp_path, place)
+    with pytest.raises(OutputError, match=match):
+        if option == "out":
+            analyze_bag(junk_bag, params, where, figure=False)
+        else:
+            analyze_bag(junk_bag, params, tmp_path / "out", figure=False, write_bag=where)
+    if place.endswith("file"):
+        assert (tmp_path / "a_file").read_text() == "keep me"
+
+
+def test_good_output_places_let_the_corrupt_bag_fail(junk_bag, tmp_path):
+    with pytest.raises(BagError):  # with good output places, the corrupt bag is what fails
+        analyze_bag(junk_bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path / "out", figure=False,
+                    write_bag=tmp_path / "new_bag")
 
 
 @pytest.mark.parametrize("jobs", [0, -1, 2.5, "2", True, None])
@@ -416,4 +445,8 @@ def test_description_from_the_bag_is_never_a_file_name(talos, tmp_path):
     bag = write_bag(tmp_path / "names", msgs, conns)
     summary = analyze_bag(bag, config(), tmp_path / "out", figure=False)
     assert [r["status"] for r in rows(summary)] == ["no_model", "ok"]
-    assert np.isfinite(float(rows(summary)[1]["horizontal_area"]))
+    # The CSV's column is the torque-limit ellipse's area from the constrained dynamics (no contacts
+    # configured, level base): pi sqrt(det A_xy) of the oracle's Jtau.
+    A = torque_limit_matrix(robot, (), q)
+    truth = math.pi * math.sqrt(np.linalg.det(A[:2, :2]))
+    assert float(rows(summary)[1]["horizontal_area"]) == pytest.approx(truth, rel=1e-9)
