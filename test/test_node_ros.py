@@ -389,6 +389,11 @@ def test_parameters_are_declared_with_descriptions_and_ranges(probe):
         assert "Hz" in rate.description and not rate.read_only
         assert (rate.floating_point_range[0].from_value, rate.floating_point_range[0].to_value) == (0.01, 100.0)
         assert urdf.read_only
+        # the whole-number and list ranges the schema enforces are declared and described too
+        faces, offset = probe.call(DescribeParameters, f"{node.name}/describe_parameters", DescribeParameters.Request(
+            names=["contact.left_sole_link.pyramid_faces", "contact.left_sole_link.sole_offset"])).descriptors
+        assert (faces.integer_range[0].from_value, faces.integer_range[0].to_value) == (3, 64)
+        assert "[3 .. 64]" in faces.description and "[-10 .. 10]" in offset.description
 
 
 # ---------------------------------------------------------------------------- bad input

@@ -9,7 +9,11 @@ and names the parameter in every error.
 
 from __future__ import annotations
 
+import functools
 import math
+import os
+import re
+import stat
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -117,12 +121,13 @@ CONTACT_PARAMS: tuple[Param, ...] = (
     Param("f_min", 0.0, "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
     Param("friction_normal", "world", "point contacts: the contact normal, world (z up) or an axis of the contact "
           "frame (x, y, z, -x, -y, -z)"),
-    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone (>= 3)"),
+    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone", range=(3, 64)),
     Param("sole_half_length", 0.1, "m: surface contacts: half the sole's length, along the frame's x",
           range=(1e-4, 10.0)),
     Param("sole_half_width", 0.05, "m: surface contacts: half the sole's width, along the frame's y",
           range=(1e-4, 10.0)),
-    Param("sole_offset", [0.0, 0.0, 0.0], "m: surface contacts: the sole's centre in the contact frame (x, y, z)"),
+    Param("sole_offset", [0.0, 0.0, 0.0], "m: surface contacts: the sole's centre in the contact frame (x, y, z)",
+          range=(-10.0, 10.0)),
 )
 
 _PARAM_BY_NAME = {p.name: p for p in PARAMS}
@@ -312,12 +317,9 @@ def load_parameter_file(path, node_name: str = NODE_NAME) -> dict[str, Any]:
     """
     import yaml
 
+    text = read_yaml_text(path, "parameter file", ParameterError)
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError(f"cannot read parameter file '{path}': {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"parameter file '{path}' is not UTF-8 text (byte {exc.start})") from exc
+        data = yaml.load(text, Loader=rcl_loader())  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise ParameterError(f"parameter file '{path}' is not valid YAML: {_yaml_error(exc)}") from exc
     except RecursionError:
@@ -378,6 +380,101 @@ def _yaml_error(exc) -> str:
     return " ".join(f"{problem}{where}".split())
 
 
+#: Bytes at most in a parameter or study file, far more than either needs: /dev/zero or a log given
+#: by mistake would otherwise be read until the memory runs out.
+MAX_YAML_FILE_BYTES = 8 * 2**20
+
+
+def read_yaml_text(path, what: str, error: type = ParameterError, limit: int = MAX_YAML_FILE_BYTES) -> str:
+    """The UTF-8 text of the file ``path`` (``what``: "parameter file", "study file", for the messages).
+
+    What is not a regular file is refused before it is opened (a folder, a device such as /dev/zero,
+    a FIFO, which would block until a writer came), and so is a file over ``limit`` bytes (no more
+    than that is read, should it grow meanwhile). :raises error: one line naming the file.
+    """
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):
+            raise error(f"{what} '{path}' is {_file_kind(mode)}, not a regular file")
+        with open(path, "rb") as stream:
+            data = stream.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot read {what} '{path}': {exc.strerror or exc}") from exc
+    if len(data) > limit:
+        raise error(f"{what} '{path}' is over {limit / 2**20:g} MiB: larger than any {what} needs")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} '{path}' is not UTF-8 text (byte {exc.start})") from exc
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+             (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
+    return next((kind for test, kind in kinds if test(mode)), "a special file")
+
+
+# How rcl's parameter parser reads an unquoted YAML scalar: an integer if strtol (base 0: decimal,
+# 0-octal, 0x-hex) reads all of it, else a double if strtod does. PyYAML's YAML 1.1 differs both
+# ways: "2.5e3", "1e-3" and "1.0e300" are strings to it (its floats need a dot and a signed
+# exponent), "1_000" and "1:30" integers. The node reads a file with rcl; the bag tools and the
+# study read it with rcl_loader(), so that all of them take the same files.
+_RCL_INT = re.compile(r"[-+]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")
+_RCL_FLOAT = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)")
+_INT64 = 2**63
+
+
+def yaml_number(text: str):
+    """The number an unquoted YAML scalar ``text`` is to rcl (an int, a float), or None if it is none.
+    An integer beyond int64 is a float, as strtol gives way to strtod; beyond the double range the
+    result is +-inf (where rcl keeps the text: :func:`rcl_loader` does)."""
+    if _RCL_INT.fullmatch(text):
+        sign, digits = (-1, text[1:]) if text[0] == "-" else (1, text.lstrip("+"))
+        base = 16 if digits[:2] in ("0x", "0X") else 8 if digits[:1] == "0" and len(digits) > 1 else 10
+        value = sign * int(digits, base)
+        if -_INT64 <= value < _INT64:
+            return value
+        try:
+            return float(value)
+        except OverflowError:
+            return sign * math.inf
+    if _RCL_FLOAT.fullmatch(text):
+        lowered = text.lower()
+        if "inf" in lowered or "nan" in lowered:
+            return float(lowered.replace(".", ""))
+        return float(text)
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def rcl_loader() -> type:
+    """A PyYAML SafeLoader whose integers and floats are those of :func:`yaml_number` (made once:
+    PyYAML is imported only when a file is read)."""
+    import yaml
+
+    class RclLoader(yaml.SafeLoader):
+        """SafeLoader reading numbers as rcl does."""
+
+    tags = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
+    RclLoader.yaml_implicit_resolvers = {
+        first: [(tag, regexp) for tag, regexp in resolvers if tag not in tags]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    RclLoader.add_implicit_resolver(tags[0], re.compile(f"^(?:{_RCL_INT.pattern})$"), list("-+0123456789"))
+    RclLoader.add_implicit_resolver(tags[1], re.compile(f"^(?:{_RCL_FLOAT.pattern})$"), list("-+0123456789."))
+
+    def number(loader, node):
+        text = loader.construct_scalar(node)
+        value = yaml_number(text)
+        if value is None or (math.isinf(value) and "inf" not in text.lower()):
+            return text  # beyond the double range, strtod fails: rcl keeps the text (so does !!int on a word)
+        return value
+
+    for tag in tags:
+        RclLoader.add_constructor(tag, number)
+    return RclLoader
+
+
 # ---------------------------------------------------------------------------- validators
 def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
     def get(key):
@@ -399,7 +496,8 @@ def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
         mu=_ranged(get("mu"), f"{name}.mu", _CONTACT_PARAM_BY_NAME["mu"]),
         f_min=_ranged(get("f_min"), f"{name}.f_min", _CONTACT_PARAM_BY_NAME["f_min"]),
         friction_normal=_choice(get("friction_normal"), f"{name}.friction_normal", FRICTION_NORMALS),
-        pyramid_faces=_integer(get("pyramid_faces"), f"{name}.pyramid_faces", 3, 64),
+        pyramid_faces=_integer(get("pyramid_faces"), f"{name}.pyramid_faces",
+                               *_CONTACT_PARAM_BY_NAME["pyramid_faces"].range),
         sole_half_length=_ranged(get("sole_half_length"), f"{name}.sole_half_length",
                                  _CONTACT_PARAM_BY_NAME["sole_half_length"]),
         sole_half_width=_ranged(get("sole_half_width"), f"{name}.sole_half_width",
@@ -457,10 +555,12 @@ def _integer(value, name: str, lo: int, hi: int) -> int:
     return value
 
 
-def _vector3(value, name: str) -> tuple[float, float, float]:
+def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_NAME["sole_offset"].range
+             ) -> tuple[float, float, float]:
     values = _floats(value, name)
-    if len(values) != 3 or not all(math.isfinite(x) and abs(x) <= 10.0 for x in values):
-        raise ParameterError(f"{name}: expected 3 finite numbers within [-10, 10] (m), got {value!r}")
+    lo, hi = bounds
+    if len(values) != 3 or not all(math.isfinite(x) and lo <= x <= hi for x in values):
+        raise ParameterError(f"{name}: expected 3 finite numbers within [{lo:g}, {hi:g}] (m), got {value!r}")
     return values
 
 
