@@ -16,7 +16,8 @@ import logging
 import math
 import multiprocessing
 import threading
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
@@ -69,19 +70,21 @@ def friction_numbers(friction, polytope: bool = False) -> FrictionNumbers:
 
 @dataclass
 class FrictionRequest:
-    """A cycle's state for the worker; ``meta`` comes back with the numbers."""
+    """A cycle's state for the worker; ``request_id`` comes back with the numbers (what the cycle
+    was stays with :class:`FrictionWorker`, which hands it back with them)."""
 
     q: np.ndarray
     v: np.ndarray
     contacts: tuple  # (frame, kind) pairs
     polytope: bool
-    meta: dict = field(default_factory=dict)
+    request_id: int = 0
 
 
 def _serve(connection, config, urdf_text: str) -> None:
     """The worker process: a pipeline's model and analyzer, then requests until the pipe closes.
     Ctrl-C (and a closed terminal's SIGHUP) reaches the whole process group: the node handles it and
-    closes the pipe, which ends this."""
+    closes the pipe, which ends this. Sends ``("ready",)`` once the model is built, ``("failed", why)``
+    when it cannot be, then ``("result", request_id, numbers or None, error)`` per request."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -90,9 +93,14 @@ def _serve(connection, config, urdf_text: str) -> None:
     from ..core import ManipulabilityAnalyzer, RobotModel
     from .pipeline import make_frictions, make_weighting
 
-    robot = RobotModel.from_urdf(urdf_text, floating_base=config.floating_base, passive_joints=config.passive_joints,
-                                 effort_limits=config.effort_limits)
-    analyzer = ManipulabilityAnalyzer(robot, (), make_weighting(config, robot), frictions=make_frictions(config))
+    try:
+        robot = RobotModel.from_urdf(urdf_text, floating_base=config.floating_base,
+                                     passive_joints=config.passive_joints, effort_limits=config.effort_limits)
+        analyzer = ManipulabilityAnalyzer(robot, (), make_weighting(config, robot), frictions=make_frictions(config))
+    except Exception as exc:  # noqa: BLE001 - reported to the node, which keeps serving
+        connection.send(("failed", f"the model could not be built: {_one_line(exc)}"))
+        return
+    connection.send(("ready",))
     while True:
         try:
             request = connection.recv()
@@ -103,74 +111,180 @@ def _serve(connection, config, urdf_text: str) -> None:
         try:
             e = analyzer.compute(request.q, request.v, contacts=request.contacts)
             numbers = friction_numbers(e.friction, request.polytope)
-            connection.send((request.meta, numbers, ""))
+            connection.send(("result", request.request_id, numbers, ""))
         except Exception as exc:  # noqa: BLE001 - reported to the node, which keeps serving
-            connection.send((request.meta, None, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"))
+            connection.send(("result", request.request_id, None, _one_line(exc)))
+
+
+def _one_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+
+
+def _ended(exitcode: Optional[int]) -> str:
+    """How a process ended, as a person says it."""
+    if exitcode is None:
+        return "it is not known how"
+    if exitcode < 0:
+        try:
+            import signal
+
+            return f"killed by {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
 
 
 class FrictionWorker:
     """Friction sets computed in a process of its own (spawned: the node's DDS threads must not be
     forked), one request at a time: :meth:`submit` is refused while one is being computed, so the
-    worker always works on a recent state. Results come to ``on_result(meta, numbers, error)`` from a
-    thread of this object's."""
+    worker always works on a recent state.
+
+    Nothing here blocks its caller: the process is started by this object's thread (a spawn takes
+    seconds: the child imports the package before it reads its arguments), which then takes the
+    results. Each result goes to ``on_result(meta, numbers, error)``, from that thread, with the
+    ``meta`` given to :meth:`submit` for that very request (the cycle it belongs to travels with the
+    request, never read from elsewhere); the worker takes no new request before ``on_result``
+    returned.
+
+    :attr:`state` says where it is: ``starting``, ``ready``, ``failed`` (:attr:`failure` says why:
+    the process ended, or could not build the model) or ``closed``. A stopped or hung process is
+    seen as :meth:`overdue`. Whoever owns it replaces a failed or overdue worker (:meth:`close`
+    ends any process, a stopped one too, within about a second)."""
 
     def __init__(self, config, urdf_text: str, on_result):
         context = multiprocessing.get_context("spawn")
-        self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child, config, urdf_text), name="comanip friction",
-                                        daemon=True)
-        self._process.start()
-        child.close()
-        self._busy = threading.Event()
+        self._connection, self._child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(self._child, config, urdf_text),
+                                        name="comanip friction", daemon=True)
         self._on_result = on_result
-        self._count = 0
+        self._lock = threading.Lock()
+        self._pending: Optional[tuple] = None  # (request id, meta, time sent: monotonic s)
+        self._next_id = 0
+        self._closing = threading.Event()
+        self._started = threading.Event()
         self.urdf_text = urdf_text
-        self._receiver = threading.Thread(target=self._receive, name="comanip friction results", daemon=True)
-        self._receiver.start()
+        self.state = "starting"
+        self.failure = ""
+        self.created = time.monotonic()
+        self.ready_since: Optional[float] = None  # monotonic s
+        self.results = 0
+        self._thread = threading.Thread(target=self._run, name="comanip friction results", daemon=True)
+        self._thread.start()
 
     @property
     def busy(self) -> bool:
-        return self._busy.is_set()
+        return self._pending is not None
 
-    def submit(self, q: np.ndarray, v: np.ndarray, contacts: tuple, meta: dict) -> bool:
-        """Send a state (copied) unless one is being computed; True when sent."""
-        if self._busy.is_set() or not self._process.is_alive():
-            return False
-        self._busy.set()
-        polytope = self._count % POLYTOPE_EVERY == 0
-        self._count += 1
+    @property
+    def pid(self) -> Optional[int]:
+        return self._process.pid
+
+    def submit(self, q: np.ndarray, v: np.ndarray, contacts: tuple, meta) -> bool:
+        """Send a state (copied) unless the worker is not ready or one is being computed; True when
+        sent. ``meta`` comes back with its result."""
+        with self._lock:
+            if self.state != "ready" or self._pending is not None:
+                return False
+            request_id = self._next_id
+            self._next_id += 1
+            self._pending = (request_id, meta, time.monotonic())
+        request = FrictionRequest(np.array(q), np.array(v), tuple((c.frame, c.kind) for c in contacts),
+                                  request_id % POLYTOPE_EVERY == 0, request_id)
         try:
-            self._connection.send(FrictionRequest(np.array(q), np.array(v), tuple((c.frame, c.kind) for c in contacts),
-                                                  polytope, meta))
+            self._connection.send(request)
         except (OSError, ValueError):
-            self._busy.clear()
+            with self._lock:
+                self._pending = None
             return False
         return True
 
-    def _receive(self) -> None:
+    def overdue(self, now: float, timeout: float) -> float:
+        """How long (s) the request in flight has waited beyond ``timeout`` (0: none is overdue);
+        ``now``: ``time.monotonic()``."""
+        pending = self._pending
+        if pending is None:
+            return 0.0
+        waited = now - pending[2]
+        return waited if waited > timeout else 0.0
+
+    def _run(self) -> None:
+        try:
+            self._process.start()
+        except Exception as exc:  # noqa: BLE001 - (out of memory, no interpreter ...)
+            self._fail(f"the worker process could not be started: {_one_line(exc)}")
+            return
+        finally:
+            self._child.close()
+            self._started.set()
+        if self._closing.is_set():  # closed while it was starting
+            self._stop_process()
+            return
         while True:
             try:
-                meta, numbers, error = self._connection.recv()
+                message = self._connection.recv()
             except (EOFError, OSError):
-                return
-            self._busy.clear()
-            try:
-                self._on_result(meta, numbers, error)
-            except Exception as exc:  # noqa: BLE001 - the thread keeps taking results
-                logging.getLogger("comanip_ros").error("friction set: its result could not be taken: %s: %s",
-                                                       type(exc).__name__, " ".join(str(exc).split())[:300])
+                break
+            if message[0] == "ready":
+                with self._lock:
+                    if self.state == "starting":
+                        self.state, self.ready_since = "ready", time.monotonic()
+            elif message[0] == "failed":
+                self.failure = message[1]
+            else:
+                self._take(*message[1:])
+        # The process ended (or the pipe was closed by close()): reap it, say why.
+        self._process.join(1.0)
+        if not self._closing.is_set():
+            self._fail(self.failure or f"the friction worker process ended ({_ended(self._process.exitcode)})")
 
-    def close(self) -> None:
+    def _take(self, request_id: int, numbers, error: str) -> None:
+        with self._lock:
+            pending = self._pending
+        if pending is None or pending[0] != request_id:
+            return  # a request given up on (overdue): its cycle is gone
+        self.results += 1
+        try:
+            self._on_result(pending[1], numbers, error)
+        except Exception as exc:  # noqa: BLE001 - the thread keeps taking results
+            logging.getLogger("comanip_ros").error("friction set: its result could not be taken: %s", _one_line(exc))
+        finally:
+            with self._lock:
+                if self._pending is pending:
+                    self._pending = None
+
+    def _fail(self, why: str) -> None:
+        with self._lock:
+            if self.state != "closed":
+                self.state, self.failure = "failed", why
+
+    def close(self, wait: float = 1.0) -> None:
+        """End the worker: ask, then terminate, then kill (a stopped process takes only SIGKILL),
+        and reap it. Returns within about ``wait`` + 0.5 s whatever the process's state; a process
+        still starting is ended by this object's thread once its start returns."""
+        with self._lock:
+            self.state = "closed"
+            self._pending = None
+        self._closing.set()
+        if not self._started.wait(0.0):
+            return  # _run ends it when the start returns
         try:
             self._connection.send(None)
         except (OSError, ValueError):
             pass
-        self._process.join(2.0)
-        if self._process.is_alive():
-            self._process.terminate()
-            self._process.join(2.0)
+        self._stop_process(wait)
+        self._thread.join(0.5)  # it sees the pipe's end and returns
         self._connection.close()
-        self._receiver.join(2.0)
+
+    def _stop_process(self, wait: float = 1.0) -> None:
+        process = self._process
+        if process.pid is None:
+            return
+        process.join(wait / 3)
+        for end in (process.terminate, process.kill):
+            if process.exitcode is not None:
+                break
+            end()
+            process.join(wait / 3)
 
 
 __all__ = ["FrictionNumbers", "FrictionRequest", "FrictionWorker", "POLYTOPE_EVERY", "friction_numbers"]

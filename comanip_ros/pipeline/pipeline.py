@@ -222,6 +222,10 @@ class BalancePipeline:
         self.ignored_descriptions = 0  # topic descriptions left out: a parameter gives the model
         self.friction = None  # the latest FrictionNumbers (feasible_set friction)
         self.friction_error = ""
+        self.friction_worker_state = ""  # the node's friction worker: starting, ready, restarting ('': none)
+        #: what the diagnostic statuses' names start with: the node's name, its namespace included
+        #: (``r1/comanip: balance``), as ROS 2's diagnostic_updater names them
+        self.status_prefix = "comanip"
         self._latest_now = -math.inf
         self._last_eval_now = -math.inf
         self._rates: Optional[tuple[float, float]] = None  # joint_states and evaluations per s, last full window
@@ -624,9 +628,35 @@ class BalancePipeline:
         hw = self.robot.name if self.robot is not None else ""
         statuses = [self._model_status(hw), self._joint_states_status(now, hw), self._contacts_status(now, hw),
                     self._base_status(hw), self._evaluation_status(now, hw), self._balance_status(now, hw)]
+        if self.config.feasible_set == "friction":
+            statuses.append(self._friction_status(now, hw))
         if span is None or span >= MIN_DIAGNOSTICS_WINDOW:
             w.reset(now)
         return diagnostic_array(types, seconds_to_stamp(types, now), statuses)
+
+    def _status_name(self, task: str) -> str:
+        return f"{self.status_prefix}: {task}"
+
+    def _friction_status(self, now: float, hw: str):
+        """Whether friction sets come (feasible_set friction): ERROR while none comes (the worker
+        failed, an LP failed, or none for longer than :meth:`fresh_friction` allows), WARN while
+        the node's worker starts."""
+        name, f, last = self._status_name("friction set"), self.fresh_friction(now), self.last
+        values = {"worker": self.friction_worker_state} if self.friction_worker_state else {}
+        if self.friction is not None:
+            values["age of the last set (s)"] = now - self.friction.now
+        if last is None or now - last.now > self.config.joint_timeout:
+            return diagnostic_status(self.types, "STALE", name, "no recent evaluation", hw, values)
+        if self.friction_error:
+            return diagnostic_status(self.types, "ERROR", name, self.friction_error, hw, values)
+        if f is not None:
+            what = f"empty ({f.most_violated} the most violated)" if f.empty else \
+                f"guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
+            return diagnostic_status(self.types, "OK", name, f"receiving: {what}", hw, values)
+        if self.friction_worker_state == "starting":
+            return diagnostic_status(self.types, "WARN", name, "the friction worker is starting", hw, values)
+        since = "none yet" if self.friction is None else f"the last one is {now - self.friction.now:.1f} s old"
+        return diagnostic_status(self.types, "ERROR", name, f"no friction set: {since}", hw, values)
 
     def _model_status(self, hw: str):
         types, w = self.types, self.window
@@ -635,15 +665,15 @@ class BalancePipeline:
             values["topic descriptions ignored"] = self.ignored_descriptions
         refused = w.rejected.get("description", 0)
         if self.robot is None:
-            return diagnostic_status(types, "ERROR", "comanip: model", self.model_error, hw, values)
+            return diagnostic_status(types, "ERROR", self._status_name("model"), self.model_error, hw, values)
         r = self.robot
         values.update({"nq": r.nq, "nv": r.nv, "actuated joints": r.num_actuated, "frame_id": self.frame_id,
                        "weighting": self.config.weighting})
         if refused:
-            return diagnostic_status(types, "WARN", "comanip: model",
+            return diagnostic_status(types, "WARN", self._status_name("model"),
                                      f"new description refused, keeping {r.name} from {self.model_source}: "
                                      f"{w.last_error.get('model', '')}", hw, values)
-        return diagnostic_status(types, "ERROR" if self.model_error else "OK", "comanip: model",
+        return diagnostic_status(types, "ERROR" if self.model_error else "OK", self._status_name("model"),
                                  self.model_error or f"{r.name} from {self.model_source}", hw, values)
 
     def _joint_states_status(self, now: float, hw: str):
@@ -657,7 +687,7 @@ class BalancePipeline:
         if self._rates is not None:
             values["rate (Hz)"] = self._rates[0]
         if self.robot is None:
-            return diagnostic_status(self.types, "ERROR", "comanip: joint_states", "no robot model", hw, values)
+            return diagnostic_status(self.types, "ERROR", self._status_name("joint_states"), "no robot model", hw, values)
         age = self.merger.age(now)
         values["oldest joint age (s)"] = age
         unknown = self.merger.unknown_summary()
@@ -671,7 +701,7 @@ class BalancePipeline:
             level, msg = "WARN", f"{rejected} message(s) rejected: {w.last_error.get('joint_states', '')}"
         else:
             level, msg = "OK", "receiving"
-        return diagnostic_status(self.types, level, "comanip: joint_states", msg, hw, values)
+        return diagnostic_status(self.types, level, self._status_name("joint_states"), msg, hw, values)
 
     def _contacts_status(self, now: float, hw: str):
         cfg, w = self.config, self.window
@@ -690,7 +720,7 @@ class BalancePipeline:
         message = (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
             + (f"{rejected} message(s) rejected: {w.last_error.get('contacts', '')}; " if rejected else "") \
             + f"in contact: {', '.join(c.frame for c in active) or 'none'}"
-        return diagnostic_status(self.types, "WARN" if stale or rejected else "OK", "comanip: contacts", message, hw,
+        return diagnostic_status(self.types, "WARN" if stale or rejected else "OK", self._status_name("contacts"), message, hw,
                                  values)
 
     def _base_status(self, hw: str):
@@ -700,11 +730,11 @@ class BalancePipeline:
         note = f"; {rejected} message(s) rejected: {w.last_error.get('base orientation', '')}" if rejected else ""
         base = self.last.base if self.last is not None else None
         if base is None:
-            return diagnostic_status(self.types, "WARN" if rejected else "STALE", "comanip: base orientation",
+            return diagnostic_status(self.types, "WARN" if rejected else "STALE", self._status_name("base orientation"),
                                      "no evaluation yet" + note, hw, values)
         level = "WARN" if (base.source == "level" and cfg.base_orientation != "level") or rejected else "OK"
         values.update({"source": base.source, "quaternion xyzw": _q(base.quaternion)})
-        return diagnostic_status(self.types, level, "comanip: base orientation", f"{base.source}: {base.detail}{note}",
+        return diagnostic_status(self.types, level, self._status_name("base orientation"), f"{base.source}: {base.detail}{note}",
                                  hw, values)
 
     def _evaluation_status(self, now: float, hw: str):
@@ -734,12 +764,12 @@ class BalancePipeline:
             level, msg = "WARN", "no evaluation in the last period"
         else:
             level, msg = "OK", f"{w.evaluations} evaluations"
-        return diagnostic_status(self.types, level, "comanip: evaluation", msg, hw, values)
+        return diagnostic_status(self.types, level, self._status_name("evaluation"), msg, hw, values)
 
     def _balance_status(self, now: float, hw: str):
         cfg, last = self.config, self.last
         if last is None or now - last.now > cfg.joint_timeout:
-            return diagnostic_status(self.types, "STALE", "comanip: balance", "no recent evaluation", hw, {})
+            return diagnostic_status(self.types, "STALE", self._status_name("balance"), "no recent evaluation", hw, {})
         area = last.area
         level = balance_level(area, cfg.area_warn, cfg.area_error)
         e = last.ellipsoid
@@ -778,7 +808,7 @@ class BalancePipeline:
                            "s_in": z.s_in, "s_out": z.s_out,
                            "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                            "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
-        return diagnostic_status(self.types, level, "comanip: balance", message, hw, values)
+        return diagnostic_status(self.types, level, self._status_name("balance"), message, hw, values)
 
     # ------------------------------------------------------------------ the friction set (feasible_set friction)
     def friction_due(self, now: float) -> bool:

@@ -24,10 +24,11 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Optional
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -60,6 +61,17 @@ RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
 #: waits again and, with nothing of its own to wake it (our timers and inputs are the input loop's),
 #: would sleep through the shutdown for ever. A bounded wait sees the shut-down context within this.
 SPIN_TIMEOUT = 0.1
+#: s between two looks at the friction worker (is it alive, does it answer, is a new one due)
+FRICTION_SUPERVISION_PERIOD = 0.1
+#: s a friction request may take (or feasible_rate periods, if more) before its worker counts as hung
+FRICTION_TIMEOUT = 2.0
+FRICTION_TIMEOUT_PERIODS = 20
+#: s a friction worker may take to start (spawn an interpreter, import the package, build the model)
+FRICTION_STARTUP_TIMEOUT = 60.0
+#: s before the second and later restarts of a friction worker that keeps failing: doubled each time
+#: up to the last; a worker that served for FRICTION_BACKOFF_RESET s starts the count anew.
+FRICTION_BACKOFF = (1.0, 30.0)
+FRICTION_BACKOFF_RESET = 30.0
 
 
 class _RclpyLogHandler(logging.Handler):
@@ -133,19 +145,29 @@ class ComanipNode(Node):
         self.pub_feasible_polygon = self.create_publisher(self.types.PolygonStamped, "~/feasible/horizontal_polygon",
                                                           OUTPUT_QOS)
         self.pub_friction_empty = self.create_publisher(self.types.Bool, "~/feasible/friction_empty", OUTPUT_QOS)
-        # feasible_set friction: a worker process, and the cycle its pending friction set belongs to
+        # feasible_set friction: a worker process, replaced when it fails (see _supervise_friction).
+        # A request carries the generation it was made in: a result of an earlier one (another
+        # feasible_set, model or worker) is dropped.
         self.friction_worker: Optional[FrictionWorker] = None
-        self._friction_cycle = None
+        self._friction_lock = threading.RLock()  # the worker's life: never held with pipeline_lock
+        self._friction_generation = 0
+        self._friction_failures = 0
+        self._friction_restart_at = 0.0  # time.monotonic() of the next start
+        self._retiring: list[threading.Thread] = []  # workers being closed beside the node's work
+        self.friction_dropped = 0  # results of an earlier generation
+        self.pipeline.status_prefix = self.get_fully_qualified_name().lstrip("/")  # as diagnostic_updater
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
         group = TakenByInputLoop()
         self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, _never_called, callback_group=group)
         self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate, _never_called,
                                                    callback_group=group)
+        self.friction_timer = self.create_timer(FRICTION_SUPERVISION_PERIOD, _never_called, callback_group=group)
         self._update_friction_worker()
         self.input_loop = InputLoop(self.context, self._make_inputs(group), self._process_inputs,
                                     [(self.marker_timer, self._publish_markers),
-                                     (self.diagnostics_timer, self._publish_diagnostics)], self._input_error)
+                                     (self.diagnostics_timer, self._publish_diagnostics),
+                                     (self.friction_timer, self._supervise_friction)], self._input_error)
         if self.config.robot_description_topic and not self.pipeline.model_from_parameters:
             self.create_subscription(self.types.String, self.config.robot_description_topic,
                                      self._guard(self._on_description), DESCRIPTION_QOS)
@@ -164,11 +186,16 @@ class ComanipNode(Node):
         self.input_loop.start()
 
     def stop(self) -> None:
-        """Stop taking inputs (and the friction worker); call before :meth:`destroy_node`."""
+        """Stop taking inputs and end the friction worker (within about 2 s, whatever its state: a
+        stopped or hung one is killed); call before :meth:`destroy_node`."""
         self.input_loop.stop()
-        if self.friction_worker is not None:
-            self.friction_worker.close()
-            self.friction_worker = None
+        with self._friction_lock:
+            worker, self.friction_worker = self.friction_worker, None
+            retiring, self._retiring = self._retiring, []
+        if worker is not None:
+            worker.close()
+        for thread in retiring:
+            thread.join(1.5)
 
     # ------------------------------------------------------------------ parameters
     def _declare(self, name: str, default, param) -> object:
@@ -176,6 +203,9 @@ class ComanipNode(Node):
         if param.range is not None and isinstance(default, float):
             descriptor.floating_point_range = [FloatingPointRange(from_value=float(param.range[0]),
                                                                   to_value=float(param.range[1]), step=0.0)]
+        elif param.range is not None and isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=int(param.range[0]), to_value=int(param.range[1]),
+                                                     step=1)]
         try:
             value = _plain(self.declare_parameter(name, default, descriptor).value)
             # `name: []` in a parameter file has no type for rcl: it arrives unset (None). An empty list.
@@ -280,8 +310,7 @@ class ComanipNode(Node):
                 elif config.feasible_set == "friction" and pipeline.friction_due(now):
                     worker = self.friction_worker
                     if worker is not None and worker.submit(result.ellipsoid.q, result.ellipsoid.v, result.contacts,
-                                                            {}):
-                        self._friction_cycle = result
+                                                            (self._friction_generation, result)):
                         pipeline.asked_friction(now)
 
         return handle
@@ -329,36 +358,104 @@ class ComanipNode(Node):
         return guarded
 
     # ------------------------------------------------------------------ the friction set
+    def _friction_wanted(self) -> bool:
+        return self.config.feasible_set == "friction" and self.pipeline.robot is not None
+
     def _update_friction_worker(self) -> None:
-        """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise."""
-        wanted = self.config.feasible_set == "friction" and self.pipeline.robot is not None
-        worker = self.friction_worker
-        if worker is not None and (not wanted or worker.urdf_text != self.pipeline.urdf_text):
+        """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise.
+        Never waits for a process: a worker starts and ends beside the node's work (a parameter call
+        answers at once)."""
+        with self._friction_lock:
+            self._friction_generation += 1  # what is in flight belongs to the set or model before
+            worker = self.friction_worker
+            if worker is not None and (not self._friction_wanted() or worker.urdf_text != self.pipeline.urdf_text):
+                self.friction_worker = None
+                self._retire(worker)
+            if self._friction_wanted() and self.friction_worker is None:
+                self._friction_failures, self._friction_restart_at = 0, 0.0
+                self._start_friction_worker()
+
+    def _start_friction_worker(self) -> None:
+        self.friction_worker = FrictionWorker(self.pipeline.config, self.pipeline.urdf_text, self._on_friction)
+
+    def _retire(self, worker: FrictionWorker) -> None:
+        """Close ``worker`` in a thread of its own (it may take a second: a stopped one is killed)."""
+        self._retiring = [t for t in self._retiring if t.is_alive()]
+        thread = threading.Thread(target=worker.close, name="comanip friction close", daemon=True)
+        thread.start()
+        self._retiring.append(thread)
+
+    def _friction_timeout(self) -> float:
+        return max(FRICTION_TIMEOUT, FRICTION_TIMEOUT_PERIODS / self.config.feasible_rate)
+
+    def _supervise_friction(self) -> None:
+        """The friction worker's watchdog (the input loop's thread, every FRICTION_SUPERVISION_PERIOD):
+        a worker that ended (killed, crashed), did not start, or gives no result for much longer than
+        its period (stopped, hung) is reported (log, diagnostics) and replaced, at once the first time,
+        then after a back-off while it keeps failing."""
+        now = time.monotonic()
+        with self._friction_lock:
+            worker = self.friction_worker
+            if worker is None:
+                if self._friction_wanted() and now >= self._friction_restart_at and self._friction_failures:
+                    self._start_friction_worker()
+                return
+            why = ""
+            if worker.state == "failed":
+                why = worker.failure
+            elif worker.state == "starting" and now - worker.created > FRICTION_STARTUP_TIMEOUT:
+                why = f"the friction worker did not start within {FRICTION_STARTUP_TIMEOUT:.0f} s"
+            else:
+                late = worker.overdue(now, self._friction_timeout())
+                if late:
+                    why = f"the friction worker gave no result for {late:.1f} s (stopped or hung)"
+            if not why:
+                if worker.results and worker.ready_since is not None and \
+                        now - worker.ready_since > FRICTION_BACKOFF_RESET:
+                    self._friction_failures = 0
+                return
+            self._friction_failures += 1
+            first, last = FRICTION_BACKOFF
+            delay = 0.0 if self._friction_failures == 1 else min(last, first * 2 ** (self._friction_failures - 2))
+            self._friction_restart_at = now + delay
+            self._friction_generation += 1
             self.friction_worker = None
-            worker.close()
-        if wanted and self.friction_worker is None:
-            self.friction_worker = FrictionWorker(self.pipeline.config, self.pipeline.urdf_text, self._on_friction)
+            self._retire(worker)
+            if delay == 0.0:
+                self._start_friction_worker()
+        message = f"friction set: {why}; " + ("a new worker started" if delay == 0.0 else
+                                               f"failure {self._friction_failures} in a row, a new worker in "
+                                               f"{delay:.0f} s")
+        self.get_logger().error(message)
+        with self.pipeline_lock:
+            self.pipeline.friction_error = message
 
     def _on_friction(self, meta, numbers, error: str) -> None:
-        """A friction set from the worker (its results thread): keep it for the diagnostics and markers
-        and publish it."""
+        """A friction set from the worker (its results thread), with what it was asked for: the
+        generation and the cycle. Kept for the diagnostics and markers and published, unless it
+        belongs to an earlier generation (another feasible_set or model since)."""
+        generation, cycle = meta
         with self.pipeline_lock:
-            cycle = self._friction_cycle
-            if numbers is None or cycle is None:
+            if generation != self._friction_generation or self.pipeline.config.feasible_set != "friction":
+                self.friction_dropped += 1
+                return
+            if numbers is None:
                 self.pipeline.friction_error = error
                 if error:
                     self.get_logger().error(f"friction set: {error}", throttle_duration_sec=10.0)
                 return
             self.pipeline.set_friction(numbers, cycle)
-            encoder = self._encoder
-            data = encoder.friction(numbers, self.pipeline.config.marker_scale)
-        try:
-            for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
-                                         self.pub_feasible_polygon.publish, self.pub_friction_empty.publish), data):
-                publish(message)
-        except RCLError:
-            if self.context.ok():  # (after a shutdown: "publisher's context is invalid", not an error)
-                raise
+            data = self._encoder.friction(numbers, self.pipeline.config.marker_scale)
+            # Published under the lock: a switch of feasible_set (which takes it) cannot come between
+            # the check above and the publication.
+            try:
+                for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
+                                             self.pub_feasible_polygon.publish, self.pub_friction_empty.publish),
+                                            data):
+                    publish(message)
+            except RCLError:
+                if self.context.ok():  # (after a shutdown: "publisher's context is invalid", not an error)
+                    raise
 
     def _on_description(self, msg) -> None:
         source = f"topic {self.config.robot_description_topic}"
@@ -381,7 +478,12 @@ class ComanipNode(Node):
             self.pub_markers.publish(marker_array_bytes(markers))
 
     def _publish_diagnostics(self) -> None:
+        worker = self.friction_worker
+        state = "" if worker is None else worker.state
+        if worker is None and self._friction_wanted():
+            state = "restarting"
         with self.pipeline_lock:
+            self.pipeline.friction_worker_state = state
             diagnostics = self.pipeline.diagnostics(self._now())
         self.pub_diagnostics.publish(diagnostics)
 
