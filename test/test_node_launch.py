@@ -30,8 +30,12 @@ except ImportError as exc:  # not a ROS 2 machine
                 "`colcon test` on a ROS 2 Jazzy machine", allow_module_level=True)
 
 if int(pytest.__version__.split(".")[0]) >= 9:
-    pytest.skip("launch_testing's pytest plugin does not load under pytest 9; run the node tests with "
-                "pytest < 9 (Ubuntu 24.04 ships 7.4)", allow_module_level=True)
+    _REASON = ("launch_testing's pytest plugin does not load under pytest 9; run the node tests with "
+               "pytest < 9 (Ubuntu 24.04 ships 7.4)")
+    if os.environ.get("COMANIP_REQUIRE_ROS") == "1":  # CI's ROS leg: as for a missing ROS piece, fail
+        pytest.fail(f"{_REASON}, and COMANIP_REQUIRE_ROS is set: pytest {pytest.__version__} cannot run them",
+                    pytrace=False)
+    pytest.skip(_REASON, allow_module_level=True)
 
 # A private, local DDS domain for this test run.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -55,6 +59,30 @@ def _parameters():
         params[f"contact.{foot}.source"] = "bool"
         params[f"contact.{foot}.topic"] = f"/test/contact/{foot}"
     return params
+
+
+def _truth_areas():
+    """``pi sqrt(det A_xy)`` of the torque-limit ellipsoid (17) and of the identity weighting's, for Go2
+    standing on its four feet, level (its feet are at one height: the contacts' orientation is level too),
+    from the oracle's Jtau (a dense KKT solve, test/oracle.py)."""
+    import math
+
+    import numpy as np
+
+    from comanip_ros.core.robots import PRESETS
+    from oracle import constrained_jtau
+
+    robot = PRESETS["go2"].load()
+    q = robot.neutral()
+    for name in GO2_JOINTS:
+        q[robot.joint(name).idx_q] = STANDING[name.split("_")[1]]
+    Jtau = constrained_jtau(robot, PRESETS["go2"].contacts, q)
+
+    def area(winv):
+        A = (Jtau * winv) @ Jtau.T
+        return math.pi * math.sqrt(np.linalg.det(A[:2, :2]))
+
+    return area(robot.num_actuated * robot.effort_limits**2), area(np.ones(robot.num_actuated))
 
 
 @pytest.mark.launch_test
@@ -120,6 +148,9 @@ class TestComanipNode(unittest.TestCase):
         self.assertGreater(radii.vector.z, 0.0)
         area = received["/comanip/horizontal_area"][-1].data
         self.assertGreater(area, 0.0)
+        # The number the node exists to publish, against truth from outside the package's formulas.
+        truth, identity_truth = _truth_areas()
+        self.assertAlmostEqual(area / truth, 1.0, places=6)
         q = received["/comanip/axes"][-1].pose.orientation
         self.assertAlmostEqual(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0, places=9)
         names = {s.name for m in received["/diagnostics"] for s in m.status}
@@ -134,6 +165,7 @@ class TestComanipNode(unittest.TestCase):
         received.pop("/comanip/horizontal_area")
         self.assertTrue(self._spin_until(lambda: "/comanip/horizontal_area" in received, 10.0, publish))
         self.assertNotAlmostEqual(received["/comanip/horizontal_area"][-1].data, area, places=3)
+        self.assertAlmostEqual(received["/comanip/horizontal_area"][-1].data / identity_truth, 1.0, places=6)
 
         # Bad input keeps the node serving: a JointState with mismatched arrays.
         bad = JointState()
