@@ -1,15 +1,69 @@
-"""Shared fixtures: real robots from example-robot-data, loaded once."""
+"""Shared fixtures: real robots from example-robot-data, loaded once. And two rules for every run,
+``python -m pytest`` and ``colcon test`` alike: the zonotope's compiled kernel is found where the
+package was built, and a run in which no test ran fails."""
 
 from __future__ import annotations
 
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import logging
 import os
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from comanip_ros import RobotModel
-from comanip_ros.core.robots import PRESETS
+_KERNEL = "comanip_ros.core._zonotope_kernel"
+
+
+class _BuiltKernelFinder(importlib.abc.MetaPathFinder):
+    """``colcon test`` runs the tests on the source tree, while ``colcon build`` (without
+    ``--symlink-install``) compiled the zonotope's kernel into the install space: where the source
+    tree has no kernel of its own, take the one of an installed copy of the package on ``sys.path``.
+    (Last on ``sys.meta_path``: a kernel beside the sources is always found first. The kernel checks
+    its interface version at import, so a stale build is not used.)"""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != _KERNEL:
+            return None
+        for entry in sys.path:
+            folder = Path(entry or ".") / "comanip_ros" / "core"
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                candidate = folder / f"_zonotope_kernel{suffix}"
+                if candidate.is_file():
+                    return importlib.util.spec_from_file_location(name, candidate)
+        return None
+
+
+sys.meta_path.append(_BuiltKernelFinder())
+
+from comanip_ros import RobotModel  # noqa: E402 - after the finder: the package imports its kernel
+from comanip_ros.core.robots import PRESETS  # noqa: E402
+
+_ran = {"tests": 0}
+
+
+def pytest_configure(config) -> None:
+    # A placeholder effort limit (Solo12's 1000 N m) is an error in tests unless a test expects it.
+    config.addinivalue_line("filterwarnings", "error::comanip_ros.exceptions.PlaceholderLimitWarning")
+
+
+def pytest_runtest_logreport(report) -> None:
+    if report.when == "call" and not report.skipped:
+        _ran["tests"] += 1
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    """A run that collected nothing, or skipped every test, fails: it tested nothing."""
+    if session.config.option.collectonly or exitstatus not in (0, 5) or _ran["tests"]:
+        return
+    session.exitstatus = 1 if exitstatus == 0 else exitstatus
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line("comanip_ros: no test ran (every one skipped or none collected): failing the run",
+                            red=True)
 
 
 def require_zonotope_kernel() -> None:

@@ -16,8 +16,12 @@ import numpy as np
 import pytest
 
 _EXTRAS = "the fleet tests need the test extra's pyarrow: python3 -m pip install -e '.[test]'"
-pa = pytest.importorskip("pyarrow", reason=_EXTRAS)
-pq = pytest.importorskip("pyarrow.parquet", reason=_EXTRAS)
+try:  # (not pytest.importorskip here: a module-level skip makes colcon test's launch_testing plugin drop the folder)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+except ImportError:
+    pa = pq = None
+needs_pyarrow = pytest.mark.skipif(pa is None, reason=_EXTRAS)
 from rosbags.rosbag2 import StoragePlugin
 
 from comanip_ros.bag.analysis import analyze_bag, csv_columns
@@ -86,8 +90,8 @@ def alone(fleet, tmp_path_factory) -> Path:
 def cluster():
     """A real dask.distributed LocalCluster of two worker processes on the loopback; a task whose
     worker dies is given up at once (allowed_failures 0), not retried on the other one."""
-    import distributed
-
+    distributed = pytest.importorskip("distributed", reason="the fleet's cluster tests need the test extra's "
+                                      "dask[distributed]: python3 -m pip install -e '.[test]'")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None,
                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "allowed_failures": 0}) as c:
@@ -212,6 +216,7 @@ def _equal_to_csv(table, rows: list) -> None:
                 assert value == text, name
 
 
+@needs_pyarrow
 def test_parquet_tables_read_back_equal_the_csv(fleet, alone, cluster, tmp_path, capsys):
     out = tmp_path / "parquet"
     assert cli(["analyze", str(fleet), *CONFIGS, "--out", str(out), "-q", "--no-figure", "--format", "parquet",
@@ -235,6 +240,7 @@ def test_parquet_tables_read_back_equal_the_csv(fleet, alone, cluster, tmp_path,
     assert f"(stamp {first['stamp'] // 10**9}.{first['stamp'] % 10**9:09d})" in printed
 
 
+@needs_pyarrow
 def test_an_earlier_runs_files_that_this_run_does_not_write_are_removed(fleet, tmp_path, capsys):
     """A folder used again holds this run's files only (an old comanip.png beside a --no-figure run
     would pass for this one's); files of other names are left alone."""
@@ -255,6 +261,7 @@ def test_an_earlier_runs_files_that_this_run_does_not_write_are_removed(fleet, t
     capsys.readouterr()
 
 
+@needs_pyarrow
 def test_parquet_with_the_feasible_sets(fleet, tmp_path):
     """The torque-limit set's and the friction set's columns (blank between friction sets, an empty
     set's most violated contact) typed and equal to the CSV."""
@@ -276,6 +283,7 @@ def test_parquet_with_the_feasible_sets(fleet, tmp_path):
     assert set(violated) == {None, "left_sole_link"} and violated.count("left_sole_link") == 6  # rows 0, 40 ... 200
 
 
+@needs_pyarrow
 def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_path, capsys):
     """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row);
     given an executor, it is a fleet of one, in its own folder."""
