@@ -63,6 +63,8 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         ("share/" + package_name + "/examples", glob("examples/*.yaml")),
+        ("share/" + package_name + "/rviz", glob("rviz/*.rviz")),
+        ("share/" + package_name + "/foxglove", glob("foxglove/*.json")),
     ],
     python_requires=">=3.10",
     install_requires=[] if os.environ.get("ROS_DISTRO") else core_requires,
@@ -78,6 +80,7 @@ setup(
         "console_scripts": [
             "comanip = comanip_ros.cli.main:main",
             "comanip_node = comanip_ros.ros:main",
+            "comanip_demo_publisher = comanip_ros.ros.demo_publisher:main",
         ],
     },
 )
