@@ -31,7 +31,7 @@ import pinocchio as pin
 
 from ..core.model import JointInfo, RobotModel
 from .robot import StudyRobot, _some
-from .spec import Axis, StudySpec, StudySpecError, UnknownNameError
+from .spec import SCALE_RANGE, Axis, StudySpec, StudySpecError, UnknownNameError
 
 #: Joint values within this (rad or m) of a limit are at the limit, not beyond it.
 LIMIT_TOLERANCE = 1e-9
@@ -103,6 +103,7 @@ def generate_cases(spec: StudySpec, robot: StudyRobot) -> tuple[list[Case], list
         _set_joint(reference, model.joint(name), limits.apply(name, value, None)[0])
     ground = _Ground(model, reference, spec.ground_tolerance, spec.tilt_tolerance)
 
+    texts = [axis.value_labels() for axis in spec.axes]
     cases = []
     for index, combination in enumerate(itertools.product(*(range(len(a.values)) for a in spec.axes))):
         joints = dict(standing_joints)
@@ -110,7 +111,7 @@ def generate_cases(spec: StudySpec, robot: StudyRobot) -> tuple[list[Case], list
         mass_scales: dict[str, float] = {}
         contacts = robot.contacts
         parameters, labels = [], []
-        for axis, settings, i in zip(spec.axes, axes, combination):
+        for axis, settings, text, i in zip(spec.axes, axes, texts, combination):
             setting, value = settings[i], axis.values[i]
             joints.update(setting.joints)
             for joint, factor in setting.torque_scales.items():
@@ -120,7 +121,9 @@ def generate_cases(spec: StudySpec, robot: StudyRobot) -> tuple[list[Case], list
             if setting.contacts is not None:
                 contacts = setting.contacts
             parameters.append((axis.name, value))
-            labels.append(f"{axis.name}={value:g}" if axis.numeric else str(value))
+            labels.append(f"{axis.name}={text[i]}" if axis.numeric else text[i])
+        _check_products(spec.axes, torque_scales, "torque_scale", "joint", labels)
+        _check_products(spec.axes, mass_scales, "mass_scale", "link", labels)
         q = robot.standing.copy()
         evaluated, beyond = {}, []
         for name, value in joints.items():
@@ -159,6 +162,17 @@ def _settings(axis: Axis, spec: StudySpec, robot: StudyRobot) -> list[_Setting]:
         return [_Setting(none, {j: value for j in joints}, none, None) for value in axis.values]
     robot.check_links(axis.targets, f"{axis.where}.mass_scale")
     return [_Setting(none, none, {link: value for link in axis.targets}, None) for value in axis.values]
+
+
+def _check_products(axes: tuple, scales: Mapping[str, float], kind: str, what: str, labels: list) -> None:
+    """Two axes of one kind multiply their scales: the product must lie in SCALE_RANGE too (1e-6 x 1e-6
+    is past the bound each axis keeps)."""
+    low, high = SCALE_RANGE
+    for name, scale in scales.items():
+        if not low <= scale <= high:
+            wheres = " and ".join(a.where for a in axes if a.kind == kind)
+            raise StudySpecError(f"{wheres}: in case '{', '.join(labels)}' the scales of {what} '{name}' multiply "
+                                 f"to {scale:g}, outside {low:g} .. {high:g}")
 
 
 def _check_overlaps(axes: tuple, settings: list) -> None:

@@ -54,7 +54,8 @@ import numpy as np
 from ..core.contacts import CONTACT_KINDS, Contact
 from ..core.weighting import Weighting
 from ..core.wrench_cone import ContactFriction
-from ..exceptions import ComanipError
+from ..exceptions import ComanipError, ModelError
+from ..pipeline.config import rcl_loader, read_yaml_text, yaml_number
 
 #: Axes at most in one study (postures count as one): a curve, or a heat map for two.
 MAX_AXES = 2
@@ -63,6 +64,11 @@ MAX_CASES = 10_000
 #: Default tolerances of the ground check (:mod:`.cases`).
 GROUND_TOLERANCE = 0.005  # m
 TILT_TOLERANCE = 0.02  # rad, about 1.1 degrees
+
+#: m/s^2: a larger gravity component is a mistake (torques of 1e300 N m overflow the sets).
+MAX_GRAVITY = 1e3
+#: The friction pyramid's faces, as the node's ``pyramid_faces`` takes them (10**400 faces crashed).
+FRICTION_FACES = (3, 64)
 
 #: The kinds of sweep axes and whether their values are numbers.
 AXIS_KINDS = {"joint": True, "joints": True, "torque_scale": True, "mass_scale": True, "contacts": False}
@@ -89,6 +95,11 @@ class EmptySweepError(StudySpecError):
 
 class UnknownNameError(StudySpecError):
     """A joint, link or frame named in the study is not in the robot model (or not of the right kind)."""
+
+
+class StudyRobotError(StudySpecError, ModelError):
+    """The study's robot cannot be loaded or set up as the file says: a :class:`ModelError` (an unknown
+    preset, an unreadable URDF, an effort limit the model refuses) with its place in the file."""
 
 
 class StudyWarning(UserWarning):
@@ -151,6 +162,18 @@ class Axis:
     def numeric(self) -> bool:
         return self.kind in ("joints", "torque_scale", "mass_scale")
 
+    def value_labels(self) -> tuple:
+        """Each value as the case labels write it: a name as it is, a number as ``:g`` writes it unless
+        two of the axis's numbers would read alike (1 and 1.0000001), then with the digits that tell
+        them apart."""
+        if not self.numeric:
+            return tuple(self.values)
+        for digits in range(6, 17):
+            texts = tuple(f"{x:.{digits}g}" for x in self.values)
+            if len(set(texts)) == len(texts):
+                return texts
+        return tuple(repr(x) for x in self.values)  # (17 digits: distinct floats always read apart)
+
 
 @dataclass(frozen=True)
 class FrictionSpec:
@@ -210,16 +233,14 @@ def load_spec(spec: Union[Mapping, str, Path], clip: Optional[bool] = None) -> S
 
 
 def _read_yaml(path: Path) -> Mapping:
+    """The study file's mapping: a regular file of bounded size, numbers read as the node's parameter
+    files are (``1e-3`` is a number; :func:`~comanip_ros.pipeline.config.rcl_loader`)."""
     import yaml
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise StudySpecError(f"cannot read study file '{path}': {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise StudySpecError(f"study file '{path}' is not UTF-8 text") from None
-    class _UniqueKeys(yaml.SafeLoader):
-        """safe_load that refuses a key given twice in one mapping (YAML keeps the last silently)."""
+    text = read_yaml_text(path, "study file", StudySpecError)
+
+    class _UniqueKeys(rcl_loader()):
+        """The loader refusing a key given twice in one mapping (YAML keeps the last silently)."""
 
     def mapping(loader, node, deep=False):
         seen = set()
@@ -240,6 +261,8 @@ def _read_yaml(path: Path) -> Mapping:
         where = f" line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
         raise StudySpecError(f"study file '{path}'{where}: not valid YAML: {problem}") from None
+    except RecursionError:  # (PyYAML without libyaml, whose parser bounds the depth itself)
+        raise StudySpecError(f"study file '{path}' nests too deeply") from None
     if not isinstance(data, Mapping):
         raise StudySpecError(f"study file '{path}' must hold a mapping of keys (name, robot, sweep ...), "
                              f"not {type(data).__name__}")
@@ -249,10 +272,19 @@ def _read_yaml(path: Path) -> Mapping:
 def parse_spec(data: Mapping, *, source: Optional[Path] = None, default_name: str = "study",
                clip: Optional[bool] = None) -> StudySpec:
     """The :class:`StudySpec` of the study's mapping ``data`` (see :func:`load_spec`)."""
+    clip = clip_argument(clip)
     try:
         return _parse(data, source, default_name, clip)
     except StudySpecError as exc:
         raise located(exc, source) from None
+
+
+def clip_argument(clip) -> Optional[bool]:
+    """The ``clip=`` argument of the Python calls: True, False or None (as the file says).
+    :raises StudySpecError: anything else (``bool("no")`` would have clipped)."""
+    if clip is None or isinstance(clip, (bool, np.bool_)):
+        return None if clip is None else bool(clip)
+    raise StudySpecError(f"study: clip must be True, False or None (as the file says), got {_short(clip)}")
 
 
 def located(error: StudySpecError, source: Optional[Path]) -> StudySpecError:
@@ -305,7 +337,7 @@ def _parse(data: Mapping, source: Optional[Path], default_name: str, clip: Optio
     if count > MAX_CASES:
         raise StudySpecError(f"{' x '.join(str(len(a.values)) for a in axes)} = {count} cases: at most {MAX_CASES}")
     return StudySpec(name=name.strip(), robot=robot, weighting=weighting, axes=tuple(axes), angles=angles,
-                     clip=file_clip if clip is None else bool(clip), friction=friction, ground_tolerance=ground,
+                     clip=file_clip if clip is None else clip, friction=friction, ground_tolerance=ground,
                      tilt_tolerance=tilt, source=source)
 
 
@@ -360,6 +392,9 @@ def _robot(value, base: Path) -> RobotSpec:
         if not isinstance(g, list) or len(g) != 3:
             raise StudySpecError(f"robot.gravity: must be 3 numbers (m/s^2, world frame), got {_short(g)}")
         gravity = tuple(_number(x, f"robot.gravity[{i}]") for i, x in enumerate(g))
+        for i, x in enumerate(gravity):  # (-1e300 overflowed the zonotope into -inf without an error)
+            if abs(x) > MAX_GRAVITY:
+                raise StudySpecError(f"robot.gravity[{i}]: {x:g} m/s^2 is beyond {MAX_GRAVITY:g} (a hundred g)")
     contacts = _contacts(value["contacts"], "robot.contacts") if "contacts" in value else None
     standing = _number_map(value.get("standing", {}), "robot.standing")
     return RobotSpec(preset=preset, urdf=urdf, planar=planar, floating_base=floating if kind == "urdf" else None,
@@ -415,6 +450,10 @@ def _contact_friction(fields: Mapping, where: str) -> ContactFriction:
     for key in ("mu", "f_min", "half_length", "half_width"):
         if key in values:
             values[key] = _number(values[key], f"{where}.{key}")
+    if "faces" in values:
+        faces, (low, high) = values["faces"], FRICTION_FACES
+        if isinstance(faces, bool) or not isinstance(faces, int) or not low <= faces <= high:
+            raise StudySpecError(f"{where}.faces: must be a whole number from {low} to {high}, got {_short(faces)}")
     if "sole_offset" in values:
         offset = values["sole_offset"]
         if not isinstance(offset, list) or len(offset) != 3:
@@ -457,6 +496,11 @@ def _axis(item, where: str) -> Axis:
         if not sets:
             raise EmptySweepError(f"{where}.contacts: has no contact set")
         labels = tuple(str(k) for k in sets)
+        twice = _repeated(labels)  # (the sets "1" and 1 are both labelled 1)
+        if twice is not None:
+            raise StudySpecError(f"{where}.contacts: two sets are named '{labels[twice]}' "
+                                 f"({', '.join(_short(k) for k in sets if str(k) == labels[twice])}); "
+                                 f"give each its own name")
         settings = tuple(_contacts(v if v is not None else [], f"{where}.contacts.{k}") for k, v in sets.items())
         return Axis("contacts", _axis_name(item, "contact_set", where), where, labels, None, settings)
     _check_keys(item, (kind,) + _RANGE_KEYS, where)
@@ -523,11 +567,9 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
         if positive:
             for i, x in enumerate(values):
                 _check_scale(x, f"{where}.values[{i}]")
-        seen: set = set()
-        for i, x in enumerate(values):
-            if x in seen:
-                raise StudySpecError(f"{where}.values[{i}]: {x:g} is given twice")
-            seen.add(x)
+        twice = _repeated(values)
+        if twice is not None:
+            raise StudySpecError(f"{where}.values[{twice}]: {values[twice]:g} is given twice")
         return values
     missing = [k for k in ("from", "to", "steps") if k not in item]
     if missing:
@@ -551,7 +593,22 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
     # The decimals meant, not linspace's round-off: 12 significant digits, and 0 rather than -2.8e-17
     # (not for scales, which are all positive: from 1e-6 to 1e6 would have made its first one 0).
     scale = 0.0 if positive else max(abs(start), abs(stop))
-    return tuple(0.0 if abs(x) <= 1e-12 * scale else float(f"{x:.12g}") for x in np.linspace(start, stop, steps))
+    values = tuple(0.0 if abs(x) <= 1e-12 * scale else float(f"{x:.12g}") for x in np.linspace(start, stop, steps))
+    twice = _repeated(values)  # (from 1 to 1.0000000000001: three values of 1 at 12 digits)
+    if twice is not None:
+        raise StudySpecError(f"{where}.steps: {steps} values from {start!r} to {stop!r} give {values[twice]:.12g} "
+                             f"twice at a range's 12 significant digits: fewer steps or a wider range")
+    return values
+
+
+def _repeated(values: tuple) -> Optional[int]:
+    """The index of the first value equal to an earlier one, None if all differ (one case each)."""
+    seen: set = set()
+    for i, x in enumerate(values):
+        if x in seen:
+            return i
+        seen.add(x)
+    return None
 
 
 def _check_scale(x: float, where: str) -> None:
@@ -597,20 +654,23 @@ def _check_keys(mapping: Mapping, allowed: tuple, where: str) -> None:
 
 
 def _number(value, where: str, positive: bool = False) -> float:
-    """A finite real number. YAML 1.1 reads ``1e-3`` (no decimal point) as a string: such a string
-    is taken as the number it spells."""
+    """A finite real number. A string that spells one as a parameter file's number (``"1e-3"``, which
+    a dict read by PyYAML's own YAML 1.1 loader holds as a string) is taken as that number."""
+    given = value
     if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            raise StudySpecError(f"{where}: must be a number, got {_short(value)}") from None
+        value = yaml_number(value.strip())
+        if value is None:
+            raise StudySpecError(f"{where}: must be a number, got {_short(given)}")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise StudySpecError(f"{where}: must be a number, got {_short(value)}")
-    x = float(value)
+        raise StudySpecError(f"{where}: must be a number, got {_short(given)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range (10**400)
+        x = math.inf
     if not math.isfinite(x):
-        raise StudySpecError(f"{where}: must be finite, got {_short(value)}")
+        raise StudySpecError(f"{where}: must be finite, got {_short(given)}")
     if positive and x <= 0.0:
-        raise StudySpecError(f"{where}: must be > 0, got {_short(value)}")
+        raise StudySpecError(f"{where}: must be > 0, got {_short(given)}")
     return x
 
 
@@ -630,11 +690,13 @@ def _name_list(value, where: str, expected: str = "a list of names") -> tuple:
         value = [value]
     if not isinstance(value, list):
         raise StudySpecError(f"{where}: must be {expected}, got {_short(value)}")
+    seen: set = set()  # (a set: a list's `in` made 60,000 names take minutes)
     for i, name in enumerate(value):
         if not isinstance(name, str) or not name:
             raise StudySpecError(f"{where}[{i}]: must be a name, got {_short(name)}")
-        if name in value[:i]:
+        if name in seen:
             raise StudySpecError(f"{where}[{i}]: '{name}' is given twice")
+        seen.add(name)
     return tuple(value)
 
 
@@ -649,6 +711,6 @@ def _short(value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-__all__ = ["AXIS_KINDS", "Axis", "EmptySweepError", "FrictionSpec", "MAX_AXES", "MAX_CASES", "RESERVED_COLUMNS",
-           "RobotSpec", "StudyError", "StudySpec", "StudySpecError", "StudyWarning", "UnknownNameError", "load_spec",
-           "located", "parse_spec"]
+__all__ = ["AXIS_KINDS", "Axis", "EmptySweepError", "FRICTION_FACES", "FrictionSpec", "MAX_AXES", "MAX_CASES",
+           "MAX_GRAVITY", "RESERVED_COLUMNS", "RobotSpec", "SCALE_RANGE", "StudyError", "StudyRobotError", "StudySpec",
+           "StudySpecError", "StudyWarning", "UnknownNameError", "clip_argument", "load_spec", "located", "parse_spec"]
