@@ -22,6 +22,7 @@ from .evaluate import FRICTION_METRICS, METRICS, StudyResult, evaluate_study
 from .spec import (
     EmptySweepError,
     StudyError,
+    StudyRobotError,
     StudySpec,
     StudySpecError,
     StudyWarning,
@@ -44,5 +45,5 @@ def run(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = None) -> np
     return evaluate_study(spec, clip=clip).table
 
 
-__all__ = ["EmptySweepError", "FRICTION_METRICS", "METRICS", "StudyError", "StudyResult", "StudySpec",
+__all__ = ["EmptySweepError", "FRICTION_METRICS", "METRICS", "StudyError", "StudyResult", "StudyRobotError", "StudySpec",
            "StudySpecError", "StudyWarning", "UnknownNameError", "evaluate_study", "load_spec", "run"]

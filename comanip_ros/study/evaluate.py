@@ -24,10 +24,10 @@ import numpy as np
 from ..core.analyzer import ManipulabilityAnalyzer
 from ..core.friction import FrictionSetSolver
 from ..core.model import RobotModel
-from ..exceptions import PlaceholderLimitWarning
+from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
 from .cases import Case, generate_cases
 from .robot import StudyRobot
-from .spec import StudySpec, StudySpecError, StudyWarning, load_spec, located
+from .spec import StudyRobotError, StudySpec, StudySpecError, StudyWarning, clip_argument, load_spec, located
 
 #: Robot variants (with their analyzer and friction solvers) kept at once: a sweep's cases use few at a
 #: time, in order; each is a loaded model.
@@ -112,11 +112,14 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
     """
     if not isinstance(spec, StudySpec):
         spec = load_spec(spec, clip=clip)
-    elif clip is not None and clip != spec.clip:
-        spec = dataclasses.replace(spec, clip=bool(clip))
+    else:
+        clip = clip_argument(clip)
+        if clip is not None and clip != spec.clip:
+            spec = dataclasses.replace(spec, clip=clip)
     start = time.perf_counter()
     try:  # names in the study checked against the model
         robot = StudyRobot(spec.robot)
+        check_weighting(spec, robot.base)
         cases, lines = generate_cases(spec, robot)
     except StudySpecError as exc:
         raise located(exc, spec.source) from None
@@ -128,7 +131,11 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PlaceholderLimitWarning)
         for case in cases:
-            row, geo = evaluator.evaluate(case)
+            try:
+                row, geo = evaluator.evaluate(case)
+            except ModelError as exc:  # a limit the model refuses only now (a scaled one, a missing one)
+                raise located(StudyRobotError(f"{_limit_place(spec, robot, case, exc)}: case '{case.label}': {exc}"),
+                              spec.source) from None
             rows.append(row)
             geometry.append(geo)
     for w in caught:
@@ -140,6 +147,29 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
             warnings.warn(message, PlaceholderLimitWarning, stacklevel=2)
     table = make_table(spec, robot.base, cases, rows)
     return StudyResult(spec, robot, cases, table, geometry, lines, time.perf_counter() - start)
+
+
+def check_weighting(spec: StudySpec, robot: RobotModel) -> None:
+    """The weighting's own parameters fit the robot (their count, their values), checked as the
+    analyzer will, at their place in the file. :raises StudySpecError:."""
+    weighting = spec.weighting
+    try:
+        if weighting.name == "diagonal":
+            weighting.inverse_diagonal(robot)
+        elif weighting.name == "joint_accelerations":
+            weighting.joint_weight_matrix(robot)
+    except WeightingError as exc:
+        key = "weights" if weighting.name == "diagonal" else "joint_weights"
+        raise StudySpecError(f"weighting.{key}: {exc}") from None
+
+
+def _limit_place(spec: StudySpec, robot: StudyRobot, case: Case, error: ModelError) -> str:
+    """Where the file sets the effort limit a case's model refuses: the torque-scale axes that scale it
+    in that case, else the effort_limits key (:meth:`StudyRobot.effort_place`)."""
+    joints = {name.split("[")[0] for name in getattr(error, "joints", ())} or set(case.torque_scales)
+    scaled = [axis.where for axis in spec.axes if axis.kind == "torque_scale"
+              and (axis.targets is None or joints & set(axis.targets)) and joints & set(case.torque_scales)]
+    return " and ".join(scaled) if scaled else robot.effort_place(error)
 
 
 class _Evaluator:

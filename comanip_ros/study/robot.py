@@ -17,6 +17,7 @@ model Pinocchio builds from the URDF with that link's ``<mass>`` and ``<inertia>
 
 from __future__ import annotations
 
+import contextlib
 import xml.etree.ElementTree as ET
 from typing import Mapping, Optional
 
@@ -28,7 +29,7 @@ from ..core.model import RobotModel, read_urdf_text
 from ..core.planar import planar_chain, planar_chain_urdf
 from ..core.robots import RobotPreset, preset
 from ..exceptions import ModelError, UnknownJointError
-from .spec import RobotSpec, StudySpecError, UnknownNameError
+from .spec import RobotSpec, StudyRobotError, UnknownNameError
 
 class StudyRobot:
     """The robot of a study (from a :class:`~comanip_ros.study.spec.RobotSpec`).
@@ -41,23 +42,25 @@ class StudyRobot:
       applied later, with the other joint values (:mod:`.cases`).
     - :meth:`variant`: the model with torque-limit and link mass scales.
 
-    :raises ModelError: a URDF that cannot be loaded, an unknown preset.
+    :raises StudyRobotError: (a ModelError) a URDF that cannot be loaded, an unknown preset, an effort
+        limit the model refuses, naming the key (``robot.urdf``, ``robot.effort_limits.joint2``).
     :raises UnknownNameError: an unknown passive joint or effort-limit joint, naming the key.
     """
 
     def __init__(self, spec: RobotSpec):
         self.spec = spec
         self._preset: Optional[RobotPreset] = None
-        if spec.preset is not None:
-            self._preset = preset(spec.preset)  # ModelError naming the known presets
-            self.xml = read_urdf_text(self._preset.urdf_path())
-            self.efforts = {**self._preset.effort_limits, **spec.effort_limits}
-        elif spec.planar is not None:
-            self.xml = planar_chain_urdf(spec.planar)
-            self.efforts = dict(spec.effort_limits)
-        else:
-            self.xml = read_urdf_text(spec.urdf)  # ModelError naming the file
-            self.efforts = dict(spec.effort_limits)
+        with _at(self.place):
+            if spec.preset is not None:
+                self._preset = preset(spec.preset)  # ModelError naming the known presets
+                self.xml = read_urdf_text(self._preset.urdf_path())
+                self.efforts = {**self._preset.effort_limits, **spec.effort_limits}
+            elif spec.planar is not None:
+                self.xml = planar_chain_urdf(spec.planar)
+                self.efforts = dict(spec.effort_limits)
+            else:
+                self.xml = read_urdf_text(spec.urdf)  # ModelError naming the file
+                self.efforts = dict(spec.effort_limits)
         self.base = self._load()
         if spec.contacts is not None:
             self.contacts: tuple[Contact, ...] = tuple(spec.contacts)
@@ -80,27 +83,53 @@ class StudyRobot:
     def name(self) -> str:
         return self.spec.description
 
+    @property
+    def place(self) -> str:
+        """Where the study file says which robot: the place of an error loading it."""
+        return "robot.urdf" if self.spec.urdf is not None else "robot.planar" if self.spec.planar else "robot"
+
     def _load(self) -> RobotModel:
         """A fresh model as specified: every variant is one of these, changed."""
-        spec = self.spec
-        try:
-            if self._preset is not None:
-                robot = RobotModel.from_urdf(self.xml, floating_base=self._preset.floating_base)
-            elif spec.planar is not None:
-                robot = planar_chain(spec.planar, gravity=spec.gravity or (0.0, 0.0, 0.0))
-            else:
-                robot = RobotModel.from_urdf(self.xml, floating_base=spec.floating_base,
-                                             passive_joints=spec.passive_joints, gravity=spec.gravity)
-        except UnknownJointError as exc:  # only the passive joints name joints here
-            raise UnknownNameError(f"robot.passive_joints: {exc}") from None
+        robot = self._bare()
         if self.efforts:
             try:
                 robot.set_effort_limits(self.efforts)
             except UnknownJointError as exc:
                 raise UnknownNameError(f"robot.effort_limits: {exc}") from None
-            except ModelError as exc:  # a passive joint's limit
-                raise StudySpecError(f"robot.effort_limits: {exc}") from None
+            except ModelError as exc:  # a passive joint's limit, a limit out of the model's range
+                raise StudyRobotError(f"{self.effort_place(exc)}: {exc}") from None
         return robot
+
+    def _bare(self) -> RobotModel:
+        """The model as specified but for the effort-limit overrides."""
+        spec = self.spec
+        try:
+            with _at(self.place):
+                if self._preset is not None:
+                    robot = RobotModel.from_urdf(self.xml, floating_base=self._preset.floating_base)
+                elif spec.planar is not None:
+                    robot = planar_chain(spec.planar, gravity=spec.gravity or (0.0, 0.0, 0.0))
+                else:
+                    robot = RobotModel.from_urdf(self.xml, floating_base=spec.floating_base,
+                                                 passive_joints=spec.passive_joints, gravity=spec.gravity)
+        except UnknownJointError as exc:  # only the passive joints name joints here
+            raise UnknownNameError(f"robot.passive_joints: {exc}") from None
+        return robot
+
+    def effort_place(self, error: ModelError) -> str:
+        """The key of ``robot.effort_limits`` the model refuses (``robot.effort_limits.joint2``): the one
+        it refuses alone, or the one whose joint a :class:`TorqueLimitError` names; else the mapping."""
+        named = {name.split("[")[0] for name in getattr(error, "joints", ())}
+        robot = self._bare() if not named else None
+        for name, value in self.spec.effort_limits.items():
+            if name in named:
+                return f"robot.effort_limits.{name}"
+            if robot is not None:
+                try:
+                    robot.set_effort_limits({name: value})
+                except ModelError:
+                    return f"robot.effort_limits.{name}"
+        return "robot.effort_limits"
 
     # ------------------------------------------------------------------ variants
     def variant(self, torque_scales: Mapping[str, float], mass_scales: Mapping[str, float]) -> RobotModel:
@@ -191,6 +220,17 @@ def scale_link_inertias(robot: RobotModel, scales: Mapping[str, float], inertias
         own = frame.placement.act(inertias[link]).toDynamicParameters()
         params = model.inertias[joint].toDynamicParameters() + (float(scale) - 1.0) * own
         model.inertias[joint] = pin.Inertia.FromDynamicParameters(params)
+
+
+@contextlib.contextmanager
+def _at(place: str):
+    """A model error raised within, with the study file's ``place`` first (one line naming it)."""
+    try:
+        yield
+    except UnknownJointError:
+        raise  # (the caller knows which key names the joint)
+    except ModelError as exc:
+        raise StudyRobotError(f"{place}: {exc}") from None
 
 
 def _floats(text: str) -> np.ndarray:
