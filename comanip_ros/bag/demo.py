@@ -90,6 +90,11 @@ def synthesize_weight_shift(duration: float = 12.0, rate: float = 200.0, lift_he
     return robot, frames
 
 
+def demo_bag_name(storage: str) -> str:
+    """The folder name of the demo's bag in ``storage`` (mcap or sqlite3)."""
+    return f"talos_weight_shift_{storage}"
+
+
 def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, storage: str = "mcap") -> Path:
     """Synthesise the motion and write it as a rosbag2 bag at ``path`` (a new directory)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -134,4 +139,4 @@ def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, stor
     return Path(path)
 
 
-__all__ = ["TALOS_PARAMETERS", "synthesize_weight_shift", "weight_shift_profile", "write_demo_bag"]
+__all__ = ["TALOS_PARAMETERS", "demo_bag_name", "synthesize_weight_shift", "weight_shift_profile", "write_demo_bag"]

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ..core.robots import PRESETS, preset
 from ..exceptions import ComanipError, OutputError
+from ..paper.figures import FIGURES as FIGURE_NUMBERS
 from ..study.cli import register as register_study
 
 LOG = logging.getLogger("comanip")
@@ -40,6 +41,9 @@ MAX_DEMO_RATE = 2000.0  # Hz
 MAX_DEMO_SAMPLES = 240_000  # duration x rate: 2 min at 2 kHz, 10 min at 400 Hz
 
 _DEMO_BAG_FILES = (".mcap", ".db3", ".yaml", ".db3-shm", ".db3-wal")
+_DEMO_STORAGES = ("mcap", "sqlite3")
+#: ``comanip figures``' panel lines.
+FIGURES_TEXT = "figures.txt"
 
 
 def _max_jobs() -> int:
@@ -92,14 +96,6 @@ def _executor(text: str):
         return Executor.parse(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _write_summary(out: Path, text: str) -> None:
-    path = out / "summary.txt"
-    try:
-        path.write_text(text + "\n")
-    except OSError as exc:
-        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
 
 
 def _analyze(args: argparse.Namespace) -> int:
@@ -164,38 +160,45 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     return 1 if report.failed else 0  # the summary is written; some bag failed (its row says why)
 
 
-def _remove_previous(path: Path, what: str) -> None:
-    """Remove a previous demo bag at ``path``; anything else there is left alone and refused."""
+def _remove_previous(path: Path, what: str, in_the_way: bool = True) -> None:
+    """Remove a previous demo bag at ``path``. Anything else there is refused when it is ``in_the_way``
+    of what this run writes, else left alone (it is not the demo's)."""
     if not path.exists() and not path.is_symlink():
         return
     if path.is_symlink() or not path.is_dir():
+        if not in_the_way:
+            return
         raise OutputError(f"'{path}' is in the way of the demo's {what} and is not one: remove or move it")
     # A bag's files only (metadata.yaml may be missing: a demo killed while it wrote its bag).
     if not all(e.is_file() and e.name.endswith(_DEMO_BAG_FILES) for e in path.iterdir()):
+        if not in_the_way:
+            return
         raise OutputError(f"'{path}' is in the way of the demo's {what} and does not look like a bag: "
                           f"remove or move it")
     shutil.rmtree(path)
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from ..bag.analysis import analyze_bag, prepare_output_dir
-    from ..bag.demo import TALOS_PARAMETERS, write_demo_bag
+    from ..bag.analysis import prepare_output_dir
+    from ..bag.demo import TALOS_PARAMETERS, demo_bag_name, write_demo_bag
+    from ..bag.fleet import analyse_one
     from ..pipeline import PipelineConfig
 
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
     out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv", "comanip.png"])
-    bag = out / f"talos_weight_shift_{args.storage}"
+    bag = out / demo_bag_name(args.storage)
     output_bag = out / "comanip_outputs"
-    _remove_previous(bag, "bag")  # only now, every argument and place checked
-    if args.write_bag:
-        _remove_previous(output_bag, "output bag")
+    # Only now, every argument and place checked: this run's bags, and an earlier run's that it does
+    # not write (its other storage's bag, its output bag) which would pass for this run's.
+    for storage in _DEMO_STORAGES:
+        _remove_previous(out / demo_bag_name(storage), "bag", in_the_way=storage == args.storage)
+    _remove_previous(output_bag, "output bag", in_the_way=args.write_bag)
     print(f"synthesising {args.duration:g} s of Talos shifting its weight at {args.rate:g} Hz -> {bag}")
     write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage)
-    summary = analyze_bag(bag, config, out, write_bag=output_bag if args.write_bag else None,
+    # As `comanip analyze` does it (its earlier outputs removed first, summary.txt written).
+    summary = analyse_one(bag, config, out, write_bag=output_bag if args.write_bag else None,
                           progress=not args.quiet and sys.stderr.isatty())
-    text = summary.format()
-    _write_summary(out, text)
-    print(text)
+    print(summary.format())
     print(f"\nresults in {out.resolve()}: comanip.csv, comanip.png, summary.txt")
     return 0
 
@@ -219,16 +222,19 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _figures(args: argparse.Namespace) -> int:
     from ..bag.analysis import prepare_output_dir
-    from ..paper.figures import draw_figures
+    from ..bag.fleet import remove_stale
+    from ..paper.figures import FIGURES, draw_figures, figure_file
 
     which = sorted(set(args.figure))
-    out = prepare_output_dir(Path(args.out), [f"fig{n}.png" for n in which] + ["figures.txt"])
+    out = prepare_output_dir(Path(args.out), [figure_file(n) for n in which] + [FIGURES_TEXT])
+    # An earlier run's fig4.png beside this run's figures.txt of fig1 would pass for this run's.
+    remove_stale(out, (), [figure_file(n) for n in FIGURES] + [FIGURES_TEXT])
     lines = []
     for path, panels in draw_figures(out, which):
         lines.append(f"{path.name}:")
         lines.extend(f"  {panel.line()}" for panel in panels)
     text = "\n".join(lines)
-    (out / "figures.txt").write_text(text + "\n")
+    (out / FIGURES_TEXT).write_text(text + "\n")
     print(text)
     print(f"\nfigures in {out.resolve()}")
     return 0
@@ -282,7 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     figures = sub.add_parser("figures", help="the paper's figures, drawn from this package's computations")
     figures.add_argument("--out", default="comanip_figures", help="output folder (default: %(default)s)")
-    figures.add_argument("--figure", type=int, nargs="+", choices=(1, 2, 3, 4), default=[1, 2, 3, 4],
+    figures.add_argument("--figure", type=int, nargs="+", choices=FIGURE_NUMBERS, default=list(FIGURE_NUMBERS),
                          help="which figures (default: all)")
     figures.set_defaults(func=_figures)
 

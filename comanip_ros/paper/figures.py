@@ -305,29 +305,38 @@ def draw(panels: list[Panel], path: Path, title: str, columns: int, plane: str =
     return path
 
 
-def draw_figures(out: Path, which=(1, 2, 3, 4)) -> list[tuple[Path, list[Panel]]]:
+#: The paper's figures this module draws, and the file each goes to.
+FIGURES = (1, 2, 3, 4)
+
+
+def figure_file(number: int) -> str:
+    """The file figure ``number`` is drawn to in the output folder."""
+    return f"fig{number}.png"
+
+
+def draw_figures(out: Path, which=FIGURES) -> list[tuple[Path, list[Panel]]]:
     """Draw the figures asked for into ``out`` (``fig1.png`` ... ``fig4.png``); their panels."""
     out = Path(out)
     made = []
     if 1 in which:
         panels = figure_1_panels()
-        made.append((draw(panels, out / "fig1.png", "Fig. 1: planar chains, torque-limit set and ellipse (17)", 4),
+        made.append((draw(panels, out / figure_file(1), "Fig. 1: planar chains, torque-limit set and ellipse (17)", 4),
                      panels))
     if 2 in which:
         panels = figure_2_panels()
-        made.append((draw(panels, out / "fig2.png", "Fig. 2: five-link chain on one unilateral contact with friction "
-                          "(mu 0.5), three velocities", 3, plane="xz"), panels))
+        made.append((draw(panels, out / figure_file(2), "Fig. 2: five-link chain on one unilateral contact with "
+                          "friction (mu 0.5), three velocities", 3, plane="xz"), panels))
     if 3 in which:
         panels = figure_3_panels()
-        made.append((draw(panels, out / "fig3.png", "Fig. 3: four-link chain on two unilateral contacts with friction "
-                          "(mu 0.5), three velocities", 3, plane="xz"), panels))
+        made.append((draw(panels, out / figure_file(3), "Fig. 3: four-link chain on two unilateral contacts with "
+                          "friction (mu 0.5), three velocities", 3, plane="xz"), panels))
     if 4 in which:
         panels = figure_4_panels()
-        made.append((draw(panels, out / "fig4.png", "Fig. 4: five-link chain, torque and joint-acceleration limits",
+        made.append((draw(panels, out / figure_file(4), "Fig. 4: five-link chain, torque and joint-acceleration limits",
                           2), panels))
     return made
 
 
-__all__ = ["FIGURE_4_CONFIGURATIONS", "Panel", "acceleration_limited_support", "draw", "draw_figures",
-           "ellipse_scales", "figure_1_panels", "figure_2_panels", "figure_3_panels", "figure_4_panels",
+__all__ = ["FIGURES", "FIGURE_4_CONFIGURATIONS", "Panel", "acceleration_limited_support", "draw", "draw_figures",
+           "ellipse_scales", "figure_file", "figure_1_panels", "figure_2_panels", "figure_3_panels", "figure_4_panels",
            "joint_acceleration_map"]

@@ -3,7 +3,8 @@
 :func:`register` adds the ``study`` subcommand to the ``comanip`` parser's subparsers
 (``comanip_ros.cli.main.build_parser``); ``main`` runs ``args.func(args)`` and turns a
 :class:`~comanip_ros.exceptions.ComanipError` into one line ``comanip: error: ...`` and exit code 2.
-The study file and the output folder are checked before any evaluation.
+The study file and the output folder are checked before any evaluation; an earlier run's outputs in the
+folder are removed then (a study that fails after that leaves none that would pass for its own).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 def run_study_command(args: argparse.Namespace) -> int:
     """The ``study`` subcommand: returns the exit code (0); errors are raised as ``ComanipError``."""
     from ..bag.analysis import prepare_output_dir
+    from ..bag.fleet import remove_stale
     from .evaluate import evaluate_study
     from .outputs import CSV_NAME, FIGURE_NAME, SUMMARY_NAME, summary_text, write_outputs
     from .spec import StudyWarning, load_spec
@@ -43,6 +45,9 @@ def run_study_command(args: argparse.Namespace) -> int:
     spec = load_spec(Path(args.spec), clip=True if args.clip else None)
     files = [CSV_NAME, SUMMARY_NAME] + ([] if args.no_figure else [FIGURE_NAME])
     out = prepare_output_dir(Path(args.out) if args.out else Path(f"{OUTPUT_PREFIX}{spec.name}"), files)
+    # As `comanip analyze` does: an earlier run's outputs would pass for this one's (its study.png beside
+    # a --no-figure CSV, its CSV and summary after this study failed).
+    remove_stale(out, (), (CSV_NAME, SUMMARY_NAME, FIGURE_NAME))
     if not args.no_figure:  # missing, matplotlib is reported now (main names the extra), not after the work
         importlib.import_module("matplotlib")
     with warnings.catch_warnings(record=True) as caught:
