@@ -70,7 +70,7 @@ from .analyzer import RANK_TOLERANCE
 from .contacts import ContactLayout, as_contacts
 from .model import RobotModel
 from .wrench_cone import ContactFriction, contact_cone
-from .zonotope import ConvexPolygon, cached_property
+from .zonotope import ConvexPolygon, _origin_distance, cached_property
 
 #: Relative tolerance of the horizontal projection and the level cut: refined until
 #: ``outer_area - area <= tolerance * outer_area``.
@@ -119,20 +119,29 @@ class FrictionPolygon(ConvexPolygon):
 
     - ``vertices`` (n x 2, counter-clockwise), ``area`` ((m/s^2)^2) and ``guaranteed_acceleration``
       (m/s^2; a lower bound of the true set's, as the polygon is inside it) as for :class:`ConvexPolygon`;
-      empty: no vertex, area 0, guaranteed acceleration ``-inf``.
+      empty: no vertex, area 0, guaranteed acceleration ``-inf``. A point or a segment through the
+      origin (to the LPs' accuracy, e.g. the set with no contact: gravity alone) has 0.
     - ``outer_area``: area of the polygon of the support lines found ((m/s^2)^2), ``>= area``; the
       true area lies between the two.
+    - ``outer_guaranteed_acceleration`` (m/s^2): the least support value ``h(n)`` over the LPs'
+      directions, an upper bound of the true set's guaranteed acceleration when the origin is inside
+      it (``>= 0``); when converged, within ``tolerance`` (relative) of ``guaranteed_acceleration``.
     - ``accelerations`` (n x 3, m/s^2): the CoM acceleration of each vertex (its x, y are the vertex).
     - ``torques`` (n x k, N m): a torque in the box reaching each vertex.
     - ``wrenches`` (n x l, N and N m): the contact wrenches of that torque, in the rows of ``Lambda``.
     - ``exact``: every edge was confirmed by an LP (the polygon is the set, to LP accuracy).
-    - ``converged``: ``exact`` or ``outer_area - area <= tolerance * outer_area``.
+    - ``converged``: ``exact``, or ``outer_area - area <= tolerance * outer_area`` and
+      ``outer_guaranteed_acceleration - guaranteed_acceleration <= tolerance * |guaranteed_acceleration|``
+      (the latter not asked when the origin is known to be outside: ``outer_guaranteed_acceleration < 0``).
     - ``lp_count``: LPs solved for it.
     """
 
     def __init__(self, vertices, area: float, outer_area: float, accelerations, torques, wrenches,
-                 exact: bool, converged: bool, lp_count: int):
-        super().__init__(vertices, area)
+                 exact: bool, converged: bool, lp_count: int, guaranteed_acceleration: Optional[float] = None,
+                 outer_guaranteed_acceleration: Optional[float] = None):
+        super().__init__(vertices, area, guaranteed_acceleration)
+        self.outer_guaranteed_acceleration = (self.guaranteed_acceleration if outer_guaranteed_acceleration is None
+                                              else float(outer_guaranteed_acceleration))
         self.outer_area = float(outer_area)
         self.accelerations = np.asarray(accelerations, dtype=float).reshape(-1, 3)
         self.torques = np.asarray(torques, dtype=float)
@@ -226,23 +235,27 @@ class FrictionSet:
         k = self.Jtau.shape[1]
         self.center = np.asarray(center, dtype=float).reshape(3)
         self.tau_max = np.asarray(tau_max, dtype=float).reshape(k)
-        self.Lambda = np.asarray(Lambda, dtype=float).reshape(-1, k)
+        self.Lambda = _matrix(Lambda, "Lambda", columns=k)
         l = self.Lambda.shape[0]
         self.lambda_0 = np.asarray(lambda_0, dtype=float).reshape(l)
-        self.C = np.asarray(C, dtype=float).reshape(-1, l)
+        self.C = _matrix(C, "C", columns=l)  # no contact (l = 0): no row, F = Z
         self.d = np.asarray(d, dtype=float).reshape(len(self.C))
-        self.null = np.zeros((l, 0)) if null is None else np.asarray(null, dtype=float).reshape(l, -1)
+        self.null = np.zeros((l, 0)) if null is None else _matrix(null, "null", rows=l)
         self.row_contact = (np.zeros(len(self.C), dtype=np.intp) if row_contact is None
                             else np.asarray(row_contact, dtype=np.intp).reshape(len(self.C)))
         self.contact_names = tuple(contact_names)
         self.contact_rows = tuple(contact_rows)
-        if not tolerance >= 0.0:
-            raise ConfigurationError(f"tolerance must be >= 0, got {tolerance!r}")
+        if not _is_real(tolerance) or not 0.0 <= tolerance < math.inf:
+            raise ConfigurationError(f"tolerance must be a finite number >= 0 (relative), got {tolerance!r}")
         self.tolerance = float(tolerance)
+        if isinstance(max_lps, bool) or not isinstance(max_lps, (int, np.integer)) or max_lps < 0:
+            raise ConfigurationError(f"max_lps must be an integer >= 0, got {max_lps!r}")
         self.max_lps = int(max_lps)
         # One sum is the cheap finiteness test (huge but finite values whose sum overflows are looked at).
-        if not math.isfinite(float(self.Jtau.sum() + self.center.sum() + self.Lambda.sum() + self.lambda_0.sum()
-                                   + self.C.sum() + self.d.sum() + self.null.sum() + self.tau_max.sum())):
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(self.Jtau.sum() + self.center.sum() + self.Lambda.sum() + self.lambda_0.sum()
+                          + self.C.sum() + self.d.sum() + self.null.sum() + self.tau_max.sum())
+        if not math.isfinite(total):
             for name in ("Jtau", "center", "tau_max", "Lambda", "lambda_0", "C", "d", "null"):
                 if not np.all(np.isfinite(getattr(self, name))):
                     raise ConfigurationError(f"the friction set's {name} must be finite")
@@ -272,18 +285,35 @@ class FrictionSet:
         """The rows of the LP in ``x = (s, mu)``, ``s = tau / tau_max``: ``A x <= b``, each row scaled to
         unit norm. Rows that no torque changes are kept apart (``constant``, with their violation)."""
         k, r = len(self.tau_max), self.null.shape[1]
-        A = self.C @ np.hstack((self.Lambda * self.tau_max, self.null))  # rows x (k + r)
-        b = self.d - self.C @ self.lambda_0
+        # The rows of C at unit norm first (a row and its bound scaled together: the same half-space).
+        # Rows of very different sizes are the rule at extreme values (mu = 1e11 gives a pyramid face of
+        # norm 1e11 beside the unilateral row's 1; a sole of 1e12 m, centre-of-pressure rows of 1e12
+        # beside the friction ones): measured against the largest row, the small ones would pass for
+        # rows no torque changes and be lost. Scaled, every row's round-off is relative to itself.
+        # (By the largest entry first: the squares of entries beyond 1e154 overflow.)
+        c_max = np.abs(self.C).max(axis=1, initial=0.0)
+        live = c_max > 0.0
+        c_max[~live] = 1.0
+        Cn, dn = self.C / c_max[:, None], self.d / c_max
+        c_norms = np.where(live, np.sqrt((Cn * Cn).sum(axis=1)), 1.0)  # in [1, sqrt(l)] on live rows
+        Cn /= c_norms[:, None]
+        dn /= c_norms
+        L = np.hstack((self.Lambda * self.tau_max, self.null))  # wrenches per unit x = (s, mu): l x (k + r)
+        A = Cn @ L  # rows x (k + r)
+        b = dn - Cn @ self.lambda_0
         row_norms = np.sqrt((A * A).sum(axis=1))
-        c_norms = np.sqrt((self.C * self.C).sum(axis=1))
-        scale = max(float(np.abs(b).max(initial=0.0)), float(row_norms.max(initial=0.0)), 1e-300)
-        varying = row_norms > 1e-12 * scale
-        # Rows no torque changes: violated (constant) by -b / |C_r|.
-        constant = np.flatnonzero(~varying & (c_norms > 0.0))
-        constant_violation = -b[constant] / c_norms[constant]
+        # A unit row's product with L is exact to about 1e-16 |L|: rows within 1e4 times that of zero are
+        # rows no torque changes (their force along the row is constant). So are rows whose bound is more
+        # than 1e12 times what the torques change of them (a huge f_min: the LP would read a bound beyond
+        # HiGHS's 1e20 as no bound, and a violated row as satisfied); their violation decides alone.
+        scale = max(float(np.sqrt((L * L).sum())), 1e-300)
+        varying = live & (row_norms > 1e-12 * np.maximum(scale, np.abs(b)))
+        # Rows no torque changes: violated (constant) by -b (in lambda units: N for a force row).
+        constant = np.flatnonzero(~varying & live)
+        constant_violation = -b[constant]
         A, b, keep = A[varying], b[varying], np.flatnonzero(varying)
         A = A / row_norms[varying, None]
-        weights = c_norms[varying] / row_norms[varying]  # (A x - b) / weight is the violation in lambda units
+        weights = 1.0 / row_norms[varying]  # (A x - b) / weight is the violation in lambda units
         b = b / row_norms[varying]
         P = np.hstack((self.Jtau * self.tau_max, np.zeros((3, r))))  # cddot - center = P x
         return _Program(A, b, keep, weights, constant, constant_violation, P, k, r, self)
@@ -431,12 +461,33 @@ class FrictionSet:
         """The 3-D set by the iterative convex hull: every facet within ``tolerance`` (m/s^2) of the set's
         support; by default :data:`POLYTOPE_TOLERANCE` times the set's largest width along an axis.
         Kept per tolerance (a second call with the same one costs nothing)."""
+        if tolerance is not None:
+            if not _is_real(tolerance) or not 0.0 < tolerance < math.inf:
+                raise ConfigurationError(f"tolerance must be a number > 0 and finite (m/s^2) or None, got {tolerance!r}")
+            tolerance = float(tolerance)
         cache = self.__dict__.setdefault("_polytopes", {})
         if tolerance not in cache:
-            if tolerance is not None and not tolerance > 0.0:
-                raise ConfigurationError(f"tolerance must be > 0 (m/s^2), got {tolerance!r}")
             cache[tolerance] = _iterative_hull(self, tolerance, self.max_lps)
         return cache[tolerance]
+
+
+def _is_real(value) -> bool:
+    """A real number (not a bool, a string or an array): what a tolerance may be."""
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _matrix(value, name: str, *, rows: Optional[int] = None, columns: Optional[int] = None) -> np.ndarray:
+    """``value`` as a float matrix of ``rows`` rows or ``columns`` columns, the other dimension inferred.
+    numpy cannot infer a dimension beside a zero one (``reshape(-1, 0)`` is ambiguous), the case with no
+    contact (``l = 0``) or no actuated joint (``k = 0``): then it is read from the array's own shape."""
+    a = np.asarray(value, dtype=float)
+    axis, known = (0, rows) if rows is not None else (1, columns)
+    if known:
+        return a.reshape(known, -1) if axis == 0 else a.reshape(-1, known)
+    if a.size:
+        raise ConfigurationError(f"the friction set's {name} must be empty (a zero dimension), got shape {a.shape}")
+    other = a.shape[1 - axis] if a.ndim == 2 else 0
+    return np.zeros((0, other) if axis == 0 else (other, 0))
 
 
 # ---------------------------------------------------------------------------------------------- the LP
@@ -492,8 +543,12 @@ def _new_model(h, lower: np.ndarray, upper: np.ndarray, A: np.ndarray, row_upper
     h.clearModel()
     h.addVars(n, lower, upper)
     if rows:
-        h.addRows(rows, np.full(rows, -_INF), row_upper, rows * n, np.arange(0, rows * n, n, dtype=np.int32),
+        h.addRows(rows, np.full(rows, -_INF), row_upper, rows * n, np.arange(rows, dtype=np.int32) * n,
                   np.tile(np.arange(n, dtype=np.int32), rows), np.ascontiguousarray(A).reshape(-1))
+
+
+#: The least-violation LP's floor at most (N): HiGHS reads bounds beyond 1e20 as infinite.
+_FLOOR_CAP = 1e15
 
 
 class _Program:
@@ -571,6 +626,8 @@ class _Program:
         """A maximiser ``x`` of ``cost . x``, or None when infeasible. ``basis``: a basis to start from
         (:attr:`basis` after an earlier solve: that of a nearby support point, a few pivots away);
         otherwise the last one. :attr:`basis` is then this solution's."""
+        if not self.n:  # no torque (no actuated joint): every row is constant, checked apart; HiGHS says "Empty"
+            return np.zeros(0)
         if not self._highspy:
             return self._linprog(cost)
         h = self._model()
@@ -613,6 +670,11 @@ class _Program:
         own, in the workspace's HiGHS instance."""
         if not rows.any():
             return floor, None
+        if floor > _FLOOR_CAP:
+            # HiGHS reads bounds beyond 1e20 as none. The answer is max(floor, the unfloored minimum), so a
+            # floor above the cap is the cap's answer, floored again.
+            t, x = self.least_violation(rows, _FLOOR_CAP)
+            return max(t, floor), x
         if not self._highspy:
             bounds = [(-1.0, 1.0)] * self.k + [(None, None)] * self.r + [(floor, None)]
             self.owner.lp_count += 1
@@ -660,7 +722,21 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
 
     Each vertex keeps its LP solution and basis and the first and last support directions it was found
     in (counter-clockwise); the edge from vertex ``i`` to ``i + 1`` has the outer triangle between its
-    ends' support lines (0 once an LP confirmed the edge)."""
+    ends' support lines (0 once an LP confirmed the edge) and the origin's signed distance to its line.
+
+    Two criteria, each to ``tolerance`` (relative):
+
+    - the area: ``outer - inner <= tolerance * outer``, refining the edge of the largest outer triangle;
+    - the guaranteed acceleration ``a = min_u h(u)`` over unit directions ``u`` (``h`` the projection's
+      support function; with the origin inside, the minimum over the edges of the origin's distance to
+      their lines). The inner polygon's ``a_in`` is a lower bound of it, and every LP's support value
+      ``h(n)`` an upper bound, so ``a_out = min h(n)`` over the LPs solved. The area criterion leaves
+      ``a_in`` about ``tolerance`` of the polygon's size low (0.5 % for Talos standing), which is too
+      much for the number a controller reads: the edge nearest the origin is refined until
+      ``a_out - a_in <= tolerance * max(|a_in|, |a_out|)`` (or ``<=`` the length tolerance, for an
+      origin on the boundary), which it reaches when that edge is confirmed (``a_out <= a_in``). When
+      ``a_out < 0`` the origin is outside the set (the CoM cannot be held still): the sign is all that
+      is decided, and the edge nearest the origin is not refined further."""
     lps0 = owner.lp_count
     P2 = program.P[:2]
     px, py = P2
@@ -676,6 +752,7 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
     # The first three LPs start from where the last set of this shape found the same support points.
     prefix = "cut" if program._level else "shadow"
     found = []
+    a_out = math.inf  # min over the LPs' directions of h(n): an upper bound of the guaranteed acceleration
     for index, angle in enumerate((0.5 * math.pi, 7.0 / 6.0 * math.pi, 11.0 / 6.0 * math.pi)):
         direction = (math.cos(angle), math.sin(angle))
         result = lp(direction, program.start_basis(f"{prefix}{index}"))
@@ -683,12 +760,18 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
             return None
         program.keep_start_basis(f"{prefix}{index}")
         found.append((result[0], result[1], direction))
+        a_out = min(a_out, direction[0] * result[0][0] + direction[1] * result[0][1])
     size = max(max(abs(p[0] - found[0][0][0]), abs(p[1] - found[0][0][1])) for p, _, _ in found)
     size = max(size, float(np.abs(owner.center).max()), 1e-300)
     length_tol = LENGTH_TOLERANCE * size
 
     def same(p: tuple, q: tuple) -> bool:
         return abs(p[0] - q[0]) <= length_tol and abs(p[1] - q[1]) <= length_tol
+
+    def distance(a: tuple, b: tuple) -> float:
+        """The origin's signed distance to the line of the edge ``a -> b`` (> 0 on its inner side)."""
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        return (a[0] * ey - a[1] * ex) / math.hypot(ex, ey)
 
     # One vertex may support several directions: merge repeats (consecutive, and the last with the first).
     points, xs, first, last = [], [], [], []
@@ -707,16 +790,25 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
     gaps = [_outer_triangle(points[i], points[(i + 1) % n], last[i], first[(i + 1) % n]) for i in range(n)] \
         if n > 1 else []
     confirmed = [g == 0.0 for g in gaps]  # the same support line through both ends
+    distances = [distance(points[i], points[(i + 1) % n]) for i in range(n)] if n > 2 else []
     inner = 0.0
     if n > 2:
         for i in range(n):
             (ax, ay), (bx, by) = points[i], points[(i + 1) % n]
             inner += 0.5 * (ax * by - ay * bx)
     while n > 1:
-        gap = sum(gaps)
-        if all(confirmed) or gap <= tolerance * (inner + gap) or owner.lp_count - lps0 >= max_lps:
+        if owner.lp_count - lps0 >= max_lps or all(confirmed):
             break
-        i = max(range(n), key=gaps.__getitem__)
+        gap = sum(gaps)
+        if gap > tolerance * (inner + gap):
+            i = max(range(n), key=gaps.__getitem__)  # the area first: the largest outer triangle
+        elif n > 2 and a_out >= 0.0:
+            i = min(range(n), key=distances.__getitem__)  # then the edge nearest the origin
+            a_in = distances[i]
+            if confirmed[i] or a_out - a_in <= max(tolerance * max(abs(a_in), abs(a_out)), length_tol):
+                break
+        else:
+            break
         j = (i + 1) % n
         a, b = points[i], points[j]
         ex, ey = b[0] - a[0], b[1] - a[1]
@@ -725,8 +817,12 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
         # From the basis of the end whose support direction is nearer the normal: a few pivots away.
         near_a = normal[0] * last[i][0] + normal[1] * last[i][1] >= normal[0] * first[j][0] + normal[1] * first[j][1]
         result = lp(normal, (xs[i] if near_a else xs[j])[1])
+        if result is not None:
+            a_out = min(a_out, normal[0] * result[0][0] + normal[1] * result[0][1])
         if result is None or normal[0] * (result[0][0] - a[0]) + normal[1] * (result[0][1] - a[1]) <= length_tol:
             gaps[i], confirmed[i] = 0.0, True  # the edge is on the boundary
+            if n > 2:  # (its line is a support line: the distance to it bounds a from above)
+                a_out = min(a_out, distances[i])
             continue
         p, x = result
         inner += 0.5 * abs(ex * (p[1] - a[1]) - ey * (p[0] - a[0]))
@@ -739,13 +835,28 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
         gaps.insert(i + 1, _outer_triangle(p, b, normal, first[(i + 2) % n]))
         confirmed[i] = gaps[i] == 0.0
         confirmed.insert(i + 1, gaps[i + 1] == 0.0)
+        if n == 3:  # (a segment became a triangle: every edge's distance is new)
+            distances = [distance(points[e], points[(e + 1) % n]) for e in range(n)]
+        else:
+            distances[i] = distance(a, p)
+            distances.insert(i + 1, distance(p, b))
     gap = sum(gaps)
     exact = n <= 1 or all(confirmed)
+    if n > 2:
+        a_in = min(distances)
+        guaranteed_converged = exact or a_out < 0.0 or \
+            a_out - a_in <= max(tolerance * max(abs(a_in), abs(a_out)), length_tol)
+    else:  # a point or a segment: minus the origin's distance to it, 0 within the LPs' accuracy
+        a_in = -_origin_distance(np.array(points)) if n else -math.inf
+        if a_in >= -length_tol:
+            a_in = 0.0
+        guaranteed_converged = True
     triples = [owner._point(x) for x, _ in xs]
     return FrictionPolygon(
         np.array(points), max(inner, 0.0), max(inner, 0.0) + gap,
         np.array([t[0] for t in triples]), np.array([t[1] for t in triples]), np.array([t[2] for t in triples]),
-        exact, exact or gap <= tolerance * (inner + gap), owner.lp_count - lps0)
+        exact, exact or (gap <= tolerance * (inner + gap) and guaranteed_converged), owner.lp_count - lps0,
+        a_in, a_in if exact else max(a_out, a_in))  # (max: a_out >= a_in but for round-off)
 
 
 # ---------------------------------------------------------------------------------------------- 3-D

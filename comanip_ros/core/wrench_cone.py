@@ -104,6 +104,17 @@ class ContactFriction:
         if len(offset) != 3:
             raise ContactError(f"sole_offset must have 3 values (m, in the contact frame), got {len(offset)}")
         object.__setattr__(self, "sole_offset", offset)
+        # Every finite value is taken: the contact rows are scaled row by row before the LPs, so a huge
+        # mu or sole answers the limit it tends to (pyramid rows -> a unilateral contact, a sole's moment
+        # rows -> no centre-of-pressure bound). Unless the rows themselves overflow (a pyramid's entries are
+        # at most mu: only a sole's products can).
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = bool(np.all(np.isfinite(surface_cone(self)[0])))
+        if not finite:
+            raise ContactError(
+                f"mu ({self.mu!r}), half_length ({self.half_length!r}), half_width ({self.half_width!r}) and "
+                f"sole_offset ({self.sole_offset!r}) give contact rows beyond floating point (about 1.8e308): "
+                f"products such as mu (half_length + half_width) and mu |sole_offset| overflow")
 
 
 def _number(value, name: str, positive: bool = False, signed: bool = False) -> float:

@@ -1,0 +1,260 @@
+"""The feasible sets at their limits (issue 20): no contact in force, extreme friction coefficients and
+soles, extreme effort limits, zonotopes of many generators, and the accuracy of the friction set's
+guaranteed acceleration.
+
+The truths are independent of the code under test: ``scipy.optimize.linprog`` on the LP written here
+from the set's arrays (``Jtau``, ``Lambda``, ``lambda_0``, ``C``, ``d``: the dynamics, not what is under
+test), the contact rows of the limits written by hand, brute-force determinants.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog, minimize_scalar
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.core.friction import FrictionSet, friction_set
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.core.wrench_cone import ContactFriction
+from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError
+from comanip_ros.pipeline.friction import friction_numbers
+from states import robot_states
+
+# ---------------------------------------------------------------------------------------------- truths
+
+
+def lp_support(F: FrictionSet, u: np.ndarray, C=None, d=None, level: bool = False, point: bool = False):
+    """``max u . cddot_xy`` over the torques of the box whose wrenches satisfy ``C lambda <= d`` (the
+    set's own rows by default), with ``cddot_z = 0`` when ``level``: one linprog (HiGHS, a new model).
+    With ``point``, also the maximiser's ``cddot_xy``."""
+    C = F.C if C is None else C
+    d = F.d if d is None else d
+    r = F.null.shape[1]
+    A = np.hstack((C @ F.Lambda, C @ F.null))
+    b = d - C @ F.lambda_0
+    cost = np.concatenate((u @ F.Jtau[:2], np.zeros(r)))
+    bounds = [(-t, t) for t in F.tau_max] + [(None, None)] * r
+    extra = {}
+    if level:
+        extra = dict(A_eq=np.concatenate((F.Jtau[2], np.zeros(r)))[None], b_eq=[-F.center[2]])
+    res = linprog(-cost, A_ub=A if len(A) else None, b_ub=b if len(A) else None, bounds=bounds, method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}, **extra)
+    assert res.status == 0, res.message
+    h = float(-res.fun + u @ F.center[:2])
+    if not point:
+        return h
+    return h, F.Jtau[:2] @ res.x[:len(F.tau_max)] + F.center[:2]
+
+
+def unit(theta: float) -> np.ndarray:
+    return np.array([math.cos(theta), math.sin(theta)])
+
+
+def shoelace(x: np.ndarray, y: np.ndarray) -> float:
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - y * np.roll(x, -1)))
+
+
+def lp_area(F: FrictionSet, C=None, d=None, n: int = 360) -> tuple[float, float]:
+    """``(inner, outer)`` areas of the horizontal projection of ``{C lambda <= d}`` from support LPs in
+    ``n`` directions: the polygon of the support points (inside the set) and that of the support lines
+    (around it) bound the true area."""
+    th = 2 * math.pi * np.arange(n) / n
+    found = [lp_support(F, unit(t), C, d, point=True) for t in th]
+    h = np.array([f[0] for f in found])
+    points = np.array([f[1] for f in found])  # counter-clockwise, as their directions
+    # Consecutive support lines (cos t, sin t) . x = h meet at the outer polygon's corners.
+    t2, h2 = np.roll(th, -1), np.roll(h, -1)
+    det = np.sin(t2 - th)
+    x = (h * np.sin(t2) - h2 * np.sin(th)) / det
+    y = (h2 * np.cos(th) - h * np.cos(t2)) / det
+    return shoelace(points[:, 0], points[:, 1]), shoelace(x, y)
+
+
+def lp_guaranteed(F: FrictionSet, level: bool = False, n: int = 240) -> float:
+    """The guaranteed acceleration ``min_u h(u)`` over unit directions of the projection (or the level
+    cut), by independent LPs: a grid of ``n`` directions, then a bounded scalar minimisation about the
+    three lowest (the support function is piecewise sinusoidal in the angle: each minimum is in one
+    grid step of a grid point)."""
+    th = 2 * math.pi * np.arange(n) / n
+    h = np.array([lp_support(F, unit(t), level=level) for t in th])
+    best = float(h.min())
+    step = 2 * math.pi / n
+    for i in np.argsort(h)[:3]:
+        res = minimize_scalar(lambda t: lp_support(F, unit(t), level=level), bounds=(th[i] - step, th[i] + step),
+                              method="bounded", options={"xatol": 1e-9})
+        best = min(best, float(res.fun))
+    return best
+
+
+# ---------------------------------------------------------------------------------------------- item 1
+
+
+@pytest.mark.parametrize("name", ["talos", "go2"])
+def test_no_contact_friction_set_is_gravity_alone(robots, name):
+    """No contact in force (a trot's flight phase): every torque gives the same CoM acceleration, gravity
+    (Pinocchio's, world -z) plus round-off. The friction set is that point, not empty; every attribute the
+    node and the bag tools read answers, consistently with the zonotope of the same evaluation."""
+    robot = robots[name]
+    q = PRESETS[name].standing_configuration(robot)
+    e = ManipulabilityAnalyzer(robot, contacts=[], frictions=ContactFriction()).compute(q)
+    F, Z = e.friction, e.feasible
+    gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+    size = 1e-9 * float(np.linalg.norm(gravity))
+    assert np.allclose(e.center, gravity, atol=size)
+    assert not F.empty and F.violation is None and F.most_violated is None and F.contact_violations is None
+    h = F.horizontal
+    assert h.area == 0.0 and h.outer_area <= size
+    assert len(h.vertices) == 1 and np.allclose(h.vertices[0], gravity[:2], atol=size)
+    assert abs(h.guaranteed_acceleration) <= size
+    assert abs(h.guaranteed_acceleration - Z.horizontal.guaranteed_acceleration) <= size
+    assert abs(h.area - Z.horizontal_area) <= size ** 2
+    # Gravity alone cannot hold the CoM height: the level cut is empty, as the zonotope's.
+    assert Z.level_cut.is_empty
+    cut = F.level_cut
+    assert cut.is_empty and cut.area == 0.0 and cut.guaranteed_acceleration == -math.inf
+    # The 3-D set: the point.
+    P = F.polytope()
+    assert P.rank == 0 and P.volume == 0.0 and len(P.triangles) == 0 and not P.is_empty
+    assert np.allclose(P.vertices, gravity, atol=size)
+    assert np.allclose(F.support_points(np.eye(3)), gravity, atol=size)
+    assert F.support([0.0, 0.0, 1.0]) == pytest.approx(gravity[2], abs=size)
+    # Every vertex of the zonotope (round-off around the point) is the friction set's point.
+    assert np.allclose(Z.vertices, gravity, atol=size)
+    numbers = friction_numbers(F, polytope=True)
+    assert not numbers.empty and numbers.area == 0.0 and abs(numbers.guaranteed_acceleration) <= size
+    assert numbers.level_cut_area == 0.0 and numbers.level_cut_guaranteed_acceleration == -math.inf
+    assert numbers.vertices.shape == (1, 2) and numbers.polytope[0].shape == (1, 3)
+
+
+def test_friction_set_arrays_without_contacts_or_torques():
+    """The constructor with zero contact rows (l = 0) or zero torques (k = 0): the empty dimension beside
+    an inferred one is read, not refused by numpy; sizes that do not fit still are (ConfigurationError)."""
+    F = FrictionSet(np.ones((3, 2)), [0.0, 0.0, -9.81], [1.0, 2.0], np.zeros((0, 2)), np.zeros(0),
+                    np.zeros((0, 0)), np.zeros(0))
+    assert F.C.shape == (0, 0) and not F.empty
+    # With no row F = Z: the generators (1, 1, 1) and (2, 2, 2) are parallel, a segment of half-length 3.
+    assert F.horizontal.area == pytest.approx(0.0, abs=1e-9)
+    assert F.support([1.0, 0.0, 0.0]) == pytest.approx(3.0)
+    G = FrictionSet(np.zeros((3, 0)), [0.0, 0.0, -9.81], np.zeros(0), np.zeros((0, 0)), np.zeros(0),
+                    np.zeros((0, 0)), np.zeros(0))
+    assert G.Lambda.shape == (0, 0) and not G.empty and G.horizontal.area == 0.0
+    with pytest.raises(ConfigurationError):
+        FrictionSet(np.ones((3, 2)), [0.0, 0.0, -9.81], [1.0, 2.0], np.zeros((0, 2)), np.zeros(0),
+                    np.ones((2, 1)), np.zeros(2))
+
+
+# ---------------------------------------------------------------------------------------------- item 2
+
+
+@pytest.mark.parametrize("mu", [1e11, 3e11, 1e15, 1e200, 1e300])
+def test_huge_mu_is_the_unilateral_limit(talos, mu):
+    """Talos standing, ``mu -> inf``: every force in the pyramid ``|f_t| <= mu f_z`` satisfies the limit
+    rows ``f_z >= 0`` (and the centre of pressure in the sole); the area converges to the limit set's,
+    computed here by independent LPs on the limit's rows, written by hand. Before, the unilateral and
+    centre-of-pressure rows were lost to round-off beyond about 3e11 (721.9 and 919.1 (m/s^2)^2 instead of
+    610.9)."""
+    robot, q = talos
+    contacts = PRESETS["talos"].contacts
+    F = friction_set(robot, q, None, contacts, ContactFriction(mu=mu))
+    X, Y = 0.1, 0.05  # the default sole
+    block = np.array([[0, 0, -1, 0, 0, 0],  # f_z >= 0
+                      [0, 0, -Y, -1, 0, 0], [0, 0, -Y, 1, 0, 0],  # |tau_x| <= Y f_z
+                      [0, 0, -X, 0, -1, 0], [0, 0, -X, 0, 1, 0]], dtype=float)  # |tau_y| <= X f_z
+    C = np.zeros((10, 12))
+    C[:5, :6], C[5:, 6:] = block, block
+    inner, outer = lp_area(F, C, np.zeros(10))
+    area = F.horizontal.area
+    assert inner * (1 - 2e-3) <= area <= outer * (1 + 1e-9), (inner, area, outer)
+    assert F.horizontal.outer_area >= inner * (1 - 1e-6)
+
+
+@pytest.mark.parametrize("size", [1e12, 1e100, 1e300])
+def test_huge_soles_are_the_resultant_friction_limit(talos, size):
+    """Talos standing, soles of half-extent ``size`` m: the centre-of-pressure rows hold any moment, the
+    yaw rows tend to ``Y |f_x| + X |f_y| <= mu (X + Y) f_z`` (implied by the friction on the resultant): the
+    limit is the resultant's pyramid ``|f_x|, |f_y| <= mu / sqrt 2 f_z`` and ``f_z >= 0``, by hand. Before,
+    790.4 at 1e12 m and 919.1 at 1e300 m instead of 773.9."""
+    robot, q = talos
+    contacts = PRESETS["talos"].contacts
+    F = friction_set(robot, q, None, contacts, ContactFriction(half_length=size, half_width=size))
+    m = 0.7 / math.sqrt(2.0)
+    block = np.array([[-1, 0, -m, 0, 0, 0], [1, 0, -m, 0, 0, 0], [0, -1, -m, 0, 0, 0], [0, 1, -m, 0, 0, 0],
+                      [0, 0, -1, 0, 0, 0]], dtype=float)
+    C = np.zeros((10, 12))
+    C[:5, :6], C[5:, 6:] = block, block
+    inner, outer = lp_area(F, C, np.zeros(10))
+    area = F.horizontal.area
+    assert inner * (1 - 2e-3) <= area <= outer * (1 + 1e-9), (inner, area, outer)
+
+
+def test_huge_minimum_force_is_empty(talos):
+    """``f_min`` far beyond what the torques can push (1e12, 1e300 N): no torque keeps the contacts, and
+    the violation is about ``f_min`` (the scaled rows must not hand HiGHS a bound it reads as none)."""
+    robot, q = talos
+    contacts = PRESETS["talos"].contacts
+    for f_min in (1e12, 1e300):
+        F = friction_set(robot, q, None, contacts, ContactFriction(f_min=f_min))
+        assert F.empty and F.horizontal.is_empty
+        assert F.violation == pytest.approx(f_min, rel=1e-6)
+
+
+def test_contact_rows_that_overflow_are_refused():
+    """Values whose rows overflow floating point are refused with a ContactError naming them."""
+    for kwargs in (dict(mu=1e300, half_length=1e10), dict(half_length=1e308, half_width=1e308),
+                   dict(mu=1e200, sole_offset=(1e200, 0.0, 0.0))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # (no overflow warning on the way)
+            with pytest.raises(ContactError, match="overflow") as info:
+                ContactFriction(**kwargs)
+        assert "mu (" in str(info.value) and "half_length (" in str(info.value)
+
+
+# ---------------------------------------------------------------------------------------------- item 15
+
+
+#: ``(robot, seed, index)``: the ``index``-th state of ``robot_states(robots, robot, default_rng(seed), ...)``
+#: (0: standing still). Beside the standing ones, states where the area criterion alone left the
+#: guaranteed acceleration more than 1e-3 low (found by a scan of 120 states): Talos's third state of
+#: the suite's seed (level cut, 1.5e-3), Talos seed 3 (projection, 1.2e-3), Go2 seed 3 (projection, 1.3e-3).
+ACCURACY_CASES = [("talos", 0, 0), ("go2", 0, 0), ("talos", 20170529, 2), ("talos", 3, 1), ("go2", 3, 8)]
+
+
+@pytest.mark.parametrize("level", [False, True], ids=["projection", "level_cut"])
+@pytest.mark.parametrize("case", ACCURACY_CASES, ids=["-".join(map(str, c)) for c in ACCURACY_CASES])
+def test_guaranteed_acceleration_to_the_tolerance(robots, case, level):
+    """The guaranteed acceleration (``~/feasible/guaranteed_acceleration``) within the set's tolerance
+    (relative) of the true ``min_u h(u)``, from independent LPs, for the projection and the level cut;
+    ``outer_guaranteed_acceleration`` bounds the truth from above. Before, the polygon was refined for
+    its area only, and its edge nearest the origin was left up to 1.5e-3 low at the default 1e-3."""
+    name, seed, index = case
+    robot, contacts, q, v = robot_states(robots, name, np.random.default_rng(seed), index + 1)[index]
+    truth = None
+    for tolerance in (1e-3, 1e-4):
+        F = friction_set(robot, q, v, contacts, tolerance=tolerance)
+        polygon = F.level_cut if level else F.horizontal
+        if truth is None:  # (the same set whatever the tolerance: its truth once)
+            truth = lp_guaranteed(F, level)
+            assert truth > 0.0  # the origin inside: the guaranteed acceleration is min_u h(u)
+        a = polygon.guaranteed_acceleration
+        assert a <= truth * (1 + 1e-7)  # an inner polygon: a lower bound
+        assert (truth - a) / truth <= tolerance, (tolerance, a, truth)
+        assert polygon.converged
+        assert polygon.outer_guaranteed_acceleration >= truth * (1 - 1e-7)  # an upper bound
+
+
+# ---------------------------------------------------------------------------------------------- item 14 (friction)
+
+
+@pytest.mark.parametrize("bad", ["a", b"1", [1.0], -1.0, 0.0, math.inf, math.nan, True])
+def test_polytope_tolerance_refused_with_the_package_error(talos, bad):
+    robot, q = talos
+    F = friction_set(robot, q, None, PRESETS["talos"].contacts)
+    with pytest.raises(ConfigurationError, match="tolerance"):
+        F.polytope(bad)
+    with pytest.raises(ConfigurationError, match="tolerance"):
+        friction_set(robot, q, None, PRESETS["talos"].contacts, tolerance=bad if bad != 0.0 else -1.0)
+    assert issubclass(ConfigurationError, ComanipError)
