@@ -443,10 +443,13 @@ def test_description_from_the_bag_is_never_a_file_name(talos, tmp_path):
     msgs = [("d", 0.0, T.String(data=str(decoy))), ("j", 0.01, joint_state_of(robot, q)),
             ("d", 0.015, T.String(data="\ufeff" + urdf)), ("j", 0.02, joint_state_of(robot, q))]
     bag = write_bag(tmp_path / "names", msgs, conns)
-    summary = analyze_bag(bag, config(), tmp_path / "out", figure=False)
+    feet = PRESETS["talos"].contacts
+    params = config(contacts=[c.frame for c in feet], contact={c.frame: {"kind": "surface"} for c in feet})
+    summary = analyze_bag(bag, params, tmp_path / "out", figure=False)
     assert [r["status"] for r in rows(summary)] == ["no_model", "ok"]
-    # The CSV's column is the torque-limit ellipse's area from the constrained dynamics (no contacts
-    # configured, level base): pi sqrt(det A_xy) of the oracle's Jtau.
-    A = torque_limit_matrix(robot, (), q)
+    # The CSV's column is the torque-limit ellipse's area from the constrained dynamics (both soles,
+    # level base): pi sqrt(det A_xy) of the oracle's Jtau.
+    A = torque_limit_matrix(robot, feet, q)
     truth = math.pi * math.sqrt(np.linalg.det(A[:2, :2]))
-    assert float(rows(summary)[1]["horizontal_area"]) == pytest.approx(truth, rel=1e-9)
+    assert truth > 1.0
+    assert float(rows(summary)[1]["horizontal_area"]) == pytest.approx(truth, rel=1e-7, abs=0.0)  # (the CSV has 9 digits)
