@@ -1,0 +1,249 @@
+#!/usr/bin/env python3
+"""Mutation check: plausible bugs in the core math must make the fast core tests fail.
+
+Each mutation is an exact text replacement in one file of ``comanip_ros/`` that must match exactly once
+(a refactor that moves or rewrites the code makes this check fail loudly, naming the mutation, instead of
+quietly testing nothing). Each is applied to its own scratch copy of the package; the core tests run
+against that copy (``PYTHONPATH`` to the copy first, the working directory outside the repository, and
+the imported package's path checked: the repository's package is installed editable). Mutations of the
+zonotope's numpy code run with the compiled kernel left out of the copy (``core/zonotope.py`` falls back
+to the numpy code when ``_zonotope_kernel`` cannot be imported). A catch counts only if the tests that
+failed pass on an unmutated copy (with or without the kernel, as the mutation ran): a broken test or
+machine is not a caught mutation.
+
+Usage, from the repository root with a Python that has the package's test dependencies:
+
+    python .ci/mutations.py             # stop each run at its first failure (-x): a few minutes on 2 cores
+    python .ci/mutations.py --count     # run every core test under every mutation: how many fail
+    python .ci/mutations.py --only NAME [--only NAME ...] [--jobs N] [--tests TEST ...]
+
+Prints a table (mutation, tests failed, caught) and exits non-zero when a mutation survives, a
+replacement does not match exactly once, or a test that failed under a mutation fails without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: The fast core tests, fastest first (with -x a caught mutation stops at its first failure).
+CORE_TESTS = (
+    "test/test_truth.py", "test/test_weighting.py", "test/test_properties.py", "test/test_dynamics.py",
+    "test/test_planar.py", "test/test_model.py", "test/test_redundant.py", "test/test_friction.py",
+    "test/test_paper.py", "test/test_zonotope.py",
+)
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str  # in comanip_ros/
+    old: str
+    new: str
+    kernel: bool = True  # False: the copy goes without the compiled zonotope kernel (numpy code mutated)
+
+
+MUTATIONS = (
+    Mutation("weighting: torque limits without k (Gu et al.'s W)", "core/weighting.py",
+             'scale = float(k) if self.name == "torque_limits" else 1.0', "scale = 1.0"),
+    Mutation("weighting: (k tau_max)^2 for k tau_max^2 (A k times too large)", "core/weighting.py",
+             "return scale * limits**2", "return (scale * limits) ** 2"),
+    Mutation("centre: sign of the contact drift K Jcdot v", "core/analyzer.py",
+             "center = base - (JPM @ nle + K @ gamma)", "center = base - (JPM @ nle - K @ gamma)"),
+    Mutation("centre: sign of gravity (centroidal form)", "core/analyzer.py",
+             "base = model.gravity.linear", "base = -model.gravity.linear"),
+    Mutation("centre: velocity term dropped (h at v = 0)", "core/analyzer.py",
+             "nle = _nonLinearEffects(model, data, qe, v)", "nle = _nonLinearEffects(model, data, qe, self._zero_v)"),
+    Mutation("ellipsoid: horizontal_area x 4 (full axes)", "core/ellipsoid.py",
+             "return _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]",
+             "return 4.0 * _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]"),
+    Mutation("ellipsoid: horizontal area of the x-z plane", "core/ellipsoid.py",
+             "_xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))",
+             "_xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 2), A.item(2, 2))"),
+    Mutation("ellipsoid: radii = eigenvalues (no square root)", "core/ellipsoid.py",
+             "r1 = math.sqrt(w1) if w1 > floor else 0.0", "r1 = w1 if w1 > floor else 0.0"),
+    Mutation("ellipsoid: in_frame rotates by R instead of R^T", "core/ellipsoid.py",
+             "matrix=Rt @ self.matrix @ R,", "matrix=R @ self.matrix @ Rt,"),
+    Mutation("friction: surface contacts' rows world-aligned (not LOCAL)", "core/friction.py",
+             "blocks.append(pin.getFrameJacobian(model, data, fid, _LOCAL))",
+             "blocks.append(pin.getFrameJacobian(model, data, fid, _LWA))"),
+    Mutation("friction: sign of the wrench map Lambda", "core/friction.py",
+             "Lambda = -Splus @ JcM[:, act]", "Lambda = Splus @ JcM[:, act]"),
+    Mutation("wrench cone: sole corners' pyramid at mu (not mu / sqrt 2)", "core/wrench_cone.py",
+             "W = surface_wrench_cone(friction.half_length, friction.half_width, friction.mu / math.sqrt(2.0))",
+             "W = surface_wrench_cone(friction.half_length, friction.half_width, friction.mu)"),
+    Mutation("wrench cone: point pyramid at mu (circumscribed)", "core/wrench_cone.py",
+             "np.full(faces, -mu * math.cos(math.pi / faces))", "np.full(faces, -mu)"),
+    Mutation("zonotope (numpy): a generator left out of the facet offsets", "core/zonotope.py",
+             "width = norms @ absD\n", "width = norms[1:] @ absD[1:]\n", kernel=False),
+    Mutation("zonotope (numpy): s_in without the square root", "core/zonotope.py",
+             "return float((width / np.sqrt(extent2)).min())", "return float((width / extent2).min())",
+             kernel=False),
+)
+
+
+@dataclass
+class Outcome:
+    name: str
+    failed: int = 0
+    passed: int = 0
+    returncode: int = 0
+    first: str = ""
+    seconds: float = 0.0
+    problem: str = ""  # a mutation that cannot be applied, a copy that imports the wrong package, ...
+    failing: tuple = ()  # the failing tests' ids
+
+
+def _copy_package(dest: Path, kernel: bool) -> Path:
+    ignore = ["__pycache__", "*.pyc"] + ([] if kernel else ["_zonotope_kernel*.so", "_zonotope_kernel*.pyd"])
+    shutil.copytree(ROOT / "comanip_ros", dest / "comanip_ros", ignore=shutil.ignore_patterns(*ignore))
+    return dest
+
+
+def _apply(package: Path, mutation: Mutation) -> str:
+    """Apply ``mutation`` to the copy; a problem's description, or '' when applied."""
+    target = package / "comanip_ros" / mutation.path
+    text = target.read_text()
+    count = text.count(mutation.old)
+    if count != 1:
+        return f"its text matches {count} times in comanip_ros/{mutation.path} (must be exactly once): update the mutation"
+    target.write_text(text.replace(mutation.old, mutation.new))
+    return ""
+
+
+def _environment(package: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(package)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONDONTWRITEBYTECODE"] = "1"  # the test folder is shared between parallel runs
+    env.pop("COMANIP_REQUIRE_KERNEL", None)  # a copy without the kernel skips the kernel's own tests
+    return env
+
+
+def _check_import(package: Path, cwd: Path, env: dict, kernel: bool) -> str:
+    code = ("import comanip_ros, comanip_ros.core.zonotope as z; "
+            "print(comanip_ros.__file__); print(z.compiled())")
+    out = subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True)
+    if out.returncode:
+        return f"the copy does not import: {out.stderr.strip().splitlines()[-1:]}"
+    where, compiled = out.stdout.split()
+    if not Path(where).resolve().is_relative_to(package.resolve()):
+        return f"the tests would import {where}, not the copy in {package}"
+    if not kernel and compiled != "False":
+        return "the copy without the kernel still uses it"
+    return ""
+
+
+def _run(name: str, package: Path, scratch: Path, kernel: bool, stop_first: bool, tests=CORE_TESTS) -> Outcome:
+    outcome = Outcome(name)
+    env = _environment(package)
+    outcome.problem = _check_import(package, scratch, env, kernel)
+    if outcome.problem:
+        return outcome
+    tag = re.sub(r"[^A-Za-z0-9]+", "_", name)[:60]
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+               f"--basetemp={scratch / 'tmp' / tag}", *(["-x"] if stop_first else []), *tests]
+    start = time.monotonic()
+    run = subprocess.run(command, cwd=scratch, env=env, capture_output=True, text=True)
+    outcome.seconds = time.monotonic() - start
+    outcome.returncode = run.returncode
+    tail = run.stdout.strip().splitlines()
+    summary = tail[-1] if tail else ""
+    for number, word in re.findall(r"(\d+) (failed|passed|error)", summary):
+        if word == "passed":
+            outcome.passed = int(number)
+        else:
+            outcome.failed += int(number)
+    outcome.failing = re.findall(r"^(?:FAILED|ERROR) (\S+)", run.stdout, re.M)
+    outcome.first = outcome.failing[0] if outcome.failing else ""
+    if run.returncode not in (0, 1):
+        outcome.problem = f"pytest exited {run.returncode}: {summary or run.stderr.strip()[-300:]}"
+    return outcome
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--count", action="store_true", help="run every core test (no -x): count the failures")
+    parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
+    parser.add_argument("--only", action="append", default=[], help="a mutation's name (a part of it)")
+    parser.add_argument("--tests", nargs="+", default=list(CORE_TESTS), help="the tests to run (default: the core files)")
+    args = parser.parse_args(argv)
+    selected = [m for m in MUTATIONS if not args.only or any(o.lower() in m.name.lower() for o in args.only)]
+    if not selected:
+        print("no mutation matches", args.only, file=sys.stderr)
+        return 2
+    scratch = Path(tempfile.mkdtemp(prefix="comanip-mutations-"))
+    try:
+        shutil.copytree(ROOT / "test", scratch / "test", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copy2(ROOT / "setup.cfg", scratch / "setup.cfg")
+        (scratch / "tmp").mkdir()
+        jobs = []  # (name, package, kernel, problem)
+        for i, mutation in enumerate(selected):
+            package = _copy_package(scratch / f"mutation_{i}", mutation.kernel)
+            jobs.append((mutation.name, package, mutation.kernel, _apply(package, mutation)))
+        start = time.monotonic()
+
+        def work(job):
+            name, package, kernel, problem = job
+            if problem:
+                return Outcome(name, problem=problem)
+            return _run(name, package, scratch, kernel, stop_first=not args.count, tests=args.tests)
+
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            outcomes = list(pool.map(work, jobs))
+        # A catch counts only if the tests that failed pass on the unmutated package (with the kernel or
+        # without it, as the mutation ran): one run of just those tests, not of the whole core set.
+        baselines = []
+        for kernel in (True, False):
+            ids = sorted({t for o, m in zip(outcomes, selected) if m.kernel == kernel for t in o.failing})
+            if ids:
+                name = "(none: the failing tests on the package as it is" + (")" if kernel else ", without the kernel)")
+                package = _copy_package(scratch / f"baseline_{int(kernel)}", kernel)
+                base = _run(name, package, scratch, kernel, stop_first=False, tests=ids)
+                baselines.append(base)
+                for o, m in zip(outcomes, selected):
+                    also = [t for t in o.failing if t in base.failing] if m.kernel == kernel else []
+                    if also:
+                        o.problem = f"fails without the mutation too: {also[0]}"
+        outcomes = baselines + outcomes
+        elapsed = time.monotonic() - start
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+    width = max(len(o.name) for o in outcomes)
+    print(f"\n{'mutation':<{width}}  {'tests failed':>12}  caught  {'s':>5}  first failure")
+    bad = 0
+    for i, o in enumerate(outcomes):
+        baseline = o.name.startswith("(none")
+        if o.problem:
+            verdict, bad = "ERROR", bad + 1
+        elif baseline:
+            verdict = "clean" if o.returncode == 0 else "FAILS"
+            bad += o.returncode != 0
+        else:
+            verdict = "yes" if o.returncode == 1 and o.failed > 0 else "NO"
+            bad += verdict == "NO"
+        failed = f"{o.failed}{'+' if not args.count and o.failed and not baseline else ''}"
+        print(f"{o.name:<{width}}  {failed:>12}  {verdict:<6}  {o.seconds:5.0f}  {o.problem or o.first}")
+    print(f"\n{len(selected)} mutations, {sum(1 for o in outcomes if not o.name.startswith('(none') and not o.problem and o.returncode == 1)}"
+          f" caught, {elapsed:.0f} s ({'every test' if args.count else 'stopped at the first failure, -x'})")
+    survived = [o.name for o in outcomes if not o.name.startswith("(none") and not o.problem and o.returncode == 0]
+    if survived:
+        print("SURVIVED (no core test fails):", "; ".join(survived), file=sys.stderr)
+    if bad:
+        print(f"mutation check failed: {bad} problem(s) above", file=sys.stderr)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
