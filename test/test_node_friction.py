@@ -144,10 +144,11 @@ def test_each_friction_set_is_the_set_of_its_own_cycle(probe, talos, talos_areas
             r = np.array([m.vector.x, m.vector.y, m.vector.z])
             evaluated[m.header.stamp.nanosec] = next(
                 (both for both, expected in radii_of.items() if np.allclose(r, expected, rtol=1e-6)), None)
-        assert sum(both is not None for both in evaluated.values()) == len(evaluated)
+        # (the first joint states may come before any contact message: evaluated without contacts)
+        assert sum(both is None for both in evaluated.values()) <= 5, evaluated
         assert {True, False} <= set(evaluated[k] for k in stamps if k in evaluated)  # both states among the sets
         wrong = [(k, evaluated.get(k), shoelace(p)) for k, p in zip(stamps, sets)
-                 if k not in evaluated or shoelace(p) != pytest.approx(talos_areas[evaluated[k]], rel=1e-3)]
+                 if evaluated.get(k) is None or shoelace(p) != pytest.approx(talos_areas[evaluated[k]], rel=1e-3)]
         assert not wrong, f"{len(wrong)} of {len(sets)} sets carry another cycle's area: {wrong[:5]}"
         assert node.stop() == 0
 
