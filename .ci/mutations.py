@@ -6,8 +6,8 @@ Each mutation is an exact text replacement in one file of ``comanip_ros/`` that 
 quietly testing nothing). Each is applied to its own scratch copy of the package; the core tests run
 against that copy (``PYTHONPATH`` to the copy first, the working directory outside the repository, and
 the imported package's path checked: the repository's package is installed editable). Mutations of the
-zonotope's numpy code run with the compiled kernel left out of the copy (``core/zonotope.py`` falls back
-to the numpy code when ``_zonotope_kernel`` cannot be imported). A catch counts only if the tests that
+zonotope's numpy code run with the compiled kernel left out of the copy and ``_kernel = None`` in its
+``core/zonotope.py`` (test/conftest.py would otherwise look for a built kernel on ``sys.path``). A catch counts only if the tests that
 failed pass on an unmutated copy (with or without the kernel, as the mutation ran): a broken test or
 machine is not a caught mutation.
 
@@ -93,6 +93,10 @@ MUTATIONS = (
 )
 
 
+#: How a copy is made to run the zonotope's numpy code alone, beside leaving the compiled kernel out.
+KERNEL_OFF = ("_kernel = _usable(_kernel)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
+
+
 @dataclass
 class Outcome:
     name: str
@@ -119,6 +123,16 @@ def _apply(package: Path, mutation: Mutation) -> str:
     if count != 1:
         return f"its text matches {count} times in comanip_ros/{mutation.path} (must be exactly once): update the mutation"
     target.write_text(text.replace(mutation.old, mutation.new))
+    return "" if mutation.kernel else _kernel_off(package)
+
+
+def _kernel_off(package: Path) -> str:
+    """The copy without a kernel found elsewhere either (test/conftest.py looks on ``sys.path``)."""
+    zonotope = package / "comanip_ros" / "core" / "zonotope.py"
+    text = zonotope.read_text()
+    if text.count(KERNEL_OFF[0]) != 1:
+        return f"'{KERNEL_OFF[0].strip()}' matches {text.count(KERNEL_OFF[0])} times in comanip_ros/core/zonotope.py: update KERNEL_OFF"
+    zonotope.write_text(text.replace(*KERNEL_OFF))
     return ""
 
 
@@ -209,7 +223,9 @@ def main(argv=None) -> int:
             if ids:
                 name = "(none: the failing tests on the package as it is" + (")" if kernel else ", without the kernel)")
                 package = _copy_package(scratch / f"baseline_{int(kernel)}", kernel)
-                base = _run(name, package, scratch, kernel, stop_first=False, tests=ids)
+                problem = "" if kernel else _kernel_off(package)
+                base = Outcome(name, problem=problem) if problem else _run(name, package, scratch, kernel,
+                                                                            stop_first=False, tests=ids)
                 baselines.append(base)
                 for o, m in zip(outcomes, selected):
                     also = [t for t in o.failing if t in base.failing] if m.kernel == kernel else []
