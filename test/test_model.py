@@ -104,9 +104,6 @@ def test_an_effort_override_changes_a_real_robots_ellipsoid_by_its_column(robots
     assert after.feasible.s_out <= 1.0 + 1e-9 and after.feasible.s_in >= (1.0 - 1e-9) / math.sqrt(k)
 
 
-@pytest.mark.xfail(strict=True, reason="the analyzer takes W^-1 from the effort limits when it is made: a later "
-                   "set_effort_limits changes its e.feasible (which reads the limits again) but not its ellipsoid, "
-                   "so that s_out > 1 against (17)")
 def test_an_analyzer_follows_effort_limit_overrides_made_after_it(rng):
     preset = PRESETS["go2"]
     robot = preset.load()

@@ -163,6 +163,9 @@ class ManipulabilityAnalyzer:
             wq = weighting.joint_weight_matrix(self.robot)
         # Assign together only once everything validated: a refused weighting leaves the old one.
         self._weighting, self._winv, self._wq = weighting, winv, wq
+        # The limits W^-1 was made from: set_effort_limits() assigns a new array, and compute() then
+        # makes W^-1 again (an identity test: nothing on the hot path).
+        self._weighted_limits = self.robot.effort_limits
         # The centroidal form (module docstring): a free base and a diagonal weighting. Its rows
         # G[1:4] must be zero; the general form fills them with J, so reset them on a switch.
         self._centroidal = self.robot.floating_base and wq is None
@@ -181,6 +184,8 @@ class ManipulabilityAnalyzer:
         :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
         """
         q, v = self.robot.check_configuration(q, v)  # q is a copy
+        if self.robot.effort_limits is not self._weighted_limits:  # overridden since: W^-1 follows
+            self.weighting = self._weighting
         v_given = v.copy()  # for the friction set, which projects it itself (the caller may reuse its buffer)
         qe = q  # the configuration evaluated: with the base at the origin (the same, without round-off)
         if self._floating:
