@@ -29,7 +29,12 @@ from oracle import consistent_velocity
 from planar import planar_chain_urdf
 from states import perturbed, planar_robot, robot_states
 
-pycapacity = pytest.importorskip("pycapacity.algorithms")
+try:  # (not pytest.importorskip: a module-level skip makes colcon test's launch_testing plugin drop the folder)
+    import pycapacity.algorithms as pycapacity
+except ImportError:
+    pycapacity = None
+needs_pycapacity = pytest.mark.skipif(pycapacity is None, reason="pycapacity (the test extra: python3 -m pip "
+                                      "install -e '.[test]') is the independent truth of these checks")
 
 
 @pytest.fixture(autouse=True, params=["compiled", "numpy"])
@@ -283,6 +288,7 @@ def test_support_equals_linear_programming_on_humanoids(robots, rng, name):
         assert np.all(on_facet.sum(axis=1) >= 3)  # a vertex is a corner of at least three facets
 
 
+@needs_pycapacity
 @pytest.mark.parametrize("name", ["go2", "talos", "g1"])
 def test_facets_equal_pycapacity_hyper_plane_shifting(robots, rng, name):
     """The standing state (Talos's and G1's have exactly parallel generators: left and right leg
@@ -553,6 +559,7 @@ def test_generators_parallel_only_in_the_horizontal_projection(go2_state):
         polygon_guaranteed(corners[flat.vertices, :2]), rel=1e-9)
 
 
+@needs_pycapacity
 def test_three_generators_in_one_plane_make_a_zonogon_facet(go2_state, rng):
     e, tau_max = go2_state
     J = e.Jtau[:, :7].copy()
