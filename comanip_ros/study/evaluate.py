@@ -134,8 +134,7 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
             try:
                 row, geo = evaluator.evaluate(case)
             except ModelError as exc:  # a limit the model refuses only now (a scaled one, a missing one)
-                raise located(StudyRobotError(f"{_limit_place(spec, robot, case, exc)}: case '{case.label}': {exc}"),
-                              spec.source) from None
+                raise located(StudyRobotError(f"{_limit_place(spec, robot, case, exc)}: {exc}"), spec.source) from None
             rows.append(row)
             geometry.append(geo)
     for w in caught:
@@ -165,11 +164,11 @@ def check_weighting(spec: StudySpec, robot: RobotModel) -> None:
 
 def _limit_place(spec: StudySpec, robot: StudyRobot, case: Case, error: ModelError) -> str:
     """Where the file sets the effort limit a case's model refuses: the torque-scale axes that scale it
-    in that case, else the effort_limits key (:meth:`StudyRobot.effort_place`)."""
+    in that case (and the case), else the effort_limits key (:meth:`StudyRobot.effort_place`)."""
     joints = {name.split("[")[0] for name in getattr(error, "joints", ())} or set(case.torque_scales)
     scaled = [axis.where for axis in spec.axes if axis.kind == "torque_scale"
               and (axis.targets is None or joints & set(axis.targets)) and joints & set(case.torque_scales)]
-    return " and ".join(scaled) if scaled else robot.effort_place(error)
+    return f"{' and '.join(scaled)}: case '{case.label}'" if scaled else robot.effort_place(error)
 
 
 class _Evaluator:
