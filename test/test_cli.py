@@ -99,6 +99,24 @@ def test_output_places_of_the_demo_are_checked_first(tmp_path, capsys):
     assert "joint_states samples: 5 read, 5 evaluated" in capsys.readouterr().out
 
 
+def test_the_demo_leaves_no_earlier_run_beside_its_own(tmp_path, capsys):
+    """Issue 20, item 10: an earlier run's output bag and its bag of the other storage would pass for
+    this run's; what is not a demo bag is left alone."""
+    out = tmp_path / "out"
+    args = ["--out", str(out), "--duration", "0.2", "--rate", "20", "--quiet"]
+    assert cli(["demo", "--storage", "sqlite3", "--write-bag", *args]) == 0
+    assert {p.name for p in out.iterdir()} == {"talos_weight_shift_sqlite3", "comanip_outputs", "comanip.csv",
+                                               "comanip.png", "summary.txt"}
+    (out / "comanip.parquet").write_text("an earlier analysis's")
+    assert cli(["demo", *args]) == 0
+    assert {p.name for p in out.iterdir()} == {"talos_weight_shift_mcap", "comanip.csv", "comanip.png", "summary.txt"}
+    (out / "comanip_outputs").mkdir()
+    (out / "comanip_outputs" / "notes.txt").write_text("not a bag")
+    assert cli(["demo", *args]) == 0
+    assert (out / "comanip_outputs" / "notes.txt").read_text() == "not a bag"
+    assert "joint_states samples: 5 read, 5 evaluated" in capsys.readouterr().out
+
+
 # ---------------------------------------------------------------------------- item 4 and item 21
 def test_urdf_files_in_the_parameter_file(demo_bag, tmp_path, capsys):
     urdf = PRESETS["talos"].urdf_path().read_text()
