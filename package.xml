@@ -31,9 +31,10 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>eigenpy</exec_depend>
+  <!-- the shipped parameter files load their URDFs from package://example-robot-data/... at run time -->
+  <exec_depend>example-robot-data</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>example-robot-data</test_depend>
   <test_depend>launch_testing</test_depend>
   <test_depend>launch_testing_ros</test_depend>
 

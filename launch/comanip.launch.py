@@ -4,6 +4,8 @@
     ros2 launch comanip_ros comanip.launch.py robot:=go2 use_sim_time:=true namespace:=go2
 """
 
+import sys
+
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
@@ -32,6 +34,7 @@ def generate_launch_description():
             parameters=[LaunchConfiguration("params_file"),
                         {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)}],
             output="screen",
-            emulate_tty=True,
+            # a terminal gets rcutils' colours; a log file (launch ... > run.log) gets none
+            emulate_tty=sys.stdout.isatty(),
         ),
     ])
