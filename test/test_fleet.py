@@ -160,9 +160,42 @@ def test_fleet_outputs_equal_each_bag_alone(fleet, alone, cluster, tmp_path, cap
         samples = {s["t"]: s for s in _csv(alone / w["bag"] / "comanip.csv")}
         sample = samples["%.6f" % float(w["t"])]
         assert (sample["stamp"], sample["horizontal_area"]) == (w["stamp"], w["horizontal_area"])
+    assert all(w["below"] in ("area_warn", "area_error") for w in worst)  # no padding above the thresholds
     for label in GOOD:
         times = sorted(float(w["t"]) for w in worst if w["bag"] == label)
-        assert times and all(b - a > 1.0 for a, b in zip(times, times[1:]))
+        assert bool(times) == (float(rows[label]["time_below_area_warn_s"]) > 0.0)  # Talos dips, Go2 does not
+        assert all(b - a > 1.0 for a, b in zip(times, times[1:]))
+    assert all(Path(r["config"]).is_absolute() for r in rows.values() if r["config"])  # as the README says
+
+
+def test_a_long_dip_is_one_worst_moment_and_none_above_the_thresholds():
+    """worst_moments on a made-up bag at 100 Hz: a 6 s dip below area_warn with a wobble inside, a short
+    dip below area_error, and the rest above both: one row per dip, its lowest sample, nothing else."""
+    from types import SimpleNamespace
+
+    from comanip_ros.bag.fleet import worst_moments
+
+    t = np.arange(0.0, 20.0, 0.01)
+    area = np.full(t.size, 3000.0)
+    long_dip = (t >= 2.0) & (t < 8.0)
+    area[long_dip] = 2000.0 + 300.0 * np.sin(3.0 * t[long_dip])  # several local minima, all below 2500
+    area[(t >= 12.0) & (t < 12.5)] = 800.0
+    area[int(np.argmin(np.abs(t - 12.2)))] = 700.0
+    numbers = np.zeros((t.size, 11))
+    numbers[:, 10] = area
+    rows = SimpleNamespace(numbers=numbers, status=["ok"] * t.size, t=t, stamp=list(range(t.size)),
+                           contact_labels=lambda: ["both"] * t.size)
+    summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b")
+    moments = worst_moments("b", summary, 20)
+    assert [(m["horizontal_area"], m["below"]) for m in moments] == [(700.0, "area_error"),
+                                                                     (float(area[long_dip].min()), "area_warn")]
+    assert moments[1]["t"] == pytest.approx(t[long_dip][np.argmin(area[long_dip])])
+    # without thresholds: the lowest of each second around it, as many as asked
+    summary.thresholds = {}
+    unbounded = worst_moments("b", summary, 20)
+    assert 10 <= len(unbounded) <= 20 and unbounded[0]["horizontal_area"] == 700.0
+    times = sorted(m["t"] for m in unbounded)
+    assert all(b - a > 1.0 for a, b in zip(times, times[1:]))
 
 
 def crash_task(job: BagJob):

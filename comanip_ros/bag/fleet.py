@@ -357,18 +357,23 @@ WORST_COLUMNS = [("rank", "int"), ("bag", "str"), ("t", "float"), ("stamp", "sta
 
 
 def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: float = WORST_SEPARATION) -> list:
-    """The ``count`` lowest horizontal areas of the bag, each the lowest of its dip: two are more than
-    ``separation`` s apart. Dicts of :data:`WORST_COLUMNS` (without rank), lowest first."""
+    """At most ``count`` moments of the bag, lowest horizontal area first, one per dip: the lowest
+    sample of the dip. A dip is the run of samples around it below the highest area threshold
+    (``area_warn``, else ``area_error``), and ``separation`` s beyond; without thresholds, the
+    ``separation`` s around it. Where thresholds are set, only moments below one are listed (the top
+    is not padded with moments that cross none). Dicts of :data:`WORST_COLUMNS` (without rank)."""
     rows = summary.rows
     if rows is None or rows.numbers is None or count < 1:
         return []
     ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
     values = rows.numbers[ok, 10].copy()
     values[~np.isfinite(values)] = np.inf
+    area = values.copy()  # (values is masked dip by dip)
     t = np.asarray(rows.t, dtype=float)[ok]  # log-time order: sorted
     labels = rows.contact_labels()
     # The thresholds from the lowest up: a value is below the first one it is under.
-    thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_"))
+    thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_") and v)
+    upper = thresholds[-1][0] if thresholds else None
     moments = []
     while len(moments) < count and values.size:
         k = int(np.argmin(values))
@@ -377,10 +382,18 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
             break
         i = int(ok[k])
         below = next((name for threshold, name in thresholds if value < threshold), None)
+        if upper is not None and below is None:
+            break  # above every threshold: so is everything left
         moments.append({"bag": label, "t": float(t[k]), "stamp": rows.stamp[i], "horizontal_area": value,
                         "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag})
-        lo = int(np.searchsorted(t, t[k] - separation, side="left"))
-        hi = int(np.searchsorted(t, t[k] + separation, side="right"))
+        first = last = k
+        if upper is not None:  # the whole run below the threshold is this dip
+            while first > 0 and area[first - 1] < upper:
+                first -= 1
+            while last + 1 < len(area) and area[last + 1] < upper:
+                last += 1
+        lo = int(np.searchsorted(t, t[first] - separation, side="left"))
+        hi = int(np.searchsorted(t, t[last] + separation, side="right"))
         values[lo:hi] = np.inf  # the rest of this dip
     return moments
 

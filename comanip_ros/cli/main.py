@@ -141,7 +141,7 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     # Absolute, as the bags' paths: a Dask worker's working folder is not this one's.
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
-                         config_file=files[b.label], table_format=args.format, figure=not args.no_figure,
+                         config_file=str(Path(files[b.label]).absolute()), table_format=args.format, figure=not args.no_figure,
                          feasible_every=args.feasible_every, worst=args.worst) for b in bags]
     done = [0]
 
