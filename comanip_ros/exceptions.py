@@ -34,13 +34,16 @@ class UnknownFrameError(ModelError):
 
 
 class TorqueLimitError(ModelError):
-    """A torque-limit weighting needs a positive finite effort limit the joint does not have."""
+    """The torque limits (the torque-limit weighting, the feasible sets) need a positive finite effort
+    limit (at most ``maximum`` when given) that the joint does not have."""
 
-    def __init__(self, joints: "list[tuple[str, float | None]]"):
+    def __init__(self, joints: "list[tuple[str, float | None]]", maximum: "float | None" = None):
         self.joints = [name for name, _ in joints]
         described = ", ".join(f"'{name}' ({'missing' if value is None else value})" for name, value in joints)
+        bound = "" if maximum is None else f" of at most {maximum:g} (N m or N)"
         super().__init__(
-            f"torque-limit weighting needs a positive finite effort limit for every actuated joint; "
+            f"the torque limits (torque-limit weighting, feasible sets) need a positive finite effort limit{bound} "
+            f"for every actuated joint; "
             f"bad: {described}. Give it in the URDF <limit effort=...> or as an override (effort_limits= in the Python "
             f"API, effort_limit_joints/effort_limit_values parameters for the node and the bag tools)"
         )
@@ -48,6 +51,12 @@ class TorqueLimitError(ModelError):
 
 class ConfigurationError(ComanipError):
     """A configuration or velocity vector has the wrong size or non-finite values."""
+
+
+class SetTooLargeError(ComanipError, ValueError):
+    """A feasible set is too large to compute within a documented bound (the zonotope's facets beyond
+    ``zonotope.MAX_FACET_GENERATORS`` generators: O(m^3) memory). A ValueError too, as the zonotope's
+    other refusals of its input are."""
 
 
 class ContactError(ComanipError):

@@ -10,18 +10,23 @@ test), the contact rows of the limits written by hand, brute-force determinants.
 from __future__ import annotations
 
 import math
+import tracemalloc
 import warnings
 
 import numpy as np
 import pytest
 from scipy.optimize import linprog, minimize_scalar
 
-from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros import ManipulabilityAnalyzer, RobotModel
 from comanip_ros.core.friction import FrictionSet, friction_set
+from comanip_ros.core.model import MAX_EFFORT_LIMIT
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.core.wrench_cone import ContactFriction
-from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError
+from comanip_ros.core import zonotope as zonotope_module
+from comanip_ros.core.zonotope import MAX_FACET_GENERATORS, TorqueZonotope
+from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError, SetTooLargeError, TorqueLimitError
 from comanip_ros.pipeline.friction import friction_numbers
+from planar import planar_chain_urdf
 from states import robot_states
 
 # ---------------------------------------------------------------------------------------------- truths
@@ -258,3 +263,133 @@ def test_polytope_tolerance_refused_with_the_package_error(talos, bad):
     with pytest.raises(ConfigurationError, match="tolerance"):
         friction_set(robot, q, None, PRESETS["talos"].contacts, tolerance=bad if bad != 0.0 else -1.0)
     assert issubclass(ConfigurationError, ComanipError)
+
+
+# ---------------------------------------------------------------------------------------------- item 3
+
+
+@pytest.mark.parametrize("value", [1e300, 1e160, 1e13])
+def test_effort_limits_beyond_the_bound_are_refused_naming_the_joint(talos, value):
+    """An effort limit of 1e300 N m gave radii 0, an area NaN, then ``ValueError: A must be finite`` from
+    ``e.feasible``: every use of the limits now refuses it with the package's TorqueLimitError, naming the
+    joint (the torque-limit weighting, the zonotope and the friction set of another weighting)."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    robot.set_effort_limits({joint: value})
+    try:
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'") as info:
+            ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        assert info.value.joints == [joint] and "at most" in str(info.value)
+        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
+        assert np.all(np.isfinite(e.radii)) and e.radii.min() > 0.0  # (this weighting does not use limits)
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            e.feasible
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            friction_set(robot, q, None, contacts)
+    finally:
+        robot.set_effort_limits({})
+
+
+def test_effort_limit_at_the_bound_is_answered(talos):
+    """At the bound the answers are finite: one joint there, its generator is its column of ``Jtau``
+    times the limit (the support along a direction, an independent sum); every joint there, the
+    ellipsoid's radii and the zonotope's volume are those of unit limits scaled by the bound (and its
+    cube), not overflowed."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    d = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    try:
+        robot.set_effort_limits({joint: MAX_EFFORT_LIMIT})
+        e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        assert np.all(np.isfinite(e.radii)) and math.isfinite(e.horizontal_area)
+        Z = e.feasible
+        tau = robot.torque_limits()
+        assert Z.support(d) == pytest.approx(d @ e.center + np.abs(d @ (e.Jtau * tau)).sum(), rel=1e-12)
+        assert math.isfinite(Z.volume) and math.isfinite(Z.horizontal_area)
+        names = {name.split("[")[0] for name in robot.actuated_names}
+        robot.set_effort_limits({name: 1.0 for name in names})
+        unit_e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        unit_volume = unit_e.feasible.volume  # (read now: the zonotope takes the limits when first read)
+        robot.set_effort_limits({name: MAX_EFFORT_LIMIT for name in names})
+        e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        assert np.allclose(e.radii, MAX_EFFORT_LIMIT * unit_e.radii, rtol=1e-9)
+        assert e.feasible.volume == pytest.approx(MAX_EFFORT_LIMIT ** 3 * unit_volume, rel=1e-9)
+    finally:
+        robot.set_effort_limits({})
+
+
+def test_effort_limit_in_the_urdf_beyond_the_bound_is_refused():
+    """A URDF's own ``<limit effort="1e300">`` (not an override) is refused where the limits are used."""
+    robot = RobotModel.from_urdf(planar_chain_urdf(3, effort=1e300), floating_base=False, passive_joints=("joint1",))
+    with pytest.raises(TorqueLimitError, match="'joint2'"):
+        robot.torque_limits()
+    robot.set_effort_limits({"joint2": 5.0, "joint3": 5.0})
+    assert np.all(robot.torque_limits() == 5.0)
+
+
+# ---------------------------------------------------------------------------------------------- item 14
+
+
+def brute_volume(G: np.ndarray) -> float:
+    """``8 sum_{i<j<l} |det(g_i, g_j, g_l)|`` by the determinants: ``8 / 3 sum_{i<j} sum_l`` (every triple
+    three times, ``l = i, j`` giving 0), one ``i`` at a time."""
+    total = 0.0
+    for i in range(len(G) - 1):
+        X = np.cross(G[i], G[i + 1:])  # g_i x g_j, j > i
+        total += float(np.abs(X @ G.T).sum())  # |(g_i x g_j) . g_l|
+    return 8.0 / 3.0 * total
+
+
+def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatch):
+    """1,000 generators: the volume needed 3.7 GiB (the facets' O(m^3) signs) and failed with a
+    MemoryError on smaller machines; now it is computed without the facets, in less than 128 MiB traced,
+    and equals the brute-force determinant sum (450 generators, in blocks of 50 generators' shadows)."""
+    G = rng.normal(size=(450, 3))
+    Z = TorqueZonotope(G, np.zeros(3))
+    assert Z.rank == 3
+    monkeypatch.setattr(zonotope_module, "_VOLUME_BLOCK", 8 * 450 * 50)
+    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)
+    monkeypatch.undo()
+    P = G[:, :2]
+    pairs = np.abs(np.multiply.outer(P[:, 0], P[:, 1]) - np.multiply.outer(P[:, 1], P[:, 0]))
+    assert Z.horizontal_area == pytest.approx(4.0 * float(np.triu(pairs, 1).sum()), rel=1e-10)
+    # A scaled copy: volume times s^3 (and the scale of the 1,000 generators' brute force, on a subset).
+    big = rng.normal(size=(1000, 3))
+    Z = TorqueZonotope(big, np.zeros(3))
+    tracemalloc.start()
+    try:
+        volume = Z.volume
+        area = Z.horizontal_area
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 128 * 2 ** 20, peak / 2 ** 20
+    # (the brute force at this size takes seconds: the scaling laws instead)
+    assert TorqueZonotope(2.0 * big, np.zeros(3)).volume == pytest.approx(8.0 * volume, rel=1e-12)
+    assert TorqueZonotope(2.0 * big, np.zeros(3)).horizontal_area == pytest.approx(4.0 * area, rel=1e-12)
+
+
+def test_many_generators_flat_and_facets_refused(rng):
+    """Beyond MAX_FACET_GENERATORS the facets and what is made of them raise SetTooLargeError (a
+    ComanipError and a ValueError) naming the count and the bound; coplanar generators have rank 2 and
+    volume 0 without them, as below the bound."""
+    m = MAX_FACET_GENERATORS + 1
+    flat = np.column_stack((rng.normal(size=(m, 2)), np.zeros(m))) @ np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    Z = TorqueZonotope(flat, np.ones(3))
+    assert Z.rank == 2 and Z.volume == 0.0
+    tipped = np.vstack((flat, [[0.0, 0.0, 1.0]]))
+    assert TorqueZonotope(tipped, np.zeros(3)).rank == 3
+    Z = TorqueZonotope(rng.normal(size=(m, 3)), np.zeros(3), np.eye(3))
+    for name in ("normals", "offsets", "vertices", "triangles", "level_cut", "s_in", "s_out"):
+        with pytest.raises(SetTooLargeError, match=f"{m} generators.*at most {MAX_FACET_GENERATORS}"):
+            getattr(Z, name)
+    with pytest.raises(SetTooLargeError):
+        Z.contains(np.zeros(3))
+    assert issubclass(SetTooLargeError, ComanipError) and issubclass(SetTooLargeError, ValueError)
+    # At the bound everything is computed (and the volume is the facets' one).
+    G = rng.normal(size=(MAX_FACET_GENERATORS, 3))
+    Z = TorqueZonotope(G, np.zeros(3))
+    assert len(Z.normals) == MAX_FACET_GENERATORS * (MAX_FACET_GENERATORS - 1)
+    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)

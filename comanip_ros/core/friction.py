@@ -68,7 +68,7 @@ except ImportError:  # scipy's HiGHS, a new model each LP: the same answers, abo
 from ..exceptions import ConfigurationError, ContactError, ModelError
 from .analyzer import RANK_TOLERANCE
 from .contacts import ContactLayout, as_contacts
-from .model import RobotModel
+from .model import MAX_EFFORT_LIMIT, RobotModel
 from .wrench_cone import ContactFriction, contact_cone
 from .zonotope import ConvexPolygon, _origin_distance, cached_property
 
@@ -1061,8 +1061,9 @@ class FrictionSetSolver:
         self.tau_max = robot.torque_limits() if tau_max is None else np.asarray(tau_max, dtype=float).reshape(-1)
         if self.tau_max.shape != (robot.num_actuated,):
             raise ConfigurationError(f"tau_max must have {robot.num_actuated} values, got {self.tau_max.size}")
-        if not np.all(np.isfinite(self.tau_max)) or (self.tau_max.size and float(self.tau_max.min()) < 0.0):
-            raise ConfigurationError("tau_max must be finite and non-negative")
+        if self.tau_max.size and not (0.0 <= float(self.tau_max.min()) and float(self.tau_max.max()) <= MAX_EFFORT_LIMIT):
+            raise ConfigurationError(f"tau_max must be non-negative and at most {MAX_EFFORT_LIMIT:g} (N m or N; "
+                                     f"finite), got {self.tau_max.min()!r} .. {self.tau_max.max()!r}")
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
         self.frictions = _frictions_for(self._layout.contacts, frictions)
         self._workspace = _Workspace()

@@ -39,6 +39,11 @@ LOG = logging.getLogger(__name__)
 
 #: Effort limits at or above this (N m or N) are taken for URDF placeholders (Solo12 says 1000).
 PLACEHOLDER_EFFORT = 1000.0
+#: Effort limits above this (N m or N) are refused where limits are used (:meth:`RobotModel.torque_limits`):
+#: a million times the strongest joint of example-robot-data (5e4), and far from where the matrices
+#: overflow (the ellipsoid's ``Jtau diag(tau_max^2) Jtau^T`` near 1e154 N m, the zonotope's volume, a cube
+#: of generators, near 1e100): an effort of 1e300 gave radii 0, an area NaN and then a bare ValueError.
+MAX_EFFORT_LIMIT = 1e12
 
 UrdfSource = Union[str, bytes, Path]
 
@@ -467,17 +472,18 @@ class RobotModel:
     def torque_limits(self) -> np.ndarray:
         """Effort limit of every actuated DoF (size k), checked.
 
-        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative or not finite.
-        Warns (:class:`PlaceholderLimitWarning`) when limits look like URDF placeholders.
+        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite or
+            above :data:`MAX_EFFORT_LIMIT`. Warns (:class:`PlaceholderLimitWarning`) when limits look like
+            URDF placeholders.
         """
         limits = self.effort_limits
         bad = [
             (name, None if math.isnan(value) and self._urdf_efforts.get(name.split("[")[0]) is None else value)
             for name, value in zip(self.actuated_names, limits.tolist())
-            if not (math.isfinite(value) and value > 0.0)
+            if not 0.0 < value <= MAX_EFFORT_LIMIT  # (False for NaN)
         ]
         if bad:
-            raise TorqueLimitError(bad)
+            raise TorqueLimitError(bad, maximum=MAX_EFFORT_LIMIT)
         placeholders = [n for n, value in zip(self.actuated_names, limits.tolist())
                         if value >= PLACEHOLDER_EFFORT and n.split("[")[0] not in self.effort_overrides]
         if placeholders:

@@ -62,6 +62,8 @@ from typing import NamedTuple, Optional, Union
 import eigenpy
 import numpy as np
 
+from ..exceptions import SetTooLargeError
+
 #: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
 KERNEL_VERSION = 1
 
@@ -90,6 +92,17 @@ TOLERANCE = 1e-9
 
 #: Eigenvalues of ``A`` below this fraction of the largest count as zero (as for the ellipsoid's radii).
 ZERO_EIGENVALUE_RTOL = 1e-12
+
+#: The most cleaned generators whose facets are computed. The facets and everything made of them
+#: (``normals``, ``offsets``, ``contains``, ``vertices``, ``triangles``, ``level_cut``, ``s_in``,
+#: ``s_out``) take O(m^3) memory, the sign of every generator for every facet: about 0.3 GB at 400
+#: generators (1 GB with the triangles), 3.7 GB at 1,000. Beyond it they raise :class:`SetTooLargeError`;
+#: ``rank``, ``volume`` (by blocks), ``support``, ``generators`` and the horizontal projection are
+#: computed at any size, in O(m^2) memory. Robots have tens of actuated joints.
+MAX_FACET_GENERATORS = 400
+
+#: Bytes per array of a block of the volume's shadows beyond :data:`MAX_FACET_GENERATORS` (4 MB; about ten of them).
+_VOLUME_BLOCK = 1 << 22
 
 _ONES2 = np.ones(2)
 _ONES3 = np.ones(3)
@@ -727,6 +740,13 @@ class TorqueZonotope:
         tol = self.tolerance
         GT, norms, UT, _, XT, sine = self._clean
         m = len(norms)
+        if m > MAX_FACET_GENERATORS:
+            raise SetTooLargeError(
+                f"the zonotope has {m} generators (after cleaning): its facets (normals, offsets, contains, "
+                f"vertices, triangles, level_cut, s_in, s_out) take O(m^3) memory, about "
+                f"{2.5 * 8 * m * m * (m - 1) / 2 / 2 ** 30:.1f} GiB here, and are computed for at most "
+                f"{MAX_FACET_GENERATORS} (MAX_FACET_GENERATORS); rank, volume, support and the horizontal "
+                f"projection are computed at any size")
         pairs = _pair_indices(m)
         i, j = pairs.i, pairs.j
         if m < 2:
@@ -777,15 +797,36 @@ class TorqueZonotope:
             self._fan = None
         return _Facets(GT.T, norms, UT, pairs.i, pairs.j, sine, NT.T, width, ST.T, BT.T, None, None, NT, BT)
 
-    @filled_by("_facets")
+    @cached_property
+    def _facets_if_any(self) -> Optional[_Facets]:
+        """:attr:`_facets`, or None beyond :data:`MAX_FACET_GENERATORS` (then ``rank`` and ``volume`` are
+        computed without them)."""
+        return self._facets if len(self._clean.norms) <= MAX_FACET_GENERATORS else None
+
+    @filled_by("_facets_if_any")
     def rank(self) -> int:
-        facets = self._facets
+        facets = self._facets_if_any
+        if facets is None:
+            return self._rank_from_generators()
         m = len(facets.G)
         if m < 2:
             return m
         if facets.in_plane is None:  # general position: each plane holds two generators
             return 2 if m == 2 else 3
         return 2 if facets.in_plane.all() else 3
+
+    def _rank_from_generators(self) -> int:
+        """The rank without the facets (many generators): 3 unless every cleaned generator lies in the
+        plane of the first one and the one most across it (the sine of its angle to that plane at most
+        ``tolerance``, the facets' test of a generator in a pair's plane)."""
+        clean = self._clean
+        m = len(clean.norms)
+        if m < 3:
+            return m  # (cleaned: no two parallel)
+        # The pairs (0, j) come first among the pairs i < j: their sines are sine[:m - 1].
+        j = int(np.argmax(clean.sine[:m - 1]))
+        normal = clean.XT[:, j] / clean.sine[j]
+        return 2 if float(_MAX(np.abs(normal @ clean.UT))) <= self.tolerance else 3
 
     # ------------------------------------------------------------------ H-representation
     @filled_by("_facets")
@@ -1040,8 +1081,10 @@ class TorqueZonotope:
         return np.concatenate(fans)
 
     # ------------------------------------------------------------------ measures
-    @filled_by("_facets")
+    @filled_by("_facets_if_any")
     def volume(self) -> float:
+        if self._facets_if_any is None:
+            return self._blocked_volume() if self.rank == 3 else 0.0
         if self.rank < 3:
             return 0.0
         # sum_p |g_i x g_j| sum_l |n_p . g_l| = sum_{p, l} |det(g_i, g_j, g_l)| counts each triple 3 times.
@@ -1049,6 +1092,42 @@ class TorqueZonotope:
         norms = facets.norms
         area = facets.sine * norms[facets.i] * norms[facets.j]  # |g_i x g_j|
         return 8.0 / 3.0 * float(area @ facets.width)
+
+    def _blocked_volume(self) -> float:
+        """The volume without the facets, in O(m^2 log m) time and O(m^2) memory (many generators).
+
+        ``det(g_i, g_j, g_l) = |g_i| (p_j x p_l)`` with ``p`` the generators projected onto the plane normal
+        to ``g_i`` (2-D, in an orthonormal basis of it), so the triples' sum ``sum_{i<j<l} |det|`` is
+        ``1/3 sum_i |g_i| sum_{j<l} |p_j x p_l|``: each inner sum is a quarter of the area of the zonogon of
+        the ``p`` (the zonotope's shadow along ``g_i``). Turned into the upper half plane and sorted by
+        angle, every ``p_j x p_l`` with ``j < l`` is ``>= 0``, and the inner sum is ``sum_l (p_1 + ... +
+        p_{l-1}) x p_l``: a sort and a cumulative sum instead of the ``m^2`` pairs. The shadows of
+        ``_VOLUME_BLOCK / (8 m)`` generators at a time."""
+        GT = self._clean.GT  # (3, m)
+        norms, UT = self._clean.norms, self._clean.UT
+        m = GT.shape[1]
+        rows = max(1, _VOLUME_BLOCK // (8 * m))  # (about ten arrays of rows x m below)
+        total = 0.0
+        for start in range(0, m, rows):
+            U = UT[:, start:start + rows].T  # (b, 3) unit generators
+            # An orthonormal basis (e1, e2) of each plane normal to u: e1 = u x (the axis least along u).
+            helper = np.eye(3)[np.argmin(np.abs(U), axis=1)]
+            E1 = np.cross(U, helper)
+            E1 /= np.sqrt((E1 * E1) @ _ONES3)[:, None]
+            E2 = np.cross(U, E1)
+            X, Y = E1 @ GT, E2 @ GT  # (b, m): the shadows' generators
+            X[np.arange(len(U)), np.arange(start, start + len(U))] = 0.0  # g_i's own shadow is a point
+            Y[np.arange(len(U)), np.arange(start, start + len(U))] = 0.0
+            flip = np.where((Y < 0.0) | ((Y == 0.0) & (X < 0.0)), -1.0, 1.0)  # into the upper half plane
+            X *= flip
+            Y *= flip
+            order = np.argsort(np.arctan2(Y, X), axis=1)
+            X, Y = np.take_along_axis(X, order, axis=1), np.take_along_axis(Y, order, axis=1)
+            CX, CY = np.cumsum(X, axis=1), np.cumsum(Y, axis=1)  # p_1 + ... + p_l
+            # sum_l (p_1 + ... + p_{l-1}) x p_l = sum_l (C_l - p_l) x p_l = sum_l C_l x p_l.
+            inner = (CX[:, :-1] * Y[:, 1:] - CY[:, :-1] * X[:, 1:]) @ _ones(m - 1) if m > 1 else np.zeros(len(U))
+            total += float(norms[start:start + len(U)] @ inner)
+        return 8.0 / 3.0 * total
 
     @cached_property
     def horizontal(self) -> Zonogon:
