@@ -30,7 +30,10 @@ from the last basis (primal simplex, warm start).
   inner polygon, their support lines an outer one; an LP in the outward normal of an edge either
   confirms the edge (it is on the boundary of the projection) or adds a vertex. The edge whose outer
   triangle is largest is refined first, until the outer and inner areas agree to ``tolerance``
-  (relative) or every edge is confirmed (then the polygon is exact).
+  (relative) or every edge is confirmed (then the polygon is exact); then the edge nearest the origin,
+  until the guaranteed acceleration (the inner polygon's, a lower bound) and the least support value of
+  the LPs (an upper bound) agree to ``tolerance`` (relative): the area criterion alone left it up to
+  1.5e-3 low, and it is the number a controller reads.
 - **Level cut** ``cddot_z = 0``: the same with the equality row ``cddot_z = 0`` in the LP; empty is valid.
 - **3-D polytope**: the iterative convex hull (A. Skuric, V. Padois, N. Rezzoug, D. Daney, "On-line
   feasible wrench polytope evaluation based on human musculoskeletal models: an iterative convex hull
@@ -73,7 +76,8 @@ from .wrench_cone import ContactFriction, contact_cone
 from .zonotope import ConvexPolygon, _origin_distance, cached_property
 
 #: Relative tolerance of the horizontal projection and the level cut: refined until
-#: ``outer_area - area <= tolerance * outer_area``.
+#: ``outer_area - area <= tolerance * outer_area`` and the guaranteed acceleration is within
+#: ``tolerance`` of its upper bound (``FrictionPolygon.outer_guaranteed_acceleration``).
 AREA_TOLERANCE = 1e-3
 #: Tolerance of the 3-D polytope when none is given, relative to the set's largest width along an axis:
 #: every facet is within ``tolerance * width`` (m/s^2) of the set's support.
