@@ -12,6 +12,7 @@ they are installed, robot_state_publisher (the links' transforms) and, with ``rv
 """
 
 import os
+import sys
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchDescription
@@ -40,12 +41,13 @@ def _setup(context):
     rviz = _flag(LaunchConfiguration("rviz").perform(context))
     share = get_package_share_directory(PACKAGE)
     actions, missing = [], []
+    tty = sys.stdout.isatty()  # a terminal gets rcutils' colours; a log file (launch ... > run.log) gets none
 
     actions.append(Node(package=PACKAGE, executable="comanip_demo_publisher", name="comanip_demo",
-                        namespace=namespace, output="screen", emulate_tty=True))
+                        namespace=namespace, output="screen", emulate_tty=tty))
     actions.append(Node(package=PACKAGE, executable="comanip_node", name="comanip", namespace=namespace,
                         parameters=[os.path.join(share, "config", "talos.yaml"), {"feasible_set": feasible_set}],
-                        output="screen", emulate_tty=True))
+                        output="screen", emulate_tty=tty))
 
     if _installed("robot_state_publisher"):
         from comanip_ros.core.robots import PRESETS  # (pinocchio: only where it is needed)

@@ -117,7 +117,7 @@ def _ready_and_outputs(rosnode, proc, inboxes) -> float:
     return max(inbox.times[0] for inbox in inboxes.values()) - ready
 
 
-def _joint_state_rate(rosnode, topic: str, seconds: float = 2.0) -> tuple:
+def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
     """(messages a second, stamp seconds per clock second, the last stamp) of ``topic`` over ``seconds``."""
     from sensor_msgs.msg import JointState
 
@@ -132,7 +132,9 @@ def _joint_state_rate(rosnode, topic: str, seconds: float = 2.0) -> tuple:
         probe.close()
     assert len(messages) > 2, f"{len(messages)} messages on {topic} in {seconds} s"
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages]
-    rate = (len(messages) - 1) / (times[-1] - times[0])
+    assert all(b > a for a, b in zip(stamps, stamps[1:])), f"{topic}: stamps not increasing (a second publisher?)"
+    # the rate from the stamps (arrivals come in bursts on a loaded machine), the pace from the arrivals
+    rate = (len(messages) - 1) / (stamps[-1] - stamps[0])
     return rate, (stamps[-1] - stamps[0]) / (times[-1] - times[0]), stamps[-1]
 
 
@@ -165,8 +167,8 @@ def test_the_demo_launch_gives_every_output_and_ends_on_ctrl_c(ros):
         # Live and at real time: about 200 joint states a second, stamped with the current time (a probe
         # of its own: the first one, with every output to take, would not keep up with all of them).
         rate, pace, stamp = _joint_state_rate(rosnode, "/joint_states")
-        assert rate > 120.0, f"joint_states at {rate:.0f} Hz (200 expected)"
-        assert 0.9 < pace < 1.1, f"the stamps advance {pace:.2f} times as fast as the clock"
+        assert 120.0 < rate < 210.0, f"joint_states at {rate:.0f} Hz (200 expected)"
+        assert 0.85 < pace < 1.15, f"the stamps advance {pace:.2f} times as fast as the clock"
         assert abs(stamp - time.time()) < 2.0
         area = inboxes["/comanip/horizontal_area"].last().data
         assert math.isfinite(area) and area > 0.0
