@@ -34,12 +34,13 @@ MARKER_SCALE = 0.002  # marker_scale's default: the polygon's metres per m/s^2
 
 
 class Stream:
-    """Publishes a Talos state from a thread of its own at ``rate`` Hz: the left foot always in
-    contact, the right one as ``right(k)`` says for the k-th joint state (stamped (7 s, k ns)), its
-    Bool sent just before the joint state it holds for."""
+    """Publishes a Talos state from a thread of its own at ``rate`` Hz: the feet in contact as
+    ``left(k)`` and ``right(k)`` say for the k-th joint state (stamped (7 s, k ns)), their Bools sent
+    just before the joint state they hold for."""
 
-    def __init__(self, probe, robot, q, rate: float = 500.0, right=lambda k: True, joint_topic="/joint_states"):
-        self.robot, self.q, self.period, self.right = robot, q, 1.0 / rate, right
+    def __init__(self, probe, robot, q, rate: float = 500.0, right=lambda k: True, joint_topic="/joint_states",
+                 left=lambda k: True):
+        self.robot, self.q, self.period, self.left, self.right = robot, q, 1.0 / rate, left, right
         self.joints = probe.publisher(JointState, joint_topic)
         self.contacts = [probe.publisher(Bool, f"/test/contact/{f}") for f in FEET]
         self.odom = probe.publisher(Odometry, "/test/odom")
@@ -51,7 +52,7 @@ class Stream:
         due = time.monotonic()
         while not self._stop.is_set():
             k = self.count = self.count + 1
-            self.contacts[0].publish(Bool(data=True))
+            self.contacts[0].publish(Bool(data=bool(self.left(k))))
             self.contacts[1].publish(Bool(data=bool(self.right(k))))
             self.odom.publish(odometry((0.0, 0.0, 0.0, 1.0)))
             self.joints.publish(joint_state(self.robot, self.q, stamp=(7, k)))
@@ -277,3 +278,24 @@ def test_several_nodes_diagnostics_are_named_by_node(probe):
     finally:
         for node in nodes:
             assert node.stop() == 0
+
+
+def test_no_contact_in_force_answers_the_point_of_gravity(probe, talos):
+    """Every foot up (a flight phase) with feasible_set friction: the set is the one point gravity gives,
+    as the torque-limit set answers it: area 0, not empty, no error in the log or the diagnostics (it
+    was 'ValueError: cannot reshape array of size 0 into shape (0)' and no ~/feasible/* at all)."""
+    robot, q = talos
+    torque = ManipulabilityAnalyzer(robot, []).compute(q).feasible.horizontal
+    with NodeProcess(talos_params(feasible_set="friction", feasible_rate=20.0, diagnostics_rate=5.0)) as node:
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        guaranteed = probe.subscribe(Float64, node.topic("feasible/guaranteed_acceleration"))
+        empty = probe.subscribe(Bool, node.topic("feasible/friction_empty"))
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        with Stream(probe, robot, q, 100.0, left=lambda k: False, right=lambda k: False):
+            assert wait_for(lambda: len(area) > 3 and friction_status(diagnostics) is not None, 40.0), node.output()
+        assert area.last().data == pytest.approx(torque.area, abs=1e-9) and area.last().data == 0.0
+        assert guaranteed.last().data == pytest.approx(torque.guaranteed_acceleration, abs=1e-9)
+        assert empty.last().data is False
+        assert friction_status(diagnostics).level == DiagnosticStatus.OK, friction_status(diagnostics).message
+        assert "Error" not in node.output(), node.output()
+        assert node.stop() == 0
