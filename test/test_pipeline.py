@@ -457,6 +457,8 @@ def test_shipped_parameter_files_are_valid():
     from pathlib import Path
 
     for path in sorted(Path(__file__).parents[1].joinpath("config").glob("*.yaml")):
+        if path.name == "diagnostic_aggregator.yaml":  # diagnostic_aggregator's analyzers, not the node's
+            continue
         config = PipelineConfig.from_parameters(load_parameter_file(path))
         if config.urdf_path:
             pipeline = BalancePipeline(config, T)
