@@ -730,8 +730,8 @@ def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_i
         assert list(ours) == theirs
 
 
-def readme_parameter_table() -> str:
-    """The README's parameter table as the schema gives it."""
+def node_doc_parameter_table() -> str:
+    """docs/node.md's parameter table as the schema gives it."""
     from comanip_ros.pipeline.config import CONTACT_PARAMS, PARAMS
 
     def default(v):
@@ -753,11 +753,11 @@ def readme_parameter_table() -> str:
     return "\n".join(rows)
 
 
-def test_the_readme_parameter_table_is_the_schema():
+def test_the_node_doc_parameter_table_is_the_schema():
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    assert readme_parameter_table() in readme
+    page = (Path(__file__).resolve().parent.parent / "docs" / "node.md").read_text()
+    assert node_doc_parameter_table() in page
 
 
 # ---------------------------------------------------------------------------- the torque-limit set (issue 10)
