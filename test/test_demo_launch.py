@@ -10,11 +10,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -55,19 +52,9 @@ def ros():
 
 
 def demo_launch(rosnode, *launch_args, namespace: str = ""):
-    """``ros2 launch comanip_ros demo.launch.py`` in a session of its own, as
-    ``rosnode.NodeProcess(how="launch")`` runs comanip.launch.py, with its stop and clean-up."""
-    proc = object.__new__(rosnode.NodeProcess)
-    proc.tmp = Path(tempfile.mkdtemp(prefix="comanip_demo_"))
-    proc.log_path = proc.tmp / "output.log"
-    proc.namespace = namespace
-    proc.leftovers = []
-    proc.cmd = [*rosnode.ros2_command(), "launch", "comanip_ros", "demo.launch.py", *launch_args]
-    proc._log = open(proc.log_path, "wb")
-    environment = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
-    proc.process = subprocess.Popen(proc.cmd, stdout=proc._log, stderr=subprocess.STDOUT, cwd=str(ROOT),
-                                    env=environment, start_new_session=True)
-    return proc
+    """``ros2 launch comanip_ros demo.launch.py`` in a session of its own, with its stop and clean-up."""
+    return rosnode.NodeProcess(how="launch", launch_file="demo.launch.py", launch_args=launch_args,
+                               namespace=namespace)
 
 
 def _missing_packages() -> list:
