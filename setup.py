@@ -3,10 +3,10 @@
 Under colcon (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
 declared to setuptools; with pip, the core pulls Pinocchio (`pin`) and numpy from PyPI.
 
-The torque-limit zonotope's kernel (comanip_ros/core/_zonotope_kernel.c, plain C on Python's buffer
+The torque-limit zonotope's kernel (comanip_ros/feasible/_zonotope_kernel.c, plain C on Python's buffer
 protocol: no numpy headers) is built where a C compiler and Python's headers are. It is optional: where
-it cannot be built the install goes on without it and comanip_ros.core.zonotope uses its numpy code,
-which gives the same results at about 2.3 times the cost (`comanip_ros.core.zonotope.compiled()`).
+it cannot be built the install goes on without it and comanip_ros.feasible.zonotope uses its numpy code,
+which gives the same results at about 2.3 times the cost (`comanip_ros.feasible.zonotope.compiled()`).
 """
 
 import os
@@ -31,8 +31,8 @@ dask_requires = ["dask[distributed]>=2024.8"]
 test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires
 
 zonotope_kernel = Extension(
-    "comanip_ros.core._zonotope_kernel",
-    sources=["comanip_ros/core/_zonotope_kernel.c"],
+    "comanip_ros.feasible._zonotope_kernel",
+    sources=["comanip_ros/feasible/_zonotope_kernel.c"],
     # Where it cannot be built the install goes on without it, except in CI, which requires it (and
     # should show the compiler's error at the install, not a skipped test later).
     optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1",

@@ -7,7 +7,7 @@ quietly testing nothing). Each is applied to its own scratch copy of the package
 against that copy (``PYTHONPATH`` to the copy first, the working directory outside the repository, and
 the imported package's path checked: the repository's package is installed editable). Mutations of the
 zonotope's numpy code run with the compiled kernel left out of the copy and ``_kernel = None`` in its
-``core/zonotope.py`` (test/conftest.py would otherwise look for a built kernel on ``sys.path``). A catch counts only if the tests that
+``feasible/zonotope.py`` (test/conftest.py would otherwise look for a built kernel on ``sys.path``). A catch counts only if the tests that
 failed pass on an unmutated copy (with or without the kernel, as the mutation ran): a broken test or
 machine is not a caught mutation.
 
@@ -75,19 +75,19 @@ MUTATIONS = (
              "r1 = math.sqrt(w1) if w1 > floor else 0.0", "r1 = w1 if w1 > floor else 0.0"),
     Mutation("ellipsoid: in_frame rotates by R instead of R^T", "core/ellipsoid.py",
              "matrix=Rt @ self.matrix @ R,", "matrix=R @ self.matrix @ Rt,"),
-    Mutation("friction: surface contacts' rows world-aligned (not LOCAL)", "core/friction.py",
+    Mutation("friction: surface contacts' rows world-aligned (not LOCAL)", "feasible/friction.py",
              "blocks.append(pin.getFrameJacobian(model, data, fid, _LOCAL))",
              "blocks.append(pin.getFrameJacobian(model, data, fid, _LWA))"),
-    Mutation("friction: sign of the wrench map Lambda", "core/friction.py",
+    Mutation("friction: sign of the wrench map Lambda", "feasible/friction.py",
              "Lambda = -Splus @ JcM[:, act]", "Lambda = Splus @ JcM[:, act]"),
-    Mutation("wrench cone: sole corners' pyramid at mu (not mu / sqrt 2)", "core/wrench_cone.py",
+    Mutation("wrench cone: sole corners' pyramid at mu (not mu / sqrt 2)", "feasible/wrench_cone.py",
              "W = surface_wrench_cone(friction.half_length, friction.half_width, friction.mu / math.sqrt(2.0))",
              "W = surface_wrench_cone(friction.half_length, friction.half_width, friction.mu)"),
-    Mutation("wrench cone: point pyramid at mu (circumscribed)", "core/wrench_cone.py",
+    Mutation("wrench cone: point pyramid at mu (circumscribed)", "feasible/wrench_cone.py",
              "np.full(faces, -mu * math.cos(math.pi / faces))", "np.full(faces, -mu)"),
-    Mutation("zonotope (numpy): a generator left out of the facet offsets", "core/zonotope.py",
+    Mutation("zonotope (numpy): a generator left out of the facet offsets", "feasible/zonotope.py",
              "width = norms @ absD\n", "width = norms[1:] @ absD[1:]\n", kernel=False),
-    Mutation("zonotope (numpy): s_in without the square root", "core/zonotope.py",
+    Mutation("zonotope (numpy): s_in without the square root", "feasible/_zonotope_math.py",
              "return float((width / np.sqrt(extent2)).min())", "return float((width / extent2).min())",
              kernel=False),
 )
@@ -128,11 +128,11 @@ def _apply(package: Path, mutation: Mutation) -> str:
 
 def _kernel_off(package: Path) -> str:
     """The copy without a kernel found elsewhere either (test/conftest.py looks on ``sys.path``)."""
-    zonotope = package / "comanip_ros" / "core" / "zonotope.py"
-    text = zonotope.read_text()
+    glue = package / "comanip_ros" / "feasible" / "kernel.py"
+    text = glue.read_text()
     if text.count(KERNEL_OFF[0]) != 1:
-        return f"'{KERNEL_OFF[0].strip()}' matches {text.count(KERNEL_OFF[0])} times in comanip_ros/core/zonotope.py: update KERNEL_OFF"
-    zonotope.write_text(text.replace(*KERNEL_OFF))
+        return f"'{KERNEL_OFF[0].strip()}' matches {text.count(KERNEL_OFF[0])} times in comanip_ros/feasible/kernel.py: update KERNEL_OFF"
+    glue.write_text(text.replace(*KERNEL_OFF))
     return ""
 
 
@@ -145,7 +145,7 @@ def _environment(package: Path) -> dict:
 
 
 def _check_import(package: Path, cwd: Path, env: dict, kernel: bool) -> str:
-    code = ("import comanip_ros, comanip_ros.core.zonotope as z; "
+    code = ("import comanip_ros, comanip_ros.feasible.zonotope as z; "
             "print(comanip_ros.__file__); print(z.compiled())")
     out = subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True)
     if out.returncode:

@@ -1,4 +1,4 @@
-"""Benchmark of the exact torque-limit set (``core/zonotope.py``), as ratios measured in one run.
+"""Benchmark of the exact torque-limit set (``feasible/zonotope.py``), as ratios measured in one run.
 
 For Talos double support (its standing configuration and contacts, a small random velocity) it times:
 
@@ -13,14 +13,14 @@ For Talos double support (its standing configuration and contacts, a small rando
   the per-cycle cost the feasible set is compared with;
 - ``pycapacity``: pycapacity's ``hyper_plane_shift_method`` on the same ``Jtau`` and limits (facets only),
   timed in fewer rounds (it takes tens of milliseconds);
-- ``numpy``: the whole object from the numpy code alone (``core/zonotope.py`` without its compiled
+- ``numpy``: the whole object from the numpy code alone (``feasible/zonotope.py`` without its compiled
   kernel, as on an install without a C compiler), when the kernel is built.
 
 With ``--groups`` it also times the whole object built up group by group (each step: a fresh object
 read up to that group, so that a group's time is what it adds to the ones before it): the cleaned
 generators, the facets (normals, offsets), the vertices, the volume, the projection, the level cut,
-``s_in``/``s_out``. With ``--baseline FILE`` (another version of ``core/zonotope.py``, e.g. from
-``git show REV:comanip_ros/core/zonotope.py``) it times that version's whole object in the same rounds.
+``s_in``/``s_out``. With ``--baseline FILE`` (another version of ``feasible/zonotope.py``, e.g. from
+``git show REV:comanip_ros/feasible/zonotope.py``) it times that version's whole object in the same rounds.
 
 Times are CPU time of this thread (``time.thread_time``), so that other processes on a shared machine
 do not count; the fast ones are interleaved over rounds so that the remaining noise hits them alike,
@@ -45,8 +45,8 @@ import pinocchio as pin
 
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core import zonotope
-from comanip_ros.core.zonotope import torque_zonotope
+from comanip_ros.feasible import zonotope
+from comanip_ros.feasible.zonotope import torque_zonotope
 
 
 def whole(e, tau_max, build=torque_zonotope):
@@ -213,7 +213,7 @@ def main(argv=None) -> int:
     parser.add_argument("--number", type=int, default=200, help="calls per timing")
     parser.add_argument("--slow-rounds", type=int, default=5, help="rounds for pycapacity (one call each)")
     parser.add_argument("--groups", action="store_true", help="also time the object group by group")
-    parser.add_argument("--baseline", metavar="FILE", help="another version of core/zonotope.py, timed alongside")
+    parser.add_argument("--baseline", metavar="FILE", help="another version of feasible/zonotope.py, timed alongside")
     args = parser.parse_args(argv)
     print(f"pinocchio {pin.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}; the zonotope's "
           f"compiled kernel: {'in use' if zonotope.compiled() else 'not built (the numpy code alone)'}")

@@ -1,4 +1,4 @@
-"""Benchmark of the friction feasible set (``core/friction.py``), as ratios measured in one run.
+"""Benchmark of the friction feasible set (``feasible/friction.py``), as ratios measured in one run.
 
 For Talos double support (its standing configuration, a small random velocity projected onto the
 contacts, the default frictions: mu 0.7, 0.2 x 0.1 m soles) it times:
@@ -39,8 +39,8 @@ import numpy as np
 import pinocchio as pin
 
 from comanip_ros import ManipulabilityAnalyzer
-from comanip_ros.core import friction
-from comanip_ros.core.friction import FrictionSetSolver
+from comanip_ros.feasible import friction
+from comanip_ros.feasible.friction import FrictionSetSolver
 from comanip_ros.core.robots import PRESETS
 
 

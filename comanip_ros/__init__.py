@@ -10,18 +10,20 @@ The public API is ROS-free (importing it never imports rclpy)::
 
 from .core import (
     Contact,
-    ContactFriction,
-    ConvexPolygon,
     Ellipsoid,
-    FrictionSet,
-    FrictionSetSolver,
     HorizontalProjection,
     JointInfo,
     ManipulabilityAnalyzer,
     RobotModel,
-    TorqueZonotope,
     Weighting,
     WEIGHTINGS,
+)
+from .feasible import (  # (also registers the exact sets with the core's results)
+    ContactFriction,
+    ConvexPolygon,
+    FrictionSet,
+    FrictionSetSolver,
+    TorqueZonotope,
     Zonogon,
     friction_set,
     torque_zonotope,

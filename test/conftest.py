@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_KERNEL = "comanip_ros.core._zonotope_kernel"
+_KERNEL = "comanip_ros.feasible._zonotope_kernel"
 
 
 class _BuiltKernelFinder(importlib.abc.MetaPathFinder):
@@ -29,7 +29,7 @@ class _BuiltKernelFinder(importlib.abc.MetaPathFinder):
         if name != _KERNEL:
             return None
         for entry in sys.path:
-            folder = Path(entry or ".") / "comanip_ros" / "core"
+            folder = Path(entry or ".") / "comanip_ros" / "feasible"
             for suffix in importlib.machinery.EXTENSION_SUFFIXES:
                 candidate = folder / f"_zonotope_kernel{suffix}"
                 if candidate.is_file():
@@ -69,7 +69,7 @@ def pytest_sessionfinish(session, exitstatus) -> None:
 def require_zonotope_kernel() -> None:
     """Skip (fail with ``COMANIP_REQUIRE_KERNEL=1``, as in CI) where the zonotope's compiled kernel was
     not built: the numpy code is then the only one, and its tests run."""
-    from comanip_ros.core import zonotope
+    from comanip_ros.feasible import zonotope
 
     if zonotope.compiled():
         return

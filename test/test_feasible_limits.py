@@ -18,12 +18,12 @@ import pytest
 from scipy.optimize import linprog, minimize_scalar
 
 from comanip_ros import ManipulabilityAnalyzer, RobotModel
-from comanip_ros.core.friction import FrictionSet, friction_set
+from comanip_ros.feasible.friction import FrictionSet, friction_set
 from comanip_ros.core.model import MAX_EFFORT_LIMIT
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.wrench_cone import ContactFriction
-from comanip_ros.core import zonotope as zonotope_module
-from comanip_ros.core.zonotope import MAX_FACET_GENERATORS, TorqueZonotope
+from comanip_ros.feasible.wrench_cone import ContactFriction
+from comanip_ros.feasible import zonotope as zonotope_module
+from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope
 from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError, SetTooLargeError, TorqueLimitError
 from comanip_ros.pipeline.friction import friction_numbers
 from planar import planar_chain_urdf

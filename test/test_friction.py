@@ -1,4 +1,4 @@
-"""The friction feasible set (``core/friction.py``, ``core/wrench_cone.py``) against truth from outside.
+"""The friction feasible set (``feasible/friction.py``, ``feasible/wrench_cone.py``) against truth from outside.
 
 - the contact wrench cone of a rectangular sole against a small LP over four corner forces, each in its
   friction pyramid; the point pyramid against the Coulomb cone it is inscribed in;
@@ -7,7 +7,7 @@
 - support values against a dense generic LP (scipy ``linprog``) over ``(a, tau, lambda)`` with the dynamics
   as equality constraints, built here from ``crba``, ``rnea`` and frame Jacobians;
 - every vertex's torque against the box and, through the KKT wrenches it produces, every contact row;
-- with no contact rows, the torque zonotope (``core/zonotope.py``); inside it otherwise;
+- with no contact rows, the torque zonotope (``feasible/zonotope.py``); inside it otherwise;
 - velocity: the set changes shape, the ellipsoid does not;
 - empty sets on a robot too weak to keep its contacts, and redundant contacts, the paper's planar chains.
 """
@@ -24,9 +24,9 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from comanip_ros import Contact, ManipulabilityAnalyzer, RobotModel
-from comanip_ros.core.friction import FrictionSet, FrictionSetSolver, friction_set
+from comanip_ros.feasible.friction import FrictionSet, FrictionSetSolver, friction_set
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.wrench_cone import (
+from comanip_ros.feasible.wrench_cone import (
     ContactFriction,
     contact_cone,
     normal_basis,
@@ -35,7 +35,7 @@ from comanip_ros.core.wrench_cone import (
     surface_cone,
     surface_wrench_cone,
 )
-from comanip_ros.core.zonotope import torque_zonotope
+from comanip_ros.feasible.zonotope import torque_zonotope
 from comanip_ros.exceptions import ComanipError
 from oracle import constraint_jacobian, consistent_velocity
 from planar import planar_chain_urdf
@@ -384,7 +384,7 @@ def test_polytope_to_its_tolerance(robots, rng):
 @pytest.mark.parametrize("rows", [1, 63, 64, 65, 200])
 def test_the_outer_bound_products_in_blocks(rows, rng):
     """The hull's outer bound ``max_j n_i . v_j``, computed in blocks of rows, is the plain product's."""
-    from comanip_ros.core.friction import _largest_products
+    from comanip_ros.feasible.refinement import _largest_products
 
     N, V = rng.normal(size=(rows, 3)), rng.normal(size=(150, 3))
     np.testing.assert_allclose(_largest_products(N, V), (N[:, None, :] * V[None]).sum(axis=2).max(axis=1),
@@ -666,7 +666,7 @@ def test_planar_chain_with_a_unilateral_tip(rng):
 
 def test_without_highspy_scipy_gives_the_same_set(robots, rng, monkeypatch):
     """Where highspy is not installed the LPs go to scipy's linprog (HiGHS too): the same answers."""
-    from comanip_ros.core import friction as friction_module
+    from comanip_ros.feasible import friction as friction_module
 
     robot, contacts, q, v = standing("go2", robots, rng, scale=0.5)
     fast = friction_set(robot, q, v, contacts, tolerance=0.0)

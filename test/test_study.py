@@ -15,12 +15,12 @@ import pytest
 import yaml
 
 from comanip_ros import ComanipError, ManipulabilityAnalyzer, RobotModel, Weighting
-from comanip_ros.core.friction import FrictionSetSolver
+from comanip_ros.feasible.friction import FrictionSetSolver
 from comanip_ros.core.model import read_urdf_text
 from comanip_ros.core.planar import planar_chain, planar_chain_urdf
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.wrench_cone import ContactFriction
-from comanip_ros.core.zonotope import torque_zonotope
+from comanip_ros.feasible.wrench_cone import ContactFriction
+from comanip_ros.feasible.zonotope import torque_zonotope
 from comanip_ros.exceptions import ModelError
 from comanip_ros.paper.figures import FIGURE_4_CONFIGURATIONS
 from comanip_ros.study import (

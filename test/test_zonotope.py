@@ -1,6 +1,6 @@
 """The exact torque-limit set of CoM accelerations (a zonotope) against truth from outside.
 
-Every test runs twice: on the compiled kernel (``core/_zonotope_kernel.c``) and on the numpy code
+Every test runs twice: on the compiled kernel (``feasible/_zonotope_kernel.c``) and on the numpy code
 (``test_zonotope_kernel.py`` compares the two directly).
 
 Brute force over the 2^k corners of the torque box (Go2, Solo12: k = 12; Panda; the paper's planar
@@ -21,9 +21,9 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from comanip_ros import Contact, ManipulabilityAnalyzer, RobotModel
-from comanip_ros.core import zonotope as zonotope_module
+from comanip_ros.feasible import zonotope as zonotope_module
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.zonotope import ConvexPolygon, TorqueZonotope, Zonogon, clean_generators, torque_zonotope
+from comanip_ros.feasible.zonotope import ConvexPolygon, TorqueZonotope, Zonogon, clean_generators, torque_zonotope
 from conftest import require_zonotope_kernel
 from oracle import consistent_velocity
 from planar import planar_chain_urdf
@@ -39,7 +39,7 @@ needs_pycapacity = pytest.mark.skipif(pycapacity is None, reason="pycapacity (th
 
 @pytest.fixture(autouse=True, params=["compiled", "numpy"])
 def zonotope_code(request, monkeypatch) -> str:
-    """Which code of core/zonotope.py the test runs on: the compiled kernel or the numpy code."""
+    """Which code of feasible/zonotope.py the test runs on: the compiled kernel or the numpy code."""
     if request.param == "numpy":
         monkeypatch.setattr(zonotope_module, "_kernel", None)
     else:

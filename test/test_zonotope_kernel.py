@@ -1,5 +1,5 @@
-"""The zonotope's compiled kernel (``core/_zonotope_kernel.c``) against the numpy code of
-``core/zonotope.py``, its reference: every attribute of the same sets, to round-off, on real robots and
+"""The zonotope's compiled kernel (``feasible/_zonotope_kernel.c``) against the numpy code of
+``feasible/zonotope.py``, its reference: every attribute of the same sets, to round-off, on real robots and
 on the degenerate sets where the kernel leaves the work to the numpy code (each such hand-over is
 checked to happen). ``test_zonotope.py`` checks both against truth from outside.
 """
@@ -11,9 +11,9 @@ import pinocchio as pin
 import pytest
 
 from comanip_ros import ManipulabilityAnalyzer
-from comanip_ros.core import zonotope as zonotope_module
+from comanip_ros.feasible import zonotope as zonotope_module
 from comanip_ros.core.robots import PRESETS
-from comanip_ros.core.zonotope import torque_zonotope
+from comanip_ros.feasible.zonotope import torque_zonotope
 from conftest import require_zonotope_kernel
 from states import planar_robot, robot_states
 

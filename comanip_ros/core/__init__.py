@@ -1,18 +1,17 @@
-"""The ROS-free core: robot model, contacts, weighting, the ellipsoid computation and the exact
-torque-limit set (the zonotope)."""
+"""The ROS-free core: robot model, contacts, weighting and the ellipsoid computation.
+
+The exact feasible sets (the torque-limit zonotope, the friction set) are built on it in
+:mod:`comanip_ros.feasible`, which the core never imports: a result's ``feasible`` and ``friction``
+come from the makers that package registers (:func:`~comanip_ros.core.ellipsoid.register_exact_set`).
+"""
 
 from .analyzer import RANK_TOLERANCE, ManipulabilityAnalyzer
 from .contacts import Contact, ContactLayout
-from .ellipsoid import Ellipsoid, HorizontalProjection, principal_axes
+from .ellipsoid import Ellipsoid, HorizontalProjection, principal_axes, register_exact_set
 from .model import JointInfo, RobotModel
 from .weighting import WEIGHTINGS, Weighting
-from .friction import FrictionPolygon, FrictionPolytope, FrictionSet, FrictionSetSolver, friction_set
-from .wrench_cone import ContactFriction
-from .zonotope import ConvexPolygon, TorqueZonotope, Zonogon, torque_zonotope
 
 __all__ = [
-    "Contact", "ContactFriction", "ContactLayout", "ConvexPolygon", "FrictionPolygon", "FrictionPolytope",
-    "FrictionSet", "FrictionSetSolver", "Ellipsoid", "HorizontalProjection", "JointInfo",
-    "ManipulabilityAnalyzer", "RANK_TOLERANCE", "RobotModel", "TorqueZonotope", "WEIGHTINGS", "Weighting", "Zonogon",
-    "friction_set", "principal_axes", "torque_zonotope",
+    "Contact", "ContactLayout", "Ellipsoid", "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer",
+    "RANK_TOLERANCE", "RobotModel", "WEIGHTINGS", "Weighting", "principal_axes", "register_exact_set",
 ]

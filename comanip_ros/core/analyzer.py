@@ -37,7 +37,7 @@ import pinocchio as pin
 
 from ..exceptions import ContactError, ModelError
 from .contacts import Contact, ContactLayout, as_contacts
-from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
+from .ellipsoid import Ellipsoid, exact_set, horizontal_area, principal_axes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
 
@@ -71,7 +71,7 @@ class ManipulabilityAnalyzer:
         point contacts); changeable with :attr:`contacts`.
     :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
     :param rank_tolerance: relative tolerance that decides redundant contact rows, in (0, 1).
-    :param frictions: the contacts' :class:`~comanip_ros.core.wrench_cone.ContactFriction` for
+    :param frictions: the contacts' :class:`~comanip_ros.feasible.ContactFriction` for
         :attr:`Ellipsoid.friction` (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
 
     An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
@@ -275,7 +275,7 @@ class ManipulabilityAnalyzer:
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,
-            torque_limits=self._torque_limits,
+            torque_limits=self.torque_limits,
             friction_source=functools.partial(self._friction, layout.contacts, q, v_given),
             v=v_given,
         )
@@ -288,24 +288,16 @@ class ManipulabilityAnalyzer:
     @frictions.setter
     def frictions(self, frictions) -> None:
         self._frictions = frictions
-        self._friction_solvers: dict = {}
+        #: What the friction set's maker keeps between evaluations (its LP solvers, warm-started).
+        self.friction_cache: dict = {}
 
     def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray):
-        """The friction set at ``(q, v)`` with ``contacts`` (one solver per contact set, kept: its
-        LP model warm-starts the next evaluation)."""
-        from .friction import FrictionSetSolver
+        """The friction set at ``(q, v)`` with ``contacts``, made by the registered maker
+        (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may keep what it needs between
+        evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
+        return exact_set("friction")(self, contacts, q, v)
 
-        key = (contacts, self.robot.effort_limits.tobytes())
-        solver = self._friction_solvers.get(key)
-        if solver is None:
-            if len(self._friction_solvers) > 64:
-                self._friction_solvers.clear()
-            solver = self._friction_solvers[key] = FrictionSetSolver(
-                self.robot, contacts, _frictions_of(self._frictions, contacts), self._torque_limits(),
-                rank_tolerance=self.rank_tolerance)
-        return solver.compute(q, v)
-
-    def _torque_limits(self) -> np.ndarray:
+    def torque_limits(self) -> np.ndarray:
         """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, checked once for each set
         of effort limits (:meth:`RobotModel.torque_limits`: it raises or warns naming the joints)."""
         key = self.robot.effort_limits.tobytes()
@@ -347,17 +339,6 @@ class ManipulabilityAnalyzer:
         JU = G[:3] @ U
         A = JU @ np.linalg.solve(U.T @ self._wq @ U, JU.T)
         return 0.5 * (A + A.T)
-
-
-def _frictions_of(frictions, contacts: tuple):
-    """The frictions of the contacts in force: a mapping keeps its frames that are in contact (the
-    others are not contacts now); one for all, or None, as given."""
-    from collections.abc import Mapping
-
-    if isinstance(frictions, Mapping):
-        frames = {c.frame for c in contacts}
-        return {frame: f for frame, f in frictions.items() if frame in frames}
-    return frictions
 
 
 def _minverse_fills_jacobians(model: pin.Model) -> bool:

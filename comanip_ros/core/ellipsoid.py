@@ -22,6 +22,29 @@ from ..exceptions import ConfigurationError, ContactError, TorqueLimitError
 ZERO_EIGENVALUE_RTOL = 1e-12
 
 
+#: The exact feasible sets a result offers, by name: ``torque`` (``Jtau, tau_max, center, A`` -> the
+#: torque-limit zonotope) and ``friction`` (``analyzer, contacts, q, v`` -> the friction set). Filled by
+#: :mod:`comanip_ros.feasible` when the package is imported: the core computes ellipsoids and never
+#: imports the exact sets, which are built on it.
+_EXACT_SETS: dict[str, Callable] = {}
+
+
+def register_exact_set(name: str, make: Callable) -> None:
+    """Make ``make`` the maker of the exact set ``name`` (``torque`` or ``friction``, see above)."""
+    if name not in ("torque", "friction"):
+        raise ValueError(f"unknown exact set '{name}': torque or friction")
+    _EXACT_SETS[name] = make
+
+
+def exact_set(name: str) -> Callable:
+    """The maker of the exact set ``name``. :raises ConfigurationError: none is registered (the core
+    used without the package that computes the exact sets)."""
+    make = _EXACT_SETS.get(name)
+    if make is None:
+        raise ConfigurationError(f"no '{name}' feasible set is registered: import comanip_ros.feasible")
+    return make
+
+
 @dataclass(eq=False, slots=True)
 class HorizontalProjection:
     """The ellipse the ellipsoid casts on the world's horizontal plane.
@@ -93,8 +116,10 @@ class Ellipsoid:
       ``constraint_rows`` means redundant contacts.
     - ``contact_velocity``: ``Jc v`` of the given velocity before it was projected (m/s, rad/s);
       :attr:`contact_velocity_residual` is its norm.
-    - :attr:`feasible`: the exact set the torque box gives (a :class:`~comanip_ros.core.zonotope.TorqueZonotope`,
-      world frame), computed on first access: the evaluation itself does not pay for it.
+    - :attr:`feasible`: the exact set the torque box gives (a :class:`~comanip_ros.feasible.TorqueZonotope`,
+      world frame), computed on first access: the evaluation itself does not pay for it; :attr:`friction`,
+      the set the contacts' friction leaves of it. Both are made by the package that computes exact sets
+      (:mod:`comanip_ros.feasible`, above this one), through :func:`exact_set`.
     """
 
     matrix: np.ndarray
@@ -146,18 +171,16 @@ class Ellipsoid:
         if self._world is not None:
             return self._world.feasible
         if self._feasible is None:
-            from .zonotope import torque_zonotope
-
             if self.torque_limits is None:
                 raise TorqueLimitError([("(no torque limits given with this result)", None)])
-            self._feasible = torque_zonotope(self.Jtau, self.torque_limits(), self.center, self.world_matrix)
+            self._feasible = exact_set("torque")(self.Jtau, self.torque_limits(), self.center, self.world_matrix)
         return self._feasible
 
     @property
     def friction(self):
         """The CoM accelerations the torque box gives while every contact stays unilateral, inside its
         friction cone and (flat feet) with its centre of pressure in the sole (``docs:
-        feasible-sets.md``, section 2): a :class:`~comanip_ros.core.friction.FrictionSet` (world
+        feasible-sets.md``, section 2): a :class:`~comanip_ros.feasible.FrictionSet` (world
         frame) whose horizontal projection, level cut and polytope are computed, by LPs, on first
         access. The contacts' friction comes from the analyzer's ``frictions``.
 

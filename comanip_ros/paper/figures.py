@@ -2,7 +2,7 @@
 
 - **Fig. 1**: the 4-, 5-, 7- and 10-link planar chains (:mod:`comanip_ros.core.planar`) in a random
   configuration with random torque limits, free and with the end point fixed: the exact set of CoM
-  accelerations of the torque box (a polygon, :class:`~comanip_ros.core.zonotope.Zonogon`) and the
+  accelerations of the torque box (a polygon, :class:`~comanip_ros.feasible.zonotope.Zonogon`) and the
   torque-limit ellipse (17) that contains it.
 - **Fig. 2**: the five-link chain standing in a vertical plane on one unilateral contact with
   friction (``mu = 0.5``) at its first link, gravity on, three velocities: the torque-limit set, the
@@ -35,8 +35,8 @@ import pinocchio as pin
 
 from ..core import Contact, ManipulabilityAnalyzer, Weighting
 from ..core.planar import planar_chain, standing_chain
-from ..core.wrench_cone import ContactFriction
-from ..core.zonotope import torque_zonotope
+from ..feasible.wrench_cone import ContactFriction
+from ..feasible.zonotope import torque_zonotope
 
 #: Directions (over the full turn) of the support-function boundaries of Fig. 4's sets.
 DIRECTIONS = 360

@@ -154,8 +154,8 @@ class ContactConfig:
     sole_offset: tuple = (0.0, 0.0, 0.0)
 
     def friction(self):
-        """The contact's :class:`~comanip_ros.core.wrench_cone.ContactFriction`."""
-        from ..core.wrench_cone import ContactFriction
+        """The contact's :class:`~comanip_ros.feasible.wrench_cone.ContactFriction`."""
+        from ..feasible.wrench_cone import ContactFriction
 
         normal_frame = "world" if self.friction_normal == "world" else "contact"
         axis = "z" if self.friction_normal == "world" else self.friction_normal

@@ -53,7 +53,7 @@ class FrictionNumbers:
 
 
 def friction_numbers(friction, polytope: bool = False) -> FrictionNumbers:
-    """Read a :class:`~comanip_ros.core.friction.FrictionSet` (its LPs run here)."""
+    """Read a :class:`~comanip_ros.feasible.friction.FrictionSet` (its LPs run here)."""
     if friction.empty:
         return FrictionNumbers(0.0, -math.inf, 0.0, -math.inf, True, friction.most_violated or "",
                                np.zeros((0, 2)), np.asarray(friction.center, dtype=float), friction.lp_count)

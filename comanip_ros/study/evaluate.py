@@ -3,7 +3,7 @@
 Each case is evaluated at zero velocity, as :class:`~comanip_ros.core.analyzer.ManipulabilityAnalyzer`
 ``.compute(q, contacts=...)`` evaluates it, on the case's robot variant (effort limits and link masses
 scaled); the torque-limit set is that result's ``feasible`` zonotope; the friction set comes from
-:class:`~comanip_ros.core.friction.FrictionSetSolver` with the same state. The results are a numpy
+:class:`~comanip_ros.feasible.friction.FrictionSetSolver` with the same state. The results are a numpy
 structured array, one row per case (:data:`METRICS` for the numbers; see :func:`table_fields`).
 
 For the paper's planar chains (motion in the world's xy plane, no gravity by default) the
@@ -22,7 +22,7 @@ from typing import Optional, Union
 import numpy as np
 
 from ..core.analyzer import ManipulabilityAnalyzer
-from ..core.friction import FrictionSetSolver
+from ..feasible.friction import FrictionSetSolver
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
 from .cases import Case, generate_cases

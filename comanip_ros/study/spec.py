@@ -53,7 +53,7 @@ import numpy as np
 
 from ..core.contacts import CONTACT_KINDS, Contact
 from ..core.weighting import Weighting
-from ..core.wrench_cone import ContactFriction
+from ..feasible.wrench_cone import ContactFriction
 from ..exceptions import ComanipError, ModelError
 from ..pipeline.config import rcl_loader, read_yaml_text, yaml_number
 

@@ -1,4 +1,4 @@
-/* The compiled kernel of core/zonotope.py: the same closed forms, for the common case, in one call per
+/* The compiled kernel of feasible/zonotope.py: the same closed forms, for the common case, in one call per
  * group of attributes instead of tens of numpy calls on arrays of a few hundred numbers.
  *
  * Every function here mirrors a numpy code path of zonotope.py line for line (the docstrings there give
@@ -777,7 +777,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_zonotope_kernel",
-    "The compiled kernel of comanip_ros.core.zonotope (optional: the numpy code is the reference).", -1, methods,
+    "The compiled kernel of comanip_ros.feasible.zonotope (optional: the numpy code is the reference).", -1, methods,
     NULL, NULL, NULL, NULL,
 };
 

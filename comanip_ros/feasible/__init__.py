@@ -1,0 +1,28 @@
+"""The exact feasible sets of CoM accelerations, built on the core's ellipsoid computation:
+
+- :mod:`.zonotope`: the torque-limit set, the zonotope ``cddot_vg + Jtau [-tau_max, tau_max]``, with
+  its horizontal projection (:class:`Zonogon`) and level cut; :mod:`.kernel` finds its compiled kernel.
+- :mod:`.wrench_cone`: each contact's friction (pyramids, a flat sole's wrench cone).
+- :mod:`.friction`: the friction set, what the contacts' friction leaves of the zonotope, by LPs;
+  :mod:`.refinement` refines its polygons and polytope.
+- :mod:`.polygon`: the convex polygons both sets' projections are.
+
+Importing this package registers its makers with the core (:func:`~comanip_ros.core.ellipsoid.register_exact_set`),
+so that every :class:`~comanip_ros.core.Ellipsoid` offers ``feasible`` and ``friction``. The package's
+top level (``import comanip_ros``) imports it.
+"""
+
+from ..core.ellipsoid import register_exact_set
+from .friction import FrictionSet, FrictionSetSolver, analyzer_friction_set, friction_set
+from .polygon import ConvexPolygon
+from .refinement import FrictionPolygon, FrictionPolytope
+from .wrench_cone import ContactFriction
+from .zonotope import TorqueZonotope, Zonogon, compiled, torque_zonotope
+
+register_exact_set("torque", torque_zonotope)
+register_exact_set("friction", analyzer_friction_set)
+
+__all__ = [
+    "ContactFriction", "ConvexPolygon", "FrictionPolygon", "FrictionPolytope", "FrictionSet", "FrictionSetSolver",
+    "TorqueZonotope", "Zonogon", "compiled", "friction_set", "torque_zonotope",
+]

@@ -1,0 +1,38 @@
+"""The zonotope's compiled kernel (``_zonotope_kernel.c``, plain C on Python's buffer protocol): found,
+checked to be a build of the interface this package is written for, or None.
+
+``setup.py`` builds it where a C compiler and Python's headers are; it is optional. Without it (or with
+a stale build, which is not used and warned about) :mod:`~comanip_ros.feasible.zonotope` runs its
+numpy code, which gives the same results to round-off at about 2.3 times the cost.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+#: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
+KERNEL_VERSION = 1
+
+
+def _usable(kernel):
+    """``kernel`` if it is a build of the interface this module is written for, else None with a warning
+    (a stale build left in place by an older install: its functions take other arguments)."""
+    if kernel is None or getattr(kernel, "VERSION", None) == KERNEL_VERSION:
+        return kernel
+    warnings.warn(f"comanip_ros: {getattr(kernel, '__file__', kernel)} is a build of another version of the zonotope "
+                  f"kernel: it is not used (the numpy code is, about 2.3 x slower); rebuild the package (pip "
+                  f"install, colcon build)", RuntimeWarning, stacklevel=2)
+    return None
+
+
+try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is
+    from comanip_ros.feasible import _zonotope_kernel as _kernel
+except ImportError:  # not built: the numpy code alone, the same results
+    _kernel = None
+_kernel = _usable(_kernel)
+
+#: The kernel module, or None: the numpy code alone.
+kernel = _kernel
+
+
+__all__ = ["KERNEL_VERSION", "kernel"]
