@@ -687,3 +687,20 @@ def test_an_empty_friction_set_is_reported_with_its_most_violated_contact(comani
     assert [r["friction_guaranteed"] for r in rows] == ["-inf", "-inf"]
     assert [r["friction_empty"] for r in rows] == ["true", "true"]
     assert (tmp_path / "out" / "study.png").stat().st_size > 20_000
+
+
+def test_s_in_and_s_out_rank_by_their_distance_to_one():
+    """s_in and s_out are ratios of the ellipsoid's size to the exact set's: 4.5 (an ellipsoid far too
+    small, paper_fig4's identity weighting) is the worst case, not the best; 1.1 beats 0.8."""
+    from types import SimpleNamespace
+
+    from comanip_ros.study.outputs import best_and_worst
+
+    class Table(dict):  # columns by name, len() the rows, as the study's table
+        def __len__(self) -> int:
+            return len(self["off_ground"])
+
+    table = Table(off_ground=[False] * 4, s_out=[0.8, 4.5, 1.1, math.nan], r1=[1.0, 3.0, 2.0, 0.5])
+    result = SimpleNamespace(table=table)
+    assert best_and_worst(result, "s_out") == ([2], [1])
+    assert best_and_worst(result, "r1") == ([1], [3])  # the others: highest is best

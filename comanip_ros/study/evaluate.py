@@ -43,6 +43,7 @@ class Metric:
     unit: str
     meaning: str
     ranked: bool = True
+    nearer_one: bool = False  # better the nearer to 1 (a ratio of sizes), not the higher
 
 
 #: The ellipsoid's and the torque-limit zonotope's numbers, in table order.
@@ -64,8 +65,9 @@ METRICS = (
     Metric("zonotope_level_area", "(m/s^2)^2", "area of the torque-limit set at constant CoM height (cddot_z = 0)"),
     Metric("zonotope_level_guaranteed", "m/s^2", "guaranteed horizontal acceleration at constant CoM height"),
     Metric("zonotope_volume", "(m/s^2)^3", "volume of the torque-limit set"),
-    Metric("s_in", "", "the ellipsoid scaled by s_in fits inside the torque-limit set"),
-    Metric("s_out", "", "the ellipsoid scaled by s_out contains the torque-limit set (<= 1 for torque_limits)"),
+    Metric("s_in", "", "the ellipsoid scaled by s_in fits inside the torque-limit set", nearer_one=True),
+    Metric("s_out", "", "the ellipsoid scaled by s_out contains the torque-limit set (<= 1 for torque_limits)",
+           nearer_one=True),
 )
 
 #: The friction set's numbers (with ``friction:`` in the study), after :data:`METRICS`.

@@ -4,8 +4,8 @@
   numbers at 9 significant digits (``inf``, ``-inf``, ``nan`` as such), booleans ``true``/``false``.
 - ``summary.txt``: what was studied, the warnings, the cases with a contact off the ground (they are left
   out of the ranking: their numbers assume a contact the posture does not make), the cases whose friction
-  set is empty, and for every ranked metric the case where it is highest (best: for every ranked metric
-  more is better) and lowest (worst).
+  set is empty, and for every ranked metric its best and worst case: highest and lowest, but for ``s_in``
+  and ``s_out`` (ratios of the ellipsoid's size to the exact set's), nearest to 1 and farthest from it.
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ CSV_NAME, FIGURE_NAME, SUMMARY_NAME = "study.csv", "study.png", "summary.txt"
 
 #: Values within this relative distance of the best (or worst) are ties.
 TIE_RTOL = 1e-9
+#: Metrics better the nearer to 1 (ratios of sizes) rather than the higher.
+_NEARER_ONE = frozenset(m.name for m in METRICS + FRICTION_METRICS if m.nearer_one)
 
 
 def csv_text(result: StudyResult) -> str:
@@ -58,14 +60,18 @@ def ranked_metrics(result: StudyResult) -> list[Metric]:
 
 
 def best_and_worst(result: StudyResult, metric: str) -> tuple[list[int], list[int]]:
-    """Rows (indices into the table) where ``metric`` is highest and lowest, among the cases with every
-    contact on the ground (all cases when none has); NaN values are left out. Ties are listed together."""
+    """Rows (indices into the table) where ``metric`` is best and worst, among the cases with every
+    contact on the ground (all cases when none has); NaN values are left out. Ties are listed together.
+    Best is highest, but for ``s_in`` and ``s_out`` (ratios of the ellipsoid's size to the exact set's):
+    nearest 1, by ``|log s|`` (an ``s_out`` of 4.5 is an ellipsoid far too small, not a good one)."""
     table = result.table
     candidates = [i for i in range(len(table)) if not table["off_ground"][i]] or list(range(len(table)))
     values = table[metric]
     candidates = [i for i in candidates if not math.isnan(values[i])]
     if not candidates:
         return [], []
+    if metric in _NEARER_ONE:
+        values = [-abs(math.log(v)) if 0.0 < v < math.inf else -math.inf for v in values]
     top = max(values[i] for i in candidates)
     bottom = min(values[i] for i in candidates)
     return _near(values, candidates, top), _near(values, candidates, bottom)
@@ -106,12 +112,12 @@ def summary_text(result: StudyResult) -> str:
             for i in empty:
                 lines.append(f"  {cases[i].label}: most violated contact {table['friction_most_violated'][i]}")
     lines.append("")
-    lines.append("every metric below is better higher (the CoM can be accelerated more; s_in, s_out: the "
-                 "ellipsoid is closer to the exact set)")
+    lines.append("every metric below is better higher (the CoM can be accelerated more), but s_in and s_out, "
+                 "better nearer 1 (the ellipsoid closer to the exact set)")
     if spec.weighting.name != "torque_limits":
         lines.append(f"(the ellipsoid is that of the weighting {spec.weighting.name}; s_in and s_out compare it with "
                      f"the torque-limit set)")
-    rows = [("metric", "unit", "best (highest)", "worst (lowest)")]
+    rows = [("metric", "unit", "best (highest)", "worst (lowest)")]  # (s_in, s_out: nearest 1, farthest)
     for metric in ranked_metrics(result):
         best, worst = best_and_worst(result, metric.name)
         if not best:
