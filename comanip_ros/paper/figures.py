@@ -60,6 +60,17 @@ class Panel:
 
 
 # ---------------------------------------------------------------------------- the sets
+
+def numbers_below(ax, lines: list) -> None:
+    """A panel's numbers under its x label, in two columns when there are more than four: outside the
+    axes, so that they never hide part of a set (constrained_layout makes room for them)."""
+    if len(lines) > 4:
+        half = (len(lines) + 1) // 2
+        width = max(len(line) for line in lines[:half]) + 3
+        lines = [f"{a:<{width}}{b}" for a, b in zip(lines[:half], lines[half:] + [""])]
+    ax.annotate("\n".join(lines), xy=(0.0, 0.0), xycoords="axes fraction", xytext=(0.0, -40.0),
+                textcoords="offset points", ha="left", va="top", fontsize=6.5, family="monospace")
+
 def ellipse_scales(A: np.ndarray, h: np.ndarray, directions: np.ndarray, points: np.ndarray) -> tuple[float, float]:
     """``(s_in, s_out)`` of the ellipse ``{d : d^T A^-1 d <= 1}`` against a convex set around the
     same centre, given by its support values ``h`` in the unit ``directions`` (rows) and its boundary
@@ -294,9 +305,7 @@ def draw(panels: list[Panel], path: Path, title: str, columns: int, plane: str =
         inset.set_aspect("equal")
         inset.set_xticks([])
         inset.set_yticks([])
-        numbers = "\n".join(f"{k} {v:.3g}" for k, v in panel.numbers.items())
-        ax.text(0.02, 0.02, numbers, transform=ax.transAxes, ha="left", va="bottom", fontsize=6.5,
-                bbox=dict(facecolor="white", alpha=0.8, lw=0))
+        numbers_below(ax, [f"{k} {v:.3g}" for k, v in panel.numbers.items()])
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
     fig.suptitle(title)

@@ -297,8 +297,9 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
         if "friction_area" in table.dtype.names:
             numbers.append("friction set empty" if row["friction_empty"] else
                            f"friction area {row['friction_area']:.4g}, guar. {row['friction_guaranteed']:.3g}")
-        ax.text(0.02, 0.02, "\n".join(numbers), transform=ax.transAxes, ha="left", va="bottom", fontsize=6.5,
-                bbox=dict(facecolor="white", alpha=0.8, lw=0))
+        # under the x label, outside the axes: never over a set (constrained_layout makes room)
+        ax.annotate("\n".join(numbers), xy=(0.0, 0.0), xycoords="axes fraction", xytext=(0.0, -40.0),
+                    textcoords="offset points", ha="left", va="top", fontsize=6.5)
         segments, points = _skeleton(result, case.q, case.contacts)
         if len(segments):
             inset = ax.inset_axes([0.01, 0.66, 0.3, 0.32])
