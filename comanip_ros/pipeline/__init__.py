@@ -1,4 +1,17 @@
-"""The ROS-free pipeline between messages and the core, shared by the node and the bag tools."""
+"""The ROS-free pipeline between messages and the core, shared by the node and the bag tools.
+
+Its modules, from the per-cycle flow down to what it is made of:
+
+- ``pipeline.py``: :class:`BalancePipeline`, the per-cycle flow (a joint state, contacts and the base
+  state in; the evaluation, its messages and markers out), the time and its backward jumps, the
+  run-time parameters and the friction set's schedule; :class:`CycleResult`.
+- ``model.py``: the robot model: where the URDF comes from (parameter, file, topic), its checks,
+  and the parts the pipeline makes for a model (analyzer, weighting, merger, base estimator).
+- ``config.py``: the parameters (:class:`PipelineConfig`) and parameter files.
+- ``joints.py``: joint states merged by name; ``contacts.py``: which contacts are active;
+  ``base.py``: the base orientation and twist.
+- ``friction.py``: the friction set beside the evaluations (the node's worker process).
+"""
 
 from .config import ParameterError, PipelineConfig, load_parameter_file
 from .pipeline import BalancePipeline, CycleResult

@@ -91,7 +91,7 @@ def _serve(connection, config, urdf_text: str) -> None:
     if hasattr(signal, "SIGHUP"):  # (not on Windows)
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
     from ..core import ManipulabilityAnalyzer, RobotModel
-    from .pipeline import make_frictions, make_weighting
+    from .model import make_frictions, make_weighting
 
     try:
         robot = RobotModel.from_urdf(urdf_text, floating_base=config.floating_base,

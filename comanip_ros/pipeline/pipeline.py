@@ -7,6 +7,9 @@ and builds the output messages. The rclpy node and the bag tools only feed it me
 Nothing it is fed can make it raise, except :meth:`set_robot_description` and
 :meth:`set_parameters`, whose errors the caller reports while the pipeline keeps its old state.
 
+This module is the per-cycle flow (inputs, time, evaluation, markers) and the state it keeps; the
+model and the parts made for it are built in :mod:`.model`.
+
 Time (``now``) only goes forward. When it jumps back by more than :data:`CLOCK_JUMP_TOLERANCE`
 (``ros2 bag play --loop``, a restarted simulator, a stepped system clock) every time-based state is
 reset (joint, contact and base ages, the ``max_rate`` limiter, the markers) and the jump is reported.
@@ -19,7 +22,6 @@ import math
 import time
 from collections import Counter
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -48,14 +50,26 @@ from ..conversion.outputs import (
     friction_messages,
     marker_array,
 )
-from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
+from ..core import RobotModel
 from ..core.ellipsoid import Ellipsoid
-from ..core.model import read_urdf_text
-from ..exceptions import ComanipError, ContactError, ModelError
-from .base import BaseEstimator, BaseState
-from .config import ParameterError, PipelineConfig
+from ..exceptions import ComanipError, ModelError
+from .base import BaseState
+from .config import PipelineConfig
 from .contacts import ContactMessageError, ContactMonitor
-from .joints import JointStateError, JointStateMerger
+from .joints import JointStateError
+from .model import (
+    PipelineModel,
+    build_model,
+    check_feasible_set,
+    excerpt,
+    make_frictions,
+    make_weighting,
+    model_of_xml,
+    read_urdf,
+    refusal,
+    resolve_urdf_path,
+    xml_text,
+)
 
 LOG = logging.getLogger("comanip_ros")
 
@@ -69,8 +83,6 @@ REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "descript
 #: s between two sendings of a feasible set's mesh marker (TRIANGLE_LIST, thousands of points for a
 #: humanoid), which lasts three of them; the other markers go at marker_rate.
 MESH_PERIOD = 0.5
-#: Characters of a sender's text that an error message quotes at most.
-EXCERPT_LENGTH = 60
 
 
 @dataclass(eq=False, slots=True)
@@ -112,20 +124,6 @@ class PreparedState:
     base: BaseState
 
 
-@dataclass(eq=False)
-class PipelineModel:
-    """A robot model and the pipeline parts made for it (see :meth:`BalancePipeline.load_description`)."""
-
-    robot: RobotModel
-    source: str
-    text: str  # the URDF, for worker processes ('' for a given model)
-    analyzer: ManipulabilityAnalyzer
-    merger: JointStateMerger
-    base: BaseEstimator
-    frame_id: str
-    output_frame: Optional[int]  # frame index of frame_id when it is not the base
-
-
 class _Window:
     """Counters since the window's start (the diagnostics reset it), and totals."""
 
@@ -148,55 +146,6 @@ class _Window:
     def rejected_of(self, input_name: str) -> Counter:
         """The rejections counted under one input's diagnostic status."""
         return Counter({k: n for k, n in self.rejected.items() if REJECTION_INPUTS.get(k, "joint_states") == input_name})
-
-
-def excerpt(text: str, limit: int = EXCERPT_LENGTH) -> str:
-    """A short, escaped excerpt of a sender's text for an error message (never its whole content)."""
-    text = str(text)
-    shown = repr(text[:limit])
-    return shown + (f" ... ({len(text)} characters)" if len(text) > limit else "")
-
-
-def resolve_urdf_path(path: str) -> Path:
-    """A URDF path; ``package://example-robot-data/...`` and other ``package://`` URIs resolved.
-    :raises ModelError: a URI that cannot be resolved."""
-    if path.startswith("package://"):
-        package, _, rest = path[len("package://"):].partition("/")
-        if package == "example-robot-data":
-            from ..core.robots import example_robot_data_dir
-
-            return example_robot_data_dir().parent / rest
-        try:
-            from ament_index_python.packages import get_package_share_directory
-        except ImportError:
-            raise ModelError(f"cannot resolve '{path}': ament_index_python is not available") from None
-        try:
-            return Path(get_package_share_directory(package)) / rest
-        except Exception as exc:  # PackageNotFoundError
-            raise ModelError(f"cannot resolve '{path}': {exc}") from exc
-    return Path(path).expanduser()
-
-
-def make_frictions(config: PipelineConfig) -> dict:
-    """``{frame: ContactFriction}`` of the configured contacts (``contact.<frame>.mu`` ...)."""
-    return {c.frame: c.friction() for c in config.contacts}
-
-
-def make_weighting(config: PipelineConfig, robot: RobotModel) -> Weighting:
-    """The core :class:`Weighting` for the configured name and parameters."""
-    if config.weighting == "diagonal":
-        w = np.asarray(config.weights, dtype=float)
-        if w.size == 1:
-            w = np.full(robot.num_actuated, w[0])
-        return Weighting("diagonal", weights=w)
-    if config.weighting == "joint_accelerations":
-        wq = np.asarray(config.joint_weights, dtype=float)
-        if wq.size == 1:
-            return Weighting("joint_accelerations", joint_weights=float(wq[0]))
-        if wq.size == robot.nv:
-            return Weighting("joint_accelerations", joint_weights=wq)
-        raise ParameterError(f"joint_weights: give 1 value or nv = {robot.nv} values, not {wq.size}")
-    return Weighting(config.weighting)
 
 
 class BalancePipeline:
@@ -235,10 +184,10 @@ class BalancePipeline:
         self._mesh_sent = -math.inf
         self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
-            self.install_model(self._make_model(robot, "given model", ""))
+            self.install_model(build_model(robot, config, "given model", ""))
         elif config.robot_description:
             source = "parameter robot_description"
-            self.install_model(self._load_xml(_xml_text(config.robot_description, source), source))
+            self.install_model(self._load_xml(xml_text(config.robot_description, source), source))
         elif config.urdf_path:
             path = resolve_urdf_path(config.urdf_path)
             source = f"urdf_path {path}"
@@ -268,7 +217,7 @@ class BalancePipeline:
         self.install_model(model)
         return True
 
-    def load_description(self, urdf: str, source: str) -> Optional["PipelineModel"]:
+    def load_description(self, urdf: str, source: str) -> Optional[PipelineModel]:
         """The first half of :meth:`set_robot_description`: build the model (which takes a while)
         without touching the pipeline's state but for the error it reports; None when the
         parameters take precedence. The node builds it beside the evaluations, then installs it
@@ -280,50 +229,24 @@ class BalancePipeline:
                               "robot_description" if self.config.robot_description else "urdf_path")
             return None
         try:
-            text = _xml_text(urdf, source)
+            text = xml_text(urdf, source)
         except ModelError as exc:
             self.model_error = str(exc)
             raise
         return self._load_xml(text, source)
 
-    def _load_xml(self, text: str, source: str) -> "PipelineModel":
-        """The model of URDF XML. On error, raise (one line, bounded); the pipeline keeps its model."""
+    def _load_xml(self, text: str, source: str) -> PipelineModel:
+        """The model of URDF XML. On error, raise (one line, bounded: :func:`~.model.refusal`); the
+        pipeline keeps its model and reports the error."""
         try:
-            robot = RobotModel.from_urdf(text, floating_base=self.config.floating_base,
-                                         passive_joints=self.config.passive_joints,
-                                         effort_limits=self.config.effort_limits)
-            return self._make_model(robot, source, text)
+            return model_of_xml(text, source, self.config)
         except ComanipError as exc:
-            message = " ".join(str(exc).split())
-            if len(message) > 600:  # bounded: an error may quote what a sender sent
-                message = message[:597] + "..."
-            self.model_error = f"{source}: {message}"
-            if type(exc) is ModelError or message != str(exc):  # name the source (its subclasses name the culprit)
-                raise ModelError(self.model_error) from exc
-            raise
+            self.model_error, raised = refusal(exc, source)
+            if raised is exc:
+                raise
+            raise raised from exc
 
-    def _make_model(self, robot: RobotModel, source: str, text: str) -> "PipelineModel":
-        config = self.config
-        for c in config.contacts:
-            if not robot.has_frame(c.frame):
-                raise ContactError(f"contact frame '{c.frame}' is not in the model")
-        check_feasible_set(config, robot)
-        frame_id = config.frame_id or robot.root_link
-        output_frame = None
-        if frame_id != robot.root_link:
-            if not robot.has_frame(frame_id):
-                raise ModelError(f"frame_id '{frame_id}' is not a frame of the model (its root link is "
-                                 f"'{robot.root_link}')")
-            output_frame = robot.frame_id(frame_id)
-        return PipelineModel(
-            robot, source, text, ManipulabilityAnalyzer(robot, (), make_weighting(config, robot),
-                                                        frictions=make_frictions(config)),
-            JointStateMerger(robot, config.joint_timeout),
-            BaseEstimator(robot, config.base_orientation, config.base_timeout, bool(config.odometry_topic),
-                          bool(config.imu_topic)),
-            frame_id, output_frame)
-
-    def install_model(self, model: "PipelineModel") -> None:
+    def install_model(self, model: PipelineModel) -> None:
         """Switch to a model made by :meth:`load_description` (at once: every part together)."""
         robot = model.robot
         self.robot, self.analyzer, self.merger, self.base = robot, model.analyzer, model.merger, model.base
@@ -850,23 +773,6 @@ class BalancePipeline:
         self.config = config
 
 
-def read_urdf(path: Path) -> str:
-    """The text of a URDF file. :raises ModelError: it cannot be read (naming it)."""
-    return read_urdf_text(Path(path))
-
-
-def _xml_text(text, source: str) -> str:
-    """URDF XML as given by a topic or a parameter: text that starts with '<' (after a BOM and
-    white space). Anything else is refused, quoting only a short excerpt: a topic's text is never
-    taken as a file name (which would publish the file's contents)."""
-    if not isinstance(text, str):
-        raise ModelError(f"{source}: a URDF must be text, not {type(text).__name__}")
-    stripped = text.lstrip("\ufeff \t\r\n")
-    if not stripped.startswith("<"):
-        raise ModelError(f"{source}: not URDF XML (it must start with '<'; it starts with {excerpt(stripped, 40)})")
-    return stripped
-
-
 def balance_level(value: float, warn: float, error: float) -> str:
     """OK, WARN or ERROR for a balance measure (a horizontal area, a guaranteed acceleration)
     against the thresholds (0 disables one)."""
@@ -882,15 +788,6 @@ _LEVELS = ("OK", "WARN", "ERROR")
 
 def worst_level(*levels: str) -> str:
     return max(levels, key=_LEVELS.index)
-
-
-def check_feasible_set(config: PipelineConfig, robot: RobotModel) -> None:
-    """:raises ParameterError: the configured feasible set needs what the model lacks (torque limits)."""
-    if config.feasible_set in ("torque", "friction"):
-        try:
-            robot.torque_limits()
-        except ComanipError as exc:
-            raise ParameterError(f"feasible_set '{config.feasible_set}' needs torque limits: {exc}") from exc
 
 
 def _q(quat) -> str:
