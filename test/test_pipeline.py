@@ -11,7 +11,7 @@ from comanip_ros.conversion.outputs import MARKER_NAMESPACES
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.pipeline import BalancePipeline, ParameterError, PipelineConfig, load_parameter_file
 from comanip_ros.exceptions import ModelError
-from comanip_ros.pipeline.pipeline import balance_level
+from comanip_ros.pipeline.diagnostics import balance_level
 from messages import T, boolean, imu, joint_state, joint_state_of, odometry, roundtrip, serialize, wrench
 
 TALOS_URDF = "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf"

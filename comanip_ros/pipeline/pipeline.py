@@ -8,7 +8,8 @@ Nothing it is fed can make it raise, except :meth:`set_robot_description` and
 :meth:`set_parameters`, whose errors the caller reports while the pipeline keeps its old state.
 
 This module is the per-cycle flow (inputs, time, evaluation, markers) and the state it keeps; the
-model and the parts made for it are built in :mod:`.model`.
+model and the parts made for it are built in :mod:`.model`, the diagnostic statuses in
+:mod:`.diagnostics` (which reads this state and the window of counters kept here).
 
 Time (``now``) only goes forward. When it jumps back by more than :data:`CLOCK_JUMP_TOLERANCE`
 (``ros2 bag play --loop``, a restarted simulator, a stepped system clock) every time-based state is
@@ -41,7 +42,6 @@ from ..conversion.outputs import (
     MarkerSet,
     delete_markers,
     diagnostic_array,
-    diagnostic_status,
     ellipsoid_markers,
     ellipsoid_messages,
     feasible_markers,
@@ -56,6 +56,7 @@ from ..exceptions import ComanipError, ModelError
 from .base import BaseState
 from .config import PipelineConfig
 from .contacts import ContactMessageError, ContactMonitor
+from .diagnostics import MIN_DIAGNOSTICS_WINDOW, REJECTION_INPUTS, Window, balance_level, statuses
 from .joints import JointStateError
 from .model import (
     PipelineModel,
@@ -76,10 +77,6 @@ LOG = logging.getLogger("comanip_ros")
 #: s: ``now`` going back by more than this is a clock jump (smaller steps are the jitter of the
 #: threads and clocks that give the times).
 CLOCK_JUMP_TOLERANCE = 0.1
-#: s: the shortest window the diagnostics judge rates over, whatever their rate.
-MIN_DIAGNOSTICS_WINDOW = 1.0
-#: Which diagnostic status reports the rejections of each reason (the rest: joint_states).
-REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model"}
 #: s between two sendings of a feasible set's mesh marker (TRIANGLE_LIST, thousands of points for a
 #: humanoid), which lasts three of them; the other markers go at marker_rate.
 MESH_PERIOD = 0.5
@@ -124,30 +121,6 @@ class PreparedState:
     base: BaseState
 
 
-class _Window:
-    """Counters since the window's start (the diagnostics reset it), and totals."""
-
-    def __init__(self):
-        self.start = None
-        self.joint_states = 0
-        self.evaluations = 0
-        self.rate_skipped = 0
-        self.nonfinite = 0
-        self.rejected: Counter = Counter()
-        self.last_error: dict[str, str] = {}  # per input (REJECTION_INPUTS)
-        self.clock_jump = ""  # a backward clock jump in this window
-        self.eval_time_sum = 0.0
-        self.eval_time_max = 0.0
-
-    def reset(self, now: float) -> None:
-        self.__init__()
-        self.start = now
-
-    def rejected_of(self, input_name: str) -> Counter:
-        """The rejections counted under one input's diagnostic status."""
-        return Counter({k: n for k, n in self.rejected.items() if REJECTION_INPUTS.get(k, "joint_states") == input_name})
-
-
 class BalancePipeline:
     """Joint states, contacts and base state in; ellipsoid messages, markers and diagnostics out."""
 
@@ -161,7 +134,7 @@ class BalancePipeline:
         self.model_source = ""
         self.model_error = "no robot description yet"
         self.monitor = ContactMonitor(config.contacts, config.stale_policy)
-        self.window = _Window()
+        self.window = Window()
         self.totals: Counter = Counter()
         self.last: Optional[CycleResult] = None
         self.last_error = ""
@@ -176,8 +149,9 @@ class BalancePipeline:
         #: (``r1/comanip: balance``), as ROS 2's diagnostic_updater names them
         self.status_prefix = "comanip"
         self._latest_now = -math.inf
-        self._last_eval_now = -math.inf
-        self._rates: Optional[tuple[float, float]] = None  # joint_states and evaluations per s, last full window
+        self.last_eval_now = -math.inf  # when the last evaluation was (s)
+        #: joint_states and evaluations per s over the last window at least MIN_DIAGNOSTICS_WINDOW long
+        self.rates: Optional[tuple[float, float]] = None
         self._markers_shown = False
         self._feasible_shown = False
         self._friction_asked = -math.inf
@@ -289,7 +263,7 @@ class BalancePipeline:
         self.last_clock_jump = why
         self.log.warning("%s: joint, contact and base ages and the rate limiter reset", why)
         self._latest_now = now
-        self._last_eval_now = -math.inf
+        self.last_eval_now = -math.inf
         if self.robot is not None:
             self.merger.reset_time()
             self.base.set_measurements((None, None))
@@ -334,7 +308,7 @@ class BalancePipeline:
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
             return False
-        if self.config.max_rate and now - self._last_eval_now < 1.0 / self.config.max_rate:
+        if self.config.max_rate and now - self.last_eval_now < 1.0 / self.config.max_rate:
             self.window.rate_skipped += 1
             self.totals["rate_skipped"] += 1
             self.last_reason = "max_rate"
@@ -471,7 +445,7 @@ class BalancePipeline:
         w.eval_time_sum += elapsed
         w.eval_time_max = max(w.eval_time_max, elapsed)
         self.totals["evaluations"] += 1
-        self._last_eval_now = now
+        self.last_eval_now = now
         R, origin = self._output_placement(prepared)
         if messages:
             com = R.T @ (e.com if origin is None else e.com - origin)
@@ -547,191 +521,11 @@ class BalancePipeline:
         types, w = self.types, self.window
         span = max(now - w.start, 1e-9) if w.start is not None else None
         if span is not None and span >= MIN_DIAGNOSTICS_WINDOW:
-            self._rates = (w.joint_states / span, w.evaluations / span)
-        hw = self.robot.name if self.robot is not None else ""
-        statuses = [self._model_status(hw), self._joint_states_status(now, hw), self._contacts_status(now, hw),
-                    self._base_status(hw), self._evaluation_status(now, hw), self._balance_status(now, hw)]
-        if self.config.feasible_set == "friction":
-            statuses.append(self._friction_status(now, hw))
+            self.rates = (w.joint_states / span, w.evaluations / span)
+        found = statuses(self, now)  # the status builders: diagnostics.py
         if span is None or span >= MIN_DIAGNOSTICS_WINDOW:
             w.reset(now)
-        return diagnostic_array(types, seconds_to_stamp(types, now), statuses)
-
-    def _status_name(self, task: str) -> str:
-        return f"{self.status_prefix}: {task}"
-
-    def _friction_status(self, now: float, hw: str):
-        """Whether friction sets come (feasible_set friction): ERROR while none comes (the worker
-        failed, an LP failed, or none for longer than :meth:`fresh_friction` allows), WARN while
-        the node's worker starts."""
-        name, f, last = self._status_name("friction set"), self.fresh_friction(now), self.last
-        values = {"worker": self.friction_worker_state} if self.friction_worker_state else {}
-        if self.friction is not None:
-            values["age of the last set (s)"] = now - self.friction.now
-        if last is None or now - last.now > self.config.joint_timeout:
-            return diagnostic_status(self.types, "STALE", name, "no recent evaluation", hw, values)
-        if self.friction_error:
-            return diagnostic_status(self.types, "ERROR", name, self.friction_error, hw, values)
-        if f is not None:
-            what = f"empty ({f.most_violated} the most violated)" if f.empty else \
-                f"guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
-            return diagnostic_status(self.types, "OK", name, f"receiving: {what}", hw, values)
-        if self.friction_worker_state == "starting":
-            return diagnostic_status(self.types, "WARN", name, "the friction worker is starting", hw, values)
-        since = "none yet" if self.friction is None else f"the last one is {now - self.friction.now:.1f} s old"
-        return diagnostic_status(self.types, "ERROR", name, f"no friction set: {since}", hw, values)
-
-    def _model_status(self, hw: str):
-        types, w = self.types, self.window
-        values = {}
-        if self.ignored_descriptions:
-            values["topic descriptions ignored"] = self.ignored_descriptions
-        refused = w.rejected.get("description", 0)
-        if self.robot is None:
-            return diagnostic_status(types, "ERROR", self._status_name("model"), self.model_error, hw, values)
-        r = self.robot
-        values.update({"nq": r.nq, "nv": r.nv, "actuated joints": r.num_actuated, "frame_id": self.frame_id,
-                       "weighting": self.config.weighting})
-        if refused:
-            return diagnostic_status(types, "WARN", self._status_name("model"),
-                                     f"new description refused, keeping {r.name} from {self.model_source}: "
-                                     f"{w.last_error.get('model', '')}", hw, values)
-        return diagnostic_status(types, "ERROR" if self.model_error else "OK", self._status_name("model"),
-                                 self.model_error or f"{r.name} from {self.model_source}", hw, values)
-
-    def _joint_states_status(self, now: float, hw: str):
-        cfg, w = self.config, self.window
-        mine = w.rejected_of("joint_states")
-        rejected = sum(mine.values())
-        values = {"messages in window": w.joint_states, "rejected in window": rejected,
-                  "rejected total": sum(v for k, v in self.totals.items()
-                                        if k.startswith("rejected_") and k[9:] not in REJECTION_INPUTS)}
-        values.update({f"rejected ({k})": n for k, n in sorted(mine.items())})
-        if self._rates is not None:
-            values["rate (Hz)"] = self._rates[0]
-        if self.robot is None:
-            return diagnostic_status(self.types, "ERROR", self._status_name("joint_states"), "no robot model", hw, values)
-        age = self.merger.age(now)
-        values["oldest joint age (s)"] = age
-        unknown = self.merger.unknown_summary()
-        if unknown:
-            values["ignored joint names"] = unknown
-        if age == math.inf:
-            level, msg = "ERROR", "no position yet for every joint"
-        elif age > cfg.joint_timeout:
-            level, msg = "WARN", f"joint positions stale ({age:.2f} s)"
-        elif rejected:
-            level, msg = "WARN", f"{rejected} message(s) rejected: {w.last_error.get('joint_states', '')}"
-        else:
-            level, msg = "OK", "receiving"
-        return diagnostic_status(self.types, level, self._status_name("joint_states"), msg, hw, values)
-
-    def _contacts_status(self, now: float, hw: str):
-        cfg, w = self.config, self.window
-        active = self.monitor.active(now)
-        active_frames = {c.frame for c in active}
-        values = {}
-        for frame, s in self.monitor.sources.items():
-            state = s.state(now)
-            force = "" if math.isnan(s.normal_force) else f", normal force {s.normal_force:.1f} N"
-            values[frame] = f"{s.config.kind}, {s.config.source}: {state}, " \
-                            f"{'in contact' if frame in active_frames else 'no contact'}{force}"
-        rejected = w.rejected.get("contact", 0)
-        if rejected:
-            values["rejected in window"] = rejected
-        stale = self.monitor.stale(now)
-        message = (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
-            + (f"{rejected} message(s) rejected: {w.last_error.get('contacts', '')}; " if rejected else "") \
-            + f"in contact: {', '.join(c.frame for c in active) or 'none'}"
-        return diagnostic_status(self.types, "WARN" if stale or rejected else "OK", self._status_name("contacts"), message, hw,
-                                 values)
-
-    def _base_status(self, hw: str):
-        cfg, w = self.config, self.window
-        rejected = w.rejected.get("base", 0)
-        values = {"rejected in window": rejected} if rejected else {}
-        note = f"; {rejected} message(s) rejected: {w.last_error.get('base orientation', '')}" if rejected else ""
-        base = self.last.base if self.last is not None else None
-        if base is None:
-            return diagnostic_status(self.types, "WARN" if rejected else "STALE", self._status_name("base orientation"),
-                                     "no evaluation yet" + note, hw, values)
-        level = "WARN" if (base.source == "level" and cfg.base_orientation != "level") or rejected else "OK"
-        values.update({"source": base.source, "quaternion xyzw": _q(base.quaternion)})
-        return diagnostic_status(self.types, level, self._status_name("base orientation"), f"{base.source}: {base.detail}{note}",
-                                 hw, values)
-
-    def _evaluation_status(self, now: float, hw: str):
-        cfg, w = self.config, self.window
-        values = {"evaluations in window": w.evaluations, "skipped by max_rate": w.rate_skipped,
-                  "evaluations total": self.totals["evaluations"]}
-        if w.evaluations:
-            values["mean time (us)"] = 1e6 * w.eval_time_sum / w.evaluations
-            values["max time (us)"] = 1e6 * w.eval_time_max
-        if self._rates is not None:
-            values["rate (Hz)"] = self._rates[1]
-        if w.nonfinite:
-            values["non-finite results in window"] = w.nonfinite
-        if self.clock_jumps:
-            values["clock jumps back"] = self.clock_jumps
-            values["last clock jump"] = self.last_clock_jump
-        # "No evaluation" is judged against the time since the last one, not the window's count,
-        # so that fast diagnostics beside slow joint_states do not cry wolf.
-        quiet = now - self._last_eval_now > max(cfg.joint_timeout, 1.0 / cfg.diagnostics_rate)
-        if w.rejected.get("evaluation"):
-            level, msg = "ERROR", self.last_error
-        elif w.nonfinite:
-            level, msg = "ERROR", f"{w.nonfinite} evaluation(s) gave non-finite values, not published"
-        elif w.clock_jump:
-            level, msg = "WARN", f"{w.clock_jump}: time-based state reset"
-        elif quiet and w.evaluations == 0:
-            level, msg = "WARN", "no evaluation in the last period"
-        else:
-            level, msg = "OK", f"{w.evaluations} evaluations"
-        return diagnostic_status(self.types, level, self._status_name("evaluation"), msg, hw, values)
-
-    def _balance_status(self, now: float, hw: str):
-        cfg, last = self.config, self.last
-        if last is None or now - last.now > cfg.joint_timeout:
-            return diagnostic_status(self.types, "STALE", self._status_name("balance"), "no recent evaluation", hw, {})
-        area = last.area
-        level = balance_level(area, cfg.area_warn, cfg.area_error)
-        e = last.ellipsoid
-        message = f"horizontal area {area:.1f} (m/s^2)^2"
-        values = {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
-                  "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)}
-        if cfg.feasible_set == "friction":
-            f = self.fresh_friction(now)
-            if f is None:
-                message += "; friction set: none yet" + (f" ({self.friction_error})" if self.friction_error else "")
-            elif f.empty:
-                level = "ERROR"
-                message += f"; friction set EMPTY: no torque in the box keeps every contact ({f.most_violated} " \
-                           f"the most violated)"
-                values.update({"friction set empty": True, "most violated contact": f.most_violated})
-            else:
-                level = worst_level(level, balance_level(f.guaranteed_acceleration, cfg.guaranteed_acceleration_warn,
-                                                         cfg.guaranteed_acceleration_error))
-                message += f"; friction set: guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
-                values.update({"friction horizontal area": f.area,
-                               "guaranteed acceleration (m/s^2)": f.guaranteed_acceleration,
-                               "level cut area": f.level_cut_area,
-                               "level cut guaranteed acceleration (m/s^2)": f.level_cut_guaranteed_acceleration,
-                               "friction set empty": False, "LPs": f.lp_count,
-                               "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
-                               "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
-        if cfg.feasible_set == "torque":
-            z = e.feasible
-            guaranteed = z.horizontal.guaranteed_acceleration
-            level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
-                                                     cfg.guaranteed_acceleration_error))
-            message += f"; torque-limit set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
-            values.update({"feasible horizontal area": z.horizontal.area, "guaranteed acceleration (m/s^2)": guaranteed,
-                           "level cut area": z.level_cut.area,
-                           "level cut guaranteed acceleration (m/s^2)": z.level_cut.guaranteed_acceleration,
-                           "s_in": z.s_in, "s_out": z.s_out,
-                           "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
-                           "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
-        return diagnostic_status(self.types, level, self._status_name("balance"), message, hw, values)
+        return diagnostic_array(types, seconds_to_stamp(types, now), found)
 
     # ------------------------------------------------------------------ the friction set (feasible_set friction)
     def friction_due(self, now: float) -> bool:
@@ -773,27 +567,7 @@ class BalancePipeline:
         self.config = config
 
 
-def balance_level(value: float, warn: float, error: float) -> str:
-    """OK, WARN or ERROR for a balance measure (a horizontal area, a guaranteed acceleration)
-    against the thresholds (0 disables one)."""
-    if error and value < error:
-        return "ERROR"
-    if warn and value < warn:
-        return "WARN"
-    return "OK"
-
-
-_LEVELS = ("OK", "WARN", "ERROR")
-
-
-def worst_level(*levels: str) -> str:
-    return max(levels, key=_LEVELS.index)
-
-
-def _q(quat) -> str:
-    return " ".join(f"{c:.4f}" for c in quat)
-
-
+#: (balance_level, excerpt, make_frictions, make_weighting, read_urdf, resolve_urdf_path: from
+#: .diagnostics and .model, still importable from here)
 __all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "excerpt", "make_frictions",
-           "make_weighting",
-           "read_urdf", "resolve_urdf_path"]
+           "make_weighting", "read_urdf", "resolve_urdf_path"]
