@@ -30,7 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from comanip_ros.bag.analysis import _write_csv, analyze_bag
+from comanip_ros.bag.analysis import analyze_bag
+from comanip_ros.bag.columns import write_csv
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import BagJob, Executor, find_bags, run_fleet
 from comanip_ros.bag.tables import write_samples
@@ -152,7 +153,7 @@ def _writers(bag: Path, config: PipelineConfig, out: Path, rounds: int) -> None:
     for _ in range(5):
         gc.collect()
         start = time.perf_counter()
-        _write_csv(out / "w.csv", rows)
+        write_csv(out / "w.csv", rows)
         csv_times.append((time.perf_counter() - start) / n)
         start = time.perf_counter()
         write_samples(out / "w.parquet", rows)

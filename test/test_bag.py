@@ -9,7 +9,8 @@ import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 from comanip_ros import ManipulabilityAnalyzer
-from comanip_ros.bag.analysis import CSV_COLUMNS, BagError, analyze_bag
+from comanip_ros.bag.analysis import BagError, analyze_bag
+from comanip_ros.bag.columns import CSV_COLUMNS
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
 from comanip_ros.cli.main import main as cli
@@ -407,8 +408,7 @@ def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
     three topics."""
     from dataclasses import replace
 
-    from comanip_ros.bag.analysis import csv_columns
-    from comanip_ros.bag.replay import FEASIBLE_NUMBERS
+    from comanip_ros.bag.columns import FEASIBLE_NUMBERS, csv_columns
 
     config = replace(CONFIG, feasible_set="torque", guaranteed_acceleration_warn=12.0)
     bag = demo_bags["mcap"]
@@ -442,8 +442,7 @@ def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
     processes; an empty set names its most violated contact; the output bag's friction topics."""
     from dataclasses import replace
 
-    from comanip_ros.bag.analysis import csv_columns
-    from comanip_ros.bag.replay import FRICTION_NUMBERS
+    from comanip_ros.bag.columns import FRICTION_NUMBERS, csv_columns
 
     config = replace(CONFIG, feasible_set="friction")
     bag = demo_bags["mcap"]

@@ -24,7 +24,8 @@ except ImportError:
 needs_pyarrow = pytest.mark.skipif(pa is None, reason=_EXTRAS)
 from rosbags.rosbag2 import StoragePlugin
 
-from comanip_ros.bag.analysis import analyze_bag, csv_columns
+from comanip_ros.bag.analysis import analyze_bag
+from comanip_ros.bag.columns import csv_columns
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import (BagJob, Executor, choose_configs, find_bags, run_bag, run_fleet, single_bag)
 from comanip_ros.cli.main import main as cli

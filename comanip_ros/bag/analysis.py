@@ -16,11 +16,8 @@ reads on. With ``--write-bag`` each sample is evaluated at once, as in the node.
 
 from __future__ import annotations
 
-import csv
 import gc
-import io
 import logging
-import math
 import os
 import sys
 import tempfile
@@ -35,17 +32,14 @@ from ..conversion.messages import MessageTypes
 from ..exceptions import BagError, ComanipError, OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..conversion.cdr import JointStateDecoder, ValueDecoder
+from .columns import CSV_COLUMNS, FEASIBLE_NUMBERS, FRICTION_NUMBERS, csv_columns, stamp_text, write_csv
 from .output_bag import OutputBag
-from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
+from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
 
 LOG = logging.getLogger(__name__)
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 EXPECTED_TYPES = {"bool": "std_msgs/msg/Bool", "wrench": "geometry_msgs/msg/WrenchStamped"}
-CSV_COLUMNS = ("t", "stamp", "status", "contacts", "r1", "r2", "r3", "axes_qx", "axes_qy", "axes_qz", "axes_qw",
-               "center_x", "center_y", "center_z", "horizontal_area", "volume", "base_orientation")
-#: With ``feasible_set: torque``, the torque-limit set's columns follow (replay.FEASIBLE_NUMBERS); with
-#: ``friction``, the friction set's (replay.FRICTION_NUMBERS, then friction_most_violated).
 
 
 @dataclass
@@ -176,7 +170,7 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
             summary.parquet = write_samples(table, rows, bag=str(bag))
         else:
             summary.csv = table
-            _write_csv(table, rows)
+            write_csv(table, rows)
     except OSError as exc:
         raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
     _summarise(summary, rows, config)
@@ -485,58 +479,6 @@ def _decoded(decode, raw, topic: str, undecodable: Counter):
     except Exception:  # noqa: BLE001 - rosbags raises several kinds
         undecodable[topic] += 1
         return None
-
-
-def stamp_text(ns) -> str:
-    """A header stamp (int nanoseconds from sec and nanosec) as exact decimal seconds; blank
-    when unknown (an undecodable message), as the other unknown fields (a null in the Parquet table)."""
-    if ns is None:
-        return ""
-    if ns < 0:
-        return "-%d.%09d" % divmod(-ns, 1_000_000_000)
-    return "%d.%09d" % divmod(ns, 1_000_000_000)
-
-
-def _csv_field(text: str) -> str:
-    """``text`` quoted as the csv module quotes a field (frame names may hold commas or quotes)."""
-    if not any(ch in text for ch in ',"\r\n'):
-        return text
-    out = io.StringIO()
-    csv.writer(out, lineterminator="").writerow([text])
-    return out.getvalue()
-
-
-def csv_columns(feasible: bool, friction: bool = False) -> tuple:
-    """The CSV's columns (with the torque-limit set's when ``feasible``, the friction set's when ``friction``)."""
-    return CSV_COLUMNS + (FEASIBLE_NUMBERS if feasible else ()) + \
-        (FRICTION_NUMBERS + ("friction_most_violated",) if friction else ())
-
-
-def _write_csv(path: Path, rows: SampleRows) -> None:
-    friction = bool(rows.friction_every)
-    extra = len(FEASIBLE_NUMBERS) if rows.feasible else (len(FRICTION_NUMBERS) if friction else 0)
-    # the ellipsoid's 12 numbers, the base source, then the feasible set's (and its most violated contact)
-    evaluated = "%.6f,%s,%s,%s," + ",".join(["%.9g"] * 12) + ",%s" + ("%s" if friction else ",%.9g" * extra) + "\n"
-    skipped = "%.6f,%s,%s,,," + "," * (11 + extra + friction) + "\n"
-    lines = [",".join(csv_columns(rows.feasible, friction)) + "\n"]
-    quoted: dict = {}
-    violated = rows.most_violated
-    for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
-            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.numbers.tolist(), rows.base)):
-        if status == "ok":
-            label = quoted.get(contacts)
-            if label is None:
-                label = quoted[contacts] = _csv_field(contacts)
-            if friction:  # samples without a friction set leave its columns blank
-                tail = "".join("," if math.isnan(x) else ",%.9g" % x for x in numbers[12:])
-                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base,
-                                          tail + "," + _csv_field(violated.get(k, ""))))
-            else:
-                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base, *numbers[12:]))
-        else:
-            lines.append(skipped % (t, stamp_text(stamp), status))
-    with open(path, "w", newline="") as f:
-        f.writelines(lines)
 
 
 def _summarise(summary: AnalysisSummary, rows: SampleRows, config: PipelineConfig) -> None:

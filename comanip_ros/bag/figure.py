@@ -55,7 +55,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
         labels = [("contacts: " + s.replace("|", ", ")) if s else "no contact" for s in sets]
         ax_area.plot(t, numbers[:, 10], color="black", lw=1.4, label="horizontal area (ellipse)")
         if feasible:
-            from .replay import FEASIBLE_NUMBERS
+            from .columns import FEASIBLE_NUMBERS
 
             column = {name: 12 + j for j, name in enumerate(FEASIBLE_NUMBERS)}
             ax_area.plot(t, numbers[:, column["feasible_area"]], color="tab:orange", lw=1.2,
@@ -70,7 +70,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         if friction:
-            from .replay import FRICTION_NUMBERS
+            from .columns import FRICTION_NUMBERS
 
             column = {name: 12 + j for j, name in enumerate(FRICTION_NUMBERS)}
             got = np.isfinite(numbers[:, column["friction_area"]])

@@ -44,9 +44,10 @@ import numpy as np
 
 from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
-from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir, stamp_text
+from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir
+from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, stamp_text
 from .extras import require
-from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, end_pool_now
+from .replay import end_pool_now
 from .tables import record_columns, write_records
 
 LOG = logging.getLogger(__name__)

@@ -32,6 +32,7 @@ from ..pipeline.friction import friction_numbers
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from ..conversion.cdr import JointStateDecoder
+from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
 
 
 @dataclass
@@ -103,15 +104,6 @@ class SampleRows:
                 entry = labels[id(contacts)] = (contacts, "|".join(c.frame for c in contacts))
             out.append(entry[1])
         return out
-
-
-#: The torque-limit set's CSV numbers (``feasible_set: torque``), after the ellipsoid's.
-FEASIBLE_NUMBERS = ("feasible_area", "guaranteed_acceleration", "level_cut_area", "level_cut_guaranteed_acceleration",
-                    "s_in", "s_out")
-#: The friction set's CSV numbers (``feasible_set: friction``, the samples ``--feasible-every`` picks; empty 0/1),
-#: then its text column ``friction_most_violated``.
-FRICTION_NUMBERS = ("friction_area", "friction_guaranteed_acceleration", "friction_level_cut_area",
-                    "friction_level_cut_guaranteed_acceleration", "friction_empty")
 
 
 class _Numbers:

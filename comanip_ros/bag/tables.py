@@ -19,8 +19,9 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
+from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, NUMBER, csv_columns, csv_field, stamp_text
 from .extras import require
-from .replay import FEASIBLE_NUMBERS, FRICTION_NUMBERS, SampleRows
+from .replay import SampleRows
 
 #: A record column: (name, kind), kind one of "str", "int", "float", "stamp" (int nanoseconds: exact
 #: decimal seconds in a CSV, as the per-sample CSV prints them; int64 in Parquet).
@@ -34,12 +35,6 @@ def require_pyarrow():
     return pa, pq
 
 
-def _csv_columns(rows: SampleRows) -> tuple:
-    from .analysis import csv_columns  # analysis imports this module lazily: no cycle at import time
-
-    return csv_columns(rows.feasible, bool(rows.friction_every))
-
-
 def sample_table(rows: SampleRows, bag: str = ""):
     """The per-sample table of ``rows`` (closed) as a pyarrow Table, the CSV's columns in its order."""
     pa, _ = require_pyarrow()
@@ -48,7 +43,7 @@ def sample_table(rows: SampleRows, bag: str = ""):
     skipped = ~ok
     labels = rows.contact_labels()
     numbers = rows.numbers if rows.numbers is not None else np.full((n, rows.width), math.nan)
-    names = _csv_columns(rows)
+    names = csv_columns(rows.feasible, bool(rows.friction_every))
     columns = {
         "t": pa.array(np.asarray(rows.t, dtype=np.float64)),
         "stamp": pa.array(rows.stamp, type=pa.int64()),  # Python ints: exact, None -> null
@@ -106,17 +101,16 @@ def write_records_parquet(path: Path, records: Sequence[dict], columns: Sequence
 
 
 def _field(value, kind: str) -> str:
-    from .analysis import _csv_field, stamp_text  # the per-sample CSV's own quoting and stamps
-
+    """A record's value as the per-sample CSV writes its fields (columns.py)."""
     if value is None:
         return ""
     if kind == "str":
-        return _csv_field(str(value))
+        return csv_field(str(value))
     if kind == "int":
         return "%d" % value
     if kind == "stamp":
         return stamp_text(value)
-    return "%.9g" % value
+    return NUMBER % value
 
 
 def write_records_csv(path: Path, records: Iterable[dict], columns: Sequence[Column]) -> Path:
