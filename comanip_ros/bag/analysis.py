@@ -34,7 +34,8 @@ from ..pipeline import BalancePipeline, PipelineConfig
 from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from .columns import CSV_COLUMNS, FEASIBLE_NUMBERS, FRICTION_NUMBERS, csv_columns, stamp_text, write_csv
 from .output_bag import OutputBag
-from .replay import BlockEvaluator, JointReadAhead, SampleRows, prepare_sample
+from .replay import BlockEvaluator, JointReadAhead, prepare_sample
+from .rows import SampleRows
 
 LOG = logging.getLogger(__name__)
 

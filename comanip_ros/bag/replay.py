@@ -1,6 +1,6 @@
 """Replaying a bag's joint_states samples through the pipeline in blocks (``comanip analyze``).
 
-:class:`SampleRows` keeps one CSV row per joint_states sample. :class:`JointReadAhead` reads the
+The rows it fills are :class:`~comanip_ros.bag.rows.SampleRows`. :class:`JointReadAhead` reads the
 samples of the bag's joint topic ahead, each with the contact set and base measurements in force
 at its time, and prepares them together (numpy over the block when each message names every joint,
 else one by one with the recorded state). :class:`BlockEvaluator` evaluates the prepared samples
@@ -18,7 +18,7 @@ import os
 import signal
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Optional
 
 import numpy as np
@@ -33,77 +33,7 @@ from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from ..conversion.cdr import JointStateDecoder
 from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
-
-
-@dataclass
-class SampleRows:
-    """Columns of the CSV, one entry per joint_states sample; the numbers (r1 r2 r3, axes
-    quaternion, centre, area, volume, and the torque-limit set's :data:`FEASIBLE_NUMBERS` when
-    ``feasible``) arrive in blocks, NaN where a sample was not evaluated."""
-
-    t: list = field(default_factory=list)
-    stamp: list = field(default_factory=list)  # header stamps, int nanoseconds (exact), None when unknown
-    status: list = field(default_factory=list)
-    contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
-    base: list = field(default_factory=list)
-    blocks: list = field(default_factory=list)  # (row indices, (n, width) numbers)
-    numbers: Optional[np.ndarray] = None  # (rows, width), made by close()
-    feasible: bool = False  # the torque-limit set's numbers follow the ellipsoid's
-    friction_every: int = 0  # > 0: the friction set's numbers for every this many samples (row index)
-    most_violated: dict = field(default_factory=dict)  # row -> the contact an empty friction set cannot keep
-
-    @property
-    def width(self) -> int:
-        return 12 + (len(FEASIBLE_NUMBERS) if self.feasible else 0) + (len(FRICTION_NUMBERS) if self.friction_every
-                                                                      else 0)
-
-    def wants_friction(self, indices: list) -> Optional[list]:
-        """Which of the rows ``indices`` get the friction set (None: none of them can)."""
-        every = self.friction_every
-        return [i % every == 0 for i in indices] if every else None
-
-    def skipped(self, now: float, stamp: Optional[int], reason: str) -> None:
-        """A sample that was not evaluated, with the reason."""
-        self.t.append(now)
-        self.stamp.append(stamp)
-        self.status.append(reason)
-        self.contacts.append(())
-        self.base.append("")
-
-    def prepared(self, now: float, stamp: Optional[int], contacts: tuple, base_source: str) -> int:
-        """A sample about to be evaluated (``status`` ok unless the evaluation fails); its index."""
-        self.t.append(now)
-        self.stamp.append(stamp)
-        self.status.append("ok")
-        self.contacts.append(contacts)
-        self.base.append(base_source)
-        return len(self.t) - 1
-
-    def evaluated(self, indices: list, numbers: np.ndarray, failures: dict, violated: Optional[dict] = None) -> None:
-        """Numbers for the rows ``indices``; ``failures``: position in the block -> reason;
-        ``violated``: position -> the most violated contact of an empty friction set."""
-        self.blocks.append((indices, numbers))
-        for k, frame in (violated or {}).items():
-            self.most_violated[indices[k]] = frame
-        for k, reason in failures.items():
-            self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
-
-    def close(self) -> None:
-        self.numbers = np.full((len(self.t), self.width), math.nan)
-        for indices, numbers in self.blocks:
-            self.numbers[indices] = numbers
-        self.blocks = []
-
-    def contact_labels(self) -> list:
-        """The ``contacts`` column: frames joined by ``|``."""
-        labels: dict = {}  # id -> (tuple, label): the tuples are few and kept alive here
-        out = []
-        for contacts in self.contacts:
-            entry = labels.get(id(contacts))
-            if entry is None:
-                entry = labels[id(contacts)] = (contacts, "|".join(c.frame for c in contacts))
-            out.append(entry[1])
-        return out
+from .rows import SampleRows
 
 
 class _Numbers:

@@ -21,7 +21,7 @@ import numpy as np
 
 from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, NUMBER, csv_columns, csv_field, stamp_text
 from .extras import require
-from .replay import SampleRows
+from .rows import SampleRows
 
 #: A record column: (name, kind), kind one of "str", "int", "float", "stamp" (int nanoseconds: exact
 #: decimal seconds in a CSV, as the per-sample CSV prints them; int64 in Parquet).
