@@ -1,0 +1,128 @@
+"""The summary of a bag's analysis (what ``comanip analyze`` prints and ``summary.txt`` holds): the
+counts of the samples read, evaluated and skipped, the statistics of the areas and of the feasible
+set, the times below the thresholds, the messages per topic and what the replay found odd in the bag.
+
+The reading and the replay add their counts and warnings to it as they go; :func:`summarise` adds the
+statistics from the rows at the end. The fleet (fleet.py) keeps the rows with it for its worst moments.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Optional
+
+import numpy as np
+
+from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
+
+if TYPE_CHECKING:
+    from .rows import SampleRows
+
+#: The analysis' logger (its warnings, the summary's among them), named as before the bag's modules split.
+LOG = logging.getLogger("comanip_ros.bag.analysis")
+
+
+@dataclass
+class AnalysisSummary:
+    bag: str
+    samples_read: int = 0
+    evaluated: int = 0
+    skipped: Counter = field(default_factory=Counter)
+    duration: float = 0.0
+    area: dict = field(default_factory=dict)  # min, median, max
+    feasible: dict = field(default_factory=dict)  # the feasible set: quantity -> min, median, max
+    friction_sets: int = 0  # samples that got the friction set (feasible_set friction)
+    friction_empty: int = 0  # ... of which empty: no torque in the box keeps every contact
+    time_below: dict = field(default_factory=dict)  # threshold name -> seconds
+    thresholds: dict = field(default_factory=dict)
+    messages: Counter = field(default_factory=Counter)  # per topic
+    csv: Optional[Path] = None
+    parquet: Optional[Path] = None  # the per-sample table instead of the CSV (table_format parquet)
+    figure: Optional[Path] = None
+    output_bag: Optional[Path] = None
+    decoder_fallbacks: int = 0
+    warnings: list = field(default_factory=list)  # what the analysis found odd in the bag, one line each
+    undecodable: Counter = field(default_factory=Counter)  # contact, base, description messages skipped, per topic
+    robot: str = ""  # the robot model's name (its URDF's) at the end of the bag; '' without one
+    # The per-sample rows, for the fleet's worst moments (fleet.py); not printed, not compared.
+    rows: Optional[SampleRows] = field(default=None, repr=False, compare=False)
+
+    def warn(self, message: str) -> None:
+        LOG.warning(message)
+        self.warnings.append(message)
+
+    def format(self) -> str:
+        lines = [f"bag: {self.bag}", f"duration: {self.duration:.2f} s",
+                 f"joint_states samples: {self.samples_read} read, {self.evaluated} evaluated, "
+                 f"{sum(self.skipped.values())} skipped"]
+        for reason, n in sorted(self.skipped.items()):
+            lines.append(f"  skipped ({reason}): {n}")
+        if self.area:
+            lines.append(f"horizontal area (m/s^2)^2: min {self.area['min']:.1f}, median {self.area['median']:.1f}, "
+                         f"max {self.area['max']:.1f}")
+        for quantity, unit in (("feasible_area", "(m/s^2)^2"), ("guaranteed_acceleration", "m/s^2"),
+                               ("level_cut_guaranteed_acceleration", "m/s^2"), ("friction_area", "(m/s^2)^2"),
+                               ("friction_guaranteed_acceleration", "m/s^2"),
+                               ("friction_level_cut_guaranteed_acceleration", "m/s^2")):
+            if quantity in self.feasible:
+                stats = self.feasible[quantity]
+                what = "friction set" if quantity.startswith("friction") else "torque-limit set"
+                label = quantity.replace("friction_", "").replace("feasible_", "").replace("_", " ")
+                lines.append(f"{what}, {label} {unit}: min {stats['min']:.2f}, median {stats['median']:.2f}, "
+                             f"max {stats['max']:.2f}")
+        if self.friction_sets:
+            lines.append(f"friction sets: {self.friction_sets} computed, {self.friction_empty} empty (no torque in "
+                         f"the box keeps every contact)")
+        for name, seconds in self.time_below.items():
+            lines.append(f"time below {name} ({self.thresholds[name]:g}): {seconds:.3f} s")
+        lines.extend(f"warning: {w}" for w in self.warnings)
+        for path, label in ((self.csv, "csv"), (self.parquet, "parquet"), (self.figure, "figure"),
+                            (self.output_bag, "output bag")):
+            if path is not None:
+                lines.append(f"{label}: {path}")
+        return "\n".join(lines)
+
+
+def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
+    """The summary's counts, statistics and times below the thresholds, from ``rows`` (closed)."""
+    summary.samples_read = len(rows.t)
+    summary.skipped = Counter(s for s in rows.status if s != "ok")
+    summary.evaluated = summary.samples_read - sum(summary.skipped.values())
+    ok = np.array([s == "ok" for s in rows.status], dtype=bool)
+    if not ok.any():
+        return
+    values = rows.numbers[ok, 10]
+    summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
+    names = FEASIBLE_NUMBERS if rows.feasible else (FRICTION_NUMBERS[:-1] if rows.friction_every else ())
+    for j, quantity in enumerate(names):
+        column = rows.numbers[ok, 12 + j]
+        column = column[np.isfinite(column)] if rows.friction_every else column
+        if column.size:
+            summary.feasible[quantity] = {"min": float(column.min()), "median": float(np.median(column)),
+                                          "max": float(column.max())}
+    if rows.friction_every:
+        computed = np.isfinite(rows.numbers[ok, 12])
+        summary.friction_sets = int(computed.sum())
+        summary.friction_empty = int(np.nansum(rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_empty")]))
+    times = np.asarray(rows.t)[ok]
+    dts = np.diff(times)
+    dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
+    for name, threshold in summary.thresholds.items():
+        if not name.startswith("guaranteed_acceleration"):
+            summary.time_below[name] = float(dts[values < threshold].sum())
+        elif rows.feasible:
+            column = rows.numbers[ok, 12 + FEASIBLE_NUMBERS.index("guaranteed_acceleration")]
+            summary.time_below[name] = float(dts[column < threshold].sum())
+        else:  # the friction set of every Nth sample stands for the N samples from it (NaN < x is False)
+            column = rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_guaranteed_acceleration")]
+            held = column.copy()
+            for i in range(1, len(held)):
+                if not np.isfinite(held[i]):
+                    held[i] = held[i - 1]
+            summary.time_below[name] = float(dts[held < threshold].sum())
+
+
+__all__ = ["AnalysisSummary", "summarise"]
