@@ -94,8 +94,8 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
         return wrapper
 
-    originals = replay._evaluate, replay.JointReadAhead.flush, analysis.write_csv
-    replay._evaluate = timed("evaluation", originals[0])
+    originals = replay.evaluate_block, replay.JointReadAhead.flush, analysis.write_csv
+    replay.evaluate_block = timed("evaluation", originals[0])
     replay.JointReadAhead.flush = timed("flush", originals[1])
     analysis.write_csv = timed("csv", originals[2])
     rounds = []
@@ -117,7 +117,7 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
                            "rosbags reading": 1e6 * reading / n, "CSV": 1e6 * spent["csv"] / n,
                            "rest (message handling ...)": 1e6 * (total - spent["flush"] - spent["csv"] - reading) / n})
     finally:
-        replay._evaluate, replay.JointReadAhead.flush, analysis.write_csv = originals
+        replay.evaluate_block, replay.JointReadAhead.flush, analysis.write_csv = originals
     print("per sample, median of 3 rounds (us): " + ", ".join(
         f"{k} {statistics.median(r[k] for r in rounds):.1f}" for k in rounds[0]))
 

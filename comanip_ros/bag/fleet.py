@@ -47,7 +47,7 @@ from ..pipeline import PipelineConfig
 from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir
 from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, stamp_text
 from .extras import require
-from .replay import end_pool_now
+from .workers import end_pool_now
 from .tables import record_columns, write_records
 
 LOG = logging.getLogger(__name__)
@@ -573,7 +573,7 @@ def _pool_task(task: Callable, job: BagJob, index: int) -> BagOutcome:
 
 def _pool_round(jobs: list, todo: list, processes: int, started, outcomes: dict, report, task) -> tuple:
     """Run the jobs ``todo`` in a new pool; (not started, started but unfinished) when it broke."""
-    context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state (as replay.py)
+    context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state (as workers.py)
     pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=context, initializer=_pool_init,
                                                   initargs=(started,))
     try:

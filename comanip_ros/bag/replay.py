@@ -12,93 +12,19 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import math
-import multiprocessing
-import os
-import signal
-import threading
-import time
-from dataclasses import replace
 from typing import Optional
 
 import numpy as np
 
-from ..conversion.messages import MessageTypes
-from ..conversion.outputs import output_frames
 from ..exceptions import BagError
 from ..pipeline import BalancePipeline, PipelineConfig
-from ..pipeline.base import BaseState
-from ..pipeline.friction import friction_numbers
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from ..conversion.cdr import JointStateDecoder
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
+from .evaluation import BlockNumbers, evaluate_block
 from .rows import SampleRows
+from .workers import end_pool_now, evaluate_in_worker, start_pool
 
-
-class _Numbers:
-    """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
-    arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
-
-    def __init__(self, n: int, feasible: bool = False, friction: Optional[list] = None):
-        self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
-        self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
-        self.area, self.volume = np.zeros(n), np.zeros(n)
-        self.feasible = np.zeros((n, len(FEASIBLE_NUMBERS))) if feasible else None
-        self.wants_friction = friction  # per row, or None
-        self.friction = np.full((n, len(FRICTION_NUMBERS)), math.nan) if friction is not None else None
-        self.violated: dict = {}
-        self.last_friction = None  # the FrictionNumbers of the last row that got one
-        self.failed = np.zeros(n, dtype=bool)
-
-    def put(self, k: int, result) -> None:
-        """Row ``k``: a CycleResult, or None (failed: a NaN row)."""
-        if result is None:
-            self.failed[k] = True
-            return
-        e = result.ellipsoid
-        self.radii[k], self.axes[k], self.centers[k], self.rotations[k] = e.radii, e.axes, e.center, result.rotation
-        self.area[k], self.volume[k] = e.horizontal_area, e.volume
-        if self.feasible is not None:
-            z = e.feasible
-            h, cut = z.horizontal, z.level_cut
-            self.feasible[k] = (h.area, h.guaranteed_acceleration, cut.area, cut.guaranteed_acceleration, z.s_in,
-                                z.s_out)
-        if self.wants_friction is not None and self.wants_friction[k]:
-            f = self.last_friction = friction_numbers(e.friction)
-            self.friction[k] = (f.area, f.guaranteed_acceleration, f.level_cut_area,
-                                f.level_cut_guaranteed_acceleration, float(f.empty))
-            if f.empty:
-                self.violated[k] = f.most_violated
-
-    def array(self) -> np.ndarray:
-        """(n, 12 to 18): r1 r2 r3, axes quaternion, centre (output frame), area, volume, then
-        :data:`FEASIBLE_NUMBERS` or :data:`FRICTION_NUMBERS` when asked for."""
-        columns = (output_frames(self.radii, self.axes, self.centers, self.rotations), self.area, self.volume)
-        if self.feasible is not None:
-            columns += (self.feasible,)
-        if self.friction is not None:
-            columns += (self.friction,)
-        numbers = np.column_stack(columns)
-        numbers[self.failed] = math.nan
-        return numbers
-
-
-def _evaluate(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
-              stamps: list, nows: list, friction: Optional[list] = None) -> tuple[np.ndarray, dict, dict]:
-    """Evaluate a block of prepared samples, back to back; (numbers, failures by position, empty
-    friction sets' most violated contacts by position). ``friction``: which samples get the friction set."""
-    finish = pipeline.finish
-    numbers, failures = _Numbers(len(nows), pipeline.config.feasible_set == "torque", friction), {}
-    for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
-        result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
-        if result is None:
-            failures[k] = pipeline.last_reason
-        numbers.put(k, result)
-    return numbers.array(), failures, numbers.violated
-
-
-_WORKER: dict = {}
 
 # Interrupts (SIGTERM, Ctrl-C) raised while a worker is being started would leave it half made
 # (a truncated start-up message, or queues gone before it opens them: a traceback on stderr).
@@ -127,34 +53,6 @@ def defer_interrupt(raise_it) -> bool:
         _DEFERRED.append(raise_it)
         return True
     return False
-
-
-def _watch_parent(parent: int) -> None:
-    """A worker ends itself once the process that started it is gone (killed, say): it must not
-    live on holding that process's pipes (a reader of its output would wait for ever)."""
-    while os.getppid() == parent:
-        time.sleep(0.25)
-    os._exit(1)
-
-
-def _worker_init(config: PipelineConfig, urdf: str) -> None:
-    from rosbags.typesys import Stores, get_typestore
-
-    # Ctrl-C reaches the whole process group: the parent handles it and ends the workers.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="comanip-parent-watch", daemon=True).start()
-
-    _WORKER["pipeline"] = BalancePipeline(replace(config, robot_description=urdf, urdf_path=""),
-                                          MessageTypes.from_rosbags(get_typestore(Stores.ROS2_JAZZY)))
-
-
-def _worker_evaluate(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray, nows: list,
-                     friction: Optional[list] = None):
-    """:func:`_evaluate` of a block sent compactly: the distinct contact sets and each sample's
-    index into them; of the base state only its rotation, all that an evaluation reads of it."""
-    contacts = [sets[i] for i in set_index]
-    bases = [BaseState(rotation=R) for R in rotations]
-    return _evaluate(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows, friction)
 
 
 def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
@@ -303,7 +201,7 @@ class BlockEvaluator:
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
             result = self.pipeline.finish(prepared, stamp, now, messages=True)
-            numbers = _Numbers(1, self.config.feasible_set == "torque", self.rows.wants_friction([index]))
+            numbers = BlockNumbers(1, self.config.feasible_set == "torque", self.rows.wants_friction([index]))
             numbers.put(0, result)
             self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {},
                                 numbers.violated)
@@ -344,14 +242,14 @@ class BlockEvaluator:
             set_index = [sets.setdefault(id(c), (len(sets), c))[0] for c in contacts]
             rotations = np.array([b.rotation for b in bases])
             with interrupts_deferred():  # a submit may start a worker: not to be cut short
-                future = self.pool.submit(_worker_evaluate, q, v, [c for _, c in sets.values()], set_index,
+                future = self.pool.submit(evaluate_in_worker, q, v, [c for _, c in sets.values()], set_index,
                                           rotations, nows, self.rows.wants_friction(indices))
             self.pending.append((indices, future))
             if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
                 self._collect(len(self.pending) - 2 * self.workers)
         else:
-            self.rows.evaluated(indices, *_evaluate(self.pipeline, q, v, contacts, bases, stamps, nows,
-                                                    self.rows.wants_friction(indices)))
+            self.rows.evaluated(indices, *evaluate_block(self.pipeline, q, v, contacts, bases, stamps, nows,
+                                                          self.rows.wants_friction(indices)))
 
     def model_changes(self, now: float) -> None:
         """Called before the robot model may change: what was prepared with the old one is
@@ -368,12 +266,8 @@ class BlockEvaluator:
             self.shutdown()
 
     def _start(self) -> None:
-        context = multiprocessing.get_context("spawn")  # no fork of Pinocchio state
         self._pool_urdf = self.pipeline.urdf_text
-        # An executor, not a Pool: a worker that dies raises BrokenProcessPool instead of hanging.
-        self.pool = concurrent.futures.ProcessPoolExecutor(
-            self.workers, mp_context=context, initializer=_worker_init,
-            initargs=(self.config, self.pipeline.urdf_text))
+        self.pool = start_pool(self.workers, self.config, self.pipeline.urdf_text)
 
     def _collect(self, count: int) -> None:
         done, self.pending = self.pending[:count], self.pending[count:]
@@ -400,29 +294,6 @@ class BlockEvaluator:
             pool.shutdown(wait=True, cancel_futures=True)
             return
         end_pool_now(pool)
-
-
-def end_pool_now(pool: concurrent.futures.ProcessPoolExecutor) -> None:
-    """End a process pool's workers at once, without waiting for what they are on (an error, a
-    signal), and the pool with them (also the fleet's pool of bags, fleet.py)."""
-    # A block may still be on its way to the workers: the call queue's feeder thread then blocks
-    # on a full pipe nobody reads any more, and the executor's manager thread, which notices the
-    # workers' end at once, would wait for it forever (Python 3.11.2's concurrent.futures): the
-    # queue is to go without that thread, said before the workers end.
-    call_queue = getattr(pool, "_call_queue", None)  # private, as _processes
-    if call_queue is not None:
-        call_queue.cancel_join_thread()
-    # Ended first, before the executor lets its queues go: a worker still starting would find
-    # their semaphores gone and print a traceback.
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # private, but in 3.8 to 3.14
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
-        process.join(timeout=5.0)
-    # The workers gone, the executor's manager thread sees them end and stops: wait for it, or
-    # its wake-up pipe is written after it closed, at interpreter exit (an ignored exception).
-    pool.shutdown(wait=True, cancel_futures=True)
 
 
 __all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "end_pool_now", "prepare_sample"]
