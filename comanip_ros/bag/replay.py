@@ -1,58 +1,198 @@
-"""Replaying a bag's joint_states samples through the pipeline in blocks (``comanip analyze``).
+"""The replay of a bag through the pipeline (``comanip analyze``): its inputs (inputs.py) in, its rows
+(rows.py) out, in one direction.
 
-The rows it fills are :class:`~comanip_ros.bag.rows.SampleRows`. :class:`JointReadAhead` reads the
-samples of the bag's joint topic ahead, each with the contact set and base measurements in force
-at its time, and prepares them together (numpy over the block when each message names every joint,
-else one by one with the recorded state). :class:`BlockEvaluator` evaluates the prepared samples
-back to back (their working set stays in the cache), here or in worker processes, and puts the
-results in the output frame together.
+:func:`replay_bag` builds the pipeline the node uses and gives it every message of the configured
+topics in log-time order, with ``now`` = the message's log time: each joint_states sample is
+prepared with the contact and base state in force at that time, and evaluated. Every sample gets a
+row, evaluated (``status = ok``) or not (``status`` = the reason). The pipeline's ``max_rate`` does
+not apply: every sample is evaluated.
+
+A joint_states sample goes one way: it is prepared (:meth:`~BalancePipeline.take_joint_state`,
+:meth:`~BalancePipeline.prepare`), then evaluated (:meth:`~BalancePipeline.finish`) by the
+:class:`BlockEvaluator`, in blocks of prepared samples run back to back (evaluation.py), here or in
+worker processes (workers.py), whose numbers go to the rows. It is prepared at once
+(:func:`prepare_sample`, one message), or, when the bag has one joint topic and no output bag, read
+ahead by :class:`JointReadAhead` with the contact set and base measurements in force at its time,
+and prepared with the block (numpy over the block when each message names every joint, else one by
+one with the recorded state). With an output bag (output_bag.py) each sample is evaluated at once and
+its cycle's outputs written, as in the node.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+from collections import Counter
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from ..exceptions import BagError
+from ..conversion.cdr import JointStateDecoder, ValueDecoder
+from ..conversion.messages import MessageTypes
+from ..exceptions import BagError, ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
-from ..conversion.cdr import JointStateDecoder
 from .evaluation import BlockNumbers, evaluate_block
+from .inputs import BagInputs, typestore
+from .output_bag import OutputBag
 from .rows import SampleRows
+from .summary import LOG, AnalysisSummary
 from .workers import end_pool_now, evaluate_in_worker, start_pool
 
 
-# Interrupts (SIGTERM, Ctrl-C) raised while a worker is being started would leave it half made
-# (a truncated start-up message, or queues gone before it opens them: a traceback on stderr).
-# The command line's signal handlers defer them to the end of such a section.
-_DEFERRING = [0]
-_DEFERRED: list = []
-
-
-@contextlib.contextmanager
-def interrupts_deferred():
-    _DEFERRING[0] += 1
+def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag: Optional[Path], jobs: int,
+               progress: bool, feasible_every: int = 1) -> SampleRows:
+    """Replay the open bag ``reader`` through a pipeline of ``config``: its rows (closed), one per
+    joint_states sample; counts and warnings into ``summary``; with ``write_bag``, the node's
+    output topics written there as the samples are evaluated. :raises BagError:, :raises OutputError:."""
+    store = typestore()
+    types = MessageTypes.from_rosbags(store)
+    pipeline = BalancePipeline(config, types)
+    inputs = BagInputs(reader, config, pipeline.robot is None, summary)
+    decoder = JointStateDecoder(store)
+    writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
     try:
-        yield
+        rows = SampleRows(feasible=config.feasible_set == "torque",
+                          friction_every=feasible_every if config.feasible_set == "friction" else 0)
+        return _replay(inputs, pipeline, decoder, store, config, summary, writer, jobs, progress, rows)
     finally:
-        _DEFERRING[0] -= 1
-        if not _DEFERRING[0] and _DEFERRED:
-            raise_it = _DEFERRED.pop()
-            _DEFERRED.clear()
-            raise_it()
+        if writer is not None:
+            summary.output_bag = writer.close()
 
 
-def defer_interrupt(raise_it) -> bool:
-    """From a signal handler: True when the interrupt (``raise_it``, which raises it) is deferred
-    to the end of the current :func:`interrupts_deferred` section; False when there is none."""
-    if _DEFERRING[0]:
-        _DEFERRED.append(raise_it)
-        return True
-    return False
+def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDecoder, store, config: PipelineConfig,
+            summary: AnalysisSummary, writer: Optional[OutputBag], jobs: int, progress: bool,
+            rows: SampleRows) -> SampleRows:
+    if jobs > 1 and writer is not None:
+        LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
+        jobs = 1
+    evaluator = BlockEvaluator(pipeline, rows, config, writer, workers=jobs - 1)  # jobs: processes in all
+    read_ahead = None
+    if writer is None and sum(1 for topic_roles in inputs.roles.values() for role, _ in topic_roles
+                              if role == "joints") == 1:
+        read_ahead = JointReadAhead(pipeline, decoder, evaluator)
+    decoders = [decoder]
+    handlers = {c.id: _handler(c, inputs.roles[c.topic], pipeline, store, decoders, read_ahead, evaluator,
+                               summary.undecodable) for c in inputs.connections}
+    bar = inputs.progress(progress)
+    try:
+        for cid, now, raw in inputs.messages(bar):
+            if read_ahead is not None:
+                read_ahead.before(now)
+            handlers[cid](raw, now)
+        if read_ahead is not None:
+            read_ahead.flush()
+        evaluator.close()
+    except BaseException:  # an error, Ctrl-C, SIGTERM: the workers are ended at once
+        evaluator.shutdown(abort=True)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        evaluator.shutdown()
+    for topic, n in sorted(summary.undecodable.items()):
+        summary.warn(f"topic '{topic}': {n} message(s) that cannot be decoded skipped (as if lost)")
+    inputs.account(summary)
+    if pipeline.totals["clock_jumps"]:  # (a bag's log time only goes back when its files repeat or overlap)
+        summary.warn(f"the bag's log time jumped back {pipeline.totals['clock_jumps']} time(s), the last: "
+                     f"{pipeline.last_clock_jump}; each reset the joint, contact and base states")
+    rows.close()
+    summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
+    summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
+    summary.duration = inputs.duration
+    no_model = sum(1 for status in rows.status if status == "no_model")
+    if no_model:
+        summary.warn(f"{no_model} joint_states sample(s) without a usable robot model"
+                     + (f": {pipeline.model_error}" if pipeline.robot is None else " (it came later)"))
+    return rows
+
+
+def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders: list,
+             read_ahead: Optional[JointReadAhead], evaluator: BlockEvaluator, undecodable: Counter):
+    """The function that takes one raw message of ``connection`` and its time (s from the bag's
+    start). ``decoders[0]`` decodes joint states; a decoder made here is appended. Several roles
+    (contacts on one topic): the message is decoded once and given to each, in order. Joint states
+    go to ``read_ahead`` when there is one, else are prepared at once and go to ``evaluator``."""
+    if len(roles) == 1:
+        return _role_handler(connection, roles[0], pipeline, store, decoders, read_ahead, evaluator, undecodable)
+    if any(role != "contact" for role, _ in roles):  # one type per topic: only contacts can share one
+        raise BagError(f"topic '{connection.topic}' has several roles: {roles}")
+    decoders.append(ValueDecoder(store, connection.msgtype))
+    decode, on_value = decoders[-1].decode, pipeline.on_contact_value
+    frames = [arg for _, arg in roles]
+    topic = connection.topic
+
+    def on_contacts(raw, now: float) -> None:
+        value = _decoded(decode, raw, topic, undecodable)
+        if value is not None:
+            for frame in frames:
+                on_value(frame, value, now)
+
+    return on_contacts
+
+
+def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list,
+                  read_ahead: Optional[JointReadAhead], evaluator: BlockEvaluator, undecodable: Counter):
+    role, arg = role
+    topic, msgtype = connection.topic, connection.msgtype
+    if role == "joints" and read_ahead is not None:
+        return read_ahead.add
+    if role == "joints":
+        decoder, rows, add = decoders[0], evaluator.rows, evaluator.add
+
+        def on_joints(raw, now: float) -> None:
+            taken = prepare_sample(pipeline, decoder, rows, raw, now)
+            if taken is not None:
+                add(*taken, now)
+
+        return on_joints
+    if role == "description":
+        def on_description(raw, now: float) -> None:
+            msg = _decoded(lambda r: store.deserialize_cdr(r, msgtype), raw, topic, undecodable)
+            if msg is None:
+                return
+            if not getattr(pipeline, "model_from_parameters", False):  # the parameters' model stays
+                if read_ahead is not None:
+                    read_ahead.flush()
+                evaluator.model_changes(now)
+            try:  # the XML text itself, never a file name (the pipeline refuses anything else)
+                pipeline.set_robot_description(msg.data, f"{topic} in the bag")
+            except ComanipError as exc:
+                LOG.warning("robot description at %.3f s refused: %s", now, exc)
+            evaluator.model_changed()
+
+        return on_description
+    decoders.append(ValueDecoder(store, msgtype))
+    decode = decoders[-1].decode
+    if role == "contact":
+        on_value = pipeline.on_contact_value
+
+        def on_contact(raw, now: float) -> None:
+            value = _decoded(decode, raw, topic, undecodable)
+            if value is not None:
+                on_value(arg, value, now)
+
+        return on_contact
+    on_values = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
+
+    def on_base(raw, now: float) -> None:
+        values = _decoded(decode, raw, topic, undecodable)
+        if values is not None:
+            on_values(*values, now)
+
+    return on_base
+
+
+def _decoded(decode, raw, topic: str, undecodable: Counter):
+    """The decoded message or values; None for a message that cannot be decoded, counted: it is
+    skipped, as the node, which never receives it, would (the state in force stays)."""
+    try:
+        return decode(raw)
+    except Exception:  # noqa: BLE001 - rosbags raises several kinds
+        undecodable[topic] += 1
+        return None
 
 
 def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
@@ -181,7 +321,6 @@ class BlockEvaluator:
     def __init__(self, pipeline: BalancePipeline, rows: SampleRows, config: PipelineConfig, writer, workers: int = 0):
         self.pipeline, self.rows, self.config, self.writer = pipeline, rows, config, writer
         self.workers = max(int(workers), 0)
-        self.joint_block: Optional[JointReadAhead] = None  # joint_states read ahead, when the bag allows
         self.pool = None
         self._pool_urdf = ""  # the URDF the workers were built with
         self.pending: list = []  # (row indices, future)
@@ -252,10 +391,8 @@ class BlockEvaluator:
                                                           self.rows.wants_friction(indices)))
 
     def model_changes(self, now: float) -> None:
-        """Called before the robot model may change: what was prepared with the old one is
-        evaluated (or handed to the workers) now."""
-        if self.joint_block is not None:
-            self.joint_block.flush()
+        """Called before the robot model may change (after the read-ahead handed over what it
+        prepared): what was prepared with the old one is evaluated (or handed to the workers) now."""
         self.flush()
 
     def model_changed(self) -> None:
@@ -278,9 +415,7 @@ class BlockEvaluator:
             raise BagError(f"a worker process died ({exc}); run with --jobs 1") from exc
 
     def close(self) -> None:
-        """Evaluate what is left and collect every block."""
-        if self.joint_block is not None:
-            self.joint_block.flush()
+        """Evaluate what is left (the read-ahead's handed over first) and collect every block."""
         self.flush()
         self._collect(len(self.pending))
 
@@ -296,4 +431,34 @@ class BlockEvaluator:
         end_pool_now(pool)
 
 
-__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "end_pool_now", "prepare_sample"]
+# Interrupts (SIGTERM, Ctrl-C) raised while a worker is being started would leave it half made
+# (a truncated start-up message, or queues gone before it opens them: a traceback on stderr).
+# The command line's signal handlers defer them to the end of such a section.
+_DEFERRING = [0]
+_DEFERRED: list = []
+
+
+@contextlib.contextmanager
+def interrupts_deferred():
+    _DEFERRING[0] += 1
+    try:
+        yield
+    finally:
+        _DEFERRING[0] -= 1
+        if not _DEFERRING[0] and _DEFERRED:
+            raise_it = _DEFERRED.pop()
+            _DEFERRED.clear()
+            raise_it()
+
+
+def defer_interrupt(raise_it) -> bool:
+    """From a signal handler: True when the interrupt (``raise_it``, which raises it) is deferred
+    to the end of the current :func:`interrupts_deferred` section; False when there is none."""
+    if _DEFERRING[0]:
+        _DEFERRED.append(raise_it)
+        return True
+    return False
+
+
+__all__ = ["BlockEvaluator", "JointReadAhead", "SampleRows", "defer_interrupt", "end_pool_now", "interrupts_deferred",
+           "prepare_sample", "replay_bag"]
