@@ -6,12 +6,20 @@ prints both throughputs and their ratio; then the same analysis with several wor
 Run: ``python benchmarks/bench_bag.py [--seconds 60] [--rate 1000] [--jobs 2] [--breakdown]``;
 ``--breakdown`` also times, in each of three rounds, rosbags reading the bag alone and the parts of
 one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping those functions.
+
+``--trees DIR [DIR ...]`` compares source trees instead (each a folder holding a ``comanip_ros``, e.g.
+``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
+in a fresh interpreter with the tree first on PYTHONPATH, the trees' turns alternating over
+``--rounds`` rounds (the machine's noise hits all alike); prints each tree's best throughput and its
+ratio to the first tree's.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,8 +39,15 @@ def main(argv=None) -> int:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--jobs", type=int, nargs="*", default=[2, 3], help="process counts to try as well")
     parser.add_argument("--breakdown", action="store_true", help="time the parts of one analysis per sample")
+    parser.add_argument("--trees", nargs="+", metavar="DIR", help="compare these source trees (PYTHONPATH each)")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds of --trees")
+    parser.add_argument("--time-bag", metavar="BAG", help=argparse.SUPPRESS)  # --trees' child: one tree's rate
     args = parser.parse_args(argv)
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+    if args.time_bag:
+        return _time_bag(Path(args.time_bag), config)
+    if args.trees:
+        return _compare_trees(args)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "talos"
         t = time.perf_counter()
@@ -72,6 +87,55 @@ def main(argv=None) -> int:
             rate, _ = analyze_rate(jobs)
             print(f"analyze --jobs {jobs}: {rate:,.0f} samples per s = {rate / c:.2f} x the single-process "
                   f"core throughput")
+    return 0
+
+
+def _time_bag(bag: Path, config: PipelineConfig) -> int:
+    """Print this interpreter's comanip_ros and its best analysis throughput of ``bag`` (1 process) of two."""
+    import comanip_ros
+
+    rates = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(2):  # the first also pays the lazy imports and the model's loading
+            gc.collect()
+            start = time.perf_counter()
+            summary = analyze_bag(bag, config, Path(tmp) / f"out{k}", figure=False)
+            rates.append(summary.samples_read / (time.perf_counter() - start))
+    print(f"{Path(comanip_ros.__file__).parent} {max(rates)!r}")
+    return 0
+
+
+def _compare_trees(args) -> int:
+    """The same bag analysed by each of ``args.trees`` in turn, ``args.rounds`` rounds; best rate each."""
+    trees = [str(Path(t).resolve()) for t in args.trees]
+    for tree in trees:
+        if not (Path(tree) / "comanip_ros" / "__init__.py").is_file():
+            print(f"no comanip_ros in '{tree}'", file=sys.stderr)
+            return 2
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "talos"
+        write_demo_bag(bag, duration=args.seconds, rate=args.rate)
+        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; {args.rounds} rounds, the trees' turns alternating")
+        rates: dict = {tree: [] for tree in trees}
+        for r in range(args.rounds):
+            for tree in (trees if r % 2 == 0 else trees[::-1]):
+                path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+                env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+                done = subprocess.run([sys.executable, __file__, "--time-bag", str(bag)], env=env, capture_output=True,
+                                      text=True, check=False)
+                if done.returncode:
+                    print(done.stderr, file=sys.stderr)
+                    return 1
+                package, rate = done.stdout.split()[-2:]
+                if not package.startswith(tree):
+                    print(f"'{tree}' ran the comanip_ros of '{package}'", file=sys.stderr)
+                    return 1
+                rates[tree].append(float(rate))
+                print(f"  round {r + 1}: {tree}: {float(rate):,.0f} samples per s", flush=True)
+    first = max(rates[trees[0]])
+    for tree in trees:
+        best = max(rates[tree])
+        print(f"{tree}: best {best:,.0f} samples per s = {best / first:.3f} x the first tree's")
     return 0
 
 
