@@ -22,6 +22,24 @@ _SKEW = np.zeros((3, 9))
 for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
     _SKEW[_b, 3 * _a + _c], _SKEW[_c, 3 * _a + _b] = 1.0, -1.0
 
+# The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
+_CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
+_CORNER_J = np.array([-1.0, -1.0, 1.0, 1.0])
+
+# The frame of the vertex enumeration (_fan_vertices): any fixed directions in general position with
+# respect to the generators will do; these have no zero component and no simple ratio.
+_FAN_W = np.array([0.2940, 0.4611, 0.8372]) / np.linalg.norm([0.2940, 0.4611, 0.8372])
+_FAN_U = np.cross(_FAN_W, [0.7731, -0.6129, 0.1637])
+_FAN_U /= np.linalg.norm(_FAN_U)
+_FAN_Q = np.cross(_FAN_U, _FAN_W)
+#: Below this (relative), a generator or a facet normal is too close to the fan frame's special
+#: directions for its signs to be trusted: the vertices are then found from the facets' corners.
+_FAN_MARGIN = 1e-10
+
+# Reductions called as ufunc methods: ``a.min()`` and ``a.sum()`` go through a Python function first,
+# which costs about as much as the reduction itself on these small arrays.
+_MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+
 #: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
 _KEY_BITS = 52
 
