@@ -1,0 +1,239 @@
+"""The fleet's records and summary (``comanip analyze`` of many bags, fleet.py): a bag's row and its worst
+moments, made from its analysis' summary and rows where the bag was analysed, and the fleet's files
+written from them (``fleet.csv`` / ``.parquet``, ``worst.csv`` / ``.parquet``, ``fleet.png``,
+``fleet.txt``) with the tables' writers (tables.py) and the per-sample CSV's text (columns.py).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Optional, Sequence
+
+import numpy as np
+
+from ..exceptions import OutputError
+from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, stamp_text
+from .summary import AnalysisSummary
+from .tables import record_columns, write_records
+
+if TYPE_CHECKING:
+    from .fleet import BagOutcome
+
+#: The fleet's logger, named as before its records moved here.
+LOG = logging.getLogger("comanip_ros.bag.fleet")
+
+#: The fleet's own files in the output folder (with the table format's suffix where it has one).
+FLEET_TABLES = ("fleet", "worst")
+FLEET_FILES = ("fleet.png", "fleet.txt")
+#: Two worst moments of one bag are more than this apart: one dip is one moment, not its neighbouring samples.
+WORST_SEPARATION = 1.0  # s
+
+
+def table_file(table_format: str, name: str = "comanip") -> str:
+    """The file name of the table ``name`` in ``table_format`` (csv or parquet)."""
+    return f"{name}.{table_format}"
+
+
+#: Every file a bag's analysis may write into its folder, whatever the options.
+BAG_OUTPUTS = ("summary.txt", "comanip.csv", "comanip.parquet", "comanip.png", "summary.parquet")
+
+
+def remove_stale(out: Path, written: Sequence[str], possible: Sequence[str]) -> None:
+    """Remove from ``out`` the files of ``possible`` (this command's own names) but ``written`` (those
+    this run has just written): an earlier run's ``comanip.png`` beside a new ``--no-figure`` CSV, or
+    its outputs beside a bag that now fails, would pass for this run's."""
+    for name in possible:
+        path = out / name
+        if name not in written and path.is_file():
+            try:
+                path.unlink()
+                LOG.info("removed '%s', an earlier run's (this one does not write it)", path)
+            except OSError as exc:
+                LOG.warning("cannot remove '%s', an earlier run's: %s", path, exc.strerror or exc)
+
+
+def summary_row(label: str, summary: AnalysisSummary, config_file: str = "", outputs: str = "") -> dict:
+    """The fleet's row of an analysed bag (:func:`fleet_columns` orders and types them)."""
+    row = {"bag": label, "path": summary.bag, "status": "ok", "reason": None, "robot": summary.robot or None,
+           "config": config_file or None, "duration_s": summary.duration, "samples_read": summary.samples_read,
+           "evaluated": summary.evaluated, "skipped": sum(summary.skipped.values())}
+    for reason, n in sorted(summary.skipped.items()):
+        row[f"skipped_{reason}"] = n
+    if summary.area:
+        row.update(area_min=summary.area["min"], area_min_t=_time_of_min(summary), area_median=summary.area["median"],
+                   area_max=summary.area["max"])
+    for name, value in summary.thresholds.items():
+        row[name] = value
+        row[f"time_below_{name}_s"] = summary.time_below.get(name)
+    for quantity, stats in summary.feasible.items():
+        for stat in ("min", "median", "max"):
+            row[f"{quantity}_{stat}"] = stats[stat]
+    if summary.friction_sets or (summary.rows is not None and summary.rows.friction_every):
+        row.update(friction_sets=summary.friction_sets, friction_empty=summary.friction_empty)
+    row["warnings"] = len(summary.warnings)
+    row["outputs"] = outputs or None
+    return row
+
+
+def _time_of_min(summary: AnalysisSummary) -> Optional[float]:
+    """When the bag's horizontal area was lowest (s from its start, the first such sample)."""
+    rows = summary.rows
+    if rows is None or rows.numbers is None:
+        return None
+    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
+    values = rows.numbers[ok, 10]
+    if not np.isfinite(values).any():
+        return None
+    return float(rows.t[int(ok[np.nanargmin(values)])])
+
+
+THRESHOLD_NAMES = ("area_warn", "area_error", "guaranteed_acceleration_warn", "guaranteed_acceleration_error")
+
+
+def fleet_columns(records: Sequence[dict]) -> list:
+    """The fleet table's columns in their order, typed (tables.Column), those ``records`` have."""
+    order = [("bag", "str"), ("path", "str"), ("status", "str"), ("reason", "str"), ("robot", "str"),
+             ("config", "str"), ("duration_s", "float"), ("samples_read", "int"), ("evaluated", "int"),
+             ("skipped", "int")]
+    order += [(name, "int") for name in sorted({k for r in records for k in r if k.startswith("skipped_")})]
+    order += [("area_min", "float"), ("area_min_t", "float"), ("area_median", "float"), ("area_max", "float")]
+    for name in THRESHOLD_NAMES:
+        order += [(name, "float"), (f"time_below_{name}_s", "float")]
+    for quantity in FEASIBLE_NUMBERS + FRICTION_NUMBERS[:-1]:
+        order += [(f"{quantity}_{stat}", "float") for stat in ("min", "median", "max")]
+    order += [("friction_sets", "int"), ("friction_empty", "int"), ("warnings", "int"), ("seconds", "float"),
+              ("worker", "str"), ("outputs", "str")]
+    return record_columns(records, order)
+
+
+WORST_COLUMNS = [("rank", "int"), ("bag", "str"), ("t", "float"), ("stamp", "stamp"), ("horizontal_area", "float"),
+                 ("below", "str"), ("contacts", "str"), ("robot", "str"), ("path", "str")]
+
+
+def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: float = WORST_SEPARATION) -> list:
+    """At most ``count`` moments of the bag, lowest horizontal area first, one per dip: the lowest
+    sample of the dip. A dip is the run of samples around it below the highest area threshold
+    (``area_warn``, else ``area_error``), and ``separation`` s beyond; without thresholds, the
+    ``separation`` s around it. Where thresholds are set, only moments below one are listed (the top
+    is not padded with moments that cross none). Dicts of :data:`WORST_COLUMNS` (without rank)."""
+    rows = summary.rows
+    if rows is None or rows.numbers is None or count < 1:
+        return []
+    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
+    values = rows.numbers[ok, 10].copy()
+    values[~np.isfinite(values)] = np.inf
+    area = values.copy()  # (values is masked dip by dip)
+    t = np.asarray(rows.t, dtype=float)[ok]  # log-time order: sorted
+    labels = rows.contact_labels()
+    # The thresholds from the lowest up: a value is below the first one it is under.
+    thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_") and v)
+    upper = thresholds[-1][0] if thresholds else None
+    moments = []
+    while len(moments) < count and values.size:
+        k = int(np.argmin(values))
+        value = float(values[k])
+        if value == math.inf:
+            break
+        i = int(ok[k])
+        below = next((name for threshold, name in thresholds if value < threshold), None)
+        if upper is not None and below is None:
+            break  # above every threshold: so is everything left
+        moments.append({"bag": label, "t": float(t[k]), "stamp": rows.stamp[i], "horizontal_area": value,
+                        "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag})
+        first = last = k
+        if upper is not None:  # the whole run below the threshold is this dip
+            while first > 0 and area[first - 1] < upper:
+                first -= 1
+            while last + 1 < len(area) and area[last + 1] < upper:
+                last += 1
+        lo = int(np.searchsorted(t, t[first] - separation, side="left"))
+        hi = int(np.searchsorted(t, t[last] + separation, side="right"))
+        values[lo:hi] = np.inf  # the rest of this dip
+    return moments
+
+
+@dataclass
+class FleetReport:
+    text: str
+    table: Path
+    worst: Path
+    figure: Optional[Path]
+    failed: int
+
+
+def fleet_output_files(table_format: str, figure: bool = True) -> list:
+    """The fleet's files in the output folder, checked before the analyses."""
+    return [table_file(table_format, name) for name in FLEET_TABLES] + \
+        [f for f in FLEET_FILES if figure or not f.endswith(".png")]
+
+
+def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "csv", worst: int = 20,
+                figure: bool = True) -> FleetReport:
+    """The fleet's table, worst moments, figure and text into ``out``. :raises OutputError:."""
+    remove_stale(out, fleet_output_files(table_format, figure), fleet_output_files("csv") + fleet_output_files("parquet"))
+    rows = [o.row for o in outcomes]
+    moments = sorted((m for o in outcomes for m in o.worst), key=lambda m: (m["horizontal_area"], m["bag"], m["t"]))
+    moments = [{"rank": k + 1, **m} for k, m in enumerate(moments[:worst])]
+    table, worst_path = out / table_file(table_format, "fleet"), out / table_file(table_format, "worst")
+    figure_path = out / "fleet.png" if figure else None
+    text = format_fleet(outcomes, moments)
+    target = table
+    try:
+        write_records(table, rows, fleet_columns(rows), table_format)
+        target = worst_path
+        write_records(worst_path, moments, WORST_COLUMNS, table_format)
+        if figure_path is not None:
+            from .figure import plot_fleet
+
+            target = figure_path
+            plot_fleet(figure_path, rows)
+        lines = [f"fleet table: {table}", f"worst moments: {worst_path}"] + \
+            ([f"figure: {figure_path}"] if figure_path else [])
+        text = text + "\n" + "\n".join(lines)
+        target = out / "fleet.txt"
+        target.write_text(text + "\n")
+    except OSError as exc:
+        raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
+    return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok))
+
+
+def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str:
+    """The fleet's summary as text: a line per bag, the failures, the worst moments."""
+    done = [o for o in outcomes if o.ok]
+    read = sum(o.row.get("samples_read", 0) for o in done)
+    evaluated = sum(o.row.get("evaluated", 0) for o in done)
+    seconds = sum(o.row.get("duration_s", 0.0) for o in done)
+    lines = [f"fleet: {len(outcomes)} bags, {len(done)} analysed, {len(outcomes) - len(done)} failed; "
+             f"{seconds:.1f} s recorded, joint_states samples: {read} read, {evaluated} evaluated"]
+    width = max([len(o.label) for o in outcomes] + [3])
+    lines.append(f"  {'bag':{width}s} {'robot':12s} {'duration':>9s} {'samples':>8s} {'skipped':>8s} "
+                 f"{'area min':>9s} {'median':>9s} {'below warn':>11s}")
+    for o in outcomes:
+        if not o.ok:
+            lines.append(f"  {o.label:{width}s} FAILED: {o.reason}")
+            continue
+        r = o.row
+
+        def number(key, fmt="%.1f"):
+            value = r.get(key)
+            return fmt % value if value is not None else "-"
+
+        below = number("time_below_area_warn_s", "%.3f s")
+        lines.append(f"  {o.label:{width}s} {(r.get('robot') or '-')[:12]:12s} {r['duration_s']:7.2f} s "
+                     f"{r['samples_read']:8d} {r['skipped']:8d} {number('area_min'):>9s} {number('area_median'):>9s} "
+                     f"{below:>11s}")
+    if moments:
+        lines.append("worst moments (horizontal area, (m/s^2)^2; t: s from the bag's start):")
+        for m in moments:
+            below = f" below {m['below']}" if m["below"] else ""
+            lines.append(f"  {m['rank']:3d}. {m['bag']} t {m['t']:.3f} s (stamp {stamp_text(m['stamp'])}): "
+                         f"{m['horizontal_area']:.1f}{below}, contacts {m['contacts'] or 'none'}")
+    return "\n".join(lines)
+
+
+__all__ = ["BAG_OUTPUTS", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "THRESHOLD_NAMES", "WORST_COLUMNS",
+           "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale", "summary_row",
+           "table_file", "worst_moments", "write_fleet"]
