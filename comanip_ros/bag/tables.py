@@ -1,9 +1,10 @@
-"""Tables written as files: the per-sample table as Parquet (``--format parquet``), and the summary
-records (a bag's summary row, the fleet's rows, its worst moments) as CSV or Parquet.
+"""Tables written as files: the per-sample table as Parquet (``--format parquet``; the CSV is
+columns.py's, with the same columns), and the summary records (a bag's summary row, the fleet's rows,
+its worst moments) as CSV, in the per-sample CSV's text (columns.py), or Parquet.
 
 The Parquet per-sample table has the CSV's columns, typed: ``t`` float64 (s since the bag's start,
 not rounded to the CSV's microseconds), ``stamp`` int64 nanoseconds (the header stamp exactly as
-:class:`~comanip_ros.bag.replay.SampleRows` holds it; null when unknown), ``status``, ``contacts``,
+:class:`~comanip_ros.bag.rows.SampleRows` holds it; null when unknown), ``status``, ``contacts``,
 ``base_orientation`` and ``friction_most_violated`` strings, every number float64, ``friction_empty``
 bool. Where the CSV leaves a field blank the table has a null: the numbers, contacts and base source
 of a sample that was not evaluated, and the friction set's columns of a sample without one.
