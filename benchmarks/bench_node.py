@@ -231,14 +231,20 @@ def _summarise(rounds: list) -> dict:
     return out
 
 
+def node_status(rec: dict, task: str) -> dict:
+    """The status ``task`` of a recorded /diagnostics message: named ``<node>: <task>``, the node's
+    name with its namespace (``bench_node/comanip: evaluation``), as ROS 2's diagnostic_updater does."""
+    return next((status for name, status in rec["status"].items() if name.endswith(f"comanip: {task}")), {})
+
+
 def _node_diagnostics(meta: dict, windows: list) -> dict:
     """The node's /diagnostics published inside its measured windows (ns of the wall clock)."""
     ev_mean, ev_rate, js_rate, rejected = [], [], [], 0
     for rec in meta["diagnostics"]:
         if not any(a + 1.5e9 <= rec["t"] <= b for a, b in windows):  # skip the window straddling the start
             continue
-        ev = rec["status"].get("comanip: evaluation", {}).get("values", {})
-        js = rec["status"].get("comanip: joint_states", {}).get("values", {})
+        ev = node_status(rec, "evaluation").get("values", {})
+        js = node_status(rec, "joint_states").get("values", {})
         if "mean time (us)" in ev:
             ev_mean.append(float(ev["mean time (us)"]))
         if "rate (Hz)" in ev:

@@ -298,7 +298,7 @@ def _analyse(args, report: dict, result: dict, stopped: dict, wall_cmd: int) -> 
     diagnostics = bn._node_diagnostics(meta, [(stats["node"]["t_start"], stats["node"]["t_end"])])
     sources = Counter()
     for rec in meta["diagnostics"]:
-        source = rec["status"].get("comanip: base orientation", {}).get("values", {}).get("source")
+        source = bn.node_status(rec, "base orientation").get("values", {}).get("source")
         if source:
             sources[source] += 1
     samples = report["samples"]
