@@ -199,7 +199,8 @@ def test_a_killed_or_stopped_worker_is_reported_and_replaced(probe, talos, talos
         diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
         with Stream(probe, robot, q, 200.0):
             assert wait_for(lambda: len(area) > 3 and friction_status(diagnostics) is not None, 40.0), node.output()
-            assert friction_status(diagnostics).level == DiagnosticStatus.OK, friction_status(diagnostics).message
+            assert wait_for(lambda: friction_status(diagnostics).level == DiagnosticStatus.OK, 10.0), \
+                friction_status(diagnostics).message
             worker = live_worker(node)
             assert worker is not None, friction_workers(node)
             worker.kill()
@@ -296,6 +297,7 @@ def test_no_contact_in_force_answers_the_point_of_gravity(probe, talos):
         assert area.last().data == pytest.approx(torque.area, abs=1e-9) and area.last().data == 0.0
         assert guaranteed.last().data == pytest.approx(torque.guaranteed_acceleration, abs=1e-9)
         assert empty.last().data is False
-        assert friction_status(diagnostics).level == DiagnosticStatus.OK, friction_status(diagnostics).message
+        assert wait_for(lambda: friction_status(diagnostics).level == DiagnosticStatus.OK, 10.0), \
+            friction_status(diagnostics).message  # (a status sent before the first set said "none yet")
         assert "Error" not in node.output(), node.output()
         assert node.stop() == 0
