@@ -11,7 +11,7 @@ one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping th
 ``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
 in a fresh interpreter with the tree first on PYTHONPATH, the trees' turns alternating over
 ``--rounds`` rounds (the machine's noise hits all alike); prints each tree's best throughput and its
-ratio to the first tree's.
+ratio to the first tree's, and the same of the medians.
 """
 
 from __future__ import annotations
@@ -132,10 +132,13 @@ def _compare_trees(args) -> int:
                     return 1
                 rates[tree].append(float(rate))
                 print(f"  round {r + 1}: {tree}: {float(rate):,.0f} samples per s", flush=True)
-    first = max(rates[trees[0]])
+    import statistics
+
+    first, first_median = max(rates[trees[0]]), statistics.median(rates[trees[0]])
     for tree in trees:
-        best = max(rates[tree])
-        print(f"{tree}: best {best:,.0f} samples per s = {best / first:.3f} x the first tree's")
+        best, median = max(rates[tree]), statistics.median(rates[tree])
+        print(f"{tree}: best {best:,.0f} samples per s = {best / first:.3f} x the first tree's; median {median:,.0f} = "
+              f"{median / first_median:.3f} x")
     return 0
 
 
