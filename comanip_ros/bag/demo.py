@@ -9,7 +9,9 @@ force sensors read the weight share of each foot. It is written as a real rosbag
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
+from typing import Callable, Optional
 
 import numpy as np
 import pinocchio as pin
@@ -48,8 +50,10 @@ def weight_shift_profile(t: float, duration: float) -> tuple[float, float]:
     return shift, lift
 
 
-def synthesize_weight_shift(duration: float = 12.0, rate: float = 200.0, lift_height: float = 0.05):
-    """Frames ``(t, q, v, left_force, right_force)`` of the motion (forces: N, vertical)."""
+def synthesize_weight_shift(duration: float = 12.0, rate: float = 200.0, lift_height: float = 0.05,
+                            progress: Optional[Callable[[int], None]] = None):
+    """Frames ``(t, q, v, left_force, right_force)`` of the motion (forces: N, vertical). ``progress``
+    is called with the number of frames made since its last call, every 1 % or so."""
     preset = PRESETS["talos"]
     robot = preset.load()
     model, data = robot.model, robot.model.createData()
@@ -65,8 +69,11 @@ def synthesize_weight_shift(duration: float = 12.0, rate: float = 200.0, lift_he
     weight = pin.computeTotalMass(model) * GRAVITY
     frames = []
     n = int(round(duration * rate)) + 1
+    every = max(1, n // 100)
     previous = None
     for k in range(n):
+        if progress is not None and k and k % every == 0:
+            progress(every)
         t = k / rate
         shift, lift = weight_shift_profile(t, duration)
         q[:3] = base0 + np.array([0.0, lateral * shift, -0.01 * shift])
@@ -87,6 +94,8 @@ def synthesize_weight_shift(duration: float = 12.0, rate: float = 200.0, lift_he
         left_share = 0.5 + 0.5 * shift if lift == 0.0 else 1.0
         right_force = weight * (1.0 - left_share) * (1.0 - min(lift * 20.0, 1.0))
         frames.append((t, q.copy(), v, weight - right_force, right_force))
+    if progress is not None:
+        progress(n - (n - 1) // every * every)  # the frames since the last call
     return robot, frames
 
 
@@ -95,14 +104,30 @@ def demo_bag_name(storage: str) -> str:
     return f"talos_weight_shift_{storage}"
 
 
-def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, storage: str = "mcap") -> Path:
-    """Synthesise the motion and write it as a rosbag2 bag at ``path`` (a new directory)."""
+def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, storage: str = "mcap",
+                   progress: bool = False) -> Path:
+    """Synthesise the motion and write it as a rosbag2 bag at ``path`` (a new directory); ``progress``:
+    a progress bar of the synthesis on stderr (tqdm; the inverse kinematics take about half of a demo's
+    time)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     T = store.types
-    robot, frames = synthesize_weight_shift(duration, rate)
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=int(round(duration * rate)) + 1, unit="sample", file=sys.stderr, desc="synthesising",
+                       mininterval=0.5)
+        except ImportError:
+            pass
+    try:
+        robot, frames = synthesize_weight_shift(duration, rate, progress=None if bar is None else bar.update)
+    finally:
+        if bar is not None:
+            bar.close()
     names = [j.name for j in robot.joints]
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     start_ns = 1_700_000_000_000_000_000

@@ -194,7 +194,8 @@ def _demo(args: argparse.Namespace) -> int:
         _remove_previous(out / demo_bag_name(storage), "bag", in_the_way=storage == args.storage)
     _remove_previous(output_bag, "output bag", in_the_way=args.write_bag)
     print(f"synthesising {args.duration:g} s of Talos shifting its weight at {args.rate:g} Hz -> {bag}")
-    write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage)
+    write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage,
+                   progress=not args.quiet and sys.stderr.isatty())
     # As `comanip analyze` does it (its earlier outputs removed first, summary.txt written).
     summary = analyse_one(bag, config, out, write_bag=output_bag if args.write_bag else None,
                           progress=not args.quiet and sys.stderr.isatty())
