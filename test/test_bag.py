@@ -478,3 +478,30 @@ def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
     rows = [r for r in _rows(summary.csv) if r["friction_empty"]]
     assert rows and all(r["friction_empty"] == "1" and r["friction_most_violated"] == "left_sole_link" for r in rows)
     assert summary.friction_empty == len(rows)
+
+
+def test_the_demo_bag_carries_what_a_viewer_needs(tmp_path):
+    """The demo bag also records /robot_description (the URDF, once, first) and /tf (odom -> base_link,
+    the base's pose at the IMU's rate): played into the node and RViz it draws the robot; the analysis
+    takes neither (the parameters give the model)."""
+    from rosbags.highlevel import AnyReader
+
+    from comanip_ros.bag.demo import write_demo_bag
+    from comanip_ros.core.robots import PRESETS
+
+    bag = write_demo_bag(tmp_path / "demo", duration=1.0, rate=100.0)
+    with AnyReader([bag]) as reader:
+        by_topic = {c.topic: c for c in reader.connections}
+        (first,) = list(reader.messages(connections=[by_topic["/robot_description"]]))[:1]
+        assert reader.deserialize(first[2], first[0].msgtype).data == PRESETS["talos"].urdf_path().read_text()
+        assert first[1] == min(t for _, t, _ in reader.messages())
+        imu = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[by_topic["/base_imu"]])]
+        tf = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[by_topic["/tf"]])]
+    assert len(tf) == len(imu) > 0
+    for t, i in zip(tf, imu):
+        (transform,) = t.transforms
+        assert (transform.header.frame_id, transform.child_frame_id) == ("odom", "base_link")
+        assert transform.header.stamp == i.header.stamp
+        r = transform.transform.rotation
+        assert (r.x, r.y, r.z, r.w) == (i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w)
+        assert 0.9 < transform.transform.translation.z < 1.2  # the base about a metre up

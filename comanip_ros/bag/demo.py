@@ -135,8 +135,13 @@ def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, stor
     Vector3 = T["geometry_msgs/msg/Vector3"]
     with Writer(Path(path), version=9, storage_plugin=plugin) as writer:
         topics = {"/joint_states": "sensor_msgs/msg/JointState", "/left_ankle_ft": "geometry_msgs/msg/WrenchStamped",
-                  "/right_ankle_ft": "geometry_msgs/msg/WrenchStamped", "/base_imu": "sensor_msgs/msg/Imu"}
+                  "/right_ankle_ft": "geometry_msgs/msg/WrenchStamped", "/base_imu": "sensor_msgs/msg/Imu",
+                  "/tf": "tf2_msgs/msg/TFMessage", "/robot_description": "std_msgs/msg/String"}
         conn = {t: writer.add_connection(t, m, typestore=store) for t, m in topics.items()}
+        # The URDF once, first, for a viewer (RViz's robot model) when the bag is played; the
+        # analysis takes the model from the parameters (urdf_path) and leaves it out.
+        description = T["std_msgs/msg/String"](data=PRESETS["talos"].urdf_path().read_text())
+        writer.write(conn["/robot_description"], start_ns, store.serialize_cdr(description, description.__msgtype__))
         for t, q, v, f_left, f_right in frames:  # sensors first, then the joints of the same instant
             ns = start_ns + int(round(t * 1e9))
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -156,6 +161,13 @@ def write_demo_bag(path: Path, duration: float = 12.0, rate: float = 200.0, stor
                     angular_velocity_covariance=np.zeros(9), linear_acceleration=Vector3(x=0.0, y=0.0, z=GRAVITY),
                     linear_acceleration_covariance=np.zeros(9))
                 writer.write(conn["/base_imu"], ns, store.serialize_cdr(imu, imu.__msgtype__))
+                # odom -> base_link, the base's pose, for a viewer (not read by the analysis)
+                tf = T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
+                    header=Header(stamp=stamp, frame_id="odom"), child_frame_id="base_link",
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=Vector3(x=float(q[0]), y=float(q[1]), z=float(q[2])),
+                        rotation=T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w_)))])
+                writer.write(conn["/tf"], ns, store.serialize_cdr(tf, tf.__msgtype__))
             js = T["sensor_msgs/msg/JointState"](
                 header=Header(stamp=stamp, frame_id=""), name=names,
                 position=np.array([q[j.idx_q] for j in robot.joints]),
