@@ -231,6 +231,22 @@ def _summarise(rounds: list) -> dict:
     return out
 
 
+def ros_environment() -> bool:
+    """Whether rclpy and psutil are there (said on stderr when not); a private ROS_DOMAIN_ID (42 when
+    none is set, said) and discovery on this host only, for every process started from here."""
+    try:
+        for module in ("psutil", "rclpy"):  # only their presence: the processes import them
+            importlib.import_module(module)
+    except ImportError as exc:
+        print(f"needs a ROS 2 runtime and psutil ({exc}): source a ROS 2 Jazzy environment", file=sys.stderr)
+        return False
+    if "ROS_DOMAIN_ID" not in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = "42"
+        print("ROS_DOMAIN_ID not set: using 42 (export a private one)", file=sys.stderr)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return True
+
+
 def node_status(rec: dict, task: str) -> dict:
     """The status ``task`` of a recorded /diagnostics message: named ``<node>: <task>``, the node's
     name with its namespace (``bench_node/comanip: evaluation``), as ROS 2's diagnostic_updater does."""
@@ -389,16 +405,8 @@ def main(argv=None) -> int:
         return run_driver()
     if args.recorder:
         return run_recorder(args.out, args.record, args.sink, args.diagnostics)
-    try:
-        for module in ("psutil", "rclpy"):  # only their presence: the processes import them
-            importlib.import_module(module)
-    except ImportError as exc:
-        print(f"needs a ROS 2 runtime and psutil ({exc}): source a ROS 2 Jazzy environment", file=sys.stderr)
+    if not ros_environment():
         return 2
-    if "ROS_DOMAIN_ID" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = "42"
-        print("ROS_DOMAIN_ID not set: using 42 (export a private one)", file=sys.stderr)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     results = {}
     if not args.breakdown_only:
         results = run_benchmark(args)

@@ -55,7 +55,6 @@ whatever of them or their descendants is left is terminated, then killed.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import shutil
@@ -398,16 +397,8 @@ def main(argv=None) -> int:
         parser.error(f"--minutes must leave at least one sample after the first minute ({args.minutes:g} min)")
     if not (args.sample > 0 and args.rate > 0):
         parser.error("--sample and --rate must be positive")
-    try:
-        for module in ("psutil", "rclpy"):  # only their presence: the processes import them
-            importlib.import_module(module)
-    except ImportError as exc:
-        print(f"needs a ROS 2 Jazzy environment and psutil ({exc})", file=sys.stderr)
+    if not bn.ros_environment():
         return 2
-    if "ROS_DOMAIN_ID" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = "42"
-        print("ROS_DOMAIN_ID not set: using 42 (export a private one)", file=sys.stderr)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
     for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGALRM):
         signal.signal(s, _raise_stop)

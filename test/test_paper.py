@@ -33,29 +33,36 @@ def fig4():
     return figure_4_panels()
 
 
-def test_figure_1_polygons_are_the_hulls_of_the_torque_box_corners(fig1):
-    rng = np.random.default_rng(2017)  # the panels' draws, made again
+def _figure_1_cases(fig1):
+    """``(robot, tau_max, q, end_fixed, panel)`` of every Fig. 1 panel, its draws made again as the
+    figure makes them."""
+    rng = np.random.default_rng(2017)
     for links in (4, 5, 7, 10):
         tau_max = rng.uniform(0.5, 2.0, links - 1)
         robot = planar_chain(links, tau_max)
         q = robot.random_configuration(rng, joint_range=0.5 * math.pi)
         for end_fixed in (False, True):
-            panel = next(p for p in fig1 if p.links == links and p.end_fixed == end_fixed)
-            np.testing.assert_array_equal(panel.q, q)
-            e = ManipulabilityAnalyzer(robot, (Contact("tip", "point"),) if end_fixed else ()).compute(q)
-            corners = np.array(list(itertools.product((-1.0, 1.0), repeat=links - 1))) * tau_max
-            accelerations = corners @ e.Jtau[:2].T  # relative to cddot_vg
-            hull = ConvexHull(accelerations)
-            assert panel.numbers["polygon area"] == pytest.approx(hull.volume, rel=1e-9)
-            vertices = panel.polygons[0][0]
-            assert len(vertices) == len(hull.vertices)
-            # the polygon lies in the ellipse (17), which is not absurdly loose
-            Ainv = np.linalg.inv(panel.ellipses[0][0])
-            norms = np.sqrt(np.einsum("ij,jk,ik->i", accelerations, Ainv, accelerations))
-            assert panel.numbers["s_out"] == pytest.approx(norms.max(), rel=1e-9)
-            assert 0.5 < norms.max() <= 1.0 + 1e-12
-            assert 0.0 < panel.numbers["s_in"] < panel.numbers["s_out"]
-            assert panel.numbers["ellipse area"] > panel.numbers["polygon area"]
+            yield robot, tau_max, q, end_fixed, next(p for p in fig1 if p.links == links and p.end_fixed == end_fixed)
+
+
+def test_figure_1_polygons_are_the_hulls_of_the_torque_box_corners(fig1):
+    for robot, tau_max, q, end_fixed, panel in _figure_1_cases(fig1):
+        links = robot.num_actuated + 1
+        np.testing.assert_array_equal(panel.q, q)
+        e = ManipulabilityAnalyzer(robot, (Contact("tip", "point"),) if end_fixed else ()).compute(q)
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=links - 1))) * tau_max
+        accelerations = corners @ e.Jtau[:2].T  # relative to cddot_vg
+        hull = ConvexHull(accelerations)
+        assert panel.numbers["polygon area"] == pytest.approx(hull.volume, rel=1e-9)
+        vertices = panel.polygons[0][0]
+        assert len(vertices) == len(hull.vertices)
+        # the polygon lies in the ellipse (17), which is not absurdly loose
+        Ainv = np.linalg.inv(panel.ellipses[0][0])
+        norms = np.sqrt(np.einsum("ij,jk,ik->i", accelerations, Ainv, accelerations))
+        assert panel.numbers["s_out"] == pytest.approx(norms.max(), rel=1e-9)
+        assert 0.5 < norms.max() <= 1.0 + 1e-12
+        assert 0.0 < panel.numbers["s_in"] < panel.numbers["s_out"]
+        assert panel.numbers["ellipse area"] > panel.numbers["polygon area"]
 
 
 def _truth_numbers(robot, contacts, q, tau_max):
@@ -73,17 +80,11 @@ def _truth_numbers(robot, contacts, q, tau_max):
 def test_figure_1_and_4_numbers_against_an_independent_computation(fig1, fig4):
     """Every Fig. 1 panel and Fig. 4's torque panels: the printed areas and s_out are the truth's (a scale
     error common to the polygon and the ellipse would pass the comparisons between them)."""
-    rng = np.random.default_rng(2017)  # the panels' draws, made again
-    for links in (4, 5, 7, 10):
-        tau_max = rng.uniform(0.5, 2.0, links - 1)
-        robot = planar_chain(links, tau_max)
-        q = robot.random_configuration(rng, joint_range=0.5 * math.pi)
-        for end_fixed in (False, True):
-            panel = next(p for p in fig1 if p.links == links and p.end_fixed == end_fixed)
-            polygon, ellipse, s_out = _truth_numbers(robot, (Contact("tip", "point"),) if end_fixed else (), q, tau_max)
-            assert panel.numbers["polygon area"] == pytest.approx(polygon, rel=1e-8)
-            assert panel.numbers["ellipse area"] == pytest.approx(ellipse, rel=1e-8)
-            assert panel.numbers["s_out"] == pytest.approx(s_out, rel=1e-8)
+    for robot, tau_max, q, end_fixed, panel in _figure_1_cases(fig1):
+        polygon, ellipse, s_out = _truth_numbers(robot, (Contact("tip", "point"),) if end_fixed else (), q, tau_max)
+        assert panel.numbers["polygon area"] == pytest.approx(polygon, rel=1e-8)
+        assert panel.numbers["ellipse area"] == pytest.approx(ellipse, rel=1e-8)
+        assert panel.numbers["s_out"] == pytest.approx(s_out, rel=1e-8)
     robot = planar_chain(5)
     for q, panel in zip(FIGURE_4_CONFIGURATIONS, fig4[::2]):
         polygon, ellipse, s_out = _truth_numbers(robot, (), q, np.ones(4))
