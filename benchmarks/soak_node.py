@@ -125,18 +125,13 @@ def _reap(run: bn.Run, known: list) -> None:
                 except psutil.Error:
                     pass
         alive = [p for p in procs.values() if p.is_running()]
-        for p in alive:
-            try:
-                p.terminate()
-            except psutil.Error:
-                pass
-        _, alive = psutil.wait_procs(alive, timeout=3)
-        for p in alive:
-            try:
-                p.kill()
-            except psutil.Error:
-                pass
-        _, alive = psutil.wait_procs(alive, timeout=3)
+        for end in (psutil.Process.terminate, psutil.Process.kill):
+            for p in alive:
+                try:
+                    end(p)
+                except psutil.Error:
+                    pass
+            _, alive = psutil.wait_procs(alive, timeout=3)
         for p in alive:
             print(f"soak: could not kill process {p.pid}", file=sys.stderr)
         for popen in run.procs.values():  # collect the exit statuses (no zombies)

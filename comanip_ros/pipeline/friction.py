@@ -175,10 +175,6 @@ class FrictionWorker:
     def busy(self) -> bool:
         return self._pending is not None
 
-    @property
-    def pid(self) -> Optional[int]:
-        return self._process.pid
-
     def submit(self, q: np.ndarray, v: np.ndarray, contacts: tuple, meta) -> bool:
         """Send a state (copied) unless the worker is not ready or one is being computed; True when
         sent. ``meta`` comes back with its result."""

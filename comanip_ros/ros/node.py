@@ -149,12 +149,11 @@ class ComanipNode(Node):
         # A request carries the generation it was made in: a result of an earlier one (another
         # feasible_set, model or worker) is dropped.
         self.friction_worker: Optional[FrictionWorker] = None
-        self._friction_lock = threading.RLock()  # the worker's life: never held with pipeline_lock
+        self._friction_lock = threading.Lock()  # the worker's life: never held with pipeline_lock
         self._friction_generation = 0
         self._friction_failures = 0
         self._friction_restart_at = 0.0  # time.monotonic() of the next start
         self._retiring: list[threading.Thread] = []  # workers being closed beside the node's work
-        self.friction_dropped = 0  # results of an earlier generation
         self.pipeline.status_prefix = self.get_fully_qualified_name().lstrip("/")  # as diagnostic_updater
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
@@ -437,7 +436,6 @@ class ComanipNode(Node):
         generation, cycle = meta
         with self.pipeline_lock:
             if generation != self._friction_generation or self.pipeline.config.feasible_set != "friction":
-                self.friction_dropped += 1
                 return
             if numbers is None:
                 self.pipeline.friction_error = error
