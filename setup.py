@@ -75,7 +75,6 @@ setup(
     maintainer_email="maintainers@users.noreply.github.com",
     description="CoM dynamic manipulability ellipsoid and balance metrics for ROS 2 legged robots",
     license="BSD-3-Clause",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "comanip = comanip_ros.cli.main:main",
