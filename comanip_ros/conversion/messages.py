@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import array
 import math
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -68,6 +68,9 @@ class MessageTypes:
         self.classes = dict(classes)
         self.__dict__.update(self.classes)  # plain attributes: looked up on the hot path
         self.float64s, self.uint8s, self.source = float64s, uint8s, source
+
+    if TYPE_CHECKING:  # the classes are instance attributes (see __init__); for the type checker only
+        def __getattr__(self, name: str) -> Any: ...
 
     def type_name(self, cls) -> str:
         """The ROS type name (``geometry_msgs/msg/Vector3``) of one of these classes."""
