@@ -131,7 +131,8 @@ class JointStateDecoder:
         self._msgtype = msgtype
         self._names_block = b""
         self._names: tuple = ()
-        self.layout = None  # (offset, count) of position, velocity, effort in the last message read
+        #: (offset, count) of position, velocity, effort in the last message read
+        self.layout: Optional[tuple[tuple[int, int], tuple[int, int], tuple[int, int]]] = None
         self.fallbacks = 0
 
     def decode(self, raw) -> JointStateSample:
@@ -188,6 +189,7 @@ class JointStateDecoder:
             names = self._decode_le(first).name
         except (struct.error, ValueError, IndexError, UnicodeDecodeError):
             return None
+        assert self.layout is not None  # set by the decoding of the first message just above
         (p, n), (v, nv), (e, ne) = self.layout
         size = len(first)
         rows = np.array([k for k, raw in enumerate(raws) if len(raw) == size], dtype=np.intp)
