@@ -3,13 +3,17 @@ module imports another in a circle. (CI also imports every module alone in a fre
 .ci/import_each_module.py.)
 
 Read from the sources (every ``import`` and ``from ... import``, the ones inside functions too), so a
-lazy import that runs back up is caught as well as a module-level one.
+lazy import that runs back up is caught as well as a module-level one. Issue 27 wants no circle even
+through ``if TYPE_CHECKING:`` imports: today's such circles are listed, each an expected failure
+(strict) until it is cut, and no new one may appear.
 """
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
+
+import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "comanip_ros"
 
@@ -29,13 +33,15 @@ def modules() -> dict[str, Path]:
     return found
 
 
-def imports_of(name: str, path: Path) -> set[str]:
-    """The package's modules (or packages) that ``name`` imports, anywhere in its source."""
+def imports_of(name: str, path: Path, typing: bool = False) -> set[str]:
+    """The package's modules (or packages) that ``name`` imports, anywhere in its source (with
+    ``typing``, the ``if TYPE_CHECKING:`` imports too)."""
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     found = set()
     tree = ast.parse(path.read_text(), str(path))
-    typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and _is_type_checking(block.test)
-                   for n in ast.walk(block)}  # `if TYPE_CHECKING:` imports never run
+    typing_only = set() if typing else \
+        {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and _is_type_checking(block.test)
+         for n in ast.walk(block)}  # `if TYPE_CHECKING:` imports never run
     for node in ast.walk(tree):
         if id(node) in typing_only:
             continue
@@ -79,6 +85,83 @@ def test_each_package_imports_only_the_layers_below_it():
             if not theirs or LAYERS.index(theirs) > LAYERS.index(mine) or frozenset({mine, theirs}) in SIBLINGS:
                 wrong.append(f"{name} imports {target}")
     assert not wrong, "imports that run back up the layers:\n" + "\n".join(sorted(wrong))
+
+
+def import_graph(typing: bool = False) -> dict[str, set[str]]:
+    """``{module: the package's modules it imports}`` (with ``typing``, under TYPE_CHECKING too); an
+    edge from a module to its own package (``from . import x``) is left out: not a circle."""
+    known = modules()
+    graph = {}
+    for name, path in known.items():
+        targets = set()
+        for target in imports_of(name, path, typing):
+            while target not in known and "." in target:  # `from .x import name`: the module x
+                target = target.rsplit(".", 1)[0]
+            if target in known and target != name and not name.startswith(target + "."):
+                targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[frozenset]:
+    """The sets of modules that import each other in a circle (the graph's strongly connected
+    components of more than one module; Tarjan's algorithm)."""
+    index: dict = {}
+    low: dict = {}
+    stack: list = []
+    found = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = set()
+            while True:
+                member = stack.pop()
+                component.add(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(frozenset(component))
+
+    for name in sorted(graph):
+        if name not in index:
+            visit(name)
+    return found
+
+
+#: The circles of main 91a7085 that only an ``if TYPE_CHECKING:`` import closes (issue 27, item 4).
+#: Each is an expected failure below: when one is cut, its test passes, turns red (strict), and its
+#: entry must go; once none is left, test_no_circle_even_under_type_checking is the only check.
+TODAYS_TYPING_CIRCLES = (
+    ("comanip_ros.bag.columns", "comanip_ros.bag.rows"),
+    ("comanip_ros.bag.fleet", "comanip_ros.bag.fleet_records"),
+    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
+    ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
+)
+
+
+def test_no_circle_even_under_type_checking_but_todays():
+    """No import circle, ``if TYPE_CHECKING:`` imports counted, beyond today's (a new one fails here)."""
+    known = set(map(frozenset, TODAYS_TYPING_CIRCLES))
+    new = [sorted(c) for c in circles(import_graph(typing=True)) if c not in known]
+    assert not new, "import circles (TYPE_CHECKING imports counted):\n" + "\n".join(" <-> ".join(c) for c in new)
+
+
+@pytest.mark.parametrize("circle", [
+    pytest.param(c, id=" <-> ".join(m.rsplit(".", 2)[-2] + "." + m.rsplit(".", 1)[-1] for m in c),
+                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a circle of today, to be cut"))
+    for c in TODAYS_TYPING_CIRCLES])
+def test_todays_typing_circle_is_cut(circle):
+    """Each of today's circles, expected to fail until it is cut (then it passes: strict, so red)."""
+    still = [c for c in circles(import_graph(typing=True)) if set(circle) <= c]
+    assert not still, f"{' <-> '.join(circle)} still import each other (TYPE_CHECKING counted)"
 
 
 def test_no_module_imports_another_in_a_circle():
