@@ -47,6 +47,9 @@ def test_the_record_is_one_name_per_number_each_carried_somewhere():
             assert c.frame in ("", "output", "world"), m.name
         if m.shape == (3,):
             assert len(m.columns) == 3, m.name
+        if m.topic is not None:
+            assert re.fullmatch(r"\w+/msg/\w+", m.topic.msgtype), m.name
+    assert set(metrics.topic_types()) == {t for s in SETS for t in metrics.topics(s)}
     # one column name means one metric in a table (CSV, study), whatever the set
     for output in ("csv", "study"):
         seen = [n for m in RECORD if m.carried(output) is not None for n in m.carried(output).names]
@@ -204,9 +207,12 @@ def test_output_bag_topics_are_the_records(analyses, feasible_set):
 
     _, path = analyses[feasible_set]
     with Reader(path) as reader:
-        written = {_relative(c.topic) for c in reader.connections}
-    assert written - NON_METRIC_TOPICS == set(metrics.topics(feasible_set))
-    assert NON_METRIC_TOPICS <= written
+        written = {_relative(c.topic): c.msgtype for c in reader.connections}
+    assert set(written) - NON_METRIC_TOPICS == set(metrics.topics(feasible_set))
+    assert NON_METRIC_TOPICS <= set(written)
+    types = metrics.topic_types()
+    for topic in metrics.topics(feasible_set):
+        assert written[topic] == types[topic], topic
 
 
 def _balance_values(path: Path) -> list[dict]:

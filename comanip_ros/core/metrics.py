@@ -31,11 +31,13 @@ from .feasible_set import FeasibleSet
 @dataclass(frozen=True)
 class Carried:
     """How one output carries a metric today: its ``names`` there (columns, fields, a topic, keys;
-    the components in order), the ``frame`` its vectors are in, and what else to know (``note``)."""
+    the components in order), the ``frame`` its vectors are in, what else to know (``note``) and, for a
+    topic, its message type (``msgtype``)."""
 
     names: tuple[str, ...]
     frame: str = ""
     note: str = ""
+    msgtype: str = ""
 
 
 #: The kinds of a metric's values: ``number`` (float64), ``flag`` (a bool; 0/1 in the CSV), ``count``
@@ -77,6 +79,8 @@ _AXES_Q = ("axes_qx", "axes_qy", "axes_qz", "axes_qw")
 _XYZ = ("x", "y", "z")
 _T, _F = FeasibleSet.TORQUE, FeasibleSet.FRICTION
 _SHARED_TOPIC = "the same topic carries the friction set's number with feasible_set friction"
+_V3, _POSE, _F64 = "geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/PoseStamped", "std_msgs/msg/Float64"
+_POLYGON = "geometry_msgs/msg/PolygonStamped"
 
 #: The record, in the per-sample CSV's order (the metrics no CSV carries where they read best).
 RECORD: tuple[Metric, ...] = (
@@ -93,25 +97,25 @@ RECORD: tuple[Metric, ...] = (
     # ---- the ellipsoid (core/ellipsoid.py)
     Metric("radii", "m/s^2", (3,), "the ellipsoid's radii, largest first", components=("r1", "r2", "r3"),
            csv=Carried(("r1", "r2", "r3")), study=Carried(("r1", "r2", "r3")),
-           topic=Carried(("~/radii",), "output", "Vector3Stamped x y z"),
+           topic=Carried(("~/radii",), "output", "x y z", _V3),
            diagnostics=Carried(("radii (m/s^2)",), note="text: the three, 2 decimals")),
     Metric("axes", "", (3, 3), "the ellipsoid's unit principal axes (columns, as the radii)", components=_AXES_Q,
            csv=Carried(_AXES_Q, "output", "as a unit quaternion (x y z w) of the rotation whose columns they are"),
            study=Carried(tuple(f"axis{i}_{c}" for i in (1, 2, 3) for c in _XYZ), "world", "the matrix, column by "
                          "column"),
-           topic=Carried(("~/axes",), "output", "PoseStamped orientation")),
+           topic=Carried(("~/axes",), "output", "the pose's orientation", _POSE)),
     Metric("center", "m/s^2", (3,), "cddot_vg: the CoM acceleration at zero torque (gravity and velocity), the "
            "ellipsoid's centre", components=tuple(f"center_{c}" for c in _XYZ),
            csv=Carried(tuple(f"center_{c}" for c in _XYZ), "output"),
            study=Carried(tuple(f"center_{c}" for c in _XYZ), "world"),
-           topic=Carried(("~/center",), "output", "Vector3Stamped")),
+           topic=Carried(("~/center",), "output", msgtype=_V3)),
     Metric("com", "m", (3,), "the CoM position", components=tuple(f"com_{c}" for c in _XYZ),
            study=Carried(tuple(f"com_{c}" for c in _XYZ), "world", "base on the ground; com_z: height above the "
                          "lowest contact"),
-           topic=Carried(("~/axes",), "output", "PoseStamped position")),
+           topic=Carried(("~/axes",), "output", "the pose's position", _POSE)),
     Metric("horizontal_area", "(m/s^2)^2", (), "area of the ellipsoid's horizontal projection: the balance measure",
            csv=Carried(("horizontal_area",)), study=Carried(("horizontal_area",)),
-           topic=Carried(("~/horizontal_area",)), diagnostics=Carried(("horizontal area",))),
+           topic=Carried(("~/horizontal_area",), msgtype=_F64), diagnostics=Carried(("horizontal area",))),
     Metric("volume", "(m/s^2)^3", (), "the ellipsoid's volume", csv=Carried(("volume",)),
            study=Carried(("volume",))),
     Metric("base_orientation", "", (), "where the base orientation came from (odometry, imu, contacts, level)",
@@ -119,12 +123,12 @@ RECORD: tuple[Metric, ...] = (
     # ---- the torque-limit set (feasible/zonotope.py)
     Metric("torque_horizontal_area", "(m/s^2)^2", (), "area of the torque-limit set's horizontal projection",
            feasible_set=_T, csv=Carried(("feasible_area",)), study=Carried(("zonotope_area",)),
-           topic=Carried(("~/feasible/horizontal_area",), note=_SHARED_TOPIC),
+           topic=Carried(("~/feasible/horizontal_area",), note=_SHARED_TOPIC, msgtype=_F64),
            diagnostics=Carried(("feasible horizontal area",))),
     Metric("torque_guaranteed_acceleration", "m/s^2", (), "largest horizontal CoM acceleration the torque-limit "
            "set reaches in every direction (negative: the origin is outside)", feasible_set=_T,
            csv=Carried(("guaranteed_acceleration",)), study=Carried(("zonotope_guaranteed",)),
-           topic=Carried(("~/feasible/guaranteed_acceleration",), note=_SHARED_TOPIC),
+           topic=Carried(("~/feasible/guaranteed_acceleration",), note=_SHARED_TOPIC, msgtype=_F64),
            diagnostics=Carried(("guaranteed acceleration (m/s^2)",), note="the friction set's with feasible_set "
                                "friction")),
     Metric("torque_level_cut_area", "(m/s^2)^2", (), "area of the torque-limit set at constant CoM height "
@@ -144,17 +148,17 @@ RECORD: tuple[Metric, ...] = (
            study=Carried(("zonotope_volume",))),
     Metric("torque_horizontal_polygon", "m/s^2", (-1, 2), "the torque-limit set's horizontal projection "
            "(vertices, counter-clockwise, world x y)", feasible_set=_T,
-           topic=Carried(("~/feasible/horizontal_polygon",), "output", "PolygonStamped: around cddot_vg, scaled by "
-                         "marker_scale, in the horizontal plane through the CoM; " + _SHARED_TOPIC)),
+           topic=Carried(("~/feasible/horizontal_polygon",), "output", "around cddot_vg, scaled by marker_scale, in "
+                         "the horizontal plane through the CoM; " + _SHARED_TOPIC, _POLYGON)),
     # ---- the friction set (feasible/friction.py)
     Metric("friction_horizontal_area", "(m/s^2)^2", (), "area of the friction set's horizontal projection "
            "(0 when empty)", feasible_set=_F, csv=Carried(("friction_area",)), study=Carried(("friction_area",)),
-           topic=Carried(("~/feasible/horizontal_area",), note="at feasible_rate"),
+           topic=Carried(("~/feasible/horizontal_area",), note="at feasible_rate", msgtype=_F64),
            diagnostics=Carried(("friction horizontal area",))),
     Metric("friction_guaranteed_acceleration", "m/s^2", (), "guaranteed horizontal acceleration of the friction "
            "set (-inf when empty)", feasible_set=_F, csv=Carried(("friction_guaranteed_acceleration",)),
            study=Carried(("friction_guaranteed",)),
-           topic=Carried(("~/feasible/guaranteed_acceleration",), note="at feasible_rate"),
+           topic=Carried(("~/feasible/guaranteed_acceleration",), note="at feasible_rate", msgtype=_F64),
            diagnostics=Carried(("guaranteed acceleration (m/s^2)",))),
     Metric("friction_level_cut_area", "(m/s^2)^2", (), "area of the friction set at constant CoM height",
            feasible_set=_F, csv=Carried(("friction_level_cut_area",)), diagnostics=Carried(("level cut area",))),
@@ -164,14 +168,14 @@ RECORD: tuple[Metric, ...] = (
            diagnostics=Carried(("level cut guaranteed acceleration (m/s^2)",))),
     Metric("friction_empty", "", (), "no torque in the box keeps every contact", kind="flag", feasible_set=_F,
            csv=Carried(("friction_empty",), note="0/1"), study=Carried(("friction_empty",)),
-           topic=Carried(("~/feasible/friction_empty",), note="Bool"),
+           topic=Carried(("~/feasible/friction_empty",), msgtype="std_msgs/msg/Bool"),
            diagnostics=Carried(("friction set empty",))),
     Metric("friction_most_violated", "", (), "the contact an empty friction set cannot keep ('' when not empty)",
            kind="text", feasible_set=_F, csv=Carried(("friction_most_violated",)),
            study=Carried(("friction_most_violated",)), diagnostics=Carried(("most violated contact",))),
     Metric("friction_horizontal_polygon", "m/s^2", (-1, 2), "the friction set's horizontal projection (vertices, "
            "counter-clockwise, world x y; none when empty)", feasible_set=_F,
-           topic=Carried(("~/feasible/horizontal_polygon",), "output", "as the torque-limit set's")),
+           topic=Carried(("~/feasible/horizontal_polygon",), "output", "as the torque-limit set's", _POLYGON)),
     Metric("friction_lp_count", "", (), "linear programs the friction set's polygon took", kind="count",
            feasible_set=_F, diagnostics=Carried(("LPs",))),
     # ---- a study case's description (study/cases.py); its axes' columns follow the spec's names
@@ -235,6 +239,19 @@ def topics(feasible_set=FeasibleSet.NONE) -> tuple[str, ...]:
     return tuple(found)
 
 
+def topic_types() -> dict[str, str]:
+    """``{topic: its message type}`` of every topic that carries a metric today.
+
+    :raises ValueError: two metrics give one topic two types (the record would be wrong)."""
+    found: dict = {}
+    for m in RECORD:
+        if m.topic is not None:
+            for topic in m.topic.names:
+                if found.setdefault(topic, m.topic.msgtype) != m.topic.msgtype:
+                    raise ValueError(f"{topic}: two message types in the record ({found[topic]}, {m.topic.msgtype})")
+    return found
+
+
 def diagnostics_keys(feasible_set=FeasibleSet.NONE) -> tuple[str, ...]:
     """Today's keys of the balance status that carry a metric with ``feasible_set``, each once."""
     found: dict = {}
@@ -267,4 +284,5 @@ def aliases() -> list[tuple[str, str, tuple, tuple]]:
 
 
 __all__ = ["Carried", "FeasibleSet", "KINDS", "Metric", "OUTPUTS", "RECORD", "aliases", "csv_columns",
-           "diagnostics_keys", "message_fields", "metric", "number_columns", "number_index", "study_fields", "topics"]
+           "diagnostics_keys", "message_fields", "metric", "number_columns", "number_index", "study_fields", "topic_types",
+           "topics"]
