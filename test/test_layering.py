@@ -5,7 +5,8 @@ module imports another in a circle. (CI also imports every module alone in a fre
 Read from the sources (every ``import`` and ``from ... import``, the ones inside functions too), so a
 lazy import that runs back up is caught as well as a module-level one. Issue 27 wants no circle even
 through ``if TYPE_CHECKING:`` imports: today's such circles are listed, each an expected failure
-(strict) until it is cut, and no new one may appear.
+(strict) until it is cut, and no new one may appear; the private names imported across modules
+are listed and checked the same way.
 """
 
 from __future__ import annotations
@@ -193,3 +194,60 @@ def test_no_module_imports_another_in_a_circle():
         if name not in state:
             visit(name, [])
     assert not cycles, "import circles:\n" + "\n".join(cycles)
+
+
+def private_imports() -> set[tuple[str, str]]:
+    """``(module, the module it takes private names from)``: every ``from x import _name`` of the
+    package where ``x`` is another of its modules (a private module, ``_zonotope_math``, counts: its
+    names are private to it). The compiled kernel ``_zonotope_kernel`` is a module, not a name."""
+    known = modules()
+    found = set()
+    for name, path in known.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if not source.startswith("comanip_ros"):
+                continue
+            folder = PACKAGE.parent.joinpath(*source.split("."))
+            for alias in node.names:
+                module = f"{source}.{alias.name}" in known or any(folder.glob(alias.name + ".*"))  # (a .c / .so)
+                if alias.name.startswith("_") and not alias.name.startswith("__") and not module and source != name:
+                    found.add((name, source))
+    return found
+
+
+#: Modules that import private names of another today (main 91a7085; issue 27, item 4). Each is an
+#: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
+TODAYS_PRIVATE_IMPORTS = (
+    ("comanip_ros.core.weighting", "comanip_ros.core.model"),
+    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
+    ("comanip_ros.feasible.generators", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.friction"),
+    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.kernel"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.polygon"),
+    ("comanip_ros.feasible.zonotope_boundary", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.study.cases", "comanip_ros.study.robot"),
+    ("comanip_ros.study.outputs", "comanip_ros.study.cases"),
+)
+
+
+def test_no_private_name_imported_across_modules_but_todays():
+    new = sorted(private_imports() - set(TODAYS_PRIVATE_IMPORTS))
+    assert not new, "private names imported from another module:\n" + "\n".join(f"{a} from {b}" for a, b in new)
+
+
+@pytest.mark.parametrize("pair", [
+    pytest.param(p, id=f"{p[0].rsplit('.', 1)[-1]} from {p[1].rsplit('.', 1)[-1]}",
+                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a private import of today, to be made public"))
+    for p in TODAYS_PRIVATE_IMPORTS])
+def test_todays_private_import_is_gone(pair):
+    assert pair not in private_imports(), f"{pair[0]} still imports private names of {pair[1]}"
