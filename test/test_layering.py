@@ -3,13 +3,18 @@ module imports another in a circle. (CI also imports every module alone in a fre
 .ci/import_each_module.py.)
 
 Read from the sources (every ``import`` and ``from ... import``, the ones inside functions too), so a
-lazy import that runs back up is caught as well as a module-level one.
+lazy import that runs back up is caught as well as a module-level one. Issue 27 wants no circle even
+through ``if TYPE_CHECKING:`` imports: today's such circles are listed, each an expected failure
+(strict) until it is cut, and no new one may appear; the private names imported across modules
+are listed and checked the same way.
 """
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
+
+import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "comanip_ros"
 
@@ -29,13 +34,15 @@ def modules() -> dict[str, Path]:
     return found
 
 
-def imports_of(name: str, path: Path) -> set[str]:
-    """The package's modules (or packages) that ``name`` imports, anywhere in its source."""
+def imports_of(name: str, path: Path, typing: bool = False) -> set[str]:
+    """The package's modules (or packages) that ``name`` imports, anywhere in its source (with
+    ``typing``, the ``if TYPE_CHECKING:`` imports too)."""
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     found = set()
     tree = ast.parse(path.read_text(), str(path))
-    typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and _is_type_checking(block.test)
-                   for n in ast.walk(block)}  # `if TYPE_CHECKING:` imports never run
+    typing_only = set() if typing else \
+        {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and _is_type_checking(block.test)
+         for n in ast.walk(block)}  # `if TYPE_CHECKING:` imports never run
     for node in ast.walk(tree):
         if id(node) in typing_only:
             continue
@@ -81,6 +88,83 @@ def test_each_package_imports_only_the_layers_below_it():
     assert not wrong, "imports that run back up the layers:\n" + "\n".join(sorted(wrong))
 
 
+def import_graph(typing: bool = False) -> dict[str, set[str]]:
+    """``{module: the package's modules it imports}`` (with ``typing``, under TYPE_CHECKING too); an
+    edge from a module to its own package (``from . import x``) is left out: not a circle."""
+    known = modules()
+    graph = {}
+    for name, path in known.items():
+        targets = set()
+        for target in imports_of(name, path, typing):
+            while target not in known and "." in target:  # `from .x import name`: the module x
+                target = target.rsplit(".", 1)[0]
+            if target in known and target != name and not name.startswith(target + "."):
+                targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[frozenset]:
+    """The sets of modules that import each other in a circle (the graph's strongly connected
+    components of more than one module; Tarjan's algorithm)."""
+    index: dict = {}
+    low: dict = {}
+    stack: list = []
+    found = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = set()
+            while True:
+                member = stack.pop()
+                component.add(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(frozenset(component))
+
+    for name in sorted(graph):
+        if name not in index:
+            visit(name)
+    return found
+
+
+#: The circles of main 91a7085 that only an ``if TYPE_CHECKING:`` import closes (issue 27, item 4).
+#: Each is an expected failure below: when one is cut, its test passes, turns red (strict), and its
+#: entry must go; once none is left, test_no_circle_even_under_type_checking is the only check.
+TODAYS_TYPING_CIRCLES = (
+    ("comanip_ros.bag.columns", "comanip_ros.bag.rows"),
+    ("comanip_ros.bag.fleet", "comanip_ros.bag.fleet_records"),
+    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
+    ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
+)
+
+
+def test_no_circle_even_under_type_checking_but_todays():
+    """No import circle, ``if TYPE_CHECKING:`` imports counted, beyond today's (a new one fails here)."""
+    known = set(map(frozenset, TODAYS_TYPING_CIRCLES))
+    new = [sorted(c) for c in circles(import_graph(typing=True)) if c not in known]
+    assert not new, "import circles (TYPE_CHECKING imports counted):\n" + "\n".join(" <-> ".join(c) for c in new)
+
+
+@pytest.mark.parametrize("circle", [
+    pytest.param(c, id=" <-> ".join(m.rsplit(".", 2)[-2] + "." + m.rsplit(".", 1)[-1] for m in c),
+                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a circle of today, to be cut"))
+    for c in TODAYS_TYPING_CIRCLES])
+def test_todays_typing_circle_is_cut(circle):
+    """Each of today's circles, expected to fail until it is cut (then it passes: strict, so red)."""
+    still = [c for c in circles(import_graph(typing=True)) if set(circle) <= c]
+    assert not still, f"{' <-> '.join(circle)} still import each other (TYPE_CHECKING counted)"
+
+
 def test_no_module_imports_another_in_a_circle():
     known = modules()
     graph = {}
@@ -110,3 +194,60 @@ def test_no_module_imports_another_in_a_circle():
         if name not in state:
             visit(name, [])
     assert not cycles, "import circles:\n" + "\n".join(cycles)
+
+
+def private_imports() -> set[tuple[str, str]]:
+    """``(module, the module it takes private names from)``: every ``from x import _name`` of the
+    package where ``x`` is another of its modules (a private module, ``_zonotope_math``, counts: its
+    names are private to it). The compiled kernel ``_zonotope_kernel`` is a module, not a name."""
+    known = modules()
+    found = set()
+    for name, path in known.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if not source.startswith("comanip_ros"):
+                continue
+            folder = PACKAGE.parent.joinpath(*source.split("."))
+            for alias in node.names:
+                module = f"{source}.{alias.name}" in known or any(folder.glob(alias.name + ".*"))  # (a .c / .so)
+                if alias.name.startswith("_") and not alias.name.startswith("__") and not module and source != name:
+                    found.add((name, source))
+    return found
+
+
+#: Modules that import private names of another today (main 91a7085; issue 27, item 4). Each is an
+#: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
+TODAYS_PRIVATE_IMPORTS = (
+    ("comanip_ros.core.weighting", "comanip_ros.core.model"),
+    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
+    ("comanip_ros.feasible.generators", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.friction"),
+    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.kernel"),
+    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.polygon"),
+    ("comanip_ros.feasible.zonotope_boundary", "comanip_ros.feasible._zonotope_math"),
+    ("comanip_ros.study.cases", "comanip_ros.study.robot"),
+    ("comanip_ros.study.outputs", "comanip_ros.study.cases"),
+)
+
+
+def test_no_private_name_imported_across_modules_but_todays():
+    new = sorted(private_imports() - set(TODAYS_PRIVATE_IMPORTS))
+    assert not new, "private names imported from another module:\n" + "\n".join(f"{a} from {b}" for a, b in new)
+
+
+@pytest.mark.parametrize("pair", [
+    pytest.param(p, id=f"{p[0].rsplit('.', 1)[-1]} from {p[1].rsplit('.', 1)[-1]}",
+                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a private import of today, to be made public"))
+    for p in TODAYS_PRIVATE_IMPORTS])
+def test_todays_private_import_is_gone(pair):
+    assert pair not in private_imports(), f"{pair[0]} still imports private names of {pair[1]}"
