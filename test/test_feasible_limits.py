@@ -22,10 +22,12 @@ from comanip_ros.feasible.friction import FrictionSet, friction_set
 from comanip_ros.core.model import MAX_EFFORT_LIMIT
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.feasible.wrench_cone import ContactFriction
+from comanip_ros.feasible import _zonotope_math as zonotope_math, generators as generators_module
 from comanip_ros.feasible import zonotope as zonotope_module
-from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope
+from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope, Zonogon
 from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError, SetTooLargeError, TorqueLimitError
 from comanip_ros.pipeline.friction import friction_numbers
+from conftest import require_zonotope_kernel
 from planar import planar_chain_urdf
 from states import robot_states
 
@@ -342,16 +344,22 @@ def brute_volume(G: np.ndarray) -> float:
     return 8.0 / 3.0 * total
 
 
-def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatch):
+@pytest.mark.parametrize("code", ["compiled", "numpy"])
+def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatch, code):
     """1,000 generators: the volume needed 3.7 GiB (the facets' O(m^3) signs) and failed with a
     MemoryError on smaller machines; now it is computed without the facets, in less than 128 MiB traced,
-    and equals the brute-force determinant sum (450 generators, in blocks of 50 generators' shadows)."""
+    and equals the brute-force determinant sum (450 generators, in blocks of 50 generators' shadows).
+    Both codes: the numpy one (an install without a C compiler) took 570 MB, its pairs' index tables."""
+    if code == "compiled":
+        require_zonotope_kernel()
+    else:
+        monkeypatch.setattr(zonotope_module, "_kernel", None)
     G = rng.normal(size=(450, 3))
     Z = TorqueZonotope(G, np.zeros(3))
     assert Z.rank == 3
-    monkeypatch.setattr(zonotope_module, "_VOLUME_BLOCK", 8 * 450 * 50)
-    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)
-    monkeypatch.undo()
+    with monkeypatch.context() as patch:
+        patch.setattr(zonotope_module, "_VOLUME_BLOCK", 8 * 450 * 50)
+        assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)
     P = G[:, :2]
     pairs = np.abs(np.multiply.outer(P[:, 0], P[:, 1]) - np.multiply.outer(P[:, 1], P[:, 0]))
     assert Z.horizontal_area == pytest.approx(4.0 * float(np.triu(pairs, 1).sum()), rel=1e-10)
@@ -369,6 +377,34 @@ def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatc
     # (the brute force at this size takes seconds: the scaling laws instead)
     assert TorqueZonotope(2.0 * big, np.zeros(3)).volume == pytest.approx(8.0 * volume, rel=1e-12)
     assert TorqueZonotope(2.0 * big, np.zeros(3)).horizontal_area == pytest.approx(4.0 * area, rel=1e-12)
+
+
+def test_the_numpy_codes_blocks_give_the_whole_products_values(rng, monkeypatch):
+    """Beyond ``_CACHED_PAIRS`` generators the numpy code makes the pairs' cross products and the zonogon's
+    edge widths in blocks: the same cleaned generators (parallel ones merged), rank, volume and projection
+    as the whole products, to round-off. Blocks of a few rows here (the bounds lowered), so that every
+    block boundary is crossed; two pairs of parallel generators, one of them split by a boundary."""
+    monkeypatch.setattr(zonotope_module, "_kernel", None)
+    G = rng.normal(size=(60, 3))
+    G[17], G[40] = 2.5 * G[3], -0.5 * G[29]  # parallel to earlier ones: merged
+    whole = TorqueZonotope(G, np.zeros(3))
+    expected = (whole.generators, whole.rank, whole.volume, whole.horizontal.generators, whole.horizontal_area)
+    assert len(expected[0]) == 58
+    planar = Zonogon(G[:, :2], np.zeros(2))  # (its parallel generators merged by the zonogon itself)
+    planar_expected = (planar.generators, planar.area)
+    assert len(planar_expected[0]) == 58
+    for module in (zonotope_math, generators_module):
+        monkeypatch.setattr(module, "_CACHED_PAIRS", 8)
+    monkeypatch.setattr(zonotope_math, "_PAIR_BLOCK", 24 * 60 * 7)  # 7 rows a block
+    monkeypatch.setattr(generators_module, "_PAIR_BLOCK", 8 * 60 * 7)
+    blocked = TorqueZonotope(G, np.zeros(3))
+    assert np.allclose(blocked.generators, expected[0], rtol=1e-13, atol=1e-13)
+    assert blocked.rank == 3 and blocked.volume == pytest.approx(expected[2], rel=1e-12)
+    assert np.allclose(blocked.horizontal.generators, expected[3], rtol=1e-13, atol=1e-13)
+    assert blocked.horizontal_area == pytest.approx(expected[4], rel=1e-12)
+    planar = Zonogon(G[:, :2], np.zeros(2))
+    assert np.allclose(planar.generators, planar_expected[0], rtol=1e-13, atol=1e-13)
+    assert planar.area == pytest.approx(planar_expected[1], rel=1e-12)
 
 
 def test_many_generators_flat_and_facets_refused(rng):

@@ -48,10 +48,36 @@ _KEY_BITS = 52
 def _pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``u_i x u_j`` for the pairs ``i < j`` of unit columns (3 x m) as columns (3 x P), all from one
     matrix product of the stacked skew matrices ``K(u_i)`` (3m x 3) with ``UT``, and their squared
-    norms: the squared sines of the angles, exact for small angles (unlike ``1 - cos^2``)."""
+    norms: the squared sines of the angles, exact for small angles (unlike ``1 - cos^2``). Beyond
+    :data:`_CACHED_PAIRS` generators the product is made for blocks of ``i`` (:func:`_blocked_pair_crosses`)."""
     m = UT.shape[1]
+    if m > _CACHED_PAIRS:
+        return _blocked_pair_crosses(UT)
     XT = ((UT.T @ _SKEW).reshape(3 * m, 3) @ UT).take(_pair_indices(m).cross_index)
     return XT, _ONES3 @ (XT * XT)
+
+
+def _blocked_pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_pair_crosses` for many generators in O(m^2) memory, the output's own (3 + 1 values per
+    pair, as the compiled kernel's): the product ``K(u_i) UT`` for :data:`_PAIR_BLOCK` bytes' worth of
+    ``i`` at a time (the whole 3m x m product is twice the output), the pairs of each block gathered
+    from it in the order of :func:`_pair_indices` (``i`` first)."""
+    m = UT.shape[1]
+    P = m * (m - 1) // 2
+    XT, sin2 = np.empty((3, P)), np.empty(P)
+    rows = max(1, _PAIR_BLOCK // (24 * m))
+    columns = np.arange(m)
+    start = 0  # the first pair of the block
+    for a in range(0, m - 1, rows):
+        b = min(a + rows, m - 1)
+        r, j = (columns > np.arange(a, b)[:, None]).nonzero()  # the pairs (a + r, j), j > a + r, in order
+        block = (UT[:, a:b].T @ _SKEW).reshape(3 * (b - a), 3) @ UT  # rows 3 r + c: component c of u_(a+r) x u_j
+        stop = start + len(r)
+        out = XT[:, start:stop]
+        block.take((3 * r + np.arange(3)[:, None]) * m + j, out=out)
+        sin2[start:stop] = _ONES3 @ (out * out)
+        start = stop
+    return XT, sin2
 
 
 def _pair_sin2(U: np.ndarray) -> np.ndarray:
@@ -123,24 +149,38 @@ class _Pairs(NamedTuple):
     j: np.ndarray  # (P,)
     cross_index: np.ndarray  # (3, P): where component a of u_i x u_j sits in the product (3m x m) of _pair_crosses
     flat: np.ndarray  # (P,): i m + j, the flat index of (i, j) in an m x m array
-    first_in_row: np.ndarray  # (P,): the flat index of (p, i[p]) in a P x m array
-    second_in_row: np.ndarray  # (P,): the flat index of (p, j[p]) in a P x m array
-    before_j: np.ndarray  # (P, m) bool: l < j[p]
-    own: np.ndarray  # (2P,): first_in_row, then second_in_row
+    own: np.ndarray  # (2P,): the flat indices of (p, i[p]), then of (p, j[p]), in a P x m array
     own_columns: np.ndarray  # (2P,): the flat indices of (i[p], p), then of (j[p], p), in an m x P array
 
 
-@functools.lru_cache(maxsize=64)
+#: The most generators whose :class:`_Pairs` are cached (a robot's set, every cycle, and every set whose
+#: facets are computed); more (only the rank, volume and projection are computed there) are made when
+#: needed and freed: they take 10 values per pair (40 MB at 1,000 generators). The pairs' cross products
+#: are made in blocks beyond it (:func:`_blocked_pair_crosses`).
+_CACHED_PAIRS = 400
+
+#: Bytes of a block of :func:`_blocked_pair_crosses`' products (4 MB).
+_PAIR_BLOCK = 1 << 22
+
+
 def _pair_indices(m: int) -> _Pairs:
     """The :class:`_Pairs` of m generators."""
+    return _cached_pairs(m) if m <= _CACHED_PAIRS else _made_pairs(m)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_pairs(m: int) -> _Pairs:
+    return _made_pairs(m)
+
+
+def _made_pairs(m: int) -> _Pairs:
     i, j = np.triu_indices(m, 1)
     P = len(i)
     cross_index = (3 * i + np.arange(3)[:, None]) * m + j
     rows = np.arange(P) * m
-    first_in_row, second_in_row = rows + i, rows + j
     columns = np.arange(P)
-    pairs = _Pairs(i, j, cross_index, i * m + j, first_in_row, second_in_row, np.arange(m) < j[:, None],
-                   np.concatenate((first_in_row, second_in_row)), np.concatenate((i * P + columns, j * P + columns)))
+    pairs = _Pairs(i, j, cross_index, i * m + j, np.concatenate((rows + i, rows + j)),
+                   np.concatenate((i * P + columns, j * P + columns)))
     for a in pairs:
         a.flags.writeable = False
     return pairs

@@ -10,7 +10,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from ._zonotope_math import _ones, _pair_indices, _pair_sin2
+from ._zonotope_math import _CACHED_PAIRS, _PAIR_BLOCK, _ones, _pair_indices, _pair_sin2
 
 #: Relative tolerance: generators shorter than this times the longest are dropped; two generators whose
 #: angle has a sine below it are parallel; a generator is in a plane when the sine of its angle to the
@@ -130,9 +130,33 @@ def _zonogon_edges(PT: np.ndarray, lengths: np.ndarray, c: np.ndarray,
     OT, lengths = OT.take(order, axis=1), lengths[order]
     nT = OT[::-1] / lengths  # (o_y, o_x) / |o| ...
     nT[1] *= -1.0  # ... and n = (o_y, -o_x) / |o|, to the right of o
+    m = len(lengths)
+    if m > _CACHED_PAIRS:  # many: in blocks of rows l (the m x m arrays would take O(m^2) memory)
+        return _blocked_zonogon_edges(OT, lengths, nT, c, tol)
     M = np.abs(nT.T @ OT)  # |n_l . o_j| = |o_l x o_j| / |o_l|
     parallel = M <= tol * lengths  # the sine of their angle at most tol (and the diagonal)
-    if np.count_nonzero(parallel) > len(lengths):
+    if np.count_nonzero(parallel) > m:
         first, second = np.nonzero(np.triu(parallel, 1))
         return None, (OT, lengths, first, second)
-    return _Edges(OT, lengths, nT, M @ _ones(len(lengths)), c @ nT), None
+    return _Edges(OT, lengths, nT, M @ _ones(m), c @ nT), None
+
+
+def _blocked_zonogon_edges(OT: np.ndarray, lengths: np.ndarray, nT: np.ndarray, c: np.ndarray,
+                           tol: float) -> tuple[Optional[_Edges], Optional[tuple]]:
+    """The end of :func:`_zonogon_edges` (``OT`` sorted, ``nT`` its normals) for many generators: the
+    rows ``l`` of ``|n_l . o_j|`` :data:`_PAIR_BLOCK` bytes at a time, the same values and pairs."""
+    m = len(lengths)
+    rows = max(1, _PAIR_BLOCK // (8 * m))
+    width, columns = np.empty(m), np.arange(m)
+    first, second = [], []
+    for a in range(0, m, rows):
+        M = np.abs(nT[:, a:a + rows].T @ OT)
+        width[a:a + len(M)] = M @ _ones(m)
+        # the sine of their angle at most tol, j > l
+        l, j = np.nonzero((M <= tol * lengths) & (columns > np.arange(a, a + len(M))[:, None]))
+        first.append(l + a)
+        second.append(j)
+    first, second = np.concatenate(first), np.concatenate(second)
+    if len(first):
+        return None, (OT, lengths, first, second)
+    return _Edges(OT, lengths, nT, width, c @ nT), None

@@ -545,7 +545,7 @@ class TorqueZonotope(ZonotopeBoundary):
             in_plane = absD <= tol
             in_plane.reshape(-1)[pairs.own] = True
             S[in_plane] = 0.0
-            keep = np.count_nonzero(in_plane & pairs.before_j, axis=1) == 1
+            keep = np.count_nonzero(in_plane & (np.arange(m) < j[:, None]), axis=1) == 1  # in plane, l < j
             ST = S.T
         BT = GT @ ST
         return _Facets(GT.T, norms, UT, i, j, sine, NT.T, width, S, BT.T, in_plane, keep, NT, BT)
