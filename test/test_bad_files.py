@@ -314,3 +314,32 @@ def test_the_study_and_the_parameter_files_read_numbers_alike(tmp_path):
         (1e-3, 2.0)  # a dict PyYAML's own loader made holds 1e-3 as a string
     with pytest.raises(StudySpecError, match=r"values\[0\]: must be a number, got '1_000'"):
         parse_spec({"robot": PLANAR, "sweep": [{"joint": "joint2", "values": ["1_000"]}]})
+
+
+# ---------------------------------------------------------------------------- issue 26, item 6
+def test_a_urdf_path_that_is_no_regular_file_is_refused_unread(tmp_path):
+    """``read_urdf_text`` (the node's urdf_path, the CLI's --urdf, a study's robot.urdf) read /dev/zero until
+    the memory ran out: what is not a regular file, or is larger than any URDF, is refused, as the
+    parameter and study files are."""
+    from comanip_ros import RobotModel
+    from comanip_ros.core.model import MAX_URDF_FILE_BYTES, read_urdf_text
+
+    start = time.perf_counter()
+    with pytest.raises(ModelError, match="URDF file '/dev/zero' is a character device, not a regular file"):
+        read_urdf_text("/dev/zero")
+    with pytest.raises(ModelError, match="is a character device"):
+        RobotModel.from_urdf(Path("/dev/zero"))
+    with pytest.raises(ModelError, match="is a folder, not a regular file"):
+        read_urdf_text(tmp_path)
+    big = tmp_path / "big.urdf"
+    with open(big, "wb") as f:  # sparse: nothing is written, the size is what counts
+        f.truncate(MAX_URDF_FILE_BYTES + 1)
+    with pytest.raises(ModelError, match=f"URDF file '{big}' is over {MAX_URDF_FILE_BYTES / 2**20:g} MiB"):
+        read_urdf_text(str(big))
+    assert time.perf_counter() - start < 30
+    fifo = tmp_path / "robot.fifo"  # (opened, a FIFO waits for a writer: in a process of its own)
+    os.mkfifo(fifo)
+    done = subprocess.run([sys.executable, "-c", "import sys\nfrom comanip_ros.core.model import read_urdf_text\n"
+                           "try:\n    read_urdf_text(sys.argv[1])\nexcept Exception as exc:\n    print(exc)\n",
+                           str(fifo)], capture_output=True, text=True, timeout=120)
+    assert "is a FIFO (named pipe), not a regular file" in done.stdout, done.stderr

@@ -34,6 +34,7 @@ from ..exceptions import (
     UnknownFrameError,
     UnknownJointError,
 )
+from .files import read_regular_file
 
 LOG = logging.getLogger(__name__)
 
@@ -51,6 +52,11 @@ _FLOAT64 = np.dtype(np.float64)  # builtin dtypes are singletons: an identity te
 
 #: A string longer than this, or of several lines, is URDF text, never a file name.
 _MAX_PATH = 4096
+
+#: Bytes at most in a URDF file (64 MiB), far more than any needs (the largest of example-robot-data,
+#: TIAGo dual, is 0.2 MB; meshes are files of their own): /dev/zero or a log named by mistake would
+#: otherwise be read until the memory runs out.
+MAX_URDF_FILE_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -136,8 +142,10 @@ def read_urdf_text(source: UrdfSource) -> str:
     """The URDF text of ``source``: a file path (``str`` or ``os.PathLike``), the XML text itself
     (a ``str`` starting with ``<``, or ``bytes``). Files are decoded as XML says (:func:`decode_urdf`).
 
-    :raises ModelError: an unreadable file, a file or string that is not URDF text, a string that is
-        neither XML nor a plausible file name; the message names the file (shortened for a string).
+    :raises ModelError: an unreadable file, one that is not a regular file (a folder, a device such as
+        /dev/zero, a FIFO) or is over :data:`MAX_URDF_FILE_BYTES`, a file or string that is not URDF
+        text, a string that is neither XML nor a plausible file name; the message names the file
+        (shortened for a string).
     """
     if isinstance(source, (bytes, bytearray, memoryview)):
         return decode_urdf(bytes(source))
@@ -153,10 +161,7 @@ def read_urdf_text(source: UrdfSource) -> str:
         path = Path(os.fspath(source))
     else:
         raise ModelError(f"URDF source must be a path or an XML string, not {type(source).__name__}")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ModelError(f"cannot read URDF file '{path}': {exc.strerror or exc}") from exc
+    data = read_regular_file(path, "URDF file", ModelError, MAX_URDF_FILE_BYTES)
     text = decode_urdf(data, f"URDF file '{path}'")
     if not text.lstrip().startswith("<"):
         raise ModelError(f"URDF file '{path}' is not XML (it starts with {_quoted(text.lstrip(), 30)}); "

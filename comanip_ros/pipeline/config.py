@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import re
-import stat
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any, Mapping, Optional
 
+from ..core.files import read_regular_file
 from ..core.weighting import WEIGHTINGS
 from ..exceptions import ComanipError
 
@@ -390,29 +388,14 @@ def read_yaml_text(path, what: str, error: type = ParameterError, limit: int = M
 
     What is not a regular file is refused before it is opened (a folder, a device such as /dev/zero,
     a FIFO, which would block until a writer came), and so is a file over ``limit`` bytes (no more
-    than that is read, should it grow meanwhile). :raises error: one line naming the file.
+    than that is read, should it grow meanwhile; :func:`~comanip_ros.core.files.read_regular_file`).
+    :raises error: one line naming the file.
     """
-    path = Path(path)
-    try:
-        mode = os.stat(path).st_mode
-        if not stat.S_ISREG(mode):
-            raise error(f"{what} '{path}' is {_file_kind(mode)}, not a regular file")
-        with open(path, "rb") as stream:
-            data = stream.read(limit + 1)
-    except OSError as exc:
-        raise error(f"cannot read {what} '{path}': {exc.strerror or exc}") from exc
-    if len(data) > limit:
-        raise error(f"{what} '{path}' is over {limit / 2**20:g} MiB: larger than any {what} needs")
+    data = read_regular_file(path, what, error, limit)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(f"{what} '{path}' is not UTF-8 text (byte {exc.start})") from exc
-
-
-def _file_kind(mode: int) -> str:
-    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-             (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
-    return next((kind for test, kind in kinds if test(mode)), "a special file")
 
 
 # How rcl's parameter parser reads an unquoted YAML scalar: an integer if strtol (base 0: decimal,
