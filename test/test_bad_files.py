@@ -317,6 +317,26 @@ def test_the_study_and_the_parameter_files_read_numbers_alike(tmp_path):
 
 
 # ---------------------------------------------------------------------------- issue 26, item 6
+@pytest.mark.parametrize("params, place", [
+    ({"joint_timeout": 10 ** 400}, "joint_timeout"),
+    ({"max_rate": -10 ** 400}, "max_rate"),
+    ({"effort_limit_joints": ["a", "b"], "effort_limit_values": [1.0, 10 ** 400]}, r"effort_limit_values\[1\]"),
+    ({"weights": [10 ** 5000]}, r"weights\[0\]"),  # (beyond 4,300 digits Python refuses to write an integer)
+    ({"contacts": ["x"], "contact.x.mu": 10 ** 400}, "contact.x.mu"),
+    ({"contacts": ["x"], "contact.x.sole_offset": [0, 10 ** 400, 0]}, r"contact.x.sole_offset\[1\]"),
+    ({"contacts": ["x"], "contact.x.pyramid_faces": 10 ** 5000}, "contact.x.pyramid_faces"),
+], ids=["number", "negative", "list", "digits", "contact", "vector", "integer"])
+def test_an_integer_beyond_the_float_range_is_a_parameter_error_naming_the_parameter(params, place):
+    """``PipelineConfig.from_parameters`` (the bag tools' and the API's; a Python dict may hold any
+    integer): before, ``OverflowError: int too large to convert to float``. The message stays short."""
+    with pytest.raises(ParameterError, match=rf"^{place}: ") as info:
+        PipelineConfig.from_parameters(params)
+    assert "10^" in str(info.value) and len(str(info.value)) < 200
+    config = PipelineConfig.from_parameters({})
+    with pytest.raises(ParameterError, match=r"^marker_rate: .*10\^400"):  # a run-time change too
+        config.with_dynamic({"marker_rate": 10 ** 400})
+
+
 def test_a_urdf_path_that_is_no_regular_file_is_refused_unread(tmp_path):
     """``read_urdf_text`` (the node's urdf_path, the CLI's --urdf, a study's robot.urdf) read /dev/zero until
     the memory ran out: what is not a regular file, or is larger than any URDF, is refused, as the

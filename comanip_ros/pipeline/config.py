@@ -253,7 +253,7 @@ class PipelineConfig:
                 lo, hi = _PARAM_BY_NAME[name].range
                 bad = [x for x in floats if not lo <= x <= hi]  # NaN fails too
                 if bad:
-                    raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {bad[0]!r}")
+                    raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {_shown(bad[0])}")
                 values[name] = floats
             else:  # a number: max_rate, marker_rate, marker_scale, diagnostics_rate, area_warn, area_error
                 values[name] = _ranged(value, name)
@@ -271,7 +271,7 @@ def check_contact_frames(value) -> tuple[str, ...]:
     frames = _strings(value, "contacts")
     odd = [f for f in frames if "|" in f]
     if odd:  # the bag tools' CSV joins the frames in contact with '|'
-        raise ParameterError(f"contacts: a frame name must not contain '|': {odd[0]!r}")
+        raise ParameterError(f"contacts: a frame name must not contain '|': {_shown(odd[0])}")
     repeated = sorted({f for f in frames if frames.count(f) > 1})
     if repeated:
         raise ParameterError(f"contacts: a frame is listed twice: {', '.join(map(repr, repeated))}")
@@ -498,31 +498,55 @@ def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
 
 def _string(value, name: str) -> str:
     if not isinstance(value, str):
-        raise ParameterError(f"{name}: expected a string, got {value!r}")
+        raise ParameterError(f"{name}: expected a string, got {_shown(value)}")
     return value
 
 
 def _strings(value, name: str) -> tuple[str, ...]:
     if isinstance(value, str) or not isinstance(value, (list, tuple)):
-        raise ParameterError(f"{name}: expected a list of strings, got {value!r}")
+        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
     if not all(isinstance(v, str) for v in value):
-        raise ParameterError(f"{name}: expected a list of strings, got {value!r}")
+        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
     return tuple(v for v in value if v)  # [""] is how ROS parameter files spell an empty list
 
 
 def _floats(value, name: str) -> tuple[float, ...]:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return (float(value),)
+        return (_float(value, name),)
     if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                        for v in value):
-        raise ParameterError(f"{name}: expected a list of numbers, got {value!r}")
-    return tuple(float(v) for v in value)
+        raise ParameterError(f"{name}: expected a list of numbers, got {_shown(value)}")
+    return tuple(_float(v, f"{name}[{i}]") for i, v in enumerate(value))
+
+
+def _float(value, name: str) -> float:
+    """An int or a float as a float; :raises ParameterError: an integer beyond the float range
+    (``float()`` raises OverflowError there: 10**400 in a parameter file crashed the node)."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ParameterError(f"{name}: {_shown(value)} is beyond the floating-point range (1.8e308)") from None
+
+
+def _shown(value) -> str:
+    """``value`` for a message, at most 80 characters; a large integer by its size (its digits say nothing
+    more, and beyond 4,300 of them Python refuses to write them)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value).bit_length() > 64:
+        return f"an integer of about {'-' if value < 0 else ''}10^{math.log10(abs(value)):.0f}"
+    try:
+        text = repr(value)
+    except ValueError:  # (a list holding such an integer)
+        return f"a {type(value).__name__} holding an integer of over 4,300 digits"
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
-    return float(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
+    x = _float(value, name)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
+    return x
 
 
 def _ranged(value, name: str, param: Optional[Param] = None) -> float:
@@ -530,13 +554,13 @@ def _ranged(value, name: str, param: Optional[Param] = None) -> float:
     x = _number(value, name)
     lo, hi = (param or _PARAM_BY_NAME[name]).range
     if not lo <= x <= hi:
-        raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {value!r}")
+        raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {_shown(value)}")
     return x
 
 
 def _integer(value, name: str, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {value!r}")
+        raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {_shown(value)}")
     return value
 
 
@@ -545,17 +569,17 @@ def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_N
     values = _floats(value, name)
     lo, hi = bounds
     if len(values) != 3 or not all(math.isfinite(x) and lo <= x <= hi for x in values):
-        raise ParameterError(f"{name}: expected 3 finite numbers within [{lo:g}, {hi:g}] (m), got {value!r}")
+        raise ParameterError(f"{name}: expected 3 finite numbers within [{lo:g}, {hi:g}] (m), got {_shown(value)}")
     return values
 
 
 def _bool(value, name: str) -> bool:
     if not isinstance(value, bool):
-        raise ParameterError(f"{name}: expected true or false, got {value!r}")
+        raise ParameterError(f"{name}: expected true or false, got {_shown(value)}")
     return value
 
 
 def _choice(value, name: str, choices) -> str:
     if value not in choices:
-        raise ParameterError(f"{name}: must be one of {', '.join(choices)}; got {value!r}")
+        raise ParameterError(f"{name}: must be one of {', '.join(choices)}; got {_shown(value)}")
     return value
