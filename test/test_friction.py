@@ -36,7 +36,7 @@ from comanip_ros.feasible.wrench_cone import (
     surface_wrench_cone,
 )
 from comanip_ros.feasible.zonotope import torque_zonotope
-from comanip_ros.exceptions import ComanipError
+from comanip_ros.exceptions import ComanipError, ContactError
 from oracle import constraint_jacobian, consistent_velocity
 from planar import planar_chain_urdf
 
@@ -217,6 +217,20 @@ def test_contact_friction_is_checked():
         point_cone(ContactFriction(normal_frame="contact"))  # needs the frame's rotation
     with pytest.raises(ComanipError):
         contact_cone("line", ContactFriction())
+
+
+def test_pyramid_faces_are_bounded_as_the_node_bounds_them():
+    """``ContactFriction.faces`` took any integer (10**9 faces: rows that fill the memory); it takes the
+    node's ``pyramid_faces`` range, 3 to 64, and refuses the rest with a ContactError naming the range."""
+    from comanip_ros.feasible.wrench_cone import MAX_FACES, MIN_FACES
+    from comanip_ros.pipeline.config import CONTACT_PARAMS
+
+    assert (MIN_FACES, MAX_FACES) == (3, 64)
+    assert next(p.range for p in CONTACT_PARAMS if p.name == "pyramid_faces") == (MIN_FACES, MAX_FACES)
+    assert ContactFriction(faces=64).faces == 64 and ContactFriction(faces=np.int64(3)).faces == 3
+    for bad in (65, 10 ** 9, 10 ** 5000, np.int64(1000), 2, -4):
+        with pytest.raises(ContactError, match="faces must be a whole number from 3 to 64"):
+            ContactFriction(faces=bad)
 
 
 def test_frictions_argument(robots):

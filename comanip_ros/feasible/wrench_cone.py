@@ -53,6 +53,10 @@ DEFAULT_HALF_LENGTH = 0.1
 DEFAULT_HALF_WIDTH = 0.05
 #: Faces of a point contact's friction pyramid: 4 is the inner linearised pyramid.
 DEFAULT_FACES = 4
+#: The fewest and most faces of a friction pyramid (the node's ``pyramid_faces`` takes the same): 64 faces
+#: are within 0.12 % of the Coulomb cone (``cos(pi / 64)``), and each face is a row of every LP of the
+#: friction set (10**9 faces would fill the memory before the first one is solved).
+MIN_FACES, MAX_FACES = 3, 64
 
 AXES = {"x": (0, 1.0), "y": (1, 1.0), "z": (2, 1.0), "-x": (0, -1.0), "-y": (1, -1.0), "-z": (2, -1.0)}
 NORMAL_FRAMES = ("world", "contact")
@@ -71,8 +75,8 @@ class ContactFriction:
       into the robot, is the axis ``normal_axis`` (``"x"``, ``"y"``, ``"z"`` or ``"-x"``, ``"-y"``,
       ``"-z"``) of the world (``normal_frame="world"``, the default: world z, a level floor) or of the
       contact frame (``"contact"``). Surface contacts always use their frame's z.
-    - ``faces`` (point contacts): faces of the inscribed friction pyramid, ``>= 3`` (default 4, the
-      inner linearised pyramid ``|f . t_i| <= mu / sqrt 2 f . n``).
+    - ``faces`` (point contacts): faces of the inscribed friction pyramid, from :data:`MIN_FACES` (3) to
+      :data:`MAX_FACES` (64) (default 4, the inner linearised pyramid ``|f . t_i| <= mu / sqrt 2 f . n``).
     - ``half_length``, ``half_width`` (surface contacts): the sole's half-extent ``X`` along the frame's x
       and ``Y`` along its y (m, ``> 0``; defaults 0.1 and 0.05, a Talos-like 0.2 x 0.1 m sole).
     - ``sole_offset`` (surface contacts): the sole centre in the contact frame (3 values, m, default the
@@ -97,8 +101,11 @@ class ContactFriction:
             raise ContactError(f"normal_frame must be one of {NORMAL_FRAMES}, got {self.normal_frame!r}")
         if self.normal_axis not in AXES:
             raise ContactError(f"normal_axis must be one of {tuple(AXES)}, got {self.normal_axis!r}")
-        if isinstance(self.faces, bool) or not isinstance(self.faces, (int, np.integer)) or self.faces < 3:
-            raise ContactError(f"faces must be an integer >= 3, got {self.faces!r}")
+        if (isinstance(self.faces, bool) or not isinstance(self.faces, (int, np.integer))
+                or not MIN_FACES <= self.faces <= MAX_FACES):
+            big = isinstance(self.faces, int) and abs(self.faces) >= 10**20  # (no repr beyond 4,300 digits)
+            shown = "an integer of over 20 digits" if big else repr(self.faces)
+            raise ContactError(f"faces must be a whole number from {MIN_FACES} to {MAX_FACES}, got {shown}")
         object.__setattr__(self, "faces", int(self.faces))
         offset = tuple(_number(x, "sole_offset", signed=True) for x in np.asarray(self.sole_offset, float).reshape(-1))
         if len(offset) != 3:

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Optional
 
 from ..core.files import read_regular_file
 from ..core.weighting import WEIGHTINGS
+from ..feasible.wrench_cone import MAX_FACES, MIN_FACES
 from ..exceptions import ComanipError
 
 
@@ -119,7 +120,7 @@ CONTACT_PARAMS: tuple[Param, ...] = (
     Param("f_min", 0.0, "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
     Param("friction_normal", "world", "point contacts: the contact normal, world (z up) or an axis of the contact "
           "frame (x, y, z, -x, -y, -z)"),
-    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone", range=(3, 64)),
+    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone", range=(MIN_FACES, MAX_FACES)),
     Param("sole_half_length", 0.1, "m: surface contacts: half the sole's length, along the frame's x",
           range=(1e-4, 10.0)),
     Param("sole_half_width", 0.05, "m: surface contacts: half the sole's width, along the frame's y",

@@ -53,7 +53,7 @@ import numpy as np
 
 from ..core.contacts import CONTACT_KINDS, Contact
 from ..core.weighting import Weighting
-from ..feasible.wrench_cone import ContactFriction
+from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
 from ..exceptions import ComanipError, ModelError
 from ..pipeline.config import rcl_loader, read_yaml_text, yaml_number
 
@@ -68,7 +68,7 @@ TILT_TOLERANCE = 0.02  # rad, about 1.1 degrees
 #: m/s^2: a larger gravity component is a mistake (torques of 1e300 N m overflow the sets).
 MAX_GRAVITY = 1e3
 #: The friction pyramid's faces, as the node's ``pyramid_faces`` takes them (10**400 faces crashed).
-FRICTION_FACES = (3, 64)
+FRICTION_FACES = (MIN_FACES, MAX_FACES)
 
 #: The kinds of sweep axes and whether their values are numbers.
 AXIS_KINDS = {"joint": True, "joints": True, "torque_scale": True, "mass_scale": True, "contacts": False}
