@@ -313,13 +313,44 @@ def test_effort_limit_at_the_bound_is_answered(talos):
         names = {name.split("[")[0] for name in robot.actuated_names}
         robot.set_effort_limits({name: 1.0 for name in names})
         unit_e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
-        unit_volume = unit_e.feasible.volume  # (read now: the zonotope takes the limits when first read)
+        unit_volume = unit_e.feasible.volume
         robot.set_effort_limits({name: MAX_EFFORT_LIMIT for name in names})
         e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
         assert np.allclose(e.radii, MAX_EFFORT_LIMIT * unit_e.radii, rtol=1e-9)
         assert e.feasible.volume == pytest.approx(MAX_EFFORT_LIMIT ** 3 * unit_volume, rel=1e-9)
     finally:
         robot.set_effort_limits({})
+
+
+def test_a_result_keeps_the_torque_limits_of_its_evaluation(talos):
+    """``e.feasible`` and ``e.friction`` are made on first access, from the torque limits the evaluation was
+    computed with: a change of the model's limits between ``compute()`` and that access leaves the earlier
+    result as it was (before, the zonotope took the limits of the moment it was first read). The truth:
+    the support of the zonotope of the evaluation's limits, a sum written here."""
+    robot, q = talos
+    contacts = PRESETS["talos"].contacts
+    analyzer = ManipulabilityAnalyzer(robot, contacts, "identity")
+    joint = robot.actuated_names[3]
+    tau = robot.torque_limits()
+    d = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    early, also_early = analyzer.compute(q), analyzer.compute(q)
+    try:
+        robot.set_effort_limits({joint: 4.0 * float(tau[3])})  # a valid change ...
+        later = analyzer.compute(q)
+        robot.set_effort_limits({joint: 1e300})  # ... and one refused where the limits are used
+        truth = d @ early.center + np.abs(d @ (early.Jtau * tau)).sum()
+        assert early.feasible.support(d) == pytest.approx(truth, rel=1e-12)
+        assert np.array_equal(also_early.friction.tau_max, tau)
+        changed = tau.copy()
+        changed[3] *= 4.0
+        assert later.feasible.support(d) == pytest.approx(
+            d @ later.center + np.abs(d @ (later.Jtau * changed)).sum(), rel=1e-12)
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            analyzer.compute(q).feasible
+    finally:
+        robot.set_effort_limits({})
+    with pytest.raises(ValueError, match="read-only"):  # (an in-place change would escape the results' copy)
+        robot.effort_limits[3] = 1.0
 
 
 def test_effort_limit_in_the_urdf_beyond_the_bound_is_refused():

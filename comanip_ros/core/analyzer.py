@@ -184,7 +184,8 @@ class ManipulabilityAnalyzer:
         :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
         """
         q, v = self.robot.check_configuration(q, v)  # q is a copy
-        if self.robot.effort_limits is not self._weighted_limits:  # overridden since: W^-1 follows
+        limits = self.robot.effort_limits  # (read-only: the exact sets take these, however they change later)
+        if limits is not self._weighted_limits:  # overridden since: W^-1 follows
             self.weighting = self._weighting
         v_given = v.copy()  # for the friction set, which projects it itself (the caller may reuse its buffer)
         qe = q  # the configuration evaluated: with the base at the origin (the same, without round-off)
@@ -275,8 +276,8 @@ class ManipulabilityAnalyzer:
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,
-            torque_limits=self.torque_limits,
-            friction_source=functools.partial(self._friction, layout.contacts, q, v_given),
+            torque_limits=functools.partial(self.torque_limits, limits),
+            friction_source=functools.partial(self._friction, layout.contacts, q, v_given, limits),
             v=v_given,
         )
 
@@ -291,18 +292,21 @@ class ManipulabilityAnalyzer:
         #: What the friction set's maker keeps between evaluations (its LP solvers, warm-started).
         self.friction_cache: dict = {}
 
-    def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray):
-        """The friction set at ``(q, v)`` with ``contacts``, made by the registered maker
-        (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may keep what it needs between
-        evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
-        return exact_set("friction")(self, contacts, q, v)
+    def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray, effort_limits: np.ndarray):
+        """The friction set at ``(q, v)`` with ``contacts`` and the effort limits of that evaluation, made by
+        the registered maker (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may keep what it needs
+        between evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
+        return exact_set("friction")(self, contacts, q, v, effort_limits)
 
-    def torque_limits(self) -> np.ndarray:
-        """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, checked once for each set
-        of effort limits (:meth:`RobotModel.torque_limits`: it raises or warns naming the joints)."""
-        key = self.robot.effort_limits.tobytes()
+    def torque_limits(self, effort_limits: Optional[np.ndarray] = None) -> np.ndarray:
+        """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, from ``effort_limits`` (those an
+        evaluation captured; default the model's now), checked once for each set of effort limits
+        (:meth:`RobotModel.torque_limits`: it raises or warns naming the joints)."""
+        if effort_limits is None:
+            effort_limits = self.robot.effort_limits
+        key = effort_limits.tobytes()
         if self._limits_key != key:
-            self._limits, self._limits_key = self.robot.torque_limits(), key
+            self._limits, self._limits_key = self.robot.torque_limits(effort_limits), key
         return self._limits
 
     def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):

@@ -23,7 +23,7 @@ ZERO_EIGENVALUE_RTOL = 1e-12
 
 
 #: The exact feasible sets a result offers, by name: ``torque`` (``Jtau, tau_max, center, A`` -> the
-#: torque-limit zonotope) and ``friction`` (``analyzer, contacts, q, v`` -> the friction set). Filled by
+#: torque-limit zonotope) and ``friction`` (``analyzer, contacts, q, v, effort_limits`` -> the friction set). Filled by
 #: :mod:`comanip_ros.feasible` when the package is imported: the core computes ellipsoids and never
 #: imports the exact sets, which are built on it.
 _EXACT_SETS: dict[str, Callable] = {}
@@ -139,7 +139,7 @@ class Ellipsoid:
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
-    torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF (checked), on demand
+    torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF at compute() (checked), on demand
     friction_source: Optional[Callable[[], object]] = None  # makes the friction set, on demand
     v: Optional[np.ndarray] = None  # the velocity given, before its projection onto the contacts (a copy)
     _feasible: object = None
@@ -164,7 +164,8 @@ class Ellipsoid:
         ``cddot_vg + Jtau [-tau_max, tau_max]`` (``docs: feasible-sets.md``, section 1), in the world
         frame whatever frame this result is expressed in: facets, vertices, volume, the horizontal
         projection and the level cut with their guaranteed accelerations, and ``s_in``/``s_out``
-        against this ellipsoid. Computed on first access.
+        against this ellipsoid. Computed on first access, with the torque limits of the evaluation (a
+        later change of the model's limits does not change this result).
 
         :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
         """
@@ -182,7 +183,8 @@ class Ellipsoid:
         friction cone and (flat feet) with its centre of pressure in the sole (``docs:
         feasible-sets.md``, section 2): a :class:`~comanip_ros.feasible.FrictionSet` (world
         frame) whose horizontal projection, level cut and polytope are computed, by LPs, on first
-        access. The contacts' friction comes from the analyzer's ``frictions``.
+        access, with the torque limits of the evaluation. The contacts' friction comes from the
+        analyzer's ``frictions``.
 
         :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
         """

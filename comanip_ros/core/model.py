@@ -315,7 +315,8 @@ class RobotModel:
     - ``floating_base``: whether the first joint is a free-flyer (6 unactuated DoF first in ``v``).
     - ``joints``: the movable joints (free-flyer excluded), in Pinocchio order.
     - ``actuated_dofs``: indices in ``v`` of the actuated DoF, the columns ``B`` selects (size k).
-    - ``effort_limits``: effort limit of each actuated DoF (size k), NaN where none is known.
+    - ``effort_limits``: effort limit of each actuated DoF (size k), NaN where none is known; read-only
+      (:meth:`set_effort_limits` makes a new array).
     """
 
     def __init__(
@@ -471,17 +472,23 @@ class RobotModel:
                 continue
             value = overrides.get(j.name, self._urdf_efforts.get(j.name))
             limits.extend([math.nan if value is None else float(value)] * j.nv)
-        self.effort_limits = np.array(limits, dtype=float)
+        effort_limits = np.array(limits, dtype=float)
+        # Read-only: a change is a new array (this method), so that a result keeps the limits it was
+        # computed with by holding the array, and the analyzer sees a change by an identity test.
+        effort_limits.flags.writeable = False
+        self.effort_limits = effort_limits
         self.effort_overrides = dict(overrides)
 
-    def torque_limits(self) -> np.ndarray:
-        """Effort limit of every actuated DoF (size k), checked.
+    def torque_limits(self, effort_limits: np.ndarray | None = None) -> np.ndarray:
+        """Effort limit of every actuated DoF (size k, N m or N), checked.
 
+        :param effort_limits: the limits to check, as :attr:`effort_limits` holds them (an earlier value of it:
+            what an evaluation captured); default the model's own now.
         :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite or
             above :data:`MAX_EFFORT_LIMIT`. Warns (:class:`PlaceholderLimitWarning`) when limits look like
             URDF placeholders.
         """
-        limits = self.effort_limits
+        limits = self.effort_limits if effort_limits is None else effort_limits
         bad = [
             (name, None if math.isnan(value) and self._urdf_efforts.get(name.split("[")[0]) is None else value)
             for name, value in zip(self.actuated_names, limits.tolist())

@@ -783,16 +783,21 @@ def _frictions_of(frictions, contacts: tuple):
     return frictions
 
 
-def analyzer_friction_set(analyzer, contacts: tuple, q: np.ndarray, v: np.ndarray) -> "FrictionSet":
-    """The friction set of an analyzer's evaluation (what :attr:`Ellipsoid.friction` reads): one
-    :class:`FrictionSetSolver` per contact set and effort limits, kept in the analyzer's
-    ``friction_cache`` (its LP model warm-starts the next evaluation)."""
-    key = (contacts, analyzer.robot.effort_limits.tobytes())
+def analyzer_friction_set(analyzer, contacts: tuple, q: np.ndarray, v: np.ndarray,
+                          effort_limits: Optional[np.ndarray] = None) -> "FrictionSet":
+    """The friction set of an analyzer's evaluation (what :attr:`Ellipsoid.friction` reads) with the
+    effort limits it captured (default the model's now): one :class:`FrictionSetSolver` per contact set
+    and effort limits, kept in the analyzer's ``friction_cache`` (its LP model warm-starts the next
+    evaluation)."""
+    if effort_limits is None:
+        effort_limits = analyzer.robot.effort_limits
+    key = (contacts, effort_limits.tobytes())
     cache = analyzer.friction_cache
     solver = cache.get(key)
     if solver is None:
         if len(cache) > 64:
             cache.clear()
         solver = cache[key] = FrictionSetSolver(analyzer.robot, contacts, _frictions_of(analyzer.frictions, contacts),
-                                                analyzer.torque_limits(), rank_tolerance=analyzer.rank_tolerance)
+                                                analyzer.torque_limits(effort_limits),
+                                                rank_tolerance=analyzer.rank_tolerance)
     return solver.compute(q, v)
