@@ -235,15 +235,26 @@ def test_a_study_leaves_no_earlier_output_beside_its_own(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_figures_leave_no_earlier_figure_beside_their_own(tmp_path, capsys):
+def test_figures_replace_only_those_asked_for_and_say_which_they_kept(tmp_path, capsys):
+    """``comanip figures --figure 2`` removed an earlier run's other figures (issue 26): they are kept, with
+    their numbers in figures.txt (which describes every figure in the folder, in figure order), the run
+    says so, and only the figures asked for are replaced (their earlier numbers too)."""
     out = tmp_path / "figures"
     out.mkdir()
     (out / "fig4.png").write_bytes(b"an earlier run's")
+    (out / "fig3.png").write_bytes(b"an earlier run's, its numbers lost")
     (out / "fig5.png").write_bytes(b"not ours")
+    (out / "figures.txt").write_text("fig1.png:\n  an earlier fig1\nfig4.png:\n  an earlier fig4: area 1.0\n")
     assert cli(["figures", "--figure", "1", "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {"fig1.png", "figures.txt", "fig5.png"}
-    assert (out / "figures.txt").read_text().startswith("fig1.png:")
-    capsys.readouterr()
+    printed = capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} == {"fig1.png", "fig3.png", "fig4.png", "fig5.png", "figures.txt"}
+    assert (out / "fig4.png").read_bytes() == b"an earlier run's" and (out / "fig1.png").stat().st_size > 1000
+    text = (out / "figures.txt").read_text()
+    assert text.startswith("fig1.png:\n") and "an earlier fig1" not in text
+    assert text.endswith("fig4.png:\n  an earlier fig4: area 1.0\n")
+    assert "kept from an earlier run (not asked for): fig3.png, fig4.png; figures.txt has no numbers for fig3.png" \
+        in printed
+    assert "an earlier fig4" not in printed  # (what the run prints is what it drew)
 
 
 # ---------------------------------------------------------------------------- item 11

@@ -223,22 +223,54 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _figures(args: argparse.Namespace) -> int:
     from ..bag.analysis import prepare_output_dir
-    from ..bag.fleet import remove_stale
     from ..paper.figures import FIGURES, draw_figures, figure_file
 
     which = sorted(set(args.figure))
     out = prepare_output_dir(Path(args.out), [figure_file(n) for n in which] + [FIGURES_TEXT])
-    # An earlier run's fig4.png beside this run's figures.txt of fig1 would pass for this run's.
-    remove_stale(out, (), [figure_file(n) for n in FIGURES] + [FIGURES_TEXT])
-    lines = []
+    # Only the figures asked for are replaced: an earlier run's others stay, with their numbers in
+    # figures.txt (which describes every figure in the folder), and the run says which it kept.
+    earlier = _figure_sections(out / FIGURES_TEXT)
+    kept = [figure_file(n) for n in FIGURES if n not in which and (out / figure_file(n)).is_file()]
+    sections = {name: earlier[name] for name in kept if name in earlier}
+    drawn = []
     for path, panels in draw_figures(out, which):
-        lines.append(f"{path.name}:")
-        lines.extend(f"  {panel.line()}" for panel in panels)
-    text = "\n".join(lines)
+        sections[path.name] = [f"{path.name}:"] + [f"  {panel.line()}" for panel in panels]
+        drawn.extend(sections[path.name])
+    text = "\n".join(line for n in FIGURES for line in sections.get(figure_file(n), ()))
     (out / FIGURES_TEXT).write_text(text + "\n")
-    print(text)
+    print("\n".join(drawn))
+    if kept:
+        unnumbered = [name for name in kept if name not in sections]
+        print(f"\nkept from an earlier run (not asked for): {', '.join(kept)}"
+              + (f"; {FIGURES_TEXT} has no numbers for {', '.join(unnumbered)}" if unnumbered else ""))
     print(f"\nfigures in {out.resolve()}")
     return 0
+
+
+#: Bytes at most read of an earlier figures.txt (a run writes about 3 kB).
+_MAX_FIGURES_TEXT = 2**20
+
+
+def _figure_sections(path: Path) -> dict[str, list[str]]:
+    """The sections of an earlier run's figures.txt by figure file: ``figN.png:`` and its indented panel
+    lines. Nothing when there is none or it cannot be read as such (its figures are then kept without
+    numbers)."""
+    from ..core.files import read_regular_file
+
+    if not path.exists():
+        return {}
+    try:
+        text = read_regular_file(path, FIGURES_TEXT, OutputError, _MAX_FIGURES_TEXT).decode("utf-8")
+    except (OutputError, UnicodeDecodeError):
+        return {}
+    sections: dict[str, list[str]] = {}
+    current = None
+    for line in text.splitlines():
+        if line.endswith(":") and not line[:1].isspace():
+            current = sections.setdefault(line[:-1], [line])
+        elif current is not None and line[:1].isspace():
+            current.append(line)
+    return sections
 
 
 def build_parser() -> argparse.ArgumentParser:
