@@ -1,5 +1,6 @@
 # comanip_node parameters: every parameter with its default and meaning.
-# Lists that should be empty are written [""] (ROS parameter files cannot type an empty list).
+# An empty list may be written [] (rcl reads it untyped; the node takes it as empty) or, as below, [""]
+# for names ([0.0] for 'weights': unset).
 /**:
   ros__parameters:
     # --- robot model: the first of these that is set is used; a new /robot_description rebuilds it

@@ -508,7 +508,7 @@ def _strings(value, name: str) -> tuple[str, ...]:
         raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
     if not all(isinstance(v, str) for v in value):
         raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
-    return tuple(v for v in value if v)  # [""] is how ROS parameter files spell an empty list
+    return tuple(v for v in value if v)  # [""]: an empty list (a string array's typed default; [] works too)
 
 
 def _floats(value, name: str) -> tuple[float, ...]:
