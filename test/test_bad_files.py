@@ -374,3 +374,36 @@ def test_a_urdf_path_that_is_no_regular_file_is_refused_unread(tmp_path):
                            "try:\n    read_urdf_text(sys.argv[1])\nexcept Exception as exc:\n    print(exc)\n",
                            str(fifo)], capture_output=True, text=True, timeout=120)
     assert "is a FIFO (named pipe), not a regular file" in done.stdout, done.stderr
+
+
+# ---------------------------------------------------------------------------- issue 26, item 5
+def test_the_output_folders_of_the_documented_commands_are_ignored_by_git():
+    """Every default output folder of ``comanip`` (its parser's ``--out`` defaults, a study's
+    ``study_<name>`` for the examples) and every ``--out`` folder of the README's and docs' commands is
+    covered by .gitignore, anchored to the clone's root (results/ and comanip_figures/ were not)."""
+    import argparse
+    import shutil
+
+    from comanip_ros.cli.main import build_parser
+    from comanip_ros.study.cli import OUTPUT_PREFIX
+
+    root = Path(__file__).resolve().parents[1]
+    if shutil.which("git") is None or not (root / ".gitignore").is_file():
+        pytest.skip("git or the clone's .gitignore is absent (an installed package)")
+    folders = set()
+    for action in build_parser()._subparsers._group_actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                folders |= {a.default for a in sub._actions if "--out" in a.option_strings and a.default}
+    assert {"comanip_demo", "comanip_analysis", "comanip_figures"} <= folders
+    folders |= {f"{OUTPUT_PREFIX}{load_spec(path).name}" for path in (root / "examples").glob("*.yaml")}
+    for doc in [root / "README.md", *(root / "docs").glob("*.md")]:
+        folders |= {m.split("/")[0] for m in re.findall(r"--out[ =]([\w./-]+)", doc.read_text(encoding="utf-8"))}
+    assert "results" in folders
+    for folder in sorted(folders):
+        probe = f"{folder}/comanip.csv"
+        done = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index", "-q", probe], timeout=60)
+        assert done.returncode == 0, f"{probe} is not ignored by .gitignore"
+        nested = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index", "-q", f"docs/{probe}"],
+                                timeout=60)
+        assert nested.returncode == 1, f"docs/{probe} is ignored: {folder}/ is not anchored to the root"
