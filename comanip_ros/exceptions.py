@@ -37,13 +37,13 @@ class TorqueLimitError(ModelError):
     """The torque limits (the torque-limit weighting, the feasible sets) need a positive finite effort
     limit (at most ``maximum`` when given) that the joint does not have."""
 
-    def __init__(self, joints: "list[tuple[str, float | None]]", maximum: "float | None" = None):
+    def __init__(self, joints: "list[tuple[str, float | None]]", maximum: "float | None" = None, why: str = ""):
         self.joints = [name for name, _ in joints]
         described = ", ".join(f"'{name}' ({'missing' if value is None else value})" for name, value in joints)
         bound = "" if maximum is None else f" of at most {maximum:g} (N m or N)"
         super().__init__(
             f"the torque limits (torque-limit weighting, feasible sets) need a positive finite effort limit{bound} "
-            f"for every actuated joint; "
+            f"for every actuated joint{why}; "
             f"bad: {described}. Give it in the URDF <limit effort=...> or as an override (effort_limits= in the Python "
             f"API, effort_limit_joints/effort_limit_values parameters for the node and the bag tools)"
         )

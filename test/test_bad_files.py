@@ -60,9 +60,11 @@ def test_an_effort_limit_of_1e300_is_refused_at_its_place(tmp_path, capsys):
                                 "sweep: [{joint: joint2, values: [0.1, 0.2]}]\n")
     line = study_error(tmp_path, capsys, path)
     assert "robot.effort_limits.joint2: " in line and "joint2" in line.split("robot.effort_limits.joint2: ")[1]
-    from comanip_ros.core.model import MAX_EFFORT_LIMIT  # (the model's bound; the study has none of its own)
+    # (the model's bounds; the study has none of its own)
+    from comanip_ros.core.model import MAX_EFFORT_LIMIT, MAX_LIMIT_SPREAD
 
-    at_most = {"robot": {"planar": 5, "effort_limits": {"joint2": MAX_EFFORT_LIMIT}}}
+    others = {f"joint{i}": MAX_EFFORT_LIMIT / MAX_LIMIT_SPREAD for i in (3, 4, 5)}  # (within the spread)
+    at_most = {"robot": {"planar": 5, "effort_limits": {"joint2": MAX_EFFORT_LIMIT, **others}}}
     assert run({**at_most, "sweep": [{"torque_scale": ["joint2"], "values": [1e-3, 1.0]}]}).shape == (2,)
     with pytest.raises(ModelError, match=r"^study: sweep\[0\]: case 'torque_scale=2': .*'joint2'"):
         run({**at_most, "sweep": [{"torque_scale": ["joint2"], "values": [1.0, 2.0]}]})

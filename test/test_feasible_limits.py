@@ -19,7 +19,7 @@ from scipy.optimize import linprog, minimize_scalar
 
 from comanip_ros import ManipulabilityAnalyzer, RobotModel
 from comanip_ros.feasible.friction import FrictionSet, friction_set
-from comanip_ros.core.model import MAX_EFFORT_LIMIT
+from comanip_ros.core.model import MAX_EFFORT_LIMIT, MAX_LIMIT_SPREAD
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.feasible.wrench_cone import ContactFriction
 from comanip_ros.feasible import _zonotope_math as zonotope_math, generators as generators_module
@@ -294,23 +294,24 @@ def test_effort_limits_beyond_the_bound_are_refused_naming_the_joint(talos, valu
 
 
 def test_effort_limit_at_the_bound_is_answered(talos):
-    """At the bound the answers are finite: one joint there, its generator is its column of ``Jtau``
-    times the limit (the support along a direction, an independent sum); every joint there, the
-    ellipsoid's radii and the zonotope's volume are those of unit limits scaled by the bound (and its
-    cube), not overflowed."""
+    """At the bound the answers are finite: one joint there (the others within MAX_LIMIT_SPREAD of it), its
+    generator is its column of ``Jtau`` times the limit (the support along a direction, an independent sum);
+    every joint there, the ellipsoid's radii and the zonotope's volume are those of unit limits scaled by the
+    bound (and its cube), not overflowed."""
     robot, q = talos
     joint = robot.actuated_names[3]
     contacts = PRESETS["talos"].contacts
     d = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    names = {name.split("[")[0] for name in robot.actuated_names}
     try:
-        robot.set_effort_limits({joint: MAX_EFFORT_LIMIT})
+        robot.set_effort_limits({**{name: MAX_EFFORT_LIMIT / MAX_LIMIT_SPREAD for name in names},
+                                 joint: MAX_EFFORT_LIMIT})
         e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
         assert np.all(np.isfinite(e.radii)) and math.isfinite(e.horizontal_area)
         Z = e.feasible
         tau = robot.torque_limits()
         assert Z.support(d) == pytest.approx(d @ e.center + np.abs(d @ (e.Jtau * tau)).sum(), rel=1e-12)
         assert math.isfinite(Z.volume) and math.isfinite(Z.horizontal_area)
-        names = {name.split("[")[0] for name in robot.actuated_names}
         robot.set_effort_limits({name: 1.0 for name in names})
         unit_e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
         unit_volume = unit_e.feasible.volume
@@ -320,6 +321,50 @@ def test_effort_limit_at_the_bound_is_answered(talos):
         assert e.feasible.volume == pytest.approx(MAX_EFFORT_LIMIT ** 3 * unit_volume, rel=1e-9)
     finally:
         robot.set_effort_limits({})
+
+
+@pytest.mark.parametrize("value", [1e8, 1e10, 1e12])
+def test_one_effort_limit_far_above_the_others_is_refused_naming_the_joint(talos, value):
+    """One joint at 1e8 .. 1e12 N m beside Talos's 1 to 300: the others' generators fell below the
+    zonotope's tolerance and were dropped without a word (at 1e8 0.1 % of the volume lost, at 1e12 a
+    segment: rank 1, volume 0). Beyond MAX_LIMIT_SPREAD times the smallest limit, every use of the limits
+    refuses it with a TorqueLimitError naming the joint."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    robot.set_effort_limits({joint: value})
+    try:
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'") as info:
+            ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        assert info.value.joints == [joint] and f"within {MAX_LIMIT_SPREAD:g} times the smallest" in str(info.value)
+        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            e.feasible
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            friction_set(robot, q, None, contacts)
+    finally:
+        robot.set_effort_limits({})
+
+
+def test_one_effort_limit_at_the_spread_bound_keeps_every_generator(talos):
+    """At MAX_LIMIT_SPREAD times the smallest limit (Talos: 1 N m, so 1e6 N m on one joint) the zonotope is
+    whole: its volume and horizontal area are the brute-force sums over all the generators (the
+    determinants of every triple, the cross products of every pair)."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    robot.set_effort_limits({joint: MAX_LIMIT_SPREAD * float(robot.torque_limits().min())})
+    try:
+        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
+        Z = e.feasible
+        G = (e.Jtau * robot.torque_limits()).T
+    finally:
+        robot.set_effort_limits({})
+    assert Z.rank == 3
+    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-9)
+    P = G[:, :2]
+    pairs = np.abs(np.multiply.outer(P[:, 0], P[:, 1]) - np.multiply.outer(P[:, 1], P[:, 0]))
+    assert Z.horizontal_area == pytest.approx(4.0 * float(np.triu(pairs, 1).sum()), rel=1e-9)
 
 
 def test_a_result_keeps_the_torque_limits_of_its_evaluation(talos):

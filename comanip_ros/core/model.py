@@ -45,6 +45,12 @@ PLACEHOLDER_EFFORT = 1000.0
 #: overflow (the ellipsoid's ``Jtau diag(tau_max^2) Jtau^T`` near 1e154 N m, the zonotope's volume, a cube
 #: of generators, near 1e100): an effort of 1e300 gave radii 0, an area NaN and then a bare ValueError.
 MAX_EFFORT_LIMIT = 1e12
+#: Effort limits more than this times the smallest of the model's are refused too (:meth:`RobotModel.torque_limits`):
+#: beside one such joint the others' generators of the torque-limit zonotope fall below its tolerance (1e-9 of
+#: the longest, for columns of ``Jtau`` hundreds of times apart) and are dropped, and the ellipsoid's small
+#: radii below round-off: one joint at 1e8 N m beside Talos's 1 to 300 lost 0.1 % of the volume, at 1e12 the
+#: zonotope was a segment (rank 1, volume 0). Example-robot-data's limits span at most 300 (Talos, 1 to 300 N m).
+MAX_LIMIT_SPREAD = 1e6
 
 UrdfSource = Union[str, bytes, Path]
 
@@ -484,8 +490,8 @@ class RobotModel:
 
         :param effort_limits: the limits to check, as :attr:`effort_limits` holds them (an earlier value of it:
             what an evaluation captured); default the model's own now.
-        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite or
-            above :data:`MAX_EFFORT_LIMIT`. Warns (:class:`PlaceholderLimitWarning`) when limits look like
+        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite,
+            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns (:class:`PlaceholderLimitWarning`) when limits look like
             URDF placeholders.
         """
         limits = self.effort_limits if effort_limits is None else effort_limits
@@ -496,6 +502,13 @@ class RobotModel:
         ]
         if bad:
             raise TorqueLimitError(bad, maximum=MAX_EFFORT_LIMIT)
+        if limits.size:
+            ceiling = MAX_LIMIT_SPREAD * float(limits.min())
+            wide = [(name, value) for name, value in zip(self.actuated_names, limits.tolist()) if value > ceiling]
+            if wide:
+                raise TorqueLimitError(wide, maximum=ceiling, why=(
+                    f", within {MAX_LIMIT_SPREAD:g} times the smallest ({float(limits.min()):g}): beyond it the other "
+                    f"joints' torques are lost to round-off beside it and the sets lose their width"))
         placeholders = [n for n, value in zip(self.actuated_names, limits.tolist())
                         if value >= PLACEHOLDER_EFFORT and n.split("[")[0] not in self.effort_overrides]
         if placeholders:
