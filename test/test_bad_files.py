@@ -390,8 +390,10 @@ def test_the_output_folders_of_the_documented_commands_are_ignored_by_git():
     from comanip_ros.study.cli import OUTPUT_PREFIX
 
     root = Path(__file__).resolve().parents[1]
-    if shutil.which("git") is None or not (root / ".gitignore").is_file():
-        pytest.skip("git or the clone's .gitignore is absent (an installed package)")
+    inside = shutil.which("git") is not None and subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "--is-inside-work-tree"], capture_output=True, timeout=60).returncode == 0
+    if not inside or not (root / ".gitignore").is_file():
+        pytest.skip("not a git clone with its .gitignore (an installed package, a source archive), or no git")
     folders = set()
     for action in build_parser()._subparsers._group_actions:
         if isinstance(action, argparse._SubParsersAction):
