@@ -60,9 +60,11 @@ def test_an_effort_limit_of_1e300_is_refused_at_its_place(tmp_path, capsys):
                                 "sweep: [{joint: joint2, values: [0.1, 0.2]}]\n")
     line = study_error(tmp_path, capsys, path)
     assert "robot.effort_limits.joint2: " in line and "joint2" in line.split("robot.effort_limits.joint2: ")[1]
-    from comanip_ros.core.model import MAX_EFFORT_LIMIT  # (the model's bound; the study has none of its own)
+    # (the model's bounds; the study has none of its own)
+    from comanip_ros.core.model import MAX_EFFORT_LIMIT, MAX_LIMIT_SPREAD
 
-    at_most = {"robot": {"planar": 5, "effort_limits": {"joint2": MAX_EFFORT_LIMIT}}}
+    others = {f"joint{i}": MAX_EFFORT_LIMIT / MAX_LIMIT_SPREAD for i in (3, 4, 5)}  # (within the spread)
+    at_most = {"robot": {"planar": 5, "effort_limits": {"joint2": MAX_EFFORT_LIMIT, **others}}}
     assert run({**at_most, "sweep": [{"torque_scale": ["joint2"], "values": [1e-3, 1.0]}]}).shape == (2,)
     with pytest.raises(ModelError, match=r"^study: sweep\[0\]: case 'torque_scale=2': .*'joint2'"):
         run({**at_most, "sweep": [{"torque_scale": ["joint2"], "values": [1.0, 2.0]}]})
@@ -235,15 +237,26 @@ def test_a_study_leaves_no_earlier_output_beside_its_own(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_figures_leave_no_earlier_figure_beside_their_own(tmp_path, capsys):
+def test_figures_replace_only_those_asked_for_and_say_which_they_kept(tmp_path, capsys):
+    """``comanip figures --figure 2`` removed an earlier run's other figures (issue 26): they are kept, with
+    their numbers in figures.txt (which describes every figure in the folder, in figure order), the run
+    says so, and only the figures asked for are replaced (their earlier numbers too)."""
     out = tmp_path / "figures"
     out.mkdir()
     (out / "fig4.png").write_bytes(b"an earlier run's")
+    (out / "fig3.png").write_bytes(b"an earlier run's, its numbers lost")
     (out / "fig5.png").write_bytes(b"not ours")
+    (out / "figures.txt").write_text("fig1.png:\n  an earlier fig1\nfig4.png:\n  an earlier fig4: area 1.0\n")
     assert cli(["figures", "--figure", "1", "--out", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} == {"fig1.png", "figures.txt", "fig5.png"}
-    assert (out / "figures.txt").read_text().startswith("fig1.png:")
-    capsys.readouterr()
+    printed = capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} == {"fig1.png", "fig3.png", "fig4.png", "fig5.png", "figures.txt"}
+    assert (out / "fig4.png").read_bytes() == b"an earlier run's" and (out / "fig1.png").stat().st_size > 1000
+    text = (out / "figures.txt").read_text()
+    assert text.startswith("fig1.png:\n") and "an earlier fig1" not in text
+    assert text.endswith("fig4.png:\n  an earlier fig4: area 1.0\n")
+    assert "kept from an earlier run (not asked for): fig3.png, fig4.png; figures.txt has no numbers for fig3.png" \
+        in printed
+    assert "an earlier fig4" not in printed  # (what the run prints is what it drew)
 
 
 # ---------------------------------------------------------------------------- item 11
@@ -314,3 +327,87 @@ def test_the_study_and_the_parameter_files_read_numbers_alike(tmp_path):
         (1e-3, 2.0)  # a dict PyYAML's own loader made holds 1e-3 as a string
     with pytest.raises(StudySpecError, match=r"values\[0\]: must be a number, got '1_000'"):
         parse_spec({"robot": PLANAR, "sweep": [{"joint": "joint2", "values": ["1_000"]}]})
+
+
+# ---------------------------------------------------------------------------- issue 26, item 6
+@pytest.mark.parametrize("params, place", [
+    ({"joint_timeout": 10 ** 400}, "joint_timeout"),
+    ({"max_rate": -10 ** 400}, "max_rate"),
+    ({"effort_limit_joints": ["a", "b"], "effort_limit_values": [1.0, 10 ** 400]}, r"effort_limit_values\[1\]"),
+    ({"weights": [10 ** 5000]}, r"weights\[0\]"),  # (beyond 4,300 digits Python refuses to write an integer)
+    ({"contacts": ["x"], "contact.x.mu": 10 ** 400}, "contact.x.mu"),
+    ({"contacts": ["x"], "contact.x.sole_offset": [0, 10 ** 400, 0]}, r"contact.x.sole_offset\[1\]"),
+    ({"contacts": ["x"], "contact.x.pyramid_faces": 10 ** 5000}, "contact.x.pyramid_faces"),
+], ids=["number", "negative", "list", "digits", "contact", "vector", "integer"])
+def test_an_integer_beyond_the_float_range_is_a_parameter_error_naming_the_parameter(params, place):
+    """``PipelineConfig.from_parameters`` (the bag tools' and the API's; a Python dict may hold any
+    integer): before, ``OverflowError: int too large to convert to float``. The message stays short."""
+    with pytest.raises(ParameterError, match=rf"^{place}: ") as info:
+        PipelineConfig.from_parameters(params)
+    assert "10^" in str(info.value) and len(str(info.value)) < 200
+    config = PipelineConfig.from_parameters({})
+    with pytest.raises(ParameterError, match=r"^marker_rate: .*10\^400"):  # a run-time change too
+        config.with_dynamic({"marker_rate": 10 ** 400})
+
+
+def test_a_urdf_path_that_is_no_regular_file_is_refused_unread(tmp_path):
+    """``read_urdf_text`` (the node's urdf_path, the CLI's --urdf, a study's robot.urdf) read /dev/zero until
+    the memory ran out: what is not a regular file, or is larger than any URDF, is refused, as the
+    parameter and study files are."""
+    from comanip_ros import RobotModel
+    from comanip_ros.core.model import MAX_URDF_FILE_BYTES, read_urdf_text
+
+    start = time.perf_counter()
+    with pytest.raises(ModelError, match="URDF file '/dev/zero' is a character device, not a regular file"):
+        read_urdf_text("/dev/zero")
+    with pytest.raises(ModelError, match="is a character device"):
+        RobotModel.from_urdf(Path("/dev/zero"))
+    with pytest.raises(ModelError, match="is a folder, not a regular file"):
+        read_urdf_text(tmp_path)
+    big = tmp_path / "big.urdf"
+    with open(big, "wb") as f:  # sparse: nothing is written, the size is what counts
+        f.truncate(MAX_URDF_FILE_BYTES + 1)
+    with pytest.raises(ModelError, match=f"URDF file '{big}' is over {MAX_URDF_FILE_BYTES / 2**20:g} MiB"):
+        read_urdf_text(str(big))
+    assert time.perf_counter() - start < 30
+    fifo = tmp_path / "robot.fifo"  # (opened, a FIFO waits for a writer: in a process of its own)
+    os.mkfifo(fifo)
+    done = subprocess.run([sys.executable, "-c", "import sys\nfrom comanip_ros.core.model import read_urdf_text\n"
+                           "try:\n    read_urdf_text(sys.argv[1])\nexcept Exception as exc:\n    print(exc)\n",
+                           str(fifo)], capture_output=True, text=True, timeout=120)
+    assert "is a FIFO (named pipe), not a regular file" in done.stdout, done.stderr
+
+
+# ---------------------------------------------------------------------------- issue 26, item 5
+def test_the_output_folders_of_the_documented_commands_are_ignored_by_git():
+    """Every default output folder of ``comanip`` (its parser's ``--out`` defaults, a study's
+    ``study_<name>`` for the examples) and every ``--out`` folder of the README's and docs' commands is
+    covered by .gitignore, anchored to the clone's root (results/ and comanip_figures/ were not)."""
+    import argparse
+    import shutil
+
+    from comanip_ros.cli.main import build_parser
+    from comanip_ros.study.cli import OUTPUT_PREFIX
+
+    root = Path(__file__).resolve().parents[1]
+    inside = shutil.which("git") is not None and subprocess.run(
+        ["git", "-C", str(root), "rev-parse", "--is-inside-work-tree"], capture_output=True, timeout=60).returncode == 0
+    if not inside or not (root / ".gitignore").is_file():
+        pytest.skip("not a git clone with its .gitignore (an installed package, a source archive), or no git")
+    folders = set()
+    for action in build_parser()._subparsers._group_actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                folders |= {a.default for a in sub._actions if "--out" in a.option_strings and a.default}
+    assert {"comanip_demo", "comanip_analysis", "comanip_figures"} <= folders
+    folders |= {f"{OUTPUT_PREFIX}{load_spec(path).name}" for path in (root / "examples").glob("*.yaml")}
+    for doc in [root / "README.md", *(root / "docs").glob("*.md")]:
+        folders |= {m.split("/")[0] for m in re.findall(r"--out[ =]([\w./-]+)", doc.read_text(encoding="utf-8"))}
+    assert "results" in folders
+    for folder in sorted(folders):
+        probe = f"{folder}/comanip.csv"
+        done = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index", "-q", probe], timeout=60)
+        assert done.returncode == 0, f"{probe} is not ignored by .gitignore"
+        nested = subprocess.run(["git", "-C", str(root), "check-ignore", "--no-index", "-q", f"docs/{probe}"],
+                                timeout=60)
+        assert nested.returncode == 1, f"docs/{probe} is ignored: {folder}/ is not anchored to the root"

@@ -19,13 +19,15 @@ from scipy.optimize import linprog, minimize_scalar
 
 from comanip_ros import ManipulabilityAnalyzer, RobotModel
 from comanip_ros.feasible.friction import FrictionSet, friction_set
-from comanip_ros.core.model import MAX_EFFORT_LIMIT
+from comanip_ros.core.model import MAX_EFFORT_LIMIT, MAX_LIMIT_SPREAD
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.feasible.wrench_cone import ContactFriction
+from comanip_ros.feasible import _zonotope_math as zonotope_math, generators as generators_module
 from comanip_ros.feasible import zonotope as zonotope_module
-from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope
+from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope, Zonogon
 from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError, SetTooLargeError, TorqueLimitError
 from comanip_ros.pipeline.friction import friction_numbers
+from conftest import require_zonotope_kernel
 from planar import planar_chain_urdf
 from states import robot_states
 
@@ -292,32 +294,108 @@ def test_effort_limits_beyond_the_bound_are_refused_naming_the_joint(talos, valu
 
 
 def test_effort_limit_at_the_bound_is_answered(talos):
-    """At the bound the answers are finite: one joint there, its generator is its column of ``Jtau``
-    times the limit (the support along a direction, an independent sum); every joint there, the
-    ellipsoid's radii and the zonotope's volume are those of unit limits scaled by the bound (and its
-    cube), not overflowed."""
+    """At the bound the answers are finite: one joint there (the others within MAX_LIMIT_SPREAD of it), its
+    generator is its column of ``Jtau`` times the limit (the support along a direction, an independent sum);
+    every joint there, the ellipsoid's radii and the zonotope's volume are those of unit limits scaled by the
+    bound (and its cube), not overflowed."""
     robot, q = talos
     joint = robot.actuated_names[3]
     contacts = PRESETS["talos"].contacts
     d = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    names = {name.split("[")[0] for name in robot.actuated_names}
     try:
-        robot.set_effort_limits({joint: MAX_EFFORT_LIMIT})
+        robot.set_effort_limits({**{name: MAX_EFFORT_LIMIT / MAX_LIMIT_SPREAD for name in names},
+                                 joint: MAX_EFFORT_LIMIT})
         e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
         assert np.all(np.isfinite(e.radii)) and math.isfinite(e.horizontal_area)
         Z = e.feasible
         tau = robot.torque_limits()
         assert Z.support(d) == pytest.approx(d @ e.center + np.abs(d @ (e.Jtau * tau)).sum(), rel=1e-12)
         assert math.isfinite(Z.volume) and math.isfinite(Z.horizontal_area)
-        names = {name.split("[")[0] for name in robot.actuated_names}
         robot.set_effort_limits({name: 1.0 for name in names})
         unit_e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
-        unit_volume = unit_e.feasible.volume  # (read now: the zonotope takes the limits when first read)
+        unit_volume = unit_e.feasible.volume
         robot.set_effort_limits({name: MAX_EFFORT_LIMIT for name in names})
         e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
         assert np.allclose(e.radii, MAX_EFFORT_LIMIT * unit_e.radii, rtol=1e-9)
         assert e.feasible.volume == pytest.approx(MAX_EFFORT_LIMIT ** 3 * unit_volume, rel=1e-9)
     finally:
         robot.set_effort_limits({})
+
+
+@pytest.mark.parametrize("value", [1e8, 1e10, 1e12])
+def test_one_effort_limit_far_above_the_others_is_refused_naming_the_joint(talos, value):
+    """One joint at 1e8 .. 1e12 N m beside Talos's 1 to 300: the others' generators fell below the
+    zonotope's tolerance and were dropped without a word (at 1e8 0.1 % of the volume lost, at 1e12 a
+    segment: rank 1, volume 0). Beyond MAX_LIMIT_SPREAD times the smallest limit, every use of the limits
+    refuses it with a TorqueLimitError naming the joint."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    robot.set_effort_limits({joint: value})
+    try:
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'") as info:
+            ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
+        assert info.value.joints == [joint] and f"within {MAX_LIMIT_SPREAD:g} times the smallest" in str(info.value)
+        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            e.feasible
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            friction_set(robot, q, None, contacts)
+    finally:
+        robot.set_effort_limits({})
+
+
+def test_one_effort_limit_at_the_spread_bound_keeps_every_generator(talos):
+    """At MAX_LIMIT_SPREAD times the smallest limit (Talos: 1 N m, so 1e6 N m on one joint) the zonotope is
+    whole: its volume and horizontal area are the brute-force sums over all the generators (the
+    determinants of every triple, the cross products of every pair)."""
+    robot, q = talos
+    joint = robot.actuated_names[3]
+    contacts = PRESETS["talos"].contacts
+    robot.set_effort_limits({joint: MAX_LIMIT_SPREAD * float(robot.torque_limits().min())})
+    try:
+        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
+        Z = e.feasible
+        G = (e.Jtau * robot.torque_limits()).T
+    finally:
+        robot.set_effort_limits({})
+    assert Z.rank == 3
+    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-9)
+    P = G[:, :2]
+    pairs = np.abs(np.multiply.outer(P[:, 0], P[:, 1]) - np.multiply.outer(P[:, 1], P[:, 0]))
+    assert Z.horizontal_area == pytest.approx(4.0 * float(np.triu(pairs, 1).sum()), rel=1e-9)
+
+
+def test_a_result_keeps_the_torque_limits_of_its_evaluation(talos):
+    """``e.feasible`` and ``e.friction`` are made on first access, from the torque limits the evaluation was
+    computed with: a change of the model's limits between ``compute()`` and that access leaves the earlier
+    result as it was (before, the zonotope took the limits of the moment it was first read). The truth:
+    the support of the zonotope of the evaluation's limits, a sum written here."""
+    robot, q = talos
+    contacts = PRESETS["talos"].contacts
+    analyzer = ManipulabilityAnalyzer(robot, contacts, "identity")
+    joint = robot.actuated_names[3]
+    tau = robot.torque_limits()
+    d = np.array([0.3, -0.2, 0.9]) / np.linalg.norm([0.3, -0.2, 0.9])
+    early, also_early = analyzer.compute(q), analyzer.compute(q)
+    try:
+        robot.set_effort_limits({joint: 4.0 * float(tau[3])})  # a valid change ...
+        later = analyzer.compute(q)
+        robot.set_effort_limits({joint: 1e300})  # ... and one refused where the limits are used
+        truth = d @ early.center + np.abs(d @ (early.Jtau * tau)).sum()
+        assert early.feasible.support(d) == pytest.approx(truth, rel=1e-12)
+        assert np.array_equal(also_early.friction.tau_max, tau)
+        changed = tau.copy()
+        changed[3] *= 4.0
+        assert later.feasible.support(d) == pytest.approx(
+            d @ later.center + np.abs(d @ (later.Jtau * changed)).sum(), rel=1e-12)
+        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
+            analyzer.compute(q).feasible
+    finally:
+        robot.set_effort_limits({})
+    with pytest.raises(ValueError, match="read-only"):  # (an in-place change would escape the results' copy)
+        robot.effort_limits[3] = 1.0
 
 
 def test_effort_limit_in_the_urdf_beyond_the_bound_is_refused():
@@ -342,16 +420,22 @@ def brute_volume(G: np.ndarray) -> float:
     return 8.0 / 3.0 * total
 
 
-def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatch):
+@pytest.mark.parametrize("code", ["compiled", "numpy"])
+def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatch, code):
     """1,000 generators: the volume needed 3.7 GiB (the facets' O(m^3) signs) and failed with a
     MemoryError on smaller machines; now it is computed without the facets, in less than 128 MiB traced,
-    and equals the brute-force determinant sum (450 generators, in blocks of 50 generators' shadows)."""
+    and equals the brute-force determinant sum (450 generators, in blocks of 50 generators' shadows).
+    Both codes: the numpy one (an install without a C compiler) took 570 MB, its pairs' index tables."""
+    if code == "compiled":
+        require_zonotope_kernel()
+    else:
+        monkeypatch.setattr(zonotope_module, "_kernel", None)
     G = rng.normal(size=(450, 3))
     Z = TorqueZonotope(G, np.zeros(3))
     assert Z.rank == 3
-    monkeypatch.setattr(zonotope_module, "_VOLUME_BLOCK", 8 * 450 * 50)
-    assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)
-    monkeypatch.undo()
+    with monkeypatch.context() as patch:
+        patch.setattr(zonotope_module, "_VOLUME_BLOCK", 8 * 450 * 50)
+        assert Z.volume == pytest.approx(brute_volume(G), rel=1e-10)
     P = G[:, :2]
     pairs = np.abs(np.multiply.outer(P[:, 0], P[:, 1]) - np.multiply.outer(P[:, 1], P[:, 0]))
     assert Z.horizontal_area == pytest.approx(4.0 * float(np.triu(pairs, 1).sum()), rel=1e-10)
@@ -369,6 +453,34 @@ def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatc
     # (the brute force at this size takes seconds: the scaling laws instead)
     assert TorqueZonotope(2.0 * big, np.zeros(3)).volume == pytest.approx(8.0 * volume, rel=1e-12)
     assert TorqueZonotope(2.0 * big, np.zeros(3)).horizontal_area == pytest.approx(4.0 * area, rel=1e-12)
+
+
+def test_the_numpy_codes_blocks_give_the_whole_products_values(rng, monkeypatch):
+    """Beyond ``_CACHED_PAIRS`` generators the numpy code makes the pairs' cross products and the zonogon's
+    edge widths in blocks: the same cleaned generators (parallel ones merged), rank, volume and projection
+    as the whole products, to round-off. Blocks of a few rows here (the bounds lowered), so that every
+    block boundary is crossed; two pairs of parallel generators, one of them split by a boundary."""
+    monkeypatch.setattr(zonotope_module, "_kernel", None)
+    G = rng.normal(size=(60, 3))
+    G[17], G[40] = 2.5 * G[3], -0.5 * G[29]  # parallel to earlier ones: merged
+    whole = TorqueZonotope(G, np.zeros(3))
+    expected = (whole.generators, whole.rank, whole.volume, whole.horizontal.generators, whole.horizontal_area)
+    assert len(expected[0]) == 58
+    planar = Zonogon(G[:, :2], np.zeros(2))  # (its parallel generators merged by the zonogon itself)
+    planar_expected = (planar.generators, planar.area)
+    assert len(planar_expected[0]) == 58
+    for module in (zonotope_math, generators_module):
+        monkeypatch.setattr(module, "_CACHED_PAIRS", 8)
+    monkeypatch.setattr(zonotope_math, "_PAIR_BLOCK", 24 * 60 * 7)  # 7 rows a block
+    monkeypatch.setattr(generators_module, "_PAIR_BLOCK", 8 * 60 * 7)
+    blocked = TorqueZonotope(G, np.zeros(3))
+    assert np.allclose(blocked.generators, expected[0], rtol=1e-13, atol=1e-13)
+    assert blocked.rank == 3 and blocked.volume == pytest.approx(expected[2], rel=1e-12)
+    assert np.allclose(blocked.horizontal.generators, expected[3], rtol=1e-13, atol=1e-13)
+    assert blocked.horizontal_area == pytest.approx(expected[4], rel=1e-12)
+    planar = Zonogon(G[:, :2], np.zeros(2))
+    assert np.allclose(planar.generators, planar_expected[0], rtol=1e-13, atol=1e-13)
+    assert planar.area == pytest.approx(planar_expected[1], rel=1e-12)
 
 
 def test_many_generators_flat_and_facets_refused(rng):

@@ -34,6 +34,7 @@ from ..exceptions import (
     UnknownFrameError,
     UnknownJointError,
 )
+from .files import read_regular_file
 
 LOG = logging.getLogger(__name__)
 
@@ -44,6 +45,12 @@ PLACEHOLDER_EFFORT = 1000.0
 #: overflow (the ellipsoid's ``Jtau diag(tau_max^2) Jtau^T`` near 1e154 N m, the zonotope's volume, a cube
 #: of generators, near 1e100): an effort of 1e300 gave radii 0, an area NaN and then a bare ValueError.
 MAX_EFFORT_LIMIT = 1e12
+#: Effort limits more than this times the smallest of the model's are refused too (:meth:`RobotModel.torque_limits`):
+#: beside one such joint the others' generators of the torque-limit zonotope fall below its tolerance (1e-9 of
+#: the longest, for columns of ``Jtau`` hundreds of times apart) and are dropped, and the ellipsoid's small
+#: radii below round-off: one joint at 1e8 N m beside Talos's 1 to 300 lost 0.1 % of the volume, at 1e12 the
+#: zonotope was a segment (rank 1, volume 0). Example-robot-data's limits span at most 300 (Talos, 1 to 300 N m).
+MAX_LIMIT_SPREAD = 1e6
 
 UrdfSource = Union[str, bytes, Path]
 
@@ -51,6 +58,11 @@ _FLOAT64 = np.dtype(np.float64)  # builtin dtypes are singletons: an identity te
 
 #: A string longer than this, or of several lines, is URDF text, never a file name.
 _MAX_PATH = 4096
+
+#: Bytes at most in a URDF file (64 MiB), far more than any needs (the largest of example-robot-data,
+#: TIAGo dual, is 0.2 MB; meshes are files of their own): /dev/zero or a log named by mistake would
+#: otherwise be read until the memory runs out.
+MAX_URDF_FILE_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -136,8 +148,10 @@ def read_urdf_text(source: UrdfSource) -> str:
     """The URDF text of ``source``: a file path (``str`` or ``os.PathLike``), the XML text itself
     (a ``str`` starting with ``<``, or ``bytes``). Files are decoded as XML says (:func:`decode_urdf`).
 
-    :raises ModelError: an unreadable file, a file or string that is not URDF text, a string that is
-        neither XML nor a plausible file name; the message names the file (shortened for a string).
+    :raises ModelError: an unreadable file, one that is not a regular file (a folder, a device such as
+        /dev/zero, a FIFO) or is over :data:`MAX_URDF_FILE_BYTES`, a file or string that is not URDF
+        text, a string that is neither XML nor a plausible file name; the message names the file
+        (shortened for a string).
     """
     if isinstance(source, (bytes, bytearray, memoryview)):
         return decode_urdf(bytes(source))
@@ -153,10 +167,7 @@ def read_urdf_text(source: UrdfSource) -> str:
         path = Path(os.fspath(source))
     else:
         raise ModelError(f"URDF source must be a path or an XML string, not {type(source).__name__}")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ModelError(f"cannot read URDF file '{path}': {exc.strerror or exc}") from exc
+    data = read_regular_file(path, "URDF file", ModelError, MAX_URDF_FILE_BYTES)
     text = decode_urdf(data, f"URDF file '{path}'")
     if not text.lstrip().startswith("<"):
         raise ModelError(f"URDF file '{path}' is not XML (it starts with {_quoted(text.lstrip(), 30)}); "
@@ -310,7 +321,8 @@ class RobotModel:
     - ``floating_base``: whether the first joint is a free-flyer (6 unactuated DoF first in ``v``).
     - ``joints``: the movable joints (free-flyer excluded), in Pinocchio order.
     - ``actuated_dofs``: indices in ``v`` of the actuated DoF, the columns ``B`` selects (size k).
-    - ``effort_limits``: effort limit of each actuated DoF (size k), NaN where none is known.
+    - ``effort_limits``: effort limit of each actuated DoF (size k), NaN where none is known; read-only
+      (:meth:`set_effort_limits` makes a new array).
     """
 
     def __init__(
@@ -466,17 +478,23 @@ class RobotModel:
                 continue
             value = overrides.get(j.name, self._urdf_efforts.get(j.name))
             limits.extend([math.nan if value is None else float(value)] * j.nv)
-        self.effort_limits = np.array(limits, dtype=float)
+        effort_limits = np.array(limits, dtype=float)
+        # Read-only: a change is a new array (this method), so that a result keeps the limits it was
+        # computed with by holding the array, and the analyzer sees a change by an identity test.
+        effort_limits.flags.writeable = False
+        self.effort_limits = effort_limits
         self.effort_overrides = dict(overrides)
 
-    def torque_limits(self) -> np.ndarray:
-        """Effort limit of every actuated DoF (size k), checked.
+    def torque_limits(self, effort_limits: np.ndarray | None = None) -> np.ndarray:
+        """Effort limit of every actuated DoF (size k, N m or N), checked.
 
-        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite or
-            above :data:`MAX_EFFORT_LIMIT`. Warns (:class:`PlaceholderLimitWarning`) when limits look like
+        :param effort_limits: the limits to check, as :attr:`effort_limits` holds them (an earlier value of it:
+            what an evaluation captured); default the model's own now.
+        :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite,
+            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns (:class:`PlaceholderLimitWarning`) when limits look like
             URDF placeholders.
         """
-        limits = self.effort_limits
+        limits = self.effort_limits if effort_limits is None else effort_limits
         bad = [
             (name, None if math.isnan(value) and self._urdf_efforts.get(name.split("[")[0]) is None else value)
             for name, value in zip(self.actuated_names, limits.tolist())
@@ -484,6 +502,13 @@ class RobotModel:
         ]
         if bad:
             raise TorqueLimitError(bad, maximum=MAX_EFFORT_LIMIT)
+        if limits.size:
+            ceiling = MAX_LIMIT_SPREAD * float(limits.min())
+            wide = [(name, value) for name, value in zip(self.actuated_names, limits.tolist()) if value > ceiling]
+            if wide:
+                raise TorqueLimitError(wide, maximum=ceiling, why=(
+                    f", within {MAX_LIMIT_SPREAD:g} times the smallest ({float(limits.min()):g}): beyond it the other "
+                    f"joints' torques are lost to round-off beside it and the sets lose their width"))
         placeholders = [n for n, value in zip(self.actuated_names, limits.tolist())
                         if value >= PLACEHOLDER_EFFORT and n.split("[")[0] not in self.effort_overrides]
         if placeholders:
