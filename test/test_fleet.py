@@ -22,6 +22,12 @@ try:  # (not pytest.importorskip here: a module-level skip makes colcon test's l
 except ImportError:
     pa = pq = None
 needs_pyarrow = pytest.mark.skipif(pa is None, reason=_EXTRAS)
+try:
+    import distributed
+except ImportError:
+    distributed = None
+_DASK = "the fleet's cluster tests need the test extra's dask[distributed]: python3 -m pip install -e '.[test]'"
+needs_dask = pytest.mark.skipif(distributed is None, reason=_DASK)
 from rosbags.rosbag2 import StoragePlugin
 
 from comanip_ros.bag.analysis import analyze_bag
@@ -91,8 +97,8 @@ def alone(fleet, tmp_path_factory) -> Path:
 def cluster():
     """A real dask.distributed LocalCluster of two worker processes on the loopback; a task whose
     worker dies is given up at once (allowed_failures 0), not retried on the other one."""
-    distributed = pytest.importorskip("distributed", reason="the fleet's cluster tests need the test extra's "
-                                      "dask[distributed]: python3 -m pip install -e '.[test]'")
+    if distributed is None:
+        pytest.skip(_DASK)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None,
                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "allowed_failures": 0}) as c:
@@ -318,9 +324,8 @@ def test_parquet_with_the_feasible_sets(fleet, tmp_path):
 
 
 @needs_pyarrow
-def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_path, capsys):
-    """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row);
-    given an executor, it is a fleet of one, in its own folder."""
+def test_one_bag_keeps_its_layout(fleet, alone, tmp_path, capsys):
+    """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row)."""
     bag = fleet / "talos" / "walk_sqlite"
     assert single_bag([str(bag)]) and not single_bag([str(fleet)]) and not single_bag([str(fleet / "*" / "*")])
     out = tmp_path / "parquet"
@@ -328,6 +333,12 @@ def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_pat
     assert {p.name for p in out.iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt", "comanip.png"}
     assert (out / "comanip.png").read_bytes() == (alone / "talos" / "walk_sqlite" / "comanip.png").read_bytes()
     assert "parquet: " in capsys.readouterr().out
+
+
+@needs_dask
+def test_one_bag_given_an_executor_is_a_fleet_of_one(fleet, alone, tmp_path, capsys):
+    """Given an executor, one bag is a fleet of one, in its own folder, the same CSV as alone."""
+    bag = fleet / "talos" / "walk_sqlite"
     out = tmp_path / "local_dask"
     assert cli(["analyze", str(bag), "--config", str(TALOS_YAML), "--out", str(out), "-q",
                 "--executor", "local-dask:1"]) == 0
@@ -372,11 +383,10 @@ def test_finding_the_bags_and_their_configs(fleet, tmp_path):
         find_bags([""])  # an unset shell variable, not the current folder
 
 
+@needs_dask
 def test_a_scheduler_without_workers_is_an_error_not_a_wait(fleet, tmp_path, capsys, monkeypatch):
     """An existing scheduler with no worker took the bags and never ran them: now an error after
     WORKER_WAIT (found by a probe: the command waited until killed)."""
-    import distributed
-
     from comanip_ros.bag import fleet as fleet_module
 
     monkeypatch.setattr(fleet_module, "WORKER_WAIT", 1.0)
@@ -438,6 +448,17 @@ def _one_error_line(capsys) -> str:
     return err[0]
 
 
+@needs_dask
+def test_an_unreachable_scheduler_is_one_line_before_any_work(fleet, tmp_path, capsys):
+    """(With the dask extra: without it, the missing extra is the error, tested below.)"""
+    bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
+    out = tmp_path / "out"
+    assert cli(["analyze", *bags, "--executor", f"dask://127.0.0.1:{_free_port()}", "--config", str(TALOS_YAML),
+                "--out", str(out), "-q"]) == 2
+    assert "cannot reach the Dask scheduler at tcp://" in _one_error_line(capsys)
+    assert not out.exists()  # refused before any work
+
+
 def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monkeypatch):
     bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
     empty = tmp_path / "empty"
@@ -448,7 +469,6 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
     shutil.copytree(fleet / "talos" / "walk_sqlite", named / "walk_b")
     cases = [([str(empty)], "no bag found in"), ([str(tmp_path / "none_*")], "no bag matches"),
              ([*bags, str(tmp_path / "missing")], "no bag at"),
-             ([*bags, "--executor", f"dask://127.0.0.1:{_free_port()}"], "cannot reach the Dask scheduler at tcp://"),
              ([*bags, "--executor", "spark://host:1"], "argument --executor: expected local, local-dask"),
              ([*bags, "--executor", "dask://host"], "expected dask://HOST:PORT"),
              ([*bags, "--executor", "local-dask", "--jobs", "2"], "--jobs is the local, engine-free way"),
