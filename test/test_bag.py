@@ -505,3 +505,52 @@ def test_the_demo_bag_carries_what_a_viewer_needs(tmp_path):
         r = transform.transform.rotation
         assert (r.x, r.y, r.z, r.w) == (i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w)
         assert 0.9 < transform.transform.translation.z < 1.2  # the base about a metre up
+
+
+# ---------------------------------------------------------------------------- issue 26
+@pytest.fixture(scope="module")
+def talos_6s(tmp_path_factory):
+    """A 6 s Talos recording at 400 Hz (2,401 joint_states samples), mcap."""
+    return write_demo_bag(tmp_path_factory.mktemp("talos_6s") / "talos", duration=6.0, rate=400.0, storage="mcap")
+
+
+def _copy_without(bag, path, drop):
+    """A copy of ``bag`` written by rosbags, the raw messages for which ``drop(topic, t)`` (t: s from
+    the bag's start) is true left out."""
+    messages = []
+    with Reader(bag) as reader:
+        for c, timestamp, raw in reader.messages():
+            t = (timestamp - reader.start_time) * 1e-9
+            if not drop(c.topic, t):
+                messages.append((c.topic, c.msgtype, t, bytes(raw)))
+    return _write_bag(path, messages)
+
+
+@pytest.mark.parametrize("way", ["read_ahead", "one_by_one", "two_processes"])
+def test_samples_before_the_first_contact_message_are_not_evaluated(talos_6s, tmp_path, way):
+    """Issue 26: contact topics that start 0.5 s after the joint states. The samples before were
+    evaluated as a flight phase (199 rows 'ok' with an area of 1e-26); now each is a row
+    'contact_unknown' without numbers, counted in the summary, and nothing is written for it in the
+    output bag; the samples after are those of the whole bag."""
+    contact_topics = {c.topic for c in CONFIG.contacts}
+    late = _copy_without(talos_6s, tmp_path / "late", lambda topic, t: topic in contact_topics and t < 0.5)
+    options = {"read_ahead": {}, "one_by_one": {"write_bag": tmp_path / "outputs"}, "two_processes": {"jobs": 2}}[way]
+    summary = analyze_bag(late, CONFIG, tmp_path / "late_out", figure=False, **options)
+    whole = _rows(analyze_bag(talos_6s, CONFIG, tmp_path / "whole_out", figure=False).csv)
+    rows = _rows(summary.csv)
+    with Reader(late) as reader:  # the truth: the joint states logged before every contact topic has a message
+        heard, before = set(), 0
+        for c, _, _ in reader.messages():
+            heard |= {c.topic} & contact_topics
+            before += c.topic == "/joint_states" and heard != contact_topics
+    assert 199 <= before <= 201  # 0.5 s at 400 Hz
+    assert len(rows) == len(whole) == summary.samples_read == 2401
+    assert [r["status"] for r in rows[:before]] == ["contact_unknown"] * before
+    assert all(r["horizontal_area"] == r["r1"] == r["contacts"] == "" for r in rows[:before])
+    assert rows[before:] == whole[before:]  # every later sample as in the whole bag
+    assert summary.skipped == {"contact_unknown": before} and summary.evaluated == 2401 - before
+    assert summary.area["min"] > 1000.0 and f"  skipped (contact_unknown): {before}" in summary.format()
+    if way == "one_by_one":
+        with Reader(tmp_path / "outputs") as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/comanip/horizontal_area"] == counts["/comanip/radii"] == 2401 - before

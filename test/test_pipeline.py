@@ -175,7 +175,9 @@ def test_wrench_contacts_hysteresis_timeout_and_policies(talos_pipeline_parts):
         pipeline.on_joint_state(joint_state_of(robot, q), now=0.5)
         status = {s.name: s for s in pipeline.diagnostics(0.5).status}
         assert status["comanip: contacts"].level == T.DiagnosticStatus.WARN
-        assert "stale or absent" in status["comanip: contacts"].message
+        message = status["comanip: contacts"].message
+        assert message.startswith(f"no message yet from {FEET[1]}: contact state unknown, 1 joint_states sample(s) "
+                                  f"not evaluated; stale: {left} ({policy}); "), message
         pipeline.on_contact(left, wrench(float("nan")), now=0.6)
         assert pipeline.window.rejected["contact"] == 1
 
@@ -905,3 +907,73 @@ def test_the_serialised_markers_equal_the_marker_array_serialised_by_rosbags(fra
         assert ("comanip/feasible", T.Marker.ADD, True) in kinds  # a mesh was among them
         assert ("comanip/feasible", T.Marker.DELETE, False) in kinds
     assert ("comanip/label", T.Marker.DELETE, False) in kinds
+
+
+@pytest.mark.parametrize("source", ["bool", "wrench"])
+def test_a_contact_source_never_heard_from_is_unknown_not_off(source, talos_pipeline_parts):
+    """Issue 26: joint states before the first contact message were evaluated as a flight phase (area
+    ~1e-26, published). Now such a sample is not evaluated (``contact_unknown``), nothing is
+    published, the contacts status names the silent sources; once every source is heard the cycle is
+    evaluated as the core evaluates it."""
+    robot, q = talos_pipeline_parts
+    contact = {f: {"kind": "surface", "source": source, "topic": f"/{f}", "force_on": 60.0, "force_off": 30.0}
+               for f in FEET}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(
+        {"urdf_path": TALOS_URDF, "contacts": list(FEET), "contact": contact, "base_orientation": "level"}), T)
+    on, off = (boolean(True), boolean(False)) if source == "bool" else (wrench(400.0), wrench(0.0))
+
+    def status(now):
+        return {s.name: s for s in pipeline.diagnostics(now).status}
+
+    for k in range(3):
+        assert pipeline.on_joint_state(joint_state_of(robot, q), 0.01 * k) is None
+        assert pipeline.last_reason == "contact_unknown" and pipeline.last is None
+    assert pipeline.markers(0.03) is None  # nothing to show, nothing withdrawn
+    found = status(0.03)
+    contacts = found["comanip: contacts"]
+    assert contacts.level == T.DiagnosticStatus.WARN
+    assert contacts.message.startswith(f"no message yet from {FEET[0]}, {FEET[1]}: contact state unknown, 3 "
+                                       f"joint_states sample(s) not evaluated"), contacts.message
+    assert found["comanip: joint_states"].level == T.DiagnosticStatus.OK  # the joint states are fine
+    assert found["comanip: balance"].level == T.DiagnosticStatus.STALE
+    pipeline.on_contact(FEET[0], on, 0.04)
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.05) is None  # one still silent
+    assert status(1.1)["comanip: contacts"].message.startswith(f"no message yet from {FEET[1]}:")
+    for frame in FEET:
+        pipeline.on_contact(frame, on, 1.1)
+    double = pipeline.on_joint_state(joint_state_of(robot, q), 1.2)
+    qq = _base_q(q, (0, 0, 0, 1))
+    direct = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts).compute(qq)
+    assert double is not None and double.horizontal_area.data == pytest.approx(direct.horizontal_area, rel=1e-12)
+    assert status(1.2)["comanip: contacts"].level == T.DiagnosticStatus.OK
+    assert pipeline.totals["rejected_contact_unknown"] == 4
+    # A clock jump makes the sources stale, not unheard: still evaluated (held).
+    pipeline.reset_time(0.0, "test")
+    assert pipeline.on_joint_state(joint_state_of(robot, q), 0.01) is not None
+    # Every source heard, every one off: a flight phase, exactly zero (it was round-off, 1e-25).
+    for frame in FEET:
+        pipeline.on_contact(frame, off, 0.02)
+    flight = pipeline.on_joint_state(joint_state_of(robot, q), 0.03)
+    assert flight is not None and flight.contacts == ()
+    assert flight.horizontal_area.data == 0.0 and flight.ellipsoid.volume == 0.0
+    assert [flight.radii.vector.x, flight.radii.vector.y, flight.radii.vector.z] == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("name", ["talos", "go2"])
+@pytest.mark.parametrize("weighting", ["torque_limits", "identity", "joint_accelerations"])
+def test_a_free_body_in_flight_has_exactly_no_ellipsoid(name, weighting, robots, rng):
+    """No contact on a floating base: only gravity acts, so no torque moves the CoM and it falls with
+    gravity whatever the velocity (Newton: m cddot = m g). Exactly: the constrained dynamics of the
+    oracle agree to round-off, and the result is zero, not 1e-25."""
+    from oracle import kkt_com_acceleration
+
+    robot = robots[name]
+    q = PRESETS[name].standing_configuration(robot)
+    v = rng.normal(size=robot.nv)
+    e = ManipulabilityAnalyzer(robot, [], weighting).compute(q, v)
+    gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+    assert e.horizontal_area == 0.0 and e.volume == 0.0 and e.radii.tolist() == [0.0, 0.0, 0.0]
+    assert not e.matrix.any() and not e.Jtau.any() and e.center.tolist() == gravity.tolist()
+    tau = rng.uniform(-1.0, 1.0, size=robot.num_actuated) * robot.torque_limits()
+    truth = kkt_com_acceleration(robot, [], q, v, tau)
+    np.testing.assert_allclose(truth, e.center + e.Jtau @ tau, atol=1e-9 * np.linalg.norm(gravity))

@@ -251,6 +251,12 @@ class JointReadAhead:
 
     def add(self, raw, now: float) -> None:
         self.pipeline.notice_time(now)
+        if self.monitor.silent:  # a contact state unknown at its time: taken now (not evaluated, counted)
+            self.flush()
+            taken = prepare_sample(self.pipeline, self.decoder, self.evaluator.rows, raw, now)
+            if taken is not None:
+                self.evaluator.add(*taken, now)
+            return
         self.raws.append(raw)
         self.nows.append(now)
         self.contacts.append(self.monitor.active(now))

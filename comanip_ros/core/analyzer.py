@@ -255,6 +255,10 @@ class ManipulabilityAnalyzer:
         else:
             center = base - JPM @ nle
 
+        if not l and self._floating:
+            # A free body in flight: gravity is the only external force, so no torque moves the CoM
+            # (J M^-1 B is zero but for round-off, ~1e-13) and it falls with gravity, whatever v.
+            JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com += q[:3]

@@ -7,8 +7,10 @@ the absolute value of the force along ``normal_axis`` of the sensor frame, rises
 
 A source silent for longer than its ``timeout`` is *stale*. The ``stale_policy`` says what then:
 ``hold`` keeps its last state (the default: a dropped sensor does not make the robot fall in the
-metric), ``release`` takes the contact away. A source never heard from is *absent*: not in contact.
-Staleness is reported in the diagnostics either way.
+metric), ``release`` takes the contact away. A source never heard from is *absent*: its contact
+state is unknown (:attr:`ContactMonitor.silent`), and the pipeline evaluates no sample until every
+source has been heard (it would otherwise take a foot it knows nothing of for one in the air).
+Staleness and absence are reported in the diagnostics.
 """
 
 from __future__ import annotations
@@ -64,12 +66,20 @@ class ContactMonitor:
         self._source_list = list(self.sources.values())
         self._all_always = all(s.config.source == "always" for s in self._source_list)
         self._always = tuple(self._contacts.values())
+        #: The frames whose source was never heard from (configuration order): their contact state is
+        #: unknown. It only shrinks (a clock jump makes a heard source stale, not unheard).
+        self.silent: tuple[str, ...] = tuple(f for f, s in self.sources.items() if s.config.source != "always")
+
+    def _heard(self, frame: str) -> None:
+        self.silent = tuple(f for f in self.silent if f != frame)
 
     def on_state(self, frame: str, state: bool, now: float) -> None:
         """A contact state as such (a ``bool`` source's message)."""
         source = self.sources[frame]
         if state != source.in_contact:
             source.switches += 1
+        if source.last_update == -math.inf:
+            self._heard(frame)
         source.in_contact = state
         source.last_update = now
 
@@ -90,6 +100,8 @@ class ContactMonitor:
             state = False
         if state != source.in_contact:
             source.switches += 1
+        if source.last_update == -math.inf:
+            self._heard(frame)
         source.in_contact = state
         source.normal_force = force
         source.last_update = now
@@ -102,7 +114,8 @@ class ContactMonitor:
                 s.last_update = now - s.config.timeout - 1e-9
 
     def active(self, now: float) -> tuple[Contact, ...]:
-        """The contacts in force at ``now`` (configuration order), after the stale policy."""
+        """The contacts in force at ``now`` (configuration order), after the stale policy; a silent
+        source's (:attr:`silent`) is not among them, but its state is unknown, not "no contact"."""
         if self._all_always:
             return self._always
         key = tuple([self._in_force(s, now) for s in self._source_list])

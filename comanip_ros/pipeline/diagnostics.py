@@ -26,7 +26,10 @@ if TYPE_CHECKING:
 #: s: the shortest window the diagnostics judge rates over, whatever their rate.
 MIN_DIAGNOSTICS_WINDOW = 1.0
 #: Which diagnostic status reports the rejections of each reason (the rest: joint_states).
-REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model"}
+REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model",
+                    "contact_unknown": "contacts"}
+#: The reason of a joint_states sample not evaluated because a contact source was never heard from.
+CONTACT_UNKNOWN = "contact_unknown"
 
 
 class Window:
@@ -128,12 +131,19 @@ def contacts_status(p: BalancePipeline, now: float, hw: str):
     rejected = w.rejected.get("contact", 0)
     if rejected:
         values["rejected in window"] = rejected
-    stale = p.monitor.stale(now)
-    message = (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
+    silent = p.monitor.silent
+    unknown = w.rejected.get(CONTACT_UNKNOWN, 0)
+    if silent or unknown:
+        values["samples not evaluated in window (contact state unknown)"] = unknown
+    stale = [f for f in p.monitor.stale(now) if f not in silent]
+    message = (f"no message yet from {', '.join(silent)}: contact state unknown, {unknown} joint_states "
+               f"sample(s) not evaluated; " if silent else "") \
+        + (f"stale: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
         + (f"{rejected} message(s) rejected: {w.last_error.get('contacts', '')}; " if rejected else "") \
-        + f"in contact: {', '.join(c.frame for c in active) or 'none'}"
-    return diagnostic_status(p.types, "WARN" if stale or rejected else "OK", status_name(p, "contacts"), message, hw,
-                             values)
+        + (f"in contact: {', '.join(c.frame for c in active) or 'none'}" if not silent else
+           f"in contact (of those heard): {', '.join(c.frame for c in active) or 'none'}")
+    return diagnostic_status(p.types, "WARN" if silent or stale or rejected else "OK", status_name(p, "contacts"),
+                             message, hw, values)
 
 
 def base_status(p: BalancePipeline, hw: str):
@@ -270,5 +280,5 @@ def _q(quat) -> str:
     return " ".join(f"{c:.4f}" for c in quat)
 
 
-__all__ = ["MIN_DIAGNOSTICS_WINDOW", "REJECTION_INPUTS", "Window", "balance_level", "statuses", "status_name",
+__all__ = ["CONTACT_UNKNOWN", "MIN_DIAGNOSTICS_WINDOW", "REJECTION_INPUTS", "Window", "balance_level", "statuses", "status_name",
            "worst_level"]

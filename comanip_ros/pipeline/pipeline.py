@@ -56,7 +56,7 @@ from ..exceptions import ComanipError, ModelError
 from .base import BaseState
 from .config import PipelineConfig
 from .contacts import ContactMessageError, ContactMonitor
-from .diagnostics import MIN_DIAGNOSTICS_WINDOW, REJECTION_INPUTS, Window, balance_level, statuses
+from .diagnostics import CONTACT_UNKNOWN, MIN_DIAGNOSTICS_WINDOW, REJECTION_INPUTS, Window, balance_level, statuses
 from .joints import JointStateError
 from .model import (
     PipelineModel,
@@ -315,6 +315,14 @@ class BalancePipeline:
             return False
         return True
 
+    def _contact_unknown(self) -> None:
+        """Count a sample not evaluated because a contact source was never heard from (the
+        ``contacts`` status names them; its rejected-message text stays the messages')."""
+        self.window.rejected[CONTACT_UNKNOWN] += 1
+        self.totals[f"rejected_{CONTACT_UNKNOWN}"] += 1
+        self.last_reason = CONTACT_UNKNOWN
+        self.last_error = f"contact state unknown: no message yet from {', '.join(self.monitor.silent)}"
+
     def reject_input(self, reason: str, message: str) -> None:
         """Count a message the caller could not even decode (``reason``: ``undecodable`` for
         joint_states, ``contact``, ``base`` or ``description`` for the others)."""
@@ -377,7 +385,10 @@ class BalancePipeline:
     def prepare(self, now: float, contacts: Optional[tuple] = None) -> Optional[PreparedState]:
         """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected).
         :meth:`finish` evaluates them, now or later (the bag tools evaluate blocks of them).
-        ``contacts``: the active contacts, when known (default: the monitor's at ``now``)."""
+        ``contacts``: the active contacts, when known (default: the monitor's at ``now``).
+        While a contact source has never been heard from (:attr:`ContactMonitor.silent`) the
+        contact state is unknown: None (``contact_unknown``), never an evaluation that takes the
+        silent contacts for feet in the air."""
         if self.robot is None:
             self._reject("no_model", self.model_error)
             return None
@@ -386,6 +397,9 @@ class BalancePipeline:
             self.merger.fill(q, v, now)
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
+            return None
+        if self.monitor.silent:
+            self._contact_unknown()
             return None
         if contacts is None:
             contacts = self.monitor.active(now)
