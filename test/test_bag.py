@@ -21,6 +21,7 @@ from comanip_ros.conversion.messages import MessageTypes, imu_values, odometry_v
 from messages import TYPESTORE, boolean, imu, joint_state, joint_state_of, odometry, serialize, wrench
 
 CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+TALOS_YAML = str(Path(__file__).parents[1] / "config" / "talos.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -554,3 +555,69 @@ def test_samples_before_the_first_contact_message_are_not_evaluated(talos_6s, tm
         with Reader(tmp_path / "outputs") as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/comanip/horizontal_area"] == counts["/comanip/radii"] == 2401 - before
+
+
+def damaged_copy(bag, path):
+    """A copy of the mcap ``bag`` with 4,000 bytes overwritten near its start, in its first chunk
+    record's header (rosbags' reader then skips that chunk quietly: the bag reads only in part)."""
+    import shutil
+    import struct
+
+    shutil.copytree(bag, path)
+    mcap = next(path.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    pos = 8  # after the magic: records of opcode (1 byte), length (uint64 LE), content
+    while data[pos] != 0x06:  # the first Chunk record
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    data[pos + 109:pos + 4109] = bytes(4000)
+    mcap.write_bytes(bytes(data))
+    return path
+
+
+def _count(bag, topic):
+    """Messages of ``topic`` that rosbags' own reader gives (the truth of what can be read)."""
+    with Reader(bag) as reader:
+        return sum(1 for c, _, _ in reader.messages() if c.topic == topic)
+
+
+def test_a_bag_read_only_in_part_is_marked_partial(talos_6s, tmp_path, capsys):
+    """Issue 26: a damaged bag of which rosbags reads only part was analysed to exit 0 as if whole,
+    a warning line its only trace. Now the result is marked partial everywhere (summary, the CSV's
+    first line, the Parquet metadata and summary row, the figure's title) with the counts read and
+    expected, the exit code is 4, and the samples that were read are analysed and written."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    damaged = damaged_copy(talos_6s, tmp_path / "damaged")
+    read = _count(damaged, "/joint_states")
+    assert 0 < read < 2401
+    out = tmp_path / "out"
+    assert cli(["analyze", str(damaged), "--config", TALOS_YAML, "--out", str(out), "-q"]) == 4
+    printed = capsys.readouterr().out
+    note = f"read only in part: {read} of 2401 joint_states messages, "
+    assert f"\nPARTIAL: {note}" in printed and (out / "summary.txt").read_text() == printed
+    assert "warning: topic '/joint_states'" in printed  # the warning stays
+    lines = (out / "comanip.csv").read_text().splitlines()
+    assert lines[0].startswith(f"# partial: {note}") and lines[1].startswith("t,stamp,status,")
+    rows = list(csv.DictReader(lines[1:]))
+    assert len(rows) == read and sum(r["status"] == "ok" for r in rows) > read // 2  # analysed
+    assert float(min(r["horizontal_area"] for r in rows if r["status"] == "ok")) > 1000.0
+    # Parquet: the table's metadata and the summary row.
+    assert cli(["analyze", str(damaged), "--config", TALOS_YAML, "--out", str(tmp_path / "pq"), "-q",
+                "--format", "parquet", "--no-figure"]) == 4
+    assert f"\nPARTIAL: {note}" in capsys.readouterr().out
+    table = pq.read_table(tmp_path / "pq" / "comanip.parquet")
+    about = json.loads(table.schema.metadata[b"comanip"])
+    assert about["partial"] is True and about["samples_read"] == read == table.num_rows
+    assert about["samples_expected"] == 2401 and about["partial_note"].startswith(note)
+    row = pq.read_table(tmp_path / "pq" / "summary.parquet").to_pylist()[0]
+    assert row["status"] == "partial" and row["reason"].startswith(note)
+    assert (row["samples_read"], row["samples_expected"]) == (read, 2401)
+    # The whole bag: exit 0, no mark anywhere.
+    whole = tmp_path / "whole"
+    assert cli(["analyze", str(talos_6s), "--config", TALOS_YAML, "--out", str(whole), "-q",
+                "--format", "parquet", "--no-figure"]) == 0
+    assert "PARTIAL" not in capsys.readouterr().out
+    assert json.loads(pq.read_table(whole / "comanip.parquet").schema.metadata[b"comanip"])["partial"] is False
+    assert pq.read_table(whole / "summary.parquet").to_pylist()[0]["status"] == "ok"

@@ -343,6 +343,7 @@ def test_sqlite3_metadata_counting_messages_the_database_lacks_warns(demo_bag, t
     assert any(f"'/joint_states' ({JS}): the bag's metadata counts 51 messages, {left} could be read: the bag may be corrupt" in w
                for w in summary.warnings)
     assert "warning: topic '/joint_states'" in summary.format()
+    assert summary.partial and f"PARTIAL: read only in part: {left} of 51 joint_states messages" in summary.format()
     # An intact bag: no warning.
     assert analyze_bag(demo_bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path / "o2",
                        figure=False).warnings == []

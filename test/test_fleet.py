@@ -39,7 +39,7 @@ from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import BagError
 from comanip_ros.pipeline import PipelineConfig, load_parameter_file
 from messages import boolean, joint_state_of, odometry
-from test_bag import _write_bag
+from test_bag import _count, _write_bag, damaged_copy, talos_6s  # noqa: F401 - talos_6s: a fixture
 
 REPO = Path(__file__).parents[1]
 TALOS_YAML, GO2_YAML = REPO / "config" / "talos.yaml", REPO / "config" / "go2.yaml"
@@ -192,7 +192,8 @@ def test_a_long_dip_is_one_worst_moment_and_none_above_the_thresholds():
     numbers[:, 10] = area
     rows = SimpleNamespace(numbers=numbers, status=["ok"] * t.size, t=t, stamp=list(range(t.size)),
                            contact_labels=lambda: ["both"] * t.size)
-    summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b")
+    summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b",
+                              partial=False)
     moments = worst_moments("b", summary, 20)
     assert [(m["horizontal_area"], m["below"]) for m in moments] == [(700.0, "area_error"),
                                                                      (float(area[long_dip].min()), "area_warn")]
@@ -490,3 +491,33 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
         assert cli(["analyze", *arguments, "--config", str(TALOS_YAML), "--out", str(out), "-q"]) == 2
         assert match in _one_error_line(capsys), arguments
     assert not out.exists()  # refused before any work
+
+
+def test_a_bag_read_only_in_part_is_a_partial_row_not_ok(talos_6s, fleet, tmp_path, capsys):
+    """Issue 26: in a fleet, a damaged bag that reads only in part was a row with status "ok". Now its
+    row is "partial" with the counts read and expected (the reason says them), its worst moments say
+    so, the text marks it, and the command exits with 4 (1 when some bag failed too)."""
+    bags = tmp_path / "bags"
+    shutil.copytree(talos_6s, bags / "whole")
+    damaged_copy(talos_6s, bags / "damaged")
+    read = _count(bags / "damaged", "/joint_states")
+    out = tmp_path / "out"
+    assert cli(["analyze", str(bags), "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure"]) == 4
+    printed = capsys.readouterr().out
+    assert "fleet: 2 bags, 2 analysed (1 read only in part: PARTIAL), 0 failed" in printed
+    assert f"PARTIAL: read only in part: {read} of 2401 joint_states messages" in printed
+    rows = {r["bag"]: r for r in _csv(out / "fleet.csv")}
+    assert rows["damaged"]["status"] == "partial" and rows["whole"]["status"] == "ok"
+    assert rows["damaged"]["reason"].startswith(f"read only in part: {read} of 2401 joint_states messages, ")
+    assert (rows["damaged"]["samples_read"], rows["damaged"]["samples_expected"]) == (str(read), "2401")
+    assert (rows["whole"]["samples_read"], rows["whole"]["samples_expected"], rows["whole"]["reason"]) == \
+        ("2401", "2401", "")
+    worst = _csv(out / "worst.csv")
+    assert {w["bag_status"] for w in worst if w["bag"] == "damaged"} == {"partial"}
+    assert {w["bag_status"] for w in worst if w["bag"] == "whole"} == {"ok"}
+    # A failed bag as well: the failure's exit code, the partial row still partial.
+    shutil.copytree(fleet / "talos" / "corrupt", bags / "corrupt")
+    assert cli(["analyze", str(bags), "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure"]) == 1
+    assert "fleet: 3 bags, 2 analysed (1 read only in part: PARTIAL), 1 failed" in capsys.readouterr().out
+    assert {r["bag"]: r["status"] for r in _csv(out / "fleet.csv")} == {"corrupt": "failed", "damaged": "partial",
+                                                                        "whole": "ok"}

@@ -73,25 +73,27 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     finally:
         reader.close()
         gc.unfreeze()
+    summarise(summary, rows)
+    summary.rows = rows
     table = out_dir / f"{name}.{table_format}"
-    try:
+    try:  # a bag read only in part: its table says so (its metadata, the CSV's first line)
         if table_format == "parquet":
             from .tables import write_samples
 
-            summary.parquet = write_samples(table, rows, bag=str(bag))
+            summary.parquet = write_samples(table, rows, bag=str(bag), summary=summary)
         else:
             summary.csv = table
-            write_csv(table, rows)
+            write_csv(table, rows, partial=summary.partial_note())
     except OSError as exc:
         raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
-    summarise(summary, rows)
-    summary.rows = rows
     if figure:
         from .figure import plot_analysis
 
         summary.figure = out_dir / f"{name}.png"
         try:
-            plot_analysis(summary.figure, rows, config, title=bag.name)
+            title = bag.name + (f" (PARTIAL: {summary.samples_read} of {summary.samples_expected} joint_states read)"
+                                if summary.partial else "")
+            plot_analysis(summary.figure, rows, config, title=title)
         except OSError as exc:
             raise OutputError(f"cannot write '{summary.figure}': {exc.strerror or exc}") from exc
     return summary

@@ -65,15 +65,22 @@ def csv_field(text: str) -> str:
 NUMBER = "%.9g"
 
 
-def write_csv(path: Path, rows: SampleRows) -> None:
-    """The per-sample CSV of ``rows`` (closed) at ``path``."""
+#: The first line of the per-sample CSV of a bag read only in part, before the header (a comment:
+#: ``pandas.read_csv(path, comment="#")``); a whole bag's CSV starts with the header.
+PARTIAL_LINE = "# partial: "
+
+
+def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
+    """The per-sample CSV of ``rows`` (closed) at ``path``; ``partial``: why the bag's rows are not all
+    of it (:meth:`~comanip_ros.bag.summary.AnalysisSummary.partial_note`), the first line then."""
     friction = bool(rows.friction_every)
     extra = len(FEASIBLE_NUMBERS) if rows.feasible else (len(FRICTION_NUMBERS) if friction else 0)
     # the ellipsoid's 12 numbers, the base source, then the feasible set's (and its most violated contact)
     evaluated = "%.6f,%s,%s,%s," + ",".join([NUMBER] * 12) + ",%s" + ("%s" if friction else ("," + NUMBER) * extra) \
         + "\n"
     skipped = "%.6f,%s,%s,,," + "," * (11 + extra + friction) + "\n"
-    lines = [",".join(csv_columns(rows.feasible, friction)) + "\n"]
+    lines = [PARTIAL_LINE + " ".join(partial.split()) + "\n"] if partial else []
+    lines.append(",".join(csv_columns(rows.feasible, friction)) + "\n")
     quoted: dict = {}
     violated = rows.most_violated
     for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
@@ -94,5 +101,5 @@ def write_csv(path: Path, rows: SampleRows) -> None:
         f.writelines(lines)
 
 
-__all__ = ["CSV_COLUMNS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "csv_columns", "csv_field", "stamp_text",
+__all__ = ["CSV_COLUMNS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "csv_columns", "csv_field", "stamp_text",
            "write_csv"]

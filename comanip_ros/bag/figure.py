@@ -126,10 +126,11 @@ def plot_fleet(path: Path, rows: list) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    analysed = sorted((r for r in rows if r.get("status") == "ok" and r.get("area_min") is not None),
+    done = ("ok", "partial")  # partial: analysed from what could be read of the bag, so labelled
+    analysed = sorted((r for r in rows if r.get("status") in done and r.get("area_min") is not None),
                       key=lambda r: (r["area_min"], r["bag"]))
-    unevaluated = [r for r in rows if r.get("status") == "ok" and r.get("area_min") is None]
-    failed = [r for r in rows if r.get("status") != "ok"]
+    unevaluated = [r for r in rows if r.get("status") in done and r.get("area_min") is None]
+    failed = [r for r in rows if r.get("status") not in done]
     shown = analysed[:FLEET_FIGURE_BAGS]
     notes = [f"{r['bag']}: no sample evaluated" for r in unevaluated] + \
         [f"{r['bag']}: FAILED: {r.get('reason') or ''}" for r in failed]
@@ -161,7 +162,8 @@ def plot_fleet(path: Path, rows: list) -> Path:
     else:
         ax.text(0.5, 0.5, "no bag with an evaluated sample", ha="center", va="center", transform=ax.transAxes)
     ax.set_yticks(y)
-    ax.set_yticklabels([f"{r['bag']} ({r.get('robot') or '?'})" for r in shown], fontsize=8)
+    ax.set_yticklabels([f"{r['bag']} ({r.get('robot') or '?'})" + (" PARTIAL" if r.get("status") == "partial" else "")
+                        for r in shown], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("horizontal area ((m/s²)²)")
     ax.set_xlim(left=0)

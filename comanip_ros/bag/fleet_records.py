@@ -57,9 +57,11 @@ def remove_stale(out: Path, written: Sequence[str], possible: Sequence[str]) -> 
 
 def summary_row(label: str, summary: AnalysisSummary, config_file: str = "", outputs: str = "") -> dict:
     """The fleet's row of an analysed bag (:func:`fleet_columns` orders and types them)."""
-    row = {"bag": label, "path": summary.bag, "status": "ok", "reason": None, "robot": summary.robot or None,
+    row = {"bag": label, "path": summary.bag, "status": "partial" if summary.partial else "ok",
+           "reason": summary.partial_note() or None, "robot": summary.robot or None,
            "config": config_file or None, "duration_s": summary.duration, "samples_read": summary.samples_read,
-           "evaluated": summary.evaluated, "skipped": sum(summary.skipped.values())}
+           "samples_expected": summary.samples_expected, "evaluated": summary.evaluated,
+           "skipped": sum(summary.skipped.values())}
     for reason, n in sorted(summary.skipped.items()):
         row[f"skipped_{reason}"] = n
     if summary.area:
@@ -96,7 +98,8 @@ THRESHOLD_NAMES = ("area_warn", "area_error", "guaranteed_acceleration_warn", "g
 def fleet_columns(records: Sequence[dict]) -> list:
     """The fleet table's columns in their order, typed (tables.Column), those ``records`` have."""
     order = [("bag", "str"), ("path", "str"), ("status", "str"), ("reason", "str"), ("robot", "str"),
-             ("config", "str"), ("duration_s", "float"), ("samples_read", "int"), ("evaluated", "int"),
+             ("config", "str"), ("duration_s", "float"), ("samples_read", "int"), ("samples_expected", "int"),
+             ("evaluated", "int"),
              ("skipped", "int")]
     order += [(name, "int") for name in sorted({k for r in records for k in r if k.startswith("skipped_")})]
     order += [("area_min", "float"), ("area_min_t", "float"), ("area_median", "float"), ("area_max", "float")]
@@ -110,7 +113,7 @@ def fleet_columns(records: Sequence[dict]) -> list:
 
 
 WORST_COLUMNS = [("rank", "int"), ("bag", "str"), ("t", "float"), ("stamp", "stamp"), ("horizontal_area", "float"),
-                 ("below", "str"), ("contacts", "str"), ("robot", "str"), ("path", "str")]
+                 ("below", "str"), ("contacts", "str"), ("robot", "str"), ("path", "str"), ("bag_status", "str")]
 
 
 def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: float = WORST_SEPARATION) -> list:
@@ -142,7 +145,8 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
         if upper is not None and below is None:
             break  # above every threshold: so is everything left
         moments.append({"bag": label, "t": float(t[k]), "stamp": rows.stamp[i], "horizontal_area": value,
-                        "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag})
+                        "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag,
+                        "bag_status": "partial" if summary.partial else "ok"})
         first = last = k
         if upper is not None:  # the whole run below the threshold is this dip
             while first > 0 and area[first - 1] < upper:
@@ -162,6 +166,7 @@ class FleetReport:
     worst: Path
     figure: Optional[Path]
     failed: int
+    partial: int = 0  # bags analysed from what could be read of them (status partial)
 
 
 def fleet_output_files(table_format: str, figure: bool = True) -> list:
@@ -197,16 +202,20 @@ def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "
         target.write_text(text + "\n")
     except OSError as exc:
         raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
-    return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok))
+    return FleetReport(text, table, worst_path, figure_path, sum(1 for o in outcomes if not o.ok),
+                       sum(1 for o in outcomes if o.ok and o.row.get("status") == "partial"))
 
 
 def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str:
     """The fleet's summary as text: a line per bag, the failures, the worst moments."""
     done = [o for o in outcomes if o.ok]
+    partial = [o for o in done if o.row.get("status") == "partial"]
     read = sum(o.row.get("samples_read", 0) for o in done)
     evaluated = sum(o.row.get("evaluated", 0) for o in done)
     seconds = sum(o.row.get("duration_s", 0.0) for o in done)
-    lines = [f"fleet: {len(outcomes)} bags, {len(done)} analysed, {len(outcomes) - len(done)} failed; "
+    lines = [f"fleet: {len(outcomes)} bags, {len(done)} analysed"
+             + (f" ({len(partial)} read only in part: PARTIAL)" if partial else "")
+             + f", {len(outcomes) - len(done)} failed; "
              f"{seconds:.1f} s recorded, joint_states samples: {read} read, {evaluated} evaluated"]
     width = max([len(o.label) for o in outcomes] + [3])
     lines.append(f"  {'bag':{width}s} {'robot':12s} {'duration':>9s} {'samples':>8s} {'skipped':>8s} "
@@ -225,12 +234,15 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
         lines.append(f"  {o.label:{width}s} {(r.get('robot') or '-')[:12]:12s} {r['duration_s']:7.2f} s "
                      f"{r['samples_read']:8d} {r['skipped']:8d} {number('area_min'):>9s} {number('area_median'):>9s} "
                      f"{below:>11s}")
+        if r.get("status") == "partial":
+            lines.append(f"  {'':{width}s} PARTIAL: {r.get('reason') or ''}")
     if moments:
         lines.append("worst moments (horizontal area, (m/s^2)^2; t: s from the bag's start):")
         for m in moments:
             below = f" below {m['below']}" if m["below"] else ""
+            part = " (bag read only in part: PARTIAL)" if m.get("bag_status") == "partial" else ""
             lines.append(f"  {m['rank']:3d}. {m['bag']} t {m['t']:.3f} s (stamp {stamp_text(m['stamp'])}): "
-                         f"{m['horizontal_area']:.1f}{below}, contacts {m['contacts'] or 'none'}")
+                         f"{m['horizontal_area']:.1f}{below}, contacts {m['contacts'] or 'none'}{part}")
     return "\n".join(lines)
 
 

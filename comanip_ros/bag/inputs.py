@@ -167,10 +167,14 @@ class BagInputs:
         return (self.reader.end_time - self.reader.start_time) * 1e-9 if self.count else 0.0
 
     def account(self, summary: AnalysisSummary) -> None:
-        """The messages read per topic into ``summary``, with a warning for each connection whose
-        count is not the bag's metadata's."""
+        """The messages read and the metadata's counts per topic into ``summary`` (fewer read:
+        :attr:`AnalysisSummary.partial`), with a warning for each connection whose count is not the
+        bag's metadata's."""
         for c in self.connections:
             summary.messages[c.topic] += self.counts[c.id]
+            summary.expected[c.topic] += c.msgcount
+            if any(role == "joints" for role, _ in self.roles[c.topic]):
+                summary.samples_expected += c.msgcount
             if c.msgcount != self.counts[c.id]:
                 cause = ("the bag may be corrupt or truncated (its reader stops quietly at a damaged chunk), or its "
                          "metadata wrong" if self.counts[c.id] < c.msgcount else "its metadata is wrong")

@@ -38,7 +38,9 @@ class AnalysisSummary:
     friction_empty: int = 0  # ... of which empty: no torque in the box keeps every contact
     time_below: dict = field(default_factory=dict)  # threshold name -> seconds
     thresholds: dict = field(default_factory=dict)
-    messages: Counter = field(default_factory=Counter)  # per topic
+    messages: Counter = field(default_factory=Counter)  # read, per topic
+    expected: Counter = field(default_factory=Counter)  # the bag's metadata's counts, per topic
+    samples_expected: int = 0  # joint_states messages the metadata counts (samples_read: those read)
     csv: Optional[Path] = None
     parquet: Optional[Path] = None  # the per-sample table instead of the CSV (table_format parquet)
     figure: Optional[Path] = None
@@ -50,12 +52,28 @@ class AnalysisSummary:
     # The per-sample rows, for the fleet's worst moments (fleet.py); not printed, not compared.
     rows: Optional[SampleRows] = field(default=None, repr=False, compare=False)
 
+    @property
+    def partial(self) -> bool:
+        """The bag was read only in part: some configured topic gave fewer messages than its metadata
+        counts (a damaged chunk the reader skipped, a truncated file). Its results are those of
+        what was read, never the whole bag's."""
+        return any(self.messages[topic] < n for topic, n in self.expected.items())
+
+    def partial_note(self) -> str:
+        """What a partial result says of itself: the counts read and expected ('' when whole)."""
+        if not self.partial:
+            return ""
+        return (f"read only in part: {self.samples_read} of {self.samples_expected} joint_states messages, "
+                f"{sum(self.messages.values())} of {sum(self.expected.values())} messages of the analysed topics "
+                f"(the rest could not be read: a damaged or truncated bag)")
+
     def warn(self, message: str) -> None:
         LOG.warning(message)
         self.warnings.append(message)
 
     def format(self) -> str:
-        lines = [f"bag: {self.bag}", f"duration: {self.duration:.2f} s",
+        lines = [f"bag: {self.bag}"] + ([f"PARTIAL: {self.partial_note()}"] if self.partial else []) + [
+                 f"duration: {self.duration:.2f} s",
                  f"joint_states samples: {self.samples_read} read, {self.evaluated} evaluated, "
                  f"{sum(self.skipped.values())} skipped"]
         for reason, n in sorted(self.skipped.items()):

@@ -16,13 +16,16 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Iterable, Optional, Sequence
+from typing import TYPE_CHECKING, Iterable, Optional, Sequence
 
 import numpy as np
 
 from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, NUMBER, csv_columns, csv_field, stamp_text
 from .extras import require
 from .rows import SampleRows
+
+if TYPE_CHECKING:
+    from .summary import AnalysisSummary
 
 #: A record column: (name, kind), kind one of "str", "int", "float", "stamp" (int nanoseconds: exact
 #: decimal seconds in a CSV, as the per-sample CSV prints them; int64 in Parquet).
@@ -36,8 +39,11 @@ def require_pyarrow():
     return pa, pq
 
 
-def sample_table(rows: SampleRows, bag: str = ""):
-    """The per-sample table of ``rows`` (closed) as a pyarrow Table, the CSV's columns in its order."""
+def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSummary] = None):
+    """The per-sample table of ``rows`` (closed) as a pyarrow Table, the CSV's columns in its order.
+    Its schema metadata ``comanip`` (JSON) names the bag and the units and, with the analysis'
+    ``summary``, says whether the bag was read whole: ``partial`` (bool), ``partial_note``, and the
+    joint_states messages read and expected (``samples_read``, ``samples_expected``)."""
     pa, _ = require_pyarrow()
     n = len(rows.t)
     ok = np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=n)
@@ -70,15 +76,19 @@ def sample_table(rows: SampleRows, bag: str = ""):
             violated[k] = frame
         columns["friction_most_violated"] = pa.array(violated, type=pa.string())
     assert tuple(columns) == names, (tuple(columns), names)  # the CSV's columns, in its order
-    metadata = {"comanip": json.dumps({"bag": bag, "t": "s since the bag's start",
-                                       "stamp": "header stamp, int64 ns", "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"})}
+    about = {"bag": bag, "t": "s since the bag's start", "stamp": "header stamp, int64 ns",
+             "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"}
+    if summary is not None:
+        about.update(partial=summary.partial, partial_note=summary.partial_note() or None,
+                     samples_read=summary.samples_read, samples_expected=summary.samples_expected)
+    metadata = {"comanip": json.dumps(about)}
     return pa.table(columns).replace_schema_metadata(metadata)
 
 
-def write_samples(path: Path, rows: SampleRows, bag: str = "") -> Path:
-    """Write the per-sample table of ``rows`` to ``path`` (Parquet); ``path``."""
+def write_samples(path: Path, rows: SampleRows, bag: str = "", summary: Optional[AnalysisSummary] = None) -> Path:
+    """Write the per-sample table of ``rows`` to ``path`` (Parquet, :func:`sample_table`); ``path``."""
     _, pq = require_pyarrow()
-    pq.write_table(sample_table(rows, bag), str(path))
+    pq.write_table(sample_table(rows, bag, summary), str(path))
     return Path(path)
 
 

@@ -5,7 +5,8 @@
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3); several
   bags, a folder of bags or a glob: a fleet (bag/fleet.py), each bag into its own folder, and the fleet's
   summary; ``--executor`` runs the bags on a dask.distributed cluster. A fleet in which some bag failed
-  (reported in its summary, the others analysed) exits with code 1.
+  (reported in its summary, the others analysed) exits with code 1; a bag read only in part (a damaged
+  chunk skipped, its results marked partial), or a fleet with such a bag and none failed, with 4.
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
 - ``comanip figures``: the paper's figures (1 to 4) drawn from this package's computations.
 - ``comanip study SPEC.yaml``: a design study (named postures or sweeps) from a YAML file: CSV, figure, summary.
@@ -39,6 +40,10 @@ LOG = logging.getLogger("comanip")
 MAX_DEMO_DURATION = 600.0  # s
 MAX_DEMO_RATE = 2000.0  # Hz
 MAX_DEMO_SAMPLES = 240_000  # duration x rate: 2 min at 2 kHz, 10 min at 400 Hz
+
+#: ``comanip analyze``'s exit code when a bag (no fleet's bag failing) was read only in part: its
+#: results are those of what could be read, marked partial.
+PARTIAL = 4
 
 _DEMO_BAG_FILES = (".mcap", ".db3", ".yaml", ".db3-shm", ".db3-wal")
 _DEMO_STORAGES = ("mcap", "sqlite3")
@@ -110,7 +115,7 @@ def _analyze(args: argparse.Namespace) -> int:
                                     feasible_every=args.feasible_every, table_format=args.format,
                                     config_file=config_file)
         print(summary.format())
-        return 0
+        return PARTIAL if summary.partial else 0  # a result of part of the bag is not the bag's
     return _analyze_fleet(args, fleet)
 
 
@@ -149,6 +154,8 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
         done[0] += 1
         if not args.quiet:
             what = f"{outcome.row.get('samples_read', 0)} samples" if outcome.ok else f"FAILED: {outcome.reason}"
+            if outcome.ok and outcome.row.get("status") == "partial":
+                what += f" (PARTIAL: {outcome.row.get('reason')})"
             print(f"comanip: [{done[0]}/{len(jobs)}] {outcome.label}: {what} ({outcome.seconds:.1f} s)",
                   file=sys.stderr, flush=True)
 
@@ -157,7 +164,8 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     outcomes = fleet.run_fleet(jobs, executor, processes=args.jobs or 1, on_outcome=progress)
     report = fleet.write_fleet(out, outcomes, args.format, worst=args.worst, figure=not args.no_figure)
     print(report.text)
-    return 1 if report.failed else 0  # the summary is written; some bag failed (its row says why)
+    # The summary is written; some bag failed (its row says why), or some was read only in part.
+    return 1 if report.failed else PARTIAL if report.partial else 0
 
 
 def _remove_previous(path: Path, what: str, in_the_way: bool = True) -> None:
