@@ -268,3 +268,49 @@ def test_sigterm_ends_every_process_it_started(tmp_path):
         if process.poll() is None:
             process.kill()
             process.communicate()
+
+
+# ---------------------------------------------------------------------------- issue 26, item 5
+def test_feasible_every_without_the_friction_set_is_refused_not_ignored(demo_bag, tmp_path, capsys):
+    """--feasible-every N picks the samples that get the friction set; with a parameter file without
+    it (the shipped config/talos.yaml, as docs/bag-analysis.md's example had it) it did nothing and
+    said nothing. Now: one line, exit code 2, before any work; with feasible_set friction, every Nth
+    sample gets the set; a fleet applies it to its bags that have the friction set."""
+    import csv
+    import shutil
+
+    from comanip_ros.bag.analysis import analyze_bag
+    from comanip_ros.exceptions import BagError
+    from comanip_ros.pipeline import PipelineConfig
+
+    talos_yaml = Path(__file__).parents[1] / "config" / "talos.yaml"
+    out = tmp_path / "out"
+    assert cli(["analyze", str(demo_bag), "--config", str(talos_yaml), "--out", str(out), "-q",
+                "--feasible-every", "10"]) == 2
+    assert f"--feasible-every 10 picks the samples that get the friction set, but {talos_yaml} has feasible_set " \
+           f"none: set feasible_set: friction in the parameter file" in one_error_line(capsys)
+    assert not out.exists()  # before any work
+    with pytest.raises(BagError, match="feasible_every 3 picks the samples that get the friction set, but the "
+                                       "parameters' feasible_set is torque"):
+        analyze_bag(demo_bag, PipelineConfig.from_parameters({**TALOS_PARAMETERS, "feasible_set": "torque"}),
+                    tmp_path / "api", feasible_every=3)
+    friction = parameter_file(tmp_path / "friction.yaml", feasible_set="friction")
+    assert cli(["analyze", str(demo_bag), "--config", str(friction), "--out", str(out), "-q", "--no-figure",
+                "--feasible-every", "10"]) == 0
+    rows = list(csv.DictReader(open(out / "comanip.csv")))
+    assert [k for k, r in enumerate(rows) if r["friction_area"]] == list(range(0, len(rows), 10))
+    # A fleet: refused when no bag's parameters have the friction set ...
+    fleet = tmp_path / "fleet"
+    for name in ("a_friction", "b_plain"):
+        shutil.copytree(demo_bag, fleet / name)
+    capsys.readouterr()
+    assert cli(["analyze", str(fleet), "--config", str(talos_yaml), "--out", str(tmp_path / "f1"), "-q",
+                "--feasible-every", "10"]) == 2
+    assert "--feasible-every 10 picks the samples that get the friction set" in one_error_line(capsys)
+    assert not (tmp_path / "f1").exists()
+    # ... and applied to those that have it when some do.
+    assert cli(["analyze", str(fleet), "--config", f"a_*={friction}", "--config", str(talos_yaml), "--out",
+                str(tmp_path / "f2"), "-q", "--no-figure", "--feasible-every", "10"]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "f2" / "a_friction" / "comanip.csv")))
+    assert [k for k, r in enumerate(rows) if r["friction_area"]] == list(range(0, len(rows), 10))
+    assert "friction_area" not in next(csv.DictReader(open(tmp_path / "f2" / "b_plain" / "comanip.csv")))

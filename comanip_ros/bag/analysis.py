@@ -30,7 +30,8 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
                 jobs: int = 1, progress: bool = False, figure: bool = True, name: str = "comanip",
                 feasible_every: int = 1, table_format: str = "csv") -> AnalysisSummary:
     """Analyse ``bag``; write ``<name>.csv`` (``<name>.parquet`` with ``table_format`` parquet:
-    tables.py) and ``<name>.png`` into ``out_dir``.
+    tables.py) and ``<name>.png`` into ``out_dir``. ``feasible_every`` N > 1 (the friction set of
+    every Nth sample) needs ``feasible_set: friction``.
 
     Every output place is checked before the analysis starts. :raises BagError: (the bag),
     :raises OutputError: (an output place), :raises ModelError: (the URDF)."""
@@ -43,6 +44,9 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
         raise BagError(f"jobs must be a whole number of processes, at least 1; got {jobs!r}")
     if isinstance(feasible_every, bool) or not isinstance(feasible_every, int) or feasible_every < 1:
         raise BagError(f"feasible_every must be a whole number of samples, at least 1; got {feasible_every!r}")
+    if feasible_every != 1 and config.feasible_set != "friction":  # it would do nothing: refused, not ignored
+        raise BagError(f"feasible_every {feasible_every} picks the samples that get the friction set, but the "
+                       f"parameters' feasible_set is {config.feasible_set}: set feasible_set: friction")
     if not isinstance(name, str) or not name or name in (".", "..") or Path(name).name != name:
         raise BagError(f"name must be a plain file name (the CSV and figure are <name>.csv, <name>.png), got {name!r}")
     if table_format not in ("csv", "parquet"):

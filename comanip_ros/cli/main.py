@@ -103,6 +103,19 @@ def _executor(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _check_feasible_every(every: int, configs: dict) -> None:
+    """``--feasible-every N`` picks the samples that get the friction set: refused (it would do
+    nothing, silently) unless some parameter file (``configs``: file -> PipelineConfig) has
+    ``feasible_set: friction``. :raises BagError:."""
+    from ..exceptions import BagError
+
+    if every == 1 or any(c.feasible_set == "friction" for c in configs.values()):
+        return
+    which = ", ".join(f"{f} has feasible_set {c.feasible_set}" for f, c in configs.items())
+    raise BagError(f"--feasible-every {every} picks the samples that get the friction set, but {which}: set "
+                   f"feasible_set: friction in the parameter file (or leave --feasible-every out)")
+
+
 def _analyze(args: argparse.Namespace) -> int:
     from ..bag import fleet
 
@@ -110,6 +123,7 @@ def _analyze(args: argparse.Namespace) -> int:
         bag = fleet.FleetBag(Path(args.bag[0]), Path(args.bag[0]).name)
         config_file = fleet.choose_configs(args.config, [bag])[bag.label]
         config = fleet.load_configs([config_file])[config_file]
+        _check_feasible_every(args.feasible_every, {config_file: config})
         summary = fleet.analyse_one(bag.path, config, Path(args.out), write_bag=args.write_bag, jobs=args.jobs or 1,
                                     progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
                                     feasible_every=args.feasible_every, table_format=args.format,
@@ -133,6 +147,7 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     # Every file given is read, also one whose glob matches no bag: a mistake in it is one now.
     configs = fleet.load_configs([fleet.ConfigChoice.parse(c).path for c in args.config])
     files = fleet.choose_configs(args.config, bags)
+    _check_feasible_every(args.feasible_every, {f: configs[f] for f in dict.fromkeys(files.values())})
     out_files = fleet.fleet_output_files(args.format, not args.no_figure)
     for b in bags:  # a bag's own folder must not be one of the fleet's files, found only at the end
         if b.label.split("/")[0] in out_files:
@@ -147,7 +162,9 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
                          config_file=str(Path(files[b.label]).absolute()), table_format=args.format, figure=not args.no_figure,
-                         feasible_every=args.feasible_every, worst=args.worst) for b in bags]
+                         # (a mixed fleet: every Nth sample of the bags whose parameters have the friction set)
+                         feasible_every=args.feasible_every if configs[files[b.label]].feasible_set == "friction" else 1,
+                         worst=args.worst) for b in bags]
     done = [0]
 
     def progress(outcome) -> None:
