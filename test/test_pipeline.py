@@ -177,7 +177,7 @@ def test_wrench_contacts_hysteresis_timeout_and_policies(talos_pipeline_parts):
         assert status["comanip: contacts"].level == T.DiagnosticStatus.WARN
         message = status["comanip: contacts"].message
         assert message.startswith(f"no message yet from {FEET[1]}: contact state unknown, 1 joint_states sample(s) "
-                                  f"not evaluated; stale: {left} ({policy}); "), message
+                                  f"not evaluated; stale or absent: {left}, {FEET[1]} ({policy}); "), message
         pipeline.on_contact(left, wrench(float("nan")), now=0.6)
         assert pipeline.window.rejected["contact"] == 1
 

@@ -101,5 +101,5 @@ def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
         f.writelines(lines)
 
 
-__all__ = ["CSV_COLUMNS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "csv_columns", "csv_field", "stamp_text",
-           "write_csv"]
+__all__ = ["CSV_COLUMNS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "csv_columns", "csv_field",
+           "stamp_text", "write_csv"]

@@ -160,11 +160,12 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     fleet.check_executor(executor)
     # Absolute, as the bags' paths: a Dask worker's working folder is not this one's.
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
+    def every(config) -> int:  # a mixed fleet: every Nth sample of the bags whose parameters have the friction set
+        return args.feasible_every if config.feasible_set == "friction" else 1
+
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
                          config_file=str(Path(files[b.label]).absolute()), table_format=args.format, figure=not args.no_figure,
-                         # (a mixed fleet: every Nth sample of the bags whose parameters have the friction set)
-                         feasible_every=args.feasible_every if configs[files[b.label]].feasible_set == "friction" else 1,
-                         worst=args.worst) for b in bags]
+                         feasible_every=every(configs[files[b.label]]), worst=args.worst) for b in bags]
     done = [0]
 
     def progress(outcome) -> None:

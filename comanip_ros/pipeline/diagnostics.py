@@ -135,10 +135,10 @@ def contacts_status(p: BalancePipeline, now: float, hw: str):
     unknown = w.rejected.get(CONTACT_UNKNOWN, 0)
     if silent or unknown:
         values["samples not evaluated in window (contact state unknown)"] = unknown
-    stale = [f for f in p.monitor.stale(now) if f not in silent]
+    stale = p.monitor.stale(now)  # and absent: the silent ones
     message = (f"no message yet from {', '.join(silent)}: contact state unknown, {unknown} joint_states "
                f"sample(s) not evaluated; " if silent else "") \
-        + (f"stale: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
+        + (f"stale or absent: {', '.join(stale)} ({cfg.stale_policy}); " if stale else "") \
         + (f"{rejected} message(s) rejected: {w.last_error.get('contacts', '')}; " if rejected else "") \
         + (f"in contact: {', '.join(c.frame for c in active) or 'none'}" if not silent else
            f"in contact (of those heard): {', '.join(c.frame for c in active) or 'none'}")
@@ -280,5 +280,5 @@ def _q(quat) -> str:
     return " ".join(f"{c:.4f}" for c in quat)
 
 
-__all__ = ["CONTACT_UNKNOWN", "MIN_DIAGNOSTICS_WINDOW", "REJECTION_INPUTS", "Window", "balance_level", "statuses", "status_name",
-           "worst_level"]
+__all__ = ["CONTACT_UNKNOWN", "MIN_DIAGNOSTICS_WINDOW", "REJECTION_INPUTS", "Window", "balance_level", "statuses",
+           "status_name", "worst_level"]
