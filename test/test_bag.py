@@ -551,6 +551,8 @@ def test_samples_before_the_first_contact_message_are_not_evaluated(talos_6s, tm
     assert rows[before:] == whole[before:]  # every later sample as in the whole bag
     assert summary.skipped == {"contact_unknown": before} and summary.evaluated == 2401 - before
     assert summary.area["min"] > 1000.0 and f"  skipped (contact_unknown): {before}" in summary.format()
+    assert summary.warnings == [f"{before} joint_states sample(s) before the first message of every contact source: "
+                                f"contact state unknown, not evaluated"]
     if way == "one_by_one":
         with Reader(tmp_path / "outputs") as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}

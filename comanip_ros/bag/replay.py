@@ -32,6 +32,7 @@ from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from ..conversion.messages import MessageTypes
 from ..exceptions import BagError, ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.diagnostics import CONTACT_UNKNOWN
 from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from .evaluation import BlockNumbers, evaluate_block
@@ -102,6 +103,11 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
     summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = inputs.duration
+    unknown = sum(1 for status in rows.status if status == CONTACT_UNKNOWN)
+    if unknown:
+        silent = pipeline.monitor.silent
+        summary.warn(f"{unknown} joint_states sample(s) before the first message of every contact source: contact "
+                     f"state unknown, not evaluated" + (f"; never heard from: {', '.join(silent)}" if silent else ""))
     no_model = sum(1 for status in rows.status if status == "no_model")
     if no_model:
         summary.warn(f"{no_model} joint_states sample(s) without a usable robot model"
