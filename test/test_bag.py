@@ -21,6 +21,7 @@ from comanip_ros.conversion.messages import MessageTypes, imu_values, odometry_v
 from messages import TYPESTORE, boolean, imu, joint_state, joint_state_of, odometry, serialize, wrench
 
 CONFIG = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+TALOS_YAML = str(Path(__file__).parents[1] / "config" / "talos.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -505,3 +506,120 @@ def test_the_demo_bag_carries_what_a_viewer_needs(tmp_path):
         r = transform.transform.rotation
         assert (r.x, r.y, r.z, r.w) == (i.orientation.x, i.orientation.y, i.orientation.z, i.orientation.w)
         assert 0.9 < transform.transform.translation.z < 1.2  # the base about a metre up
+
+
+# ---------------------------------------------------------------------------- issue 26
+@pytest.fixture(scope="module")
+def talos_6s(tmp_path_factory):
+    """A 6 s Talos recording at 400 Hz (2,401 joint_states samples), mcap."""
+    return write_demo_bag(tmp_path_factory.mktemp("talos_6s") / "talos", duration=6.0, rate=400.0, storage="mcap")
+
+
+def _copy_without(bag, path, drop):
+    """A copy of ``bag`` written by rosbags, the raw messages for which ``drop(topic, t)`` (t: s from
+    the bag's start) is true left out."""
+    messages = []
+    with Reader(bag) as reader:
+        for c, timestamp, raw in reader.messages():
+            t = (timestamp - reader.start_time) * 1e-9
+            if not drop(c.topic, t):
+                messages.append((c.topic, c.msgtype, t, bytes(raw)))
+    return _write_bag(path, messages)
+
+
+@pytest.mark.parametrize("way", ["read_ahead", "one_by_one", "two_processes"])
+def test_samples_before_the_first_contact_message_are_not_evaluated(talos_6s, tmp_path, way):
+    """Issue 26: contact topics that start 0.5 s after the joint states. The samples before were
+    evaluated as a flight phase (199 rows 'ok' with an area of 1e-26); now each is a row
+    'contact_unknown' without numbers, counted in the summary, and nothing is written for it in the
+    output bag; the samples after are those of the whole bag."""
+    contact_topics = {c.topic for c in CONFIG.contacts}
+    late = _copy_without(talos_6s, tmp_path / "late", lambda topic, t: topic in contact_topics and t < 0.5)
+    options = {"read_ahead": {}, "one_by_one": {"write_bag": tmp_path / "outputs"}, "two_processes": {"jobs": 2}}[way]
+    summary = analyze_bag(late, CONFIG, tmp_path / "late_out", figure=False, **options)
+    whole = _rows(analyze_bag(talos_6s, CONFIG, tmp_path / "whole_out", figure=False).csv)
+    rows = _rows(summary.csv)
+    with Reader(late) as reader:  # the truth: the joint states logged before every contact topic has a message
+        heard, before = set(), 0
+        for c, _, _ in reader.messages():
+            heard |= {c.topic} & contact_topics
+            before += c.topic == "/joint_states" and heard != contact_topics
+    assert 199 <= before <= 201  # 0.5 s at 400 Hz
+    assert len(rows) == len(whole) == summary.samples_read == 2401
+    assert [r["status"] for r in rows[:before]] == ["contact_unknown"] * before
+    assert all(r["horizontal_area"] == r["r1"] == r["contacts"] == "" for r in rows[:before])
+    assert rows[before:] == whole[before:]  # every later sample as in the whole bag
+    assert summary.skipped == {"contact_unknown": before} and summary.evaluated == 2401 - before
+    assert summary.area["min"] > 1000.0 and f"  skipped (contact_unknown): {before}" in summary.format()
+    assert summary.warnings == [f"{before} joint_states sample(s) before the first message of every contact source: "
+                                f"contact state unknown, not evaluated"]
+    if way == "one_by_one":
+        with Reader(tmp_path / "outputs") as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/comanip/horizontal_area"] == counts["/comanip/radii"] == 2401 - before
+
+
+def damaged_copy(bag, path):
+    """A copy of the mcap ``bag`` with 4,000 bytes overwritten near its start, in its first chunk
+    record's header (rosbags' reader then skips that chunk quietly: the bag reads only in part)."""
+    import shutil
+    import struct
+
+    shutil.copytree(bag, path)
+    mcap = next(path.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    pos = 8  # after the magic: records of opcode (1 byte), length (uint64 LE), content
+    while data[pos] != 0x06:  # the first Chunk record
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    data[pos + 109:pos + 4109] = bytes(4000)
+    mcap.write_bytes(bytes(data))
+    return path
+
+
+def _count(bag, topic):
+    """Messages of ``topic`` that rosbags' own reader gives (the truth of what can be read)."""
+    with Reader(bag) as reader:
+        return sum(1 for c, _, _ in reader.messages() if c.topic == topic)
+
+
+def test_a_bag_read_only_in_part_is_marked_partial(talos_6s, tmp_path, capsys):
+    """Issue 26: a damaged bag of which rosbags reads only part was analysed to exit 0 as if whole,
+    a warning line its only trace. Now the result is marked partial everywhere (summary, the CSV's
+    first line, the Parquet metadata and summary row, the figure's title) with the counts read and
+    expected, the exit code is 4, and the samples that were read are analysed and written."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    damaged = damaged_copy(talos_6s, tmp_path / "damaged")
+    read = _count(damaged, "/joint_states")
+    assert 0 < read < 2401
+    out = tmp_path / "out"
+    assert cli(["analyze", str(damaged), "--config", TALOS_YAML, "--out", str(out), "-q"]) == 4
+    printed = capsys.readouterr().out
+    note = f"read only in part: {read} of 2401 joint_states messages, "
+    assert f"\nPARTIAL: {note}" in printed and (out / "summary.txt").read_text() == printed
+    assert "warning: topic '/joint_states'" in printed  # the warning stays
+    lines = (out / "comanip.csv").read_text().splitlines()
+    assert lines[0].startswith(f"# partial: {note}") and lines[1].startswith("t,stamp,status,")
+    rows = list(csv.DictReader(lines[1:]))
+    assert len(rows) == read and sum(r["status"] == "ok" for r in rows) > read // 2  # analysed
+    assert float(min(r["horizontal_area"] for r in rows if r["status"] == "ok")) > 1000.0
+    # Parquet: the table's metadata and the summary row.
+    assert cli(["analyze", str(damaged), "--config", TALOS_YAML, "--out", str(tmp_path / "pq"), "-q",
+                "--format", "parquet", "--no-figure"]) == 4
+    assert f"\nPARTIAL: {note}" in capsys.readouterr().out
+    table = pq.read_table(tmp_path / "pq" / "comanip.parquet")
+    about = json.loads(table.schema.metadata[b"comanip"])
+    assert about["partial"] is True and about["samples_read"] == read == table.num_rows
+    assert about["samples_expected"] == 2401 and about["partial_note"].startswith(note)
+    row = pq.read_table(tmp_path / "pq" / "summary.parquet").to_pylist()[0]
+    assert row["status"] == "partial" and row["reason"].startswith(note)
+    assert (row["samples_read"], row["samples_expected"]) == (read, 2401)
+    # The whole bag: exit 0, no mark anywhere.
+    whole = tmp_path / "whole"
+    assert cli(["analyze", str(talos_6s), "--config", TALOS_YAML, "--out", str(whole), "-q",
+                "--format", "parquet", "--no-figure"]) == 0
+    assert "PARTIAL" not in capsys.readouterr().out
+    assert json.loads(pq.read_table(whole / "comanip.parquet").schema.metadata[b"comanip"])["partial"] is False
+    assert pq.read_table(whole / "summary.parquet").to_pylist()[0]["status"] == "ok"

@@ -22,6 +22,12 @@ try:  # (not pytest.importorskip here: a module-level skip makes colcon test's l
 except ImportError:
     pa = pq = None
 needs_pyarrow = pytest.mark.skipif(pa is None, reason=_EXTRAS)
+try:
+    import distributed
+except ImportError:
+    distributed = None
+_DASK = "the fleet's cluster tests need the test extra's dask[distributed]: python3 -m pip install -e '.[test]'"
+needs_dask = pytest.mark.skipif(distributed is None, reason=_DASK)
 from rosbags.rosbag2 import StoragePlugin
 
 from comanip_ros.bag.analysis import analyze_bag
@@ -33,7 +39,7 @@ from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import BagError
 from comanip_ros.pipeline import PipelineConfig, load_parameter_file
 from messages import boolean, joint_state_of, odometry
-from test_bag import _write_bag
+from test_bag import _count, _write_bag, damaged_copy, talos_6s  # noqa: F401 - talos_6s: a fixture
 
 REPO = Path(__file__).parents[1]
 TALOS_YAML, GO2_YAML = REPO / "config" / "talos.yaml", REPO / "config" / "go2.yaml"
@@ -91,8 +97,8 @@ def alone(fleet, tmp_path_factory) -> Path:
 def cluster():
     """A real dask.distributed LocalCluster of two worker processes on the loopback; a task whose
     worker dies is given up at once (allowed_failures 0), not retried on the other one."""
-    distributed = pytest.importorskip("distributed", reason="the fleet's cluster tests need the test extra's "
-                                      "dask[distributed]: python3 -m pip install -e '.[test]'")
+    if distributed is None:
+        pytest.skip(_DASK)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None,
                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0", "allowed_failures": 0}) as c:
@@ -186,7 +192,8 @@ def test_a_long_dip_is_one_worst_moment_and_none_above_the_thresholds():
     numbers[:, 10] = area
     rows = SimpleNamespace(numbers=numbers, status=["ok"] * t.size, t=t, stamp=list(range(t.size)),
                            contact_labels=lambda: ["both"] * t.size)
-    summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b")
+    summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b",
+                              partial=False)
     moments = worst_moments("b", summary, 20)
     assert [(m["horizontal_area"], m["below"]) for m in moments] == [(700.0, "area_error"),
                                                                      (float(area[long_dip].min()), "area_warn")]
@@ -318,9 +325,8 @@ def test_parquet_with_the_feasible_sets(fleet, tmp_path):
 
 
 @needs_pyarrow
-def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_path, capsys):
-    """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row);
-    given an executor, it is a fleet of one, in its own folder."""
+def test_one_bag_keeps_its_layout(fleet, alone, tmp_path, capsys):
+    """One bag: today's layout, the files in --out itself (Parquet: the table and a summary row)."""
     bag = fleet / "talos" / "walk_sqlite"
     assert single_bag([str(bag)]) and not single_bag([str(fleet)]) and not single_bag([str(fleet / "*" / "*")])
     out = tmp_path / "parquet"
@@ -328,6 +334,12 @@ def test_one_bag_keeps_its_layout_and_a_cluster_of_one_bag(fleet, alone, tmp_pat
     assert {p.name for p in out.iterdir()} == {"comanip.parquet", "summary.parquet", "summary.txt", "comanip.png"}
     assert (out / "comanip.png").read_bytes() == (alone / "talos" / "walk_sqlite" / "comanip.png").read_bytes()
     assert "parquet: " in capsys.readouterr().out
+
+
+@needs_dask
+def test_one_bag_given_an_executor_is_a_fleet_of_one(fleet, alone, tmp_path, capsys):
+    """Given an executor, one bag is a fleet of one, in its own folder, the same CSV as alone."""
+    bag = fleet / "talos" / "walk_sqlite"
     out = tmp_path / "local_dask"
     assert cli(["analyze", str(bag), "--config", str(TALOS_YAML), "--out", str(out), "-q",
                 "--executor", "local-dask:1"]) == 0
@@ -372,11 +384,10 @@ def test_finding_the_bags_and_their_configs(fleet, tmp_path):
         find_bags([""])  # an unset shell variable, not the current folder
 
 
+@needs_dask
 def test_a_scheduler_without_workers_is_an_error_not_a_wait(fleet, tmp_path, capsys, monkeypatch):
     """An existing scheduler with no worker took the bags and never ran them: now an error after
     WORKER_WAIT (found by a probe: the command waited until killed)."""
-    import distributed
-
     from comanip_ros.bag import fleet as fleet_module
 
     monkeypatch.setattr(fleet_module, "WORKER_WAIT", 1.0)
@@ -438,6 +449,17 @@ def _one_error_line(capsys) -> str:
     return err[0]
 
 
+@needs_dask
+def test_an_unreachable_scheduler_is_one_line_before_any_work(fleet, tmp_path, capsys):
+    """(With the dask extra: without it, the missing extra is the error, tested below.)"""
+    bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
+    out = tmp_path / "out"
+    assert cli(["analyze", *bags, "--executor", f"dask://127.0.0.1:{_free_port()}", "--config", str(TALOS_YAML),
+                "--out", str(out), "-q"]) == 2
+    assert "cannot reach the Dask scheduler at tcp://" in _one_error_line(capsys)
+    assert not out.exists()  # refused before any work
+
+
 def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monkeypatch):
     bags = [str(fleet / "talos" / "walk_mcap"), str(fleet / "talos" / "walk_sqlite")]
     empty = tmp_path / "empty"
@@ -448,7 +470,6 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
     shutil.copytree(fleet / "talos" / "walk_sqlite", named / "walk_b")
     cases = [([str(empty)], "no bag found in"), ([str(tmp_path / "none_*")], "no bag matches"),
              ([*bags, str(tmp_path / "missing")], "no bag at"),
-             ([*bags, "--executor", f"dask://127.0.0.1:{_free_port()}"], "cannot reach the Dask scheduler at tcp://"),
              ([*bags, "--executor", "spark://host:1"], "argument --executor: expected local, local-dask"),
              ([*bags, "--executor", "dask://host"], "expected dask://HOST:PORT"),
              ([*bags, "--executor", "local-dask", "--jobs", "2"], "--jobs is the local, engine-free way"),
@@ -470,3 +491,33 @@ def test_fleet_errors_are_one_line_before_any_work(fleet, tmp_path, capsys, monk
         assert cli(["analyze", *arguments, "--config", str(TALOS_YAML), "--out", str(out), "-q"]) == 2
         assert match in _one_error_line(capsys), arguments
     assert not out.exists()  # refused before any work
+
+
+def test_a_bag_read_only_in_part_is_a_partial_row_not_ok(talos_6s, fleet, tmp_path, capsys):
+    """Issue 26: in a fleet, a damaged bag that reads only in part was a row with status "ok". Now its
+    row is "partial" with the counts read and expected (the reason says them), its worst moments say
+    so, the text marks it, and the command exits with 4 (1 when some bag failed too)."""
+    bags = tmp_path / "bags"
+    shutil.copytree(talos_6s, bags / "whole")
+    damaged_copy(talos_6s, bags / "damaged")
+    read = _count(bags / "damaged", "/joint_states")
+    out = tmp_path / "out"
+    assert cli(["analyze", str(bags), "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure"]) == 4
+    printed = capsys.readouterr().out
+    assert "fleet: 2 bags, 2 analysed (1 read only in part: PARTIAL), 0 failed" in printed
+    assert f"PARTIAL: read only in part: {read} of 2401 joint_states messages" in printed
+    rows = {r["bag"]: r for r in _csv(out / "fleet.csv")}
+    assert rows["damaged"]["status"] == "partial" and rows["whole"]["status"] == "ok"
+    assert rows["damaged"]["reason"].startswith(f"read only in part: {read} of 2401 joint_states messages, ")
+    assert (rows["damaged"]["samples_read"], rows["damaged"]["samples_expected"]) == (str(read), "2401")
+    assert (rows["whole"]["samples_read"], rows["whole"]["samples_expected"], rows["whole"]["reason"]) == \
+        ("2401", "2401", "")
+    worst = _csv(out / "worst.csv")
+    assert {w["bag_status"] for w in worst if w["bag"] == "damaged"} == {"partial"}
+    assert {w["bag_status"] for w in worst if w["bag"] == "whole"} == {"ok"}
+    # A failed bag as well: the failure's exit code, the partial row still partial.
+    shutil.copytree(fleet / "talos" / "corrupt", bags / "corrupt")
+    assert cli(["analyze", str(bags), "--config", str(TALOS_YAML), "--out", str(out), "-q", "--no-figure"]) == 1
+    assert "fleet: 3 bags, 2 analysed (1 read only in part: PARTIAL), 1 failed" in capsys.readouterr().out
+    assert {r["bag"]: r["status"] for r in _csv(out / "fleet.csv")} == {"corrupt": "failed", "damaged": "partial",
+                                                                        "whole": "ok"}

@@ -5,7 +5,8 @@
 - ``comanip analyze BAG --config ROBOT.yaml``: analyse a rosbag2 recording (mcap or sqlite3); several
   bags, a folder of bags or a glob: a fleet (bag/fleet.py), each bag into its own folder, and the fleet's
   summary; ``--executor`` runs the bags on a dask.distributed cluster. A fleet in which some bag failed
-  (reported in its summary, the others analysed) exits with code 1.
+  (reported in its summary, the others analysed) exits with code 1; a bag read only in part (a damaged
+  chunk skipped, its results marked partial), or a fleet with such a bag and none failed, with 4.
 - ``comanip robots``: the ellipsoid of each built-in robot standing on its feet.
 - ``comanip figures``: the paper's figures (1 to 4) drawn from this package's computations.
 - ``comanip study SPEC.yaml``: a design study (named postures or sweeps) from a YAML file: CSV, figure, summary.
@@ -39,6 +40,10 @@ LOG = logging.getLogger("comanip")
 MAX_DEMO_DURATION = 600.0  # s
 MAX_DEMO_RATE = 2000.0  # Hz
 MAX_DEMO_SAMPLES = 240_000  # duration x rate: 2 min at 2 kHz, 10 min at 400 Hz
+
+#: ``comanip analyze``'s exit code when a bag (no fleet's bag failing) was read only in part: its
+#: results are those of what could be read, marked partial.
+PARTIAL = 4
 
 _DEMO_BAG_FILES = (".mcap", ".db3", ".yaml", ".db3-shm", ".db3-wal")
 _DEMO_STORAGES = ("mcap", "sqlite3")
@@ -98,6 +103,19 @@ def _executor(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _check_feasible_every(every: int, configs: dict) -> None:
+    """``--feasible-every N`` picks the samples that get the friction set: refused (it would do
+    nothing, silently) unless some parameter file (``configs``: file -> PipelineConfig) has
+    ``feasible_set: friction``. :raises BagError:."""
+    from ..exceptions import BagError
+
+    if every == 1 or any(c.feasible_set == "friction" for c in configs.values()):
+        return
+    which = ", ".join(f"{f} has feasible_set {c.feasible_set}" for f, c in configs.items())
+    raise BagError(f"--feasible-every {every} picks the samples that get the friction set, but {which}: set "
+                   f"feasible_set: friction in the parameter file (or leave --feasible-every out)")
+
+
 def _analyze(args: argparse.Namespace) -> int:
     from ..bag import fleet
 
@@ -105,12 +123,13 @@ def _analyze(args: argparse.Namespace) -> int:
         bag = fleet.FleetBag(Path(args.bag[0]), Path(args.bag[0]).name)
         config_file = fleet.choose_configs(args.config, [bag])[bag.label]
         config = fleet.load_configs([config_file])[config_file]
+        _check_feasible_every(args.feasible_every, {config_file: config})
         summary = fleet.analyse_one(bag.path, config, Path(args.out), write_bag=args.write_bag, jobs=args.jobs or 1,
                                     progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
                                     feasible_every=args.feasible_every, table_format=args.format,
                                     config_file=config_file)
         print(summary.format())
-        return 0
+        return PARTIAL if summary.partial else 0  # a result of part of the bag is not the bag's
     return _analyze_fleet(args, fleet)
 
 
@@ -128,6 +147,7 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     # Every file given is read, also one whose glob matches no bag: a mistake in it is one now.
     configs = fleet.load_configs([fleet.ConfigChoice.parse(c).path for c in args.config])
     files = fleet.choose_configs(args.config, bags)
+    _check_feasible_every(args.feasible_every, {f: configs[f] for f in dict.fromkeys(files.values())})
     out_files = fleet.fleet_output_files(args.format, not args.no_figure)
     for b in bags:  # a bag's own folder must not be one of the fleet's files, found only at the end
         if b.label.split("/")[0] in out_files:
@@ -140,15 +160,20 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     fleet.check_executor(executor)
     # Absolute, as the bags' paths: a Dask worker's working folder is not this one's.
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
+    def every(config) -> int:  # a mixed fleet: every Nth sample of the bags whose parameters have the friction set
+        return args.feasible_every if config.feasible_set == "friction" else 1
+
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
                          config_file=str(Path(files[b.label]).absolute()), table_format=args.format, figure=not args.no_figure,
-                         feasible_every=args.feasible_every, worst=args.worst) for b in bags]
+                         feasible_every=every(configs[files[b.label]]), worst=args.worst) for b in bags]
     done = [0]
 
     def progress(outcome) -> None:
         done[0] += 1
         if not args.quiet:
             what = f"{outcome.row.get('samples_read', 0)} samples" if outcome.ok else f"FAILED: {outcome.reason}"
+            if outcome.ok and outcome.row.get("status") == "partial":
+                what += f" (PARTIAL: {outcome.row.get('reason')})"
             print(f"comanip: [{done[0]}/{len(jobs)}] {outcome.label}: {what} ({outcome.seconds:.1f} s)",
                   file=sys.stderr, flush=True)
 
@@ -157,7 +182,8 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     outcomes = fleet.run_fleet(jobs, executor, processes=args.jobs or 1, on_outcome=progress)
     report = fleet.write_fleet(out, outcomes, args.format, worst=args.worst, figure=not args.no_figure)
     print(report.text)
-    return 1 if report.failed else 0  # the summary is written; some bag failed (its row says why)
+    # The summary is written; some bag failed (its row says why), or some was read only in part.
+    return 1 if report.failed else PARTIAL if report.partial else 0
 
 
 def _remove_previous(path: Path, what: str, in_the_way: bool = True) -> None:
