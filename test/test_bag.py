@@ -616,6 +616,14 @@ def test_a_bag_read_only_in_part_is_marked_partial(talos_6s, tmp_path, capsys):
     row = pq.read_table(tmp_path / "pq" / "summary.parquet").to_pylist()[0]
     assert row["status"] == "partial" and row["reason"].startswith(note)
     assert (row["samples_read"], row["samples_expected"]) == (read, 2401)
+    # The output bag: its metadata's custom_data (rosbag2's place for a writer's own facts).
+    assert cli(["analyze", str(damaged), "--config", TALOS_YAML, "--out", str(tmp_path / "wb"), "-q", "--no-figure",
+                "--write-bag", str(tmp_path / "wb" / "outputs")]) == 4
+    capsys.readouterr()
+    custom = _custom_data(tmp_path / "wb" / "outputs")
+    assert custom["comanip.partial"] == "true" and custom["comanip.partial_note"].startswith(note)
+    with Reader(tmp_path / "wb" / "outputs") as reader:  # the samples that were read, written
+        assert 0 < sum(1 for c, _, _ in reader.messages() if c.topic == "/comanip/horizontal_area") <= read
     # The whole bag: exit 0, no mark anywhere.
     whole = tmp_path / "whole"
     assert cli(["analyze", str(talos_6s), "--config", TALOS_YAML, "--out", str(whole), "-q",
@@ -623,3 +631,15 @@ def test_a_bag_read_only_in_part_is_marked_partial(talos_6s, tmp_path, capsys):
     assert "PARTIAL" not in capsys.readouterr().out
     assert json.loads(pq.read_table(whole / "comanip.parquet").schema.metadata[b"comanip"])["partial"] is False
     assert pq.read_table(whole / "summary.parquet").to_pylist()[0]["status"] == "ok"
+    assert cli(["analyze", str(talos_6s), "--config", TALOS_YAML, "--out", str(tmp_path / "wb-whole"), "-q",
+                "--no-figure", "--write-bag", str(tmp_path / "wb-whole" / "outputs")]) == 0
+    custom = _custom_data(tmp_path / "wb-whole" / "outputs")
+    assert custom["comanip.partial"] == "false" and "comanip.partial_note" not in custom
+
+
+def _custom_data(bag) -> dict:
+    """The ``custom_data`` of a rosbag2 bag's metadata.yaml (rosbags' reader does not expose it)."""
+    import yaml
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return info.get("custom_data") or {}

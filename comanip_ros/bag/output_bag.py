@@ -71,7 +71,13 @@ class OutputBag:
             self._t0 = now
             self._next_diagnostics = now + 1.0 / self.config.diagnostics_rate
 
-    def close(self) -> Path:
+    def close(self, partial_note: str = "") -> Path:
+        """Close the bag; its metadata's ``custom_data`` says whether the analysed bag was read whole
+        (``comanip.partial``: ``"false"``, or ``"true"`` and ``comanip.partial_note`` the counts read and
+        expected), so that a partial result is never taken for the whole bag's."""
+        self.writer.set_custom_data("comanip.partial", "true" if partial_note else "false")
+        if partial_note:
+            self.writer.set_custom_data("comanip.partial_note", partial_note)
         self.writer.close()
         return self.path
 

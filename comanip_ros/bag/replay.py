@@ -60,7 +60,7 @@ def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary, write_b
         return _replay(inputs, pipeline, decoder, store, config, summary, writer, jobs, progress, rows)
     finally:
         if writer is not None:
-            summary.output_bag = writer.close()
+            summary.output_bag = writer.close(summary.partial_note())
 
 
 def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDecoder, store, config: PipelineConfig,
@@ -100,6 +100,7 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
         summary.warn(f"the bag's log time jumped back {pipeline.totals['clock_jumps']} time(s), the last: "
                      f"{pipeline.last_clock_jump}; each reset the joint, contact and base states")
     rows.close()
+    summary.samples_read = len(rows.t)  # (before the output bag closes: its metadata says what was read)
     summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = inputs.duration

@@ -105,8 +105,8 @@ class AnalysisSummary:
 
 
 def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
-    """The summary's counts, statistics and times below the thresholds, from ``rows`` (closed)."""
-    summary.samples_read = len(rows.t)
+    """The summary's counts, statistics and times below the thresholds, from ``rows`` (closed; the
+    replay has set ``samples_read``, one per row)."""
     summary.skipped = Counter(s for s in rows.status if s != "ok")
     summary.evaluated = summary.samples_read - sum(summary.skipped.values())
     ok = np.array([s == "ok" for s in rows.status], dtype=bool)
