@@ -125,6 +125,11 @@ def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
     return rate, (stamps[-1] - stamps[0]) / (times[-1] - times[0]), stamps[-1]
 
 
+def _transforms(inbox, parent: str, child: str) -> list:
+    """The transforms ``parent`` -> ``child`` in the TFMessages of ``inbox``, in arrival order."""
+    return [t for m in inbox.all() for t in m.transforms if (t.header.frame_id, t.child_frame_id) == (parent, child)]
+
+
 def _stop_cleanly(proc) -> None:
     code = proc.stop(signal.SIGINT, group=True, timeout=30.0)  # Ctrl-C in the launch's terminal
     assert proc.leftovers == [], f"still running after Ctrl-C: {proc.leftovers}\n{proc.output()}"
@@ -148,8 +153,10 @@ def test_the_demo_launch_gives_every_output_and_ends_on_ctrl_c(ros):
         # The demo publisher: the URDF, latched; odom -> base_link at the motion's base pose.
         description = inboxes["/robot_description"].last().data
         assert "<robot" in description and 'name="leg_left_1_joint"' in description
-        transform = inboxes["/tf"].last().transforms[0]
-        assert (transform.header.frame_id, transform.child_frame_id) == ("odom", "base_link")
+        # /tf carries robot_state_publisher's links too (where it runs): look for the demo's own pair.
+        assert rosnode.wait_for(lambda: _transforms(inboxes["/tf"], "odom", "base_link"), 5.0), \
+            {(t.header.frame_id, t.child_frame_id) for m in inboxes["/tf"].all() for t in m.transforms}
+        transform = _transforms(inboxes["/tf"], "odom", "base_link")[-1]
         assert 0.9 < transform.transform.translation.z < 1.1  # Talos's base above its soles
         # Live and at real time: about 200 joint states a second, stamped with the current time (a probe
         # of its own: the first one, with every output to take, would not keep up with all of them).
@@ -179,6 +186,56 @@ def test_the_demo_launch_in_a_namespace_moves_the_publisher_and_the_node(ros):
         # the shipped diagnostic_aggregator analyzer takes every status of the node, namespaced too
         analyzer = _comanip_analyzer()
         assert all(any(c in name for c in analyzer["contains"]) for name in names), (names, analyzer)
+    finally:
+        if proc.alive():
+            _stop_cleanly(proc)
+
+
+def test_robot_state_publisher_in_the_demo_gives_every_links_transform(ros):
+    """robot_state_publisher on the demo's joint states: every link of the URDF is in TF (moving joints on
+    /tf, fixed ones on /tf_static), and a knee's transform is what the model's kinematics give for the
+    joint state of its stamp (KDL in robot_state_publisher against Pinocchio here)."""
+    rosnode, probe = ros
+    if "robot_state_publisher" in _missing_packages():
+        message = "robot_state_publisher is not installed (apt install ros-jazzy-robot-state-publisher)"
+        pytest.fail(message) if rosnode.REQUIRED else pytest.skip(message)
+    import pinocchio as pin
+    from sensor_msgs.msg import JointState
+    from tf2_msgs.msg import TFMessage
+
+    from comanip_ros.core.robots import PRESETS
+
+    robot = PRESETS["talos"].load()
+    links = {f.name for f in robot.model.frames if f.type == pin.FrameType.BODY}
+    tf, tf_static = probe.subscribe(TFMessage, "/tf"), probe.subscribe(TFMessage, "/tf_static", rosnode.LATCHED)
+    joints = probe.subscribe(JointState, "/joint_states")
+    proc = demo_launch(rosnode)
+    try:
+        def children() -> set:
+            return {t.child_frame_id for inbox in (tf, tf_static) for m in inbox.all() for t in m.transforms}
+
+        assert rosnode.wait_for(lambda: links - {"base_link"} <= children() and
+                                _transforms(tf, "leg_left_3_link", "leg_left_4_link"), 90.0, period=0.1), \
+            f"links not in TF: {sorted(links - {'base_link'} - children())}\n{proc.output()}"
+        fixed = {t.child_frame_id for m in tf_static.all() for t in m.transforms}
+        assert {"left_sole_link", "right_sole_link", "imu_link"} <= fixed, fixed
+        by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in joints.all()}
+        knees = [t for t in _transforms(tf, "leg_left_3_link", "leg_left_4_link")
+                 if (t.header.stamp.sec, t.header.stamp.nanosec) in by_stamp]
+        assert knees, "no knee transform stamped like a joint state the probe received"
+        knee = knees[-1]
+        state = by_stamp[(knee.header.stamp.sec, knee.header.stamp.nanosec)]
+        q = robot.neutral()
+        for name, position in zip(state.name, state.position):
+            q[robot.joint(name).idx_q] = position
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        expected = data.oMf[robot.model.getFrameId("leg_left_3_link")].actInv(
+            data.oMf[robot.model.getFrameId("leg_left_4_link")])
+        t, r = knee.transform.translation, knee.transform.rotation
+        got = pin.XYZQUATToSE3([t.x, t.y, t.z, r.x, r.y, r.z, r.w])
+        assert abs(state.position[list(state.name).index("leg_left_4_joint")]) > 0.05  # a bent knee, not zero
+        assert pin.log6(expected.actInv(got)).np.tolist() == pytest.approx([0.0] * 6, abs=1e-6)
     finally:
         if proc.alive():
             _stop_cleanly(proc)
