@@ -61,3 +61,15 @@ class NodeProcess(_process.NodeProcess):
 
     def ros2_command(self) -> list:
         return ros2_command()
+
+
+def require_ros_package(package: str) -> None:
+    """Skip (fail with ``COMANIP_REQUIRE_ROS=1``) where the ROS 2 package ``package`` is not in the
+    ament index (rosbag2, robot_state_publisher, diagnostic_aggregator ...)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        get_package_share_directory(package)
+    except (PackageNotFoundError, ValueError):
+        _unavailable(f"the ROS 2 package {package} is not installed "
+                     f"(sudo apt install ros-jazzy-{package.replace('_', '-')})")
