@@ -465,6 +465,29 @@ def test_missing_joints_are_named_in_the_diagnostics(probe, talos):
         assert "rejected (missing)" in values(s)
 
 
+def test_the_statuses_before_a_model_are_what_the_docs_say(probe):
+    """docs/node.md lists each status's level and message before the model comes (a description topic
+    that stays silent): the node says exactly those."""
+    import re
+
+    text = " ".join((ROOT / "docs" / "node.md").read_text().split())
+    sentence = re.search(r"Before the model comes[^:]*:(.*?)\.", text)
+    assert sentence, "docs/node.md no longer says what the statuses are before the model"
+    documented = re.findall(r'`(comanip: [a-z_ ]+)` (OK|WARN|ERROR|STALE) "([^"]+)"', sentence.group(1))
+    assert len(documented) >= 5, sentence.group(1)
+    params = {"robot_description_topic": "/test/silent_description", "diagnostics_rate": 5.0}
+    with NodeProcess(params) as node:
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        assert wait_for(lambda: all(name in statuses(diagnostics) for name, _, _ in documented), 30.0), node.output()
+        time.sleep(0.5)  # (past the first period: "no evaluation in the last period")
+        said = {name: s for name, s in statuses(diagnostics).items()}
+        levels = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+                  "STALE": DiagnosticStatus.STALE}
+        assert [(name, said[name].level, said[name].message) for name, _, _ in documented] == \
+            [(name, levels[level], message) for name, level, message in documented]
+        assert node.stop() == 0
+
+
 # ---------------------------------------------------------------------------- time
 def test_use_sim_time_follows_clock(probe, talos):
     robot, q = talos
