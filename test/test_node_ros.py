@@ -202,6 +202,31 @@ def test_the_torque_limit_set_topics(probe, talos):
         assert node.stop() == 0
 
 
+def test_the_feasible_topics_are_advertised_only_while_their_set_is_selected(probe, talos):
+    """``~/feasible/*``: none with feasible_set none; the torque set's three, then the friction set's four
+    when switched at run time, and none again when switched back (counted from the ROS graph)."""
+    robot, q = talos
+    names = ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon", "friction_empty")
+    with NodeProcess(talos_params()) as node:
+        topics = [node.topic(f"feasible/{name}") for name in names]
+
+        def advertised() -> list:
+            return [probe.node.count_publishers(topic) for topic in topics]
+
+        assert node.wait_output("comanip ready", 60.0), node.output()
+        assert wait_for(lambda: probe.node.count_publishers(node.topic("radii")) == 1, 10.0)
+        assert advertised() == [0, 0, 0, 0]
+        talk = Talker(probe, robot, q)
+        for feasible_set, expected in (("torque", [1, 1, 1, 0]), ("friction", [1, 1, 1, 1]), ("none", [0, 0, 0, 0]),
+                                       ("torque", [1, 1, 1, 0])):
+            assert probe.set_parameters(node.name, feasible_set=feasible_set)[0].successful
+            assert wait_for(lambda: advertised() == expected, 10.0), (feasible_set, advertised())
+        # the torque set's numbers come on the publishers made at run time
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        assert wait_for(lambda: len(area) > 2, 20.0, talk), node.output()
+        assert node.stop() == 0
+
+
 def test_the_friction_set_topics(probe, talos):
     """feasible_set friction: a worker process computes it at feasible_rate beside the evaluations;
     its topics equal the friction set of the same state; an unkeepable contact makes it empty,

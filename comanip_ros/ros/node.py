@@ -12,7 +12,8 @@ Topics: subscribes ``joint_states`` (configurable list), ``/robot_description``,
 topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/center``,
 ``~/horizontal_area``, ``~/markers``, ``/diagnostics`` and, with ``feasible_set: torque``,
 ``~/feasible/horizontal_area``, ``~/feasible/guaranteed_acceleration`` and
-``~/feasible/horizontal_polygon``.
+``~/feasible/horizontal_polygon`` (with ``friction``, ``~/feasible/friction_empty`` too), advertised
+only while that set is selected.
 """
 
 from __future__ import annotations
@@ -55,6 +56,12 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=R
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: The ``~/feasible/...`` topics of each ``feasible_set``, in the order of CycleEncoder.feasible /
+#: .friction's messages, and their message types.
+FEASIBLE_TOPICS = {"none": (), "torque": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon"),
+                   "friction": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon", "friction_empty")}
+FEASIBLE_TYPES = {"horizontal_area": "Float64", "guaranteed_acceleration": "Float64",
+                  "horizontal_polygon": "PolygonStamped", "friction_empty": "Bool"}
 RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
 #: s: the executor's longest wait. rclpy's signal thread wakes the executors (sigint guard
 #: conditions) *before* it shuts the contexts down; an executor woken in between sees a valid context,
@@ -138,13 +145,10 @@ class ComanipNode(Node):
         self.pub_area = self.create_publisher(self.types.Float64, "~/horizontal_area", OUTPUT_QOS)
         self.pub_markers = self.create_publisher(self.types.MarkerArray, "~/markers", OUTPUT_QOS)
         self.pub_diagnostics = self.create_publisher(self.types.DiagnosticArray, "/diagnostics", OUTPUT_QOS)
-        # the torque-limit set's outputs (feasible_set: torque; switchable at run time)
-        self.pub_feasible_area = self.create_publisher(self.types.Float64, "~/feasible/horizontal_area", OUTPUT_QOS)
-        self.pub_guaranteed = self.create_publisher(self.types.Float64, "~/feasible/guaranteed_acceleration",
-                                                    OUTPUT_QOS)
-        self.pub_feasible_polygon = self.create_publisher(self.types.PolygonStamped, "~/feasible/horizontal_polygon",
-                                                          OUTPUT_QOS)
-        self.pub_friction_empty = self.create_publisher(self.types.Bool, "~/feasible/friction_empty", OUTPUT_QOS)
+        # the feasible set's outputs: advertised while a set is selected (switchable at run time)
+        self.feasible_publishers: dict = {}
+        self._feasible_publish: tuple = ()  # their publish methods in FEASIBLE_TOPICS' order
+        self._update_feasible_publishers()
         # feasible_set friction: a worker process, replaced when it fails (see _supervise_friction).
         # A request carries the generation it was made in: a result of an earlier one (another
         # feasible_set, model or worker) is dropped.
@@ -242,6 +246,8 @@ class ComanipNode(Node):
                 self.get_logger().warning(f"refused parameter change {changes}: {exc}")
                 return SetParametersResult(successful=False, reason=str(exc))
             self.config = self.pipeline.config
+            if "feasible_set" in changes:  # (under the lock: no cycle publishes on a publisher destroyed here)
+                self._update_feasible_publishers()
         if "feasible_set" in changes:
             self._update_friction_worker()
         for timer, rate in ((self.marker_timer, "marker_rate"), (self.diagnostics_timer, "diagnostics_rate")):
@@ -250,6 +256,19 @@ class ComanipNode(Node):
                 timer.reset()
         self.get_logger().info(f"parameters changed: {changes}")
         return SetParametersResult(successful=True, reason="")
+
+    def _update_feasible_publishers(self) -> None:
+        """The ``~/feasible/*`` publishers of the selected ``feasible_set`` made, the others destroyed
+        (a topic nobody will publish on is not advertised). Called at start and, under the pipeline's
+        lock, when ``feasible_set`` changes."""
+        wanted = FEASIBLE_TOPICS[self.config.feasible_set]
+        for name in [n for n in self.feasible_publishers if n not in wanted]:
+            self.destroy_publisher(self.feasible_publishers.pop(name))
+        for name in wanted:
+            if name not in self.feasible_publishers:
+                cls = getattr(self.types, FEASIBLE_TYPES[name])
+                self.feasible_publishers[name] = self.create_publisher(cls, f"~/feasible/{name}", OUTPUT_QOS)
+        self._feasible_publish = tuple(self.feasible_publishers[name].publish for name in wanted)
 
     # ------------------------------------------------------------------ inputs
     def _make_inputs(self, group: TakenByInputLoop) -> list[Input]:
@@ -286,8 +305,6 @@ class ComanipNode(Node):
     def _joint_state_handler(self, decoder: JointStateDecoder, topic: str):
         pipeline = self.pipeline
         publishers = (self.pub_radii.publish, self.pub_axes.publish, self.pub_center.publish, self.pub_area.publish)
-        feasible_publishers = (self.pub_feasible_area.publish, self.pub_guaranteed.publish,
-                               self.pub_feasible_polygon.publish)
 
         def handle(raw: bytes, now: float) -> None:
             try:
@@ -304,7 +321,7 @@ class ComanipNode(Node):
                     publish(data)
                 config = pipeline.config
                 if config.feasible_set == "torque":
-                    for publish, data in zip(feasible_publishers, encoder.feasible(result, config.marker_scale)):
+                    for publish, data in zip(self._feasible_publish, encoder.feasible(result, config.marker_scale)):
                         publish(data)
                 elif config.feasible_set == "friction" and pipeline.friction_due(now):
                     worker = self.friction_worker
@@ -447,9 +464,7 @@ class ComanipNode(Node):
             # Published under the lock: a switch of feasible_set (which takes it) cannot come between
             # the check above and the publication.
             try:
-                for publish, message in zip((self.pub_feasible_area.publish, self.pub_guaranteed.publish,
-                                             self.pub_feasible_polygon.publish, self.pub_friction_empty.publish),
-                                            data):
+                for publish, message in zip(self._feasible_publish, data):
                     publish(message)
             except RCLError:
                 if self.context.ok():  # (after a shutdown: "publisher's context is invalid", not an error)
