@@ -20,6 +20,8 @@ from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from comanip_ros.ros.launch_actions import end_launch_when_it_fails
+
 PACKAGE = "comanip_ros"
 
 
@@ -45,9 +47,10 @@ def _setup(context):
 
     actions.append(Node(package=PACKAGE, executable="comanip_demo_publisher", name="comanip_demo",
                         namespace=namespace, output="screen", emulate_tty=tty))
-    actions.append(Node(package=PACKAGE, executable="comanip_node", name="comanip", namespace=namespace,
-                        parameters=[os.path.join(share, "config", "talos.yaml"), {"feasible_set": feasible_set}],
-                        output="screen", emulate_tty=tty))
+    node = Node(package=PACKAGE, executable="comanip_node", name="comanip", namespace=namespace,
+                parameters=[os.path.join(share, "config", "talos.yaml"), {"feasible_set": feasible_set}],
+                output="screen", emulate_tty=tty)
+    actions += [node, end_launch_when_it_fails(node, "comanip_node")]  # (feasible_set:=bogus: all end)
 
     if _installed("robot_state_publisher"):
         from comanip_ros.core.robots import PRESETS  # (pinocchio: only where it is needed)

@@ -241,6 +241,44 @@ def test_robot_state_publisher_in_the_demo_gives_every_links_transform(ros):
             _stop_cleanly(proc)
 
 
+@pytest.mark.parametrize("launch_file, bad", [("demo.launch.py", "feasible_set:=bogus"),
+                                              ("comanip.launch.py", "params_file")])
+def test_a_node_that_cannot_start_ends_the_launch_with_the_reason(ros, launch_file, bad, tmp_path):
+    """A bad value for the node (exit code 2) ends the whole launch, the demo's other processes too,
+    with the node's error and the launch's reason, rather than leave them running without it."""
+    rosnode, _ = ros
+    if bad == "params_file":
+        params = rosnode.write_params({"feasible_set": "bogus"}, tmp_path)
+        bad = f"params_file:={params}"
+    proc = rosnode.NodeProcess(how="launch", launch_file=launch_file, launch_args=[bad], directory=tmp_path)
+    try:
+        code = proc.wait(60.0)
+        output = proc.output()
+        assert code is not None, f"the launch still runs 60 s after the node failed:\n{output}"
+        assert "[comanip] error: feasible_set: must be one of none, torque, friction; got 'bogus'" in output, output
+        assert "comanip_node exited with code 2" in output and "ending the launch" in output, output
+        assert rosnode.wait_for(lambda: not proc.group_members(), 10.0), proc.group_members()
+        assert "Traceback" not in output, output
+    finally:
+        proc.stop(signal.SIGINT, group=True, timeout=10.0)
+
+
+def test_show_args_gives_the_parameter_files_path():
+    """``--show-args``: the params_file default is a file a user can open, not a substitution's text."""
+    import re
+    import subprocess
+
+    import rosnode
+
+    rosnode.require_package()
+    result = subprocess.run([*rosnode.ros2_command(), "launch", "comanip_ros", "comanip.launch.py", "--show-args"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    default = re.search(r"'params_file':.*?\(default: '([^']*)'\)", result.stdout, re.S)
+    assert default, result.stdout
+    assert Path(default.group(1)).is_file() and default.group(1).endswith("config/default.yaml"), result.stdout
+
+
 # --------------------------------------------------------------- the shipped files (no ROS needed)
 def _comanip_analyzer() -> dict:
     data = yaml.safe_load((ROOT / "config" / "diagnostic_aggregator.yaml").read_text())
