@@ -685,6 +685,62 @@ def test_a_signal_while_the_node_is_built_or_starts_is_a_clean_stop(moment, tmp_
     assert "Traceback" not in output and "Exception" not in output and "error" not in output.lower(), output
 
 
+CTRL_C_IN_IMPORTS = """
+import os, signal, sys
+import comanip_ros  # (the package's top level, which the entry point's wrapper imports before main)
+
+class CtrlCAtImport:  # a real SIGINT as rclpy starts to be imported, the node's modules half loaded
+    def find_spec(self, name, path=None, target=None):
+        if name == "rclpy":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlCAtImport())
+from comanip_ros.ros import main
+sys.exit(main(["comanip_node"]))
+"""
+
+
+def test_ctrl_c_while_the_node_modules_load_is_a_quiet_stop(tmp_path):
+    """Ctrl-C as ``comanip_node`` imports rclpy and the node's modules: the documented Ctrl-C end (exit
+    code 0, the stopped line), no KeyboardInterrupt traceback."""
+    driver = tmp_path / "ctrl_c.py"
+    driver.write_text(CTRL_C_IN_IMPORTS)
+    done = subprocess.run([sys.executable, str(driver)], capture_output=True, text=True, timeout=60, cwd=str(ROOT),
+                          env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    output = done.stdout + done.stderr
+    assert done.returncode == 0 and "[comanip] stopped" in output, (done.returncode, output)
+    assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["-h"], ["--help", "--ros-args", "-p", "feasible_set:=torque"]])
+def test_help_prints_the_usage_and_starts_no_node(argv, probe, tmp_path):
+    """``ros2 run comanip_ros comanip_node --help``: the usage on stdout, exit code 0, no node (an
+    argument after ``--ros-args`` is rclpy's: ``-p x:=--help`` is not a help request)."""
+    from harness.process import ChildProcess
+    from rosnode import ros2_command, require_package
+
+    require_package()
+    before = set(probe.node.get_node_names())
+    with ChildProcess([*ros2_command(), "run", "comanip_ros", "comanip_node", *argv], tmp_path / "help.log",
+                      stdout=subprocess.PIPE, text=True) as run:
+        code = run.wait(30.0)
+        started = "comanip" in set(probe.node.get_node_names()) - before
+        run.stop(signal.SIGINT, group=True, timeout=10.0)  # (a node started instead: ended, with its group)
+        stdout, stderr = run.process.stdout.read(), run.output()
+    assert code == 0, (code, stdout, stderr)
+    assert stdout.startswith("usage: comanip_node") and "--ros-args" in stdout, stdout
+    assert "comanip ready" not in stdout + stderr and not started
+
+
+def test_an_argument_after_ros_args_is_not_a_help_request():
+    from comanip_ros.ros import _own_arguments
+
+    assert _own_arguments(["--ros-args", "-p", "name:=--help"]) == []
+    assert _own_arguments(["-h", "--ros-args", "-p", "a:=1"]) == ["-h"]
+
+
 def test_an_unreadable_parameter_file_is_one_line_and_exit_code_2(tmp_path):
     for path in (tmp_path / "missing.yaml", tmp_path / "broken.yaml"):
         if path.name == "broken.yaml":
