@@ -242,6 +242,43 @@ def test_a_killed_or_stopped_worker_is_reported_and_replaced(probe, talos, talos
         assert not psutil.pid_exists(worker.pid) or worker.status() == psutil.STATUS_ZOMBIE
 
 
+@pytest.mark.parametrize("moment", ["starting", "serving"])
+def test_no_child_of_the_node_outlives_it(moment, probe, talos, talos_areas):
+    """Ctrl-C while the friction worker starts (a spawn takes seconds) or serves: once the node has
+    exited, none of its children (the worker, multiprocessing's resource tracker) remains, alive or a
+    zombie (one stayed ``[python] <defunct>`` in ros2 launch's group for about a minute)."""
+    import psutil
+
+    robot, q = talos
+    with NodeProcess(talos_params(feasible_set="friction", feasible_rate=20.0)) as node:
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        assert node.wait_output("comanip ready", 40.0), node.output()
+        if moment == "serving":
+            with Stream(probe, robot, q, 100.0):
+                assert wait_for(lambda: len(area) > 2, 40.0), node.output()
+        else:
+            assert wait_for(lambda: friction_workers(node), 5.0, period=0.02), "no worker process started"
+        children = psutil.Process(node.pid).children(recursive=True)
+        assert children, "the node has no child process to watch"
+        node.send(signal.SIGINT)
+        assert node.wait(20.0) == 0, node.output()  # the node's own exit, not its group's (stop() waits for that)
+
+        def remaining() -> list:
+            left = []
+            for child in children:
+                try:
+                    left.append(f"{child.pid} {child.status()}: {' '.join(child.cmdline())[:60]}")
+                except psutil.NoSuchProcess:
+                    pass
+            return left
+
+        assert remaining() == [], node.output()  # at once: the node reaped them before it exited
+        time.sleep(1.0)  # (an orphan would end later: the worker at its pipe's end, the tracker at its own)
+        assert remaining() == [], node.output()
+        assert node.stop() == 0
+        assert "Traceback" not in node.output() and "[comanip] stopped" in node.output(), node.output()
+
+
 def test_parameter_calls_answer_at_once_while_a_worker_starts(probe, talos):
     """Switching to friction starts a worker process (seconds): the parameter call answers within
     100 ms (median of ten switches) and the sets come once the worker is ready."""

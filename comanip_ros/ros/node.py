@@ -48,6 +48,7 @@ from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
 from ..pipeline.friction import FrictionWorker
 from ..pipeline.pipeline import excerpt
+from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
 
 # BEST_EFFORT subscriptions match reliable and best-effort publishers alike.
@@ -189,8 +190,8 @@ class ComanipNode(Node):
         self.input_loop.start()
 
     def stop(self) -> None:
-        """Stop taking inputs and end the friction worker (within about 2 s, whatever its state: a
-        stopped or hung one is killed); call before :meth:`destroy_node`."""
+        """Stop taking inputs and end the friction worker (within about 3 s, whatever its state: a
+        stopped or hung one is killed), every child process reaped; call before :meth:`destroy_node`."""
         self.input_loop.stop()
         with self._friction_lock:
             worker, self.friction_worker = self.friction_worker, None
@@ -199,6 +200,9 @@ class ComanipNode(Node):
             worker.close()
         for thread in retiring:
             thread.join(1.5)
+        left = end_children(1.0)  # a worker still starting, multiprocessing's resource tracker: none outlives us
+        if left:
+            self.get_logger().error(f"child processes {left} could not be reaped before the node's exit")
 
     # ------------------------------------------------------------------ parameters
     def _declare(self, name: str, default, param) -> object:
