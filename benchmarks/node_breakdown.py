@@ -266,8 +266,8 @@ def run_breakdown(args) -> list:
         # node and a lean prototype, fed from a thread at the rate (+ Bools and odometry at 200 Hz)
         print("  end to end in this process, fed from a thread (CPU of this process minus the feeder's thread, "
               "per joint_states message):")
-        cases = _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, value_decoders, decoder,
-                                  types)
+        cases, closers = _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, value_decoders,
+                                           decoder, types)
         for rate in rates:
             totals = {name: [0.0, 0.0, 0] for name, *_ in cases}
             for _ in range(args.breakdown_passes):
@@ -281,6 +281,8 @@ def run_breakdown(args) -> list:
                 expected = int(args.breakdown_passes * args.breakdown_pass * rate)
                 row("end2end", f"{name} at {rate:g} Hz", cpu / max(n, 1) * 1e6, 0,
                     f"main thread {main_cpu / max(n, 1) * 1e6:.0f} us; {n}/{expected} evaluated")
+        for close in closers:
+            close()
     finally:
         with contextlib.suppress(Exception):
             _stop_recorder(sink, str(tmp / "sink"))
@@ -344,7 +346,8 @@ def _node_shape(params_yaml: Path, ns: str) -> dict:
 
 
 def _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, value_decoders, decoder, types):
-    """(name, spin_once, feeds(rate), counter) for the relay, the node and the lean prototype."""
+    """(name, spin_once, feeds(rate), counter) for the relay, the node and the lean prototype, and what
+    ends them (the node's input loop)."""
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -353,7 +356,7 @@ def _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, val
     import rclpy
 
     sensor, _, _ = _qos()
-    cases = []
+    cases, closers = [], []
 
     def feeds_for(prefix):
         js_pub = helper.create_publisher(JointState, f"{prefix}/joint_states", sensor)
@@ -384,6 +387,7 @@ def _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, val
         node = ComanipNode(namespace=ns, cli_args=["--ros-args", "--params-file", str(params_yaml)])
         if hasattr(node, "start"):  # a node that takes its inputs in a thread of its own
             node.start()
+            closers.append(node.stop)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         node_feed = feeds_for(ns)
@@ -404,7 +408,7 @@ def _end_to_end_cases(helper, ns, params_yaml, fresh_js, odom, true, _rclpy, val
         matched += lean.pubs
     wait_matched(matched)
     time.sleep(0.3)
-    return cases
+    return cases, closers
 
 
 class LeanNode:
@@ -512,6 +516,10 @@ class OutputEncoder:
         return [b"\x00\x01\x00\x00" + m[4:] for m in out]
 
 
+#: s: the longest wait of one spin_once in an end-to-end pass
+SPIN_WAIT = 0.05
+
+
 def _spin_fed(spin_once, feeds: list, counter, seconds: float) -> tuple:
     """Call ``spin_once()`` for ``seconds`` while a thread calls each ``(publish, rate)`` of
     ``feeds`` at its rate. Returns (CPU of this process minus the feeder thread's, CPU of the
@@ -537,8 +545,13 @@ def _spin_fed(spin_once, feeds: list, counter, seconds: float) -> tuple:
     p0, t0 = time.process_time(), time.thread_time()
     thread.start()
     end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        spin_once()
+    while True:
+        left = end - time.perf_counter()
+        if left <= 0.0:
+            break
+        # Bounded: the comanip node's executor has nothing of the stream to wake it (its input loop
+        # takes the inputs in a thread of its own), and an unbounded spin_once() waited for ever.
+        spin_once(timeout_sec=min(SPIN_WAIT, left))
     main_cpu = time.thread_time() - t0
     n = counter() - c0
     stop.set()
