@@ -328,5 +328,26 @@ def test_the_foxglove_layout_names_its_panels_and_topics():
     assert next(v for k, v in panels.items() if k.startswith("DiagnosticSummary!"))["topicToRender"] == "/diagnostics"
 
 
+def test_the_documented_copy_of_the_foxglove_layout_follows_a_namespace(tmp_path):
+    """docs/node.md's command, run as written (the package's share folder: this checkout), makes a
+    layout whose node topics are all under /r1, the global /diagnostics left as it is."""
+    import re
+    import subprocess
+
+    text = (ROOT / "docs" / "node.md").read_text()
+    block = next(b for b in re.findall(r"```bash\n(.*?)```", text, re.S) if "comanip_layout_r1.json" in b)
+    command = block.replace("$(ros2 pkg prefix comanip_ros)/share/comanip_ros/", f"{ROOT}/")
+    subprocess.run(["bash", "-euc", command], cwd=tmp_path, check=True, timeout=30)
+    original = (ROOT / "foxglove" / "comanip_layout.json").read_text()
+    copy = (tmp_path / "comanip_layout_r1.json").read_text()
+    json.loads(copy)
+    topics = set(re.findall(r'"(/[A-Za-z0-9_/.]+)"', copy))
+    node_topics = {t for t in set(re.findall(r'"(/[A-Za-z0-9_/.]+)"', original))
+                   if t.startswith(("/comanip/", "/robot_description"))}
+    assert node_topics and {f"/r1{t}" for t in node_topics} <= topics
+    assert not any(t.startswith(("/comanip/", "/robot_description")) for t in topics), topics
+    assert '"/diagnostics"' in copy
+
+
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q"]))
