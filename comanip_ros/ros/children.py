@@ -5,8 +5,8 @@ resource tracker, another child. A worker still starting when the node stops can
 through its ``Process`` object (the start, in the worker's thread, has not returned: no pid yet),
 and the tracker ends only after the node's exit: either would outlive the node, re-parented, and
 stay a zombie (``[python] <defunct>``) where nothing reaps orphans promptly (a container's first
-process, ros2 launch's process group). So the node, as it stops, finds its children in ``/proc``,
-ends them, reaps them, and stops the tracker. Linux only (elsewhere: nothing is done).
+process, ros2 launch's process group). So the node, as it stops, finds its spawned children in
+``/proc``, ends them, reaps them, and stops the tracker. Linux only (elsewhere: nothing is done).
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ from multiprocessing import resource_tracker
 _POLL = 0.01
 
 
-def child_pids() -> list:
-    """The pids of this process's live or zombie children, from ``/proc`` (empty where there is none)."""
+def child_pids(marker: bytes = b"") -> list:
+    """The pids of this process's live or zombie children whose command line holds ``marker``, from
+    ``/proc`` (empty where there is none)."""
     me = os.getpid()
     found = []
     try:
@@ -38,9 +39,17 @@ def child_pids() -> list:
             continue
         # pid (comm) state ppid ...: comm may hold spaces and parentheses, so split after the last ')'
         fields = stat[stat.rfind(b")") + 2:].split()
-        if len(fields) > 1 and int(fields[1]) == me:
+        if len(fields) > 1 and int(fields[1]) == me and (not marker or marker in _command_line(entry)):
             found.append(int(entry))
     return found
+
+
+def _command_line(pid: str) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read()
+    except OSError:  # ended meanwhile (a zombie's is empty)
+        return b""
 
 
 def _reaped(pid: int) -> bool:
@@ -52,13 +61,18 @@ def _reaped(pid: int) -> bool:
     return done == pid
 
 
+#: What the command line of a multiprocessing spawn child holds (the friction worker's)
+SPAWNED = b"multiprocessing.spawn"
+
+
 def end_children(timeout: float = 1.0) -> list:
-    """End every child process but the resource tracker (SIGTERM, then SIGKILL after half of
-    ``timeout``), reap them, then stop the tracker (it ends when the last writer of its pipe is
-    gone). Returns the pids that could not be reaped within ``timeout`` (s)."""
+    """End this process's multiprocessing spawn children (SIGTERM, then SIGKILL after half of
+    ``timeout``), reap them, then stop multiprocessing's resource tracker (it ends when the last
+    writer of its pipe is gone). Other children (a process embedding the node may have its own) are
+    left alone. Returns the pids that could not be reaped within ``timeout`` (s)."""
     tracker = getattr(resource_tracker._resource_tracker, "_pid", None)  # (stdlib; private, stable since 3.8)
     end = time.monotonic() + timeout
-    children = [pid for pid in child_pids() if pid != tracker]
+    children = [pid for pid in child_pids(SPAWNED) if pid != tracker]
     for sig, until in ((signal.SIGTERM, time.monotonic() + timeout / 2), (signal.SIGKILL, end)):
         for pid in children:
             try:
