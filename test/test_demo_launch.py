@@ -125,6 +125,11 @@ def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
     return rate, (stamps[-1] - stamps[0]) / (times[-1] - times[0]), stamps[-1]
 
 
+def _transforms(inbox, parent: str, child: str) -> list:
+    """The transforms ``parent`` -> ``child`` in the TFMessages of ``inbox``, in arrival order."""
+    return [t for m in inbox.all() for t in m.transforms if (t.header.frame_id, t.child_frame_id) == (parent, child)]
+
+
 def _stop_cleanly(proc) -> None:
     code = proc.stop(signal.SIGINT, group=True, timeout=30.0)  # Ctrl-C in the launch's terminal
     assert proc.leftovers == [], f"still running after Ctrl-C: {proc.leftovers}\n{proc.output()}"
@@ -148,8 +153,10 @@ def test_the_demo_launch_gives_every_output_and_ends_on_ctrl_c(ros):
         # The demo publisher: the URDF, latched; odom -> base_link at the motion's base pose.
         description = inboxes["/robot_description"].last().data
         assert "<robot" in description and 'name="leg_left_1_joint"' in description
-        transform = inboxes["/tf"].last().transforms[0]
-        assert (transform.header.frame_id, transform.child_frame_id) == ("odom", "base_link")
+        # /tf carries robot_state_publisher's links too (where it runs): look for the demo's own pair.
+        assert rosnode.wait_for(lambda: _transforms(inboxes["/tf"], "odom", "base_link"), 5.0), \
+            {(t.header.frame_id, t.child_frame_id) for m in inboxes["/tf"].all() for t in m.transforms}
+        transform = _transforms(inboxes["/tf"], "odom", "base_link")[-1]
         assert 0.9 < transform.transform.translation.z < 1.1  # Talos's base above its soles
         # Live and at real time: about 200 joint states a second, stamped with the current time (a probe
         # of its own: the first one, with every output to take, would not keep up with all of them).
@@ -182,6 +189,94 @@ def test_the_demo_launch_in_a_namespace_moves_the_publisher_and_the_node(ros):
     finally:
         if proc.alive():
             _stop_cleanly(proc)
+
+
+def test_robot_state_publisher_in_the_demo_gives_every_links_transform(ros):
+    """robot_state_publisher on the demo's joint states: every link of the URDF is in TF (moving joints on
+    /tf, fixed ones on /tf_static), and a knee's transform is what the model's kinematics give for the
+    joint state of its stamp (KDL in robot_state_publisher against Pinocchio here)."""
+    rosnode, probe = ros
+    if "robot_state_publisher" in _missing_packages():
+        message = "robot_state_publisher is not installed (apt install ros-jazzy-robot-state-publisher)"
+        pytest.fail(message) if rosnode.REQUIRED else pytest.skip(message)
+    import pinocchio as pin
+    from sensor_msgs.msg import JointState
+    from tf2_msgs.msg import TFMessage
+
+    from comanip_ros.core.robots import PRESETS
+
+    robot = PRESETS["talos"].load()
+    links = {f.name for f in robot.model.frames if f.type == pin.FrameType.BODY}
+    tf, tf_static = probe.subscribe(TFMessage, "/tf"), probe.subscribe(TFMessage, "/tf_static", rosnode.LATCHED)
+    joints = probe.subscribe(JointState, "/joint_states")
+    proc = demo_launch(rosnode)
+    try:
+        def children() -> set:
+            return {t.child_frame_id for inbox in (tf, tf_static) for m in inbox.all() for t in m.transforms}
+
+        assert rosnode.wait_for(lambda: links - {"base_link"} <= children() and
+                                _transforms(tf, "leg_left_3_link", "leg_left_4_link"), 90.0, period=0.1), \
+            f"links not in TF: {sorted(links - {'base_link'} - children())}\n{proc.output()}"
+        fixed = {t.child_frame_id for m in tf_static.all() for t in m.transforms}
+        assert {"left_sole_link", "right_sole_link", "imu_link"} <= fixed, fixed
+        by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in joints.all()}
+        knees = [t for t in _transforms(tf, "leg_left_3_link", "leg_left_4_link")
+                 if (t.header.stamp.sec, t.header.stamp.nanosec) in by_stamp]
+        assert knees, "no knee transform stamped like a joint state the probe received"
+        knee = knees[-1]
+        state = by_stamp[(knee.header.stamp.sec, knee.header.stamp.nanosec)]
+        q = robot.neutral()
+        for name, position in zip(state.name, state.position):
+            q[robot.joint(name).idx_q] = position
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        expected = data.oMf[robot.model.getFrameId("leg_left_3_link")].actInv(
+            data.oMf[robot.model.getFrameId("leg_left_4_link")])
+        t, r = knee.transform.translation, knee.transform.rotation
+        got = pin.XYZQUATToSE3([t.x, t.y, t.z, r.x, r.y, r.z, r.w])
+        assert abs(state.position[list(state.name).index("leg_left_4_joint")]) > 0.05  # a bent knee, not zero
+        assert pin.log6(expected.actInv(got)).np.tolist() == pytest.approx([0.0] * 6, abs=1e-6)
+    finally:
+        if proc.alive():
+            _stop_cleanly(proc)
+
+
+@pytest.mark.parametrize("launch_file, bad", [("demo.launch.py", "feasible_set:=bogus"),
+                                              ("comanip.launch.py", "params_file")])
+def test_a_node_that_cannot_start_ends_the_launch_with_the_reason(ros, launch_file, bad, tmp_path):
+    """A bad value for the node (exit code 2) ends the whole launch, the demo's other processes too,
+    with the node's error and the launch's reason, rather than leave them running without it."""
+    rosnode, _ = ros
+    if bad == "params_file":
+        params = rosnode.write_params({"feasible_set": "bogus"}, tmp_path)
+        bad = f"params_file:={params}"
+    proc = rosnode.NodeProcess(how="launch", launch_file=launch_file, launch_args=[bad], directory=tmp_path)
+    try:
+        code = proc.wait(60.0)
+        output = proc.output()
+        assert code is not None, f"the launch still runs 60 s after the node failed:\n{output}"
+        assert "[comanip] error: feasible_set: must be one of none, torque, friction; got 'bogus'" in output, output
+        assert "comanip_node exited with code 2" in output and "ending the launch" in output, output
+        assert rosnode.wait_for(lambda: not proc.group_members(), 10.0), proc.group_members()
+        assert "Traceback" not in output, output
+    finally:
+        proc.stop(signal.SIGINT, group=True, timeout=10.0)
+
+
+def test_show_args_gives_the_parameter_files_path():
+    """``--show-args``: the params_file default is a file a user can open, not a substitution's text."""
+    import re
+    import subprocess
+
+    import rosnode
+
+    rosnode.require_package()
+    result = subprocess.run([*rosnode.ros2_command(), "launch", "comanip_ros", "comanip.launch.py", "--show-args"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    default = re.search(r"'params_file':.*?\(default: '([^']*)'\)", result.stdout, re.S)
+    assert default, result.stdout
+    assert Path(default.group(1)).is_file() and default.group(1).endswith("config/default.yaml"), result.stdout
 
 
 # --------------------------------------------------------------- the shipped files (no ROS needed)
@@ -231,6 +326,27 @@ def test_the_foxglove_layout_names_its_panels_and_topics():
     plotted = {p["value"] for k, v in panels.items() if k.startswith("Plot!") for p in v["paths"]}
     assert {"/comanip/horizontal_area.data", "/comanip/feasible/guaranteed_acceleration.data"} <= plotted
     assert next(v for k, v in panels.items() if k.startswith("DiagnosticSummary!"))["topicToRender"] == "/diagnostics"
+
+
+def test_the_documented_copy_of_the_foxglove_layout_follows_a_namespace(tmp_path):
+    """docs/node.md's command, run as written (the package's share folder: this checkout), makes a
+    layout whose node topics are all under /r1, the global /diagnostics left as it is."""
+    import re
+    import subprocess
+
+    text = (ROOT / "docs" / "node.md").read_text()
+    block = next(b for b in re.findall(r"```bash\n(.*?)```", text, re.S) if "comanip_layout_r1.json" in b)
+    command = block.replace("$(ros2 pkg prefix comanip_ros)/share/comanip_ros/", f"{ROOT}/")
+    subprocess.run(["bash", "-euc", command], cwd=tmp_path, check=True, timeout=30)
+    original = (ROOT / "foxglove" / "comanip_layout.json").read_text()
+    copy = (tmp_path / "comanip_layout_r1.json").read_text()
+    json.loads(copy)
+    topics = set(re.findall(r'"(/[A-Za-z0-9_/.]+)"', copy))
+    node_topics = {t for t in set(re.findall(r'"(/[A-Za-z0-9_/.]+)"', original))
+                   if t.startswith(("/comanip/", "/robot_description"))}
+    assert node_topics and {f"/r1{t}" for t in node_topics} <= topics
+    assert not any(t.startswith(("/comanip/", "/robot_description")) for t in topics), topics
+    assert '"/diagnostics"' in copy
 
 
 if __name__ == "__main__":

@@ -202,6 +202,31 @@ def test_the_torque_limit_set_topics(probe, talos):
         assert node.stop() == 0
 
 
+def test_the_feasible_topics_are_advertised_only_while_their_set_is_selected(probe, talos):
+    """``~/feasible/*``: none with feasible_set none; the torque set's three, then the friction set's four
+    when switched at run time, and none again when switched back (counted from the ROS graph)."""
+    robot, q = talos
+    names = ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon", "friction_empty")
+    with NodeProcess(talos_params()) as node:
+        topics = [node.topic(f"feasible/{name}") for name in names]
+
+        def advertised() -> list:
+            return [probe.node.count_publishers(topic) for topic in topics]
+
+        assert node.wait_output("comanip ready", 60.0), node.output()
+        assert wait_for(lambda: probe.node.count_publishers(node.topic("radii")) == 1, 10.0)
+        assert advertised() == [0, 0, 0, 0]
+        talk = Talker(probe, robot, q)
+        for feasible_set, expected in (("torque", [1, 1, 1, 0]), ("friction", [1, 1, 1, 1]), ("none", [0, 0, 0, 0]),
+                                       ("torque", [1, 1, 1, 0])):
+            assert probe.set_parameters(node.name, feasible_set=feasible_set)[0].successful
+            assert wait_for(lambda: advertised() == expected, 10.0), (feasible_set, advertised())
+        # the torque set's numbers come on the publishers made at run time
+        area = probe.subscribe(Float64, node.topic("feasible/horizontal_area"))
+        assert wait_for(lambda: len(area) > 2, 20.0, talk), node.output()
+        assert node.stop() == 0
+
+
 def test_the_friction_set_topics(probe, talos):
     """feasible_set friction: a worker process computes it at feasible_rate beside the evaluations;
     its topics equal the friction set of the same state; an unkeepable contact makes it empty,
@@ -465,6 +490,29 @@ def test_missing_joints_are_named_in_the_diagnostics(probe, talos):
         assert "rejected (missing)" in values(s)
 
 
+def test_the_statuses_before_a_model_are_what_the_docs_say(probe):
+    """docs/node.md lists each status's level and message before the model comes (a description topic
+    that stays silent): the node says exactly those."""
+    import re
+
+    text = " ".join((ROOT / "docs" / "node.md").read_text().split())
+    sentence = re.search(r"Before the model comes[^:]*:(.*?)\.", text)
+    assert sentence, "docs/node.md no longer says what the statuses are before the model"
+    documented = re.findall(r'`(comanip: [a-z_ ]+)` (OK|WARN|ERROR|STALE) "([^"]+)"', sentence.group(1))
+    assert len(documented) >= 5, sentence.group(1)
+    params = {"robot_description_topic": "/test/silent_description", "diagnostics_rate": 5.0}
+    with NodeProcess(params) as node:
+        diagnostics = probe.subscribe(DiagnosticArray, "/diagnostics")
+        assert wait_for(lambda: all(name in statuses(diagnostics) for name, _, _ in documented), 30.0), node.output()
+        time.sleep(0.5)  # (past the first period: "no evaluation in the last period")
+        said = {name: s for name, s in statuses(diagnostics).items()}
+        levels = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+                  "STALE": DiagnosticStatus.STALE}
+        assert [(name, said[name].level, said[name].message) for name, _, _ in documented] == \
+            [(name, levels[level], message) for name, level, message in documented]
+        assert node.stop() == 0
+
+
 # ---------------------------------------------------------------------------- time
 def test_use_sim_time_follows_clock(probe, talos):
     robot, q = talos
@@ -635,6 +683,62 @@ def test_a_signal_while_the_node_is_built_or_starts_is_a_clean_stop(moment, tmp_
     assert done.returncode == 0, output
     assert "[comanip] stopped" in output, output
     assert "Traceback" not in output and "Exception" not in output and "error" not in output.lower(), output
+
+
+CTRL_C_IN_IMPORTS = """
+import os, signal, sys
+import comanip_ros  # (the package's top level, which the entry point's wrapper imports before main)
+
+class CtrlCAtImport:  # a real SIGINT as rclpy starts to be imported, the node's modules half loaded
+    def find_spec(self, name, path=None, target=None):
+        if name == "rclpy":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlCAtImport())
+from comanip_ros.ros import main
+sys.exit(main(["comanip_node"]))
+"""
+
+
+def test_ctrl_c_while_the_node_modules_load_is_a_quiet_stop(tmp_path):
+    """Ctrl-C as ``comanip_node`` imports rclpy and the node's modules: the documented Ctrl-C end (exit
+    code 0, the stopped line), no KeyboardInterrupt traceback."""
+    driver = tmp_path / "ctrl_c.py"
+    driver.write_text(CTRL_C_IN_IMPORTS)
+    done = subprocess.run([sys.executable, str(driver)], capture_output=True, text=True, timeout=60, cwd=str(ROOT),
+                          env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    output = done.stdout + done.stderr
+    assert done.returncode == 0 and "[comanip] stopped" in output, (done.returncode, output)
+    assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["-h"], ["--help", "--ros-args", "-p", "feasible_set:=torque"]])
+def test_help_prints_the_usage_and_starts_no_node(argv, probe, tmp_path):
+    """``ros2 run comanip_ros comanip_node --help``: the usage on stdout, exit code 0, no node (an
+    argument after ``--ros-args`` is rclpy's: ``-p x:=--help`` is not a help request)."""
+    from harness.process import ChildProcess
+    from rosnode import ros2_command, require_package
+
+    require_package()
+    before = set(probe.node.get_node_names())
+    with ChildProcess([*ros2_command(), "run", "comanip_ros", "comanip_node", *argv], tmp_path / "help.log",
+                      stdout=subprocess.PIPE, text=True) as run:
+        code = run.wait(30.0)
+        started = "comanip" in set(probe.node.get_node_names()) - before
+        run.stop(signal.SIGINT, group=True, timeout=10.0)  # (a node started instead: ended, with its group)
+        stdout, stderr = run.process.stdout.read(), run.output()
+    assert code == 0, (code, stdout, stderr)
+    assert stdout.startswith("usage: comanip_node") and "--ros-args" in stdout, stdout
+    assert "comanip ready" not in stdout + stderr and not started
+
+
+def test_an_argument_after_ros_args_is_not_a_help_request():
+    from comanip_ros.ros import _own_arguments
+
+    assert _own_arguments(["--ros-args", "-p", "name:=--help"]) == []
+    assert _own_arguments(["-h", "--ros-args", "-p", "a:=1"]) == ["-h"]
 
 
 def test_an_unreadable_parameter_file_is_one_line_and_exit_code_2(tmp_path):
