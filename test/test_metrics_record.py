@@ -130,7 +130,8 @@ def analyses(tmp_path_factory):
     out = {}
     for feasible_set in SETS:
         summary = analyze_bag(bag, replace(config, feasible_set=feasible_set.value), root / feasible_set.value,
-                              write_bag=root / f"out_{feasible_set.value}", figure=False, feasible_every=2)
+                              write_bag=root / f"out_{feasible_set.value}", figure=False,
+                              feasible_every=2 if feasible_set.value == "friction" else 1)  # (else refused)
         out[feasible_set] = (summary, root / f"out_{feasible_set.value}")
     return out
 
@@ -275,11 +276,22 @@ def test_balance_status_source_keys_are_the_records():
 def _node_publishers() -> set:
     """The topics ros/node.py creates publishers for (its source: importing it needs ROS)."""
     tree = ast.parse((ROOT / "comanip_ros" / "ros" / "node.py").read_text())
+    # The feasible sets' topics are made while their set is selected: f"~/feasible/{name}" for the names
+    # of the node's FEASIBLE_TOPICS table (feasible set -> topic names)
+    feasible_names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "FEASIBLE_TOPICS"
+                                                for t in node.targets):
+            feasible_names = {n for names in ast.literal_eval(node.value).values() for n in names}
     topics = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
                 node.func.attr == "create_publisher":
             topic = node.args[1]
+            if isinstance(topic, ast.JoinedStr) and ast.unparse(topic) == "f'~/feasible/{name}'":
+                assert feasible_names, "FEASIBLE_TOPICS not found in ros/node.py"
+                topics |= {f"~/feasible/{name}" for name in feasible_names}
+                continue
             assert isinstance(topic, ast.Constant), ast.unparse(node)
             topics.add(topic.value)
     return topics
