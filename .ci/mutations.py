@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Mutation check: plausible bugs in the core math must make the fast core tests fail.
+"""Mutation check: plausible bugs in the core math, and in the pipeline, bag tools, conversion and studies
+above it, must make the tests fail (the core's: the fast core tests; the others': the tests of their layer).
 
 Each mutation is an exact text replacement in one file of ``comanip_ros/`` that must match exactly once
 (a refactor that moves or rewrites the code makes this check fail loudly, naming the mutation, instead of
@@ -52,6 +53,7 @@ class Mutation:
     old: str
     new: str
     kernel: bool = True  # False: the copy goes without the compiled zonotope kernel (numpy code mutated)
+    tests: tuple = CORE_TESTS  # the tests that must catch it (--tests replaces them for every mutation)
 
 
 MUTATIONS = (
@@ -90,6 +92,43 @@ MUTATIONS = (
     Mutation("zonotope (numpy): s_in without the square root", "feasible/_zonotope_math.py",
              "return float((width / np.sqrt(extent2)).min())", "return float((width / extent2).min())",
              kernel=False),
+    # The layers above the core, each caught by its own layer's tests
+    Mutation("pipeline: contact hysteresis switches on at force_off", "pipeline/contacts.py",
+             "if not state and force > source.config.force_on:", "if not state and force > source.config.force_off:",
+             tests=("test/test_pipeline.py",)),
+    Mutation("pipeline: stale_policy release never releases", "pipeline/contacts.py",
+             'if self.stale_policy == "release" and source.state(now) == "stale":',
+             'if self.stale_policy == "release" and source.state(now) == "absent":', tests=("test/test_pipeline.py",)),
+    Mutation("pipeline: a Bool contact source heard is still taken for silent", "pipeline/contacts.py",
+             "            self._heard(frame)\n        source.in_contact = state\n        source.last_update = now",
+             "            pass\n        source.in_contact = state\n        source.last_update = now",
+             tests=("test/test_pipeline.py",)),
+    Mutation("pipeline: infinite joint values let through (only NaN refused)", "pipeline/joints.py",
+             "np.flatnonzero(~np.isfinite(values))", "np.flatnonzero(np.isnan(values))",
+             tests=("test/test_pipeline.py", "test/test_api_inputs.py")),
+    Mutation("pipeline: an IMU without orientation (REP 145 covariance -1) used", "pipeline/base.py",
+             "if orientation_covariance0 == -1.0:", "if orientation_covariance0 == -2.0:", tests=("test/test_pipeline.py",)),
+    Mutation("conversion: ellipsoid marker scale = radii (not diameters)", "conversion/outputs.py",
+             "diam = tuple(max(2.0 * r * scale, 1e-4)", "diam = tuple(max(r * scale, 1e-4)",
+             tests=("test/test_pipeline.py", "test/test_cdr.py")),
+    Mutation("conversion: quaternion of a rotation, Shepperd's w branch halved", "conversion/outputs.py",
+             "s = 2.0 * math.sqrt(1.0 + trace)", "s = math.sqrt(1.0 + trace)",
+             tests=("test/test_pipeline.py", "test/test_cdr.py")),
+    Mutation("conversion: JointState blocks decoded without checking their layout", "conversion/cdr.py",
+             "same &= (data[:, a:b] == data[0, a:b]).all(axis=1)", "pass",
+             tests=("test/test_cdr.py", "test/test_bag_inputs.py", "test/test_pipeline.py")),
+    Mutation("bag: a bag read in part taken for whole", "bag/summary.py",
+             "return any(self.messages[topic] < n for topic, n in self.expected.items())",
+             "return any(self.messages[topic] > n for topic, n in self.expected.items())",
+             tests=("test/test_bag.py::test_a_bag_read_only_in_part_is_marked_partial",)),
+    Mutation("bag: time below a threshold counted above it", "bag/summary.py",
+             "summary.time_below[name] = float(dts[values < threshold].sum())",
+             "summary.time_below[name] = float(dts[values > threshold].sum())",
+             tests=("test/test_bag.py::test_time_below_each_threshold_is_the_time_of_the_samples_below_it",)),
+    Mutation("study: joint values beyond the limits not clipped", "study/cases.py",
+             "return min(max(value, bounds[0]), bounds[1]), True", "return value, True", tests=("test/test_study.py",)),
+    Mutation("study: s_in and s_out swapped in the table", "study/evaluate.py",
+             "s_in=z.s_in, s_out=z.s_out)", "s_in=z.s_out, s_out=z.s_in)", tests=("test/test_study.py",)),
 )
 
 
@@ -190,7 +229,8 @@ def main(argv=None) -> int:
     parser.add_argument("--count", action="store_true", help="run every core test (no -x): count the failures")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     parser.add_argument("--only", action="append", default=[], help="a mutation's name (a part of it)")
-    parser.add_argument("--tests", nargs="+", default=list(CORE_TESTS), help="the tests to run (default: the core files)")
+    parser.add_argument("--tests", nargs="+", default=None,
+                        help="the tests to run under every mutation (default: each mutation's own)")
     args = parser.parse_args(argv)
     selected = [m for m in MUTATIONS if not args.only or any(o.lower() in m.name.lower() for o in args.only)]
     if not selected:
@@ -200,6 +240,8 @@ def main(argv=None) -> int:
     try:
         shutil.copytree(ROOT / "test", scratch / "test", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         shutil.copy2(ROOT / "setup.cfg", scratch / "setup.cfg")
+        for folder in ("config", "examples"):  # the parameter and study files the layers' tests read
+            shutil.copytree(ROOT / folder, scratch / folder)
         (scratch / "tmp").mkdir()
         jobs = []  # (name, package, kernel, problem)
         for i, mutation in enumerate(selected):
@@ -211,7 +253,8 @@ def main(argv=None) -> int:
             name, package, kernel, problem = job
             if problem:
                 return Outcome(name, problem=problem)
-            return _run(name, package, scratch, kernel, stop_first=not args.count, tests=args.tests)
+            mutation = next(m for m in selected if m.name == name)
+            return _run(name, package, scratch, kernel, stop_first=not args.count, tests=args.tests or mutation.tests)
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             outcomes = list(pool.map(work, jobs))

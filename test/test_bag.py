@@ -52,6 +52,24 @@ def test_demo_bag_analysis_both_formats(demo_bags, tmp_path):
     assert results["mcap"] == results["sqlite3"]
 
 
+def test_time_below_each_threshold_is_the_time_of_the_samples_below_it(demo_bags, tmp_path):
+    """The summary's time below area_warn and area_error, from the CSV: each ok sample stands for the time
+    to the next one (the last for the median step), counted when its area is below the threshold. The
+    demo's weight shift has samples on both sides of area_warn, none below area_error."""
+    summary = analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "out", figure=False)
+    rows = [r for r in _rows(summary.csv) if r["status"] == "ok"]
+    t = np.array([float(r["t"]) for r in rows])
+    area = np.array([float(r["horizontal_area"]) for r in rows])
+    dt = np.append(np.diff(t), np.median(np.diff(t)))
+    for name in ("area_warn", "area_error"):
+        threshold = getattr(CONFIG, name)
+        assert summary.time_below[name] == pytest.approx(float(dt[area < threshold].sum()), rel=1e-12, abs=1e-12)
+        above = float(dt[area >= threshold].sum())
+        assert summary.time_below[name] + above == pytest.approx(float(dt.sum()))
+    assert 0.5 < summary.time_below["area_warn"] < float(dt.sum()) - 0.5  # both sides of area_warn
+    assert summary.time_below["area_error"] == 0.0 and area.min() > CONFIG.area_error
+
+
 def _independent_replay(bag, config):
     """Expected per-sample area and contact set, from rosbags' own deserialiser, a textbook
     hysteresis and the core directly (no pipeline code)."""
