@@ -19,8 +19,10 @@ FEET = ("left_sole_link", "right_sole_link")
 NON_METRIC = {"~/markers": "visualization_msgs/msg/MarkerArray", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 
 
-def test_the_running_nodes_topics_and_types_are_the_records(probe):
-    params = {"urdf_path": TALOS_URDF, "contacts": list(FEET),
+@pytest.mark.parametrize("feasible_set", list(FeasibleSet), ids=str)
+def test_the_running_nodes_topics_and_types_are_the_records(probe, feasible_set):
+    """The node advertises the topics of its feasible set (``~/feasible/*`` only while one is selected)."""
+    params = {"urdf_path": TALOS_URDF, "contacts": list(FEET), "feasible_set": feasible_set.value,
               "contact": {f: {"kind": "surface", "source": "always"} for f in FEET}}
     with NodeProcess(params) as node:
         name = node.name  # "/comanip"
@@ -36,7 +38,7 @@ def test_the_running_nodes_topics_and_types_are_the_records(probe):
                 found[relative] = tuple(types)
             return found
 
-        expected = {t for s in FeasibleSet for t in metrics.topics(s)} | set(NON_METRIC)
+        expected = set(metrics.topics(feasible_set)) | set(NON_METRIC)
         assert wait_for(lambda: expected <= set(published()), 30.0), (sorted(published()), node.output())
         topics = {t: ts for t, ts in published().items() if not t.startswith(("/rosout", "/parameter_events"))}
         assert set(topics) == expected
