@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 from comanip_ros.bag.analysis import analyze_bag
-from comanip_ros.bag.columns import write_csv
+from comanip_ros.bag.csv_table import write_csv
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import BagJob, Executor, find_bags, run_fleet
 from comanip_ros.bag.tables import write_samples

@@ -415,7 +415,7 @@ def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
     bag = demo_bags["mcap"]
     summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs")
     rows = _rows(summary.csv)
-    assert tuple(rows[0].keys()) == csv_columns(True) == CSV_COLUMNS + FEASIBLE_NUMBERS
+    assert tuple(rows[0].keys()) == csv_columns("torque") == CSV_COLUMNS + FEASIBLE_NUMBERS
     expected = []
     for result in _pipeline_replay(bag, config):
         z = result.ellipsoid.feasible
@@ -449,7 +449,7 @@ def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
     bag = demo_bags["mcap"]
     summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs", feasible_every=7)
     rows = _rows(summary.csv)
-    assert tuple(rows[0].keys()) == csv_columns(False, True)
+    assert tuple(rows[0].keys()) == csv_columns("friction")
     direct = list(_pipeline_replay(bag, config))
     assert len(rows) == len(direct)
     computed = 0

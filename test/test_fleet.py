@@ -180,7 +180,9 @@ def test_a_long_dip_is_one_worst_moment_and_none_above_the_thresholds():
     dip below area_error, and the rest above both: one row per dip, its lowest sample, nothing else."""
     from types import SimpleNamespace
 
+    from comanip_ros.bag.columns import column, number_index
     from comanip_ros.bag.fleet import worst_moments
+    from comanip_ros.bag.rows import SampleRows
 
     t = np.arange(0.0, 20.0, 0.01)
     area = np.full(t.size, 3000.0)
@@ -188,10 +190,10 @@ def test_a_long_dip_is_one_worst_moment_and_none_above_the_thresholds():
     area[long_dip] = 2000.0 + 300.0 * np.sin(3.0 * t[long_dip])  # several local minima, all below 2500
     area[(t >= 12.0) & (t < 12.5)] = 800.0
     area[int(np.argmin(np.abs(t - 12.2)))] = 700.0
-    numbers = np.zeros((t.size, 11))
-    numbers[:, 10] = area
-    rows = SimpleNamespace(numbers=numbers, status=["ok"] * t.size, t=t, stamp=list(range(t.size)),
-                           contact_labels=lambda: ["both"] * t.size)
+    rows = SampleRows(t=t.tolist(), stamp=list(range(t.size)), status=["ok"] * t.size, contacts=[()] * t.size,
+                      base=["level"] * t.size)
+    rows.close()  # every number NaN but the area, at the record's column
+    rows.numbers[:, number_index()[column("horizontal_area")]] = area
     summary = SimpleNamespace(rows=rows, thresholds={"area_warn": 2500.0, "area_error": 1000.0}, robot="r", bag="b",
                               partial=False)
     moments = worst_moments("b", summary, 20)
@@ -315,7 +317,7 @@ def test_parquet_with_the_feasible_sets(fleet, tmp_path):
                                       table_format=fmt) for fmt in ("csv", "parquet")}
         rows = _csv(summaries["csv"].csv)
         table = pq.read_table(summaries["parquet"].parquet)
-        assert tuple(rows[0]) == csv_columns(name == "torque", name == "friction")
+        assert tuple(rows[0]) == csv_columns(name)
         _equal_to_csv(table, rows)
         assert summaries["parquet"].csv is None and summaries["parquet"].format().endswith(
             f"parquet: {summaries['parquet'].parquet}")

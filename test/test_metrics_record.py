@@ -24,7 +24,7 @@ from comanip_ros.core.metrics import RECORD, FeasibleSet as RecordFeasibleSet
 
 ROOT = Path(__file__).resolve().parents[1]
 SETS = tuple(FeasibleSet)
-#: The bag tools' flags for a feasible set (bag/columns.py csv_columns(feasible, friction)).
+#: The bag tools' flags for a feasible set (bag/rows.py SampleRows: feasible, friction_every > 0).
 FLAGS = {FeasibleSet.NONE: (False, False), FeasibleSet.TORQUE: (True, False), FeasibleSet.FRICTION: (False, True)}
 #: Outputs that carry no number of the record: the markers (drawings of the record's numbers) and the
 #: diagnostics (whose balance status the record's ``diagnostics`` describes key by key).
@@ -84,15 +84,35 @@ def test_aliases_are_where_an_output_names_a_number_otherwise():
 
 
 # ---------------------------------------------------------------------------------------------- the bag tools
-@pytest.mark.parametrize("feasible_set", SETS, ids=str)
-def test_csv_columns_are_the_bag_tools_in_order(feasible_set):
-    from comanip_ros.bag.columns import csv_columns
-    from comanip_ros.bag.rows import SampleRows
+def _hand_written_offsets(folder: Path) -> list[str]:
+    """Where the modules of ``folder`` index the numbers array (or a list of column names) with a
+    number written in the code (``numbers[:, 10]``, ``names[4:16]``), or add one of 2 or more to an
+    index (``12 + j``): the offsets the record's positions (bag/columns.py number_index) replace."""
+    found = []
+    for path in sorted(folder.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Subscript):
+                base = node.value
+                while isinstance(base, ast.Subscript):
+                    base = base.value
+                named = (isinstance(base, ast.Name) and base.id in ("numbers", "names", "columns")) or \
+                    (isinstance(base, ast.Attribute) and base.attr == "numbers")
+                if named and any(isinstance(c, ast.Constant) and type(c.value) is int for c in ast.walk(node.slice)):
+                    found.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+            elif isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add) and any(
+                    isinstance(side, ast.Constant) and type(side.value) is int and side.value >= 2
+                    for side in (node.left, node.right)):
+                found.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+    return found
 
-    assert metrics.csv_columns(feasible_set) == csv_columns(*FLAGS[feasible_set])
-    feasible, friction = FLAGS[feasible_set]
-    rows = SampleRows(feasible=feasible, friction_every=3 if friction else 0)
-    assert rows.width == len(metrics.number_columns(feasible_set))
+
+def test_no_hand_written_column_offset_in_the_bag_tools(tmp_path):
+    """The bag tools find a number's column by the record (number_index), never by an offset in the
+    code; the check itself finds the offsets of a module written that way."""
+    assert _hand_written_offsets(ROOT / "comanip_ros" / "bag") == []
+    (tmp_path / "old.py").write_text("def f(rows, names, j):\n    return rows.numbers[ok, 10], names[4:16], "
+                                     "numbers[:, 12 + j], {n: 12 + j for j, n in enumerate(names)}\n")
+    assert len(_hand_written_offsets(tmp_path)) == 5
 
 
 @pytest.mark.parametrize("feasible_set", SETS, ids=str)
@@ -130,9 +150,23 @@ def analyses(tmp_path_factory):
     out = {}
     for feasible_set in SETS:
         summary = analyze_bag(bag, replace(config, feasible_set=feasible_set.value), root / feasible_set.value,
-                              write_bag=root / f"out_{feasible_set.value}", figure=False, feasible_every=2)
+                              write_bag=root / f"out_{feasible_set.value}", figure=False,
+                              feasible_every=2 if feasible_set is FeasibleSet.FRICTION else 1)
         out[feasible_set] = (summary, root / f"out_{feasible_set.value}")
     return out
+
+
+@pytest.mark.parametrize("feasible_set", SETS, ids=str)
+def test_csv_header_written_is_the_records_columns_in_order(analyses, feasible_set):
+    """The header of the CSV the bag tools wrote (the file, not the names they build it from) is the
+    record's columns, in order; the numbers array behind it has one column per number of the record."""
+    summary, _ = analyses[feasible_set]
+    with open(summary.csv, newline="") as f:
+        header = f.readline().rstrip("\n").split(",")
+    assert tuple(header) == metrics.csv_columns(feasible_set)
+    numbers = [name for name in header if metrics.csv_metrics(feasible_set)[name].kind in ("number", "flag", "count")]
+    assert summary.rows.numbers.shape[1] == summary.rows.width == len(numbers)
+    assert tuple(numbers) == metrics.number_columns(feasible_set)
 
 
 @pytest.mark.parametrize("feasible_set", SETS, ids=str)

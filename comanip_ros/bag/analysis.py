@@ -3,10 +3,10 @@
 One path, read in one direction: the bag read into time-ordered inputs (inputs.py) -> the replay
 through the pipeline (replay.py: the preparation and the block evaluation, evaluation.py, here or in
 worker processes, workers.py; with ``--write-bag`` the node's outputs written as it goes,
-output_bag.py) -> one row per joint_states sample (rows.py) -> the writers: the CSV (columns.py, the
-table's columns and their text), or Parquet (tables.py), the summary (summary.py) and the figure
-(figure.py). :func:`analyze_bag` checks the arguments and every output place first, then runs them
-in that order.
+output_bag.py) -> one row per joint_states sample (rows.py) -> the writers: the CSV (csv_table.py,
+in the columns and text of columns.py, the record's), or Parquet (tables.py), the summary
+(summary.py) and the figure (figure.py). :func:`analyze_bag` checks the arguments and every output
+place first, then runs them in that order.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from typing import Optional
 
 from ..exceptions import BagError, OutputError
 from ..pipeline import PipelineConfig
-from .columns import CSV_COLUMNS, csv_columns, stamp_text, write_csv
+from .columns import CSV_COLUMNS, csv_columns, stamp_text
+from .csv_table import write_csv
 from .inputs import open_bag
 from .replay import replay_bag
 from .summary import AnalysisSummary, summarise

@@ -1,45 +1,72 @@
-"""The per-sample table's columns and their text: one place for the CSV writer, the Parquet writer
-(tables.py), the figure and the fleet's records.
+"""The per-sample table's columns and their text, from the record of results (core/metrics.py): one
+place for the CSV writer (csv_table.py), the Parquet writer (tables.py), the rows (rows.py), the
+summary, the figure and the fleet's records.
 
 A per-sample row is ``t`` (s since the bag's start), ``stamp`` (the header stamp), ``status`` (ok, or
 why the sample was not evaluated), ``contacts`` (frames joined by ``|``), the ellipsoid's 12 numbers
 (r1 r2 r3, the axes' quaternion, the centre in the output frame, the horizontal area, the volume),
 ``base_orientation`` (the base state's source), then the feasible set's numbers when asked for:
 :data:`FEASIBLE_NUMBERS` (``feasible_set: torque``) or :data:`FRICTION_NUMBERS` and
-``friction_most_violated`` (``feasible_set: friction``). In the CSV every number has 9 significant
-digits (``t`` microseconds), a stamp is exact decimal seconds, a text field is quoted as the csv
-module quotes it, and what is unknown is blank.
+``friction_most_violated`` (``feasible_set: friction``). The columns and their order are the record's
+(:func:`~comanip_ros.core.metrics.csv_columns`); a number's position in
+:attr:`SampleRows.numbers <comanip_ros.bag.rows.SampleRows.numbers>` is :func:`number_index`'s, never
+an offset written by hand. In the CSV every number has 9 significant digits (``t`` microseconds), a
+stamp is exact decimal seconds, a text field is quoted as the csv module quotes it, and what is
+unknown is blank.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import math
-from pathlib import Path
-from typing import TYPE_CHECKING
+from functools import lru_cache
+from typing import Union
 
-if TYPE_CHECKING:
-    from .rows import SampleRows
+from ..core import metrics
+from ..core.feasible_set import FeasibleSet
 
-CSV_COLUMNS = ("t", "stamp", "status", "contacts", "r1", "r2", "r3", "axes_qx", "axes_qy", "axes_qz", "axes_qw",
-               "center_x", "center_y", "center_z", "horizontal_area", "volume", "base_orientation")
-#: With ``feasible_set: torque``, the torque-limit set's columns follow (FEASIBLE_NUMBERS); with
-#: ``friction``, the friction set's (FRICTION_NUMBERS, then friction_most_violated).
+#: The columns of every per-sample table (``feasible_set: none``), in order; with ``torque`` the
+#: torque-limit set's columns follow (FEASIBLE_NUMBERS), with ``friction`` the friction set's
+#: (FRICTION_NUMBERS, then friction_most_violated).
+CSV_COLUMNS = metrics.csv_columns(FeasibleSet.NONE)
+#: The ellipsoid's numbers: the first columns of the numbers array, whatever the feasible set.
+ELLIPSOID_NUMBERS = metrics.number_columns(FeasibleSet.NONE)
+
+
+def set_numbers(feasible_set: Union[FeasibleSet, str]) -> tuple[str, ...]:
+    """The numbers the feasible set adds after the ellipsoid's (in the numbers array and the CSV)."""
+    return metrics.number_columns(feasible_set)[len(ELLIPSOID_NUMBERS):]
+
 
 #: The torque-limit set's CSV numbers (``feasible_set: torque``), after the ellipsoid's.
-FEASIBLE_NUMBERS = ("feasible_area", "guaranteed_acceleration", "level_cut_area", "level_cut_guaranteed_acceleration",
-                    "s_in", "s_out")
+FEASIBLE_NUMBERS = set_numbers(FeasibleSet.TORQUE)
 #: The friction set's CSV numbers (``feasible_set: friction``, the samples ``--feasible-every`` picks; empty 0/1),
 #: then its text column ``friction_most_violated``.
-FRICTION_NUMBERS = ("friction_area", "friction_guaranteed_acceleration", "friction_level_cut_area",
-                    "friction_level_cut_guaranteed_acceleration", "friction_empty")
+FRICTION_NUMBERS = set_numbers(FeasibleSet.FRICTION)
 
 
-def csv_columns(feasible: bool, friction: bool = False) -> tuple:
-    """The CSV's columns (with the torque-limit set's when ``feasible``, the friction set's when ``friction``)."""
-    return CSV_COLUMNS + (FEASIBLE_NUMBERS if feasible else ()) + \
-        (FRICTION_NUMBERS + ("friction_most_violated",) if friction else ())
+def csv_columns(feasible_set: Union[FeasibleSet, str] = FeasibleSet.NONE) -> tuple[str, ...]:
+    """The CSV's (and the Parquet table's) columns with ``feasible_set``, in order (the record's)."""
+    return metrics.csv_columns(feasible_set)
+
+
+@lru_cache(maxsize=None)
+def _index(feasible_set: FeasibleSet) -> tuple[tuple[str, int], ...]:
+    return tuple(metrics.number_index(feasible_set).items())
+
+
+def number_index(feasible_set: Union[FeasibleSet, str] = FeasibleSet.NONE) -> dict[str, int]:
+    """``{column: its position in the numbers array}`` with ``feasible_set`` (the record's order)."""
+    return dict(_index(FeasibleSet(feasible_set)))
+
+
+def column(name: str) -> str:
+    """The per-sample table's column of the record's scalar metric ``name`` (today's name there:
+    ``torque_horizontal_area`` is ``feasible_area``). :raises KeyError: no such metric in the CSV."""
+    m = metrics.metric(name)
+    if m.csv is None or len(m.csv.names) != 1:
+        raise KeyError(f"metric '{name}' has no one column in the per-sample table")
+    return m.csv.names[0]
 
 
 def stamp_text(ns) -> str:
@@ -70,36 +97,5 @@ NUMBER = "%.9g"
 PARTIAL_LINE = "# partial: "
 
 
-def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
-    """The per-sample CSV of ``rows`` (closed) at ``path``; ``partial``: why the bag's rows are not all
-    of it (:meth:`~comanip_ros.bag.summary.AnalysisSummary.partial_note`), the first line then."""
-    friction = bool(rows.friction_every)
-    extra = len(FEASIBLE_NUMBERS) if rows.feasible else (len(FRICTION_NUMBERS) if friction else 0)
-    # the ellipsoid's 12 numbers, the base source, then the feasible set's (and its most violated contact)
-    evaluated = "%.6f,%s,%s,%s," + ",".join([NUMBER] * 12) + ",%s" + ("%s" if friction else ("," + NUMBER) * extra) \
-        + "\n"
-    skipped = "%.6f,%s,%s,,," + "," * (11 + extra + friction) + "\n"
-    lines = [PARTIAL_LINE + " ".join(partial.split()) + "\n"] if partial else []
-    lines.append(",".join(csv_columns(rows.feasible, friction)) + "\n")
-    quoted: dict = {}
-    violated = rows.most_violated
-    for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
-            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.numbers.tolist(), rows.base)):
-        if status == "ok":
-            label = quoted.get(contacts)
-            if label is None:
-                label = quoted[contacts] = csv_field(contacts)
-            if friction:  # samples without a friction set leave its columns blank
-                tail = "".join("," if math.isnan(x) else "," + NUMBER % x for x in numbers[12:])
-                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base,
-                                          tail + "," + csv_field(violated.get(k, ""))))
-            else:
-                lines.append(evaluated % (t, stamp_text(stamp), status, label, *numbers[:12], base, *numbers[12:]))
-        else:
-            lines.append(skipped % (t, stamp_text(stamp), status))
-    with open(path, "w", newline="") as f:
-        f.writelines(lines)
-
-
-__all__ = ["CSV_COLUMNS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "csv_columns", "csv_field",
-           "stamp_text", "write_csv"]
+__all__ = ["CSV_COLUMNS", "ELLIPSOID_NUMBERS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "column",
+           "csv_columns", "csv_field", "number_index", "set_numbers", "stamp_text"]

@@ -8,6 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.metrics import metric
+from .columns import column as column_of, number_index
+
 
 def _phases(t, contacts):
     """(start, end, contact set) of each run of equal contact sets."""
@@ -34,8 +37,8 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     ok = [i for i, s in enumerate(rows.status) if s == "ok"]
-    feasible = getattr(rows, "feasible", False)
-    friction = bool(getattr(rows, "friction_every", 0))
+    feasible = rows.feasible
+    friction = bool(rows.friction_every)
     third = feasible or friction
     fig, axes = plt.subplots(3 if third else 2, 1, sharex=True, figsize=(10, 9.0 if third else 6.5),
                              constrained_layout=True)
@@ -43,6 +46,11 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     if ok:
         t = np.array([rows.t[i] for i in ok])
         numbers = rows.numbers[ok]
+        index = number_index(rows.feasible_set)  # the record's positions in the numbers
+
+        def of(name: str) -> np.ndarray:  # the record's metric ``name``, evaluated samples
+            return numbers[:, index[column_of(name)]]
+
         labels = rows.contact_labels()
         contacts = [labels[i] for i in ok]
         palette = plt.get_cmap("Pastel1").colors
@@ -53,44 +61,38 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
                 ax.axvspan(start, end, color=color, alpha=0.6, lw=0)
         handles = [plt.Rectangle((0, 0), 1, 1, color=palette[k % len(palette)], alpha=0.6) for k in range(len(sets))]
         labels = [("contacts: " + s.replace("|", ", ")) if s else "no contact" for s in sets]
-        ax_area.plot(t, numbers[:, 10], color="black", lw=1.4, label="horizontal area (ellipse)")
+        ax_area.plot(t, of("horizontal_area"), color="black", lw=1.4, label="horizontal area (ellipse)")
         if feasible:
-            from .columns import FEASIBLE_NUMBERS
-
-            column = {name: 12 + j for j, name in enumerate(FEASIBLE_NUMBERS)}
-            ax_area.plot(t, numbers[:, column["feasible_area"]], color="tab:orange", lw=1.2,
+            ax_area.plot(t, of("torque_horizontal_area"), color="tab:orange", lw=1.2,
                          label="horizontal area (torque-limit set)")
             ax_g = axes[2]
-            ax_g.plot(t, numbers[:, column["guaranteed_acceleration"]], color="tab:orange", lw=1.3,
+            ax_g.plot(t, of("torque_guaranteed_acceleration"), color="tab:orange", lw=1.3,
                       label="projection")
-            cut = numbers[:, column["level_cut_guaranteed_acceleration"]]
+            cut = of("torque_level_cut_guaranteed_acceleration")
             ax_g.plot(t, np.where(np.isfinite(cut), cut, np.nan), color="tab:purple", lw=1.1,
                       label="level cut (CoM height held)")
             _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         if friction:
-            from .columns import FRICTION_NUMBERS
-
-            column = {name: 12 + j for j, name in enumerate(FRICTION_NUMBERS)}
-            got = np.isfinite(numbers[:, column["friction_area"]])
-            ax_area.plot(t[got], numbers[got, column["friction_area"]], color="tab:green", lw=1.2, marker=".", ms=3,
+            got = np.isfinite(of("friction_horizontal_area"))
+            ax_area.plot(t[got], of("friction_horizontal_area")[got], color="tab:green", lw=1.2, marker=".", ms=3,
                          label="horizontal area (friction set)")
             ax_g = axes[2]
-            ax_g.plot(t[got], numbers[got, column["friction_guaranteed_acceleration"]], color="tab:green", lw=1.3,
+            ax_g.plot(t[got], of("friction_guaranteed_acceleration")[got], color="tab:green", lw=1.3,
                       marker=".", ms=3, label="friction set: projection")
-            cut = numbers[got, column["friction_level_cut_guaranteed_acceleration"]]
+            cut = of("friction_level_cut_guaranteed_acceleration")[got]
             ax_g.plot(t[got], np.where(np.isfinite(cut), cut, np.nan), color="tab:olive", lw=1.1,
                       label="friction set: level cut (CoM height held)")
-            empty = got & (numbers[:, column["friction_empty"]] > 0.5)
+            empty = got & (of("friction_empty") > 0.5)
             if empty.any():
                 ax_g.plot(t[empty], np.zeros(empty.sum()), "rx", ms=6, label="empty: a contact cannot be kept")
             _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         _thresholds(ax_area, config.area_warn, config.area_error)
-        for k, color in enumerate(("tab:red", "tab:green", "tab:blue")):
-            ax_radii.plot(t, numbers[:, k], color=color, lw=1.2, label=f"radius {k + 1}")
+        for k, (radius, color) in enumerate(zip(metric("radii").csv.names, ("tab:red", "tab:green", "tab:blue"))):
+            ax_radii.plot(t, numbers[:, index[radius]], color=color, lw=1.2, label=f"radius {k + 1}")
         area_legend = ax_area.legend(loc="upper right", fontsize=8)
         ax_area.add_artist(area_legend)
         ax_radii.legend(handles, labels, loc="upper left", fontsize=8, title="contact phases", title_fontsize=8)

@@ -15,7 +15,9 @@ from typing import TYPE_CHECKING, Optional, Sequence
 import numpy as np
 
 from ..exceptions import OutputError
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, stamp_text
+from ..core.feasible_set import FeasibleSet
+from ..core.metrics import csv_metrics
+from .columns import column, number_index, set_numbers, stamp_text
 from .summary import AnalysisSummary
 from .tables import record_columns, write_records
 
@@ -86,11 +88,16 @@ def _time_of_min(summary: AnalysisSummary) -> Optional[float]:
     if rows is None or rows.numbers is None:
         return None
     ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
-    values = rows.numbers[ok, 10]
+    values = rows.numbers[ok, number_index(rows.feasible_set)[column("horizontal_area")]]
     if not np.isfinite(values).any():
         return None
     return float(rows.t[int(ok[np.nanargmin(values)])])
 
+
+#: The feasible sets' numbers of which a fleet row has the min, median and max (the summary's
+#: statistics: the numbers, not the flags), in the record's order.
+SUMMARISED = tuple(name for s in (FeasibleSet.TORQUE, FeasibleSet.FRICTION) for name in set_numbers(s)
+                   if csv_metrics(s)[name].kind == "number")
 
 THRESHOLD_NAMES = ("area_warn", "area_error", "guaranteed_acceleration_warn", "guaranteed_acceleration_error")
 
@@ -105,7 +112,7 @@ def fleet_columns(records: Sequence[dict]) -> list:
     order += [("area_min", "float"), ("area_min_t", "float"), ("area_median", "float"), ("area_max", "float")]
     for name in THRESHOLD_NAMES:
         order += [(name, "float"), (f"time_below_{name}_s", "float")]
-    for quantity in FEASIBLE_NUMBERS + FRICTION_NUMBERS[:-1]:
+    for quantity in SUMMARISED:
         order += [(f"{quantity}_{stat}", "float") for stat in ("min", "median", "max")]
     order += [("friction_sets", "int"), ("friction_empty", "int"), ("warnings", "int"), ("seconds", "float"),
               ("worker", "str"), ("outputs", "str")]
@@ -126,7 +133,7 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
     if rows is None or rows.numbers is None or count < 1:
         return []
     ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
-    values = rows.numbers[ok, 10].copy()
+    values = rows.numbers[ok, number_index(rows.feasible_set)[column("horizontal_area")]].copy()
     values[~np.isfinite(values)] = np.inf
     area = values.copy()  # (values is masked dip by dip)
     t = np.asarray(rows.t, dtype=float)[ok]  # log-time order: sorted

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import logging
 from collections import Counter
 from pathlib import Path
 from typing import Optional
@@ -39,8 +40,10 @@ from .evaluation import BlockNumbers, evaluate_block
 from .inputs import BagInputs, typestore
 from .output_bag import OutputBag
 from .rows import SampleRows
-from .summary import LOG, AnalysisSummary
+from .summary import AnalysisSummary
 from .workers import end_pool_now, evaluate_in_worker, start_pool
+
+LOG = logging.getLogger(__name__)
 
 
 def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag: Optional[Path], jobs: int,

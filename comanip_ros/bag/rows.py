@@ -2,7 +2,8 @@
 writer (the CSV and Parquet tables, the figure, the summary, the fleet's worst moments).
 
 Each sample's time, stamp, status, contact set and base source are appended as the replay prepares
-it (replay.py); its numbers (columns.py: the ellipsoid's 12, then the feasible set's) arrive in
+it (replay.py); its numbers (columns.py: the ellipsoid's, then the feasible set's, at the record's
+positions :func:`~comanip_ros.bag.columns.number_index`) arrive in
 blocks as the blocks are evaluated, and :meth:`SampleRows.close` puts them in one array, NaN where a
 sample was not evaluated.
 """
@@ -15,14 +16,16 @@ from typing import Optional
 
 import numpy as np
 
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
+from ..core.feasible_set import FeasibleSet
+from .columns import number_index
 
 
 @dataclass
 class SampleRows:
     """Columns of the CSV, one entry per joint_states sample; the numbers (r1 r2 r3, axes
-    quaternion, centre, area, volume, and the torque-limit set's :data:`FEASIBLE_NUMBERS` when
-    ``feasible``) arrive in blocks, NaN where a sample was not evaluated."""
+    quaternion, centre, area, volume, then the feasible set's: the columns of
+    :func:`~comanip_ros.bag.columns.number_index` of :attr:`feasible_set`) arrive in blocks, NaN
+    where a sample was not evaluated."""
 
     t: list = field(default_factory=list)
     stamp: list = field(default_factory=list)  # header stamps, int nanoseconds (exact), None when unknown
@@ -36,9 +39,15 @@ class SampleRows:
     most_violated: dict = field(default_factory=dict)  # row -> the contact an empty friction set cannot keep
 
     @property
+    def feasible_set(self) -> FeasibleSet:
+        """The feasible set whose numbers follow the ellipsoid's (NONE: the ellipsoid's only)."""
+        return FeasibleSet.TORQUE if self.feasible else FeasibleSet.FRICTION if self.friction_every \
+            else FeasibleSet.NONE
+
+    @property
     def width(self) -> int:
-        return 12 + (len(FEASIBLE_NUMBERS) if self.feasible else 0) + (len(FRICTION_NUMBERS) if self.friction_every
-                                                                      else 0)
+        """The numbers' columns (:func:`~comanip_ros.bag.columns.number_index`)."""
+        return len(number_index(self.feasible_set))
 
     def wants_friction(self, indices: list) -> Optional[list]:
         """Which of the rows ``indices`` get the friction set (None: none of them can)."""

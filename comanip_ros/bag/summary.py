@@ -16,13 +16,19 @@ from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
+from ..core.feasible_set import FeasibleSet
+from ..core.metrics import csv_metrics, metric
+from .columns import column, number_index, set_numbers
 
 if TYPE_CHECKING:
     from .rows import SampleRows
 
-#: The analysis' logger (its warnings, the summary's among them), named as before the bag's modules split.
-LOG = logging.getLogger("comanip_ros.bag.analysis")
+LOG = logging.getLogger(__name__)
+
+#: The feasible sets' numbers the summary prints the statistics of (record names), in its order.
+SUMMARY_NUMBERS = ("torque_horizontal_area", "torque_guaranteed_acceleration",
+                   "torque_level_cut_guaranteed_acceleration", "friction_horizontal_area",
+                   "friction_guaranteed_acceleration", "friction_level_cut_guaranteed_acceleration")
 
 
 @dataclass
@@ -81,16 +87,14 @@ class AnalysisSummary:
         if self.area:
             lines.append(f"horizontal area (m/s^2)^2: min {self.area['min']:.1f}, median {self.area['median']:.1f}, "
                          f"max {self.area['max']:.1f}")
-        for quantity, unit in (("feasible_area", "(m/s^2)^2"), ("guaranteed_acceleration", "m/s^2"),
-                               ("level_cut_guaranteed_acceleration", "m/s^2"), ("friction_area", "(m/s^2)^2"),
-                               ("friction_guaranteed_acceleration", "m/s^2"),
-                               ("friction_level_cut_guaranteed_acceleration", "m/s^2")):
+        for name in SUMMARY_NUMBERS:
+            quantity = column(name)
             if quantity in self.feasible:
                 stats = self.feasible[quantity]
                 what = "friction set" if quantity.startswith("friction") else "torque-limit set"
                 label = quantity.replace("friction_", "").replace("feasible_", "").replace("_", " ")
-                lines.append(f"{what}, {label} {unit}: min {stats['min']:.2f}, median {stats['median']:.2f}, "
-                             f"max {stats['max']:.2f}")
+                lines.append(f"{what}, {label} {metric(name).unit}: min {stats['min']:.2f}, "
+                             f"median {stats['median']:.2f}, max {stats['max']:.2f}")
         if self.friction_sets:
             lines.append(f"friction sets: {self.friction_sets} computed, {self.friction_empty} empty (no torque in "
                          f"the box keeps every contact)")
@@ -112,19 +116,23 @@ def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
     ok = np.array([s == "ok" for s in rows.status], dtype=bool)
     if not ok.any():
         return
-    values = rows.numbers[ok, 10]
+    feasible_set = rows.feasible_set
+    index = number_index(feasible_set)
+    values = rows.numbers[ok, index[column("horizontal_area")]]
     summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
-    names = FEASIBLE_NUMBERS if rows.feasible else (FRICTION_NUMBERS[:-1] if rows.friction_every else ())
-    for j, quantity in enumerate(names):
-        column = rows.numbers[ok, 12 + j]
-        column = column[np.isfinite(column)] if rows.friction_every else column
-        if column.size:
-            summary.feasible[quantity] = {"min": float(column.min()), "median": float(np.median(column)),
-                                          "max": float(column.max())}
+    found = csv_metrics(feasible_set)
+    for quantity in set_numbers(feasible_set):  # statistics of the numbers, not of the flags
+        if found[quantity].kind != "number":
+            continue
+        numbers = rows.numbers[ok, index[quantity]]
+        numbers = numbers[np.isfinite(numbers)] if rows.friction_every else numbers
+        if numbers.size:
+            summary.feasible[quantity] = {"min": float(numbers.min()), "median": float(np.median(numbers)),
+                                          "max": float(numbers.max())}
     if rows.friction_every:
-        computed = np.isfinite(rows.numbers[ok, 12])
+        computed = np.isfinite(rows.numbers[ok, index[column("friction_horizontal_area")]])
         summary.friction_sets = int(computed.sum())
-        summary.friction_empty = int(np.nansum(rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_empty")]))
+        summary.friction_empty = int(np.nansum(rows.numbers[ok, index[column("friction_empty")]]))
     times = np.asarray(rows.t)[ok]
     dts = np.diff(times)
     dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
@@ -132,11 +140,10 @@ def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
         if not name.startswith("guaranteed_acceleration"):
             summary.time_below[name] = float(dts[values < threshold].sum())
         elif rows.feasible:
-            column = rows.numbers[ok, 12 + FEASIBLE_NUMBERS.index("guaranteed_acceleration")]
-            summary.time_below[name] = float(dts[column < threshold].sum())
+            guaranteed = rows.numbers[ok, index[column("torque_guaranteed_acceleration")]]
+            summary.time_below[name] = float(dts[guaranteed < threshold].sum())
         else:  # the friction set of every Nth sample stands for the N samples from it (NaN < x is False)
-            column = rows.numbers[ok, 12 + FRICTION_NUMBERS.index("friction_guaranteed_acceleration")]
-            held = column.copy()
+            held = rows.numbers[ok, index[column("friction_guaranteed_acceleration")]].copy()
             for i in range(1, len(held)):
                 if not np.isfinite(held[i]):
                     held[i] = held[i - 1]

@@ -1,5 +1,5 @@
 """Tables written as files: the per-sample table as Parquet (``--format parquet``; the CSV is
-columns.py's, with the same columns), and the summary records (a bag's summary row, the fleet's rows,
+csv_table.py's, with the same columns: columns.py, the record's), and the summary records (a bag's summary row, the fleet's rows,
 its worst moments) as CSV, in the per-sample CSV's text (columns.py), or Parquet.
 
 The Parquet per-sample table has the CSV's columns, typed: ``t`` float64 (s since the bag's start,
@@ -20,7 +20,9 @@ from typing import TYPE_CHECKING, Iterable, Optional, Sequence
 
 import numpy as np
 
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS, NUMBER, csv_columns, csv_field, stamp_text
+from ..core.feasible_set import FeasibleSet
+from ..core.metrics import csv_metrics
+from .columns import NUMBER, csv_field, number_index, stamp_text
 from .extras import require
 from .rows import SampleRows
 
@@ -50,32 +52,30 @@ def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSumm
     skipped = ~ok
     labels = rows.contact_labels()
     numbers = rows.numbers if rows.numbers is not None else np.full((n, rows.width), math.nan)
-    names = csv_columns(rows.feasible, bool(rows.friction_every))
-    columns = {
+    feasible_set = rows.feasible_set
+    index = number_index(feasible_set)
+    given = {
         "t": pa.array(np.asarray(rows.t, dtype=np.float64)),
         "stamp": pa.array(rows.stamp, type=pa.int64()),  # Python ints: exact, None -> null
         "status": pa.array(rows.status, type=pa.string()),
         "contacts": pa.array([label if good else None for label, good in zip(labels, ok.tolist())], type=pa.string()),
+        "base_orientation": pa.array([b if good else None for b, good in zip(rows.base, ok.tolist())],
+                                     type=pa.string()),
     }
-    ellipsoid = names[4:16]  # r1 ... volume: numbers[:, 0:12]
-    for j, name in enumerate(ellipsoid):
-        columns[name] = pa.array(numbers[:, j], mask=skipped)
-    columns["base_orientation"] = pa.array([b if good else None for b, good in zip(rows.base, ok.tolist())],
-                                           type=pa.string())
-    if rows.feasible:
-        for j, name in enumerate(FEASIBLE_NUMBERS):
-            columns[name] = pa.array(numbers[:, 12 + j], mask=skipped)
     if rows.friction_every:
-        for j, name in enumerate(FRICTION_NUMBERS):
-            column = numbers[:, 12 + j]
-            missing = np.isnan(column)  # no friction set for this sample: blank in the CSV
-            columns[name] = pa.array(column > 0.5, mask=missing) if name == "friction_empty" else \
-                pa.array(column, mask=missing)
         violated = [None] * n
         for k, frame in rows.most_violated.items():
             violated[k] = frame
-        columns["friction_most_violated"] = pa.array(violated, type=pa.string())
-    assert tuple(columns) == names, (tuple(columns), names)  # the CSV's columns, in its order
+        given["friction_most_violated"] = pa.array(violated, type=pa.string())
+    columns = {}
+    for name, m in csv_metrics(feasible_set).items():  # the CSV's columns, in its order
+        if name in given:
+            columns[name] = given[name]
+            continue
+        values = numbers[:, index[name]]
+        # null where the CSV is blank: a sample not evaluated; the friction set's numbers of a sample without one
+        mask = np.isnan(values) if m.feasible_set is FeasibleSet.FRICTION else skipped
+        columns[name] = pa.array(values > 0.5, mask=mask) if m.kind == "flag" else pa.array(values, mask=mask)
     about = {"bag": bag, "t": "s since the bag's start", "stamp": "header stamp, int64 ns",
              "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"}
     if summary is not None:

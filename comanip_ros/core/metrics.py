@@ -222,6 +222,11 @@ def number_index(feasible_set=FeasibleSet.NONE) -> dict[str, int]:
     return {name: j for j, name in enumerate(number_columns(feasible_set))}
 
 
+def csv_metrics(feasible_set=FeasibleSet.NONE) -> dict[str, Metric]:
+    """``{column: the metric it carries}`` of today's per-sample CSV with ``feasible_set``, in the CSV's order."""
+    return {name: m for m in RECORD if m.csv is not None and _belongs(m, feasible_set) for name in m.csv.names}
+
+
 def study_fields(friction: bool) -> tuple[str, ...]:
     """Today's study table fields the record describes (not the axes' columns, named by the spec), in the
     record's order (the study's own differs: issue 27 makes them one)."""
@@ -283,6 +288,6 @@ def aliases() -> list[tuple[str, str, tuple, tuple]]:
     return found
 
 
-__all__ = ["Carried", "FeasibleSet", "KINDS", "Metric", "OUTPUTS", "RECORD", "aliases", "csv_columns",
+__all__ = ["Carried", "FeasibleSet", "KINDS", "Metric", "OUTPUTS", "RECORD", "aliases", "csv_columns", "csv_metrics",
            "diagnostics_keys", "message_fields", "metric", "number_columns", "number_index", "study_fields", "topic_types",
            "topics"]
