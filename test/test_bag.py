@@ -643,3 +643,21 @@ def _custom_data(bag) -> dict:
 
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     return info.get("custom_data") or {}
+
+
+def test_the_bag_tools_loggers_are_named_after_their_modules():
+    """Issue 27: each module of the bag tools and the command line logs as itself (``__name__``), not
+    as a module it was split from (summary.py logged as bag.analysis, fleet_records.py as bag.fleet);
+    a logger of another library (``distributed``) is set by its own name."""
+    import ast
+
+    package = Path(__file__).resolve().parents[1] / "comanip_ros"
+    named = []
+    for path in sorted([*(package / "bag").glob("*.py"), *(package / "cli").glob("*.py")]):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "getLogger" and node.args:
+                arg = node.args[0]
+                if not (isinstance(arg, ast.Name) and arg.id == "__name__"):
+                    named.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+    assert [n for n in named if "'comanip" in n] == []
+    assert any("getLogger('distributed')" in n for n in named)  # (the check sees a logger named by a string)

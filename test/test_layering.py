@@ -141,7 +141,6 @@ def circles(graph: dict[str, set[str]]) -> list[frozenset]:
 #: Each is an expected failure below: when one is cut, its test passes, turns red (strict), and its
 #: entry must go; once none is left, test_no_circle_even_under_type_checking is the only check.
 TODAYS_TYPING_CIRCLES = (
-    ("comanip_ros.bag.fleet", "comanip_ros.bag.fleet_records"),
     ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
     ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
 )

@@ -36,7 +36,7 @@ import socket
 import threading
 import time
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -44,8 +44,8 @@ from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
 from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir
 from .extras import require
-from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, FleetReport, fleet_columns, fleet_output_files, format_fleet,
-                            remove_stale, summary_row, table_file, worst_moments, write_fleet)
+from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, BagOutcome, FleetReport, fleet_columns, fleet_output_files,
+                            format_fleet, remove_stale, summary_row, table_file, worst_moments, write_fleet)
 from .tables import record_columns, write_records
 from .workers import end_pool_now
 
@@ -287,26 +287,10 @@ class BagJob:
     worst: int = 20
 
 
-@dataclass
-class BagOutcome:
-    """A bag's result, analysed or failed (``reason``): its fleet row and its worst moments."""
-
-    label: str
-    bag: str
-    ok: bool
-    reason: str = ""
-    row: dict = field(default_factory=dict)
-    worst: list = field(default_factory=list)
-    seconds: float = 0.0
-    worker: str = ""
-
-    @classmethod
-    def failed(cls, job: BagJob, reason: str, seconds: float = 0.0, worker: str = "") -> "BagOutcome":
-        reason = " ".join(str(reason).split())
-        row = {"bag": job.label, "path": job.bag, "status": "failed", "reason": reason,
-               "config": job.config_file or None, "seconds": seconds, "worker": worker or None,
-               "outputs": job.out_dir}
-        return cls(job.label, job.bag, False, reason, row, [], seconds, worker)
+def failed_outcome(job: BagJob, reason: str, seconds: float = 0.0, worker: str = "") -> BagOutcome:
+    """The outcome of ``job``'s bag that failed, with the ``reason``."""
+    return BagOutcome.failed(job.label, job.bag, reason, seconds=seconds, worker=worker, config_file=job.config_file,
+                             outputs=job.out_dir)
 
 
 # One analysis at a time in a process: it is GIL-bound (threads would not run two faster), and
@@ -325,15 +309,15 @@ def run_bag(job: BagJob) -> BagOutcome:
                                   feasible_every=job.feasible_every, table_format=job.table_format, label=job.label,
                                   config_file=job.config_file)
         except ComanipError as exc:
-            return BagOutcome.failed(job, str(exc), time.perf_counter() - start, worker)
+            return failed_outcome(job, str(exc), time.perf_counter() - start, worker)
         except ModuleNotFoundError as exc:  # a worker without the bag tools' packages
-            return BagOutcome.failed(job, f"the worker lacks the Python package '{exc.name}': python3 -m pip install "
+            return failed_outcome(job, f"the worker lacks the Python package '{exc.name}': python3 -m pip install "
                                           f"'comanip_ros[bag]' there", time.perf_counter() - start, worker)
         except MemoryError:
-            return BagOutcome.failed(job, "out of memory", time.perf_counter() - start, worker)
+            return failed_outcome(job, "out of memory", time.perf_counter() - start, worker)
         except Exception as exc:  # noqa: BLE001 - any other failure of this bag is its outcome
             LOG.debug("bag %s failed", job.bag, exc_info=True)
-            return BagOutcome.failed(job, f"unexpected error: {type(exc).__name__}: {exc}",
+            return failed_outcome(job, f"unexpected error: {type(exc).__name__}: {exc}",
                                      time.perf_counter() - start, worker)
         seconds = time.perf_counter() - start
         row = summary_row(job.label, summary, job.config_file, job.out_dir)
@@ -457,7 +441,7 @@ def _pool_round(jobs: list, todo: list, processes: int, started, outcomes: dict,
             except concurrent.futures.process.BrokenProcessPool:
                 continue  # sorted out below
             except Exception as exc:  # noqa: BLE001 - the task's own failure (run_bag returns them)
-                outcomes[i] = BagOutcome.failed(jobs[i], f"{type(exc).__name__}: {exc}")
+                outcomes[i] = failed_outcome(jobs[i], f"{type(exc).__name__}: {exc}")
             report(outcomes[i])
     except BaseException:  # Ctrl-C, SIGTERM: the workers are ended at once
         end_pool_now(pool)
@@ -480,7 +464,7 @@ def _run_pool(jobs: list, processes: int, report, task) -> list:
     for i in suspects:  # each alone: if it breaks its pool again, it is the one
         _pool_round(jobs, [i], 1, started, outcomes, report, task)
         if i not in outcomes:
-            outcomes[i] = BagOutcome.failed(jobs[i], "its worker process died while analysing it (killed, out of "
+            outcomes[i] = failed_outcome(jobs[i], "its worker process died while analysing it (killed, out of "
                                                      "memory or a crash), also when analysed alone")
             report(outcomes[i])
     return [outcomes[i] for i in range(len(jobs))]
@@ -576,13 +560,13 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
                 try:
                     outcomes[i] = future.result()
                 except Exception as exc:  # noqa: BLE001 - a result that cannot come back
-                    outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+                    outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
             else:
                 try:
                     exc = future.exception()
                 except Exception as error:  # noqa: BLE001 - cancelled (the scheduler went away)
                     exc = error
-                outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+                outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
             report(outcomes[i])
         return [outcomes[i] for i in range(len(jobs))]
     finally:  # also on Ctrl-C and SIGTERM: the cluster is not left working for nobody

@@ -1,5 +1,6 @@
-"""The fleet's records and summary (``comanip analyze`` of many bags, fleet.py): a bag's row and its worst
-moments, made from its analysis' summary and rows where the bag was analysed, and the fleet's files
+"""The fleet's records and summary (``comanip analyze`` of many bags, fleet.py): a bag's outcome
+(:class:`BagOutcome`, analysed or failed, which the fleet makes), its row and its worst moments, made
+from its analysis' summary and rows where the bag was analysed, and the fleet's files
 written from them (``fleet.csv`` / ``.parquet``, ``worst.csv`` / ``.parquet``, ``fleet.png``,
 ``fleet.txt``) with the tables' writers (tables.py) and the per-sample CSV's text (columns.py).
 """
@@ -8,9 +9,9 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -21,11 +22,7 @@ from .columns import column, number_index, set_numbers, stamp_text
 from .summary import AnalysisSummary
 from .tables import record_columns, write_records
 
-if TYPE_CHECKING:
-    from .fleet import BagOutcome
-
-#: The fleet's logger, named as before its records moved here.
-LOG = logging.getLogger("comanip_ros.bag.fleet")
+LOG = logging.getLogger(__name__)
 
 #: The fleet's own files in the output folder (with the table format's suffix where it has one).
 FLEET_TABLES = ("fleet", "worst")
@@ -41,6 +38,30 @@ def table_file(table_format: str, name: str = "comanip") -> str:
 
 #: Every file a bag's analysis may write into its folder, whatever the options.
 BAG_OUTPUTS = ("summary.txt", "comanip.csv", "comanip.parquet", "comanip.png", "summary.parquet")
+
+
+@dataclass
+class BagOutcome:
+    """A bag's result, analysed or failed (``reason``): its fleet row and its worst moments."""
+
+    label: str
+    bag: str
+    ok: bool
+    reason: str = ""
+    row: dict = field(default_factory=dict)
+    worst: list = field(default_factory=list)
+    seconds: float = 0.0
+    worker: str = ""
+
+    @classmethod
+    def failed(cls, label: str, bag: str, reason: str, *, seconds: float = 0.0, worker: str = "",
+               config_file: str = "", outputs: str = "") -> "BagOutcome":
+        """The bag ``label`` (at ``bag``) failed with ``reason`` after ``seconds`` on ``worker``; its row
+        names the parameter file and the bag's output folder (``outputs``)."""
+        reason = " ".join(str(reason).split())
+        row = {"bag": label, "path": bag, "status": "failed", "reason": reason, "config": config_file or None,
+               "seconds": seconds, "worker": worker or None, "outputs": outputs}
+        return cls(label, bag, False, reason, row, [], seconds, worker)
 
 
 def remove_stale(out: Path, written: Sequence[str], possible: Sequence[str]) -> None:
@@ -253,6 +274,6 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
     return "\n".join(lines)
 
 
-__all__ = ["BAG_OUTPUTS", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "THRESHOLD_NAMES", "WORST_COLUMNS",
+__all__ = ["BAG_OUTPUTS", "BagOutcome", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "THRESHOLD_NAMES", "WORST_COLUMNS",
            "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale", "summary_row",
            "table_file", "worst_moments", "write_fleet"]

@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
-from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics, metric
 from .columns import column, number_index, set_numbers
 

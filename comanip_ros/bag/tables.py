@@ -1,6 +1,7 @@
 """Tables written as files: the per-sample table as Parquet (``--format parquet``; the CSV is
-csv_table.py's, with the same columns: columns.py, the record's), and the summary records (a bag's summary row, the fleet's rows,
-its worst moments) as CSV, in the per-sample CSV's text (columns.py), or Parquet.
+csv_table.py's, with the same columns: columns.py's, the record's), and the summary records (a bag's
+summary row, the fleet's rows, its worst moments) as CSV, in the per-sample CSV's text (columns.py),
+or Parquet.
 
 The Parquet per-sample table has the CSV's columns, typed: ``t`` float64 (s since the bag's start,
 not rounded to the CSV's microseconds), ``stamp`` int64 nanoseconds (the header stamp exactly as

@@ -34,7 +34,7 @@ from ..exceptions import ComanipError, OutputError
 from ..paper.figures import FIGURES as FIGURE_NUMBERS
 from ..study.cli import register as register_study
 
-LOG = logging.getLogger("comanip")
+LOG = logging.getLogger(__name__)
 
 #: Bounds of ``comanip demo``: the synthesis and the analysis must end in reasonable time.
 MAX_DEMO_DURATION = 600.0  # s
