@@ -34,6 +34,7 @@ from comanip_ros.bag.analysis import analyze_bag
 from comanip_ros.bag.csv_table import write_csv
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import BagJob, Executor, find_bags, run_fleet
+from comanip_ros.bag.options import AnalysisOptions
 from comanip_ros.bag.tables import write_samples
 from comanip_ros.pipeline import PipelineConfig
 
@@ -78,7 +79,7 @@ def main(argv=None) -> int:
 
         def jobs(name: str) -> list:
             return [BagJob(bag=str(b.path), label=b.label, out_dir=str(tmp / name / b.label), config=config,
-                           figure=False) for b in bags]
+                           options=AnalysisOptions(figure=False)) for b in bags]
 
         def fleet_rate(name: str, executor: Executor = Executor(), processes: int = 1) -> tuple:
             gc.collect()

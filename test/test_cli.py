@@ -99,6 +99,34 @@ def test_output_places_of_the_demo_are_checked_first(tmp_path, capsys):
     assert "joint_states samples: 5 read, 5 evaluated" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("command", ["demo", "analyze"])
+def test_the_output_folder_is_prepared_once(demo_bag, tmp_path, capsys, monkeypatch, command):
+    """Issue 27: the demo prepared its output folder three times (itself, the single-bag work, the
+    analysis), a bag's analysis twice; each is prepared once and handed on. Counted by the probe file
+    that finds the folder writable (made and removed in it)."""
+    import tempfile
+
+    out = tmp_path / "out"
+    probes = []
+    real = tempfile.mkstemp
+
+    def mkstemp(*args, **kwargs):
+        if Path(kwargs.get("dir") or "") == out:
+            probes.append(kwargs.get("prefix"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    if command == "demo":
+        argv = ["demo", "--out", str(out), "--duration", "0.2", "--rate", "20", "--quiet"]
+    else:
+        argv = ["analyze", str(demo_bag), "--config", str(parameter_file(tmp_path / "talos.yaml")), "--out", str(out),
+                "--quiet"]
+    assert cli(argv) == 0
+    capsys.readouterr()
+    assert probes == [".comanip-"]
+    assert {"comanip.csv", "comanip.png", "summary.txt"} <= {p.name for p in out.iterdir()}
+
+
 def test_the_demo_leaves_no_earlier_run_beside_its_own(tmp_path, capsys):
     """Issue 20, item 10: an earlier run's output bag and its bag of the other storage would pass for
     this run's; what is not a demo bag is left alone."""
@@ -149,6 +177,16 @@ def test_urdf_files_in_the_parameter_file(demo_bag, tmp_path, capsys):
 def test_bad_arguments_are_one_line(argv, capsys):
     assert cli(argv) == 2
     one_error_line(capsys)
+
+
+def test_an_empty_write_bag_is_refused_not_ignored(demo_bag, tmp_path, capsys):
+    """``--write-bag ""`` (an unset shell variable) was taken as no output bag; it is an error now, as
+    an empty ``--out`` is, before any work."""
+    config = parameter_file(tmp_path / "talos.yaml")
+    assert cli(["analyze", str(demo_bag), "--config", str(config), "--out", str(tmp_path / "o"), "-q",
+                "--write-bag", ""]) == 2
+    assert "--write-bag is empty" in one_error_line(capsys)
+    assert not (tmp_path / "o").exists()
 
 
 def test_jobs_are_bounded(demo_bag, tmp_path, capsys):

@@ -34,6 +34,7 @@ from comanip_ros.bag.analysis import analyze_bag
 from comanip_ros.bag.columns import csv_columns
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import (BagJob, Executor, choose_configs, find_bags, run_bag, run_fleet, single_bag)
+from comanip_ros.bag.options import AnalysisOptions
 from comanip_ros.cli.main import main as cli
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.exceptions import BagError
@@ -218,7 +219,7 @@ def crash_task(job: BagJob):
 def test_a_worker_that_dies_is_reported_and_the_others_finish(fleet, cluster, tmp_path):
     config = PipelineConfig.from_parameters(load_parameter_file(TALOS_YAML))
     jobs = [BagJob(bag=str(fleet / "talos" / "walk_sqlite"), label=label, out_dir=str(tmp_path / name / label),
-                   config=config, figure=False)
+                   config=config, options=AnalysisOptions(figure=False))
             for name in ("dask", "pool") for label in ("talos/crash", "talos/fine")]
     dask = run_fleet(jobs[:2], Executor.parse(cluster), task=crash_task)
     pool = run_fleet(jobs[2:], processes=2, task=crash_task)

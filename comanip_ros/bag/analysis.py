@@ -14,15 +14,16 @@ from __future__ import annotations
 import gc
 import os
 import tempfile
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Optional
+from typing import Iterable, Optional, Union
 
 from ..exceptions import BagError, OutputError
 from ..pipeline import PipelineConfig
 from .columns import CSV_COLUMNS, csv_columns, stamp_text
 from .csv_table import write_csv
 from .inputs import open_bag
+from .options import AnalysisOptions
 from .replay import replay_bag
 from .summary import AnalysisSummary, summarise
 
@@ -32,37 +33,43 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
                 feasible_every: int = 1, table_format: str = "csv") -> AnalysisSummary:
     """Analyse ``bag``; write ``<name>.csv`` (``<name>.parquet`` with ``table_format`` parquet:
     tables.py) and ``<name>.png`` into ``out_dir``. ``feasible_every`` N > 1 (the friction set of
-    every Nth sample) needs ``feasible_set: friction``.
+    every Nth sample) needs ``feasible_set: friction``. The keywords are :class:`AnalysisOptions`'
+    fields: this is :func:`analyze` with the options made from them.
 
-    Every output place is checked before the analysis starts. :raises BagError: (the bag),
+    Every output place is checked before the analysis starts. :raises BagError: (the bag, an option),
     :raises OutputError: (an output place), :raises ModelError: (the URDF)."""
+    options = AnalysisOptions(write_bag=write_bag, jobs=jobs, progress=progress, figure=figure, name=name,
+                              feasible_every=feasible_every, table_format=table_format)
+    return analyze(bag, config, out_dir, options)
+
+
+def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder],
+            options: AnalysisOptions = AnalysisOptions()) -> AnalysisSummary:
+    """Analyse ``bag`` with ``options`` into ``out_dir``: a folder, or one prepared already
+    (:func:`output_folder`: only the files it has not checked yet are checked). As :func:`analyze_bag`."""
     from rosbags.rosbag2 import Reader
 
     if not isinstance(config, PipelineConfig):
         raise BagError(f"config must be a PipelineConfig (PipelineConfig.from_parameters(...)), "
                        f"not {type(config).__name__}")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise BagError(f"jobs must be a whole number of processes, at least 1; got {jobs!r}")
-    if isinstance(feasible_every, bool) or not isinstance(feasible_every, int) or feasible_every < 1:
-        raise BagError(f"feasible_every must be a whole number of samples, at least 1; got {feasible_every!r}")
-    if feasible_every != 1 and config.feasible_set != "friction":  # it would do nothing: refused, not ignored
-        raise BagError(f"feasible_every {feasible_every} picks the samples that get the friction set, but the "
+    if not isinstance(options, AnalysisOptions):
+        raise BagError(f"options must be an AnalysisOptions, not {type(options).__name__}")
+    if options.feasible_every != 1 and config.feasible_set != "friction":  # it would do nothing: refused, not ignored
+        raise BagError(f"feasible_every {options.feasible_every} picks the samples that get the friction set, but the "
                        f"parameters' feasible_set is {config.feasible_set}: set feasible_set: friction")
-    if not isinstance(name, str) or not name or name in (".", "..") or Path(name).name != name:
-        raise BagError(f"name must be a plain file name (the CSV and figure are <name>.csv, <name>.png), got {name!r}")
-    if table_format not in ("csv", "parquet"):
-        raise BagError(f"table_format must be 'csv' or 'parquet', got {table_format!r}")
-    if table_format == "parquet":  # a missing pyarrow is found now, not after the analysis
+    if options.table_format == "parquet":  # a missing pyarrow is found now, not after the analysis
         from .tables import require_pyarrow
 
         require_pyarrow()
     bag = _path(bag, "bag")
     if not bag.exists():
         raise BagError(f"no bag at '{bag}'")
-    out_dir = prepare_output_dir(_path(out_dir, "out_dir"),
-                                 [f"{name}.{table_format}"] + ([f"{name}.png"] if figure else []))
-    if write_bag is not None:
-        write_bag = check_new_bag(_path(write_bag, "write_bag"))
+    if isinstance(out_dir, OutputFolder):
+        folder = out_dir.require(options.files())
+    else:
+        folder = output_folder(_path(out_dir, "out_dir"), options.files())
+    if options.write_bag is not None:
+        options = replace(options, write_bag=check_new_bag(options.write_bag))
     config = replace(config, max_rate=0.0)
     thresholds = [("area_warn", config.area_warn), ("area_error", config.area_error)]
     if config.feasible_set in ("torque", "friction"):
@@ -74,15 +81,15 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
     # full passes, frequent at 1 kHz of evaluations, from walking them all again and again.
     gc.freeze()
     try:
-        rows = replay_bag(reader, config, summary, write_bag, jobs, progress, feasible_every)
+        rows = replay_bag(reader, config, summary, options)
     finally:
         reader.close()
         gc.unfreeze()
     summarise(summary, rows)
     summary.rows = rows
-    table = out_dir / f"{name}.{table_format}"
+    table = folder.path / options.table_file
     try:  # a bag read only in part: its table says so (its metadata, the CSV's first line)
-        if table_format == "parquet":
+        if options.table_format == "parquet":
             from .tables import write_samples
 
             summary.parquet = write_samples(table, rows, bag=str(bag), summary=summary)
@@ -91,10 +98,10 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
             write_csv(table, rows, partial=summary.partial_note())
     except OSError as exc:
         raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
-    if figure:
+    if options.figure:
         from .figure import plot_analysis
 
-        summary.figure = out_dir / f"{name}.png"
+        summary.figure = folder.path / options.figure_file
         try:
             title = bag.name + (f" (PARTIAL: {summary.samples_read} of {summary.samples_expected} joint_states read)"
                                 if summary.partial else "")
@@ -110,7 +117,25 @@ def _path(value, name: str) -> Path:
     raise BagError(f"{name} must be a path, got {value!r}")
 
 
-def prepare_output_dir(path: Path, files=()) -> Path:
+@dataclass(frozen=True)
+class OutputFolder:
+    """An output folder made and found writable, and the files in it found writable (``files``):
+    :func:`output_folder` makes it; a caller that has one hands it on, so that the folder is
+    prepared once (the demo, a fleet's bag)."""
+
+    path: Path
+    files: frozenset = frozenset()
+
+    def require(self, files: Iterable[str]) -> OutputFolder:
+        """This folder with ``files`` checked too (those it has not checked yet). :raises OutputError:."""
+        todo = [name for name in files if name not in self.files]
+        if not todo:
+            return self
+        _check_files(self.path, todo)
+        return OutputFolder(self.path, self.files | frozenset(todo))
+
+
+def output_folder(path: Path, files: Iterable[str] = ()) -> OutputFolder:
     """Create the output folder ``path`` if needed and check that it and ``files`` in it can be
     written, before any work. :raises OutputError: naming the place and the reason."""
     path = Path(path)
@@ -129,6 +154,14 @@ def prepare_output_dir(path: Path, files=()) -> Path:
         os.unlink(probe)
     except OSError as exc:
         raise OutputError(f"output folder '{path}' is not writable: {exc.strerror or exc}") from exc
+    files = list(files)
+    _check_files(path, files)
+    return OutputFolder(path, frozenset(files))
+
+
+def _check_files(path: Path, files: Iterable[str]) -> None:
+    """Each of ``files`` in the folder ``path`` can be written (a new file, or an existing one kept as
+    it is). :raises OutputError:."""
     for name in files:
         target = path / name
         if target.is_dir():
@@ -138,7 +171,11 @@ def prepare_output_dir(path: Path, files=()) -> Path:
                 open(target, "ab").close()  # appends nothing: the file is kept as it is
             except OSError as exc:
                 raise OutputError(f"cannot write '{target}': {exc.strerror or exc}") from exc
-    return path
+
+
+def prepare_output_dir(path: Path, files: Iterable[str] = ()) -> Path:
+    """:func:`output_folder`'s path (the study and the figures, which hand on no folder)."""
+    return output_folder(path, files).path
 
 
 def check_new_bag(path: Path) -> Path:
@@ -160,5 +197,5 @@ def check_new_bag(path: Path) -> Path:
     return path
 
 
-__all__ = ["AnalysisSummary", "BagError", "CSV_COLUMNS", "csv_columns", "OutputError", "analyze_bag", "check_new_bag",
-           "prepare_output_dir", "stamp_text"]
+__all__ = ["AnalysisOptions", "AnalysisSummary", "BagError", "CSV_COLUMNS", "OutputError", "OutputFolder", "analyze",
+           "analyze_bag", "check_new_bag", "csv_columns", "output_folder", "prepare_output_dir", "stamp_text"]

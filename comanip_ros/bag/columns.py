@@ -97,5 +97,5 @@ NUMBER = "%.9g"
 PARTIAL_LINE = "# partial: "
 
 
-__all__ = ["CSV_COLUMNS", "ELLIPSOID_NUMBERS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE", "column",
-           "csv_columns", "csv_field", "number_index", "set_numbers", "stamp_text"]
+__all__ = ["CSV_COLUMNS", "ELLIPSOID_NUMBERS", "FEASIBLE_NUMBERS", "FRICTION_NUMBERS", "NUMBER", "PARTIAL_LINE",
+           "column", "csv_columns", "csv_field", "number_index", "set_numbers", "stamp_text"]

@@ -1,7 +1,8 @@
 """Many bags at once (``comanip analyze BAG [BAG ...]``, a folder of bags, a glob): a fleet.
 
 Each bag is analysed exactly as alone (:func:`analyse_one`, the single-bag command's work: the same
-:func:`~comanip_ros.bag.analysis.analyze_bag`, then ``summary.txt``) into its own folder under the
+:func:`~comanip_ros.bag.analysis.analyze` with the bag's
+:class:`~comanip_ros.bag.options.AnalysisOptions`, then ``summary.txt``) into its own folder under the
 output folder, named by its path relative to the bags' common parent. Then the fleet's summary
 (:func:`write_fleet`): one row per bag (``fleet.csv`` or ``fleet.parquet``), a figure ranking the
 bags (``fleet.png``), the worst moments across the fleet (``worst.csv`` / ``.parquet``: bag, time,
@@ -38,14 +39,15 @@ import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
-from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir
+from .analysis import AnalysisSummary, OutputFolder, analyze, check_new_bag, output_folder
 from .extras import require
+from .options import AnalysisOptions
 from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, BagOutcome, FleetReport, fleet_columns, fleet_output_files,
-                            format_fleet, remove_stale, summary_row, table_file, worst_moments, write_fleet)
+                            format_fleet, remove_stale, summary_row, worst_moments, write_fleet)
 from .tables import record_columns, write_records
 from .workers import end_pool_now
 
@@ -242,29 +244,36 @@ def load_configs(files: Sequence[str]) -> dict:
 
 
 # ------------------------------------------------------------------------------------ one bag
-def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Optional[Path] = None, jobs: int = 1,
-                progress: bool = False, figure: bool = True, feasible_every: int = 1, table_format: str = "csv",
-                label: str = "", config_file: str = "") -> AnalysisSummary:
-    """The single-bag command's work: every output place checked, :func:`analyze_bag` into ``out``,
-    ``summary.txt`` (with ``table_format`` parquet also ``summary.parquet``, the bag's summary row).
-    The fleet runs exactly this for each bag. :raises ComanipError: as analyze_bag."""
-    if table_format == "parquet":
+def one_bag_files(options: AnalysisOptions) -> list[str]:
+    """The files the single-bag command writes into its output folder: ``summary.txt``, the analysis'
+    (:meth:`AnalysisOptions.files`) and, with ``table_format`` parquet, ``summary.parquet``."""
+    return ["summary.txt"] + options.files() + (["summary.parquet"] if options.table_format == "parquet" else [])
+
+
+def analyse_one(bag: Path, config: PipelineConfig, out: Union[Path, OutputFolder],
+                options: AnalysisOptions = AnalysisOptions(), *, label: str = "",
+                config_file: str = "") -> AnalysisSummary:
+    """The single-bag command's work: every output place checked (``out`` a folder, or one prepared
+    already: :func:`~comanip_ros.bag.analysis.output_folder` of :func:`one_bag_files`), :func:`analyze`
+    into it, ``summary.txt`` (with ``table_format`` parquet also ``summary.parquet``, the bag's
+    summary row). The fleet runs exactly this for each bag. :raises ComanipError: as analyze_bag."""
+    if options.table_format == "parquet":
         from .tables import require_pyarrow
 
         require_pyarrow()
-    names = ["summary.txt", table_file(table_format)] + ([] if not figure else ["comanip.png"]) + \
-        (["summary.parquet"] if table_format == "parquet" else [])
-    out = prepare_output_dir(Path(out), names)  # every output place before the analysis
-    write_bag = check_new_bag(Path(write_bag)) if write_bag else None
-    remove_stale(out, (), BAG_OUTPUTS)  # before: a bag that fails now leaves no earlier outputs
-    summary = analyze_bag(Path(bag), config, out, write_bag=write_bag, jobs=jobs, progress=progress, figure=figure,
-                          feasible_every=feasible_every, table_format=table_format)
-    path = out / "summary.txt"
+    # every output place before the analysis, the folder once
+    folder = out.require(one_bag_files(options)) if isinstance(out, OutputFolder) else \
+        output_folder(Path(out), one_bag_files(options))
+    if options.write_bag is not None:
+        check_new_bag(options.write_bag)
+    remove_stale(folder.path, (), BAG_OUTPUTS)  # before: a bag that fails now leaves no earlier outputs
+    summary = analyze(Path(bag), config, folder, options)
+    path = folder.path / "summary.txt"
     try:
         path.write_text(summary.format() + "\n")
-        if table_format == "parquet":
-            row = summary_row(label or Path(bag).name, summary, config_file, str(out))
-            path = out / "summary.parquet"
+        if options.table_format == "parquet":
+            row = summary_row(label or Path(bag).name, summary, config_file, str(folder.path))
+            path = folder.path / "summary.parquet"
             write_records(path, [row], record_columns([row], fleet_columns([row])), "parquet")
     except OSError as exc:
         raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
@@ -281,9 +290,7 @@ class BagJob:
     out_dir: str
     config: PipelineConfig
     config_file: str = ""
-    table_format: str = "csv"
-    figure: bool = True
-    feasible_every: int = 1
+    options: AnalysisOptions = AnalysisOptions()  # the bag's analysis (no output bag: one bag, not a fleet)
     worst: int = 20
 
 
@@ -305,8 +312,7 @@ def run_bag(job: BagJob) -> BagOutcome:
     start = time.perf_counter()
     with _ONE_AT_A_TIME:
         try:
-            summary = analyse_one(Path(job.bag), job.config, Path(job.out_dir), figure=job.figure,
-                                  feasible_every=job.feasible_every, table_format=job.table_format, label=job.label,
+            summary = analyse_one(Path(job.bag), job.config, Path(job.out_dir), job.options, label=job.label,
                                   config_file=job.config_file)
         except ComanipError as exc:
             return failed_outcome(job, str(exc), time.perf_counter() - start, worker)
@@ -584,7 +590,8 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
             cluster.close()
 
 
-__all__ = ["BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag", "FleetReport",
-           "analyse_one", "check_executor", "choose_configs", "find_bags", "fleet_columns", "fleet_output_files", "format_fleet",
-           "is_bag", "load_configs", "remove_stale", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row",
-           "worst_moments", "write_fleet", "WORST_COLUMNS"]
+__all__ = ["AnalysisOptions", "BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag",
+           "FleetReport", "analyse_one", "check_executor", "choose_configs", "failed_outcome", "find_bags",
+           "fleet_columns", "fleet_output_files", "format_fleet", "is_bag", "load_configs", "one_bag_files",
+           "remove_stale", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row", "worst_moments",
+           "write_fleet", "WORST_COLUMNS"]

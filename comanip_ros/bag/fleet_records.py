@@ -274,6 +274,6 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
     return "\n".join(lines)
 
 
-__all__ = ["BAG_OUTPUTS", "BagOutcome", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "THRESHOLD_NAMES", "WORST_COLUMNS",
-           "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale", "summary_row",
+__all__ = ["BAG_OUTPUTS", "BagOutcome", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "SUMMARISED", "THRESHOLD_NAMES",
+           "WORST_COLUMNS", "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale", "summary_row",
            "table_file", "worst_moments", "write_fleet"]

@@ -24,7 +24,6 @@ import concurrent.futures
 import contextlib
 import logging
 from collections import Counter
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -38,6 +37,7 @@ from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from .evaluation import BlockNumbers, evaluate_block
 from .inputs import BagInputs, typestore
+from .options import AnalysisOptions
 from .output_bag import OutputBag
 from .rows import SampleRows
 from .summary import AnalysisSummary
@@ -46,29 +46,33 @@ from .workers import end_pool_now, evaluate_in_worker, start_pool
 LOG = logging.getLogger(__name__)
 
 
-def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary, write_bag: Optional[Path], jobs: int,
-               progress: bool, feasible_every: int = 1) -> SampleRows:
+def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
+               options: AnalysisOptions = AnalysisOptions()) -> SampleRows:
     """Replay the open bag ``reader`` through a pipeline of ``config``: its rows (closed), one per
-    joint_states sample; counts and warnings into ``summary``; with ``write_bag``, the node's
-    output topics written there as the samples are evaluated. :raises BagError:, :raises OutputError:."""
+    joint_states sample; counts and warnings into ``summary``; with ``options.write_bag`` (checked
+    already: analysis.py), the node's output topics written there as the samples are evaluated; with
+    ``options.jobs`` processes in all, and the friction set of every ``options.feasible_every``-th
+    sample. :raises BagError:, :raises OutputError:."""
     store = typestore()
     types = MessageTypes.from_rosbags(store)
     pipeline = BalancePipeline(config, types)
     inputs = BagInputs(reader, config, pipeline.robot is None, summary)
     decoder = JointStateDecoder(store)
+    write_bag = options.write_bag
     writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
     try:
         rows = SampleRows(feasible=config.feasible_set == "torque",
-                          friction_every=feasible_every if config.feasible_set == "friction" else 0)
-        return _replay(inputs, pipeline, decoder, store, config, summary, writer, jobs, progress, rows)
+                          friction_every=options.feasible_every if config.feasible_set == "friction" else 0)
+        return _replay(inputs, pipeline, decoder, store, config, summary, writer, options, rows)
     finally:
         if writer is not None:
             summary.output_bag = writer.close(summary.partial_note())
 
 
 def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDecoder, store, config: PipelineConfig,
-            summary: AnalysisSummary, writer: Optional[OutputBag], jobs: int, progress: bool,
+            summary: AnalysisSummary, writer: Optional[OutputBag], options: AnalysisOptions,
             rows: SampleRows) -> SampleRows:
+    jobs = options.jobs
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
         jobs = 1
@@ -80,7 +84,7 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
     decoders = [decoder]
     handlers = {c.id: _handler(c, inputs.roles[c.topic], pipeline, store, decoders, read_ahead, evaluator,
                                summary.undecodable) for c in inputs.connections}
-    bar = inputs.progress(progress)
+    bar = inputs.progress(options.progress)
     try:
         for cid, now, raw in inputs.messages(bar):
             if read_ahead is not None:

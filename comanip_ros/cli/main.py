@@ -116,25 +116,35 @@ def _check_feasible_every(every: int, configs: dict) -> None:
                    f"feasible_set: friction in the parameter file (or leave --feasible-every out)")
 
 
+def _analysis_options(args: argparse.Namespace):
+    """``comanip analyze``'s options of a bag's analysis, made once (bag/options.py)."""
+    from ..bag.options import AnalysisOptions
+
+    return AnalysisOptions(write_bag=args.write_bag, jobs=args.jobs or 1,
+                           progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
+                           feasible_every=args.feasible_every, table_format=args.format)
+
+
 def _analyze(args: argparse.Namespace) -> int:
     from ..bag import fleet
 
+    options = _analysis_options(args)
     if args.executor is None and fleet.single_bag(args.bag):  # one bag: as it always was
         bag = fleet.FleetBag(Path(args.bag[0]), Path(args.bag[0]).name)
         config_file = fleet.choose_configs(args.config, [bag])[bag.label]
         config = fleet.load_configs([config_file])[config_file]
         _check_feasible_every(args.feasible_every, {config_file: config})
-        summary = fleet.analyse_one(bag.path, config, Path(args.out), write_bag=args.write_bag, jobs=args.jobs or 1,
-                                    progress=not args.quiet and sys.stderr.isatty(), figure=not args.no_figure,
-                                    feasible_every=args.feasible_every, table_format=args.format,
-                                    config_file=config_file)
+        summary = fleet.analyse_one(bag.path, config, Path(args.out), options, config_file=config_file)
         print(summary.format())
         return PARTIAL if summary.partial else 0  # a result of part of the bag is not the bag's
-    return _analyze_fleet(args, fleet)
+    return _analyze_fleet(args, fleet, options)
 
 
-def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
-    """Several bags (bag/fleet.py): every argument, file and dependency checked before the first bag."""
+def _analyze_fleet(args: argparse.Namespace, fleet, options) -> int:
+    """Several bags (bag/fleet.py): every argument, file and dependency checked before the first bag;
+    ``options``: the command's analysis options, each bag's (one process per bag, no progress bar)."""
+    from dataclasses import replace
+
     from ..bag.analysis import prepare_output_dir
 
     executor = args.executor or fleet.Executor()
@@ -160,12 +170,13 @@ def _analyze_fleet(args: argparse.Namespace, fleet) -> int:
     fleet.check_executor(executor)
     # Absolute, as the bags' paths: a Dask worker's working folder is not this one's.
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
-    def every(config) -> int:  # a mixed fleet: every Nth sample of the bags whose parameters have the friction set
-        return args.feasible_every if config.feasible_set == "friction" else 1
+    def bag_options(config):  # a mixed fleet: every Nth sample of the bags whose parameters have the friction set
+        return replace(options, jobs=1, progress=False,
+                       feasible_every=args.feasible_every if config.feasible_set == "friction" else 1)
 
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
-                         config_file=str(Path(files[b.label]).absolute()), table_format=args.format, figure=not args.no_figure,
-                         feasible_every=every(configs[files[b.label]]), worst=args.worst) for b in bags]
+                         config_file=str(Path(files[b.label]).absolute()), options=bag_options(configs[files[b.label]]),
+                         worst=args.worst) for b in bags]
     done = [0]
 
     def progress(outcome) -> None:
@@ -205,26 +216,28 @@ def _remove_previous(path: Path, what: str, in_the_way: bool = True) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from ..bag.analysis import prepare_output_dir
+    from ..bag.analysis import output_folder
     from ..bag.demo import TALOS_PARAMETERS, demo_bag_name, write_demo_bag
-    from ..bag.fleet import analyse_one
+    from ..bag.fleet import analyse_one, one_bag_files
+    from ..bag.options import AnalysisOptions
     from ..pipeline import PipelineConfig
 
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
-    out = prepare_output_dir(Path(args.out), ["summary.txt", "comanip.csv", "comanip.png"])
+    output_bag = Path(args.out) / "comanip_outputs"
+    options = AnalysisOptions(write_bag=output_bag if args.write_bag else None,
+                              progress=not args.quiet and sys.stderr.isatty())
+    folder = output_folder(Path(args.out), one_bag_files(options))  # once: the analysis is handed it
+    out = folder.path
     bag = out / demo_bag_name(args.storage)
-    output_bag = out / "comanip_outputs"
     # Only now, every argument and place checked: this run's bags, and an earlier run's that it does
     # not write (its other storage's bag, its output bag) which would pass for this run's.
     for storage in _DEMO_STORAGES:
         _remove_previous(out / demo_bag_name(storage), "bag", in_the_way=storage == args.storage)
     _remove_previous(output_bag, "output bag", in_the_way=args.write_bag)
     print(f"synthesising {args.duration:g} s of Talos shifting its weight at {args.rate:g} Hz -> {bag}")
-    write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage,
-                   progress=not args.quiet and sys.stderr.isatty())
+    write_demo_bag(bag, duration=args.duration, rate=args.rate, storage=args.storage, progress=options.progress)
     # As `comanip analyze` does it (its earlier outputs removed first, summary.txt written).
-    summary = analyse_one(bag, config, out, write_bag=output_bag if args.write_bag else None,
-                          progress=not args.quiet and sys.stderr.isatty())
+    summary = analyse_one(bag, config, folder, options)
     print(summary.format())
     print(f"\nresults in {out.resolve()}: comanip.csv, comanip.png, summary.txt")
     return 0
@@ -407,6 +420,8 @@ def _main(argv) -> int:
         args = parser.parse_args(argv)
         if args.command in ("analyze", "demo", "figures") and not args.out.strip():
             parser.error("--out is empty: give an output folder (an unset shell variable?)")
+        if args.command == "analyze" and args.write_bag is not None and not args.write_bag.strip():
+            parser.error("--write-bag is empty: give the new output bag's path (an unset shell variable?)")
         if args.command == "demo":
             samples = args.duration * args.rate
             if not 1.0 <= samples <= MAX_DEMO_SAMPLES:

@@ -289,5 +289,5 @@ def aliases() -> list[tuple[str, str, tuple, tuple]]:
 
 
 __all__ = ["Carried", "FeasibleSet", "KINDS", "Metric", "OUTPUTS", "RECORD", "aliases", "csv_columns", "csv_metrics",
-           "diagnostics_keys", "message_fields", "metric", "number_columns", "number_index", "study_fields", "topic_types",
-           "topics"]
+           "diagnostics_keys", "message_fields", "metric", "number_columns", "number_index", "study_fields",
+           "topic_types", "topics"]
