@@ -661,3 +661,30 @@ def test_the_bag_tools_loggers_are_named_after_their_modules():
                     named.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
     assert [n for n in named if "'comanip" in n] == []
     assert any("getLogger('distributed')" in n for n in named)  # (the check sees a logger named by a string)
+
+
+def test_analyze_bags_keywords_are_the_analysis_options(demo_bags, tmp_path):
+    """analyze_bag's keywords are AnalysisOptions' fields, with its defaults (the front makes the
+    options, nothing else); the options are checked when made, and analyze refuses anything else."""
+    import dataclasses
+    import inspect
+    import pickle
+
+    from comanip_ros.bag.analysis import AnalysisOptions, analyze
+
+    keywords = {name: p.default for name, p in inspect.signature(analyze_bag).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    assert keywords == {f.name: f.default for f in dataclasses.fields(AnalysisOptions)}
+    options = AnalysisOptions(write_bag=str(tmp_path / "out_bag"), table_format="parquet")
+    assert options.write_bag == tmp_path / "out_bag" and options.files() == ["comanip.parquet", "comanip.png"]
+    assert pickle.loads(pickle.dumps(options)) == options  # a fleet's job travels to its worker
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.jobs = 2
+    for bad, match in (({"jobs": 0}, "jobs must be"), ({"feasible_every": True}, "feasible_every must be"),
+                       ({"table_format": "xlsx"}, "table_format must be"), ({"write_bag": b"x"}, "write_bag must be"),
+                       ({"name": "a/b"}, "name must be")):
+        with pytest.raises(BagError, match=match):
+            AnalysisOptions(**bad)
+    with pytest.raises(BagError, match="options must be an AnalysisOptions"):
+        analyze(demo_bags["mcap"], CONFIG, tmp_path / "o", {"figure": False})
+    assert not (tmp_path / "o").exists()
