@@ -433,7 +433,7 @@ def test_the_torque_limit_set_in_the_analysis(demo_bags, tmp_path):
     bag = demo_bags["mcap"]
     summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs")
     rows = _rows(summary.csv)
-    assert tuple(rows[0].keys()) == csv_columns(True) == CSV_COLUMNS + FEASIBLE_NUMBERS
+    assert tuple(rows[0].keys()) == csv_columns("torque") == CSV_COLUMNS + FEASIBLE_NUMBERS
     expected = []
     for result in _pipeline_replay(bag, config):
         z = result.ellipsoid.feasible
@@ -467,7 +467,7 @@ def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
     bag = demo_bags["mcap"]
     summary = analyze_bag(bag, config, tmp_path / "one", write_bag=tmp_path / "outputs", feasible_every=7)
     rows = _rows(summary.csv)
-    assert tuple(rows[0].keys()) == csv_columns(False, True)
+    assert tuple(rows[0].keys()) == csv_columns("friction")
     direct = list(_pipeline_replay(bag, config))
     assert len(rows) == len(direct)
     computed = 0
@@ -661,3 +661,48 @@ def _custom_data(bag) -> dict:
 
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     return info.get("custom_data") or {}
+
+
+def test_the_bag_tools_loggers_are_named_after_their_modules():
+    """Issue 27: each module of the bag tools and the command line logs as itself (``__name__``), not
+    as a module it was split from (summary.py logged as bag.analysis, fleet_records.py as bag.fleet);
+    a logger of another library (``distributed``) is set by its own name."""
+    import ast
+
+    package = Path(__file__).resolve().parents[1] / "comanip_ros"
+    named = []
+    for path in sorted([*(package / "bag").glob("*.py"), *(package / "cli").glob("*.py")]):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "getLogger" and node.args:
+                arg = node.args[0]
+                if not (isinstance(arg, ast.Name) and arg.id == "__name__"):
+                    named.append(f"{path.name}:{node.lineno}: {ast.unparse(node)}")
+    assert [n for n in named if "'comanip" in n] == []
+    assert any("getLogger('distributed')" in n for n in named)  # (the check sees a logger named by a string)
+
+
+def test_analyze_bags_keywords_are_the_analysis_options(demo_bags, tmp_path):
+    """analyze_bag's keywords are AnalysisOptions' fields, with its defaults (the front makes the
+    options, nothing else); the options are checked when made, and analyze refuses anything else."""
+    import dataclasses
+    import inspect
+    import pickle
+
+    from comanip_ros.bag.analysis import AnalysisOptions, analyze
+
+    keywords = {name: p.default for name, p in inspect.signature(analyze_bag).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    assert keywords == {f.name: f.default for f in dataclasses.fields(AnalysisOptions)}
+    options = AnalysisOptions(write_bag=str(tmp_path / "out_bag"), table_format="parquet")
+    assert options.write_bag == tmp_path / "out_bag" and options.files() == ["comanip.parquet", "comanip.png"]
+    assert pickle.loads(pickle.dumps(options)) == options  # a fleet's job travels to its worker
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        options.jobs = 2
+    for bad, match in (({"jobs": 0}, "jobs must be"), ({"feasible_every": True}, "feasible_every must be"),
+                       ({"table_format": "xlsx"}, "table_format must be"), ({"write_bag": b"x"}, "write_bag must be"),
+                       ({"name": "a/b"}, "name must be")):
+        with pytest.raises(BagError, match=match):
+            AnalysisOptions(**bad)
+    with pytest.raises(BagError, match="options must be an AnalysisOptions"):
+        analyze(demo_bags["mcap"], CONFIG, tmp_path / "o", {"figure": False})
+    assert not (tmp_path / "o").exists()

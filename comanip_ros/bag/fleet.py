@@ -1,7 +1,8 @@
 """Many bags at once (``comanip analyze BAG [BAG ...]``, a folder of bags, a glob): a fleet.
 
 Each bag is analysed exactly as alone (:func:`analyse_one`, the single-bag command's work: the same
-:func:`~comanip_ros.bag.analysis.analyze_bag`, then ``summary.txt``) into its own folder under the
+:func:`~comanip_ros.bag.analysis.analyze` with the bag's
+:class:`~comanip_ros.bag.options.AnalysisOptions`, then ``summary.txt``) into its own folder under the
 output folder, named by its path relative to the bags' common parent. Then the fleet's summary
 (:func:`write_fleet`): one row per bag (``fleet.csv`` or ``fleet.parquet``), a figure ranking the
 bags (``fleet.png``), the worst moments across the fleet (``worst.csv`` / ``.parquet``: bag, time,
@@ -36,16 +37,17 @@ import socket
 import threading
 import time
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
-from .analysis import AnalysisSummary, analyze_bag, check_new_bag, prepare_output_dir
+from .analysis import AnalysisSummary, OutputFolder, analyze, check_new_bag, output_folder
 from .extras import require
-from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, FleetReport, fleet_columns, fleet_output_files, format_fleet,
-                            remove_stale, summary_row, table_file, worst_moments, write_fleet)
+from .options import AnalysisOptions
+from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, BagOutcome, FleetReport, fleet_columns, fleet_output_files,
+                            format_fleet, remove_stale, summary_row, worst_moments, write_fleet)
 from .tables import record_columns, write_records
 from .workers import end_pool_now
 
@@ -242,29 +244,36 @@ def load_configs(files: Sequence[str]) -> dict:
 
 
 # ------------------------------------------------------------------------------------ one bag
-def analyse_one(bag: Path, config: PipelineConfig, out: Path, *, write_bag: Optional[Path] = None, jobs: int = 1,
-                progress: bool = False, figure: bool = True, feasible_every: int = 1, table_format: str = "csv",
-                label: str = "", config_file: str = "") -> AnalysisSummary:
-    """The single-bag command's work: every output place checked, :func:`analyze_bag` into ``out``,
-    ``summary.txt`` (with ``table_format`` parquet also ``summary.parquet``, the bag's summary row).
-    The fleet runs exactly this for each bag. :raises ComanipError: as analyze_bag."""
-    if table_format == "parquet":
+def one_bag_files(options: AnalysisOptions) -> list[str]:
+    """The files the single-bag command writes into its output folder: ``summary.txt``, the analysis'
+    (:meth:`AnalysisOptions.files`) and, with ``table_format`` parquet, ``summary.parquet``."""
+    return ["summary.txt"] + options.files() + (["summary.parquet"] if options.table_format == "parquet" else [])
+
+
+def analyse_one(bag: Path, config: PipelineConfig, out: Union[Path, OutputFolder],
+                options: AnalysisOptions = AnalysisOptions(), *, label: str = "",
+                config_file: str = "") -> AnalysisSummary:
+    """The single-bag command's work: every output place checked (``out`` a folder, or one prepared
+    already: :func:`~comanip_ros.bag.analysis.output_folder` of :func:`one_bag_files`), :func:`analyze`
+    into it, ``summary.txt`` (with ``table_format`` parquet also ``summary.parquet``, the bag's
+    summary row). The fleet runs exactly this for each bag. :raises ComanipError: as analyze_bag."""
+    if options.table_format == "parquet":
         from .tables import require_pyarrow
 
         require_pyarrow()
-    names = ["summary.txt", table_file(table_format)] + ([] if not figure else ["comanip.png"]) + \
-        (["summary.parquet"] if table_format == "parquet" else [])
-    out = prepare_output_dir(Path(out), names)  # every output place before the analysis
-    write_bag = check_new_bag(Path(write_bag)) if write_bag else None
-    remove_stale(out, (), BAG_OUTPUTS)  # before: a bag that fails now leaves no earlier outputs
-    summary = analyze_bag(Path(bag), config, out, write_bag=write_bag, jobs=jobs, progress=progress, figure=figure,
-                          feasible_every=feasible_every, table_format=table_format)
-    path = out / "summary.txt"
+    # every output place before the analysis, the folder once
+    folder = out.require(one_bag_files(options)) if isinstance(out, OutputFolder) else \
+        output_folder(Path(out), one_bag_files(options))
+    if options.write_bag is not None:
+        check_new_bag(options.write_bag)
+    remove_stale(folder.path, (), BAG_OUTPUTS)  # before: a bag that fails now leaves no earlier outputs
+    summary = analyze(Path(bag), config, folder, options)
+    path = folder.path / "summary.txt"
     try:
         path.write_text(summary.format() + "\n")
-        if table_format == "parquet":
-            row = summary_row(label or Path(bag).name, summary, config_file, str(out))
-            path = out / "summary.parquet"
+        if options.table_format == "parquet":
+            row = summary_row(label or Path(bag).name, summary, config_file, str(folder.path))
+            path = folder.path / "summary.parquet"
             write_records(path, [row], record_columns([row], fleet_columns([row])), "parquet")
     except OSError as exc:
         raise OutputError(f"cannot write '{path}': {exc.strerror or exc}") from exc
@@ -281,32 +290,14 @@ class BagJob:
     out_dir: str
     config: PipelineConfig
     config_file: str = ""
-    table_format: str = "csv"
-    figure: bool = True
-    feasible_every: int = 1
+    options: AnalysisOptions = AnalysisOptions()  # the bag's analysis (no output bag: one bag, not a fleet)
     worst: int = 20
 
 
-@dataclass
-class BagOutcome:
-    """A bag's result, analysed or failed (``reason``): its fleet row and its worst moments."""
-
-    label: str
-    bag: str
-    ok: bool
-    reason: str = ""
-    row: dict = field(default_factory=dict)
-    worst: list = field(default_factory=list)
-    seconds: float = 0.0
-    worker: str = ""
-
-    @classmethod
-    def failed(cls, job: BagJob, reason: str, seconds: float = 0.0, worker: str = "") -> "BagOutcome":
-        reason = " ".join(str(reason).split())
-        row = {"bag": job.label, "path": job.bag, "status": "failed", "reason": reason,
-               "config": job.config_file or None, "seconds": seconds, "worker": worker or None,
-               "outputs": job.out_dir}
-        return cls(job.label, job.bag, False, reason, row, [], seconds, worker)
+def failed_outcome(job: BagJob, reason: str, seconds: float = 0.0, worker: str = "") -> BagOutcome:
+    """The outcome of ``job``'s bag that failed, with the ``reason``."""
+    return BagOutcome.failed(job.label, job.bag, reason, seconds=seconds, worker=worker, config_file=job.config_file,
+                             outputs=job.out_dir)
 
 
 # One analysis at a time in a process: it is GIL-bound (threads would not run two faster), and
@@ -321,19 +312,18 @@ def run_bag(job: BagJob) -> BagOutcome:
     start = time.perf_counter()
     with _ONE_AT_A_TIME:
         try:
-            summary = analyse_one(Path(job.bag), job.config, Path(job.out_dir), figure=job.figure,
-                                  feasible_every=job.feasible_every, table_format=job.table_format, label=job.label,
+            summary = analyse_one(Path(job.bag), job.config, Path(job.out_dir), job.options, label=job.label,
                                   config_file=job.config_file)
         except ComanipError as exc:
-            return BagOutcome.failed(job, str(exc), time.perf_counter() - start, worker)
+            return failed_outcome(job, str(exc), time.perf_counter() - start, worker)
         except ModuleNotFoundError as exc:  # a worker without the bag tools' packages
-            return BagOutcome.failed(job, f"the worker lacks the Python package '{exc.name}': python3 -m pip install "
+            return failed_outcome(job, f"the worker lacks the Python package '{exc.name}': python3 -m pip install "
                                           f"'comanip_ros[bag]' there", time.perf_counter() - start, worker)
         except MemoryError:
-            return BagOutcome.failed(job, "out of memory", time.perf_counter() - start, worker)
+            return failed_outcome(job, "out of memory", time.perf_counter() - start, worker)
         except Exception as exc:  # noqa: BLE001 - any other failure of this bag is its outcome
             LOG.debug("bag %s failed", job.bag, exc_info=True)
-            return BagOutcome.failed(job, f"unexpected error: {type(exc).__name__}: {exc}",
+            return failed_outcome(job, f"unexpected error: {type(exc).__name__}: {exc}",
                                      time.perf_counter() - start, worker)
         seconds = time.perf_counter() - start
         row = summary_row(job.label, summary, job.config_file, job.out_dir)
@@ -457,7 +447,7 @@ def _pool_round(jobs: list, todo: list, processes: int, started, outcomes: dict,
             except concurrent.futures.process.BrokenProcessPool:
                 continue  # sorted out below
             except Exception as exc:  # noqa: BLE001 - the task's own failure (run_bag returns them)
-                outcomes[i] = BagOutcome.failed(jobs[i], f"{type(exc).__name__}: {exc}")
+                outcomes[i] = failed_outcome(jobs[i], f"{type(exc).__name__}: {exc}")
             report(outcomes[i])
     except BaseException:  # Ctrl-C, SIGTERM: the workers are ended at once
         end_pool_now(pool)
@@ -480,7 +470,7 @@ def _run_pool(jobs: list, processes: int, report, task) -> list:
     for i in suspects:  # each alone: if it breaks its pool again, it is the one
         _pool_round(jobs, [i], 1, started, outcomes, report, task)
         if i not in outcomes:
-            outcomes[i] = BagOutcome.failed(jobs[i], "its worker process died while analysing it (killed, out of "
+            outcomes[i] = failed_outcome(jobs[i], "its worker process died while analysing it (killed, out of "
                                                      "memory or a crash), also when analysed alone")
             report(outcomes[i])
     return [outcomes[i] for i in range(len(jobs))]
@@ -576,13 +566,13 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
                 try:
                     outcomes[i] = future.result()
                 except Exception as exc:  # noqa: BLE001 - a result that cannot come back
-                    outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+                    outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
             else:
                 try:
                     exc = future.exception()
                 except Exception as error:  # noqa: BLE001 - cancelled (the scheduler went away)
                     exc = error
-                outcomes[i] = BagOutcome.failed(jobs[i], _engine_reason(exc))
+                outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
             report(outcomes[i])
         return [outcomes[i] for i in range(len(jobs))]
     finally:  # also on Ctrl-C and SIGTERM: the cluster is not left working for nobody
@@ -600,7 +590,8 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
             cluster.close()
 
 
-__all__ = ["BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag", "FleetReport",
-           "analyse_one", "check_executor", "choose_configs", "find_bags", "fleet_columns", "fleet_output_files", "format_fleet",
-           "is_bag", "load_configs", "remove_stale", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row",
-           "worst_moments", "write_fleet", "WORST_COLUMNS"]
+__all__ = ["AnalysisOptions", "BagJob", "BagOutcome", "ConfigChoice", "Executor", "ExecutorError", "FleetBag",
+           "FleetReport", "analyse_one", "check_executor", "choose_configs", "failed_outcome", "find_bags",
+           "fleet_columns", "fleet_output_files", "format_fleet", "is_bag", "load_configs", "one_bag_files",
+           "remove_stale", "require_dask", "run_bag", "run_fleet", "single_bag", "summary_row", "worst_moments",
+           "write_fleet", "WORST_COLUMNS"]
