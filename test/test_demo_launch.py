@@ -105,7 +105,8 @@ def _ready_and_outputs(rosnode, proc, inboxes) -> float:
 
 
 def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
-    """(messages a second, stamp seconds per clock second, the last stamp) of ``topic`` over ``seconds``."""
+    """(messages a second, stamp seconds per clock second, the last stamp's age at the end of the window: the
+    wall clock then minus the stamp, s) of ``topic`` over ``seconds``."""
     from sensor_msgs.msg import JointState
 
     probe = rosnode.Probe()
@@ -115,6 +116,7 @@ def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
         inbox.clear()
         time.sleep(seconds)
         messages, times = inbox.all(), list(inbox.times)
+        now = time.time()  # (not after the probe's close, which a loaded machine can make last seconds)
     finally:
         probe.close()
     assert len(messages) > 2, f"{len(messages)} messages on {topic} in {seconds} s"
@@ -122,7 +124,7 @@ def _joint_state_rate(rosnode, topic: str, seconds: float = 3.0) -> tuple:
     assert all(b > a for a, b in zip(stamps, stamps[1:])), f"{topic}: stamps not increasing (a second publisher?)"
     # the rate from the stamps (arrivals come in bursts on a loaded machine), the pace from the arrivals
     rate = (len(messages) - 1) / (stamps[-1] - stamps[0])
-    return rate, (stamps[-1] - stamps[0]) / (times[-1] - times[0]), stamps[-1]
+    return rate, (stamps[-1] - stamps[0]) / (times[-1] - times[0]), now - stamps[-1]
 
 
 def _transforms(inbox, parent: str, child: str) -> list:
@@ -160,10 +162,10 @@ def test_the_demo_launch_gives_every_output_and_ends_on_ctrl_c(ros):
         assert 0.9 < transform.transform.translation.z < 1.1  # Talos's base above its soles
         # Live and at real time: about 200 joint states a second, stamped with the current time (a probe
         # of its own: the first one, with every output to take, would not keep up with all of them).
-        rate, pace, stamp = _joint_state_rate(rosnode, "/joint_states")
+        rate, pace, age = _joint_state_rate(rosnode, "/joint_states")
         assert 120.0 < rate < 210.0, f"joint_states at {rate:.0f} Hz (200 expected)"
         assert 0.85 < pace < 1.15, f"the stamps advance {pace:.2f} times as fast as the clock"
-        assert abs(stamp - time.time()) < 2.0
+        assert abs(age) < 2.0, f"the last joint state's stamp is {age:.2f} s from the wall clock"
         area = inboxes["/comanip/horizontal_area"].last().data
         assert math.isfinite(area) and area > 0.0
         names = {s.name for m in inboxes["/diagnostics"].all() for s in m.status}
