@@ -309,11 +309,22 @@ def test_balance_status_source_keys_are_the_records():
 def _node_publishers() -> set:
     """The topics ros/node.py creates publishers for (its source: importing it needs ROS)."""
     tree = ast.parse((ROOT / "comanip_ros" / "ros" / "node.py").read_text())
+    # The feasible sets' topics are made while their set is selected: f"~/feasible/{name}" for the names
+    # of the node's FEASIBLE_TOPICS table (feasible set -> topic names)
+    feasible_names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "FEASIBLE_TOPICS"
+                                                for t in node.targets):
+            feasible_names = {n for names in ast.literal_eval(node.value).values() for n in names}
     topics = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
                 node.func.attr == "create_publisher":
             topic = node.args[1]
+            if isinstance(topic, ast.JoinedStr) and ast.unparse(topic) == "f'~/feasible/{name}'":
+                assert feasible_names, "FEASIBLE_TOPICS not found in ros/node.py"
+                topics |= {f"~/feasible/{name}" for name in feasible_names}
+                continue
             assert isinstance(topic, ast.Constant), ast.unparse(node)
             topics.add(topic.value)
     return topics
