@@ -144,7 +144,6 @@ TODAYS_TYPING_CIRCLES = (
     ("comanip_ros.bag.columns", "comanip_ros.bag.rows"),
     ("comanip_ros.bag.fleet", "comanip_ros.bag.fleet_records"),
     ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
-    ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
 )
 
 

@@ -631,6 +631,39 @@ def test_fast_diagnostics_judge_rates_over_a_long_enough_window(talos_pipeline_p
     assert min(rates) > 15.0 and max(rates) < 25.0
 
 
+def _status_texts(statuses) -> list:
+    return [(s.name, s.level, s.message, tuple((kv.key, kv.value) for kv in s.values)) for s in statuses]
+
+
+def test_diagnostics_judge_a_frozen_snapshot_not_the_pipeline(talos_pipeline_parts):
+    """The statuses of a snapshot are those the pipeline reports at its time, and stay so however
+    the pipeline goes on (new rejections, a clock jump, the window reset): they read no pipeline."""
+    import dataclasses
+
+    from comanip_ros.pipeline.diagnostics import statuses
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.0)
+    bad = joint_state_of(robot, q)
+    bad.position[0] = math.nan
+    pipeline.on_joint_state(bad, 0.1)
+    snapshot = pipeline.snapshot(0.5)
+    reported = _status_texts(pipeline.diagnostics(0.5).status)
+    assert _status_texts(statuses(snapshot)) == reported
+    assert dict(reported[1][3])["rejected in window"] == "1"  # the NaN, in the joint_states status
+    for k in range(5):  # the pipeline goes on: rejections, evaluations, a jump back, windows reset
+        pipeline.on_joint_state(bad, 0.6 + k)
+        pipeline.on_joint_state(joint_state_of(robot, q), 0.7 + k)
+        pipeline.diagnostics(0.8 + k)
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.2)
+    assert _status_texts(pipeline.diagnostics(0.5).status) != reported
+    assert _status_texts(statuses(snapshot)) == reported
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        snapshot.last_error = ""
+    with pytest.raises(TypeError):
+        snapshot.window.rejected["nan"] = 0
+
+
 def test_unknown_joint_names_are_bounded_whatever_a_sender_sends(talos_pipeline_parts, logged):
     from comanip_ros.pipeline.joints import MAX_REMEMBERED_NAMES
 

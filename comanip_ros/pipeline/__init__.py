@@ -6,7 +6,8 @@ Its modules, from the per-cycle flow down to what it is made of:
   state in; the evaluation, its messages and markers out), the time and its backward jumps, the
   run-time parameters and the friction set's schedule; :class:`CycleResult`.
 - ``diagnostics.py``: the diagnostic statuses (model, joint_states, contacts, base orientation,
-  evaluation, balance, friction set) built from the pipeline's state and its window of counters.
+  evaluation, balance, friction set) judged from a ``snapshot.py`` :class:`PipelineSnapshot`, a
+  frozen copy of the pipeline's state and of its window of counters (``window.py``).
 - ``model.py``: the robot model: where the URDF comes from (parameter, file, topic), its checks,
   and the parts the pipeline makes for a model (analyzer, weighting, merger, base estimator).
 - ``config.py``: the parameters (:class:`PipelineConfig`) and parameter files.

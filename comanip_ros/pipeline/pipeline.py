@@ -9,7 +9,8 @@ Nothing it is fed can make it raise, except :meth:`set_robot_description` and
 
 This module is the per-cycle flow (inputs, time, evaluation, markers) and the state it keeps; the
 model and the parts made for it are built in :mod:`.model`, the diagnostic statuses in
-:mod:`.diagnostics` (which reads this state and the window of counters kept here).
+:mod:`.diagnostics` (which judges a :class:`~.snapshot.PipelineSnapshot` of this state and of the
+window of counters kept here, :mod:`.window`).
 
 Time (``now``) only goes forward. When it jumps back by more than :data:`CLOCK_JUMP_TOLERANCE`
 (``ros2 bag play --loop``, a restarted simulator, a stepped system clock) every time-based state is
@@ -56,7 +57,7 @@ from ..exceptions import ComanipError, ModelError
 from .base import BaseState
 from .config import PipelineConfig
 from .contacts import ContactMessageError, ContactMonitor
-from .diagnostics import CONTACT_UNKNOWN, MIN_DIAGNOSTICS_WINDOW, REJECTION_INPUTS, Window, balance_level, statuses
+from .diagnostics import MIN_DIAGNOSTICS_WINDOW, balance_level, statuses
 from .joints import JointStateError
 from .model import (
     PipelineModel,
@@ -71,6 +72,8 @@ from .model import (
     resolve_urdf_path,
     xml_text,
 )
+from .snapshot import ContactSourceState, LastCycle, ModelSummary, PipelineSnapshot
+from .window import CONTACT_UNKNOWN, REJECTION_INPUTS, Window
 
 LOG = logging.getLogger("comanip_ros")
 
@@ -536,10 +539,29 @@ class BalancePipeline:
         span = max(now - w.start, 1e-9) if w.start is not None else None
         if span is not None and span >= MIN_DIAGNOSTICS_WINDOW:
             self.rates = (w.joint_states / span, w.evaluations / span)
-        found = statuses(self, now)  # the status builders: diagnostics.py
+        found = statuses(self.snapshot(now))  # the status builders: diagnostics.py
         if span is None or span >= MIN_DIAGNOSTICS_WINDOW:
             w.reset(now)
         return diagnostic_array(types, seconds_to_stamp(types, now), found)
+
+    def snapshot(self, now: float) -> PipelineSnapshot:
+        """A frozen copy of what the diagnostics read, at ``now`` (s); it does not change the pipeline."""
+        robot, monitor = self.robot, self.monitor
+        model = None if robot is None else \
+            ModelSummary(robot.name, robot.nq, robot.nv, robot.num_actuated, self.frame_id, self.model_source)
+        active = tuple(c.frame for c in monitor.active(now))
+        contacts = tuple(ContactSourceState(frame, src.config.kind, src.config.source, src.state(now), frame in active,
+                                            src.normal_force) for frame, src in monitor.sources.items())
+        last = self.last
+        return PipelineSnapshot(
+            now, self.types, self.status_prefix, self.config, model, self.model_error, self.ignored_descriptions,
+            self.window.counts(), dict(self.totals), self.rates,
+            self.merger.age(now) if robot is not None else math.inf,
+            self.merger.unknown_summary() if robot is not None else "",
+            contacts, active, tuple(monitor.silent), tuple(monitor.stale(now)),
+            None if last is None else LastCycle(last.now, last.ellipsoid, last.base, last.contacts),
+            self.last_eval_now, self.last_error, self.clock_jumps, self.last_clock_jump,
+            self.friction, self.fresh_friction(now), self.friction_error, self.friction_worker_state)
 
     # ------------------------------------------------------------------ the friction set (feasible_set friction)
     def friction_due(self, now: float) -> bool:

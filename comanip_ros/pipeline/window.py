@@ -1,0 +1,73 @@
+"""The counters of one diagnostics window: what the pipeline counts every cycle, and their frozen copy.
+
+The pipeline counts into a :class:`Window` (:mod:`.pipeline`); the diagnostics judge a
+:class:`WindowCounts`, the window's frozen copy taken into a :class:`~.snapshot.PipelineSnapshot`,
+and the pipeline then resets the window.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+#: Which diagnostic status reports the rejections of each reason (the rest: joint_states).
+REJECTION_INPUTS = {"contact": "contacts", "base": "base orientation", "description": "model",
+                    "contact_unknown": "contacts"}
+#: The reason of a joint_states sample not evaluated because a contact source was never heard from.
+CONTACT_UNKNOWN = "contact_unknown"
+
+
+@dataclass(frozen=True, slots=True)
+class WindowCounts:
+    """A window's counters at one moment (times in s)."""
+
+    start: Optional[float]
+    joint_states: int
+    evaluations: int
+    rate_skipped: int
+    nonfinite: int
+    rejected: Mapping[str, int]  # per reason
+    last_error: Mapping[str, str]  # per input (REJECTION_INPUTS)
+    clock_jump: str
+    eval_time_sum: float
+    eval_time_max: float
+
+    def rejected_of(self, input_name: str) -> Counter:
+        """The rejections counted under one input's diagnostic status."""
+        return Counter({k: n for k, n in self.rejected.items() if REJECTION_INPUTS.get(k, "joint_states") == input_name})
+
+
+class Window:
+    """The counters since the window's start, which the pipeline counts every cycle and resets
+    after each diagnostics (:meth:`~.pipeline.BalancePipeline.diagnostics`)."""
+
+    def __init__(self) -> None:
+        self.start: Optional[float] = None
+        self.joint_states = 0
+        self.evaluations = 0
+        self.rate_skipped = 0
+        self.nonfinite = 0
+        self.rejected: Counter = Counter()
+        self.last_error: dict[str, str] = {}  # per input (REJECTION_INPUTS)
+        self.clock_jump = ""  # a backward clock jump in this window
+        self.eval_time_sum = 0.0
+        self.eval_time_max = 0.0
+
+    def reset(self, now: float) -> None:
+        self.__init__()
+        self.start = now
+
+    def rejected_of(self, input_name: str) -> Counter:
+        """The rejections counted under one input's diagnostic status."""
+        return self.counts().rejected_of(input_name)
+
+    def counts(self) -> WindowCounts:
+        """A frozen copy of the counters (the window goes on counting and is reset)."""
+        return WindowCounts(self.start, self.joint_states, self.evaluations, self.rate_skipped, self.nonfinite,
+                            MappingProxyType(dict(self.rejected)), MappingProxyType(dict(self.last_error)),
+                            self.clock_jump, self.eval_time_sum, self.eval_time_max)
+
+
+__all__ = ["CONTACT_UNKNOWN", "REJECTION_INPUTS", "Window", "WindowCounts"]
