@@ -861,7 +861,7 @@ def test_the_markers_bytes_are_what_rclpy_serialises():
     robot = PRESETS["talos"].load()
     q = PRESETS["talos"].standing_configuration(robot)
     pipeline = BalancePipeline(PipelineConfig.from_parameters(talos_params(feasible_set="torque")), types)
-    pipeline.frame_id = "pelvis_ütf8"
+    pipeline.model.frame_id = "pelvis_ütf8"
     msg = JointState(name=[j.name for j in robot.joints], position=[float(q[j.idx_q]) for j in robot.joints])
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
     for foot in FEET:  # (a contact never heard from is unknown: no evaluation, no markers)

@@ -365,6 +365,35 @@ def test_new_robot_description_rebuilds_the_model(talos_pipeline_parts):
     assert pipeline.on_joint_state(joint_state_of(robot, q), 0.2).horizontal_area.data == pytest.approx(second)
 
 
+def test_the_model_state_is_no_model_or_one_loaded_model_switched_whole(talos_pipeline_parts):
+    """``pipeline.model`` is NoModel until a description comes, then a LoadedModel whose parts
+    (robot, analyzer, merger, base, URDF) are switched together; a refused description keeps it;
+    the parts are read-only views of it."""
+    from comanip_ros.pipeline.model_state import LoadedModel, NoModel
+    robot, q = talos_pipeline_parts
+    params = {"contacts": list(FEET), "contact": {f: {"kind": "surface", "source": "always"} for f in FEET}}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(params), T)
+    assert isinstance(pipeline.model, NoModel) and not pipeline.model.loaded
+    assert pipeline.robot is None and pipeline.urdf_text == "" and pipeline.frame_id == ""
+    xml = PRESETS["talos"].urdf_path().read_text()
+    pipeline.set_robot_description(xml, "topic /robot_description")
+    first = pipeline.model
+    assert isinstance(first, LoadedModel) and first.loaded and first.text == xml
+    assert (pipeline.robot, pipeline.analyzer, pipeline.merger, pipeline.base) == \
+        (first.robot, first.analyzer, first.merger, first.base)
+    assert pipeline.analyzer.robot is pipeline.robot and pipeline.model_source == "topic /robot_description"
+    with pytest.raises(Exception):
+        pipeline.set_robot_description("<robot name='broken'>", "bad topic message")
+    assert pipeline.model is first
+    stronger = xml.replace('effort="160"', 'effort="320"')
+    pipeline.set_robot_description(stronger, "topic /robot_description")
+    assert pipeline.model is not first and pipeline.urdf_text == stronger
+    assert pipeline.analyzer is not first.analyzer and pipeline.merger is not first.merger
+    for name in ("robot", "analyzer", "merger", "base", "frame_id", "urdf_text", "model_source"):
+        with pytest.raises(AttributeError):
+            setattr(pipeline, name, None)
+
+
 @pytest.mark.parametrize("given", ["urdf_path", "robot_description"])
 def test_a_configured_model_takes_precedence_over_the_topic(given, talos_pipeline_parts):
     robot, q = talos_pipeline_parts
@@ -753,7 +782,7 @@ def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_i
 
     robot, q0 = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(odometry_topic="/odom"), T)
-    pipeline.frame_id = frame_id
+    pipeline.model.frame_id = frame_id  # (another name: the string padding of the encodings)
     encoder = CycleEncoder(frame_id)
     for k in range(5):
         quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()
@@ -915,7 +944,7 @@ def test_the_serialised_markers_equal_the_marker_array_serialised_by_rosbags(fra
 
     robot, q0 = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(odometry_topic="/odom", feasible_set=feasible_set), T)
-    pipeline.frame_id = frame_id
+    pipeline.model.frame_id = frame_id  # (another name: the string padding of the encodings)
     sent = []
     for k in range(3):
         quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()

@@ -9,7 +9,8 @@ Its modules, from the per-cycle flow down to what it is made of:
   evaluation, balance, friction set) judged from a ``snapshot.py`` :class:`PipelineSnapshot`, a
   frozen copy of the pipeline's state and of its window of counters (``window.py``).
 - ``model.py``: the robot model: where the URDF comes from (parameter, file, topic), its checks,
-  and the parts the pipeline makes for a model (analyzer, weighting, merger, base estimator).
+  and the parts the pipeline makes for a model (analyzer, weighting, merger, base estimator);
+  ``model_state.py``: the pipeline's model state, :class:`NoModel` or a :class:`LoadedModel`.
 - ``config.py``: the parameters (:class:`PipelineConfig`) and parameter files.
 - ``joints.py``: joint states merged by name; ``contacts.py``: which contacts are active;
   ``base.py``: the base orientation and twist.

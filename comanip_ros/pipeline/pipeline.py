@@ -72,6 +72,7 @@ from .model import (
     resolve_urdf_path,
     xml_text,
 )
+from .model_state import LoadedModel, NoModel
 from .snapshot import ContactSourceState, LastCycle, ModelSummary, PipelineSnapshot
 from .window import CONTACT_UNKNOWN, REJECTION_INPUTS, Window
 
@@ -132,9 +133,7 @@ class BalancePipeline:
         self.config = config
         self.types = types
         self.log = logger
-        self.robot: Optional[RobotModel] = None
-        self.urdf_text = ""  # the URDF the model was built from
-        self.model_source = ""
+        self.model: NoModel | LoadedModel = NoModel()
         self.model_error = "no robot description yet"
         self.monitor = ContactMonitor(config.contacts, config.stale_policy)
         self.window = Window()
@@ -159,7 +158,6 @@ class BalancePipeline:
         self._feasible_shown = False
         self._friction_asked = -math.inf
         self._mesh_sent = -math.inf
-        self._output_frame: Optional[int] = None  # frame index when frame_id is not the base
         if robot is not None:
             self.install_model(build_model(robot, config, "given model", ""))
         elif config.robot_description:
@@ -176,6 +174,40 @@ class BalancePipeline:
             self.install_model(self._load_xml(text, source))
 
     # ------------------------------------------------------------------ model
+    @property
+    def robot(self) -> Optional[RobotModel]:
+        """The robot model in use (None: none yet; :attr:`model` says more)."""
+        return self.model.robot
+
+    @property
+    def analyzer(self):
+        """The model's :class:`~comanip_ros.core.ManipulabilityAnalyzer` (a loaded model only)."""
+        return self.model.analyzer
+
+    @property
+    def merger(self):
+        """The model's :class:`~.joints.JointStateMerger` (a loaded model only)."""
+        return self.model.merger
+
+    @property
+    def base(self):
+        """The model's :class:`~.base.BaseEstimator` (a loaded model only)."""
+        return self.model.base
+
+    @property
+    def frame_id(self) -> str:
+        """The frame the outputs are in ('' before a model)."""
+        return self.model.frame_id
+
+    @property
+    def urdf_text(self) -> str:
+        """The URDF the model was built from ('' for none, or a given model), for worker processes."""
+        return self.model.text
+
+    @property
+    def model_source(self) -> str:
+        return self.model.source
+
     @property
     def model_from_parameters(self) -> bool:
         """The model comes from ``robot_description`` or ``urdf_path``, which take precedence over
@@ -226,14 +258,8 @@ class BalancePipeline:
     def install_model(self, model: PipelineModel) -> None:
         """Switch to a model made by :meth:`load_description` (at once: every part together)."""
         robot = model.robot
-        self.robot, self.analyzer, self.merger, self.base = robot, model.analyzer, model.merger, model.base
-        self.frame_id, self._output_frame = model.frame_id, model.output_frame
-        self._frame_data = robot.model.createData() if model.output_frame is not None else None
-        self._q = robot.neutral()
-        self._v = np.zeros(robot.nv)
-        if model.text:
-            self.urdf_text = model.text
-        self.model_source, self.model_error = model.source, ""
+        self.model = LoadedModel(model)
+        self.model_error = ""
         self.last = None
         self.friction = None
         self.log.info("robot model '%s' from %s: nq=%d nv=%d, %d actuated joints", robot.name, model.source,
@@ -267,9 +293,9 @@ class BalancePipeline:
         self.log.warning("%s: joint, contact and base ages and the rate limiter reset", why)
         self._latest_now = now
         self.last_eval_now = -math.inf
-        if self.robot is not None:
-            self.merger.reset_time()
-            self.base.set_measurements((None, None))
+        if self.model.loaded:
+            self.model.merger.reset_time()
+            self.model.base.set_measurements((None, None))
         self.monitor.reset_time(now)
         self.friction = None
         if self.last is not None:
@@ -303,11 +329,11 @@ class BalancePipeline:
             self._clock(now)
         self.window.joint_states += 1
         self.totals["joint_states"] += 1
-        if self.robot is None:
+        if not self.model.loaded:
             self._reject("no_model", self.model_error)
             return False
         try:
-            self.merger.update(msg, now)
+            self.model.merger.update(msg, now)
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
             return False
@@ -363,7 +389,7 @@ class BalancePipeline:
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> None:
         """See :meth:`BaseEstimator.on_odometry_values`."""
         self._clock(now)
-        if self.robot is not None and not self.base.on_odometry_values(orientation, twist, now):
+        if self.model.loaded and not self.model.base.on_odometry_values(orientation, twist, now):
             self._reject("base", "Odometry with a zero or non-finite orientation, or a non-finite or implausible "
                                  "twist")
 
@@ -374,8 +400,8 @@ class BalancePipeline:
                       now: float) -> None:
         """See :meth:`BaseEstimator.on_imu_values`."""
         self._clock(now)
-        if self.robot is not None and not self.base.on_imu_values(orientation, angular_velocity,
-                                                                  orientation_covariance0, now):
+        if self.model.loaded and not self.model.base.on_imu_values(orientation, angular_velocity,
+                                                                   orientation_covariance0, now):
             self._reject("base", "Imu without a usable orientation, or with a non-finite or implausible angular "
                                  "velocity")
 
@@ -392,12 +418,13 @@ class BalancePipeline:
         While a contact source has never been heard from (:attr:`ContactMonitor.silent`) the
         contact state is unknown: None (``contact_unknown``), never an evaluation that takes the
         silent contacts for feet in the air."""
-        if self.robot is None:
+        model = self.model
+        if not model.loaded:
             self._reject("no_model", self.model_error)
             return None
-        q, v = self._q, self._v
+        q, v = model.q, model.v
         try:
-            self.merger.fill(q, v, now)
+            model.merger.fill(q, v, now)
         except JointStateError as exc:
             self._reject(exc.reason, str(exc))
             return None
@@ -406,13 +433,13 @@ class BalancePipeline:
             return None
         if contacts is None:
             contacts = self.monitor.active(now)
-        base = self.base.estimate(q, contacts, now)
+        base = model.base.estimate(q, contacts, now)
         self._place_base(q, v, base)
         return PreparedState(q, v, contacts, base)
 
     def _place_base(self, q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
         """The base part of ``q`` and ``v`` from the base state (nothing for a fixed base)."""
-        if self.robot.floating_base:
+        if self.model.robot.floating_base:
             q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
             v[:6] = 0.0 if base.twist is None else base.twist
 
@@ -427,11 +454,12 @@ class BalancePipeline:
         n = len(nows)
         self.window.joint_states += n
         self.totals["joint_states"] += n
-        robot, base = self.robot, self.base
+        model = self.model
+        robot, base = model.robot, model.base
         q = np.empty((n, robot.nq))
-        q[:] = self._q  # the base part is overwritten below (floating) or unused
+        q[:] = model.q  # the base part is overwritten below (floating) or unused
         v = np.empty((n, robot.nv))
-        self.merger.fill_rows(mapping, position, velocity, q, v)
+        model.merger.fill_rows(mapping, position, velocity, q, v)
         current, bases = base.measurements, []
         for k in range(n):
             base.set_measurements(measurements[k])
@@ -439,7 +467,7 @@ class BalancePipeline:
             bases.append(state)
             self._place_base(q[k], v[k], state)
         base.set_measurements(current)
-        self.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
+        model.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
         return q, v, bases
 
     def finish(self, prepared: PreparedState, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
@@ -448,7 +476,7 @@ class BalancePipeline:
         (``nonfinite``), never published."""
         start = time.perf_counter()
         try:
-            e = self.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
+            e = self.model.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
         except ComanipError as exc:
             self._reject("evaluation", str(exc))
             return None
@@ -479,11 +507,12 @@ class BalancePipeline:
     def _output_placement(self, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
         """World-from-output rotation and the output frame's origin (None: the base's, at the
         origin) for the evaluated configuration."""
-        if self._output_frame is None:
+        state = self.model
+        if state.output_frame is None:
             return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
-        model, data = self.robot.model, self._frame_data
+        model, data = state.robot.model, state.frame_data
         pin.forwardKinematics(model, data, prepared.q)
-        placement = pin.updateFramePlacement(model, data, self._output_frame)
+        placement = pin.updateFramePlacement(model, data, state.output_frame)
         return placement.rotation.copy(), placement.translation.copy()
 
     def _stamp(self, stamp):
@@ -528,7 +557,7 @@ class BalancePipeline:
             namespaces = MARKER_NAMESPACES + (FEASIBLE_NAMESPACES if self._feasible_shown else ())
             self._feasible_shown = False
             return MarkerSet(delete_markers(namespaces), seconds_to_stamp(self.types, now),
-                             getattr(self, "frame_id", ""))
+                             self.frame_id)
         return None
 
     def diagnostics(self, now: float):
@@ -546,9 +575,10 @@ class BalancePipeline:
 
     def snapshot(self, now: float) -> PipelineSnapshot:
         """A frozen copy of what the diagnostics read, at ``now`` (s); it does not change the pipeline."""
-        robot, monitor = self.robot, self.monitor
-        model = None if robot is None else \
-            ModelSummary(robot.name, robot.nq, robot.nv, robot.num_actuated, self.frame_id, self.model_source)
+        state, monitor = self.model, self.monitor
+        robot = state.robot
+        model = None if not state.loaded else \
+            ModelSummary(robot.name, robot.nq, robot.nv, robot.num_actuated, state.frame_id, state.source)
         active = tuple(c.frame for c in monitor.active(now))
         contacts = tuple(ContactSourceState(frame, src.config.kind, src.config.source, src.state(now), frame in active,
                                             src.normal_force) for frame, src in monitor.sources.items())
@@ -556,8 +586,8 @@ class BalancePipeline:
         return PipelineSnapshot(
             now, self.types, self.status_prefix, self.config, model, self.model_error, self.ignored_descriptions,
             self.window.counts(), dict(self.totals), self.rates,
-            self.merger.age(now) if robot is not None else math.inf,
-            self.merger.unknown_summary() if robot is not None else "",
+            state.merger.age(now) if state.loaded else math.inf,
+            state.merger.unknown_summary() if state.loaded else "",
             contacts, active, tuple(monitor.silent), tuple(monitor.stale(now)),
             None if last is None else LastCycle(last.now, last.ellipsoid, last.base, last.contacts),
             self.last_eval_now, self.last_error, self.clock_jumps, self.last_clock_jump,
@@ -596,10 +626,11 @@ class BalancePipeline:
         """Apply run-time parameter changes. :raises ParameterError/ComanipError: with the reason;
         nothing changes then."""
         config = self.config.with_dynamic(changes)
-        if self.robot is not None and {"weighting", "weights", "joint_weights"} & set(changes):
-            self.analyzer.weighting = make_weighting(config, self.robot)
-        if self.robot is not None and "feasible_set" in changes:
-            check_feasible_set(config, self.robot)
+        model = self.model
+        if model.loaded and {"weighting", "weights", "joint_weights"} & set(changes):
+            model.analyzer.weighting = make_weighting(config, model.robot)
+        if model.loaded and "feasible_set" in changes:
+            check_feasible_set(config, model.robot)
         self.config = config
 
 

@@ -135,7 +135,7 @@ class ComanipNode(Node):
         params = self._declare_parameters()
         self.config = PipelineConfig.from_parameters(params)  # ParameterError: reported by main()
         self.pipeline = BalancePipeline(self.config, self.types)
-        if self.pipeline.robot is None and not self.config.robot_description_topic:
+        if not self.pipeline.model.loaded and not self.config.robot_description_topic:
             raise ComanipError("no robot model: set robot_description, urdf_path or robot_description_topic")
         self.pipeline_lock = threading.Lock()
         self.callback_errors = 0
@@ -379,7 +379,7 @@ class ComanipNode(Node):
 
     # ------------------------------------------------------------------ the friction set
     def _friction_wanted(self) -> bool:
-        return self.config.feasible_set == "friction" and self.pipeline.robot is not None
+        return self.config.feasible_set == "friction" and self.pipeline.model.loaded
 
     def _update_friction_worker(self) -> None:
         """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise.
