@@ -15,6 +15,7 @@ Its modules, from the per-cycle flow down to what it is made of:
 - ``joints.py``: joint states merged by name; ``contacts.py``: which contacts are active;
   ``base.py``: the base orientation and twist.
 - ``friction.py``: the friction set beside the evaluations (the node's worker process).
+  ``friction_supervisor.py``: that worker's life (started, watched, replaced with a back-off).
 """
 
 from .config import ParameterError, PipelineConfig, load_parameter_file

@@ -25,8 +25,6 @@ import os
 import signal
 import sys
 import threading
-import time
-from typing import Optional
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -46,7 +44,7 @@ from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
-from ..pipeline.friction import FrictionWorker
+from ..pipeline.friction_supervisor import FRICTION_SUPERVISION_PERIOD, FrictionSupervisor
 from ..pipeline.pipeline import excerpt
 from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
@@ -69,18 +67,6 @@ RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
 #: waits again and, with nothing of its own to wake it (our timers and inputs are the input loop's),
 #: would sleep through the shutdown for ever. A bounded wait sees the shut-down context within this.
 SPIN_TIMEOUT = 0.1
-#: s between two looks at the friction worker (is it alive, does it answer, is a new one due)
-FRICTION_SUPERVISION_PERIOD = 0.1
-#: s a friction request may take (or feasible_rate periods, if more) before its worker counts as hung
-FRICTION_TIMEOUT = 2.0
-FRICTION_TIMEOUT_PERIODS = 20
-#: s a friction worker may take to start (spawn an interpreter, import the package, build the model)
-FRICTION_STARTUP_TIMEOUT = 60.0
-#: s before the second and later restarts of a friction worker that keeps failing: doubled each time
-#: up to the last; a worker that served for FRICTION_BACKOFF_RESET s starts the count anew.
-FRICTION_BACKOFF = (1.0, 30.0)
-FRICTION_BACKOFF_RESET = 30.0
-
 
 class _RclpyLogHandler(logging.Handler):
     """Forwards the pipeline's Python log records to the node's rclpy logger (and so to /rosout)."""
@@ -150,15 +136,8 @@ class ComanipNode(Node):
         self.feasible_publishers: dict = {}
         self._feasible_publish: tuple = ()  # their publish methods in FEASIBLE_TOPICS' order
         self._update_feasible_publishers()
-        # feasible_set friction: a worker process, replaced when it fails (see _supervise_friction).
-        # A request carries the generation it was made in: a result of an earlier one (another
-        # feasible_set, model or worker) is dropped.
-        self.friction_worker: Optional[FrictionWorker] = None
-        self._friction_lock = threading.Lock()  # the worker's life: never held with pipeline_lock
-        self._friction_generation = 0
-        self._friction_failures = 0
-        self._friction_restart_at = 0.0  # time.monotonic() of the next start
-        self._retiring: list[threading.Thread] = []  # workers being closed beside the node's work
+        # feasible_set friction: a worker process, replaced when it fails (pipeline/friction_supervisor.py)
+        self.friction_supervisor = FrictionSupervisor(self._on_friction)
         self.pipeline.status_prefix = self.get_fully_qualified_name().lstrip("/")  # as diagnostic_updater
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
@@ -193,13 +172,7 @@ class ComanipNode(Node):
         """Stop taking inputs and end the friction worker (within about 3 s, whatever its state: a
         stopped or hung one is killed), every child process reaped; call before :meth:`destroy_node`."""
         self.input_loop.stop()
-        with self._friction_lock:
-            worker, self.friction_worker = self.friction_worker, None
-            retiring, self._retiring = self._retiring, []
-        if worker is not None:
-            worker.close()
-        for thread in retiring:
-            thread.join(1.5)
+        self.friction_supervisor.close()
         left = end_children(1.0)  # a worker still starting, multiprocessing's resource tracker: none outlives us
         if left:
             self.get_logger().error(f"child processes {left} could not be reaped before the node's exit")
@@ -328,9 +301,7 @@ class ComanipNode(Node):
                     for publish, data in zip(self._feasible_publish, encoder.feasible(result, config.marker_scale)):
                         publish(data)
                 elif config.feasible_set == "friction" and pipeline.friction_due(now):
-                    worker = self.friction_worker
-                    if worker is not None and worker.submit(result.ellipsoid.q, result.ellipsoid.v, result.contacts,
-                                                            (self._friction_generation, result)):
+                    if self.friction_supervisor.submit(result):
                         pipeline.asked_friction(now)
 
         return handle
@@ -378,86 +349,28 @@ class ComanipNode(Node):
         return guarded
 
     # ------------------------------------------------------------------ the friction set
-    def _friction_wanted(self) -> bool:
-        return self.config.feasible_set == "friction" and self.pipeline.model.loaded
-
     def _update_friction_worker(self) -> None:
-        """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise.
-        Never waits for a process: a worker starts and ends beside the node's work (a parameter call
-        answers at once)."""
-        with self._friction_lock:
-            self._friction_generation += 1  # what is in flight belongs to the set or model before
-            worker = self.friction_worker
-            if worker is not None and (not self._friction_wanted() or worker.urdf_text != self.pipeline.urdf_text):
-                self.friction_worker = None
-                self._retire(worker)
-            if self._friction_wanted() and self.friction_worker is None:
-                self._friction_failures, self._friction_restart_at = 0, 0.0
-                self._start_friction_worker()
-
-    def _start_friction_worker(self) -> None:
-        self.friction_worker = FrictionWorker(self.pipeline.config, self.pipeline.urdf_text, self._on_friction)
-
-    def _retire(self, worker: FrictionWorker) -> None:
-        """Close ``worker`` in a thread of its own (it may take a second: a stopped one is killed)."""
-        self._retiring = [t for t in self._retiring if t.is_alive()]
-        thread = threading.Thread(target=worker.close, name="comanip friction close", daemon=True)
-        thread.start()
-        self._retiring.append(thread)
-
-    def _friction_timeout(self) -> float:
-        return max(FRICTION_TIMEOUT, FRICTION_TIMEOUT_PERIODS / self.config.feasible_rate)
+        """A worker while ``feasible_set`` is ``friction`` (made again for a new model), none otherwise;
+        never waits for a process (a parameter call answers at once)."""
+        self.friction_supervisor.update(self.pipeline.model, self.pipeline.config)
 
     def _supervise_friction(self) -> None:
         """The friction worker's watchdog (the input loop's thread, every FRICTION_SUPERVISION_PERIOD):
-        a worker that ended (killed, crashed), did not start, or gives no result for much longer than
-        its period (stopped, hung) is reported (log, diagnostics) and replaced, at once the first time,
-        then after a back-off while it keeps failing."""
-        now = time.monotonic()
-        with self._friction_lock:
-            worker = self.friction_worker
-            if worker is None:
-                if self._friction_wanted() and now >= self._friction_restart_at and self._friction_failures:
-                    self._start_friction_worker()
-                return
-            why = ""
-            if worker.state == "failed":
-                why = worker.failure
-            elif worker.state == "starting" and now - worker.created > FRICTION_STARTUP_TIMEOUT:
-                why = f"the friction worker did not start within {FRICTION_STARTUP_TIMEOUT:.0f} s"
-            else:
-                late = worker.overdue(now, self._friction_timeout())
-                if late:
-                    why = f"the friction worker gave no result for {late:.1f} s (stopped or hung)"
-            if not why:
-                if worker.results and worker.ready_since is not None and \
-                        now - worker.ready_since > FRICTION_BACKOFF_RESET:
-                    self._friction_failures = 0
-                return
-            self._friction_failures += 1
-            first, last = FRICTION_BACKOFF
-            delay = 0.0 if self._friction_failures == 1 else min(last, first * 2 ** (self._friction_failures - 2))
-            self._friction_restart_at = now + delay
-            self._friction_generation += 1
-            self.friction_worker = None
-            self._retire(worker)
-            if delay == 0.0:
-                self._start_friction_worker()
-        message = f"friction set: {why}; " + ("a new worker started" if delay == 0.0 else
-                                               f"failure {self._friction_failures} in a row, a new worker in "
-                                               f"{delay:.0f} s")
-        self.get_logger().error(message)
-        with self.pipeline_lock:
-            self.pipeline.friction_error = message
+        what went wrong is logged and reported in the diagnostics."""
+        message = self.friction_supervisor.supervise(self.pipeline.config)
+        if message:
+            self.get_logger().error(message)
+            with self.pipeline_lock:
+                self.pipeline.friction_error = message
 
     def _on_friction(self, meta, numbers, error: str) -> None:
         """A friction set from the worker (its results thread), with what it was asked for: the
         generation and the cycle. Kept for the diagnostics and markers and published, unless it
         belongs to an earlier generation (another feasible_set or model since)."""
-        generation, cycle = meta
         with self.pipeline_lock:
-            if generation != self._friction_generation or self.pipeline.config.feasible_set != "friction":
+            if not self.friction_supervisor.accepts(meta) or self.pipeline.config.feasible_set != "friction":
                 return
+            cycle = meta.cycle
             if numbers is None:
                 self.pipeline.friction_error = error
                 if error:
@@ -495,10 +408,7 @@ class ComanipNode(Node):
             self.pub_markers.publish(marker_array_bytes(markers))
 
     def _publish_diagnostics(self) -> None:
-        worker = self.friction_worker
-        state = "" if worker is None else worker.state
-        if worker is None and self._friction_wanted():
-            state = "restarting"
+        state = self.friction_supervisor.state
         with self.pipeline_lock:
             self.pipeline.friction_worker_state = state
             diagnostics = self.pipeline.diagnostics(self._now())
