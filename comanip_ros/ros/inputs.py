@@ -16,8 +16,11 @@ sent. The markers and diagnostics timers are in the same wait set and run in the
 between two batches, so the cycle never waits for them (nor for a lock they hold). The executor
 keeps the rest: the parameter services, ``/clock`` and ``/robot_description``.
 
-This uses ``rclpy``'s C extension (``rclpy.impl.implementation_singleton``) as rclpy's own
-executor does: the wait set and the take are not in rclpy's Python API.
+This uses ``rclpy``'s C extension (``rclpy.impl.implementation_singleton``: ``WaitSet``, the
+handles' ``take_message``, ``is_timer_ready``, ``call_timer``) as rclpy's own executor does: the
+wait set and the raw take are not in rclpy's Python API, and its executor's per-message path cost
+more than the evaluation (docs/speed.md). ``test/test_node_rclpy_private.py`` fails when a ROS
+release changes these names or what they do.
 """
 
 from __future__ import annotations
@@ -103,6 +106,8 @@ class InputLoop:
                     held.enter_context(sub.handle)
                 for timer, _ in self._timers:
                     held.enter_context(timer.handle)
+                # private rclpy API (see the module docstring): subscriptions, guard conditions, timers,
+                # clients, services, events
                 wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(self._timers), 0, 0, 0, self._context.handle)
             except Exception as exc:  # noqa: BLE001 - a signal shut the context down as the loop started
                 self._failed(exc)

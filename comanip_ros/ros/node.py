@@ -34,6 +34,8 @@ from rclpy.exceptions import (
     ParameterAlreadyDeclaredException,
 )
 from rclpy.executors import ExternalShutdownException
+# Private rclpy API, on purpose: rcl's errors have no public class (rclpy raises its C extension's
+# RCLError); test/test_node_rclpy_private.py fails when a ROS release changes it.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -198,7 +200,7 @@ class ComanipNode(Node):
             raise ComanipError(f"parameter '{name}' is given twice") from exc
 
     def _declare_parameters(self) -> dict:
-        rclpy_own = set(self._parameters)  # use_sim_time, start_type_description_service ...
+        rclpy_own = set(self.get_parameters_by_prefix(""))  # use_sim_time, start_type_description_service ...
         params = {p.name: self._declare(p.name, p.default, p) for p in PARAMS}
         for frame in check_contact_frames(params["contacts"]):  # a repeated frame: refused before declaring
             for p in CONTACT_PARAMS:
@@ -206,7 +208,7 @@ class ComanipNode(Node):
                 params[name] = self._declare(name, p.default, p)
         # Overrides of names we do not declare are dropped by rclpy without a word: hand them to the
         # schema, which refuses unknown names as it does for the bag tools. (rclpy keeps the
-        # overrides in a private attribute; there is no public accessor.)
+        # overrides in a private attribute; there is no public accessor: test_node_rclpy_private.py.)
         for name, parameter in getattr(self, "_parameter_overrides", {}).items():
             if name not in params and name not in rclpy_own and not name.startswith("qos_overrides."):
                 params[name] = _plain(parameter.value)
