@@ -340,6 +340,27 @@ def test_balance_diagnostics_and_runtime_parameters(talos_pipeline_parts):
     assert after != pytest.approx(before)
 
 
+def test_the_feasible_set_is_a_feasible_set_enum_and_compared_as_one(talos_pipeline_parts):
+    """PipelineConfig.feasible_set holds a FeasibleSet (equal to the parameter's text), from the
+    parameters and after a run-time change; pipeline/ and ros/ compare no string for the kind."""
+    import re
+    from pathlib import Path
+
+    from comanip_ros.core.feasible_set import FeasibleSet
+    config = talos_config(feasible_set="torque")
+    assert config.feasible_set is FeasibleSet.TORQUE and config.feasible_set == "torque"
+    assert talos_config().feasible_set is FeasibleSet.NONE
+    pipeline = BalancePipeline(config, T)
+    pipeline.set_parameters({"feasible_set": "friction"})
+    assert pipeline.config.feasible_set is FeasibleSet.FRICTION and str(pipeline.config.feasible_set) == "friction"
+    compare = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](none|torque|friction)["']""")
+    root = Path(__file__).resolve().parents[1] / "comanip_ros"
+    found = [f"{path.relative_to(root)}:{n}: {line.strip()}" for part in ("pipeline", "ros")
+             for path in sorted((root / part).glob("*.py"))
+             for n, line in enumerate(path.read_text().splitlines(), 1) if compare.search(line)]
+    assert not found, "the feasible set's kind compared as a string:\n" + "\n".join(found)
+
+
 def test_max_rate_caps_evaluations(talos_pipeline_parts):
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(max_rate=100.0), T)

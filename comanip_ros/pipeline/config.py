@@ -15,6 +15,7 @@ import re
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Optional
 
+from ..core.feasible_set import FeasibleSet
 from ..core.files import read_regular_file
 from ..core.weighting import WEIGHTINGS
 from ..feasible.wrench_cone import MAX_FACES, MIN_FACES
@@ -28,7 +29,7 @@ class ParameterError(ComanipError):
 CONTACT_SOURCES = ("bool", "wrench", "always")
 STALE_POLICIES = ("hold", "release")
 BASE_SOURCES = ("auto", "odometry", "imu", "contacts", "level")
-FEASIBLE_SETS = ("none", "torque", "friction")
+FEASIBLE_SETS = tuple(s.value for s in FeasibleSet)  # the parameter's texts
 FRICTION_NORMALS = ("world", "x", "y", "z", "-x", "-y", "-z")
 AXES = ("x", "y", "z")
 
@@ -189,7 +190,7 @@ class PipelineConfig:
     diagnostics_rate: float = 1.0
     area_warn: float = 0.0
     area_error: float = 0.0
-    feasible_set: str = "none"
+    feasible_set: FeasibleSet = FeasibleSet.NONE
     feasible_rate: float = 50.0
     guaranteed_acceleration_warn: float = 0.0
     guaranteed_acceleration_error: float = 0.0
@@ -246,7 +247,7 @@ class PipelineConfig:
             if name == "weighting":
                 values[name] = _choice(value, name, WEIGHTINGS)
             elif name == "feasible_set":
-                values[name] = _choice(value, name, FEASIBLE_SETS)
+                values[name] = FeasibleSet(_choice(value, name, FEASIBLE_SETS))
             elif name in ("weights", "joint_weights"):
                 floats = _floats(value, name)
                 if name == "weights" and floats == (0.0,):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from ..conversion.outputs import diagnostic_status
+from ..core.feasible_set import FeasibleSet
 from .snapshot import PipelineSnapshot
 from .window import CONTACT_UNKNOWN, REJECTION_INPUTS, Window, WindowCounts
 
@@ -30,7 +31,7 @@ def statuses(s: PipelineSnapshot) -> list:
     hw = s.model.name if s.model is not None else ""
     found = [model_status(s, hw), joint_states_status(s, hw), contacts_status(s, hw), base_status(s, hw),
              evaluation_status(s, hw), balance_status(s, hw)]
-    if s.config.feasible_set == "friction":
+    if s.config.feasible_set == FeasibleSet.FRICTION:
         found.append(friction_status(s, hw))
     return found
 
@@ -165,7 +166,7 @@ def balance_status(s: PipelineSnapshot, hw: str):
     message = f"horizontal area {area:.1f} (m/s^2)^2"
     values = {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
               "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)}
-    if cfg.feasible_set == "friction":
+    if cfg.feasible_set == FeasibleSet.FRICTION:
         f = s.fresh_friction
         if f is None:
             message += "; friction set: none yet" + (f" ({s.friction_error})" if s.friction_error else "")
@@ -185,7 +186,7 @@ def balance_status(s: PipelineSnapshot, hw: str):
                            "friction set empty": False, "LPs": f.lp_count,
                            "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                            "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
-    if cfg.feasible_set == "torque":
+    if cfg.feasible_set == FeasibleSet.TORQUE:
         z = e.feasible
         guaranteed = z.horizontal.guaranteed_acceleration
         level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,

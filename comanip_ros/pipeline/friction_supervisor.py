@@ -18,6 +18,7 @@ import threading
 import time
 from typing import Callable, NamedTuple, Optional
 
+from ..core.feasible_set import FeasibleSet
 from .config import PipelineConfig
 from .friction import FrictionWorker
 from .model_state import LoadedModel, NoModel
@@ -80,7 +81,7 @@ class FrictionSupervisor:
         another URDF), none otherwise. What is in flight belongs to the state before: dropped."""
         with self._lock:
             self.generation += 1
-            self._wanted = model.loaded and config.feasible_set == "friction"
+            self._wanted = model.loaded and config.feasible_set == FeasibleSet.FRICTION
             self._urdf_text = model.text
             worker = self.worker
             if worker is not None and (not self._wanted or worker.urdf_text != model.text):

@@ -21,6 +21,7 @@ from typing import Optional
 import numpy as np
 
 from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
+from ..core.feasible_set import FeasibleSet
 from ..core.model import read_urdf_text
 from ..exceptions import ComanipError, ContactError, ModelError
 from .base import BaseEstimator
@@ -115,7 +116,7 @@ def make_weighting(config: PipelineConfig, robot: RobotModel) -> Weighting:
 
 def check_feasible_set(config: PipelineConfig, robot: RobotModel) -> None:
     """:raises ParameterError: the configured feasible set needs what the model lacks (torque limits)."""
-    if config.feasible_set in ("torque", "friction"):
+    if config.feasible_set != FeasibleSet.NONE:
         try:
             robot.torque_limits()
         except ComanipError as exc:

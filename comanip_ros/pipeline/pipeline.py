@@ -53,6 +53,7 @@ from ..conversion.outputs import (
 )
 from ..core import RobotModel
 from ..core.ellipsoid import Ellipsoid
+from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError, ModelError
 from .base import BaseState
 from .config import PipelineConfig
@@ -499,7 +500,7 @@ class BalancePipeline:
             radii = axes = center = area = None
         self.last = result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area,
                                          R, origin)
-        if messages and self.config.feasible_set == "torque":
+        if messages and self.config.feasible_set == FeasibleSet.TORQUE:
             result.feasible = feasible_messages(self.types, result, self.config.marker_scale, radii.header.stamp,
                                                 self.frame_id)
         return result
@@ -540,12 +541,12 @@ class BalancePipeline:
             specs = ellipsoid_markers(last.ellipsoid, last.rotation, last.com, scale, lifetime)
             friction = self.fresh_friction(now)
             mesh = None  # the sets' meshes: less often than the rest
-            if self.config.feasible_set != "none" and not 0.0 <= now - self._mesh_sent < MESH_PERIOD:
+            if self.config.feasible_set != FeasibleSet.NONE and not 0.0 <= now - self._mesh_sent < MESH_PERIOD:
                 mesh, self._mesh_sent = max(3.0 * MESH_PERIOD, lifetime), now
-            if self.config.feasible_set == "torque":
+            if self.config.feasible_set == FeasibleSet.TORQUE:
                 specs += feasible_markers(last.ellipsoid.feasible, last.rotation, last.com, scale, lifetime, mesh)
                 self._feasible_shown = True
-            elif self.config.feasible_set == "friction" and friction is not None:
+            elif self.config.feasible_set == FeasibleSet.FRICTION and friction is not None:
                 specs += friction_markers(friction, scale, lifetime, mesh)
                 self._feasible_shown = True
             elif self._feasible_shown:  # switched off at run time: withdraw them
@@ -596,7 +597,7 @@ class BalancePipeline:
     # ------------------------------------------------------------------ the friction set (feasible_set friction)
     def friction_due(self, now: float) -> bool:
         """Whether the friction set of the cycle just evaluated is due (``feasible_rate``)."""
-        if self.config.feasible_set != "friction":
+        if self.config.feasible_set != FeasibleSet.FRICTION:
             return False
         due = self.friction is None or now - self._friction_asked >= 1.0 / self.config.feasible_rate \
             or now < self._friction_asked

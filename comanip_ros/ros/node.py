@@ -43,6 +43,7 @@ from rclpy.serialization import deserialize_message
 
 from ..conversion.cdr import CycleEncoder, JointStateDecoder, ValueDecoder, marker_array_bytes
 from ..conversion.messages import TYPE_NAMES, MessageTypes
+from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
@@ -58,7 +59,8 @@ DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliabili
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The ``~/feasible/...`` topics of each ``feasible_set``, in the order of CycleEncoder.feasible /
-#: .friction's messages, and their message types.
+#: .friction's messages, and their message types. (Keyed by the parameter's text, which a
+#: FeasibleSet equals and hashes as: test_metrics_record.py reads this table as a literal.)
 FEASIBLE_TOPICS = {"none": (), "torque": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon"),
                    "friction": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon", "friction_empty")}
 FEASIBLE_TYPES = {"horizontal_area": "Float64", "guaranteed_acceleration": "Float64",
@@ -299,10 +301,10 @@ class ComanipNode(Node):
                 for publish, data in zip(publishers, encoder.cycle(result)):
                     publish(data)
                 config = pipeline.config
-                if config.feasible_set == "torque":
+                if config.feasible_set == FeasibleSet.TORQUE:
                     for publish, data in zip(self._feasible_publish, encoder.feasible(result, config.marker_scale)):
                         publish(data)
-                elif config.feasible_set == "friction" and pipeline.friction_due(now):
+                elif config.feasible_set == FeasibleSet.FRICTION and pipeline.friction_due(now):
                     if self.friction_supervisor.submit(result):
                         pipeline.asked_friction(now)
 
@@ -370,7 +372,7 @@ class ComanipNode(Node):
         generation and the cycle. Kept for the diagnostics and markers and published, unless it
         belongs to an earlier generation (another feasible_set or model since)."""
         with self.pipeline_lock:
-            if not self.friction_supervisor.accepts(meta) or self.pipeline.config.feasible_set != "friction":
+            if not self.friction_supervisor.accepts(meta) or self.pipeline.config.feasible_set != FeasibleSet.FRICTION:
                 return
             cycle = meta.cycle
             if numbers is None:
