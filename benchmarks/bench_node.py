@@ -198,7 +198,7 @@ def _percentiles(latency_ms: np.ndarray) -> dict:
     return {"p50": p50, "p90": p90, "p99": p99, "max": float(latency_ms.max())}
 
 
-def _round_stats(result: dict, target: str, series: dict) -> dict:
+def round_stats(result: dict, target: str, series: dict) -> dict:
     stamps = np.asarray(result["stamps"], dtype=np.int64)
     rec_stamps, rec_times = series[TARGETS[target]["out"]]
     order = np.argsort(rec_stamps, kind="stable")
@@ -253,7 +253,7 @@ def node_status(rec: dict, task: str) -> dict:
     return next((status for name, status in rec["status"].items() if name.endswith(f"comanip: {task}")), {})
 
 
-def _node_diagnostics(meta: dict, windows: list) -> dict:
+def node_diagnostics(meta: dict, windows: list) -> dict:
     """The node's /diagnostics published inside its measured windows (ns of the wall clock)."""
     ev_mean, ev_rate, js_rate, rejected = [], [], [], 0
     for rec in meta["diagnostics"]:
@@ -313,12 +313,12 @@ def run_benchmark(args) -> dict:
         for rate in args.rate:
             per = {}
             for target in args.targets:
-                rounds = [_round_stats(res, target, series) for rt, targets, res in raw
+                rounds = [round_stats(res, target, series) for rt, targets, res in raw
                           if rt == rate and target in targets]
                 per[target] = _summarise(rounds)
             if "node" in per:
                 windows = [(r["t_start"], r["t_end"]) for r in per["node"]["rounds"]]
-                per["node"]["diagnostics"] = _node_diagnostics(meta, windows)
+                per["node"]["diagnostics"] = node_diagnostics(meta, windows)
             results[rate] = per
         results["exit_codes"] = stopped["exit_codes"]
         results["counts"] = meta["counts"]
@@ -326,7 +326,7 @@ def run_benchmark(args) -> dict:
     return results
 
 
-def _p99(latency: np.ndarray) -> float:
+def p99(latency: np.ndarray) -> float:
     return float(np.percentile(latency, 99)) if latency.size else float("nan")
 
 
@@ -347,11 +347,11 @@ def _print_results(args, results: dict) -> None:
         relay = per.get("relay")
         for target in args.targets:
             s = per[target]
-            rounds = ", ".join(f"{100 * r['kept'] / r['n']:.1f} % {_p99(r['latency']):.2f} ms" for r in s["rounds"])
+            rounds = ", ".join(f"{100 * r['kept'] / r['n']:.1f} % {p99(r['latency']):.2f} ms" for r in s["rounds"])
             ratio = ""
             if relay is not None and target != "relay":
-                per_round = statistics.median(_p99(r["latency"]) for r in s["rounds"]) / statistics.median(
-                    _p99(r["latency"]) for r in relay["rounds"])
+                per_round = statistics.median(p99(r["latency"]) for r in s["rounds"]) / statistics.median(
+                    p99(r["latency"]) for r in relay["rounds"])
                 ratio = (f"p99 / relay p99 = {s['p99'] / relay['p99']:.2f} (medians of the rounds' p99: "
                          f"{per_round:.2f}), CPU/msg / relay = {s['cpu_us'] / relay['cpu_us']:.2f}; ")
             print(f"{'':6} {target:>6}: {ratio}rounds (kept, p99): {rounds}; driver load {s['driver_load']:.0f} %, "
@@ -413,15 +413,15 @@ def main(argv=None) -> int:
     if args.breakdown or args.breakdown_only:
         results["breakdown"] = run_breakdown(args)
     if args.json:
-        Path(args.json).write_text(json.dumps(_jsonable(results), indent=1))
+        Path(args.json).write_text(json.dumps(jsonable(results), indent=1))
     return 0
 
 
-def _jsonable(obj):
+def jsonable(obj):
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items() if k != "latency"}
+        return {str(k): jsonable(v) for k, v in obj.items() if k != "latency"}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.generic):
         return obj.item()
     if isinstance(obj, np.ndarray):

@@ -288,8 +288,8 @@ def _analyse(args, report: dict, result: dict, stopped: dict, wall_cmd: int) -> 
     series, meta = stopped["series"], stopped["meta"]
     if series is None:
         raise RuntimeError("the recorder wrote nothing")
-    stats = {target: bn._round_stats(result, target, series) for target in ("node", "relay")}
-    diagnostics = bn._node_diagnostics(meta, [(stats["node"]["t_start"], stats["node"]["t_end"])])
+    stats = {target: bn.round_stats(result, target, series) for target in ("node", "relay")}
+    diagnostics = bn.node_diagnostics(meta, [(stats["node"]["t_start"], stats["node"]["t_end"])])
     sources = Counter()
     for rec in meta["diagnostics"]:
         source = bn.node_status(rec, "base orientation").get("values", {}).get("source")
@@ -326,7 +326,7 @@ def _analyse(args, report: dict, result: dict, stopped: dict, wall_cmd: int) -> 
         "node_cpu_us": stats["node"]["cpu_us"], "relay_cpu_us": stats["relay"]["cpu_us"],
         "cpu_ratio": stats["node"]["cpu_us"] / stats["relay"]["cpu_us"],
         "node_load": stats["node"]["cpu_load"], "relay_load": stats["relay"]["cpu_load"],
-        "node_p99_ms": bn._p99(stats["node"]["latency"]), "relay_p99_ms": bn._p99(stats["relay"]["latency"]),
+        "node_p99_ms": bn.p99(stats["node"]["latency"]), "relay_p99_ms": bn.p99(stats["relay"]["latency"]),
         "achieved_rate": result["achieved_rate"], "late_intervals": result["late"],
         "interval_max_ms": result["interval_max_us"] / 1000, "driver_load": stats["node"]["driver_load"],
         "recorder_load": stats["node"]["recorder_load"], "drive_start_s": drive_start,
@@ -432,7 +432,7 @@ def main(argv=None) -> int:
         signal.alarm(0)
     if args.json and report:
         report["exit_code"] = code
-        Path(args.json).write_text(json.dumps(bn._jsonable(report), indent=1))
+        Path(args.json).write_text(json.dumps(bn.jsonable(report), indent=1))
     return code
 
 

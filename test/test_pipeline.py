@@ -361,6 +361,39 @@ def test_the_feasible_set_is_a_feasible_set_enum_and_compared_as_one(talos_pipel
     assert not found, "the feasible set's kind compared as a string:\n" + "\n".join(found)
 
 
+#: The private names of others that pipeline/ and ros/ read, each for a reason written where it is
+#: read: rclpy's C extension (ros/inputs.py, ros/node.py; test_node_rclpy_private.py checks it),
+#: rclpy's record of undeclared overrides, the stdlib's resource tracker (ros/children.py).
+ALLOWED_PRIVATE_READS = {("ros/children.py", "resource_tracker._resource_tracker"),
+                         ("ros/children.py", "getattr(resource_tracker._resource_tracker, '_pid')"),
+                         ("ros/children.py", "getattr(resource_tracker._resource_tracker, '_stop')"),
+                         ("ros/node.py", "getattr(self, '_parameter_overrides')")}
+
+
+def test_no_module_of_pipeline_or_ros_reads_another_objects_private_attributes():
+    """Only an object's own methods touch its ``_names`` (``self._x``): the modules of pipeline/
+    and ros/ (and the node benchmarks, which share functions) talk to each other, and to their
+    libraries, through public names, but for the few listed with their reasons."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "comanip_ros"
+    sources = [path for part in ("pipeline", "ros") for path in sorted((root / part).glob("*.py"))]
+    sources += [root.parent / "benchmarks" / f for f in ("bench_node.py", "soak_node.py")]  # (soak_node uses bench_node)
+    found = set()
+    for path in sources:
+        name = f"{path.parent.name}/{path.name}"
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__") \
+                    and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                found.add((name, ast.unparse(node)))
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "getattr" \
+                    and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant) \
+                    and str(node.args[1].value).startswith("_") and not str(node.args[1].value).startswith("__"):
+                found.add((name, f"getattr({ast.unparse(node.args[0])}, {node.args[1].value!r})"))
+    assert found - ALLOWED_PRIVATE_READS == set(), sorted(found - ALLOWED_PRIVATE_READS)
+
+
 def test_max_rate_caps_evaluations(talos_pipeline_parts):
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(max_rate=100.0), T)
