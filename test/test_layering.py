@@ -142,7 +142,6 @@ def circles(graph: dict[str, set[str]]) -> list[frozenset]:
 #: entry must go; once none is left, test_no_circle_even_under_type_checking is the only check.
 TODAYS_TYPING_CIRCLES = (
     ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
-    ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
 )
 
 

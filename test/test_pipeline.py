@@ -340,6 +340,60 @@ def test_balance_diagnostics_and_runtime_parameters(talos_pipeline_parts):
     assert after != pytest.approx(before)
 
 
+def test_the_feasible_set_is_a_feasible_set_enum_and_compared_as_one(talos_pipeline_parts):
+    """PipelineConfig.feasible_set holds a FeasibleSet (equal to the parameter's text), from the
+    parameters and after a run-time change; pipeline/ and ros/ compare no string for the kind."""
+    import re
+    from pathlib import Path
+
+    from comanip_ros.core.feasible_set import FeasibleSet
+    config = talos_config(feasible_set="torque")
+    assert config.feasible_set is FeasibleSet.TORQUE and config.feasible_set == "torque"
+    assert talos_config().feasible_set is FeasibleSet.NONE
+    pipeline = BalancePipeline(config, T)
+    pipeline.set_parameters({"feasible_set": "friction"})
+    assert pipeline.config.feasible_set is FeasibleSet.FRICTION and str(pipeline.config.feasible_set) == "friction"
+    compare = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](none|torque|friction)["']""")
+    root = Path(__file__).resolve().parents[1] / "comanip_ros"
+    found = [f"{path.relative_to(root)}:{n}: {line.strip()}" for part in ("pipeline", "ros")
+             for path in sorted((root / part).glob("*.py"))
+             for n, line in enumerate(path.read_text().splitlines(), 1) if compare.search(line)]
+    assert not found, "the feasible set's kind compared as a string:\n" + "\n".join(found)
+
+
+#: The private names of others that pipeline/ and ros/ read, each for a reason written where it is
+#: read: rclpy's C extension (ros/inputs.py, ros/node.py; test_node_rclpy_private.py checks it),
+#: rclpy's record of undeclared overrides, the stdlib's resource tracker (ros/children.py).
+ALLOWED_PRIVATE_READS = {("ros/children.py", "resource_tracker._resource_tracker"),
+                         ("ros/children.py", "getattr(resource_tracker._resource_tracker, '_pid')"),
+                         ("ros/children.py", "getattr(resource_tracker._resource_tracker, '_stop')"),
+                         ("ros/node.py", "getattr(self, '_parameter_overrides')")}
+
+
+def test_no_module_of_pipeline_or_ros_reads_another_objects_private_attributes():
+    """Only an object's own methods touch its ``_names`` (``self._x``): the modules of pipeline/
+    and ros/ (and the node benchmarks, which share functions) talk to each other, and to their
+    libraries, through public names, but for the few listed with their reasons."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "comanip_ros"
+    sources = [path for part in ("pipeline", "ros") for path in sorted((root / part).glob("*.py"))]
+    sources += [root.parent / "benchmarks" / f for f in ("bench_node.py", "soak_node.py")]  # (soak_node uses bench_node)
+    found = set()
+    for path in sources:
+        name = f"{path.parent.name}/{path.name}"
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__") \
+                    and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                found.add((name, ast.unparse(node)))
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "getattr" \
+                    and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant) \
+                    and str(node.args[1].value).startswith("_") and not str(node.args[1].value).startswith("__"):
+                found.add((name, f"getattr({ast.unparse(node.args[0])}, {node.args[1].value!r})"))
+    assert found - ALLOWED_PRIVATE_READS == set(), sorted(found - ALLOWED_PRIVATE_READS)
+
+
 def test_max_rate_caps_evaluations(talos_pipeline_parts):
     robot, q = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(max_rate=100.0), T)
@@ -363,6 +417,35 @@ def test_new_robot_description_rebuilds_the_model(talos_pipeline_parts):
     assert "bad topic message" in pipeline.model_error
     # The previous model still serves.
     assert pipeline.on_joint_state(joint_state_of(robot, q), 0.2).horizontal_area.data == pytest.approx(second)
+
+
+def test_the_model_state_is_no_model_or_one_loaded_model_switched_whole(talos_pipeline_parts):
+    """``pipeline.model`` is NoModel until a description comes, then a LoadedModel whose parts
+    (robot, analyzer, merger, base, URDF) are switched together; a refused description keeps it;
+    the parts are read-only views of it."""
+    from comanip_ros.pipeline.model_state import LoadedModel, NoModel
+    robot, q = talos_pipeline_parts
+    params = {"contacts": list(FEET), "contact": {f: {"kind": "surface", "source": "always"} for f in FEET}}
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(params), T)
+    assert isinstance(pipeline.model, NoModel) and not pipeline.model.loaded
+    assert pipeline.robot is None and pipeline.urdf_text == "" and pipeline.frame_id == ""
+    xml = PRESETS["talos"].urdf_path().read_text()
+    pipeline.set_robot_description(xml, "topic /robot_description")
+    first = pipeline.model
+    assert isinstance(first, LoadedModel) and first.loaded and first.text == xml
+    assert (pipeline.robot, pipeline.analyzer, pipeline.merger, pipeline.base) == \
+        (first.robot, first.analyzer, first.merger, first.base)
+    assert pipeline.analyzer.robot is pipeline.robot and pipeline.model_source == "topic /robot_description"
+    with pytest.raises(Exception):
+        pipeline.set_robot_description("<robot name='broken'>", "bad topic message")
+    assert pipeline.model is first
+    stronger = xml.replace('effort="160"', 'effort="320"')
+    pipeline.set_robot_description(stronger, "topic /robot_description")
+    assert pipeline.model is not first and pipeline.urdf_text == stronger
+    assert pipeline.analyzer is not first.analyzer and pipeline.merger is not first.merger
+    for name in ("robot", "analyzer", "merger", "base", "frame_id", "urdf_text", "model_source"):
+        with pytest.raises(AttributeError):
+            setattr(pipeline, name, None)
 
 
 @pytest.mark.parametrize("given", ["urdf_path", "robot_description"])
@@ -631,6 +714,39 @@ def test_fast_diagnostics_judge_rates_over_a_long_enough_window(talos_pipeline_p
     assert min(rates) > 15.0 and max(rates) < 25.0
 
 
+def _status_texts(statuses) -> list:
+    return [(s.name, s.level, s.message, tuple((kv.key, kv.value) for kv in s.values)) for s in statuses]
+
+
+def test_diagnostics_judge_a_frozen_snapshot_not_the_pipeline(talos_pipeline_parts):
+    """The statuses of a snapshot are those the pipeline reports at its time, and stay so however
+    the pipeline goes on (new rejections, a clock jump, the window reset): they read no pipeline."""
+    import dataclasses
+
+    from comanip_ros.pipeline.diagnostics import statuses
+    robot, q = talos_pipeline_parts
+    pipeline = BalancePipeline(talos_config(), T)
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.0)
+    bad = joint_state_of(robot, q)
+    bad.position[0] = math.nan
+    pipeline.on_joint_state(bad, 0.1)
+    snapshot = pipeline.snapshot(0.5)
+    reported = _status_texts(pipeline.diagnostics(0.5).status)
+    assert _status_texts(statuses(snapshot)) == reported
+    assert dict(reported[1][3])["rejected in window"] == "1"  # the NaN, in the joint_states status
+    for k in range(5):  # the pipeline goes on: rejections, evaluations, a jump back, windows reset
+        pipeline.on_joint_state(bad, 0.6 + k)
+        pipeline.on_joint_state(joint_state_of(robot, q), 0.7 + k)
+        pipeline.diagnostics(0.8 + k)
+    pipeline.on_joint_state(joint_state_of(robot, q), 0.2)
+    assert _status_texts(pipeline.diagnostics(0.5).status) != reported
+    assert _status_texts(statuses(snapshot)) == reported
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        snapshot.last_error = ""
+    with pytest.raises(TypeError):
+        snapshot.window.rejected["nan"] = 0
+
+
 def test_unknown_joint_names_are_bounded_whatever_a_sender_sends(talos_pipeline_parts, logged):
     from comanip_ros.pipeline.joints import MAX_REMEMBERED_NAMES
 
@@ -720,7 +836,7 @@ def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_i
 
     robot, q0 = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(odometry_topic="/odom"), T)
-    pipeline.frame_id = frame_id
+    pipeline.model.frame_id = frame_id  # (another name: the string padding of the encodings)
     encoder = CycleEncoder(frame_id)
     for k in range(5):
         quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()
@@ -882,7 +998,7 @@ def test_the_serialised_markers_equal_the_marker_array_serialised_by_rosbags(fra
 
     robot, q0 = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(odometry_topic="/odom", feasible_set=feasible_set), T)
-    pipeline.frame_id = frame_id
+    pipeline.model.frame_id = frame_id  # (another name: the string padding of the encodings)
     sent = []
     for k in range(3):
         quat = pin.Quaternion(rng.normal(size=4)).normalized().coeffs()
