@@ -52,7 +52,10 @@ LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance
 class Dynamics:
     """The constrained dynamics at ``(q, v)`` rebuilt from Pinocchio primitives (none of friction.py's
     formulas): ``M`` (crba), ``h`` (rnea at zero acceleration), ``Jc`` (computeFrameJacobian: points
-    world-aligned, surfaces LOCAL), the contact drift ``gamma``, the CoM Jacobian ``J`` and drift."""
+    world-aligned, surfaces LOCAL), the contact drift ``gamma``, the CoM Jacobian ``J`` and drift.
+    ``T`` (l x l) takes its wrenches to the friction set's, world-aligned (a surface's force and moment
+    about its frame origin in world axes: ``diag(R, R)``, R from framesForwardKinematics): :meth:`kkt`
+    returns those, and :meth:`support` takes rows ``C`` on them."""
 
     def __init__(self, robot: RobotModel, contacts, q, v):
         model = robot.model
@@ -72,6 +75,13 @@ class Dynamics:
             else:
                 drift.append(pin.getFrameAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL).vector)
         self.gamma = np.concatenate(drift) if drift else np.zeros(0)
+        placements = model.createData()
+        pin.framesForwardKinematics(model, placements, q)
+        blocks = []
+        for c in contacts:
+            R = placements.oMf[model.getFrameId(c.frame)].rotation.copy()
+            blocks.append(np.eye(3) if c.kind == "point" else np.kron(np.eye(2), R))
+        self.T = _block_diagonal(blocks)
         self.J = pin.jacobianCenterOfMass(model, model.createData(), q).copy()
         pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
         self.Jdot_v = data.acom[0].copy()
@@ -83,13 +93,14 @@ class Dynamics:
         K = np.block([[self.M, -self.Jc.T], [self.Jc, np.zeros((l, l))]])
         sol = np.linalg.lstsq(K, np.concatenate((self.B @ tau - self.h, -self.gamma)), rcond=1e-13)[0]
         a = sol[:nv]
-        return a, sol[nv:], self.J @ a + self.Jdot_v
+        return a, self.T @ sol[nv:], self.J @ a + self.Jdot_v
 
     def support(self, direction, C, d, tau_max, level: bool = False) -> float:
         """``max direction . cddot`` by a dense LP over ``z = (a, tau, lambda)``: ``M a + h = B tau + Jc^T lambda``,
         ``Jc a = -gamma``, ``C lambda <= d``, ``|tau| <= tau_max`` (and ``cddot_z = 0`` for the level cut);
         ``-inf`` when infeasible."""
         nv, k, l = self.M.shape[0], self.B.shape[1], len(self.gamma)
+        C = np.asarray(C, dtype=float) @ self.T if len(C) else C  # rows on the LOCAL wrenches
         A_eq = np.block([[self.M, -self.B, -self.Jc.T], [self.Jc, np.zeros((l, k)), np.zeros((l, l))]])
         b_eq = np.concatenate((-self.h, -self.gamma))
         if level:
@@ -104,6 +115,15 @@ class Dynamics:
             return -math.inf
         assert res.status == 0, res.message
         return float(-res.fun + np.asarray(direction, float) @ self.Jdot_v)
+
+
+def _block_diagonal(blocks) -> np.ndarray:
+    n = sum(len(b) for b in blocks)
+    out, row = np.zeros((n, n)), 0
+    for b in blocks:
+        out[row:row + len(b), row:row + len(b)] = b
+        row += len(b)
+    return out
 
 
 def standing(name: str, robots, rng, scale: float = 0.0):
@@ -292,7 +312,7 @@ def test_wrench_map_is_the_constrained_dynamics(name, robots, rng):
             tau_full = np.zeros(model.nv)
             tau_full[robot.actuated_dofs] = tau
             pin.constraintDynamics(model, data, q, v, tau_full, models, datas, pin.ProximalSettings(1e-14, 0.0, 1))
-            np.testing.assert_allclose(F.wrenches(tau), data.lambda_c, rtol=1e-7, atol=1e-8 * size)
+            np.testing.assert_allclose(F.wrenches(tau), truth.T @ data.lambda_c, rtol=1e-7, atol=1e-8 * size)
 
 
 def test_velocity_is_projected_onto_the_contacts(robots, rng):
@@ -636,7 +656,8 @@ def test_redundant_contacts(talos_with_sole_points, rng):
     F = friction_set(robot, q, v, contacts, frictions)
     assert F.redundant and F.null.shape == (18, 6)
     truth = Dynamics(robot, contacts, q, v)
-    assert np.abs(truth.Jc.T @ F.null).max() <= 1e-9 * np.abs(truth.Jc).max()
+    Jc = truth.T @ truth.Jc  # the rows F's wrenches are on (world-aligned)
+    assert np.abs(Jc.T @ F.null).max() <= 1e-9 * np.abs(Jc).max()
     for d in directions(rng, 4):
         np.testing.assert_allclose(F.support(d), truth.support(d, F.C, F.d, F.tau_max), rtol=1e-6, atol=1e-6)
     shadow = F.horizontal
@@ -646,8 +667,8 @@ def test_redundant_contacts(talos_with_sole_points, rng):
         assert np.all(F.C @ lam <= F.d + tol_rows)
         a, _, kkt_cddot = truth.kkt(tau)  # the acceleration is unique
         np.testing.assert_allclose(cddot, kkt_cddot, atol=1e-7 * np.abs(kkt_cddot).max())
-        residual = truth.M @ a + truth.h - truth.B @ tau - truth.Jc.T @ lam  # these wrenches realise it
-        assert np.abs(residual).max() <= 1e-7 * np.abs(truth.Jc.T @ lam).max()
+        residual = truth.M @ a + truth.h - truth.B @ tau - Jc.T @ lam  # these wrenches realise it
+        assert np.abs(residual).max() <= 1e-7 * np.abs(Jc.T @ lam).max()
     # Without the two points the set is no larger in any direction (more contacts, more ways to push).
     G = friction_set(robot, q, v, TALOS)
     assert G.horizontal.area <= shadow.outer_area * (1 + 1e-6)

@@ -37,6 +37,7 @@ import pinocchio as pin
 
 from ..exceptions import ContactError, ModelError
 from .contacts import Contact, ContactLayout, as_contacts
+from .dynamics import ContactDynamics, ContactFactor
 from .ellipsoid import Ellipsoid, exact_set, horizontal_area, principal_axes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
@@ -61,6 +62,7 @@ _ACCELERATION = pin.KinematicLevel.ACCELERATION
 _POSITION = pin.KinematicLevel.POSITION
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
+_NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
 
 
 class ManipulabilityAnalyzer:
@@ -227,11 +229,13 @@ class ManipulabilityAnalyzer:
             SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
                 np.multiply(E, 1.0 / data.mass[0], out=SGc[1:4])
-            X, rank = self._solve_contacts(SGc[4:], SGc[:4])
+            factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
+            X, rank = factor.solve(SGc[:4].T), factor.rank
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
             JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
+            factor = _NO_FACTOR
 
         if self._wq is None:
             A = (JPM * self._winv) @ JPM.T
@@ -255,7 +259,16 @@ class ManipulabilityAnalyzer:
             center = base - (JPM @ nle + K @ gamma)
         else:
             center = base - JPM @ nle
+            if self._floating:
+                # A free body in flight: the torques cannot move its CoM (momentum), which falls at g;
+                # exactly zero rather than round-off (J M^-1 B is zero only to about 1e-16).
+                JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
 
+        # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers.
+        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(), factor, nle,
+                                   float(data.mass[0]), com.copy(),
+                                   tuple(data.oMf[fid].rotation.copy() for fid in layout.frame_ids),
+                                   layout.contacts, layout.offsets, self._actuated)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com += q[:3]
@@ -277,8 +290,9 @@ class ManipulabilityAnalyzer:
             contact_velocity=Jcv,
             world_matrix=A,
             torque_limits=functools.partial(self.torque_limits, limits),
-            friction_source=functools.partial(self._friction, layout.contacts, q, v_given, limits),
+            friction_source=functools.partial(self._friction, limits),
             v=v_given,
+            dynamics=dynamics,
         )
 
     @property
@@ -292,11 +306,11 @@ class ManipulabilityAnalyzer:
         #: What the friction set's maker keeps between evaluations (its LP solvers, warm-started).
         self.friction_cache: dict = {}
 
-    def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray, effort_limits: np.ndarray):
-        """The friction set at ``(q, v)`` with ``contacts`` and the effort limits of that evaluation, made by
-        the registered maker (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may keep what it needs
-        between evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
-        return exact_set("friction")(self, contacts, q, v, effort_limits)
+    def _friction(self, effort_limits: np.ndarray, result: Ellipsoid):
+        """The friction set of ``result`` (its :class:`ContactDynamics`) with the effort limits of that
+        evaluation, made by the registered maker (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may
+        keep what it needs between evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
+        return exact_set("friction")(self, result, effort_limits)
 
     def torque_limits(self, effort_limits: Optional[np.ndarray] = None) -> np.ndarray:
         """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, from ``effort_limits`` (those an
@@ -308,19 +322,6 @@ class ManipulabilityAnalyzer:
         if self._limits_key != key:
             self._limits, self._limits_key = self.robot.torque_limits(effort_limits), key
         return self._limits
-
-    def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
-        """``X = S_cc^+ R^T`` (l x 4 for the rows ``R = [(Jc v)^T; S_jc]``) and the rank of ``S_cc``."""
-        ldlt = _LDLT(Scc)
-        pivots = ldlt.vectorD().tolist()
-        if min(pivots) > self.rank_tolerance * max(pivots):
-            return ldlt.solve(R.T), len(pivots)
-        # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
-        solver = eigenpy.SelfAdjointEigenSolver(Scc)
-        w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
-        keep = w > self.rank_tolerance * max(w[-1], 0.0)
-        Vk = V[:, keep]
-        return (Vk / w[keep]) @ (Vk.T @ R.T), int(keep.sum())
 
     def _joint_acceleration_matrix(self, Minv, GM, K, G) -> np.ndarray:
         """``A = J U (U^T Wq U)^-1 U^T J^T``, ``U`` an orthonormal basis of range(``Jq``) (eq. 21)."""

@@ -140,8 +140,9 @@ class Ellipsoid:
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
     torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF at compute() (checked), on demand
-    friction_source: Optional[Callable[[], object]] = None  # makes the friction set, on demand
+    friction_source: Optional[Callable[["Ellipsoid"], object]] = None  # makes the friction set of a result, on demand
     v: Optional[np.ndarray] = None  # the velocity given, before its projection onto the contacts (a copy)
+    dynamics: object = None  # the ContactDynamics it was computed from (core.dynamics), world frame
     _feasible: object = None
     _friction: object = None
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
@@ -193,7 +194,7 @@ class Ellipsoid:
         if self._friction is None:
             if self.friction_source is None:
                 raise ContactError("this result carries no friction set (it was not made by an analyzer)")
-            self._friction = self.friction_source()
+            self._friction = self.friction_source(self)
         return self._friction
 
     @property
@@ -239,6 +240,7 @@ class Ellipsoid:
             torque_limits=self.torque_limits,
             friction_source=self.friction_source,
             v=self.v,
+            dynamics=self.dynamics,
             _world=self._world or self,
         )
 

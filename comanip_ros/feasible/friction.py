@@ -59,7 +59,6 @@ import math
 from typing import Iterable, Mapping, Optional, Sequence, Union
 
 import numpy as np
-import pinocchio as pin
 from scipy.optimize import linprog
 
 try:  # HiGHS's own bindings: one model kept between LPs (see the module docstring)
@@ -68,7 +67,7 @@ except ImportError:  # scipy's HiGHS, a new model each LP: the same answers, abo
     highspy = None
 
 from ..exceptions import ConfigurationError, ContactError, ModelError
-from ..core.analyzer import RANK_TOLERANCE
+from ..core.analyzer import RANK_TOLERANCE, ManipulabilityAnalyzer
 from ..core.contacts import ContactLayout, as_contacts
 from ..core.model import MAX_EFFORT_LIMIT, RobotModel
 from .cache import cached_property
@@ -105,9 +104,6 @@ if highspy is not None:
     _INFEASIBLE = (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible)
 else:
     _INF = math.inf
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_LOCAL = pin.ReferenceFrame.LOCAL
 
 FrictionSpec = Union[None, ContactFriction, Mapping[str, ContactFriction], Sequence[ContactFriction]]
 
@@ -642,7 +638,6 @@ class FrictionSetSolver:
         if not isinstance(robot, RobotModel):
             raise ModelError(f"robot must be a RobotModel, not {type(robot).__name__}")
         self.robot = robot
-        self._data = robot.model.createData()
         self.rank_tolerance = float(rank_tolerance)
         self.tau_max = robot.torque_limits() if tau_max is None else np.asarray(tau_max, dtype=float).reshape(-1)
         if self.tau_max.shape != (robot.num_actuated,):
@@ -651,6 +646,7 @@ class FrictionSetSolver:
             raise ConfigurationError(f"tau_max must be non-negative and at most {MAX_EFFORT_LIMIT:g} (N m or N; "
                                      f"finite), got {self.tau_max.min()!r} .. {self.tau_max.max()!r}")
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
+        self._analyzer = None  # made by the first compute(q, v)
         self.frictions = _frictions_for(self._layout.contacts, frictions)
         self._workspace = _Workspace()
         # The contact rows on lambda, made once where they do not depend on the configuration (surfaces,
@@ -672,58 +668,52 @@ class FrictionSetSolver:
 
     def compute(self, q, v=None, *, tolerance: float = AREA_TOLERANCE, max_lps: int = MAX_LPS) -> FrictionSet:
         """The friction set at configuration ``q`` and velocity ``v`` (default zero; projected onto the
-        contacts first, ``v <- P v``, as the analyzer does). ``tolerance``: see :class:`FrictionSet`."""
-        robot, model, data, layout = self.robot, self.robot.model, self._data, self._layout
-        q, v = robot.check_configuration(q, v)
-        act = robot.actuated_dofs
-        Minv = pin.computeMinverse(model, data, q)  # symmetric in Pinocchio 3.7 and 4 (the analyzer's too)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = pin.jacobianCenterOfMass(model, data, False).copy()
-        blocks = []
-        for contact, fid in zip(layout.contacts, layout.frame_ids):
-            if contact.kind == "point":
-                blocks.append(pin.getFrameJacobian(model, data, fid, _LWA)[:3])
-            else:
-                blocks.append(pin.getFrameJacobian(model, data, fid, _LOCAL))
-        l = layout.num_rows
-        Jc = np.vstack(blocks) if blocks else np.zeros((0, model.nv))
-        JcM = Jc @ Minv
-        S = JcM @ Jc.T
-        Splus, null = _pseudo_inverse(S, self.rank_tolerance)
-        if l:
-            v = v - Minv @ (Jc.T @ (Splus @ (Jc @ v)))  # onto the contacts
-        nle = pin.nonLinearEffects(model, data, q, v)
-        zero = np.zeros(model.nv)
-        pin.forwardKinematics(model, data, q, v, zero)
-        gamma = np.zeros(l)
-        for contact, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets):
-            if contact.kind == "point":
-                gamma[off:off + 3] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-            else:
-                gamma[off:off + 6] = pin.getFrameAcceleration(model, data, fid, _LOCAL).vector
-        pin.centerOfMass(model, data, q, v, zero)
-        Jdot_v = data.acom[0].copy()
-        Lambda = -Splus @ JcM[:, act]
-        lambda_0 = Splus @ (JcM @ nle - gamma)
-        JM = J @ Minv
-        JMJcT = JM @ Jc.T
-        Jtau = JM[:, act] + JMJcT @ Lambda
-        center = JM @ (Jc.T @ lambda_0 - nle) + Jdot_v
-        C = np.zeros((len(self._row_contact), l))
+        contacts first, ``v <- P v``, as the analyzer does). ``tolerance``: see :class:`FrictionSet`.
+        The dynamics come from an analyzer of this solver's own (:meth:`evaluate` of its result)."""
+        if self._analyzer is None:
+            # The weighting plays no part in the dynamics; "identity" needs no torque limit.
+            self._analyzer = ManipulabilityAnalyzer(self.robot, self._layout.contacts, "identity",
+                                                    rank_tolerance=self.rank_tolerance)
+        return self.evaluate(self._analyzer.compute(q, v), tolerance=tolerance, max_lps=max_lps)
+
+    def evaluate(self, result, *, tolerance: float = AREA_TOLERANCE, max_lps: int = MAX_LPS) -> FrictionSet:
+        """The friction set of an analyzer's ``result`` (an :class:`~comanip_ros.core.Ellipsoid` with this
+        solver's contacts), from the :class:`~comanip_ros.core.dynamics.ContactDynamics` it was computed
+        from: no dynamics computed again. Its ``Jtau`` and centre are the ellipsoid's (world frame).
+
+        The wrenches are on the dynamics' world-aligned rows (a surface's force and moment about the frame
+        origin in world axes); each surface's cone rows, written in the contact frame, are rotated onto
+        them: ``C_world = C_local diag(R^T, R^T)``, the same half-spaces of the same wrench.
+
+        :raises ContactError: the result's contacts are not this solver's, or it carries no dynamics.
+        """
+        world = result._world or result
+        dynamics = world.dynamics
+        if dynamics is None:
+            raise ContactError("this result carries no contact dynamics (it was not made by an analyzer)")
+        if dynamics.contacts != self._layout.contacts:
+            raise ContactError(f"the result's contacts {[c.frame for c in dynamics.contacts]} are not this "
+                               f"solver's {list(self._names)}")
+        Lambda, lambda_0, null = dynamics.contact_wrench_map()
+        C = np.zeros((len(self._row_contact), dynamics.num_rows))
         d = np.zeros(len(self._row_contact))
         row = 0
-        for contact, fid, off, friction, cone in zip(layout.contacts, layout.frame_ids, layout.offsets,
-                                                     self.frictions, self._cones):
-            Ci, di = cone if cone is not None else contact_cone(contact.kind, friction, data.oMf[fid].rotation)
-            C[row:row + len(Ci), off:off + contact.rows] = Ci
-            d[row:row + len(Ci)] = di
-            row += len(Ci)
-        result = FrictionSet(Jtau, center, self.tau_max, Lambda, lambda_0, C, d, null=null if null.shape[1] else None,
-                             row_contact=self._row_contact, contact_names=self._names, contact_rows=self._slices,
-                             tolerance=tolerance, max_lps=max_lps)
-        result._workspace = self._workspace  # one HiGHS instance; the next set starts from this one's bases
-        return result
+        for contact, off, friction, cone, R in zip(dynamics.contacts, dynamics.offsets, self.frictions, self._cones,
+                                                   dynamics.rotations):
+            Ci, di = cone if cone is not None else contact_cone(contact.kind, friction, R)
+            n = len(Ci)
+            if contact.kind == "point":  # (a point's rows are world-aligned already)
+                C[row:row + n, off:off + 3] = Ci
+            else:  # contact-frame rows onto world-aligned wrenches: C_local diag(R^T, R^T)
+                C[row:row + n, off:off + 3] = Ci[:, :3] @ R.T
+                C[row:row + n, off + 3:off + 6] = Ci[:, 3:] @ R.T
+            d[row:row + n] = di
+            row += n
+        out = FrictionSet(world.Jtau, world.center, self.tau_max, Lambda, lambda_0, C, d, null=null,
+                          row_contact=self._row_contact, contact_names=self._names, contact_rows=self._slices,
+                          tolerance=tolerance, max_lps=max_lps)
+        out._workspace = self._workspace  # one HiGHS instance; the next set starts from this one's bases
+        return out
 
 
 def friction_set(robot: RobotModel, q, v=None, contacts: Iterable = (), frictions: FrictionSpec = None,
@@ -755,25 +745,6 @@ def _frictions_for(contacts: tuple, frictions: FrictionSpec) -> tuple[ContactFri
     return out
 
 
-def _pseudo_inverse(S: np.ndarray, rank_tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """``S^+`` of the symmetric PSD ``S`` (l x l) and an orthonormal basis of its null space (l x r):
-    eigenvalues below ``rank_tolerance`` times the largest count as zero."""
-    if not len(S):
-        return np.zeros((0, 0)), np.zeros((0, 0))
-    try:  # the common case: S positive definite, its Cholesky pivots well above the tolerance
-        L = np.linalg.cholesky(S)
-        pivots = np.diag(L) ** 2
-        if float(pivots.min()) > rank_tolerance * float(pivots.max()):
-            Linv = np.linalg.inv(L)
-            return Linv.T @ Linv, np.zeros((len(S), 0))
-    except np.linalg.LinAlgError:
-        pass
-    w, V = np.linalg.eigh(S)
-    keep = w > rank_tolerance * max(float(w[-1]), 0.0)
-    Vk = V[:, keep]
-    return (Vk / w[keep]) @ Vk.T, V[:, ~keep]
-
-
 def _frictions_of(frictions, contacts: tuple):
     """The frictions of the contacts in force: a mapping keeps its frames that are in contact (the
     others are not contacts now); one for all, or None, as given."""
@@ -783,14 +754,14 @@ def _frictions_of(frictions, contacts: tuple):
     return frictions
 
 
-def analyzer_friction_set(analyzer, contacts: tuple, q: np.ndarray, v: np.ndarray,
-                          effort_limits: Optional[np.ndarray] = None) -> "FrictionSet":
-    """The friction set of an analyzer's evaluation (what :attr:`Ellipsoid.friction` reads) with the
-    effort limits it captured (default the model's now): one :class:`FrictionSetSolver` per contact set
-    and effort limits, kept in the analyzer's ``friction_cache`` (its LP model warm-starts the next
-    evaluation)."""
+def analyzer_friction_set(analyzer, result, effort_limits: Optional[np.ndarray] = None) -> "FrictionSet":
+    """The friction set of an analyzer's evaluation ``result`` (what :attr:`Ellipsoid.friction` reads), from
+    its dynamics, with the effort limits it captured (default the model's now): one
+    :class:`FrictionSetSolver` per contact set and effort limits, kept in the analyzer's ``friction_cache``
+    (its LP model warm-starts the next evaluation)."""
     if effort_limits is None:
         effort_limits = analyzer.robot.effort_limits
+    contacts = result.contacts
     key = (contacts, effort_limits.tobytes())
     cache = analyzer.friction_cache
     solver = cache.get(key)
@@ -800,4 +771,4 @@ def analyzer_friction_set(analyzer, contacts: tuple, q: np.ndarray, v: np.ndarra
         solver = cache[key] = FrictionSetSolver(analyzer.robot, contacts, _frictions_of(analyzer.frictions, contacts),
                                                 analyzer.torque_limits(effort_limits),
                                                 rank_tolerance=analyzer.rank_tolerance)
-    return solver.compute(q, v)
+    return solver.evaluate(result)

@@ -1,0 +1,131 @@
+"""The contact dynamics of one evaluation: computed once, in one frame convention, for every set built on it.
+
+:class:`ContactDynamics` is what :meth:`ManipulabilityAnalyzer.compute <comanip_ros.core.ManipulabilityAnalyzer.compute>`
+computed of the robot at ``(q, v)`` with its contacts: the ellipsoid is made from it, and the friction set
+(:mod:`comanip_ros.feasible.friction`) takes it instead of computing the dynamics again. One convention for
+every row: each contact row is world-aligned (Pinocchio's ``LOCAL_WORLD_ALIGNED``, about the contact frame's
+origin), its drift the classical acceleration; a surface contact's wrench on these rows is the force and the
+moment about the frame origin in world axes.
+
+:class:`ContactFactor` is the factorisation of ``S_cc = Jc M^-1 Jc^T``: Eigen's pivoted LDLT, or, when a
+pivot falls below ``rank_tolerance`` times the largest (redundant contacts), the eigenvalue pseudo-inverse
+with the same relative tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import eigenpy
+import numpy as np
+
+
+class ContactFactor:
+    """``S_cc`` (l x l, symmetric PSD) factorised: :meth:`solve` gives ``S_cc^+ R``, :attr:`rank` its rank,
+    :meth:`null_space` an orthonormal basis of its null space (l x (l - rank), that of ``Jc^T``).
+
+    Pickled as ``S_cc`` and the tolerance (the LDLT object is Eigen's), factorised again when unpickled.
+    """
+
+    __slots__ = ("Scc", "rank_tolerance", "rank", "_ldlt", "_kept", "_inverse_eigenvalues", "_null")
+
+    def __init__(self, Scc: np.ndarray, rank_tolerance: float):
+        self.Scc = Scc
+        self.rank_tolerance = float(rank_tolerance)
+        self._kept = self._inverse_eigenvalues = self._null = None
+        if not len(Scc):
+            self._ldlt, self.rank = None, 0
+            self._null = np.zeros((0, 0))
+            return
+        ldlt = eigenpy.LDLT(Scc)
+        pivots = ldlt.vectorD().tolist()
+        if min(pivots) > self.rank_tolerance * max(pivots):
+            self._ldlt, self.rank = ldlt, len(pivots)
+            return
+        # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
+        solver = eigenpy.SelfAdjointEigenSolver(Scc)
+        w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
+        keep = w > self.rank_tolerance * max(w[-1], 0.0)
+        self._ldlt, self.rank = None, int(keep.sum())
+        self._kept, self._inverse_eigenvalues, self._null = V[:, keep], 1.0 / w[keep], V[:, ~keep]
+
+    def __reduce__(self):
+        return (ContactFactor, (self.Scc, self.rank_tolerance))
+
+    @property
+    def redundant(self) -> bool:
+        """Whether some rows are redundant (rank below the number of rows)."""
+        return self.rank < len(self.Scc)
+
+    def solve(self, R: np.ndarray) -> np.ndarray:
+        """``S_cc^+ R`` for ``R`` (l x n or l); with full rank ``S_cc^-1 R``."""
+        if self._ldlt is not None:
+            return self._ldlt.solve(R)
+        if self._kept is None:  # no rows
+            return np.zeros(np.shape(R))
+        Vk = self._kept
+        if np.ndim(R) == 1:
+            return Vk @ (self._inverse_eigenvalues * (Vk.T @ R))
+        return Vk @ (self._inverse_eigenvalues[:, None] * (Vk.T @ R))
+
+    def null_space(self) -> np.ndarray:
+        """An orthonormal basis (l x r) of the null space of ``S_cc``; r = 0 with full rank."""
+        if self._null is None:
+            self._null = np.zeros((len(self.Scc), 0))
+        return self._null
+
+
+@dataclass(eq=False, slots=True)
+class ContactDynamics:
+    """The robot's dynamics at one evaluation with its contacts (world frame, base at the origin).
+
+    - ``q``: the configuration evaluated (nq, the base position zero); ``v``: the velocity projected
+      onto the contacts (nv, ``v <- P v``); Pinocchio's order.
+    - ``Minv``: ``M^-1`` (nv x nv, symmetric), from ``computeMinverse``.
+    - ``Jc``: the stacked contact rows (l x nv), every row world-aligned (``LOCAL_WORLD_ALIGNED``);
+      ``gamma``: their drift ``Jcdot v`` (l), the classical acceleration (m/s^2, rad/s^2) at ``v``.
+    - ``factor``: ``S_cc = Jc M^-1 Jc^T`` factorised (:class:`ContactFactor`).
+    - ``nle``: the bias ``h + g`` at ``(q, v)`` (nv; N, N m); ``mass`` (kg); ``com`` (3, m).
+    - ``rotations``: each contact frame's world-from-frame rotation (3 x 3), in the contacts' order.
+    - ``contacts``: the contacts (:class:`~comanip_ros.core.Contact`), ``offsets`` their first rows.
+    - ``actuated``: the actuated DoF (an index array or a slice of the nv columns).
+
+    Read-only arrays: nothing that computed them refers to them.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    Minv: np.ndarray
+    Jc: np.ndarray
+    gamma: np.ndarray
+    factor: ContactFactor
+    nle: np.ndarray
+    mass: float
+    com: np.ndarray
+    rotations: tuple
+    contacts: tuple
+    offsets: tuple
+    actuated: object
+
+    @property
+    def num_rows(self) -> int:
+        """``l``, the number of contact rows."""
+        return len(self.gamma)
+
+    def contact_wrench_map(self) -> tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
+        """``(Lambda, lambda_0, null)`` of the contact wrenches ``lambda = Lambda tau + lambda_0 (+ null mu)``
+        on these rows (``docs: feasible-sets.md``, section 2): ``Lambda = -S_cc^+ Jc M^-1 B`` (l x k),
+        ``lambda_0 = S_cc^+ (Jc M^-1 (h + g) - Jcdot v)`` (l; N, N m) and the null space of ``S_cc`` (l x r,
+        None when r = 0)."""
+        JcM = self.Jc @ self.Minv
+        Lambda = -self.factor.solve(np.ascontiguousarray(JcM[:, self.actuated]))
+        lambda_0 = self.factor.solve(JcM @ self.nle - self.gamma)
+        null = self.factor.null_space()
+        return Lambda, lambda_0, (null if null.shape[1] else None)
+
+
+def read_only(*arrays: np.ndarray) -> None:
+    """Make ``arrays`` read-only (a result's arrays are not to be changed by whoever reads them)."""
+    for a in arrays:
+        a.flags.writeable = False
