@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from comanip_ros import ManipulabilityAnalyzer
-from comanip_ros.feasible import friction
+from comanip_ros.feasible import lp
 from comanip_ros.feasible.friction import FrictionSetSolver
 from comanip_ros.core.robots import PRESETS
 
@@ -62,10 +62,10 @@ def _median_ratio(samples: dict, a: str, b: str) -> float:
 
 
 def _lp_time(fn) -> float:
-    """CPU time (us) that one call of ``fn`` spends in the friction set's LPs (``_Program.solve``: setting
+    """CPU time (us) that one call of ``fn`` spends in the friction set's LPs (``LinearProgram.solve``: setting
     the objective, HiGHS's run, reading the solution and the basis)."""
     spent = [0.0]
-    solve = friction._Program.solve
+    solve = lp.LinearProgram.solve
 
     def timed(self, *args, **kwargs):
         start = time.process_time()
@@ -74,11 +74,11 @@ def _lp_time(fn) -> float:
         finally:
             spent[0] += time.process_time() - start
 
-    friction._Program.solve = timed
+    lp.LinearProgram.solve = timed
     try:
         fn()
     finally:
-        friction._Program.solve = solve
+        lp.LinearProgram.solve = solve
     return spent[0] * 1e6
 
 

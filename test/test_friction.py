@@ -701,11 +701,11 @@ def test_planar_chain_with_a_unilateral_tip(rng):
 
 def test_without_highspy_scipy_gives_the_same_set(robots, rng, monkeypatch):
     """Where highspy is not installed the LPs go to scipy's linprog (HiGHS too): the same answers."""
-    from comanip_ros.feasible import friction as friction_module
+    from comanip_ros.feasible import lp as lp_module
 
     robot, contacts, q, v = standing("go2", robots, rng, scale=0.5)
     fast = friction_set(robot, q, v, contacts, tolerance=0.0)
-    monkeypatch.setattr(friction_module, "USE_HIGHSPY", False)
+    monkeypatch.setattr(lp_module, "USE_HIGHSPY", False)
     slow = friction_set(robot, q, v, contacts, tolerance=0.0)
     assert slow._program._highspy is False
     assert slow.horizontal.area == pytest.approx(fast.horizontal.area, rel=1e-7)

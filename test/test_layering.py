@@ -143,7 +143,6 @@ def circles(graph: dict[str, set[str]]) -> list[frozenset]:
 TODAYS_TYPING_CIRCLES = (
     ("comanip_ros.bag.columns", "comanip_ros.bag.rows"),
     ("comanip_ros.bag.fleet", "comanip_ros.bag.fleet_records"),
-    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
     ("comanip_ros.pipeline.diagnostics", "comanip_ros.pipeline.pipeline"),
 )
 
@@ -226,9 +225,7 @@ def private_imports() -> set[tuple[str, str]]:
 #: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
 TODAYS_PRIVATE_IMPORTS = (
     ("comanip_ros.core.weighting", "comanip_ros.core.model"),
-    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
     ("comanip_ros.feasible.generators", "comanip_ros.feasible._zonotope_math"),
-    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.friction"),
     ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),

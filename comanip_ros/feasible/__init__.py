@@ -7,7 +7,8 @@
   compiled kernel (``_zonotope_kernel.c``), which does the same as the numpy code in one call.
 - :mod:`.wrench_cone`: each contact's friction (pyramids, a flat sole's wrench cone).
 - :mod:`.friction`: the friction set, what the contacts' friction leaves of the zonotope, by LPs;
-  :mod:`.refinement` refines its polygons and polytope.
+  :mod:`.refinement` refines its polygons and polytope, asking :mod:`.lp` (its linear programme, HiGHS)
+  for support points.
 - :mod:`.polygon`: the convex polygons both sets' projections are.
 
 Importing this package registers its makers with the core (:func:`~comanip_ros.core.ellipsoid.register_exact_set`),

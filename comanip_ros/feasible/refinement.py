@@ -1,7 +1,7 @@
 """The friction set's shapes, refined by LPs: the horizontal projection and the level cut by iterative
 projection (:class:`FrictionPolygon`), the 3-D set by the iterative convex hull (:class:`FrictionPolytope`).
 
-Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme for support points in
+Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme (:class:`.lp.LinearProgram`) for support points in
 chosen directions and stop at the tolerance or at the LP budget (see that module's docstring for the
 methods and their references).
 """
@@ -14,17 +14,15 @@ from typing import TYPE_CHECKING, Optional
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
+from .lp import LENGTH_TOLERANCE
 from .polygon import ConvexPolygon, _origin_distance
 
-if TYPE_CHECKING:
-    from .friction import FrictionSet, _Program
+if TYPE_CHECKING:  # (lp.py imports neither this module nor friction.py)
+    from .lp import LinearProgram
 
 #: Tolerance of the 3-D polytope when none is given, relative to the set's largest width along an axis:
 #: every facet is within ``tolerance * width`` (m/s^2) of the set's support.
 POLYTOPE_TOLERANCE = 1e-3
-#: Lengths (m/s^2) below this times the set's size are zero: an LP that moves a support line by less
-#: confirms the edge. Above HiGHS's relative feasibility and optimality tolerances (1e-7).
-LENGTH_TOLERANCE = 1e-7
 
 # ---------------------------------------------------------------------------------------------- results
 
@@ -129,7 +127,7 @@ def _outer_triangle(a: tuple, b: tuple, da: tuple, db: tuple) -> float:
     return 0.5 * abs((b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]))
 
 
-def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: float, max_lps: int
+def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lps: int
                           ) -> Optional[FrictionPolygon]:
     """Bretl and Lall's iterative projection of the LP's set onto the (x, y) of the CoM acceleration;
     None when the LP is infeasible (an empty set, or an empty level cut).
@@ -164,7 +162,7 @@ def _iterative_projection(owner: FrictionSet, program: _Program, tolerance: floa
         return (u + cx, w + cy), (x, program.basis)
 
     # The first three LPs start from where the last set of this shape found the same support points.
-    prefix = "cut" if program._level else "shadow"
+    prefix = "cut" if program.level else "shadow"
     found = []
     a_out = math.inf  # min over the LPs' directions of h(n): an upper bound of the guaranteed acceleration
     for index, angle in enumerate((0.5 * math.pi, 7.0 / 6.0 * math.pi, 11.0 / 6.0 * math.pi)):
@@ -281,7 +279,7 @@ _KEY_BASE = 1 << 20  # more than the hull's points (at most MAX_LPS + 14): three
 _DIAGONALS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) for sz in (-1.0, 1.0)]) / math.sqrt(3.0)
 
 
-def _iterative_hull(owner: FrictionSet, tolerance: Optional[float], max_lps: int) -> FrictionPolytope:
+def iterative_hull(owner, tolerance: Optional[float], max_lps: int) -> FrictionPolytope:
     """The iterative convex hull of the LP's set in CoM-acceleration space (see the module docstring)."""
     k, l = len(owner.tau_max), len(owner.lambda_0)
     lps0 = owner.lp_count
@@ -409,7 +407,7 @@ def _polytope_vertices(halfspaces: np.ndarray, interior: np.ndarray) -> Optional
         return None
 
 
-def _polytope_from_hull(owner: FrictionSet, hull: ConvexHull, xs: list, tol: float, converged: bool,
+def _polytope_from_hull(owner, hull: ConvexHull, xs: list, tol: float, converged: bool,
                         lps: int) -> FrictionPolytope:
     used = hull.vertices
     index = np.full(len(hull.points), -1, dtype=np.intp)
