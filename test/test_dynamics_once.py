@@ -157,3 +157,47 @@ def test_one_mass_matrix_per_sample_in_a_bag_analysis(mass_matrix_calls, tmp_pat
     summary = analyze_bag(bag, config, tmp_path / "out", figure=False, feasible_every=1)
     assert summary.evaluated >= 10
     assert _mass_matrices(mass_matrix_calls) == summary.evaluated, (dict(mass_matrix_calls), summary.evaluated)
+
+
+def test_the_friction_worker_uses_the_cycles_dynamics(rng):
+    """The node's friction worker (a real spawned process, no ROS) is handed the cycle's result: its set is
+    that result's, not that of the state sent beside it (which it would have evaluated again)."""
+    import threading
+
+    from comanip_ros.bag.demo import TALOS_PARAMETERS
+    from comanip_ros.core import RobotModel
+    from comanip_ros.pipeline import PipelineConfig
+    from comanip_ros.pipeline.friction import FrictionWorker, friction_numbers
+    from comanip_ros.pipeline.model import make_frictions, make_weighting
+
+    config = PipelineConfig.from_parameters({**TALOS_PARAMETERS, "feasible_set": "friction"})
+    text = PRESETS["talos"].urdf_path().read_text()
+    robot = RobotModel.from_urdf(text, floating_base=config.floating_base, passive_joints=config.passive_joints,
+                                 effort_limits=config.effort_limits)
+    contacts = PRESETS["talos"].contacts
+    analyzer = ManipulabilityAnalyzer(robot, contacts, make_weighting(config, robot), frictions=make_frictions(config))
+    q = PRESETS["talos"].standing_configuration(robot)
+    v = consistent_velocity(robot, contacts, q, rng, 0.3)
+    e = analyzer.compute(q, v)
+    other = q.copy()
+    other[7:] += 0.2
+    expected = friction_numbers(e.friction, True)
+    assert friction_numbers(analyzer.compute(other, v).friction).area != pytest.approx(expected.area, rel=1e-3)
+
+    got, done = [], threading.Event()
+    worker = FrictionWorker(config, text, lambda meta, numbers, error: (got.append((meta, numbers, error)), done.set()))
+    try:
+        deadline = 120.0
+        while worker.state == "starting" and deadline > 0:
+            done.wait(0.1)
+            deadline -= 0.1
+        assert worker.state == "ready", worker.failure
+        assert worker.submit(other, v, e.contacts, "cycle 1", e.in_frame(e.base_rotation))
+        assert done.wait(60.0)
+    finally:
+        worker.close()
+    meta, numbers, error = got[0]
+    assert meta == "cycle 1" and not error, error
+    assert numbers.area == pytest.approx(expected.area, rel=1e-9)
+    assert numbers.level_cut_area == pytest.approx(expected.level_cut_area, rel=1e-9)
+    np.testing.assert_allclose(numbers.center, expected.center, atol=1e-12)

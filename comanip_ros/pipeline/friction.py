@@ -5,13 +5,15 @@ LPs (Talos: about 4 ms for the horizontal projection, 1.4 ms for the level cut),
 1 kHz cycle. It is evaluated at ``feasible_rate``: in the bag tools for every Nth sample, in the node
 by :class:`FrictionWorker`, a process of its own (HiGHS keeps the GIL for the whole of each LP, so in a
 thread it would delay the joint states by milliseconds), which always takes the latest state and
-drops what it could not get to.
+drops what it could not get to. It is handed the cycle's result with its contact dynamics
+(:func:`portable_evaluation`) and computes none of its own: one dynamics per cycle, node and worker.
 
 :class:`FrictionNumbers` is what the outputs, the diagnostics and the CSV read of one friction set.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import multiprocessing
@@ -71,13 +73,24 @@ def friction_numbers(friction, polytope: bool = False) -> FrictionNumbers:
 @dataclass
 class FrictionRequest:
     """A cycle's state for the worker; ``request_id`` comes back with the numbers (what the cycle
-    was stays with :class:`FrictionWorker`, which hands it back with them)."""
-
+    was stays with :class:`FrictionWorker`, which hands it back with them). ``evaluation``: the cycle's
+    result (world frame, with its :class:`~comanip_ros.core.dynamics.ContactDynamics`, no callbacks), whose
+    friction set the worker computes without computing the dynamics again (about 18 KB for Talos);
+    None: the worker evaluates ``(q, v)`` itself."""
     q: np.ndarray
     v: np.ndarray
     contacts: tuple  # (frame, kind) pairs
     polytope: bool
     request_id: int = 0
+    evaluation: object = None
+
+
+def portable_evaluation(ellipsoid):
+    """The world-frame ``ellipsoid`` as plain data for another process: its arrays and dynamics, without
+    what refers to its analyzer (the torque limits' and friction set's makers) or was computed of it."""
+    world = ellipsoid._world or ellipsoid
+    return dataclasses.replace(world, torque_limits=None, friction_source=None, _feasible=None, _friction=None,
+                               _world=None)
 
 
 def _serve(connection, config, urdf_text: str) -> None:
@@ -91,6 +104,7 @@ def _serve(connection, config, urdf_text: str) -> None:
     if hasattr(signal, "SIGHUP"):  # (not on Windows)
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
     from ..core import ManipulabilityAnalyzer, RobotModel
+    from ..feasible.friction import analyzer_friction_set
     from .model import make_frictions, make_weighting
 
     try:
@@ -109,8 +123,11 @@ def _serve(connection, config, urdf_text: str) -> None:
         if request is None:
             return
         try:
-            e = analyzer.compute(request.q, request.v, contacts=request.contacts)
-            numbers = friction_numbers(e.friction, request.polytope)
+            if request.evaluation is not None:  # the cycle's dynamics, computed once by the node
+                friction = analyzer_friction_set(analyzer, request.evaluation)
+            else:
+                friction = analyzer.compute(request.q, request.v, contacts=request.contacts).friction
+            numbers = friction_numbers(friction, request.polytope)
             connection.send(("result", request.request_id, numbers, ""))
         except Exception as exc:  # noqa: BLE001 - reported to the node, which keeps serving
             connection.send(("result", request.request_id, None, _one_line(exc)))
@@ -175,9 +192,10 @@ class FrictionWorker:
     def busy(self) -> bool:
         return self._pending is not None
 
-    def submit(self, q: np.ndarray, v: np.ndarray, contacts: tuple, meta) -> bool:
+    def submit(self, q: np.ndarray, v: np.ndarray, contacts: tuple, meta, evaluation=None) -> bool:
         """Send a state (copied) unless the worker is not ready or one is being computed; True when
-        sent. ``meta`` comes back with its result."""
+        sent. ``meta`` comes back with its result. ``evaluation``: the cycle's ellipsoid, whose dynamics
+        the worker then uses (:func:`portable_evaluation`) instead of evaluating ``(q, v)`` again."""
         with self._lock:
             if self.state != "ready" or self._pending is not None:
                 return False
@@ -185,7 +203,8 @@ class FrictionWorker:
             self._next_id += 1
             self._pending = (request_id, meta, time.monotonic())
         request = FrictionRequest(np.array(q), np.array(v), tuple((c.frame, c.kind) for c in contacts),
-                                  request_id % POLYTOPE_EVERY == 0, request_id)
+                                  request_id % POLYTOPE_EVERY == 0, request_id,
+                                  None if evaluation is None else portable_evaluation(evaluation))
         try:
             self._connection.send(request)
         except (OSError, ValueError):
@@ -283,4 +302,5 @@ class FrictionWorker:
             process.join(wait / 3)
 
 
-__all__ = ["FrictionNumbers", "FrictionRequest", "FrictionWorker", "POLYTOPE_EVERY", "friction_numbers"]
+__all__ = ["FrictionNumbers", "FrictionRequest", "FrictionWorker", "POLYTOPE_EVERY", "friction_numbers",
+           "portable_evaluation"]

@@ -309,7 +309,7 @@ class ComanipNode(Node):
                 elif config.feasible_set == "friction" and pipeline.friction_due(now):
                     worker = self.friction_worker
                     if worker is not None and worker.submit(result.ellipsoid.q, result.ellipsoid.v, result.contacts,
-                                                            (self._friction_generation, result)):
+                                                            (self._friction_generation, result), result.ellipsoid):
                         pipeline.asked_friction(now)
 
         return handle
