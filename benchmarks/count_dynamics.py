@@ -1,4 +1,4 @@
-"""How often one evaluation computes the robot's dynamics today (issue 27's measure, read-only).
+"""How often one evaluation computes the robot's dynamics (issue 27's measure; test/test_dynamics_once.py asserts it).
 
 Counts the calls of Pinocchio's algorithms by wrapping them in ``pinocchio``'s namespace *before*
 ``comanip_ros`` is imported (the analyzer binds some of them at import time), then evaluates Talos in
@@ -8,14 +8,14 @@ double support (its standing configuration, a small velocity):
 - ``+ feasible``: that result's torque-limit zonotope (``e.feasible``, its numbers read);
 - ``+ friction``: that result's friction set (``e.friction``, its horizontal polygon read);
 - ``friction worker request``: what the node's friction worker does per request (``pipeline/friction.py``
-  ``_serve``: ``compute`` then ``friction_numbers(e.friction)``), in this process; the node has
-  already evaluated the same cycle once in its own process;
+  ``_serve``: the friction set of the cycle's result it is handed, ``analyzer_friction_set``, then
+  ``friction_numbers``), in this process; the node evaluated the cycle once in its own process;
 - ``bag analysis``: ``analyze_bag`` of a short demo bag, per evaluated sample, with ``feasible_set``
   none, torque and friction (``feasible_every`` 1).
 
 Groups: the mass matrix (``crba``, ``computeMinverse``, ``computeAllTerms``, ``aba``, ``forwardDynamics``,
 ``constraintDynamics``), the bias (``nonLinearEffects``, ``rnea``) and the kinematics (Jacobians,
-forward kinematics, centre of mass). Not a test (issue 27 makes it one once the dynamics are one object).
+forward kinematics, centre of mass). The mass matrix: one per evaluation, with or without its friction set.
 Run: ``python benchmarks/count_dynamics.py``.
 """
 
@@ -60,7 +60,8 @@ from comanip_ros.bag.analysis import analyze_bag  # noqa: E402
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag  # noqa: E402
 from comanip_ros.core.robots import PRESETS  # noqa: E402
 from comanip_ros.pipeline import PipelineConfig  # noqa: E402
-from comanip_ros.pipeline.friction import friction_numbers  # noqa: E402
+from comanip_ros.feasible.friction import analyzer_friction_set  # noqa: E402
+from comanip_ros.pipeline.friction import friction_numbers, portable_evaluation  # noqa: E402
 
 
 def _grouped(calls: collections.Counter, per: float = 1.0) -> str:
@@ -98,7 +99,7 @@ def main() -> int:
         holder["e"].friction.horizontal.area
 
     def worker_request():
-        friction_numbers(analyzer.compute(q, v).friction)
+        friction_numbers(analyzer_friction_set(analyzer, portable_evaluation(holder["e"])))
 
     print("Talos, double support, one evaluation:")
     for label, fn in (("compute", compute), ("+ feasible", feasible), ("+ friction", friction),

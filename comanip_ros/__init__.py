@@ -13,16 +13,17 @@ from .core import (
     Ellipsoid,
     HorizontalProjection,
     JointInfo,
-    ManipulabilityAnalyzer,
     RobotModel,
     Weighting,
     WEIGHTINGS,
 )
-from .feasible import (  # (also registers the exact sets with the core's results)
+from .feasible import (  # its analyzer: the core's, whose results carry the exact sets
     ContactFriction,
     ConvexPolygon,
+    Evaluation,
     FrictionSet,
     FrictionSetSolver,
+    ManipulabilityAnalyzer,
     TorqueZonotope,
     Zonogon,
     friction_set,
@@ -47,7 +48,7 @@ from .exceptions import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "ExecutorError", "FrictionSet", "FrictionSetSolver",
+    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "Evaluation", "ExecutorError", "FrictionSet", "FrictionSetSolver",
     "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "MissingExtraError", "ModelError", "OutputError", "PlaceholderLimitWarning",
     "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
     "WEIGHTINGS", "WeightingError", "Zonogon", "friction_set", "torque_zonotope",

@@ -27,8 +27,6 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
-import functools
-
 from typing import Iterable, Optional
 
 import eigenpy
@@ -38,7 +36,7 @@ import pinocchio as pin
 from ..exceptions import ContactError, ModelError
 from .contacts import Contact, ContactLayout, as_contacts
 from .dynamics import ContactDynamics, ContactFactor
-from .ellipsoid import Ellipsoid, exact_set, horizontal_area, principal_axes
+from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
 
@@ -73,15 +71,20 @@ class ManipulabilityAnalyzer:
         point contacts); changeable with :attr:`contacts`.
     :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
     :param rank_tolerance: relative tolerance that decides redundant contact rows, in (0, 1).
-    :param frictions: the contacts' :class:`~comanip_ros.feasible.ContactFriction` for
-        :attr:`Ellipsoid.friction` (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
+    :param frictions: the contacts' :class:`~comanip_ros.feasible.ContactFriction` for the friction
+        set of its results (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
 
     An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
     The base position in ``q`` changes nothing in the ellipsoid (the dynamics are invariant under a
     translation of the whole robot): it is evaluated with the base at the origin, and only
     :attr:`Ellipsoid.com` is moved back by it.
     One analyzer owns one ``pinocchio.Data``: use one analyzer per thread.
+    Its results are :class:`Ellipsoid`; ``comanip_ros.ManipulabilityAnalyzer`` (this, with the exact sets:
+    :mod:`comanip_ros.feasible.evaluation`) returns them with ``feasible`` and ``friction``.
     """
+
+    #: The type of :meth:`compute`'s results (a subclass of :class:`Ellipsoid` in the layer above).
+    _result_type = Ellipsoid
 
     def __init__(
         self,
@@ -272,7 +275,7 @@ class ManipulabilityAnalyzer:
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com += q[:3]
-        return Ellipsoid(
+        return self._result_type(
             matrix=A,
             center=center,
             radii=radii,
@@ -289,15 +292,14 @@ class ManipulabilityAnalyzer:
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,
-            torque_limits=functools.partial(self.torque_limits, limits),
-            friction_source=functools.partial(self._friction, limits),
+            effort_limits=limits,
             v=v_given,
             dynamics=dynamics,
         )
 
     @property
     def frictions(self):
-        """The contacts' friction descriptions for :attr:`Ellipsoid.friction` (see the constructor)."""
+        """The contacts' friction descriptions for its results' friction sets (see the constructor)."""
         return self._frictions
 
     @frictions.setter
@@ -305,12 +307,6 @@ class ManipulabilityAnalyzer:
         self._frictions = frictions
         #: What the friction set's maker keeps between evaluations (its LP solvers, warm-started).
         self.friction_cache: dict = {}
-
-    def _friction(self, effort_limits: np.ndarray, result: Ellipsoid):
-        """The friction set of ``result`` (its :class:`ContactDynamics`) with the effort limits of that
-        evaluation, made by the registered maker (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may
-        keep what it needs between evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
-        return exact_set("friction")(self, result, effort_limits)
 
     def torque_limits(self, effort_limits: Optional[np.ndarray] = None) -> np.ndarray:
         """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, from ``effort_limits`` (those an

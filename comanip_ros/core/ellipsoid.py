@@ -11,38 +11,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Optional
 
 import eigenpy
 import numpy as np
 
-from ..exceptions import ConfigurationError, ContactError, TorqueLimitError
+from ..exceptions import ConfigurationError
 
 #: Eigenvalues of A below this fraction of the largest are round-off: reported as zero radii.
 ZERO_EIGENVALUE_RTOL = 1e-12
-
-
-#: The exact feasible sets a result offers, by name: ``torque`` (``Jtau, tau_max, center, A`` -> the
-#: torque-limit zonotope) and ``friction`` (``analyzer, contacts, q, v, effort_limits`` -> the friction set). Filled by
-#: :mod:`comanip_ros.feasible` when the package is imported: the core computes ellipsoids and never
-#: imports the exact sets, which are built on it.
-_EXACT_SETS: dict[str, Callable] = {}
-
-
-def register_exact_set(name: str, make: Callable) -> None:
-    """Make ``make`` the maker of the exact set ``name`` (``torque`` or ``friction``, see above)."""
-    if name not in ("torque", "friction"):
-        raise ValueError(f"unknown exact set '{name}': torque or friction")
-    _EXACT_SETS[name] = make
-
-
-def exact_set(name: str) -> Callable:
-    """The maker of the exact set ``name``. :raises ConfigurationError: none is registered (the core
-    used without the package that computes the exact sets)."""
-    make = _EXACT_SETS.get(name)
-    if make is None:
-        raise ConfigurationError(f"no '{name}' feasible set is registered: import comanip_ros.feasible")
-    return make
 
 
 @dataclass(eq=False, slots=True)
@@ -116,10 +93,13 @@ class Ellipsoid:
       ``constraint_rows`` means redundant contacts.
     - ``contact_velocity``: ``Jc v`` of the given velocity before it was projected (m/s, rad/s);
       :attr:`contact_velocity_residual` is its norm.
-    - :attr:`feasible`: the exact set the torque box gives (a :class:`~comanip_ros.feasible.TorqueZonotope`,
-      world frame), computed on first access: the evaluation itself does not pay for it; :attr:`friction`,
-      the set the contacts' friction leaves of it. Both are made by the package that computes exact sets
-      (:mod:`comanip_ros.feasible`, above this one), through :func:`exact_set`.
+    - ``effort_limits``: the model's effort limits at the evaluation (read-only), for the exact sets.
+    - ``dynamics``: the :class:`~comanip_ros.core.dynamics.ContactDynamics` it was computed from.
+
+    The exact sets (the torque-limit zonotope, the friction set) are built on it above the core, in
+    :mod:`comanip_ros.feasible`: a caller asks for the one it wants there, and the package's top-level
+    analyzer returns a :class:`~comanip_ros.feasible.evaluation.Evaluation`, this with ``feasible`` and
+    ``friction``.
     """
 
     matrix: np.ndarray
@@ -139,12 +119,9 @@ class Ellipsoid:
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
     _horizontal: HorizontalProjection = None
-    torque_limits: Optional[Callable[[], np.ndarray]] = None  # tau_max of the actuated DoF at compute() (checked), on demand
-    friction_source: Optional[Callable[["Ellipsoid"], object]] = None  # makes the friction set of a result, on demand
+    effort_limits: Optional[np.ndarray] = None  # the model's effort limits at compute() (read-only)
     v: Optional[np.ndarray] = None  # the velocity given, before its projection onto the contacts (a copy)
     dynamics: object = None  # the ContactDynamics it was computed from (core.dynamics), world frame
-    _feasible: object = None
-    _friction: object = None
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
 
     @property
@@ -158,44 +135,6 @@ class Ellipsoid:
         if self._horizontal is None:
             self._horizontal = HorizontalProjection.from_matrix(self.world_matrix)
         return self._horizontal
-
-    @property
-    def feasible(self):
-        """The exact set of CoM accelerations of the torque box ``|tau| <= tau_max``, the zonotope
-        ``cddot_vg + Jtau [-tau_max, tau_max]`` (``docs: feasible-sets.md``, section 1), in the world
-        frame whatever frame this result is expressed in: facets, vertices, volume, the horizontal
-        projection and the level cut with their guaranteed accelerations, and ``s_in``/``s_out``
-        against this ellipsoid. Computed on first access, with the torque limits of the evaluation (a
-        later change of the model's limits does not change this result).
-
-        :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
-        """
-        if self._world is not None:
-            return self._world.feasible
-        if self._feasible is None:
-            if self.torque_limits is None:
-                raise TorqueLimitError([("(no torque limits given with this result)", None)])
-            self._feasible = exact_set("torque")(self.Jtau, self.torque_limits(), self.center, self.world_matrix)
-        return self._feasible
-
-    @property
-    def friction(self):
-        """The CoM accelerations the torque box gives while every contact stays unilateral, inside its
-        friction cone and (flat feet) with its centre of pressure in the sole (``docs:
-        feasible-sets.md``, section 2): a :class:`~comanip_ros.feasible.FrictionSet` (world
-        frame) whose horizontal projection, level cut and polytope are computed, by LPs, on first
-        access, with the torque limits of the evaluation. The contacts' friction comes from the
-        analyzer's ``frictions``.
-
-        :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
-        """
-        if self._world is not None:
-            return self._world.friction
-        if self._friction is None:
-            if self.friction_source is None:
-                raise ContactError("this result carries no friction set (it was not made by an analyzer)")
-            self._friction = self.friction_source(self)
-        return self._friction
 
     @property
     def base_rotation(self) -> np.ndarray:
@@ -219,7 +158,7 @@ class Ellipsoid:
         """
         R = _rotation(rotation)
         Rt = R.T
-        return Ellipsoid(
+        return type(self)(
             matrix=Rt @ self.matrix @ R,
             center=Rt @ self.center,
             radii=self.radii,
@@ -237,8 +176,7 @@ class Ellipsoid:
             contact_velocity=self.contact_velocity,
             world_matrix=self.world_matrix,
             _horizontal=self._horizontal,
-            torque_limits=self.torque_limits,
-            friction_source=self.friction_source,
+            effort_limits=self.effort_limits,
             v=self.v,
             dynamics=self.dynamics,
             _world=self._world or self,

@@ -11,22 +11,19 @@
   for support points.
 - :mod:`.polygon`: the convex polygons both sets' projections are.
 
-Importing this package registers its makers with the core (:func:`~comanip_ros.core.ellipsoid.register_exact_set`),
-so that every :class:`~comanip_ros.core.Ellipsoid` offers ``feasible`` and ``friction``. The package's
-top level (``import comanip_ros``) imports it.
+- :mod:`.evaluation`: :class:`Evaluation`, a result with its exact sets (``feasible``, ``friction``), which
+  its :class:`ManipulabilityAnalyzer` (the package's top-level one) returns; :func:`torque_set`.
 """
 
-from ..core.ellipsoid import register_exact_set
-from .friction import FrictionSet, FrictionSetSolver, analyzer_friction_set, friction_set
+from .evaluation import Evaluation, ManipulabilityAnalyzer, torque_set
+from .friction import FrictionSet, FrictionSetSolver, friction_set
 from .polygon import ConvexPolygon
 from .refinement import FrictionPolygon, FrictionPolytope
 from .wrench_cone import ContactFriction
 from .zonotope import TorqueZonotope, Zonogon, compiled, torque_zonotope
 
-register_exact_set("torque", torque_zonotope)
-register_exact_set("friction", analyzer_friction_set)
-
 __all__ = [
-    "ContactFriction", "ConvexPolygon", "FrictionPolygon", "FrictionPolytope", "FrictionSet", "FrictionSetSolver",
-    "TorqueZonotope", "Zonogon", "compiled", "friction_set", "torque_zonotope",
+    "ContactFriction", "ConvexPolygon", "Evaluation", "FrictionPolygon", "FrictionPolytope", "FrictionSet",
+    "FrictionSetSolver", "ManipulabilityAnalyzer", "TorqueZonotope", "Zonogon", "compiled", "friction_set",
+    "torque_set", "torque_zonotope",
 ]

@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..core import Contact, ManipulabilityAnalyzer, Weighting
+from ..core import Contact, Weighting
+from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..core.planar import planar_chain, standing_chain
 from ..feasible.wrench_cone import ContactFriction
 from ..feasible.zonotope import torque_zonotope

@@ -24,6 +24,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..core.ellipsoid import Ellipsoid
+
 #: Every this many friction sets the worker also computes the 3-D polytope (for the markers).
 POLYTOPE_EVERY = 25
 
@@ -86,11 +88,13 @@ class FrictionRequest:
 
 
 def portable_evaluation(ellipsoid):
-    """The world-frame ``ellipsoid`` as plain data for another process: its arrays and dynamics, without
-    what refers to its analyzer (the torque limits' and friction set's makers) or was computed of it."""
+    """The world-frame ``ellipsoid`` as plain data for another process: the core's
+    :class:`~comanip_ros.core.Ellipsoid` (its arrays and dynamics), without the analyzer an
+    :class:`~comanip_ros.feasible.evaluation.Evaluation` refers to or the sets computed of it."""
     world = ellipsoid._world or ellipsoid
-    return dataclasses.replace(world, torque_limits=None, friction_source=None, _feasible=None, _friction=None,
-                               _world=None)
+    plain = Ellipsoid(**{f.name: getattr(world, f.name) for f in dataclasses.fields(Ellipsoid)})
+    plain._world = None
+    return plain
 
 
 def _serve(connection, config, urdf_text: str) -> None:
@@ -103,7 +107,7 @@ def _serve(connection, config, urdf_text: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "SIGHUP"):  # (not on Windows)
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    from ..core import ManipulabilityAnalyzer, RobotModel
+    from ..core import ManipulabilityAnalyzer, RobotModel  # (the core's: the worker asks for the friction set)
     from ..feasible.friction import analyzer_friction_set
     from .model import make_frictions, make_weighting
 

@@ -20,7 +20,8 @@ from typing import Optional
 
 import numpy as np
 
-from ..core import ManipulabilityAnalyzer, RobotModel, Weighting
+from ..core import RobotModel, Weighting
+from ..feasible.evaluation import ManipulabilityAnalyzer  # (its results carry the exact sets)
 from ..core.model import read_urdf_text
 from ..exceptions import ComanipError, ContactError, ModelError
 from .base import BaseEstimator

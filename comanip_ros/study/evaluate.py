@@ -21,7 +21,7 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..core.analyzer import ManipulabilityAnalyzer
+from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.friction import FrictionSetSolver
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
