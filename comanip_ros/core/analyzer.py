@@ -48,6 +48,7 @@ _computeMinverse = pin.computeMinverse
 _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
 _getFrameJacobian = pin.getFrameJacobian
+_updateFramePlacement = pin.updateFramePlacement  # returns a copy (an SE3 of its own)
 _nonLinearEffects = pin.nonLinearEffects
 _forwardKinematics = pin.forwardKinematics
 _centerOfMass = pin.centerOfMass
@@ -218,11 +219,13 @@ class ManipulabilityAnalyzer:
         else:
             G[1:4] = _jacobianCenterOfMass(model, data, False)
             com = data.com[0].copy()
+        placements = []  # world-from-contact-frame SE3s (copies), for the friction set's rows
         for point, fid, g_rows, _ in rows:
             if point:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)[:3]
             else:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
+            placements.append(_updateFramePlacement(model, data, fid))
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         _matmul(G, Minv, out=GM)
@@ -269,9 +272,7 @@ class ManipulabilityAnalyzer:
 
         # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers.
         dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(), factor, nle,
-                                   float(data.mass[0]), com.copy(),
-                                   tuple(data.oMf[fid].rotation.copy() for fid in layout.frame_ids),
-                                   layout.contacts, layout.offsets, self._actuated)
+                                   float(data.mass[0]), com.copy(), tuple(placements), layout.contacts, layout.offsets, self._actuated)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com += q[:3]

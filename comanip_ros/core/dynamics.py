@@ -87,11 +87,13 @@ class ContactDynamics:
       ``gamma``: their drift ``Jcdot v`` (l), the classical acceleration (m/s^2, rad/s^2) at ``v``.
     - ``factor``: ``S_cc = Jc M^-1 Jc^T`` factorised (:class:`ContactFactor`).
     - ``nle``: the bias ``h + g`` at ``(q, v)`` (nv; N, N m); ``mass`` (kg); ``com`` (3, m).
-    - ``rotations``: each contact frame's world-from-frame rotation (3 x 3), in the contacts' order.
+    - ``placements``: each contact frame's world-from-frame placement (``pinocchio.SE3``, a copy), in the
+      contacts' order; :attr:`rotations` their rotations (3 x 3). (Kept whole: an SE3 copy costs a
+      fraction of a copied rotation, and only the friction set reads them.)
     - ``contacts``: the contacts (:class:`~comanip_ros.core.Contact`), ``offsets`` their first rows.
     - ``actuated``: the actuated DoF (an index array or a slice of the nv columns).
 
-    Read-only arrays: nothing that computed them refers to them.
+    Arrays of its own (nothing that computed them refers to them), not to be changed.
     """
 
     q: np.ndarray
@@ -103,10 +105,15 @@ class ContactDynamics:
     nle: np.ndarray
     mass: float
     com: np.ndarray
-    rotations: tuple
+    placements: tuple
     contacts: tuple
     offsets: tuple
     actuated: object
+
+    @property
+    def rotations(self) -> tuple:
+        """Each contact frame's world-from-frame rotation (3 x 3), in the contacts' order."""
+        return tuple(p.rotation for p in self.placements)
 
     @property
     def num_rows(self) -> int:
@@ -124,8 +131,3 @@ class ContactDynamics:
         null = self.factor.null_space()
         return Lambda, lambda_0, (null if null.shape[1] else None)
 
-
-def read_only(*arrays: np.ndarray) -> None:
-    """Make ``arrays`` read-only (a result's arrays are not to be changed by whoever reads them)."""
-    for a in arrays:
-        a.flags.writeable = False

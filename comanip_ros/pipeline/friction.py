@@ -1,6 +1,6 @@
 """The friction set beside the evaluations (``feasible_set: friction``).
 
-The friction set (:attr:`~comanip_ros.core.ellipsoid.Ellipsoid.friction`) takes a few milliseconds of
+The friction set (:attr:`~comanip_ros.feasible.evaluation.Evaluation.friction`) takes a few milliseconds of
 LPs (Talos: about 4 ms for the horizontal projection, 1.4 ms for the level cut), too long for every
 1 kHz cycle. It is evaluated at ``feasible_rate``: in the bag tools for every Nth sample, in the node
 by :class:`FrictionWorker`, a process of its own (HiGHS keeps the GIL for the whole of each LP, so in a
