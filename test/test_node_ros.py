@@ -760,6 +760,8 @@ def test_the_markers_bytes_are_what_rclpy_serialises():
     pipeline.frame_id = "pelvis_ütf8"
     msg = JointState(name=[j.name for j in robot.joints], position=[float(q[j.idx_q]) for j in robot.joints])
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+    for foot in FEET:  # (a contact never heard from is unknown: no evaluation, no markers)
+        pipeline.on_contact_value(foot, True, 0.0)
     pipeline.on_joint_state(msg, now=0.0)
     markers = pipeline.marker_set(0.01)
     assert any(len(m.points) > 1000 for m in markers.specs)  # the zonotope's mesh
