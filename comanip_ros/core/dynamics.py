@@ -31,22 +31,21 @@ class ContactFactor:
     __slots__ = ("Scc", "rank_tolerance", "rank", "_ldlt", "_kept", "_inverse_eigenvalues", "_null")
 
     def __init__(self, Scc: np.ndarray, rank_tolerance: float):
-        self.Scc = Scc
-        self.rank_tolerance = float(rank_tolerance)
+        self.Scc, self.rank_tolerance = Scc, rank_tolerance
         self._kept = self._inverse_eigenvalues = self._null = None
-        if not len(Scc):
-            self._ldlt, self.rank = None, 0
-            self._null = np.zeros((0, 0))
+        n = Scc.shape[0]
+        if not n:
+            self._ldlt, self.rank, self._null = None, 0, np.zeros((0, 0))
             return
         ldlt = eigenpy.LDLT(Scc)
         pivots = ldlt.vectorD().tolist()
-        if min(pivots) > self.rank_tolerance * max(pivots):
-            self._ldlt, self.rank = ldlt, len(pivots)
+        if min(pivots) > rank_tolerance * max(pivots):  # the common case: on the per-cycle path, kept short
+            self._ldlt, self.rank = ldlt, n
             return
         # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
         solver = eigenpy.SelfAdjointEigenSolver(Scc)
         w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
-        keep = w > self.rank_tolerance * max(w[-1], 0.0)
+        keep = w > rank_tolerance * max(w[-1], 0.0)
         self._ldlt, self.rank = None, int(keep.sum())
         self._kept, self._inverse_eigenvalues, self._null = V[:, keep], 1.0 / w[keep], V[:, ~keep]
 
