@@ -137,29 +137,11 @@ def circles(graph: dict[str, set[str]]) -> list[frozenset]:
     return found
 
 
-#: The circles of main 91a7085 that only an ``if TYPE_CHECKING:`` import closes (issue 27, item 4).
-#: Each is an expected failure below: when one is cut, its test passes, turns red (strict), and its
-#: entry must go; once none is left, test_no_circle_even_under_type_checking is the only check.
-TODAYS_TYPING_CIRCLES = (
-    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
-)
-
-
-def test_no_circle_even_under_type_checking_but_todays():
-    """No import circle, ``if TYPE_CHECKING:`` imports counted, beyond today's (a new one fails here)."""
-    known = set(map(frozenset, TODAYS_TYPING_CIRCLES))
-    new = [sorted(c) for c in circles(import_graph(typing=True)) if c not in known]
-    assert not new, "import circles (TYPE_CHECKING imports counted):\n" + "\n".join(" <-> ".join(c) for c in new)
-
-
-@pytest.mark.parametrize("circle", [
-    pytest.param(c, id=" <-> ".join(m.rsplit(".", 2)[-2] + "." + m.rsplit(".", 1)[-1] for m in c),
-                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a circle of today, to be cut"))
-    for c in TODAYS_TYPING_CIRCLES])
-def test_todays_typing_circle_is_cut(circle):
-    """Each of today's circles, expected to fail until it is cut (then it passes: strict, so red)."""
-    still = [c for c in circles(import_graph(typing=True)) if set(circle) <= c]
-    assert not still, f"{' <-> '.join(circle)} still import each other (TYPE_CHECKING counted)"
+def test_no_circle_even_under_type_checking():
+    """No import circle, ``if TYPE_CHECKING:`` imports and late imports counted (issue 27: main 91a7085
+    had four, each closed only by a TYPE_CHECKING import; all are cut)."""
+    found = [sorted(c) for c in circles(import_graph(typing=True))]
+    assert not found, "import circles (TYPE_CHECKING imports counted):\n" + "\n".join(" <-> ".join(c) for c in found)
 
 
 def test_no_module_imports_another_in_a_circle():
@@ -223,9 +205,7 @@ def private_imports() -> set[tuple[str, str]]:
 #: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
 TODAYS_PRIVATE_IMPORTS = (
     ("comanip_ros.core.weighting", "comanip_ros.core.model"),
-    ("comanip_ros.feasible.friction", "comanip_ros.feasible.refinement"),
     ("comanip_ros.feasible.generators", "comanip_ros.feasible._zonotope_math"),
-    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.friction"),
     ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),

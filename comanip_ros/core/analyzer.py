@@ -27,8 +27,6 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
-import functools
-
 from typing import Iterable, Optional
 
 import eigenpy
@@ -37,7 +35,8 @@ import pinocchio as pin
 
 from ..exceptions import ContactError, ModelError
 from .contacts import Contact, ContactLayout, as_contacts
-from .ellipsoid import Ellipsoid, exact_set, horizontal_area, principal_axes
+from .dynamics import ContactDynamics, ContactFactor
+from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
 
@@ -49,6 +48,7 @@ _computeMinverse = pin.computeMinverse
 _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
 _getFrameJacobian = pin.getFrameJacobian
+_updateFramePlacement = pin.updateFramePlacement  # returns a copy (an SE3 of its own)
 _nonLinearEffects = pin.nonLinearEffects
 _forwardKinematics = pin.forwardKinematics
 _centerOfMass = pin.centerOfMass
@@ -61,6 +61,7 @@ _ACCELERATION = pin.KinematicLevel.ACCELERATION
 _POSITION = pin.KinematicLevel.POSITION
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
+_NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
 
 
 class ManipulabilityAnalyzer:
@@ -71,15 +72,20 @@ class ManipulabilityAnalyzer:
         point contacts); changeable with :attr:`contacts`.
     :param weighting: a :class:`Weighting` or its name (``"torque_limits"``, ...).
     :param rank_tolerance: relative tolerance that decides redundant contact rows, in (0, 1).
-    :param frictions: the contacts' :class:`~comanip_ros.feasible.ContactFriction` for
-        :attr:`Ellipsoid.friction` (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
+    :param frictions: the contacts' :class:`~comanip_ros.feasible.ContactFriction` for the friction
+        set of its results (None: the defaults; one for all; one per contact; or ``{frame: ...}``).
 
     An unknown frame, a missing torque limit or a bad weighting fail here, with a message naming it.
     The base position in ``q`` changes nothing in the ellipsoid (the dynamics are invariant under a
     translation of the whole robot): it is evaluated with the base at the origin, and only
     :attr:`Ellipsoid.com` is moved back by it.
     One analyzer owns one ``pinocchio.Data``: use one analyzer per thread.
+    Its results are :class:`Ellipsoid`; ``comanip_ros.ManipulabilityAnalyzer`` (this, with the exact sets:
+    :mod:`comanip_ros.feasible.evaluation`) returns them with ``feasible`` and ``friction``.
     """
+
+    #: The type of :meth:`compute`'s results (a subclass of :class:`Ellipsoid` in the layer above).
+    _result_type = Ellipsoid
 
     def __init__(
         self,
@@ -213,11 +219,13 @@ class ManipulabilityAnalyzer:
         else:
             G[1:4] = _jacobianCenterOfMass(model, data, False)
             com = data.com[0].copy()
+        placements = []  # world-from-contact-frame SE3s (copies), for the friction set's rows
         for point, fid, g_rows, _ in rows:
             if point:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)[:3]
             else:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
+            placements.append(_updateFramePlacement(model, data, fid))
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         _matmul(G, Minv, out=GM)
@@ -227,11 +235,13 @@ class ManipulabilityAnalyzer:
             SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
                 np.multiply(E, 1.0 / data.mass[0], out=SGc[1:4])
-            X, rank = self._solve_contacts(SGc[4:], SGc[:4])
+            factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
+            X, rank = factor.solve(SGc[:4].T), factor.rank
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
             JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
+            factor = _NO_FACTOR
 
         if self._wq is None:
             A = (JPM * self._winv) @ JPM.T
@@ -255,15 +265,18 @@ class ManipulabilityAnalyzer:
             center = base - (JPM @ nle + K @ gamma)
         else:
             center = base - JPM @ nle
+            if self._floating:
+                # A free body in flight: the torques cannot move its CoM (momentum), which falls at g;
+                # exactly zero rather than round-off (J M^-1 B is zero only to about 1e-16).
+                JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
 
-        if not l and self._floating:
-            # A free body in flight: gravity is the only external force, so no torque moves the CoM
-            # (J M^-1 B is zero but for round-off, ~1e-13) and it falls with gravity, whatever v.
-            JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
+        # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers.
+        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(), factor, nle,
+                                   float(data.mass[0]), com.copy(), tuple(placements), layout.contacts, layout.offsets, self._actuated)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com += q[:3]
-        return Ellipsoid(
+        return self._result_type(
             matrix=A,
             center=center,
             radii=radii,
@@ -280,14 +293,14 @@ class ManipulabilityAnalyzer:
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,
-            torque_limits=functools.partial(self.torque_limits, limits),
-            friction_source=functools.partial(self._friction, layout.contacts, q, v_given, limits),
+            effort_limits=limits,
             v=v_given,
+            dynamics=dynamics,
         )
 
     @property
     def frictions(self):
-        """The contacts' friction descriptions for :attr:`Ellipsoid.friction` (see the constructor)."""
+        """The contacts' friction descriptions for its results' friction sets (see the constructor)."""
         return self._frictions
 
     @frictions.setter
@@ -295,12 +308,6 @@ class ManipulabilityAnalyzer:
         self._frictions = frictions
         #: What the friction set's maker keeps between evaluations (its LP solvers, warm-started).
         self.friction_cache: dict = {}
-
-    def _friction(self, contacts: tuple, q: np.ndarray, v: np.ndarray, effort_limits: np.ndarray):
-        """The friction set at ``(q, v)`` with ``contacts`` and the effort limits of that evaluation, made by
-        the registered maker (:func:`~comanip_ros.core.ellipsoid.exact_set`), which may keep what it needs
-        between evaluations in :attr:`friction_cache` (emptied when ``frictions`` change)."""
-        return exact_set("friction")(self, contacts, q, v, effort_limits)
 
     def torque_limits(self, effort_limits: Optional[np.ndarray] = None) -> np.ndarray:
         """``tau_max`` of the actuated DoF for :attr:`Ellipsoid.feasible`, from ``effort_limits`` (those an
@@ -312,19 +319,6 @@ class ManipulabilityAnalyzer:
         if self._limits_key != key:
             self._limits, self._limits_key = self.robot.torque_limits(effort_limits), key
         return self._limits
-
-    def _solve_contacts(self, Scc: np.ndarray, R: np.ndarray):
-        """``X = S_cc^+ R^T`` (l x 4 for the rows ``R = [(Jc v)^T; S_jc]``) and the rank of ``S_cc``."""
-        ldlt = _LDLT(Scc)
-        pivots = ldlt.vectorD().tolist()
-        if min(pivots) > self.rank_tolerance * max(pivots):
-            return ldlt.solve(R.T), len(pivots)
-        # Redundant rows: eigenvalue pseudo-inverse with the same relative tolerance.
-        solver = eigenpy.SelfAdjointEigenSolver(Scc)
-        w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
-        keep = w > self.rank_tolerance * max(w[-1], 0.0)
-        Vk = V[:, keep]
-        return (Vk / w[keep]) @ (Vk.T @ R.T), int(keep.sum())
 
     def _joint_acceleration_matrix(self, Minv, GM, K, G) -> np.ndarray:
         """``A = J U (U^T Wq U)^-1 U^T J^T``, ``U`` an orthonormal basis of range(``Jq``) (eq. 21)."""

@@ -92,11 +92,12 @@ class FrictionSupervisor:
                 self._start(config)
 
     def submit(self, result) -> bool:
-        """Ask the worker for the friction set of ``result`` (a CycleResult); False when there is no
-        ready, idle worker (the request is not sent)."""
+        """Ask the worker for the friction set of ``result`` (a CycleResult), handing it the cycle's
+        dynamics (the worker evaluates nothing again); False when there is no ready, idle worker (the
+        request is not sent)."""
         worker = self.worker
         return worker is not None and worker.submit(result.ellipsoid.q, result.ellipsoid.v, result.contacts,
-                                                    FrictionMeta(self.generation, result))
+                                                    FrictionMeta(self.generation, result), result.ellipsoid)
 
     def accepts(self, meta: FrictionMeta) -> bool:
         """Whether a result with ``meta`` belongs to the current generation (else it is dropped)."""
