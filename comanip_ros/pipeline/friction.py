@@ -278,13 +278,15 @@ class FrictionWorker:
 
     def close(self, wait: float = 1.0) -> None:
         """End the worker: ask, then terminate, then kill (a stopped process takes only SIGKILL),
-        and reap it. Returns within about ``wait`` + 0.5 s whatever the process's state; a process
-        still starting is ended by this object's thread once its start returns."""
+        and reap it. Returns within about 2 ``wait`` + 0.5 s whatever the process's state. A process
+        still starting is waited for up to ``wait`` (its start returns once the child is spawned), so
+        that none is left to outlive the close; past that, this object's thread ends it once its start
+        returns."""
         with self._lock:
             self.state = "closed"
             self._pending = None
         self._closing.set()
-        if not self._started.wait(0.0):
+        if not self._started.wait(wait):
             return  # _run ends it when the start returns
         try:
             self._connection.send(None)
