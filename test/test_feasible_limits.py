@@ -276,21 +276,28 @@ def test_effort_limits_beyond_the_bound_are_refused_naming_the_joint(talos, valu
     ``e.feasible``: every use of the limits now refuses it with the package's TorqueLimitError, naming the
     joint (the torque-limit weighting, the zonotope and the friction set of another weighting)."""
     robot, q = talos
-    joint = robot.actuated_names[3]
+    e = _refused_by_every_use_of_the_limits(robot, q, robot.actuated_names[3], value, "at most")
+    assert np.all(np.isfinite(e.radii)) and e.radii.min() > 0.0  # (this weighting does not use limits)
+
+
+def _refused_by_every_use_of_the_limits(robot, q, joint: str, value: float, why: str):
+    """With ``joint``'s limit at ``value``: the torque-limit weighting, the zonotope and the friction set of
+    another weighting each refuse it, naming the joint (``why`` in the weighting's message); that other
+    weighting's ellipsoid, which does not use the limits."""
     contacts = PRESETS["talos"].contacts
     robot.set_effort_limits({joint: value})
     try:
         with pytest.raises(TorqueLimitError, match=f"'{joint}'") as info:
             ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
-        assert info.value.joints == [joint] and "at most" in str(info.value)
+        assert info.value.joints == [joint] and why in str(info.value)
         e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
-        assert np.all(np.isfinite(e.radii)) and e.radii.min() > 0.0  # (this weighting does not use limits)
         with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
             e.feasible
         with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
             friction_set(robot, q, None, contacts)
     finally:
         robot.set_effort_limits({})
+    return e
 
 
 def test_effort_limit_at_the_bound_is_answered(talos):
@@ -330,20 +337,8 @@ def test_one_effort_limit_far_above_the_others_is_refused_naming_the_joint(talos
     segment: rank 1, volume 0). Beyond MAX_LIMIT_SPREAD times the smallest limit, every use of the limits
     refuses it with a TorqueLimitError naming the joint."""
     robot, q = talos
-    joint = robot.actuated_names[3]
-    contacts = PRESETS["talos"].contacts
-    robot.set_effort_limits({joint: value})
-    try:
-        with pytest.raises(TorqueLimitError, match=f"'{joint}'") as info:
-            ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
-        assert info.value.joints == [joint] and f"within {MAX_LIMIT_SPREAD:g} times the smallest" in str(info.value)
-        e = ManipulabilityAnalyzer(robot, contacts, "identity").compute(q)
-        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
-            e.feasible
-        with pytest.raises(TorqueLimitError, match=f"'{joint}'"):
-            friction_set(robot, q, None, contacts)
-    finally:
-        robot.set_effort_limits({})
+    _refused_by_every_use_of_the_limits(robot, q, robot.actuated_names[3], value,
+                                        f"within {MAX_LIMIT_SPREAD:g} times the smallest")
 
 
 def test_one_effort_limit_at_the_spread_bound_keeps_every_generator(talos):
