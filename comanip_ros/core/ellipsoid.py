@@ -125,6 +125,11 @@ class Ellipsoid:
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
 
     @property
+    def world(self) -> "Ellipsoid":
+        """The world-frame result this one was expressed from (:meth:`in_frame`), or this one."""
+        return self._world or self
+
+    @property
     def contact_velocity_residual(self) -> float:
         """``|Jc v|`` of the measured velocity: how far it violated the contacts before projection."""
         return float(math.sqrt(self.contact_velocity @ self.contact_velocity))

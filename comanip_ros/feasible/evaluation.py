@@ -29,7 +29,7 @@ def torque_set(result: Ellipsoid, tau_max: Optional[np.ndarray] = None) -> Torqu
     """The torque-limit zonotope ``cddot_vg + Jtau [-tau_max, tau_max]`` of ``result`` (world frame, whatever
     frame it is expressed in), ``tau_max`` (N m) the actuated DoF's limits (default: from the effort limits
     the evaluation captured, checked by the model; :raises TorqueLimitError: naming the joints)."""
-    world = result._world or result
+    world = result.world
     if tau_max is None:
         analyzer = getattr(world, "analyzer", None)
         if analyzer is None or world.effort_limits is None:
@@ -61,7 +61,7 @@ class Evaluation(Ellipsoid):
 
         :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
         """
-        world = self._world or self
+        world = self.world
         if world._feasible is None:
             world._feasible = torque_set(world)
         return world._feasible
@@ -77,7 +77,7 @@ class Evaluation(Ellipsoid):
 
         :raises TorqueLimitError: the model lacks a valid torque limit (naming the joints).
         """
-        world = self._world or self
+        world = self.world
         if world._friction is None:
             world._friction = analyzer_friction_set(world.analyzer, world, world.effort_limits)
         return world._friction

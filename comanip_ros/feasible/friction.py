@@ -455,7 +455,7 @@ class FrictionSetSolver:
 
         :raises ContactError: the result's contacts are not this solver's, or it carries no dynamics.
         """
-        world = result._world or result
+        world = result.world
         dynamics = world.dynamics
         if dynamics is None:
             raise ContactError("this result carries no contact dynamics (it was not made by an analyzer)")

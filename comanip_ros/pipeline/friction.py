@@ -91,10 +91,8 @@ def portable_evaluation(ellipsoid):
     """The world-frame ``ellipsoid`` as plain data for another process: the core's
     :class:`~comanip_ros.core.Ellipsoid` (its arrays and dynamics), without the analyzer an
     :class:`~comanip_ros.feasible.evaluation.Evaluation` refers to or the sets computed of it."""
-    world = ellipsoid._world or ellipsoid
-    plain = Ellipsoid(**{f.name: getattr(world, f.name) for f in dataclasses.fields(Ellipsoid)})
-    plain._world = None
-    return plain
+    world = ellipsoid.world  # (which refers to no other: its copy's _world is None)
+    return Ellipsoid(**{f.name: getattr(world, f.name) for f in dataclasses.fields(Ellipsoid)})
 
 
 def _serve(connection, config, urdf_text: str) -> None:
