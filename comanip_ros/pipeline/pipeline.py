@@ -1,16 +1,15 @@
 """The ROS-free pipeline: message objects in, message objects out.
 
-:class:`BalancePipeline` owns the robot model, the joint-state merger, the contact monitor and the
-base estimator, evaluates the ellipsoid on every joint_states message (or at most at ``max_rate``)
-and builds the output messages. The rclpy node and the bag tools only feed it messages with a time
-(``now``, seconds: the node's clock, or the bag's log time) and publish or write what it returns.
-Nothing it is fed can make it raise, except :meth:`set_robot_description` and
-:meth:`set_parameters`, whose errors the caller reports while the pipeline keeps its old state.
-
-This module is the per-cycle flow (inputs, time, evaluation, markers) and the state it keeps; the
-model and the parts made for it are built in :mod:`.model`, the diagnostic statuses in
-:mod:`.diagnostics` (which judges a :class:`~.snapshot.PipelineSnapshot` of this state and of the
-window of counters kept here, :mod:`.window`).
+:class:`BalancePipeline` composes the parts of a cycle and is the one entry of the node and the bag
+tools: the model state (:mod:`.model_state`, built by :mod:`.model`), the inputs (:mod:`.inputs`:
+joint states, contacts, base), the evaluation (:mod:`.evaluation`), the markers' schedule
+(:mod:`.markers`), the counters (:mod:`.window`) and the diagnostics (:mod:`.diagnostics`, which
+judge a :class:`~.snapshot.PipelineSnapshot` of the pipeline's state). It evaluates the ellipsoid on
+every joint_states message (or at most at ``max_rate``) and owns what the parts share: the clock,
+the last result and the latest friction set. The shells only feed it messages with a time (``now``,
+seconds: the node's clock, or the bag's log time) and publish or write what it returns. Nothing it
+is fed can make it raise, except :meth:`set_robot_description` and :meth:`set_parameters`, whose
+errors the caller reports while the pipeline keeps its old state.
 
 Time (``now``) only goes forward. When it jumps back by more than :data:`CLOCK_JUMP_TOLERANCE`
 (``ros2 bag play --loop``, a restarted simulator, a stepped system clock) every time-based state is
@@ -21,45 +20,22 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections import Counter
-from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
-import pinocchio as pin
 
-from ..conversion.messages import (
-    MessageTypes,
-    copy_stamp,
-    imu_values,
-    odometry_values,
-    seconds_to_stamp,
-    wrench_force,
-)
-from ..conversion.outputs import (
-    FEASIBLE_NAMESPACES,
-    MARKER_NAMESPACES,
-    MarkerSet,
-    delete_markers,
-    diagnostic_array,
-    ellipsoid_markers,
-    ellipsoid_messages,
-    feasible_markers,
-    feasible_messages,
-    friction_markers,
-    friction_messages,
-    marker_array,
-)
+from ..conversion.messages import MessageTypes, imu_values, odometry_values, seconds_to_stamp, wrench_force
+from ..conversion.outputs import MarkerSet, diagnostic_array, friction_messages, marker_array
 from ..core import RobotModel
-from ..core.ellipsoid import Ellipsoid
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError, ModelError
-from .base import BaseState
 from .config import PipelineConfig
-from .contacts import ContactMessageError, ContactMonitor
+from .contacts import ContactMonitor
 from .diagnostics import MIN_DIAGNOSTICS_WINDOW, balance_level, statuses
-from .joints import JointStateError
+from .evaluation import CycleEvaluator, CycleResult
+from .inputs import Inputs, PreparedState
+from .markers import MESH_PERIOD, MarkerSchedule
 from .model import (
     PipelineModel,
     build_model,
@@ -75,55 +51,13 @@ from .model import (
 )
 from .model_state import LoadedModel, NoModel
 from .snapshot import ContactSourceState, LastCycle, ModelSummary, PipelineSnapshot
-from .window import CONTACT_UNKNOWN, REJECTION_INPUTS, Window
+from .window import Tally, Window
 
-LOG = logging.getLogger("comanip_ros")
+LOG = logging.getLogger(__name__)
 
 #: s: ``now`` going back by more than this is a clock jump (smaller steps are the jitter of the
 #: threads and clocks that give the times).
 CLOCK_JUMP_TOLERANCE = 0.1
-#: s between two sendings of a feasible set's mesh marker (TRIANGLE_LIST, thousands of points for a
-#: humanoid), which lasts three of them; the other markers go at marker_rate.
-MESH_PERIOD = 0.5
-
-
-@dataclass(eq=False, slots=True)
-class CycleResult:
-    """One evaluation: the core result and the four per-cycle messages (None when not built)."""
-
-    stamp: object  # of the joint state, as it came (any message implementation)
-    now: float
-    ellipsoid: Ellipsoid
-    base: BaseState
-    contacts: tuple
-    radii: object
-    axes: object
-    center: object
-    horizontal_area: object
-    rotation: np.ndarray  # world from output frame
-    origin: Optional[np.ndarray] = None  # the output frame's origin in the world (None: the base's, 0)
-    feasible: Optional[tuple] = None  # the feasible set's three messages (feasible_set torque, messages built)
-
-    @property
-    def area(self) -> float:
-        return float(self.ellipsoid.horizontal_area)
-
-    @property
-    def com(self) -> np.ndarray:
-        """The CoM in the output frame (base at the origin), m."""
-        com = self.ellipsoid.com if self.origin is None else self.ellipsoid.com - self.origin
-        return self.rotation.T @ com
-
-
-@dataclass(eq=False, slots=True)
-class PreparedState:
-    """What an evaluation needs: ``q`` and ``v`` (the pipeline's buffers: copy to keep them),
-    the active contacts and the base state."""
-
-    q: np.ndarray
-    v: np.ndarray
-    contacts: tuple
-    base: BaseState
 
 
 class BalancePipeline:
@@ -131,17 +65,14 @@ class BalancePipeline:
 
     def __init__(self, config: PipelineConfig, types: MessageTypes, robot: Optional[RobotModel] = None,
                  logger: logging.Logger = LOG):
-        self.config = config
         self.types = types
         self.log = logger
-        self.model: NoModel | LoadedModel = NoModel()
-        self.model_error = "no robot description yet"
-        self.monitor = ContactMonitor(config.contacts, config.stale_policy)
-        self.window = Window()
-        self.totals: Counter = Counter()
+        self.tally = Tally()
+        self.inputs = Inputs(config, self.tally)
+        self.evaluator = CycleEvaluator(config, types, self.tally)
+        self.marker_schedule = MarkerSchedule()
+        self._config = config
         self.last: Optional[CycleResult] = None
-        self.last_error = ""
-        self.last_reason = ""  # why the last on_joint_state / evaluate returned None
         self.clock_jumps = 0
         self.last_clock_jump = ""  # what the last backward jump was, for the diagnostics
         self.ignored_descriptions = 0  # topic descriptions left out: a parameter gives the model
@@ -155,10 +86,7 @@ class BalancePipeline:
         self.last_eval_now = -math.inf  # when the last evaluation was (s)
         #: joint_states and evaluations per s over the last window at least MIN_DIAGNOSTICS_WINDOW long
         self.rates: Optional[tuple[float, float]] = None
-        self._markers_shown = False
-        self._feasible_shown = False
         self._friction_asked = -math.inf
-        self._mesh_sent = -math.inf
         if robot is not None:
             self.install_model(build_model(robot, config, "given model", ""))
         elif config.robot_description:
@@ -173,6 +101,50 @@ class BalancePipeline:
                 self.model_error = str(exc)
                 raise
             self.install_model(self._load_xml(text, source))
+
+    # ------------------------------------------------------------------ the parts' shared state
+    @property
+    def config(self) -> PipelineConfig:
+        """The parameters in force (replaced whole by :meth:`set_parameters`, and handed to the parts)."""
+        return self._config
+
+    @property
+    def model(self) -> Union[NoModel, LoadedModel]:
+        """The model state: :class:`~.model_state.NoModel` or :class:`~.model_state.LoadedModel`."""
+        return self.inputs.model
+
+    @property
+    def model_error(self) -> str:
+        """Why there is no model, or why the last description was refused ('' once one is installed)."""
+        return self.inputs.model_error
+
+    @model_error.setter
+    def model_error(self, error: str) -> None:
+        self.inputs.model_error = error
+
+    @property
+    def monitor(self) -> ContactMonitor:
+        """The contacts' states (the inputs')."""
+        return self.inputs.monitor
+
+    @property
+    def window(self) -> Window:
+        """The diagnostics window's counters."""
+        return self.tally.window
+
+    @property
+    def totals(self) -> Counter:
+        """The counts since the start (:class:`~.window.Tally`)."""
+        return self.tally.totals
+
+    @property
+    def last_error(self) -> str:
+        return self.tally.last_error
+
+    @property
+    def last_reason(self) -> str:
+        """Why the last sample was not evaluated (a rejection's reason, or ``max_rate``)."""
+        return self.tally.last_reason
 
     # ------------------------------------------------------------------ model
     @property
@@ -259,7 +231,7 @@ class BalancePipeline:
     def install_model(self, model: PipelineModel) -> None:
         """Switch to a model made by :meth:`load_description` (at once: every part together)."""
         robot = model.robot
-        self.model = LoadedModel(model)
+        self.inputs.model = self.evaluator.model = LoadedModel(model)
         self.model_error = ""
         self.last = None
         self.friction = None
@@ -294,25 +266,15 @@ class BalancePipeline:
         self.log.warning("%s: joint, contact and base ages and the rate limiter reset", why)
         self._latest_now = now
         self.last_eval_now = -math.inf
-        if self.model.loaded:
-            self.model.merger.reset_time()
-            self.model.base.set_measurements((None, None))
-        self.monitor.reset_time(now)
+        self.inputs.reset_time(now)
         self.friction = None
         if self.last is not None:
             self.last = None
-            self._markers_shown = True  # the next markers() withdraws them
+            self.marker_schedule.withdraw()
         self.window.reset(now)
         self.window.clock_jump = why
 
-    # ------------------------------------------------------------------ inputs
-    def _reject(self, reason: str, message: str) -> None:
-        self.window.rejected[reason] += 1
-        self.totals[f"rejected_{reason}"] += 1
-        self.window.last_error[REJECTION_INPUTS.get(reason, "joint_states")] = message
-        self.last_error = message
-        self.last_reason = reason
-
+    # ------------------------------------------------------------------ inputs (the inputs' part)
     def on_joint_state(self, msg, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Take a JointState; evaluate and return the cycle's outputs, or None (counted, with a
         reason in ``last_reason``). ``messages=False`` skips building the output messages."""
@@ -328,38 +290,17 @@ class BalancePipeline:
         (later messages were read since: its time is no jump back)."""
         if clock:
             self._clock(now)
-        self.window.joint_states += 1
-        self.totals["joint_states"] += 1
-        if not self.model.loaded:
-            self._reject("no_model", self.model_error)
+        if not self.inputs.take_joint_state(msg, now):
             return False
-        try:
-            self.model.merger.update(msg, now)
-        except JointStateError as exc:
-            self._reject(exc.reason, str(exc))
-            return False
-        if self.config.max_rate and now - self.last_eval_now < 1.0 / self.config.max_rate:
-            self.window.rate_skipped += 1
-            self.totals["rate_skipped"] += 1
-            self.last_reason = "max_rate"
+        if self._config.max_rate and now - self.last_eval_now < 1.0 / self._config.max_rate:
+            self.tally.rate_skipped()
             return False
         return True
-
-    def _contact_unknown(self) -> None:
-        """Count a sample not evaluated because a contact source was never heard from (the
-        ``contacts`` status names them; its rejected-message text stays the messages')."""
-        self.window.rejected[CONTACT_UNKNOWN] += 1
-        self.totals[f"rejected_{CONTACT_UNKNOWN}"] += 1
-        self.last_reason = CONTACT_UNKNOWN
-        self.last_error = f"contact state unknown: no message yet from {', '.join(self.monitor.silent)}"
 
     def reject_input(self, reason: str, message: str) -> None:
         """Count a message the caller could not even decode (``reason``: ``undecodable`` for
         joint_states, ``contact``, ``base`` or ``description`` for the others)."""
-        if reason not in REJECTION_INPUTS:
-            self.window.joint_states += 1
-            self.totals["joint_states"] += 1
-        self._reject(reason, message)
+        self.inputs.reject_input(reason, message)
 
     def on_contact(self, frame: str, msg, now: float) -> None:
         """A Bool or WrenchStamped for the contact ``frame`` (its configured source type)."""
@@ -372,17 +313,7 @@ class BalancePipeline:
         """What a contact message carries: the force (N, sensor frame) for a ``wrench`` source, the
         state for a ``bool`` source (the bag tools read these straight from the bytes)."""
         self._clock(now)
-        source = self.monitor.sources.get(frame)
-        if source is None:
-            self._reject("contact", f"message for unconfigured contact {excerpt(frame)}")
-            return
-        try:
-            if source.config.source == "wrench":
-                self.monitor.on_force(frame, value, now)
-            elif source.config.source == "bool":
-                self.monitor.on_state(frame, value, now)
-        except ContactMessageError as exc:
-            self._reject("contact", str(exc))
+        self.inputs.on_contact_value(frame, value, now)
 
     def on_odometry(self, msg, now: float) -> None:
         self.on_odometry_values(*odometry_values(msg), now)
@@ -390,9 +321,7 @@ class BalancePipeline:
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> None:
         """See :meth:`BaseEstimator.on_odometry_values`."""
         self._clock(now)
-        if self.model.loaded and not self.model.base.on_odometry_values(orientation, twist, now):
-            self._reject("base", "Odometry with a zero or non-finite orientation, or a non-finite or implausible "
-                                 "twist")
+        self.inputs.on_odometry_values(orientation, twist, now)
 
     def on_imu(self, msg, now: float) -> None:
         self.on_imu_values(*imu_values(msg), now)
@@ -401,126 +330,34 @@ class BalancePipeline:
                       now: float) -> None:
         """See :meth:`BaseEstimator.on_imu_values`."""
         self._clock(now)
-        if self.model.loaded and not self.model.base.on_imu_values(orientation, angular_velocity,
-                                                                   orientation_covariance0, now):
-            self._reject("base", "Imu without a usable orientation, or with a non-finite or implausible angular "
-                                 "velocity")
+        self.inputs.on_imu_values(orientation, angular_velocity, orientation_covariance0, now)
 
-    # ------------------------------------------------------------------ evaluation
+    # ------------------------------------------------------------------ evaluation (the evaluator's part)
     def evaluate(self, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
         """Evaluate with the state in force at ``now``; ``stamp`` stamps the outputs."""
-        prepared = self.prepare(now)
+        prepared = self.inputs.prepare(now)
         return None if prepared is None else self.finish(prepared, stamp, now, messages)
 
     def prepare(self, now: float, contacts: Optional[tuple] = None) -> Optional[PreparedState]:
-        """The evaluation's inputs at ``now`` (joint state, contacts, base), or None (rejected).
-        :meth:`finish` evaluates them, now or later (the bag tools evaluate blocks of them).
-        ``contacts``: the active contacts, when known (default: the monitor's at ``now``).
-        While a contact source has never been heard from (:attr:`ContactMonitor.silent`) the
-        contact state is unknown: None (``contact_unknown``), never an evaluation that takes the
-        silent contacts for feet in the air."""
-        model = self.model
-        if not model.loaded:
-            self._reject("no_model", self.model_error)
-            return None
-        q, v = model.q, model.v
-        try:
-            model.merger.fill(q, v, now)
-        except JointStateError as exc:
-            self._reject(exc.reason, str(exc))
-            return None
-        if self.monitor.silent:
-            self._contact_unknown()
-            return None
-        if contacts is None:
-            contacts = self.monitor.active(now)
-        base = model.base.estimate(q, contacts, now)
-        self._place_base(q, v, base)
-        return PreparedState(q, v, contacts, base)
-
-    def _place_base(self, q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
-        """The base part of ``q`` and ``v`` from the base state (nothing for a fixed base)."""
-        if self.model.robot.floating_base:
-            q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
-            v[:6] = 0.0 if base.twist is None else base.twist
+        """The evaluation's inputs at ``now``, or None (rejected): :meth:`.inputs.Inputs.prepare`.
+        :meth:`finish` evaluates them, now or later (the bag tools evaluate blocks of them)."""
+        return self.inputs.prepare(now, contacts)
 
     def prepare_rows(self, mapping, position: np.ndarray, velocity: np.ndarray, nows: list, contacts: list,
                      measurements: list) -> tuple[np.ndarray, np.ndarray, list]:
-        """:meth:`take_joint_state` then :meth:`prepare` for many JointState messages of one
-        stream read ahead (bag replay): rows of ``position`` and ``velocity``, finite, that each
-        name every joint (``mapping`` from :meth:`JointStateMerger.complete_mapping`), each with
-        the active contacts and :attr:`BaseEstimator.measurements` in force at its time ``nows[k]``.
-        Returns ``(q, v, base states)``, one row each; the pipeline is then as after the last.
-        Their times were seen by :meth:`notice_time` when they were read."""
-        n = len(nows)
-        self.window.joint_states += n
-        self.totals["joint_states"] += n
-        model = self.model
-        robot, base = model.robot, model.base
-        q = np.empty((n, robot.nq))
-        q[:] = model.q  # the base part is overwritten below (floating) or unused
-        v = np.empty((n, robot.nv))
-        model.merger.fill_rows(mapping, position, velocity, q, v)
-        current, bases = base.measurements, []
-        for k in range(n):
-            base.set_measurements(measurements[k])
-            state = base.estimate(q[k], contacts[k], nows[k])
-            bases.append(state)
-            self._place_base(q[k], v[k], state)
-        base.set_measurements(current)
-        model.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
-        return q, v, bases
+        """:meth:`take_joint_state` then :meth:`prepare` for many JointState messages of one stream read
+        ahead (bag replay): :meth:`.inputs.Inputs.prepare_rows`. Their times were seen by
+        :meth:`notice_time` when they were read."""
+        return self.inputs.prepare_rows(mapping, position, velocity, nows, contacts, measurements)
 
     def finish(self, prepared: PreparedState, stamp, now: float, messages: bool = True) -> Optional[CycleResult]:
-        """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only).
-        A result with a non-finite number (inputs too large for double precision) is rejected
-        (``nonfinite``), never published."""
-        start = time.perf_counter()
-        try:
-            e = self.model.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
-        except ComanipError as exc:
-            self._reject("evaluation", str(exc))
-            return None
-        elapsed = time.perf_counter() - start
-        w = self.window
-        if not math.isfinite(e.center.dot(e.center) + e.com.dot(e.com) + e.radii[0] + e.horizontal_area):
-            w.nonfinite += 1
-            self._reject("nonfinite", "the evaluation gave non-finite values (inputs too large for double precision)")
-            return None
-        w.evaluations += 1
-        w.eval_time_sum += elapsed
-        w.eval_time_max = max(w.eval_time_max, elapsed)
-        self.totals["evaluations"] += 1
-        self.last_eval_now = now
-        R, origin = self._output_placement(prepared)
-        if messages:
-            com = R.T @ (e.com if origin is None else e.com - origin)
-            radii, axes, center, area = ellipsoid_messages(self.types, e, R, com, self._stamp(stamp), self.frame_id)
-        else:
-            radii = axes = center = area = None
-        self.last = result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area,
-                                         R, origin)
-        if messages and self.config.feasible_set == FeasibleSet.TORQUE:
-            result.feasible = feasible_messages(self.types, result, self.config.marker_scale, radii.header.stamp,
-                                                self.frame_id)
+        """Evaluate prepared inputs and build the outputs (``messages=False``: the core result only):
+        :meth:`.evaluation.CycleEvaluator.evaluate`; the result becomes the last."""
+        result = self.evaluator.evaluate(prepared, stamp, now, messages)
+        if result is not None:
+            self.last = result
+            self.last_eval_now = now
         return result
-
-    def _output_placement(self, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
-        """World-from-output rotation and the output frame's origin (None: the base's, at the
-        origin) for the evaluated configuration."""
-        state = self.model
-        if state.output_frame is None:
-            return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
-        model, data = state.robot.model, state.frame_data
-        pin.forwardKinematics(model, data, prepared.q)
-        placement = pin.updateFramePlacement(model, data, state.output_frame)
-        return placement.rotation.copy(), placement.translation.copy()
-
-    def _stamp(self, stamp):
-        """``stamp`` as this pipeline's message type (the bag decoder's stamps are plain objects)."""
-        if stamp is not None and not isinstance(stamp, self.types.Time):
-            return copy_stamp(self.types, stamp)
-        return stamp
 
     # ------------------------------------------------------------------ markers and diagnostics
     def markers(self, now: float):
@@ -530,36 +367,10 @@ class BalancePipeline:
 
     def marker_set(self, now: float) -> Optional[MarkerSet]:
         """The markers of the last evaluation; DELETEs when it is missing or too old (once); None
-        when there is nothing to send."""
+        when there is nothing to send (:class:`~.markers.MarkerSchedule`)."""
         self._clock(now)
-        last = self.last
-        fresh = last is not None and 0.0 <= now - last.now <= self.config.joint_timeout
-        if fresh:
-            self._markers_shown = True
-            lifetime = max(3.0 / self.config.marker_rate, 0.5)
-            scale = self.config.marker_scale
-            specs = ellipsoid_markers(last.ellipsoid, last.rotation, last.com, scale, lifetime)
-            friction = self.fresh_friction(now)
-            mesh = None  # the sets' meshes: less often than the rest
-            if self.config.feasible_set != FeasibleSet.NONE and not 0.0 <= now - self._mesh_sent < MESH_PERIOD:
-                mesh, self._mesh_sent = max(3.0 * MESH_PERIOD, lifetime), now
-            if self.config.feasible_set == FeasibleSet.TORQUE:
-                specs += feasible_markers(last.ellipsoid.feasible, last.rotation, last.com, scale, lifetime, mesh)
-                self._feasible_shown = True
-            elif self.config.feasible_set == FeasibleSet.FRICTION and friction is not None:
-                specs += friction_markers(friction, scale, lifetime, mesh)
-                self._feasible_shown = True
-            elif self._feasible_shown:  # switched off at run time: withdraw them
-                self._feasible_shown = False
-                specs += delete_markers(FEASIBLE_NAMESPACES)
-            return MarkerSet(specs, self._stamp(last.stamp), self.frame_id)
-        if self._markers_shown:
-            self._markers_shown = False
-            namespaces = MARKER_NAMESPACES + (FEASIBLE_NAMESPACES if self._feasible_shown else ())
-            self._feasible_shown = False
-            return MarkerSet(delete_markers(namespaces), seconds_to_stamp(self.types, now),
-                             self.frame_id)
-        return None
+        return self.marker_schedule.marker_set(self.last, self.fresh_friction(now), self._config, self.types,
+                                               self.frame_id, now)
 
     def diagnostics(self, now: float):
         """The DiagnosticArray for the window since its start; the window is reset once it spans
@@ -632,10 +443,10 @@ class BalancePipeline:
             model.analyzer.weighting = make_weighting(config, model.robot)
         if model.loaded and "feasible_set" in changes:
             check_feasible_set(config, model.robot)
-        self.config = config
+        self._config = self.inputs.config = self.evaluator.config = config
 
 
-#: (balance_level, excerpt, make_frictions, make_weighting, read_urdf, resolve_urdf_path: from
-#: .diagnostics and .model, still importable from here)
-__all__ = ["BalancePipeline", "CycleResult", "PreparedState", "balance_level", "excerpt", "make_frictions",
-           "make_weighting", "read_urdf", "resolve_urdf_path"]
+#: (balance_level, excerpt, make_frictions, make_weighting, read_urdf, resolve_urdf_path, CycleResult,
+#: PreparedState, MESH_PERIOD: from the parts, still importable from here)
+__all__ = ["BalancePipeline", "CLOCK_JUMP_TOLERANCE", "CycleResult", "MESH_PERIOD", "PreparedState", "balance_level",
+           "excerpt", "make_frictions", "make_weighting", "read_urdf", "resolve_urdf_path"]

@@ -1,8 +1,9 @@
-"""The counters of one diagnostics window: what the pipeline counts every cycle, and their frozen copy.
+"""The counters of the cycles: what the pipeline counts every cycle, and their frozen copy.
 
-The pipeline counts into a :class:`Window` (:mod:`.pipeline`); the diagnostics judge a
-:class:`WindowCounts`, the window's frozen copy taken into a :class:`~.snapshot.PipelineSnapshot`,
-and the pipeline then resets the window.
+The pipeline's parts (:mod:`.inputs`, :mod:`.evaluation`) count into one :class:`Tally`: the
+diagnostics window's :class:`Window`, the totals since the start and the last rejection. The
+diagnostics judge a :class:`WindowCounts`, the window's frozen copy taken into a
+:class:`~.snapshot.PipelineSnapshot`, and the pipeline then resets the window.
 """
 
 from __future__ import annotations
@@ -70,4 +71,46 @@ class Window:
                             self.clock_jump, self.eval_time_sum, self.eval_time_max)
 
 
-__all__ = ["CONTACT_UNKNOWN", "REJECTION_INPUTS", "Window", "WindowCounts"]
+class Tally:
+    """Every count of the cycles: the diagnostics :attr:`window`'s, the :attr:`totals` since the
+    start (``joint_states``, ``evaluations``, ``rejected_<reason>``, ``rate_skipped``,
+    ``clock_jumps``) and the last rejection (:attr:`last_error`, :attr:`last_reason`: why the last
+    sample was not evaluated)."""
+
+    def __init__(self) -> None:
+        self.window = Window()
+        self.totals: Counter = Counter()
+        self.last_error = ""
+        self.last_reason = ""
+
+    def joint_states(self, n: int = 1) -> None:
+        """``n`` joint_states samples taken."""
+        self.window.joint_states += n
+        self.totals["joint_states"] += n
+
+    def reject(self, reason: str, message: str) -> None:
+        """A sample or message refused for ``reason`` (the diagnostics' status of its input:
+        :data:`REJECTION_INPUTS`), ``message`` saying why."""
+        self.window.rejected[reason] += 1
+        self.totals[f"rejected_{reason}"] += 1
+        if reason != CONTACT_UNKNOWN:  # the contacts status names the silent sources; it keeps the messages' text
+            self.window.last_error[REJECTION_INPUTS.get(reason, "joint_states")] = message
+        self.last_error = message
+        self.last_reason = reason
+
+    def rate_skipped(self) -> None:
+        """A sample skipped by ``max_rate``."""
+        self.window.rate_skipped += 1
+        self.totals["rate_skipped"] += 1
+        self.last_reason = "max_rate"
+
+    def evaluated(self, elapsed: float) -> None:
+        """An evaluation that took ``elapsed`` s."""
+        w = self.window
+        w.evaluations += 1
+        w.eval_time_sum += elapsed
+        w.eval_time_max = max(w.eval_time_max, elapsed)
+        self.totals["evaluations"] += 1
+
+
+__all__ = ["CONTACT_UNKNOWN", "REJECTION_INPUTS", "Tally", "Window", "WindowCounts"]
