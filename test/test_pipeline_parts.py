@@ -1,0 +1,113 @@
+"""The pipeline's parts used alone, each through its own narrow surface (no BalancePipeline):
+the inputs up to a prepared state, one evaluation, the markers' schedule and the tally."""
+
+import math
+
+import numpy as np
+import pytest
+
+from comanip_ros import ManipulabilityAnalyzer
+from comanip_ros.conversion.outputs import MARKER_NAMESPACES
+from comanip_ros.core.robots import PRESETS
+from comanip_ros.pipeline import PipelineConfig
+from comanip_ros.pipeline.evaluation import CycleEvaluator
+from comanip_ros.pipeline.inputs import Inputs
+from comanip_ros.pipeline.markers import MarkerSchedule
+from comanip_ros.pipeline.model import build_model
+from comanip_ros.pipeline.model_state import LoadedModel
+from comanip_ros.pipeline.window import CONTACT_UNKNOWN, Tally
+from messages import T, joint_state_of
+
+FEET = ("left_sole_link", "right_sole_link")
+
+
+def _config(sources=("always", "always")) -> PipelineConfig:
+    contact = {f: {"kind": "surface", "source": s} for f, s in zip(FEET, sources)}
+    for f, s in zip(FEET, sources):
+        if s != "always":
+            contact[f]["topic"] = f"/{f}"
+    return PipelineConfig.from_parameters({"contacts": list(FEET), "contact": contact})
+
+
+@pytest.fixture(scope="module")
+def talos():
+    robot = PRESETS["talos"].load()
+    return robot, PRESETS["talos"].standing_configuration(robot)
+
+
+def _parts(talos, config):
+    robot, _ = talos
+    tally = Tally()
+    inputs, evaluator = Inputs(config, tally), CycleEvaluator(config, T, tally)
+    return tally, inputs, evaluator, LoadedModel(build_model(robot, config, "given model", ""))
+
+
+def test_inputs_refuse_before_a_model_and_prepare_the_joint_state_after(talos):
+    robot, q0 = talos
+    tally, inputs, _, model = _parts(talos, _config())
+    msg = joint_state_of(robot, q0, t=1.0)
+    assert not inputs.take_joint_state(msg, 1.0)
+    assert (tally.last_reason, tally.totals["rejected_no_model"], tally.window.joint_states) == ("no_model", 1, 1)
+    assert inputs.prepare(1.0) is None and tally.totals["rejected_no_model"] == 2
+
+    inputs.model = model
+    assert inputs.take_joint_state(msg, 1.0)
+    prepared = inputs.prepare(1.0)
+    assert prepared is not None
+    assert [c.frame for c in prepared.contacts] == list(FEET)
+    np.testing.assert_allclose(prepared.q[7:], q0[7:], atol=1e-12)  # the joints as sent
+    np.testing.assert_allclose(prepared.q[:7], prepared.base.pose)  # the base as the estimator says
+    assert tally.window.joint_states == 2 and tally.totals["joint_states"] == 2
+
+
+def test_a_silent_contact_source_makes_the_state_unknown_without_overwriting_the_messages_error(talos):
+    robot, q0 = talos
+    tally, inputs, _, model = _parts(talos, _config(("bool", "bool")))
+    inputs.model = model
+    inputs.on_contact_value("no_such_frame", True, 0.5)  # a message's error, kept for the contacts status
+    assert inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    assert inputs.prepare(1.0) is None
+    assert tally.last_reason == CONTACT_UNKNOWN and "left_sole_link" in tally.last_error
+    assert "no_such_frame" in tally.window.last_error["contacts"]
+    inputs.on_contact_value("left_sole_link", True, 1.1)
+    inputs.on_contact_value("right_sole_link", False, 1.1)
+    prepared = inputs.prepare(1.2)
+    assert prepared is not None and [c.frame for c in prepared.contacts] == ["left_sole_link"]
+
+
+def test_the_evaluator_gives_the_analyzers_ellipsoid_and_refuses_non_finite_results(talos):
+    robot, q0 = talos
+    tally, inputs, evaluator, model = _parts(talos, _config())
+    inputs.model = evaluator.model = model
+    assert inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    prepared = inputs.prepare(1.0)
+    result = evaluator.evaluate(prepared, None, 1.0, messages=False)
+    direct = ManipulabilityAnalyzer(robot).compute(prepared.q, prepared.v, contacts=prepared.contacts)
+    np.testing.assert_allclose(result.ellipsoid.radii, direct.radii, rtol=1e-12)
+    assert result.radii is None and tally.totals["evaluations"] == 1
+
+    prepared = inputs.prepare(1.0)
+    prepared.v[:] = 1e200  # finite, past the inputs' bound: the evaluation overflows
+    assert evaluator.evaluate(prepared, None, 1.0) is None
+    assert tally.last_reason == "nonfinite" and tally.window.nonfinite == 1 and tally.totals["evaluations"] == 1
+
+
+def test_the_marker_schedule_shows_the_result_then_withdraws_it_once(talos):
+    robot, q0 = talos
+    config = _config()
+    tally, inputs, evaluator, model = _parts(talos, config)
+    inputs.model = evaluator.model = model
+    inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    result = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=0), 1.0)
+    schedule = MarkerSchedule()
+    assert schedule.marker_set(None, None, config, T, "base_link", 1.0) is None  # nothing shown, nothing to do
+    shown = schedule.marker_set(result, None, config, T, "base_link", 1.0)
+    assert shown.specs and all(s.action != 2 for s in shown.specs) and shown.stamp.sec == 1
+    late = 1.0 + config.joint_timeout + 0.1
+    withdrawn = schedule.marker_set(result, None, config, T, "base_link", late)
+    assert sorted(s.ns for s in withdrawn.specs) == sorted(MARKER_NAMESPACES)
+    assert {s.action for s in withdrawn.specs} == {2}  # DELETE
+    assert schedule.marker_set(result, None, config, T, "base_link", late + 1.0) is None
+    schedule.withdraw()  # time went back: the next sending withdraws, even with no result
+    assert schedule.marker_set(None, None, config, T, "base_link", 0.0) is not None
+    assert math.isinf(MarkerSchedule().mesh_sent)
