@@ -194,8 +194,14 @@ def test_the_friction_worker_uses_the_cycles_dynamics(rng):
         assert worker.state == "ready", worker.failure
         assert worker.submit(other, v, e.contacts, "cycle 1", e.in_frame(e.base_rotation))
         assert done.wait(60.0)
+        done.clear()
+        assert worker.submit(q, v, e.contacts, "cycle 2")  # no dynamics handed: the worker evaluates (q, v)
+        assert done.wait(60.0)
     finally:
         worker.close()
+    meta, numbers, error = got[1]
+    assert meta == "cycle 2" and not error, error
+    assert numbers.area == pytest.approx(expected.area, rel=1e-9)
     meta, numbers, error = got[0]
     assert meta == "cycle 1" and not error, error
     assert numbers.area == pytest.approx(expected.area, rel=1e-9)

@@ -37,7 +37,7 @@ class BaseState:
     twist: Optional[np.ndarray] = None  # (6,) linear, angular in the base frame; None: unknown
     source: str = "level"
     detail: str = "assumed level"
-    rotation: np.ndarray = None  # world from base (3x3), made once from the quaternion
+    rotation: np.ndarray = None  # type: ignore[assignment]  # world from base (3x3): None makes it from the quaternion
     pose: tuple = ()  # the free-flyer part of q: base at the origin, this orientation
 
     def __post_init__(self) -> None:
@@ -109,10 +109,9 @@ class BaseEstimator:
             return _FIXED
         order = ("odometry", "imu", "contacts", "level") if self.mode == "auto" else (self.mode,)
         for source in order:
-            if source == "odometry" and self._fresh(self._odometry, now):
-                return self._odometry.state
-            if source == "imu" and self._fresh(self._imu, now):
-                return self._imu.state
+            measured = self._odometry if source == "odometry" else self._imu if source == "imu" else None
+            if measured is not None and now - measured.stamp <= self.timeout:
+                return measured.state
             if source == "contacts":
                 state = self._from_contacts(q, contacts)
                 if state is not None:
@@ -120,9 +119,6 @@ class BaseEstimator:
         if self.mode in ("odometry", "imu"):
             return BaseState(detail=f"assumed level: no fresh {self.mode} message")
         return _LEVEL
-
-    def _fresh(self, measured: Optional[_Measured], now: float) -> bool:
-        return measured is not None and now - measured.stamp <= self.timeout
 
     def _from_contacts(self, q: np.ndarray, contacts) -> Optional[BaseState]:
         if not contacts:

@@ -92,18 +92,18 @@ class ContactMonitor:
         component = force[source.axis]
         if not math.isfinite(component):
             raise ContactMessageError(f"contact '{frame}': non-finite force in WrenchStamped")
-        force = abs(component)
+        normal = abs(float(component))
         state = source.in_contact
-        if not state and force > source.config.force_on:
+        if not state and normal > source.config.force_on:
             state = True
-        elif state and force < source.config.force_off:
+        elif state and normal < source.config.force_off:
             state = False
         if state != source.in_contact:
             source.switches += 1
         if source.last_update == -math.inf:
             self._heard(frame)
         source.in_contact = state
-        source.normal_force = force
+        source.normal_force = normal
         source.last_update = now
 
     def reset_time(self, now: float) -> None:

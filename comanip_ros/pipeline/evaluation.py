@@ -20,9 +20,9 @@ import pinocchio as pin
 
 from ..conversion.messages import MessageTypes, copy_stamp
 from ..conversion.outputs import ellipsoid_messages, feasible_messages
-from ..core.ellipsoid import Ellipsoid
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
+from ..feasible.evaluation import Evaluation
 from .base import BaseState
 from .config import PipelineConfig
 from .inputs import PreparedState
@@ -36,7 +36,7 @@ class CycleResult:
 
     stamp: object  # of the joint state, as it came (any message implementation)
     now: float
-    ellipsoid: Ellipsoid
+    ellipsoid: Evaluation  # the world-frame evaluation, with its exact sets
     base: BaseState
     contacts: tuple
     radii: object
@@ -73,6 +73,9 @@ class CycleEvaluator:
         None (counted). A result with a non-finite number (inputs too large for double precision)
         is refused (``nonfinite``), never published."""
         model = self.model
+        if not isinstance(model, LoadedModel):  # (the pipeline evaluates only what its inputs prepared)
+            self.tally.reject("no_model", "no robot model")
+            return None
         start = time.perf_counter()
         try:
             e = model.analyzer.compute(prepared.q, prepared.v, contacts=prepared.contacts)
@@ -86,7 +89,7 @@ class CycleEvaluator:
                                            "precision)")
             return None
         self.tally.evaluated(elapsed)
-        R, origin = self.output_placement(prepared)
+        R, origin = output_placement(model, prepared)
         if messages:
             com = R.T @ (e.com if origin is None else e.com - origin)
             radii, axes, center, area = ellipsoid_messages(self.types, e, R, com, self.stamp(stamp), model.frame_id)
@@ -98,20 +101,20 @@ class CycleEvaluator:
                                                 model.frame_id)
         return result
 
-    def output_placement(self, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
-        """World-from-output rotation and the output frame's origin (None: the base's, at the
-        origin) for the evaluated configuration."""
-        state = self.model
-        if state.output_frame is None:
-            return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
-        model, data = state.robot.model, state.frame_data
-        pin.forwardKinematics(model, data, prepared.q)
-        placement = pin.updateFramePlacement(model, data, state.output_frame)
-        return placement.rotation.copy(), placement.translation.copy()
-
     def stamp(self, stamp):
         """``stamp`` as this pipeline's message type: :func:`output_stamp`."""
         return output_stamp(self.types, stamp)
+
+
+def output_placement(state: LoadedModel, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    """World-from-output rotation and the output frame's origin (None: the base's, at the origin) for
+    the evaluated configuration."""
+    if state.output_frame is None:
+        return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
+    model, data = state.robot.model, state.frame_data
+    pin.forwardKinematics(model, data, prepared.q)
+    placement = pin.updateFramePlacement(model, data, state.output_frame)
+    return placement.rotation.copy(), placement.translation.copy()
 
 
 def output_stamp(types: MessageTypes, stamp):
@@ -121,4 +124,4 @@ def output_stamp(types: MessageTypes, stamp):
     return stamp
 
 
-__all__ = ["CycleEvaluator", "CycleResult", "output_stamp"]
+__all__ = ["CycleEvaluator", "CycleResult", "output_placement", "output_stamp"]

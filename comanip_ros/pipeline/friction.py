@@ -128,7 +128,8 @@ def _serve(connection, config, urdf_text: str) -> None:
             if request.evaluation is not None:  # the cycle's dynamics, computed once by the node
                 friction = analyzer_friction_set(analyzer, request.evaluation)
             else:
-                friction = analyzer.compute(request.q, request.v, contacts=request.contacts).friction
+                friction = analyzer_friction_set(analyzer, analyzer.compute(request.q, request.v,
+                                                                            contacts=request.contacts))
             numbers = friction_numbers(friction, request.polytope)
             connection.send(("result", request.request_id, numbers, ""))
         except Exception as exc:  # noqa: BLE001 - reported to the node, which keeps serving

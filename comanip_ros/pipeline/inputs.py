@@ -51,20 +51,22 @@ class Inputs:
 
     def reset_time(self, now: float) -> None:
         """Time went back: joints must be received again, contact sources and base measurements count as stale."""
-        if self.model.loaded:
-            self.model.merger.reset_time()
-            self.model.base.set_measurements((None, None))
+        model = self.model
+        if isinstance(model, LoadedModel):
+            model.merger.reset_time()
+            model.base.set_measurements((None, None))
         self.monitor.reset_time(now)
 
     # ------------------------------------------------------------------ joint states
     def take_joint_state(self, msg, now: float) -> bool:
         """Count and merge a JointState. False (counted, with the tally's ``last_reason``) when it is refused."""
         self.tally.joint_states()
-        if not self.model.loaded:
+        model = self.model
+        if not isinstance(model, LoadedModel):
             self.tally.reject("no_model", self.model_error)
             return False
         try:
-            self.model.merger.update(msg, now)
+            model.merger.update(msg, now)
         except JointStateError as exc:
             self.tally.reject(exc.reason, str(exc))
             return False
@@ -95,15 +97,17 @@ class Inputs:
 
     def on_odometry_values(self, orientation: tuple, twist: tuple, now: float) -> None:
         """See :meth:`~.base.BaseEstimator.on_odometry_values`."""
-        if self.model.loaded and not self.model.base.on_odometry_values(orientation, twist, now):
+        model = self.model
+        if isinstance(model, LoadedModel) and not model.base.on_odometry_values(orientation, twist, now):
             self.tally.reject("base", "Odometry with a zero or non-finite orientation, or a non-finite or "
                                       "implausible twist")
 
     def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
                       now: float) -> None:
         """See :meth:`~.base.BaseEstimator.on_imu_values`."""
-        if self.model.loaded and not self.model.base.on_imu_values(orientation, angular_velocity,
-                                                                   orientation_covariance0, now):
+        model = self.model
+        if isinstance(model, LoadedModel) and not model.base.on_imu_values(orientation, angular_velocity,
+                                                                           orientation_covariance0, now):
             self.tally.reject("base", "Imu without a usable orientation, or with a non-finite or implausible "
                                       "angular velocity")
 
@@ -115,7 +119,7 @@ class Inputs:
         contact state is unknown: None (``contact_unknown``), never an evaluation that takes the
         silent contacts for feet in the air."""
         model = self.model
-        if not model.loaded:
+        if not isinstance(model, LoadedModel):
             self.tally.reject("no_model", self.model_error)
             return None
         q, v = model.q, model.v
@@ -131,14 +135,9 @@ class Inputs:
         if contacts is None:
             contacts = self.monitor.active(now)
         base = model.base.estimate(q, contacts, now)
-        self._place_base(q, v, base)
+        if model.robot.floating_base:
+            place_base(q, v, base)
         return PreparedState(q, v, contacts, base)
-
-    def _place_base(self, q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
-        """The base part of ``q`` and ``v`` from the base state (nothing for a fixed base)."""
-        if self.model.robot.floating_base:
-            q[:7] = base.pose  # at the origin: the base position changes nothing in the ellipsoid
-            v[:6] = 0.0 if base.twist is None else base.twist
 
     def prepare_rows(self, mapping, position: np.ndarray, velocity: np.ndarray, nows: list, contacts: list,
                      measurements: list) -> tuple[np.ndarray, np.ndarray, list]:
@@ -148,7 +147,7 @@ class Inputs:
         with the active contacts and :attr:`~.base.BaseEstimator.measurements` in force at its time
         ``nows[k]``. Returns ``(q, v, base states)``, one row each; the inputs are then as after the last."""
         model = self.model
-        if not model.loaded:
+        if not isinstance(model, LoadedModel):
             raise ComanipError("prepare_rows needs a model")
         n = len(nows)
         self.tally.joint_states(n)
@@ -162,10 +161,18 @@ class Inputs:
             base.set_measurements(measurements[k])
             state = base.estimate(q[k], contacts[k], nows[k])
             bases.append(state)
-            self._place_base(q[k], v[k], state)
+            if robot.floating_base:
+                place_base(q[k], v[k], state)
         base.set_measurements(current)
         model.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
         return q, v, bases
 
 
-__all__ = ["Inputs", "PreparedState"]
+def place_base(q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
+    """The free-flyer part of ``q`` and ``v`` (a floating base) from the base state: the base at the origin
+    (its position changes nothing in the ellipsoid), its orientation and twist (zero when unknown)."""
+    q[:7] = base.pose
+    v[:6] = 0.0 if base.twist is None else base.twist
+
+
+__all__ = ["Inputs", "PreparedState", "place_base"]

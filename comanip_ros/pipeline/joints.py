@@ -16,7 +16,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
 
@@ -42,15 +42,19 @@ class JointStateError(ComanipError):
         super().__init__(message)
 
 
+#: Indices into an array: a slice where they are consecutive (copies by slice are cheaper), else an index array.
+Index = Union[slice, np.ndarray]
+
+
 @dataclass(frozen=True)
 class _NameMap:
-    joints: object  # index of each known name in the model's joint list (a slice when in order)
-    fields: object  # position of those names in the message arrays (a slice when in order)
+    joints: Index  # index of each known name in the model's joint list (a slice when in order)
+    fields: Index  # position of those names in the message arrays (a slice when in order)
     unknown: int  # how many names the model does not have
     complete: bool  # every joint of the model is named
 
 
-def _as_slice(indices: np.ndarray):
+def _as_slice(indices: np.ndarray) -> Index:
     """``slice`` for consecutive indices (copies by slice are several times cheaper), else the array."""
     if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
         return slice(int(indices[0]), int(indices[0]) + indices.size)
@@ -79,8 +83,9 @@ class JointStateMerger:
         self._cont_q = np.array([j.idx_q for j in joints], dtype=int)[cont]
         self._v_index = _as_slice(np.array([j.idx_v for j in joints], dtype=int))
         self._maps: dict[tuple, _NameMap] = {}
-        self._last_names, self._last_mapping = None, None
-        self._oldest = None  # known oldest update time, or None: look it up
+        self._last_names: Optional[tuple] = None
+        self._last_mapping: Optional[_NameMap] = None
+        self._oldest: Optional[float] = None  # known oldest update time, or None: look it up
         self.warned_unknown: set[str] = set()  # bounded: MAX_REMEMBERED_NAMES
         self.unknown_names_seen = 0  # distinct unknown names, counted past the bound too
         self._last_warning = -math.inf

@@ -49,8 +49,7 @@ class MarkerSchedule:
         """The markers of ``last`` (and of the fresh ``friction`` set, feasible_set friction), in ``frame_id``
         with ``last``'s stamp; DELETEs when ``last`` is missing or older than ``joint_timeout`` (once);
         None when there is nothing to send."""
-        fresh = last is not None and 0.0 <= now - last.now <= config.joint_timeout
-        if fresh:
+        if last is not None and 0.0 <= now - last.now <= config.joint_timeout:
             self.shown = True
             lifetime = max(3.0 / config.marker_rate, 0.5)
             scale = config.marker_scale

@@ -22,9 +22,9 @@ import numpy as np
 
 from ..core import RobotModel, Weighting
 from ..core.feasible_set import FeasibleSet
-from ..feasible.evaluation import ManipulabilityAnalyzer  # (its results carry the exact sets)
 from ..core.model import read_urdf_text
 from ..exceptions import ComanipError, ContactError, ModelError
+from ..feasible.evaluation import ManipulabilityAnalyzer  # (its results carry the exact sets)
 from .base import BaseEstimator
 from .config import ParameterError, PipelineConfig
 from .joints import JointStateMerger

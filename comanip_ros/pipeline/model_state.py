@@ -11,7 +11,8 @@ from typing import ClassVar, Optional
 
 import numpy as np
 
-from ..core import ManipulabilityAnalyzer, RobotModel
+from ..core import RobotModel
+from ..feasible.evaluation import ManipulabilityAnalyzer
 from .base import BaseEstimator
 from .joints import JointStateMerger
 from .model import PipelineModel

@@ -30,11 +30,14 @@ from ..conversion.outputs import MarkerSet, diagnostic_array, friction_messages,
 from ..core import RobotModel
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError, ModelError
+from ..feasible.evaluation import ManipulabilityAnalyzer
+from .base import BaseEstimator
 from .config import PipelineConfig
 from .contacts import ContactMonitor
 from .diagnostics import MIN_DIAGNOSTICS_WINDOW, balance_level, statuses
 from .evaluation import CycleEvaluator, CycleResult
 from .inputs import Inputs, PreparedState
+from .joints import JointStateMerger
 from .markers import MESH_PERIOD, MarkerSchedule
 from .model import (
     PipelineModel,
@@ -152,20 +155,27 @@ class BalancePipeline:
         """The robot model in use (None: none yet; :attr:`model` says more)."""
         return self.model.robot
 
-    @property
-    def analyzer(self):
-        """The model's :class:`~comanip_ros.core.ManipulabilityAnalyzer` (a loaded model only)."""
-        return self.model.analyzer
+    def _loaded(self) -> LoadedModel:
+        """The loaded model. :raises ModelError: there is none yet (:attr:`model_error` says why)."""
+        model = self.model
+        if not isinstance(model, LoadedModel):
+            raise ModelError(f"no robot model yet: {self.model_error}")
+        return model
 
     @property
-    def merger(self):
+    def analyzer(self) -> ManipulabilityAnalyzer:
+        """The model's analyzer (a loaded model only: :meth:`_loaded`)."""
+        return self._loaded().analyzer
+
+    @property
+    def merger(self) -> JointStateMerger:
         """The model's :class:`~.joints.JointStateMerger` (a loaded model only)."""
-        return self.model.merger
+        return self._loaded().merger
 
     @property
-    def base(self):
+    def base(self) -> BaseEstimator:
         """The model's :class:`~.base.BaseEstimator` (a loaded model only)."""
-        return self.model.base
+        return self._loaded().base
 
     @property
     def frame_id(self) -> str:
@@ -388,9 +398,9 @@ class BalancePipeline:
     def snapshot(self, now: float) -> PipelineSnapshot:
         """A frozen copy of what the diagnostics read, at ``now`` (s); it does not change the pipeline."""
         state, monitor = self.model, self.monitor
-        robot = state.robot
-        model = None if not state.loaded else \
-            ModelSummary(robot.name, robot.nq, robot.nv, robot.num_actuated, state.frame_id, state.source)
+        loaded = state if isinstance(state, LoadedModel) else None
+        model = None if loaded is None else ModelSummary(loaded.robot.name, loaded.robot.nq, loaded.robot.nv,
+                                                         loaded.robot.num_actuated, state.frame_id, state.source)
         active = tuple(c.frame for c in monitor.active(now))
         contacts = tuple(ContactSourceState(frame, src.config.kind, src.config.source, src.state(now), frame in active,
                                             src.normal_force) for frame, src in monitor.sources.items())
@@ -398,8 +408,8 @@ class BalancePipeline:
         return PipelineSnapshot(
             now, self.types, self.status_prefix, self.config, model, self.model_error, self.ignored_descriptions,
             self.window.counts(), dict(self.totals), self.rates,
-            state.merger.age(now) if state.loaded else math.inf,
-            state.merger.unknown_summary() if state.loaded else "",
+            loaded.merger.age(now) if loaded is not None else math.inf,
+            loaded.merger.unknown_summary() if loaded is not None else "",
             contacts, active, tuple(monitor.silent), tuple(monitor.stale(now)),
             None if last is None else LastCycle(last.now, last.ellipsoid, last.base, last.contacts),
             self.last_eval_now, self.last_error, self.clock_jumps, self.last_clock_jump,
@@ -419,7 +429,8 @@ class BalancePipeline:
 
     def set_friction(self, numbers, result: CycleResult) -> None:
         """The friction set of ``result``'s cycle (computed elsewhere: the node's worker)."""
-        numbers.stamp, numbers.now, numbers.rotation, numbers.com = result.stamp, result.now, result.rotation, result.com
+        numbers.stamp, numbers.now = result.stamp, result.now
+        numbers.rotation, numbers.com = result.rotation, result.com
         self.friction, self.friction_error = numbers, ""
 
     def fresh_friction(self, now: float):
@@ -439,9 +450,9 @@ class BalancePipeline:
         nothing changes then."""
         config = self.config.with_dynamic(changes)
         model = self.model
-        if model.loaded and {"weighting", "weights", "joint_weights"} & set(changes):
+        if isinstance(model, LoadedModel) and {"weighting", "weights", "joint_weights"} & set(changes):
             model.analyzer.weighting = make_weighting(config, model.robot)
-        if model.loaded and "feasible_set" in changes:
+        if isinstance(model, LoadedModel) and "feasible_set" in changes:
             check_feasible_set(config, model.robot)
         self._config = self.inputs.config = self.evaluator.config = config
 

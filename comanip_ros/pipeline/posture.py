@@ -30,7 +30,7 @@ from .base import BaseEstimator, BaseState
 from .config import PipelineConfig
 from .evaluation import CycleEvaluator, CycleResult
 from .friction import FrictionNumbers, friction_numbers
-from .inputs import PreparedState
+from .inputs import PreparedState, place_base
 from .joints import MAX_ABS, JointStateError, JointStateMerger
 from .model import build_model, check_feasible_set
 from .model_state import LoadedModel, NoModel
@@ -83,7 +83,7 @@ class PostureEvaluator:
                  types, model_error: str = "") -> PostureAnswer:
         """The answer to ``request`` with ``model`` (the pipeline's :attr:`~.pipeline.BalancePipeline.model`)
         and ``config``; ``types``: the message classes of the result's messages."""
-        if not model.loaded:
+        if not isinstance(model, LoadedModel):
             return _refused(f"no robot model loaded yet ({model_error or 'no robot description'})")
         try:
             return self._evaluate(model, config, request, types)
@@ -115,8 +115,7 @@ class PostureEvaluator:
         contacts = self._contacts(config, request.contacts)
         base = self._base(own, q, contacts, request)
         if robot.floating_base:
-            q[:7] = base.pose
-            v[:6] = 0.0 if base.twist is None else base.twist
+            place_base(q, v, base)
         tally = evaluator.tally
         result = evaluator.evaluate(PreparedState(q, v, contacts, base), None, 0.0, messages=False)
         if result is None:

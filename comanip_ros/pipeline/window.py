@@ -37,7 +37,8 @@ class WindowCounts:
 
     def rejected_of(self, input_name: str) -> Counter:
         """The rejections counted under one input's diagnostic status."""
-        return Counter({k: n for k, n in self.rejected.items() if REJECTION_INPUTS.get(k, "joint_states") == input_name})
+        return Counter({k: n for k, n in self.rejected.items()
+                        if REJECTION_INPUTS.get(k, "joint_states") == input_name})
 
 
 class Window:
@@ -46,6 +47,11 @@ class Window:
 
     def __init__(self) -> None:
         self.start: Optional[float] = None
+        self.reset(None)
+
+    def reset(self, now: Optional[float]) -> None:
+        """Every counter to zero, the window starting at ``now`` (s; None: not yet)."""
+        self.start = now
         self.joint_states = 0
         self.evaluations = 0
         self.rate_skipped = 0
@@ -55,10 +61,6 @@ class Window:
         self.clock_jump = ""  # a backward clock jump in this window
         self.eval_time_sum = 0.0
         self.eval_time_max = 0.0
-
-    def reset(self, now: float) -> None:
-        self.__init__()
-        self.start = now
 
     def rejected_of(self, input_name: str) -> Counter:
         """The rejections counted under one input's diagnostic status."""
