@@ -20,11 +20,11 @@ from multiprocessing import resource_tracker
 _POLL = 0.01
 
 
-def child_pids(marker: bytes = b"") -> list:
+def child_pids(marker: bytes = b"") -> list[int]:
     """The pids of this process's live or zombie children whose command line holds ``marker``, from
     ``/proc`` (empty where there is none)."""
     me = os.getpid()
-    found = []
+    found: list[int] = []
     try:
         entries = os.listdir("/proc")
     except OSError:
