@@ -12,7 +12,7 @@ constrained dynamics (``docs: feasible-sets.md``, section 2):
 **Point contacts**: with the unit normal ``n`` and tangents ``t1, t2`` (a right-handed frame
 ``(t1, t2, n)``), the force must satisfy ``f . n >= f_min`` and lie in the friction pyramid inscribed in
 the Coulomb cone ``|f_t| <= mu f . n``: with ``N`` faces (``faces``), the rows
-``cos(a_k) f . t1 + sin(a_k) f . t2 <= mu cos(pi / N) f . n``, ``a_k = 2 pi k / N``. The default ``N = 4`` is
+``cos(a_k) f . t1 + sin(a_k) f . t2 <= mu cos(pi / N) f . n``, ``a_k = 2 pi k / N``. ``N = 4`` (the default) is
 the inner linearised pyramid ``|f . t1| <= mu / sqrt 2 f . n``, ``|f . t2| <= mu / sqrt 2 f . n``; larger
 ``N`` approach the cone from inside (every force the rows allow is in the Coulomb cone).
 
@@ -46,13 +46,6 @@ import numpy as np
 
 from ..exceptions import ContactError
 
-#: Friction coefficient of rubber soles on common floors (dimensionless).
-DEFAULT_MU = 0.7
-#: Half-length (along the frame's x) and half-width (along its y) of a Talos-like sole, 0.2 x 0.1 m (m).
-DEFAULT_HALF_LENGTH = 0.1
-DEFAULT_HALF_WIDTH = 0.05
-#: Faces of a point contact's friction pyramid: 4 is the inner linearised pyramid.
-DEFAULT_FACES = 4
 #: The fewest and most faces of a friction pyramid (the node's ``pyramid_faces`` takes the same): 64 faces
 #: are within 0.12 % of the Coulomb cone (``cos(pi / 64)``), and each face is a row of every LP of the
 #: friction set (10**9 faces would fill the memory before the first one is solved).
@@ -69,28 +62,32 @@ SURFACE_ROWS = 17
 class ContactFriction:
     """Friction description of one contact (units: N, m; ``mu`` dimensionless).
 
-    - ``mu``: Coulomb friction coefficient, ``> 0`` and finite (default 0.7).
-    - ``f_min``: minimum normal force (N, ``>= 0``, default 0): the contact must push at least this hard.
+    The fields' defaults are the only place the friction defaults are written: the node's
+    ``contact.<frame>.*`` parameters and the study files take theirs from here (``pipeline/config.py``
+    ``FRICTION_FIELDS``).
+
+    - ``mu``: Coulomb friction coefficient, ``> 0`` and finite (default: rubber soles on common floors).
+    - ``f_min``: minimum normal force (N, ``>= 0``, default none): the contact must push at least this hard.
     - ``normal_frame``, ``normal_axis`` (point contacts): the contact normal, pointing from the ground
       into the robot, is the axis ``normal_axis`` (``"x"``, ``"y"``, ``"z"`` or ``"-x"``, ``"-y"``,
       ``"-z"``) of the world (``normal_frame="world"``, the default: world z, a level floor) or of the
       contact frame (``"contact"``). Surface contacts always use their frame's z.
     - ``faces`` (point contacts): faces of the inscribed friction pyramid, from :data:`MIN_FACES` (3) to
-      :data:`MAX_FACES` (64) (default 4, the inner linearised pyramid ``|f . t_i| <= mu / sqrt 2 f . n``).
+      :data:`MAX_FACES` (64) (default: the inner linearised pyramid ``|f . t_i| <= mu / sqrt 2 f . n``).
     - ``half_length``, ``half_width`` (surface contacts): the sole's half-extent ``X`` along the frame's x
-      and ``Y`` along its y (m, ``> 0``; defaults 0.1 and 0.05, a Talos-like 0.2 x 0.1 m sole).
+      and ``Y`` along its y (m, ``> 0``; default: a Talos-like 0.2 x 0.1 m sole).
     - ``sole_offset`` (surface contacts): the sole centre in the contact frame (3 values, m, default the
       frame origin); the sole lies in the plane through it normal to the frame's z.
     """
 
-    mu: float = DEFAULT_MU
+    mu: float = 0.7  # rubber soles on common floors
     f_min: float = 0.0
-    normal_frame: str = "world"
+    normal_frame: str = "world"  # with normal_axis: world z, a level floor
     normal_axis: str = "z"
-    faces: int = DEFAULT_FACES
-    half_length: float = DEFAULT_HALF_LENGTH
-    half_width: float = DEFAULT_HALF_WIDTH
-    sole_offset: tuple = (0.0, 0.0, 0.0)
+    faces: int = 4  # the inner linearised pyramid
+    half_length: float = 0.1  # with half_width: a Talos-like 0.2 x 0.1 m sole
+    half_width: float = 0.05
+    sole_offset: tuple = (0.0, 0.0, 0.0)  # the frame origin
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mu", _number(self.mu, "mu", positive=True))

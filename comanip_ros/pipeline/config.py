@@ -9,16 +9,19 @@ and names the parameter in every error.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import re
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional
 
+from ..core.contacts import CONTACT_KINDS
 from ..core.feasible_set import FeasibleSet
 from ..core.files import read_regular_file
 from ..core.weighting import WEIGHTINGS
-from ..feasible.wrench_cone import MAX_FACES, MIN_FACES
+from ..feasible.wrench_cone import AXES as NORMAL_AXES
+from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
 from ..exceptions import ComanipError
 
 
@@ -30,7 +33,7 @@ CONTACT_SOURCES = ("bool", "wrench", "always")
 STALE_POLICIES = ("hold", "release")
 BASE_SOURCES = ("auto", "odometry", "imu", "contacts", "level")
 FEASIBLE_SETS = tuple(s.value for s in FeasibleSet)  # the parameter's texts
-FRICTION_NORMALS = ("world", "x", "y", "z", "-x", "-y", "-z")
+FRICTION_NORMALS = ("world",) + tuple(NORMAL_AXES)  # world z, or an axis of the contact frame
 AXES = ("x", "y", "z")
 
 
@@ -61,6 +64,73 @@ def _bound(x: float) -> str:
 RATE_RANGE = (0.01, 100.0)
 TIMEOUT_RANGE = (0.001, 3600.0)
 WEIGHT_RANGE = (1e-9, 1e9)
+
+
+def _one(value) -> tuple:
+    return (value,)
+
+
+def _only(value):
+    return value
+
+
+def _normal_fields(value: str) -> tuple[str, str]:
+    """``friction_normal`` as ``(normal_frame, normal_axis)``: ``world`` is world z (a level floor), an
+    axis is the contact frame's."""
+    return ("world", "z") if value == "world" else ("contact", value)
+
+
+def _normal_parameter(normal_frame: str, normal_axis: str) -> str:
+    """``(normal_frame, normal_axis)`` as ``friction_normal`` (which has world z but no other world axis)."""
+    if normal_frame == "world":
+        if normal_axis != "z":
+            raise ValueError(f"friction_normal has no world axis but z (got world {normal_axis})")
+        return "world"
+    return normal_axis
+
+
+@dataclass(frozen=True)
+class FrictionField:
+    """One friction value under its three names: the node's parameter ``contact.<frame>.<parameter>``,
+    the :class:`~comanip_ros.feasible.wrench_cone.ContactFriction` field(s) it sets, and the study
+    file's key(s) (``friction:`` of a study, see ``docs/studies.md``). The names are interfaces: the
+    table maps them, none is renamed."""
+
+    parameter: str
+    fields: tuple[str, ...]
+    study_keys: tuple[str, ...]
+    to_fields: Callable[[Any], tuple] = _one  # the parameter's value as the fields' values, in order
+    to_parameter: Callable[..., Any] = _only  # the fields' values as the parameter's value
+
+
+#: Every friction value of a contact; ContactFriction's field defaults are their defaults.
+FRICTION_FIELDS: tuple[FrictionField, ...] = (
+    FrictionField("mu", ("mu",), ("mu",)),
+    FrictionField("f_min", ("f_min",), ("f_min",)),
+    FrictionField("friction_normal", ("normal_frame", "normal_axis"), ("normal_frame", "normal_axis"),
+                  _normal_fields, _normal_parameter),
+    FrictionField("pyramid_faces", ("faces",), ("faces",)),
+    FrictionField("sole_half_length", ("half_length",), ("half_length",)),
+    FrictionField("sole_half_width", ("half_width",), ("half_width",)),
+    FrictionField("sole_offset", ("sole_offset",), ("sole_offset",), to_parameter=list),  # (a ROS double array)
+)
+_FRICTION_FIELD_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ContactFriction)}
+
+
+def _friction_default(parameter: str) -> Any:
+    """The default of the contact parameter ``parameter``: ContactFriction's, through FRICTION_FIELDS."""
+    row = next(r for r in FRICTION_FIELDS if r.parameter == parameter)
+    return row.to_parameter(*(_FRICTION_FIELD_DEFAULTS[f] for f in row.fields))
+
+
+def contact_friction(values: Mapping[str, Any]) -> ContactFriction:
+    """The ContactFriction of a contact's friction parameters ``{parameter: value}`` (the missing ones:
+    ContactFriction's defaults). :raises ContactError: a value ContactFriction refuses."""
+    fields: dict[str, Any] = {}
+    for row in FRICTION_FIELDS:
+        if row.parameter in values:
+            fields.update(zip(row.fields, row.to_fields(values[row.parameter])))
+    return ContactFriction(**fields)
 
 
 #: Every top-level parameter (contacts add ``contact.<frame>.<key>``, see CONTACT_PARAMS).
@@ -117,16 +187,16 @@ CONTACT_PARAMS: tuple[Param, ...] = (
     Param("force_off", 15.0, "N: ... and out of contact below this one (hysteresis)", range=(0.0, 1e6)),
     Param("normal_axis", "z", "axis of the wrench frame along the contact normal (x, y or z)"),
     Param("timeout", 0.25, "s: the source is stale after this long without a message", range=TIMEOUT_RANGE),
-    Param("mu", 0.7, "friction coefficient (feasible_set friction)", range=(1e-3, 100.0)),
-    Param("f_min", 0.0, "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
-    Param("friction_normal", "world", "point contacts: the contact normal, world (z up) or an axis of the contact "
+    Param("mu", _friction_default("mu"), "friction coefficient (feasible_set friction)", range=(1e-3, 100.0)),
+    Param("f_min", _friction_default("f_min"), "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
+    Param("friction_normal", _friction_default("friction_normal"), "point contacts: the contact normal, world (z up) or an axis of the contact "
           "frame (x, y, z, -x, -y, -z)"),
-    Param("pyramid_faces", 4, "point contacts: faces of the linearised friction cone", range=(MIN_FACES, MAX_FACES)),
-    Param("sole_half_length", 0.1, "m: surface contacts: half the sole's length, along the frame's x",
+    Param("pyramid_faces", _friction_default("pyramid_faces"), "point contacts: faces of the linearised friction cone", range=(MIN_FACES, MAX_FACES)),
+    Param("sole_half_length", _friction_default("sole_half_length"), "m: surface contacts: half the sole's length, along the frame's x",
           range=(1e-4, 10.0)),
-    Param("sole_half_width", 0.05, "m: surface contacts: half the sole's width, along the frame's y",
+    Param("sole_half_width", _friction_default("sole_half_width"), "m: surface contacts: half the sole's width, along the frame's y",
           range=(1e-4, 10.0)),
-    Param("sole_offset", [0.0, 0.0, 0.0], "m: surface contacts: the sole's centre in the contact frame (x, y, z)",
+    Param("sole_offset", _friction_default("sole_offset"), "m: surface contacts: the sole's centre in the contact frame (x, y, z)",
           range=(-10.0, 10.0)),
 )
 
@@ -135,65 +205,259 @@ _CONTACT_PARAM_BY_NAME = {p.name: p for p in CONTACT_PARAMS}
 DYNAMIC = frozenset(p.name for p in PARAMS if p.dynamic)
 
 
+# ---------------------------------------------------------------------------- validators
+def _string(value, name: str) -> str:
+    if not isinstance(value, str):
+        raise ParameterError(f"{name}: expected a string, got {_shown(value)}")
+    return value
+
+
+def _strings(value, name: str) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
+    if not all(isinstance(v, str) for v in value):
+        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
+    return tuple(v for v in value if v)  # [""]: an empty list (a string array's typed default; [] works too)
+
+
+def _floats(value, name: str) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (_float(value, name),)
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                       for v in value):
+        raise ParameterError(f"{name}: expected a list of numbers, got {_shown(value)}")
+    return tuple(_float(v, f"{name}[{i}]") for i, v in enumerate(value))
+
+
+def _float(value, name: str) -> float:
+    """An int or a float as a float; :raises ParameterError: an integer beyond the float range
+    (``float()`` raises OverflowError there: 10**400 in a parameter file crashed the node)."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ParameterError(f"{name}: {_shown(value)} is beyond the floating-point range (1.8e308)") from None
+
+
+def _shown(value) -> str:
+    """``value`` for a message, at most 80 characters; a large integer by its size (its digits say nothing
+    more, and beyond 4,300 of them Python refuses to write them)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value).bit_length() > 64:
+        return f"an integer of about {'-' if value < 0 else ''}10^{math.log10(abs(value)):.0f}"
+    try:
+        text = repr(value)
+    except ValueError:  # (a list holding such an integer)
+        return f"a {type(value).__name__} holding an integer of over 4,300 digits"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
+    x = _float(value, name)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
+    return x
+
+
+def _ranged(value, name: str, param: Optional[Param] = None) -> float:
+    """A finite number within the parameter's range (``param``: default, the top-level one ``name``)."""
+    x = _number(value, name)
+    lo, hi = (param or _PARAM_BY_NAME[name]).range
+    if not lo <= x <= hi:
+        raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {_shown(value)}")
+    return x
+
+
+def _integer(value, name: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {_shown(value)}")
+    return value
+
+
+def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_NAME["sole_offset"].range
+             ) -> tuple[float, float, float]:
+    values = _floats(value, name)
+    lo, hi = bounds
+    if len(values) != 3 or not all(math.isfinite(x) and lo <= x <= hi for x in values):
+        raise ParameterError(f"{name}: expected 3 finite numbers within [{lo:g}, {hi:g}] (m), got {_shown(value)}")
+    return values
+
+
+def _bool(value, name: str) -> bool:
+    if not isinstance(value, bool):
+        raise ParameterError(f"{name}: expected true or false, got {_shown(value)}")
+    return value
+
+
+def _choice(value, name: str, choices) -> str:
+    if value not in choices:
+        raise ParameterError(f"{name}: must be one of {', '.join(choices)}; got {_shown(value)}")
+    return value
+
+
+def check_contact_frames(value) -> tuple[str, ...]:
+    """The ``contacts`` parameter: frame names, each once (checked before the node declares the
+    ``contact.<frame>.*`` parameters, which a repeated frame would declare twice)."""
+    frames = _strings(value, "contacts")
+    odd = [f for f in frames if "|" in f]
+    if odd:  # the bag tools' CSV joins the frames in contact with '|'
+        raise ParameterError(f"contacts: a frame name must not contain '|': {_shown(odd[0])}")
+    repeated = sorted({f for f in frames if frames.count(f) > 1})
+    if repeated:
+        raise ParameterError(f"contacts: a frame is listed twice: {', '.join(map(repr, repeated))}")
+    return frames
+
+
+def _choices(choices: tuple[str, ...]) -> Callable[[Any, str], str]:
+    return lambda value, name: _choice(value, name, choices)
+
+
+def _weights(value, name: str) -> tuple[float, ...]:
+    """``weights`` or ``joint_weights``: numbers within the parameter's range."""
+    floats = _floats(value, name)
+    if name == "weights" and floats == (0.0,):
+        floats = ()  # the parameter files' spelling of "unset"
+    lo, hi = _PARAM_BY_NAME[name].range
+    bad = [x for x in floats if not lo <= x <= hi]  # NaN fails too
+    if bad:
+        raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {_shown(bad[0])}")
+    return floats
+
+
+def _effort_limits(joints_value, values_value) -> dict[str, float]:
+    """``effort_limit_joints`` and ``effort_limit_values`` as ``{joint: limit}`` (N m or N)."""
+    joints = _strings(joints_value, "effort_limit_joints")
+    values = _floats(values_value, "effort_limit_values") if joints else ()
+    if len(values) != len(joints):
+        raise ParameterError(f"effort_limit_values has {len(values)} values for {len(joints)} effort_limit_joints")
+    return dict(zip(joints, values))
+
+
+#: How each top-level parameter is read into its PipelineConfig field (but the effort limits, two
+#: parameters, and the contacts): ``read(value, name) -> field value``, :raises ParameterError:.
+_READ: dict[str, Callable[[Any, str], Any]] = {
+    "robot_description": _string,
+    "urdf_path": _string,
+    "robot_description_topic": _string,
+    "floating_base": _bool,
+    "passive_joints": _strings,
+    "weighting": _choices(WEIGHTINGS),
+    "weights": _weights,
+    "joint_weights": _weights,
+    "stale_policy": _choices(STALE_POLICIES),
+    "joint_states_topics": _strings,
+    "joint_timeout": _ranged,
+    "base_orientation": _choices(BASE_SOURCES),
+    "odometry_topic": _string,
+    "imu_topic": _string,
+    "base_timeout": _ranged,
+    "max_rate": _ranged,
+    "frame_id": _string,
+    "marker_rate": _ranged,
+    "marker_scale": _ranged,
+    "diagnostics_rate": _ranged,
+    "area_warn": _ranged,
+    "area_error": _ranged,
+    "feasible_set": lambda value, name: FeasibleSet(_choice(value, name, FEASIBLE_SETS)),
+    "feasible_rate": _ranged,
+    "guaranteed_acceleration_warn": _ranged,
+    "guaranteed_acceleration_error": _ranged,
+}
+
+
+def _ranged_contact(key: str) -> Callable[[Any, str], float]:
+    return lambda value, name: _ranged(value, name, _CONTACT_PARAM_BY_NAME[key])
+
+
+#: How each contact parameter is read into its ContactConfig field, in CONTACT_PARAMS's order (the
+#: order of the checks: the first bad one is named).
+_CONTACT_READ: dict[str, Callable[[Any, str], Any]] = {
+    "kind": _choices(CONTACT_KINDS),
+    "source": _choices(CONTACT_SOURCES),
+    "topic": _string,
+    "force_on": _ranged_contact("force_on"),
+    "force_off": _ranged_contact("force_off"),
+    "normal_axis": _choices(AXES),
+    "timeout": _ranged_contact("timeout"),
+    "mu": _ranged_contact("mu"),
+    "f_min": _ranged_contact("f_min"),
+    "friction_normal": _choices(FRICTION_NORMALS),
+    "pyramid_faces": lambda value, name: _integer(value, name, *_CONTACT_PARAM_BY_NAME["pyramid_faces"].range),
+    "sole_half_length": _ranged_contact("sole_half_length"),
+    "sole_half_width": _ranged_contact("sole_half_width"),
+    "sole_offset": _vector3,
+}
+
+
+def _default(name: str) -> Any:
+    """The PipelineConfig field default of the parameter ``name``: the schema's default, read."""
+    return _READ[name](_PARAM_BY_NAME[name].default, name)
+
+
+def _contact_default(key: str) -> Any:
+    """The ContactConfig field default of ``contact.<frame>.<key>``: the schema's default, read."""
+    return _CONTACT_READ[key](_CONTACT_PARAM_BY_NAME[key].default, f"contact.<frame>.{key}")
+
+
 @dataclass(frozen=True)
 class ContactConfig:
+    """One contact's ``contact.<frame>.*`` parameters, read (the defaults: CONTACT_PARAMS's)."""
+
     frame: str
-    kind: str = "point"
-    source: str = "always"
-    topic: str = ""
-    force_on: float = 30.0
-    force_off: float = 15.0
-    normal_axis: str = "z"
-    timeout: float = 0.25
-    mu: float = 0.7
-    f_min: float = 0.0
-    friction_normal: str = "world"
-    pyramid_faces: int = 4
-    sole_half_length: float = 0.1
-    sole_half_width: float = 0.05
-    sole_offset: tuple = (0.0, 0.0, 0.0)
+    kind: str = _contact_default("kind")
+    source: str = _contact_default("source")
+    topic: str = _contact_default("topic")
+    force_on: float = _contact_default("force_on")
+    force_off: float = _contact_default("force_off")
+    normal_axis: str = _contact_default("normal_axis")
+    timeout: float = _contact_default("timeout")
+    mu: float = _contact_default("mu")
+    f_min: float = _contact_default("f_min")
+    friction_normal: str = _contact_default("friction_normal")
+    pyramid_faces: int = _contact_default("pyramid_faces")
+    sole_half_length: float = _contact_default("sole_half_length")
+    sole_half_width: float = _contact_default("sole_half_width")
+    sole_offset: tuple = _contact_default("sole_offset")
 
-    def friction(self):
-        """The contact's :class:`~comanip_ros.feasible.wrench_cone.ContactFriction`."""
-        from ..feasible.wrench_cone import ContactFriction
-
-        normal_frame = "world" if self.friction_normal == "world" else "contact"
-        axis = "z" if self.friction_normal == "world" else self.friction_normal
-        return ContactFriction(mu=self.mu, f_min=self.f_min, normal_frame=normal_frame, normal_axis=axis,
-                               faces=self.pyramid_faces, half_length=self.sole_half_length,
-                               half_width=self.sole_half_width, sole_offset=self.sole_offset)
+    def friction(self) -> ContactFriction:
+        """The contact's :class:`~comanip_ros.feasible.wrench_cone.ContactFriction` (FRICTION_FIELDS)."""
+        return contact_friction({row.parameter: getattr(self, row.parameter) for row in FRICTION_FIELDS})
 
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    robot_description: str = ""
-    urdf_path: str = ""
-    robot_description_topic: str = "/robot_description"
-    floating_base: bool = True
-    passive_joints: tuple[str, ...] = ()
-    effort_limits: Mapping[str, float] = field(default_factory=dict)
-    weighting: str = "torque_limits"
-    weights: tuple[float, ...] = ()
-    joint_weights: tuple[float, ...] = (1.0,)
-    contacts: tuple[ContactConfig, ...] = ()
-    stale_policy: str = "hold"
-    joint_states_topics: tuple[str, ...] = ("joint_states",)
-    joint_timeout: float = 0.5
-    base_orientation: str = "auto"
-    odometry_topic: str = ""
-    imu_topic: str = ""
-    base_timeout: float = 0.5
-    max_rate: float = 0.0
-    frame_id: str = ""
-    marker_rate: float = 30.0
-    marker_scale: float = 0.002
-    diagnostics_rate: float = 1.0
-    area_warn: float = 0.0
-    area_error: float = 0.0
-    feasible_set: FeasibleSet = FeasibleSet.NONE
-    feasible_rate: float = 50.0
-    guaranteed_acceleration_warn: float = 0.0
-    guaranteed_acceleration_error: float = 0.0
+    """The parameters, read (the defaults: PARAMS's, read as :meth:`from_parameters` reads a value)."""
+
+    robot_description: str = _default("robot_description")
+    urdf_path: str = _default("urdf_path")
+    robot_description_topic: str = _default("robot_description_topic")
+    floating_base: bool = _default("floating_base")
+    passive_joints: tuple[str, ...] = _default("passive_joints")
+    effort_limits: Mapping[str, float] = field(default_factory=lambda: _effort_limits(
+        _PARAM_BY_NAME["effort_limit_joints"].default, _PARAM_BY_NAME["effort_limit_values"].default))
+    weighting: str = _default("weighting")
+    weights: tuple[float, ...] = _default("weights")
+    joint_weights: tuple[float, ...] = _default("joint_weights")
+    contacts: tuple[ContactConfig, ...] = tuple(ContactConfig(f) for f in check_contact_frames(
+        _PARAM_BY_NAME["contacts"].default))
+    stale_policy: str = _default("stale_policy")
+    joint_states_topics: tuple[str, ...] = _default("joint_states_topics")
+    joint_timeout: float = _default("joint_timeout")
+    base_orientation: str = _default("base_orientation")
+    odometry_topic: str = _default("odometry_topic")
+    imu_topic: str = _default("imu_topic")
+    base_timeout: float = _default("base_timeout")
+    max_rate: float = _default("max_rate")
+    frame_id: str = _default("frame_id")
+    marker_rate: float = _default("marker_rate")
+    marker_scale: float = _default("marker_scale")
+    diagnostics_rate: float = _default("diagnostics_rate")
+    area_warn: float = _default("area_warn")
+    area_error: float = _default("area_error")
+    feasible_set: FeasibleSet = _default("feasible_set")
+    feasible_rate: float = _default("feasible_rate")
+    guaranteed_acceleration_warn: float = _default("guaranteed_acceleration_warn")
+    guaranteed_acceleration_error: float = _default("guaranteed_acceleration_error")
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -206,26 +470,10 @@ class PipelineConfig:
         if unknown:
             raise ParameterError(f"unknown parameter(s): {', '.join(unknown)}")
         get = lambda name: flat.get(name, _PARAM_BY_NAME[name].default)  # noqa: E731
-        joints = _strings(get("effort_limit_joints"), "effort_limit_joints")
-        values = _floats(get("effort_limit_values"), "effort_limit_values") if joints else ()
-        if len(values) != len(joints):
-            raise ParameterError(f"effort_limit_values has {len(values)} values for {len(joints)} effort_limit_joints")
         config = cls(
-            robot_description=_string(get("robot_description"), "robot_description"),
-            urdf_path=_string(get("urdf_path"), "urdf_path"),
-            robot_description_topic=_string(get("robot_description_topic"), "robot_description_topic"),
-            floating_base=_bool(get("floating_base"), "floating_base"),
-            passive_joints=_strings(get("passive_joints"), "passive_joints"),
-            effort_limits=dict(zip(joints, values)),
+            effort_limits=_effort_limits(get("effort_limit_joints"), get("effort_limit_values")),
+            **{name: read(get(name), name) for name, read in _READ.items() if name not in DYNAMIC},
             contacts=tuple(_contact(frame, flat) for frame in contacts),
-            stale_policy=_choice(get("stale_policy"), "stale_policy", STALE_POLICIES),
-            joint_states_topics=_strings(get("joint_states_topics"), "joint_states_topics"),
-            joint_timeout=_ranged(get("joint_timeout"), "joint_timeout"),
-            base_orientation=_choice(get("base_orientation"), "base_orientation", BASE_SOURCES),
-            odometry_topic=_string(get("odometry_topic"), "odometry_topic"),
-            imu_topic=_string(get("imu_topic"), "imu_topic"),
-            base_timeout=_ranged(get("base_timeout"), "base_timeout"),
-            frame_id=_string(get("frame_id"), "frame_id"),
         )
         if not config.joint_states_topics:
             raise ParameterError("joint_states_topics: give at least one topic")
@@ -244,40 +492,13 @@ class PipelineConfig:
         for name, value in changes.items():
             if name not in DYNAMIC:
                 raise ParameterError(f"parameter '{name}' cannot be changed at run time")
-            if name == "weighting":
-                values[name] = _choice(value, name, WEIGHTINGS)
-            elif name == "feasible_set":
-                values[name] = FeasibleSet(_choice(value, name, FEASIBLE_SETS))
-            elif name in ("weights", "joint_weights"):
-                floats = _floats(value, name)
-                if name == "weights" and floats == (0.0,):
-                    floats = ()  # the parameter files' spelling of "unset"
-                lo, hi = _PARAM_BY_NAME[name].range
-                bad = [x for x in floats if not lo <= x <= hi]  # NaN fails too
-                if bad:
-                    raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {_shown(bad[0])}")
-                values[name] = floats
-            else:  # a number: max_rate, marker_rate, marker_scale, diagnostics_rate, area_warn, area_error
-                values[name] = _ranged(value, name)
+            values[name] = _READ[name](value, name)
         config = replace(self, **values)
         for kind in ("area", "guaranteed_acceleration"):
             warn, error = getattr(config, f"{kind}_warn"), getattr(config, f"{kind}_error")
             if warn and error and error > warn:
                 raise ParameterError(f"{kind}_error ({error}) must not exceed {kind}_warn ({warn})")
         return config
-
-
-def check_contact_frames(value) -> tuple[str, ...]:
-    """The ``contacts`` parameter: frame names, each once (checked before the node declares the
-    ``contact.<frame>.*`` parameters, which a repeated frame would declare twice)."""
-    frames = _strings(value, "contacts")
-    odd = [f for f in frames if "|" in f]
-    if odd:  # the bag tools' CSV joins the frames in contact with '|'
-        raise ParameterError(f"contacts: a frame name must not contain '|': {_shown(odd[0])}")
-    repeated = sorted({f for f in frames if frames.count(f) > 1})
-    if repeated:
-        raise ParameterError(f"contacts: a frame is listed twice: {', '.join(map(repr, repeated))}")
-    return frames
 
 
 def flatten(params: Mapping[str, Any], prefix: str = "", _seen: tuple = ()) -> dict[str, Any]:
@@ -462,126 +683,14 @@ def rcl_loader() -> type:
     return RclLoader
 
 
-# ---------------------------------------------------------------------------- validators
+# ---------------------------------------------------------------------------- contacts
 def _contact(frame: str, flat: Mapping[str, Any]) -> ContactConfig:
-    def get(key):
-        default = next(p.default for p in CONTACT_PARAMS if p.name == key)
-        return flat.get(f"contact.{frame}.{key}", default)
-
     name = f"contact.{frame}"
-    from ..core.contacts import CONTACT_KINDS
-
-    c = ContactConfig(
-        frame=frame,
-        kind=_choice(get("kind"), f"{name}.kind", CONTACT_KINDS),
-        source=_choice(get("source"), f"{name}.source", CONTACT_SOURCES),
-        topic=_string(get("topic"), f"{name}.topic"),
-        force_on=_ranged(get("force_on"), f"{name}.force_on", _CONTACT_PARAM_BY_NAME["force_on"]),
-        force_off=_ranged(get("force_off"), f"{name}.force_off", _CONTACT_PARAM_BY_NAME["force_off"]),
-        normal_axis=_choice(get("normal_axis"), f"{name}.normal_axis", AXES),
-        timeout=_ranged(get("timeout"), f"{name}.timeout", _CONTACT_PARAM_BY_NAME["timeout"]),
-        mu=_ranged(get("mu"), f"{name}.mu", _CONTACT_PARAM_BY_NAME["mu"]),
-        f_min=_ranged(get("f_min"), f"{name}.f_min", _CONTACT_PARAM_BY_NAME["f_min"]),
-        friction_normal=_choice(get("friction_normal"), f"{name}.friction_normal", FRICTION_NORMALS),
-        pyramid_faces=_integer(get("pyramid_faces"), f"{name}.pyramid_faces",
-                               *_CONTACT_PARAM_BY_NAME["pyramid_faces"].range),
-        sole_half_length=_ranged(get("sole_half_length"), f"{name}.sole_half_length",
-                                 _CONTACT_PARAM_BY_NAME["sole_half_length"]),
-        sole_half_width=_ranged(get("sole_half_width"), f"{name}.sole_half_width",
-                                _CONTACT_PARAM_BY_NAME["sole_half_width"]),
-        sole_offset=_vector3(get("sole_offset"), f"{name}.sole_offset"),
-    )
+    c = ContactConfig(frame=frame, **{
+        key: read(flat.get(f"{name}.{key}", _CONTACT_PARAM_BY_NAME[key].default), f"{name}.{key}")
+        for key, read in _CONTACT_READ.items()})
     if c.source != "always" and not c.topic:
         raise ParameterError(f"{name}.topic: a '{c.source}' contact source needs a topic")
     if c.force_off >= c.force_on:
         raise ParameterError(f"{name}: force_off ({c.force_off}) must be below force_on ({c.force_on})")
     return c
-
-
-def _string(value, name: str) -> str:
-    if not isinstance(value, str):
-        raise ParameterError(f"{name}: expected a string, got {_shown(value)}")
-    return value
-
-
-def _strings(value, name: str) -> tuple[str, ...]:
-    if isinstance(value, str) or not isinstance(value, (list, tuple)):
-        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
-    if not all(isinstance(v, str) for v in value):
-        raise ParameterError(f"{name}: expected a list of strings, got {_shown(value)}")
-    return tuple(v for v in value if v)  # [""]: an empty list (a string array's typed default; [] works too)
-
-
-def _floats(value, name: str) -> tuple[float, ...]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return (_float(value, name),)
-    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                       for v in value):
-        raise ParameterError(f"{name}: expected a list of numbers, got {_shown(value)}")
-    return tuple(_float(v, f"{name}[{i}]") for i, v in enumerate(value))
-
-
-def _float(value, name: str) -> float:
-    """An int or a float as a float; :raises ParameterError: an integer beyond the float range
-    (``float()`` raises OverflowError there: 10**400 in a parameter file crashed the node)."""
-    try:
-        return float(value)
-    except OverflowError:
-        raise ParameterError(f"{name}: {_shown(value)} is beyond the floating-point range (1.8e308)") from None
-
-
-def _shown(value) -> str:
-    """``value`` for a message, at most 80 characters; a large integer by its size (its digits say nothing
-    more, and beyond 4,300 of them Python refuses to write them)."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value).bit_length() > 64:
-        return f"an integer of about {'-' if value < 0 else ''}10^{math.log10(abs(value)):.0f}"
-    try:
-        text = repr(value)
-    except ValueError:  # (a list holding such an integer)
-        return f"a {type(value).__name__} holding an integer of over 4,300 digits"
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-def _number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
-    x = _float(value, name)
-    if not math.isfinite(x):
-        raise ParameterError(f"{name}: expected a finite number, got {_shown(value)}")
-    return x
-
-
-def _ranged(value, name: str, param: Optional[Param] = None) -> float:
-    """A finite number within the parameter's range (``param``: default, the top-level one ``name``)."""
-    x = _number(value, name)
-    lo, hi = (param or _PARAM_BY_NAME[name]).range
-    if not lo <= x <= hi:
-        raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {_shown(value)}")
-    return x
-
-
-def _integer(value, name: str, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {_shown(value)}")
-    return value
-
-
-def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_NAME["sole_offset"].range
-             ) -> tuple[float, float, float]:
-    values = _floats(value, name)
-    lo, hi = bounds
-    if len(values) != 3 or not all(math.isfinite(x) and lo <= x <= hi for x in values):
-        raise ParameterError(f"{name}: expected 3 finite numbers within [{lo:g}, {hi:g}] (m), got {_shown(value)}")
-    return values
-
-
-def _bool(value, name: str) -> bool:
-    if not isinstance(value, bool):
-        raise ParameterError(f"{name}: expected true or false, got {_shown(value)}")
-    return value
-
-
-def _choice(value, name: str, choices) -> str:
-    if value not in choices:
-        raise ParameterError(f"{name}: must be one of {', '.join(choices)}; got {_shown(value)}")
-    return value
