@@ -55,7 +55,7 @@ from ..core.contacts import CONTACT_KINDS, Contact
 from ..core.weighting import Weighting
 from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
 from ..exceptions import ComanipError, ModelError
-from ..pipeline.config import rcl_loader, read_yaml_text, yaml_number
+from ..pipeline.config import FRICTION_FIELDS, rcl_loader, read_yaml_text, yaml_number
 
 #: Axes at most in one study (postures count as one): a curve, or a heat map for two.
 MAX_AXES = 2
@@ -78,7 +78,12 @@ _TOP_KEYS = ("name", "robot", "weighting", "angles", "clip", "friction", "ground
 _ROBOT_KEYS = ("preset", "urdf", "planar", "floating_base", "passive_joints", "effort_limits", "gravity", "contacts",
                "standing")
 _RANGE_KEYS = ("name", "from", "to", "steps", "values")
-_FRICTION_KEYS = ("mu", "f_min", "faces", "half_length", "half_width", "sole_offset", "normal_axis", "normal_frame")
+#: The friction keys of a study file and the ContactFriction field each sets (pipeline/config.py FRICTION_FIELDS).
+_FRICTION_FIELD_OF = {key: name for row in FRICTION_FIELDS for key, name in zip(row.study_keys, row.fields)}
+_FRICTION_KEYS = tuple(_FRICTION_FIELD_OF)
+#: The keys whose values are numbers (ContactFriction's float fields).
+_FRICTION_NUMBERS = tuple(key for key, name in _FRICTION_FIELD_OF.items()
+                          if isinstance(ContactFriction.__dataclass_fields__[name].default, float))
 
 
 class StudyError(ComanipError):
@@ -447,7 +452,7 @@ def _friction(value) -> Optional[FrictionSpec]:
 
 def _contact_friction(fields: Mapping, where: str) -> ContactFriction:
     values = dict(fields)
-    for key in ("mu", "f_min", "half_length", "half_width"):
+    for key in _FRICTION_NUMBERS:
         if key in values:
             values[key] = _number(values[key], f"{where}.{key}")
     if "faces" in values:
@@ -460,7 +465,7 @@ def _contact_friction(fields: Mapping, where: str) -> ContactFriction:
             raise StudySpecError(f"{where}.sole_offset: must be 3 numbers (m, in the contact frame), got {_short(offset)}")
         values["sole_offset"] = tuple(_number(x, f"{where}.sole_offset") for x in offset)
     try:
-        return ContactFriction(**values)
+        return ContactFriction(**{_FRICTION_FIELD_OF[key]: value for key, value in values.items()})
     except (ValueError, TypeError, ComanipError) as exc:  # (ContactError in newer cores)
         raise StudySpecError(f"{where}: {exc}") from None
 
