@@ -20,6 +20,7 @@ from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from comanip_ros.pipeline.config import FEASIBLE_SETS, launch_argument_default
 from comanip_ros.ros.launch_actions import end_launch_when_it_fails
 
 PACKAGE = "comanip_ros"
@@ -85,8 +86,8 @@ def _setup(context):
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("rviz", default_value="false", description="start RViz 2 with rviz/comanip.rviz"),
-        DeclareLaunchArgument("feasible_set", default_value="none",
-                              description="comanip_node's feasible_set: none, torque or friction"),
+        DeclareLaunchArgument("feasible_set", default_value=launch_argument_default("feasible_set"),
+                              description=f"comanip_node's feasible_set: {', '.join(FEASIBLE_SETS)}"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="namespace of the demo publisher, the node (and robot_state_publisher)"),
         OpaqueFunction(function=_setup),

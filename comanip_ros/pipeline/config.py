@@ -205,6 +205,17 @@ _CONTACT_PARAM_BY_NAME = {p.name: p for p in CONTACT_PARAMS}
 DYNAMIC = frozenset(p.name for p in PARAMS if p.dynamic)
 
 
+def launch_argument_default(name: str) -> str:
+    """The default of the top-level parameter ``name`` as the text of a launch argument that sets it
+    (``ros2 launch comanip_ros demo.launch.py feasible_set:=torque``): the launch files read their
+    defaults here rather than write them again. :raises TypeError: not a string parameter (a launch
+    argument is text, which the node would take as a string parameter)."""
+    default = _PARAM_BY_NAME[name].default
+    if not isinstance(default, str):
+        raise TypeError(f"parameter '{name}' is not a string: a launch argument would pass it as one")
+    return default
+
+
 # ---------------------------------------------------------------------------- validators
 def _string(value, name: str) -> str:
     if not isinstance(value, str):
