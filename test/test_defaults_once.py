@@ -10,6 +10,7 @@ test_pipeline.py ``test_the_node_doc_parameter_table_is_the_schema``.)
 from __future__ import annotations
 
 import ast
+import re
 import dataclasses
 from pathlib import Path
 
@@ -319,3 +320,38 @@ def test_the_loaded_launch_descriptions_defaults_are_the_schemas(path):
             assert text == launch_argument_default(name), name
         elif name in ROS_OWN:
             assert text == ROS_OWN[name], name
+
+
+# ---------------------------------------------------------------------------- the docs' prose
+#: A parameter named in the docs with its default: `name` (default `value` ...), `name` (0.5 s), (50 Hz by default).
+DEFAULT_MENTION = re.compile(r"`(?P<contact>contact\.<frame>\.)?(?P<name>[a-z_]+)`\s+\("
+                             r"(?:default\s+`(?P<text>[^`]+)`|(?P<number>[0-9.]+)\s+(?:s|Hz)\b)")
+
+
+def default_mentions(text: str) -> list[tuple[str, object]]:
+    """``(parameter, the default the text gives it)`` for each mention of a parameter's default."""
+    params = {p.name: p for p in PARAMS}
+    contact = {p.name: p for p in CONTACT_PARAMS}
+    found = []
+    for m in DEFAULT_MENTION.finditer(text):
+        if m["name"] in (contact if m["contact"] else params):
+            value = float(m["number"]) if m["number"] else yaml.safe_load(m["text"])
+            found.append((f"{m['contact'] or ''}{m['name']}", value))
+    return found
+
+
+def test_the_docs_give_each_parameter_the_schemas_default():
+    """Where the docs' prose gives a parameter's default (docs/connecting-a-robot.md: the topics and
+    timeouts), it is the schema's."""
+    defaults = {p.name: p.default for p in PARAMS} | {f"contact.<frame>.{p.name}": p.default for p in CONTACT_PARAMS}
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    mentions = {page.name: default_mentions(page.read_text()) for page in pages}
+    assert len(mentions["connecting-a-robot.md"]) >= 5, mentions  # the check reads what it is for
+    wrong = [(page, name, value, defaults[name]) for page, found in mentions.items() for name, value in found
+             if value != defaults[name]]
+    assert wrong == []
+
+
+def test_a_wrong_default_in_the_docs_is_found():
+    assert default_mentions("`base_timeout` (0.7 s) and `joint_states_topics` (default `[js]`)") == [
+        ("base_timeout", 0.7), ("joint_states_topics", ["js"])]
