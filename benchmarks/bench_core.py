@@ -12,12 +12,24 @@ interleaved over rounds so that machine noise hits all three alike, and the rati
 ``full / crba`` and ``naive / full`` (medians over rounds of the ratios measured back to back).
 Then the pipeline path (a JointState in, the four per-cycle messages out) against the core alone,
 and the cost of one MarkerArray. Run: ``python benchmarks/bench_core.py [--rounds N]``.
+
+``--trees DIR [DIR ...]`` compares source trees instead (each a folder holding a ``comanip_ros``, e.g.
+``git worktree add /tmp/before <commit>``): one child interpreter per tree, that tree first on PYTHONPATH,
+loads the three robots and the pipeline once, then times one round of every function above (full,
+naive, crba per robot; pipeline, core, markers) each time the parent asks. Only one child runs at a
+time; the trees' turns alternate (ABBA) over ``--rounds`` rounds, so the machine's noise hits all
+alike. Prints, per function, each tree's median and best time and its ratio to the first tree's, and
+the median over rounds of the ratio of adjacent turns. ``naive`` and ``crba`` call Pinocchio only, the
+same in every tree: their ratios show the run's noise.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
 import timeit
 
@@ -54,7 +66,8 @@ def naive_shape(robot, data, contacts, q, winv_actuated):
     return A, np.linalg.eigh(A)
 
 
-def measure(name: str, rounds: int, number: int) -> dict:
+def core_functions(name: str) -> tuple[dict, float, int]:
+    """The three timed functions of robot ``name``, the naive A's agreement with the full one's, and nv."""
     preset = PRESETS[name]
     robot = preset.load()
     analyzer = ManipulabilityAnalyzer(robot, preset.contacts, "torque_limits")
@@ -78,10 +91,15 @@ def measure(name: str, rounds: int, number: int) -> dict:
         "naive": lambda: naive_shape(robot, data, preset.contacts, q, winv),
         "crba": lambda: pin.crba(model, data, q),
     }
+    return functions, agreement, robot.nv
+
+
+def measure(name: str, rounds: int, number: int) -> dict:
+    functions, agreement, nv = core_functions(name)
     samples = _interleaved(functions, rounds, number)
     med = {key: statistics.median(values) for key, values in samples.items()}
     return {"median_us": med, "full_over_crba": _median_ratio(samples, "full", "crba"),
-            "naive_over_full": _median_ratio(samples, "naive", "full"), "agreement": agreement, "nv": robot.nv}
+            "naive_over_full": _median_ratio(samples, "naive", "full"), "agreement": agreement, "nv": nv}
 
 
 def _interleaved(functions: dict, rounds: int, number: int) -> dict:
@@ -98,9 +116,9 @@ def _median_ratio(samples: dict, a: str, b: str) -> float:
     return statistics.median(x / y for x, y in zip(samples[a], samples[b]))
 
 
-def measure_pipeline(rounds: int, number: int) -> dict:
+def pipeline_functions() -> dict:
     """Talos double support: a JointState in, every per-cycle output message out (rosbags Jazzy
-    classes), against the bare core evaluation; markers timed on their own."""
+    classes); the bare core evaluation; one MarkerArray."""
     from comanip_ros.conversion import MessageTypes
     from comanip_ros.pipeline import BalancePipeline, PipelineConfig
 
@@ -145,8 +163,12 @@ def measure_pipeline(rounds: int, number: int) -> dict:
         e = analyzer.compute(q_eval, v)
         return e.radii, e.axes, e.center, e.horizontal_area
 
-    functions = {"pipeline": cycle, "core": core, "markers": lambda: pipeline.markers(clock[0])}
-    samples = _interleaved(functions, rounds, number)
+    return {"pipeline": cycle, "core": core, "markers": lambda: pipeline.markers(clock[0])}
+
+
+def measure_pipeline(rounds: int, number: int) -> dict:
+    """The pipeline path against the bare core evaluation; markers timed on their own."""
+    samples = _interleaved(pipeline_functions(), rounds, number)
     result = {key: statistics.median(values) for key, values in samples.items()}
     result["ratio"] = _median_ratio(samples, "pipeline", "core")
     return result
@@ -156,7 +178,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds (median over them)")
     parser.add_argument("--number", type=int, default=300, help="calls per timing")
+    parser.add_argument("--trees", nargs="+", metavar="DIR", help="compare these source trees (PYTHONPATH each)")
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)  # --trees' child
     args = parser.parse_args(argv)
+    if args.serve:
+        return _serve(args.number)
+    if args.trees:
+        return _compare_trees(args.trees, args.rounds, args.number)
     print(f"pinocchio {pin.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}")
     print(f"{'case':24s} {'nv':>3s} {'full us':>9s} {'naive us':>9s} {'crba us':>8s} {'full/crba':>10s} {'naive/full':>11s}")
     for name, label in CASES:
@@ -168,6 +196,83 @@ def main(argv=None) -> int:
     print(f"\npipeline, Talos double support (JointState in, radii/axes/center/area out): "
           f"{m['pipeline']:.1f} us = {m['ratio']:.2f} x the core evaluation ({m['core']:.1f} us); "
           f"markers {m['markers']:.1f} us per MarkerArray")
+    return 0
+
+
+def _serve(number: int) -> int:
+    """--trees' child: its package's path, then one JSON line of per-call times (us) per line read."""
+    import comanip_ros
+
+    functions = {}
+    for name, _ in CASES:
+        for key, fn in core_functions(name)[0].items():
+            functions[f"{name} {key}"] = fn
+    for key, fn in pipeline_functions().items():
+        functions[f"talos {key}"] = fn
+    print(os.path.dirname(comanip_ros.__file__), flush=True)
+    for _ in sys.stdin:
+        times = {key: values[0] for key, values in _interleaved(functions, 1, number).items()}
+        print(json.dumps(times), flush=True)
+    return 0
+
+
+def _compare_trees(trees: list, rounds: int, number: int) -> int:
+    """One child per tree, asked for one round each in turn (ABBA); per function each tree's times."""
+    trees = [os.path.realpath(t) for t in trees]
+    for tree in trees:
+        if not os.path.isfile(os.path.join(tree, "comanip_ros", "__init__.py")):
+            print(f"no comanip_ros in '{tree}'", file=sys.stderr)
+            return 2
+    children = []
+    try:
+        for tree in trees:
+            path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+            child = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--serve", "--number", str(number)],
+                                     env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     cwd="/", start_new_session=True)
+            children.append(child)
+            package = child.stdout.readline().strip()
+            if not package.startswith(tree):
+                print(f"'{tree}' ran the comanip_ros of '{package or '(nothing: it failed)'}'", file=sys.stderr)
+                return 1
+        print(f"pinocchio {pin.__version__}, numpy {np.__version__}; {rounds} rounds of {number} calls x 3 "
+              f"per function, the trees' turns alternating")
+        times = [[] for _ in trees]  # per tree, per round: {function: us}
+        for r in range(rounds):
+            order = range(len(trees)) if r % 2 == 0 else reversed(range(len(trees)))
+            for i in order:
+                children[i].stdin.write("round\n")
+                children[i].stdin.flush()
+                line = children[i].stdout.readline()
+                if not line:
+                    print(f"the child of '{trees[i]}' ended", file=sys.stderr)
+                    return 1
+                times[i].append(json.loads(line))
+            print(f"  round {r + 1}: " + "; ".join(
+                f"{key} " + "/".join(f"{t[-1][key]:.1f}" for t in times) for key in times[0][-1]
+                if key.endswith(("full", "pipeline"))), flush=True)
+    finally:
+        for child in children:
+            child.stdin.close()
+            try:
+                child.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(child.pid, 9)
+                child.wait()
+    print(f"\n{'function':16s} " + " ".join(f"{'median':>8s} {'best':>7s}" for _ in trees)
+          + "   ratios to the first tree: median, best, median of adjacent turns")
+    for key in times[0][0]:
+        per = [[t[key] for t in tree_times] for tree_times in times]
+        med = [statistics.median(p) for p in per]
+        best = [min(p) for p in per]
+        cells = " ".join(f"{m:8.2f} {b:7.2f}" for m, b in zip(med, best))
+        ratios = "; ".join(f"{med[i] / med[0]:.3f} {best[i] / best[0]:.3f} "
+                           f"{statistics.median(x / y for x, y in zip(per[i], per[0])):.3f}"
+                           for i in range(1, len(trees)))
+        print(f"{key:16s} {cells}   {ratios}")
+    for i, tree in enumerate(trees):
+        print(f"tree {i + 1}: {tree}")
     return 0
 
 

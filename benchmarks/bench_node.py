@@ -11,6 +11,10 @@ A benchmark, not a test: it runs the real node on a real ROS 2 runtime and print
     git archive <commit> comanip_ros | tar -x -C /tmp/tree && PYTHONPATH=/tmp/tree:$PYTHONPATH python benchmarks/bench_node.py
 
 ``--rounds 4`` gives steadier ratios on a busy machine; ``--logs DIR`` keeps the processes' stderr.
+``--before DIR`` also drives, as the target ``before`` in its own turns of the same run, the node of
+another source tree (a folder holding a ``comanip_ros``, e.g. ``git worktree add /tmp/before <commit>``;
+its ``comanip_ros`` first on that process's PYTHONPATH, namespace ``/bench_before``), and prints the
+node's figures as ratios to it.
 A run warns when another process publishes on its topics (a leftover run in the same domain).
 
 Processes (each its own interpreter, so that CPU is attributed by process):
@@ -87,7 +91,7 @@ import numpy as np
 sys.path.append(str(Path(__file__).resolve().parents[1] / "test"))  # the node harness (test/harness/)
 from harness.process import ChildProcess, NodeProcess, write_params  # noqa: E402
 from harness.talos import talos_parameters  # noqa: E402
-from node_roles import (NODE_NS, SCRIPT, SIDE_RATE, TARGETS, _sha1, _start_recorder, _stop_recorder,  # noqa: E402
+from node_roles import (BEFORE_NS, NODE_NS, SCRIPT, SIDE_RATE, TARGETS, _sha1, _start_recorder, _stop_recorder,  # noqa: E402
                         run_driver, run_lean, run_recorder, run_relay)
 
 
@@ -128,6 +132,12 @@ class Run:
             "file=sys.stderr, flush=True); sys.exit(m.main())"]
         self._keep("node", NodeProcess(params, command=node_cmd, namespace=NODE_NS, directory=self.tmp,
                                        log_name="node.log", cwd=self.tmp, unbuffered=False, own_session=False))
+        if self.args.before:
+            tree = os.path.realpath(self.args.before)
+            path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+            self._keep("before", NodeProcess(params, command=node_cmd, namespace=BEFORE_NS, directory=self.tmp,
+                                             log_name="before.log", cwd=self.tmp, unbuffered=False, own_session=False,
+                                             env={"PYTHONPATH": os.pathsep.join(path)}))
         self._popen("relay", [sys.executable, SCRIPT, "--relay"])
         if "lean" in self.args.targets:
             self._popen("lean", [sys.executable, SCRIPT, "--lean-node"])
@@ -148,6 +158,14 @@ class Run:
                                  (self.tmp / "node.log").read_text().splitlines() if line.startswith("BENCH node.py")),
                                 "(given by --node-cmd)")
         print(f"node process runs {self.node_source}", flush=True)
+        if self.args.before:
+            self.before_source = next((line.split(" ", 1)[1].strip() for line in
+                                       (self.tmp / "before.log").read_text().splitlines()
+                                       if line.startswith("BENCH node.py")), "(given by --node-cmd)")
+            print(f"before process runs {self.before_source}", flush=True)
+            if f" {os.path.realpath(self.args.before)}/" not in self.before_source:
+                self.stop()
+                raise RuntimeError(f"the before node ran {self.before_source}, not {self.args.before}'s")
 
     def _expect(self, proc, word: str, what: str) -> str:
         line = proc.stdout.readline()
@@ -247,20 +265,23 @@ def ros_environment() -> bool:
     return True
 
 
-def node_status(rec: dict, task: str) -> dict:
+def node_status(rec: dict, task: str, target: str = "node") -> dict:
     """The status ``task`` of a recorded /diagnostics message: named ``<node>: <task>``, the node's
-    name with its namespace (``bench_node/comanip: evaluation``), as ROS 2's diagnostic_updater does."""
-    return next((status for name, status in rec["status"].items() if name.endswith(f"comanip: {task}")), {})
+    name with its namespace (``bench_node/comanip: evaluation``), as ROS 2's diagnostic_updater does;
+    ``target`` the node's (``node`` or ``before``, each its own namespace)."""
+    ns = (BEFORE_NS if target == "before" else NODE_NS).strip("/")
+    return next((status for name, status in rec["status"].items()
+                 if name.endswith(f"comanip: {task}") and ns in name), {})
 
 
-def node_diagnostics(meta: dict, windows: list) -> dict:
+def node_diagnostics(meta: dict, windows: list, target: str = "node") -> dict:
     """The node's /diagnostics published inside its measured windows (ns of the wall clock)."""
     ev_mean, ev_rate, js_rate, rejected = [], [], [], 0
     for rec in meta["diagnostics"]:
         if not any(a + 1.5e9 <= rec["t"] <= b for a, b in windows):  # skip the window straddling the start
             continue
-        ev = node_status(rec, "evaluation").get("values", {})
-        js = node_status(rec, "joint_states").get("values", {})
+        ev = node_status(rec, "evaluation", target).get("values", {})
+        js = node_status(rec, "joint_states", target).get("values", {})
         if "mean time (us)" in ev:
             ev_mean.append(float(ev["mean time (us)"]))
         if "rate (Hz)" in ev:
@@ -316,9 +337,10 @@ def run_benchmark(args) -> dict:
                 rounds = [round_stats(res, target, series) for rt, targets, res in raw
                           if rt == rate and target in targets]
                 per[target] = _summarise(rounds)
-            if "node" in per:
-                windows = [(r["t_start"], r["t_end"]) for r in per["node"]["rounds"]]
-                per["node"]["diagnostics"] = node_diagnostics(meta, windows)
+            for node in ("node", "before"):
+                if node in per:
+                    windows = [(r["t_start"], r["t_end"]) for r in per[node]["rounds"]]
+                    per[node]["diagnostics"] = node_diagnostics(meta, windows, node)
             results[rate] = per
         results["exit_codes"] = stopped["exit_codes"]
         results["counts"] = meta["counts"]
@@ -356,11 +378,21 @@ def _print_results(args, results: dict) -> None:
                          f"{per_round:.2f}), CPU/msg / relay = {s['cpu_us'] / relay['cpu_us']:.2f}; ")
             print(f"{'':6} {target:>6}: {ratio}rounds (kept, p99): {rounds}; driver load {s['driver_load']:.0f} %, "
                   f"recorder load {s['recorder_load']:.0f} %, {s['late']} late publish intervals")
-        d = per.get("node", {}).get("diagnostics")
-        if d:
-            print(f"{'':6} node /diagnostics: evaluation mean {d['eval_mean_us']:.0f} us, evaluations "
-                  f"{d['eval_rate']:.0f} Hz of joint_states {d['js_rate']:.0f} Hz, {d['rejected']} rejected "
-                  f"({d['windows']} windows)")
+        for node in ("node", "before"):
+            d = per.get(node, {}).get("diagnostics")
+            if d:
+                print(f"{'':6} {node} /diagnostics: evaluation mean {d['eval_mean_us']:.0f} us, evaluations "
+                      f"{d['eval_rate']:.0f} Hz of joint_states {d['js_rate']:.0f} Hz, {d['rejected']} rejected "
+                      f"({d['windows']} windows)")
+        if "before" in per:
+            n, b = per["node"], per["before"]
+            med = lambda s, f: statistics.median(f(r) for r in s["rounds"])  # noqa: E731
+            dn, db = n.get("diagnostics", {}), b.get("diagnostics", {})
+            print(f"{'':6} node / before: answered {n['fraction'] / b['fraction']:.3f}, p99 {n['p99'] / b['p99']:.2f} "
+                  f"(medians of the rounds' p99: {med(n, lambda r: p99(r['latency'])) / med(b, lambda r: p99(r['latency'])):.2f}), "
+                  f"CPU/msg {n['cpu_us'] / b['cpu_us']:.3f} (medians of the rounds': "
+                  f"{med(n, lambda r: r['cpu_us']) / med(b, lambda r: r['cpu_us']):.3f}), evaluation mean "
+                  f"{dn.get('eval_mean_us', float('nan')) / db.get('eval_mean_us', float('nan')):.3f}")
     print(f"exit codes after SIGINT: {results['exit_codes']}")
 
 
@@ -384,6 +416,7 @@ def main(argv=None) -> int:
     parser.add_argument("--breakdown-pass", type=float, default=0.5, help="s of one pass")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="another parameter of the node (repeatable), e.g. feasible_set=torque")
+    parser.add_argument("--before", metavar="DIR", help="also drive the node of this source tree (target 'before')")
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--logs", help="copy the processes' logs (stderr) into this folder")
     # internal roles
@@ -396,7 +429,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sink", action="append", default=[], help=argparse.SUPPRESS)
     parser.add_argument("--diagnostics", action="store_true", help=argparse.SUPPRESS)
     args, ros_args = parser.parse_known_args(argv)
-    args.targets = ["relay", "node"] + (["lean"] if args.lean else [])
+    args.targets = ["relay", "node"] + (["before"] if args.before else []) + (["lean"] if args.lean else [])
     if args.relay:
         return run_relay(ros_args)
     if args.lean_node:

@@ -27,9 +27,13 @@ from harness.talos import TalosStream
 SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_node.py")
 
 NODE_NS, RELAY_NS, LEAN_NS = "/bench_node", "/bench_relay", "/bench_lean"
+BEFORE_NS = "/bench_before"  # bench_node.py --before DIR: the node of another source tree
 TARGETS = {
     "node": {"joint_states": f"{NODE_NS}/joint_states", "left": f"{NODE_NS}/left_contact",
              "right": f"{NODE_NS}/right_contact", "odom": f"{NODE_NS}/odom", "out": f"{NODE_NS}/comanip/radii"},
+    "before": {"joint_states": f"{BEFORE_NS}/joint_states", "left": f"{BEFORE_NS}/left_contact",
+               "right": f"{BEFORE_NS}/right_contact", "odom": f"{BEFORE_NS}/odom",
+               "out": f"{BEFORE_NS}/comanip/radii"},
     "relay": {"joint_states": f"{RELAY_NS}/joint_states", "left": f"{RELAY_NS}/left_contact",
               "right": f"{RELAY_NS}/right_contact", "odom": f"{RELAY_NS}/odom", "out": f"{RELAY_NS}/relay/vector"},
     "lean": {"joint_states": f"{LEAN_NS}/joint_states", "left": f"{LEAN_NS}/left_contact",
