@@ -48,7 +48,6 @@ _computeMinverse = pin.computeMinverse
 _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
 _getFrameJacobian = pin.getFrameJacobian
-_updateFramePlacement = pin.updateFramePlacement  # returns a copy (an SE3 of its own)
 _nonLinearEffects = pin.nonLinearEffects
 _forwardKinematics = pin.forwardKinematics
 _centerOfMass = pin.centerOfMass
@@ -219,13 +218,12 @@ class ManipulabilityAnalyzer:
         else:
             G[1:4] = _jacobianCenterOfMass(model, data, False)
             com = data.com[0].copy()
-        placements = []  # world-from-contact-frame SE3s (copies), for the friction set's rows
         for point, fid, g_rows, _ in rows:
             if point:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)[:3]
             else:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
-            placements.append(_updateFramePlacement(model, data, fid))
+        mass = data.mass[0]  # (total, kg; read once: each read of Data's vector costs a microsecond's part)
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         _matmul(G, Minv, out=GM)
@@ -234,7 +232,7 @@ class ManipulabilityAnalyzer:
         if l:
             SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
-                np.multiply(E, 1.0 / data.mass[0], out=SGc[1:4])
+                np.multiply(E, 1.0 / mass, out=SGc[1:4])
             factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
             X, rank = factor.solve(SGc[:4].T), factor.rank
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
@@ -270,12 +268,14 @@ class ManipulabilityAnalyzer:
                 # exactly zero rather than round-off (J M^-1 B is zero only to about 1e-16).
                 JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
 
-        # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers.
-        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(), factor, nle,
-                                   float(data.mass[0]), com.copy(), tuple(placements), layout.contacts, layout.offsets, self._actuated)
+        # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers
+        # (com is this call's own; the result's is moved by the base position, a new array, when it moves).
+        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(),
+                                   factor, nle, float(mass), com, layout.contacts, layout.offsets, self._actuated,
+                                   layout.frame_ids, model)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
-            com += q[:3]
+            com = com + q[:3]
         return self._result_type(
             matrix=A,
             center=center,

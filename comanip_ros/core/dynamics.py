@@ -19,6 +19,7 @@ from typing import Optional
 
 import eigenpy
 import numpy as np
+import pinocchio as pin
 
 
 class ContactFactor:
@@ -86,13 +87,16 @@ class ContactDynamics:
       ``gamma``: their drift ``Jcdot v`` (l), the classical acceleration (m/s^2, rad/s^2) at ``v``.
     - ``factor``: ``S_cc = Jc M^-1 Jc^T`` factorised (:class:`ContactFactor`).
     - ``nle``: the bias ``h + g`` at ``(q, v)`` (nv; N, N m); ``mass`` (kg); ``com`` (3, m).
-    - ``placements``: each contact frame's world-from-frame placement (``pinocchio.SE3``, a copy), in the
-      contacts' order; :attr:`rotations` their rotations (3 x 3). (Kept whole: an SE3 copy costs a
-      fraction of a copied rotation, and only the friction set reads them.)
     - ``contacts``: the contacts (:class:`~comanip_ros.core.Contact`), ``offsets`` their first rows.
     - ``actuated``: the actuated DoF (an index array or a slice of the nv columns).
+    - ``frame_ids``: the contact frames' ids in ``model`` (the ``pinocchio.Model`` evaluated), from which
+      :attr:`placements` (each contact frame's world-from-frame ``pinocchio.SE3``, in the contacts' order)
+      and :attr:`rotations` (3 x 3) are computed at ``q`` on first access: only the friction set reads
+      them, so the per-cycle evaluation does not pay for them (issue 27: copying them in every
+      evaluation made Go2's 10 % slower than before the dynamics were kept).
 
-    Arrays of its own (nothing that computed them refers to them), not to be changed.
+    Arrays of its own (nothing that computed them refers to them), not to be changed. Pickled with its
+    placements computed and without the model.
     """
 
     q: np.ndarray
@@ -104,15 +108,33 @@ class ContactDynamics:
     nle: np.ndarray
     mass: float
     com: np.ndarray
-    placements: tuple
     contacts: tuple
     offsets: tuple
     actuated: object
+    frame_ids: tuple = ()
+    model: object = None
+    _placements: Optional[tuple] = None
+
+    @property
+    def placements(self) -> tuple:
+        """Each contact frame's world-from-frame placement (``pinocchio.SE3``), in the contacts' order."""
+        if self._placements is None:
+            model = self.model
+            data = model.createData()  # its own: the analyzer's Data has moved on since
+            pin.forwardKinematics(model, data, self.q)
+            self._placements = tuple(pin.updateFramePlacement(model, data, fid) for fid in self.frame_ids)
+        return self._placements
 
     @property
     def rotations(self) -> tuple:
         """Each contact frame's world-from-frame rotation (3 x 3), in the contacts' order."""
         return tuple(p.rotation for p in self.placements)
+
+    def __reduce__(self):
+        # The placements computed here, the model left behind (what reads it in another process has its own).
+        fields = [getattr(self, name) for name in self.__dataclass_fields__]
+        fields[-2:] = None, self.placements
+        return (ContactDynamics, tuple(fields))
 
     @property
     def num_rows(self) -> int:
