@@ -11,7 +11,8 @@ one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping th
 ``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
 in a fresh interpreter with the tree first on PYTHONPATH, the trees' turns alternating over
 ``--rounds`` rounds (the machine's noise hits all alike); prints each tree's best throughput and its
-ratio to the first tree's, and the same of the medians.
+ratio to the first tree's, and the same of the medians. ``--write-bag`` makes each analysis also write
+the output bag (``comanip analyze --write-bag``), in both modes.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,11 +43,12 @@ def main(argv=None) -> int:
     parser.add_argument("--breakdown", action="store_true", help="time the parts of one analysis per sample")
     parser.add_argument("--trees", nargs="+", metavar="DIR", help="compare these source trees (PYTHONPATH each)")
     parser.add_argument("--rounds", type=int, default=5, help="rounds of --trees")
+    parser.add_argument("--write-bag", action="store_true", help="each analysis also writes the output bag")
     parser.add_argument("--time-bag", metavar="BAG", help=argparse.SUPPRESS)  # --trees' child: one tree's rate
     args = parser.parse_args(argv)
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
     if args.time_bag:
-        return _time_bag(Path(args.time_bag), config)
+        return _time_bag(Path(args.time_bag), config, args.write_bag)
     if args.trees:
         return _compare_trees(args)
     with tempfile.TemporaryDirectory() as tmp:
@@ -69,7 +72,10 @@ def main(argv=None) -> int:
         def analyze_rate(jobs: int) -> tuple[float, int]:
             gc.collect()
             start = time.perf_counter()
-            summary = analyze_bag(bag, config, Path(tmp) / f"out{jobs}", figure=False, jobs=jobs)
+            out = Path(tmp) / f"out{jobs}"
+            shutil.rmtree(out, ignore_errors=True)  # the output bag of a previous round
+            summary = analyze_bag(bag, config, out, figure=False, jobs=jobs,
+                                  write_bag=out / "bag" if args.write_bag else None)
             return summary.samples_read / (time.perf_counter() - start), summary.samples_read
 
         # Interleaved, best of three each: the machine's noise hits both alike.
@@ -90,8 +96,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def _time_bag(bag: Path, config: PipelineConfig) -> int:
-    """Print this interpreter's comanip_ros and its best analysis throughput of ``bag`` (1 process) of two."""
+def _time_bag(bag: Path, config: PipelineConfig, write_bag: bool = False) -> int:
+    """Print this interpreter's comanip_ros and its best analysis throughput of ``bag`` (1 process) of two
+    (each also writing the output bag with ``write_bag``)."""
     import comanip_ros
 
     rates = []
@@ -99,7 +106,8 @@ def _time_bag(bag: Path, config: PipelineConfig) -> int:
         for k in range(2):  # the first also pays the lazy imports and the model's loading
             gc.collect()
             start = time.perf_counter()
-            summary = analyze_bag(bag, config, Path(tmp) / f"out{k}", figure=False)
+            out = Path(tmp) / f"out{k}"
+            summary = analyze_bag(bag, config, out, figure=False, write_bag=out / "bag" if write_bag else None)
             rates.append(summary.samples_read / (time.perf_counter() - start))
     print(f"{Path(comanip_ros.__file__).parent} {max(rates)!r}")
     return 0
@@ -115,13 +123,15 @@ def _compare_trees(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "talos"
         write_demo_bag(bag, duration=args.seconds, rate=args.rate)
-        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; {args.rounds} rounds, the trees' turns alternating")
+        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; {args.rounds} rounds, the trees' turns alternating"
+              + ("; each analysis writes the output bag" if args.write_bag else ""))
         rates: dict = {tree: [] for tree in trees}
         for r in range(args.rounds):
             for tree in (trees if r % 2 == 0 else trees[::-1]):
                 path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
                 env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
-                done = subprocess.run([sys.executable, __file__, "--time-bag", str(bag)], env=env, capture_output=True,
+                done = subprocess.run([sys.executable, __file__, "--time-bag", str(bag)]
+                                      + (["--write-bag"] if args.write_bag else []), env=env, capture_output=True,
                                       text=True, check=False)
                 if done.returncode:
                     print(done.stderr, file=sys.stderr)
