@@ -11,7 +11,8 @@ one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping th
 ``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
 in a fresh interpreter with the tree first on PYTHONPATH, the trees' turns alternating over
 ``--rounds`` rounds (the machine's noise hits all alike); prints each tree's best throughput and its
-ratio to the first tree's, and the same of the medians. ``--write-bag`` makes each analysis also write
+ratio to the first tree's, the same of the medians, and the median over rounds of the ratio of its turn to
+the first tree's in the same round. ``--write-bag`` makes each analysis also write
 the output bag (``comanip analyze --write-bag``), in both modes.
 """
 
@@ -147,8 +148,9 @@ def _compare_trees(args) -> int:
     first, first_median = max(rates[trees[0]]), statistics.median(rates[trees[0]])
     for tree in trees:
         best, median = max(rates[tree]), statistics.median(rates[tree])
+        adjacent = statistics.median(x / y for x, y in zip(rates[tree], rates[trees[0]]))  # same round: neighbours
         print(f"{tree}: best {best:,.0f} samples per s = {best / first:.3f} x the first tree's; median {median:,.0f} = "
-              f"{median / first_median:.3f} x")
+              f"{median / first_median:.3f} x; median of the rounds' ratios {adjacent:.3f}")
     return 0
 
 
