@@ -9,25 +9,13 @@ The public API is ROS-free (importing it never imports rclpy)::
 """
 
 from .core import (
+    WEIGHTINGS,
     Contact,
     Ellipsoid,
     HorizontalProjection,
     JointInfo,
     RobotModel,
     Weighting,
-    WEIGHTINGS,
-)
-from .feasible import (  # its analyzer: the core's, whose results carry the exact sets
-    ContactFriction,
-    ConvexPolygon,
-    Evaluation,
-    FrictionSet,
-    FrictionSetSolver,
-    ManipulabilityAnalyzer,
-    TorqueZonotope,
-    Zonogon,
-    friction_set,
-    torque_zonotope,
 )
 from .exceptions import (
     BagError,
@@ -44,12 +32,26 @@ from .exceptions import (
     UnknownJointError,
     WeightingError,
 )
+from .feasible import (  # its analyzer: the core's, whose results carry the exact sets
+    ContactFriction,
+    ConvexPolygon,
+    Evaluation,
+    FrictionSet,
+    FrictionSetSolver,
+    ManipulabilityAnalyzer,
+    TorqueZonotope,
+    Zonogon,
+    friction_set,
+    torque_zonotope,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon", "Ellipsoid", "Evaluation", "ExecutorError", "FrictionSet", "FrictionSetSolver",
-    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "MissingExtraError", "ModelError", "OutputError", "PlaceholderLimitWarning",
+    "BagError", "ComanipError", "ConfigurationError", "Contact", "ContactError", "ContactFriction", "ConvexPolygon",
+    "Ellipsoid", "Evaluation", "ExecutorError", "FrictionSet", "FrictionSetSolver",
+    "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer", "MissingExtraError", "ModelError", "OutputError",
+    "PlaceholderLimitWarning",
     "RobotModel", "TorqueLimitError", "TorqueZonotope", "UnknownFrameError", "UnknownJointError", "Weighting",
     "WEIGHTINGS", "WeightingError", "Zonogon", "friction_set", "torque_zonotope",
 ]

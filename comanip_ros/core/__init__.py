@@ -14,6 +14,7 @@ from .model import JointInfo, RobotModel
 from .weighting import WEIGHTINGS, Weighting
 
 __all__ = [
-    "Contact", "ContactDynamics", "ContactFactor", "ContactLayout", "Ellipsoid", "HorizontalProjection", "JointInfo", "ManipulabilityAnalyzer",
+    "Contact", "ContactDynamics", "ContactFactor", "ContactLayout", "Ellipsoid", "HorizontalProjection", "JointInfo",
+    "ManipulabilityAnalyzer",
     "RANK_TOLERANCE", "RobotModel", "WEIGHTINGS", "Weighting", "principal_axes",
 ]

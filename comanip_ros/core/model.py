@@ -271,7 +271,8 @@ def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
                 return arr.astype(float)
         except (ValueError, TypeError, OverflowError):
             pass
-    what = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes", "O": "objects other than real numbers"}
+    what = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes",
+            "O": "objects other than real numbers"}
     raise error(f"{name} must be an array of real numbers, got {what.get(kind, arr.dtype.name)}: {_short(values)}")
 
 
@@ -401,7 +402,8 @@ class RobotModel:
         floating_base = _flag(floating_base, "floating_base")
         xml = read_urdf_text(urdf)
         name = "URDF"
-        if isinstance(urdf, os.PathLike) or (isinstance(urdf, str) and not urdf.lstrip("\ufeff \t\r\n").startswith("<")):
+        is_text = isinstance(urdf, str) and urdf.lstrip("\ufeff \t\r\n").startswith("<")
+        if isinstance(urdf, os.PathLike) or (isinstance(urdf, str) and not is_text):
             name = f"URDF file '{os.fspath(urdf)}'"
         g = None
         if gravity is not None:
@@ -491,8 +493,8 @@ class RobotModel:
         :param effort_limits: the limits to check, as :attr:`effort_limits` holds them (an earlier value of it:
             what an evaluation captured); default the model's own now.
         :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite,
-            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns (:class:`PlaceholderLimitWarning`) when limits look like
-            URDF placeholders.
+            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns
+            (:class:`PlaceholderLimitWarning`) when limits look like URDF placeholders.
         """
         limits = self.effort_limits if effort_limits is None else effort_limits
         bad = [

@@ -80,7 +80,8 @@ class Weighting:
         elif arr.shape == (nv, nv):
             mat = arr
         else:
-            raise WeightingError(f"joint_weights must be a scalar, {nv} values or a {nv}x{nv} matrix; got shape {arr.shape}")
+            raise WeightingError(f"joint_weights must be a scalar, {nv} values or a {nv}x{nv} matrix; "
+                                 f"got shape {arr.shape}")
         if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T, rtol=1e-12, atol=1e-12):
             raise WeightingError("joint_weights (Wq) must be finite and symmetric")
         try:

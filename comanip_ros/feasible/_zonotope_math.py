@@ -117,9 +117,9 @@ def _sorted_upper(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """2-D generators turned into the upper half plane (angle in [0, pi)) and sorted by angle:
     ``(order, flip, sorted)`` with ``flip`` the +-1 applied to each input row."""
     flip = np.where((P[:, 1] < 0.0) | ((P[:, 1] == 0.0) & (P[:, 0] < 0.0)), -1.0, 1.0)
-    O = P * flip[:, None]
-    order = np.argsort(np.arctan2(O[:, 1], O[:, 0]))
-    return order, flip, O.take(order, axis=0)
+    upper = P * flip[:, None]
+    order = np.argsort(np.arctan2(upper[:, 1], upper[:, 0]))
+    return order, flip, upper.take(order, axis=0)
 
 
 def _ring_signs(P: np.ndarray) -> np.ndarray:
@@ -206,8 +206,8 @@ def _zonogon_signs(m: int) -> np.ndarray:
     """The sign patterns (m x 2m, read-only, cached) of the vertices of a zonogon whose m generators are
     in the upper half plane and sorted by angle, counter-clockwise from the lowest vertex: vertex t has
     the generators ``t - m .. t - 1`` (cyclically) added and the others subtracted."""
-    t, l = np.arange(2 * m), np.arange(m)[:, None]
-    signs = np.where((l < t) & (t <= l + m), 1.0, -1.0)
+    t, i = np.arange(2 * m), np.arange(m)[:, None]
+    signs = np.where((i < t) & (t <= i + m), 1.0, -1.0)
     signs.flags.writeable = False
     return signs
 
@@ -226,8 +226,8 @@ def _key_weights(m: int) -> tuple[np.ndarray, np.ndarray]:
     ``l // 52``), and ``full`` (w,): the key of all plus signs. ``max(s, 0) @ bits`` is the key of ``s``."""
     w = max(1, -(-m // _KEY_BITS))
     bits = np.zeros((m, w))
-    l = np.arange(m)
-    bits[l, l // _KEY_BITS] = 2.0 ** (l % _KEY_BITS)
+    i = np.arange(m)
+    bits[i, i // _KEY_BITS] = 2.0 ** (i % _KEY_BITS)
     full = bits.sum(axis=0)
     bits.flags.writeable = False
     full.flags.writeable = False

@@ -43,10 +43,10 @@ from the last basis (primal simplex, warm start).
   outer polytope they bound is within the tolerance needs no LP of its own, and a facet that a point
   found in the same pass sees is left to the next pass (it will be gone).
 
-Each LP (:class:`.lp.LinearProgram`) costs about 50-100 us in HiGHS whatever its size here (the model checks of every ``run``):
-the LP counts above are what the time is. ``highspy`` runs single-threaded (``threads = 1``, HiGHS's
-global option). Without ``highspy`` the LPs go to ``scipy.optimize.linprog`` (HiGHS, a new model each LP,
-about twenty times slower): the same answers.
+Each LP (:class:`.lp.LinearProgram`) costs about 50-100 us in HiGHS whatever its size here (the
+model checks of every ``run``): the LP counts above are what the time is. ``highspy`` runs
+single-threaded (``threads = 1``, HiGHS's global option). Without ``highspy`` the LPs go to
+``scipy.optimize.linprog`` (HiGHS, a new model each LP, about twenty times slower): the same answers.
 
 :class:`FrictionSetSolver` computes a :class:`FrictionSet` from ``(q, v)``; :func:`friction_set` is the
 one-call form. Every attribute of a :class:`FrictionSet` is computed on first access (LPs are paid
@@ -60,10 +60,10 @@ from typing import Iterable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, ContactError, ModelError
 from ..core.analyzer import RANK_TOLERANCE, ManipulabilityAnalyzer
 from ..core.contacts import ContactLayout, as_contacts
 from ..core.model import MAX_EFFORT_LIMIT, RobotModel
+from ..exceptions import ConfigurationError, ContactError, ModelError
 from .cache import cached_property
 from .lp import LENGTH_TOLERANCE, LinearProgram, Workspace
 from .refinement import (
@@ -127,11 +127,11 @@ class FrictionSet:
         self.center = np.asarray(center, dtype=float).reshape(3)
         self.tau_max = np.asarray(tau_max, dtype=float).reshape(k)
         self.Lambda = _matrix(Lambda, "Lambda", columns=k)
-        l = self.Lambda.shape[0]
-        self.lambda_0 = np.asarray(lambda_0, dtype=float).reshape(l)
-        self.C = _matrix(C, "C", columns=l)  # no contact (l = 0): no row, F = Z
+        n_forces = self.Lambda.shape[0]  # l, the contact forces' components
+        self.lambda_0 = np.asarray(lambda_0, dtype=float).reshape(n_forces)
+        self.C = _matrix(C, "C", columns=n_forces)  # no contact (l = 0): no row, F = Z
         self.d = np.asarray(d, dtype=float).reshape(len(self.C))
-        self.null = np.zeros((l, 0)) if null is None else _matrix(null, "null", rows=l)
+        self.null = np.zeros((n_forces, 0)) if null is None else _matrix(null, "null", rows=n_forces)
         self.row_contact = (np.zeros(len(self.C), dtype=np.intp) if row_contact is None
                             else np.asarray(row_contact, dtype=np.intp).reshape(len(self.C)))
         self.contact_names = tuple(contact_names)
@@ -323,8 +323,8 @@ class FrictionSet:
         return self._polygon(level=True)
 
     def _empty_polygon(self, lps: int = 0) -> FrictionPolygon:
-        k, l = len(self.tau_max), len(self.lambda_0)
-        return FrictionPolygon(np.zeros((0, 2)), 0.0, 0.0, np.zeros((0, 3)), np.zeros((0, k)), np.zeros((0, l)),
+        k, n_forces = len(self.tau_max), len(self.lambda_0)
+        return FrictionPolygon(np.zeros((0, 2)), 0.0, 0.0, np.zeros((0, 3)), np.zeros((0, k)), np.zeros((0, n_forces)),
                                True, True, lps)
 
     def _polygon(self, level: bool) -> FrictionPolygon:
@@ -354,7 +354,8 @@ class FrictionSet:
         Kept per tolerance (a second call with the same one costs nothing)."""
         if tolerance is not None:
             if not _is_real(tolerance) or not 0.0 < tolerance < math.inf:
-                raise ConfigurationError(f"tolerance must be a number > 0 and finite (m/s^2) or None, got {tolerance!r}")
+                raise ConfigurationError(
+                    f"tolerance must be a number > 0 and finite (m/s^2) or None, got {tolerance!r}")
             tolerance = float(tolerance)
         cache = self.__dict__.setdefault("_polytopes", {})
         if tolerance not in cache:
@@ -410,7 +411,8 @@ class FrictionSetSolver:
         self.tau_max = robot.torque_limits() if tau_max is None else np.asarray(tau_max, dtype=float).reshape(-1)
         if self.tau_max.shape != (robot.num_actuated,):
             raise ConfigurationError(f"tau_max must have {robot.num_actuated} values, got {self.tau_max.size}")
-        if self.tau_max.size and not (0.0 <= float(self.tau_max.min()) and float(self.tau_max.max()) <= MAX_EFFORT_LIMIT):
+        if self.tau_max.size and \
+                not (0.0 <= float(self.tau_max.min()) and float(self.tau_max.max()) <= MAX_EFFORT_LIMIT):
             raise ConfigurationError(f"tau_max must be non-negative and at most {MAX_EFFORT_LIMIT:g} (N m or N; "
                                      f"finite), got {self.tau_max.min()!r} .. {self.tau_max.max()!r}")
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
@@ -423,10 +425,10 @@ class FrictionSetSolver:
         for contact, friction in zip(self._layout.contacts, self.frictions):
             moving = contact.kind == "point" and friction.normal_frame == "contact"
             self._cones.append(None if moving else contact_cone(contact.kind, friction))
-        l = self._layout.num_rows
+        n_forces = self._layout.num_rows
         self._row_contact = np.concatenate([np.full(len(contact_cone(c.kind, f, np.eye(3))[0]), i)
                                             for i, (c, f) in enumerate(zip(self._layout.contacts, self.frictions))]) \
-            if l else np.zeros(0, dtype=np.intp)
+            if n_forces else np.zeros(0, dtype=np.intp)
         self._names = tuple(c.frame for c in self._layout.contacts)
         self._slices = tuple(slice(off, off + c.rows) for c, off in zip(self._layout.contacts, self._layout.offsets))
 

@@ -152,9 +152,9 @@ def _blocked_zonogon_edges(OT: np.ndarray, lengths: np.ndarray, nT: np.ndarray, 
     for a in range(0, m, rows):
         M = np.abs(nT[:, a:a + rows].T @ OT)
         width[a:a + len(M)] = M @ _ones(m)
-        # the sine of their angle at most tol, j > l
-        l, j = np.nonzero((M <= tol * lengths) & (columns > np.arange(a, a + len(M))[:, None]))
-        first.append(l + a)
+        # the sine of their angle at most tol, j > i
+        i, j = np.nonzero((M <= tol * lengths) & (columns > np.arange(a, a + len(M))[:, None]))
+        first.append(i + a)
         second.append(j)
     first, second = np.concatenate(first), np.concatenate(second)
     if len(first):

@@ -1,9 +1,9 @@
 """The friction set's shapes, refined by LPs: the horizontal projection and the level cut by iterative
 projection (:class:`FrictionPolygon`), the 3-D set by the iterative convex hull (:class:`FrictionPolytope`).
 
-Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme (:class:`.lp.LinearProgram`) for support points in
-chosen directions and stop at the tolerance or at the LP budget (see that module's docstring for the
-methods and their references).
+Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme
+(:class:`.lp.LinearProgram`) for support points in chosen directions and stop at the tolerance or at
+the LP budget (see that module's docstring for the methods and their references).
 """
 
 from __future__ import annotations
@@ -281,11 +281,11 @@ _DIAGONALS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) 
 
 def iterative_hull(owner, tolerance: Optional[float], max_lps: int) -> FrictionPolytope:
     """The iterative convex hull of the LP's set in CoM-acceleration space (see the module docstring)."""
-    k, l = len(owner.tau_max), len(owner.lambda_0)
+    k, n_forces = len(owner.tau_max), len(owner.lambda_0)
     lps0 = owner.lp_count
     if owner.empty:
         return FrictionPolytope(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.0,
-                                0.0 if tolerance is None else tolerance, np.zeros((0, k)), np.zeros((0, l)), -1,
+                                0.0 if tolerance is None else tolerance, np.zeros((0, k)), np.zeros((0, n_forces)), -1,
                                 True, 0)
     program = owner._program
     P, c = program.P, owner.center

@@ -60,47 +60,47 @@ from typing import NamedTuple, Optional, Union
 import numpy as np
 
 from ..exceptions import SetTooLargeError
-from .cache import cached_property, filled_by
-from .generators import (
-    TOLERANCE,
-    _checked_inputs,
-    _checked_tolerance,
-    _Edges,
-    _zonogon_edges,
-    _merge_plan,
-    _merged_lengths,
-    _require_finite,
-    clean_generators,  # noqa: F401 - part of this module's interface (the tests')
-)
 from ._zonotope_math import (  # noqa: F401 - _FAN_Q: the kernel's tests read it here
     _FAN_MARGIN,
     _FAN_Q,
     _FAN_W,
     _MAX,
     _MIN,
-    _SUM,
     _ONES3,
+    _SUM,
     ZERO_EIGENVALUE_RTOL,  # noqa: F401 - part of this module's interface
     _contains,
     _cross,
     _cut_ring,
     _dots,
+    _inner_scale,
     _next_corner,
     _ones,
-    _pair_differences,
     _orthonormal_complement,
+    _outer_scale,
     _pair_crosses,
+    _pair_differences,
     _pair_indices,
     _require,
     _spd_inverse3,
     _zonogon_signs,
-    _inner_scale,
-    _outer_scale,
 )
-from .kernel import KERNEL_VERSION, _usable, kernel as _kernel  # noqa: F401 - (the first two: the kernel tests)
+from .cache import cached_property, filled_by
+from .generators import (
+    TOLERANCE,
+    _checked_inputs,
+    _checked_tolerance,
+    _Edges,
+    _merge_plan,
+    _merged_lengths,
+    _require_finite,
+    _zonogon_edges,
+    clean_generators,  # noqa: F401 - part of this module's interface (the tests')
+)
+from .kernel import KERNEL_VERSION, _usable  # noqa: F401 - (the first two: the kernel tests)
+from .kernel import kernel as _kernel
 from .polygon import ConvexPolygon, _convex_polygon, _origin_distance
 from .zonotope_boundary import ZonotopeBoundary
-
 
 #: The most cleaned generators whose facets are computed. The facets and everything made of them
 #: (``normals``, ``offsets``, ``contains``, ``vertices``, ``triangles``, ``level_cut``, ``s_in``,

@@ -34,8 +34,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..core import Contact, Weighting
-from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..core.planar import planar_chain, standing_chain
+from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.wrench_cone import ContactFriction
 from ..feasible.zonotope import torque_zonotope
 
@@ -105,7 +105,7 @@ def acceleration_limited_support(Jtau: np.ndarray, Jq: np.ndarray, tau_max: np.n
     tau = np.zeros(len(tau_max))
     for k, d in enumerate(directions):
         c = Jtau.T @ d
-        result = minimize(lambda t: -c @ t, tau, jac=lambda t: -c, bounds=bounds, constraints=[constraint],
+        result = minimize(lambda t, c=c: -c @ t, tau, jac=lambda t, c=c: -c, bounds=bounds, constraints=[constraint],
                           method="SLSQP", options={"ftol": 1e-12, "maxiter": 200})
         tau = result.x  # the next direction starts from here: neighbours have close optima
         points[k], h[k], taus[k] = Jtau @ tau, c @ tau, tau
@@ -171,8 +171,9 @@ def figure_4_panels(configurations=FIGURE_4_CONFIGURATIONS) -> list[Panel]:
             s_in, s_out = ellipse_scales(Aw, h, directions, points)
             accel.polygons.append((points, f"|tau| <= 1 and |qddot| <= {limit:g}", colour))
             accel.ellipses.append((Aw, np.zeros(2), f"ellipse, Wq = {'I' if weights == 1 else 'I/9'}", colour))
+            ellipse_area = math.pi * math.sqrt(np.linalg.det(Aw))
             accel.numbers.update({f"|qddot|<={limit:g} area": _shoelace(points),
-                                  f"Wq={'I' if weights == 1 else 'I/9'} ellipse area": math.pi * math.sqrt(np.linalg.det(Aw)),
+                                  f"Wq={'I' if weights == 1 else 'I/9'} ellipse area": ellipse_area,
                                   f"s_in({limit:g})": s_in, f"s_out({limit:g})": s_out})
         panels += [torque, accel]
     return panels
