@@ -134,7 +134,7 @@ MUTATIONS = (
 
 
 #: How a copy is made to run the zonotope's numpy code alone, beside leaving the compiled kernel out.
-KERNEL_OFF = ("_kernel = _usable(_kernel)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
+KERNEL_OFF = ("_kernel = usable(_kernel)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
 
 
 @dataclass

@@ -209,7 +209,6 @@ TODAYS_PRIVATE_IMPORTS = (
     ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),
-    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.kernel"),
     ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.polygon"),
     ("comanip_ros.feasible.zonotope_boundary", "comanip_ros.feasible._zonotope_math"),
     ("comanip_ros.study.cases", "comanip_ros.study.robot"),

@@ -362,5 +362,5 @@ def test_a_build_of_another_kernel_version_is_not_used(kernel):
     stale = types.ModuleType("_zonotope_kernel")
     stale.VERSION, stale.__file__ = zonotope_module.KERNEL_VERSION + 1, "stale.so"
     with pytest.warns(RuntimeWarning, match="stale.so is a build of another version of the zonotope kernel"):
-        assert zonotope_module._usable(stale) is None
-    assert zonotope_module._usable(kernel.kernel) is kernel.kernel and zonotope_module._usable(None) is None
+        assert zonotope_module.usable(stale) is None
+    assert zonotope_module.usable(kernel.kernel) is kernel.kernel and zonotope_module.usable(None) is None

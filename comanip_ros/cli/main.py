@@ -63,7 +63,7 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _error_line(message: str) -> None:
+def _error_line(message: object) -> None:
     print(f"comanip: error: {' '.join(str(message).split())}", file=sys.stderr)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, TypeVar, cast
 
 import eigenpy
 import numpy as np
@@ -75,6 +75,10 @@ def horizontal_area(A) -> float:
     return _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]
 
 
+#: An :class:`Ellipsoid` or a subclass's result (``feasible.Evaluation``): what ``in_frame`` and ``world`` keep.
+_Result = TypeVar("_Result", bound="Ellipsoid")
+
+
 @dataclass(eq=False, slots=True)
 class Ellipsoid:
     """One evaluation of the CoM dynamic manipulability ellipsoid, world frame.
@@ -118,16 +122,16 @@ class Ellipsoid:
     constraint_rank: int
     contact_velocity: np.ndarray
     world_matrix: np.ndarray  # A in the world frame, where the horizontal plane is defined
-    _horizontal: HorizontalProjection = None
+    _horizontal: Optional[HorizontalProjection] = None
     effort_limits: Optional[np.ndarray] = None  # the model's effort limits at compute() (read-only)
     v: Optional[np.ndarray] = None  # the velocity given, before its projection onto the contacts (a copy)
     dynamics: object = None  # the ContactDynamics it was computed from (core.dynamics), world frame
     _world: Optional["Ellipsoid"] = None  # the world-frame result this one was expressed from (in_frame)
 
     @property
-    def world(self) -> "Ellipsoid":
+    def world(self: _Result) -> _Result:
         """The world-frame result this one was expressed from (:meth:`in_frame`), or this one."""
-        return self._world or self
+        return cast(_Result, self._world or self)  # in_frame keeps the type: the world result is one too
 
     @property
     def contact_velocity_residual(self) -> float:
@@ -155,7 +159,7 @@ class Ellipsoid:
         d = _real_vector(cddot, "cddot", len(self.center)) - self.center
         return ellipsoid_norm(self.matrix, d) <= 1.0 + tol
 
-    def in_frame(self, rotation: np.ndarray) -> "Ellipsoid":
+    def in_frame(self: _Result, rotation: np.ndarray) -> _Result:
         """The same ellipsoid with its vectors expressed in another frame.
 
         ``rotation`` is world-from-frame (for the base frame, ``base_rotation``): the matrix becomes
@@ -209,10 +213,10 @@ def _rotation(value) -> np.ndarray:
 def ellipsoid_norm(A: np.ndarray, d: np.ndarray, rtol: float = 1e-10) -> float:
     """``sqrt(d^T A^+ d)``: the ellipsoid's norm of an offset ``d``; inf if ``d`` leaves its span."""
     w, V = np.linalg.eigh(A)
-    keep = w > rtol * max(w[-1], 0.0)
+    keep = w > rtol * max(float(w[-1]), 0.0)
     coords = V.T @ d
     off_span = coords[~keep]
-    if off_span.size and np.linalg.norm(off_span) > 1e-9 * max(np.linalg.norm(d), 1e-300):
+    if off_span.size and np.linalg.norm(off_span) > 1e-9 * max(float(np.linalg.norm(d)), 1e-300):
         return math.inf
     return float(math.sqrt(np.sum(coords[keep] ** 2 / w[keep])))
 

@@ -241,18 +241,18 @@ def _parse_urdf(xml: str, name: str = "URDF") -> tuple[str, dict[str, float | No
     efforts: dict[str, float | None] = {}
     # Only the robot's own joints: <transmission> blocks also hold <joint name=...> elements.
     for joint in root.findall("joint"):
-        name = joint.get("name")
-        if name is None:
+        joint_name = joint.get("name")
+        if joint_name is None:
             continue
         limit = joint.find("limit")
         effort = None if limit is None else limit.get("effort")
         try:
-            efforts[name] = None if effort is None else float(effort)
+            efforts[joint_name] = None if effort is None else float(effort)
         except ValueError:
-            efforts[name] = math.nan
+            efforts[joint_name] = math.nan
     children = {c.get("link") for j in root.findall("joint") for c in j.findall("child")}
     roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
-    return root.get("name", ""), efforts, (roots[0] if roots else "")
+    return root.get("name", ""), efforts, ((roots[0] or "") if roots else "")  # (a link without a name: none)
 
 
 def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
@@ -478,8 +478,8 @@ class RobotModel:
         for j in self.joints:
             if not j.actuated:
                 continue
-            value = overrides.get(j.name, self._urdf_efforts.get(j.name))
-            limits.extend([math.nan if value is None else float(value)] * j.nv)
+            limit = overrides[j.name] if j.name in overrides else self._urdf_efforts.get(j.name)
+            limits.extend([math.nan if limit is None else float(limit)] * j.nv)
         effort_limits = np.array(limits, dtype=float)
         # Read-only: a change is a new array (this method), so that a result keeps the limits it was
         # computed with by holding the array, and the analyzer sees a change by an identity test.

@@ -9,7 +9,9 @@ along -y, say) the chain stands in a vertical plane, as in the paper's Figs. 2 a
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
+
+import numpy as np
 
 from .model import RobotModel
 
@@ -45,7 +47,7 @@ def planar_chain_urdf(links: int, effort: float = 1.0) -> str:
     return "\n".join(parts)
 
 
-def planar_chain(links: int, torque_limits: Optional[Sequence[float]] = None,
+def planar_chain(links: int, torque_limits: Optional[Union[Sequence[float], np.ndarray]] = None,
                  gravity: Sequence[float] = (0.0, 0.0, 0.0)) -> RobotModel:
     """The chain as a fixed-base model, first joint passive; ``torque_limits`` (N m) of the
     ``links - 1`` actuated joints (default 1 each), ``gravity`` (m/s^2, world frame)."""

@@ -14,7 +14,7 @@ top-level one) is the core's, returning them. No registry and no callback: the c
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, cast
 
 import numpy as np
 
@@ -35,7 +35,9 @@ def torque_set(result: Ellipsoid, tau_max: Optional[np.ndarray] = None) -> Torqu
         if analyzer is None or world.effort_limits is None:
             raise TorqueLimitError([("(no torque limits given with this result)", None)])
         tau_max = analyzer.torque_limits(world.effort_limits)
-    return torque_zonotope(world.Jtau, tau_max, world.center, world.world_matrix)
+    zonotope = torque_zonotope(world.Jtau, tau_max, world.center, world.world_matrix)
+    assert isinstance(zonotope, TorqueZonotope)  # Jtau is 3 x k: 3-D, not a zonogon
+    return zonotope
 
 
 @dataclass(eq=False, slots=True)
@@ -47,8 +49,8 @@ class Evaluation(Ellipsoid):
     """
 
     analyzer: Optional["ManipulabilityAnalyzer"] = None
-    _feasible: object = None
-    _friction: object = None
+    _feasible: Optional[TorqueZonotope] = None
+    _friction: Optional[FrictionSet] = None
 
     @property
     def feasible(self) -> TorqueZonotope:
@@ -82,7 +84,7 @@ class Evaluation(Ellipsoid):
             world._friction = analyzer_friction_set(world.analyzer, world, world.effort_limits)
         return world._friction
 
-    def in_frame(self, rotation: np.ndarray) -> "Evaluation":
+    def in_frame(self, rotation: np.ndarray) -> Evaluation:
         out = Ellipsoid.in_frame(self, rotation)
         out.analyzer = self.analyzer
         return out
@@ -97,7 +99,8 @@ class ManipulabilityAnalyzer(core_analyzer.ManipulabilityAnalyzer):
     _result_type = Evaluation
 
     def compute(self, q, v=None, contacts=None) -> Evaluation:
-        result = core_analyzer.ManipulabilityAnalyzer.compute(self, q, v, contacts)
+        # an Evaluation: the core's compute makes a _result_type
+        result = cast(Evaluation, core_analyzer.ManipulabilityAnalyzer.compute(self, q, v, contacts))
         result.analyzer = self
         return result
 

@@ -416,7 +416,7 @@ class FrictionSetSolver:
             raise ConfigurationError(f"tau_max must be non-negative and at most {MAX_EFFORT_LIMIT:g} (N m or N; "
                                      f"finite), got {self.tau_max.min()!r} .. {self.tau_max.max()!r}")
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
-        self._analyzer = None  # made by the first compute(q, v)
+        self._analyzer: Optional[ManipulabilityAnalyzer] = None  # made by the first compute(q, v)
         self.frictions = _frictions_for(self._layout.contacts, frictions)
         self._workspace = Workspace()
         # The contact rows on lambda, made once where they do not depend on the configuration (surfaces,

@@ -25,7 +25,8 @@ def _checked_tolerance(tolerance) -> float:
     return tolerance
 
 
-def _checked_inputs(generators, center, matrix, tolerance, dim: int) -> tuple:
+def _checked_inputs(generators, center, matrix, tolerance,
+                    dim: int) -> tuple[np.ndarray, np.ndarray, Optional[np.ndarray], float]:
     """The constructors' inputs as the attributes hold them: the generators as contiguous columns
     (dim x k), the centre, the matrix; each finite (:raises ValueError: naming the one that is not),
     the tolerance in [0, 1)."""
@@ -148,15 +149,15 @@ def _blocked_zonogon_edges(OT: np.ndarray, lengths: np.ndarray, nT: np.ndarray, 
     m = len(lengths)
     rows = max(1, _PAIR_BLOCK // (8 * m))
     width, columns = np.empty(m), np.arange(m)
-    first, second = [], []
+    firsts, seconds = [], []
     for a in range(0, m, rows):
         M = np.abs(nT[:, a:a + rows].T @ OT)
         width[a:a + len(M)] = M @ _ones(m)
         # the sine of their angle at most tol, j > i
         i, j = np.nonzero((M <= tol * lengths) & (columns > np.arange(a, a + len(M))[:, None]))
-        first.append(i + a)
-        second.append(j)
-    first, second = np.concatenate(first), np.concatenate(second)
+        firsts.append(i + a)
+        seconds.append(j)
+    first, second = np.concatenate(firsts), np.concatenate(seconds)
     if len(first):
         return None, (OT, lengths, first, second)
     return _Edges(OT, lengths, nT, width, c @ nT), None

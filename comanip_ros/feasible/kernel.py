@@ -8,13 +8,16 @@ numpy code, which gives the same results to round-off at about 2.3 times the cos
 
 from __future__ import annotations
 
+import importlib
 import warnings
+from types import ModuleType
+from typing import Optional
 
 #: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
 KERNEL_VERSION = 1
 
 
-def _usable(kernel):
+def usable(kernel: Optional[ModuleType]) -> Optional[ModuleType]:
     """``kernel`` if it is a build of the interface this module is written for, else None with a warning
     (a stale build left in place by an older install: its functions take other arguments)."""
     if kernel is None or getattr(kernel, "VERSION", None) == KERNEL_VERSION:
@@ -25,14 +28,16 @@ def _usable(kernel):
     return None
 
 
-try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is
-    from comanip_ros.feasible import _zonotope_kernel as _kernel
+_kernel: Optional[ModuleType]
+try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is (by name: it has no
+    # Python source the type checker could read)
+    _kernel = importlib.import_module("comanip_ros.feasible._zonotope_kernel")
 except ImportError:  # not built: the numpy code alone, the same results
     _kernel = None
-_kernel = _usable(_kernel)
+_kernel = usable(_kernel)
 
 #: The kernel module, or None: the numpy code alone.
 kernel = _kernel
 
 
-__all__ = ["KERNEL_VERSION", "kernel"]
+__all__ = ["KERNEL_VERSION", "kernel", "usable"]

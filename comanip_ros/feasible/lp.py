@@ -19,7 +19,7 @@ from scipy.optimize import linprog
 try:  # HiGHS's own bindings: one model kept between LPs (see the module docstring)
     import highspy
 except ImportError:  # scipy's HiGHS, a new model each LP: the same answers, about 20 times slower
-    highspy = None
+    highspy = None  # type: ignore[assignment]  # (the module or None: mypy types the name as the module)
 
 #: Lengths (m/s^2) below this times the set's size are zero: an LP that moves a support line by less
 #: confirms the edge. Above HiGHS's relative feasibility and optimality tolerances (1e-7).

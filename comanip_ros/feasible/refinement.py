@@ -186,7 +186,10 @@ def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lp
         return (a[0] * ey - a[1] * ex) / math.hypot(ex, ey)
 
     # One vertex may support several directions: merge repeats (consecutive, and the last with the first).
-    points, xs, first, last = [], [], [], []
+    points: list = []
+    xs: list = []
+    first: list = []
+    last: list = []
     for p, x, direction in found:
         if points and same(p, points[-1]):
             last[-1] = direction

@@ -97,7 +97,7 @@ from .generators import (
     _zonogon_edges,
     clean_generators,  # noqa: F401 - part of this module's interface (the tests')
 )
-from .kernel import KERNEL_VERSION, _usable  # noqa: F401 - (the first two: the kernel tests)
+from .kernel import KERNEL_VERSION, usable  # noqa: F401 - (the kernel tests)
 from .kernel import kernel as _kernel
 from .polygon import ConvexPolygon, _convex_polygon, _origin_distance
 from .zonotope_boundary import ZonotopeBoundary
@@ -269,14 +269,17 @@ class Zonogon:
                 PT, lengths = PT[:, keep], lengths[keep]
         edges, parallel = _zonogon_edges(PT, lengths, self.center, tol)
         if edges is None:  # parallel generators: merged first
+            assert parallel is not None  # (the one or the other)
             OT, lengths, first, second = parallel
             merged, stays = _merged_lengths(lengths, first, second)
             edges, _ = _zonogon_edges(OT[:, stays] * (merged / lengths[stays]), merged, self.center, tol)
+        assert edges is not None  # merged: no two parallel
         return edges
 
     def _compiled_edges(self, PT: np.ndarray) -> Optional[_Edges]:
         """:attr:`_edges`, and the area, vertices and guaranteed acceleration with them, from the kernel;
         None for the cases it leaves to the numpy code (fewer than two generators, parallel ones)."""
+        assert _kernel is not None  # (called only with the kernel)
         k = PT.shape[1]
         rows, V = np.empty((7, k)), np.empty((2, 2 * k))  # o_x, o_y, n_x, n_y, lengths, width, n . c
         m, area, guaranteed = _kernel.zonogon(PT, k, self.center, self.tolerance,
@@ -554,6 +557,7 @@ class TorqueZonotope(ZonotopeBoundary):
         """:attr:`_facets` in general position from the kernel, and with them the half-spaces, the
         volume, the fan and (unless the fan frame is too close to some normal) the vertices; None when
         some generator lies in some pair's plane (the numpy code takes it)."""
+        assert _kernel is not None  # (called only with the kernel)
         GT, norms, UT, _, XT, sine = self._clean
         m, P = len(norms), len(sine)
         pairs = _pair_indices(m)

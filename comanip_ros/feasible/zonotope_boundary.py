@@ -9,7 +9,7 @@ by the compiled kernel or its numpy code, and computes no kernel call of its own
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -30,6 +30,16 @@ from .cache import cached_property
 
 class ZonotopeBoundary:
     """Vertices, rings and triangles of a zonotope (see the module docstring)."""
+
+    # What the zonotope (the subclass) computes and this part reads: declared for the type checker only.
+    center: np.ndarray  # (3,), m/s^2
+    _facets: Any  # zonotope._Facets (that module imports this one, so its type is not named here)
+    _fan: Optional[tuple[np.ndarray, np.ndarray]]
+
+    @property
+    def rank(self) -> int:
+        """The zonotope's dimension, 0 to 3 (the subclass computes it)."""
+        raise NotImplementedError
 
     @cached_property
     def _vertex_signs(self) -> Optional[np.ndarray]:
@@ -53,7 +63,9 @@ class ZonotopeBoundary:
         """
         facets = self._facets
         G, S, i, j = facets.G, facets.S, facets.i, facets.j
-        up, rising = self._fan
+        fan = self._fan
+        assert fan is not None  # (_vertex_signs calls this only with the fan)
+        up, rising = fan
         if facets.keep is None:
             # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
             # sign(g_i . a_j) = -up rising_j and sign(g_j . a_i) = up rising_i; the others' signs are n's.
@@ -62,12 +74,12 @@ class ZonotopeBoundary:
             signs[rows, i] = -up * rising.take(j)
             signs[rows, j] = up * rising.take(i)
             return np.concatenate((signs, rising[None]))
-        rows = []
+        blocks = []
         quads = self._quads
         signs = S[quads] * up[quads, None]
         signs[np.arange(len(quads)), i[quads]] = -up[quads] * rising[j[quads]]
         signs[np.arange(len(quads)), j[quads]] = up[quads] * rising[i[quads]]
-        rows.append(signs)
+        blocks.append(signs)
         for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
             rays = rising[L, None] * _cross(_FAN_W, G[L])  # w x g_l, turned upward
@@ -76,9 +88,9 @@ class ZonotopeBoundary:
             wedges = rays[:-1] + rays[1:]  # r - 1 directions, one inside each wedge
             patterns = np.repeat((S[p] * up[p])[None], len(wedges), axis=0)
             patterns[:, L] = np.sign(wedges @ G[L].T)
-            rows.append(patterns)
-        rows.append(rising[None])
-        return np.concatenate(rows)
+            blocks.append(patterns)
+        blocks.append(rising[None])
+        return np.concatenate(blocks)
 
     @cached_property
     def _vertex_keys(self) -> np.ndarray:

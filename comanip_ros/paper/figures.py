@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import pinocchio as pin
@@ -37,7 +38,7 @@ from ..core import Contact, Weighting
 from ..core.planar import planar_chain, standing_chain
 from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.wrench_cone import ContactFriction
-from ..feasible.zonotope import torque_zonotope
+from ..feasible.zonotope import Zonogon, torque_zonotope
 
 #: Directions (over the full turn) of the support-function boundaries of Fig. 4's sets.
 DIRECTIONS = 360
@@ -54,6 +55,7 @@ class Panel:
     polygons: list = field(default_factory=list)  # (vertices (n, 2), label, colour)
     ellipses: list = field(default_factory=list)  # (A (2, 2), centre (2,), label, colour)
     numbers: dict = field(default_factory=dict)  # name -> value
+    cone: Optional[tuple] = None  # the friction cone drawn: (apex g (2,), half-slope mu), in m/s^2
 
     def line(self) -> str:
         values = ", ".join(f"{k} {v:.4g}" for k, v in self.numbers.items())
@@ -118,6 +120,13 @@ def _shoelace(points: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------------------- the figures' panels
+def _zonogon(Jtau: np.ndarray, tau_max: np.ndarray, center: np.ndarray, A: np.ndarray) -> Zonogon:
+    """The torque-limit set of a chain's two in-plane rows (``Jtau`` 2 x k): a zonogon (m/s^2)."""
+    z = torque_zonotope(Jtau, tau_max, center, A)
+    assert isinstance(z, Zonogon)  # 2 x k rows: the 2-D set
+    return z
+
+
 def figure_1_panels(seed: int = 2017) -> list[Panel]:
     """Fig. 1: the chains of 4, 5, 7 and 10 links, free and with the end point fixed (eight panels)."""
     rng = np.random.default_rng(seed)
@@ -130,7 +139,7 @@ def figure_1_panels(seed: int = 2017) -> list[Panel]:
             contacts = (Contact("tip", "point"),) if end_fixed else ()
             e = ManipulabilityAnalyzer(robot, contacts, "torque_limits").compute(q)
             A = e.matrix[:2, :2]
-            z = torque_zonotope(e.Jtau[:2], tau_max, e.center[:2], A)
+            z = _zonogon(e.Jtau[:2], tau_max, e.center[:2], A)
             panel = Panel(f"{links} links, end point {'fixed' if end_fixed else 'free'}", q, links, end_fixed)
             panel.polygons.append((z.vertices - z.center, "torque-limit set (exact)", "tab:orange"))
             panel.ellipses.append((A, np.zeros(2), "ellipse (17)", "tab:blue"))
@@ -156,7 +165,7 @@ def figure_4_panels(configurations=FIGURE_4_CONFIGURATIONS) -> list[Panel]:
         e = ManipulabilityAnalyzer(robot, (), "torque_limits").compute(q)
         A = e.matrix[:2, :2]
         Jtau = e.Jtau[:2]
-        z = torque_zonotope(Jtau, tau_max, e.center[:2], A)
+        z = _zonogon(Jtau, tau_max, e.center[:2], A)
         torque = Panel(f"configuration {n}: torque limits", q, 5, False)
         torque.polygons.append((z.vertices - z.center, "torque-limit set (exact)", "tab:orange"))
         torque.ellipses.append((A, np.zeros(2), "ellipse (17)", "tab:blue"))
@@ -214,7 +223,7 @@ def _standing_panels(robot, q: np.ndarray, contacts: tuple, velocity: np.ndarray
     panels = []
     for scale, label in ((0.0, "at rest"), (1.0, "moving"), (2.0, "moving twice as fast")):
         e = analyzer.compute(q, STANDING_SPEED * scale * velocity)
-        z = torque_zonotope(e.Jtau[[0, 2]], robot.torque_limits(), e.center[[0, 2]], _xz(e.matrix))
+        z = _zonogon(e.Jtau[[0, 2]], robot.torque_limits(), e.center[[0, 2]], _xz(e.matrix))
         friction = e.friction
         panel = Panel(f"{name}, {label}", q, len(q) - 2, len(contacts) > 1)
         panel.cone = (g, STANDING_FRICTION.mu)  # in CoM-acceleration space: apex g, half-slope mu
@@ -285,7 +294,7 @@ def draw(panels: list[Panel], path: Path, title: str, columns: int, plane: str =
             e = _ellipse_points(A, centre)
             ax.plot(e[0], e[1], color=colour, lw=1.2, ls="--", label=label)
         ax.plot([0], [0], "k+", ms=8)
-        cone = getattr(panel, "cone", None)
+        cone = panel.cone
         if cone is not None:  # its lines from the apex g, as far as the sets reach
             (gx, gz), mu = cone
             reach = 1.1 * max(float(np.abs(np.vstack([v for v, _, _ in panel.polygons])).max()), 1.0)
