@@ -28,7 +28,10 @@ parquet_requires = ["pyarrow>=16,<26"]
 # comanip analyze --executor: a fleet's bags as tasks of a dask.distributed cluster.
 dask_requires = ["dask[distributed]>=2024.8"]
 # pycapacity: independent truth for the feasible sets (its hyper-plane shifting and convex hull methods).
-test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires
+# ruff and mypy: test/test_lint.py runs them on comanip_ros/ (rules in pyproject.toml); pinned to a minor version,
+# since each release adds rules and checks, and a finding must come from a change of the code.
+lint_requires = ["ruff>=0.17,<0.18", "mypy>=2.5,<2.6"]
+test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires + lint_requires
 
 zonotope_kernel = Extension(
     "comanip_ros.feasible._zonotope_kernel",

@@ -206,8 +206,9 @@ class LinearProgram:
     def _linprog(self, cost: np.ndarray) -> Optional[np.ndarray]:
         """:meth:`solve` by ``scipy.optimize.linprog`` (HiGHS, a new model each time)."""
         level = self._level and not self._level_trivial
-        bounds = np.column_stack((np.where(np.isinf(self._lower), None, self._lower),
-                                  np.where(np.isinf(self._upper), None, self._upper)))
+        free = np.array(None, dtype=object)  # linprog's "no bound" (None, as numpy 1.x's stubs take it)
+        bounds = np.column_stack((np.where(np.isinf(self._lower), free, self._lower),
+                                  np.where(np.isinf(self._upper), free, self._upper)))
         self.owner.lp_count += 1
         res = linprog(-np.asarray(cost, dtype=float), A_ub=self.A if len(self.b) else None,
                       b_ub=self.b if len(self.b) else None, A_eq=self._level_row[None] if level else None,

@@ -1,0 +1,137 @@
+"""The linter (ruff) and the type checker (mypy) find nothing in comanip_ros/ (issue 27), with the rule
+sets of pyproject.toml. Both are in the test extras (setup.py), so CI runs them; where one is not
+installed its tests skip, saying so.
+
+The modules still being cleaned are listed in :data:`NOT_YET_CLEAN`, each an expected failure (strict):
+when one is clean its test passes, turns red, and its entry must go; a finding in a module outside the
+list fails :func:`test_no_finding_outside_the_modules_being_cleaned`.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "pyproject.toml"
+
+#: Modules with findings on main today (issue 27), by path from the repository's root: others clean them.
+NOT_YET_CLEAN = (
+    "comanip_ros/bag/analysis.py",
+    "comanip_ros/bag/csv_table.py",
+    "comanip_ros/bag/evaluation.py",
+    "comanip_ros/bag/figure.py",
+    "comanip_ros/bag/fleet.py",
+    "comanip_ros/bag/fleet_records.py",
+    "comanip_ros/bag/inputs.py",
+    "comanip_ros/bag/output_bag.py",
+    "comanip_ros/bag/replay.py",
+    "comanip_ros/bag/summary.py",
+    "comanip_ros/bag/tables.py",
+    "comanip_ros/bag/workers.py",
+    "comanip_ros/conversion/cdr.py",
+    "comanip_ros/conversion/outputs.py",
+    "comanip_ros/core/analyzer.py",
+    "comanip_ros/core/dynamics.py",
+    "comanip_ros/pipeline/base.py",
+    "comanip_ros/pipeline/config.py",
+    "comanip_ros/pipeline/contacts.py",
+    "comanip_ros/pipeline/diagnostics.py",
+    "comanip_ros/pipeline/friction.py",
+    "comanip_ros/pipeline/joints.py",
+    "comanip_ros/pipeline/model.py",
+    "comanip_ros/pipeline/pipeline.py",
+    "comanip_ros/pipeline/window.py",
+    "comanip_ros/ros/children.py",
+    "comanip_ros/ros/inputs.py",
+    "comanip_ros/ros/node.py",
+    "comanip_ros/study/__init__.py",
+    "comanip_ros/study/cases.py",
+    "comanip_ros/study/evaluate.py",
+    "comanip_ros/study/figure.py",
+    "comanip_ros/study/outputs.py",
+    "comanip_ros/study/robot.py",
+    "comanip_ros/study/spec.py",
+)
+
+
+def _installed(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def _run(args: list[str]) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
+_found: dict[str, dict[str, list[str]]] = {}
+
+
+def ruff_findings() -> dict[str, list[str]]:
+    """``{file: ["line:column code message", ...]}`` of ``ruff check comanip_ros`` (pyproject.toml's rules)."""
+    if "ruff" not in _found:
+        done = _run(["ruff", "check", "--config", str(CONFIG), "--output-format", "json", "--no-cache",
+                     "comanip_ros"])
+        assert done.returncode in (0, 1), f"ruff failed to run:\n{done.stderr}"
+        findings: dict[str, list[str]] = {}
+        for item in json.loads(done.stdout):
+            path = Path(item["filename"]).resolve().relative_to(ROOT).as_posix()
+            where = item["location"]
+            findings.setdefault(path, []).append(f"{where['row']}:{where['column']} {item['code']} {item['message']}")
+        _found["ruff"] = findings
+    return _found["ruff"]
+
+
+def mypy_findings(cache: Path) -> dict[str, list[str]]:
+    """``{file: ["line: error: message [code]", ...]}`` of mypy on comanip_ros (pyproject.toml's options)."""
+    if "mypy" not in _found:
+        done = _run(["mypy", "--config-file", str(CONFIG), "--cache-dir", str(cache), "--no-error-summary",
+                     "--no-pretty", "--hide-error-context", "comanip_ros"])
+        assert done.returncode in (0, 1), f"mypy failed to run:\n{done.stdout}\n{done.stderr}"
+        findings: dict[str, list[str]] = {}
+        for line in done.stdout.splitlines():
+            match = re.match(r"(.+?\.pyi?):(\d+): error: (.*)", line)
+            if match:
+                path = Path(match[1]).as_posix()
+                findings.setdefault(path, []).append(f"{match[2]}: {match[3]}")
+        assert findings or done.returncode == 0, f"mypy's output not understood:\n{done.stdout}"
+        _found["mypy"] = findings
+    return _found["mypy"]
+
+
+@pytest.fixture(scope="module")
+def findings(tmp_path_factory) -> dict[str, list[str]]:
+    """Every finding of both tools, by file. Both or none: with one alone, a module whose findings are
+    the other's would pass as clean."""
+    missing = [tool for tool in ("ruff", "mypy") if not _installed(tool)]
+    if missing:
+        pytest.skip(f"{' and '.join(missing)} not installed (pip install -e '.[test]' installs both)")
+    merged: dict[str, list[str]] = {}
+    for path, lines in ruff_findings().items():
+        merged.setdefault(path, []).extend(f"ruff {line}" for line in lines)
+    for path, lines in mypy_findings(tmp_path_factory.mktemp("mypy-cache")).items():
+        merged.setdefault(path, []).extend(f"mypy {line}" for line in lines)
+    return merged
+
+
+def test_no_finding_outside_the_modules_being_cleaned(findings):
+    new = {path: lines for path, lines in findings.items() if path not in NOT_YET_CLEAN}
+    assert not new, "findings of ruff or mypy (pyproject.toml's rules):\n" + "\n".join(
+        f"{path}:{line}" for path, lines in sorted(new.items()) for line in lines)
+
+
+def test_the_list_names_modules_that_exist():
+    missing = [path for path in NOT_YET_CLEAN if not (ROOT / path).is_file()]
+    assert not missing, f"NOT_YET_CLEAN names files that do not exist: {missing}"
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="issue 27: findings still being cleaned"))
+    for p in NOT_YET_CLEAN])
+def test_module_being_cleaned_has_no_finding(findings, path):
+    assert not findings.get(path), f"{path}:\n" + "\n".join(findings.get(path, []))
