@@ -90,7 +90,7 @@ MUTATIONS = (
              "np.full(faces, -mu * math.cos(math.pi / faces))", "np.full(faces, -mu)"),
     Mutation("zonotope (numpy): a generator left out of the facet offsets", "feasible/zonotope.py",
              "width = norms @ absD\n", "width = norms[1:] @ absD[1:]\n", kernel=False),
-    Mutation("zonotope (numpy): s_in without the square root", "feasible/_zonotope_math.py",
+    Mutation("zonotope (numpy): s_in without the square root", "feasible/zonotope_math.py",
              "return float((width / np.sqrt(extent2)).min())", "return float((width / extent2).min())",
              kernel=False),
     # The layers above the core, each caught by its own layer's tests

@@ -22,7 +22,7 @@ from comanip_ros.feasible.friction import FrictionSet, friction_set
 from comanip_ros.core.model import MAX_EFFORT_LIMIT, MAX_LIMIT_SPREAD
 from comanip_ros.core.robots import PRESETS
 from comanip_ros.feasible.wrench_cone import ContactFriction
-from comanip_ros.feasible import _zonotope_math as zonotope_math, generators as generators_module
+from comanip_ros.feasible import zonotope_math as zonotope_math, generators as generators_module
 from comanip_ros.feasible import zonotope as zonotope_module
 from comanip_ros.feasible.zonotope import MAX_FACET_GENERATORS, TorqueZonotope, Zonogon
 from comanip_ros.exceptions import ComanipError, ConfigurationError, ContactError, SetTooLargeError, TorqueLimitError
@@ -451,7 +451,7 @@ def test_many_generators_volume_and_projection_in_bounded_memory(rng, monkeypatc
 
 
 def test_the_numpy_codes_blocks_give_the_whole_products_values(rng, monkeypatch):
-    """Beyond ``_CACHED_PAIRS`` generators the numpy code makes the pairs' cross products and the zonogon's
+    """Beyond ``CACHED_PAIRS`` generators the numpy code makes the pairs' cross products and the zonogon's
     edge widths in blocks: the same cleaned generators (parallel ones merged), rank, volume and projection
     as the whole products, to round-off. Blocks of a few rows here (the bounds lowered), so that every
     block boundary is crossed; two pairs of parallel generators, one of them split by a boundary."""
@@ -465,9 +465,9 @@ def test_the_numpy_codes_blocks_give_the_whole_products_values(rng, monkeypatch)
     planar_expected = (planar.generators, planar.area)
     assert len(planar_expected[0]) == 58
     for module in (zonotope_math, generators_module):
-        monkeypatch.setattr(module, "_CACHED_PAIRS", 8)
-    monkeypatch.setattr(zonotope_math, "_PAIR_BLOCK", 24 * 60 * 7)  # 7 rows a block
-    monkeypatch.setattr(generators_module, "_PAIR_BLOCK", 8 * 60 * 7)
+        monkeypatch.setattr(module, "CACHED_PAIRS", 8)
+    monkeypatch.setattr(zonotope_math, "PAIR_BLOCK", 24 * 60 * 7)  # 7 rows a block
+    monkeypatch.setattr(generators_module, "PAIR_BLOCK", 8 * 60 * 7)
     blocked = TorqueZonotope(G, np.zeros(3))
     assert np.allclose(blocked.generators, expected[0], rtol=1e-13, atol=1e-13)
     assert blocked.rank == 3 and blocked.volume == pytest.approx(expected[2], rel=1e-12)

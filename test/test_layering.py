@@ -177,8 +177,8 @@ def test_no_module_imports_another_in_a_circle():
 
 def private_imports() -> set[tuple[str, str]]:
     """``(module, the module it takes private names from)``: every ``from x import _name`` of the
-    package where ``x`` is another of its modules (a private module, ``_zonotope_math``, counts: its
-    names are private to it). The compiled kernel ``_zonotope_kernel`` is a module, not a name."""
+    package where ``x`` is another of its modules. The compiled kernel ``_zonotope_kernel`` is a module,
+    not a name."""
     known = modules()
     found = set()
     for name, path in known.items():
@@ -204,13 +204,6 @@ def private_imports() -> set[tuple[str, str]]:
 #: Modules that import private names of another today (main 91a7085; issue 27, item 4). Each is an
 #: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
 TODAYS_PRIVATE_IMPORTS = (
-    ("comanip_ros.core.weighting", "comanip_ros.core.model"),
-    ("comanip_ros.feasible.generators", "comanip_ros.feasible._zonotope_math"),
-    ("comanip_ros.feasible.refinement", "comanip_ros.feasible.polygon"),
-    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible._zonotope_math"),
-    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.generators"),
-    ("comanip_ros.feasible.zonotope", "comanip_ros.feasible.polygon"),
-    ("comanip_ros.feasible.zonotope_boundary", "comanip_ros.feasible._zonotope_math"),
     ("comanip_ros.study.cases", "comanip_ros.study.robot"),
     ("comanip_ros.study.outputs", "comanip_ros.study.cases"),
 )

@@ -594,7 +594,7 @@ def test_vertices_without_the_fan_frame(go2_state):
     facets' corners instead: same answer."""
     e, tau_max = go2_state
     J = e.Jtau.copy()
-    q = zonotope_module._FAN_Q
+    q = zonotope_module.FAN_Q
     J[:, 3] -= (q @ J[:, 3]) * q  # now q . g_3 = 0
     z = torque_zonotope(J, tau_max, e.center, e.matrix)
     assert z._vertex_signs is None

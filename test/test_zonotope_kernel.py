@@ -192,7 +192,7 @@ def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, mon
         assert kernel.last("facets")[0] == (zonotope_module._FALLBACK if in_plane else 0)
     # A generator orthogonal to the fan frame's q: facets from the kernel, vertices from the corners.
     J = e.Jtau.copy()
-    fan_q = zonotope_module._FAN_Q
+    fan_q = zonotope_module.FAN_Q
     J[:, 3] -= (fan_q @ J[:, 3]) * fan_q
     z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
     assert kernel.last("facets")[0] == 1  # the facets from the kernel, the vertices from the corners
@@ -272,7 +272,7 @@ def test_the_same_order_where_signs_of_zeros_and_near_zeros_decide_it(rng, monke
         G = rng.integers(-3, 4, size=(3, 5)).astype(float)
         c = rng.uniform(-2.0, 2.0, size=3).round(1)
         assert_agree(monkeypatch, G, np.ones(5), c)
-    fan_q = zonotope_module._FAN_Q
+    fan_q = zonotope_module.FAN_Q
     for _ in range(150):  # q . g_3 within round-off of zero
         G = rng.normal(size=(3, 7))
         G[:, 3] -= (fan_q @ G[:, 3]) * fan_q

@@ -255,7 +255,7 @@ def _parse_urdf(xml: str, name: str = "URDF") -> tuple[str, dict[str, float | No
     return root.get("name", ""), efforts, ((roots[0] or "") if roots else "")  # (a link without a name: none)
 
 
-def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
+def real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
     """``values`` as a float array; :raises error: naming ``name`` for anything that is not real
     numbers (complex, strings, booleans, objects, ragged lists)."""
     try:
@@ -407,7 +407,7 @@ class RobotModel:
             name = f"URDF file '{os.fspath(urdf)}'"
         g = None
         if gravity is not None:
-            g = _real_array(gravity, "gravity", ModelError)
+            g = real_array(gravity, "gravity", ModelError)
             if g.shape != (3,) or not np.all(np.isfinite(g)):
                 raise ModelError(f"gravity must be 3 finite numbers, got {gravity!r}")
         robot_name, urdf_efforts, root_link = _parse_urdf(xml, name)
@@ -556,7 +556,7 @@ class RobotModel:
         if type(q) is np.ndarray and q.dtype is _FLOAT64:
             q = q.copy()  # the result keeps the q it was computed at
         else:
-            q = _real_array(q, "q", ConfigurationError).copy()
+            q = real_array(q, "q", ConfigurationError).copy()
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
         _require_finite(q, self._ones_q, "q")
@@ -567,7 +567,7 @@ class RobotModel:
         if v is None:
             return q, np.zeros(self.nv)
         if type(v) is not np.ndarray or v.dtype is not _FLOAT64:
-            v = _real_array(v, "v", ConfigurationError)
+            v = real_array(v, "v", ConfigurationError)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
         _require_finite(v, self._ones_v, "v")

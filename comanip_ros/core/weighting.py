@@ -24,7 +24,7 @@ from typing import Mapping, Union
 import numpy as np
 
 from ..exceptions import WeightingError
-from .model import _real_array
+from .model import real_array
 
 WEIGHTINGS = ("torque_limits", "torque_limits_unscaled", "identity", "diagonal", "joint_accelerations")
 
@@ -72,7 +72,7 @@ class Weighting:
         """``Wq`` (nv x nv, symmetric positive definite) for ``joint_accelerations``."""
         nv = robot.nv
         wq = 1.0 if self.joint_weights is None else self.joint_weights
-        arr = _real_array(wq, "joint_weights (Wq)", WeightingError)
+        arr = real_array(wq, "joint_weights (Wq)", WeightingError)
         if arr.ndim == 0:
             mat = float(arr) * np.eye(nv)
         elif arr.shape == (nv,):
@@ -99,8 +99,8 @@ def _per_actuated(values, robot) -> np.ndarray:
             raise WeightingError(f"weights given for unknown or passive joints: {', '.join(map(str, unknown))}")
         if missing:
             raise WeightingError(f"weights missing for joints: {', '.join(missing)}")
-        return _real_array([values[n] for n in robot.actuated_names], "weights", WeightingError)
-    arr = _real_array(values, "weights", WeightingError)
+        return real_array([values[n] for n in robot.actuated_names], "weights", WeightingError)
+    arr = real_array(values, "weights", WeightingError)
     if arr.ndim == 0:
         return np.full(robot.num_actuated, float(arr))
     if arr.shape != (robot.num_actuated,):

@@ -3,7 +3,7 @@
 - :mod:`.zonotope`: the torque-limit set, the zonotope ``cddot_vg + Jtau [-tau_max, tau_max]``, with
   its horizontal projection (:class:`Zonogon`) and level cut; :mod:`.zonotope_boundary` its vertices,
   rings and triangles; :mod:`.generators` the checks and cleaning of its generators;
-  :mod:`._zonotope_math` the numpy building blocks; :mod:`.kernel` finds its
+  :mod:`.zonotope_math` the numpy building blocks; :mod:`.kernel` finds its
   compiled kernel (``_zonotope_kernel.c``), which does the same as the numpy code in one call.
 - :mod:`.wrench_cone`: each contact's friction (pyramids, a flat sole's wrench cone).
 - :mod:`.friction`: the friction set, what the contacts' friction leaves of the zonotope, by LPs;

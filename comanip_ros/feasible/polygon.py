@@ -70,12 +70,12 @@ class ConvexPolygon:
         if not len(p):
             return -math.inf
         if len(p) < 3:
-            return -_origin_distance(p)
+            return -origin_distance(p)
         e = _next_rows(p) - p
         return float(((p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]) / np.sqrt((e * e) @ _ONES2)).min())
 
 
-def _convex_polygon(points: np.ndarray, length_tol: float, area_tol: float) -> ConvexPolygon:
+def convex_polygon(points: np.ndarray, length_tol: float, area_tol: float) -> ConvexPolygon:
     """The convex polygon whose boundary points (in convex position, with repeats) are ``points``:
     sorted by angle about their mean, repeats within ``length_tol`` dropped. A polygon whose area is
     at most ``area_tol`` times its squared size lies on a line: its two ends (or a point)."""
@@ -105,7 +105,7 @@ def _convex_polygon(points: np.ndarray, length_tol: float, area_tol: float) -> C
     return ConvexPolygon(ends, 0.0)
 
 
-def _origin_distance(points: np.ndarray) -> float:
+def origin_distance(points: np.ndarray) -> float:
     """Distance from the origin to a point (1 x 2) or a segment (2 x 2)."""
     a = points[0]
     if len(points) == 1:

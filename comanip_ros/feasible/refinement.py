@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .lp import LENGTH_TOLERANCE
-from .polygon import ConvexPolygon, _origin_distance
+from .polygon import ConvexPolygon, origin_distance
 
 if TYPE_CHECKING:  # (lp.py imports neither this module nor friction.py)
     from .lp import LinearProgram
@@ -262,7 +262,7 @@ def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lp
         guaranteed_converged = exact or a_out < 0.0 or \
             a_out - a_in <= max(tolerance * max(abs(a_in), abs(a_out)), length_tol)
     else:  # a point or a segment: minus the origin's distance to it, 0 within the LPs' accuracy
-        a_in = -_origin_distance(np.array(points)) if n else -math.inf
+        a_in = -origin_distance(np.array(points)) if n else -math.inf
         if a_in >= -length_tol:
             a_in = 0.0
         guaranteed_converged = True

@@ -60,47 +60,47 @@ from typing import NamedTuple, Optional, Union
 import numpy as np
 
 from ..exceptions import SetTooLargeError
-from ._zonotope_math import (  # noqa: F401 - _FAN_Q: the kernel's tests read it here
-    _FAN_MARGIN,
-    _FAN_Q,
-    _FAN_W,
-    _MAX,
-    _MIN,
-    _ONES3,
-    _SUM,
-    ZERO_EIGENVALUE_RTOL,  # noqa: F401 - part of this module's interface
-    _contains,
-    _cross,
-    _cut_ring,
-    _dots,
-    _inner_scale,
-    _next_corner,
-    _ones,
-    _orthonormal_complement,
-    _outer_scale,
-    _pair_crosses,
-    _pair_differences,
-    _pair_indices,
-    _require,
-    _spd_inverse3,
-    _zonogon_signs,
-)
 from .cache import cached_property, filled_by
 from .generators import (
     TOLERANCE,
-    _checked_inputs,
-    _checked_tolerance,
-    _Edges,
-    _merge_plan,
-    _merged_lengths,
-    _require_finite,
-    _zonogon_edges,
+    Edges,
+    checked_inputs,
+    checked_tolerance,
     clean_generators,  # noqa: F401 - part of this module's interface (the tests')
+    merge_plan,
+    merged_lengths,
+    require_finite,
+    zonogon_edges,
 )
 from .kernel import KERNEL_VERSION, usable  # noqa: F401 - (the kernel tests)
 from .kernel import kernel as _kernel
-from .polygon import ConvexPolygon, _convex_polygon, _origin_distance
+from .polygon import ConvexPolygon, convex_polygon, origin_distance
 from .zonotope_boundary import ZonotopeBoundary
+from .zonotope_math import (  # noqa: F401 - FAN_Q: the kernel's tests read it here
+    FAN_MARGIN,
+    FAN_Q,
+    FAN_W,
+    ONES3,
+    REDUCE_MAX,
+    REDUCE_MIN,
+    REDUCE_SUM,
+    ZERO_EIGENVALUE_RTOL,  # noqa: F401 - part of this module's interface
+    column_dots,
+    contains_points,
+    cross_rows,
+    cut_ring,
+    inner_scale,
+    next_corner,
+    ones_vector,
+    orthonormal_complement,
+    outer_scale,
+    pair_crosses,
+    pair_differences,
+    pair_indices,
+    require_matrix,
+    spd_inverse3,
+    zonogon_signs,
+)
 
 #: The most cleaned generators whose facets are computed. The facets and everything made of them
 #: (``normals``, ``offsets``, ``contains``, ``vertices``, ``triangles``, ``level_cut``, ``s_in``,
@@ -182,11 +182,12 @@ def torque_zonotope(
     GT = np.multiply(Jtau, tau_max, order="C")  # the generators g_i as columns
     # One sum is the cheap finiteness test; the element-wise checks only name the culprit (and let
     # huge but finite values, whose sum overflows, pass).
-    if not math.isfinite(float(_SUM(GT, None) + _SUM(center) + (0.0 if A is None else _SUM(A, None)))):
-        _require_finite(("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A))
-    if k and float(_MIN(tau_max)) < 0.0:
+    total = REDUCE_SUM(GT, None) + REDUCE_SUM(center) + (0.0 if A is None else REDUCE_SUM(A, None))
+    if not math.isfinite(float(total)):
+        require_finite(("Jtau", Jtau), ("tau_max", tau_max), ("center", center), ("A", A))
+    if k and float(REDUCE_MIN(tau_max)) < 0.0:
         raise ValueError("tau_max must be non-negative")
-    tolerance = _checked_tolerance(tolerance)
+    tolerance = checked_tolerance(tolerance)
     if dim == 2:
         return Zonogon._from_columns(GT, center, A, tolerance)
     return TorqueZonotope._from_columns(GT, center, A, tolerance)
@@ -222,7 +223,7 @@ class Zonogon:
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE, scale: Optional[float] = None):
-        self._init(*_checked_inputs(generators, center, matrix, tolerance, 2), scale)
+        self._init(*checked_inputs(generators, center, matrix, tolerance, 2), scale)
 
     def _init(self, PT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float,
               scale: Optional[float]) -> None:
@@ -252,10 +253,10 @@ class Zonogon:
 
     def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
         """Whether the point (2,) or points (n x 2) lie in the set, to ``tol`` (m/s^2)."""
-        return _contains(self.normals, self.offsets, x, tol)
+        return contains_points(self.normals, self.offsets, x, tol)
 
     @cached_property
-    def _edges(self) -> _Edges:
+    def _edges(self) -> Edges:
         PT, tol = self._rawT, self.tolerance
         if _kernel is not None and PT.shape[1] <= _KERNEL_MAX:
             edges = self._compiled_edges(PT)
@@ -263,20 +264,20 @@ class Zonogon:
                 return edges
         lengths = np.hypot(PT[0], PT[1])
         if lengths.size:
-            top = float(_MAX(lengths)) if self._scale is None else self._scale
-            if float(_MIN(lengths)) <= tol * top:
+            top = float(REDUCE_MAX(lengths)) if self._scale is None else self._scale
+            if float(REDUCE_MIN(lengths)) <= tol * top:
                 keep = lengths > tol * top  # negligible generators out
                 PT, lengths = PT[:, keep], lengths[keep]
-        edges, parallel = _zonogon_edges(PT, lengths, self.center, tol)
+        edges, parallel = zonogon_edges(PT, lengths, self.center, tol)
         if edges is None:  # parallel generators: merged first
             assert parallel is not None  # (the one or the other)
             OT, lengths, first, second = parallel
-            merged, stays = _merged_lengths(lengths, first, second)
-            edges, _ = _zonogon_edges(OT[:, stays] * (merged / lengths[stays]), merged, self.center, tol)
+            merged, stays = merged_lengths(lengths, first, second)
+            edges, _ = zonogon_edges(OT[:, stays] * (merged / lengths[stays]), merged, self.center, tol)
         assert edges is not None  # merged: no two parallel
         return edges
 
-    def _compiled_edges(self, PT: np.ndarray) -> Optional[_Edges]:
+    def _compiled_edges(self, PT: np.ndarray) -> Optional[Edges]:
         """:attr:`_edges`, and the area, vertices and guaranteed acceleration with them, from the kernel;
         None for the cases it leaves to the numpy code (fewer than two generators, parallel ones)."""
         assert _kernel is not None  # (called only with the kernel)
@@ -290,7 +291,7 @@ class Zonogon:
         if m < k:
             rows, V = rows[:, :m], V[:, :2 * m]
         self.area, self.vertices, self.guaranteed_acceleration = area, V.T, guaranteed
-        return _Edges(rows[:2], rows[4], rows[2:4], rows[5], rows[6])
+        return Edges(rows[:2], rows[4], rows[2:4], rows[5], rows[6])
 
     @property
     def generators(self) -> np.ndarray:
@@ -315,7 +316,7 @@ class Zonogon:
         if not m:
             return c[None].copy()
         # Each vertex from its sign pattern (one product, no running sum): from the lowest, c - sum o_l.
-        return (OT @ _zonogon_signs(m) + c[:, None]).T
+        return (OT @ zonogon_signs(m) + c[:, None]).T
 
     @cached_property
     def _hrep(self) -> tuple[np.ndarray, np.ndarray]:
@@ -344,16 +345,16 @@ class Zonogon:
     def guaranteed_acceleration(self) -> float:
         if self.rank == 2:  # min(offsets): each edge line pair +-n_l, offsets w_l +- n_l . c
             edges = self._edges
-            return float(_MIN(edges.width - np.abs(edges.nc)))
-        return -_origin_distance(self.vertices)
+            return float(REDUCE_MIN(edges.width - np.abs(edges.nc)))
+        return -origin_distance(self.vertices)
 
     @cached_property
     def s_in(self) -> float:
-        return _inner_scale(self.normals.T, self.offsets, self.center, _require(self.matrix, "s_in"))
+        return inner_scale(self.normals.T, self.offsets, self.center, require_matrix(self.matrix, "s_in"))
 
     @cached_property
     def s_out(self) -> float:
-        return _outer_scale((self.vertices - self.center).T, _require(self.matrix, "s_out"), self.tolerance)
+        return outer_scale((self.vertices - self.center).T, require_matrix(self.matrix, "s_out"), self.tolerance)
 
 
 # ---------------------------------------------------------------------------------------------- 3-D
@@ -370,7 +371,7 @@ class _Clean(NamedTuple):
     norms: np.ndarray  # (m,)
     UT: np.ndarray  # (3, m): their directions u_l
     flip: np.ndarray  # (m,): +-1, the turn of each cleaned generator (g_l = flip_l h_l)
-    XT: np.ndarray  # (3, P): u_i x u_j for the pairs i < j of _pair_indices
+    XT: np.ndarray  # (3, P): u_i x u_j for the pairs i < j of pair_indices
     sine: np.ndarray  # (P,): |u_i x u_j|, the sine of the angle of g_i and g_j (> tolerance)
 
 
@@ -433,7 +434,7 @@ class TorqueZonotope(ZonotopeBoundary):
     """
 
     def __init__(self, generators, center, matrix=None, tolerance: float = TOLERANCE):
-        self._init(*_checked_inputs(generators, center, matrix, tolerance, 3))
+        self._init(*checked_inputs(generators, center, matrix, tolerance, 3))
 
     def _init(self, GT: np.ndarray, center: np.ndarray, matrix: Optional[np.ndarray], tolerance: float) -> None:
         self._rawT = GT  # (3, k), C order: the generators as columns
@@ -462,7 +463,7 @@ class TorqueZonotope(ZonotopeBoundary):
 
     def contains(self, x, tol: float = 1e-9) -> Union[bool, np.ndarray]:
         """Whether the CoM acceleration (3,) or accelerations (n x 3) lie in the set, to ``tol`` (m/s^2)."""
-        return _contains(self.normals, self.offsets, x, tol)
+        return contains_points(self.normals, self.offsets, x, tol)
 
     @cached_property
     def generators(self) -> np.ndarray:
@@ -472,7 +473,7 @@ class TorqueZonotope(ZonotopeBoundary):
     @cached_property
     def _length_tolerance(self) -> float:
         """Lengths below this (m/s^2) are zero: ``tolerance`` times the set's size."""
-        return self.tolerance * max(float(_SUM(self._clean.norms)), max(map(abs, self.center.tolist())), 1e-300)
+        return self.tolerance * max(float(REDUCE_SUM(self._clean.norms)), max(map(abs, self.center.tolist())), 1e-300)
 
     @cached_property
     def _clean(self) -> _Clean:
@@ -487,25 +488,25 @@ class TorqueZonotope(ZonotopeBoundary):
             # Sized for all k generators; the kernel writes the m it keeps from the start of each.
             GT, norms, UT, flip, XT, sine = (np.empty(3 * k), np.empty(k), np.empty(3 * k), np.empty(k),
                                              np.empty(3 * P), np.empty(P))
-            m = _kernel.clean(self._rawT, k, tol2, _FAN_Q, GT, norms, UT, flip, XT, sine)
+            m = _kernel.clean(self._rawT, k, tol2, FAN_Q, GT, norms, UT, flip, XT, sine)
             if m == _OVERFLOW:
                 raise _overflow()
             P = m * (m - 1) // 2
             return _Clean(GT[:3 * m].reshape(3, m), norms[:m], UT[:3 * m].reshape(3, m), flip[:m],
                           XT[:3 * P].reshape(3, P), sine[:P])
-        n2 = _ONES3 @ (GT * GT)
-        if n2.size and not float(_MAX(n2)) < math.inf:
+        n2 = ONES3 @ (GT * GT)
+        if n2.size and not float(REDUCE_MAX(n2)) < math.inf:
             raise _overflow()
-        if n2.size and float(_MIN(n2)) <= tol2 * float(_MAX(n2)):
-            GT = GT[:, n2 > tol2 * float(_MAX(n2))]  # negligible generators out
-            n2 = _ONES3 @ (GT * GT)
+        if n2.size and float(REDUCE_MIN(n2)) <= tol2 * float(REDUCE_MAX(n2)):
+            GT = GT[:, n2 > tol2 * float(REDUCE_MAX(n2))]  # negligible generators out
+            n2 = ONES3 @ (GT * GT)
         norms = np.sqrt(n2)
         # Turned so that the fan frame's q . g_l >= 0 (the vertex enumeration is simpler then, _half).
-        flip = np.copysign(1.0, _dots(_FAN_Q, GT))
+        flip = np.copysign(1.0, column_dots(FAN_Q, GT))
         UT = GT * (flip / norms)
-        XT, sin2 = _pair_crosses(UT)
-        if sin2.size and float(_MIN(sin2)) <= tol2:  # parallel generators: merged
-            rep, kept, pairs_kept = _merge_plan(len(norms), (sin2 <= tol2).nonzero()[0].tobytes())
+        XT, sin2 = pair_crosses(UT)
+        if sin2.size and float(REDUCE_MIN(sin2)) <= tol2:  # parallel generators: merged
+            rep, kept, pairs_kept = merge_plan(len(norms), (sin2 <= tol2).nonzero()[0].tobytes())
             norms = np.bincount(rep, weights=norms, minlength=len(rep))[kept]  # summed over each group
             UT, flip = UT.take(kept, axis=1), flip[kept]  # the kept generators' directions do not change, ...
             XT, sin2 = XT.take(pairs_kept, axis=1), sin2[pairs_kept]  # ... nor the kept pairs' crosses
@@ -523,7 +524,7 @@ class TorqueZonotope(ZonotopeBoundary):
                 f"{2.5 * 8 * m * m * (m - 1) / 2 / 2 ** 30:.1f} GiB here, and are computed for at most "
                 f"{MAX_FACET_GENERATORS} (MAX_FACET_GENERATORS); rank, volume, support and the horizontal "
                 f"projection are computed at any size")
-        pairs = _pair_indices(m)
+        pairs = pair_indices(m)
         i, j = pairs.i, pairs.j
         if m < 2:
             empty = np.zeros((3, 0))
@@ -538,7 +539,7 @@ class TorqueZonotope(ZonotopeBoundary):
         absD = np.abs(DT)
         width = norms @ absD
         absD.reshape(-1)[pairs.own_columns] = math.inf  # g_i and g_j themselves are in the plane
-        if float(_MIN(absD, None)) > tol:  # general position: no other generator in any pair's plane
+        if float(REDUCE_MIN(absD, None)) > tol:  # general position: no other generator in any pair's plane
             # sign(D), and 0 for g_i and g_j (|D| is inf there); a quotient costs less than np.sign.
             ST = DT / absD
             S, in_plane, keep = ST.T, None, None
@@ -560,16 +561,16 @@ class TorqueZonotope(ZonotopeBoundary):
         assert _kernel is not None  # (called only with the kernel)
         GT, norms, UT, _, XT, sine = self._clean
         m, P = len(norms), len(sine)
-        pairs = _pair_indices(m)
+        pairs = pair_indices(m)
         NT, width, ST, BT = np.empty((3, P)), np.empty(P), np.empty((m, P)), np.empty((3, P))
         H, up, half, V = np.empty((4, 2 * P)), np.empty(P), np.empty((3, P + 1)), np.empty((3, 2 * P + 2))
-        status, volume = _kernel.facets(GT, norms, UT, XT, sine, m, self.center, self.tolerance, _FAN_W, _FAN_Q,
-                                        _FAN_MARGIN, NT, width, ST, BT, H, up, half, V)
+        status, volume = _kernel.facets(GT, norms, UT, XT, sine, m, self.center, self.tolerance, FAN_W, FAN_Q,
+                                        FAN_MARGIN, NT, width, ST, BT, H, up, half, V)
         if status == _FALLBACK:
             return None
         self.rank, self._halfspaces, self.volume = 3, H, volume
         if status == 0:
-            self._fan, self._half, self.vertices = (up, _ones(m)), half, V.T
+            self._fan, self._half, self.vertices = (up, ones_vector(m)), half, V.T
         else:
             self._fan = None
         return _Facets(GT.T, norms, UT, pairs.i, pairs.j, sine, NT.T, width, ST.T, BT.T, None, None, NT, BT)
@@ -603,7 +604,7 @@ class TorqueZonotope(ZonotopeBoundary):
         # The pairs (0, j) come first among the pairs i < j: their sines are sine[:m - 1].
         j = int(np.argmax(clean.sine[:m - 1]))
         normal = clean.XT[:, j] / clean.sine[j]
-        return 2 if float(_MAX(np.abs(normal @ clean.UT))) <= self.tolerance else 3
+        return 2 if float(REDUCE_MAX(np.abs(normal @ clean.UT))) <= self.tolerance else 3
 
     # ------------------------------------------------------------------ H-representation
     @filled_by("_facets")
@@ -624,8 +625,8 @@ class TorqueZonotope(ZonotopeBoundary):
             return H
         if rank == 2:
             n0 = facets.N[0]
-            W = _cross(n0, G)  # in-plane normals of the flat zonogon's edges
-            W /= np.sqrt((W * W) @ _ONES3)[:, None]
+            W = cross_rows(n0, G)  # in-plane normals of the flat zonogon's edges
+            W /= np.sqrt((W * W) @ ONES3)[:, None]
             width = np.abs(W @ G.T).sum(axis=1)
             wc, n0c = W @ c, float(n0 @ c)
             normals = np.concatenate((n0[None], -n0[None], W, -W))
@@ -633,7 +634,7 @@ class TorqueZonotope(ZonotopeBoundary):
         elif rank == 1:
             length = float(facets.norms[0])
             u = G[0] / length
-            e1, e2 = _orthonormal_complement(u)
+            e1, e2 = orthonormal_complement(u)
             E = np.stack((u, e1, e2))
             Ec = E @ c
             half = np.array((length, 0.0, 0.0))
@@ -661,10 +662,11 @@ class TorqueZonotope(ZonotopeBoundary):
         if self.rank < 3:
             return None
         facets = self._facets
-        side = _dots(_FAN_W, facets.NT)
-        if float(_MIN(np.abs(side))) <= _FAN_MARGIN or float(_MIN(_dots(_FAN_Q, facets.UT))) <= _FAN_MARGIN:
+        side = column_dots(FAN_W, facets.NT)
+        if float(REDUCE_MIN(np.abs(side))) <= FAN_MARGIN or \
+                float(REDUCE_MIN(column_dots(FAN_Q, facets.UT))) <= FAN_MARGIN:
             return None
-        return np.sign(side), _ones(len(facets.norms))
+        return np.sign(side), ones_vector(len(facets.norms))
 
     @filled_by("_facets")
     def _half(self) -> Optional[np.ndarray]:
@@ -680,7 +682,7 @@ class TorqueZonotope(ZonotopeBoundary):
         # for g_j (_fan_vertices): up (B + g_j - g_i). The last vertex is q's, all signs +1.
         up = self._fan[0]
         P = len(up)
-        half = self._clean.GT @ _pair_differences(len(facets.norms))  # g_j - g_i per pair, then sum g
+        half = self._clean.GT @ pair_differences(len(facets.norms))  # g_j - g_i per pair, then sum g
         half[:, :P] += facets.BT
         half[:, :P] *= up
         return half
@@ -729,7 +731,7 @@ class TorqueZonotope(ZonotopeBoundary):
             # An orthonormal basis (e1, e2) of each plane normal to u: e1 = u x (the axis least along u).
             helper = np.eye(3)[np.argmin(np.abs(U), axis=1)]
             E1 = np.cross(U, helper)
-            E1 /= np.sqrt((E1 * E1) @ _ONES3)[:, None]
+            E1 /= np.sqrt((E1 * E1) @ ONES3)[:, None]
             E2 = np.cross(U, E1)
             X, Y = E1 @ GT, E2 @ GT  # (b, m): the shadows' generators
             X[np.arange(len(U)), np.arange(start, start + len(U))] = 0.0  # g_i's own shadow is a point
@@ -741,14 +743,14 @@ class TorqueZonotope(ZonotopeBoundary):
             X, Y = np.take_along_axis(X, order, axis=1), np.take_along_axis(Y, order, axis=1)
             CX, CY = np.cumsum(X, axis=1), np.cumsum(Y, axis=1)  # p_1 + ... + p_l
             # sum_l (p_1 + ... + p_{l-1}) x p_l = sum_l (C_l - p_l) x p_l = sum_l C_l x p_l.
-            inner = (CX[:, :-1] * Y[:, 1:] - CY[:, :-1] * X[:, 1:]) @ _ones(m - 1) if m > 1 else np.zeros(len(U))
+            inner = (CX[:, :-1] * Y[:, 1:] - CY[:, :-1] * X[:, 1:]) @ ones_vector(m - 1) if m > 1 else np.zeros(len(U))
             total += float(norms[start:start + len(U)] @ inner)
         return 8.0 / 3.0 * total
 
     @cached_property
     def horizontal(self) -> Zonogon:
         clean = self._clean  # not the facets
-        scale = float(_MAX(clean.norms)) if len(clean.norms) else 0.0
+        scale = float(REDUCE_MAX(clean.norms)) if len(clean.norms) else 0.0
         A = None if self.matrix is None else self.matrix[:2, :2]
         return Zonogon._from_columns(clean.GT[:2], self.center[:2], A, self.tolerance, scale)
 
@@ -770,7 +772,7 @@ class TorqueZonotope(ZonotopeBoundary):
             if n >= 0:
                 return ConvexPolygon._known(out[:, :n].T, area, guaranteed)
         gz = np.abs(self._clean.GT[2])
-        reach = float(_SUM(gz))
+        reach = float(REDUCE_SUM(gz))
         if c[2] - reach > tol or c[2] + reach < -tol:
             return ConvexPolygon(np.zeros((0, 2)))
         if self.rank == 3:
@@ -778,8 +780,8 @@ class TorqueZonotope(ZonotopeBoundary):
             if cut is not None:
                 return cut
         # The plane touches an edge or a vertex, or the set is flat: from the facets' corners.
-        points = np.concatenate([_cut_ring(P, tol) for P, _ in self._rings])
-        return _convex_polygon(points, tol, self.tolerance)
+        points = np.concatenate([cut_ring(P, tol) for P, _ in self._rings])
+        return convex_polygon(points, tol, self.tolerance)
 
     def _cut_by_facet_lines(self, gz: Optional[np.ndarray] = None) -> Optional[ConvexPolygon]:
         """The level cut as the intersection of the traces ``n_xy . x <= b`` of the facets the plane
@@ -797,60 +799,60 @@ class TorqueZonotope(ZonotopeBoundary):
         clearance = _PLUS_MINUS * facets.BT[2]
         clearance += cz
         np.abs(clearance, out=clearance)
-        clearance -= (gz[:, None] + gz).take(_pair_indices(len(gz)).flat)
-        if float(_MIN(np.abs(clearance), None)) <= tol:
+        clearance -= (gz[:, None] + gz).take(pair_indices(len(gz)).flat)
+        if float(REDUCE_MIN(np.abs(clearance), None)) <= tol:
             return None  # a facet only touches the plane
         # Columns n_x, n_y, n_z, b of the crossing facets, by the angle of n_xy.
         lines = self._halfspaces.take((clearance < 0.0).reshape(-1).nonzero()[0], axis=1)
         lines = lines.take(np.arctan2(lines[1] + 0.0, lines[0]).argsort(), axis=1)  # (-0.0 sorts as +0.0)
         lines /= np.hypot(lines[0], lines[1])  # unit n_xy; b becomes the origin's distance to the trace
-        following = lines.take(_next_corner(lines.shape[1]), axis=1)
+        following = lines.take(next_corner(lines.shape[1]), axis=1)
         b, b2 = lines[3], following[3]
         sine = lines[0] * following[1] - lines[1] * following[0]  # of the angle from one trace to the next
-        if len(b) < 3 or float(_MIN(sine)) <= _TRACE_SINE:
+        if len(b) < 3 or float(REDUCE_MIN(sine)) <= _TRACE_SINE:
             return None
         # Where n . x = b and n2 . x = b2 meet (Cramer's rule): with Q = b n2 - b2 n, x = (Q_y, -Q_x) / sine.
         vertices = b * following[1::-1] - b2 * lines[1::-1]  # rows Q_y, Q_x
         vertices /= sine
         vertices[1] *= -1.0
-        shifted = vertices.take(_next_corner(len(b)), axis=1)
+        shifted = vertices.take(next_corner(len(b)), axis=1)
         area = 0.5 * (float(vertices[0] @ shifted[1]) - float(vertices[1] @ shifted[0]))  # the shoelace formula
-        return ConvexPolygon._known(vertices.T, area, float(_MIN(b)))
+        return ConvexPolygon._known(vertices.T, area, float(REDUCE_MIN(b)))
 
     @cached_property
     def _inverse(self) -> Optional[np.ndarray]:
         """``A^-1`` when ``A`` is safely positive definite (smallest eigenvalue above
         ``ZERO_EIGENVALUE_RTOL`` times the trace, which bounds the largest), else None. From the
         cofactors, in Python floats: cheaper than an eigen-solver at 3 x 3."""
-        return _spd_inverse3(_require(self.matrix, "s_in and s_out"))
+        return spd_inverse3(require_matrix(self.matrix, "s_in and s_out"))
 
     @cached_property
     def s_in(self) -> float:
-        A = _require(self.matrix, "s_in")
+        A = require_matrix(self.matrix, "s_in")
         if self.rank == 3:  # +-n give the same ratio
             facets = self._facets
             NT, width = (facets.NT, facets.width) if facets.keep is None else (facets.NT[:, facets.keep],
                                                                                facets.width[facets.keep])
             if self._inverse is None:
-                return _inner_scale(NT, width, None, A)
+                return inner_scale(NT, width, None, A)
             # n^T A n >= the smallest eigenvalue > 0 for a unit n: every facet bounds the ellipsoid.
             if _kernel is not None and NT.flags.c_contiguous:  # (NT[:, keep] comes in Fortran order)
                 return _kernel.inner_scale(NT, width, len(width), A)
-            return math.sqrt(float(_MIN(width * width / (_ONES3 @ ((A @ NT) * NT)))))
-        return _inner_scale(self.normals.T, self.offsets, self.center, A)
+            return math.sqrt(float(REDUCE_MIN(width * width / (ONES3 @ ((A @ NT) * NT)))))
+        return inner_scale(self.normals.T, self.offsets, self.center, A)
 
     @cached_property
     def s_out(self) -> float:
-        A = _require(self.matrix, "s_out")
+        A = require_matrix(self.matrix, "s_out")
         half = self._half
         if half is None:
             half = (self.vertices - self.center).T
         # (the mirrored half of the vertices gives the same values)
         inverse = self._inverse
         if inverse is None:
-            return _outer_scale(half, A, self.tolerance)
+            return outer_scale(half, A, self.tolerance)
         if _kernel is not None and half.flags.c_contiguous:
             return _kernel.outer_scale(half, half.shape[1], _ZERO3, inverse)
-        return math.sqrt(float(_MAX(_ONES3 @ ((inverse @ half) * half))))
+        return math.sqrt(float(REDUCE_MAX(ONES3 @ ((inverse @ half) * half))))
 
 

@@ -13,19 +13,19 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ._zonotope_math import (
-    _CORNER_I,
-    _CORNER_J,
-    _FAN_U,
-    _FAN_W,
-    _ONES3,
-    _cross,
-    _key_weights,
-    _mirrored,
-    _ring_signs,
-    _unique_rows,
-)
 from .cache import cached_property
+from .zonotope_math import (
+    CORNER_I,
+    CORNER_J,
+    FAN_U,
+    FAN_W,
+    ONES3,
+    cross_rows,
+    key_weights,
+    mirrored_rings,
+    ring_signs,
+    unique_rows,
+)
 
 
 class ZonotopeBoundary:
@@ -82,9 +82,9 @@ class ZonotopeBoundary:
         blocks.append(signs)
         for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
-            rays = rising[L, None] * _cross(_FAN_W, G[L])  # w x g_l, turned upward
-            rays /= np.sqrt((rays * rays) @ _ONES3)[:, None]
-            rays = rays[np.argsort((rays @ np.cross(_FAN_W, _FAN_U)) / (rays @ _FAN_U))]
+            rays = rising[L, None] * cross_rows(FAN_W, G[L])  # w x g_l, turned upward
+            rays /= np.sqrt((rays * rays) @ ONES3)[:, None]
+            rays = rays[np.argsort((rays @ np.cross(FAN_W, FAN_U)) / (rays @ FAN_U))]
             wedges = rays[:-1] + rays[1:]  # r - 1 directions, one inside each wedge
             patterns = np.repeat((S[p] * up[p])[None], len(wedges), axis=0)
             patterns[:, L] = np.sign(wedges @ G[L].T)
@@ -94,7 +94,7 @@ class ZonotopeBoundary:
 
     @cached_property
     def _vertex_keys(self) -> np.ndarray:
-        bits, full = _key_weights(len(self._facets.G))
+        bits, full = key_weights(len(self._facets.G))
         signs = self._vertex_signs
         if signs is None:
             return self._corner_vertices[1]
@@ -109,14 +109,14 @@ class ZonotopeBoundary:
         segment as one ring of two corners, rank 0 the point as a ring of one."""
         facets, c, rank = self._facets, self.center, self.rank
         G, m = facets.G, len(facets.G)
-        bits, full = _key_weights(m)
+        bits, full = key_weights(m)
         if rank == 0:
             return [(c.reshape(1, 1, 3), np.zeros((1, 1, bits.shape[1])))]
         if rank == 1:
             corners = np.stack((c - G[0], c + G[0]))[None]
             return [(corners, np.stack((np.zeros_like(full), bits[0]))[None])]
         if rank == 2:
-            return _mirrored(*self._zonogon_ring(facets.N[0], np.arange(m), np.zeros(m)), c, full)
+            return mirrored_rings(*self._zonogon_ring(facets.N[0], np.arange(m), np.zeros(m)), c, full)
         rings = []
         quads = self._quads
         if len(quads):
@@ -124,20 +124,20 @@ class ZonotopeBoundary:
             base = c + facets.B[quads]
             base_key = np.maximum(S, 0.0) @ bits
             i, j = facets.i[quads], facets.j[quads]
-            corners = base[:, None] + _CORNER_I[:, None] * G[i][:, None] + _CORNER_J[:, None] * G[j][:, None]
+            corners = base[:, None] + CORNER_I[:, None] * G[i][:, None] + CORNER_J[:, None] * G[j][:, None]
             ki, kj = bits[i], bits[j]
             keys = np.stack((base_key, base_key + ki, base_key + ki + kj, base_key + kj), axis=1)
-            rings += _mirrored(corners, keys, c, full)
+            rings += mirrored_rings(corners, keys, c, full)
         return rings + self._coplanar_rings
 
     @cached_property
     def _coplanar_rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The rings of the facets with three or more generators in their plane (rank 3)."""
         facets, rings = self._facets, []
-        _, full = _key_weights(len(facets.G))
+        _, full = key_weights(len(facets.G))
         for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
-            rings += _mirrored(*self._zonogon_ring(facets.N[p], L, facets.S[p]), self.center, full)
+            rings += mirrored_rings(*self._zonogon_ring(facets.N[p], L, facets.S[p]), self.center, full)
         return rings
 
     @cached_property
@@ -162,11 +162,11 @@ class ZonotopeBoundary:
         facets = self._facets
         G = facets.G
         e1 = G[L[0]] / facets.norms[L[0]]
-        e2 = _cross(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
+        e2 = cross_rows(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
         in_plane = G[L] @ np.stack((e1, e2)).T
         in_plane[0, 1] = 0.0  # g_L0 lies along e1: its round-off across would decide where the ring starts
-        signs = _ring_signs(in_plane)  # (2r, r)
-        bits, _ = _key_weights(len(G))
+        signs = ring_signs(in_plane)  # (2r, r)
+        bits, _ = key_weights(len(G))
         corners = self.center + S @ G + signs @ G[L]
         keys = np.maximum(S, 0.0) @ bits + np.maximum(signs, 0.0) @ bits[L]
         return corners[None], keys[None]
@@ -177,7 +177,7 @@ class ZonotopeBoundary:
         way, for the cases the fan enumeration does not take."""
         positions = np.concatenate([P.reshape(-1, 3) for P, _ in self._rings])
         keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in self._rings])
-        first, _ = _unique_rows(keys)
+        first, _ = unique_rows(keys)
         return positions[first], keys[first]
 
     @cached_property
@@ -191,7 +191,7 @@ class ZonotopeBoundary:
             order = np.argsort(vertex_keys[:, 0])
             index = order.take(np.searchsorted(vertex_keys[:, 0].take(order), corner_keys[:, 0]))
         else:
-            _, inverse = _unique_rows(np.concatenate((vertex_keys, corner_keys)))
+            _, inverse = unique_rows(np.concatenate((vertex_keys, corner_keys)))
             vertex_of = np.empty(len(vertex_keys) + len(corner_keys), dtype=np.intp)
             vertex_of[inverse[:len(vertex_keys)]] = np.arange(len(vertex_keys))
             index = vertex_of[inverse[len(vertex_keys):]]

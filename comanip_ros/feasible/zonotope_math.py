@@ -14,7 +14,7 @@ import numpy as np
 #: Eigenvalues of ``A`` below this fraction of the largest count as zero (as for the ellipsoid's radii).
 ZERO_EIGENVALUE_RTOL = 1e-12
 
-_ONES3 = np.ones(3)
+ONES3 = np.ones(3)
 
 # Cross products of unit rows: u x v = K(u) v with K(u) = (u @ _SKEW).reshape(3, 3), since
 # (u x v)_a = eps_abc u_b v_c, so _SKEW[b, 3 a + c] = eps_abc.
@@ -23,49 +23,49 @@ for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
     _SKEW[_b, 3 * _a + _c], _SKEW[_c, 3 * _a + _b] = 1.0, -1.0
 
 # The corners of the parallelogram +-g_i +-g_j counter-clockwise about g_i x g_j: (-,-), (+,-), (+,+), (-,+).
-_CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
-_CORNER_J = np.array([-1.0, -1.0, 1.0, 1.0])
+CORNER_I = np.array([-1.0, 1.0, 1.0, -1.0])
+CORNER_J = np.array([-1.0, -1.0, 1.0, 1.0])
 
 # The frame of the vertex enumeration (_fan_vertices): any fixed directions in general position with
 # respect to the generators will do; these have no zero component and no simple ratio.
-_FAN_W = np.array([0.2940, 0.4611, 0.8372]) / np.linalg.norm([0.2940, 0.4611, 0.8372])
-_FAN_U = np.cross(_FAN_W, [0.7731, -0.6129, 0.1637])
-_FAN_U /= np.linalg.norm(_FAN_U)
-_FAN_Q = np.cross(_FAN_U, _FAN_W)
+FAN_W = np.array([0.2940, 0.4611, 0.8372]) / np.linalg.norm([0.2940, 0.4611, 0.8372])
+FAN_U = np.cross(FAN_W, [0.7731, -0.6129, 0.1637])
+FAN_U /= np.linalg.norm(FAN_U)
+FAN_Q = np.cross(FAN_U, FAN_W)
 #: Below this (relative), a generator or a facet normal is too close to the fan frame's special
 #: directions for its signs to be trusted: the vertices are then found from the facets' corners.
-_FAN_MARGIN = 1e-10
+FAN_MARGIN = 1e-10
 
 # Reductions called as ufunc methods: ``a.min()`` and ``a.sum()`` go through a Python function first,
 # which costs about as much as the reduction itself on these small arrays.
-_MIN, _MAX, _SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
+REDUCE_MIN, REDUCE_MAX, REDUCE_SUM = np.minimum.reduce, np.maximum.reduce, np.add.reduce
 
 #: Bits of a sign pattern per float64 key column (sums of distinct powers of two below 2^53 are exact).
 _KEY_BITS = 52
 
 
 
-def _pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``u_i x u_j`` for the pairs ``i < j`` of unit columns (3 x m) as columns (3 x P), all from one
     matrix product of the stacked skew matrices ``K(u_i)`` (3m x 3) with ``UT``, and their squared
     norms: the squared sines of the angles, exact for small angles (unlike ``1 - cos^2``). Beyond
-    :data:`_CACHED_PAIRS` generators the product is made for blocks of ``i`` (:func:`_blocked_pair_crosses`)."""
+    :data:`CACHED_PAIRS` generators the product is made for blocks of ``i`` (:func:`_blocked_pair_crosses`)."""
     m = UT.shape[1]
-    if m > _CACHED_PAIRS:
+    if m > CACHED_PAIRS:
         return _blocked_pair_crosses(UT)
-    XT = ((UT.T @ _SKEW).reshape(3 * m, 3) @ UT).take(_pair_indices(m).cross_index)
-    return XT, _ONES3 @ (XT * XT)
+    XT = ((UT.T @ _SKEW).reshape(3 * m, 3) @ UT).take(pair_indices(m).cross_index)
+    return XT, ONES3 @ (XT * XT)
 
 
 def _blocked_pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_pair_crosses` for many generators in O(m^2) memory, the output's own (3 + 1 values per
-    pair, as the compiled kernel's): the product ``K(u_i) UT`` for :data:`_PAIR_BLOCK` bytes' worth of
+    """:func:`pair_crosses` for many generators in O(m^2) memory, the output's own (3 + 1 values per
+    pair, as the compiled kernel's): the product ``K(u_i) UT`` for :data:`PAIR_BLOCK` bytes' worth of
     ``i`` at a time (the whole 3m x m product is twice the output), the pairs of each block gathered
-    from it in the order of :func:`_pair_indices` (``i`` first)."""
+    from it in the order of :func:`pair_indices` (``i`` first)."""
     m = UT.shape[1]
     P = m * (m - 1) // 2
     XT, sin2 = np.empty((3, P)), np.empty(P)
-    rows = max(1, _PAIR_BLOCK // (24 * m))
+    rows = max(1, PAIR_BLOCK // (24 * m))
     columns = np.arange(m)
     start = 0  # the first pair of the block
     for a in range(0, m - 1, rows):
@@ -75,20 +75,20 @@ def _blocked_pair_crosses(UT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         stop = start + len(r)
         out = XT[:, start:stop]
         block.take((3 * r + np.arange(3)[:, None]) * m + j, out=out)
-        sin2[start:stop] = _ONES3 @ (out * out)
+        sin2[start:stop] = ONES3 @ (out * out)
         start = stop
     return XT, sin2
 
 
-def _pair_sin2(U: np.ndarray) -> np.ndarray:
+def pair_sin2(U: np.ndarray) -> np.ndarray:
     """The squared sines of the angles of the pairs ``i < j`` of unit rows (2 or 3 columns)."""
     if U.shape[1] == 3:
-        return _pair_crosses(np.ascontiguousarray(U.T))[1]
+        return pair_crosses(np.ascontiguousarray(U.T))[1]
     x, y = U.T
-    return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(_pair_indices(len(U)).flat) ** 2
+    return (np.multiply.outer(x, y) - np.multiply.outer(y, x)).take(pair_indices(len(U)).flat) ** 2
 
 
-def _dots(v: np.ndarray, XT: np.ndarray) -> np.ndarray:
+def column_dots(v: np.ndarray, XT: np.ndarray) -> np.ndarray:
     """``v . x`` for every column ``x`` of ``XT`` (3 x n), element-wise in the kernel's order (not BLAS's,
     which may fuse or reorder): the signs of values within round-off of zero, which decide the fan frame's
     turns and its margin, come out the same in both codes."""
@@ -96,7 +96,7 @@ def _dots(v: np.ndarray, XT: np.ndarray) -> np.ndarray:
     return v0 * XT[0] + v1 * XT[1] + v2 * XT[2]
 
 
-def _cross(n: np.ndarray, G: np.ndarray) -> np.ndarray:
+def cross_rows(n: np.ndarray, G: np.ndarray) -> np.ndarray:
     """``n x g`` for every row ``g`` of ``G`` (m x 3)."""
     out = np.empty_like(G)
     out[:, 0] = n[1] * G[:, 2] - n[2] * G[:, 1]
@@ -105,12 +105,12 @@ def _cross(n: np.ndarray, G: np.ndarray) -> np.ndarray:
     return out
 
 
-def _orthonormal_complement(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def orthonormal_complement(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing the unit ``u`` to a right-handed orthonormal frame."""
     helper = np.eye(3)[int(np.argmin(np.abs(u)))]
-    e1 = _cross(u, helper[None])[0]
+    e1 = cross_rows(u, helper[None])[0]
     e1 /= np.sqrt(e1 @ e1)
-    return e1, _cross(u, e1[None])[0]
+    return e1, cross_rows(u, e1[None])[0]
 
 
 def _sorted_upper(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -122,7 +122,7 @@ def _sorted_upper(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return order, flip, upper.take(order, axis=0)
 
 
-def _ring_signs(P: np.ndarray) -> np.ndarray:
+def ring_signs(P: np.ndarray) -> np.ndarray:
     """Sign patterns (2r x r, columns in the order of ``P``'s rows) of the zonogon's vertices
     counter-clockwise, the vertex ``-sum`` of the upper-half-plane generators first: vertex ``t``
     has the sorted generators ``t - r .. t - 1`` (cyclically) added, the others subtracted."""
@@ -135,7 +135,7 @@ def _ring_signs(P: np.ndarray) -> np.ndarray:
     return np.where(added, 1.0, -1.0) * flip
 
 
-def _mirrored(corners: np.ndarray, keys: np.ndarray, c: np.ndarray, full: np.ndarray) -> list:
+def mirrored_rings(corners: np.ndarray, keys: np.ndarray, c: np.ndarray, full: np.ndarray) -> list:
     """The rings and their mirror images through ``c`` (the opposite facets: ``Z`` is symmetric
     about its centre), reversed so that they too turn counter-clockwise seen from outside; the
     mirror of a sign pattern is its negation, ``full - key``."""
@@ -147,7 +147,7 @@ class _Pairs(NamedTuple):
 
     i: np.ndarray  # (P,)
     j: np.ndarray  # (P,)
-    cross_index: np.ndarray  # (3, P): where component a of u_i x u_j sits in the product (3m x m) of _pair_crosses
+    cross_index: np.ndarray  # (3, P): where component a of u_i x u_j sits in the product (3m x m) of pair_crosses
     flat: np.ndarray  # (P,): i m + j, the flat index of (i, j) in an m x m array
     own: np.ndarray  # (2P,): the flat indices of (p, i[p]), then of (p, j[p]), in a P x m array
     own_columns: np.ndarray  # (2P,): the flat indices of (i[p], p), then of (j[p], p), in an m x P array
@@ -157,15 +157,15 @@ class _Pairs(NamedTuple):
 #: facets are computed); more (only the rank, volume and projection are computed there) are made when
 #: needed and freed: they take 10 values per pair (40 MB at 1,000 generators). The pairs' cross products
 #: are made in blocks beyond it (:func:`_blocked_pair_crosses`).
-_CACHED_PAIRS = 400
+CACHED_PAIRS = 400
 
 #: Bytes of a block of :func:`_blocked_pair_crosses`' products (4 MB).
-_PAIR_BLOCK = 1 << 22
+PAIR_BLOCK = 1 << 22
 
 
-def _pair_indices(m: int) -> _Pairs:
+def pair_indices(m: int) -> _Pairs:
     """The :class:`_Pairs` of m generators."""
-    return _cached_pairs(m) if m <= _CACHED_PAIRS else _made_pairs(m)
+    return _cached_pairs(m) if m <= CACHED_PAIRS else _made_pairs(m)
 
 
 @functools.lru_cache(maxsize=64)
@@ -187,11 +187,11 @@ def _made_pairs(m: int) -> _Pairs:
 
 
 @functools.lru_cache(maxsize=16)
-def _pair_differences(m: int) -> np.ndarray:
+def pair_differences(m: int) -> np.ndarray:
     """``E`` (m x (P + 1), read-only, cached): column p is ``e_j - e_i`` for pair p and the last one is
     all ones, so that ``GT @ E`` has the columns ``g_j - g_i`` of the pairs and then ``sum_l g_l`` (one
     product instead of two gathers, a difference and a sum)."""
-    pairs = _pair_indices(m)
+    pairs = pair_indices(m)
     columns = np.arange(len(pairs.i))
     E = np.zeros((m, len(columns) + 1))
     E[pairs.j, columns] = 1.0
@@ -202,7 +202,7 @@ def _pair_differences(m: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _zonogon_signs(m: int) -> np.ndarray:
+def zonogon_signs(m: int) -> np.ndarray:
     """The sign patterns (m x 2m, read-only, cached) of the vertices of a zonogon whose m generators are
     in the upper half plane and sorted by angle, counter-clockwise from the lowest vertex: vertex t has
     the generators ``t - m .. t - 1`` (cyclically) added and the others subtracted."""
@@ -213,15 +213,15 @@ def _zonogon_signs(m: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _ones(m: int) -> np.ndarray:
-    """``m`` ones (read-only, cached): ``M @ _ones(m)`` sums the rows of M faster than ``M.sum(axis=1)``."""
+def ones_vector(m: int) -> np.ndarray:
+    """``m`` ones (read-only, cached): ``M @ ones_vector(m)`` sums the rows of M faster than ``M.sum(axis=1)``."""
     ones = np.ones(m)
     ones.flags.writeable = False
     return ones
 
 
 @functools.lru_cache(maxsize=64)
-def _key_weights(m: int) -> tuple[np.ndarray, np.ndarray]:
+def key_weights(m: int) -> tuple[np.ndarray, np.ndarray]:
     """``bits`` (m x w): generator l's weight in the key of a sign pattern (``2^(l mod 52)`` in column
     ``l // 52``), and ``full`` (w,): the key of all plus signs. ``max(s, 0) @ bits`` is the key of ``s``."""
     w = max(1, -(-m // _KEY_BITS))
@@ -235,14 +235,14 @@ def _key_weights(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=64)
-def _next_corner(r: int) -> np.ndarray:
+def next_corner(r: int) -> np.ndarray:
     """``1, 2, ..., r - 1, 0``: the next corner of each in a ring of r."""
     following = np.concatenate((np.arange(1, r), [0]))
     following.flags.writeable = False
     return following
 
 
-def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One row index per distinct key row, and for every row the index of its distinct key."""
     if keys.shape[1] == 1:
         k = keys[:, 0]
@@ -258,13 +258,13 @@ def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first, inverse.reshape(-1)
 
 
-def _cut_ring(P: np.ndarray, tol: float) -> np.ndarray:
+def cut_ring(P: np.ndarray, tol: float) -> np.ndarray:
     """Where the plane ``z = 0`` meets the closed rings of corners ``P`` (n, r, 3), as (x, y) points:
     the corners within ``tol`` of it and the crossings of the edges that go up through it. A closed
     surface walks every edge both ways, once in each of the two facets that share it: counting the
     upward walks finds each crossing once."""
     z = P[..., 2]
-    following = _next_corner(P.shape[1])
+    following = next_corner(P.shape[1])
     zn = z.take(following, axis=1)
     up = (z < -tol) & (zn > tol)
     rows, k = np.nonzero(up)
@@ -274,20 +274,20 @@ def _cut_ring(P: np.ndarray, tol: float) -> np.ndarray:
     return np.concatenate((P[np.abs(z) <= tol][:, :2], a[:, :2] + t * (b[:, :2] - a[:, :2])))
 
 
-def _contains(normals: np.ndarray, offsets: np.ndarray, x, tol: float):
+def contains_points(normals: np.ndarray, offsets: np.ndarray, x, tol: float):
     x = np.asarray(x, dtype=float)
     slack = (offsets + tol).reshape((-1,) + (1,) * (x.ndim - 1))
     inside = np.all(normals @ x.T <= slack, axis=0)
     return bool(inside) if x.ndim == 1 else inside
 
 
-def _require(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
+def require_matrix(matrix: Optional[np.ndarray], name: str) -> np.ndarray:
     if matrix is None:
         raise ValueError(f"{name} needs the ellipsoid matrix: pass A to torque_zonotope")
     return matrix
 
 
-def _spd_inverse3(A: np.ndarray) -> Optional[np.ndarray]:
+def spd_inverse3(A: np.ndarray) -> Optional[np.ndarray]:
     """The inverse of the symmetric 3 x 3 ``A`` (its lower triangle, as the eigen-solver reads it) when
     it is positive definite (Sylvester's criterion) with ``lambda_min > ZERO_EIGENVALUE_RTOL trace(A)``,
     guaranteed by ``4 det / trace^2 > ZERO_EIGENVALUE_RTOL trace`` (for positive eigenvalues,
@@ -304,7 +304,7 @@ def _spd_inverse3(A: np.ndarray) -> Optional[np.ndarray]:
     return np.array((c00 * r, c01 * r, c02 * r, c01 * r, c11 * r, c12 * r, c02 * r, c12 * r, c22 * r)).reshape(3, 3)
 
 
-def _inner_scale(normalsT: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
+def inner_scale(normalsT: np.ndarray, offsets: np.ndarray, center: Optional[np.ndarray], A: np.ndarray) -> float:
     """``min_f (b_f - n_f . c) / sqrt(n_f^T A n_f)`` over the facets (unit normals as columns,
     ``normalsT``) the ellipsoid is not flat along (``offsets`` are already ``b_f - n_f . c`` when
     ``center`` is None)."""
@@ -319,7 +319,7 @@ def _inner_scale(normalsT: np.ndarray, offsets: np.ndarray, center: Optional[np.
     return float((width / np.sqrt(extent2)).min())
 
 
-def _outer_scale(dT: np.ndarray, A: np.ndarray, tolerance: float) -> float:
+def outer_scale(dT: np.ndarray, A: np.ndarray, tolerance: float) -> float:
     """``max sqrt(d^T A^+ d)`` over the columns of ``dT``; ``inf`` if some ``d`` leaves ``A``'s span."""
     solver = eigenpy.SelfAdjointEigenSolver(A)
     w, V = solver.eigenvalues().copy(), solver.eigenvectors().copy()  # views into the solver: copy
