@@ -9,6 +9,7 @@ list fails :func:`test_no_finding_outside_the_modules_being_cleaned`.
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import json
 import re
@@ -135,3 +136,28 @@ def test_the_list_names_modules_that_exist():
     for p in NOT_YET_CLEAN])
 def test_module_being_cleaned_has_no_finding(findings, path):
     assert not findings.get(path), f"{path}:\n" + "\n".join(findings.get(path, []))
+
+
+#: The feasible set's kinds as text (core/feasible_set.py's FeasibleSet values).
+_KINDS = {"none", "torque", "friction"}
+
+
+def _kind_compares(folder: Path) -> list[str]:
+    """``file:line`` of every comparison (``==``, ``!=``, ``in``) with a kind's text in ``folder``."""
+    found = []
+    for path in sorted(folder.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.Compare):
+                continue
+            operands = [node.left, *node.comparators]
+            texts = [n.value for o in operands for n in ast.walk(o) if isinstance(n, ast.Constant)]
+            if any(isinstance(v, str) and v in _KINDS for v in texts):
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+@pytest.mark.parametrize("package", ["feasible", "cli"])
+def test_the_feasible_set_kind_is_compared_as_the_enum(package):
+    """Issue 27: the kind of the feasible set is a ``FeasibleSet``; feasible/ and cli/ compare none as text."""
+    found = _kind_compares(ROOT / "comanip_ros" / package)
+    assert not found, "the feasible set's kind compared as text (use FeasibleSet):\n" + "\n".join(found)

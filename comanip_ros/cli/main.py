@@ -29,6 +29,7 @@ import signal
 import sys
 from pathlib import Path
 
+from ..core.feasible_set import FeasibleSet
 from ..core.robots import PRESETS, preset
 from ..exceptions import ComanipError, OutputError
 from ..paper.figures import FIGURES as FIGURE_NUMBERS
@@ -109,7 +110,7 @@ def _check_feasible_every(every: int, configs: dict) -> None:
     ``feasible_set: friction``. :raises BagError:."""
     from ..exceptions import BagError
 
-    if every == 1 or any(c.feasible_set == "friction" for c in configs.values()):
+    if every == 1 or any(c.feasible_set == FeasibleSet.FRICTION for c in configs.values()):
         return
     which = ", ".join(f"{f} has feasible_set {c.feasible_set}" for f, c in configs.items())
     raise BagError(f"--feasible-every {every} picks the samples that get the friction set, but {which}: set "
@@ -172,7 +173,7 @@ def _analyze_fleet(args: argparse.Namespace, fleet, options) -> int:
     out = prepare_output_dir(Path(args.out).absolute(), out_files)
     def bag_options(config):  # a mixed fleet: every Nth sample of the bags whose parameters have the friction set
         return replace(options, jobs=1, progress=False,
-                       feasible_every=args.feasible_every if config.feasible_set == "friction" else 1)
+                       feasible_every=args.feasible_every if config.feasible_set == FeasibleSet.FRICTION else 1)
 
     jobs = [fleet.BagJob(bag=str(b.path), label=b.label, out_dir=str(out / b.label), config=configs[files[b.label]],
                          config_file=str(Path(files[b.label]).absolute()), options=bag_options(configs[files[b.label]]),
