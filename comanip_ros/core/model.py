@@ -241,21 +241,21 @@ def _parse_urdf(xml: str, name: str = "URDF") -> tuple[str, dict[str, float | No
     efforts: dict[str, float | None] = {}
     # Only the robot's own joints: <transmission> blocks also hold <joint name=...> elements.
     for joint in root.findall("joint"):
-        name = joint.get("name")
-        if name is None:
+        joint_name = joint.get("name")
+        if joint_name is None:
             continue
         limit = joint.find("limit")
         effort = None if limit is None else limit.get("effort")
         try:
-            efforts[name] = None if effort is None else float(effort)
+            efforts[joint_name] = None if effort is None else float(effort)
         except ValueError:
-            efforts[name] = math.nan
+            efforts[joint_name] = math.nan
     children = {c.get("link") for j in root.findall("joint") for c in j.findall("child")}
     roots = [link.get("name") for link in root.findall("link") if link.get("name") not in children]
-    return root.get("name", ""), efforts, (roots[0] if roots else "")
+    return root.get("name", ""), efforts, ((roots[0] or "") if roots else "")  # (a link without a name: none)
 
 
-def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
+def real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
     """``values`` as a float array; :raises error: naming ``name`` for anything that is not real
     numbers (complex, strings, booleans, objects, ragged lists)."""
     try:
@@ -271,7 +271,8 @@ def _real_array(values, name: str, error=ConfigurationError) -> np.ndarray:
                 return arr.astype(float)
         except (ValueError, TypeError, OverflowError):
             pass
-    what = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes", "O": "objects other than real numbers"}
+    what = {"c": "complex numbers", "b": "booleans", "U": "strings", "S": "bytes",
+            "O": "objects other than real numbers"}
     raise error(f"{name} must be an array of real numbers, got {what.get(kind, arr.dtype.name)}: {_short(values)}")
 
 
@@ -401,11 +402,12 @@ class RobotModel:
         floating_base = _flag(floating_base, "floating_base")
         xml = read_urdf_text(urdf)
         name = "URDF"
-        if isinstance(urdf, os.PathLike) or (isinstance(urdf, str) and not urdf.lstrip("\ufeff \t\r\n").startswith("<")):
+        is_text = isinstance(urdf, str) and urdf.lstrip("\ufeff \t\r\n").startswith("<")
+        if isinstance(urdf, os.PathLike) or (isinstance(urdf, str) and not is_text):
             name = f"URDF file '{os.fspath(urdf)}'"
         g = None
         if gravity is not None:
-            g = _real_array(gravity, "gravity", ModelError)
+            g = real_array(gravity, "gravity", ModelError)
             if g.shape != (3,) or not np.all(np.isfinite(g)):
                 raise ModelError(f"gravity must be 3 finite numbers, got {gravity!r}")
         robot_name, urdf_efforts, root_link = _parse_urdf(xml, name)
@@ -476,8 +478,8 @@ class RobotModel:
         for j in self.joints:
             if not j.actuated:
                 continue
-            value = overrides.get(j.name, self._urdf_efforts.get(j.name))
-            limits.extend([math.nan if value is None else float(value)] * j.nv)
+            limit = overrides[j.name] if j.name in overrides else self._urdf_efforts.get(j.name)
+            limits.extend([math.nan if limit is None else float(limit)] * j.nv)
         effort_limits = np.array(limits, dtype=float)
         # Read-only: a change is a new array (this method), so that a result keeps the limits it was
         # computed with by holding the array, and the analyzer sees a change by an identity test.
@@ -491,8 +493,8 @@ class RobotModel:
         :param effort_limits: the limits to check, as :attr:`effort_limits` holds them (an earlier value of it:
             what an evaluation captured); default the model's own now.
         :raises TorqueLimitError: naming every joint whose limit is missing, zero, negative, not finite,
-            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns (:class:`PlaceholderLimitWarning`) when limits look like
-            URDF placeholders.
+            above :data:`MAX_EFFORT_LIMIT` or above :data:`MAX_LIMIT_SPREAD` times the smallest. Warns
+            (:class:`PlaceholderLimitWarning`) when limits look like URDF placeholders.
         """
         limits = self.effort_limits if effort_limits is None else effort_limits
         bad = [
@@ -554,7 +556,7 @@ class RobotModel:
         if type(q) is np.ndarray and q.dtype is _FLOAT64:
             q = q.copy()  # the result keeps the q it was computed at
         else:
-            q = _real_array(q, "q", ConfigurationError).copy()
+            q = real_array(q, "q", ConfigurationError).copy()
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
         _require_finite(q, self._ones_q, "q")
@@ -565,7 +567,7 @@ class RobotModel:
         if v is None:
             return q, np.zeros(self.nv)
         if type(v) is not np.ndarray or v.dtype is not _FLOAT64:
-            v = _real_array(v, "v", ConfigurationError)
+            v = real_array(v, "v", ConfigurationError)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
         _require_finite(v, self._ones_v, "v")

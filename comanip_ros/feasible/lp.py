@@ -19,7 +19,7 @@ from scipy.optimize import linprog
 try:  # HiGHS's own bindings: one model kept between LPs (see the module docstring)
     import highspy
 except ImportError:  # scipy's HiGHS, a new model each LP: the same answers, about 20 times slower
-    highspy = None
+    highspy = None  # type: ignore[assignment]  # (the module or None: mypy types the name as the module)
 
 #: Lengths (m/s^2) below this times the set's size are zero: an LP that moves a support line by less
 #: confirms the edge. Above HiGHS's relative feasibility and optimality tolerances (1e-7).
@@ -206,8 +206,9 @@ class LinearProgram:
     def _linprog(self, cost: np.ndarray) -> Optional[np.ndarray]:
         """:meth:`solve` by ``scipy.optimize.linprog`` (HiGHS, a new model each time)."""
         level = self._level and not self._level_trivial
-        bounds = np.column_stack((np.where(np.isinf(self._lower), None, self._lower),
-                                  np.where(np.isinf(self._upper), None, self._upper)))
+        free = np.array(None, dtype=object)  # linprog's "no bound" (None, as numpy 1.x's stubs take it)
+        bounds = np.column_stack((np.where(np.isinf(self._lower), free, self._lower),
+                                  np.where(np.isinf(self._upper), free, self._upper)))
         self.owner.lp_count += 1
         res = linprog(-np.asarray(cost, dtype=float), A_ub=self.A if len(self.b) else None,
                       b_ub=self.b if len(self.b) else None, A_eq=self._level_row[None] if level else None,

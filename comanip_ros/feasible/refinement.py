@@ -1,9 +1,9 @@
 """The friction set's shapes, refined by LPs: the horizontal projection and the level cut by iterative
 projection (:class:`FrictionPolygon`), the 3-D set by the iterative convex hull (:class:`FrictionPolytope`).
 
-Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme (:class:`.lp.LinearProgram`) for support points in
-chosen directions and stop at the tolerance or at the LP budget (see that module's docstring for the
-methods and their references).
+Both ask a :class:`~comanip_ros.feasible.friction.FrictionSet`'s LP programme
+(:class:`.lp.LinearProgram`) for support points in chosen directions and stop at the tolerance or at
+the LP budget (see that module's docstring for the methods and their references).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .lp import LENGTH_TOLERANCE
-from .polygon import ConvexPolygon, _origin_distance
+from .polygon import ConvexPolygon, origin_distance
 
 if TYPE_CHECKING:  # (lp.py imports neither this module nor friction.py)
     from .lp import LinearProgram
@@ -186,7 +186,10 @@ def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lp
         return (a[0] * ey - a[1] * ex) / math.hypot(ex, ey)
 
     # One vertex may support several directions: merge repeats (consecutive, and the last with the first).
-    points, xs, first, last = [], [], [], []
+    points: list = []
+    xs: list = []
+    first: list = []
+    last: list = []
     for p, x, direction in found:
         if points and same(p, points[-1]):
             last[-1] = direction
@@ -259,7 +262,7 @@ def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lp
         guaranteed_converged = exact or a_out < 0.0 or \
             a_out - a_in <= max(tolerance * max(abs(a_in), abs(a_out)), length_tol)
     else:  # a point or a segment: minus the origin's distance to it, 0 within the LPs' accuracy
-        a_in = -_origin_distance(np.array(points)) if n else -math.inf
+        a_in = -origin_distance(np.array(points)) if n else -math.inf
         if a_in >= -length_tol:
             a_in = 0.0
         guaranteed_converged = True
@@ -281,11 +284,11 @@ _DIAGONALS = np.array([[sx, sy, sz] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0) 
 
 def iterative_hull(owner, tolerance: Optional[float], max_lps: int) -> FrictionPolytope:
     """The iterative convex hull of the LP's set in CoM-acceleration space (see the module docstring)."""
-    k, l = len(owner.tau_max), len(owner.lambda_0)
+    k, n_forces = len(owner.tau_max), len(owner.lambda_0)
     lps0 = owner.lp_count
     if owner.empty:
         return FrictionPolytope(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.0,
-                                0.0 if tolerance is None else tolerance, np.zeros((0, k)), np.zeros((0, l)), -1,
+                                0.0 if tolerance is None else tolerance, np.zeros((0, k)), np.zeros((0, n_forces)), -1,
                                 True, 0)
     program = owner._program
     P, c = program.P, owner.center

@@ -9,27 +9,37 @@ by the compiled kernel or its numpy code, and computes no kernel call of its own
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
-from ._zonotope_math import (
-    _CORNER_I,
-    _CORNER_J,
-    _FAN_U,
-    _FAN_W,
-    _ONES3,
-    _cross,
-    _key_weights,
-    _mirrored,
-    _ring_signs,
-    _unique_rows,
-)
 from .cache import cached_property
+from .zonotope_math import (
+    CORNER_I,
+    CORNER_J,
+    FAN_U,
+    FAN_W,
+    ONES3,
+    cross_rows,
+    key_weights,
+    mirrored_rings,
+    ring_signs,
+    unique_rows,
+)
 
 
 class ZonotopeBoundary:
     """Vertices, rings and triangles of a zonotope (see the module docstring)."""
+
+    # What the zonotope (the subclass) computes and this part reads: declared for the type checker only.
+    center: np.ndarray  # (3,), m/s^2
+    _facets: Any  # zonotope._Facets (that module imports this one, so its type is not named here)
+    _fan: Optional[tuple[np.ndarray, np.ndarray]]
+
+    @property
+    def rank(self) -> int:
+        """The zonotope's dimension, 0 to 3 (the subclass computes it)."""
+        raise NotImplementedError
 
     @cached_property
     def _vertex_signs(self) -> Optional[np.ndarray]:
@@ -53,7 +63,9 @@ class ZonotopeBoundary:
         """
         facets = self._facets
         G, S, i, j = facets.G, facets.S, facets.i, facets.j
-        up, rising = self._fan
+        fan = self._fan
+        assert fan is not None  # (_vertex_signs calls this only with the fan)
+        up, rising = fan
         if facets.keep is None:
             # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
             # sign(g_i . a_j) = -up rising_j and sign(g_j . a_i) = up rising_i; the others' signs are n's.
@@ -62,27 +74,27 @@ class ZonotopeBoundary:
             signs[rows, i] = -up * rising.take(j)
             signs[rows, j] = up * rising.take(i)
             return np.concatenate((signs, rising[None]))
-        rows = []
+        blocks = []
         quads = self._quads
         signs = S[quads] * up[quads, None]
         signs[np.arange(len(quads)), i[quads]] = -up[quads] * rising[j[quads]]
         signs[np.arange(len(quads)), j[quads]] = up[quads] * rising[i[quads]]
-        rows.append(signs)
+        blocks.append(signs)
         for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
-            rays = rising[L, None] * _cross(_FAN_W, G[L])  # w x g_l, turned upward
-            rays /= np.sqrt((rays * rays) @ _ONES3)[:, None]
-            rays = rays[np.argsort((rays @ np.cross(_FAN_W, _FAN_U)) / (rays @ _FAN_U))]
+            rays = rising[L, None] * cross_rows(FAN_W, G[L])  # w x g_l, turned upward
+            rays /= np.sqrt((rays * rays) @ ONES3)[:, None]
+            rays = rays[np.argsort((rays @ np.cross(FAN_W, FAN_U)) / (rays @ FAN_U))]
             wedges = rays[:-1] + rays[1:]  # r - 1 directions, one inside each wedge
             patterns = np.repeat((S[p] * up[p])[None], len(wedges), axis=0)
             patterns[:, L] = np.sign(wedges @ G[L].T)
-            rows.append(patterns)
-        rows.append(rising[None])
-        return np.concatenate(rows)
+            blocks.append(patterns)
+        blocks.append(rising[None])
+        return np.concatenate(blocks)
 
     @cached_property
     def _vertex_keys(self) -> np.ndarray:
-        bits, full = _key_weights(len(self._facets.G))
+        bits, full = key_weights(len(self._facets.G))
         signs = self._vertex_signs
         if signs is None:
             return self._corner_vertices[1]
@@ -97,14 +109,14 @@ class ZonotopeBoundary:
         segment as one ring of two corners, rank 0 the point as a ring of one."""
         facets, c, rank = self._facets, self.center, self.rank
         G, m = facets.G, len(facets.G)
-        bits, full = _key_weights(m)
+        bits, full = key_weights(m)
         if rank == 0:
             return [(c.reshape(1, 1, 3), np.zeros((1, 1, bits.shape[1])))]
         if rank == 1:
             corners = np.stack((c - G[0], c + G[0]))[None]
             return [(corners, np.stack((np.zeros_like(full), bits[0]))[None])]
         if rank == 2:
-            return _mirrored(*self._zonogon_ring(facets.N[0], np.arange(m), np.zeros(m)), c, full)
+            return mirrored_rings(*self._zonogon_ring(facets.N[0], np.arange(m), np.zeros(m)), c, full)
         rings = []
         quads = self._quads
         if len(quads):
@@ -112,20 +124,20 @@ class ZonotopeBoundary:
             base = c + facets.B[quads]
             base_key = np.maximum(S, 0.0) @ bits
             i, j = facets.i[quads], facets.j[quads]
-            corners = base[:, None] + _CORNER_I[:, None] * G[i][:, None] + _CORNER_J[:, None] * G[j][:, None]
+            corners = base[:, None] + CORNER_I[:, None] * G[i][:, None] + CORNER_J[:, None] * G[j][:, None]
             ki, kj = bits[i], bits[j]
             keys = np.stack((base_key, base_key + ki, base_key + ki + kj, base_key + kj), axis=1)
-            rings += _mirrored(corners, keys, c, full)
+            rings += mirrored_rings(corners, keys, c, full)
         return rings + self._coplanar_rings
 
     @cached_property
     def _coplanar_rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The rings of the facets with three or more generators in their plane (rank 3)."""
         facets, rings = self._facets, []
-        _, full = _key_weights(len(facets.G))
+        _, full = key_weights(len(facets.G))
         for p in self._coplanar:
             L = np.flatnonzero(facets.in_plane[p])
-            rings += _mirrored(*self._zonogon_ring(facets.N[p], L, facets.S[p]), self.center, full)
+            rings += mirrored_rings(*self._zonogon_ring(facets.N[p], L, facets.S[p]), self.center, full)
         return rings
 
     @cached_property
@@ -150,11 +162,11 @@ class ZonotopeBoundary:
         facets = self._facets
         G = facets.G
         e1 = G[L[0]] / facets.norms[L[0]]
-        e2 = _cross(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
+        e2 = cross_rows(n, e1[None])[0]  # (e1, e2, n) right-handed: counter-clockwise about n
         in_plane = G[L] @ np.stack((e1, e2)).T
         in_plane[0, 1] = 0.0  # g_L0 lies along e1: its round-off across would decide where the ring starts
-        signs = _ring_signs(in_plane)  # (2r, r)
-        bits, _ = _key_weights(len(G))
+        signs = ring_signs(in_plane)  # (2r, r)
+        bits, _ = key_weights(len(G))
         corners = self.center + S @ G + signs @ G[L]
         keys = np.maximum(S, 0.0) @ bits + np.maximum(signs, 0.0) @ bits[L]
         return corners[None], keys[None]
@@ -165,7 +177,7 @@ class ZonotopeBoundary:
         way, for the cases the fan enumeration does not take."""
         positions = np.concatenate([P.reshape(-1, 3) for P, _ in self._rings])
         keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in self._rings])
-        first, _ = _unique_rows(keys)
+        first, _ = unique_rows(keys)
         return positions[first], keys[first]
 
     @cached_property
@@ -179,7 +191,7 @@ class ZonotopeBoundary:
             order = np.argsort(vertex_keys[:, 0])
             index = order.take(np.searchsorted(vertex_keys[:, 0].take(order), corner_keys[:, 0]))
         else:
-            _, inverse = _unique_rows(np.concatenate((vertex_keys, corner_keys)))
+            _, inverse = unique_rows(np.concatenate((vertex_keys, corner_keys)))
             vertex_of = np.empty(len(vertex_keys) + len(corner_keys), dtype=np.intp)
             vertex_of[inverse[:len(vertex_keys)]] = np.arange(len(vertex_keys))
             index = vertex_of[inverse[len(vertex_keys):]]
