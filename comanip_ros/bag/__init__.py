@@ -1,1 +1,1 @@
-"""rosbag2 analysis without ROS: a recording read, replayed through the pipeline, and written as tables, a figure and a bag."""
+"""rosbag2 analysis without ROS: a recording read, replayed through the pipeline, written as tables, a figure, a bag."""
