@@ -278,7 +278,7 @@ def test_gravity_has_a_range(tmp_path, capsys):
                                 "sweep: [{joint: joint2, values: [0.1]}]\n")
     assert "robot.gravity[1]: -1e+300 m/s^2 is beyond 1000" in study_error(tmp_path, capsys, path)
     table = run({"robot": {**PLANAR, "gravity": [0, -9.81, 0], "contacts": ["tip"]}, "sweep": [KNEE]})
-    assert np.all(np.isfinite(table["zonotope_guaranteed"]))
+    assert np.all(np.isfinite(table["torque_guaranteed_acceleration"]))
 
 
 def test_the_scales_of_two_axes_multiply_within_the_scale_range():

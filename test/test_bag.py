@@ -477,7 +477,7 @@ def test_the_friction_set_in_the_analysis(demo_bags, tmp_path):
             continue
         computed += 1
         f = result.ellipsoid.friction
-        assert float(row["friction_area"]) == pytest.approx(f.horizontal.area, rel=1e-8)
+        assert float(row["friction_horizontal_area"]) == pytest.approx(f.horizontal.area, rel=1e-8)
         assert float(row["friction_guaranteed_acceleration"]) == pytest.approx(f.horizontal.guaranteed_acceleration,
                                                                                  rel=1e-8)
         assert float(row["friction_level_cut_area"]) == pytest.approx(f.level_cut.area, rel=1e-8)

@@ -336,7 +336,7 @@ def test_feasible_every_without_the_friction_set_is_refused_not_ignored(demo_bag
     assert cli(["analyze", str(demo_bag), "--config", str(friction), "--out", str(out), "-q", "--no-figure",
                 "--feasible-every", "10"]) == 0
     rows = list(csv.DictReader(open(out / "comanip.csv")))
-    assert [k for k, r in enumerate(rows) if r["friction_area"]] == list(range(0, len(rows), 10))
+    assert [k for k, r in enumerate(rows) if r["friction_horizontal_area"]] == list(range(0, len(rows), 10))
     # A fleet: refused when no bag's parameters have the friction set ...
     fleet = tmp_path / "fleet"
     for name in ("a_friction", "b_plain"):
@@ -350,5 +350,5 @@ def test_feasible_every_without_the_friction_set_is_refused_not_ignored(demo_bag
     assert cli(["analyze", str(fleet), "--config", f"a_*={friction}", "--config", str(talos_yaml), "--out",
                 str(tmp_path / "f2"), "-q", "--no-figure", "--feasible-every", "10"]) == 0
     rows = list(csv.DictReader(open(tmp_path / "f2" / "a_friction" / "comanip.csv")))
-    assert [k for k, r in enumerate(rows) if r["friction_area"]] == list(range(0, len(rows), 10))
-    assert "friction_area" not in next(csv.DictReader(open(tmp_path / "f2" / "b_plain" / "comanip.csv")))
+    assert [k for k, r in enumerate(rows) if r["friction_horizontal_area"]] == list(range(0, len(rows), 10))
+    assert "friction_horizontal_area" not in next(csv.DictReader(open(tmp_path / "f2" / "b_plain" / "comanip.csv")))

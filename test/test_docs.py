@@ -85,14 +85,14 @@ def test_the_api_quickstart_runs_and_prints_what_the_docs_show():
     assert [p for p in printed if isinstance(p, str)] == [s for s in shown if isinstance(s, str)] == ["False"]
     assert [p for p in printed if not isinstance(p, str)] == pytest.approx(
         [s for s in shown if not isinstance(s, str)], rel=1e-2)
-    radii, area, zonotope_area, guaranteed, s_out, single = printed[:3], printed[3], printed[4], printed[5], \
+    radii, area, torque_horizontal_area, guaranteed, s_out, single = printed[:3], printed[3], printed[4], printed[5], \
         printed[6], printed[7]
-    friction_area, friction_guaranteed = printed[9], printed[10]
+    friction_horizontal_area, friction_guaranteed_acceleration = printed[9], printed[10]
     assert radii == sorted(radii, reverse=True) and radii[2] > 0
     assert 0 < s_out <= 1 + 1e-9  # the ellipsoid (17) contains the torque-limit set
     assert single < area  # single support shrinks the balance measure
-    assert 0 < friction_area <= zonotope_area < area  # F inside Z, Z's shadow inside the ellipse's
-    assert 0 < friction_guaranteed <= guaranteed + 1e-2
+    assert 0 < friction_horizontal_area <= torque_horizontal_area < area  # F inside Z, Z's shadow inside the ellipse's
+    assert 0 < friction_guaranteed_acceleration <= guaranteed + 1e-2
 
 
 # ------------------------------------------------------------------------------------------- python blocks

@@ -72,15 +72,27 @@ def test_the_feasible_set_enum_is_the_parameters_text():
     assert {m.value for m in FeasibleSet} == set(re.findall(r"\b(none|torque|friction)\b", param.description))
 
 
-def test_aliases_are_where_an_output_names_a_number_otherwise():
-    found = {(name, output): today for name, output, today, _ in metrics.aliases()}
-    # the issue's own example: one area, three names
-    assert found[("torque_horizontal_area", "csv")] == ("feasible_area",)
-    assert found[("torque_horizontal_area", "study")] == ("zonotope_area",)
-    assert found[("torque_horizontal_area", "topic")] == ("~/feasible/horizontal_area",)
-    assert ("horizontal_area", "csv") not in found and ("radii", "csv") not in found
-    for name, output, today, target in metrics.aliases():
-        assert today != target and today == metrics.metric(name).carried(output).names
+def test_every_output_names_every_number_as_the_record_does(monkeypatch):
+    """Issue 27's renames: no alias is left (the tables and the balance status use the record's names,
+    the topics its rule's); the check itself finds an alias in a record that has one."""
+    assert metrics.aliases() == []
+    for m in RECORD:
+        for output in ("csv", "study", "diagnostics"):
+            carried = m.carried(output)
+            if carried is not None:
+                assert carried.names == (m.columns if output != "diagnostics" else (m.name,)), (m.name, output)
+    # the topic rule: the set in use's number under the shared name, a set's own with its prefix
+    assert metrics.topic_name(metrics.metric("torque_horizontal_area")) == "~/feasible/horizontal_area"
+    assert metrics.topic_name(metrics.metric("friction_guaranteed_acceleration")) == "~/feasible/guaranteed_acceleration"
+    assert metrics.topic_name(metrics.metric("friction_empty")) == "~/feasible/friction_empty"
+    assert metrics.topic_name(metrics.metric("radii")) == "~/radii"
+    old = replace(metrics.metric("torque_horizontal_area"), csv=metrics.Carried(("feasible_area",)),
+                  topic=metrics.Carried(("~/feasible/area",), msgtype="std_msgs/msg/Float64"))
+    record = tuple(old if m.name == old.name else m for m in RECORD)
+    monkeypatch.setattr(metrics, "RECORD", record)
+    found = {(name, output): (today, target) for name, output, today, target in metrics.aliases()}
+    assert found == {("torque_horizontal_area", "csv"): (("feasible_area",), ("torque_horizontal_area",)),
+                     ("torque_horizontal_area", "topic"): (("~/feasible/area",), ("~/feasible/horizontal_area",))}
 
 
 # ---------------------------------------------------------------------------------------------- the bag tools
@@ -279,9 +291,11 @@ def test_balance_diagnostics_in_the_output_bag_carry_only_the_records_keys(analy
     keys = set().union(*statuses)
     known = set(metrics.diagnostics_keys(feasible_set))
     assert keys - (_parameter_names() - known) <= known
-    assert {"horizontal area", "radii (m/s^2)", "contacts"} <= keys
+    assert {"horizontal_area", "radii", "contact_count"} <= keys
     if feasible_set is FeasibleSet.TORQUE:
-        assert {"feasible horizontal area", "s_in", "s_out"} <= keys
+        assert {"torque_horizontal_area", "torque_guaranteed_acceleration", "s_in", "s_out"} <= keys
+    if feasible_set is FeasibleSet.FRICTION:  # each set's number under its own key
+        assert not keys & set(metrics.diagnostics_keys(FeasibleSet.TORQUE)) - set(metrics.diagnostics_keys())
 
 
 def _string_keys(function: ast.FunctionDef) -> set:
@@ -385,8 +399,11 @@ def test_study_fields_are_the_records(studies, friction):
     from comanip_ros.study.evaluate import FRICTION_METRICS, METRICS
 
     result = studies[friction]
-    fields = set(result.table.dtype.names) - {a.name for a in result.spec.axes} - {"q"}
-    assert fields == set(metrics.study_fields(friction))
+    axes = [a.name for a in result.spec.axes]
+    names = list(result.table.dtype.names)
+    assert names[2:2 + len(axes)] == axes  # the spec's axes after case and label
+    fields = [n for n in names if n not in axes and n != "q"]
+    assert tuple(fields) == metrics.study_fields(friction)  # the record's names, in its order
     units = {name: m.unit for m in RECORD if m.study is not None for name in m.study.names}
     for m in METRICS + (FRICTION_METRICS if friction else ()):
         assert m.unit == units[m.name], m.name

@@ -53,9 +53,11 @@ def direct_metrics(robot: RobotModel, q: np.ndarray, contacts, weighting) -> dic
     out = {"r1": e.radii[0], "r2": e.radii[1], "r3": e.radii[2], "horizontal_area": e.horizontal_area,
            "volume": e.volume, "center_x": e.center[0], "center_y": e.center[1], "center_z": e.center[2],
            "com_x": e.com[0], "com_y": e.com[1], "com_z": e.com[2],
-           "zonotope_area": z.horizontal.area, "zonotope_guaranteed": z.horizontal.guaranteed_acceleration,
-           "zonotope_level_area": z.level_cut.area, "zonotope_level_guaranteed": z.level_cut.guaranteed_acceleration,
-           "zonotope_volume": z.volume, "s_in": z.s_in, "s_out": z.s_out}
+           "torque_horizontal_area": z.horizontal.area,
+           "torque_guaranteed_acceleration": z.horizontal.guaranteed_acceleration,
+           "torque_level_cut_area": z.level_cut.area,
+           "torque_level_cut_guaranteed_acceleration": z.level_cut.guaranteed_acceleration,
+           "torque_volume": z.volume, "s_in": z.s_in, "s_out": z.s_out}
     for i in range(3):
         for j, c in enumerate("xyz"):
             out[f"axis{i + 1}_{c}"] = e.axes[j, i]
@@ -158,8 +160,9 @@ def test_every_case_equals_a_direct_evaluation(example_results, name):
         if result.spec.friction is not None:
             frictions = result.spec.friction.for_contacts(case.contacts)
             f = FrictionSetSolver(robot, case.contacts, frictions).compute(q)
-            assert row["friction_area"] == pytest.approx(f.horizontal.area, rel=1e-6)
-            assert row["friction_guaranteed"] == pytest.approx(f.horizontal.guaranteed_acceleration, rel=1e-6)
+            assert row["friction_horizontal_area"] == pytest.approx(f.horizontal.area, rel=1e-6)
+            assert row["friction_guaranteed_acceleration"] == pytest.approx(f.horizontal.guaranteed_acceleration,
+                                                                            rel=1e-6)
             assert bool(row["friction_empty"]) == f.empty
 
 
@@ -190,7 +193,7 @@ def test_go2_stance_width_is_symmetric_and_on_the_ground(example_results):
     assert case.joints["FL_hip_joint"] == -case.joints["FR_hip_joint"] == pytest.approx(0.5)
     # Wider feet: a wider horizontal ellipse and torque set (the sideways reach grows).
     assert t["horizontal_area"][-1] > t["horizontal_area"][0]
-    assert t["zonotope_area"][-1] > t["zonotope_area"][0]
+    assert t["torque_horizontal_area"][-1] > t["torque_horizontal_area"][0]
 
 
 def test_g1_every_torque_limit_halved_halves_radii_and_quarters_areas(example_results):
@@ -201,26 +204,26 @@ def test_g1_every_torque_limit_halved_halves_radii_and_quarters_areas(example_re
     half = t[(t["legs"] == 0.5) & (t["upper_body"] == 0.5)][0]
     for name in ("r1", "r2", "r3"):
         assert half[name] == pytest.approx(0.5 * full[name], rel=1e-9)
-    for name in ("horizontal_area", "zonotope_area"):
+    for name in ("horizontal_area", "torque_horizontal_area"):
         assert half[name] == pytest.approx(0.25 * full[name], rel=1e-9)
     # The level cut cddot_z = 0 is a section off the set's centre (gravity, cddot_vg_z < 0): halved about
     # the centre, the plane cuts relatively farther out, and a centrally symmetric set's sections shrink
     # away from its centre (Brunn-Minkowski): less than a quarter.
     assert full["center_z"] < -0.1
-    assert half["zonotope_level_area"] < 0.25 * full["zonotope_level_area"]
+    assert half["torque_level_cut_area"] < 0.25 * full["torque_level_cut_area"]
     assert half["volume"] == pytest.approx(0.125 * full["volume"], rel=1e-9)
     assert half["s_in"] == pytest.approx(full["s_in"], rel=1e-9)
     assert half["s_out"] == pytest.approx(full["s_out"], rel=1e-9)
-    assert half["friction_area"] < full["friction_area"]
-    assert half["friction_area"] != pytest.approx(0.25 * full["friction_area"], rel=1e-3)
+    assert half["friction_horizontal_area"] < full["friction_horizontal_area"]
+    assert half["friction_horizontal_area"] != pytest.approx(0.25 * full["friction_horizontal_area"], rel=1e-3)
     # The friction set of G1's soles as the file gives them, computed here.
     result = example_results["g1_torque_halved"]
     case = result.cases[int(full["case"])]
     sole = ContactFriction(mu=0.7, half_length=0.085, half_width=0.03, sole_offset=(0.035, 0.0, -0.035))
     f = FrictionSetSolver(PRESETS["g1"].load(), case.contacts, sole).compute(case.q)
-    assert full["friction_area"] == pytest.approx(f.horizontal.area, rel=1e-6)
+    assert full["friction_horizontal_area"] == pytest.approx(f.horizontal.area, rel=1e-6)
     # Weaker legs never help: every metric is monotone along each axis.
-    grid = t["zonotope_area"].reshape(6, 6)
+    grid = t["torque_horizontal_area"].reshape(6, 6)
     assert np.all(np.diff(grid, axis=0) < 0) and np.all(np.diff(grid, axis=1) < 0)
 
 
@@ -233,8 +236,8 @@ def test_paper_fig4_matches_the_papers_figure_module(example_results):
         assert row["horizontal_area"] == pytest.approx(ew.horizontal_area, rel=RTOL)
         e = ManipulabilityAnalyzer(robot, (), "torque_limits").compute(q)
         polygon = torque_zonotope(e.Jtau[:2], np.ones(4), e.center[:2])
-        assert row["zonotope_area"] == pytest.approx(polygon.area, rel=RTOL)
-        assert row["zonotope_guaranteed"] == pytest.approx(polygon.guaranteed_acceleration, rel=RTOL)
+        assert row["torque_horizontal_area"] == pytest.approx(polygon.area, rel=RTOL)
+        assert row["torque_guaranteed_acceleration"] == pytest.approx(polygon.guaranteed_acceleration, rel=RTOL)
 
 
 def test_examples_run_from_the_command_line(comanip, tmp_path, capsys):
@@ -320,9 +323,10 @@ def test_planar_torque_scale_scales_radii_zonotope_and_areas(links, rng):
             for row in rows[rows["torque_scale"] != 1.0]:
                 s = row["torque_scale"]
                 np.testing.assert_allclose([row["r1"], row["r2"]], s * np.array([ones["r1"], ones["r2"]]), rtol=1e-9)
-                for name in ("horizontal_area", "zonotope_area"):
+                for name in ("horizontal_area", "torque_horizontal_area"):
                     assert row[name] == pytest.approx(s * s * ones[name], rel=1e-9)
-                assert row["zonotope_guaranteed"] == pytest.approx(s * ones["zonotope_guaranteed"], rel=1e-9)
+                assert row["torque_guaranteed_acceleration"] == pytest.approx(
+                    s * ones["torque_guaranteed_acceleration"], rel=1e-9)
                 geo = res.geometry[int(row["case"])]
                 np.testing.assert_allclose(geo.zonotope - geo.center, s * (geo_one.zonotope - geo_one.center),
                                            atol=1e-12)
@@ -361,15 +365,16 @@ def test_every_link_heavier_by_s_shrinks_a_real_robot_by_s():
         s = row["mass_scale"]
         for name in ("r1", "r2", "r3"):
             assert row[name] == pytest.approx(t[name][0] / s, rel=1e-9), name
-        for name in ("horizontal_area", "zonotope_area"):
+        for name in ("horizontal_area", "torque_horizontal_area"):
             assert row[name] == pytest.approx(t[name][0] / s ** 2, rel=1e-9), name
         np.testing.assert_allclose([row["center_x"], row["center_y"], row["center_z"]],
                                    [t["center_x"][0], t["center_y"][0], t["center_z"][0]], atol=1e-9)
         # The torque set shrinks about its (unchanged) centre ...
         np.testing.assert_allclose(geo.zonotope - geo.center, (one.zonotope - one.center) / s, atol=1e-9)
     # ... so less of it is left around zero acceleration: the guaranteed accelerations drop faster than 1/s.
-    assert np.all(t["zonotope_guaranteed"][1:] < t["zonotope_guaranteed"][0] / t["mass_scale"][1:])
-    assert np.all(np.diff(t["zonotope_level_guaranteed"]) < 0)
+    guaranteed = t["torque_guaranteed_acceleration"]
+    assert np.all(guaranteed[1:] < guaranteed[0] / t["mass_scale"][1:])
+    assert np.all(np.diff(t["torque_level_cut_guaranteed_acceleration"]) < 0)
     # The variants were fresh models: the study's own model keeps the URDF's masses.
     fresh = PRESETS["go2"].load().model
     for j in range(fresh.njoints):
@@ -678,13 +683,13 @@ def test_an_empty_friction_set_is_reported_with_its_most_violated_contact(comani
         assert f.empty and bool(row["friction_empty"])
         assert row["friction_most_violated"] == f.most_violated
         assert row["friction_most_violated"] in {c.frame for c in case.contacts}
-        assert row["friction_area"] == 0.0 and row["friction_guaranteed"] == -math.inf
+        assert row["friction_horizontal_area"] == 0.0 and row["friction_guaranteed_acceleration"] == -math.inf
     assert "friction set empty (no torque in the box keeps every contact)" in summary_text(result)
     path = write_spec(tmp_path, spec)
     assert comanip(["study", str(path), "--out", str(tmp_path / "out")]) == 0
     capsys.readouterr()
     rows = list(csv.DictReader((tmp_path / "out" / "study.csv").open()))
-    assert [r["friction_guaranteed"] for r in rows] == ["-inf", "-inf"]
+    assert [r["friction_guaranteed_acceleration"] for r in rows] == ["-inf", "-inf"]
     assert [r["friction_empty"] for r in rows] == ["true", "true"]
     assert (tmp_path / "out" / "study.png").stat().st_size > 20_000
 

@@ -61,8 +61,8 @@ def number_index(feasible_set: Union[FeasibleSet, str] = FeasibleSet.NONE) -> di
 
 
 def column(name: str) -> str:
-    """The per-sample table's column of the record's scalar metric ``name`` (today's name there:
-    ``torque_horizontal_area`` is ``feasible_area``). :raises KeyError: no such metric in the CSV."""
+    """The per-sample table's column of the record's scalar metric ``name`` (its name: the table uses the
+    record's names since issue 27). :raises KeyError: no such metric in the CSV."""
     m = metrics.metric(name)
     if m.csv is None or len(m.csv.names) != 1:
         raise KeyError(f"metric '{name}' has no one column in the per-sample table")

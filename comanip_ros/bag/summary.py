@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
+from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics, metric
 from .columns import column, number_index, set_numbers
 
@@ -90,8 +91,9 @@ class AnalysisSummary:
             quantity = column(name)
             if quantity in self.feasible:
                 stats = self.feasible[quantity]
-                what = "friction set" if quantity.startswith("friction") else "torque-limit set"
-                label = quantity.replace("friction_", "").replace("feasible_", "").replace("_", " ")
+                m = metric(name)
+                what = "friction set" if m.feasible_set is FeasibleSet.FRICTION else "torque-limit set"
+                label = name[len(m.feasible_set.value) + 1:].replace("_", " ")
                 lines.append(f"{what}, {label} {metric(name).unit}: min {stats['min']:.2f}, "
                              f"median {stats['median']:.2f}, max {stats['max']:.2f}")
         if self.friction_sets:

@@ -164,8 +164,8 @@ def balance_status(s: PipelineSnapshot, hw: str):
     area = float(e.horizontal_area)
     level = balance_level(area, cfg.area_warn, cfg.area_error)
     message = f"horizontal area {area:.1f} (m/s^2)^2"
-    values = {"horizontal area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
-              "radii (m/s^2)": " ".join(f"{r:.2f}" for r in e.radii), "contacts": len(last.contacts)}
+    values = {"horizontal_area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
+              "radii": " ".join(f"{r:.2f}" for r in e.radii), "contact_count": len(last.contacts)}
     if cfg.feasible_set == FeasibleSet.FRICTION:
         f = s.fresh_friction
         if f is None:
@@ -174,16 +174,16 @@ def balance_status(s: PipelineSnapshot, hw: str):
             level = "ERROR"
             message += f"; friction set EMPTY: no torque in the box keeps every contact ({f.most_violated} " \
                        f"the most violated)"
-            values.update({"friction set empty": True, "most violated contact": f.most_violated})
+            values.update({"friction_empty": True, "friction_most_violated": f.most_violated})
         else:
             level = worst_level(level, balance_level(f.guaranteed_acceleration, cfg.guaranteed_acceleration_warn,
                                                      cfg.guaranteed_acceleration_error))
             message += f"; friction set: guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
-            values.update({"friction horizontal area": f.area,
-                           "guaranteed acceleration (m/s^2)": f.guaranteed_acceleration,
-                           "level cut area": f.level_cut_area,
-                           "level cut guaranteed acceleration (m/s^2)": f.level_cut_guaranteed_acceleration,
-                           "friction set empty": False, "LPs": f.lp_count,
+            values.update({"friction_horizontal_area": f.area,
+                           "friction_guaranteed_acceleration": f.guaranteed_acceleration,
+                           "friction_level_cut_area": f.level_cut_area,
+                           "friction_level_cut_guaranteed_acceleration": f.level_cut_guaranteed_acceleration,
+                           "friction_empty": False, "friction_lp_count": f.lp_count,
                            "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                            "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
     if cfg.feasible_set == FeasibleSet.TORQUE:
@@ -192,9 +192,9 @@ def balance_status(s: PipelineSnapshot, hw: str):
         level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
                                                  cfg.guaranteed_acceleration_error))
         message += f"; torque-limit set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
-        values.update({"feasible horizontal area": z.horizontal.area, "guaranteed acceleration (m/s^2)": guaranteed,
-                       "level cut area": z.level_cut.area,
-                       "level cut guaranteed acceleration (m/s^2)": z.level_cut.guaranteed_acceleration,
+        values.update({"torque_horizontal_area": z.horizontal.area, "torque_guaranteed_acceleration": guaranteed,
+                       "torque_level_cut_area": z.level_cut.area,
+                       "torque_level_cut_guaranteed_acceleration": z.level_cut.guaranteed_acceleration,
                        "s_in": z.s_in, "s_out": z.s_out,
                        "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                        "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})

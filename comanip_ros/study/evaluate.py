@@ -23,6 +23,7 @@ import numpy as np
 
 from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.friction import FrictionSetSolver
+from ..core import metrics
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
 from .cases import Case, generate_cases
@@ -46,34 +47,37 @@ class Metric:
     nearer_one: bool = False  # better the nearer to 1 (a ratio of sizes), not the higher
 
 
-#: The ellipsoid's and the torque-limit zonotope's numbers, in table order.
+#: The ellipsoid's and the torque-limit zonotope's numbers, in table order (the record's, core/metrics.py).
 METRICS = (
     Metric("r1", "m/s^2", "largest radius of the ellipsoid"),
     Metric("r2", "m/s^2", "middle radius"),
     Metric("r3", "m/s^2", "smallest radius"),
     *(Metric(f"axis{i}_{c}", "", f"world {c} of the unit axis of r{i}", ranked=False) for i in (1, 2, 3) for c in "xyz"),
-    Metric("horizontal_area", "(m/s^2)^2", "area of the ellipsoid's horizontal projection (the balance measure)"),
-    Metric("volume", "(m/s^2)^3", "volume of the ellipsoid"),
     Metric("center_x", "m/s^2", "centre cddot_vg (CoM acceleration at zero torque), world x", ranked=False),
     Metric("center_y", "m/s^2", "centre, world y", ranked=False),
     Metric("center_z", "m/s^2", "centre, world z", ranked=False),
     Metric("com_x", "m", "CoM position, world x (base on the ground)", ranked=False),
     Metric("com_y", "m", "CoM position, world y", ranked=False),
     Metric("com_z", "m", "CoM height above the lowest contact", ranked=False),
-    Metric("zonotope_area", "(m/s^2)^2", "area of the torque-limit set's horizontal projection"),
-    Metric("zonotope_guaranteed", "m/s^2", "largest horizontal acceleration reachable in every direction (projection)"),
-    Metric("zonotope_level_area", "(m/s^2)^2", "area of the torque-limit set at constant CoM height (cddot_z = 0)"),
-    Metric("zonotope_level_guaranteed", "m/s^2", "guaranteed horizontal acceleration at constant CoM height"),
-    Metric("zonotope_volume", "(m/s^2)^3", "volume of the torque-limit set"),
+    Metric("horizontal_area", "(m/s^2)^2", "area of the ellipsoid's horizontal projection (the balance measure)"),
+    Metric("volume", "(m/s^2)^3", "volume of the ellipsoid"),
+    Metric("torque_horizontal_area", "(m/s^2)^2", "area of the torque-limit set's horizontal projection"),
+    Metric("torque_guaranteed_acceleration", "m/s^2", "largest horizontal acceleration reachable in every direction "
+           "(projection)"),
+    Metric("torque_level_cut_area", "(m/s^2)^2", "area of the torque-limit set at constant CoM height (cddot_z = 0)"),
+    Metric("torque_level_cut_guaranteed_acceleration", "m/s^2", "guaranteed horizontal acceleration at constant CoM "
+           "height"),
     Metric("s_in", "", "the ellipsoid scaled by s_in fits inside the torque-limit set", nearer_one=True),
     Metric("s_out", "", "the ellipsoid scaled by s_out contains the torque-limit set (<= 1 for torque_limits)",
            nearer_one=True),
+    Metric("torque_volume", "(m/s^2)^3", "volume of the torque-limit set"),
 )
 
 #: The friction set's numbers (with ``friction:`` in the study), after :data:`METRICS`.
 FRICTION_METRICS = (
-    Metric("friction_area", "(m/s^2)^2", "area of the friction set's horizontal projection (0 when empty)"),
-    Metric("friction_guaranteed", "m/s^2", "guaranteed horizontal acceleration of the friction set (-inf when empty)"),
+    Metric("friction_horizontal_area", "(m/s^2)^2", "area of the friction set's horizontal projection (0 when empty)"),
+    Metric("friction_guaranteed_acceleration", "m/s^2", "guaranteed horizontal acceleration of the friction set "
+           "(-inf when empty)"),
 )
 
 
@@ -205,9 +209,10 @@ class _Evaluator:
         row.update(horizontal_area=e.horizontal_area, volume=e.volume,
                    center_x=e.center[0], center_y=e.center[1], center_z=e.center[2],
                    com_x=e.com[0], com_y=e.com[1], com_z=e.com[2],
-                   zonotope_area=projection.area, zonotope_guaranteed=projection.guaranteed_acceleration,
-                   zonotope_level_area=cut.area, zonotope_level_guaranteed=cut.guaranteed_acceleration,
-                   zonotope_volume=z.volume, s_in=z.s_in, s_out=z.s_out)
+                   torque_horizontal_area=projection.area,
+                   torque_guaranteed_acceleration=projection.guaranteed_acceleration,
+                   torque_level_cut_area=cut.area, torque_level_cut_guaranteed_acceleration=cut.guaranteed_acceleration,
+                   torque_volume=z.volume, s_in=z.s_in, s_out=z.s_out)
         friction_vertices = None
         if self.spec.friction is not None:
             solver = solvers.get(case.contacts)
@@ -216,7 +221,7 @@ class _Evaluator:
                 solvers[case.contacts] = solver
             f = solver.compute(case.q)
             polygon = f.horizontal  # its first LP answers f.empty too
-            row.update(friction_area=polygon.area, friction_guaranteed=polygon.guaranteed_acceleration,
+            row.update(friction_horizontal_area=polygon.area, friction_guaranteed_acceleration=polygon.guaranteed_acceleration,
                        friction_empty=f.empty, friction_most_violated=f.most_violated or "")
             friction_vertices = polygon.vertices
         geometry = CaseGeometry(e.horizontal.matrix, e.center[:2].copy(), projection.vertices.copy(),
@@ -226,14 +231,13 @@ class _Evaluator:
 
 # ---------------------------------------------------------------------------------------------- the table
 def table_fields(spec: StudySpec) -> list[str]:
-    """The table's columns (but ``q``), in order: ``case``, ``label``, one per axis (its ``name``),
-    ``contacts``, ``off_ground``, ``lift``, ``tilt``, ``out_of_limits``, :data:`METRICS`, then with friction
-    :data:`FRICTION_METRICS`, ``friction_empty`` and ``friction_most_violated``."""
-    fields = ["case", "label", *(a.name for a in spec.axes), "contacts", "off_ground", "lift", "tilt",
-              "out_of_limits", *(m.name for m in METRICS)]
-    if spec.friction is not None:
-        fields += [m.name for m in FRICTION_METRICS] + ["friction_empty", "friction_most_violated"]
-    return fields
+    """The table's columns (but ``q``), in the record's order (:func:`~comanip_ros.core.metrics.study_fields`):
+    ``case``, ``label``, one per axis (its ``name``), ``contacts``, ``off_ground``, ``lift``, ``tilt``,
+    ``out_of_limits``, :data:`METRICS`, then with friction :data:`FRICTION_METRICS`, ``friction_empty`` and
+    ``friction_most_violated``."""
+    fields = list(metrics.study_fields(spec.friction is not None))
+    at = fields.index("label") + 1
+    return fields[:at] + [a.name for a in spec.axes] + fields[at:]
 
 
 def make_table(spec: StudySpec, robot: RobotModel, cases: list, rows: list) -> np.ndarray:

@@ -35,10 +35,12 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab
             "tab:olive", "tab:cyan")
 _STYLES = ("-", "--", ":", "-.")
 _LABELS = {
-    "horizontal_area": "ellipsoid", "zonotope_area": "torque set, projection", "zonotope_level_area":
-    "torque set, level cut", "friction_area": "friction set", "zonotope_guaranteed": "torque set, projection",
-    "zonotope_level_guaranteed": "torque set, level cut", "friction_guaranteed": "friction set", "r1": "r1",
-    "r2": "r2", "r3": "r3", "s_in": "s_in", "s_out": "s_out", "com_z": "CoM height",
+    "horizontal_area": "ellipsoid", "torque_horizontal_area": "torque set, projection",
+    "torque_level_cut_area": "torque set, level cut", "friction_horizontal_area": "friction set",
+    "torque_guaranteed_acceleration": "torque set, projection",
+    "torque_level_cut_guaranteed_acceleration": "torque set, level cut",
+    "friction_guaranteed_acceleration": "friction set", "r1": "r1", "r2": "r2", "r3": "r3", "s_in": "s_in",
+    "s_out": "s_out", "com_z": "CoM height",
 }
 
 
@@ -87,9 +89,10 @@ def _panels(result: StudyResult) -> list[tuple[str, str, list[str]]]:
     return [
         ("ellipsoid: horizontal projection", "area (m/s²)²", ["horizontal_area"]),
         ("exact sets: horizontal area", "area (m/s²)²",
-         ["zonotope_area", "zonotope_level_area"] + (["friction_area"] if friction else [])),
+         ["torque_horizontal_area", "torque_level_cut_area"] + (["friction_horizontal_area"] if friction else [])),
         ("guaranteed horizontal acceleration", "m/s²",
-         ["zonotope_guaranteed", "zonotope_level_guaranteed"] + (["friction_guaranteed"] if friction else [])),
+         ["torque_guaranteed_acceleration", "torque_level_cut_guaranteed_acceleration"]
+         + (["friction_guaranteed_acceleration"] if friction else [])),
         ("ellipsoid radii", "m/s²", ["r1", "r2", "r3"]),
         ("ellipsoid against the torque set", "scale", ["s_in", "s_out"]),
         ("CoM height", "m", ["com_z"]),
@@ -123,7 +126,7 @@ def _curves(result: StudyResult, path: Path) -> Path:
                 lifted = off[rows]
                 if lifted.any():  # ringed: evaluated with a contact the posture does not make
                     ax.plot(x[lifted], y[lifted], "o", mfc="none", mec="red", ms=8, mew=1.2)
-        if "friction_guaranteed" in metrics and "friction_empty" in table.dtype.names:
+        if "friction_guaranteed_acceleration" in metrics and "friction_empty" in table.dtype.names:
             empty = table["friction_empty"]
             if empty.any():
                 ax.plot(x_all[empty], np.zeros(int(empty.sum())), "x", color="red", ms=8, mew=2,
@@ -160,9 +163,10 @@ def _heat_maps(result: StudyResult, path: Path) -> Path:
     plt = _pyplot()
     spec, table = result.spec, result.table
     first, second = spec.axes
-    metrics = ["horizontal_area", "zonotope_area", "zonotope_guaranteed", "zonotope_level_guaranteed"]
+    metrics = ["horizontal_area", "torque_horizontal_area", "torque_guaranteed_acceleration",
+               "torque_level_cut_guaranteed_acceleration"]
     if spec.friction is not None:
-        metrics += ["friction_area", "friction_guaranteed"]
+        metrics += ["friction_horizontal_area", "friction_guaranteed_acceleration"]
     columns = 3 if len(metrics) > 4 else 2
     rows = math.ceil(len(metrics) / columns)
     fig, grid = plt.subplots(rows, columns, figsize=(5.2 * columns, 4.4 * rows), constrained_layout=True,
@@ -203,11 +207,11 @@ def _heat_maps(result: StudyResult, path: Path) -> Path:
 
 def _panels_names() -> list[tuple[str, str]]:
     return [("horizontal_area", "ellipsoid: horizontal area (m/s²)²"),
-            ("zonotope_area", "torque set: horizontal area (m/s²)²"),
-            ("zonotope_guaranteed", "torque set: guaranteed acceleration (m/s²)"),
-            ("zonotope_level_guaranteed", "torque set, level cut: guaranteed (m/s²)"),
-            ("friction_area", "friction set: horizontal area (m/s²)²"),
-            ("friction_guaranteed", "friction set: guaranteed acceleration (m/s²)")]
+            ("torque_horizontal_area", "torque set: horizontal area (m/s²)²"),
+            ("torque_guaranteed_acceleration", "torque set: guaranteed acceleration (m/s²)"),
+            ("torque_level_cut_guaranteed_acceleration", "torque set, level cut: guaranteed (m/s²)"),
+            ("friction_horizontal_area", "friction set: horizontal area (m/s²)²"),
+            ("friction_guaranteed_acceleration", "friction set: guaranteed acceleration (m/s²)")]
 
 
 # ---------------------------------------------------------------------------------------------- side by side
@@ -276,7 +280,7 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
             ax.plot(closed[:, 0], closed[:, 1], color="tab:purple", lw=1.2, label="friction set")
         ellipse = _ellipse_points(geo.ellipse, geo.center)
         ax.plot(ellipse[:, 0], ellipse[:, 1], color="tab:blue", lw=1.2, ls="--", label="ellipse")
-        guaranteed = float(row["zonotope_guaranteed"])
+        guaranteed = float(row["torque_guaranteed_acceleration"])
         if guaranteed > 0.0:
             t = np.linspace(0.0, 2.0 * math.pi, 120)
             ax.plot(guaranteed * np.cos(t), guaranteed * np.sin(t), color="tab:orange", lw=0.8, ls=":",
@@ -291,12 +295,14 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
         ax.set_xlabel("CoM acceleration x (m/s²)", fontsize=8)
         ax.set_ylabel("y (m/s²)", fontsize=8)
         ax.legend(fontsize=6, loc="upper right")
-        numbers = [f"ellipse area {row['horizontal_area']:.4g}", f"torque set area {row['zonotope_area']:.4g}",
-                   f"guaranteed {row['zonotope_guaranteed']:.3g} (level {row['zonotope_level_guaranteed']:.3g})",
+        numbers = [f"ellipse area {row['horizontal_area']:.4g}", f"torque set area {row['torque_horizontal_area']:.4g}",
+                   f"guaranteed {row['torque_guaranteed_acceleration']:.3g} "
+                   f"(level {row['torque_level_cut_guaranteed_acceleration']:.3g})",
                    f"s_in {row['s_in']:.3g}, s_out {row['s_out']:.3g}"]
-        if "friction_area" in table.dtype.names:
+        if "friction_horizontal_area" in table.dtype.names:
             numbers.append("friction set empty" if row["friction_empty"] else
-                           f"friction area {row['friction_area']:.4g}, guar. {row['friction_guaranteed']:.3g}")
+                           f"friction area {row['friction_horizontal_area']:.4g}, "
+                           f"guar. {row['friction_guaranteed_acceleration']:.3g}")
         # under the x label, outside the axes: never over a set (constrained_layout makes room)
         ax.annotate("\n".join(numbers), xy=(0.0, 0.0), xycoords="axes fraction", xytext=(0.0, -40.0),
                     textcoords="offset points", ha="left", va="top", fontsize=6.5)
@@ -321,9 +327,10 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
 def _bars(result: StudyResult, path: Path) -> Path:
     plt = _pyplot()
     table = result.table
-    metrics = ["horizontal_area", "zonotope_area", "zonotope_guaranteed", "zonotope_level_guaranteed"]
+    metrics = ["horizontal_area", "torque_horizontal_area", "torque_guaranteed_acceleration",
+               "torque_level_cut_guaranteed_acceleration"]
     if result.spec.friction is not None:
-        metrics += ["friction_area", "friction_guaranteed"]
+        metrics += ["friction_horizontal_area", "friction_guaranteed_acceleration"]
     fig, grid = plt.subplots(len(metrics), 1, figsize=(max(8.0, 0.25 * len(table)), 2.6 * len(metrics)),
                              constrained_layout=True, squeeze=False)
     x = np.arange(len(table))

@@ -344,10 +344,10 @@ def _parse(data: Mapping, source: Optional[Path], default_name: str, clip: Optio
 #: Columns of the results table (:mod:`.evaluate`) that a parameter may not be named after.
 RESERVED_COLUMNS = frozenset((
     "case", "label", "contacts", "q", "r1", "r2", "r3", "horizontal_area", "volume", "center_x", "center_y",
-    "center_z", "com_x", "com_y", "com_z", "zonotope_area", "zonotope_guaranteed", "zonotope_level_area",
-    "zonotope_level_guaranteed", "zonotope_volume", "s_in", "s_out", "friction_area", "friction_guaranteed",
-    "friction_empty", "friction_most_violated", "off_ground", "lift", "tilt", "out_of_limits",
-    *(f"axis{i}_{c}" for i in (1, 2, 3) for c in "xyz"),
+    "center_z", "com_x", "com_y", "com_z", "torque_horizontal_area", "torque_guaranteed_acceleration",
+    "torque_level_cut_area", "torque_level_cut_guaranteed_acceleration", "torque_volume", "s_in", "s_out",
+    "friction_horizontal_area", "friction_guaranteed_acceleration", "friction_empty", "friction_most_violated",
+    "off_ground", "lift", "tilt", "out_of_limits", *(f"axis{i}_{c}" for i in (1, 2, 3) for c in "xyz"),
 ))
 
 
