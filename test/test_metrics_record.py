@@ -315,6 +315,10 @@ def test_balance_status_source_keys_are_the_records():
     tree = ast.parse((ROOT / "comanip_ros" / "pipeline" / "diagnostics.py").read_text())
     function = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == "balance_status")
     keys = _string_keys(function)
+    for node in tree.body:  # and the module's tables of keys it copies (_TORQUE_KEYS ...)
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id.endswith("_KEYS")
+                                                for t in node.targets):
+            keys |= set(ast.literal_eval(node.value))
     known = {k for s in SETS for k in metrics.diagnostics_keys(s)}
     assert keys - (_parameter_names() - known) == known  # ("contacts", the count, is a parameter's name too)
 

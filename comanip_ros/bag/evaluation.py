@@ -2,35 +2,52 @@
 
 :func:`evaluate_block` runs :meth:`BalancePipeline.finish` on each prepared sample of a block (their
 working set stays in the cache), here or in a worker process (workers.py); :class:`BlockNumbers`
-takes the CSV numbers (columns.py) from each result as it comes and puts them in the output frame
-together, the numbers of the block's rows (rows.py).
+takes each result's numbers as it comes (:func:`~comanip_ros.conversion.values.cycle_values`, by the
+record's names) and puts them at the record's positions (columns.py ``number_index``), the vectors in
+the output frame together (:func:`output_frames`), the numbers of the block's rows (rows.py).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Optional, Union
 
 import numpy as np
 
 from ..conversion.outputs import output_frames
+from ..conversion.values import cycle_values
+from ..core.feasible_set import FeasibleSet
+from ..core.metrics import metric
 from ..pipeline import BalancePipeline
 from ..pipeline.friction import friction_numbers
 from ..pipeline.pipeline import PreparedState
-from .columns import FEASIBLE_NUMBERS, FRICTION_NUMBERS
+from .columns import ELLIPSOID_NUMBERS, number_index, set_numbers
+
+#: The vectors' columns, given by output_frames together (r1 r2 r3, the axes' quaternion, the centre):
+#: the record's radii, axes and center, first in the numbers array.
+_VECTORS = ("radii", "axes", "center")
 
 
 class BlockNumbers:
-    """The CSV numbers of ``n`` evaluations, taken from each result as it comes (so that its
-    arrays are freed at once) and put in the output frame together (:func:`output_frames`)."""
+    """The numbers of ``n`` evaluations, taken from each result as it comes (so that its arrays are
+    freed at once) by the record's names, put at the record's positions; the vectors are kept in the
+    world frame and put in the output frame together (:func:`output_frames`: one rotation of the
+    block, not one per row)."""
 
-    def __init__(self, n: int, feasible: bool = False, friction: Optional[list] = None):
+    def __init__(self, n: int, feasible_set: Union[FeasibleSet, str] = FeasibleSet.NONE,
+                 friction: Optional[list] = None):
+        self.feasible_set = FeasibleSet(feasible_set)
+        index = number_index(self.feasible_set)
         self.radii, self.centers = np.zeros((n, 3)), np.zeros((n, 3))
         self.axes, self.rotations = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
-        self.area, self.volume = np.zeros(n), np.zeros(n)
-        self.feasible = np.zeros((n, len(FEASIBLE_NUMBERS))) if feasible else None
+        self.numbers = np.full((n, len(index)), math.nan)
+        # the scalars' (name, position): the ellipsoid's after its vectors, then the set's
+        width = sum(len(metric(name).columns) for name in _VECTORS)
+        assert ELLIPSOID_NUMBERS[:width] == tuple(c for name in _VECTORS for c in metric(name).columns)
+        self._width = width
+        self._scalars = [(name, index[name]) for name in ELLIPSOID_NUMBERS[width:]]
+        self._set = [(name, index[name]) for name in set_numbers(self.feasible_set)]
         self.wants_friction = friction  # per row, or None
-        self.friction = np.full((n, len(FRICTION_NUMBERS)), math.nan) if friction is not None else None
         self.violated: dict = {}
         self.last_friction = None  # the FrictionNumbers of the last row that got one
         self.failed = np.zeros(n, dtype=bool)
@@ -40,30 +57,26 @@ class BlockNumbers:
         if result is None:
             self.failed[k] = True
             return
-        e = result.ellipsoid
-        self.radii[k], self.axes[k], self.centers[k], self.rotations[k] = e.radii, e.axes, e.center, result.rotation
-        self.area[k], self.volume[k] = e.horizontal_area, e.volume
-        if self.feasible is not None:
-            z = e.feasible
-            h, cut = z.horizontal, z.level_cut
-            self.feasible[k] = (h.area, h.guaranteed_acceleration, cut.area, cut.guaranteed_acceleration, z.s_in,
-                                z.s_out)
+        friction = None
         if self.wants_friction is not None and self.wants_friction[k]:
-            f = self.last_friction = friction_numbers(e.friction)
-            self.friction[k] = (f.area, f.guaranteed_acceleration, f.level_cut_area,
-                                f.level_cut_guaranteed_acceleration, float(f.empty))
-            if f.empty:
-                self.violated[k] = f.most_violated
+            friction = self.last_friction = friction_numbers(result.ellipsoid.friction)
+        values = cycle_values(result.ellipsoid, self.feasible_set, friction=friction)
+        self.radii[k], self.axes[k], self.centers[k] = values["radii"], values["axes_world"], values["center"]
+        self.rotations[k] = result.rotation
+        row = self.numbers[k]
+        for name, j in self._scalars:
+            row[j] = values[name]
+        if friction is not None or self.feasible_set is FeasibleSet.TORQUE:
+            for name, j in self._set:
+                row[j] = values[name]
+            if friction is not None and friction.empty:
+                self.violated[k] = values["friction_most_violated"]
 
     def array(self) -> np.ndarray:
-        """(n, 12 to 18): r1 r2 r3, axes quaternion, centre (output frame), area, volume, then
-        :data:`FEASIBLE_NUMBERS` or :data:`FRICTION_NUMBERS` when asked for."""
-        columns = (output_frames(self.radii, self.axes, self.centers, self.rotations), self.area, self.volume)
-        if self.feasible is not None:
-            columns += (self.feasible,)
-        if self.friction is not None:
-            columns += (self.friction,)
-        numbers = np.column_stack(columns)
+        """(n, the record's numbers with the set): r1 r2 r3, axes quaternion, centre (output frame), area,
+        volume, then the set's numbers (columns.py ``set_numbers``; NaN where a row has none)."""
+        numbers = self.numbers
+        numbers[:, :self._width] = output_frames(self.radii, self.axes, self.centers, self.rotations)
         numbers[self.failed] = math.nan
         return numbers
 
@@ -73,7 +86,7 @@ def evaluate_block(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, cont
     """Evaluate a block of prepared samples, back to back; (numbers, failures by position, empty
     friction sets' most violated contacts by position). ``friction``: which samples get the friction set."""
     finish = pipeline.finish
-    numbers, failures = BlockNumbers(len(nows), pipeline.config.feasible_set == "torque", friction), {}
+    numbers, failures = BlockNumbers(len(nows), pipeline.config.feasible_set, friction), {}
     for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
         result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
         if result is None:

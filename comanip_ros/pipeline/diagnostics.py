@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from ..conversion.outputs import diagnostic_status
+from ..conversion.values import cycle_values
 from ..core.feasible_set import FeasibleSet
 from .snapshot import PipelineSnapshot
 from .window import CONTACT_UNKNOWN, REJECTION_INPUTS, Window, WindowCounts
@@ -156,48 +157,50 @@ def evaluation_status(s: PipelineSnapshot, hw: str):
     return diagnostic_status(s.types, level, status_name(s, "evaluation"), msg, hw, values)
 
 
+#: The balance status' keys of an empty friction set, of a non-empty one and of the torque-limit set: the
+#: record's names (core/metrics.py), in its order.
+_EMPTY_KEYS = ("friction_empty", "friction_most_violated")
+_FRICTION_KEYS = ("friction_horizontal_area", "friction_guaranteed_acceleration", "friction_level_cut_area",
+                  "friction_level_cut_guaranteed_acceleration", "friction_empty", "friction_lp_count")
+_TORQUE_KEYS = ("torque_horizontal_area", "torque_guaranteed_acceleration", "torque_level_cut_area",
+                "torque_level_cut_guaranteed_acceleration", "s_in", "s_out")
+
+
 def balance_status(s: PipelineSnapshot, hw: str):
     cfg, last, now = s.config, s.last, s.now
     if last is None or now - last.now > cfg.joint_timeout:
         return diagnostic_status(s.types, "STALE", status_name(s, "balance"), "no recent evaluation", hw, {})
-    e = last.ellipsoid
-    area = float(e.horizontal_area)
+    f = s.fresh_friction if cfg.feasible_set == FeasibleSet.FRICTION else None
+    n = cycle_values(last.ellipsoid, cfg.feasible_set, friction=f, contacts=last.contacts)
+    area = n["horizontal_area"]
     level = balance_level(area, cfg.area_warn, cfg.area_error)
     message = f"horizontal area {area:.1f} (m/s^2)^2"
     values = {"horizontal_area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
-              "radii": " ".join(f"{r:.2f}" for r in e.radii), "contact_count": len(last.contacts)}
+              "radii": " ".join(f"{r:.2f}" for r in n["radii"]), "contact_count": n["contact_count"]}
+    thresholds = {"guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
+                  "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error}
     if cfg.feasible_set == FeasibleSet.FRICTION:
-        f = s.fresh_friction
         if f is None:
             message += "; friction set: none yet" + (f" ({s.friction_error})" if s.friction_error else "")
         elif f.empty:
             level = "ERROR"
             message += f"; friction set EMPTY: no torque in the box keeps every contact ({f.most_violated} " \
                        f"the most violated)"
-            values.update({"friction_empty": True, "friction_most_violated": f.most_violated})
+            values.update({key: n[key] for key in _EMPTY_KEYS})
         else:
-            level = worst_level(level, balance_level(f.guaranteed_acceleration, cfg.guaranteed_acceleration_warn,
+            guaranteed = n["friction_guaranteed_acceleration"]
+            level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
                                                      cfg.guaranteed_acceleration_error))
-            message += f"; friction set: guaranteed horizontal acceleration {f.guaranteed_acceleration:.2f} m/s^2"
-            values.update({"friction_horizontal_area": f.area,
-                           "friction_guaranteed_acceleration": f.guaranteed_acceleration,
-                           "friction_level_cut_area": f.level_cut_area,
-                           "friction_level_cut_guaranteed_acceleration": f.level_cut_guaranteed_acceleration,
-                           "friction_empty": False, "friction_lp_count": f.lp_count,
-                           "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
-                           "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
+            message += f"; friction set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
+            values.update({key: n[key] for key in _FRICTION_KEYS})
+            values.update(thresholds)
     if cfg.feasible_set == FeasibleSet.TORQUE:
-        z = e.feasible
-        guaranteed = z.horizontal.guaranteed_acceleration
+        guaranteed = n["torque_guaranteed_acceleration"]
         level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
                                                  cfg.guaranteed_acceleration_error))
         message += f"; torque-limit set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
-        values.update({"torque_horizontal_area": z.horizontal.area, "torque_guaranteed_acceleration": guaranteed,
-                       "torque_level_cut_area": z.level_cut.area,
-                       "torque_level_cut_guaranteed_acceleration": z.level_cut.guaranteed_acceleration,
-                       "s_in": z.s_in, "s_out": z.s_out,
-                       "guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
-                       "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error})
+        values.update({key: n[key] for key in _TORQUE_KEYS})
+        values.update(thresholds)
     return diagnostic_status(s.types, level, status_name(s, "balance"), message, hw, values)
 
 

@@ -23,7 +23,9 @@ import numpy as np
 
 from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.friction import FrictionSetSolver
+from ..conversion.values import cycle_values
 from ..core import metrics
+from ..core.feasible_set import FeasibleSet
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
 from .cases import Case, generate_cases
@@ -46,6 +48,9 @@ class Metric:
     ranked: bool = True
     nearer_one: bool = False  # better the nearer to 1 (a ratio of sizes), not the higher
 
+
+#: The table's columns that describe a case (study/cases.py; make_table), not its evaluation.
+CASE_FIELDS = ("case", "label", "contacts", "off_ground", "lift", "tilt", "out_of_limits")
 
 #: The ellipsoid's and the torque-limit zonotope's numbers, in table order (the record's, core/metrics.py).
 METRICS = (
@@ -182,6 +187,9 @@ class _Evaluator:
 
     def __init__(self, spec: StudySpec, robot: StudyRobot):
         self.spec, self.robot = spec, robot
+        #: the record's metrics the evaluation gives, in the table's order (the others describe the case)
+        self.numbers = tuple(m.name for m in metrics.RECORD if m.study is not None and m.name not in CASE_FIELDS
+                             and (m.feasible_set is not FeasibleSet.FRICTION or spec.friction is not None))
         self._variants: collections.OrderedDict = collections.OrderedDict()
 
     def _variant(self, case: Case) -> list:
@@ -202,28 +210,23 @@ class _Evaluator:
         e = analyzer.compute(case.q, contacts=case.contacts)
         z = e.feasible
         projection, cut = z.horizontal, z.level_cut
-        row = {"r1": e.radii[0], "r2": e.radii[1], "r3": e.radii[2]}
-        for i in range(3):
-            for j, c in enumerate("xyz"):
-                row[f"axis{i + 1}_{c}"] = e.axes[j, i]
-        row.update(horizontal_area=e.horizontal_area, volume=e.volume,
-                   center_x=e.center[0], center_y=e.center[1], center_z=e.center[2],
-                   com_x=e.com[0], com_y=e.com[1], com_z=e.com[2],
-                   torque_horizontal_area=projection.area,
-                   torque_guaranteed_acceleration=projection.guaranteed_acceleration,
-                   torque_level_cut_area=cut.area, torque_level_cut_guaranteed_acceleration=cut.guaranteed_acceleration,
-                   torque_volume=z.volume, s_in=z.s_in, s_out=z.s_out)
-        friction_vertices = None
+        f = None
         if self.spec.friction is not None:
             solver = solvers.get(case.contacts)
             if solver is None:
                 solver = FrictionSetSolver(model, case.contacts, self.spec.friction.for_contacts(case.contacts))
                 solvers[case.contacts] = solver
             f = solver.compute(case.q)
-            polygon = f.horizontal  # its first LP answers f.empty too
-            row.update(friction_horizontal_area=polygon.area, friction_guaranteed_acceleration=polygon.guaranteed_acceleration,
-                       friction_empty=f.empty, friction_most_violated=f.most_violated or "")
-            friction_vertices = polygon.vertices
+        values = cycle_values(e, FeasibleSet.TORQUE, friction=f, frame="world", extra=("torque_volume",))
+        row = {}
+        for name in self.numbers:  # the record's metrics of the table, by their columns
+            value = values[name]
+            columns = metrics.metric(name).columns
+            if len(columns) == 1:
+                row[name] = value
+            else:
+                row.update(zip(columns, np.asarray(value).T.ravel()))  # a matrix column by column
+        friction_vertices = f.horizontal.vertices if f is not None else None
         geometry = CaseGeometry(e.horizontal.matrix, e.center[:2].copy(), projection.vertices.copy(),
                                 cut.vertices.copy(), friction_vertices)
         return row, geometry
