@@ -1,6 +1,8 @@
 """The ROS-free pipeline on real ROS 2 Jazzy message classes (rosbags typestore)."""
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -342,10 +344,7 @@ def test_balance_diagnostics_and_runtime_parameters(talos_pipeline_parts):
 
 def test_the_feasible_set_is_a_feasible_set_enum_and_compared_as_one(talos_pipeline_parts):
     """PipelineConfig.feasible_set holds a FeasibleSet (equal to the parameter's text), from the
-    parameters and after a run-time change; pipeline/ and ros/ compare no string for the kind."""
-    import re
-    from pathlib import Path
-
+    parameters and after a run-time change; pipeline/, ros/, bag/ and study/ compare no string for the kind."""
     from comanip_ros.core.feasible_set import FeasibleSet
     config = talos_config(feasible_set="torque")
     assert config.feasible_set is FeasibleSet.TORQUE and config.feasible_set == "torque"
@@ -353,12 +352,30 @@ def test_the_feasible_set_is_a_feasible_set_enum_and_compared_as_one(talos_pipel
     pipeline = BalancePipeline(config, T)
     pipeline.set_parameters({"feasible_set": "friction"})
     assert pipeline.config.feasible_set is FeasibleSet.FRICTION and str(pipeline.config.feasible_set) == "friction"
-    compare = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](none|torque|friction)["']""")
+    assert not feasible_set_string_compares(("pipeline", "ros", "bag", "study"), NOT_YET_ENUM), \
+        "the feasible set's kind compared as a string:\n" + "\n".join(
+            feasible_set_string_compares(("pipeline", "ros", "bag", "study"), NOT_YET_ENUM))
+
+
+#: Modules that still compare the feasible set's text (it equals the enum): another engineer's, to move
+#: (bag/output_bag.py: the output bag's topics, with issue 27's encoders).
+NOT_YET_ENUM = {"bag/output_bag.py"}
+_COMPARE = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](none|torque|friction)["']|["'](none|torque|friction)["']\s*(==|!=)""")
+
+
+def feasible_set_string_compares(parts, skip=frozenset()) -> list:
+    """The lines of comanip_ros/<part>/*.py that compare the feasible set's kind as a string
+    (``== "torque"``, ``in ("torque", "friction")``, ``"friction" != ...``)."""
     root = Path(__file__).resolve().parents[1] / "comanip_ros"
-    found = [f"{path.relative_to(root)}:{n}: {line.strip()}" for part in ("pipeline", "ros")
-             for path in sorted((root / part).glob("*.py"))
-             for n, line in enumerate(path.read_text().splitlines(), 1) if compare.search(line)]
-    assert not found, "the feasible set's kind compared as a string:\n" + "\n".join(found)
+    return [f"{path.relative_to(root)}:{n}: {line.strip()}" for part in parts
+            for path in sorted((root / part).glob("*.py")) if str(path.relative_to(root)) not in skip
+            for n, line in enumerate(path.read_text().splitlines(), 1) if _COMPARE.search(line)]
+
+
+def test_the_string_compare_check_finds_each_form():
+    lines = ['if config.feasible_set == "torque":', "if s.feasible_set in ('torque', 'friction'):",
+             'ok = "friction" != kind', 'weighting = "torque_limits"', 'key = "friction"']
+    assert [bool(_COMPARE.search(line)) for line in lines] == [True, True, True, False, False]
 
 
 #: The private names of others that pipeline/ and ros/ read, each for a reason written where it is

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Optional, Union
 
+from ..core.feasible_set import FeasibleSet
 from ..exceptions import BagError, OutputError
 from ..pipeline import PipelineConfig
 from .columns import CSV_COLUMNS, csv_columns, stamp_text
@@ -54,7 +55,7 @@ def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder
                        f"not {type(config).__name__}")
     if not isinstance(options, AnalysisOptions):
         raise BagError(f"options must be an AnalysisOptions, not {type(options).__name__}")
-    if options.feasible_every != 1 and config.feasible_set != "friction":  # it would do nothing: refused, not ignored
+    if options.feasible_every != 1 and config.feasible_set != FeasibleSet.FRICTION:  # a no-op: refused, not ignored
         raise BagError(f"feasible_every {options.feasible_every} picks the samples that get the friction set, but the "
                        f"parameters' feasible_set is {config.feasible_set}: set feasible_set: friction")
     if options.table_format == "parquet":  # a missing pyarrow is found now, not after the analysis
@@ -72,7 +73,7 @@ def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder
         options = replace(options, write_bag=check_new_bag(options.write_bag))
     config = replace(config, max_rate=0.0)
     thresholds = [("area_warn", config.area_warn), ("area_error", config.area_error)]
-    if config.feasible_set in ("torque", "friction"):
+    if config.feasible_set in (FeasibleSet.TORQUE, FeasibleSet.FRICTION):
         thresholds += [("guaranteed_acceleration_warn", config.guaranteed_acceleration_warn),
                        ("guaranteed_acceleration_error", config.guaranteed_acceleration_error)]
     summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in thresholds if v})

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from ..conversion.messages import MessageTypes
+from ..core.feasible_set import FeasibleSet
 from ..exceptions import BagError, ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.diagnostics import CONTACT_UNKNOWN
@@ -61,8 +62,8 @@ def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
     write_bag = options.write_bag
     writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
     try:
-        rows = SampleRows(feasible=config.feasible_set == "torque",
-                          friction_every=options.feasible_every if config.feasible_set == "friction" else 0)
+        rows = SampleRows(feasible=config.feasible_set == FeasibleSet.TORQUE,
+                          friction_every=options.feasible_every if config.feasible_set == FeasibleSet.FRICTION else 0)
         return _replay(inputs, pipeline, decoder, store, config, summary, writer, options, rows)
     finally:
         if writer is not None:

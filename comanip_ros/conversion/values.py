@@ -61,7 +61,7 @@ def cycle_values(ellipsoid: Ellipsoid, feasible_set=FeasibleSet.NONE, *, frictio
     if contacts is not None:
         frames = [c if isinstance(c, str) else c.frame for c in contacts]
         values.update(contacts="|".join(frames), contact_count=len(frames))
-    if FeasibleSet(feasible_set) is FeasibleSet.TORQUE:
+    if feasible_set == FeasibleSet.TORQUE:  # (a str enum: its text too; no FeasibleSet() per call)
         z = e.feasible
         h, cut = z.horizontal, z.level_cut
         values.update(torque_horizontal_area=float(h.area), torque_guaranteed_acceleration=float(h.guaranteed_acceleration),

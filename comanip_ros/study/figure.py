@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..core import metrics as record
+from ..core.feasible_set import FeasibleSet
 from .evaluate import StudyResult
 
 #: Side-by-side panels at most (categorical studies); beyond, bar charts.
@@ -177,6 +179,7 @@ def _heat_maps(result: StudyResult, path: Path) -> Path:
     names = dict(_panels_names())
     for ax, metric in zip(grid.flat, metrics):
         values = _finite(table[metric]).reshape(shape)
+        friction = record.metric(metric).feasible_set is FeasibleSet.FRICTION  # its empty cells say so
         cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")  # no value (an empty set): grey
         # rows: the second axis (y), columns: the first (x)
         image = ax.imshow(np.ma.masked_invalid(values.T), origin="lower", cmap=cmap, aspect="auto")
@@ -191,7 +194,7 @@ def _heat_maps(result: StudyResult, path: Path) -> Path:
             lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
             for i in range(shape[0]):
                 for j in range(shape[1]):
-                    text = "empty" if metric.startswith("friction") and empty[i, j] else f"{values[i, j]:.3g}"
+                    text = "empty" if friction and empty[i, j] else f"{values[i, j]:.3g}"
                     bright = hi > lo and values[i, j] > lo + 0.6 * (hi - lo)  # viridis is light there
                     ax.text(i, j, text, ha="center", va="center", fontsize=6.5, color="black" if bright else "white")
         crossed = np.argwhere(off)
