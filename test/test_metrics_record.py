@@ -411,3 +411,29 @@ def test_study_fields_are_the_records(studies, friction):
     units = {name: m.unit for m in RECORD if m.study is not None for name in m.study.names}
     for m in METRICS + (FRICTION_METRICS if friction else ()):
         assert m.unit == units[m.name], m.name
+
+
+# ---------------------------------------------------------------------------------------------- the docs' tables
+def record_table(output: str) -> str:
+    """The docs' table of ``output``'s metrics (``csv``: docs/bag-analysis.md's columns; ``diagnostics``:
+    docs/node.md's balance keys) as the record gives them: names, units, set and meaning, in its order."""
+    head = "column" if output == "csv" else "key"
+    rows = [f"| {head} | unit | with `feasible_set` | meaning |", "|---|---|---|---|"]
+    for m in RECORD:
+        carried = m.carried(output)
+        if carried is None:
+            continue
+        names = " ".join(f"`{n}`" for n in carried.names)
+        where = "" if m.feasible_set is None else f"`{m.feasible_set}`"
+        notes = "; ".join(x for x in (f"{carried.frame} frame" if carried.frame else "", carried.note) if x)
+        meaning = f"{m.meaning} ({notes})" if notes else m.meaning
+        rows.append(f"| {names} | {m.unit} | {where} | {meaning.replace('|', '&#124;')} |")
+    return "\n".join(rows)
+
+
+@pytest.mark.parametrize("output, page", [("csv", "bag-analysis.md"), ("diagnostics", "node.md")])
+def test_the_docs_tables_of_columns_and_keys_are_the_records(output, page):
+    """docs/bag-analysis.md's table of the CSV's columns and docs/node.md's of the balance status' keys
+    are the record's (names, units, sets, meanings), as docs/node.md's parameter table is the schema."""
+    text = (ROOT / "docs" / page).read_text()
+    assert record_table(output) in text, f"docs/{page}: regenerate its table with record_table({output!r})"
