@@ -18,7 +18,6 @@ from comanip_ros.core.feasible_set import FeasibleSet
 from comanip_ros.core.robots import PRESETS
 
 
-
 @pytest.fixture(scope="module")
 def standing(talos):
     """Talos standing on both feet: the robot, its configuration, its contacts and its ellipsoid."""

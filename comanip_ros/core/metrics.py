@@ -286,8 +286,7 @@ def topic_name(m: Metric) -> str:
     any other on ``~/<name>``."""
     if m.feasible_set is None or m.feasible_set is FeasibleSet.NONE:
         return f"~/{m.name}"
-    prefix = f"{m.feasible_set.value}_"
-    stem = m.name[len(prefix):] if m.name.startswith(prefix) else m.name
+    stem = m.name.removeprefix(f"{m.feasible_set.value}_")
     others = {f"{s.value}_{stem}" for s in FeasibleSet if s not in (FeasibleSet.NONE, m.feasible_set)}
     return f"~/feasible/{stem}" if others & set(_BY_NAME) else f"~/feasible/{m.name}"
 

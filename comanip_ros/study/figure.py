@@ -299,8 +299,8 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
         ax.set_ylabel("y (m/s²)", fontsize=8)
         ax.legend(fontsize=6, loc="upper right")
         numbers = [f"ellipse area {row['horizontal_area']:.4g}", f"torque set area {row['torque_horizontal_area']:.4g}",
-                   f"guaranteed {row['torque_guaranteed_acceleration']:.3g} "
-                   f"(level {row['torque_level_cut_guaranteed_acceleration']:.3g})",
+                   (f"guaranteed {row['torque_guaranteed_acceleration']:.3g} "
+                    f"(level {row['torque_level_cut_guaranteed_acceleration']:.3g})"),
                    f"s_in {row['s_in']:.3g}, s_out {row['s_out']:.3g}"]
         if "friction_horizontal_area" in table.dtype.names:
             numbers.append("friction set empty" if row["friction_empty"] else
