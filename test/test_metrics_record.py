@@ -72,15 +72,27 @@ def test_the_feasible_set_enum_is_the_parameters_text():
     assert {m.value for m in FeasibleSet} == set(re.findall(r"\b(none|torque|friction)\b", param.description))
 
 
-def test_aliases_are_where_an_output_names_a_number_otherwise():
-    found = {(name, output): today for name, output, today, _ in metrics.aliases()}
-    # the issue's own example: one area, three names
-    assert found[("torque_horizontal_area", "csv")] == ("feasible_area",)
-    assert found[("torque_horizontal_area", "study")] == ("zonotope_area",)
-    assert found[("torque_horizontal_area", "topic")] == ("~/feasible/horizontal_area",)
-    assert ("horizontal_area", "csv") not in found and ("radii", "csv") not in found
-    for name, output, today, target in metrics.aliases():
-        assert today != target and today == metrics.metric(name).carried(output).names
+def test_every_output_names_every_number_as_the_record_does(monkeypatch):
+    """Issue 27's renames: no alias is left (the tables and the balance status use the record's names,
+    the topics its rule's); the check itself finds an alias in a record that has one."""
+    assert metrics.aliases() == []
+    for m in RECORD:
+        for output in ("csv", "study", "diagnostics"):
+            carried = m.carried(output)
+            if carried is not None:
+                assert carried.names == (m.columns if output != "diagnostics" else (m.name,)), (m.name, output)
+    # the topic rule: the set in use's number under the shared name, a set's own with its prefix
+    assert metrics.topic_name(metrics.metric("torque_horizontal_area")) == "~/feasible/horizontal_area"
+    assert metrics.topic_name(metrics.metric("friction_guaranteed_acceleration")) == "~/feasible/guaranteed_acceleration"
+    assert metrics.topic_name(metrics.metric("friction_empty")) == "~/feasible/friction_empty"
+    assert metrics.topic_name(metrics.metric("radii")) == "~/radii"
+    old = replace(metrics.metric("torque_horizontal_area"), csv=metrics.Carried(("feasible_area",)),
+                  topic=metrics.Carried(("~/feasible/area",), msgtype="std_msgs/msg/Float64"))
+    record = tuple(old if m.name == old.name else m for m in RECORD)
+    monkeypatch.setattr(metrics, "RECORD", record)
+    found = {(name, output): (today, target) for name, output, today, target in metrics.aliases()}
+    assert found == {("torque_horizontal_area", "csv"): (("feasible_area",), ("torque_horizontal_area",)),
+                     ("torque_horizontal_area", "topic"): (("~/feasible/area",), ("~/feasible/horizontal_area",))}
 
 
 # ---------------------------------------------------------------------------------------------- the bag tools
@@ -279,9 +291,11 @@ def test_balance_diagnostics_in_the_output_bag_carry_only_the_records_keys(analy
     keys = set().union(*statuses)
     known = set(metrics.diagnostics_keys(feasible_set))
     assert keys - (_parameter_names() - known) <= known
-    assert {"horizontal area", "radii (m/s^2)", "contacts"} <= keys
+    assert {"horizontal_area", "radii", "contact_count"} <= keys
     if feasible_set is FeasibleSet.TORQUE:
-        assert {"feasible horizontal area", "s_in", "s_out"} <= keys
+        assert {"torque_horizontal_area", "torque_guaranteed_acceleration", "s_in", "s_out"} <= keys
+    if feasible_set is FeasibleSet.FRICTION:  # each set's number under its own key
+        assert not keys & set(metrics.diagnostics_keys(FeasibleSet.TORQUE)) - set(metrics.diagnostics_keys())
 
 
 def _string_keys(function: ast.FunctionDef) -> set:
@@ -301,6 +315,10 @@ def test_balance_status_source_keys_are_the_records():
     tree = ast.parse((ROOT / "comanip_ros" / "pipeline" / "diagnostics.py").read_text())
     function = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == "balance_status")
     keys = _string_keys(function)
+    for node in tree.body:  # and the module's tables of keys it copies (_TORQUE_KEYS ...)
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id.endswith("_KEYS")
+                                                for t in node.targets):
+            keys |= set(ast.literal_eval(node.value))
     known = {k for s in SETS for k in metrics.diagnostics_keys(s)}
     assert keys - (_parameter_names() - known) == known  # ("contacts", the count, is a parameter's name too)
 
@@ -385,8 +403,37 @@ def test_study_fields_are_the_records(studies, friction):
     from comanip_ros.study.evaluate import FRICTION_METRICS, METRICS
 
     result = studies[friction]
-    fields = set(result.table.dtype.names) - {a.name for a in result.spec.axes} - {"q"}
-    assert fields == set(metrics.study_fields(friction))
+    axes = [a.name for a in result.spec.axes]
+    names = list(result.table.dtype.names)
+    assert names[2:2 + len(axes)] == axes  # the spec's axes after case and label
+    fields = [n for n in names if n not in axes and n != "q"]
+    assert tuple(fields) == metrics.study_fields(friction)  # the record's names, in its order
     units = {name: m.unit for m in RECORD if m.study is not None for name in m.study.names}
     for m in METRICS + (FRICTION_METRICS if friction else ()):
         assert m.unit == units[m.name], m.name
+
+
+# ---------------------------------------------------------------------------------------------- the docs' tables
+def record_table(output: str) -> str:
+    """The docs' table of ``output``'s metrics (``csv``: docs/bag-analysis.md's columns; ``diagnostics``:
+    docs/node.md's balance keys) as the record gives them: names, units, set and meaning, in its order."""
+    head = "column" if output == "csv" else "key"
+    rows = [f"| {head} | unit | with `feasible_set` | meaning |", "|---|---|---|---|"]
+    for m in RECORD:
+        carried = m.carried(output)
+        if carried is None:
+            continue
+        names = " ".join(f"`{n}`" for n in carried.names)
+        where = "" if m.feasible_set is None else f"`{m.feasible_set}`"
+        notes = "; ".join(x for x in (f"{carried.frame} frame" if carried.frame else "", carried.note) if x)
+        meaning = f"{m.meaning} ({notes})" if notes else m.meaning
+        rows.append(f"| {names} | {m.unit} | {where} | {meaning.replace('|', '&#124;')} |")
+    return "\n".join(rows)
+
+
+@pytest.mark.parametrize("output, page", [("csv", "bag-analysis.md"), ("diagnostics", "node.md")])
+def test_the_docs_tables_of_columns_and_keys_are_the_records(output, page):
+    """docs/bag-analysis.md's table of the CSV's columns and docs/node.md's of the balance status' keys
+    are the record's (names, units, sets, meanings), as docs/node.md's parameter table is the schema."""
+    text = (ROOT / "docs" / page).read_text()
+    assert record_table(output) in text, f"docs/{page}: regenerate its table with record_table({output!r})"
