@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from messages import TYPESTORE, T, joint_state_of, serialize, wrench
 
-from comanip_ros.conversion.cdr import CycleEncoder, JointStateDecoder, ValueDecoder
+from comanip_ros.conversion.cdr import JointStateDecoder, ValueDecoder
+from comanip_ros.conversion.encode import CycleEncoder
 from comanip_ros.pipeline import BalancePipeline, PipelineConfig
 
 TALOS_URDF = "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf"

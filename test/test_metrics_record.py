@@ -307,27 +307,16 @@ def test_balance_status_source_keys_are_the_records():
 
 # ---------------------------------------------------------------------------------------------- the node
 def _node_publishers() -> set:
-    """The topics ros/node.py creates publishers for (its source: importing it needs ROS)."""
+    """The topics ros/node.py creates publishers for: every one from pipeline/outputs.py's table (read
+    from its source that it has no publisher of its own: importing it needs ROS)."""
+    from comanip_ros.pipeline.outputs import output_topics
+
     tree = ast.parse((ROOT / "comanip_ros" / "ros" / "node.py").read_text())
-    # The feasible sets' topics are made while their set is selected: f"~/feasible/{name}" for the names
-    # of the node's FEASIBLE_TOPICS table (feasible set -> topic names)
-    feasible_names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "FEASIBLE_TOPICS"
-                                                for t in node.targets):
-            feasible_names = {n for names in ast.literal_eval(node.value).values() for n in names}
-    topics = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and \
-                node.func.attr == "create_publisher":
-            topic = node.args[1]
-            if isinstance(topic, ast.JoinedStr) and ast.unparse(topic) == "f'~/feasible/{name}'":
-                assert feasible_names, "FEASIBLE_TOPICS not found in ros/node.py"
-                topics |= {f"~/feasible/{name}" for name in feasible_names}
-                continue
-            assert isinstance(topic, ast.Constant), ast.unparse(node)
-            topics.add(topic.value)
-    return topics
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+             and n.func.attr == "create_publisher"]
+    assert calls and not [ast.unparse(n) for n in calls if isinstance(n.args[1], ast.Constant)]
+    assert any(isinstance(n, ast.Name) and n.id == "output_topics" for n in ast.walk(tree))
+    return {t.name for s in SETS for t in output_topics(s)}
 
 
 def test_the_nodes_topics_are_the_records():

@@ -852,7 +852,7 @@ def test_the_markers_bytes_are_what_rclpy_serialises():
     DELETEs and non-ASCII frame included."""
     from rclpy.serialization import serialize_message
 
-    from comanip_ros.conversion.cdr import marker_array_bytes
+    from comanip_ros.conversion.encode import marker_array_bytes
     from comanip_ros.conversion.messages import MessageTypes
     from comanip_ros.conversion.outputs import marker_array
     from comanip_ros.pipeline import BalancePipeline, PipelineConfig

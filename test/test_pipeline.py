@@ -832,7 +832,7 @@ def test_parameter_files_with_several_nodes_apply_as_ros_does(tmp_path, logged):
 def test_the_serialised_outputs_equal_the_messages_serialised_by_rosbags(frame_id, talos_pipeline_parts, rng):
     """The node publishes CDR bytes of its own (CycleEncoder): byte for byte what the output
     messages serialise to, for every frame_id length (the string's padding changes with it)."""
-    from comanip_ros.conversion.cdr import CycleEncoder
+    from comanip_ros.conversion.encode import CycleEncoder
 
     robot, q0 = talos_pipeline_parts
     pipeline = BalancePipeline(talos_config(odometry_topic="/odom"), T)
@@ -880,7 +880,7 @@ def test_the_node_doc_parameter_table_is_the_schema():
 
 # ---------------------------------------------------------------------------- the torque-limit set (issue 10)
 def test_the_torque_limit_set_beside_the_ellipsoid(talos_pipeline_parts, rng):
-    from comanip_ros.conversion.cdr import CycleEncoder
+    from comanip_ros.conversion.encode import CycleEncoder
     from comanip_ros.conversion.outputs import FEASIBLE_NAMESPACES
 
     robot, q0 = talos_pipeline_parts
@@ -953,7 +953,7 @@ def test_the_torque_limit_set_needs_torque_limits():
 def test_the_friction_set_messages_and_their_serialised_form(talos_pipeline_parts):
     """The friction set's four messages (as the node publishes them, serialised by CycleEncoder and
     byte-equal to the messages), its markers and its balance status."""
-    from comanip_ros.conversion.cdr import CycleEncoder
+    from comanip_ros.conversion.encode import CycleEncoder
     from comanip_ros.pipeline.friction import friction_numbers
 
     robot, q = talos_pipeline_parts
@@ -992,7 +992,7 @@ def test_the_serialised_markers_equal_the_marker_array_serialised_by_rosbags(fra
     mesh is thousands of points): byte for byte the MarkerArray the bag tools write, for the
     ellipsoid's markers, the sets' (mesh and projection, the friction set's own stamp), the DELETEs
     when a set is switched off and when the evaluations stop."""
-    from comanip_ros.conversion.cdr import marker_array_bytes
+    from comanip_ros.conversion.encode import marker_array_bytes
     from comanip_ros.conversion.outputs import marker_array
     from comanip_ros.pipeline.friction import friction_numbers
 

@@ -1,22 +1,32 @@
-"""The node's output topics written as a bag (``comanip analyze --write-bag``)."""
+"""The node's output topics written as a bag (``comanip analyze --write-bag``), the node's bytes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import MessageTypes
+from ..core.feasible_set import FeasibleSet
 from ..exceptions import OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.outputs import (
+    CYCLE_TOPICS,
+    DIAGNOSTICS_TOPIC,
+    FEASIBLE_TOPICS,
+    MARKERS_TOPIC,
+    Due,
+    OutputSchedule,
+    output_topics,
+)
 
-#: The torque-limit set's topics (``feasible_set: torque``), as the node publishes them.
-FEASIBLE_TOPICS = ("/comanip/feasible/horizontal_area", "/comanip/feasible/guaranteed_acceleration",
-                   "/comanip/feasible/horizontal_polygon")
-FEASIBLE_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64", "geometry_msgs/msg/PolygonStamped")
-FRICTION_EMPTY_TOPIC = "/comanip/feasible/friction_empty"
+#: The node whose topics the bag holds (``/comanip/radii`` ...).
+NODE = "comanip"
 
 
 class OutputBag:
-    """The node's output topics, written as a bag (mcap) that Foxglove or ``ros2 bag play`` shows."""
+    """The node's output topics (``pipeline/outputs.py``, those of the config's ``feasible_set``),
+    written as a bag (mcap) that Foxglove or ``ros2 bag play`` shows: the same bytes the node publishes
+    (``conversion/encode.py``), markers and diagnostics on the node's schedule (:class:`OutputSchedule`)."""
 
     def __init__(self, path: Path, store, types: MessageTypes, config: PipelineConfig):
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -30,46 +40,43 @@ class OutputBag:
             self.writer.open()
         except Exception as exc:  # noqa: BLE001 - rosbags' WriterError, OSError ...
             raise OutputError(f"cannot create the output bag '{self.path}': {' '.join(str(exc).split())}") from exc
-        topics = {"/comanip/radii": "geometry_msgs/msg/Vector3Stamped", "/comanip/axes": "geometry_msgs/msg/PoseStamped",
-                  "/comanip/center": "geometry_msgs/msg/Vector3Stamped",
-                  "/comanip/horizontal_area": "std_msgs/msg/Float64",
-                  "/comanip/markers": "visualization_msgs/msg/MarkerArray",
-                  "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
-        if config.feasible_set in ("torque", "friction"):
-            topics.update({topic: msgtype for topic, msgtype in zip(FEASIBLE_TOPICS, FEASIBLE_TYPES)})
-        if config.feasible_set == "friction":
-            topics[FRICTION_EMPTY_TOPIC] = "std_msgs/msg/Bool"
-        self.connections = {t: self.writer.add_connection(t, m, typestore=store) for t, m in topics.items()}
-        self._next_markers = self._next_diagnostics = 0.0
+        connections = {t.name: self.writer.add_connection(t.resolved(NODE), t.msgtype, typestore=store)
+                       for t in output_topics(config.feasible_set)}
+        self._cycle = tuple(connections[t.name] for t in CYCLE_TOPICS)
+        self._feasible = tuple(connections[t.name] for t in FEASIBLE_TOPICS[FeasibleSet(config.feasible_set)])
+        self._markers, self._diagnostics = connections[MARKERS_TOPIC.name], connections[DIAGNOSTICS_TOPIC.name]
+        self._encoder = CycleEncoder("")
+        self.schedule = OutputSchedule(config)
         self._t0 = None
 
-    def _write(self, topic: str, msg, now: float) -> None:
-        self.writer.write(self.connections[topic], int(round(now * 1e9)) + 1,
-                          self.store.serialize_cdr(msg, msg.__msgtype__))
+    def _write_all(self, connections: tuple, data: tuple, t: int) -> None:
+        write = self.writer.write
+        for connection, raw in zip(connections, data):
+            write(connection, t, raw)
 
     def write_cycle(self, pipeline: BalancePipeline, result, now: float, friction=None) -> None:
         """The cycle's outputs (``friction``: its friction set's numbers, when it got one)."""
-        for topic, msg in (("/comanip/radii", result.radii), ("/comanip/axes", result.axes),
-                           ("/comanip/center", result.center), ("/comanip/horizontal_area", result.horizontal_area)):
-            self._write(topic, msg, now)
-        if result.feasible is not None and FEASIBLE_TOPICS[0] in self.connections:
-            for topic, msg in zip(FEASIBLE_TOPICS, result.feasible):
-                self._write(topic, msg, now)
-        if friction is not None and FRICTION_EMPTY_TOPIC in self.connections:
-            for topic, msg in zip(FEASIBLE_TOPICS + (FRICTION_EMPTY_TOPIC,), pipeline.friction_messages(friction)):
-                self._write(topic, msg, now)
-        if now >= self._next_markers:
-            markers = pipeline.markers(now)
+        t = int(round(now * 1e9)) + 1
+        encoder = self._encoder
+        if encoder.frame_id != pipeline.frame_id:  # the first cycle, or a new model (a new root link)
+            encoder = self._encoder = CycleEncoder(pipeline.frame_id)
+        scale = self.config.marker_scale
+        self._write_all(self._cycle, encoder.cycle(result), t)
+        kind = self.config.feasible_set
+        if kind == FeasibleSet.TORQUE:
+            self._write_all(self._feasible, encoder.feasible(result, scale), t)
+        elif kind == FeasibleSet.FRICTION and friction is not None:
+            self._write_all(self._feasible, encoder.friction(friction, scale), t)
+        if self.schedule.due(Due.MARKERS, now):
+            markers = pipeline.marker_set(now)
             if markers is not None:
-                self._write("/comanip/markers", markers, now)
-            self._next_markers = now + 1.0 / self.config.marker_rate
-        if now >= self._next_diagnostics:
+                self.writer.write(self._markers, t, marker_array_bytes(markers))
+        if self.schedule.due(Due.DIAGNOSTICS, now):
             if self._t0 is not None:
-                self._write("/diagnostics", pipeline.diagnostics(now), now)
+                self.writer.write(self._diagnostics, t, diagnostic_array_bytes(pipeline.diagnostics(now)))
             else:
                 pipeline.window.reset(now)
             self._t0 = now
-            self._next_diagnostics = now + 1.0 / self.config.diagnostics_rate
 
     def close(self, partial_note: str = "") -> Path:
         """Close the bag; its metadata's ``custom_data`` says whether the analysed bag was read whole

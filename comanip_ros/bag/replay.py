@@ -359,7 +359,7 @@ class BlockEvaluator:
 
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
-            result = self.pipeline.finish(prepared, stamp, now, messages=True)
+            result = self.pipeline.finish(prepared, stamp, now, messages=False)
             numbers = BlockNumbers(1, self.config.feasible_set == "torque", self.rows.wants_friction([index]))
             numbers.put(0, result)
             self.rows.evaluated([index], numbers.array(), {0: self.pipeline.last_reason} if result is None else {},

@@ -1,7 +1,7 @@
-"""CDR bytes <-> values: the input messages read straight from their bytes, the per-cycle outputs
-written as bytes. Both serve the 1 kHz paths, the node's and the bag tools'.
+"""CDR bytes -> values: the input messages read straight from their bytes, on the 1 kHz paths of the
+node and the bag tools (the outputs are written by :mod:`.encode`).
 
-**Reading** (:class:`JointStateDecoder`, :class:`ValueDecoder`). ``rosbags``' generic deserialiser
+``rosbags``' generic deserialiser
 builds every nested message object: about 24 us for a 32-joint JointState and 9 us for a
 WrenchStamped, as much as an evaluation for the messages of one sample (rclpy's is no faster). The
 decoders here read the little-endian CDR layout directly and return only what the pipeline reads:
@@ -14,16 +14,6 @@ bytes with the previous message's and decoded only when it changes. Anything els
 a truncated or inconsistent message) falls back to the given store's deserialiser (rosbags', or
 rclpy's in the node), which raises its own error for a corrupt message. Tests compare both on real
 bags and on byte-mutated messages.
-
-**Writing** (:class:`CycleEncoder`). Building four rclpy message objects per cycle costs more than
-the evaluation's Python around Pinocchio (each field setter is a Python call); publishing bytes
-skips that: rclpy's ``Publisher.publish`` takes ``bytes`` as a serialised message. The layout is ROS
-2's little-endian CDR (encapsulation ``CDR_LE``): a 4-byte encapsulation header, then the fields in
-order, each aligned to its size from the start of the payload (strings: a uint32 length that counts
-the NUL, the bytes, the NUL). The numbers are those
-:func:`~comanip_ros.conversion.outputs.ellipsoid_messages` puts in the messages (the same
-:func:`~comanip_ros.conversion.outputs.output_frame`): the tests compare the bytes with rosbags' and
-rclpy's serialisation of those messages.
 """
 
 from __future__ import annotations
@@ -34,8 +24,7 @@ from typing import Optional
 
 import numpy as np
 
-from .messages import duration_parts, imu_values, odometry_values, wrench_force
-from .outputs import feasible_polygon, horizontal_polygon, output_frame
+from .messages import imu_values, odometry_values, wrench_force
 
 _U32 = struct.Struct("<I")
 _HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length
@@ -288,145 +277,4 @@ class ValueDecoder:
         return self._from_message(self._typestore.deserialize_cdr(bytes(raw), self._msgtype))
 
 
-# ---------------------------------------------------------------------------- writing the outputs
-_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
-_FLOAT64 = struct.Struct("<4sd")
-_BOOL = struct.Struct("<4s?")
-
-
-class CycleEncoder:
-    """Encodes ``~/radii``, ``~/axes``, ``~/center`` (stamped, in ``frame_id``) and
-    ``~/horizontal_area`` of one evaluation. The frame is fixed, so each message is one
-    precompiled ``struct`` pack."""
-
-    def __init__(self, frame_id: str):
-        frame = frame_id.encode("utf-8") + b"\x00"
-        # payload: stamp (int32 sec, uint32 nanosec), frame_id length and bytes, then float64s 8-aligned
-        pad = -(8 + 4 + len(frame)) % 8
-        layout = f"<4siII{len(frame)}s{pad}x"
-        self.frame_id = frame_id
-        self._frame = (len(frame), frame)
-        self._vector3_stamped = struct.Struct(layout + "3d")
-        self._pose_stamped = struct.Struct(layout + "7d")
-        # PolygonStamped: the header, then a sequence of Point32 (uint32 count, float32 x y z each)
-        self._polygon_head = struct.Struct(f"<4siII{len(frame)}s{-(8 + 4 + len(frame)) % 4}xI")
-
-    def vector3_stamped(self, sec: int, nanosec: int, x: float, y: float, z: float) -> bytes:
-        """``geometry_msgs/Vector3Stamped``."""
-        return self._vector3_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, x, y, z)
-
-    def pose_stamped(self, sec: int, nanosec: int, position, orientation) -> bytes:
-        """``geometry_msgs/PoseStamped``: position (x, y, z), orientation (x, y, z, w)."""
-        return self._pose_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, *position, *orientation)
-
-    @staticmethod
-    def float64(value: float) -> bytes:
-        """``std_msgs/Float64``."""
-        return _FLOAT64.pack(_ENCAPSULATION, value)
-
-    def feasible(self, result, scale: float) -> tuple[bytes, bytes, bytes]:
-        """``(~/feasible/horizontal_area, ~/feasible/guaranteed_acceleration,
-        ~/feasible/horizontal_polygon)`` of a cycle's torque-limit set
-        (:func:`~comanip_ros.conversion.outputs.feasible_messages`), ``scale`` as the markers'."""
-        z = result.ellipsoid.feasible
-        h = z.horizontal
-        points = feasible_polygon(z, result.rotation, result.com, scale)
-        stamp = result.stamp
-        head = self._polygon_head.pack(_ENCAPSULATION, int(stamp.sec), int(stamp.nanosec), *self._frame, len(points))
-        return (_FLOAT64.pack(_ENCAPSULATION, float(h.area)),
-                _FLOAT64.pack(_ENCAPSULATION, float(h.guaranteed_acceleration)),
-                head + points.astype("<f4").tobytes())
-
-    def friction(self, numbers, scale: float) -> tuple[bytes, bytes, bytes, bytes]:
-        """The friction set's :func:`~comanip_ros.conversion.outputs.friction_messages`."""
-        points = horizontal_polygon(numbers.vertices, numbers.center, numbers.rotation, numbers.com, scale)
-        stamp = numbers.stamp
-        head = self._polygon_head.pack(_ENCAPSULATION, int(stamp.sec), int(stamp.nanosec), *self._frame, len(points))
-        return (_FLOAT64.pack(_ENCAPSULATION, float(numbers.area)),
-                _FLOAT64.pack(_ENCAPSULATION, float(numbers.guaranteed_acceleration)),
-                head + points.astype("<f4").tobytes(), _BOOL.pack(_ENCAPSULATION, bool(numbers.empty)))
-
-    def cycle(self, result) -> tuple[bytes, bytes, bytes, bytes]:
-        """``(radii, axes, center, horizontal_area)`` of a
-        :class:`~comanip_ros.pipeline.pipeline.CycleResult`, stamped with its joint state's stamp."""
-        (r1, r2, r3), quaternion, (cx, cy, cz) = output_frame(result.ellipsoid, result.rotation)
-        stamp = result.stamp
-        sec, nanosec = int(stamp.sec), int(stamp.nanosec)
-        return (self._vector3_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, r1, r2, r3),
-                self._pose_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, *result.com.tolist(), *quaternion),
-                self._vector3_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, cx, cy, cz),
-                _FLOAT64.pack(_ENCAPSULATION, float(result.ellipsoid.horizontal_area)))
-
-
-class _Writer:
-    """Little-endian CDR into a bytearray, each value aligned to its size from the payload's start."""
-
-    __slots__ = ("buf",)
-
-    def __init__(self):
-        self.buf = bytearray(_ENCAPSULATION)
-
-    def align(self, size: int) -> None:
-        self.buf += b"\x00" * (-(len(self.buf) - 4) % size)
-
-    def pack(self, size: int, fmt: struct.Struct, *values) -> None:
-        self.align(size)
-        self.buf += fmt.pack(*values)
-
-    def string(self, text: str) -> None:
-        data = text.encode("utf-8") + b"\x00"
-        self.pack(4, _U32, len(data))
-        self.buf += data
-
-    def stamp(self, stamp) -> None:
-        self.pack(4, _STAMP, int(stamp.sec), int(stamp.nanosec))
-
-    def array(self, values: np.ndarray, dtype: str, size: int) -> None:
-        """A sequence of fixed-size structs of ``size``-byte numbers (the rows of ``values``)."""
-        self.pack(4, _U32, len(values))
-        if len(values):
-            self.align(size)
-            self.buf += np.ascontiguousarray(values, dtype=dtype).tobytes()
-
-
-_F4 = struct.Struct("<4f")
-_I3 = struct.Struct("<3i")
-_DURATION = struct.Struct("<iI")
-_7D = struct.Struct("<7d")
-
-
-def marker_array_bytes(markers) -> bytes:
-    """``visualization_msgs/MarkerArray`` of a :class:`~comanip_ros.conversion.outputs.MarkerSet`
-    as serialised bytes (the same message :func:`~comanip_ros.conversion.outputs.marker_array` builds):
-    the points and colours are written as the arrays' bytes."""
-    w = _Writer()
-    w.pack(4, _U32, len(markers.specs))
-    for m in markers.specs:
-        stamp = markers.stamp if m.stamp is None else m.stamp
-        w.stamp(stamp)
-        w.string(markers.frame_id)
-        w.string(m.ns)
-        w.pack(4, _I3, 0, m.kind, m.action)
-        w.pack(8, _7D, *m.position, *m.orientation)
-        w.pack(8, _D3, *m.scale)
-        w.pack(4, _F4, *m.rgba)
-        w.pack(4, _DURATION, *duration_parts(m.lifetime))
-        w.buf += b"\x00"  # frame_locked
-        w.array(m.points, "<f8", 8)
-        w.array(m.colors, "<f4", 4)
-        w.string("")  # texture_resource
-        w.stamp(stamp)  # texture: CompressedImage (header, format, data)
-        w.string("")
-        w.string("")
-        w.pack(4, _U32, 0)
-        w.pack(4, _U32, 0)  # uv_coordinates
-        w.string(m.text)
-        w.string("")  # mesh_resource
-        w.string("")  # mesh_file: filename, data
-        w.pack(4, _U32, 0)
-        w.buf += b"\x00"  # mesh_use_embedded_materials
-    return bytes(w.buf)
-
-
-__all__ = ["CycleEncoder", "JointStateBlock", "JointStateDecoder", "JointStateSample", "Stamp", "ValueDecoder",
-           "marker_array_bytes"]
+__all__ = ["JointStateBlock", "JointStateDecoder", "JointStateSample", "Stamp", "ValueDecoder"]

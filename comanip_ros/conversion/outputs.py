@@ -172,7 +172,7 @@ _NO_POINTS.flags.writeable = _NO_COLORS.flags.writeable = False
 @dataclass(frozen=True)
 class MarkerSpec:
     """What one Marker (id 0 of its namespace) says, as numbers: :func:`marker_array` makes the
-    message objects of a list of them (bags, tests), :func:`~comanip_ros.conversion.cdr.marker_array_bytes`
+    message objects of a list of them (bags, tests), :func:`~comanip_ros.conversion.encode.marker_array_bytes`
     its serialised bytes (the node). A feasible set's mesh has thousands of points: as an ``(n, 3)``
     array they cost microseconds to serialise, as Point objects milliseconds."""
 

@@ -3,17 +3,15 @@
 It declares the parameters (with descriptions and ranges; run-time ones writable), validates them
 with the pipeline's schema (unknown names included, as the bag tools do), and wires the pipeline to
 ROS: the inputs (joint states, contacts, odometry, IMU) go through :class:`~.inputs.InputLoop`,
-which takes them as raw CDR in send order in a thread of its own and whose outputs are published
-as serialised messages (:class:`~comanip_ros.conversion.cdr.CycleEncoder`); the markers and
-diagnostics timers run in that thread too. The executor runs the parameter services,
+which takes them as raw CDR in send order in a thread of its own; the outputs are the topics of
+:mod:`comanip_ros.pipeline.outputs` (publishers made from its table), published as the bytes of
+:mod:`comanip_ros.conversion.encode` (the output bag writes the same); the markers and
+diagnostics timers run in the input loop's thread too. The executor runs the parameter services,
 ``/robot_description`` and ``/clock``; one lock keeps the two threads from using the pipeline at once.
 
 Topics: subscribes ``joint_states`` (configurable list), ``/robot_description``, each contact's
-topic, odometry / IMU if configured; publishes ``~/radii``, ``~/axes``, ``~/center``,
-``~/horizontal_area``, ``~/markers``, ``/diagnostics`` and, with ``feasible_set: torque``,
-``~/feasible/horizontal_area``, ``~/feasible/guaranteed_acceleration`` and
-``~/feasible/horizontal_polygon`` (with ``friction``, ``~/feasible/friction_empty`` too), advertised
-only while that set is selected.
+topic, odometry / IMU if configured; publishes the topics of ``pipeline.outputs.output_topics``
+(``~/feasible/*`` advertised only while their set is selected).
 """
 
 from __future__ import annotations
@@ -27,13 +25,19 @@ import sys
 import threading
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterAlreadyDeclaredException,
 )
 from rclpy.executors import ExternalShutdownException
+
 # Private rclpy API, on purpose: rcl's errors have no public class (rclpy raises its C extension's
 # RCLError); test/test_node_rclpy_private.py fails when a ROS release changes it.
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -41,13 +45,26 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from ..conversion.cdr import CycleEncoder, JointStateDecoder, ValueDecoder, marker_array_bytes
+from ..conversion.cdr import JointStateDecoder, ValueDecoder
+from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import TYPE_NAMES, MessageTypes
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
-from ..pipeline.friction_supervisor import FRICTION_SUPERVISION_PERIOD, FrictionSupervisor
+from ..pipeline.friction_supervisor import (
+    FRICTION_SUPERVISION_PERIOD,
+    FrictionSupervisor,
+)
+from ..pipeline.outputs import (
+    CYCLE_TOPICS,
+    DIAGNOSTICS_TOPIC,
+    FEASIBLE_TOPICS,
+    MARKERS_TOPIC,
+    Due,
+    output_topics,
+    period,
+)
 from ..pipeline.pipeline import excerpt
 from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
@@ -58,13 +75,6 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=R
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: The ``~/feasible/...`` topics of each ``feasible_set``, in the order of CycleEncoder.feasible /
-#: .friction's messages, and their message types. (Keyed by the parameter's text, which a
-#: FeasibleSet equals and hashes as: test_metrics_record.py reads this table as a literal.)
-FEASIBLE_TOPICS = {"none": (), "torque": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon"),
-                   "friction": ("horizontal_area", "guaranteed_acceleration", "horizontal_polygon", "friction_empty")}
-FEASIBLE_TYPES = {"horizontal_area": "Float64", "guaranteed_acceleration": "Float64",
-                  "horizontal_polygon": "PolygonStamped", "friction_empty": "Bool"}
 RCLError = _rclpy.RCLError  # what rcl raises (an unreadable parameter file ...)
 #: s: the executor's longest wait. rclpy's signal thread wakes the executors (sigint guard
 #: conditions) *before* it shuts the contexts down; an executor woken in between sees a valid context,
@@ -130,24 +140,21 @@ class ComanipNode(Node):
         self.pipeline_lock = threading.Lock()
         self.callback_errors = 0
 
-        self.pub_radii = self.create_publisher(self.types.Vector3Stamped, "~/radii", OUTPUT_QOS)
-        self.pub_axes = self.create_publisher(self.types.PoseStamped, "~/axes", OUTPUT_QOS)
-        self.pub_center = self.create_publisher(self.types.Vector3Stamped, "~/center", OUTPUT_QOS)
-        self.pub_area = self.create_publisher(self.types.Float64, "~/horizontal_area", OUTPUT_QOS)
-        self.pub_markers = self.create_publisher(self.types.MarkerArray, "~/markers", OUTPUT_QOS)
-        self.pub_diagnostics = self.create_publisher(self.types.DiagnosticArray, "/diagnostics", OUTPUT_QOS)
-        # the feasible set's outputs: advertised while a set is selected (switchable at run time)
-        self.feasible_publishers: dict = {}
-        self._feasible_publish: tuple = ()  # their publish methods in FEASIBLE_TOPICS' order
-        self._update_feasible_publishers()
+        # the topics of pipeline/outputs.py: those of every set now, the feasible set's while it is
+        # selected (switchable at run time); each publishes the encoder's bytes
+        self.output_publishers: dict = {}
+        self._update_output_publishers()
+        self._cycle_publish = tuple(self.output_publishers[t.name].publish for t in CYCLE_TOPICS)
+        self.pub_markers = self.output_publishers[MARKERS_TOPIC.name]
+        self.pub_diagnostics = self.output_publishers[DIAGNOSTICS_TOPIC.name]
         # feasible_set friction: a worker process, replaced when it fails (pipeline/friction_supervisor.py)
         self.friction_supervisor = FrictionSupervisor(self._on_friction)
         self.pipeline.status_prefix = self.get_fully_qualified_name().lstrip("/")  # as diagnostic_updater
         self._encoder = CycleEncoder(getattr(self.pipeline, "frame_id", ""))
 
         group = TakenByInputLoop()
-        self.marker_timer = self.create_timer(1.0 / self.config.marker_rate, _never_called, callback_group=group)
-        self.diagnostics_timer = self.create_timer(1.0 / self.config.diagnostics_rate, _never_called,
+        self.marker_timer = self.create_timer(period(Due.MARKERS, self.config), _never_called, callback_group=group)
+        self.diagnostics_timer = self.create_timer(period(Due.DIAGNOSTICS, self.config), _never_called,
                                                    callback_group=group)
         self.friction_timer = self.create_timer(FRICTION_SUPERVISION_PERIOD, _never_called, callback_group=group)
         self._update_friction_worker()
@@ -228,28 +235,30 @@ class ComanipNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc))
             self.config = self.pipeline.config
             if "feasible_set" in changes:  # (under the lock: no cycle publishes on a publisher destroyed here)
-                self._update_feasible_publishers()
+                self._update_output_publishers()
         if "feasible_set" in changes:
             self._update_friction_worker()
-        for timer, rate in ((self.marker_timer, "marker_rate"), (self.diagnostics_timer, "diagnostics_rate")):
+        for timer, rate, due in ((self.marker_timer, "marker_rate", Due.MARKERS),
+                                 (self.diagnostics_timer, "diagnostics_rate", Due.DIAGNOSTICS)):
             if rate in changes:  # the input loop waits on these timers: change them, do not replace them
-                timer.timer_period_ns = int(round(1e9 / getattr(self.config, rate)))
+                timer.timer_period_ns = int(round(1e9 * period(due, self.config)))
                 timer.reset()
         self.get_logger().info(f"parameters changed: {changes}")
         return SetParametersResult(successful=True, reason="")
 
-    def _update_feasible_publishers(self) -> None:
-        """The ``~/feasible/*`` publishers of the selected ``feasible_set`` made, the others destroyed
-        (a topic nobody will publish on is not advertised). Called at start and, under the pipeline's
-        lock, when ``feasible_set`` changes."""
-        wanted = FEASIBLE_TOPICS[self.config.feasible_set]
-        for name in [n for n in self.feasible_publishers if n not in wanted]:
-            self.destroy_publisher(self.feasible_publishers.pop(name))
-        for name in wanted:
-            if name not in self.feasible_publishers:
-                cls = getattr(self.types, FEASIBLE_TYPES[name])
-                self.feasible_publishers[name] = self.create_publisher(cls, f"~/feasible/{name}", OUTPUT_QOS)
-        self._feasible_publish = tuple(self.feasible_publishers[name].publish for name in wanted)
+    def _update_output_publishers(self) -> None:
+        """The publishers of the selected ``feasible_set``'s topics made (``pipeline/outputs.py``), the
+        others destroyed (a topic nobody will publish on is not advertised). Called at start and, under
+        the pipeline's lock, when ``feasible_set`` changes."""
+        wanted = {t.name: t for t in output_topics(self.config.feasible_set)}
+        for name in [n for n in self.output_publishers if n not in wanted]:
+            self.destroy_publisher(self.output_publishers.pop(name))
+        for name, topic in wanted.items():
+            if name not in self.output_publishers:
+                cls = self.types.classes[TYPE_NAMES[topic.msgtype]]
+                self.output_publishers[name] = self.create_publisher(cls, name, OUTPUT_QOS)
+        self._feasible_publish = tuple(self.output_publishers[t.name].publish
+                                       for t in FEASIBLE_TOPICS[FeasibleSet(self.config.feasible_set)])
 
     # ------------------------------------------------------------------ inputs
     def _make_inputs(self, group: TakenByInputLoop) -> list[Input]:
@@ -285,7 +294,7 @@ class ComanipNode(Node):
 
     def _joint_state_handler(self, decoder: JointStateDecoder, topic: str):
         pipeline = self.pipeline
-        publishers = (self.pub_radii.publish, self.pub_axes.publish, self.pub_center.publish, self.pub_area.publish)
+        publishers = self._cycle_publish
 
         def handle(raw: bytes, now: float) -> None:
             try:
@@ -416,7 +425,7 @@ class ComanipNode(Node):
         with self.pipeline_lock:
             self.pipeline.friction_worker_state = state
             diagnostics = self.pipeline.diagnostics(self._now())
-        self.pub_diagnostics.publish(diagnostics)
+        self.pub_diagnostics.publish(diagnostic_array_bytes(diagnostics))
 
 
 def _never_called(*args) -> None:
