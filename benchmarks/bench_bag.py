@@ -11,7 +11,9 @@ one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping th
 ``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
 in a fresh interpreter with the tree first on PYTHONPATH, the trees' turns alternating over
 ``--rounds`` rounds (the machine's noise hits all alike); prints each tree's best throughput and its
-ratio to the first tree's, and the same of the medians.
+ratio to the first tree's, and the same of the medians. ``--write-bag`` has each analysis of
+``--trees`` write the output bag too, ``--feasible-set torque`` evaluate the torque-limit set (its
+topics and mesh markers in the output bag).
 """
 
 from __future__ import annotations
@@ -41,11 +43,13 @@ def main(argv=None) -> int:
     parser.add_argument("--breakdown", action="store_true", help="time the parts of one analysis per sample")
     parser.add_argument("--trees", nargs="+", metavar="DIR", help="compare these source trees (PYTHONPATH each)")
     parser.add_argument("--rounds", type=int, default=5, help="rounds of --trees")
+    parser.add_argument("--write-bag", action="store_true", help="--trees: write the output bag as well")
+    parser.add_argument("--feasible-set", default="none", choices=("none", "torque"), help="--trees: the set evaluated")
     parser.add_argument("--time-bag", metavar="BAG", help=argparse.SUPPRESS)  # --trees' child: one tree's rate
     args = parser.parse_args(argv)
-    config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
+    config = PipelineConfig.from_parameters(dict(TALOS_PARAMETERS, feasible_set=args.feasible_set))
     if args.time_bag:
-        return _time_bag(Path(args.time_bag), config)
+        return _time_bag(Path(args.time_bag), config, args.write_bag)
     if args.trees:
         return _compare_trees(args)
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,8 +94,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def _time_bag(bag: Path, config: PipelineConfig) -> int:
-    """Print this interpreter's comanip_ros and its best analysis throughput of ``bag`` (1 process) of two."""
+def _time_bag(bag: Path, config: PipelineConfig, write_bag: bool = False) -> int:
+    """Print this interpreter's comanip_ros and its best analysis throughput of ``bag`` (1 process) of two
+    (``write_bag``: the output bag written too)."""
     import comanip_ros
 
     rates = []
@@ -99,7 +104,8 @@ def _time_bag(bag: Path, config: PipelineConfig) -> int:
         for k in range(2):  # the first also pays the lazy imports and the model's loading
             gc.collect()
             start = time.perf_counter()
-            summary = analyze_bag(bag, config, Path(tmp) / f"out{k}", figure=False)
+            out = Path(tmp) / f"out{k}"
+            summary = analyze_bag(bag, config, out, figure=False, write_bag=out / "bag" if write_bag else None)
             rates.append(summary.samples_read / (time.perf_counter() - start))
     print(f"{Path(comanip_ros.__file__).parent} {max(rates)!r}")
     return 0
@@ -115,14 +121,16 @@ def _compare_trees(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "talos"
         write_demo_bag(bag, duration=args.seconds, rate=args.rate)
-        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; {args.rounds} rounds, the trees' turns alternating")
+        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; {args.rounds} rounds, the trees' turns alternating"
+              f"; feasible_set {args.feasible_set}{', output bag written' if args.write_bag else ''}")
         rates: dict = {tree: [] for tree in trees}
         for r in range(args.rounds):
             for tree in (trees if r % 2 == 0 else trees[::-1]):
                 path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
                 env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
-                done = subprocess.run([sys.executable, __file__, "--time-bag", str(bag)], env=env, capture_output=True,
-                                      text=True, check=False)
+                command = [sys.executable, __file__, "--time-bag", str(bag), "--feasible-set", args.feasible_set]
+                done = subprocess.run(command + (["--write-bag"] if args.write_bag else []), env=env,
+                                      capture_output=True, text=True, check=False)
                 if done.returncode:
                     print(done.stderr, file=sys.stderr)
                     return 1

@@ -873,3 +873,33 @@ def test_the_markers_bytes_are_what_rclpy_serialises():
     stale = pipeline.marker_set(100.0)
     assert {m.action for m in stale.specs} == {2}
     assert marker_array_bytes(stale) == bytes(serialize_message(marker_array(types, stale)))
+
+
+def test_the_diagnostics_bytes_are_what_rclpy_serialises():
+    """The node publishes ``/diagnostics`` as the bytes the output bag writes (``diagnostic_array_bytes``,
+    from the rclpy DiagnosticArray the pipeline builds: levels are bytes there): rclpy's serialisation
+    of the same message gives the same bytes, every level and non-ASCII text included."""
+    from rclpy.serialization import serialize_message
+
+    from comanip_ros.conversion.encode import diagnostic_array_bytes
+    from comanip_ros.conversion.messages import MessageTypes
+    from comanip_ros.pipeline import BalancePipeline, PipelineConfig
+
+    types = MessageTypes.from_ros()
+    robot = PRESETS["talos"].load()
+    q = PRESETS["talos"].standing_configuration(robot)
+    pipeline = BalancePipeline(PipelineConfig.from_parameters(talos_params(feasible_set="friction")), types)
+    pipeline.status_prefix = "r1/comanip_ü"
+    msg = JointState(name=[j.name for j in robot.joints], position=[float(q[j.idx_q]) for j in robot.joints])
+    levels = set()
+    for k in range(3):
+        msg.header.stamp.sec = 12 + k
+        pipeline.on_joint_state(msg, now=0.6 * k)
+        array_msg = pipeline.diagnostics(0.6 * k + 0.1)
+        levels |= {s.level for s in array_msg.status}
+        assert diagnostic_array_bytes(array_msg) == bytes(serialize_message(array_msg))
+    assert len(levels) >= 2
+    cls = types.DiagnosticStatus
+    every = types.DiagnosticArray(status=[cls(level=level, name="ä" * k, values=[types.KeyValue(key="k", value="v")])
+                                          for k, level in enumerate((cls.OK, cls.WARN, cls.ERROR, cls.STALE))])
+    assert diagnostic_array_bytes(every) == bytes(serialize_message(every))

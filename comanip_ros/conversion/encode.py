@@ -18,10 +18,11 @@ and, under ROS, with rclpy's (``test/test_node_ros.py``).
 Why written by hand, not generated from the message definitions (rosbags' typestore gives each
 type's fields): a serialiser generated field by field walks the message's nested fields in Python
 for every message; rosbags' own generated serialiser does, and on top needs the message objects
-built. Measured (Talos, one cycle's four messages): building them and serialising with rosbags takes
-about 19 us, the fixed-layout ``struct`` packs here about 3 us (a stamped message of a fixed frame is
-one precompiled ``struct.Struct``; a mesh marker's thousands of points are one array's bytes, where
-Point objects cost milliseconds). The node's per-cycle budget at 1 kHz is about 1 ms, the bag
+built. Measured (Talos, one cycle's four messages, 2 busy cores): rosbags' serialiser takes about
+29 us for the four messages once built, and building them about 12 us more; the ``struct`` packs here
+about 9 us (beside the 11 us of the output frame, which both need): a stamped message of a fixed
+frame is one precompiled ``struct.Struct``, and a mesh marker's thousands of points are one array's
+bytes, where Point objects cost milliseconds. The node's per-cycle budget at 1 kHz is about 1 ms, the bag
 tools' analysis some 100 us per sample: the generic path would cost them both, so the layouts stay
 written here, each against rosbags' serialiser in the tests.
 """
