@@ -1,5 +1,15 @@
 """Output messages: the ellipsoid as ROS messages, RViz/Foxglove markers and diagnostics.
 
+The numbers the outputs carry (:func:`output_frame`, the polygons, the :class:`MarkerSpec` of each
+marker) are made here once; the node and the output bag write them as bytes of
+:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`feasible_messages`,
+:func:`friction_messages`, :func:`marker_array`) remain for the tests, which serialise them with
+rosbags' and rclpy's serialisers as the independent truth of those bytes, and for Python callers
+who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its ``markers`` and
+``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+:func:`diagnostic_status` and :func:`diagnostic_array` build the diagnostics the pipeline returns
+(both shells then write :func:`~.encode.diagnostic_array_bytes` of them).
+
 All vectors are expressed in the output frame (by default the base frame, ``frame_id``), given as
 ``R`` = world-from-output rotation; the horizontal plane is the world's (normal against gravity).
 
