@@ -1,5 +1,15 @@
 """Output messages: the ellipsoid as ROS messages, RViz/Foxglove markers and diagnostics.
 
+The numbers the outputs carry (:func:`output_frame`, the polygons, the :class:`MarkerSpec` of each
+marker) are made here once; the node and the output bag write them as bytes of
+:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`feasible_messages`,
+:func:`friction_messages`, :func:`marker_array`) remain for the tests, which serialise them with
+rosbags' and rclpy's serialisers as the independent truth of those bytes, and for Python callers
+who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its ``markers`` and
+``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+:func:`diagnostic_status` and :func:`diagnostic_array` build the diagnostics the pipeline returns
+(both shells then write :func:`~.encode.diagnostic_array_bytes` of them).
+
 All vectors are expressed in the output frame (by default the base frame, ``frame_id``), given as
 ``R`` = world-from-output rotation; the horizontal plane is the world's (normal against gravity).
 
@@ -172,7 +182,7 @@ _NO_POINTS.flags.writeable = _NO_COLORS.flags.writeable = False
 @dataclass(frozen=True)
 class MarkerSpec:
     """What one Marker (id 0 of its namespace) says, as numbers: :func:`marker_array` makes the
-    message objects of a list of them (bags, tests), :func:`~comanip_ros.conversion.cdr.marker_array_bytes`
+    message objects of a list of them (bags, tests), :func:`~comanip_ros.conversion.encode.marker_array_bytes`
     its serialised bytes (the node). A feasible set's mesh has thousands of points: as an ``(n, 3)``
     array they cost microseconds to serialise, as Point objects milliseconds."""
 
