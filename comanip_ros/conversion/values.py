@@ -20,8 +20,8 @@ from typing import Collection, Optional
 
 import numpy as np
 
-from ..core.ellipsoid import Ellipsoid
 from ..core.feasible_set import FeasibleSet
+from ..feasible.evaluation import Evaluation
 from .outputs import rotations_to_quaternions
 
 #: The frames :func:`cycle_values` gives vectors in.
@@ -32,12 +32,12 @@ _LEVEL_CUT = frozenset(("friction_level_cut_area", "friction_level_cut_guarantee
 ON_REQUEST = frozenset(("torque_volume",)) | _LEVEL_CUT
 
 
-def cycle_values(ellipsoid: Ellipsoid, feasible_set=FeasibleSet.NONE, *, friction=None, frame: str = "world",
+def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, friction=None, frame: str = "world",
                  rotation: Optional[np.ndarray] = None, contacts: Optional[tuple] = None,
                  extra: Collection[str] = ()) -> dict:
     """The record's metrics of one evaluation, by name.
 
-    :param ellipsoid: the evaluation's :class:`~comanip_ros.core.ellipsoid.Ellipsoid` (world frame).
+    :param ellipsoid: the evaluation (:class:`~comanip_ros.feasible.evaluation.Evaluation`, world frame).
     :param feasible_set: with ``torque``, the torque-limit set's numbers (``ellipsoid.feasible``).
     :param friction: a friction set's numbers (``pipeline.friction.FrictionNumbers``) or the set itself
         (:func:`friction_values`) to give, or None.
@@ -64,7 +64,8 @@ def cycle_values(ellipsoid: Ellipsoid, feasible_set=FeasibleSet.NONE, *, frictio
     if feasible_set == FeasibleSet.TORQUE:  # (a str enum: its text too; no FeasibleSet() per call)
         z = e.feasible
         h, cut = z.horizontal, z.level_cut
-        values.update(torque_horizontal_area=float(h.area), torque_guaranteed_acceleration=float(h.guaranteed_acceleration),
+        values.update(torque_horizontal_area=float(h.area),
+                      torque_guaranteed_acceleration=float(h.guaranteed_acceleration),
                       torque_level_cut_area=float(cut.area),
                       torque_level_cut_guaranteed_acceleration=float(cut.guaranteed_acceleration),
                       s_in=float(z.s_in), s_out=float(z.s_out))

@@ -92,7 +92,8 @@ OUTPUT_TOPICS: tuple[OutputTopic, ...] = _merged()
 
 
 def output_topics(feasible_set) -> tuple[OutputTopic, ...]:
-    """The topics that exist with ``feasible_set`` (a :class:`FeasibleSet` or its text), in :data:`OUTPUT_TOPICS`' order."""
+    """The topics that exist with ``feasible_set`` (a :class:`FeasibleSet` or its text), in
+    :data:`OUTPUT_TOPICS`' order."""
     kind = FeasibleSet(feasible_set)
     return tuple(t for t in OUTPUT_TOPICS if kind in t.feasible_sets)
 
