@@ -41,7 +41,6 @@ NOT_YET_CLEAN = (
     "comanip_ros/core/analyzer.py",
     "comanip_ros/core/dynamics.py",
     "comanip_ros/pipeline/config.py",
-    "comanip_ros/pipeline/diagnostics.py",
     "comanip_ros/ros/inputs.py",
     "comanip_ros/ros/node.py",
     "comanip_ros/study/__init__.py",

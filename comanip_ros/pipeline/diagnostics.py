@@ -16,6 +16,7 @@ none is on the per-cycle path.
 from __future__ import annotations
 
 import math
+from typing import Mapping
 
 from ..conversion.outputs import diagnostic_status
 from ..conversion.values import cycle_values
@@ -43,7 +44,7 @@ def status_name(s: PipelineSnapshot, task: str) -> str:
 
 def model_status(s: PipelineSnapshot, hw: str):
     types, w = s.types, s.window
-    values = {}
+    values: dict[str, object] = {}
     if s.ignored_descriptions:
         values["topic descriptions ignored"] = s.ignored_descriptions
     refused = w.rejected.get("description", 0)
@@ -64,7 +65,7 @@ def joint_states_status(s: PipelineSnapshot, hw: str):
     cfg, w = s.config, s.window
     mine = w.rejected_of("joint_states")
     rejected = sum(mine.values())
-    values = {"messages in window": w.joint_states, "rejected in window": rejected,
+    values: dict[str, object] = {"messages in window": w.joint_states, "rejected in window": rejected,
               "rejected total": sum(v for k, v in s.totals.items()
                                     if k.startswith("rejected_") and k[9:] not in REJECTION_INPUTS)}
     values.update({f"rejected ({k})": n for k, n in sorted(mine.items())})
@@ -90,7 +91,7 @@ def joint_states_status(s: PipelineSnapshot, hw: str):
 def contacts_status(s: PipelineSnapshot, hw: str):
     cfg, w = s.config, s.window
     active = s.active_contacts
-    values = {}
+    values: dict[str, object] = {}
     for c in s.contacts:
         force = "" if math.isnan(c.normal_force) else f", normal force {c.normal_force:.1f} N"
         values[c.frame] = f"{c.kind}, {c.source}: {c.state}, {'in contact' if c.in_force else 'no contact'}{force}"
@@ -115,7 +116,7 @@ def contacts_status(s: PipelineSnapshot, hw: str):
 def base_status(s: PipelineSnapshot, hw: str):
     cfg, w = s.config, s.window
     rejected = w.rejected.get("base", 0)
-    values = {"rejected in window": rejected} if rejected else {}
+    values: dict[str, object] = {"rejected in window": rejected} if rejected else {}
     note = f"; {rejected} message(s) rejected: {w.last_error.get('base orientation', '')}" if rejected else ""
     base = s.last.base if s.last is not None else None
     if base is None:
@@ -129,7 +130,7 @@ def base_status(s: PipelineSnapshot, hw: str):
 
 def evaluation_status(s: PipelineSnapshot, hw: str):
     cfg, w, now = s.config, s.window, s.now
-    values = {"evaluations in window": w.evaluations, "skipped by max_rate": w.rate_skipped,
+    values: dict[str, object] = {"evaluations in window": w.evaluations, "skipped by max_rate": w.rate_skipped,
               "evaluations total": s.totals.get("evaluations", 0)}
     if w.evaluations:
         values["mean time (us)"] = 1e6 * w.eval_time_sum / w.evaluations
@@ -172,10 +173,10 @@ def balance_status(s: PipelineSnapshot, hw: str):
         return diagnostic_status(s.types, "STALE", status_name(s, "balance"), "no recent evaluation", hw, {})
     f = s.fresh_friction if cfg.feasible_set == FeasibleSet.FRICTION else None
     n = cycle_values(last.ellipsoid, cfg.feasible_set, friction=f, contacts=last.contacts)
+    level = cycle_level(cfg, n, cfg.feasible_set)
     area = n["horizontal_area"]
-    level = balance_level(area, cfg.area_warn, cfg.area_error)
     message = f"horizontal area {area:.1f} (m/s^2)^2"
-    values = {"horizontal_area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
+    values: dict[str, object] = {"horizontal_area": area, "area_warn": cfg.area_warn, "area_error": cfg.area_error,
               "radii": " ".join(f"{r:.2f}" for r in n["radii"]), "contact_count": n["contact_count"]}
     thresholds = {"guaranteed_acceleration_warn": cfg.guaranteed_acceleration_warn,
                   "guaranteed_acceleration_error": cfg.guaranteed_acceleration_error}
@@ -183,25 +184,39 @@ def balance_status(s: PipelineSnapshot, hw: str):
         if f is None:
             message += "; friction set: none yet" + (f" ({s.friction_error})" if s.friction_error else "")
         elif f.empty:
-            level = "ERROR"
             message += f"; friction set EMPTY: no torque in the box keeps every contact ({f.most_violated} " \
                        f"the most violated)"
             values.update({key: n[key] for key in _EMPTY_KEYS})
         else:
             guaranteed = n["friction_guaranteed_acceleration"]
-            level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
-                                                     cfg.guaranteed_acceleration_error))
             message += f"; friction set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
             values.update({key: n[key] for key in _FRICTION_KEYS})
             values.update(thresholds)
     if cfg.feasible_set == FeasibleSet.TORQUE:
         guaranteed = n["torque_guaranteed_acceleration"]
-        level = worst_level(level, balance_level(guaranteed, cfg.guaranteed_acceleration_warn,
-                                                 cfg.guaranteed_acceleration_error))
         message += f"; torque-limit set: guaranteed horizontal acceleration {guaranteed:.2f} m/s^2"
         values.update({key: n[key] for key in _TORQUE_KEYS})
         values.update(thresholds)
     return diagnostic_status(s.types, level, status_name(s, "balance"), message, hw, values)
+
+
+def cycle_level(config, values: Mapping, feasible_set) -> str:
+    """The balance level (OK, WARN or ERROR) of one cycle's numbers (``values``: :func:`cycle_values`' keys):
+    the horizontal area against ``area_warn`` / ``area_error`` and, with ``feasible_set`` torque or friction,
+    the set's guaranteed acceleration against ``guaranteed_acceleration_warn`` / ``_error``; ERROR for an
+    empty friction set. A friction set not in ``values`` (none yet) leaves the area's level. The balance
+    status and the stamped metrics message both read it."""
+    level = balance_level(values["horizontal_area"], config.area_warn, config.area_error)
+    if feasible_set == FeasibleSet.FRICTION and "friction_empty" in values:
+        if values["friction_empty"]:
+            return "ERROR"
+        guaranteed = values["friction_guaranteed_acceleration"]
+    elif feasible_set == FeasibleSet.TORQUE:
+        guaranteed = values["torque_guaranteed_acceleration"]
+    else:
+        return level
+    return worst_level(level, balance_level(guaranteed, config.guaranteed_acceleration_warn,
+                                            config.guaranteed_acceleration_error))
 
 
 def friction_status(s: PipelineSnapshot, hw: str):
@@ -210,7 +225,7 @@ def friction_status(s: PipelineSnapshot, hw: str):
     :meth:`~.pipeline.BalancePipeline.fresh_friction` allows), WARN while
     the node's worker starts."""
     name, f, last, now = status_name(s, "friction set"), s.fresh_friction, s.last, s.now
-    values = {"worker": s.friction_worker_state} if s.friction_worker_state else {}
+    values: dict[str, object] = {"worker": s.friction_worker_state} if s.friction_worker_state else {}
     if s.friction is not None:
         values["age of the last set (s)"] = now - s.friction.now
     if last is None or now - last.now > s.config.joint_timeout:
@@ -250,4 +265,4 @@ def _q(quat) -> str:
 
 #: (CONTACT_UNKNOWN, REJECTION_INPUTS, Window, WindowCounts: from .window, still importable from here)
 __all__ = ["CONTACT_UNKNOWN", "MIN_DIAGNOSTICS_WINDOW", "REJECTION_INPUTS", "Window", "WindowCounts", "balance_level",
-           "statuses", "status_name", "worst_level"]
+           "cycle_level", "statuses", "status_name", "worst_level"]

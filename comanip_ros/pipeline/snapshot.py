@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Mapping, Optional
 
 from ..conversion.messages import MessageTypes
-from ..core.ellipsoid import Ellipsoid
+from ..feasible.evaluation import Evaluation
 from .base import BaseState
 from .config import PipelineConfig
 from .friction import FrictionNumbers
@@ -47,7 +47,7 @@ class LastCycle:
     """The last evaluation: its time (s), core result, base state and the contacts in force."""
 
     now: float
-    ellipsoid: Ellipsoid
+    ellipsoid: Evaluation
     base: BaseState
     contacts: tuple
 
