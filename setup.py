@@ -58,6 +58,8 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
+    # the interface definitions (rosidl builds them under colcon; the bag tools register them with rosbags)
+    package_data={package_name: ["interfaces/msg/*.msg", "interfaces/srv/*.srv"]},
     ext_modules=[zonotope_kernel],
     cmdclass={"build_ext": BuildExt},
     data_files=[
