@@ -2,11 +2,13 @@
 
 import csv
 import math
+from decimal import Decimal
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.bag.analysis import BagError, analyze_bag
@@ -230,14 +232,24 @@ def test_output_bag_reads_back(demo_bags, tmp_path):
                          "/comanip/axes": "geometry_msgs/msg/PoseStamped",
                          "/comanip/center": "geometry_msgs/msg/Vector3Stamped",
                          "/comanip/horizontal_area": "std_msgs/msg/Float64",
+                         "/comanip/metrics": "comanip_ros/msg/BalanceMetrics",
                          "/comanip/markers": "visualization_msgs/msg/MarkerArray",
                          "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
         assert counts["/comanip/radii"] == counts["/comanip/horizontal_area"] == summary.evaluated
+        assert counts["/comanip/metrics"] == summary.evaluated
         assert 50 < counts["/comanip/markers"] <= 3.0 * 30 + 1
         areas = [TYPESTORE.deserialize_cdr(raw, c.msgtype).data
                  for c, _, raw in reader.messages() if c.topic == "/comanip/horizontal_area"]
+        # the stamped message, read with the definition the bag itself holds (as Foxglove reads it)
+        (metrics,) = [c for c in reader.connections if c.topic == "/comanip/metrics"]
+        own = get_typestore(Stores.EMPTY)
+        own.register(get_types_from_msg(metrics.msgdef.data, metrics.msgtype))
+        stamped = [own.deserialize_cdr(raw, metrics.msgtype) for c, _, raw in reader.messages([metrics])]
     rows = _rows(summary.csv)
     np.testing.assert_allclose(areas, [float(r["horizontal_area"]) for r in rows], rtol=1e-8)
+    np.testing.assert_allclose([m.horizontal_area for m in stamped], areas, rtol=0)
+    assert [Decimal(m.header.stamp.sec) + Decimal(m.header.stamp.nanosec) / 10**9 for m in stamped] == \
+        [Decimal(r["stamp"]) for r in rows]
     with pytest.raises(OutputError, match="exists already"):
         analyze_bag(demo_bags["mcap"], CONFIG, tmp_path / "o", write_bag=out)
 

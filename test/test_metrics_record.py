@@ -28,7 +28,7 @@ SETS = tuple(FeasibleSet)
 FLAGS = {FeasibleSet.NONE: (False, False), FeasibleSet.TORQUE: (True, False), FeasibleSet.FRICTION: (False, True)}
 #: Outputs that carry no number of the record: the markers (drawings of the record's numbers) and the
 #: diagnostics (whose balance status the record's ``diagnostics`` describes key by key).
-NON_METRIC_TOPICS = {"~/markers", "/diagnostics"}
+NON_METRIC_TOPICS = {"~/metrics", "~/markers", "/diagnostics"}  # (~/metrics: every metric at once)
 
 
 # ---------------------------------------------------------------------------------------------- the record

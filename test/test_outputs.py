@@ -30,7 +30,8 @@ from comanip_ros.pipeline.outputs import (
     period,
 )
 
-NON_METRIC = {"~/markers": "visualization_msgs/msg/MarkerArray", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+NON_METRIC = {"~/metrics": "comanip_ros/msg/BalanceMetrics", "~/markers": "visualization_msgs/msg/MarkerArray",
+              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 @pytest.mark.parametrize("feasible_set", list(FeasibleSet), ids=str)

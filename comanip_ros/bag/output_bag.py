@@ -6,14 +6,18 @@ from pathlib import Path
 
 from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import MessageTypes
+from ..conversion.metrics_message import MSGTYPE as METRICS_MSGTYPE
+from ..conversion.metrics_message import metrics_bytes, msg_definition
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import OutputError
 from ..pipeline import BalancePipeline, PipelineConfig
+from ..pipeline.cycle_metrics import cycle_metrics
 from ..pipeline.outputs import (
     CYCLE_TOPICS,
     DIAGNOSTICS_TOPIC,
     FEASIBLE_TOPICS,
     MARKERS_TOPIC,
+    METRICS_TOPIC,
     Due,
     OutputSchedule,
     output_topics,
@@ -35,6 +39,10 @@ class OutputBag:
         if self.path.exists():
             raise OutputError(f"output bag '{self.path}' exists already")
         self.store, self.types, self.config = store, types, config
+        if METRICS_MSGTYPE not in store.types:  # the package's own message, with its definition in the bag
+            from rosbags.typesys import get_types_from_msg
+
+            store.register(get_types_from_msg(msg_definition(), METRICS_MSGTYPE))
         try:
             self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
             self.writer.open()
@@ -45,6 +53,7 @@ class OutputBag:
         self._cycle = tuple(connections[t.name] for t in CYCLE_TOPICS)
         self._feasible = tuple(connections[t.name] for t in FEASIBLE_TOPICS[FeasibleSet(config.feasible_set)])
         self._markers, self._diagnostics = connections[MARKERS_TOPIC.name], connections[DIAGNOSTICS_TOPIC.name]
+        self._metrics = connections[METRICS_TOPIC.name]
         self._encoder = CycleEncoder("")
         self.schedule = OutputSchedule(config)
         self._t0 = None
@@ -62,6 +71,9 @@ class OutputBag:
             encoder = self._encoder = CycleEncoder(pipeline.frame_id)
         scale = self.config.marker_scale
         self._write_all(self._cycle, encoder.cycle(result), t)
+        latest = friction if friction is not None else pipeline.fresh_friction(now)
+        self.writer.write(self._metrics, t, metrics_bytes(cycle_metrics(result, pipeline.config, pipeline.frame_id,
+                                                                         friction=latest)))
         kind = self.config.feasible_set
         if kind == FeasibleSet.TORQUE:
             self._write_all(self._feasible, encoder.feasible(result, scale), t)

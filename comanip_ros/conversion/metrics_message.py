@@ -1,4 +1,4 @@
-"""The stamped message of one cycle (``comanip_ros/msg/BalanceMetrics``): its fields from a cycle's numbers, and its bytes.
+"""The stamped message of one cycle (``comanip_ros/msg/BalanceMetrics``): its fields, bytes and message objects.
 
 :func:`metrics_fields` gathers what the message carries of one evaluation: the record's metrics by name
 (:func:`~comanip_ros.conversion.values.cycle_values` in the output frame; ``comanip_ros.core.metrics``

@@ -3,9 +3,10 @@
 The topics that carry the record's numbers come from the record (``comanip_ros.core.metrics``: each
 metric's ``topic`` names its topic and message type), in the order the encoder writes their
 messages (``conversion.encode``: :data:`~comanip_ros.conversion.encode.CYCLE_METRICS` and the
-feasible sets'); beside them the two that carry no number of the record, ``~/markers`` and
-``/diagnostics``. Each :class:`OutputTopic` says for which ``feasible_set`` it exists and when it is due
-(:class:`Due`); :func:`output_topics` gives those of a set, and :class:`OutputSchedule` when the markers
+feasible sets'); beside them ``~/metrics``, the stamped message of every metric of one cycle
+(``comanip_ros/msg/BalanceMetrics``, :mod:`.cycle_metrics`), and the two that carry no number of the
+record, ``~/markers`` and ``/diagnostics``. Each :class:`OutputTopic` says for which ``feasible_set`` it
+exists and when it is due (:class:`Due`); :func:`output_topics` gives those of a set, and :class:`OutputSchedule` when the markers
 and the diagnostics are due. ``ros/node.py`` creates its publishers from this table (the
 ``~/feasible/*`` ones made and destroyed when ``feasible_set`` changes) and ``bag/output_bag.py`` its
 connections; both write the encoder's bytes.
@@ -20,6 +21,7 @@ import enum
 from dataclasses import dataclass
 
 from ..conversion.encode import CYCLE_METRICS, FRICTION_METRICS, TORQUE_METRICS
+from ..conversion.metrics_message import MSGTYPE as METRICS_MSGTYPE
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import metric
 from .config import PipelineConfig
@@ -73,12 +75,16 @@ FEASIBLE_TOPICS = {
     FeasibleSet.TORQUE: _of_metrics(TORQUE_METRICS, Due.FEASIBLE, frozenset({FeasibleSet.TORQUE})),
     FeasibleSet.FRICTION: _of_metrics(FRICTION_METRICS, Due.FEASIBLE, frozenset({FeasibleSet.FRICTION})),
 }
+#: Every metric of one cycle, stamped (needs the package's generated interfaces under ROS).
+METRICS_TOPIC = OutputTopic("~/metrics", METRICS_MSGTYPE, Due.CYCLE, _EVERY_SET)
 MARKERS_TOPIC = OutputTopic("~/markers", "visualization_msgs/msg/MarkerArray", Due.MARKERS, _EVERY_SET)
 DIAGNOSTICS_TOPIC = OutputTopic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", Due.DIAGNOSTICS, _EVERY_SET)
+
+
 def _merged() -> tuple[OutputTopic, ...]:
     found: dict = {}
     for topic in CYCLE_TOPICS + FEASIBLE_TOPICS[FeasibleSet.TORQUE] + FEASIBLE_TOPICS[FeasibleSet.FRICTION] + \
-            (MARKERS_TOPIC, DIAGNOSTICS_TOPIC):
+            (METRICS_TOPIC, MARKERS_TOPIC, DIAGNOSTICS_TOPIC):
         seen = found.get(topic.name)
         if seen is not None and seen.msgtype != topic.msgtype:
             raise ValueError(f"{topic.name}: two message types ({seen.msgtype}, {topic.msgtype})")
@@ -125,5 +131,5 @@ class OutputSchedule:
         return True
 
 
-__all__ = ["CYCLE_TOPICS", "DIAGNOSTICS_TOPIC", "FEASIBLE_TOPICS", "MARKERS_TOPIC", "OUTPUT_TOPICS", "Due",
-           "OutputSchedule", "OutputTopic", "output_topics", "period"]
+__all__ = ["CYCLE_TOPICS", "DIAGNOSTICS_TOPIC", "FEASIBLE_TOPICS", "MARKERS_TOPIC", "METRICS_TOPIC", "OUTPUT_TOPICS",
+           "Due", "OutputSchedule", "OutputTopic", "output_topics", "period"]
