@@ -6,8 +6,8 @@ messages (``conversion.encode``: :data:`~comanip_ros.conversion.encode.CYCLE_MET
 feasible sets'); beside them ``~/metrics``, the stamped message of every metric of one cycle
 (``comanip_ros/msg/BalanceMetrics``, :mod:`.cycle_metrics`), and the two that carry no number of the
 record, ``~/markers`` and ``/diagnostics``. Each :class:`OutputTopic` says for which ``feasible_set`` it
-exists and when it is due (:class:`Due`); :func:`output_topics` gives those of a set, and :class:`OutputSchedule` when the markers
-and the diagnostics are due. ``ros/node.py`` creates its publishers from this table (the
+exists and when it is due (:class:`Due`); :func:`output_topics` gives those of a set, and
+:class:`OutputSchedule` when the markers and the diagnostics are due. ``ros/node.py`` creates its publishers from this table (the
 ``~/feasible/*`` ones made and destroyed when ``feasible_set`` changes) and ``bag/output_bag.py`` its
 connections; both write the encoder's bytes.
 
