@@ -7,9 +7,9 @@ feasible sets'); beside them ``~/metrics``, the stamped message of every metric 
 (``comanip_ros/msg/BalanceMetrics``, :mod:`.cycle_metrics`), and the two that carry no number of the
 record, ``~/markers`` and ``/diagnostics``. Each :class:`OutputTopic` says for which ``feasible_set`` it
 exists and when it is due (:class:`Due`); :func:`output_topics` gives those of a set, and
-:class:`OutputSchedule` when the markers and the diagnostics are due. ``ros/node.py`` creates its publishers from this table (the
-``~/feasible/*`` ones made and destroyed when ``feasible_set`` changes) and ``bag/output_bag.py`` its
-connections; both write the encoder's bytes.
+:class:`OutputSchedule` when the markers and the diagnostics are due. ``ros/node.py`` creates its
+publishers from this table (the ``~/feasible/*`` ones made and destroyed when ``feasible_set`` changes) and
+``bag/output_bag.py`` its connections; both write the encoder's bytes.
 
 Topic names are relative to the node (``~/radii``) or absolute (``/diagnostics``);
 :meth:`OutputTopic.resolved` gives a node's full name (the output bag writes the node ``comanip``'s).
