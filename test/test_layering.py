@@ -20,6 +20,9 @@ PACKAGE = Path(__file__).resolve().parents[1] / "comanip_ros"
 
 #: Lowest first: a package may import the ones before it, never one after it.
 LAYERS = ("exceptions", "core", "feasible", "conversion", "pipeline", "bag", "study", "paper", "ros", "cli")
+#: The package's generated ROS interfaces (rosidl, a colcon build: ``comanip_ros.msg``, ``comanip_ros.srv``):
+#: classes of rclpy's, so only the rclpy shell imports them.
+GENERATED = {"msg": "ros", "srv": "ros"}
 #: Packages of one layer's level that must not import each other either.
 SIBLINGS = {frozenset({"study", "paper"})}
 
@@ -81,6 +84,10 @@ def test_each_package_imports_only_the_layers_below_it():
         assert mine in LAYERS, f"{name}: package '{mine}' is in no layer of LAYERS (docs/architecture.md)"
         for target in imports_of(name, path):
             theirs = layer_of(target)
+            if theirs in GENERATED:
+                if mine != GENERATED[theirs]:
+                    wrong.append(f"{name} imports {target} (generated: only {GENERATED[theirs]}/ may)")
+                continue
             if theirs == mine or target not in known and target.rsplit(".", 1)[0] not in known:
                 continue
             if not theirs or LAYERS.index(theirs) > LAYERS.index(mine) or frozenset({mine, theirs}) in SIBLINGS:

@@ -42,7 +42,6 @@ NOT_YET_CLEAN = (
     "comanip_ros/core/dynamics.py",
     "comanip_ros/pipeline/config.py",
     "comanip_ros/ros/inputs.py",
-    "comanip_ros/ros/node.py",
     "comanip_ros/study/__init__.py",
     "comanip_ros/study/cases.py",
     "comanip_ros/study/evaluate.py",

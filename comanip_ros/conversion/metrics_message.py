@@ -44,7 +44,8 @@ _NO_POLYGON = np.zeros((0, 2))
 def msg_definition(name: str = "BalanceMetrics.msg") -> str:
     """The text of one of the package's interface definitions (``msg/`` or ``srv/``, shipped in the package)."""
     folder = "srv" if name.endswith(".srv") else "msg"
-    return resources.files("comanip_ros").joinpath("interfaces", folder, name).read_text(encoding="utf-8")
+    return resources.files("comanip_ros").joinpath("interfaces").joinpath(folder).joinpath(name).read_text(
+        encoding="utf-8")
 
 
 @dataclass

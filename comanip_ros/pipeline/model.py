@@ -49,7 +49,7 @@ class PipelineModel:
     output_frame: Optional[int]  # frame index of frame_id when it is not the base
 
 
-def excerpt(text: str, limit: int = EXCERPT_LENGTH) -> str:
+def excerpt(text: object, limit: int = EXCERPT_LENGTH) -> str:
     """A short, escaped excerpt of a sender's text for an error message (never its whole content)."""
     text = str(text)
     shown = repr(text[:limit])

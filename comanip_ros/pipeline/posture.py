@@ -52,6 +52,7 @@ class PostureRequest:
     base_orientation: Optional[Sequence[float]] = None
     base_twist: Optional[Sequence[float]] = None
     feasible_set: Optional[FeasibleSet] = None
+    stamp: object = None  # the answer's stamp (a Time: ``sec``, ``nanosec``), for its messages
 
 
 @dataclass
@@ -117,14 +118,15 @@ class PostureEvaluator:
         if robot.floating_base:
             place_base(q, v, base)
         tally = evaluator.tally
-        result = evaluator.evaluate(PreparedState(q, v, contacts, base), None, 0.0, messages=False)
+        result = evaluator.evaluate(PreparedState(q, v, contacts, base), request.stamp, 0.0, messages=False)
         if result is None:
             return _refused(tally.last_error)
         answer = PostureAnswer(True, "", result, feasible_set)
         if feasible_set == FeasibleSet.TORQUE:
             result.ellipsoid.feasible  # noqa: B018 - computed here, in the service's thread
         elif feasible_set == FeasibleSet.FRICTION:
-            answer.friction = friction_numbers(result.ellipsoid.friction)
+            numbers = answer.friction = friction_numbers(result.ellipsoid.friction)
+            numbers.stamp, numbers.now, numbers.rotation, numbers.com = result.stamp, 0.0, result.rotation, result.com
         return answer
 
     @staticmethod

@@ -31,6 +31,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -48,10 +49,13 @@ from rclpy.serialization import deserialize_message
 from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import TYPE_NAMES, MessageTypes
+from ..conversion.metrics_message import MSGTYPE as METRICS_MSGTYPE
+from ..conversion.metrics_message import metrics_bytes, metrics_message
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
 from ..pipeline.config import CONTACT_PARAMS, DYNAMIC, PARAMS, check_contact_frames
+from ..pipeline.cycle_metrics import cycle_metrics
 from ..pipeline.friction_supervisor import (
     FRICTION_SUPERVISION_PERIOD,
     FrictionSupervisor,
@@ -61,11 +65,13 @@ from ..pipeline.outputs import (
     DIAGNOSTICS_TOPIC,
     FEASIBLE_TOPICS,
     MARKERS_TOPIC,
+    METRICS_TOPIC,
     Due,
     output_topics,
     period,
 )
 from ..pipeline.pipeline import excerpt
+from ..pipeline.posture import PostureEvaluator, PostureRequest
 from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
 
@@ -139,12 +145,20 @@ class ComanipNode(Node):
             raise ComanipError("no robot model: set robot_description, urdf_path or robot_description_topic")
         self.pipeline_lock = threading.Lock()
         self.callback_errors = 0
+        # The package's generated interfaces (a colcon build): ~/metrics and ~/evaluate; a pip install
+        # of the package has none (its ROS users build it with colcon), which is said once, here.
+        self.metrics_class, self.evaluate_class, missing = _interfaces()
+        if missing:
+            self.get_logger().warning(f"no ~/metrics and no ~/evaluate: the package's interfaces are not built "
+                                      f"({missing}); build it with colcon")
 
         # the topics of pipeline/outputs.py: those of every set now, the feasible set's while it is
         # selected (switchable at run time); each publishes the encoder's bytes
         self.output_publishers: dict = {}
         self._update_output_publishers()
         self._cycle_publish = tuple(self.output_publishers[t.name].publish for t in CYCLE_TOPICS)
+        metrics = self.output_publishers.get(METRICS_TOPIC.name)
+        self._metrics_publish = None if metrics is None else metrics.publish
         self.pub_markers = self.output_publishers[MARKERS_TOPIC.name]
         self.pub_diagnostics = self.output_publishers[DIAGNOSTICS_TOPIC.name]
         # feasible_set friction: a worker process, replaced when it fails (pipeline/friction_supervisor.py)
@@ -162,6 +176,10 @@ class ComanipNode(Node):
                                     [(self.marker_timer, self._publish_markers),
                                      (self.diagnostics_timer, self._publish_diagnostics),
                                      (self.friction_timer, self._supervise_friction)], self._input_error)
+        if self.evaluate_class is not None:  # answered by the executor's thread, beside the input loop's cycles
+            self.posture_evaluator = PostureEvaluator()
+            self.create_service(self.evaluate_class, "~/evaluate", self._on_evaluate,
+                                callback_group=MutuallyExclusiveCallbackGroup())
         if self.config.robot_description_topic and not self.pipeline.model_from_parameters:
             self.create_subscription(self.types.String, self.config.robot_description_topic,
                                      self._guard(self._on_description), DESCRIPTION_QOS)
@@ -255,7 +273,12 @@ class ComanipNode(Node):
             self.destroy_publisher(self.output_publishers.pop(name))
         for name, topic in wanted.items():
             if name not in self.output_publishers:
-                cls = self.types.classes[TYPE_NAMES[topic.msgtype]]
+                if topic.msgtype == METRICS_MSGTYPE:
+                    if self.metrics_class is None:
+                        continue  # (not built: said at start)
+                    cls = self.metrics_class
+                else:
+                    cls = self.types.classes[TYPE_NAMES[topic.msgtype]]
                 self.output_publishers[name] = self.create_publisher(cls, name, OUTPUT_QOS)
         self._feasible_publish = tuple(self.output_publishers[t.name].publish
                                        for t in FEASIBLE_TOPICS[FeasibleSet(self.config.feasible_set)])
@@ -310,6 +333,9 @@ class ComanipNode(Node):
                 for publish, data in zip(publishers, encoder.cycle(result)):
                     publish(data)
                 config = pipeline.config
+                if self._metrics_publish is not None:
+                    self._metrics_publish(metrics_bytes(cycle_metrics(result, config, pipeline.frame_id,
+                                                                      friction=pipeline.fresh_friction(now))))
                 if config.feasible_set == FeasibleSet.TORQUE:
                     for publish, data in zip(self._feasible_publish, encoder.feasible(result, config.marker_scale)):
                         publish(data)
@@ -400,6 +426,37 @@ class ComanipNode(Node):
                 if self.context.ok():  # (after a shutdown: "publisher's context is invalid", not an error)
                     raise
 
+    # ------------------------------------------------------------------ the evaluate service
+    def _on_evaluate(self, request, response):
+        """``~/evaluate``: one posture, with the contacts to assume, evaluated with the node's model and
+        parameters on parts of its own (``pipeline/posture.py``): the cycles, ``~/metrics`` and every other
+        output stay as they were. A bad request answers ``success = false`` and its reason."""
+        codes = {0: FeasibleSet.NONE, 1: FeasibleSet.TORQUE, 2: FeasibleSet.FRICTION}
+        js = request.joint_state
+        pipeline = self.pipeline
+        try:
+            if request.feasible_set not in codes:
+                raise ComanipError(f"feasible_set {request.feasible_set} is none of NONE=0, TORQUE=1, FRICTION=2")
+            o, t = request.base_orientation, request.base_twist
+            posture = PostureRequest(
+                tuple(js.name), list(js.position), list(js.velocity), tuple(request.contacts),
+                (o.x, o.y, o.z, o.w) if request.has_base_orientation else None,
+                (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
+                if request.has_base_twist else None,
+                codes[request.feasible_set], js.header.stamp)
+            model, config = pipeline.model, pipeline.config  # (each replaced whole: read once)
+            answer = self.posture_evaluator.evaluate(model, config, posture, self.types, pipeline.model_error)
+            if answer.success and answer.result is not None:
+                fields = cycle_metrics(answer.result, config, model.frame_id, answer.feasible_set, answer.friction)
+                response.metrics = metrics_message(self.metrics_class, fields, self.types)
+            response.success, response.reason = answer.success, answer.reason or "ok"
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            self.callback_errors += 1
+            response.success, response.reason = False, excerpt(exc, 200)
+        if not response.success:
+            self.get_logger().info(f"~/evaluate refused: {response.reason}", throttle_duration_sec=1.0)
+        return response
+
     def _on_description(self, msg) -> None:
         source = f"topic {self.config.robot_description_topic}"
         try:
@@ -437,6 +494,17 @@ def _rcl_error_line(exc: BaseException) -> str:
     without the C source positions, on one line."""
     text = " ".join(str(exc).split())
     return text.split(", at /")[0].split(" at /")[0]
+
+
+def _interfaces() -> tuple:
+    """``(BalanceMetrics, EvaluatePosture, '')``: the package's generated interfaces, or ``(None, None, why)``
+    where they are not built (the package installed by pip, beside a sourced ROS)."""
+    try:
+        from comanip_ros.msg import BalanceMetrics
+        from comanip_ros.srv import EvaluatePosture
+    except ImportError as exc:
+        return None, None, str(exc)
+    return BalanceMetrics, EvaluatePosture, ""
 
 
 def _spin(node: Node) -> None:
