@@ -11,13 +11,21 @@
   <maintainer email="maintainers@users.noreply.github.com">comanip_ros maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
-  <!-- the zonotope's compiled kernel (optional: without the headers the numpy code runs) -->
+  <!-- colcon builds it with CMake (CMakeLists.txt): the interfaces (msg/, srv/), the Python package, the
+       zonotope's compiled kernel (a Python extension: Python's headers) -->
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>ament_cmake_python</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <build_depend>python3-dev</build_depend>
 
+  <!-- the interfaces' fields, and the node's messages -->
+  <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
@@ -37,11 +45,14 @@
   <!-- the shipped parameter files load their URDFs from package://example-robot-data/... at run time -->
   <exec_depend>example-robot-data</exec_depend>
 
+  <test_depend>ament_cmake_pytest</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>launch_testing</test_depend>
   <test_depend>launch_testing_ros</test_depend>
 
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
   <export>
-    <build_type>ament_python</build_type>
+    <build_type>ament_cmake</build_type>
   </export>
 </package>

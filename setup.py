@@ -1,7 +1,8 @@
-"""comanip_ros: installable with colcon (ament_python) in a ROS 2 workspace or with pip anywhere.
+"""comanip_ros for pip, anywhere: everything but the ROS interfaces (msg/, srv/), which only colcon
+builds (CMakeLists.txt: an ament_cmake package, which does not run this file).
 
-Under colcon (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
-declared to setuptools; with pip, the core pulls Pinocchio (`pin`) and numpy from PyPI.
+In a ROS environment (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
+declared to setuptools; elsewhere the core pulls Pinocchio (`pin`) and numpy from PyPI.
 
 The torque-limit zonotope's kernel (comanip_ros/feasible/_zonotope_kernel.c, plain C on Python's buffer
 protocol: no numpy headers) is built where a C compiler and Python's headers are. It is optional: where
@@ -75,11 +76,5 @@ setup(
     maintainer_email="maintainers@users.noreply.github.com",
     description="CoM dynamic manipulability ellipsoid and balance metrics for ROS 2 legged robots",
     license="BSD-3-Clause",
-    entry_points={
-        "console_scripts": [
-            "comanip = comanip_ros.cli.main:main",
-            "comanip_node = comanip_ros.ros:main",
-            "comanip_demo_publisher = comanip_ros.ros.demo_publisher:main",
-        ],
-    },
+    # entry_points: setup.cfg's console_scripts (CMakeLists.txt installs them for colcon too)
 )
