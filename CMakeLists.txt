@@ -82,7 +82,9 @@ endforeach()
 # it (test/conftest.py finds the compiled kernel in the install space), its junit counts per test
 if(BUILD_TESTING)
   find_package(ament_cmake_pytest REQUIRED)
-  ament_add_pytest_test(pytest test
+  # (the real path: pytest names the tests relative to the real working folder, as "test/test_x.py")
+  get_filename_component(tests "${CMAKE_CURRENT_SOURCE_DIR}/test" REALPATH)
+  ament_add_pytest_test(pytest "${tests}"
     WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
     ENV PYTHONDONTWRITEBYTECODE=1
     TIMEOUT 5400
