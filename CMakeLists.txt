@@ -65,9 +65,11 @@ foreach(entry IN LISTS console_scripts)
   if(NOT matched)
     message(FATAL_ERROR "setup.cfg: a console script not as name = module:function: ${entry}")
   endif()
-  set(script "${CMAKE_CURRENT_BINARY_DIR}/scripts/${CMAKE_MATCH_1}")
-  file(WRITE "${script}" "#!${Python3_EXECUTABLE}\n# ${CMAKE_MATCH_1}: written by comanip_ros's CMakeLists.txt from setup.cfg\nimport sys\n\nfrom ${CMAKE_MATCH_2} import ${CMAKE_MATCH_3}\n\nif __name__ == \"__main__\":\n    sys.exit(${CMAKE_MATCH_3}())\n")
-  install(PROGRAMS "${script}" DESTINATION "lib/${PROJECT_NAME}")
+  file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/scripts.in/${CMAKE_MATCH_1}" "#!${Python3_EXECUTABLE}\n# ${CMAKE_MATCH_1}: written by comanip_ros's CMakeLists.txt from setup.cfg\nimport sys\n\nfrom ${CMAKE_MATCH_2} import ${CMAKE_MATCH_3}\n\nif __name__ == \"__main__\":\n    sys.exit(${CMAKE_MATCH_3}())\n")
+  # executable where it is written: --symlink-install links to it (install(PROGRAMS) sets no mode on a link)
+  file(COPY "${CMAKE_CURRENT_BINARY_DIR}/scripts.in/${CMAKE_MATCH_1}" DESTINATION "${CMAKE_CURRENT_BINARY_DIR}/scripts"
+    FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+  install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/scripts/${CMAKE_MATCH_1}" DESTINATION "lib/${PROJECT_NAME}")
 endforeach()
 
 # ---- the shared files, as setup.py's data_files list them (package.xml and the ament index marker:
