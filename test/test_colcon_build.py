@@ -17,7 +17,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from test_interfaces import MSG, SRV, console_scripts, message, parse, service
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,14 +69,13 @@ import json, comanip_ros
 from comanip_ros.msg import BalanceMetrics
 from comanip_ros.srv import EvaluatePosture
 from comanip_ros.feasible import zonotope
-from comanip_ros.core.metrics import message_fields
 print(json.dumps({"package": comanip_ros.__file__, "kernel": zonotope.compiled(),
                   "kernel_file": __import__("comanip_ros.feasible._zonotope_kernel").feasible._zonotope_kernel.__file__,
                   "fields": list(BalanceMetrics.get_fields_and_field_types()),
                   "request": list(EvaluatePosture.Request.get_fields_and_field_types()),
                   "response": list(EvaluatePosture.Response.get_fields_and_field_types()),
-                  "constants": {n: getattr(BalanceMetrics, n) for n in ("OK", "WARN", "ERROR", "NONE", "TORQUE", "FRICTION")},
-                  "n_message_fields": len(message_fields())}))
+                  "constants": {n: getattr(BalanceMetrics, n)
+                                for n in ("OK", "WARN", "ERROR", "NONE", "TORQUE", "FRICTION")}}))
 """
     run = _python(code, tmp_path, _install_path(installed))
     assert run.returncode == 0, run.stderr
