@@ -45,7 +45,7 @@ geometry_msgs/Vector3[] torque_horizontal_polygon   # m/s^2: its horizontal proj
 
 # ---- the friction set: torque limits and friction cones (feasible_set FRICTION; NaN otherwise). It is
 # computed at the node's feasible_rate, for an earlier cycle than header.stamp's: friction_stamp
-builtin_interfaces/Time friction_stamp              # the stamp of the joint state the friction set was computed for
+builtin_interfaces/Time friction_stamp              # the stamp of the joint state the friction set was computed for (zero: none yet, its numbers NaN)
 float64 friction_horizontal_area                    # (m/s^2)^2: area of its horizontal projection (0 when empty)
 float64 friction_guaranteed_acceleration            # m/s^2: guaranteed horizontal acceleration (-inf when empty)
 float64 friction_level_cut_area                     # (m/s^2)^2: area at constant CoM height
