@@ -18,9 +18,11 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 # (the generated __init__.py, msg/, srv/, the typesupport modules), so ament_python_install_package
 # (comanip_ros) beside it would fail at configure time (ros2/rosidl_python#141): the hand-written package
 # is installed into the same folder below, after it.
+# The definitions live in the Python package (comanip_ros/interfaces/), which ships them to pip installs:
+# the bag tools register them with rosbags where no ROS is.
 rosidl_generate_interfaces(${PROJECT_NAME}
-  "msg/BalanceMetrics.msg"
-  "srv/EvaluatePosture.srv"
+  "comanip_ros/interfaces/msg/BalanceMetrics.msg"
+  "comanip_ros/interfaces/srv/EvaluatePosture.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs
 )
 

@@ -1,5 +1,6 @@
-"""comanip_ros for pip, anywhere: everything but the ROS interfaces (msg/, srv/), which only colcon
-builds (CMakeLists.txt: an ament_cmake package, which does not run this file).
+"""comanip_ros for pip, anywhere: everything but the generated ROS interface classes (comanip_ros.msg, .srv: their
+definitions in comanip_ros/interfaces/ ship as package data), which only colcon builds (CMakeLists.txt: an
+ament_cmake package, which does not run this file).
 
 In a ROS environment (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
 declared to setuptools; elsewhere the core pulls Pinocchio (`pin`) and numpy from PyPI.

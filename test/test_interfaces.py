@@ -1,5 +1,5 @@
-"""The package's ROS interfaces (msg/BalanceMetrics.msg, srv/EvaluatePosture.srv) against the record of
-results (comanip_ros.core.metrics) and the build, read as text: no ROS needed.
+"""The package's ROS interfaces (comanip_ros/interfaces/: msg/BalanceMetrics.msg, srv/EvaluatePosture.srv)
+against the record of results (comanip_ros.core.metrics) and the build, read as text: no ROS needed.
 
 Every metric the record marks ``message=True`` is a field of the message, of its name, with a type that
 fits its shape, kind and unit, its unit first in the field's comment; every field is a metric or one of
@@ -23,8 +23,9 @@ from comanip_ros.core.metrics import RECORD, message_fields, metric
 from comanip_ros.pipeline.diagnostics import balance_level
 
 ROOT = Path(__file__).resolve().parents[1]
-MSG = ROOT / "msg" / "BalanceMetrics.msg"
-SRV = ROOT / "srv" / "EvaluatePosture.srv"
+INTERFACES = ROOT / "comanip_ros" / "interfaces"  # (shipped in the package: rosbags reads them without ROS)
+MSG = INTERFACES / "msg" / "BalanceMetrics.msg"
+SRV = INTERFACES / "srv" / "EvaluatePosture.srv"
 
 #: The message's fields the record has no metric for: (type, why).
 NOT_IN_RECORD = {
@@ -206,7 +207,7 @@ def _used_packages() -> set:
 def test_cmake_generates_every_interface_and_depends_on_what_they_use():
     files, dependencies = _cmake_interfaces()
     on_disk = sorted(str(p.relative_to(ROOT)) for folder in ("msg", "srv", "action")
-                     for p in (ROOT / folder).glob("*") if p.is_file())
+                     for p in (INTERFACES / folder).glob("*") if p.is_file())
     assert sorted(files) == on_disk
     assert _used_packages() <= set(dependencies), f"DEPENDENCIES lack {_used_packages() - set(dependencies)}"
     for package in dependencies:
