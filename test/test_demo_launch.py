@@ -328,6 +328,16 @@ def test_the_foxglove_layout_names_its_panels_and_topics():
     plotted = {p["value"] for k, v in panels.items() if k.startswith("Plot!") for p in v["paths"]}
     assert {"/comanip/horizontal_area.data", "/comanip/feasible/guaranteed_acceleration.data"} <= plotted
     assert next(v for k, v in panels.items() if k.startswith("DiagnosticSummary!"))["topicToRender"] == "/diagnostics"
+    # ~/metrics' fields by the joint state's stamp: each a field of the package's message
+    from comanip_ros.conversion.metrics_message import msg_definition
+
+    fields = {line.split()[1] for line in msg_definition().splitlines()
+              if line.strip() and not line.startswith("#") and "=" not in line.split("#")[0]}
+    metrics = [p for v in panels.values() for p in v.get("paths", ()) if p["value"].startswith("/comanip/metrics.")]
+    assert metrics and all(p["timestampMethod"] == "headerStamp" for p in metrics)
+    for p in metrics:
+        field = p["value"].split(".", 1)[1].split("[")[0]
+        assert field in fields, f"{p['value']}: no field '{field}' in BalanceMetrics"
 
 
 def test_the_documented_copy_of_the_foxglove_layout_follows_a_namespace(tmp_path):
