@@ -109,7 +109,10 @@ class ManipulabilityAnalyzer:
         self._q_origin = robot.neutral()
         self._layouts: dict[tuple, ContactLayout] = {}
         self._buffers: dict[ContactLayout, tuple] = {}
-        self._last_contacts, self._last_layout = object(), None  # nothing a caller passes is this
+        # The last contacts passed as a tuple and their layout: none yet (nothing a caller passes is
+        # this object; the layout is set with the tuple).
+        self._last_contacts: object = object()
+        self._last_layout: ContactLayout
         act = robot.actuated_dofs
         contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
@@ -117,7 +120,9 @@ class ManipulabilityAnalyzer:
         self.weighting = weighting
         self.contacts = contacts
         self._minverse_fills_jacobians = _minverse_fills_jacobians(robot.model)
-        self._limits, self._limits_key = None, None
+        # torque_limits' last: the key (None: none yet) and its tau_max (empty until the first)
+        self._limits: np.ndarray = np.empty(0)
+        self._limits_key: Optional[bytes] = None
         self.frictions = frictions
 
     # ------------------------------------------------------------------ configuration
@@ -201,8 +206,8 @@ class ManipulabilityAnalyzer:
                 qe[3:] = q[3:]
         layout = self._layout if contacts is None else self._resolve(contacts)
         model, data = self._model, self._data
-        l = layout.num_rows
-        centroidal = l and self._centroidal
+        constraint_rows = layout.num_rows  # l, the paper's number of contact constraint rows
+        centroidal = constraint_rows and self._centroidal
         # G = [0; J or 0; Jc] and GM = [v; J M^-1 or 0; Jc M^-1]: the v row rides along so that the
         # same products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers:
         # nothing returned refers to them.
@@ -229,7 +234,7 @@ class ManipulabilityAnalyzer:
         _matmul(G, Minv, out=GM)
         GM[0] = v
 
-        if l:
+        if constraint_rows:
             SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
                 np.multiply(E, 1.0 / mass, out=SGc[1:4])
@@ -254,7 +259,7 @@ class ManipulabilityAnalyzer:
         else:
             _centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
             base = data.acom[0]
-        if l:
+        if constraint_rows:
             for point, fid, _, c_rows in rows:
                 if point:
                     gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).linear
@@ -270,9 +275,9 @@ class ManipulabilityAnalyzer:
 
         # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers
         # (com is this call's own; the result's is moved by the base position, a new array, when it moves).
-        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if l else v_given, Minv, G[4:].copy(), gamma.copy(),
-                                   factor, nle, float(mass), com, layout.contacts, layout.offsets, self._actuated,
-                                   layout.frame_ids, model)
+        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if constraint_rows else v_given, Minv, G[4:].copy(),
+                                   gamma.copy(), factor, nle, float(mass), com, layout.contacts, layout.offsets,
+                                   self._actuated, layout.frame_ids, model)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com = com + q[:3]
@@ -289,7 +294,7 @@ class ManipulabilityAnalyzer:
             floating_base=self.robot.floating_base,
             contacts=layout.contacts,
             weighting=self._weighting.name,
-            constraint_rows=l,
+            constraint_rows=constraint_rows,
             constraint_rank=rank,
             contact_velocity=Jcv,
             world_matrix=A,

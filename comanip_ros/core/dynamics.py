@@ -1,7 +1,8 @@
 """The contact dynamics of one evaluation: computed once, in one frame convention, for every set built on it.
 
-:class:`ContactDynamics` is what :meth:`ManipulabilityAnalyzer.compute <comanip_ros.core.ManipulabilityAnalyzer.compute>`
-computed of the robot at ``(q, v)`` with its contacts: the ellipsoid is made from it, and the friction set
+:class:`ContactDynamics` is what
+:meth:`ManipulabilityAnalyzer.compute <comanip_ros.core.ManipulabilityAnalyzer.compute>` computed of the robot
+at ``(q, v)`` with its contacts: the ellipsoid is made from it, and the friction set
 (:mod:`comanip_ros.feasible.friction`) takes it instead of computing the dynamics again. One convention for
 every row: each contact row is world-aligned (Pinocchio's ``LOCAL_WORLD_ALIGNED``, about the contact frame's
 origin), its drift the classical acceleration; a surface contact's wrench on these rows is the force and the
@@ -15,7 +16,7 @@ with the same relative tolerance.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import eigenpy
 import numpy as np
@@ -30,6 +31,9 @@ class ContactFactor:
     """
 
     __slots__ = ("Scc", "rank_tolerance", "rank", "_ldlt", "_kept", "_inverse_eigenvalues", "_null")
+    _kept: Optional[np.ndarray]  # with redundant rows: the kept eigenvectors (l x rank) ...
+    _inverse_eigenvalues: Optional[np.ndarray]  # ... and their eigenvalues' inverses (rank)
+    _null: Optional[np.ndarray]  # the null space's basis (l x (l - rank)), made when first asked for
 
     def __init__(self, Scc: np.ndarray, rank_tolerance: float):
         self.Scc, self.rank_tolerance = Scc, rank_tolerance
@@ -62,12 +66,12 @@ class ContactFactor:
         """``S_cc^+ R`` for ``R`` (l x n or l); with full rank ``S_cc^-1 R``."""
         if self._ldlt is not None:
             return self._ldlt.solve(R)
-        if self._kept is None:  # no rows
+        Vk, inverse = self._kept, self._inverse_eigenvalues
+        if Vk is None or inverse is None:  # no rows (the two are set together)
             return np.zeros(np.shape(R))
-        Vk = self._kept
         if np.ndim(R) == 1:
-            return Vk @ (self._inverse_eigenvalues * (Vk.T @ R))
-        return Vk @ (self._inverse_eigenvalues[:, None] * (Vk.T @ R))
+            return Vk @ (inverse * (Vk.T @ R))
+        return Vk @ (inverse[:, None] * (Vk.T @ R))
 
     def null_space(self) -> np.ndarray:
         """An orthonormal basis (l x r) of the null space of ``S_cc``; r = 0 with full rank."""
@@ -112,7 +116,7 @@ class ContactDynamics:
     offsets: tuple
     actuated: object
     frame_ids: tuple = ()
-    model: object = None
+    model: Any = None  # the pinocchio.Model (an untyped library)
     _placements: Optional[tuple] = None
 
     @property
