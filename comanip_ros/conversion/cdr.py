@@ -190,8 +190,9 @@ class JointStateDecoder:
                 same &= (data[:, a:b] == data[0, a:b]).all(axis=1)
         if not same.all():
             rows, data = rows[same], data[same]
-        return JointStateBlock(rows, names, data[:, 4:8].copy().view("<i4")[:, 0], data[:, 8:12].copy().view("<u4")[:, 0],
-                               data[:, p:p + 8 * n].copy().view("<f8"), data[:, v:v + 8 * nv].copy().view("<f8"))
+        return JointStateBlock(rows, names, data[:, 4:8].copy().view("<i4")[:, 0],
+                               data[:, 8:12].copy().view("<u4")[:, 0], data[:, p:p + 8 * n].copy().view("<f8"),
+                               data[:, v:v + 8 * nv].copy().view("<f8"))
 
     @staticmethod
     def _decode_names(block: bytes, count: int) -> tuple:

@@ -316,8 +316,9 @@ def friction_markers(numbers, scale: float, lifetime: float = 1.0, mesh_lifetime
     ring = horizontal_polygon(numbers.vertices, numbers.center, R, com, scale)
     if len(ring):
         width = max(0.02 * scale * float(np.abs(np.asarray(numbers.vertices) - numbers.center[:2]).max()), 0.002)
-        markers.append(MarkerSpec(FEASIBLE_NAMESPACES[1], LINE_STRIP, scale=(width, 0.0, 0.0), rgba=(0.1, 0.6, 0.2, 1.0),
-                                  points=np.vstack((ring, ring[:1])), lifetime=lifetime, stamp=stamp))
+        markers.append(MarkerSpec(FEASIBLE_NAMESPACES[1], LINE_STRIP, scale=(width, 0.0, 0.0),
+                                  rgba=(0.1, 0.6, 0.2, 1.0), points=np.vstack((ring, ring[:1])), lifetime=lifetime,
+                                  stamp=stamp))
     return markers
 
 
