@@ -20,9 +20,9 @@ from ..core.contacts import CONTACT_KINDS
 from ..core.feasible_set import FeasibleSet
 from ..core.files import read_regular_file
 from ..core.weighting import WEIGHTINGS
+from ..exceptions import ComanipError
 from ..feasible.wrench_cone import AXES as NORMAL_AXES
 from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
-from ..exceptions import ComanipError
 
 
 class ParameterError(ComanipError):
@@ -51,6 +51,13 @@ class Param:
         if self.range is None:
             return self.description
         return f"{self.description} [{_bound(self.range[0])} .. {_bound(self.range[1])}]"
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The range of a parameter that has one. :raises TypeError: one without (a slip in this module)."""
+        if self.range is None:
+            raise TypeError(f"parameter {self.name} has no range")
+        return self.range
 
 
 def _bound(x: float) -> str:
@@ -188,16 +195,18 @@ CONTACT_PARAMS: tuple[Param, ...] = (
     Param("normal_axis", "z", "axis of the wrench frame along the contact normal (x, y or z)"),
     Param("timeout", 0.25, "s: the source is stale after this long without a message", range=TIMEOUT_RANGE),
     Param("mu", _friction_default("mu"), "friction coefficient (feasible_set friction)", range=(1e-3, 100.0)),
-    Param("f_min", _friction_default("f_min"), "N: least normal force of the contact (feasible_set friction)", range=(0.0, 1e6)),
-    Param("friction_normal", _friction_default("friction_normal"), "point contacts: the contact normal, world (z up) or an axis of the contact "
-          "frame (x, y, z, -x, -y, -z)"),
-    Param("pyramid_faces", _friction_default("pyramid_faces"), "point contacts: faces of the linearised friction cone", range=(MIN_FACES, MAX_FACES)),
-    Param("sole_half_length", _friction_default("sole_half_length"), "m: surface contacts: half the sole's length, along the frame's x",
-          range=(1e-4, 10.0)),
-    Param("sole_half_width", _friction_default("sole_half_width"), "m: surface contacts: half the sole's width, along the frame's y",
-          range=(1e-4, 10.0)),
-    Param("sole_offset", _friction_default("sole_offset"), "m: surface contacts: the sole's centre in the contact frame (x, y, z)",
-          range=(-10.0, 10.0)),
+    Param("f_min", _friction_default("f_min"), "N: least normal force of the contact (feasible_set friction)",
+          range=(0.0, 1e6)),
+    Param("friction_normal", _friction_default("friction_normal"),
+          "point contacts: the contact normal, world (z up) or an axis of the contact frame (x, y, z, -x, -y, -z)"),
+    Param("pyramid_faces", _friction_default("pyramid_faces"), "point contacts: faces of the linearised friction cone",
+          range=(MIN_FACES, MAX_FACES)),
+    Param("sole_half_length", _friction_default("sole_half_length"),
+          "m: surface contacts: half the sole's length, along the frame's x", range=(1e-4, 10.0)),
+    Param("sole_half_width", _friction_default("sole_half_width"),
+          "m: surface contacts: half the sole's width, along the frame's y", range=(1e-4, 10.0)),
+    Param("sole_offset", _friction_default("sole_offset"),
+          "m: surface contacts: the sole's centre in the contact frame (x, y, z)", range=(-10.0, 10.0)),
 )
 
 _PARAM_BY_NAME = {p.name: p for p in PARAMS}
@@ -273,19 +282,19 @@ def _number(value, name: str) -> float:
 def _ranged(value, name: str, param: Optional[Param] = None) -> float:
     """A finite number within the parameter's range (``param``: default, the top-level one ``name``)."""
     x = _number(value, name)
-    lo, hi = (param or _PARAM_BY_NAME[name]).range
+    lo, hi = (param or _PARAM_BY_NAME[name]).bounds
     if not lo <= x <= hi:
         raise ParameterError(f"{name}: must be within [{lo:g}, {hi:g}], got {_shown(value)}")
     return x
 
 
-def _integer(value, name: str, lo: int, hi: int) -> int:
+def _integer(value, name: str, lo: float, hi: float) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise ParameterError(f"{name}: expected a whole number within [{lo}, {hi}], got {_shown(value)}")
     return value
 
 
-def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_NAME["sole_offset"].range
+def _vector3(value, name: str, bounds: tuple[float, float] = _CONTACT_PARAM_BY_NAME["sole_offset"].bounds
              ) -> tuple[float, float, float]:
     values = _floats(value, name)
     lo, hi = bounds
@@ -328,7 +337,7 @@ def _weights(value, name: str) -> tuple[float, ...]:
     floats = _floats(value, name)
     if name == "weights" and floats == (0.0,):
         floats = ()  # the parameter files' spelling of "unset"
-    lo, hi = _PARAM_BY_NAME[name].range
+    lo, hi = _PARAM_BY_NAME[name].bounds
     bad = [x for x in floats if not lo <= x <= hi]  # NaN fails too
     if bad:
         raise ParameterError(f"{name}: every value must be within [{lo:g}, {hi:g}]; got {_shown(bad[0])}")
@@ -393,7 +402,7 @@ _CONTACT_READ: dict[str, Callable[[Any, str], Any]] = {
     "mu": _ranged_contact("mu"),
     "f_min": _ranged_contact("f_min"),
     "friction_normal": _choices(FRICTION_NORMALS),
-    "pyramid_faces": lambda value, name: _integer(value, name, *_CONTACT_PARAM_BY_NAME["pyramid_faces"].range),
+    "pyramid_faces": lambda value, name: _integer(value, name, *_CONTACT_PARAM_BY_NAME["pyramid_faces"].bounds),
     "sole_half_length": _ranged_contact("sole_half_length"),
     "sole_half_width": _ranged_contact("sole_half_width"),
     "sole_offset": _vector3,
@@ -672,7 +681,9 @@ def rcl_loader() -> type:
     is imported only when a file is read."""
     import yaml
 
-    class RclLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    safe_loader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # (a class of its own library's)
+
+    class RclLoader(safe_loader):
         """The safe loader reading numbers as rcl does."""
 
     tags = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
