@@ -28,7 +28,7 @@ from __future__ import annotations
 import threading
 from contextlib import ExitStack
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
@@ -57,7 +57,7 @@ class Input:
     """One input subscription (``raw=True``) and what handles each of its messages (it gets the
     raw CDR bytes; :class:`InputLoop` hands it on to ``process`` as is)."""
 
-    subscription: object
+    subscription: Any  # an rclpy Subscription (an untyped library)
     handle: Callable[[bytes], None]
 
 
@@ -130,7 +130,7 @@ class InputLoop:
                     continue
                 if self._stop.is_set():
                     break
-                batch = []
+                batch: list[tuple] = []  # (source time, order, handle, raw)
                 for take, msg_type, handle in takes:
                     while True:
                         taken = take(msg_type, True)
