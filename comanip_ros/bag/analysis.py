@@ -24,7 +24,7 @@ from ..pipeline import PipelineConfig
 from .columns import CSV_COLUMNS, csv_columns, stamp_text
 from .csv_table import write_csv
 from .inputs import open_bag
-from .options import AnalysisOptions
+from .options import DEFAULTS, AnalysisOptions
 from .replay import replay_bag
 from .summary import AnalysisSummary, summarise
 
@@ -45,7 +45,7 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
 
 
 def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder],
-            options: AnalysisOptions = AnalysisOptions()) -> AnalysisSummary:
+            options: AnalysisOptions = DEFAULTS) -> AnalysisSummary:
     """Analyse ``bag`` with ``options`` into ``out_dir``: a folder, or one prepared already
     (:func:`output_folder`: only the files it has not checked yet are checked). As :func:`analyze_bag`."""
     from rosbags.rosbag2 import Reader

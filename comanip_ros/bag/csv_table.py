@@ -45,7 +45,7 @@ def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
     quoted: dict = {}
     violated = rows.most_violated
     for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
-            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.numbers.tolist(), rows.base)):
+            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.closed_numbers().tolist(), rows.base)):
         if status == "ok":
             label = quoted.get(contacts)
             if label is None:

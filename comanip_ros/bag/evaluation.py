@@ -19,7 +19,7 @@ from ..conversion.values import cycle_values
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import metric
 from ..pipeline import BalancePipeline
-from ..pipeline.friction import friction_numbers
+from ..pipeline.friction import FrictionNumbers, friction_numbers
 from ..pipeline.pipeline import PreparedState
 from .columns import ELLIPSOID_NUMBERS, number_index, set_numbers
 
@@ -49,7 +49,7 @@ class BlockNumbers:
         self._set = [(name, index[name]) for name in set_numbers(self.feasible_set)]
         self.wants_friction = friction  # per row, or None
         self.violated: dict = {}
-        self.last_friction = None  # the FrictionNumbers of the last row that got one
+        self.last_friction: Optional[FrictionNumbers] = None  # of the last row that got one
         self.failed = np.zeros(n, dtype=bool)
 
     def put(self, k: int, result) -> None:

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.metrics import metric
-from .columns import column as column_of, number_index
+from .columns import column as column_of
+from .columns import number_index
 
 
 def _phases(t, contacts):
@@ -91,7 +92,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         _thresholds(ax_area, config.area_warn, config.area_error)
-        for k, (radius, color) in enumerate(zip(metric("radii").csv.names, ("tab:red", "tab:green", "tab:blue"))):
+        for k, (radius, color) in enumerate(zip(metric("radii").columns, ("tab:red", "tab:green", "tab:blue"))):
             ax_radii.plot(t, numbers[:, index[radius]], color=color, lw=1.2, label=f"radius {k + 1}")
         area_legend = ax_area.legend(loc="upper right", fontsize=8)
         ax_area.add_artist(area_legend)

@@ -45,9 +45,20 @@ from ..exceptions import BagError, ComanipError, ExecutorError, OutputError
 from ..pipeline import PipelineConfig
 from .analysis import AnalysisSummary, OutputFolder, analyze, check_new_bag, output_folder
 from .extras import require
-from .options import AnalysisOptions
-from .fleet_records import (BAG_OUTPUTS, WORST_COLUMNS, BagOutcome, FleetReport, fleet_columns, fleet_output_files,
-                            format_fleet, remove_stale, summary_row, worst_moments, write_fleet)
+from .fleet_records import (
+    BAG_OUTPUTS,
+    WORST_COLUMNS,
+    BagOutcome,
+    FleetReport,
+    fleet_columns,
+    fleet_output_files,
+    format_fleet,
+    remove_stale,
+    summary_row,
+    worst_moments,
+    write_fleet,
+)
+from .options import DEFAULTS, AnalysisOptions
 from .tables import record_columns, write_records
 from .workers import end_pool_now
 
@@ -155,8 +166,9 @@ def single_bag(inputs: Sequence[str]) -> bool:
 def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
     """The fleet's bags from the command's inputs: bags, folders holding bags (searched below, in
     path order), glob patterns (``**`` too). Each bag once, by its absolute path (a worker's working
-    folder is not this one's); labels are the paths relative to the bags' common parent. ``must_exist`` False (a Dask cluster, whose workers may see paths this
-    machine does not): a path that is not here is taken as a bag all the same.
+    folder is not this one's); labels are the paths relative to the bags' common parent.
+    ``must_exist`` False (a Dask cluster, whose workers may see paths this machine does not): a path
+    that is not here is taken as a bag all the same.
     :raises BagError: an input that holds or matches no bag, a missing path."""
     bags: list = []
     _no_empty_path(inputs)
@@ -169,8 +181,8 @@ def find_bags(inputs: Sequence[str], must_exist: bool = True) -> list:
                                f".db3 file)")
         elif glob.has_magic(text):
             found = []
-            for match in sorted(glob.glob(text, recursive=True)):
-                match = Path(match)
+            for name in sorted(glob.glob(text, recursive=True)):
+                match = Path(name)
                 found.extend([match] if is_bag(match) else (_bags_in(match) if match.is_dir() else []))
             if not found:
                 raise BagError(f"no bag matches '{text}'")
@@ -251,7 +263,7 @@ def one_bag_files(options: AnalysisOptions) -> list[str]:
 
 
 def analyse_one(bag: Path, config: PipelineConfig, out: Union[Path, OutputFolder],
-                options: AnalysisOptions = AnalysisOptions(), *, label: str = "",
+                options: AnalysisOptions = DEFAULTS, *, label: str = "",
                 config_file: str = "") -> AnalysisSummary:
     """The single-bag command's work: every output place checked (``out`` a folder, or one prepared
     already: :func:`~comanip_ros.bag.analysis.output_folder` of :func:`one_bag_files`), :func:`analyze`
@@ -290,7 +302,7 @@ class BagJob:
     out_dir: str
     config: PipelineConfig
     config_file: str = ""
-    options: AnalysisOptions = AnalysisOptions()  # the bag's analysis (no output bag: one bag, not a fleet)
+    options: AnalysisOptions = DEFAULTS  # the bag's analysis (no output bag: one bag, not a fleet)
     worst: int = 20
 
 
@@ -569,10 +581,10 @@ def _run_dask(jobs: list, executor: Executor, report, task) -> list:
                     outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
             else:
                 try:
-                    exc = future.exception()
-                except Exception as error:  # noqa: BLE001 - cancelled (the scheduler went away)
-                    exc = error
-                outcomes[i] = failed_outcome(jobs[i], _engine_reason(exc))
+                    error = future.exception()
+                except Exception as cancelled:  # noqa: BLE001 - cancelled (the scheduler went away)
+                    error = cancelled
+                outcomes[i] = failed_outcome(jobs[i], _engine_reason(error))
             report(outcomes[i])
         return [outcomes[i] for i in range(len(jobs))]
     finally:  # also on Ctrl-C and SIGTERM: the cluster is not left working for nobody

@@ -15,9 +15,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..exceptions import OutputError
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
+from ..exceptions import OutputError
 from .columns import column, number_index, set_numbers, stamp_text
 from .summary import AnalysisSummary
 from .tables import record_columns, write_records
@@ -162,7 +162,7 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
     # The thresholds from the lowest up: a value is below the first one it is under.
     thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_") and v)
     upper = thresholds[-1][0] if thresholds else None
-    moments = []
+    moments: list[dict] = []
     while len(moments) < count and values.size:
         k = int(np.argmin(values))
         value = float(values[k])
@@ -206,7 +206,8 @@ def fleet_output_files(table_format: str, figure: bool = True) -> list:
 def write_fleet(out: Path, outcomes: Sequence[BagOutcome], table_format: str = "csv", worst: int = 20,
                 figure: bool = True) -> FleetReport:
     """The fleet's table, worst moments, figure and text into ``out``. :raises OutputError:."""
-    remove_stale(out, fleet_output_files(table_format, figure), fleet_output_files("csv") + fleet_output_files("parquet"))
+    remove_stale(out, fleet_output_files(table_format, figure),
+                 fleet_output_files("csv") + fleet_output_files("parquet"))
     rows = [o.row for o in outcomes]
     moments = sorted((m for o in outcomes for m in o.worst), key=lambda m: (m["horizontal_area"], m["bag"], m["t"]))
     moments = [{"rank": k + 1, **m} for k, m in enumerate(moments[:worst])]
@@ -254,7 +255,7 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
             continue
         r = o.row
 
-        def number(key, fmt="%.1f"):
+        def number(key: str, fmt: str = "%.1f", r: dict = r) -> str:  # r bound now: the loop's row
             value = r.get(key)
             return fmt % value if value is not None else "-"
 
@@ -275,5 +276,5 @@ def format_fleet(outcomes: Sequence[BagOutcome], moments: Sequence[dict]) -> str
 
 
 __all__ = ["BAG_OUTPUTS", "BagOutcome", "FLEET_FILES", "FLEET_TABLES", "FleetReport", "SUMMARISED", "THRESHOLD_NAMES",
-           "WORST_COLUMNS", "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale", "summary_row",
-           "table_file", "worst_moments", "write_fleet"]
+           "WORST_COLUMNS", "WORST_SEPARATION", "fleet_columns", "fleet_output_files", "format_fleet", "remove_stale",
+           "summary_row", "table_file", "worst_moments", "write_fleet"]

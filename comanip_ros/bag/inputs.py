@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Iterator, Optional
 
 from ..exceptions import BagError
 from ..pipeline import PipelineConfig
@@ -46,7 +46,8 @@ def open_bag(reader_class, bag: Path):
 def one_line(exc: BaseException, bag: Path) -> str:
     """The reason of an error as one line; a YAML error in the bag's metadata as its file,
     line, column and problem."""
-    seen, e = set(), exc
+    seen: set[int] = set()
+    e: Optional[BaseException] = exc
     while e is not None and id(e) not in seen:
         seen.add(id(e))
         mark, problem = getattr(e, "problem_mark", None), getattr(e, "problem", None)

@@ -68,4 +68,7 @@ class AnalysisOptions:
         return [self.table_file] + ([self.figure_file] if self.figure else [])
 
 
-__all__ = ["AnalysisOptions", "TABLE_FORMATS"]
+#: The options of a plain analysis: every field's default (frozen, so one value serves every default argument).
+DEFAULTS = AnalysisOptions()
+
+__all__ = ["AnalysisOptions", "DEFAULTS", "TABLE_FORMATS"]

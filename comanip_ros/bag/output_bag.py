@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import MessageTypes
@@ -47,7 +48,7 @@ class OutputBag:
         self._markers, self._diagnostics = connections[MARKERS_TOPIC.name], connections[DIAGNOSTICS_TOPIC.name]
         self._encoder = CycleEncoder("")
         self.schedule = OutputSchedule(config)
-        self._t0 = None
+        self._t0: Optional[float] = None  # the last diagnostics' time (s; None: none written yet)
 
     def _write_all(self, connections: tuple, data: tuple, t: int) -> None:
         write = self.writer.write

@@ -24,11 +24,11 @@ import concurrent.futures
 import contextlib
 import logging
 from collections import Counter
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
-from ..conversion.cdr import JointStateDecoder, ValueDecoder
+from ..conversion.cdr import JointStateBlock, JointStateDecoder, ValueDecoder
 from ..conversion.messages import MessageTypes
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import BagError, ComanipError
@@ -38,7 +38,7 @@ from ..pipeline.joints import MAX_ABS
 from ..pipeline.pipeline import CLOCK_JUMP_TOLERANCE, PreparedState
 from .evaluation import BlockNumbers, evaluate_block
 from .inputs import BagInputs, typestore
-from .options import AnalysisOptions
+from .options import DEFAULTS, AnalysisOptions
 from .output_bag import OutputBag
 from .rows import SampleRows
 from .summary import AnalysisSummary
@@ -48,7 +48,7 @@ LOG = logging.getLogger(__name__)
 
 
 def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
-               options: AnalysisOptions = AnalysisOptions()) -> SampleRows:
+               options: AnalysisOptions = DEFAULTS) -> SampleRows:
     """Replay the open bag ``reader`` through a pipeline of ``config``: its rows (closed), one per
     joint_states sample; counts and warnings into ``summary``; with ``options.write_bag`` (checked
     already: analysis.py), the node's output topics written there as the samples are evaluated; with
@@ -148,9 +148,9 @@ def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders
     return on_contacts
 
 
-def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, decoders: list,
+def _role_handler(connection, role_arg: tuple, pipeline: BalancePipeline, store, decoders: list,
                   read_ahead: Optional[JointReadAhead], evaluator: BlockEvaluator, undecodable: Counter):
-    role, arg = role
+    role, arg = role_arg
     topic, msgtype = connection.topic, connection.msgtype
     if role == "joints" and read_ahead is not None:
         return read_ahead.add
@@ -190,7 +190,8 @@ def _role_handler(connection, role: tuple, pipeline: BalancePipeline, store, dec
                 on_value(arg, value, now)
 
         return on_contact
-    on_values = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
+    # (the two take different values: the decoder's for the topic's type)
+    on_values: Callable[..., None] = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
 
     def on_base(raw, now: float) -> None:
         values = _decoded(decode, raw, topic, undecodable)
@@ -211,7 +212,7 @@ def _decoded(decode, raw, topic: str, undecodable: Counter):
 
 
 def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
-                   recorded: Optional[tuple] = None) -> Optional[tuple]:
+                   recorded: Optional[tuple] = None) -> Optional[tuple[int, PreparedState, Any]]:
     """Decode one joint_states message and take it through the pipeline
     (:meth:`~BalancePipeline.take_joint_state`, :meth:`~BalancePipeline.prepare`); one row either
     way. ``recorded``: the contact set and base measurements in force at ``now``, for a message
@@ -256,7 +257,10 @@ class JointReadAhead:
         self._clear()
 
     def _clear(self) -> None:
-        self.raws, self.nows, self.contacts, self.measurements = [], [], [], []
+        self.raws: list = []  # the messages' bytes
+        self.nows: list[float] = []
+        self.contacts: list[tuple] = []  # the contact set in force at each
+        self.measurements: list = []  # the base measurements in force at each (None: no model yet)
 
     def before(self, now: float) -> None:
         """Called before any message of the bag is taken (``now``: its time): a jump back in time
@@ -287,19 +291,24 @@ class JointReadAhead:
             return
         self._clear()
         pipeline, rows, n = self.pipeline, self.evaluator.rows, len(raws)
-        fast, block, mapping = np.zeros(n, dtype=bool), None, None
+        fast = np.zeros(n, dtype=bool)
+        block: Optional[JointStateBlock] = None
         if pipeline.robot is not None and not pipeline.config.max_rate:
             block = self.decoder.decode_block(raws)
         if block is not None and len(block.rows):
-            mapping = pipeline.merger.complete_mapping(block.names, block.position.shape[1], block.velocity.shape[1])
-        if mapping is not None:
-            # what JointStateMerger.update accepts (NaN fails the comparison); the rest go one by one
-            plausible = (np.abs(block.position) <= MAX_ABS).all(axis=1) & (np.abs(block.velocity) <= MAX_ABS).all(axis=1)
-            fast[block.rows[plausible]] = True
-            where = np.full(n, -1)
-            where[block.rows] = np.arange(len(block.rows))
-            stamps = (block.sec.astype(np.int64) * 1_000_000_000 + block.nanosec.astype(np.int64)).tolist()
-        evaluable, prepared_q, prepared_v, bases = [], [], [], []
+            position, velocity = block.position, block.velocity
+            mapping = pipeline.merger.complete_mapping(block.names, position.shape[1], velocity.shape[1])
+            if mapping is not None:
+                # what JointStateMerger.update accepts (NaN fails the comparison); the rest go one by one
+                plausible = (np.abs(position) <= MAX_ABS).all(axis=1) & (np.abs(velocity) <= MAX_ABS).all(axis=1)
+                fast[block.rows[plausible]] = True
+                where = np.full(n, -1)
+                where[block.rows] = np.arange(len(block.rows))
+                stamps = (block.sec.astype(np.int64) * 1_000_000_000 + block.nanosec.astype(np.int64)).tolist()
+        evaluable: list[int] = []
+        prepared_q: list[np.ndarray] = []
+        prepared_v: list[np.ndarray] = []
+        bases: list = []
         k = 0
         while k < n:
             if fast[k]:  # a run of messages that each carry the whole joint state
@@ -307,7 +316,7 @@ class JointReadAhead:
                 while end < n and fast[end]:
                     end += 1
                 b = where[k:end]  # rows of the block, consecutive
-                q, v, run_bases = pipeline.prepare_rows(mapping, block.position[b], block.velocity[b], nows[k:end],
+                q, v, run_bases = pipeline.prepare_rows(mapping, position[b], velocity[b], nows[k:end],
                                                         contacts[k:end], measurements[k:end])
                 evaluable.extend(rows.prepared(nows[j], stamps[where[j]], contacts[j], run_bases[j - k].source)
                                  for j in range(k, end))
@@ -342,21 +351,22 @@ class BlockEvaluator:
     def __init__(self, pipeline: BalancePipeline, rows: SampleRows, config: PipelineConfig, writer, workers: int = 0):
         self.pipeline, self.rows, self.config, self.writer = pipeline, rows, config, writer
         self.workers = max(int(workers), 0)
-        self.pool = None
+        self.pool: Optional[concurrent.futures.ProcessPoolExecutor] = None
         self._pool_urdf = ""  # the URDF the workers were built with
         self.pending: list = []  # (row indices, future)
         self._new_block()
 
     def _new_block(self) -> None:
-        robot = self.pipeline.robot
         self.n = 0
         self.indices: list = []
         self.contacts: list = []
         self.bases: list = []
         self.stamps: list = []
         self.nows: list = []
-        self.q = np.empty((self.BLOCK, robot.nq)) if robot is not None else None
-        self.v = np.empty((self.BLOCK, robot.nv)) if robot is not None else None
+        # the rows, made by the block's first sample (its sizes): new arrays for each block, as a
+        # worker's block is sent after submit returns
+        self.q: Optional[np.ndarray] = None
+        self.v: Optional[np.ndarray] = None
 
     def add(self, index: int, prepared: PreparedState, stamp, now: float) -> None:
         if self.writer is not None:
@@ -370,12 +380,14 @@ class BlockEvaluator:
                     self.pipeline.set_friction(numbers.last_friction, result)
                 self.writer.write_cycle(self.pipeline, result, now, numbers.last_friction)
             return
-        if self.q is None or self.q.shape[1] != prepared.q.size:
+        q, v = self.q, self.v
+        if q is None or v is None or q.shape[1] != prepared.q.size:  # a block's first sample, or a new model
             self.flush()
-            self._new_block()
+            q = self.q = np.empty((self.BLOCK, prepared.q.size))
+            v = self.v = np.empty((self.BLOCK, prepared.v.size))
         n = self.n
-        self.q[n] = prepared.q  # the pipeline's buffers: copied
-        self.v[n] = prepared.v
+        q[n] = prepared.q  # the pipeline's buffers: copied
+        v[n] = prepared.v
         self.indices.append(index)
         self.contacts.append(prepared.contacts)
         self.bases.append(prepared.base)
@@ -387,22 +399,22 @@ class BlockEvaluator:
 
     def flush(self) -> None:
         """Evaluate (or hand to a worker) the block so far."""
-        if not self.n:
+        q, v, n = self.q, self.v, self.n
+        if not n or q is None or v is None:  # (the arrays are there from a block's first sample)
             return
-        self.submit(self.indices, self.q[:self.n], self.v[:self.n], self.contacts, self.bases, self.stamps, self.nows)
+        self.submit(self.indices, q[:n], v[:n], self.contacts, self.bases, self.stamps, self.nows)
         self._new_block()
 
     def submit(self, indices: list, q: np.ndarray, v: np.ndarray, contacts: list, bases: list, stamps: list,
                nows: list) -> None:
         """Evaluate (or hand to a worker) prepared samples: rows ``q``, ``v`` and the lists, in order."""
         if self.workers:
-            if self.pool is None:
-                self._start()
+            pool = self.pool if self.pool is not None else self._start()
             sets: dict = {}  # id -> (index, contact set): the monitor's few cached tuples
             set_index = [sets.setdefault(id(c), (len(sets), c))[0] for c in contacts]
             rotations = np.array([b.rotation for b in bases])
             with interrupts_deferred():  # a submit may start a worker: not to be cut short
-                future = self.pool.submit(evaluate_in_worker, q, v, [c for _, c in sets.values()], set_index,
+                future = pool.submit(evaluate_in_worker, q, v, [c for _, c in sets.values()], set_index,
                                           rotations, nows, self.rows.wants_friction(indices))
             self.pending.append((indices, future))
             if len(self.pending) > 4 * self.workers:  # bounded memory: do not read far ahead of the workers
@@ -423,9 +435,10 @@ class BlockEvaluator:
             self._collect(len(self.pending))
             self.shutdown()
 
-    def _start(self) -> None:
+    def _start(self) -> concurrent.futures.ProcessPoolExecutor:
         self._pool_urdf = self.pipeline.urdf_text
         self.pool = start_pool(self.workers, self.config, self.pipeline.urdf_text)
+        return self.pool
 
     def _collect(self, count: int) -> None:
         done, self.pending = self.pending[:count], self.pending[count:]

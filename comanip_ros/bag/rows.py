@@ -86,6 +86,13 @@ class SampleRows:
             self.numbers[indices] = numbers
         self.blocks = []
 
+    def closed_numbers(self) -> np.ndarray:
+        """:attr:`numbers`, made by :meth:`close`. :raises RuntimeError: before it."""
+        numbers = self.numbers
+        if numbers is None:
+            raise RuntimeError("the rows' numbers are made by SampleRows.close(), not called yet")
+        return numbers
+
     def contact_labels(self) -> list:
         """The ``contacts`` column: frames joined by ``|``."""
         labels: dict = {}  # id -> (tuple, label): the tuples are few and kept alive here

@@ -92,8 +92,9 @@ class AnalysisSummary:
             if quantity in self.feasible:
                 stats = self.feasible[quantity]
                 m = metric(name)
-                what = "friction set" if m.feasible_set is FeasibleSet.FRICTION else "torque-limit set"
-                label = name[len(m.feasible_set.value) + 1:].replace("_", " ")
+                kind = m.feasible_set or FeasibleSet.TORQUE  # (a set's number: never None)
+                what = "friction set" if kind is FeasibleSet.FRICTION else "torque-limit set"
+                label = name[len(kind.value) + 1:].replace("_", " ")
                 lines.append(f"{what}, {label} {metric(name).unit}: min {stats['min']:.2f}, "
                              f"median {stats['median']:.2f}, max {stats['max']:.2f}")
         if self.friction_sets:
@@ -117,23 +118,24 @@ def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
     ok = np.array([s == "ok" for s in rows.status], dtype=bool)
     if not ok.any():
         return
+    table = rows.closed_numbers()
     feasible_set = rows.feasible_set
     index = number_index(feasible_set)
-    values = rows.numbers[ok, index[column("horizontal_area")]]
+    values = table[ok, index[column("horizontal_area")]]
     summary.area = {"min": float(values.min()), "median": float(np.median(values)), "max": float(values.max())}
     found = csv_metrics(feasible_set)
     for quantity in set_numbers(feasible_set):  # statistics of the numbers, not of the flags
         if found[quantity].kind != "number":
             continue
-        numbers = rows.numbers[ok, index[quantity]]
+        numbers = table[ok, index[quantity]]
         numbers = numbers[np.isfinite(numbers)] if rows.friction_every else numbers
         if numbers.size:
             summary.feasible[quantity] = {"min": float(numbers.min()), "median": float(np.median(numbers)),
                                           "max": float(numbers.max())}
     if rows.friction_every:
-        computed = np.isfinite(rows.numbers[ok, index[column("friction_horizontal_area")]])
+        computed = np.isfinite(table[ok, index[column("friction_horizontal_area")]])
         summary.friction_sets = int(computed.sum())
-        summary.friction_empty = int(np.nansum(rows.numbers[ok, index[column("friction_empty")]]))
+        summary.friction_empty = int(np.nansum(table[ok, index[column("friction_empty")]]))
     times = np.asarray(rows.t)[ok]
     dts = np.diff(times)
     dts = np.append(dts, float(np.median(dts)) if len(dts) else 0.0)
@@ -141,10 +143,10 @@ def summarise(summary: AnalysisSummary, rows: SampleRows) -> None:
         if not name.startswith("guaranteed_acceleration"):
             summary.time_below[name] = float(dts[values < threshold].sum())
         elif rows.feasible:
-            guaranteed = rows.numbers[ok, index[column("torque_guaranteed_acceleration")]]
+            guaranteed = table[ok, index[column("torque_guaranteed_acceleration")]]
             summary.time_below[name] = float(dts[guaranteed < threshold].sum())
         else:  # the friction set of every Nth sample stands for the N samples from it (NaN < x is False)
-            held = rows.numbers[ok, index[column("friction_guaranteed_acceleration")]].copy()
+            held = table[ok, index[column("friction_guaranteed_acceleration")]].copy()
             for i in range(1, len(held)):
                 if not np.isfinite(held[i]):
                     held[i] = held[i - 1]

@@ -77,7 +77,7 @@ def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSumm
         # null where the CSV is blank: a sample not evaluated; the friction set's numbers of a sample without one
         mask = np.isnan(values) if m.feasible_set is FeasibleSet.FRICTION else skipped
         columns[name] = pa.array(values > 0.5, mask=mask) if m.kind == "flag" else pa.array(values, mask=mask)
-    about = {"bag": bag, "t": "s since the bag's start", "stamp": "header stamp, int64 ns",
+    about: dict[str, object] = {"bag": bag, "t": "s since the bag's start", "stamp": "header stamp, int64 ns",
              "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"}
     if summary is not None:
         about.update(partial=summary.partial, partial_note=summary.partial_note() or None,
@@ -96,7 +96,7 @@ def write_samples(path: Path, rows: SampleRows, bag: str = "", summary: Optional
 def record_columns(records: Sequence[dict], order: Sequence[Column]) -> list:
     """The columns of ``order`` that any of ``records`` has (a column of every record stays even when
     all its values are None)."""
-    present = set()
+    present: set[str] = set()
     for record in records:
         present.update(record)
     return [(name, kind) for name, kind in order if name in present]

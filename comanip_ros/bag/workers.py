@@ -48,8 +48,9 @@ def _worker_init(config: PipelineConfig, urdf: str) -> None:
 
 def evaluate_in_worker(q: np.ndarray, v: np.ndarray, sets: list, set_index: list, rotations: np.ndarray,
                        nows: list, friction: Optional[list] = None):
-    """:func:`~comanip_ros.bag.evaluation.evaluate_block` of a block sent compactly: the distinct contact sets and each sample's
-    index into them; of the base state only its rotation, all that an evaluation reads of it."""
+    """:func:`~comanip_ros.bag.evaluation.evaluate_block` of a block sent compactly: the distinct
+    contact sets and each sample's index into them; of the base state only its rotation, all that an
+    evaluation reads of it."""
     contacts = [sets[i] for i in set_index]
     bases = [BaseState(rotation=R) for R in rotations]
     return evaluate_block(_WORKER["pipeline"], q, v, contacts, bases, [None] * len(nows), nows, friction)
