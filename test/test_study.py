@@ -35,7 +35,8 @@ from comanip_ros.study import (
 )
 from comanip_ros.study.outputs import best_and_worst, csv_text, summary_text
 from comanip_ros.study.spec import parse_spec
-from comanip_ros.study.robot import scale_link_inertias, urdf_link_inertias
+from comanip_ros.study.robot import StudyRobot, scale_link_inertias, urdf_link_inertias
+from comanip_ros.study.spec import RobotSpec, StudyRobotError
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 EXAMPLE_FILES = sorted(EXAMPLES.glob("*.yaml"))
@@ -484,6 +485,17 @@ def test_degrees_are_radians_times_pi_over_180():
                "sweep": [{"joints": TALOS_KNEE, "values": [0.5 * 180 / math.pi, 1.0 * 180 / math.pi]}]})
     np.testing.assert_allclose(deg["q"], rad["q"], atol=1e-14)
     np.testing.assert_allclose(deg["horizontal_area"], rad["horizontal_area"], rtol=1e-12)
+
+
+def test_a_robot_spec_made_in_code_takes_the_urdf_default_floating_base(tmp_path):
+    """RobotSpec(urdf=...) built in code leaves floating_base None: the URDF default (True), as a study
+    file without the key gets; and a spec naming no robot is refused, saying so (issue 27: mypy found both)."""
+    (tmp_path / "chain.urdf").write_text(planar_chain_urdf(2))
+    robot = StudyRobot(RobotSpec(urdf=tmp_path / "chain.urdf")).base
+    expected = RobotModel.from_urdf(planar_chain_urdf(2))  # from_urdf's own default: floating
+    assert robot.floating_base and (robot.nq, robot.nv) == (expected.nq, expected.nv) == (9, 8)
+    with pytest.raises(StudyRobotError, match="one of preset, urdf and planar"):
+        StudyRobot(RobotSpec())
 
 
 def test_a_urdf_robot_with_a_continuous_joint_and_standing_values(tmp_path):

@@ -45,5 +45,5 @@ def run(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = None) -> np
     return evaluate_study(spec, clip=clip).table
 
 
-__all__ = ["EmptySweepError", "FRICTION_METRICS", "METRICS", "StudyError", "StudyResult", "StudyRobotError", "StudySpec",
-           "StudySpecError", "StudyWarning", "UnknownNameError", "evaluate_study", "load_spec", "run"]
+__all__ = ["EmptySweepError", "FRICTION_METRICS", "METRICS", "StudyError", "StudyResult", "StudyRobotError",
+           "StudySpec", "StudySpecError", "StudyWarning", "UnknownNameError", "evaluate_study", "load_spec", "run"]

@@ -267,13 +267,17 @@ class _Limits:
         lines = []
         for name, hits in self._beyond.items():
             joint = self.model.joint(name)
-            lo, hi = self.bounds(name)
+            bounds = self.bounds(name)
+            if bounds is None:  # (only a joint with limits has values beyond them)
+                continue
+            lo, hi = bounds
             factor = 1.0 if _prismatic(joint) else self.spec.angle_factor
             unit = "m" if _prismatic(joint) else self.spec.angles
             values = [v / factor for _, v in hits]
             first, last = cases[hits[0][0]].label, cases[hits[-1][0]].label
             where = f"case '{first}'" if len(hits) == 1 else f"{len(hits)} cases, '{first}' to '{last}'"
-            action = "clipped to the limit" if self.spec.clip else "evaluated as given (clip: true or --clip clips them)"
+            action = ("clipped to the limit" if self.spec.clip
+                      else "evaluated as given (clip: true or --clip clips them)")
             lines.append(f"joint '{name}': values {min(values):.4g} .. {max(values):.4g} {unit} beyond its limits "
                          f"[{lo / factor:.4g}, {hi / factor:.4g}] in {where}; {action}")
         return lines

@@ -21,13 +21,13 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..feasible.evaluation import ManipulabilityAnalyzer
-from ..feasible.friction import FrictionSetSolver
 from ..conversion.values import cycle_values
 from ..core import metrics
 from ..core.feasible_set import FeasibleSet
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
+from ..feasible.evaluation import ManipulabilityAnalyzer
+from ..feasible.friction import FrictionSetSolver
 from .cases import Case, generate_cases
 from .robot import StudyRobot
 from .spec import StudyRobotError, StudySpec, StudySpecError, StudyWarning, clip_argument, load_spec, located
@@ -57,7 +57,8 @@ METRICS = (
     Metric("r1", "m/s^2", "largest radius of the ellipsoid"),
     Metric("r2", "m/s^2", "middle radius"),
     Metric("r3", "m/s^2", "smallest radius"),
-    *(Metric(f"axis{i}_{c}", "", f"world {c} of the unit axis of r{i}", ranked=False) for i in (1, 2, 3) for c in "xyz"),
+    *(Metric(f"axis{i}_{c}", "", f"world {c} of the unit axis of r{i}", ranked=False)
+      for i in (1, 2, 3) for c in "xyz"),
     Metric("center_x", "m/s^2", "centre cddot_vg (CoM acceleration at zero torque), world x", ranked=False),
     Metric("center_y", "m/s^2", "centre, world y", ranked=False),
     Metric("center_z", "m/s^2", "centre, world z", ranked=False),
@@ -255,7 +256,7 @@ def make_table(spec: StudySpec, robot: RobotModel, cases: list, rows: list) -> n
         record.update(row)
         records.append(record)
     numeric_axes = {a.name for a in spec.axes if a.numeric}
-    dtype = []
+    dtype: list[tuple] = []  # numpy's structured dtype: (name, type[, shape])
     for name in table_fields(spec):
         if name == "case":
             dtype.append((name, np.int64))

@@ -128,7 +128,7 @@ def _curves(result: StudyResult, path: Path) -> Path:
                 lifted = off[rows]
                 if lifted.any():  # ringed: evaluated with a contact the posture does not make
                     ax.plot(x[lifted], y[lifted], "o", mfc="none", mec="red", ms=8, mew=1.2)
-        if "friction_guaranteed_acceleration" in metrics and "friction_empty" in table.dtype.names:
+        if "friction_guaranteed_acceleration" in metrics and "friction_empty" in (table.dtype.names or ()):
             empty = table["friction_empty"]
             if empty.any():
                 ax.plot(x_all[empty], np.zeros(int(empty.sum())), "x", color="red", ms=8, mew=2,
@@ -264,10 +264,10 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
     # One scale for every panel, so that the cases compare by eye.
     extent = 0.0
     for geo in geometry:
-        points = [_ellipse_points(geo.ellipse, geo.center), geo.zonotope]
+        outlines = [_ellipse_points(geo.ellipse, geo.center), geo.zonotope]
         if geo.friction is not None and len(geo.friction):
-            points.append(geo.friction)
-        extent = max(extent, max(float(np.abs(p).max()) for p in points if len(p)))
+            outlines.append(geo.friction)
+        extent = max(extent, max(float(np.abs(p).max()) for p in outlines if len(p)))
     extent = 1.08 * extent if extent > 0.0 else 1.0
     for ax, case, geo, row in zip(grid.flat, cases, geometry, table):
         if len(geo.zonotope) >= 3:
@@ -302,7 +302,7 @@ def _side_by_side(result: StudyResult, path: Path) -> Path:
                    (f"guaranteed {row['torque_guaranteed_acceleration']:.3g} "
                     f"(level {row['torque_level_cut_guaranteed_acceleration']:.3g})"),
                    f"s_in {row['s_in']:.3g}, s_out {row['s_out']:.3g}"]
-        if "friction_horizontal_area" in table.dtype.names:
+        if "friction_horizontal_area" in (table.dtype.names or ()):
             numbers.append("friction set empty" if row["friction_empty"] else
                            f"friction area {row['friction_horizontal_area']:.4g}, "
                            f"guar. {row['friction_guaranteed_acceleration']:.3g}")

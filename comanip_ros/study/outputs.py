@@ -14,6 +14,7 @@ import csv
 import io
 import math
 from pathlib import Path
+from typing import Sequence, Union
 
 import numpy as np
 
@@ -66,7 +67,7 @@ def best_and_worst(result: StudyResult, metric: str) -> tuple[list[int], list[in
     nearest 1, by ``|log s|`` (an ``s_out`` of 4.5 is an ellipsoid far too small, not a good one)."""
     table = result.table
     candidates = [i for i in range(len(table)) if not table["off_ground"][i]] or list(range(len(table)))
-    values = table[metric]
+    values: Union[np.ndarray, Sequence[float]] = table[metric]  # the column, or the scores made of it below
     candidates = [i for i in candidates if not math.isnan(values[i])]
     if not candidates:
         return [], []

@@ -31,6 +31,7 @@ from ..core.robots import RobotPreset, preset
 from ..exceptions import ModelError, UnknownJointError
 from .spec import RobotSpec, StudyRobotError, UnknownNameError
 
+
 class StudyRobot:
     """The robot of a study (from a :class:`~comanip_ros.study.spec.RobotSpec`).
 
@@ -58,9 +59,11 @@ class StudyRobot:
             elif spec.planar is not None:
                 self.xml = planar_chain_urdf(spec.planar)
                 self.efforts = dict(spec.effort_limits)
-            else:
+            elif spec.urdf is not None:
                 self.xml = read_urdf_text(spec.urdf)  # ModelError naming the file
                 self.efforts = dict(spec.effort_limits)
+            else:
+                raise ModelError("one of preset, urdf and planar must be set")
         self.base = self._load()
         if spec.contacts is not None:
             self.contacts: tuple[Contact, ...] = tuple(spec.contacts)
@@ -110,7 +113,8 @@ class StudyRobot:
                 elif spec.planar is not None:
                     robot = planar_chain(spec.planar, gravity=spec.gravity or (0.0, 0.0, 0.0))
                 else:
-                    robot = RobotModel.from_urdf(self.xml, floating_base=spec.floating_base,
+                    floating = True if spec.floating_base is None else spec.floating_base  # (the spec's default)
+                    robot = RobotModel.from_urdf(self.xml, floating_base=floating,
                                                  passive_joints=spec.passive_joints, gravity=spec.gravity)
         except UnknownJointError as exc:  # only the passive joints name joints here
             raise UnknownNameError(f"robot.passive_joints: {exc}") from None
@@ -188,7 +192,8 @@ def urdf_link_inertias(xml: str) -> dict[str, pin.Inertia]:
     out = {}
     for link in root.findall("link"):
         inertial = link.find("inertial")
-        if inertial is None or link.get("name") is None:
+        name = link.get("name")
+        if inertial is None or name is None:
             continue
         origin = inertial.find("origin")
         xyz = _floats(origin.get("xyz", "0 0 0") if origin is not None else "0 0 0")
@@ -197,14 +202,14 @@ def urdf_link_inertias(xml: str) -> dict[str, pin.Inertia]:
         mass = float(mass_element.get("value", 0.0)) if mass_element is not None else 0.0
         element = inertial.find("inertia")
 
-        def get(key: str) -> float:
+        def get(key: str, element=element) -> float:  # (this link's element)
             return float(element.get(key, 0.0)) if element is not None else 0.0
 
-        I = np.array([[get("ixx"), get("ixy"), get("ixz")],
-                      [get("ixy"), get("iyy"), get("iyz")],
-                      [get("ixz"), get("iyz"), get("izz")]])
+        inertia = np.array([[get("ixx"), get("ixy"), get("ixz")],
+                            [get("ixy"), get("iyy"), get("iyz")],
+                            [get("ixz"), get("iyz"), get("izz")]])
         R = pin.rpy.rpyToMatrix(*rpy)
-        out[link.get("name")] = pin.Inertia(mass, xyz, R @ I @ R.T)
+        out[name] = pin.Inertia(mass, xyz, R @ inertia @ R.T)
     return out
 
 

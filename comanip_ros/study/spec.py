@@ -13,7 +13,8 @@ Top-level keys (``robot`` required, one of ``postures`` and ``sweep`` required, 
     #   {urdf: my_robot.urdf, floating_base: true, passive_joints: [...], effort_limits: {joint: N m},
     #    gravity: [0, 0, -9.81], contacts: ..., standing: {joint: value}}
     #   {planar: 5, contacts: [tip], effort_limits: ..., gravity: ...}   # the paper's chains
-    weighting: torque_limits       # or {name: joint_accelerations, joint_weights: 1.0} / {name: diagonal, weights: [...]}
+    weighting: torque_limits       # or {name: joint_accelerations, joint_weights: 1.0}
+                                   #    or {name: diagonal, weights: [...]}
     angles: rad                    # unit of revolute joint values in this file: rad (default) or deg
     clip: false                    # clip joint values to the URDF limits (default: warn and evaluate as given)
     friction: false                # true, or ContactFriction fields {mu, f_min, faces, half_length, half_width,
@@ -53,8 +54,8 @@ import numpy as np
 
 from ..core.contacts import CONTACT_KINDS, Contact
 from ..core.weighting import Weighting
-from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
 from ..exceptions import ComanipError, ModelError
+from ..feasible.wrench_cone import MAX_FACES, MIN_FACES, ContactFriction
 from ..pipeline.config import FRICTION_FIELDS, rcl_loader, read_yaml_text, yaml_number
 
 #: Axes at most in one study (postures count as one): a curve, or a heat map for two.
@@ -118,8 +119,9 @@ class RobotSpec:
 
     - ``preset``, ``urdf`` (a path, relative to the study file) or ``planar`` (links of the paper's chain):
       exactly one is set.
-    - ``floating_base`` (URDF only, default True; None for a preset or a planar chain, whose own it is), ``passive_joints``, ``effort_limits`` (N m or N,
-      overrides), ``gravity`` (m/s^2; URDF and planar), ``contacts`` (None: the preset's, else none),
+    - ``floating_base`` (URDF only, default True, which None stands for; None for a preset or a planar
+      chain, whose own it is), ``passive_joints``, ``effort_limits`` (N m or N, overrides), ``gravity``
+      (m/s^2; URDF and planar), ``contacts`` (None: the preset's, else none),
       ``standing`` (joint values in the study's angle unit that replace those of the standing posture).
     """
 
@@ -244,7 +246,9 @@ def _read_yaml(path: Path) -> Mapping:
 
     text = read_yaml_text(path, "study file", StudySpecError)
 
-    class _UniqueKeys(rcl_loader()):
+    loader: Any = rcl_loader()  # (a class made at run time)
+
+    class _UniqueKeys(loader):
         """The loader refusing a key given twice in one mapping (YAML keeps the last silently)."""
 
     def mapping(loader, node, deep=False):
@@ -361,7 +365,8 @@ def _robot(value, base: Path) -> RobotSpec:
     if isinstance(value, str):
         return RobotSpec(preset=value)
     if not isinstance(value, Mapping):
-        raise StudySpecError(f"robot: must be a preset name or a mapping (preset:, urdf: or planar:), got {_short(value)}")
+        raise StudySpecError(f"robot: must be a preset name or a mapping (preset:, urdf: or planar:), "
+                             f"got {_short(value)}")
     _check_keys(value, _ROBOT_KEYS, "robot")
     sources = [k for k in ("preset", "urdf", "planar") if k in value]
     if len(sources) != 1:
@@ -403,7 +408,8 @@ def _robot(value, base: Path) -> RobotSpec:
     contacts = _contacts(value["contacts"], "robot.contacts") if "contacts" in value else None
     standing = _number_map(value.get("standing", {}), "robot.standing")
     return RobotSpec(preset=preset, urdf=urdf, planar=planar, floating_base=floating if kind == "urdf" else None,
-                     passive_joints=passive, effort_limits=efforts, gravity=gravity, contacts=contacts, standing=standing)
+                     passive_joints=passive, effort_limits=efforts, gravity=gravity, contacts=contacts,
+                     standing=standing)
 
 
 def _weighting(value) -> Weighting:
@@ -440,7 +446,8 @@ def _friction(value) -> Optional[FrictionSpec]:
     frames = {}
     per_frame = value.get("frames", {})
     if not isinstance(per_frame, Mapping):
-        raise StudySpecError(f"friction.frames: must map contact frames to ContactFriction fields, got {_short(per_frame)}")
+        raise StudySpecError(f"friction.frames: must map contact frames to ContactFriction fields, "
+                             f"got {_short(per_frame)}")
     for frame, fields in per_frame.items():
         where = f"friction.frames.{frame}"
         if not isinstance(fields, Mapping):
@@ -462,7 +469,8 @@ def _contact_friction(fields: Mapping, where: str) -> ContactFriction:
     if "sole_offset" in values:
         offset = values["sole_offset"]
         if not isinstance(offset, list) or len(offset) != 3:
-            raise StudySpecError(f"{where}.sole_offset: must be 3 numbers (m, in the contact frame), got {_short(offset)}")
+            raise StudySpecError(f"{where}.sole_offset: must be 3 numbers (m, in the contact frame), "
+                                 f"got {_short(offset)}")
         values["sole_offset"] = tuple(_number(x, f"{where}.sole_offset") for x in offset)
     try:
         return ContactFriction(**{_FRICTION_FIELD_OF[key]: value for key, value in values.items()})
@@ -592,7 +600,8 @@ def _values(item: Mapping, where: str, positive: bool) -> tuple:
     if steps > MAX_CASES:  # before any value is made: a typo must not fill the memory
         raise StudySpecError(f"{where}.steps: {steps} values: a study has at most {MAX_CASES} cases")
     if steps == 1 and start != stop:
-        raise StudySpecError(f"{where}.steps: 1 value cannot run from {start:g} to {stop:g} (steps >= 2, or values: [...])")
+        raise StudySpecError(f"{where}.steps: 1 value cannot run from {start:g} to {stop:g} "
+                             f"(steps >= 2, or values: [...])")
     if steps > 1 and start == stop:
         raise StudySpecError(f"{where}: from and to are both {start:g}: {steps} equal values")
     # The decimals meant, not linspace's round-off: 12 significant digits, and 0 rather than -2.8e-17
@@ -634,7 +643,8 @@ def _contacts(value, where: str) -> tuple:
             elif isinstance(entry, Mapping) and len(entry) == 1:
                 items.append(next(iter(entry.items())))
             else:
-                raise StudySpecError(f"{where}[{i}]: must be a frame name or {{frame: point|surface}}, got {_short(entry)}")
+                raise StudySpecError(f"{where}[{i}]: must be a frame name or {{frame: point|surface}}, "
+                                     f"got {_short(entry)}")
     else:
         raise StudySpecError(f"{where}: must be {{frame: point|surface}} or a list of frames, got {_short(value)}")
     contacts, seen = [], set()
