@@ -24,33 +24,8 @@ CONFIG = ROOT / "pyproject.toml"
 
 #: Modules with findings on main today (issue 27), by path from the repository's root: others clean them.
 NOT_YET_CLEAN = (
-    "comanip_ros/bag/analysis.py",
-    "comanip_ros/bag/csv_table.py",
-    "comanip_ros/bag/evaluation.py",
-    "comanip_ros/bag/figure.py",
-    "comanip_ros/bag/fleet.py",
-    "comanip_ros/bag/fleet_records.py",
-    "comanip_ros/bag/inputs.py",
-    "comanip_ros/bag/output_bag.py",
-    "comanip_ros/bag/replay.py",
-    "comanip_ros/bag/summary.py",
-    "comanip_ros/bag/tables.py",
-    "comanip_ros/bag/workers.py",
-    "comanip_ros/conversion/cdr.py",
-    "comanip_ros/conversion/outputs.py",
-    "comanip_ros/core/analyzer.py",
-    "comanip_ros/core/dynamics.py",
-    "comanip_ros/pipeline/config.py",
     "comanip_ros/pipeline/diagnostics.py",
-    "comanip_ros/ros/inputs.py",
     "comanip_ros/ros/node.py",
-    "comanip_ros/study/__init__.py",
-    "comanip_ros/study/cases.py",
-    "comanip_ros/study/evaluate.py",
-    "comanip_ros/study/figure.py",
-    "comanip_ros/study/outputs.py",
-    "comanip_ros/study/robot.py",
-    "comanip_ros/study/spec.py",
 )
 
 
