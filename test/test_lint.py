@@ -1,10 +1,6 @@
 """The linter (ruff) and the type checker (mypy) find nothing in comanip_ros/ (issue 27), with the rule
 sets of pyproject.toml. Both are in the test extras (setup.py), so CI runs them; where one is not
 installed its tests skip, saying so.
-
-The modules still being cleaned are listed in :data:`NOT_YET_CLEAN`, each an expected failure (strict):
-when one is clean its test passes, turns red, and its entry must go; a finding in a module outside the
-list fails :func:`test_no_finding_outside_the_modules_being_cleaned`.
 """
 
 from __future__ import annotations
@@ -21,36 +17,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "pyproject.toml"
-
-#: Modules with findings on main today (issue 27), by path from the repository's root: others clean them.
-NOT_YET_CLEAN = (
-    "comanip_ros/bag/analysis.py",
-    "comanip_ros/bag/csv_table.py",
-    "comanip_ros/bag/evaluation.py",
-    "comanip_ros/bag/figure.py",
-    "comanip_ros/bag/fleet.py",
-    "comanip_ros/bag/fleet_records.py",
-    "comanip_ros/bag/inputs.py",
-    "comanip_ros/bag/output_bag.py",
-    "comanip_ros/bag/replay.py",
-    "comanip_ros/bag/summary.py",
-    "comanip_ros/bag/tables.py",
-    "comanip_ros/bag/workers.py",
-    "comanip_ros/conversion/cdr.py",
-    "comanip_ros/conversion/outputs.py",
-    "comanip_ros/core/analyzer.py",
-    "comanip_ros/core/dynamics.py",
-    "comanip_ros/pipeline/config.py",
-    "comanip_ros/ros/inputs.py",
-    "comanip_ros/study/__init__.py",
-    "comanip_ros/study/cases.py",
-    "comanip_ros/study/evaluate.py",
-    "comanip_ros/study/figure.py",
-    "comanip_ros/study/outputs.py",
-    "comanip_ros/study/robot.py",
-    "comanip_ros/study/spec.py",
-)
-
 
 def _installed(module: str) -> bool:
     return importlib.util.find_spec(module) is not None
@@ -110,22 +76,9 @@ def findings(tmp_path_factory) -> dict[str, list[str]]:
     return merged
 
 
-def test_no_finding_outside_the_modules_being_cleaned(findings):
-    new = {path: lines for path, lines in findings.items() if path not in NOT_YET_CLEAN}
-    assert not new, "findings of ruff or mypy (pyproject.toml's rules):\n" + "\n".join(
-        f"{path}:{line}" for path, lines in sorted(new.items()) for line in lines)
-
-
-def test_the_list_names_modules_that_exist():
-    missing = [path for path in NOT_YET_CLEAN if not (ROOT / path).is_file()]
-    assert not missing, f"NOT_YET_CLEAN names files that do not exist: {missing}"
-
-
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="issue 27: findings still being cleaned"))
-    for p in NOT_YET_CLEAN])
-def test_module_being_cleaned_has_no_finding(findings, path):
-    assert not findings.get(path), f"{path}:\n" + "\n".join(findings.get(path, []))
+def test_no_finding_in_the_package(findings):
+    assert not findings, "findings of ruff or mypy (pyproject.toml's rules):\n" + "\n".join(
+        f"{path}:{line}" for path, lines in sorted(findings.items()) for line in lines)
 
 
 #: The feasible set's kinds as text (core/feasible_set.py's FeasibleSet values).
@@ -146,8 +99,8 @@ def _kind_compares(folder: Path) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("package", ["feasible", "cli"])
+@pytest.mark.parametrize("package", ["core", "feasible", "conversion", "pipeline", "bag", "study", "paper", "ros", "cli"])
 def test_the_feasible_set_kind_is_compared_as_the_enum(package):
-    """Issue 27: the kind of the feasible set is a ``FeasibleSet``; feasible/ and cli/ compare none as text."""
+    """Issue 27: the kind of the feasible set is a ``FeasibleSet``; no package compares it as text."""
     found = _kind_compares(ROOT / "comanip_ros" / package)
     assert not found, "the feasible set's kind compared as text (use FeasibleSet):\n" + "\n".join(found)

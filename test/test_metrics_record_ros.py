@@ -16,7 +16,8 @@ from comanip_ros.core.feasible_set import FeasibleSet  # noqa: E402
 TALOS_URDF = "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf"
 FEET = ("left_sole_link", "right_sole_link")
 #: The topics that carry no number of the record, with their types.
-NON_METRIC = {"~/markers": "visualization_msgs/msg/MarkerArray", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+NON_METRIC = {"~/metrics": "comanip_ros/msg/BalanceMetrics",  # every metric of a cycle in one message
+              "~/markers": "visualization_msgs/msg/MarkerArray", "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 @pytest.mark.parametrize("feasible_set", list(FeasibleSet), ids=str)
