@@ -208,22 +208,7 @@ def private_imports() -> set[tuple[str, str]]:
     return found
 
 
-#: Modules that import private names of another today (main 91a7085; issue 27, item 4). Each is an
-#: expected failure below; when one stops, its test passes, turns red (strict), and its entry must go.
-TODAYS_PRIVATE_IMPORTS = (
-    ("comanip_ros.study.cases", "comanip_ros.study.robot"),
-    ("comanip_ros.study.outputs", "comanip_ros.study.cases"),
-)
-
-
-def test_no_private_name_imported_across_modules_but_todays():
-    new = sorted(private_imports() - set(TODAYS_PRIVATE_IMPORTS))
-    assert not new, "private names imported from another module:\n" + "\n".join(f"{a} from {b}" for a, b in new)
-
-
-@pytest.mark.parametrize("pair", [
-    pytest.param(p, id=f"{p[0].rsplit('.', 1)[-1]} from {p[1].rsplit('.', 1)[-1]}",
-                 marks=pytest.mark.xfail(strict=True, reason="issue 27: a private import of today, to be made public"))
-    for p in TODAYS_PRIVATE_IMPORTS])
-def test_todays_private_import_is_gone(pair):
-    assert pair not in private_imports(), f"{pair[0]} still imports private names of {pair[1]}"
+def test_no_private_name_imported_across_modules():
+    """No module imports another's private names (issue 27, item 4; the compiled kernel's module aside)."""
+    found = sorted(private_imports())
+    assert not found, "private names imported from another module:\n" + "\n".join(f"{a} from {b}" for a, b in found)

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.model import JointInfo, RobotModel
-from .robot import StudyRobot, _some
+from .robot import StudyRobot, some_names
 from .spec import SCALE_RANGE, Axis, StudySpec, StudySpecError, UnknownNameError
 
 #: Joint values within this (rad or m) of a limit are at the limit, not beyond it.
@@ -196,7 +196,7 @@ def _joint_values(model: RobotModel, values: Mapping[str, float], spec: StudySpe
     out = {}
     for name, value in values.items():
         joint = _joint(model, name, where)
-        out[name] = value if _prismatic(joint) else value * spec.angle_factor
+        out[name] = value if is_prismatic(joint) else value * spec.angle_factor
         if not abs(out[name]) <= MAX_JOINT_VALUE:  # (NaN fails too) a coefficient times a value
             raise StudySpecError(f"{where}: joint '{name}' would be set to {out[name]:g} (rad or m): beyond "
                                  f"{MAX_JOINT_VALUE:g}, no joint value")
@@ -206,7 +206,7 @@ def _joint_values(model: RobotModel, values: Mapping[str, float], spec: StudySpe
 def _joint(model: RobotModel, name: str, where: str) -> JointInfo:
     if name not in model.joint_names:
         movable = list(model.joint_names)
-        raise UnknownNameError(f"{where}: unknown joint '{name}'; movable joints are: {_some(movable)}")
+        raise UnknownNameError(f"{where}: unknown joint '{name}'; movable joints are: {some_names(movable)}")
     joint = model.joint(name)
     if not joint.single_dof:
         raise UnknownNameError(f"{where}: joint '{name}' has {joint.nv} degrees of freedom; a study sets "
@@ -221,7 +221,8 @@ def _check_contacts(model: RobotModel, contacts: tuple, where: str) -> None:
                                    f"the model)")
 
 
-def _prismatic(joint: JointInfo) -> bool:
+def is_prismatic(joint: JointInfo) -> bool:
+    """Whether ``joint`` moves along an axis (its values in m), not about one (rad, or the study's angle unit)."""
     return "Prismatic" in joint.type or joint.type in ("JointModelPX", "JointModelPY", "JointModelPZ")
 
 
@@ -271,8 +272,8 @@ class _Limits:
             if bounds is None:  # (only a joint with limits has values beyond them)
                 continue
             lo, hi = bounds
-            factor = 1.0 if _prismatic(joint) else self.spec.angle_factor
-            unit = "m" if _prismatic(joint) else self.spec.angles
+            factor = 1.0 if is_prismatic(joint) else self.spec.angle_factor
+            unit = "m" if is_prismatic(joint) else self.spec.angles
             values = [v / factor for _, v in hits]
             first, last = cases[hits[0][0]].label, cases[hits[-1][0]].label
             where = f"case '{first}'" if len(hits) == 1 else f"{len(hits)} cases, '{first}' to '{last}'"

@@ -19,6 +19,7 @@ from typing import Sequence, Union
 import numpy as np
 
 from ..exceptions import OutputError
+from .cases import is_prismatic
 from .evaluate import FRICTION_METRICS, METRICS, Metric, StudyResult, table_fields
 
 #: File names in the output folder.
@@ -156,9 +157,7 @@ def _describe_axis(axis, spec, robot) -> str:
     else:
         span = ", ".join(values)
     if axis.kind == "joints":
-        from .cases import _prismatic
-
-        units = sorted({"m" if _prismatic(robot.joint(n)) else spec.angles for n in axis.targets})
+        units = sorted({"m" if is_prismatic(robot.joint(n)) else spec.angles for n in axis.targets})
         group = ", ".join(f"{n}" if c == 1.0 else f"{c:g} x {n}" for n, c in axis.targets.items())
         return f"{axis.name} = {span} {' or '.join(units)}: {group}"
     if axis.kind == "torque_scale":

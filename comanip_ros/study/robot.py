@@ -162,7 +162,7 @@ class StudyRobot:
                 if name in self.base.joint_names:
                     raise UnknownNameError(f"{where}: joint '{name}' is passive: it has no torque to scale")
                 raise UnknownNameError(f"{where}: unknown joint '{name}'; actuated joints are: "
-                                       f"{_some(list(self.joint_limits))}")
+                                       f"{some_names(list(self.joint_limits))}")
         return tuple(joints)
 
     def check_links(self, links, where: str) -> None:
@@ -172,7 +172,7 @@ class StudyRobot:
         for link in links:
             if not model.existFrame(link, pin.FrameType.BODY):
                 bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-                raise UnknownNameError(f"{where}: unknown link '{link}'; links are: {_some(bodies)}")
+                raise UnknownNameError(f"{where}: unknown link '{link}'; links are: {some_names(bodies)}")
             if link not in inertias or inertias[link].mass <= 0.0:
                 raise UnknownNameError(f"{where}: link '{link}' has no mass in the URDF (no <inertial>): "
                                        f"nothing to scale")
@@ -245,8 +245,9 @@ def _floats(text: str) -> np.ndarray:
     return values
 
 
-def _some(names: list, n: int = 10) -> str:
+def some_names(names: list, n: int = 10) -> str:
+    """The first ``n`` of ``names`` for an error message, joined, `` ...`` where there are more."""
     return ", ".join(names[:n]) + (" ..." if len(names) > n else "")
 
 
-__all__ = ["StudyRobot", "scale_link_inertias", "urdf_link_inertias"]
+__all__ = ["StudyRobot", "scale_link_inertias", "some_names", "urdf_link_inertias"]
