@@ -111,17 +111,20 @@ def metrics_fields(values: dict, *, stamp, frame_id: str, com: Sequence[float], 
 
 # ---------------------------------------------------------------------------- CDR bytes
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
+_STAMP = struct.Struct("<4siI")
+_VECTORS = struct.Struct("<15d")  # radii, axes (x y z w), center, com, horizontal_area, volume
+_CODES = struct.Struct("<BB")
 
 
 class _Writer:
-    """Little-endian CDR: each primitive aligned to its size from the start of the payload (after the
-    4-byte encapsulation header)."""
+    """Little-endian CDR from payload offset ``size``: each primitive aligned to its size from the start of
+    the payload (after the 4-byte encapsulation header)."""
 
     __slots__ = ("parts", "size")
 
-    def __init__(self) -> None:
-        self.parts: list[bytes] = [_ENCAPSULATION]
-        self.size = 0  # of the payload
+    def __init__(self, size: int = 0) -> None:
+        self.parts: list[bytes] = []
+        self.size = size
 
     def align(self, n: int) -> None:
         pad = -self.size % n
@@ -156,17 +159,36 @@ class _Writer:
         return b"".join(self.parts)
 
 
-def metrics_bytes(f: MetricsFields) -> bytes:
-    """The CDR bytes of the message (``rclpy`` publishes them as a serialised message, the output bag writes them)."""
-    w = _Writer()
-    w.pack("iI", 4, f.sec, f.nanosec)
-    w.string(f.frame_id)
-    w.pack("3d4d3d3d2d", 8, *f.radii, *f.axes, *f.center, *f.com, f.horizontal_area, f.volume)
-    w.pack("I", 4, len(f.contacts))
-    for name in f.contacts:
-        w.string(name)
-    w.string(f.base_orientation)
-    w.pack("BB", 1, f.level, f.feasible_set)
+#: What a cycle's message says the same as the last one's (its frame, contacts, base source), written
+#: once: ``{(frame_id, contacts, base_orientation): (frame bytes, contacts and base bytes, offset after)}``.
+_HEADS: dict = {}
+#: The tail of a message without a feasible set (NaNs, empty polygons, a zero stamp), by offset modulo 8.
+_EMPTY_TAILS: dict = {}
+
+
+def _head(frame_id: str, contacts: tuple, base_orientation: str) -> tuple[bytes, bytes, int]:
+    key = (frame_id, contacts, base_orientation)
+    head = _HEADS.get(key)
+    if head is None:
+        w = _Writer(8)  # after the stamp
+        w.string(frame_id)
+        w.align(8)
+        frame, w.parts = b"".join(w.parts), []
+        w.size += _VECTORS.size
+        w.pack("I", 4, len(contacts))
+        for name in contacts:
+            w.string(name)
+        w.string(base_orientation)
+        head = frame, w.bytes(), w.size + _CODES.size
+        if len(_HEADS) > 64:  # contact sets and frames are few; a changing base source adds a handful
+            _HEADS.clear()
+        _HEADS[key] = head
+    return head
+
+
+def _tail(f: MetricsFields, offset: int) -> bytes:
+    """The feasible sets' part, from payload ``offset``."""
+    w = _Writer(offset)
     w.pack("7d", 8, *f.torque)
     w.polygon(f.torque_horizontal_polygon)
     w.pack("iI", 4, f.friction_sec, f.friction_nanosec)
@@ -176,6 +198,23 @@ def metrics_bytes(f: MetricsFields) -> bytes:
     w.polygon(f.friction_horizontal_polygon)
     w.pack("I", 4, f.friction_lp_count)
     return w.bytes()
+
+
+def metrics_bytes(f: MetricsFields) -> bytes:
+    """The CDR bytes of the message (``rclpy`` publishes them as a serialised message, the output bag writes
+    them). What repeats from cycle to cycle (the frame, the contacts, the base source; without a feasible
+    set, the whole tail) is written once and kept."""
+    frame, contacts, offset = _head(f.frame_id, f.contacts, f.base_orientation)
+    if f.feasible_set == FEASIBLE_SET_CODES[FeasibleSet.NONE]:
+        tail = _EMPTY_TAILS.get(offset % 8)
+        if tail is None:
+            tail = _EMPTY_TAILS[offset % 8] = _tail(MetricsFields(0, 0, "", (), (), (), (), 0.0, 0.0, (), "", 0, 0),
+                                                    offset)
+    else:
+        tail = _tail(f, offset)
+    return b"".join((_STAMP.pack(_ENCAPSULATION, f.sec, f.nanosec), frame,
+                     _VECTORS.pack(*f.radii, *f.axes, *f.center, *f.com, f.horizontal_area, f.volume), contacts,
+                     _CODES.pack(f.level, f.feasible_set), tail))
 
 
 # ---------------------------------------------------------------------------- message objects

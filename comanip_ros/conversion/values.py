@@ -22,7 +22,7 @@ import numpy as np
 
 from ..core.feasible_set import FeasibleSet
 from ..feasible.evaluation import Evaluation
-from .outputs import rotations_to_quaternions
+from .outputs import rotation_to_quaternion
 
 #: The frames :func:`cycle_values` gives vectors in.
 FRAMES = ("world", "output")
@@ -55,7 +55,7 @@ def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, fricti
         if rotation is None:
             raise ValueError("cycle_values: frame 'output' needs the rotation (world from output)")
         Rt = np.asarray(rotation, dtype=float).T
-        values.update(axes=rotations_to_quaternions((Rt @ e.axes)[None])[0], center=Rt @ e.center)
+        values.update(axes=rotation_to_quaternion(Rt @ e.axes), center=Rt @ e.center)
     else:
         raise ValueError(f"cycle_values: frame '{frame}' is none of {', '.join(FRAMES)}")
     if contacts is not None:
