@@ -95,7 +95,7 @@ MUTATIONS = (
              kernel=False),
     # The layers above the core, each caught by its own layer's tests
     Mutation("pipeline: contact hysteresis switches on at force_off", "pipeline/contacts.py",
-             "if not state and force > source.config.force_on:", "if not state and force > source.config.force_off:",
+             "if not state and normal > source.config.force_on:", "if not state and normal > source.config.force_off:",
              tests=("test/test_pipeline.py",)),
     Mutation("pipeline: stale_policy release never releases", "pipeline/contacts.py",
              'if self.stale_policy == "release" and source.state(now) == "stale":',
@@ -128,8 +128,9 @@ MUTATIONS = (
              tests=("test/test_bag.py::test_time_below_each_threshold_is_the_time_of_the_samples_below_it",)),
     Mutation("study: joint values beyond the limits not clipped", "study/cases.py",
              "return min(max(value, bounds[0]), bounds[1]), True", "return value, True", tests=("test/test_study.py",)),
-    Mutation("study: s_in and s_out swapped in the table", "study/evaluate.py",
-             "s_in=z.s_in, s_out=z.s_out)", "s_in=z.s_out, s_out=z.s_in)", tests=("test/test_study.py",)),
+    Mutation("conversion: s_in and s_out swapped in the record's values (every table)", "conversion/values.py",
+             "s_in=float(z.s_in), s_out=float(z.s_out))", "s_in=float(z.s_out), s_out=float(z.s_in))",
+             tests=("test/test_study.py", "test/test_values.py")),
 )
 
 
