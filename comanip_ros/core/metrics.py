@@ -25,8 +25,10 @@ world's (z against gravity); the horizontal plane is the world's in both.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
-from typing import Optional
+from types import MappingProxyType
+from typing import Mapping, Optional
 
 from .feasible_set import FeasibleSet
 
@@ -220,13 +222,24 @@ def csv_columns(feasible_set=FeasibleSet.NONE) -> tuple[str, ...]:
 def number_columns(feasible_set=FeasibleSet.NONE) -> tuple[str, ...]:
     """The columns of the per-sample numbers array (``bag/rows.py`` ``SampleRows.numbers``): the CSV's
     numbers and flags, in order (no time, no text)."""
+    return _number_columns(FeasibleSet(feasible_set))
+
+
+@functools.lru_cache(maxsize=None)
+def _number_columns(feasible_set: FeasibleSet) -> tuple[str, ...]:
+    # (the record does not change: made once per set, the bag tools ask per block)
     return tuple(name for m in RECORD if m.csv is not None and m.kind in ("number", "flag", "count")
                  and _belongs(m, feasible_set) for name in m.csv.names)
 
 
-def number_index(feasible_set=FeasibleSet.NONE) -> dict[str, int]:
-    """``{column: its position in the numbers array}`` (what ``12 + j`` is written as today)."""
-    return {name: j for j, name in enumerate(number_columns(feasible_set))}
+def number_index(feasible_set=FeasibleSet.NONE) -> Mapping[str, int]:
+    """``{column: its position in the numbers array}`` (what ``12 + j`` is written as today), read-only."""
+    return _number_index(FeasibleSet(feasible_set))
+
+
+@functools.lru_cache(maxsize=None)
+def _number_index(feasible_set: FeasibleSet) -> Mapping[str, int]:
+    return MappingProxyType({name: j for j, name in enumerate(_number_columns(feasible_set))})
 
 
 def csv_metrics(feasible_set=FeasibleSet.NONE) -> dict[str, Metric]:
