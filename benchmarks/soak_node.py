@@ -185,7 +185,7 @@ def soak(args, report: dict) -> dict:
     params = [f"feasible_set={args.feasible_set}", f"base_orientation={args.base_orientation}"]
     # bench_node's Run, driven as one simultaneous round for the whole soak (after a 1 s warm-up)
     run_args = SimpleNamespace(param=params, node_cmd="", targets=["relay", "node"], warmup=WARMUP,
-                               seconds=total - WARMUP, rounds=1, spin_us=args.spin_us, drain=1.0)
+                               seconds=total - WARMUP, rounds=1, spin_us=args.spin_us, drain=1.0, before=None)
     import comanip_ros
 
     package = Path(comanip_ros.__file__).parent
