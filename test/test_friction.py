@@ -707,7 +707,7 @@ def test_without_highspy_scipy_gives_the_same_set(robots, rng, monkeypatch):
     fast = friction_set(robot, q, v, contacts, tolerance=0.0)
     monkeypatch.setattr(lp_module, "USE_HIGHSPY", False)
     slow = friction_set(robot, q, v, contacts, tolerance=0.0)
-    assert slow._program._highspy is False
+    assert slow.program._highspy is False
     assert slow.horizontal.area == pytest.approx(fast.horizontal.area, rel=1e-7)
     assert slow.level_cut.area == pytest.approx(fast.level_cut.area, rel=1e-7)
     d = directions(rng, 3)

@@ -212,3 +212,44 @@ def test_no_private_name_imported_across_modules():
     """No module imports another's private names (issue 27, item 4; the compiled kernel's module aside)."""
     found = sorted(private_imports())
     assert not found, "private names imported from another module:\n" + "\n".join(f"{a} from {b}" for a, b in found)
+
+
+#: Private attributes read across modules on purpose, each with its reason: the stdlib's and rclpy's
+#: (no public accessor; test_pipeline.py and test_node_rclpy_private.py say why).
+FOREIGN_PRIVATE_READS = {"_exit": "os._exit: a worker process ends without running the parent's cleanup",
+                         "_resource_tracker": "multiprocessing's tracker process, reaped at the node's exit",
+                         "_parameter_overrides": "rclpy keeps the overrides it drops only there"}
+
+
+def _defined_private_names(tree: ast.Module) -> set[str]:
+    """The ``_names`` a module defines: its functions, methods, classes' attributes and slots, and what its
+    code assigns as ``<anything>._name``."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            found.add(node.name)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+            found.add(node.attr)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            found.add(node.id)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            found.add(node.target.id)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value.isidentifier():
+            found.add(node.value)  # __slots__ entries, getattr names
+    return {n for n in found if n.startswith("_")}
+
+
+def test_no_module_reads_private_attributes_another_module_defines():
+    """Issue 27: an object's ``_names`` are its own module's; no module of the package reads one that only
+    another module defines (``x._name`` where ``_name`` is defined nowhere in the reading module), but for
+    :data:`FOREIGN_PRIVATE_READS`, each with its reason."""
+    wrong = []
+    for name, path in modules().items():
+        tree = ast.parse(path.read_text(), str(path))
+        own = _defined_private_names(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Load) and node.attr.startswith("_") \
+                    and not node.attr.startswith("__") and node.attr not in own \
+                    and node.attr not in FOREIGN_PRIVATE_READS:
+                wrong.append(f"{name}:{node.lineno}: {ast.unparse(node)}")
+    assert not wrong, "private attributes read from another module's objects:\n" + "\n".join(wrong)

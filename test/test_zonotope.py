@@ -597,7 +597,7 @@ def test_vertices_without_the_fan_frame(go2_state):
     q = zonotope_module.FAN_Q
     J[:, 3] -= (q @ J[:, 3]) * q  # now q . g_3 = 0
     z = torque_zonotope(J, tau_max, e.center, e.matrix)
-    assert z._vertex_signs is None
+    assert z.vertex_signs is None
     corners = box_corners(J, tau_max, e.center)
     hull = ConvexHull(corners)
     scale = float(np.abs(corners - e.center).max())

@@ -196,7 +196,7 @@ def test_the_kernel_hands_the_degenerate_sets_to_the_numpy_code(robots, rng, mon
     J[:, 3] -= (fan_q @ J[:, 3]) * fan_q
     z = assert_agree(monkeypatch, J, tau_max, e.center, e.matrix)
     assert kernel.last("facets")[0] == 1  # the facets from the kernel, the vertices from the corners
-    assert z._facets.keep is None and z._fan is None and z._vertex_signs is None
+    assert z._facets.keep is None and z._fan is None and z.vertex_signs is None
     # Two generators parallel in the horizontal projection only: the projection from numpy.
     J = e.Jtau.copy()
     J[:2, 1] = -0.7 * J[:2, 0]

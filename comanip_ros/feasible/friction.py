@@ -153,7 +153,7 @@ class FrictionSet:
         if k and float(self.tau_max.min()) < 0.0:
             raise ConfigurationError("tau_max must be non-negative")
         self.lp_count = 0
-        self._workspace = Workspace()  # a solver gives its own, shared by the sets it makes
+        self.workspace = Workspace()  # a solver gives its own, shared by the sets it makes
 
     def __repr__(self) -> str:
         empty = self.__dict__.get("empty", "not computed")  # no LP for a repr
@@ -172,7 +172,7 @@ class FrictionSet:
 
     # ------------------------------------------------------------------ the LP
     @cached_property
-    def _program(self) -> LinearProgram:
+    def program(self) -> LinearProgram:
         """The rows of the LP in ``x = (s, mu)``, ``s = tau / tau_max``: ``A x <= b``, each row scaled to
         unit norm. Rows that no torque changes are kept apart (``constant``, with their violation)."""
         k, r = len(self.tau_max), self.null.shape[1]
@@ -209,7 +209,7 @@ class FrictionSet:
         P = np.hstack((self.Jtau * self.tau_max, np.zeros((3, r))))  # cddot - center = P x
         return LinearProgram(A, b, keep, weights, constant, constant_violation, P, k, r, self)
 
-    def _point(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def point(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The CoM acceleration, torque and wrenches of an LP solution ``x = (s, mu)``."""
         k = len(self.tau_max)
         tau = x[:k] * self.tau_max
@@ -221,7 +221,7 @@ class FrictionSet:
     # ------------------------------------------------------------------ emptiness
     @cached_property
     def empty(self) -> bool:
-        program = self._program
+        program = self.program
         if len(program.constant) and float(program.constant_violation.max()) > self._force_tolerance:
             return True
         feasible = program.solve(np.zeros(program.n), program.start_basis("feasible")) is not None
@@ -241,7 +241,7 @@ class FrictionSet:
         """``(violation, most violated contact, per-contact violations)`` when empty, else None."""
         if not self.empty:
             return None
-        program = self._program
+        program = self.program
         contacts = max(int(self.row_contact.max(initial=-1)) + 1, len(self.contact_names))
         varying, constant = self.row_contact[program.keep], self.row_contact[program.constant]
 
@@ -292,7 +292,7 @@ class FrictionSet:
         rows = D.reshape(-1, 3)
         out = np.full(len(rows), -math.inf)
         if not self.empty:
-            program = self._program
+            program = self.program
             for i, direction in enumerate(rows):
                 x = program.solve(direction @ program.P)
                 if x is not None:
@@ -306,7 +306,7 @@ class FrictionSet:
         rows = np.asarray(directions, dtype=float).reshape(-1, 3)
         out = np.full((len(rows), 3), math.nan)
         if not self.empty:
-            program = self._program
+            program = self.program
             for i, direction in enumerate(rows):
                 x = program.solve(direction @ program.P)
                 if x is not None:
@@ -333,7 +333,7 @@ class FrictionSet:
         known = "empty" in self.__dict__
         if (known or level) and self.empty:
             return self._empty_polygon()
-        program = self._program
+        program = self.program
         if not known and len(program.constant) and float(program.constant_violation.max()) > self._force_tolerance:
             self.__dict__["empty"] = True
             return self._empty_polygon()
@@ -418,7 +418,7 @@ class FrictionSetSolver:
         self._layout = ContactLayout.resolve(robot, as_contacts(contacts))
         self._analyzer: Optional[ManipulabilityAnalyzer] = None  # made by the first compute(q, v)
         self.frictions = _frictions_for(self._layout.contacts, frictions)
-        self._workspace = Workspace()
+        self.workspace = Workspace()
         # The contact rows on lambda, made once where they do not depend on the configuration (surfaces,
         # points with a world normal); None where they follow the contact frame.
         self._cones = []
@@ -482,7 +482,7 @@ class FrictionSetSolver:
         out = FrictionSet(world.Jtau, world.center, self.tau_max, Lambda, lambda_0, C, d, null=null,
                           row_contact=self._row_contact, contact_names=self._names, contact_rows=self._slices,
                           tolerance=tolerance, max_lps=max_lps)
-        out._workspace = self._workspace  # one HiGHS instance; the next set starts from this one's bases
+        out.workspace = self.workspace  # one HiGHS instance; the next set starts from this one's bases
         return out
 
 

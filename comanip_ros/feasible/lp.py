@@ -134,7 +134,7 @@ class LinearProgram:
 
     def _model(self):
         """The workspace's HiGHS instance with this programme loaded (again, if another one was since)."""
-        workspace = self.owner._workspace
+        workspace = self.owner.workspace
         h = workspace.highs
         if workspace.owner is not self:
             _new_model(h, self._lower, self._upper, np.vstack((self.A, self._level_row[None])),
@@ -149,13 +149,13 @@ class LinearProgram:
         """The basis the last programme of this shape had after its LP ``name``, or None."""
         if not self._highspy:
             return None
-        workspace = self.owner._workspace
+        workspace = self.owner.workspace
         return workspace.start_bases.get(name) if workspace.shape == self._shape else None
 
     def keep_start_basis(self, name: str) -> None:
         if not self._highspy:
             return
-        workspace = self.owner._workspace
+        workspace = self.owner.workspace
         if workspace.shape != self._shape:
             workspace.shape, workspace.start_bases = self._shape, {}
         workspace.start_bases[name] = self.basis
@@ -240,7 +240,7 @@ class LinearProgram:
             if res.status != 0:
                 raise RuntimeError(f"HiGHS (scipy) could not solve the violation LP: {res.message}")
             return float(res.x[-1]), res.x[:-1]
-        workspace = self.owner._workspace
+        workspace = self.owner.workspace
         h = workspace.highs
         workspace.owner = None  # this programme's model is replaced
         # The last column is t, in [floor, inf), minimised.

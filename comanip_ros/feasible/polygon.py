@@ -43,7 +43,7 @@ class ConvexPolygon:
             self.guaranteed_acceleration = guaranteed_acceleration
 
     @classmethod
-    def _known(cls, vertices: np.ndarray, area: float, guaranteed_acceleration: float) -> "ConvexPolygon":
+    def from_checked(cls, vertices: np.ndarray, area: float, guaranteed_acceleration: float) -> "ConvexPolygon":
         """From vertices already checked (n x 2 floats) and their area and guaranteed acceleration."""
         polygon = cls.__new__(cls)
         polygon.vertices, polygon.area, polygon.guaranteed_acceleration = vertices, area, guaranteed_acceleration

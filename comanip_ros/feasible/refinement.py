@@ -266,7 +266,7 @@ def iterative_projection(owner, program: LinearProgram, tolerance: float, max_lp
         if a_in >= -length_tol:
             a_in = 0.0
         guaranteed_converged = True
-    triples = [owner._point(x) for x, _ in xs]
+    triples = [owner.point(x) for x, _ in xs]
     return FrictionPolygon(
         np.array(points), max(inner, 0.0), max(inner, 0.0) + gap,
         np.array([t[0] for t in triples]), np.array([t[1] for t in triples]), np.array([t[2] for t in triples]),
@@ -290,7 +290,7 @@ def iterative_hull(owner, tolerance: Optional[float], max_lps: int) -> FrictionP
         return FrictionPolytope(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.0,
                                 0.0 if tolerance is None else tolerance, np.zeros((0, k)), np.zeros((0, n_forces)), -1,
                                 True, 0)
-    program = owner._program
+    program = owner.program
     P, c = program.P, owner.center
 
     def lp(direction: np.ndarray, basis=None) -> tuple:
@@ -317,7 +317,7 @@ def iterative_hull(owner, tolerance: Optional[float], max_lps: int) -> FrictionP
     if rank < 3:
         keep = _distinct(np.array(points), LENGTH_TOLERANCE * size)
         V = np.array(points)[keep]
-        triples = [owner._point(xs[i][0]) for i in keep]
+        triples = [owner.point(xs[i][0]) for i in keep]
         return FrictionPolytope(V, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.0, tol,
                                 np.array([t[1] for t in triples]), np.array([t[2] for t in triples]), rank, True,
                                 owner.lp_count - lps0)
@@ -426,7 +426,7 @@ def _polytope_from_hull(owner, hull: ConvexHull, xs: list, tol: float, converged
     key = np.round(np.column_stack((normals, offsets / max(tol, 1e-300))) * 1e6)
     _, first = np.unique(key, axis=0, return_index=True)
     first = np.sort(first)
-    triples = [owner._point(xs[i][0]) for i in used]
+    triples = [owner.point(xs[i][0]) for i in used]
     return FrictionPolytope(V, T, normals[first], offsets[first], float(hull.volume), tol,
                             np.array([t[1] for t in triples]), np.array([t[2] for t in triples]), 3, converged, lps)
 

@@ -676,7 +676,7 @@ class TorqueZonotope(ZonotopeBoundary):
             return None
         facets = self._facets
         if facets.keep is not None:
-            return (self._vertex_signs @ facets.G).T
+            return (self.vertex_signs @ facets.G).T
         # General position, the generators turned so that rising = +1: the wedge of corner n = up N
         # between the upward rays of g_i and g_j has the signs of n for the others, -up for g_i and up
         # for g_j (_fan_vertices): up (B + g_j - g_i). The last vertex is q's, all signs +1.
@@ -691,7 +691,7 @@ class TorqueZonotope(ZonotopeBoundary):
     def vertices(self) -> np.ndarray:
         half = self._half
         if half is None:
-            return self._corner_vertices[0]
+            return self.corner_vertices[0]
         n, c = half.shape[1], self.center[:, None]
         V = np.empty((3, 2 * n))
         np.add(c, half, out=V[:, :n])
@@ -770,7 +770,7 @@ class TorqueZonotope(ZonotopeBoundary):
             if n == _EMPTY:
                 return ConvexPolygon(np.zeros((0, 2)))
             if n >= 0:
-                return ConvexPolygon._known(out[:, :n].T, area, guaranteed)
+                return ConvexPolygon.from_checked(out[:, :n].T, area, guaranteed)
         gz = np.abs(self._clean.GT[2])
         reach = float(REDUCE_SUM(gz))
         if c[2] - reach > tol or c[2] + reach < -tol:
@@ -780,7 +780,7 @@ class TorqueZonotope(ZonotopeBoundary):
             if cut is not None:
                 return cut
         # The plane touches an edge or a vertex, or the set is flat: from the facets' corners.
-        points = np.concatenate([cut_ring(P, tol) for P, _ in self._rings])
+        points = np.concatenate([cut_ring(P, tol) for P, _ in self.rings])
         return convex_polygon(points, tol, self.tolerance)
 
     def _cut_by_facet_lines(self, gz: Optional[np.ndarray] = None) -> Optional[ConvexPolygon]:
@@ -817,7 +817,7 @@ class TorqueZonotope(ZonotopeBoundary):
         vertices[1] *= -1.0
         shifted = vertices.take(next_corner(len(b)), axis=1)
         area = 0.5 * (float(vertices[0] @ shifted[1]) - float(vertices[1] @ shifted[0]))  # the shoelace formula
-        return ConvexPolygon._known(vertices.T, area, float(REDUCE_MIN(b)))
+        return ConvexPolygon.from_checked(vertices.T, area, float(REDUCE_MIN(b)))
 
     @cached_property
     def _inverse(self) -> Optional[np.ndarray]:

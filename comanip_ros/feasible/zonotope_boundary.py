@@ -42,7 +42,7 @@ class ZonotopeBoundary:
         raise NotImplementedError
 
     @cached_property
-    def _vertex_signs(self) -> Optional[np.ndarray]:
+    def vertex_signs(self) -> Optional[np.ndarray]:
         """Sign patterns ``s`` of the vertices ``c + s @ G`` of :attr:`_half`; None without the fan."""
         return self._fan_vertices() if self._fan is not None else None
 
@@ -64,7 +64,7 @@ class ZonotopeBoundary:
         facets = self._facets
         G, S, i, j = facets.G, facets.S, facets.i, facets.j
         fan = self._fan
-        assert fan is not None  # (_vertex_signs calls this only with the fan)
+        assert fan is not None  # (vertex_signs calls this only with the fan)
         up, rising = fan
         if facets.keep is None:
             # The wedge between the upward rays a_i = rising_i (w x g_i) and a_j of the corner n = up N:
@@ -95,14 +95,14 @@ class ZonotopeBoundary:
     @cached_property
     def _vertex_keys(self) -> np.ndarray:
         bits, full = key_weights(len(self._facets.G))
-        signs = self._vertex_signs
+        signs = self.vertex_signs
         if signs is None:
-            return self._corner_vertices[1]
+            return self.corner_vertices[1]
         half = np.maximum(signs, 0.0) @ bits
         return np.concatenate((half, full - half))
 
     @cached_property
-    def _rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
+    def rings(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The facets as rings of corners, counter-clockwise seen from outside, in groups of equal
         size: ``(positions (n, r, 3), keys (n, r, w))``. A corner's key encodes its sign pattern
         ``s`` (``c + s @ G``), the same for every facet that shares the vertex. Rank 1 gives the
@@ -172,17 +172,17 @@ class ZonotopeBoundary:
         return corners[None], keys[None]
 
     @cached_property
-    def _corner_vertices(self) -> tuple[np.ndarray, np.ndarray]:
+    def corner_vertices(self) -> tuple[np.ndarray, np.ndarray]:
         """The distinct facet corners (by sign pattern) and their keys: the vertices found the slow
         way, for the cases the fan enumeration does not take."""
-        positions = np.concatenate([P.reshape(-1, 3) for P, _ in self._rings])
-        keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in self._rings])
+        positions = np.concatenate([P.reshape(-1, 3) for P, _ in self.rings])
+        keys = np.concatenate([K.reshape(-1, K.shape[-1]) for _, K in self.rings])
         first, _ = unique_rows(keys)
         return positions[first], keys[first]
 
     @cached_property
     def triangles(self) -> np.ndarray:
-        rings = [(P, K) for P, K in self._rings if P.shape[1] >= 3]
+        rings = [(P, K) for P, K in self.rings if P.shape[1] >= 3]
         if not rings:
             return np.zeros((0, 3), dtype=np.intp)
         vertex_keys = self._vertex_keys
