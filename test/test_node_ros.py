@@ -557,6 +557,7 @@ def test_use_sim_time_follows_clock(probe, talos):
 # ---------------------------------------------------------------------------- start and stop
 @pytest.mark.parametrize("how, sig, group, repeat", [
     ("module", signal.SIGINT, False, 1), ("module", signal.SIGTERM, False, 1), ("module", signal.SIGINT, False, 3),
+    ("module", signal.SIGINT, False, 12), ("launch", signal.SIGINT, True, 2),
     ("run", signal.SIGINT, True, 1), ("run", signal.SIGTERM, True, 1),
     ("launch", signal.SIGINT, False, 1), ("launch", signal.SIGINT, True, 1), ("launch", signal.SIGTERM, True, 1),
     ("module", signal.SIGHUP, False, 1), ("module", signal.SIGHUP, False, 2), ("run", signal.SIGHUP, True, 1),
@@ -589,6 +590,62 @@ def test_the_node_ends_cleanly_on_sigint_sigterm_and_sighup(how, sig, group, rep
     if how == "launch" and sig == signal.SIGINT:
         assert "process has finished cleanly" in output, output
     assert not node.leftovers, node.leftovers
+
+
+CTRL_C_IN_FINALISERS = """
+import gc, os, signal, sys
+import rclpy
+from comanip_ros.ros import interrupt
+
+class Finalised:  # what an rclpy logger is: an object whose __del__ runs Python code
+    def __del__(self):
+        sum(range(50))
+
+if sys.argv[1] == "handler":
+    ctrl_c = interrupt.install()
+rclpy.init()
+if sys.argv[1] == "handler":
+    ctrl_c.rclpy_runs()
+for k in range(20000):
+    cycle = [Finalised()]
+    cycle.append(cycle)  # collected by gc, in whatever code runs then
+    if k % 2000 == 0:
+        os.kill(os.getpid(), signal.SIGINT)
+gc.collect()
+print("ran to the end; rclpy.ok():", rclpy.ok(), flush=True)
+"""
+
+
+@pytest.mark.parametrize("handler", ["handler", "python's default"])
+def test_ctrl_c_after_rclpy_init_shuts_down_without_a_keyboard_interrupt(handler, tmp_path):
+    """Ten Ctrl-Cs in a process busy collecting objects with finalisers: with
+    :mod:`comanip_ros.ros.interrupt` installed before ``rclpy.init``, rclpy shuts the context down and
+    no KeyboardInterrupt is raised, in a finaliser or anywhere else. With Python's default handler
+    the same process dies of a KeyboardInterrupt (the check that the test can fail)."""
+    script = tmp_path / "ctrl_c.py"
+    script.write_text(CTRL_C_IN_FINALISERS)
+    run = subprocess.run([sys.executable, str(script), handler], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])})
+    if handler == "handler":
+        assert run.returncode == 0 and "KeyboardInterrupt" not in run.stderr, run.stderr
+        assert "ran to the end; rclpy.ok(): False" in run.stdout, (run.stdout, run.stderr)
+    else:
+        assert "KeyboardInterrupt" in run.stderr, (run.returncode, run.stdout, run.stderr)
+
+
+def test_the_interrupt_handler_raises_only_until_rclpy_runs():
+    from comanip_ros.ros import interrupt
+
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        ctrl_c = interrupt.install()
+        assert signal.getsignal(signal.SIGINT) is ctrl_c
+        with pytest.raises(KeyboardInterrupt):
+            ctrl_c(signal.SIGINT, None)
+        ctrl_c.rclpy_runs()
+        assert ctrl_c(signal.SIGINT, None) is None
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def test_sighup_stays_ignored_under_nohup():

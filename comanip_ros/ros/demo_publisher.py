@@ -41,6 +41,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
+from . import interrupt
+
 # RELIABLE: what robot_state_publisher's joint_states subscription asks for; best-effort
 # subscribers (comanip_node's sensor inputs) match it too.
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -169,7 +171,12 @@ class DemoPublisher(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    ctrl_c = interrupt.install()  # (before rclpy.init, which chains its handler to this one)
+    try:
+        rclpy.init(args=args)
+    except KeyboardInterrupt:
+        return 0
+    ctrl_c.rclpy_runs()
     node = None
     code = 0
     try:

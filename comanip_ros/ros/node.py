@@ -72,6 +72,7 @@ from ..pipeline.outputs import (
 )
 from ..pipeline.pipeline import excerpt
 from ..pipeline.posture import PostureEvaluator, PostureRequest
+from . import interrupt
 from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
 
@@ -551,11 +552,13 @@ def main(args=None) -> int:
 
 
 def _run(args) -> int:
+    ctrl_c = interrupt.install()  # (before rclpy.init, which chains its handler to this one)
     try:
         rclpy.init(args=args)  # SIGINT and SIGTERM shut the context down: _spin() returns, exit code 0
     except RCLError as exc:  # a parameter file rcl cannot open or parse, bad --ros-args
         print(f"[comanip] error: {_rcl_error_line(exc)}", file=sys.stderr)
         return 2
+    ctrl_c.rclpy_runs()
     _stop_on_hang_up()
     node = None
     code = 0
