@@ -99,7 +99,7 @@ def test_a_free_body_in_flight_has_exactly_the_zero_ellipsoid(robots, rng):
 @pytest.fixture
 def mass_matrix_calls(monkeypatch):
     """Counts the mass-matrix algorithms called through ``pinocchio`` and the analyzer's bound call site;
-    the analyzer's once-per-analyzer probe (:func:`_minverse_fills_jacobians`) is counted apart."""
+    the analyzer's once-per-analyzer probe (:func:`minverse_fills_jacobians`) is counted apart."""
     calls: collections.Counter = collections.Counter()
     probing = []
     for name in MASS_MATRIX:
@@ -113,7 +113,7 @@ def mass_matrix_calls(monkeypatch):
 
             monkeypatch.setattr(pin, name, counted)
     monkeypatch.setattr(analyzer_module, "_computeMinverse", pin.computeMinverse)
-    probe = analyzer_module._minverse_fills_jacobians
+    probe = analyzer_module.minverse_fills_jacobians
 
     def counted_probe(model):
         calls["probe"] += 1
@@ -123,7 +123,7 @@ def mass_matrix_calls(monkeypatch):
         finally:
             probing.pop()
 
-    monkeypatch.setattr(analyzer_module, "_minverse_fills_jacobians", counted_probe)
+    monkeypatch.setattr(analyzer_module, "minverse_fills_jacobians", counted_probe)
     return calls
 
 

@@ -119,7 +119,7 @@ class ManipulabilityAnalyzer:
         self._zero_v = np.zeros(robot.nv)
         self.weighting = weighting
         self.contacts = contacts
-        self._minverse_fills_jacobians = _minverse_fills_jacobians(robot.model)
+        self._minverse_fills_jacobians = minverse_fills_jacobians(robot.model)
         # torque_limits' last: the key (None: none yet) and its tau_max (empty until the first)
         self._limits: np.ndarray = np.empty(0)
         self._limits_key: Optional[bytes] = None
@@ -348,7 +348,7 @@ class ManipulabilityAnalyzer:
         return 0.5 * (A + A.T)
 
 
-def _minverse_fills_jacobians(model: pin.Model) -> bool:
+def minverse_fills_jacobians(model: pin.Model) -> bool:
     """Whether ``computeMinverse(q)`` leaves the world joint Jacobians in ``data.J``.
 
     Pinocchio's world-frame ABA-based ``computeMinverse`` fills them on its way (checked here, once,

@@ -221,24 +221,52 @@ def ellipsoid_norm(A: np.ndarray, d: np.ndarray, rtol: float = 1e-10) -> float:
     return float(math.sqrt(np.sum(coords[keep] ** 2 / w[keep])))
 
 
-_KEEP = np.ones(3)
-_FLIP_FIRST = np.array([-1.0, 1.0, 1.0])
-
-
 def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Radii (descending, m/s^2), right-handed unit axes (columns) and volume of a 3x3 PSD ``A``."""
+    """Radii (descending, m/s^2), right-handed unit axes (columns) and volume of a 3x3 PSD ``A``.
+
+    An eigenvector's sign is arbitrary, and solvers differ in it. The axes are made canonical, so
+    that the same ``A`` gives the same axes from any solver (the batch evaluation's LAPACK and this
+    one's Eigen) and a slowly changing ``A`` gives axes that do not flip between cycles: each axis has
+    its largest-magnitude component positive (the first of equal ones), except the last (smallest
+    radius), which then takes the sign that makes the frame right-handed (:func:`canonical_axes`).
+    """
     solver = eigenpy.SelfAdjointEigenSolver(A)
     w3, w2, w1 = solver.eigenvalues().tolist()  # ascending
     floor = max(ZERO_EIGENVALUE_RTOL * w1, 0.0)
     r1 = math.sqrt(w1) if w1 > floor else 0.0
     r2 = math.sqrt(w2) if w2 > floor else 0.0
     r3 = math.sqrt(w3) if w3 > floor else 0.0
-    V = solver.eigenvectors()  # a view into the solver's storage: read it only while solver lives
-    # Eigenvectors' signs are arbitrary. Reversing three columns negates the determinant, so the
-    # descending frame is right-handed when det(V) < 0; otherwise flip V's first column (its last).
-    (a, b, c), (d, e, f), (g, h, i) = V.tolist()
-    flip = _KEEP if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0 else _FLIP_FIRST
-    V = V * flip  # the product owns its memory
-    return np.array((r1, r2, r3)), V[:, ::-1], 4.0 / 3.0 * math.pi * r1 * r2 * r3
+    # (a view into the solver's storage, read while the solver lives; columns ascending)
+    (a3, a2, a1), (b3, b2, b1), (c3, c2, c1) = solver.eigenvectors().tolist()
+    # canonical_axes for one frame, in scalars (numpy's calls on 3-vectors cost more than the rest)
+    if _largest_negative(a1, b1, c1):
+        a1, b1, c1 = -a1, -b1, -c1
+    if _largest_negative(a2, b2, c2):
+        a2, b2, c2 = -a2, -b2, -c2
+    if (b1 * c2 - c1 * b2) * a3 + (c1 * a2 - a1 * c2) * b3 + (a1 * b2 - b1 * a2) * c3 < 0.0:
+        a3, b3, c3 = -a3, -b3, -c3
+    axes = np.array(((a1, a2, a3), (b1, b2, b3), (c1, c2, c3)))
+    return np.array((r1, r2, r3)), axes, 4.0 / 3.0 * math.pi * r1 * r2 * r3
 
 
+def _largest_negative(a: float, b: float, c: float) -> bool:
+    """Whether the largest-magnitude of ``(a, b, c)`` (the first of equal ones) is negative."""
+    if abs(a) >= abs(b):
+        return a < 0.0 if abs(a) >= abs(c) else c < 0.0
+    return b < 0.0 if abs(b) >= abs(c) else c < 0.0
+
+
+def canonical_axes(V: np.ndarray) -> np.ndarray:
+    """Orthonormal frames ``V`` (n x 3 x 3, axes as columns) with canonical signs, a new array: the
+    first two axes' largest-magnitude component positive (the first of equal ones), the third axis
+    ``V1 x V2`` (det = +1). Equal for any two solvers' eigenvectors of distinct eigenvalues."""
+    V = np.array(V, dtype=float)  # (a copy: the caller's may be a solver's storage)
+    n = V.shape[0]
+    rows = np.arange(n)
+    for j in (0, 1):
+        column = V[:, :, j]
+        top = np.abs(column).argmax(axis=1)
+        column *= np.where(column[rows, top] < 0.0, -1.0, 1.0)[:, None]
+    third = np.cross(V[:, :, 0], V[:, :, 1])
+    V[:, :, 2] *= np.where(np.einsum("ij,ij->i", third, V[:, :, 2]) < 0.0, -1.0, 1.0)[:, None]
+    return V
