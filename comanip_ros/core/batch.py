@@ -1,0 +1,366 @@
+"""Batched evaluation: the ellipsoids of N samples of one robot, as arrays.
+
+:class:`BatchEvaluator` evaluates configurations and velocities given as ``(N, nq)`` and ``(N, nv)``
+arrays with the same equations as :meth:`ManipulabilityAnalyzer.compute
+<comanip_ros.core.ManipulabilityAnalyzer.compute>`, in the centroidal form of :mod:`.analyzer` (a
+free base in contact, a diagonal weighting): Pinocchio per sample (``computeMinverse`` with the
+contact and CoM Jacobians, then ``nonLinearEffects`` and the second-order forward kinematics at the
+projected velocity), and the linear algebra stacked over the block:
+
+- ``S_cc = Jc M^-1 Jc^T`` (N x l x l) and its inverse; ``K = E S_cc^-1 / m``;
+- ``v <- P v = v - (Jc M^-1)^T S_cc^-1 Jc v``;
+- ``J P M^-1 = -K Jc M^-1``, ``A = (J P M^-1) W^-1 (J P M^-1)^T`` (eq. 13);
+- ``cddot_vg = g - (J P M^-1 (h + g) + K Jcdot v)``;
+- the 3 x 3 eigen-decompositions (radii, canonical axes: :func:`.ellipsoid.canonical_axes`) and the
+  horizontal areas.
+
+The results equal the per-sample evaluation's to round-off (the tests check 1e-12 relative). Rows the
+stacked form does not serve are evaluated one by one with the analyzer, the same numbers: a robot
+without a free base, the ``joint_accelerations`` weighting, no contacts (flight), and contact rows
+close to redundant (a bound of the condition of ``S_cc`` above ``1e6``: the analyzer's pivoted
+factorisation then decides the rank). A row with NaN or inf, or a quaternion that cannot be
+normalised, is not evaluated: :attr:`BatchResult.valid` is False there and
+:attr:`BatchResult.errors` gives the reason; the others are evaluated.
+
+:meth:`BatchEvaluator.evaluate_grouped` takes one contact set per row: the rows are grouped by
+contact set, each group evaluated as a block, and the results put back in the rows' order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import ComanipError, ConfigurationError
+from .analyzer import ManipulabilityAnalyzer, minverse_fills_jacobians
+from .contacts import ContactLayout, as_contacts
+from .ellipsoid import ZERO_EIGENVALUE_RTOL, canonical_axes
+
+#: A bound of ``cond(S_cc)`` above which a row goes to the analyzer's own pivoted factorisation
+#: (whose rank tolerance is ``1e9`` by default): far from it, the stacked inverse is as exact.
+CONDITION_BOUND = 1e6
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_POSITION = pin.KinematicLevel.POSITION
+
+
+@dataclass(eq=False)
+class BatchResult:
+    """The evaluations of N rows, world frame, in the rows' order (the arrays' first axis).
+
+    - ``matrix`` (N x 3 x 3, (m/s^2)^2): ``A``; ``center`` (N x 3, m/s^2): ``cddot_vg``;
+    - ``radii`` (N x 3, m/s^2, descending); ``axes`` (N x 3 x 3, unit columns, right-handed, canonical
+      signs); ``volume`` (N, (m/s^2)^3); ``horizontal_area`` (N, (m/s^2)^2);
+    - ``com`` (N x 3, m, with the base's position); ``Jtau`` (N x 3 x k, (m/s^2)/(N m));
+    - ``constraint_rows``, ``constraint_rank`` (N, ints); ``contact_velocity_residual`` (N, ``|Jc v|``
+      of the given velocity);
+    - ``valid`` (N, bool): evaluated; ``errors``: ``{row: reason}`` of the rows that were not (their
+      numbers are NaN).
+    """
+
+    matrix: np.ndarray
+    center: np.ndarray
+    radii: np.ndarray
+    axes: np.ndarray
+    volume: np.ndarray
+    horizontal_area: np.ndarray
+    com: np.ndarray
+    Jtau: np.ndarray
+    constraint_rows: np.ndarray
+    constraint_rank: np.ndarray
+    contact_velocity_residual: np.ndarray
+    valid: np.ndarray
+    errors: dict = field(default_factory=dict)
+
+    @classmethod
+    def empty(cls, n: int, k: int) -> "BatchResult":
+        """N rows of NaN, none valid (yet)."""
+        nan = math.nan
+        return cls(np.full((n, 3, 3), nan), np.full((n, 3), nan), np.full((n, 3), nan), np.full((n, 3, 3), nan),
+                   np.full(n, nan), np.full(n, nan), np.full((n, 3), nan), np.full((n, 3, k), nan),
+                   np.zeros(n, dtype=int), np.zeros(n, dtype=int), np.full(n, nan), np.zeros(n, dtype=bool))
+
+    def __len__(self) -> int:
+        return len(self.valid)
+
+    def put(self, rows, other: "BatchResult") -> None:
+        """Put ``other``'s rows at ``rows`` (indices into this one), with their errors."""
+        for name in _ARRAYS:
+            getattr(self, name)[rows] = getattr(other, name)
+        index = np.arange(len(self.valid))[rows]
+        self.errors.update({int(index[k]): reason for k, reason in other.errors.items()})
+
+    def put_ellipsoid(self, row: int, e) -> None:
+        """Row ``row`` from one :class:`~comanip_ros.core.Ellipsoid` (world frame)."""
+        self.matrix[row], self.center[row], self.radii[row], self.axes[row] = e.matrix, e.center, e.radii, e.axes
+        self.volume[row], self.horizontal_area[row], self.com[row], self.Jtau[row] = \
+            e.volume, e.horizontal_area, e.com, e.Jtau
+        self.constraint_rows[row], self.constraint_rank[row] = e.constraint_rows, e.constraint_rank
+        self.contact_velocity_residual[row] = e.contact_velocity_residual
+        self.valid[row] = True
+
+
+_ARRAYS = ("matrix", "center", "radii", "axes", "volume", "horizontal_area", "com", "Jtau", "constraint_rows",
+           "constraint_rank", "contact_velocity_residual", "valid")
+
+
+@dataclass(eq=False)
+class _Layout:
+    """One contact set's rows, made once: (point?, frame id, rows of Jc) per contact and ``E^T / m``."""
+
+    layout: ContactLayout
+    rows: tuple
+    Et_over_m: np.ndarray  # l x 3: the world-aligned linear force rows summed, over the mass
+
+
+class BatchEvaluator:
+    """Evaluates blocks of samples with ``analyzer``'s robot, contacts and weighting (read at each call).
+
+    It owns a ``pinocchio.Data`` of its own: one evaluator per thread. The rows the stacked form does
+    not serve go to ``analyzer.compute`` (see the module's docstring)."""
+
+    def __init__(self, analyzer: ManipulabilityAnalyzer) -> None:
+        self.analyzer = analyzer
+        robot = analyzer.robot
+        self.robot, self.model = robot, robot.model
+        self.data = robot.model.createData()
+        self._fills_jacobians = minverse_fills_jacobians(robot.model)
+        self._layouts: dict[tuple, _Layout] = {}
+        self._mass = float(pin.computeTotalMass(robot.model))
+        self._unit_blocks = _unit_blocks(robot.model)  # None: a joint normalised another way
+        self._zero_v = np.zeros(robot.nv)
+
+    # ------------------------------------------------------------------ public
+    def evaluate(self, q, v=None, contacts=None) -> BatchResult:
+        """Evaluate the rows of ``q`` (N x nq) and ``v`` (N x nv, default zero) with ``contacts`` (default
+        the analyzer's): a :class:`BatchResult`.
+
+        :raises ConfigurationError: ``q`` or ``v`` not 2-D with the model's sizes and the same N.
+        :raises ContactError: an unknown contact frame.
+        """
+        q, v = self._arrays(q, v)
+        contacts = self.analyzer.contacts if contacts is None else as_contacts(contacts)
+        return self._block(q, v, contacts)
+
+    def evaluate_grouped(self, q, v, contacts: Sequence) -> BatchResult:
+        """Rows with a contact set each (``contacts[i]`` for row ``i``, any form ``compute`` takes): the
+        rows grouped by contact set, each group evaluated as one block, the results in the rows' order."""
+        q, v = self._arrays(q, v)
+        if len(contacts) != len(q):
+            raise ConfigurationError(f"contacts: one contact set per row, got {len(contacts)} for {len(q)} rows")
+        groups: dict[tuple, list] = {}
+        by_object: dict[int, tuple] = {}
+        for i, c in enumerate(contacts):
+            key = by_object.get(id(c))
+            if key is None:
+                key = by_object[id(c)] = as_contacts(c)
+            groups.setdefault(key, []).append(i)
+        if len(groups) == 1:
+            return self._block(q, v, next(iter(groups)))
+        result = BatchResult.empty(len(q), self.robot.num_actuated)
+        for key, rows in groups.items():
+            index = np.array(rows)
+            result.put(index, self._block(q[index], v[index], key))
+        return result
+
+    # ------------------------------------------------------------------ the stacked form
+    def _block(self, q: np.ndarray, v: np.ndarray, contacts: tuple) -> BatchResult:
+        analyzer, robot = self.analyzer, self.robot
+        n = len(q)
+        result = BatchResult.empty(n, robot.num_actuated)
+        if not n:
+            return result
+        layout = self._layout(contacts)
+        q, ok = self._checked(q, v, result)
+        stacked = robot.floating_base and layout.layout.num_rows > 0 and analyzer.weighting.is_diagonal
+        if not stacked:
+            for i in np.flatnonzero(ok).tolist():
+                self._one(result, i, q[i], v[i], contacts)
+            return result
+        rows = np.flatnonzero(ok)
+        if len(rows) < n:
+            q, v = q[rows], v[rows]
+        done, slow = self._stacked(q, v, layout)
+        result.put(rows, done)
+        for j in slow:
+            self._one(result, int(rows[j]), q[j], v[j], contacts)
+        return result
+
+    def _stacked(self, q: np.ndarray, v: np.ndarray, layout: _Layout) -> tuple[BatchResult, list]:
+        """The centroidal form over the block (all rows valid): the result, and the rows left to the analyzer."""
+        analyzer, robot, model, data = self.analyzer, self.robot, self.model, self.data
+        n, nv, lc = len(q), robot.nv, layout.layout.num_rows
+        # the analyzer's weighting, as compute() takes it (its W^-1 over the actuated DoF, zero elsewhere)
+        winv = np.zeros(nv)
+        winv[robot.actuated_dofs] = analyzer.weighting.inverse_diagonal(robot)
+        base = q[:, :3].copy()
+        qe = q.copy()
+        qe[:, :3] = 0.0  # evaluated with the base at the origin, as compute() does
+        Minv, Jc, com = np.empty((n, nv, nv)), np.zeros((n, lc, nv)), np.empty((n, 3))
+        computeMinverse, computeJointJacobians = pin.computeMinverse, pin.computeJointJacobians
+        getFrameJacobian, centerOfMass = pin.getFrameJacobian, pin.centerOfMass
+        fills = self._fills_jacobians
+        for i in range(n):
+            qi = qe[i]
+            if not fills:
+                computeJointJacobians(model, data, qi)
+            Minv[i] = computeMinverse(model, data, qi)
+            Ji = Jc[i]
+            for point, fid, r in layout.rows:
+                J = getFrameJacobian(model, data, fid, _LWA)
+                Ji[r] = J[:3] if point else J
+            com[i] = centerOfMass(model, data, _POSITION, False)
+        JcM = Jc @ Minv  # (n, l, nv)
+        S = JcM @ Jc.transpose(0, 2, 1)
+        Sinv, slow = _inverses(S)
+        Jcv = np.einsum("nlv,nv->nl", Jc, v)
+        Pv = v - np.einsum("nlv,nl->nv", JcM, np.einsum("nij,nj->ni", Sinv, Jcv))
+        K = (Sinv @ layout.Et_over_m).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
+        JPM = -(K @ JcM)  # (n, 3, nv)
+        A = (JPM * winv) @ JPM.transpose(0, 2, 1)
+        nle, gamma = np.empty((n, nv)), np.empty((n, lc))
+        nonLinearEffects, forwardKinematics = pin.nonLinearEffects, pin.forwardKinematics
+        classical, zero = pin.getFrameClassicalAcceleration, self._zero_v
+        for i in range(n):
+            qi, vi = qe[i], Pv[i]
+            nle[i] = nonLinearEffects(model, data, qi, vi)
+            forwardKinematics(model, data, qi, vi, zero)
+            gi = gamma[i]
+            for point, fid, r in layout.rows:
+                a = classical(model, data, fid, _LWA)
+                gi[r] = a.linear if point else a.vector
+        center = np.asarray(model.gravity.linear, dtype=float) - (
+            np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
+        radii, axes, volume = principal_axes_stacked(A)
+        result = BatchResult(
+            matrix=A, center=center, radii=radii, axes=axes, volume=volume, horizontal_area=horizontal_areas(A),
+            com=com + base, Jtau=JPM[:, :, robot.actuated_dofs], constraint_rows=np.full(n, lc),
+            constraint_rank=np.full(n, lc), contact_velocity_residual=np.sqrt(np.einsum("nl,nl->n", Jcv, Jcv)),
+            valid=np.ones(n, dtype=bool))
+        return result, slow
+
+    # ------------------------------------------------------------------ helpers
+    def _one(self, result: BatchResult, row: int, q: np.ndarray, v: np.ndarray, contacts: tuple) -> None:
+        try:
+            result.put_ellipsoid(row, self.analyzer.compute(q, v, contacts))
+        except ComanipError as exc:
+            result.errors[row] = str(exc)
+
+    def _layout(self, contacts: tuple) -> _Layout:
+        found = self._layouts.get(contacts)
+        if found is None:
+            layout = ContactLayout.resolve(self.robot, contacts)
+            rows = tuple((c.kind == "point", fid, slice(off, off + c.rows))
+                         for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
+            Et = np.zeros((layout.num_rows, 3))
+            for off in layout.offsets:
+                Et[off:off + 3] = np.eye(3)
+            if len(self._layouts) > 256:  # bounded: contact sets come from a small configured list
+                self._layouts.clear()
+            found = self._layouts[contacts] = _Layout(layout, rows, Et / self._mass)
+        return found
+
+    def _arrays(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        robot = self.robot
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != robot.nq:
+            raise ConfigurationError(f"q must be an (N, {robot.nq}) array, got shape {q.shape}")
+        v = np.zeros((len(q), robot.nv)) if v is None else np.asarray(v, dtype=float)
+        if v.shape != (len(q), robot.nv):
+            raise ConfigurationError(f"v must be an ({len(q)}, {robot.nv}) array, got shape {v.shape}")
+        return q, v
+
+    def _checked(self, q: np.ndarray, v: np.ndarray, result: BatchResult) -> tuple[np.ndarray, np.ndarray]:
+        """``q`` with its unit quaternions and (cos, sin) pairs normalised (a copy where one was not), and
+        the rows that are valid; the others' reasons in ``result.errors`` (``check_configuration``'s)."""
+        robot = self.robot
+        ok = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+        if robot.needs_normalization:
+            blocks = self._unit_blocks
+            if blocks is None:
+                unit = np.zeros(len(q), dtype=bool)
+            else:  # strictly normalised already (|norm^2 - 1| <= 1e-12), as check_configuration would leave it
+                unit = np.ones(len(q), dtype=bool)
+                for start, size in blocks:
+                    norm2 = np.einsum("ij,ij->i", q[:, start:start + size], q[:, start:start + size])
+                    unit &= np.abs(norm2 - 1.0) <= 1e-12
+            redo = np.flatnonzero(ok & ~unit).tolist()
+        else:
+            redo = []
+        bad = np.flatnonzero(~ok).tolist()
+        if redo:
+            q = q.copy()
+        for i in redo + bad:
+            try:
+                q[i] = robot.check_configuration(q[i], v[i])[0]
+                ok[i] = True
+            except ConfigurationError as exc:
+                ok[i] = False
+                result.errors[i] = str(exc)
+        return q, ok
+
+
+def _unit_blocks(model: Any) -> Optional[list]:
+    """The ``(start, size)`` of every unit-norm block of ``q`` (quaternions, (cos, sin) pairs), or None when
+    a joint keeps its configuration another way (the rows are then checked one by one)."""
+    blocks = []
+    for joint in list(model.joints)[1:]:
+        kind, start = joint.shortname(), joint.idx_q
+        if kind == "JointModelFreeFlyer":
+            blocks.append((start + 3, 4))
+        elif kind == "JointModelSpherical":
+            blocks.append((start, 4))
+        elif kind.startswith("JointModelRUB"):  # revolute unbounded: (cos, sin)
+            blocks.append((start, 2))
+        elif kind == "JointModelPlanar":
+            blocks.append((start + 2, 2))
+        elif joint.nq != joint.nv:
+            return None
+    return blocks
+
+
+def _inverses(S: np.ndarray) -> tuple[np.ndarray, list]:
+    """``S^-1`` of a stack of symmetric positive (semi)definite matrices, and the rows whose condition is
+    not bounded by :data:`CONDITION_BOUND` (``|S|_F |S^-1|_F``, at least ``cond_2``): left to the analyzer."""
+    try:
+        Sinv = np.linalg.inv(S)
+    except np.linalg.LinAlgError:  # an exactly singular row: one by one
+        Sinv = np.zeros_like(S)
+        for i, Si in enumerate(S):
+            try:
+                Sinv[i] = np.linalg.inv(Si)
+            except np.linalg.LinAlgError:
+                Sinv[i] = math.inf
+    with np.errstate(invalid="ignore", over="ignore"):
+        bound = np.sqrt(np.einsum("nij,nij->n", S, S) * np.einsum("nij,nij->n", Sinv, Sinv))
+    slow = np.flatnonzero(~(bound <= CONDITION_BOUND)).tolist()
+    if slow:
+        Sinv[slow] = 0.0  # (their numbers are the analyzer's)
+    return Sinv, slow
+
+
+def principal_axes_stacked(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`~.ellipsoid.principal_axes` of a stack of 3 x 3 PSD matrices (N x 3 x 3): radii (N x 3,
+    descending), canonical axes (N x 3 x 3) and volumes (N)."""
+    w, V = np.linalg.eigh(A)  # ascending
+    floor = np.maximum(ZERO_EIGENVALUE_RTOL * w[:, 2], 0.0)[:, None]
+    radii = np.where(w > floor, np.sqrt(np.maximum(w, 0.0)), 0.0)[:, ::-1]
+    axes = canonical_axes(V[:, :, ::-1])
+    return np.ascontiguousarray(radii), axes, 4.0 / 3.0 * math.pi * radii.prod(axis=1)
+
+
+def horizontal_areas(A: np.ndarray) -> np.ndarray:
+    """:func:`~.ellipsoid.horizontal_area` of a stack of world-frame matrices (N x 3 x 3): ``pi sqrt(det A_xy)``,
+    zero where the minor eigenvalue of ``A_xy`` is round-off of the major one."""
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
+    mean, spread = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+    major, minor = np.maximum(mean + spread, 0.0), np.maximum(mean - spread, 0.0)
+    area = math.pi * np.sqrt(np.maximum(a * c - b * b, 0.0))
+    return np.where(minor <= ZERO_EIGENVALUE_RTOL * major, 0.0, area)
+
+
+__all__ = ["BatchEvaluator", "BatchResult", "CONDITION_BOUND", "horizontal_areas", "principal_axes_stacked"]
