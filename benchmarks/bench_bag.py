@@ -29,6 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 
 from comanip_ros import ManipulabilityAnalyzer
 from comanip_ros.bag.analysis import analyze_bag
@@ -54,6 +55,10 @@ def main(argv=None) -> int:
         return _time_bag(Path(args.time_bag), config, args.write_bag)
     if args.trees:
         return _compare_trees(args)
+    # (here, not at the top: the --trees children of trees older than the batch evaluation import this file)
+    from comanip_ros.bag.replay import BlockEvaluator
+    from comanip_ros.core.batch import BatchEvaluator
+
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "talos"
         t = time.perf_counter()
@@ -72,6 +77,18 @@ def main(argv=None) -> int:
                 analyzer.compute(q, v)
             return len(samples) / (time.perf_counter() - start)
 
+        Q, V = np.array([q for q, _ in samples]), np.array([v for _, v in samples])
+        batch = BatchEvaluator(analyzer)
+
+        def batch_rate() -> float:
+            """The batch core evaluation of the same samples, in analyze's blocks."""
+            gc.collect()
+            block = BlockEvaluator.BLOCK
+            start = time.perf_counter()
+            for k in range(0, len(Q), block):
+                batch.evaluate(Q[k:k + block], V[k:k + block])
+            return len(Q) / (time.perf_counter() - start)
+
         def analyze_rate(jobs: int) -> tuple[float, int]:
             gc.collect()
             start = time.perf_counter()
@@ -82,14 +99,16 @@ def main(argv=None) -> int:
             return summary.samples_read / (time.perf_counter() - start), summary.samples_read
 
         # Interleaved, best of three each: the machine's noise hits both alike.
-        core, analysis = [], []
+        core, batched, analysis = [], [], []
         for _ in range(3):
             core.append(core_rate())
+            batched.append(batch_rate())
             rate, n = analyze_rate(1)
             analysis.append(rate)
-        c, a = max(core), max(analysis)
-        print(f"core evaluations: {c:,.0f} per s; analyze (1 process, {n} samples): {a:,.0f} samples per s "
-              f"= {a / c:.2f} x the core throughput")
+        c, b, a = max(core), max(batched), max(analysis)
+        print(f"core evaluations: {c:,.0f} per s one by one, {b:,.0f} per s batched ({BlockEvaluator.BLOCK} a block); "
+              f"analyze (1 process, {n} samples): {a:,.0f} samples per s = {a / b:.2f} x the batch core throughput, "
+              f"{a / c:.2f} x the one-by-one core's")
         if args.breakdown:
             _breakdown(bag, config, Path(tmp) / "breakdown", core_rate)
         for jobs in args.jobs:

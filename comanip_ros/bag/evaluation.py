@@ -15,10 +15,11 @@ from typing import Optional, Union
 import numpy as np
 
 from ..conversion.outputs import output_frames
-from ..conversion.values import cycle_values
+from ..conversion.values import block_values, cycle_values
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import metric
 from ..pipeline import BalancePipeline
+from ..pipeline.block import PreparedBlock, evaluate_prepared_block
 from ..pipeline.friction import FrictionNumbers, friction_numbers
 from ..pipeline.pipeline import PreparedState
 from .columns import ELLIPSOID_NUMBERS, number_index, set_numbers
@@ -72,6 +73,26 @@ class BlockNumbers:
             if friction is not None and friction.empty:
                 self.violated[k] = values["friction_most_violated"]
 
+    def put_block(self, rows: list, block: PreparedBlock, tau_max: Optional[np.ndarray] = None) -> None:
+        """Rows ``rows`` from a block's evaluations (:func:`~comanip_ros.pipeline.block.evaluate_prepared_block`),
+        its k-th row at ``rows[k]``: the numbers by the record's names (:func:`block_values`), the rows
+        that failed NaN."""
+        index = np.asarray(rows, dtype=int)
+        batch = block.batch
+        if batch is None:  # (no model: every row failed)
+            self.failed[index] = True
+            return
+        values = block_values(batch, self.feasible_set, tau_max)
+        self.radii[index], self.axes[index] = values["radii"], values["axes_world"]
+        self.centers[index] = values["center"]
+        self.rotations[index] = block.rotations
+        for name, j in self._scalars:
+            self.numbers[index, j] = values[name]
+        if self.feasible_set is FeasibleSet.TORQUE:
+            for name, j in self._set:
+                self.numbers[index, j] = values[name]
+        self.failed[index[~batch.valid]] = True
+
     def array(self) -> np.ndarray:
         """(n, the record's numbers with the set): r1 r2 r3, axes quaternion, centre (output frame), area,
         volume, then the set's numbers (columns.py ``set_numbers``; NaN where a row has none)."""
@@ -83,12 +104,29 @@ class BlockNumbers:
 
 def evaluate_block(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, contacts: list, bases: list,
                    stamps: list, nows: list, friction: Optional[list] = None) -> tuple[np.ndarray, dict, dict]:
-    """Evaluate a block of prepared samples, back to back; (numbers, failures by position, empty
-    friction sets' most violated contacts by position). ``friction``: which samples get the friction set."""
+    """Evaluate a block of prepared samples; (numbers, failures by position, empty friction sets' most
+    violated contacts by position). ``friction``: which samples get the friction set. The samples without
+    one are evaluated together (:func:`~comanip_ros.pipeline.block.evaluate_prepared_block`: the batch core
+    evaluation, the same numbers); those with one one by one, back to back (:meth:`BalancePipeline.finish`)."""
+    n = len(nows)
+    numbers, failures = BlockNumbers(n, pipeline.config.feasible_set, friction), {}
+    single = [k for k in range(n) if friction[k]] if friction is not None else []
+    together = [k for k in range(n) if not friction[k]] if single and friction is not None else list(range(n))
+    if together:
+        if len(together) < n:
+            index = np.asarray(together)
+            block = evaluate_prepared_block(pipeline.evaluator, q[index], v[index], [contacts[k] for k in together],
+                                            [bases[k] for k in together])
+        else:
+            block = evaluate_prepared_block(pipeline.evaluator, q, v, contacts, bases)
+        tau_max = None
+        if pipeline.config.feasible_set == FeasibleSet.TORQUE and block.batch is not None:
+            tau_max = pipeline.analyzer.torque_limits()
+        numbers.put_block(together, block, tau_max)
+        failures.update({together[j]: reason for j, reason in block.failures.items()})
     finish = pipeline.finish
-    numbers, failures = BlockNumbers(len(nows), pipeline.config.feasible_set, friction), {}
-    for k, (contact_set, base, stamp, now) in enumerate(zip(contacts, bases, stamps, nows)):
-        result = finish(PreparedState(q[k], v[k], contact_set, base), stamp, now, False)
+    for k in single:
+        result = finish(PreparedState(q[k], v[k], contacts[k], bases[k]), stamps[k], nows[k], False)
         if result is None:
             failures[k] = pipeline.last_reason
         numbers.put(k, result)

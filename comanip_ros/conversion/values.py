@@ -22,6 +22,7 @@ import numpy as np
 
 from ..core.feasible_set import FeasibleSet
 from ..feasible.evaluation import Evaluation
+from ..feasible.zonotope import torque_zonotope
 from .outputs import rotation_to_quaternion
 
 #: The frames :func:`cycle_values` gives vectors in.
@@ -62,17 +63,49 @@ def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, fricti
         frames = [c if isinstance(c, str) else c.frame for c in contacts]
         values.update(contacts="|".join(frames), contact_count=len(frames))
     if feasible_set == FeasibleSet.TORQUE:  # (a str enum: its text too; no FeasibleSet() per call)
-        z = e.feasible
-        h, cut = z.horizontal, z.level_cut
-        values.update(torque_horizontal_area=float(h.area),
-                      torque_guaranteed_acceleration=float(h.guaranteed_acceleration),
-                      torque_level_cut_area=float(cut.area),
-                      torque_level_cut_guaranteed_acceleration=float(cut.guaranteed_acceleration),
-                      s_in=float(z.s_in), s_out=float(z.s_out))
-        if "torque_volume" in extra:
-            values["torque_volume"] = float(z.volume)
+        values.update(torque_values(e.feasible, extra))
     if friction is not None:
         values.update(friction_values(friction, extra))
+    return values
+
+
+def torque_values(z, extra: Collection[str] = ()) -> dict:
+    """The torque-limit set's numbers by the record's names, of its zonotope ``z``
+    (:class:`~comanip_ros.feasible.zonotope.TorqueZonotope`); ``torque_volume`` only when ``extra`` names it."""
+    h, cut = z.horizontal, z.level_cut
+    values = {"torque_horizontal_area": float(h.area),
+              "torque_guaranteed_acceleration": float(h.guaranteed_acceleration),
+              "torque_level_cut_area": float(cut.area),
+              "torque_level_cut_guaranteed_acceleration": float(cut.guaranteed_acceleration),
+              "s_in": float(z.s_in), "s_out": float(z.s_out)}
+    if "torque_volume" in extra:
+        values["torque_volume"] = float(z.volume)
+    return values
+
+
+#: The record's metrics a :class:`~comanip_ros.core.batch.BatchResult` holds, world frame: the metric's name
+#: and the result's array.
+BLOCK_METRICS = {"radii": "radii", "axes_world": "axes", "center": "center", "com": "com",
+                 "horizontal_area": "horizontal_area", "volume": "volume"}
+
+
+def block_values(batch, feasible_set=FeasibleSet.NONE, tau_max: Optional[np.ndarray] = None) -> dict:
+    """:func:`cycle_values` of a block's evaluations (``frame="world"``), each metric an array over the rows:
+    the ellipsoid's from the :class:`~comanip_ros.core.batch.BatchResult` ``batch``; with ``torque`` the
+    torque-limit set's (``tau_max``: the actuated DoF's limits, N m) of each valid row's zonotope (NaN in the
+    others)."""
+    values = {name: getattr(batch, field) for name, field in BLOCK_METRICS.items()}
+    if feasible_set == FeasibleSet.TORQUE:
+        if tau_max is None:
+            raise ValueError("block_values: the torque-limit set needs tau_max")
+        names = ("torque_horizontal_area", "torque_guaranteed_acceleration", "torque_level_cut_area",
+                 "torque_level_cut_guaranteed_acceleration", "s_in", "s_out")
+        arrays = {name: np.full(len(batch), math.nan) for name in names}
+        for i in np.flatnonzero(batch.valid).tolist():
+            z = torque_zonotope(batch.Jtau[i], tau_max, batch.center[i], batch.matrix[i])
+            for name, value in torque_values(z).items():
+                arrays[name][i] = value
+        values.update(arrays)
     return values
 
 
@@ -99,4 +132,4 @@ def friction_values(f, extra: Collection[str] = ()) -> dict:
     return values
 
 
-__all__ = ["FRAMES", "ON_REQUEST", "cycle_values", "friction_values"]
+__all__ = ["BLOCK_METRICS", "FRAMES", "ON_REQUEST", "block_values", "cycle_values", "friction_values", "torque_values"]
