@@ -186,10 +186,10 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
     spent = {}
 
     def timed(name, function):
-        def wrapper(*args):
+        def wrapper(*args, **kwargs):
             start = time.perf_counter()
             try:
-                return function(*args)
+                return function(*args, **kwargs)
             finally:
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
         return wrapper

@@ -190,3 +190,51 @@ def test_canonical_axes_do_not_flip_along_a_motion(rng):
             top = np.abs(V).max(axis=0)  # (a flip happens only where the largest component changes place)
             assert change < 0.1 or (top < 0.75).any(), (t, change)
         previous = V
+
+
+@pytest.mark.parametrize("feasible_set", ["none", "torque"])
+def test_a_bag_block_gives_the_numbers_of_the_per_sample_path(feasible_set, rng):
+    """``bag.evaluation.evaluate_block`` (the batch evaluation, as ``comanip analyze`` runs it) against the
+    per-sample path it replaced (``BalancePipeline.finish`` on each prepared sample, its numbers taken one by
+    one), with the contact set switching inside the block: every number equal, the torque-limit set's too."""
+    from comanip_ros.bag.evaluation import BlockNumbers, evaluate_block
+    from comanip_ros.conversion import MessageTypes
+    from comanip_ros.pipeline import BalancePipeline, PipelineConfig
+    from comanip_ros.pipeline.inputs import PreparedState
+
+    types = MessageTypes.from_rosbags()
+    feet = [c.frame for c in PRESETS["talos"].contacts]
+    config = PipelineConfig.from_parameters({
+        "urdf_path": "package://example-robot-data/robots/talos_data/robots/talos_reduced.urdf",
+        "contacts": feet, "contact": {f: {"kind": "surface"} for f in feet}, "feasible_set": feasible_set})
+    pipeline = BalancePipeline(config, types)
+    robot = pipeline.robot
+    names = [j.name for j in robot.joints]
+    sets = [tuple(Contact(f, "surface") for f in feet), (Contact(feet[0], "surface"),)]
+    q, v, contacts, bases, stamps, nows = [], [], [], [], [], []
+    for k in range(12):
+        qk = robot.random_configuration(rng)
+        vk = 0.3 * rng.normal(size=robot.nv)
+        msg = types.JointState(header=types.Header(stamp=types.Time(sec=1, nanosec=k), frame_id=""), name=names,
+                               position=np.array([qk[j.idx_q] for j in robot.joints]),
+                               velocity=np.array([vk[j.idx_v] for j in robot.joints]), effort=np.zeros(0))
+        now = 1.0 + 1e-3 * k
+        assert pipeline.take_joint_state(msg, now)
+        prepared = pipeline.prepare(now, sets[(k // 3) % 2])
+        assert prepared is not None, pipeline.last_reason
+        q.append(prepared.q.copy())
+        v.append(prepared.v.copy())
+        contacts.append(prepared.contacts)
+        bases.append(prepared.base)
+        stamps.append(msg.header.stamp)
+        nows.append(now)
+    q, v = np.array(q), np.array(v)
+    assert len(set(contacts)) == 2
+    block, failures, _ = evaluate_block(pipeline, q, v, contacts, bases, stamps, nows)
+    one_by_one = BlockNumbers(len(nows), config.feasible_set)
+    for k in range(len(nows)):
+        one_by_one.put(k, pipeline.finish(PreparedState(q[k], v[k], contacts[k], bases[k]), stamps[k], nows[k], False))
+    expected = one_by_one.array()
+    assert not failures and np.isfinite(block).all() and block.shape == expected.shape
+    scale = np.maximum(np.abs(expected).max(axis=0), 1e-300)
+    assert (np.abs(block - expected) <= 1e-10 * scale).all(), np.abs(block - expected).max(axis=0) / scale

@@ -110,11 +110,13 @@ _ARRAYS = ("matrix", "center", "radii", "axes", "volume", "horizontal_area", "co
 
 @dataclass(eq=False)
 class _Layout:
-    """One contact set's rows, made once: (point?, frame id, rows of Jc) per contact and ``E^T / m``."""
+    """One contact set's rows, made once: (point?, frame id, rows of Jc) per contact, ``E^T / m`` and the
+    number of ``Jc``'s first columns outside which it is zero."""
 
     layout: ContactLayout
     rows: tuple
     Et_over_m: np.ndarray  # l x 3: the world-aligned linear force rows summed, over the mass
+    columns: int  # Jc's columns beyond these are zero: no contact frame is moved by their joints
 
 
 class BatchEvaluator:
@@ -200,7 +202,8 @@ class BatchEvaluator:
         base = q[:, :3].copy()
         qe = q.copy()
         qe[:, :3] = 0.0  # evaluated with the base at the origin, as compute() does
-        Minv, Jc, com = np.empty((n, nv, nv)), np.zeros((n, lc, nv)), np.empty((n, 3))
+        m = layout.columns  # Jc is zero beyond its first m columns (the contacts' supporting joints)
+        MinvRows, Jc, com = np.empty((n, m, nv)), np.zeros((n, lc, m)), np.empty((n, 3))
         computeMinverse, computeJointJacobians = pin.computeMinverse, pin.computeJointJacobians
         getFrameJacobian, centerOfMass = pin.getFrameJacobian, pin.centerOfMass
         fills = self._fills_jacobians
@@ -208,16 +211,16 @@ class BatchEvaluator:
             qi = qe[i]
             if not fills:
                 computeJointJacobians(model, data, qi)
-            Minv[i] = computeMinverse(model, data, qi)
+            MinvRows[i] = computeMinverse(model, data, qi)[:m]
             Ji = Jc[i]
             for point, fid, r in layout.rows:
                 J = getFrameJacobian(model, data, fid, _LWA)
-                Ji[r] = J[:3] if point else J
+                Ji[r] = J[:3, :m] if point else J[:, :m]
             com[i] = centerOfMass(model, data, _POSITION, False)
-        JcM = Jc @ Minv  # (n, l, nv)
-        S = JcM @ Jc.transpose(0, 2, 1)
+        JcM = Jc @ MinvRows  # (n, l, nv): Jc M^-1
+        S = JcM[:, :, :m] @ Jc.transpose(0, 2, 1)
         Sinv, slow = _inverses(S)
-        Jcv = np.einsum("nlv,nv->nl", Jc, v)
+        Jcv = np.einsum("nlv,nv->nl", Jc, v[:, :m])
         Pv = v - np.einsum("nlv,nl->nv", JcM, np.einsum("nij,nj->ni", Sinv, Jcv))
         K = (Sinv @ layout.Et_over_m).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
         JPM = -(K @ JcM)  # (n, 3, nv)
@@ -261,7 +264,8 @@ class BatchEvaluator:
                 Et[off:off + 3] = np.eye(3)
             if len(self._layouts) > 256:  # bounded: contact sets come from a small configured list
                 self._layouts.clear()
-            found = self._layouts[contacts] = _Layout(layout, rows, Et / self._mass)
+            found = self._layouts[contacts] = _Layout(layout, rows, Et / self._mass,
+                                                      _support_columns(self.model, layout.frame_ids))
         return found
 
     def _arrays(self, q, v) -> tuple[np.ndarray, np.ndarray]:
@@ -302,6 +306,18 @@ class BatchEvaluator:
                 ok[i] = False
                 result.errors[i] = str(exc)
         return q, ok
+
+
+def _support_columns(model: Any, frame_ids: Sequence[int]) -> int:
+    """The number of first columns of the frames' Jacobians outside which they are zero: one past the last
+    velocity index of the joints supporting any of the frames (their kinematic chains to the root)."""
+    last = 0
+    for fid in frame_ids:
+        for jid in model.supports[model.frames[fid].parentJoint]:
+            joint = model.joints[jid]
+            if joint.nv:
+                last = max(last, joint.idx_v + joint.nv)
+    return last
 
 
 def _unit_blocks(model: Any) -> Optional[list]:

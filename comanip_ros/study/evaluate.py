@@ -21,13 +21,15 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..conversion.values import cycle_values
+from ..conversion.values import block_values, friction_values, torque_values
 from ..core import metrics
+from ..core.batch import BatchEvaluator
 from ..core.feasible_set import FeasibleSet
 from ..core.model import RobotModel
 from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
 from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.friction import FrictionSetSolver
+from ..feasible.zonotope import TorqueZonotope, torque_zonotope
 from .cases import Case, generate_cases
 from .robot import StudyRobot
 from .spec import StudyRobotError, StudySpec, StudySpecError, StudyWarning, clip_argument, load_spec, located
@@ -35,6 +37,8 @@ from .spec import StudyRobotError, StudySpec, StudySpecError, StudyWarning, clip
 #: Robot variants (with their analyzer and friction solvers) kept at once: a sweep's cases use few at a
 #: time, in order; each is a loaded model.
 VARIANT_CACHE = 16
+#: Cases evaluated together (their ellipsoids batched per robot variant).
+BLOCK = 256
 
 
 @dataclass(frozen=True)
@@ -142,13 +146,13 @@ def evaluate_study(spec: Union[StudySpec, dict, str], *, clip: Optional[bool] = 
     # Placeholder effort limits are warned about by every variant's analyzer: kept once, as a line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PlaceholderLimitWarning)
-        for case in cases:
-            try:
-                row, geo = evaluator.evaluate(case)
-            except ModelError as exc:  # a limit the model refuses only now (a scaled one, a missing one)
-                raise located(StudyRobotError(f"{_limit_place(spec, robot, case, exc)}: {exc}"), spec.source) from None
-            rows.append(row)
-            geometry.append(geo)
+        for start in range(0, len(cases), BLOCK):
+            for case, evaluated in evaluator.evaluate_block(cases[start:start + BLOCK]):
+                if isinstance(evaluated, ModelError):  # a limit the model refuses only now (scaled, missing)
+                    raise located(StudyRobotError(f"{_limit_place(spec, robot, case, evaluated)}: {evaluated}"),
+                                  spec.source) from None
+                rows.append(evaluated[0])
+                geometry.append(evaluated[1])
     for w in caught:
         message = str(w.message)
         if not issubclass(w.category, PlaceholderLimitWarning):
@@ -193,12 +197,17 @@ class _Evaluator:
                              and (m.feasible_set is not FeasibleSet.FRICTION or spec.friction is not None))
         self._variants: collections.OrderedDict = collections.OrderedDict()
 
+    @staticmethod
+    def _key(case: Case) -> tuple:
+        return (tuple(sorted(case.torque_scales.items())), tuple(sorted(case.mass_scales.items())))
+
     def _variant(self, case: Case) -> list:
-        key = (tuple(sorted(case.torque_scales.items())), tuple(sorted(case.mass_scales.items())))
+        key = self._key(case)
         entry = self._variants.get(key)
         if entry is None:
             model = self.robot.variant(case.torque_scales, case.mass_scales)
-            entry = [model, ManipulabilityAnalyzer(model, (), self.spec.weighting), {}]
+            analyzer = ManipulabilityAnalyzer(model, (), self.spec.weighting)
+            entry = [model, analyzer, {}, BatchEvaluator(analyzer)]
             self._variants[key] = entry
             if len(self._variants) > VARIANT_CACHE:
                 self._variants.popitem(last=False)
@@ -206,11 +215,44 @@ class _Evaluator:
             self._variants.move_to_end(key)
         return entry
 
-    def evaluate(self, case: Case) -> tuple[dict, CaseGeometry]:
-        model, analyzer, solvers = self._variant(case)
-        e = analyzer.compute(case.q, contacts=case.contacts)
-        z = e.feasible
+    def evaluate_block(self, cases: list) -> list:
+        """``(case, (row, geometry))`` of each of ``cases``, in their order, or ``(case, ModelError)`` for the
+        first case whose model refuses a limit (and nothing after it). The ellipsoids of the cases of one
+        robot variant are evaluated together (:class:`~comanip_ros.core.batch.BatchEvaluator`, at zero
+        velocity), then each case's torque-limit zonotope and friction set."""
+        groups: dict = {}  # variant key -> the positions of its cases in the block
+        for k, case in enumerate(cases):
+            groups.setdefault(self._key(case), []).append(k)
+        evaluated: list = [None] * len(cases)
+        for positions in sorted(groups.values(), key=lambda found: found[0]):  # in the cases' order
+            model, analyzer, solvers, batch_evaluator = self._variant(cases[positions[0]])
+            group = [cases[k] for k in positions]
+            try:
+                batch = batch_evaluator.evaluate_grouped(np.array([c.q for c in group]), None,
+                                                         [c.contacts for c in group])
+                tau_max = analyzer.torque_limits()
+            except ModelError as exc:
+                evaluated[positions[0]] = exc
+                continue
+            block = block_values(batch)
+            for j, (k, case) in enumerate(zip(positions, group)):
+                if not batch.valid[j]:  # (the cases' generation makes every q valid)
+                    raise ModelError(f"case '{case.label}': {batch.errors.get(j, 'not evaluated')}")
+                evaluated[k] = self._case(case, batch, j, {name: value[j] for name, value in block.items()},
+                                          tau_max, model, solvers)
+        out = []
+        for case, result in zip(cases, evaluated):
+            out.append((case, result))
+            if isinstance(result, ModelError):
+                break
+        return out
+
+    def _case(self, case: Case, batch, j: int, values: dict, tau_max: np.ndarray, model, solvers: dict) -> tuple:
+        """A case's row and geometry from row ``j`` of its variant's batch (``values``: its numbers)."""
+        z = torque_zonotope(batch.Jtau[j], tau_max, batch.center[j], batch.matrix[j])
+        assert isinstance(z, TorqueZonotope)  # Jtau is 3 x k: 3-D, not a zonogon
         projection, cut = z.horizontal, z.level_cut
+        values.update(torque_values(z, ("torque_volume",)))
         f = None
         if self.spec.friction is not None:
             solver = solvers.get(case.contacts)
@@ -218,7 +260,7 @@ class _Evaluator:
                 solver = FrictionSetSolver(model, case.contacts, self.spec.friction.for_contacts(case.contacts))
                 solvers[case.contacts] = solver
             f = solver.compute(case.q)
-        values = cycle_values(e, FeasibleSet.TORQUE, friction=f, frame="world", extra=("torque_volume",))
+            values.update(friction_values(f))
         row = {}
         for name in self.numbers:  # the record's metrics of the table, by their columns
             value = values[name]
@@ -228,8 +270,8 @@ class _Evaluator:
             else:
                 row.update(zip(columns, np.asarray(value).T.ravel()))  # a matrix column by column
         friction_vertices = f.horizontal.vertices if f is not None else None
-        geometry = CaseGeometry(e.horizontal.matrix, e.center[:2].copy(), projection.vertices.copy(),
-                                cut.vertices.copy(), friction_vertices)
+        geometry = CaseGeometry(batch.matrix[j][:2, :2].copy(), batch.center[j][:2].copy(),
+                                projection.vertices.copy(), cut.vertices.copy(), friction_vertices)
         return row, geometry
 
 
