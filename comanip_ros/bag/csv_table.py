@@ -40,12 +40,31 @@ def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
     evaluated = "%.6f,%s,%s,%s," + ",".join([NUMBER] * before) + ",%s" + \
         ("%s" if friction else ("," + NUMBER) * after) + "\n"
     skipped = "%.6f,%s,%s" + "," * (len(names) - 3) + "\n"
-    lines = [PARTIAL_LINE + " ".join(partial.split()) + "\n"] if partial else []
-    lines.append(",".join(names) + "\n")
+    with open(path, "w", newline="") as f:
+        if partial:
+            f.write(PARTIAL_LINE + " ".join(partial.split()) + "\n")
+        f.write(",".join(names) + "\n")
+        all_numbers, labels = rows.closed_numbers(), rows.contact_labels()
+        for start in range(0, len(rows.t), CHUNK):  # in chunks: the text of a long bag is never held whole
+            end = start + CHUNK
+            f.writelines(_lines(rows, start, all_numbers[start:end].tolist(), labels[start:end], evaluated, skipped,
+                                before, friction, text_last))
+
+
+#: Rows formatted and written at a time.
+CHUNK = 4096
+
+
+def _lines(rows: SampleRows, start: int, chunk: list, labels: list, evaluated: str, skipped: str, before: int,
+           friction: bool, text_last: bool) -> list:
+    """The CSV lines of the rows from ``start``, ``chunk`` their numbers (lists) and ``labels`` their contacts."""
+    end = start + len(chunk)
+    lines = []
     quoted: dict = {}
     violated = rows.most_violated
     for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
-            rows.t, rows.stamp, rows.status, rows.contact_labels(), rows.closed_numbers().tolist(), rows.base)):
+            rows.t[start:end], rows.stamp[start:end], rows.status[start:end], labels, chunk, rows.base[start:end]),
+            start):
         if status == "ok":
             label = quoted.get(contacts)
             if label is None:
@@ -60,8 +79,7 @@ def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
                                           *numbers[before:]))
         else:
             lines.append(skipped % (t, stamp_text(stamp), status))
-    with open(path, "w", newline="") as f:
-        f.writelines(lines)
+    return lines
 
 
 __all__ = ["write_csv"]

@@ -4,13 +4,14 @@ writer (the CSV and Parquet tables, the figure, the summary, the fleet's worst m
 Each sample's time, stamp, status, contact set and base source are appended as the replay prepares
 it (replay.py); its numbers (columns.py: the ellipsoid's, then the feasible set's, at the record's
 positions :func:`~comanip_ros.bag.columns.number_index`) arrive in
-blocks as the blocks are evaluated, and :meth:`SampleRows.close` puts them in one array, NaN where a
-sample was not evaluated.
+blocks as the blocks are evaluated, into arrays of :data:`CHUNK` rows, and :meth:`SampleRows.close` puts
+them in one array, NaN where a sample was not evaluated.
 """
 
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -18,6 +19,10 @@ import numpy as np
 
 from ..core.feasible_set import FeasibleSet
 from .columns import number_index
+
+#: Rows of numbers an array holds while the replay runs (with 12 numbers a row, 6 MB: an array of its own
+#: that the C library returns to the system when freed).
+CHUNK = 65536
 
 
 @dataclass
@@ -27,12 +32,12 @@ class SampleRows:
     :func:`~comanip_ros.bag.columns.number_index` of :attr:`feasible_set`) arrive in blocks, NaN
     where a sample was not evaluated."""
 
-    t: list = field(default_factory=list)
+    t: array = field(default_factory=lambda: array("d"))  # s since the bag's start: 8 bytes a sample, not 32
     stamp: list = field(default_factory=list)  # header stamps, int nanoseconds (exact), None when unknown
     status: list = field(default_factory=list)
     contacts: list = field(default_factory=list)  # tuples of Contact, () when not evaluated
     base: list = field(default_factory=list)
-    blocks: list = field(default_factory=list)  # (row indices, (n, width) numbers)
+    chunks: list = field(default_factory=list)  # the numbers so far: CHUNK rows an array, NaN until evaluated
     numbers: Optional[np.ndarray] = None  # (rows, width), made by close()
     feasible: bool = False  # the torque-limit set's numbers follow the ellipsoid's
     friction_every: int = 0  # > 0: the friction set's numbers for every this many samples (row index)
@@ -74,17 +79,29 @@ class SampleRows:
     def evaluated(self, indices: list, numbers: np.ndarray, failures: dict, violated: Optional[dict] = None) -> None:
         """Numbers for the rows ``indices``; ``failures``: position in the block -> reason;
         ``violated``: position -> the most violated contact of an empty friction set."""
-        self.blocks.append((indices, numbers))
+        index = np.asarray(indices, dtype=np.int64)
+        if index.size:
+            chunks, width = self.chunks, numbers.shape[1]
+            first, last = int(index.min()) // CHUNK, int(index.max()) // CHUNK
+            while len(chunks) <= last:
+                chunks.append(np.full((CHUNK, width), math.nan))
+            for c in range(first, last + 1):  # (a block spans one chunk or two)
+                inside = (index >= c * CHUNK) & (index < (c + 1) * CHUNK) if first != last else slice(None)
+                chunks[c][index[inside] - c * CHUNK] = numbers[inside]
         for k, frame in (violated or {}).items():
             self.most_violated[indices[k]] = frame
         for k, reason in failures.items():
             self.status[indices[k]], self.contacts[indices[k]], self.base[indices[k]] = reason, (), ""
 
     def close(self) -> None:
-        self.numbers = np.full((len(self.t), self.width), math.nan)
-        for indices, numbers in self.blocks:
-            self.numbers[indices] = numbers
-        self.blocks = []
+        """Put the numbers in one array (:attr:`numbers`), NaN where a sample was not evaluated."""
+        n = len(self.t)
+        self.numbers = numbers = np.full((n, self.width), math.nan)
+        chunks, self.chunks = self.chunks, []
+        for c in range(len(chunks)):  # each chunk freed once copied: the chunks and the array are not held twice
+            start = c * CHUNK
+            numbers[start:start + CHUNK] = chunks[c][:max(0, min(CHUNK, n - start))]
+            chunks[c] = None
 
     def closed_numbers(self) -> np.ndarray:
         """:attr:`numbers`, made by :meth:`close`. :raises RuntimeError: before it."""
@@ -105,4 +122,4 @@ class SampleRows:
         return out
 
 
-__all__ = ["SampleRows"]
+__all__ = ["CHUNK", "SampleRows"]

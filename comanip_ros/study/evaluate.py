@@ -26,7 +26,7 @@ from ..core import metrics
 from ..core.batch import BatchEvaluator
 from ..core.feasible_set import FeasibleSet
 from ..core.model import RobotModel
-from ..exceptions import ModelError, PlaceholderLimitWarning, WeightingError
+from ..exceptions import ConfigurationError, ModelError, PlaceholderLimitWarning, WeightingError
 from ..feasible.evaluation import ManipulabilityAnalyzer
 from ..feasible.friction import FrictionSetSolver
 from ..feasible.zonotope import TorqueZonotope, torque_zonotope
@@ -225,9 +225,9 @@ class _Evaluator:
             groups.setdefault(self._key(case), []).append(k)
         evaluated: list = [None] * len(cases)
         for positions in sorted(groups.values(), key=lambda found: found[0]):  # in the cases' order
-            model, analyzer, solvers, batch_evaluator = self._variant(cases[positions[0]])
             group = [cases[k] for k in positions]
             try:
+                model, analyzer, solvers, batch_evaluator = self._variant(group[0])
                 batch = batch_evaluator.evaluate_grouped(np.array([c.q for c in group]), None,
                                                          [c.contacts for c in group])
                 tau_max = analyzer.torque_limits()
@@ -237,9 +237,13 @@ class _Evaluator:
             block = block_values(batch)
             for j, (k, case) in enumerate(zip(positions, group)):
                 if not batch.valid[j]:  # (the cases' generation makes every q valid)
-                    raise ModelError(f"case '{case.label}': {batch.errors.get(j, 'not evaluated')}")
-                evaluated[k] = self._case(case, batch, j, {name: value[j] for name, value in block.items()},
-                                          tau_max, model, solvers)
+                    raise ConfigurationError(batch.errors.get(j, f"case '{case.label}' not evaluated"))
+                try:
+                    evaluated[k] = self._case(case, batch, j, {name: value[j] for name, value in block.items()},
+                                              tau_max, model, solvers)
+                except ModelError as exc:
+                    evaluated[k] = exc
+                    break
         out = []
         for case, result in zip(cases, evaluated):
             out.append((case, result))
