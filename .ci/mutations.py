@@ -129,8 +129,21 @@ MUTATIONS = (
     Mutation("study: joint values beyond the limits not clipped", "study/cases.py",
              "return min(max(value, bounds[0]), bounds[1]), True", "return value, True", tests=("test/test_study.py",)),
     Mutation("conversion: s_in and s_out swapped in the record's values (every table)", "conversion/values.py",
-             "s_in=float(z.s_in), s_out=float(z.s_out))", "s_in=float(z.s_out), s_out=float(z.s_in))",
+             '"s_in": float(z.s_in), "s_out": float(z.s_out)}', '"s_in": float(z.s_out), "s_out": float(z.s_in)}',
              tests=("test/test_study.py", "test/test_values.py")),
+    Mutation("batch: sign of the contact drift K Jcdot v in the centre", "core/batch.py",
+             'np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))',
+             'np.einsum("nij,nj->ni", JPM, nle) - np.einsum("nij,nj->ni", K, gamma))', tests=("test/test_batch.py",)),
+    Mutation("batch: the velocity not projected onto the contacts", "core/batch.py",
+             'Pv = v - np.einsum("nlv,nl->nv"', 'Pv = v - 0.0 * np.einsum("nlv,nl->nv"', tests=("test/test_batch.py",)),
+    Mutation("batch: the last Jc column of the contacts' support left out", "core/batch.py",
+             "                last = max(last, joint.idx_v + joint.nv)", "                last = max(last, joint.idx_v)",
+             tests=("test/test_batch.py",)),
+    Mutation("bag block: the torque-limit set's numbers not put in the rows", "bag/evaluation.py",
+             "        if self.feasible_set is FeasibleSet.TORQUE:\n            for name, j in self._set:\n"
+             "                self.numbers[index, j]",
+             "        if False:\n            for name, j in self._set:\n                self.numbers[index, j]",
+             tests=("test/test_batch.py",)),
 )
 
 

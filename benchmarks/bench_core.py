@@ -10,8 +10,9 @@ For Talos double support, Go2 on four feet and G1 double support it prints the m
 
 interleaved over rounds so that machine noise hits all three alike, and the ratios
 ``full / crba`` and ``naive / full`` (medians over rounds of the ratios measured back to back).
-Then the pipeline path (a JointState in, the four per-cycle messages out) against the core alone,
-and the cost of one MarkerArray. Run: ``python benchmarks/bench_core.py [--rounds N]``.
+Then the batch evaluation (core/batch.py) of blocks of 1,000 random samples per sample, against one
+``crba`` and against the same samples evaluated one by one; the pipeline path (a JointState in, the
+four per-cycle messages out) against the core alone, and the cost of one MarkerArray. Run: ``python benchmarks/bench_core.py [--rounds N]``.
 
 ``--trees DIR [DIR ...]`` compares source trees instead (each a folder holding a ``comanip_ros``, e.g.
 ``git worktree add /tmp/before <commit>``): one child interpreter per tree, that tree first on PYTHONPATH,
@@ -116,6 +117,37 @@ def _median_ratio(samples: dict, a: str, b: str) -> float:
     return statistics.median(x / y for x, y in zip(samples[a], samples[b]))
 
 
+#: Samples of a batch block.
+BATCH = 1000
+
+
+def measure_batch(name: str, rounds: int) -> dict:
+    """Per-sample times (us) of the batch evaluation of a block of :data:`BATCH` random postures (around the
+    standing one, bases tilted, random velocities), of the same samples one by one (``compute``), and of one
+    ``crba``; the ratios are medians over ``rounds`` rounds of the three timed back to back."""
+    from comanip_ros.core.batch import BatchEvaluator
+
+    preset = PRESETS[name]
+    robot = preset.load()
+    analyzer = ManipulabilityAnalyzer(robot, preset.contacts, "torque_limits")
+    batch = BatchEvaluator(analyzer)
+    rng = np.random.default_rng(1)
+    q0 = preset.standing_configuration(robot)
+    q = np.array([pin.integrate(robot.model, q0, 0.3 * rng.normal(size=robot.nv)) for _ in range(BATCH)])
+    v = 0.3 * rng.normal(size=(BATCH, robot.nv))
+    model, data = robot.model, robot.model.createData()
+    samples: dict = {"batch": [], "single": [], "crba": []}
+    for _ in range(rounds):
+        samples["crba"].append(min(timeit.repeat(lambda: pin.crba(model, data, q0), number=300, repeat=3)) / 300 * 1e6)
+        samples["batch"].append(min(timeit.repeat(lambda: batch.evaluate(q, v), number=1, repeat=3)) / BATCH * 1e6)
+        samples["single"].append(min(timeit.repeat(lambda: [analyzer.compute(q[i], v[i]) for i in range(200)],
+                                                   number=1, repeat=3)) / 200 * 1e6)
+    result = {key: statistics.median(values) for key, values in samples.items()}
+    result["batch_over_crba"] = _median_ratio(samples, "batch", "crba")
+    result["single_over_crba"] = _median_ratio(samples, "single", "crba")
+    return result
+
+
 def pipeline_functions() -> dict:
     """Talos double support: a JointState in, every per-cycle output message out (rosbags Jazzy
     classes); the bare core evaluation; one MarkerArray."""
@@ -192,6 +224,11 @@ def main(argv=None) -> int:
         m = r["median_us"]
         print(f"{label:24s} {r['nv']:3d} {m['full']:9.1f} {m['naive']:9.1f} {m['crba']:8.2f} "
               f"{r['full_over_crba']:10.2f} {r['naive_over_full']:11.2f}   (A agrees to {r['agreement']:.1e})")
+    print(f"\nbatch evaluation (core/batch.py), blocks of {BATCH} random postures and velocities, per sample:")
+    for name, label in CASES:
+        r = measure_batch(name, max(3, args.rounds // 3))
+        print(f"{label:24s} {r['batch']:6.1f} us = {r['batch_over_crba']:.2f} x crba ({r['crba']:.2f} us); "
+              f"one by one {r['single']:.1f} us = {r['single_over_crba']:.2f} x crba")
     m = measure_pipeline(args.rounds, args.number)
     print(f"\npipeline, Talos double support (JointState in, radii/axes/center/area out): "
           f"{m['pipeline']:.1f} us = {m['ratio']:.2f} x the core evaluation ({m['core']:.1f} us); "
