@@ -718,3 +718,22 @@ def test_analyze_bags_keywords_are_the_analysis_options(demo_bags, tmp_path):
     with pytest.raises(BagError, match="options must be an AnalysisOptions"):
         analyze(demo_bags["mcap"], CONFIG, tmp_path / "o", {"figure": False})
     assert not (tmp_path / "o").exists()
+
+
+def test_the_figures_lines_keep_every_dip_and_peak_of_a_long_bag():
+    """A 10-minute 1 kHz series is drawn from a few thousand points: each bucket's lowest and highest, in
+    time order, so a one-sample dip (a foot lifted) and a one-sample peak stay in the figure; NaN runs stay
+    gaps; a short series is drawn whole."""
+    from comanip_ros.bag.figure import ENVELOPE_BUCKETS, envelope
+
+    t = np.arange(600_000) * 1e-3
+    y = 3000.0 + 100.0 * np.sin(t)
+    y[123_457], y[400_001] = 200.0, 9000.0
+    y[500_000:510_000] = np.nan
+    tt, yy = envelope(t, y)
+    assert len(tt) <= 2 * ENVELOPE_BUCKETS and (np.diff(tt) > 0).all()
+    assert yy[tt == t[123_457]].tolist() == [200.0] and yy[tt == t[400_001]].tolist() == [9000.0]
+    assert np.isnan(yy[(tt >= 500.0) & (tt < 510.0)]).all() and np.isnan(yy).any()
+    assert np.nanmin(yy) == 200.0 and np.nanmax(yy) == 9000.0
+    short = np.arange(100.0)
+    assert envelope(short, short)[0] is short

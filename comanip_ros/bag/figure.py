@@ -24,6 +24,28 @@ def _phases(t, contacts):
     return phases
 
 
+#: A line of the figure keeps at most twice this many samples: each bucket's lowest and highest.
+ENVELOPE_BUCKETS = 4000
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` thinned to at most ``2 buckets`` samples, in time order: the lowest and the highest sample of
+    each of ``buckets`` runs of equal length (an all-NaN run keeps a NaN: the line's gap). At a figure's width
+    the line looks the same, and no dip or peak is lost; a long bag's figure is drawn from a few thousand
+    points instead of every sample (600,000 for ten minutes at 1 kHz)."""
+    n = len(t)
+    if n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    runs = np.concatenate([y, np.full(size * buckets - n, np.nan)]).reshape(buckets, size)
+    low = np.where(np.isnan(runs), np.inf, runs).argmin(axis=1)
+    high = np.where(np.isnan(runs), -np.inf, runs).argmax(axis=1)
+    start = np.arange(buckets) * size
+    keep = np.unique(np.concatenate([start + low, start + high]))
+    keep = keep[keep < n]
+    return t[keep], y[keep]
+
+
 def _thresholds(ax, warn: float, error: float) -> None:
     """The WARN and ERROR levels (0: not set) as dashed lines."""
     for value, name, color in ((warn, "WARN", "orange"), (error, "ERROR", "red")):
@@ -37,23 +59,23 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = [i for i, s in enumerate(rows.status) if s == "ok"]
+    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
     feasible = rows.feasible
     friction = bool(rows.friction_every)
     third = feasible or friction
     fig, axes = plt.subplots(3 if third else 2, 1, sharex=True, figsize=(10, 9.0 if third else 6.5),
                              constrained_layout=True)
     ax_area, ax_radii = axes[0], axes[1]
-    if ok:
-        t = np.array([rows.t[i] for i in ok])
-        numbers = rows.numbers[ok]
+    if ok.size:
+        t = np.asarray(rows.t, dtype=float)[ok]
+        numbers = rows.numbers
         index = number_index(rows.feasible_set)  # the record's positions in the numbers
 
         def of(name: str) -> np.ndarray:  # the record's metric ``name``, evaluated samples
-            return numbers[:, index[column_of(name)]]
+            return numbers[ok, index[column_of(name)]]
 
         labels = rows.contact_labels()
-        contacts = [labels[i] for i in ok]
+        contacts = [labels[i] for i in ok.tolist()]
         palette = plt.get_cmap("Pastel1").colors
         sets = list(dict.fromkeys(contacts))
         for start, end, cset in _phases(t, contacts):
@@ -62,15 +84,15 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
                 ax.axvspan(start, end, color=color, alpha=0.6, lw=0)
         handles = [plt.Rectangle((0, 0), 1, 1, color=palette[k % len(palette)], alpha=0.6) for k in range(len(sets))]
         labels = [("contacts: " + s.replace("|", ", ")) if s else "no contact" for s in sets]
-        ax_area.plot(t, of("horizontal_area"), color="black", lw=1.4, label="horizontal area (ellipse)")
+        ax_area.plot(*envelope(t, of("horizontal_area")), color="black", lw=1.4, label="horizontal area (ellipse)")
         if feasible:
-            ax_area.plot(t, of("torque_horizontal_area"), color="tab:orange", lw=1.2,
+            ax_area.plot(*envelope(t, of("torque_horizontal_area")), color="tab:orange", lw=1.2,
                          label="horizontal area (torque-limit set)")
             ax_g = axes[2]
-            ax_g.plot(t, of("torque_guaranteed_acceleration"), color="tab:orange", lw=1.3,
+            ax_g.plot(*envelope(t, of("torque_guaranteed_acceleration")), color="tab:orange", lw=1.3,
                       label="projection")
             cut = of("torque_level_cut_guaranteed_acceleration")
-            ax_g.plot(t, np.where(np.isfinite(cut), cut, np.nan), color="tab:purple", lw=1.1,
+            ax_g.plot(*envelope(t, np.where(np.isfinite(cut), cut, np.nan)), color="tab:purple", lw=1.1,
                       label="level cut (CoM height held)")
             _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
@@ -93,7 +115,7 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             ax_g.legend(loc="upper right", fontsize=8)
         _thresholds(ax_area, config.area_warn, config.area_error)
         for k, (radius, color) in enumerate(zip(metric("radii").columns, ("tab:red", "tab:green", "tab:blue"))):
-            ax_radii.plot(t, numbers[:, index[radius]], color=color, lw=1.2, label=f"radius {k + 1}")
+            ax_radii.plot(*envelope(t, numbers[ok, index[radius]]), color=color, lw=1.2, label=f"radius {k + 1}")
         area_legend = ax_area.legend(loc="upper right", fontsize=8)
         ax_area.add_artist(area_legend)
         ax_radii.legend(handles, labels, loc="upper left", fontsize=8, title="contact phases", title_fontsize=8)
