@@ -111,3 +111,38 @@ def test_the_marker_schedule_shows_the_result_then_withdraws_it_once(talos):
     schedule.withdraw()  # time went back: the next sending withdraws, even with no result
     assert schedule.marker_set(None, None, config, T, "base_link", 0.0) is not None
     assert math.isinf(MarkerSchedule().mesh_sent)
+
+
+@pytest.mark.parametrize("values, ok", [
+    ([0.9e9] * 32, True),  # each within the bound, their length far beyond it: accepted
+    ([-1e9, 1e9, 0.0], True),  # the bound itself
+    ([1e9 * (1 + 1e-15), 0.0], False),
+    ([1e300] * 4, False),  # huge: its squares overflow double precision
+    ([0.0, math.inf], False), ([-math.inf], False), ([1.0, math.nan], False), ([], True),
+])
+def test_the_joint_values_bound_is_per_value_and_warns_of_nothing(values, ok, talos):
+    """A JointState's positions and velocities are refused when one is past ``MAX_ABS`` or not finite,
+    and only then, whatever their number (the merger's fast test, one ``math.hypot``, gives what the
+    exact ``abs().max()`` gives, for values past its shortcut too), with no overflow warning."""
+    import warnings
+
+    from comanip_ros.pipeline.joints import MAX_ABS, JointStateError, JointStateMerger
+    from messages import joint_state
+
+    robot, _ = talos
+    values = np.array(values, dtype=float)
+    assert bool(np.abs(values).max(initial=0.0) <= MAX_ABS) is ok  # the exact test
+    names = robot.joint_names[:len(values)]
+    zeros = np.zeros(len(values))
+    for position, velocity in ((values, zeros), (zeros, values)):
+        merger = JointStateMerger(robot, timeout=1.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                merger.update(joint_state(names, position, velocity), 0.0)
+                accepted = True
+            except JointStateError as exc:
+                assert exc.reason in ("nan", "range")
+                accepted = False
+        assert accepted is ok
+

@@ -150,9 +150,9 @@ class JointStateMerger:
             mapping = self._name_map(names)
             if type(msg.name) is tuple:
                 self._last_names, self._last_mapping = msg.name, mapping
-        if not np.abs(position).max(initial=0.0) <= MAX_ABS:  # NaN fails too
+        if not within_bound(position):
             _refuse_values(position, names, "positions")
-        if velocity.size and not np.abs(velocity).max() <= MAX_ABS:
+        if velocity.size and not within_bound(velocity):
             _refuse_values(velocity, names, "velocities")
         self.set_row(mapping, position, velocity, now)
 
@@ -227,6 +227,16 @@ class JointStateMerger:
     def age(self, now: float) -> float:
         """Age (s) of the oldest joint position; inf before every joint was received."""
         return float(now - self._updated.min())
+
+
+def within_bound(values: np.ndarray) -> bool:
+    """Every value finite and at most :data:`MAX_ABS` in magnitude. ``math.hypot`` of them decides the
+    usual case in one call (the length bounds each value; NaN and inf fail it, and it scales, so huge
+    values raise no overflow warning), about a third of ``abs().max()``'s cost on a JointState; only
+    values it cannot clear get the exact test."""
+    if math.hypot(*values.tolist()) <= MAX_ABS:
+        return True
+    return bool(np.abs(values).max(initial=0.0) <= MAX_ABS)  # NaN fails too
 
 
 def _refuse_values(values: np.ndarray, names, what: str) -> None:
