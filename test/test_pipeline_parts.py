@@ -146,3 +146,37 @@ def test_the_joint_values_bound_is_per_value_and_warns_of_nothing(values, ok, ta
                 accepted = False
         assert accepted is ok
 
+
+def test_a_cycles_numbers_in_the_output_frame_are_computed_once_for_every_output(talos, monkeypatch):
+    """The messages, the node's bytes and the stamped metrics of one cycle read one computation of its
+    output-frame numbers (the axes' quaternion, the centre, the CoM), equal to the direct one."""
+    from comanip_ros.conversion import outputs as outputs_module
+    from comanip_ros.conversion import values as values_module
+    from comanip_ros.conversion.encode import CycleEncoder
+    from comanip_ros.pipeline.cycle_metrics import cycle_metrics
+
+    robot, q0 = talos
+    config = _config()
+    tally, inputs, evaluator, model = _parts(talos, config)
+    inputs.model = evaluator.model = model
+    calls = []
+    real_frame, real_quaternion = outputs_module.output_frame, values_module.rotation_to_quaternion
+    monkeypatch.setattr(outputs_module, "output_frame", lambda *a: calls.append("output_frame") or real_frame(*a))
+    monkeypatch.setattr(values_module, "rotation_to_quaternion",
+                        lambda *a: calls.append("quaternion") or real_quaternion(*a))
+    from comanip_ros.conversion import encode as encode_module
+    from comanip_ros.pipeline import evaluation as evaluation_module
+    for module in (evaluation_module, encode_module):  # the modules that take the name in
+        monkeypatch.setattr(module, "output_frame", outputs_module.output_frame, raising=False)
+    inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    result = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=0), 1.0)
+    CycleEncoder(model.frame_id).cycle(result)
+    cycle_metrics(result, config, model.frame_id)
+    assert calls == ["output_frame"]
+    assert result.com is result.com  # kept, not made again at each read
+    e, R = result.ellipsoid, result.rotation
+    radii, quaternion, center = real_frame(e, R)
+    assert result.output == (radii, quaternion, center)
+    np.testing.assert_array_equal(result.com, R.T @ e.com)
+    assert [result.center.vector.x, result.center.vector.y, result.center.vector.z] == center
+

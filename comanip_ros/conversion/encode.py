@@ -34,7 +34,7 @@ import struct
 import numpy as np
 
 from .messages import duration_parts
-from .outputs import feasible_polygon, horizontal_polygon, output_frame
+from .outputs import feasible_polygon, horizontal_polygon
 
 #: The record's metrics (``comanip_ros.core.metrics``) of :meth:`CycleEncoder.cycle`'s messages, in
 #: its order; each metric's ``topic`` is the message's topic.
@@ -111,7 +111,7 @@ class CycleEncoder:
     def cycle(self, result) -> tuple[bytes, bytes, bytes, bytes]:
         """The messages of :data:`CYCLE_METRICS` (radii, axes, center, horizontal_area) of a
         :class:`~comanip_ros.pipeline.pipeline.CycleResult`, stamped with its joint state's stamp."""
-        (r1, r2, r3), quaternion, (cx, cy, cz) = output_frame(result.ellipsoid, result.rotation)
+        (r1, r2, r3), quaternion, (cx, cy, cz) = result.output  # (the cycle's, computed once)
         stamp = result.stamp
         sec, nanosec = int(stamp.sec), int(stamp.nanosec)
         return (self._vector3_stamped.pack(_ENCAPSULATION, sec, nanosec, *self._frame, r1, r2, r3),

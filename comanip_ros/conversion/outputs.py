@@ -122,14 +122,25 @@ def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np
     ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m). The three
     stamped messages share one Header object.
     """
-    (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output_frame(e, R)
-    px, py, pz = com.tolist()
+    return _ellipsoid_messages(types, output_frame(e, R), com.tolist(), e.horizontal_area, stamp, frame_id)
+
+
+def cycle_messages(types: MessageTypes, result, stamp, frame_id: str):
+    """:func:`ellipsoid_messages` of a cycle (a :class:`~comanip_ros.pipeline.evaluation.CycleResult`), from
+    the output-frame numbers it computed once (``output``, ``com``) for every output of the cycle."""
+    return _ellipsoid_messages(types, result.output, result.com.tolist(), result.ellipsoid.horizontal_area,
+                               stamp, frame_id)
+
+
+def _ellipsoid_messages(types: MessageTypes, output: tuple, com: list, area: float, stamp, frame_id: str):
+    (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output
+    px, py, pz = com
     h = types.Header(stamp=stamp, frame_id=frame_id)
     radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
     pose = types.PoseStamped(header=h, pose=types.Pose(position=types.Point(x=px, y=py, z=pz),
                                                        orientation=types.Quaternion(x=qx, y=qy, z=qz, w=qw)))
     center = types.Vector3Stamped(header=h, vector=types.Vector3(x=cx, y=cy, z=cz))
-    return radii, pose, center, types.Float64(data=float(e.horizontal_area))
+    return radii, pose, center, types.Float64(data=float(area))
 
 
 def horizontal_polygon(vertices, center, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:

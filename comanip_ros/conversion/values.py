@@ -34,7 +34,7 @@ ON_REQUEST = frozenset(("torque_volume",)) | _LEVEL_CUT
 
 def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, friction=None, frame: str = "world",
                  rotation: Optional[np.ndarray] = None, contacts: Optional[tuple] = None,
-                 extra: Collection[str] = ()) -> dict:
+                 extra: Collection[str] = (), output: Optional[tuple] = None) -> dict:
     """The record's metrics of one evaluation, by name.
 
     :param ellipsoid: the evaluation (:class:`~comanip_ros.feasible.evaluation.Evaluation`, world frame).
@@ -45,6 +45,9 @@ def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, fricti
     :param contacts: the contacts in force (frame names, or objects with ``.frame``): ``contacts`` and
         ``contact_count``.
     :param extra: names of :data:`ON_REQUEST` to compute too.
+    :param output: with ``frame="output"``, the axes' quaternion and the centre in that frame when the caller
+        has them already (a cycle's :attr:`~comanip_ros.pipeline.evaluation.CycleResult.output` gives
+        :func:`~.outputs.output_frame`'s: the same numbers, computed once for all the cycle's outputs).
     :raises ValueError: an unknown frame, or ``output`` without a rotation.
     """
     e = ellipsoid
@@ -54,8 +57,11 @@ def cycle_values(ellipsoid: Evaluation, feasible_set=FeasibleSet.NONE, *, fricti
     elif frame == "output":
         if rotation is None:
             raise ValueError("cycle_values: frame 'output' needs the rotation (world from output)")
-        Rt = np.asarray(rotation, dtype=float).T
-        values.update(axes=rotation_to_quaternion(Rt @ e.axes), center=Rt @ e.center)
+        if output is not None:
+            values["axes"], values["center"] = output
+        else:
+            Rt = np.asarray(rotation, dtype=float).T
+            values.update(axes=rotation_to_quaternion(Rt @ e.axes), center=Rt @ e.center)
     else:
         raise ValueError(f"cycle_values: frame '{frame}' is none of {', '.join(FRAMES)}")
     if contacts is not None:

@@ -35,8 +35,10 @@ def cycle_metrics(result: CycleResult, config: PipelineConfig, frame_id: str, fe
     kind = config.feasible_set if feasible_set is None else FeasibleSet(feasible_set)
     friction = friction if kind == FeasibleSet.FRICTION else None
     e = result.ellipsoid
+    _, axes, center = result.output  # (the cycle's numbers in the output frame, computed once)
     values = cycle_values(e, kind, friction=friction, frame="output", rotation=result.rotation,
-                          contacts=result.contacts, extra=_EXTRA if kind == FeasibleSet.TORQUE else ())
+                          contacts=result.contacts, extra=_EXTRA if kind == FeasibleSet.TORQUE else (),
+                          output=(axes, center))
     polygon = e.feasible.horizontal.vertices if kind == FeasibleSet.TORQUE else None
     return metrics_fields(values, stamp=result.stamp if stamp is None else stamp, frame_id=frame_id,
                           com=result.com.tolist(), base_orientation=result.base.source,

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..conversion.messages import MessageTypes, copy_stamp
-from ..conversion.outputs import ellipsoid_messages, feasible_messages
+from ..conversion.outputs import cycle_messages, feasible_messages, output_frame
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
 from ..feasible.evaluation import Evaluation
@@ -32,7 +32,10 @@ from .window import Tally
 
 @dataclass(eq=False, slots=True)
 class CycleResult:
-    """One evaluation: the core result and the four per-cycle messages (None when not built)."""
+    """One evaluation: the core result and the four per-cycle messages (None when not built). Its
+    numbers in the output frame (:attr:`com`, :attr:`output`) are computed once, on first use, and
+    shared by every output of the cycle (messages, bytes, the stamped metrics): read them, do not
+    write into them."""
 
     stamp: object  # of the joint state, as it came (any message implementation)
     now: float
@@ -46,6 +49,8 @@ class CycleResult:
     rotation: np.ndarray  # world from output frame
     origin: Optional[np.ndarray] = None  # the output frame's origin in the world (None: the base's, 0)
     feasible: Optional[tuple] = None  # the feasible set's three messages (feasible_set torque, messages built)
+    _com: Optional[np.ndarray] = None  # com, once computed
+    _output: Optional[tuple] = None  # output, once computed
 
     @property
     def area(self) -> float:
@@ -54,8 +59,20 @@ class CycleResult:
     @property
     def com(self) -> np.ndarray:
         """The CoM in the output frame (base at the origin), m."""
-        com = self.ellipsoid.com if self.origin is None else self.ellipsoid.com - self.origin
-        return self.rotation.T @ com
+        com = self._com
+        if com is None:
+            e = self.ellipsoid
+            com = self._com = self.rotation.T @ (e.com if self.origin is None else e.com - self.origin)
+        return com
+
+    @property
+    def output(self) -> tuple[list, tuple, list]:
+        """:func:`~comanip_ros.conversion.outputs.output_frame` of the cycle: the radii (m/s^2), the
+        principal axes' quaternion (x, y, z, w) and the centre (m/s^2) in the output frame."""
+        output = self._output
+        if output is None:
+            output = self._output = output_frame(self.ellipsoid, self.rotation)
+        return output
 
 
 class CycleEvaluator:
@@ -89,16 +106,18 @@ class CycleEvaluator:
                                            "precision)")
             return None
         self.tally.evaluated(elapsed)
-        R, origin = output_placement(model, prepared)
-        if messages:
-            com = R.T @ (e.com if origin is None else e.com - origin)
-            radii, axes, center, area = ellipsoid_messages(self.types, e, R, com, self.stamp(stamp), model.frame_id)
+        if model.output_frame is None:  # the base's frame: the rotation q was given, no kinematics
+            R, origin = prepared.base.rotation, None
         else:
-            radii = axes = center = area = None
-        result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, radii, axes, center, area, R, origin)
-        if messages and self.config.feasible_set == FeasibleSet.TORQUE:
-            result.feasible = feasible_messages(self.types, result, self.config.marker_scale, radii.header.stamp,
-                                                model.frame_id)
+            R, origin = output_placement(model, prepared)
+        result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, None, None, None, None, R, origin)
+        if messages:
+            types = self.types
+            result.radii, result.axes, result.center, result.horizontal_area = cycle_messages(
+                types, result, output_stamp(types, stamp), model.frame_id)
+            if self.config.feasible_set == FeasibleSet.TORQUE:
+                result.feasible = feasible_messages(types, result, self.config.marker_scale,
+                                                    result.radii.header.stamp, model.frame_id)
         return result
 
     def stamp(self, stamp):
