@@ -180,3 +180,33 @@ def test_a_cycles_numbers_in_the_output_frame_are_computed_once_for_every_output
     np.testing.assert_array_equal(result.com, R.T @ e.com)
     assert [result.center.vector.x, result.center.vector.y, result.center.vector.z] == center
 
+
+def test_cycle_messages_built_by_position_equal_those_built_by_keyword(talos):
+    """rosbags' classes take the fields positionally (faster); a class whose fields are in another order,
+    or that is no dataclass (rclpy's), gets them by keyword: the same messages either way."""
+    import dataclasses
+
+    from comanip_ros.conversion.messages import MessageTypes
+    from messages import serialize
+
+    robot, q0 = talos
+    tally, inputs, evaluator, model = _parts(talos, _config())
+    inputs.model = evaluator.model = model
+    inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    assert T.positional
+    by_position = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=5), 1.0)
+    keywords = MessageTypes(T.classes, T.float64s, T.uint8s, "rosbags")
+    keywords.positional = False
+    evaluator.types = keywords
+    by_keyword = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=5), 1.0)
+    for name in ("radii", "axes", "center", "horizontal_area"):
+        assert serialize(getattr(by_position, name)) == serialize(getattr(by_keyword, name))
+
+    @dataclasses.dataclass
+    class Swapped:  # a Vector3 whose fields come in another order
+        z: float
+        y: float
+        x: float
+
+    assert not MessageTypes({**T.classes, "Vector3": Swapped}, T.float64s, T.uint8s, "test").positional
+    assert not MessageTypes({**T.classes, "Vector3": type("Vector3", (), {})}, T.float64s, T.uint8s, "test").positional

@@ -18,6 +18,7 @@ Readers accept any sequence (``np.asarray`` reads numpy arrays, ``array.array`` 
 from __future__ import annotations
 
 import array
+import dataclasses
 import math
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
@@ -60,14 +61,41 @@ TYPE_NAMES = {
 }
 
 
+#: The fields, in their order, of the classes a cycle's messages are built of
+#: (:func:`~comanip_ros.conversion.outputs.cycle_messages`): when every one of them takes its fields as
+#: positional arguments in this order (rosbags' dataclasses), :attr:`MessageTypes.positional` is True and
+#: the builder passes them so, three times faster than by keyword (0.15 against 0.49 us a Vector3, whose
+#: generated ``__init__`` is the same); rclpy's classes take keywords only.
+POSITIONAL_FIELDS = {
+    "Header": ("stamp", "frame_id"),
+    "Vector3": ("x", "y", "z"),
+    "Vector3Stamped": ("header", "vector"),
+    "Point": ("x", "y", "z"),
+    "Quaternion": ("x", "y", "z", "w"),
+    "Pose": ("position", "orientation"),
+    "PoseStamped": ("header", "pose"),
+    "Float64": ("data",),
+}
+
+
+def _takes_positional(cls, names: tuple) -> bool:
+    """``cls`` is a dataclass whose first fields are ``names``, in this order."""
+    if not dataclasses.is_dataclass(cls):
+        return False
+    return tuple(f.name for f in dataclasses.fields(cls))[:len(names)] == names
+
+
 class MessageTypes:
-    """The message classes as attributes (``types.Vector3Stamped``), plus sequence makers."""
+    """The message classes as attributes (``types.Vector3Stamped``), plus sequence makers.
+    ``positional``: the classes of :data:`POSITIONAL_FIELDS` take those fields positionally."""
 
     def __init__(self, classes: dict, float64s: Callable[[Sequence[float]], Any],
                  uint8s: Callable[[Sequence[int]], Any], source: str):
         self.classes = dict(classes)
         self.__dict__.update(self.classes)  # plain attributes: looked up on the hot path
         self.float64s, self.uint8s, self.source = float64s, uint8s, source
+        self.positional = all(_takes_positional(self.classes.get(name), fields)
+                              for name, fields in POSITIONAL_FIELDS.items())
 
     if TYPE_CHECKING:  # the classes are instance attributes (see __init__); for the type checker only
         def __getattr__(self, name: str) -> Any: ...

@@ -135,6 +135,11 @@ def cycle_messages(types: MessageTypes, result, stamp, frame_id: str):
 def _ellipsoid_messages(types: MessageTypes, output: tuple, com: list, area: float, stamp, frame_id: str):
     (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output
     px, py, pz = com
+    if types.positional:  # the same messages, each field by position (messages.POSITIONAL_FIELDS: rosbags')
+        h = types.Header(stamp, frame_id)
+        return (types.Vector3Stamped(h, types.Vector3(r1, r2, r3)),
+                types.PoseStamped(h, types.Pose(types.Point(px, py, pz), types.Quaternion(qx, qy, qz, qw))),
+                types.Vector3Stamped(h, types.Vector3(cx, cy, cz)), types.Float64(float(area)))
     h = types.Header(stamp=stamp, frame_id=frame_id)
     radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
     pose = types.PoseStamped(header=h, pose=types.Pose(position=types.Point(x=px, y=py, z=pz),
