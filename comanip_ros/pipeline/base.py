@@ -38,13 +38,17 @@ class BaseState:
     source: str = "level"
     detail: str = "assumed level"
     rotation: np.ndarray = None  # type: ignore[assignment]  # world from base (3x3): None makes it from the quaternion
-    pose: tuple = ()  # the free-flyer part of q: base at the origin, this orientation
+    #: the free-flyer part of q: base at the origin, this orientation (read-only; an array, which a cycle
+    #: copies into q three times faster than a tuple)
+    pose: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if self.rotation is None:
             x, y, z, w = self.quaternion
             self.rotation = pin.Quaternion(w, x, y, z).normalized().matrix()
-        self.pose = (0.0, 0.0, 0.0, *self.quaternion)
+        pose = np.array((0.0, 0.0, 0.0, *self.quaternion))
+        pose.flags.writeable = False
+        self.pose = pose
 
 
 @dataclass

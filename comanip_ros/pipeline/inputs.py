@@ -172,7 +172,11 @@ def place_base(q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
     """The free-flyer part of ``q`` and ``v`` (a floating base) from the base state: the base at the origin
     (its position changes nothing in the ellipsoid), its orientation and twist (zero when unknown)."""
     q[:7] = base.pose
-    v[:6] = 0.0 if base.twist is None else base.twist
+    v[:6] = _NO_TWIST if base.twist is None else base.twist  # (an array: copied faster than a scalar is spread)
+
+
+_NO_TWIST = np.zeros(6)
+_NO_TWIST.flags.writeable = False
 
 
 __all__ = ["Inputs", "PreparedState", "place_base"]
