@@ -113,11 +113,12 @@ class CycleEvaluator:
         result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, None, None, None, None, R, origin)
         if messages:
             types = self.types
+            stamp_out = output_stamp(types, stamp)
             result.radii, result.axes, result.center, result.horizontal_area = cycle_messages(
-                types, result, output_stamp(types, stamp), model.frame_id)
+                types, result, stamp_out, model.frame_id)
             if self.config.feasible_set == FeasibleSet.TORQUE:
-                result.feasible = feasible_messages(types, result, self.config.marker_scale,
-                                                    result.radii.header.stamp, model.frame_id)
+                result.feasible = feasible_messages(types, result, self.config.marker_scale, stamp_out,
+                                                    model.frame_id)
         return result
 
     def stamp(self, stamp):
