@@ -150,10 +150,11 @@ class JointStateMerger:
             mapping = self._name_map(names)
             if type(msg.name) is tuple:
                 self._last_names, self._last_mapping = msg.name, mapping
-        if not within_bound(position):
-            _refuse_values(position, names, "positions")
-        if velocity.size and not within_bound(velocity):
-            _refuse_values(velocity, names, "velocities")
+        if not math.hypot(*position.tolist(), *velocity.tolist()) <= MAX_ABS:  # both at once, the usual case
+            if not within_bound(position):
+                _refuse_values(position, names, "positions")
+            if not within_bound(velocity):
+                _refuse_values(velocity, names, "velocities")
         self.set_row(mapping, position, velocity, now)
 
     def set_row(self, mapping: _NameMap, position: np.ndarray, velocity: np.ndarray, now: float) -> None:
