@@ -2,11 +2,13 @@
 
 The numbers the outputs carry (:func:`output_frame`, the polygons, the :class:`MarkerSpec` of each
 marker) are made here once; the node and the output bag write them as bytes of
-:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`feasible_messages`,
-:func:`friction_messages`, :func:`marker_array`) remain for the tests, which serialise them with
-rosbags' and rclpy's serialisers as the independent truth of those bytes, and for Python callers
-who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its ``markers`` and
-``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`cycle_messages`,
+:func:`feasible_messages`, :func:`friction_messages`, :func:`marker_array`) remain for the tests, which
+serialise them with rosbags' and rclpy's serialisers as the independent truth of those bytes, and for
+Python callers who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its
+``markers`` and ``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+A cycle's messages, bytes and stamped metrics read one computation of its output-frame numbers
+(``CycleResult.output`` and ``com``, made with :func:`output_frame`).
 :func:`diagnostic_status` and :func:`diagnostic_array` build the diagnostics the pipeline returns
 (both shells then write :func:`~.encode.diagnostic_array_bytes` of them).
 
