@@ -111,3 +111,102 @@ def test_the_marker_schedule_shows_the_result_then_withdraws_it_once(talos):
     schedule.withdraw()  # time went back: the next sending withdraws, even with no result
     assert schedule.marker_set(None, None, config, T, "base_link", 0.0) is not None
     assert math.isinf(MarkerSchedule().mesh_sent)
+
+
+@pytest.mark.parametrize("values, ok", [
+    ([0.9e9] * 32, True),  # each within the bound, their length far beyond it: accepted
+    ([-1e9, 1e9, 0.0], True),  # the bound itself
+    ([1e9 * (1 + 1e-15), 0.0], False),
+    ([1e300] * 4, False),  # huge: its squares overflow double precision
+    ([0.0, math.inf], False), ([-math.inf], False), ([1.0, math.nan], False), ([], True),
+])
+def test_the_joint_values_bound_is_per_value_and_warns_of_nothing(values, ok, talos):
+    """A JointState's positions and velocities are refused when one is past ``MAX_ABS`` or not finite,
+    and only then, whatever their number (the merger's fast test, one ``math.hypot``, gives what the
+    exact ``abs().max()`` gives, for values past its shortcut too), with no overflow warning."""
+    import warnings
+
+    from comanip_ros.pipeline.joints import MAX_ABS, JointStateError, JointStateMerger
+    from messages import joint_state
+
+    robot, _ = talos
+    values = np.array(values, dtype=float)
+    assert bool(np.abs(values).max(initial=0.0) <= MAX_ABS) is ok  # the exact test
+    names = robot.joint_names[:len(values)]
+    zeros = np.zeros(len(values))
+    for position, velocity in ((values, zeros), (zeros, values)):
+        merger = JointStateMerger(robot, timeout=1.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                merger.update(joint_state(names, position, velocity), 0.0)
+                accepted = True
+            except JointStateError as exc:
+                assert exc.reason in ("nan", "range")
+                accepted = False
+        assert accepted is ok
+
+
+def test_a_cycles_numbers_in_the_output_frame_are_computed_once_for_every_output(talos, monkeypatch):
+    """The messages, the node's bytes and the stamped metrics of one cycle read one computation of its
+    output-frame numbers (the axes' quaternion, the centre, the CoM), equal to the direct one."""
+    from comanip_ros.conversion import outputs as outputs_module
+    from comanip_ros.conversion import values as values_module
+    from comanip_ros.conversion.encode import CycleEncoder
+    from comanip_ros.pipeline.cycle_metrics import cycle_metrics
+
+    robot, q0 = talos
+    config = _config()
+    tally, inputs, evaluator, model = _parts(talos, config)
+    inputs.model = evaluator.model = model
+    calls = []
+    real_frame, real_quaternion = outputs_module.output_frame, values_module.rotation_to_quaternion
+    monkeypatch.setattr(outputs_module, "output_frame", lambda *a: calls.append("output_frame") or real_frame(*a))
+    monkeypatch.setattr(values_module, "rotation_to_quaternion",
+                        lambda *a: calls.append("quaternion") or real_quaternion(*a))
+    from comanip_ros.conversion import encode as encode_module
+    from comanip_ros.pipeline import evaluation as evaluation_module
+    for module in (evaluation_module, encode_module):  # the modules that take the name in
+        monkeypatch.setattr(module, "output_frame", outputs_module.output_frame, raising=False)
+    inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    result = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=0), 1.0)
+    CycleEncoder(model.frame_id).cycle(result)
+    cycle_metrics(result, config, model.frame_id)
+    assert calls == ["output_frame"]
+    assert result.com is result.com  # kept, not made again at each read
+    e, R = result.ellipsoid, result.rotation
+    radii, quaternion, center = real_frame(e, R)
+    assert result.output == (radii, quaternion, center)
+    np.testing.assert_array_equal(result.com, R.T @ e.com)
+    assert [result.center.vector.x, result.center.vector.y, result.center.vector.z] == center
+
+
+def test_cycle_messages_built_by_position_equal_those_built_by_keyword(talos):
+    """rosbags' classes take the fields positionally (faster); a class whose fields are in another order,
+    or that is no dataclass (rclpy's), gets them by keyword: the same messages either way."""
+    import dataclasses
+
+    from comanip_ros.conversion.messages import MessageTypes
+    from messages import serialize
+
+    robot, q0 = talos
+    tally, inputs, evaluator, model = _parts(talos, _config())
+    inputs.model = evaluator.model = model
+    inputs.take_joint_state(joint_state_of(robot, q0, t=1.0), 1.0)
+    assert T.positional
+    by_position = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=5), 1.0)
+    keywords = MessageTypes(T.classes, T.float64s, T.uint8s, "rosbags")
+    keywords.positional = False
+    evaluator.types = keywords
+    by_keyword = evaluator.evaluate(inputs.prepare(1.0), T.Time(sec=1, nanosec=5), 1.0)
+    for name in ("radii", "axes", "center", "horizontal_area"):
+        assert serialize(getattr(by_position, name)) == serialize(getattr(by_keyword, name))
+
+    @dataclasses.dataclass
+    class Swapped:  # a Vector3 whose fields come in another order
+        z: float
+        y: float
+        x: float
+
+    assert not MessageTypes({**T.classes, "Vector3": Swapped}, T.float64s, T.uint8s, "test").positional
+    assert not MessageTypes({**T.classes, "Vector3": type("Vector3", (), {})}, T.float64s, T.uint8s, "test").positional

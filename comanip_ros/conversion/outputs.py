@@ -2,11 +2,13 @@
 
 The numbers the outputs carry (:func:`output_frame`, the polygons, the :class:`MarkerSpec` of each
 marker) are made here once; the node and the output bag write them as bytes of
-:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`feasible_messages`,
-:func:`friction_messages`, :func:`marker_array`) remain for the tests, which serialise them with
-rosbags' and rclpy's serialisers as the independent truth of those bytes, and for Python callers
-who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its ``markers`` and
-``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+:mod:`.encode`. The message-object builders (:func:`ellipsoid_messages`, :func:`cycle_messages`,
+:func:`feasible_messages`, :func:`friction_messages`, :func:`marker_array`) remain for the tests, which
+serialise them with rosbags' and rclpy's serialisers as the independent truth of those bytes, and for
+Python callers who want message objects (``BalancePipeline.on_joint_state(..., messages=True)``, its
+``markers`` and ``friction_messages``; the benchmarks); neither the node nor the output bag calls them.
+A cycle's messages, bytes and stamped metrics read one computation of its output-frame numbers
+(``CycleResult.output`` and ``com``, made with :func:`output_frame`).
 :func:`diagnostic_status` and :func:`diagnostic_array` build the diagnostics the pipeline returns
 (both shells then write :func:`~.encode.diagnostic_array_bytes` of them).
 
@@ -122,14 +124,30 @@ def ellipsoid_messages(types: MessageTypes, e: Ellipsoid, R: np.ndarray, com: np
     ``R``: world-from-output rotation; ``com``: CoM position in the output frame (m). The three
     stamped messages share one Header object.
     """
-    (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output_frame(e, R)
-    px, py, pz = com.tolist()
+    return _ellipsoid_messages(types, output_frame(e, R), com.tolist(), e.horizontal_area, stamp, frame_id)
+
+
+def cycle_messages(types: MessageTypes, result, stamp, frame_id: str):
+    """:func:`ellipsoid_messages` of a cycle (a :class:`~comanip_ros.pipeline.evaluation.CycleResult`), from
+    the output-frame numbers it computed once (``output``, ``com``) for every output of the cycle."""
+    return _ellipsoid_messages(types, result.output, result.com.tolist(), result.ellipsoid.horizontal_area,
+                               stamp, frame_id)
+
+
+def _ellipsoid_messages(types: MessageTypes, output: tuple, com: list, area: float, stamp, frame_id: str):
+    (r1, r2, r3), (qx, qy, qz, qw), (cx, cy, cz) = output
+    px, py, pz = com
+    if types.positional:  # the same messages, each field by position (messages.POSITIONAL_FIELDS: rosbags')
+        h = types.Header(stamp, frame_id)
+        return (types.Vector3Stamped(h, types.Vector3(r1, r2, r3)),
+                types.PoseStamped(h, types.Pose(types.Point(px, py, pz), types.Quaternion(qx, qy, qz, qw))),
+                types.Vector3Stamped(h, types.Vector3(cx, cy, cz)), types.Float64(float(area)))
     h = types.Header(stamp=stamp, frame_id=frame_id)
     radii = types.Vector3Stamped(header=h, vector=types.Vector3(x=r1, y=r2, z=r3))
     pose = types.PoseStamped(header=h, pose=types.Pose(position=types.Point(x=px, y=py, z=pz),
                                                        orientation=types.Quaternion(x=qx, y=qy, z=qz, w=qw)))
     center = types.Vector3Stamped(header=h, vector=types.Vector3(x=cx, y=cy, z=cz))
-    return radii, pose, center, types.Float64(data=float(e.horizontal_area))
+    return radii, pose, center, types.Float64(data=float(area))
 
 
 def horizontal_polygon(vertices, center, R: np.ndarray, com: np.ndarray, scale: float) -> np.ndarray:
