@@ -9,7 +9,8 @@ block ``j`` and the contact block ``c``:
 - ``A = Jtau W^-1 Jtau^T`` (eq. 13).
 - ``v <- P v = v - M^-1 Jc^T S_cc^+ Jc v``: a measured velocity is projected onto the contacts.
 - ``cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v`` (eq. 11 expanded), with the drift terms
-  ``Jdot v`` and ``Jcdot v`` from one second-order forward kinematics at zero acceleration.
+  ``Jdot v`` and ``Jcdot v`` read from ``nonLinearEffects``' joint accelerations (those at zero
+  ``qddot`` plus gravity's share, which is added back): no second pass over the tree at ``v``.
 
 Floating base in contact (legged robots, diagonal weightings): the only external forces are gravity
 and the contact forces, so ``m (cddot - g) = E fc`` with ``E`` (3 x l) summing the contacts' linear
@@ -27,9 +28,9 @@ generalised inverse, so the result equals that of a non-redundant subset of the 
 
 from __future__ import annotations
 
+import math
 from typing import Iterable, Optional
 
-import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -49,10 +50,8 @@ _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
 _getFrameJacobian = pin.getFrameJacobian
 _nonLinearEffects = pin.nonLinearEffects
-_forwardKinematics = pin.forwardKinematics
 _centerOfMass = pin.centerOfMass
 _getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
-_LDLT = eigenpy.LDLT
 _matmul = np.matmul
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -106,9 +105,8 @@ class ManipulabilityAnalyzer:
         self._data = robot.model.createData()
         self.rank_tolerance = float(rank_tolerance)
         self._floating = robot.floating_base
-        self._q_origin = robot.neutral()
         self._layouts: dict[tuple, ContactLayout] = {}
-        self._buffers: dict[ContactLayout, tuple] = {}
+        self._buffers: dict[ContactLayout, _LayoutBuffers] = {}
         # The last contacts passed as a tuple and their layout: none yet (nothing a caller passes is
         # this object; the layout is set with the tuple).
         self._last_contacts: object = object()
@@ -116,10 +114,11 @@ class ManipulabilityAnalyzer:
         act = robot.actuated_dofs
         contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
-        self._zero_v = np.zeros(robot.nv)
+        self._zero_v = np.zeros(robot.nv)  # (a zero velocity: .ci/mutations.py's velocity-term mutation)
         self.weighting = weighting
         self.contacts = contacts
         self._minverse_fills_jacobians = minverse_fills_jacobians(robot.model)
+        self._a_gf = self._data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         # torque_limits' last: the key (None: none yet) and its tau_max (empty until the first)
         self._limits: np.ndarray = np.empty(0)
         self._limits_key: Optional[bytes] = None
@@ -145,15 +144,7 @@ class ManipulabilityAnalyzer:
                 self._layouts.clear()
                 self._buffers.clear()
             self._layouts[key] = layout
-            n = 4 + layout.num_rows
-            rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
-                         for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
-            G, GM = np.zeros((n, self.robot.nv)), np.empty((n, self.robot.nv))
-            E = np.zeros((3, layout.num_rows))  # sums the world-aligned linear force rows
-            for off in layout.offsets:
-                E[:, off:off + 3] = np.eye(3)
-            # Views made once: G[4:].T is Jc^T, GM[:4] the v and J M^-1 rows, GM[4:] is Jc M^-1.
-            self._buffers[layout] = (G, GM, np.empty(layout.num_rows), rows, G[4:].T, GM[:4], GM[4:], E)
+            self._buffers[layout] = _LayoutBuffers(layout, self.robot.nv)
         if type(contacts) is tuple:
             self._last_contacts, self._last_layout = contacts, layout
         return layout
@@ -181,7 +172,7 @@ class ManipulabilityAnalyzer:
         self._centroidal = self.robot.floating_base and wq is None
         if self._centroidal:
             for buffers in getattr(self, "_buffers", {}).values():
-                buffers[0][1:4] = 0.0
+                buffers.G[1:4] = buffers.GM[1:4] = 0.0
 
     # ------------------------------------------------------------------ evaluation
     def compute(self, q, v=None, contacts: Optional[Iterable] = None) -> Ellipsoid:
@@ -190,6 +181,10 @@ class ManipulabilityAnalyzer:
         ``q`` and ``v`` are Pinocchio-ordered; the base orientation is the free-flyer quaternion in
         ``q``, so every output is in the world frame. ``contacts`` overrides the active contacts for
         this call only. The velocity is first projected onto the contacts (``v <- P v``).
+
+        One pass of each Pinocchio algorithm: ``computeMinverse`` (which leaves the joint Jacobians),
+        the CoM (position, or its Jacobian), the frame Jacobians, ``nonLinearEffects`` and the drifts
+        read from its accelerations (no second-order kinematics: :meth:`_drift`).
 
         :raises ConfigurationError: wrong sizes, NaN or inf in ``q`` or ``v``.
         """
@@ -202,8 +197,8 @@ class ManipulabilityAnalyzer:
         if self._floating:
             x, y, z = q[:3].tolist()
             if x or y or z:  # (the pipelines place the base at the origin already)
-                qe = self._q_origin  # its base position stays zero
-                qe[3:] = q[3:]
+                qe = q.copy()  # its own: the dynamics keep it
+                qe[:3] = 0.0
         layout = self._layout if contacts is None else self._resolve(contacts)
         model, data = self._model, self._data
         constraint_rows = layout.num_rows  # l, the paper's number of contact constraint rows
@@ -211,7 +206,8 @@ class ManipulabilityAnalyzer:
         # G = [0; J or 0; Jc] and GM = [v; J M^-1 or 0; Jc M^-1]: the v row rides along so that the
         # same products give Jc v, and the same solve both K and S_cc^+ Jc v. Reused buffers:
         # nothing returned refers to them.
-        G, GM, gamma, rows, JcT, GM4, JcM, E = self._buffers[layout]
+        b = self._buffers[layout]
+        G, GM, rows, Jc, JcT, GM4, JcM = b.G, b.GM, b.rows, b.Jc, b.JcT, b.GM4, b.JcM
 
         # --- configuration-dependent part: G, M^-1, K, J P M^-1
         if self._minverse_fills_jacobians:
@@ -231,13 +227,16 @@ class ManipulabilityAnalyzer:
         mass = data.mass[0]  # (total, kg; read once: each read of Data's vector costs a microsecond's part)
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
-        _matmul(G, Minv, out=GM)
+        if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
+            _matmul(Jc, Minv, out=JcM)
+        else:
+            _matmul(G, Minv, out=GM)
         GM[0] = v
 
         if constraint_rows:
             SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
-                np.multiply(E, 1.0 / mass, out=SGc[1:4])
+                SGc[1:4] = b.force_sum(mass)  # E / m
             factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
             X, rank = factor.solve(SGc[:4].T), factor.rank
             vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
@@ -253,31 +252,31 @@ class ManipulabilityAnalyzer:
 
         # --- velocity and gravity part: cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v
         nle = _nonLinearEffects(model, data, qe, v)
-        _forwardKinematics(model, data, qe, v, self._zero_v)
+        data.a = self._a_gf  # the accelerations at zero qddot, less gravity's share (see _drift)
         if centroidal:
             base = model.gravity.linear
+            gravity = base
         else:
+            gravity = model.gravity.linear
             _centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
-            base = data.acom[0]
+            base = data.acom[0] + gravity
         if constraint_rows:
-            for point, fid, _, c_rows in rows:
-                if point:
-                    gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-                else:
-                    gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            gamma = self._drift(b, gravity)
             center = base - (JPM @ nle + K @ gamma)
         else:
+            gamma = _NO_ROWS
             center = base - JPM @ nle
             if self._floating:
                 # A free body in flight: the torques cannot move its CoM (momentum), which falls at g;
                 # exactly zero rather than round-off (J M^-1 B is zero only to about 1e-16).
-                JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(model.gravity.linear, dtype=float)
+                JPM, A, center = np.zeros_like(JPM), np.zeros((3, 3)), np.array(gravity, dtype=float)
 
-        # The cycle's dynamics, for the sets built on it (the friction set): copies of the reused buffers
-        # (com is this call's own; the result's is moved by the base position, a new array, when it moves).
-        dynamics = ContactDynamics(qe if qe is q else qe.copy(), v if constraint_rows else v_given, Minv, G[4:].copy(),
-                                   gamma.copy(), factor, nle, float(mass), com, layout.contacts, layout.offsets,
-                                   self._actuated, layout.frame_ids, model)
+        # The cycle's dynamics, for the sets built on it (the friction set): Jc copied from the reused
+        # buffer; the rest is this call's own (com too: the result's is moved by the base position, a
+        # new array, when it moves).
+        dynamics = ContactDynamics(qe, v if constraint_rows else v_given, Minv, Jc.copy(), gamma, factor, nle,
+                                   float(mass), com, layout.contacts, layout.offsets, self._actuated,
+                                   layout.frame_ids, model)
         radii, axes, volume = principal_axes(A)
         if qe is not q:
             com = com + q[:3]
@@ -291,7 +290,7 @@ class ManipulabilityAnalyzer:
             horizontal_area=horizontal_area(A),
             com=com,
             q=q,
-            floating_base=self.robot.floating_base,
+            floating_base=self._floating,
             contacts=layout.contacts,
             weighting=self._weighting.name,
             constraint_rows=constraint_rows,
@@ -302,6 +301,23 @@ class ManipulabilityAnalyzer:
             v=v_given,
             dynamics=dynamics,
         )
+
+    def _drift(self, b: "_LayoutBuffers", gravity: np.ndarray) -> np.ndarray:
+        """``Jcdot v`` (l; m/s^2, rad/s^2): the contact frames' classical accelerations at zero ``qddot``.
+
+        Read from ``nonLinearEffects``' joint accelerations (``data.a_gf``, copied into ``data.a``), which
+        are those of ``forwardKinematics(q, v, 0)`` plus gravity's, ``-g`` as a spatial acceleration: a
+        frame's classical acceleration (world-aligned) is then less ``g`` in its linear part, its angular
+        part the same. Adding ``g`` back (``E^T g``) saves the second-order forward kinematics (a pass
+        over the tree) to round-off.
+        """
+        model, data, gamma = self._model, self._data, b.gamma
+        for point, fid, _, c_rows in b.rows:
+            if point:
+                gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+            else:
+                gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        return b.ET @ gravity + gamma  # a new array: the dynamics keep it
 
     @property
     def frictions(self):
@@ -346,6 +362,35 @@ class ManipulabilityAnalyzer:
         JU = G[:3] @ U
         A = JU @ np.linalg.solve(U.T @ self._wq @ U, JU.T)
         return 0.5 * (A + A.T)
+
+
+class _LayoutBuffers:
+    """One contact layout's buffers, made once and reused by every evaluation (nothing returned refers
+    to them): ``G = [0; J or 0; Jc]`` and ``GM = [v; J M^-1 or 0; Jc M^-1]`` (4 + l rows, nv columns),
+    the views of them the evaluation takes (``Jc``, ``Jc^T``, ``GM[:4]``, ``Jc M^-1``), the contacts'
+    rows, the drift's buffer and ``E`` (3 x l), which sums the world-aligned linear force rows."""
+
+    __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "ET", "_mass", "_force_sum")
+
+    def __init__(self, layout: ContactLayout, nv: int):
+        n = 4 + layout.num_rows
+        #: per contact: (a point contact?, its frame id, its rows in G, its rows in Jc)
+        self.rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
+                          for c, fid, off in zip(layout.contacts, layout.frame_ids, layout.offsets))
+        self.G, self.GM = np.zeros((n, nv)), np.zeros((n, nv))
+        self.gamma = np.empty(layout.num_rows)
+        self.E = np.zeros((3, layout.num_rows))
+        for off in layout.offsets:
+            self.E[:, off:off + 3] = np.eye(3)
+        self.ET = np.ascontiguousarray(self.E.T)
+        self.Jc, self.JcT, self.GM4, self.JcM = self.G[4:], self.G[4:].T, self.GM[:4], self.GM[4:]
+        self._mass, self._force_sum = math.nan, self.E
+
+    def force_sum(self, mass: float) -> np.ndarray:
+        """``E / m`` (3 x l, 1/kg), made again only when the mass changes."""
+        if mass != self._mass:
+            self._mass, self._force_sum = mass, self.E * (1.0 / mass)
+        return self._force_sum
 
 
 def minverse_fills_jacobians(model: pin.Model) -> bool:
