@@ -62,7 +62,7 @@ MUTATIONS = (
     Mutation("weighting: (k tau_max)^2 for k tau_max^2 (A k times too large)", "core/weighting.py",
              "return scale * limits**2", "return (scale * limits) ** 2"),
     Mutation("centre: sign of the contact drift K Jcdot v", "core/analyzer.py",
-             "center = base - (JPM @ nle + K @ gamma)", "center = base - (JPM @ nle - K @ gamma)"),
+             "center = base - (JPM.dot(nle) + K.dot(gamma))", "center = base - (JPM.dot(nle) - K.dot(gamma))"),
     Mutation("centre: sign of gravity (centroidal form)", "core/analyzer.py",
              "base = model.gravity.linear", "base = -model.gravity.linear"),
     Mutation("centre: velocity term dropped (h at v = 0)", "core/analyzer.py",

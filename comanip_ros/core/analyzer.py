@@ -44,7 +44,8 @@ from .weighting import Weighting, as_weighting
 #: Relative tolerance on the pivots / eigenvalues of ``Jc M^-1 Jc^T`` below which rows are redundant.
 RANK_TOLERANCE = 1e-9
 
-# Bound once: module attribute look-ups add up on a path of fifty calls.
+# Bound once: module attribute look-ups add up on a path of fifty calls. (On the path, products are
+# ndarray.dot: on these small arrays numpy's @ costs about 0.8 us more a call, its ufunc machinery.)
 _computeMinverse = pin.computeMinverse
 _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
@@ -52,7 +53,6 @@ _getFrameJacobian = pin.getFrameJacobian
 _nonLinearEffects = pin.nonLinearEffects
 _centerOfMass = pin.centerOfMass
 _getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
-_matmul = np.matmul
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
@@ -198,7 +198,7 @@ class ManipulabilityAnalyzer:
             x, y, z = q[:3].tolist()
             if x or y or z:  # (the pipelines place the base at the origin already)
                 qe = q.copy()  # its own: the dynamics keep it
-                qe[:3] = 0.0
+                qe[0] = qe[1] = qe[2] = 0.0
         layout = self._layout if contacts is None else self._resolve(contacts)
         model, data = self._model, self._data
         constraint_rows = layout.num_rows  # l, the paper's number of contact constraint rows
@@ -228,25 +228,25 @@ class ManipulabilityAnalyzer:
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
-            _matmul(Jc, Minv, out=JcM)
+            Jc.dot(Minv, out=JcM)
         else:
-            _matmul(G, Minv, out=GM)
+            G.dot(Minv, out=GM)
         GM[0] = v
 
         if constraint_rows:
-            SGc = GM @ JcT  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
+            SGc = GM.dot(JcT)  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
             if centroidal:
                 SGc[1:4] = b.force_sum(mass)  # E / m
             factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
             X, rank = factor.solve(SGc[:4].T), factor.rank
-            vJPM = GM4 - X.T @ JcM  # rows [(P v)^T; J P M^-1]
+            vJPM = GM4 - X.T.dot(JcM)  # rows [(P v)^T; J P M^-1]
             v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
         else:
             JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
             factor = _NO_FACTOR
 
         if self._wq is None:
-            A = (JPM * self._winv) @ JPM.T
+            A = (JPM * self._winv).dot(JPM.T)
         else:
             A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
 
@@ -262,10 +262,10 @@ class ManipulabilityAnalyzer:
             base = data.acom[0] + gravity
         if constraint_rows:
             gamma = self._drift(b, gravity)
-            center = base - (JPM @ nle + K @ gamma)
+            center = base - (JPM.dot(nle) + K.dot(gamma))
         else:
             gamma = _NO_ROWS
-            center = base - JPM @ nle
+            center = base - JPM.dot(nle)
             if self._floating:
                 # A free body in flight: the torques cannot move its CoM (momentum), which falls at g;
                 # exactly zero rather than round-off (J M^-1 B is zero only to about 1e-16).
@@ -317,7 +317,7 @@ class ManipulabilityAnalyzer:
                 gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).linear
             else:
                 gamma[c_rows] = _getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        return b.ET @ gravity + gamma  # a new array: the dynamics keep it
+        return b.gravity_rows(gravity) + gamma  # a new array: the dynamics keep it
 
     @property
     def frictions(self):
@@ -370,7 +370,8 @@ class _LayoutBuffers:
     the views of them the evaluation takes (``Jc``, ``Jc^T``, ``GM[:4]``, ``Jc M^-1``), the contacts'
     rows, the drift's buffer and ``E`` (3 x l), which sums the world-aligned linear force rows."""
 
-    __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "ET", "_mass", "_force_sum")
+    __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "_mass", "_force_sum", "_gravity",
+                 "_gravity_rows")
 
     def __init__(self, layout: ContactLayout, nv: int):
         n = 4 + layout.num_rows
@@ -382,15 +383,22 @@ class _LayoutBuffers:
         self.E = np.zeros((3, layout.num_rows))
         for off in layout.offsets:
             self.E[:, off:off + 3] = np.eye(3)
-        self.ET = np.ascontiguousarray(self.E.T)
         self.Jc, self.JcT, self.GM4, self.JcM = self.G[4:], self.G[4:].T, self.GM[:4], self.GM[4:]
         self._mass, self._force_sum = math.nan, self.E
+        self._gravity, self._gravity_rows = None, self.gamma
 
     def force_sum(self, mass: float) -> np.ndarray:
         """``E / m`` (3 x l, 1/kg), made again only when the mass changes."""
         if mass != self._mass:
             self._mass, self._force_sum = mass, self.E * (1.0 / mass)
         return self._force_sum
+
+    def gravity_rows(self, gravity: np.ndarray) -> np.ndarray:
+        """``E^T g`` (l, m/s^2): ``g`` on each contact's linear rows, made again only when ``g`` changes."""
+        key = gravity.tolist()
+        if key != self._gravity:
+            self._gravity, self._gravity_rows = key, self.E.T.dot(gravity)
+        return self._gravity_rows
 
 
 def minverse_fills_jacobians(model: pin.Model) -> bool:

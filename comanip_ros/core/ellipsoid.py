@@ -245,7 +245,7 @@ def principal_axes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         a2, b2, c2 = -a2, -b2, -c2
     if (b1 * c2 - c1 * b2) * a3 + (c1 * a2 - a1 * c2) * b3 + (a1 * b2 - b1 * a2) * c3 < 0.0:
         a3, b3, c3 = -a3, -b3, -c3
-    axes = np.array(((a1, a2, a3), (b1, b2, b3), (c1, c2, c3)))
+    axes = np.array((a1, a2, a3, b1, b2, b3, c1, c2, c3)).reshape(3, 3)  # (flat: faster than nested)
     return np.array((r1, r2, r3)), axes, 4.0 / 3.0 * math.pi * r1 * r2 * r3
 
 

@@ -55,6 +55,8 @@ MAX_LIMIT_SPREAD = 1e6
 UrdfSource = Union[str, bytes, Path]
 
 _FLOAT64 = np.dtype(np.float64)  # builtin dtypes are singletons: an identity test is the fast one
+_isfinite = math.isfinite
+_isNormalized = pin.isNormalized  # (bound once: check_configuration is on the per-cycle path)
 
 #: A string longer than this, or of several lines, is URDF text, never a file name.
 _MAX_PATH = 4096
@@ -559,10 +561,12 @@ class RobotModel:
             q = real_array(q, "q", ConfigurationError).copy()
         if q.shape != self._q_shape:
             raise ConfigurationError(f"q must have shape ({self.nq},), got {q.shape}")
-        _require_finite(q, self._ones_q, "q")
-        if self.needs_normalization and not pin.isNormalized(self.model, q, 1e-10):
+        # (the finiteness tests inlined, _require_finite's sum: a call less on the per-cycle path)
+        if not _isfinite(q.dot(self._ones_q)):
+            _require_finite(q, self._ones_q, "q")
+        if self.needs_normalization and not _isNormalized(self.model, q, 1e-10):
             q = pin.normalize(self.model, q)
-            if not pin.isNormalized(self.model, q, 1e-6):
+            if not _isNormalized(self.model, q, 1e-6):
                 raise ConfigurationError("q has a zero quaternion or (cos, sin) pair that cannot be normalised")
         if v is None:
             return q, np.zeros(self.nv)
@@ -570,7 +574,8 @@ class RobotModel:
             v = real_array(v, "v", ConfigurationError)
         if v.shape != self._v_shape:
             raise ConfigurationError(f"v must have shape ({self.nv},), got {v.shape}")
-        _require_finite(v, self._ones_v, "v")
+        if not _isfinite(v.dot(self._ones_v)):
+            _require_finite(v, self._ones_v, "v")
         return q, v
 
     def __repr__(self) -> str:
