@@ -143,3 +143,23 @@ def test_the_drift_read_from_the_bias_pass_is_pinocchios_second_order_kinematics
     if robot.floating_base and not contacts:
         expected = model.gravity.linear
     np.testing.assert_allclose(e.center, expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+
+
+def test_reused_buffers_carry_nothing_between_weightings_and_contacts(robots, rng):
+    """The layout's buffers are reused: a joint weighting fills the CoM rows the centroidal form leaves
+    zero; after switching back (and after other contacts in between) each result is a fresh analyzer's."""
+    robot = robots["talos"]
+    feet = PRESETS["talos"].contacts
+    q = PRESETS["talos"].standing_configuration(robot)
+    v = consistent_velocity(robot, feet, q, rng, 0.3)
+    fresh = ManipulabilityAnalyzer(robot, feet).compute(q, v)
+    analyzer = ManipulabilityAnalyzer(robot, feet, Weighting("joint_accelerations"))
+    analyzer.compute(q, v)
+    analyzer.compute(q, v, contacts=feet[:1])
+    analyzer.weighting = "torque_limits"
+    analyzer.compute(q, v, contacts=())
+    again = analyzer.compute(q, v)
+    for field in ("matrix", "center", "radii", "axes", "Jtau", "com"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field), err_msg=field)
+    np.testing.assert_array_equal(again.dynamics.gamma, fresh.dynamics.gamma)
+    np.testing.assert_array_equal(again.dynamics.Jc, fresh.dynamics.Jc)
