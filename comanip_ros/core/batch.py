@@ -4,8 +4,9 @@
 arrays with the same equations as :meth:`ManipulabilityAnalyzer.compute
 <comanip_ros.core.ManipulabilityAnalyzer.compute>`, in the centroidal form of :mod:`.analyzer` (a
 free base in contact, a diagonal weighting): Pinocchio per sample (``computeMinverse`` with the
-contact and CoM Jacobians, then ``nonLinearEffects`` and the second-order forward kinematics at the
-projected velocity), and the linear algebra stacked over the block:
+contact and CoM Jacobians, then ``nonLinearEffects`` at the projected velocity, whose joint
+accelerations give the contact drift, with the joints' placements), and the linear algebra stacked over
+the block:
 
 - ``S_cc = Jc M^-1 Jc^T`` (N x l x l) and its inverse; ``K = E S_cc^-1 / m``;
 - ``v <- P v = v - (Jc M^-1)^T S_cc^-1 Jc v``;
@@ -134,7 +135,6 @@ class BatchEvaluator:
         self._layouts: dict[tuple, _Layout] = {}
         self._mass = float(pin.computeTotalMass(robot.model))
         self._unit_blocks = _unit_blocks(robot.model)  # None: a joint normalised another way
-        self._zero_v = np.zeros(robot.nv)
 
     # ------------------------------------------------------------------ public
     def evaluate(self, q, v=None, contacts=None) -> BatchResult:
@@ -226,18 +226,24 @@ class BatchEvaluator:
         JPM = -(K @ JcM)  # (n, 3, nv)
         A = (JPM * winv) @ JPM.transpose(0, 2, 1)
         nle, gamma = np.empty((n, nv)), np.empty((n, lc))
-        nonLinearEffects, forwardKinematics = pin.nonLinearEffects, pin.forwardKinematics
-        classical, zero = pin.getFrameClassicalAcceleration, self._zero_v
+        nonLinearEffects, classical = pin.nonLinearEffects, pin.getFrameClassicalAcceleration
+        placements = pin.forwardKinematics
+        a_gf = data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         for i in range(n):
             qi, vi = qe[i], Pv[i]
             nle[i] = nonLinearEffects(model, data, qi, vi)
-            forwardKinematics(model, data, qi, vi, zero)
+            # The accelerations at zero qddot less gravity's share (as the analyzer reads them: no second-
+            # order pass over the tree at v), gravity added back below; the joints' placements again (this
+            # sample's: the first loop's were of the block's last): a zero-order pass, a third of the other's.
+            placements(model, data, qi)
+            data.a = a_gf
             gi = gamma[i]
             for point, fid, r in layout.rows:
                 a = classical(model, data, fid, _LWA)
                 gi[r] = a.linear if point else a.vector
-        center = np.asarray(model.gravity.linear, dtype=float) - (
-            np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
+        gravity = np.asarray(model.gravity.linear, dtype=float)
+        gamma += layout.Et_over_m.dot(gravity) * self._mass  # E^T g: g on each contact's linear rows
+        center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
         radii, axes, volume = principal_axes_stacked(A)
         result = BatchResult(
             matrix=A, center=center, radii=radii, axes=axes, volume=volume, horizontal_area=horizontal_areas(A),
