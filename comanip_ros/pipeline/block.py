@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.analyzer import ManipulabilityAnalyzer
 from ..core.batch import BatchEvaluator, BatchResult
-from .evaluation import CycleEvaluator, output_placement
+from .evaluation import NONFINITE, CycleEvaluator, output_placement
 from .inputs import PreparedState
 from .model_state import LoadedModel
 
@@ -71,7 +71,7 @@ def evaluate_prepared_block(evaluator: CycleEvaluator, q: np.ndarray, v: np.ndar
         elif not finite[k]:
             batch.valid[k] = False
             tally.window.nonfinite += 1
-            tally.reject("nonfinite", "the evaluation gave non-finite values (inputs too large for double precision)")
+            tally.reject("nonfinite", NONFINITE)
             failures[k] = "nonfinite"
         else:
             tally.evaluated(elapsed)

@@ -29,6 +29,9 @@ from .inputs import PreparedState
 from .model_state import LoadedModel, NoModel
 from .window import Tally
 
+#: Why a result with a non-finite number is refused (the tally's ``nonfinite``).
+NONFINITE = "the evaluation gave non-finite values (inputs too large for double precision)"
+
 
 @dataclass(eq=False, slots=True)
 class CycleResult:
@@ -102,8 +105,7 @@ class CycleEvaluator:
         elapsed = time.perf_counter() - start
         if not math.isfinite(e.center.dot(e.center) + e.com.dot(e.com) + e.radii[0] + e.horizontal_area):
             self.tally.window.nonfinite += 1
-            self.tally.reject("nonfinite", "the evaluation gave non-finite values (inputs too large for double "
-                                           "precision)")
+            self.tally.reject("nonfinite", NONFINITE)
             return None
         self.tally.evaluated(elapsed)
         if model.output_frame is None:  # the base's frame: the rotation q was given, no kinematics
@@ -144,4 +146,4 @@ def output_stamp(types: MessageTypes, stamp):
     return stamp
 
 
-__all__ = ["CycleEvaluator", "CycleResult", "output_placement", "output_stamp"]
+__all__ = ["NONFINITE", "CycleEvaluator", "CycleResult", "output_placement", "output_stamp"]
