@@ -49,8 +49,8 @@ from rclpy.serialization import deserialize_message
 from ..conversion.cdr import JointStateDecoder, ValueDecoder
 from ..conversion.encode import CycleEncoder, diagnostic_array_bytes, marker_array_bytes
 from ..conversion.messages import TYPE_NAMES, MessageTypes
+from ..conversion.metrics_message import FEASIBLE_SET_CODES, metrics_bytes, metrics_message
 from ..conversion.metrics_message import MSGTYPE as METRICS_MSGTYPE
-from ..conversion.metrics_message import metrics_bytes, metrics_message
 from ..core.feasible_set import FeasibleSet
 from ..exceptions import ComanipError
 from ..pipeline import BalancePipeline, PipelineConfig
@@ -75,6 +75,9 @@ from ..pipeline.posture import PostureEvaluator, PostureRequest
 from . import interrupt
 from .children import end_children
 from .inputs import Input, InputLoop, TakenByInputLoop
+
+#: The evaluate service's feasible_set codes (the message's constants) and the sets they name.
+FEASIBLE_SETS_OF_CODES = {code: kind for kind, code in FEASIBLE_SET_CODES.items()}
 
 # BEST_EFFORT subscriptions match reliable and best-effort publishers alike.
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -432,12 +435,13 @@ class ComanipNode(Node):
         """``~/evaluate``: one posture, with the contacts to assume, evaluated with the node's model and
         parameters on parts of its own (``pipeline/posture.py``): the cycles, ``~/metrics`` and every other
         output stay as they were. A bad request answers ``success = false`` and its reason."""
-        codes = {0: FeasibleSet.NONE, 1: FeasibleSet.TORQUE, 2: FeasibleSet.FRICTION}
+        codes = FEASIBLE_SETS_OF_CODES
         js = request.joint_state
         pipeline = self.pipeline
         try:
             if request.feasible_set not in codes:
-                raise ComanipError(f"feasible_set {request.feasible_set} is none of NONE=0, TORQUE=1, FRICTION=2")
+                raise ComanipError(f"feasible_set {request.feasible_set} is none of "
+                                   + ", ".join(f"{kind.name}={code}" for code, kind in codes.items()))
             o, t = request.base_orientation, request.base_twist
             posture = PostureRequest(
                 tuple(js.name), list(js.position), list(js.velocity), tuple(request.contacts),
