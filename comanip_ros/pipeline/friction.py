@@ -55,6 +55,11 @@ class FrictionNumbers:
     rotation: Optional[np.ndarray] = None  # world from output frame
     com: Optional[np.ndarray] = None  # the CoM in the output frame (m)
 
+    def belongs_to(self, result) -> None:
+        """Say which cycle these numbers are of: ``result`` (a ``CycleResult``): its stamp, time, output
+        frame and CoM."""
+        self.stamp, self.now, self.rotation, self.com = result.stamp, result.now, result.rotation, result.com
+
 
 def friction_numbers(friction, polytope: bool = False) -> FrictionNumbers:
     """Read a :class:`~comanip_ros.feasible.friction.FrictionSet` (its LPs run here)."""

@@ -429,8 +429,7 @@ class BalancePipeline:
 
     def set_friction(self, numbers, result: CycleResult) -> None:
         """The friction set of ``result``'s cycle (computed elsewhere: the node's worker)."""
-        numbers.stamp, numbers.now = result.stamp, result.now
-        numbers.rotation, numbers.com = result.rotation, result.com
+        numbers.belongs_to(result)
         self.friction, self.friction_error = numbers, ""
 
     def fresh_friction(self, now: float):

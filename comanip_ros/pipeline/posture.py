@@ -125,8 +125,8 @@ class PostureEvaluator:
         if feasible_set == FeasibleSet.TORQUE:
             result.ellipsoid.feasible  # noqa: B018 - computed here, in the service's thread
         elif feasible_set == FeasibleSet.FRICTION:
-            numbers = answer.friction = friction_numbers(result.ellipsoid.friction)
-            numbers.stamp, numbers.now, numbers.rotation, numbers.com = result.stamp, 0.0, result.rotation, result.com
+            answer.friction = friction_numbers(result.ellipsoid.friction)
+            answer.friction.belongs_to(result)  # (its now: 0, as the result's: a posture has no time)
         return answer
 
     @staticmethod
