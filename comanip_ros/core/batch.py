@@ -3,8 +3,8 @@
 :class:`BatchEvaluator` evaluates configurations and velocities given as ``(N, nq)`` and ``(N, nv)``
 arrays with the same equations as :meth:`ManipulabilityAnalyzer.compute
 <comanip_ros.core.ManipulabilityAnalyzer.compute>`, in the centroidal form of :mod:`.analyzer` (a
-free base in contact, a diagonal weighting): Pinocchio per sample (``computeMinverse`` with the
-contact and CoM Jacobians, then ``nonLinearEffects`` at the projected velocity, whose joint
+free base in contact, a diagonal weighting): Pinocchio per sample (``computeMinverse``, the contact
+frames' Jacobians and the CoM, then ``nonLinearEffects`` at the projected velocity, whose joint
 accelerations give the contact drift, with the joints' placements), and the linear algebra stacked over
 the block:
 
@@ -95,6 +95,14 @@ class BatchResult:
         index = np.arange(len(self.valid))[rows]
         self.errors.update({int(index[k]): reason for k, reason in other.errors.items()})
 
+    def refuse(self, row: int, reason: str) -> None:
+        """Row ``row`` not evaluated, for ``reason``: its numbers NaN."""
+        for name in _NUMBERS:
+            getattr(self, name)[row] = math.nan
+        self.constraint_rows[row] = self.constraint_rank[row] = 0
+        self.valid[row] = False
+        self.errors[row] = reason
+
     def put_ellipsoid(self, row: int, e) -> None:
         """Row ``row`` from one :class:`~comanip_ros.core.Ellipsoid` (world frame)."""
         self.matrix[row], self.center[row], self.radii[row], self.axes[row] = e.matrix, e.center, e.radii, e.axes
@@ -105,8 +113,10 @@ class BatchResult:
         self.valid[row] = True
 
 
-_ARRAYS = ("matrix", "center", "radii", "axes", "volume", "horizontal_area", "com", "Jtau", "constraint_rows",
-           "constraint_rank", "contact_velocity_residual", "valid")
+#: The result's float arrays (NaN where a row is not evaluated), and all its arrays.
+_NUMBERS = ("matrix", "center", "radii", "axes", "volume", "horizontal_area", "com", "Jtau",
+            "contact_velocity_residual")
+_ARRAYS = _NUMBERS + ("constraint_rows", "constraint_rank", "valid")
 
 
 @dataclass(eq=False)
@@ -187,6 +197,7 @@ class BatchEvaluator:
         if len(rows) < n:
             q, v = q[rows], v[rows]
         done, slow = self._stacked(q, v, layout)
+        done.valid[slow] = False  # (until the analyzer evaluates them)
         result.put(rows, done)
         for j in slow:
             self._one(result, int(rows[j]), q[j], v[j], contacts)
@@ -257,7 +268,7 @@ class BatchEvaluator:
         try:
             result.put_ellipsoid(row, self.analyzer.compute(q, v, contacts))
         except ComanipError as exc:
-            result.errors[row] = str(exc)
+            result.refuse(row, str(exc))
 
     def _layout(self, contacts: tuple) -> _Layout:
         found = self._layouts.get(contacts)
