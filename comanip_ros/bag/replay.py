@@ -23,6 +23,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import logging
+import math
 from collections import Counter
 from typing import Any, Callable, Optional
 
@@ -87,11 +88,21 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
                                summary.undecodable) for c in inputs.connections}
     bar = inputs.progress(options.progress)
     try:
-        for cid, now, raw in inputs.messages(bar):
-            if read_ahead is not None:
-                read_ahead.before(now)
-            handlers[cid](raw, now)
-        if read_ahead is not None:
+        if read_ahead is None:
+            for cid, now, raw in inputs.messages(bar):
+                handlers[cid](raw, now)
+        else:
+            before = read_ahead.before
+            # The latest time read less the tolerance: only a time before it can be a jump back (the
+            # pipeline's latest time is never later), the read-ahead's check is needed then only.
+            floor = -math.inf
+            for cid, now, raw in inputs.messages(bar):
+                t = now - CLOCK_JUMP_TOLERANCE
+                if t > floor:
+                    floor = t
+                elif now < floor:
+                    before(now)
+                handlers[cid](raw, now)
             read_ahead.flush()
         evaluator.close()
     except BaseException:  # an error, Ctrl-C, SIGTERM: the workers are ended at once
@@ -140,10 +151,13 @@ def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders
     topic = connection.topic
 
     def on_contacts(raw, now: float) -> None:
-        value = _decoded(decode, raw, topic, undecodable)
-        if value is not None:
-            for frame in frames:
-                on_value(frame, value, now)
+        try:
+            value = decode(raw)
+        except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message)
+            undecodable[topic] += 1
+            return
+        for frame in frames:
+            on_value(frame, value, now)
 
     return on_contacts
 
@@ -185,18 +199,24 @@ def _role_handler(connection, role_arg: tuple, pipeline: BalancePipeline, store,
         on_value = pipeline.on_contact_value
 
         def on_contact(raw, now: float) -> None:
-            value = _decoded(decode, raw, topic, undecodable)
-            if value is not None:
-                on_value(arg, value, now)
+            try:
+                value = decode(raw)
+            except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message, at 1 kHz)
+                undecodable[topic] += 1
+                return
+            on_value(arg, value, now)
 
         return on_contact
     # (the two take different values: the decoder's for the topic's type)
     on_values: Callable[..., None] = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
 
     def on_base(raw, now: float) -> None:
-        values = _decoded(decode, raw, topic, undecodable)
-        if values is not None:
-            on_values(*values, now)
+        try:
+            values = decode(raw)
+        except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message)
+            undecodable[topic] += 1
+            return
+        on_values(*values, now)
 
     return on_base
 
@@ -269,20 +289,23 @@ class JointReadAhead:
             self.flush()
 
     def add(self, raw, now: float) -> None:
-        self.pipeline.notice_time(now)
-        if self.monitor.silent:  # a contact state unknown at its time: taken now (not evaluated, counted)
+        pipeline, monitor = self.pipeline, self.monitor
+        pipeline.notice_time(now)
+        if monitor.silent:  # a contact state unknown at its time: taken now (not evaluated, counted)
             self.flush()
-            taken = prepare_sample(self.pipeline, self.decoder, self.evaluator.rows, raw, now)
+            taken = prepare_sample(pipeline, self.decoder, self.evaluator.rows, raw, now)
             if taken is not None:
                 self.evaluator.add(*taken, now)
             return
-        self.raws.append(raw)
+        raws = self.raws
+        raws.append(raw)
         self.nows.append(now)
-        self.contacts.append(self.monitor.active(now))
+        self.contacts.append(monitor.active(now))
         # No model yet (it comes from the bag's description topic, later): no base estimator
         # either; the sample is counted no_model when taken.
-        self.measurements.append(self.pipeline.base.measurements if self.pipeline.robot is not None else None)
-        if len(self.raws) == self.SIZE:
+        model = pipeline.model
+        self.measurements.append(model.base.measurements if model.robot is not None else None)
+        if len(raws) == self.SIZE:
             self.flush()
 
     def flush(self) -> None:

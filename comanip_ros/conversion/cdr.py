@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -31,6 +31,7 @@ _HEADER = struct.Struct("<iII")  # stamp sec, nanosec, frame_id length
 _D3 = struct.Struct("<3d")
 _D4 = struct.Struct("<4d")
 _D6 = struct.Struct("<6d")
+_D1 = struct.Struct("<d")
 _STAMP = struct.Struct("<iI")
 #: CDR_LE, the one little-endian encapsulation rosbags reads (it refuses PL_CDR_LE, 0x0003).
 _LITTLE_ENDIAN_CDR = b"\x00\x01"
@@ -224,22 +225,18 @@ def _doubles_after_header(raw: bytes, doubles: int, strings: int = 0) -> int:
     return pos
 
 
-def _wrench_force(raw: bytes) -> tuple:
-    pos = _doubles_after_header(raw, 6)  # force, torque
-    return _D3.unpack_from(raw, pos)
+def _wrench_force(raw: bytes, pos: int) -> tuple:
+    return _D3.unpack_from(raw, pos)  # force; the torque (3 more) unread
 
 
-def _imu_values(raw: bytes) -> tuple:
+def _imu_values(raw: bytes, pos: int) -> tuple:
     # orientation (4), orientation_covariance (9), angular_velocity (3), its covariance (9),
     # linear_acceleration (3), its covariance (9)
-    pos = _doubles_after_header(raw, 37)
-    return _D4.unpack_from(raw, pos), _D3.unpack_from(raw, pos + 13 * 8), struct.unpack_from("<d", raw, pos + 4 * 8)[0]
+    return _D4.unpack_from(raw, pos), _D3.unpack_from(raw, pos + 13 * 8), _D1.unpack_from(raw, pos + 4 * 8)[0]
 
 
-def _odometry_values(raw: bytes) -> tuple:
-    # child_frame_id; pose: position (3), orientation (4), covariance (36); twist: linear (3),
-    # angular (3), covariance (36)
-    pos = _doubles_after_header(raw, 85, strings=1)
+def _odometry_values(raw: bytes, pos: int) -> tuple:
+    # pose: position (3), orientation (4), covariance (36); twist: linear (3), angular (3), covariance (36)
     return _D4.unpack_from(raw, pos + 3 * 8), _D6.unpack_from(raw, pos + 43 * 8)
 
 
@@ -250,28 +247,55 @@ def _bool_value(raw: bytes) -> bool:
     return raw[4] != 0
 
 
+def _bool_from_message(msg) -> bool:
+    return bool(msg.data)
+
+
+#: msgtype -> (float64 that end the message, strings after the header, its values from the offset of
+#: the first of them, its values from a message object); None: no header (a Bool)
 _VALUES = {
-    "geometry_msgs/msg/WrenchStamped": (_wrench_force, wrench_force),
-    "sensor_msgs/msg/Imu": (_imu_values, imu_values),
-    "nav_msgs/msg/Odometry": (_odometry_values, odometry_values),
-    "std_msgs/msg/Bool": (_bool_value, lambda msg: bool(msg.data)),
+    "geometry_msgs/msg/WrenchStamped": (6, 0, _wrench_force, wrench_force),
+    "sensor_msgs/msg/Imu": (37, 0, _imu_values, imu_values),
+    "nav_msgs/msg/Odometry": (85, 1, _odometry_values, odometry_values),
+    "std_msgs/msg/Bool": None,
 }
 
 
 class ValueDecoder:
     """The values the pipeline reads from one message type (``msgtype``, one of WrenchStamped, Imu,
     Odometry and Bool), straight from little-endian CDR. Other encodings and messages this cannot
-    read go through ``rosbags`` (counted in ``fallbacks``), which raises for a corrupt message."""
+    read go through ``rosbags`` (counted in ``fallbacks``), which raises for a corrupt message.
+
+    A stream repeats its frame names: the bytes from the header's frame_id to the numbers (the
+    strings and their padding) and the size of the last message read are kept, and a message with
+    the same bytes there and the same size is read at the same offset without checking its strings
+    again (they are the ones checked then)."""
 
     def __init__(self, typestore, msgtype: str):
         self._typestore, self._msgtype = typestore, msgtype
-        self._fast, self._from_message = _VALUES[msgtype]
+        layout = _VALUES[msgtype]
+        self._from_message: Callable[[Any], Any] = _bool_from_message
+        self._doubles, self._strings, self._values = 0, 0, None
+        if layout is not None:
+            self._doubles, self._strings, self._values, self._from_message = layout
+        self._size = -1  # the last message's size (bytes) ...
+        self._strings_block = b""  # ... its bytes 12 to the numbers ...
+        self._pos = 0  # ... and the offset of its numbers
         self.fallbacks = 0
 
     def decode(self, raw):
         if raw[:2] == _LITTLE_ENDIAN_CDR:
+            values = self._values
             try:
-                return self._fast(raw)
+                if values is None:
+                    return _bool_value(raw)
+                pos = self._pos
+                if len(raw) == self._size and raw[12:pos] == self._strings_block:
+                    return values(raw, pos)  # the layout of the last message
+                pos = _doubles_after_header(raw, self._doubles, self._strings)
+                found = values(raw, pos)
+                self._size, self._strings_block, self._pos = len(raw), bytes(raw[12:pos]), pos
+                return found
             except (struct.error, ValueError):  # UnicodeDecodeError is a ValueError
                 pass
         self.fallbacks += 1

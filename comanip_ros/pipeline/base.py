@@ -51,10 +51,26 @@ class BaseState:
         self.pose = pose
 
 
-@dataclass
 class _Measured:
-    state: BaseState
-    stamp: float = -math.inf
+    """A base measurement (odometry or IMU) and its time ``stamp`` (s). Its :class:`BaseState` (a
+    rotation matrix, the pose and twist arrays) is made when first read: at 500 Hz to 1 kHz most
+    measurements are replaced unread, only the latest one at an evaluation's time is read.
+    Immutable once made (read-ahead samples share it)."""
+
+    __slots__ = ("_args", "_state", "stamp")
+
+    def __init__(self, quaternion: tuple, twist: tuple, source: str, detail: str, stamp: float):
+        self._args = quaternion, twist, source, detail
+        self._state: Optional[BaseState] = None
+        self.stamp = stamp
+
+    @property
+    def state(self) -> BaseState:
+        state = self._state
+        if state is None:
+            quaternion, twist, source, detail = self._args
+            state = self._state = BaseState(quaternion, np.array(twist, dtype=float), source, detail)
+        return state
 
 
 class BaseEstimator:
@@ -78,7 +94,7 @@ class BaseEstimator:
         if quat is None or not _plausible(twist):
             self.rejected += 1
             return False
-        self._odometry = _Measured(BaseState(quat, np.array(twist, dtype=float), "odometry", "nav_msgs/Odometry"), now)
+        self._odometry = _Measured(quat, tuple(twist), "odometry", "nav_msgs/Odometry", now)  # (a copy: read later)
         return True
 
     def on_imu_values(self, orientation: tuple, angular_velocity: tuple, orientation_covariance0: float,
@@ -93,8 +109,7 @@ class BaseEstimator:
         if quat is None or not _plausible(angular_velocity):
             self.rejected += 1
             return False
-        twist = np.array([0.0, 0.0, 0.0, *angular_velocity], dtype=float)
-        self._imu = _Measured(BaseState(quat, twist, "imu", "sensor_msgs/Imu"), now)
+        self._imu = _Measured(quat, (0.0, 0.0, 0.0, *angular_velocity), "imu", "sensor_msgs/Imu", now)
         return True
 
     @property

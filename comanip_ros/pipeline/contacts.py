@@ -38,9 +38,13 @@ class ContactSource:
     normal_force: float = math.nan
     switches: int = 0
     axis: int = field(init=False, default=2)  # index of normal_axis in (x, y, z)
+    # the config's thresholds (N), read per message (a force sensor's 1 kHz)
+    force_on: float = field(init=False, default=math.inf)
+    force_off: float = field(init=False, default=-math.inf)
 
     def __post_init__(self) -> None:
         self.axis = _AXIS[self.config.normal_axis]
+        self.force_on, self.force_off = self.config.force_on, self.config.force_off
 
     @property
     def contact(self) -> Contact:
@@ -66,6 +70,9 @@ class ContactMonitor:
         self._source_list = list(self.sources.values())
         self._all_always = all(s.config.source == "always" for s in self._source_list)
         self._always = tuple(self._contacts.values())
+        #: ``hold``: the active set depends on the sources' states only, kept until one changes (None: to
+        #: be made again); ``release`` makes it at each call (it depends on ``now``)
+        self._active: tuple[Contact, ...] | None = None
         #: The frames whose source was never heard from (configuration order): their contact state is
         #: unknown. It only shrinks (a clock jump makes a heard source stale, not unheard).
         self.silent: tuple[str, ...] = tuple(f for f, s in self.sources.items() if s.config.source != "always")
@@ -78,9 +85,10 @@ class ContactMonitor:
         source = self.sources[frame]
         if state != source.in_contact:
             source.switches += 1
+            source.in_contact = state
+            self._active = None
         if source.last_update == -math.inf:
             self._heard(frame)
-        source.in_contact = state
         source.last_update = now
 
     def on_force(self, frame: str, force: tuple, now: float) -> None:
@@ -89,20 +97,20 @@ class ContactMonitor:
         :raises ContactMessageError: non-finite force.
         """
         source = self.sources[frame]
-        component = force[source.axis]
-        if not math.isfinite(component):
+        normal = abs(float(force[source.axis]))
+        if not normal < math.inf:  # NaN or infinite
             raise ContactMessageError(f"contact '{frame}': non-finite force in WrenchStamped")
-        normal = abs(float(component))
-        state = source.in_contact
-        if not state and normal > source.config.force_on:
-            state = True
-        elif state and normal < source.config.force_off:
-            state = False
-        if state != source.in_contact:
+        if source.in_contact:
+            if normal < source.force_off:
+                source.in_contact = False
+                source.switches += 1
+                self._active = None
+        elif normal > source.force_on:
+            source.in_contact = True
             source.switches += 1
+            self._active = None
         if source.last_update == -math.inf:
             self._heard(frame)
-        source.in_contact = state
         source.normal_force = normal
         source.last_update = now
 
@@ -118,6 +126,14 @@ class ContactMonitor:
         source's (:attr:`silent`) is not among them, but its state is unknown, not "no contact"."""
         if self._all_always:
             return self._always
+        if self.stale_policy == "hold":
+            active = self._active
+            if active is None:
+                active = self._active = self._set_in_force(now)
+            return active
+        return self._set_in_force(now)
+
+    def _set_in_force(self, now: float) -> tuple[Contact, ...]:
         key = tuple([self._in_force(s, now) for s in self._source_list])
         active = self._active_cache.get(key)
         if active is None:
