@@ -293,6 +293,20 @@ def test_a_jump_back_in_the_bag_is_the_same_read_ahead_or_one_by_one(talos, tmp_
     assert ahead == one_by_one
 
 
+
+def test_the_read_ahead_looks_for_a_jump_back_only_at_a_time_before_the_latest(demo_bag, tmp_path, monkeypatch):
+    """The read-ahead takes what it holds before a jump back (the test above); a bag whose time never
+    goes back by the jump tolerance asks it at no message (every message of the bag did)."""
+    from comanip_ros.bag.replay import JointReadAhead
+
+    asked = []
+    before = JointReadAhead.before
+    monkeypatch.setattr(JointReadAhead, "before", lambda self, now: asked.append(now) or before(self, now))
+    summary = analyze_bag(demo_bag, PipelineConfig.from_parameters(TALOS_PARAMETERS), tmp_path / "out", figure=False)
+    assert summary.samples_read == 51 and len(rows(summary)) == 51
+    assert asked == []
+
+
 # ---------------------------------------------------------------------------- item 18
 def test_frame_names_with_commas_and_quotes_keep_the_csv_columns(talos, tmp_path):
     robot, q = talos

@@ -135,3 +135,49 @@ def test_missing_string_terminator_is_refused():
             TYPESTORE.deserialize_cdr(bytes(broken), "sensor_msgs/msg/JointState")
         with pytest.raises(Exception):
             JointStateDecoder(TYPESTORE).decode(bytes(broken))
+
+
+def test_a_value_decoder_checks_a_streams_strings_once_and_again_when_they_change(monkeypatch):
+    """A stream repeats its header's strings: they are checked (and the numbers' offset found) for
+    the first message, the next ones of the same size and strings read at that offset; another
+    frame_id of the same length is checked again. Every value is rosbags' own."""
+    from comanip_ros.conversion import cdr
+
+    checked = []
+    layout = cdr._doubles_after_header
+    monkeypatch.setattr(cdr, "_doubles_after_header", lambda *args: checked.append(args[1:]) or layout(*args))
+    decoder = ValueDecoder(TYPESTORE, "geometry_msgs/msg/WrenchStamped")
+    raws = [serialize(wrench(100.0 + k, t=0.001 * k, frame="left_sole_link", fx=-0.5 * k)) for k in range(200)]
+    assert [decoder.decode(raw) for raw in raws] == [
+        wrench_force(TYPESTORE.deserialize_cdr(raw, "geometry_msgs/msg/WrenchStamped")) for raw in raws]
+    assert len(checked) == 1
+    other = serialize(wrench(7.0, frame="right_sole_link"))  # (as long as "left_sole_link")
+    assert decoder.decode(other) == (0.0, 0.0, 7.0) and len(checked) == 2
+    assert decoder.decode(memoryview(raws[5])) == (-2.5, 0.0, 105.0) and len(checked) == 3  # the layout changed
+    assert decoder.decode(memoryview(raws[6])) == (-3.0, 0.0, 106.0) and len(checked) == 3  # a memoryview too
+
+
+def test_value_decoders_that_read_a_valid_message_just_before_refuse_what_rosbags_refuses():
+    """The same mutations as above, each read just after the message it mutates, by one decoder:
+    its layout kept from the valid message never lets a mutated one through."""
+    rng = np.random.default_rng(21)
+    readers = {"geometry_msgs/msg/WrenchStamped": wrench_force, "sensor_msgs/msg/Imu": imu_values,
+               "nav_msgs/msg/Odometry": odometry_values, "std_msgs/msg/Bool": lambda m: bool(m.data)}
+    o = odometry((0.0, 0.0, 0.1, 1.0), (1, 2, 3, 4, 5, 6))
+    o.header.frame_id, o.child_frame_id = "odom", "base_link"
+    for msg in (wrench(123.0, t=2.5, frame="left_sole_link", fx=4.0), imu((0.1, 0.0, 0.0, 1.0), (0.5, 0.25, 0.125)),
+                o, boolean(True)):
+        msgtype, valid = msg.__msgtype__, serialize(msg)
+        read = readers[msgtype]
+        decoder = ValueDecoder(TYPESTORE, msgtype)
+
+        def after_valid(data, decoder=decoder, valid=valid, read=read, msgtype=msgtype):
+            assert decoder.decode(valid) == read(TYPESTORE.deserialize_cdr(valid, msgtype))
+            return decoder.decode(data)
+
+        def reference(data, read=read, msgtype=msgtype):
+            return read(TYPESTORE.deserialize_cdr(data, msgtype))
+
+        mutated = list(_mutations(valid, rng, 800))
+        bad = _compare(reference, after_valid, mutated)
+        assert not bad, f"{msgtype}: {len(bad)} of {len(mutated)} mutated messages read differently, e.g. {bad[:3]}"

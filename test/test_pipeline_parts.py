@@ -210,3 +210,77 @@ def test_cycle_messages_built_by_position_equal_those_built_by_keyword(talos):
 
     assert not MessageTypes({**T.classes, "Vector3": Swapped}, T.float64s, T.uint8s, "test").positional
     assert not MessageTypes({**T.classes, "Vector3": type("Vector3", (), {})}, T.float64s, T.uint8s, "test").positional
+
+
+def _rotation(x, y, z, w) -> np.ndarray:
+    """The rotation of the quaternion (x, y, z, w), normalised: the textbook formula."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+@pytest.mark.parametrize("source", ["imu", "odometry"])
+def test_a_base_measurement_replaced_unread_builds_no_base_state(talos, monkeypatch, source):
+    """IMU and odometry come at up to 1 kHz, the evaluations read the latest: a measurement's base state
+    (its rotation matrix, pose and twist arrays) is made when it is first read, once, and is what the
+    measurement says."""
+    from comanip_ros.pipeline.base import BaseEstimator, BaseState
+
+    made = []
+    post_init = BaseState.__post_init__
+    monkeypatch.setattr(BaseState, "__post_init__", lambda self: made.append(self.source) or post_init(self))
+    robot, q = talos
+    estimator = BaseEstimator(robot, source)
+    for k in range(100):
+        quaternion, omega = (0.01 * k, -0.02, 0.3, 2.0), (0.1, -0.2, 0.001 * k)
+        if source == "imu":
+            assert estimator.on_imu_values(quaternion, omega, 0.0, 0.001 * k)
+        else:
+            assert estimator.on_odometry_values(quaternion, (1.0, 2.0, 3.0, *omega), 0.001 * k)
+    assert made == []
+    states = [estimator.estimate(q, (), 0.1) for _ in range(3)]
+    assert made == [source] and states[1] is states[0] and states[2] is states[0]
+    state = states[0]
+    assert state.source == source
+    assert np.allclose(state.rotation, _rotation(*quaternion), atol=1e-15)
+    assert np.allclose(state.pose, (0, 0, 0, *(np.array(quaternion) / np.linalg.norm(quaternion))), atol=1e-15)
+    assert state.twist.tolist() == ([0.0, 0.0, 0.0] if source == "imu" else [1.0, 2.0, 3.0]) + list(omega)
+
+
+@pytest.mark.parametrize("policy", ["hold", "release"])
+def test_the_active_contacts_follow_the_force_hysteresis_and_hold_is_worked_out_once_a_switch(
+        talos, monkeypatch, policy):
+    """Two force sensors, forces crossing the thresholds both ways: the active set after each message
+    is the hysteresis' (worked out here), stale sources released under ``release``; under ``hold``
+    (it depends on the sources' states only) it is worked out again only after a switch, not at
+    every joint_states sample."""
+    from comanip_ros.pipeline.contacts import ContactMonitor
+
+    config = PipelineConfig.from_parameters({
+        "contacts": list(FEET), "stale_policy": policy,
+        "contact": {f: {"kind": "surface", "source": "wrench", "topic": f"/{f}", "force_on": 50.0, "force_off": 20.0,
+                        "timeout": 0.05} for f in FEET}})
+    worked = []
+    in_force = ContactMonitor._in_force
+    monkeypatch.setattr(ContactMonitor, "_in_force", lambda self, s, now: worked.append(now) or in_force(self, s, now))
+    monitor = ContactMonitor(config.contacts, policy)
+    rng = np.random.default_rng(3)
+    state, heard, switches, asked = dict.fromkeys(FEET, False), dict.fromkeys(FEET, -1.0), 0, 0
+    t = 0.0
+    for k in range(600):
+        t += 0.001 if k % 100 else 0.2  # now and then a silence longer than the timeout
+        frame = FEET[int(rng.integers(0, 2))]
+        force = float(rng.choice([0.0, 10.0, 30.0, 60.0, 100.0])) * float(rng.choice([-1.0, 1.0]))
+        monitor.on_force(frame, (0.0, 0.0, force), t)
+        on = abs(force) > 50.0 if not state[frame] else not abs(force) < 20.0
+        switches += on != state[frame]
+        state[frame], heard[frame] = on, t
+        for now in (t, t + 0.1):  # fresh, and (under release) stale
+            expected = [f for f in FEET if state[f] and not (policy == "release" and now - heard[f] > 0.05)]
+            assert [c.frame for c in monitor.active(now)] == expected
+            asked += 1
+    assert switches > 50
+    assert len(worked) <= (2 * (switches + 1) if policy == "hold" else 2 * asked)
+    assert policy == "release" or len(worked) < asked

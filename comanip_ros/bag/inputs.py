@@ -142,22 +142,24 @@ class BagInputs:
         t0 = self.reader.start_time
         counts = self.counts
         count = 0
-        try:  # (around the loop, not each next(): the reader's errors, ours re-raised as they are)
-            for connection, timestamp, raw in self.reader.messages(connections=self.connections):
-                count += 1
-                if type(timestamp) is not int:  # an sqlite3 database can hold any value there
-                    raise BagError(f"bag '{self.bag}' is corrupt: message {count} (on '{connection.topic}') has "
-                                   f"the timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
-                cid = connection.id
-                counts[cid] += 1
-                yield cid, (timestamp - t0) * 1e-9, raw
-                if bar is not None and not count % 500:
-                    bar.update(500)
-        except BagError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
-            raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
-                           f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
+        messages = self.reader.messages(connections=self.connections)
+        while True:
+            try:
+                connection, timestamp, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
+                raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
+                               f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
+            count += 1
+            if type(timestamp) is not int:  # an sqlite3 database can hold any value there
+                raise BagError(f"bag '{self.bag}' is corrupt: message {count} (on '{connection.topic}') has the "
+                               f"timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
+            cid = connection.id
+            counts[cid] += 1
+            yield cid, (timestamp - t0) * 1e-9, raw
+            if bar is not None and not count % 500:
+                bar.update(500)
         self.count = count
 
     @property
