@@ -284,3 +284,26 @@ def test_the_active_contacts_follow_the_force_hysteresis_and_hold_is_worked_out_
     assert switches > 50
     assert len(worked) <= (2 * (switches + 1) if policy == "hold" else 2 * asked)
     assert policy == "release" or len(worked) < asked
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "past"])
+def test_a_base_measurement_with_one_implausible_rate_is_refused_and_counted(talos, bad):
+    """Each twist or angular-velocity component is checked (the bound itself is plausible): one NaN,
+    infinite or past MAX_ABS anywhere refuses the message, counted; the measurement in force stays."""
+    from comanip_ros.pipeline.base import BaseEstimator
+    from comanip_ros.pipeline.joints import MAX_ABS
+
+    robot, q = talos
+    value = math.nextafter(MAX_ABS, math.inf) if bad == "past" else bad
+    estimator = BaseEstimator(robot)
+    level = (0.0, 0.0, 0.0, 1.0)
+    assert estimator.on_imu_values(level, (MAX_ABS, -MAX_ABS, 0.0), 0.0, 0.0)
+    assert estimator.on_odometry_values(level, (0.0,) * 5 + (-MAX_ABS,), 0.0)
+    for k in range(6):
+        rates = [0.5] * 6
+        rates[k] = value
+        assert not estimator.on_odometry_values(level, tuple(rates), 0.1)
+        if k < 3:
+            assert not estimator.on_imu_values(level, tuple(rates[:3]), 0.0, 0.1)
+    assert estimator.rejected == 9
+    assert estimator.estimate(q, (), 0.2).twist.tolist() == [0.0] * 5 + [-MAX_ABS]  # the odometry in force

@@ -47,7 +47,7 @@ class BaseState:
             x, y, z, w = self.quaternion
             self.rotation = pin.Quaternion(w, x, y, z).normalized().matrix()
         pose = np.array((0.0, 0.0, 0.0, *self.quaternion))
-        pose.flags.writeable = False
+        pose.setflags(write=False)
         self.pose = pose
 
 
@@ -178,7 +178,10 @@ _LEVEL = BaseState()
 
 def _plausible(values: tuple) -> bool:
     """Finite, each at most :data:`MAX_ABS` in magnitude (m/s, rad/s), as joint velocities."""
-    return all(-MAX_ABS <= x <= MAX_ABS for x in values)  # NaN fails
+    for x in values:  # (a loop: a generator in all() took as long as the rest of an IMU message's taking)
+        if not -MAX_ABS <= x <= MAX_ABS:  # NaN fails
+            return False
+    return True
 
 
 def _unit_quaternion(x, y, z, w) -> Optional[tuple]:

@@ -157,13 +157,14 @@ class Inputs:
         v = np.empty((n, robot.nv))
         model.merger.fill_rows(mapping, position, velocity, q, v)
         current, bases = base.measurements, []
-        for k in range(n):
-            base.set_measurements(measurements[k])
-            state = base.estimate(q[k], contacts[k], nows[k])
-            bases.append(state)
-            if robot.floating_base:
-                place_base(q[k], v[k], state)
+        set_measurements, estimate = base.set_measurements, base.estimate
+        for k in range(n):  # (the estimate reads the joints of q, not its base part)
+            set_measurements(measurements[k])
+            bases.append(estimate(q[k], contacts[k], nows[k]))
         base.set_measurements(current)
+        if robot.floating_base:  # place_base, row by row, at once
+            q[:, :7] = [state.pose for state in bases]
+            v[:, :6] = [_NO_TWIST if state.twist is None else state.twist for state in bases]
         model.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
         return q, v, bases
 
