@@ -53,9 +53,9 @@ class BaseState:
 
 class _Measured:
     """A base measurement (odometry or IMU) and its time ``stamp`` (s). Its :class:`BaseState` (a
-    rotation matrix, the pose and twist arrays) is made when first read: at 500 Hz to 1 kHz most
-    measurements are replaced unread, only the latest one at an evaluation's time is read.
-    Immutable once made (read-ahead samples share it)."""
+    rotation matrix, the pose and twist arrays) is made when first read, once: a measurement
+    replaced before an evaluation reads it (the node's at ``max_rate``, an IMU faster than the
+    joints) costs only its checks. Immutable once made (read-ahead samples share it)."""
 
     __slots__ = ("_args", "_state", "stamp")
 
