@@ -261,6 +261,7 @@ class ManipulabilityAnalyzer:
             _centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
             base = data.acom[0] + gravity
         if constraint_rows:
+            assert K is not None  # (made with the contact rows above)
             gamma = self._drift(b, gravity)
             center = base - (JPM.dot(nle) + K.dot(gamma))
         else:
