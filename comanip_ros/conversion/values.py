@@ -20,9 +20,9 @@ from typing import Collection, Optional
 
 import numpy as np
 
+from ..core import metrics
 from ..core.feasible_set import FeasibleSet
-from ..feasible.evaluation import Evaluation
-from ..feasible.zonotope import torque_zonotope
+from ..feasible.evaluation import Evaluation, row_torque_set
 from .outputs import rotation_to_quaternion
 
 #: The frames :func:`cycle_values` gives vectors in.
@@ -89,6 +89,9 @@ def torque_values(z, extra: Collection[str] = ()) -> dict:
     return values
 
 
+#: The torque-limit set's numbers of :func:`torque_values` (those not on request), by the record.
+_TORQUE_NUMBERS = metrics.number_columns(FeasibleSet.TORQUE)[len(metrics.number_columns(FeasibleSet.NONE)):]
+
 #: The record's metrics a :class:`~comanip_ros.core.batch.BatchResult` holds, world frame: the metric's name
 #: and the result's array.
 BLOCK_METRICS = {"radii": "radii", "axes_world": "axes", "center": "center", "com": "com",
@@ -104,12 +107,9 @@ def block_values(batch, feasible_set=FeasibleSet.NONE, tau_max: Optional[np.ndar
     if feasible_set == FeasibleSet.TORQUE:
         if tau_max is None:
             raise ValueError("block_values: the torque-limit set needs tau_max")
-        names = ("torque_horizontal_area", "torque_guaranteed_acceleration", "torque_level_cut_area",
-                 "torque_level_cut_guaranteed_acceleration", "s_in", "s_out")
-        arrays = {name: np.full(len(batch), math.nan) for name in names}
+        arrays = {name: np.full(len(batch), math.nan) for name in _TORQUE_NUMBERS}
         for i in np.flatnonzero(batch.valid).tolist():
-            z = torque_zonotope(batch.Jtau[i], tau_max, batch.center[i], batch.matrix[i])
-            for name, value in torque_values(z).items():
+            for name, value in torque_values(row_torque_set(batch, i, tau_max)).items():
                 arrays[name][i] = value
         values.update(arrays)
     return values

@@ -40,6 +40,14 @@ def torque_set(result: Ellipsoid, tau_max: Optional[np.ndarray] = None) -> Torqu
     return zonotope
 
 
+def row_torque_set(batch, row: int, tau_max: np.ndarray) -> TorqueZonotope:
+    """:func:`torque_set` of row ``row`` of a batch evaluation (a
+    :class:`~comanip_ros.core.batch.BatchResult`, world frame), ``tau_max`` (N m) the actuated DoF's limits."""
+    zonotope = torque_zonotope(batch.Jtau[row], tau_max, batch.center[row], batch.matrix[row])
+    assert isinstance(zonotope, TorqueZonotope)  # Jtau is 3 x k: 3-D, not a zonogon
+    return zonotope
+
+
 @dataclass(eq=False, slots=True)
 class Evaluation(Ellipsoid):
     """An :class:`~comanip_ros.core.Ellipsoid` from :class:`ManipulabilityAnalyzer`, with its exact sets.
@@ -107,4 +115,4 @@ class ManipulabilityAnalyzer(core_analyzer.ManipulabilityAnalyzer):
     compute.__doc__ = core_analyzer.ManipulabilityAnalyzer.compute.__doc__
 
 
-__all__ = ["Evaluation", "ManipulabilityAnalyzer", "torque_set"]
+__all__ = ["Evaluation", "ManipulabilityAnalyzer", "row_torque_set", "torque_set"]

@@ -27,9 +27,8 @@ from ..core.batch import BatchEvaluator
 from ..core.feasible_set import FeasibleSet
 from ..core.model import RobotModel
 from ..exceptions import ConfigurationError, ModelError, PlaceholderLimitWarning, WeightingError
-from ..feasible.evaluation import ManipulabilityAnalyzer
+from ..feasible.evaluation import ManipulabilityAnalyzer, row_torque_set
 from ..feasible.friction import FrictionSetSolver
-from ..feasible.zonotope import TorqueZonotope, torque_zonotope
 from .cases import Case, generate_cases
 from .robot import StudyRobot
 from .spec import StudyRobotError, StudySpec, StudySpecError, StudyWarning, clip_argument, load_spec, located
@@ -253,8 +252,7 @@ class _Evaluator:
 
     def _case(self, case: Case, batch, j: int, values: dict, tau_max: np.ndarray, model, solvers: dict) -> tuple:
         """A case's row and geometry from row ``j`` of its variant's batch (``values``: its numbers)."""
-        z = torque_zonotope(batch.Jtau[j], tau_max, batch.center[j], batch.matrix[j])
-        assert isinstance(z, TorqueZonotope)  # Jtau is 3 x k: 3-D, not a zonogon
+        z = row_torque_set(batch, j, tau_max)
         projection, cut = z.horizontal, z.level_cut
         values.update(torque_values(z, ("torque_volume",)))
         f = None
