@@ -110,8 +110,9 @@ def evaluate_block(pipeline: BalancePipeline, q: np.ndarray, v: np.ndarray, cont
     evaluation, the same numbers); those with one one by one, back to back (:meth:`BalancePipeline.finish`)."""
     n = len(nows)
     numbers, failures = BlockNumbers(n, pipeline.config.feasible_set, friction), {}
-    single = [k for k in range(n) if friction[k]] if friction is not None else []
-    together = [k for k in range(n) if not friction[k]] if single and friction is not None else list(range(n))
+    wants = friction if friction is not None else [False] * n
+    single = [k for k in range(n) if wants[k]]
+    together = [k for k in range(n) if not wants[k]]
     if together:
         if len(together) < n:
             index = np.asarray(together)
