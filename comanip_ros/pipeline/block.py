@@ -5,7 +5,7 @@ prepared state, for a block of them (the bag tools' samples without an output ba
 analyzer evaluates them with :class:`~comanip_ros.core.batch.BatchEvaluator` (the rows grouped by
 contact set), the results with a non-finite number are refused (``nonfinite``), each row is counted
 into the pipeline's :class:`~.window.Tally` (an evaluation, its time the block's mean; or a
-rejection with its reason), and each row's output placement is that of
+rejection with its reason), and each row's output rotation is that of
 :func:`~.evaluation.output_placement`. No messages are built and the pipeline's last result is not
 changed: that is the per-cycle path's.
 """
@@ -22,7 +22,6 @@ import numpy as np
 from ..core.analyzer import ManipulabilityAnalyzer
 from ..core.batch import BatchEvaluator, BatchResult
 from .evaluation import NONFINITE, CycleEvaluator, output_placement
-from .inputs import PreparedState
 from .model_state import LoadedModel
 
 #: One batch evaluator per analyzer (its own pinocchio.Data and layouts), dropped with the analyzer.
@@ -32,12 +31,10 @@ _EVALUATORS: "weakref.WeakKeyDictionary[ManipulabilityAnalyzer, BatchEvaluator]"
 @dataclass(eq=False)
 class PreparedBlock:
     """A block's evaluations: ``batch`` (world frame, None without a model), each row's world-from-output
-    ``rotations`` (N x 3 x 3) and output frame ``origins`` (N x 3; None: the base's, at the origin), and
-    ``failures``: ``{row: the tally's reason}`` of the rows not evaluated."""
+    ``rotations`` (N x 3 x 3), and ``failures``: ``{row: the tally's reason}`` of the rows not evaluated."""
 
     batch: Optional[BatchResult]
     rotations: np.ndarray
-    origins: Optional[np.ndarray] = None
     failures: dict = field(default_factory=dict)
 
 
@@ -57,7 +54,7 @@ def evaluate_prepared_block(evaluator: CycleEvaluator, q: np.ndarray, v: np.ndar
     if not isinstance(model, LoadedModel):
         for _ in range(n):
             tally.reject("no_model", "no robot model")
-        return PreparedBlock(None, rotations, None, {k: "no_model" for k in range(n)})
+        return PreparedBlock(None, rotations, {k: "no_model" for k in range(n)})
     start = time.perf_counter()
     batch = batch_evaluator(model.analyzer).evaluate_grouped(q, v, contacts)
     elapsed = (time.perf_counter() - start) / max(n, 1)
@@ -75,15 +72,9 @@ def evaluate_prepared_block(evaluator: CycleEvaluator, q: np.ndarray, v: np.ndar
             failures[k] = "nonfinite"
         else:
             tally.evaluated(elapsed)
-    origins = None
-    if model.output_frame is None:
-        for k, base in enumerate(bases):
-            rotations[k] = base.rotation
-    else:
-        origins = np.zeros((n, 3))
-        for k, base in enumerate(bases):
-            rotations[k], origins[k] = output_placement(model, PreparedState(q[k], v[k], contacts[k], base))
-    return PreparedBlock(batch, rotations, origins, failures)
+    for k, base in enumerate(bases):  # (the output frame's origin: nothing of a block's numbers needs it)
+        rotations[k] = output_placement(model, q[k], base)[0]
+    return PreparedBlock(batch, rotations, failures)
 
 
 __all__ = ["PreparedBlock", "batch_evaluator", "evaluate_prepared_block"]

@@ -108,10 +108,7 @@ class CycleEvaluator:
             self.tally.reject("nonfinite", NONFINITE)
             return None
         self.tally.evaluated(elapsed)
-        if model.output_frame is None:  # the base's frame: the rotation q was given, no kinematics
-            R, origin = prepared.base.rotation, None
-        else:
-            R, origin = output_placement(model, prepared)
+        R, origin = output_placement(model, prepared.q, prepared.base)
         result = CycleResult(stamp, now, e, prepared.base, prepared.contacts, None, None, None, None, R, origin)
         if messages:
             types = self.types
@@ -128,13 +125,13 @@ class CycleEvaluator:
         return output_stamp(self.types, stamp)
 
 
-def output_placement(state: LoadedModel, prepared: PreparedState) -> tuple[np.ndarray, Optional[np.ndarray]]:
+def output_placement(state: LoadedModel, q: np.ndarray, base: BaseState) -> tuple[np.ndarray, Optional[np.ndarray]]:
     """World-from-output rotation and the output frame's origin (None: the base's, at the origin) for
-    the evaluated configuration."""
+    the evaluated configuration ``q`` with its base state ``base``."""
     if state.output_frame is None:
-        return prepared.base.rotation, None  # the rotation q was given (the identity for a fixed base)
+        return base.rotation, None  # the rotation q was given (the identity for a fixed base)
     model, data = state.robot.model, state.frame_data
-    pin.forwardKinematics(model, data, prepared.q)
+    pin.forwardKinematics(model, data, q)
     placement = pin.updateFramePlacement(model, data, state.output_frame)
     return placement.rotation.copy(), placement.translation.copy()
 
