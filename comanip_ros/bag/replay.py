@@ -151,13 +151,10 @@ def _handler(connection, roles: list, pipeline: BalancePipeline, store, decoders
     topic = connection.topic
 
     def on_contacts(raw, now: float) -> None:
-        try:
-            value = decode(raw)
-        except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message)
-            undecodable[topic] += 1
-            return
-        for frame in frames:
-            on_value(frame, value, now)
+        value = _decoded(decode, raw, topic, undecodable)
+        if value is not None:
+            for frame in frames:
+                on_value(frame, value, now)
 
     return on_contacts
 
@@ -199,24 +196,18 @@ def _role_handler(connection, role_arg: tuple, pipeline: BalancePipeline, store,
         on_value = pipeline.on_contact_value
 
         def on_contact(raw, now: float) -> None:
-            try:
-                value = decode(raw)
-            except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message, at 1 kHz)
-                undecodable[topic] += 1
-                return
-            on_value(arg, value, now)
+            value = _decoded(decode, raw, topic, undecodable)
+            if value is not None:
+                on_value(arg, value, now)
 
         return on_contact
     # (the two take different values: the decoder's for the topic's type)
     on_values: Callable[..., None] = pipeline.on_odometry_values if role == "odometry" else pipeline.on_imu_values
 
     def on_base(raw, now: float) -> None:
-        try:
-            values = decode(raw)
-        except Exception:  # noqa: BLE001 - as _decoded (inline: one call less a message)
-            undecodable[topic] += 1
-            return
-        on_values(*values, now)
+        values = _decoded(decode, raw, topic, undecodable)
+        if values is not None:
+            on_values(*values, now)
 
     return on_base
 
