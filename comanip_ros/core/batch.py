@@ -121,12 +121,12 @@ _ARRAYS = _NUMBERS + ("constraint_rows", "constraint_rank", "valid")
 
 @dataclass(eq=False)
 class _Layout:
-    """One contact set's rows, made once: (point?, frame id, rows of Jc) per contact, ``E^T / m`` and the
+    """One contact set's rows, made once: (point?, frame id, rows of Jc) per contact, ``E^T`` and the
     number of ``Jc``'s first columns outside which it is zero."""
 
     layout: ContactLayout
     rows: tuple
-    Et_over_m: np.ndarray  # l x 3: the world-aligned linear force rows summed, over the mass
+    Et: np.ndarray  # l x 3: E^T, E summing the world-aligned linear force rows
     columns: int  # Jc's columns beyond these are zero: no contact frame is moved by their joints
 
 
@@ -143,7 +143,6 @@ class BatchEvaluator:
         self.data = robot.model.createData()
         self._fills_jacobians = minverse_fills_jacobians(robot.model)
         self._layouts: dict[tuple, _Layout] = {}
-        self._mass = float(pin.computeTotalMass(robot.model))
         self._unit_blocks = _unit_blocks(robot.model)  # None: a joint normalised another way
 
     # ------------------------------------------------------------------ public
@@ -228,12 +227,13 @@ class BatchEvaluator:
                 J = getFrameJacobian(model, data, fid, _LWA)
                 Ji[r] = J[:3, :m] if point else J[:, :m]
             com[i] = centerOfMass(model, data, _POSITION, False)
+        mass = data.mass[0]  # (kg, as the analyzer reads it: the model's now)
         JcM = Jc @ MinvRows  # (n, l, nv): Jc M^-1
         S = JcM[:, :, :m] @ Jc.transpose(0, 2, 1)
         Sinv, slow = _inverses(S)
         Jcv = np.einsum("nlv,nv->nl", Jc, v[:, :m])
         Pv = v - np.einsum("nlv,nl->nv", JcM, np.einsum("nij,nj->ni", Sinv, Jcv))
-        K = (Sinv @ layout.Et_over_m).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
+        K = (Sinv @ (layout.Et * (1.0 / mass))).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
         JPM = -(K @ JcM)  # (n, 3, nv)
         A = (JPM * winv) @ JPM.transpose(0, 2, 1)
         nle, gamma = np.empty((n, nv)), np.empty((n, lc))
@@ -253,7 +253,7 @@ class BatchEvaluator:
                 a = classical(model, data, fid, _LWA)
                 gi[r] = a.linear if point else a.vector
         gravity = np.asarray(model.gravity.linear, dtype=float)
-        gamma += layout.Et_over_m.dot(gravity) * self._mass  # E^T g: g on each contact's linear rows
+        gamma += layout.Et.dot(gravity)  # E^T g: g on each contact's linear rows
         center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
         radii, axes, volume = principal_axes_stacked(A)
         result = BatchResult(
@@ -281,7 +281,7 @@ class BatchEvaluator:
                 Et[off:off + 3] = np.eye(3)
             if len(self._layouts) > 256:  # bounded: contact sets come from a small configured list
                 self._layouts.clear()
-            found = self._layouts[contacts] = _Layout(layout, rows, Et / self._mass,
+            found = self._layouts[contacts] = _Layout(layout, rows, Et,
                                                       _support_columns(self.model, layout.frame_ids))
         return found
 
