@@ -66,7 +66,7 @@ MUTATIONS = (
     Mutation("centre: sign of gravity (centroidal form)", "core/analyzer.py",
              "base = model.gravity.linear", "base = -model.gravity.linear"),
     Mutation("centre: velocity term dropped (h at v = 0)", "core/analyzer.py",
-             "nle = _nonLinearEffects(model, data, qe, v)", "nle = _nonLinearEffects(model, data, qe, self._zero_v)"),
+             "nle = _nonLinearEffects(model, data, qe, v)", "nle = _nonLinearEffects(model, data, qe, np.zeros_like(v))"),
     Mutation("ellipsoid: horizontal_area x 4 (full axes)", "core/ellipsoid.py",
              "return _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]",
              "return 4.0 * _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]"),

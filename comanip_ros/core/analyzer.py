@@ -114,7 +114,6 @@ class ManipulabilityAnalyzer:
         act = robot.actuated_dofs
         contiguous = act.size and np.array_equal(act, np.arange(act[0], act[0] + act.size))
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
-        self._zero_v = np.zeros(robot.nv)  # (a zero velocity: .ci/mutations.py's velocity-term mutation)
         self.weighting = weighting
         self.contacts = contacts
         self._minverse_fills_jacobians = minverse_fills_jacobians(robot.model)
