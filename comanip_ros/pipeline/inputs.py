@@ -164,7 +164,7 @@ class Inputs:
         base.set_measurements(current)
         if robot.floating_base:  # place_base, row by row, at once
             q[:, :7] = [state.pose for state in bases]
-            v[:, :6] = [_NO_TWIST if state.twist is None else state.twist for state in bases]
+            v[:, :6] = [_twist(state) for state in bases]
         model.merger.set_row(mapping, position[-1], velocity[-1], nows[-1])
         return q, v, bases
 
@@ -173,7 +173,12 @@ def place_base(q: np.ndarray, v: np.ndarray, base: BaseState) -> None:
     """The free-flyer part of ``q`` and ``v`` (a floating base) from the base state: the base at the origin
     (its position changes nothing in the ellipsoid), its orientation and twist (zero when unknown)."""
     q[:7] = base.pose
-    v[:6] = _NO_TWIST if base.twist is None else base.twist  # (an array: copied faster than a scalar is spread)
+    v[:6] = _twist(base)
+
+
+def _twist(base: BaseState) -> np.ndarray:
+    """The base's twist (6,), zero when unknown (an array: copied faster than a scalar is spread)."""
+    return _NO_TWIST if base.twist is None else base.twist
 
 
 _NO_TWIST = np.zeros(6)
