@@ -39,17 +39,22 @@ install(DIRECTORY comanip_ros/
   PATTERN "*.pyd" EXCLUDE
 )
 
-# ---- the zonotope's kernel (comanip_ros/feasible/_zonotope_kernel.c), a Python extension module. The
-# flags are setup.py's (BuildExt says why: -O3 to vectorise, no fused multiply-adds so that it rounds as
-# the numpy code does; no -ffast-math) and those setuptools takes from Python's own (NDEBUG, -fwrapv).
-Python3_add_library(_zonotope_kernel MODULE WITH_SOABI comanip_ros/feasible/_zonotope_kernel.c)
-target_compile_definitions(_zonotope_kernel PRIVATE NDEBUG)
-if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(_zonotope_kernel PRIVATE -O3 -ffp-contract=off -fwrapv)
-endif()
-# (built in a folder of its own: a comanip_ros/ folder at the build folder's top could shadow the package)
-set_target_properties(_zonotope_kernel PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/kernel")
-install(TARGETS _zonotope_kernel LIBRARY DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}/feasible")
+# ---- the compiled kernels, Python extension modules: the zonotope's (comanip_ros/feasible/_zonotope_kernel.c)
+# and the cycle's (comanip_ros/core/_cycle_kernel.c). The flags are setup.py's (BuildExt says why: -O3 to
+# vectorise, no fused multiply-adds so that they round as the numpy code does; no -ffast-math) and those
+# setuptools takes from Python's own (NDEBUG, -fwrapv).
+foreach(kernel IN ITEMS feasible/_zonotope_kernel core/_cycle_kernel)
+  get_filename_component(kernel_name "${kernel}" NAME)
+  get_filename_component(kernel_folder "${kernel}" DIRECTORY)
+  Python3_add_library(${kernel_name} MODULE WITH_SOABI comanip_ros/${kernel}.c)
+  target_compile_definitions(${kernel_name} PRIVATE NDEBUG)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${kernel_name} PRIVATE -O3 -ffp-contract=off -fwrapv)
+  endif()
+  # (built in a folder of its own: a comanip_ros/ folder at the build folder's top could shadow the package)
+  set_target_properties(${kernel_name} PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/kernel")
+  install(TARGETS ${kernel_name} LIBRARY DESTINATION "${PYTHON_INSTALL_DIR}/${PROJECT_NAME}/${kernel_folder}")
+endforeach()
 
 # ---- the console scripts, from setup.cfg's console_scripts (pip's too), as lib/comanip_ros executables
 execute_process(

@@ -5,10 +5,11 @@ ament_cmake package, which does not run this file).
 In a ROS environment (ROS_DISTRO set) the dependencies come from package.xml through rosdep, so none are
 declared to setuptools; elsewhere the core pulls Pinocchio (`pin`) and numpy from PyPI.
 
-The torque-limit zonotope's kernel (comanip_ros/feasible/_zonotope_kernel.c, plain C on Python's buffer
-protocol: no numpy headers) is built where a C compiler and Python's headers are. It is optional: where
-it cannot be built the install goes on without it and comanip_ros.feasible.zonotope uses its numpy code,
-which gives the same results at about 2.3 times the cost (`comanip_ros.feasible.zonotope.compiled()`).
+Two compiled kernels, plain C on Python's buffer protocol (no numpy headers), are built where a C compiler
+and Python's headers are: the torque-limit zonotope's (comanip_ros/feasible/_zonotope_kernel.c) and the
+cycle's linear algebra (comanip_ros/core/_cycle_kernel.c). They are optional: where they cannot be built
+the install goes on without them and the package uses its numpy code, which gives the same results at a
+higher cost (`comanip_ros.feasible.zonotope.compiled()`, `comanip_ros.core.kernel.compiled()`).
 """
 
 import os
@@ -35,13 +36,12 @@ dask_requires = ["dask[distributed]>=2024.8"]
 lint_requires = ["ruff>=0.17,<0.18", "mypy>=2.5,<2.6"]
 test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requires + dask_requires + lint_requires
 
-zonotope_kernel = Extension(
-    "comanip_ros.feasible._zonotope_kernel",
-    sources=["comanip_ros/feasible/_zonotope_kernel.c"],
-    # Where it cannot be built the install goes on without it, except in CI, which requires it (and
-    # should show the compiler's error at the install, not a skipped test later).
-    optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1",
-)
+# Where a kernel cannot be built the install goes on without it, except in CI, which requires them (and
+# should show the compiler's error at the install, not a skipped test later).
+kernels = [
+    Extension(name, sources=[name.replace(".", "/") + ".c"], optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1")
+    for name in ("comanip_ros.feasible._zonotope_kernel", "comanip_ros.core._cycle_kernel")
+]
 
 
 class BuildExt(build_ext):
@@ -62,7 +62,7 @@ setup(
     packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
     # the interface definitions (rosidl builds them under colcon; the bag tools register them with rosbags)
     package_data={package_name: ["interfaces/msg/*.msg", "interfaces/srv/*.srv"]},
-    ext_modules=[zonotope_kernel],
+    ext_modules=kernels,
     cmdclass={"build_ext": BuildExt},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),

@@ -7,10 +7,11 @@ Each mutation is an exact text replacement in one file of ``comanip_ros/`` that 
 quietly testing nothing). Each is applied to its own scratch copy of the package; the core tests run
 against that copy (``PYTHONPATH`` to the copy first, the working directory outside the repository, and
 the imported package's path checked: the repository's package is installed editable). Mutations of the
-zonotope's numpy code run with the compiled kernel left out of the copy and ``_kernel = None`` in its
-``feasible/zonotope.py`` (test/conftest.py would otherwise look for a built kernel on ``sys.path``). A catch counts only if the tests that
-failed pass on an unmutated copy (with or without the kernel, as the mutation ran): a broken test or
-machine is not a caught mutation.
+numpy code a compiled kernel replaces (the zonotope's, the cycle's linear algebra and the ellipsoid's
+shape) run with the compiled kernels left out of the copy and ``_kernel = None`` in their glue
+(``feasible/kernel.py``, ``core/kernel.py``: test/conftest.py would otherwise look for a built kernel on
+``sys.path``). A catch counts only if the tests that failed pass on an unmutated copy (with or without
+the kernels, as the mutation ran): a broken test or machine is not a caught mutation.
 
 Usage, from the repository root with a Python that has the package's test dependencies:
 
@@ -52,7 +53,7 @@ class Mutation:
     path: str  # in comanip_ros/
     old: str
     new: str
-    kernel: bool = True  # False: the copy goes without the compiled zonotope kernel (numpy code mutated)
+    kernel: bool = True  # False: the copy goes without the compiled kernels (numpy code mutated)
     tests: tuple = CORE_TESTS  # the tests that must catch it (--tests replaces them for every mutation)
 
 
@@ -62,19 +63,19 @@ MUTATIONS = (
     Mutation("weighting: (k tau_max)^2 for k tau_max^2 (A k times too large)", "core/weighting.py",
              "return scale * limits**2", "return (scale * limits) ** 2"),
     Mutation("centre: sign of the contact drift K Jcdot v", "core/analyzer.py",
-             "center = base - (JPM.dot(nle) + K.dot(gamma))", "center = base - (JPM.dot(nle) - K.dot(gamma))"),
+             "center = base - (JPM.dot(nle) + K.dot(gamma))", "center = base - (JPM.dot(nle) - K.dot(gamma))", kernel=False),
     Mutation("centre: sign of gravity (centroidal form)", "core/analyzer.py",
              "base = model.gravity.linear", "base = -model.gravity.linear"),
     Mutation("centre: velocity term dropped (h at v = 0)", "core/analyzer.py",
              "nle = _nonLinearEffects(model, data, qe, v)", "nle = _nonLinearEffects(model, data, qe, np.zeros_like(v))"),
     Mutation("ellipsoid: horizontal_area x 4 (full axes)", "core/ellipsoid.py",
              "return _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]",
-             "return 4.0 * _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]"),
+             "return 4.0 * _xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))[2]", kernel=False),
     Mutation("ellipsoid: horizontal area of the x-z plane", "core/ellipsoid.py",
              "_xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 1), A.item(1, 1))",
-             "_xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 2), A.item(2, 2))"),
+             "_xy_eigenvalues_and_area(A.item(0, 0), A.item(0, 2), A.item(2, 2))", kernel=False),
     Mutation("ellipsoid: radii = eigenvalues (no square root)", "core/ellipsoid.py",
-             "r1 = math.sqrt(w1) if w1 > floor else 0.0", "r1 = w1 if w1 > floor else 0.0"),
+             "r1 = math.sqrt(w1) if w1 > floor else 0.0", "r1 = w1 if w1 > floor else 0.0", kernel=False),
     Mutation("ellipsoid: in_frame rotates by R instead of R^T", "core/ellipsoid.py",
              "matrix=Rt @ self.matrix @ R,", "matrix=R @ self.matrix @ Rt,"),
     Mutation("friction: surface contacts' cone rows left in the contact frame (not rotated to world axes)",
@@ -138,15 +139,21 @@ MUTATIONS = (
              tests=("test/test_study.py", "test/test_values.py")),
     Mutation("batch: sign of the contact drift K Jcdot v in the centre", "core/batch.py",
              'np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))',
-             'np.einsum("nij,nj->ni", JPM, nle) - np.einsum("nij,nj->ni", K, gamma))', tests=("test/test_batch.py",)),
+             'np.einsum("nij,nj->ni", JPM, nle) - np.einsum("nij,nj->ni", K, gamma))', kernel=False,
+             tests=("test/test_batch.py",)),
+    Mutation("batch (compiled): sign of the contact drift K Jcdot v in the centre", "core/batch.py",
+             'np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nli,nl->ni", X[:, :, 1:], gamma))',
+             'np.einsum("nij,nj->ni", JPM, nle) - np.einsum("nli,nl->ni", X[:, :, 1:], gamma))',
+             tests=("test/test_batch.py",)),
     Mutation("batch: gravity not added back to the drift read from nonLinearEffects", "core/batch.py",
              "        gamma += layout.Et.dot(gravity)", "        gamma += 0.0",
              tests=("test/test_batch.py",)),
     Mutation("batch: the velocity not projected onto the contacts", "core/batch.py",
-             'Pv = v - np.einsum("nlv,nl->nv"', 'Pv = v - 0.0 * np.einsum("nlv,nl->nv"', tests=("test/test_batch.py",)),
+             'Pv = v - np.einsum("nlv,nl->nv"', 'Pv = v - 0.0 * np.einsum("nlv,nl->nv"', kernel=False,
+             tests=("test/test_batch.py",)),
     Mutation("batch: the last Jc column of the contacts' support left out", "core/batch.py",
              "                last = max(last, joint.idx_v + joint.nv)", "                last = max(last, joint.idx_v)",
-             tests=("test/test_batch.py",)),
+             kernel=False, tests=("test/test_batch.py",)),
     Mutation("bag block: the torque-limit set's numbers not put in the rows", "bag/evaluation.py",
              "        if self.feasible_set is FeasibleSet.TORQUE:\n            for name, j in self._set:\n"
              "                self.numbers[index, j]",
@@ -155,8 +162,10 @@ MUTATIONS = (
 )
 
 
-#: How a copy is made to run the zonotope's numpy code alone, beside leaving the compiled kernel out.
+#: How a copy is made to run the numpy code alone, beside leaving the compiled kernels out: in each kernel's glue.
 KERNEL_OFF = ("_kernel = usable(_kernel)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
+KERNEL_GLUE = ("feasible/kernel.py", "core/kernel.py")
+KERNEL_FILES = ("_zonotope_kernel*.so", "_zonotope_kernel*.pyd", "_cycle_kernel*.so", "_cycle_kernel*.pyd")
 
 
 @dataclass
@@ -172,7 +181,7 @@ class Outcome:
 
 
 def _copy_package(dest: Path, kernel: bool) -> Path:
-    ignore = ["__pycache__", "*.pyc"] + ([] if kernel else ["_zonotope_kernel*.so", "_zonotope_kernel*.pyd"])
+    ignore = ["__pycache__", "*.pyc"] + ([] if kernel else list(KERNEL_FILES))
     shutil.copytree(ROOT / "comanip_ros", dest / "comanip_ros", ignore=shutil.ignore_patterns(*ignore))
     return dest
 
@@ -190,11 +199,12 @@ def _apply(package: Path, mutation: Mutation) -> str:
 
 def _kernel_off(package: Path) -> str:
     """The copy without a kernel found elsewhere either (test/conftest.py looks on ``sys.path``)."""
-    glue = package / "comanip_ros" / "feasible" / "kernel.py"
-    text = glue.read_text()
-    if text.count(KERNEL_OFF[0]) != 1:
-        return f"'{KERNEL_OFF[0].strip()}' matches {text.count(KERNEL_OFF[0])} times in comanip_ros/feasible/kernel.py: update KERNEL_OFF"
-    glue.write_text(text.replace(*KERNEL_OFF))
+    for path in KERNEL_GLUE:
+        glue = package / "comanip_ros" / path
+        text = glue.read_text()
+        if text.count(KERNEL_OFF[0]) != 1:
+            return f"'{KERNEL_OFF[0].strip()}' matches {text.count(KERNEL_OFF[0])} times in comanip_ros/{path}: update KERNEL_OFF"
+        glue.write_text(text.replace(*KERNEL_OFF))
     return ""
 
 
@@ -207,8 +217,8 @@ def _environment(package: Path) -> dict:
 
 
 def _check_import(package: Path, cwd: Path, env: dict, kernel: bool) -> str:
-    code = ("import comanip_ros, comanip_ros.feasible.zonotope as z; "
-            "print(comanip_ros.__file__); print(z.compiled())")
+    code = ("import comanip_ros, comanip_ros.feasible.zonotope as z, comanip_ros.core.kernel as k; "
+            "print(comanip_ros.__file__); print(z.compiled() or k.compiled())")
     out = subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True)
     if out.returncode:
         return f"the copy does not import: {out.stderr.strip().splitlines()[-1:]}"

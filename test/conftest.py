@@ -1,6 +1,6 @@
 """Shared fixtures: real robots from example-robot-data, loaded once. And two rules for every run,
-``python -m pytest`` and ``colcon test`` alike: the zonotope's compiled kernel is found where the
-package was built, and a run in which no test ran fails."""
+``python -m pytest`` and ``colcon test`` alike: the compiled kernels are found where the package was
+built, and a run in which no test ran fails."""
 
 from __future__ import annotations
 
@@ -15,23 +15,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_KERNEL = "comanip_ros.feasible._zonotope_kernel"
+#: The compiled kernels: module name -> (folder in the package, file name's stem).
+_KERNELS = {"comanip_ros.feasible._zonotope_kernel": ("feasible", "_zonotope_kernel"),
+            "comanip_ros.core._cycle_kernel": ("core", "_cycle_kernel")}
 
 
 class _BuiltKernelFinder(importlib.abc.MetaPathFinder):
     """``colcon test`` runs the tests on the source tree, while ``colcon build`` (without
-    ``--symlink-install``) compiled the zonotope's kernel into the install space: where the source
-    tree has no kernel of its own, take the one of an installed copy of the package on ``sys.path``.
+    ``--symlink-install``) compiled the kernels into the install space: where the source tree has no
+    kernel of its own, take the one of an installed copy of the package on ``sys.path``.
     (Last on ``sys.meta_path``: a kernel beside the sources is always found first. The kernel checks
     its interface version at import, so a stale build is not used.)"""
 
     def find_spec(self, name, path=None, target=None):
-        if name != _KERNEL:
+        if name not in _KERNELS:
             return None
+        subfolder, stem = _KERNELS[name]
         for entry in sys.path:
-            folder = Path(entry or ".") / "comanip_ros" / "feasible"
+            folder = Path(entry or ".") / "comanip_ros" / subfolder
             for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-                candidate = folder / f"_zonotope_kernel{suffix}"
+                candidate = folder / f"{stem}{suffix}"
                 if candidate.is_file():
                     return importlib.util.spec_from_file_location(name, candidate)
         return None
@@ -39,7 +42,7 @@ class _BuiltKernelFinder(importlib.abc.MetaPathFinder):
 
 sys.meta_path.append(_BuiltKernelFinder())
 
-from comanip_ros import RobotModel  # noqa: E402 - after the finder: the package imports its kernel
+from comanip_ros import RobotModel  # noqa: E402 - after the finder: the package imports its kernels
 from comanip_ros.core.robots import PRESETS  # noqa: E402
 
 _ran = {"tests": 0}
@@ -71,10 +74,21 @@ def require_zonotope_kernel() -> None:
     not built: the numpy code is then the only one, and its tests run."""
     from comanip_ros.feasible import zonotope
 
-    if zonotope.compiled():
+    _require_kernel(zonotope.compiled(), "the zonotope's")
+
+
+def require_cycle_kernel() -> None:
+    """The same for the cycle's compiled kernel (``core/_cycle_kernel.c``)."""
+    from comanip_ros.core import kernel
+
+    _require_kernel(kernel.compiled(), "the cycle's")
+
+
+def _require_kernel(compiled: bool, whose: str) -> None:
+    if compiled:
         return
-    reason = ("the zonotope's compiled kernel is not built (no C compiler or no Python headers when the "
-              "package was installed): only the numpy code runs")
+    reason = (f"{whose} compiled kernel is not built (no C compiler or no Python headers when the "
+              f"package was installed): only the numpy code runs")
     if os.environ.get("COMANIP_REQUIRE_KERNEL") == "1":
         pytest.fail(reason + ", and COMANIP_REQUIRE_KERNEL is set")
     pytest.skip(reason)

@@ -61,16 +61,18 @@ def test_the_installed_init_is_ours_not_the_generated_one(installed):
                                        "one, or a build of other sources: re-run colcon build)")
 
 
-def test_the_installed_package_imports_its_interfaces_and_its_kernel(installed, tmp_path):
+def test_the_installed_package_imports_its_interfaces_and_its_kernels(installed, tmp_path):
     """From the install alone (run elsewhere than the sources): the generated classes with the .msg's
-    fields and constants, the hand-written package's modules, the compiled kernel."""
+    fields and constants, the hand-written package's modules, the compiled kernels."""
     code = """
 import json, comanip_ros
 from comanip_ros.msg import BalanceMetrics
 from comanip_ros.srv import EvaluatePosture
 from comanip_ros.feasible import zonotope
+from comanip_ros.core import kernel
 print(json.dumps({"package": comanip_ros.__file__, "kernel": zonotope.compiled(),
                   "kernel_file": __import__("comanip_ros.feasible._zonotope_kernel").feasible._zonotope_kernel.__file__,
+                  "cycle_kernel": kernel.compiled(), "cycle_kernel_file": kernel.kernel and kernel.kernel.__file__,
                   "fields": list(BalanceMetrics.get_fields_and_field_types()),
                   "request": list(EvaluatePosture.Request.get_fields_and_field_types()),
                   "response": list(EvaluatePosture.Response.get_fields_and_field_types()),
@@ -85,6 +87,8 @@ print(json.dumps({"package": comanip_ros.__file__, "kernel": zonotope.compiled()
     assert Path(got["package"]).parent.parent == _site_packages(installed), got["package"]
     assert got["kernel"], "the installed zonotope kernel did not load (comanip_ros.feasible.zonotope.compiled())"
     assert Path(got["kernel_file"]).parent == _site_packages(installed) / "comanip_ros" / "feasible"
+    assert got["cycle_kernel"], "the installed cycle kernel did not load (comanip_ros.core.kernel.compiled())"
+    assert Path(got["cycle_kernel_file"]).parent == _site_packages(installed) / "comanip_ros" / "core"
     assert got["fields"] == list(message().fields)
     request, response = service(SRV.read_text())
     assert got["request"] == list(request.fields) and got["response"] == list(response.fields)

@@ -24,6 +24,12 @@ diagonal weightings use); the tests check both forms against constrained forward
 LDLT; when a pivot falls below ``rank_tolerance`` times the largest, the redundant rows are handled
 by the eigenvalue pseudo-inverse with the same relative tolerance. ``Jc#`` is then the same for any
 generalised inverse, so the result equals that of a non-redundant subset of the contacts.
+
+Where the compiled kernel is built (:mod:`.kernel`, ``_cycle_kernel.c``), a cycle with contact rows and a
+diagonal weighting does its linear algebra there, in two calls: the products, the same pivoted LDLT of
+``S_cc`` (Eigen's, its pivots in the same order, so the same rank decision), ``A`` and its principal
+axes and horizontal area in one; the centre in the other. With redundant rows the kernel hands over to
+the numpy code below, which stays the reference: the tests compare the two to round-off.
 """
 
 from __future__ import annotations
@@ -37,7 +43,8 @@ import pinocchio as pin
 from ..exceptions import ContactError, ModelError
 from .contacts import Contact, ContactLayout, as_contacts
 from .dynamics import ContactDynamics, ContactFactor
-from .ellipsoid import Ellipsoid, horizontal_area, principal_axes
+from .ellipsoid import ZERO_EIGENVALUE_RTOL, Ellipsoid, horizontal_area, principal_axes
+from .kernel import kernel as _kernel
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
 
@@ -60,6 +67,13 @@ _POSITION = pin.KinematicLevel.POSITION
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 _NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
+_empty = np.empty
+# The compiled kernel's two calls (None without it) and the sizes it takes.
+_project = _kernel.project if _kernel is not None else None
+_center = _kernel.center if _kernel is not None else None
+_FALLBACK = _kernel.FALLBACK if _kernel is not None else None
+_MAX_NV = _kernel.MAX_NV if _kernel is not None else 0
+_MAX_ROWS = _kernel.MAX_ROWS if _kernel is not None else 0
 
 
 class ManipulabilityAnalyzer:
@@ -226,16 +240,35 @@ class ManipulabilityAnalyzer:
         mass = data.mass[0]  # (total, kg; read once: each read of Data's vector costs a microsecond's part)
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
-        if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
-            Jc.dot(Minv, out=JcM)
+        kernel = constraint_rows and self._wq is None and b.kernel
+        SGc: Optional[np.ndarray] = None
+        if kernel:  # the compiled kernel: the same products, factorisation and A as the numpy code below
+            nv = self.robot.nv
+            SGk, vJPM, A, shape, X = _empty((4 + constraint_rows, constraint_rows)), _empty((4, nv)), \
+                _empty((3, 3)), _empty(14), b.X
+            assert _project is not None  # (b.kernel says so)
+            kernel = _project(constraint_rows, nv, 1 if centroidal else 0, G, Minv, v,
+                              b.force_sum(mass) if centroidal else _NO_ROWS, self._winv, self.rank_tolerance,
+                              ZERO_EIGENVALUE_RTOL, GM, SGk, X, vJPM, A, shape) != _FALLBACK
+            if kernel:
+                factor, rank = ContactFactor.of_full_rank(SGk[4:], self.rank_tolerance), constraint_rows
+                v, JPM, Jcv, K = vJPM[0], vJPM[1:], SGk[0], None
+            else:  # redundant contact rows: GM and SGc are made, the numpy code goes on from them
+                SGc = SGk
         else:
-            G.dot(Minv, out=GM)
-        GM[0] = v
+            if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
+                Jc.dot(Minv, out=JcM)
+            else:
+                G.dot(Minv, out=GM)
+            GM[0] = v
 
-        if constraint_rows:
-            SGc = GM.dot(JcT)  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
-            if centroidal:
-                SGc[1:4] = b.force_sum(mass)  # E / m
+        if kernel:
+            pass  # made by the kernel
+        elif constraint_rows:
+            if SGc is None:
+                SGc = GM.dot(JcT)  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
+                if centroidal:
+                    SGc[1:4] = b.force_sum(mass)  # E / m
             factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
             X, rank = factor.solve(SGc[:4].T), factor.rank
             vJPM = GM4 - X.T.dot(JcM)  # rows [(P v)^T; J P M^-1]
@@ -244,7 +277,9 @@ class ManipulabilityAnalyzer:
             JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
             factor = _NO_FACTOR
 
-        if self._wq is None:
+        if kernel:
+            pass  # A made by the kernel
+        elif self._wq is None:
             A = (JPM * self._winv).dot(JPM.T)
         else:
             A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
@@ -259,7 +294,12 @@ class ManipulabilityAnalyzer:
             gravity = model.gravity.linear
             _centerOfMass(model, data, _ACCELERATION, False)  # returns the position; acom is in data
             base = data.acom[0] + gravity
-        if constraint_rows:
+        if kernel:
+            assert _center is not None
+            gamma = self._drift(b, gravity)
+            center = _empty(3)
+            _center(constraint_rows, nv, JPM, nle, X, gamma, base, center)
+        elif constraint_rows:
             assert K is not None  # (made with the contact rows above)
             gamma = self._drift(b, gravity)
             center = base - (JPM.dot(nle) + K.dot(gamma))
@@ -277,7 +317,11 @@ class ManipulabilityAnalyzer:
         dynamics = ContactDynamics(qe, v if constraint_rows else v_given, Minv, Jc.copy(), gamma, factor, nle,
                                    float(mass), com, layout.contacts, layout.offsets, self._actuated,
                                    layout.frame_ids, model)
-        radii, axes, volume = principal_axes(A)
+        if kernel:  # shape = (radii, axes, volume, horizontal area), as principal_axes and horizontal_area
+            radii, axes, volume, area = shape[:3], shape[3:12].reshape(3, 3), shape.item(12), shape.item(13)
+        else:
+            radii, axes, volume = principal_axes(A)
+            area = horizontal_area(A)
         if qe is not q:
             com = com + q[:3]
         return self._result_type(
@@ -287,7 +331,7 @@ class ManipulabilityAnalyzer:
             axes=axes,
             volume=volume,
             Jtau=JPM[:, self._actuated],  # a view when the actuated DoF are contiguous
-            horizontal_area=horizontal_area(A),
+            horizontal_area=area,
             com=com,
             q=q,
             floating_base=self._floating,
@@ -370,8 +414,8 @@ class _LayoutBuffers:
     the views of them the evaluation takes (``Jc``, ``Jc^T``, ``GM[:4]``, ``Jc M^-1``), the contacts'
     rows, the drift's buffer and ``E`` (3 x l), which sums the world-aligned linear force rows."""
 
-    __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "_mass", "_force_sum", "_gravity",
-                 "_gravity_rows")
+    __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "X", "kernel", "_mass", "_force_sum",
+                 "_gravity", "_gravity_rows")
 
     def __init__(self, layout: ContactLayout, nv: int):
         n = 4 + layout.num_rows
@@ -384,6 +428,9 @@ class _LayoutBuffers:
         for off in layout.offsets:
             self.E[:, off:off + 3] = np.eye(3)
         self.Jc, self.JcT, self.GM4, self.JcM = self.G[4:], self.G[4:].T, self.GM[:4], self.GM[4:]
+        #: whether the compiled kernel takes this layout (with contact rows, in its sizes); its X (l x 4)
+        self.kernel = _project is not None and 0 < layout.num_rows <= _MAX_ROWS and nv <= _MAX_NV
+        self.X = np.zeros((layout.num_rows, 4))
         self._mass, self._force_sum = math.nan, self.E
         self._gravity, self._gravity_rows = None, self.gamma
 

@@ -15,7 +15,10 @@ the block:
 - the 3 x 3 eigen-decompositions (radii, canonical axes: :func:`.ellipsoid.canonical_axes`) and the
   horizontal areas.
 
-The results equal the per-sample evaluation's to round-off (the tests check 1e-12 relative). Rows the
+Where the cycle's compiled kernel is built, each row's linear algebra is its call instead (the analyzer's
+own products, factorisation and rank decision, :meth:`BatchEvaluator._compiled`): one call per row costs
+less than numpy's stacked calls per row. The results equal the per-sample evaluation's to round-off (the
+tests check 1e-12 relative). Rows the
 stacked form does not serve are evaluated one by one with the analyzer, the same numbers: a robot
 without a free base, the ``joint_accelerations`` weighting, no contacts (flight), and contact rows
 close to redundant (a bound of the condition of ``S_cc`` above ``1e6``: the analyzer's pivoted
@@ -40,6 +43,7 @@ from ..exceptions import ComanipError, ConfigurationError
 from .analyzer import ManipulabilityAnalyzer, minverse_fills_jacobians
 from .contacts import ContactLayout, as_contacts
 from .ellipsoid import ZERO_EIGENVALUE_RTOL, canonical_axes
+from .kernel import kernel as _kernel
 
 #: A bound of ``cond(S_cc)`` above which a row goes to the analyzer's own pivoted factorisation
 #: (whose rank tolerance is ``1e9`` by default): far from it, the stacked inverse is as exact.
@@ -195,7 +199,9 @@ class BatchEvaluator:
         rows = np.flatnonzero(ok)
         if len(rows) < n:
             q, v = q[rows], v[rows]
-        done, slow = self._stacked(q, v, layout)
+        stack = self._compiled if _kernel is not None and layout.layout.num_rows <= _kernel.MAX_ROWS \
+            and robot.nv <= _kernel.MAX_NV else self._stacked
+        done, slow = stack(q, v, layout)
         done.valid[slow] = False  # (until the analyzer evaluates them)
         result.put(rows, done)
         for j in slow:
@@ -236,13 +242,78 @@ class BatchEvaluator:
         K = (Sinv @ (layout.Et * (1.0 / mass))).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
         JPM = -(K @ JcM)  # (n, 3, nv)
         A = (JPM * winv) @ JPM.transpose(0, 2, 1)
-        nle, gamma = np.empty((n, nv)), np.empty((n, lc))
+        gravity, nle, gamma = self._drifts(qe, Pv, layout)
+        center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
+        radii, axes, volume = principal_axes_stacked(A)
+        result = BatchResult(
+            matrix=A, center=center, radii=radii, axes=axes, volume=volume, horizontal_area=horizontal_areas(A),
+            com=com + base, Jtau=JPM[:, :, robot.actuated_dofs], constraint_rows=np.full(n, lc),
+            constraint_rank=np.full(n, lc), contact_velocity_residual=np.sqrt(np.einsum("nl,nl->n", Jcv, Jcv)),
+            valid=np.ones(n, dtype=bool))
+        return result, slow
+
+    def _compiled(self, q: np.ndarray, v: np.ndarray, layout: _Layout) -> tuple[BatchResult, list]:
+        """:meth:`_stacked` with the cycle's compiled kernel per row (the analyzer's products, pivoted
+        factorisation and rank decision, A and its shape, in one call) instead of numpy's stacked linear
+        algebra: the rows it finds redundant are left to the analyzer."""
+        assert _kernel is not None
+        analyzer, robot, model, data = self.analyzer, self.robot, self.model, self.data
+        n, nv, lc = len(q), robot.nv, layout.layout.num_rows
+        winv = np.zeros(nv)
+        winv[robot.actuated_dofs] = analyzer.weighting.inverse_diagonal(robot)
+        base = q[:, :3].copy()
+        qe = q.copy()
+        qe[:, :3] = 0.0  # evaluated with the base at the origin, as compute() does
+        v = np.ascontiguousarray(v)
+        G, GM = np.zeros((4 + lc, nv)), np.empty((4 + lc, nv))  # G's rows 1..3 stay zero: the centroidal form
+        SGc, X, vJPM = np.empty((n, 4 + lc, lc)), np.empty((n, lc, 4)), np.empty((n, 4, nv))
+        A, shape, com = np.empty((n, 3, 3)), np.empty((n, 14)), np.empty((n, 3))
+        computeMinverse, computeJointJacobians = pin.computeMinverse, pin.computeJointJacobians
+        getFrameJacobian, centerOfMass, project = pin.getFrameJacobian, pin.centerOfMass, _kernel.project
+        fills, tolerance, fallback = self._fills_jacobians, analyzer.rank_tolerance, _kernel.FALLBACK
+        rows = tuple((point, fid, slice(4 + r.start, 4 + r.stop)) for point, fid, r in layout.rows)
+        Sjc: Optional[np.ndarray] = None
+        slow = []
+        for i in range(n):
+            qi = qe[i]
+            if not fills:
+                computeJointJacobians(model, data, qi)
+            Minv = computeMinverse(model, data, qi)
+            for point, fid, r in rows:
+                J = getFrameJacobian(model, data, fid, _LWA)
+                G[r] = J[:3] if point else J
+            com[i] = centerOfMass(model, data, _POSITION, False)
+            if Sjc is None:  # E / m, the mass read as the analyzer reads it (the model's now)
+                Sjc = np.ascontiguousarray(layout.Et.T) * (1.0 / data.mass[0])
+            if project(lc, nv, 1, G, Minv, v[i], Sjc, winv, tolerance, ZERO_EIGENVALUE_RTOL, GM, SGc[i], X[i],
+                       vJPM[i], A[i], shape[i]) == fallback:
+                slow.append(i)
+        Pv = vJPM[:, 0]
+        if slow:
+            Pv[slow] = 0.0  # (their numbers are the analyzer's)
+        gravity, nle, gamma = self._drifts(qe, Pv, layout)
+        JPM = vJPM[:, 1:]
+        center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nli,nl->ni", X[:, :, 1:], gamma))
+        Jcv = SGc[:, 0]
+        result = BatchResult(
+            matrix=A, center=center, radii=shape[:, :3], axes=shape[:, 3:12].reshape(n, 3, 3), volume=shape[:, 12],
+            horizontal_area=shape[:, 13], com=com + base, Jtau=JPM[:, :, robot.actuated_dofs],
+            constraint_rows=np.full(n, lc), constraint_rank=np.full(n, lc),
+            contact_velocity_residual=np.sqrt(np.einsum("nl,nl->n", Jcv, Jcv)), valid=np.ones(n, dtype=bool))
+        return result, slow
+
+    def _drifts(self, qe: np.ndarray, Pv: np.ndarray, layout: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(g, h + g, Jcdot v)`` of every row at its projected velocity: ``nonLinearEffects`` per row, and
+        the contact drifts read from its joint accelerations, as the analyzer reads them."""
+        model, data = self.model, self.data
+        n, lc = len(qe), layout.layout.num_rows
+        nle, gamma = np.empty((n, self.robot.nv)), np.empty((n, lc))
         nonLinearEffects, classical = pin.nonLinearEffects, pin.getFrameClassicalAcceleration
         placements = pin.forwardKinematics
         a_gf = data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         for i in range(n):
-            qi, vi = qe[i], Pv[i]
-            nle[i] = nonLinearEffects(model, data, qi, vi)
+            qi = qe[i]
+            nle[i] = nonLinearEffects(model, data, qi, Pv[i])
             # The accelerations at zero qddot less gravity's share (as the analyzer reads them: no second-
             # order pass over the tree at v), gravity added back below; the joints' placements again (this
             # sample's: the first loop's were of the block's last): a zero-order pass, a third of the other's.
@@ -254,14 +325,7 @@ class BatchEvaluator:
                 gi[r] = a.linear if point else a.vector
         gravity = np.asarray(model.gravity.linear, dtype=float)
         gamma += layout.Et.dot(gravity)  # E^T g: g on each contact's linear rows
-        center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
-        radii, axes, volume = principal_axes_stacked(A)
-        result = BatchResult(
-            matrix=A, center=center, radii=radii, axes=axes, volume=volume, horizontal_area=horizontal_areas(A),
-            com=com + base, Jtau=JPM[:, :, robot.actuated_dofs], constraint_rows=np.full(n, lc),
-            constraint_rank=np.full(n, lc), contact_velocity_residual=np.sqrt(np.einsum("nl,nl->n", Jcv, Jcv)),
-            valid=np.ones(n, dtype=bool))
-        return result, slow
+        return gravity, nle, gamma
 
     # ------------------------------------------------------------------ helpers
     def _one(self, result: BatchResult, row: int, q: np.ndarray, v: np.ndarray, contacts: tuple) -> None:

@@ -54,6 +54,16 @@ class ContactFactor:
         self._ldlt, self.rank = None, int(keep.sum())
         self._kept, self._inverse_eigenvalues, self._null = V[:, keep], 1.0 / w[keep], V[:, ~keep]
 
+    @classmethod
+    def of_full_rank(cls, Scc: np.ndarray, rank_tolerance: float) -> "ContactFactor":
+        """The factor of an ``S_cc`` already found of full rank with this tolerance (the cycle kernel's LDLT
+        took the same pivots): Eigen's LDLT is made on the first :meth:`solve`, which only the friction
+        set calls, instead of on every cycle."""
+        factor = cls.__new__(cls)
+        factor.Scc, factor.rank_tolerance, factor.rank = Scc, rank_tolerance, Scc.shape[0]
+        factor._ldlt = factor._kept = factor._inverse_eigenvalues = factor._null = None
+        return factor
+
     def __reduce__(self):
         return (ContactFactor, (self.Scc, self.rank_tolerance))
 
@@ -65,6 +75,9 @@ class ContactFactor:
     def solve(self, R: np.ndarray) -> np.ndarray:
         """``S_cc^+ R`` for ``R`` (l x n or l); with full rank ``S_cc^-1 R``."""
         if self._ldlt is not None:
+            return self._ldlt.solve(R)
+        if self._kept is None and self.rank:  # of_full_rank's: factorised now
+            self._ldlt = eigenpy.LDLT(self.Scc)
             return self._ldlt.solve(R)
         Vk, inverse = self._kept, self._inverse_eigenvalues
         if Vk is None or inverse is None:  # no rows (the two are set together)

@@ -9,9 +9,10 @@ numpy code, which gives the same results to round-off at about 2.3 times the cos
 from __future__ import annotations
 
 import importlib
-import warnings
 from types import ModuleType
 from typing import Optional
+
+from ..core.kernel import usable_build
 
 #: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
 KERNEL_VERSION = 1
@@ -20,12 +21,7 @@ KERNEL_VERSION = 1
 def usable(kernel: Optional[ModuleType]) -> Optional[ModuleType]:
     """``kernel`` if it is a build of the interface this module is written for, else None with a warning
     (a stale build left in place by an older install: its functions take other arguments)."""
-    if kernel is None or getattr(kernel, "VERSION", None) == KERNEL_VERSION:
-        return kernel
-    warnings.warn(f"comanip_ros: {getattr(kernel, '__file__', kernel)} is a build of another version of the zonotope "
-                  f"kernel: it is not used (the numpy code is, about 2.3 x slower); rebuild the package (pip "
-                  f"install, colcon build)", RuntimeWarning, stacklevel=2)
-    return None
+    return usable_build(kernel, KERNEL_VERSION, "the zonotope kernel")
 
 
 _kernel: Optional[ModuleType]

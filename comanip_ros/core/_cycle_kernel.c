@@ -1,0 +1,486 @@
+/* The compiled kernel of core/analyzer.py: one cycle's small dense linear algebra in two calls instead of
+ * about twenty numpy and eigenpy calls on arrays of 3 to 38 x 38 numbers (their call overhead, not their
+ * arithmetic, was most of a cycle's time beside Pinocchio's).
+ *
+ * Each function mirrors a numpy code path of analyzer.py (its module docstring gives the math), which
+ * stays the reference: analyzer.py calls this module when it is built and falls back on its numpy code
+ * otherwise, and wherever a function returns FALLBACK (redundant contacts: a pivot of S_cc below the
+ * relative tolerance, which the eigenvalue pseudo-inverse of the numpy code handles). The tests compare
+ * both paths to round-off on real robots, and both with constrained forward dynamics.
+ *
+ * Arrays are float64, C order, passed as buffers (numpy arrays) with the sizes given; outputs are written
+ * into buffers the caller allocates. Nothing is allocated here.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#if defined(_MSC_VER) && !defined(__clang__)
+#define restrict __restrict /* MSVC's C without /std:c11 */
+#endif
+#ifndef M_PI /* (MSVC without _USE_MATH_DEFINES) math.pi's double */
+#define M_PI 3.14159265358979323846
+#endif
+
+/* The interface's version: analyzer.py uses a build of this file only if its VERSION is the one it was
+ * written for (a stale build left in place by an older install is not). */
+#define VERSION 1
+
+#define FALLBACK (-1)
+
+/* Bounds of the sizes taken (a robot's DoF, its contact rows): the work arrays below are this big. */
+#define MAX_NV 512
+#define MAX_ROWS 64 /* (S_cc's copy is on the stack: 32 kB) */
+
+/* ------------------------------------------------------------------------------------------ buffers */
+
+#define MAX_BUFFERS 16
+
+typedef struct {
+    Py_buffer views[MAX_BUFFERS];
+    int count;
+} Buffers;
+
+static void release(Buffers *b)
+{
+    for (int t = 0; t < b->count; ++t)
+        PyBuffer_Release(&b->views[t]);
+    b->count = 0;
+}
+
+/* The data of a C-contiguous buffer of at least n doubles (writable when asked), or NULL with an error. */
+static double *doubles(Buffers *b, PyObject *object, Py_ssize_t n, int writable, const char *name)
+{
+    if (b->count == MAX_BUFFERS) {
+        PyErr_SetString(PyExc_SystemError, "_cycle_kernel: too many buffers for one call");
+        return NULL;
+    }
+    Py_buffer *view = &b->views[b->count];
+    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
+        return NULL;
+    b->count++;
+    const char *format = view->format ? view->format : "B";
+    if (view->itemsize != (Py_ssize_t)sizeof(double) || !(strcmp(format, "d") == 0 || strcmp(format, "<d") == 0 ||
+                                                        strcmp(format, "=d") == 0 || strcmp(format, "@d") == 0)) {
+        PyErr_Format(PyExc_TypeError, "%s: float64 values needed, the buffer holds '%s'", name, format);
+        return NULL;
+    }
+    if (view->len < n * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd doubles needed, the buffer holds %zd", name, n,
+                     view->len / (Py_ssize_t)sizeof(double));
+        return NULL;
+    }
+    return (double *)view->buf;
+}
+
+static int check_count(Py_ssize_t nargs, Py_ssize_t expected, const char *name)
+{
+    if (nargs != expected) {
+        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", name, expected, nargs);
+        return -1;
+    }
+    return 0;
+}
+
+static int size_arg(PyObject *object, Py_ssize_t smallest, Py_ssize_t largest, const char *name, Py_ssize_t *out)
+{
+    Py_ssize_t value = PyLong_AsSsize_t(object);
+    if (value == -1 && PyErr_Occurred())
+        return -1;
+    if (value < smallest || value > largest) {
+        PyErr_Format(PyExc_ValueError, "%s = %zd: must be in %zd .. %zd", name, value, smallest, largest);
+        return -1;
+    }
+    *out = value;
+    return 0;
+}
+
+static int double_arg(PyObject *object, double *out)
+{
+    double value = PyFloat_AsDouble(object);
+    if (value == -1.0 && PyErr_Occurred())
+        return -1;
+    *out = value;
+    return 0;
+}
+
+/* ------------------------------------------------------------------------------------------ S_cc */
+
+/* Eigen's LDLT (ldlt_inplace<Lower>::unblocked) of the l x l matrix S (row-major; its lower triangle read,
+ * overwritten by L below the diagonal and D on it), with the same pivots in the same order: at step k the
+ * largest remaining diagonal entry (the first of equal ones), which in this left-looking form is the
+ * matrix's own (not yet updated) entry. The contact rows' rank decision of the numpy code (ContactFactor:
+ * every pivot above rank_tolerance times the largest) is then taken on the same pivots. perm gets the
+ * transpositions. Returns 0, or FALLBACK when a pivot is not above the tolerance (or not finite). */
+static int ldlt(double *restrict S, Py_ssize_t l, Py_ssize_t *restrict perm, double rank_tolerance)
+{
+    double temp[MAX_ROWS];
+    for (Py_ssize_t k = 0; k < l; ++k) {
+        Py_ssize_t big = k;
+        double largest = fabs(S[k * l + k]);
+        for (Py_ssize_t i = k + 1; i < l; ++i)
+            if (fabs(S[i * l + i]) > largest) {
+                largest = fabs(S[i * l + i]);
+                big = i;
+            }
+        perm[k] = big;
+        if (big != k) { /* the transposition, on the lower triangle only (as Eigen's) */
+            for (Py_ssize_t j = 0; j < k; ++j) {
+                double t = S[k * l + j];
+                S[k * l + j] = S[big * l + j];
+                S[big * l + j] = t;
+            }
+            for (Py_ssize_t i = big + 1; i < l; ++i) {
+                double t = S[i * l + k];
+                S[i * l + k] = S[i * l + big];
+                S[i * l + big] = t;
+            }
+            double t = S[k * l + k];
+            S[k * l + k] = S[big * l + big];
+            S[big * l + big] = t;
+            for (Py_ssize_t i = k + 1; i < big; ++i) {
+                double u = S[i * l + k];
+                S[i * l + k] = S[big * l + i];
+                S[big * l + i] = u;
+            }
+        }
+        if (k > 0) {
+            double dot = 0.0;
+            for (Py_ssize_t j = 0; j < k; ++j) {
+                temp[j] = S[j * l + j] * S[k * l + j];
+                dot += S[k * l + j] * temp[j];
+            }
+            S[k * l + k] -= dot;
+            for (Py_ssize_t i = k + 1; i < l; ++i) {
+                double s = 0.0;
+                for (Py_ssize_t j = 0; j < k; ++j)
+                    s += S[i * l + j] * temp[j];
+                S[i * l + k] -= s;
+            }
+        }
+        double pivot = S[k * l + k];
+        if (!(pivot > 0.0) || !isfinite(pivot))
+            return FALLBACK;
+        for (Py_ssize_t i = k + 1; i < l; ++i)
+            S[i * l + k] /= pivot;
+    }
+    double largest = 0.0, smallest = INFINITY;
+    for (Py_ssize_t k = 0; k < l; ++k) {
+        largest = S[k * l + k] > largest ? S[k * l + k] : largest;
+        smallest = S[k * l + k] < smallest ? S[k * l + k] : smallest;
+    }
+    return smallest > rank_tolerance * largest ? 0 : FALLBACK;
+}
+
+/* x <- S^-1 x with the factor of ldlt() (x: l values, stride apart). */
+static void ldlt_solve(const double *restrict S, Py_ssize_t l, const Py_ssize_t *restrict perm, double *x,
+                       Py_ssize_t stride)
+{
+    for (Py_ssize_t k = 0; k < l; ++k)
+        if (perm[k] != k) {
+            double t = x[k * stride];
+            x[k * stride] = x[perm[k] * stride];
+            x[perm[k] * stride] = t;
+        }
+    for (Py_ssize_t i = 0; i < l; ++i) { /* L y = P x */
+        double s = x[i * stride];
+        for (Py_ssize_t j = 0; j < i; ++j)
+            s -= S[i * l + j] * x[j * stride];
+        x[i * stride] = s;
+    }
+    for (Py_ssize_t i = 0; i < l; ++i)
+        x[i * stride] /= S[i * l + i];
+    for (Py_ssize_t i = l - 1; i >= 0; --i) { /* L^T z = D^-1 y */
+        double s = x[i * stride];
+        for (Py_ssize_t j = i + 1; j < l; ++j)
+            s -= S[j * l + i] * x[j * stride];
+        x[i * stride] = s;
+    }
+    for (Py_ssize_t k = l - 1; k >= 0; --k)
+        if (perm[k] != k) {
+            double t = x[k * stride];
+            x[k * stride] = x[perm[k] * stride];
+            x[perm[k] * stride] = t;
+        }
+}
+
+/* ------------------------------------------------------------------------------------------ A's shape */
+
+/* Whether the largest-magnitude of (a, b, c) (the first of equal ones) is negative (ellipsoid.py's). */
+static int largest_negative(double a, double b, double c)
+{
+    if (fabs(a) >= fabs(b))
+        return fabs(a) >= fabs(c) ? a < 0.0 : c < 0.0;
+    return fabs(b) >= fabs(c) ? b < 0.0 : c < 0.0;
+}
+
+/* The eigen-decomposition of the symmetric 3 x 3 A (row-major) by cyclic Jacobi rotations: w its
+ * eigenvalues, V (row-major) its eigenvectors as columns, in no order. */
+static void jacobi3(const double *restrict A, double w[3], double V[9])
+{
+    double a[9];
+    memcpy(a, A, sizeof a);
+    a[3] = a[1], a[6] = a[2], a[7] = a[5]; /* the upper triangle's, as A was made */
+    for (int t = 0; t < 9; ++t)
+        V[t] = (t % 4 == 0) ? 1.0 : 0.0;
+    static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+    for (int sweep = 0; sweep < 64; ++sweep) {
+        /* quadratic convergence: the off-diagonal entries are squared each sweep; stop far below round-off */
+        double off = fabs(a[1]) + fabs(a[2]) + fabs(a[5]);
+        double diagonal = fabs(a[0]) + fabs(a[4]) + fabs(a[8]);
+        if (off <= 1e-300 || off <= 1e-24 * diagonal)
+            break;
+        for (int r = 0; r < 3; ++r) {
+            int p = pairs[r][0], q = pairs[r][1];
+            double apq = a[p * 3 + q];
+            if (apq == 0.0)
+                continue;
+            double theta = (a[q * 3 + q] - a[p * 3 + p]) / (2.0 * apq);
+            /* (for |theta| whose square would overflow, t's limit 1 / (2 theta)) */
+            double t = fabs(theta) > 1e150 ? 0.5 / theta
+                                           : (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+            double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
+            for (int k = 0; k < 3; ++k) { /* a <- a J (columns p, q) */
+                double akp = a[k * 3 + p], akq = a[k * 3 + q];
+                a[k * 3 + p] = c * akp - s * akq;
+                a[k * 3 + q] = s * akp + c * akq;
+            }
+            for (int k = 0; k < 3; ++k) { /* a <- J^T a (rows p, q) */
+                double apk = a[p * 3 + k], aqk = a[q * 3 + k];
+                a[p * 3 + k] = c * apk - s * aqk;
+                a[q * 3 + k] = s * apk + c * aqk;
+            }
+            a[p * 3 + q] = a[q * 3 + p] = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                double vkp = V[k * 3 + p], vkq = V[k * 3 + q];
+                V[k * 3 + p] = c * vkp - s * vkq;
+                V[k * 3 + q] = s * vkp + c * vkq;
+            }
+        }
+    }
+    w[0] = a[0], w[1] = a[4], w[2] = a[8];
+}
+
+/* shape = (r1, r2, r3, axes row-major (9), volume, horizontal area) of A, as ellipsoid.py's
+ * principal_axes and horizontal_area give them (descending radii, zero below zero_rtol of the largest
+ * eigenvalue; canonical right-handed axes; the area pi sqrt(det A_xy), zero for a degenerate ellipse). */
+static void shape_of(const double *restrict A, double zero_rtol, double *restrict shape)
+{
+    double w[3], V[9];
+    jacobi3(A, w, V);
+    int order[3] = {0, 1, 2}; /* descending */
+    for (int i = 0; i < 3; ++i)
+        for (int j = i + 1; j < 3; ++j)
+            if (w[order[j]] > w[order[i]]) {
+                int t = order[i];
+                order[i] = order[j];
+                order[j] = t;
+            }
+    double w1 = w[order[0]], w2 = w[order[1]], w3 = w[order[2]];
+    double floor = zero_rtol * w1 > 0.0 ? zero_rtol * w1 : 0.0;
+    double r1 = w1 > floor ? sqrt(w1) : 0.0, r2 = w2 > floor ? sqrt(w2) : 0.0, r3 = w3 > floor ? sqrt(w3) : 0.0;
+    double a1 = V[order[0]], b1 = V[3 + order[0]], c1 = V[6 + order[0]];
+    double a2 = V[order[1]], b2 = V[3 + order[1]], c2 = V[6 + order[1]];
+    double a3 = V[order[2]], b3 = V[3 + order[2]], c3 = V[6 + order[2]];
+    if (largest_negative(a1, b1, c1))
+        a1 = -a1, b1 = -b1, c1 = -c1;
+    if (largest_negative(a2, b2, c2))
+        a2 = -a2, b2 = -b2, c2 = -c2;
+    if ((b1 * c2 - c1 * b2) * a3 + (c1 * a2 - a1 * c2) * b3 + (a1 * b2 - b1 * a2) * c3 < 0.0)
+        a3 = -a3, b3 = -b3, c3 = -c3;
+    const double axes[9] = {a1, a2, a3, b1, b2, b3, c1, c2, c3};
+    shape[0] = r1, shape[1] = r2, shape[2] = r3;
+    memcpy(shape + 3, axes, sizeof axes);
+    shape[12] = 4.0 / 3.0 * M_PI * r1 * r2 * r3;
+    /* the horizontal projection's area (ellipsoid.py's _xy_eigenvalues_and_area) */
+    double a = A[0], b = A[1], c = A[4];
+    double mean = 0.5 * (a + c), spread = hypot(0.5 * (a - c), b);
+    double major = mean + spread > 0.0 ? mean + spread : 0.0, minor = mean - spread > 0.0 ? mean - spread : 0.0;
+    double det = a * c - b * b;
+    shape[13] = minor <= zero_rtol * major ? 0.0 : M_PI * sqrt(det > 0.0 ? det : 0.0);
+}
+
+/* ------------------------------------------------------------------------------------------ the cycle */
+
+PyDoc_STRVAR(project_doc,
+"project(l, nv, centroidal, G, Minv, v, Sjc, winv, rank_tolerance, zero_rtol, GM, SGc, X, vJPM, A, shape) -> int\n\n"
+"The configuration-dependent part of a cycle with l > 0 contact rows (analyzer.py's numpy code):\n"
+"GM = [v; J M^-1 or 0; Jc M^-1] from G = [-; J or 0; Jc] ((4 + l) x nv) and M^-1; SGc = GM Jc^T\n"
+"((4 + l) x l; with centroidal its rows 1..3 are Sjc = E / m instead); S_cc = SGc[4:] factorised as\n"
+"Eigen's LDLT; X = S_cc^-1 SGc[:4]^T (l x 4); vJPM = GM[:4] - X^T Jc M^-1 (rows [(P v)^T; J P M^-1]);\n"
+"A = (J P M^-1) diag(winv) (J P M^-1)^T; shape = (radii, axes, volume, horizontal area) of A.\n"
+"Returns l, or FALLBACK with GM and SGc written (redundant contacts: the numpy code goes on from them).");
+
+static PyObject *project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    Buffers b = {.count = 0};
+    PyObject *result = NULL;
+    if (check_count(nargs, 16, "project") < 0)
+        return NULL;
+    Py_ssize_t l, nv, centroidal;
+    double rank_tolerance, zero_rtol;
+    if (size_arg(args[0], 1, MAX_ROWS, "l", &l) < 0 || size_arg(args[1], 1, MAX_NV, "nv", &nv) < 0 ||
+        size_arg(args[2], 0, 1, "centroidal", &centroidal) < 0 || double_arg(args[8], &rank_tolerance) < 0 ||
+        double_arg(args[9], &zero_rtol) < 0)
+        return NULL;
+    const Py_ssize_t n = 4 + l;
+    double *G = doubles(&b, args[3], n * nv, 0, "G");
+    double *Minv = G ? doubles(&b, args[4], nv * nv, 0, "Minv") : NULL;
+    double *v = Minv ? doubles(&b, args[5], nv, 0, "v") : NULL;
+    double *Sjc = v ? doubles(&b, args[6], centroidal ? 3 * l : 0, 0, "Sjc") : NULL;
+    double *winv = Sjc ? doubles(&b, args[7], nv, 0, "winv") : NULL;
+    double *GM = winv ? doubles(&b, args[10], n * nv, 1, "GM") : NULL;
+    double *SGc = GM ? doubles(&b, args[11], n * l, 1, "SGc") : NULL;
+    double *X = SGc ? doubles(&b, args[12], l * 4, 1, "X") : NULL;
+    double *vJPM = X ? doubles(&b, args[13], 4 * nv, 1, "vJPM") : NULL;
+    double *A = vJPM ? doubles(&b, args[14], 9, 1, "A") : NULL;
+    double *shape = A ? doubles(&b, args[15], 14, 1, "shape") : NULL;
+    if (!shape)
+        goto done;
+    const double *Jc = G + 4 * nv;
+    /* GM's rows: G's rows times M^-1, a contact row's zero entries (the other limbs' columns) skipped */
+    memcpy(GM, v, (size_t)nv * sizeof(double));
+    for (Py_ssize_t r = 1; r < n; ++r) {
+        double *restrict out = GM + r * nv;
+        memset(out, 0, (size_t)nv * sizeof(double));
+        if (centroidal && r < 4)
+            continue;
+        const double *row = G + r * nv;
+        for (Py_ssize_t k = 0; k < nv; ++k) {
+            const double a = row[k];
+            if (a == 0.0)
+                continue;
+            const double *restrict m = Minv + k * nv;
+            for (Py_ssize_t j = 0; j < nv; ++j)
+                out[j] += a * m[j];
+        }
+    }
+    /* SGc = GM Jc^T over each contact row's nonzero columns (S_cc's upper triangle mirrored from its lower
+     * one, which the LDLT reads) */
+    for (Py_ssize_t c = 0; c < l; ++c) {
+        const double *restrict jc = Jc + c * nv;
+        Py_ssize_t columns[MAX_NV], count = 0;
+        for (Py_ssize_t k = 0; k < nv; ++k)
+            if (jc[k] != 0.0)
+                columns[count++] = k;
+        for (Py_ssize_t r = 0; r < n; ++r) {
+            if (centroidal && r >= 1 && r < 4) {
+                SGc[r * l + c] = Sjc[(r - 1) * l + c];
+                continue;
+            }
+            if (r >= 4 && c > r - 4) /* mirrored below */
+                continue;
+            const double *restrict g = GM + r * nv;
+            double s = 0.0;
+            for (Py_ssize_t t = 0; t < count; ++t)
+                s += g[columns[t]] * jc[columns[t]];
+            SGc[r * l + c] = s;
+        }
+    }
+    for (Py_ssize_t i = 0; i < l; ++i)
+        for (Py_ssize_t j = i + 1; j < l; ++j)
+            SGc[(4 + i) * l + j] = SGc[(4 + j) * l + i];
+    double S[MAX_ROWS * MAX_ROWS];
+    Py_ssize_t perm[MAX_ROWS];
+    memcpy(S, SGc + 4 * l, (size_t)(l * l) * sizeof(double));
+    if (ldlt(S, l, perm, rank_tolerance) == FALLBACK) {
+        result = PyLong_FromLong(FALLBACK);
+        goto done;
+    }
+    /* X = S_cc^-1 SGc[:4]^T */
+    for (Py_ssize_t c = 0; c < l; ++c)
+        for (Py_ssize_t r = 0; r < 4; ++r)
+            X[c * 4 + r] = SGc[r * l + c];
+    for (Py_ssize_t r = 0; r < 4; ++r)
+        ldlt_solve(S, l, perm, X + r, 4);
+    /* vJPM = GM[:4] - X^T (Jc M^-1) */
+    memcpy(vJPM, GM, (size_t)(4 * nv) * sizeof(double));
+    for (Py_ssize_t c = 0; c < l; ++c) {
+        const double *restrict jcm = GM + (4 + c) * nv;
+        for (Py_ssize_t r = 0; r < 4; ++r) {
+            const double x = X[c * 4 + r];
+            double *restrict out = vJPM + r * nv;
+            for (Py_ssize_t j = 0; j < nv; ++j)
+                out[j] -= x * jcm[j];
+        }
+    }
+    /* A = (JPM diag(winv)) JPM^T, symmetric */
+    const double *JPM = vJPM + nv;
+    for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j) {
+            double s = 0.0;
+            for (Py_ssize_t k = 0; k < nv; ++k)
+                s += JPM[i * nv + k] * winv[k] * JPM[j * nv + k];
+            A[i * 3 + j] = A[j * 3 + i] = s;
+        }
+    shape_of(A, zero_rtol, shape);
+    result = PyLong_FromSsize_t(l);
+done:
+    release(&b);
+    return result;
+}
+
+PyDoc_STRVAR(center_doc,
+"center(l, nv, JPM, nle, X, gamma, base, out) -> None\n\n"
+"out = base - (JPM nle + K gamma), K = X[:, 1:]^T: the ellipsoid's centre cddot_vg (analyzer.py).");
+
+static PyObject *center(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    Buffers b = {.count = 0};
+    PyObject *result = NULL;
+    if (check_count(nargs, 8, "center") < 0)
+        return NULL;
+    Py_ssize_t l, nv;
+    if (size_arg(args[0], 1, MAX_ROWS, "l", &l) < 0 || size_arg(args[1], 1, MAX_NV, "nv", &nv) < 0)
+        return NULL;
+    double *JPM = doubles(&b, args[2], 3 * nv, 0, "JPM");
+    double *nle = JPM ? doubles(&b, args[3], nv, 0, "nle") : NULL;
+    double *X = nle ? doubles(&b, args[4], l * 4, 0, "X") : NULL;
+    double *gamma = X ? doubles(&b, args[5], l, 0, "gamma") : NULL;
+    double *base = gamma ? doubles(&b, args[6], 3, 0, "base") : NULL;
+    double *out = base ? doubles(&b, args[7], 3, 1, "out") : NULL;
+    if (!out)
+        goto done;
+    for (int i = 0; i < 3; ++i) {
+        double s = 0.0, t = 0.0;
+        for (Py_ssize_t k = 0; k < nv; ++k)
+            s += JPM[i * nv + k] * nle[k];
+        for (Py_ssize_t c = 0; c < l; ++c)
+            t += X[c * 4 + 1 + i] * gamma[c];
+        out[i] = base[i] - (s + t);
+    }
+    result = Py_NewRef(Py_None);
+done:
+    release(&b);
+    return result;
+}
+
+/* ------------------------------------------------------------------------------------------ module */
+
+static PyMethodDef methods[] = {
+    {"project", (PyCFunction)(void (*)(void))project, METH_FASTCALL, project_doc},
+    {"center", (PyCFunction)(void (*)(void))center, METH_FASTCALL, center_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_cycle_kernel",
+    "The compiled kernel of comanip_ros.core.analyzer (optional: the numpy code is the reference).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__cycle_kernel(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (!m)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "VERSION", VERSION) < 0 || PyModule_AddIntConstant(m, "FALLBACK", FALLBACK) < 0 ||
+        PyModule_AddIntConstant(m, "MAX_NV", MAX_NV) < 0 || PyModule_AddIntConstant(m, "MAX_ROWS", MAX_ROWS) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -1,0 +1,156 @@
+"""The cycle's compiled kernel (``core/_cycle_kernel.c``) against the analyzer's numpy code, its reference:
+every number of the same evaluations, to round-off, on real robots, with the hand-over to the numpy code
+where contacts are redundant checked to happen. The truth tests (test_truth.py, test_redundant.py, ...)
+check both against constrained forward dynamics: they run with the kernel where it is built, and the CI
+leg without a compiler runs them on the numpy code.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from comanip_ros import Contact, ManipulabilityAnalyzer
+from comanip_ros.core import analyzer as analyzer_module
+from comanip_ros.core import kernel as kernel_module
+from comanip_ros.core.robots import PRESETS
+from conftest import require_cycle_kernel
+from oracle import consistent_velocity, kkt_com_acceleration
+from states import robot_states
+
+#: Relative agreement of the two codes (to each quantity's size): their sums run in other orders.
+RTOL = 1e-12
+
+FIELDS = ("matrix", "center", "radii", "axes", "volume", "Jtau", "horizontal_area", "com", "contact_velocity",
+          "constraint_rank")
+
+
+@pytest.fixture(autouse=True)
+def statuses(monkeypatch) -> list:
+    """The kernel's ``project`` with each call's status recorded (the number of rows, or FALLBACK)."""
+    require_cycle_kernel()
+    calls: list = []
+    project = analyzer_module._project
+
+    def recorded(*args):
+        status = project(*args)
+        calls.append(status)
+        return status
+    monkeypatch.setattr(analyzer_module, "_project", recorded)
+    return calls
+
+
+def numpy_analyzer(monkeypatch, *args, **kwargs) -> ManipulabilityAnalyzer:
+    """An analyzer whose layouts go to the numpy code (the kernel is taken per layout, when it is made)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(analyzer_module, "_project", None)
+        analyzer = ManipulabilityAnalyzer(*args, **kwargs)
+        analyzer.compute(np.asarray(args[0].neutral()))  # the default layout's buffers made here
+    return analyzer
+
+
+def assert_same(kernel_result, numpy_result) -> None:
+    for name in FIELDS:
+        got, want = np.asarray(getattr(kernel_result, name), float), np.asarray(getattr(numpy_result, name), float)
+        scale = max(float(np.abs(want).max(initial=0.0)), 1e-300)
+        if name == "contact_velocity":  # Jc v of a consistent v is round-off of |v|'s size
+            scale = max(scale, float(np.abs(numpy_result.v).max()))
+        np.testing.assert_allclose(got, want, rtol=0, atol=RTOL * scale, err_msg=name)
+    k, n = kernel_result.dynamics, numpy_result.dynamics
+    for name in ("v", "gamma", "nle", "Minv", "Jc"):
+        want = getattr(n, name)
+        np.testing.assert_allclose(getattr(k, name), want, rtol=0, atol=RTOL * max(np.abs(want).max(), 1e-300),
+                                   err_msg=f"dynamics.{name}")
+    for got, want in zip(k.contact_wrench_map()[:2], n.contact_wrench_map()[:2]):  # the factor's solve
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("name", [n for n, p in PRESETS.items() if p.contacts])
+def test_every_preset_equals_the_numpy_code(robots, name, rng, monkeypatch, statuses):
+    robot, contacts = robots[name], PRESETS[name].contacts
+    compiled = ManipulabilityAnalyzer(robot, contacts)
+    reference = numpy_analyzer(monkeypatch, robot, contacts)
+    for _, _, q, v in robot_states(robots, name, rng, 6):
+        v = v + 0.2 * rng.normal(size=robot.nv)  # a measured velocity, not quite consistent: projected
+        statuses.clear()
+        got = compiled.compute(q, v)
+        assert statuses == [sum(c.rows for c in got.contacts)], "the kernel did not evaluate this state"
+        want = reference.compute(q, v)
+        assert statuses == [sum(c.rows for c in got.contacts)], "the numpy analyzer called the kernel"
+        assert_same(got, want)
+
+
+def test_a_fixed_base_in_contact_takes_the_general_form(monkeypatch, rng, statuses):
+    """A fixed base with a contact: the CoM Jacobian's rows (not the centroidal E / m) in the kernel."""
+    robot = PRESETS["panda"].load()
+    contacts = (Contact("panda_link8", "point"),)
+    compiled, reference = ManipulabilityAnalyzer(robot, contacts), numpy_analyzer(monkeypatch, robot, contacts)
+    for _ in range(4):
+        q = robot.random_configuration(rng)
+        v = rng.normal(size=robot.nv)
+        statuses.clear()
+        got, want = compiled.compute(q, v), reference.compute(q, v)
+        assert statuses == [3]
+        assert_same(got, want)
+        tau = rng.uniform(-1, 1, robot.num_actuated) * robot.effort_limits
+        truth = kkt_com_acceleration(robot, contacts, q, got.dynamics.v, tau)
+        np.testing.assert_allclose(got.Jtau @ tau + got.center, truth, rtol=1e-9, atol=1e-9 * np.linalg.norm(truth))
+
+
+def test_redundant_contacts_are_handed_to_the_numpy_code(robots, rng, monkeypatch, statuses):
+    """The same contact twice: a pivot of S_cc at round-off, so the kernel returns FALLBACK and the numpy
+    code's eigenvalue pseudo-inverse goes on from the products the kernel made."""
+    robot = robots["go2"]
+    feet = PRESETS["go2"].contacts
+    contacts = feet + feet[:1]
+    compiled, reference = ManipulabilityAnalyzer(robot, contacts), numpy_analyzer(monkeypatch, robot, contacts)
+    for _ in range(3):
+        q = robot.random_configuration(rng)
+        v = consistent_velocity(robot, feet, q, rng)
+        statuses.clear()
+        got = compiled.compute(q, v)
+        assert statuses == [analyzer_module._FALLBACK]
+        assert got.constraint_rank == 12 < got.constraint_rows == 15
+        assert_same(got, reference.compute(q, v))
+
+
+def test_the_joint_acceleration_weighting_stays_numpy(robots, rng, statuses):
+    """A non-diagonal weighting (eq. 21) is the numpy code's alone."""
+    robot = robots["talos"]
+    analyzer = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts, "joint_accelerations")
+    analyzer.compute(PRESETS["talos"].standing_configuration(robot))
+    assert statuses == []
+
+
+def test_the_kernel_refuses_sizes_beyond_its_bounds():
+    """Sizes it was not written for are refused with an error naming them."""
+    kernel = kernel_module.kernel
+    arrays = [np.zeros(4)] * 11
+    with pytest.raises(ValueError, match="l = 0"):
+        kernel.project(0, 3, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+    with pytest.raises(ValueError, match="nv = 100000"):
+        kernel.project(3, 100000, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+    with pytest.raises(ValueError, match="G: 56 doubles needed"):
+        kernel.project(3, 8, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+    with pytest.raises(TypeError, match="float64"):
+        kernel.center(1, 1, np.zeros(3, np.float32), *arrays[:5])
+
+
+def test_more_contact_rows_than_the_kernel_takes_go_to_the_numpy_code(robots, statuses):
+    """A layout of more rows than the kernel's bound (eleven surface contacts, 66 rows) is not passed to it."""
+    robot = robots["talos"]
+    contacts = PRESETS["talos"].contacts[:1] * 11
+    assert 6 * len(contacts) > kernel_module.kernel.MAX_ROWS
+    e = ManipulabilityAnalyzer(robot, contacts).compute(PRESETS["talos"].standing_configuration(robot))
+    assert statuses == [] and e.constraint_rank == 6 and np.all(np.isfinite(e.matrix))
+
+
+def test_a_stale_build_is_not_used():
+    """A build of another interface version (left by an older install) is refused, with a warning."""
+    stale = types.ModuleType("_cycle_kernel")
+    stale.VERSION, stale.__file__ = kernel_module.KERNEL_VERSION + 1, "stale.so"  # type: ignore[attr-defined]
+    with pytest.warns(RuntimeWarning, match="stale.so is a build of another version of the cycle kernel"):
+        assert kernel_module.usable(stale) is None
+    assert kernel_module.usable(kernel_module.kernel) is kernel_module.kernel and kernel_module.usable(None) is None
