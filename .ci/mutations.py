@@ -31,6 +31,7 @@ import re
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -154,6 +155,16 @@ MUTATIONS = (
     Mutation("batch: the last Jc column of the contacts' support left out", "core/batch.py",
              "                last = max(last, joint.idx_v + joint.nv)", "                last = max(last, joint.idx_v)",
              kernel=False, tests=("test/test_batch.py",)),
+    # The cycle's compiled kernel: the copy's kernel built again from the mutated C file (_build_kernel).
+    Mutation("cycle kernel (C): sign of the contact drift K Jcdot v in the centre", "core/_cycle_kernel.c",
+             "out[i] = base[i] - (s + t);", "out[i] = base[i] - (s - t);",
+             tests=("test/test_truth.py", "test/test_dynamics.py")),
+    Mutation("cycle kernel (C): the LDLT solve without D^-1", "core/_cycle_kernel.c",
+             "        x[i * stride] /= S[i * l + i];\n", "        x[i * stride] /= 1.0;\n",
+             tests=("test/test_truth.py", "test/test_dynamics.py")),
+    Mutation("cycle kernel (C): horizontal area of the x-z plane", "core/_cycle_kernel.c",
+             "double a = A[0], b = A[1], c = A[4];", "double a = A[0], b = A[2], c = A[8];",
+             tests=("test/test_truth.py", "test/test_dynamics.py")),
     Mutation("bag block: the torque-limit set's numbers not put in the rows", "bag/evaluation.py",
              "        if self.feasible_set is FeasibleSet.TORQUE:\n            for name, j in self._set:\n"
              "                self.numbers[index, j]",
@@ -194,7 +205,24 @@ def _apply(package: Path, mutation: Mutation) -> str:
     if count != 1:
         return f"its text matches {count} times in comanip_ros/{mutation.path} (must be exactly once): update the mutation"
     target.write_text(text.replace(mutation.old, mutation.new))
+    if target.suffix == ".c":
+        return _build_kernel(target)
     return "" if mutation.kernel else _kernel_off(package)
+
+
+def _build_kernel(source: Path) -> str:
+    """The copy's extension module built again from its mutated ``source`` (the flags of setup.py's
+    BuildExt, with Python's headers); a problem's description, or '' when built."""
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    target = source.with_name(source.stem + suffix)
+    for old in source.parent.glob(source.stem + ".*"):
+        if old.suffix in (".so", ".pyd"):
+            old.unlink()
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()
+    command = [*compiler, "-O3", "-ffp-contract=off", "-fwrapv", "-DNDEBUG", "-fPIC", "-shared",
+               f"-I{sysconfig.get_paths()['include']}", str(source), "-o", str(target), "-lm"]
+    built = subprocess.run(command, capture_output=True, text=True)
+    return "" if built.returncode == 0 else f"the mutated kernel does not build: {built.stderr.strip()[-300:]}"
 
 
 def _kernel_off(package: Path) -> str:

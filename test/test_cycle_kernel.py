@@ -72,8 +72,10 @@ def test_every_preset_equals_the_numpy_code(robots, name, rng, monkeypatch, stat
     robot, contacts = robots[name], PRESETS[name].contacts
     compiled = ManipulabilityAnalyzer(robot, contacts)
     reference = numpy_analyzer(monkeypatch, robot, contacts)
-    for _, _, q, v in robot_states(robots, name, rng, 6):
-        v = v + 0.2 * rng.normal(size=robot.nv)  # a measured velocity, not quite consistent: projected
+    states = [q for _, _, q, _ in robot_states(robots, name, rng, 6)]
+    states += [robot.random_configuration(rng) for _ in range(6)]  # any posture: the axes point anywhere
+    for q in states:
+        v = 0.3 * rng.normal(size=robot.nv)  # a measured velocity, not consistent with the contacts: projected
         statuses.clear()
         got = compiled.compute(q, v)
         assert statuses == [sum(c.rows for c in got.contacts)], "the kernel did not evaluate this state"
