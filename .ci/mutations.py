@@ -147,7 +147,7 @@ MUTATIONS = (
              'np.einsum("nij,nj->ni", JPM, nle) - np.einsum("nli,nl->ni", X[:, :, 1:], gamma))',
              tests=("test/test_batch.py",)),
     Mutation("batch: gravity not added back to the drift read from nonLinearEffects", "core/batch.py",
-             "        gamma += layout.Et.dot(gravity)", "        gamma += 0.0",
+             "        gamma += layout.Et.dot(gravity)\n", "        gamma += 0.0\n",
              tests=("test/test_batch.py",)),
     Mutation("batch: the velocity not projected onto the contacts", "core/batch.py",
              'Pv = v - np.einsum("nlv,nl->nv"', 'Pv = v - 0.0 * np.einsum("nlv,nl->nv"', kernel=False,

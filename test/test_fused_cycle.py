@@ -163,3 +163,29 @@ def test_reused_buffers_carry_nothing_between_weightings_and_contacts(robots, rn
         np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field), err_msg=field)
     np.testing.assert_array_equal(again.dynamics.gamma, fresh.dynamics.gamma)
     np.testing.assert_array_equal(again.dynamics.Jc, fresh.dynamics.Jc)
+
+
+@pytest.mark.parametrize("name", ["talos", "go2"])
+def test_the_batch_does_each_pass_once_per_row(name, pinocchio_calls, robots, rng):
+    """A block of N rows: per row one ``computeMinverse``, one pass at the velocity and per contact one frame
+    Jacobian and one drift; with the cycle's compiled kernel each row's passes run back to back, so no
+    placements are computed again (numpy's stacked form does once per row: its second loop's)."""
+    from comanip_ros.core import kernel
+    from comanip_ros.core.batch import BatchEvaluator
+
+    robot, contacts = robots[name], PRESETS[name].contacts
+    evaluator = BatchEvaluator(ManipulabilityAnalyzer(robot, contacts))
+    n = 5
+    q = np.array([robot.random_configuration(rng) for _ in range(n)])
+    v = 0.3 * rng.normal(size=(n, robot.nv))
+    evaluator.evaluate(q[:1], v[:1])  # the layout resolved
+    pinocchio_calls.clear()
+    result = evaluator.evaluate(q, v)
+    assert result.valid.all()
+    calls = dict(pinocchio_calls)
+    assert calls.get("computeMinverse") == n and "crba" not in calls, calls
+    assert [k for k in calls if k in VELOCITY_PASSES] == ["nonLinearEffects"] and calls["nonLinearEffects"] == n, calls
+    for read in ("getFrameJacobian", "getFrameClassicalAcceleration"):
+        assert sorted(k[1] for k, c in calls.items() if isinstance(k, tuple) and k[0] == read for _ in range(c)) \
+            == sorted(robot.frame_id(c.frame) for c in contacts for _ in range(n)), calls
+    assert calls.get("forwardKinematics(q)", 0) == (0 if kernel.compiled() else n), calls

@@ -146,6 +146,7 @@ class BatchEvaluator:
         self.robot, self.model = robot, robot.model
         self.data = robot.model.createData()
         self._fills_jacobians = minverse_fills_jacobians(robot.model)
+        self._a_gf = self.data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         self._layouts: dict[tuple, _Layout] = {}
         self._unit_blocks = _unit_blocks(robot.model)  # None: a joint normalised another way
 
@@ -273,8 +274,10 @@ class BatchEvaluator:
         fills, tolerance, fallback = self._fills_jacobians, analyzer.rank_tolerance, _kernel.FALLBACK
         rows = tuple((point, fid, slice(4 + r.start, 4 + r.stop)) for point, fid, r in layout.rows)
         Sjc: Optional[np.ndarray] = None
+        nle, gamma = np.zeros((n, nv)), np.zeros((n, lc))
+        drift_row = self._drift_row
         slow = []
-        for i in range(n):
+        for i in range(n):  # each row's passes back to back, as the analyzer's (its placements stay the row's)
             qi = qe[i]
             if not fills:
                 computeJointJacobians(model, data, qi)
@@ -287,11 +290,10 @@ class BatchEvaluator:
                 Sjc = np.ascontiguousarray(layout.Et.T) * (1.0 / data.mass[0])
             if project(lc, nv, 1, G, Minv, v[i], Sjc, winv, tolerance, ZERO_EIGENVALUE_RTOL, GM, SGc[i], X[i],
                        vJPM[i], A[i], shape[i]) == fallback:
-                slow.append(i)
-        Pv = vJPM[:, 0]
-        if slow:
-            Pv[slow] = 0.0  # (their numbers are the analyzer's)
-        gravity, nle, gamma = self._drifts(qe, Pv, layout)
+                slow.append(i)  # (its numbers are the analyzer's)
+            else:
+                nle[i] = drift_row(qi, vJPM[i, 0], gamma[i], layout.rows)
+        gravity = self._gravity_added(gamma, layout)
         JPM = vJPM[:, 1:]
         center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nli,nl->ni", X[:, :, 1:], gamma))
         Jcv = SGc[:, 0]
@@ -303,29 +305,35 @@ class BatchEvaluator:
         return result, slow
 
     def _drifts(self, qe: np.ndarray, Pv: np.ndarray, layout: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(g, h + g, Jcdot v)`` of every row at its projected velocity: ``nonLinearEffects`` per row, and
-        the contact drifts read from its joint accelerations, as the analyzer reads them."""
-        model, data = self.model, self.data
-        n, lc = len(qe), layout.layout.num_rows
-        nle, gamma = np.empty((n, self.robot.nv)), np.empty((n, lc))
-        nonLinearEffects, classical = pin.nonLinearEffects, pin.getFrameClassicalAcceleration
-        placements = pin.forwardKinematics
-        a_gf = data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
+        """``(g, h + g, Jcdot v)`` of every row at its projected velocity (:meth:`_drift_row` per row)."""
+        n = len(qe)
+        nle, gamma = np.empty((n, self.robot.nv)), np.empty((n, layout.layout.num_rows))
+        model, data, placements, drift_row = self.model, self.data, pin.forwardKinematics, self._drift_row
         for i in range(n):
             qi = qe[i]
-            nle[i] = nonLinearEffects(model, data, qi, Pv[i])
-            # The accelerations at zero qddot less gravity's share (as the analyzer reads them: no second-
-            # order pass over the tree at v), gravity added back below; the joints' placements again (this
-            # sample's: the first loop's were of the block's last): a zero-order pass, a third of the other's.
+            # the joints' placements again (this sample's: the first loop's were of the block's last): a
+            # zero-order pass, a third of the other's
             placements(model, data, qi)
-            data.a = a_gf
-            gi = gamma[i]
-            for point, fid, r in layout.rows:
-                a = classical(model, data, fid, _LWA)
-                gi[r] = a.linear if point else a.vector
-        gravity = np.asarray(model.gravity.linear, dtype=float)
-        gamma += layout.Et.dot(gravity)  # E^T g: g on each contact's linear rows
-        return gravity, nle, gamma
+            nle[i] = drift_row(qi, Pv[i], gamma[i], layout.rows)
+        return self._gravity_added(gamma, layout), nle, gamma
+
+    def _drift_row(self, qi: np.ndarray, vi: np.ndarray, gi: np.ndarray, rows: tuple) -> np.ndarray:
+        """``h + g`` at ``(qi, vi)`` (``nonLinearEffects``), and into ``gi`` the contact drifts less gravity
+        (:meth:`_gravity_added` adds it back), read from its joint accelerations as the analyzer reads them:
+        no second-order pass over the tree at ``v``. The Data's placements must be those of ``qi``."""
+        model, data = self.model, self.data
+        nle = pin.nonLinearEffects(model, data, qi, vi)
+        data.a = self._a_gf  # the accelerations at zero qddot less gravity's share
+        for point, fid, r in rows:
+            a = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            gi[r] = a.linear if point else a.vector
+        return nle
+
+    def _gravity_added(self, gamma: np.ndarray, layout: _Layout) -> np.ndarray:
+        """``g``, added back to the drifts ``gamma`` (N x l) in place: ``E^T g`` on each contact's linear rows."""
+        gravity = np.asarray(self.model.gravity.linear, dtype=float)
+        gamma += layout.Et.dot(gravity)
+        return gravity
 
     # ------------------------------------------------------------------ helpers
     def _one(self, result: BatchResult, row: int, q: np.ndarray, v: np.ndarray, contacts: tuple) -> None:
