@@ -7,10 +7,17 @@ and yields their messages in log-time order with their time (s from the bag's st
 as it comes (a corrupt or truncated bag, a timestamp that is not one). The replay (replay.py) takes
 them through the pipeline; at the end :meth:`BagInputs.account` compares the messages read with the
 bag's metadata.
+
+An mcap bag's chunks are read here (:func:`mcap_chunks`), not through rosbags' message iterator,
+which builds a few Python objects per record and merges the chunks through a heap: about three
+times as long per message. The same records in the same order, or rosbags' own reading wherever
+anything differs from a plain bag (a chunk that does not parse cleanly is read by rosbags, so a
+damaged one raises or is cut short as it would there).
 """
 
 from __future__ import annotations
 
+import struct
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator, Optional
@@ -112,6 +119,100 @@ def topic_roles(reader, config: PipelineConfig, need_description: bool, summary:
     return roles
 
 
+_RECORD = struct.Struct("<BQ")  # an mcap record's opcode and length
+_MESSAGE = struct.Struct("<HIQ")  # a Message record's channel id, sequence, log time (publish time unread)
+_MESSAGE_HEADER = 22  # channel id, sequence, log time, publish time: the bytes before the data
+
+
+def mcap_chunks(reader, connections: list) -> Optional[Iterator[tuple[list, list, list]]]:
+    """The messages of ``connections`` of an open rosbags ``reader`` of mcap storage, a chunk at a time:
+    ``(connections, log times in ns, raw CDR bytes)``, what ``reader.messages(connections)`` yields in its
+    order. None when the bag is not read this way (sqlite3, per-message compression, no chunk index,
+    chunks whose times overlap, a rosbags without these internals): then read it with rosbags."""
+    if not connections:  # (rosbags reads every connection then)
+        return None
+    try:
+        from rosbags.rosbag2.reader import DirectoryReader
+        from rosbags.rosbag2.storage_mcap import McapReader, decompress, msgsrc, read_exact
+
+        storage = reader.storage
+        if isinstance(storage, McapReader):
+            plans = [(storage, {c.id: c for c in connections})]
+        elif isinstance(storage, DirectoryReader) and storage.metadata.compression_mode != "message":
+            plans = [(part, _connection_map(part, connections)) for part in storage.storages]
+        else:
+            return None
+        sources = []
+        for part, channels in plans:
+            if not isinstance(part, McapReader) or not part.chunks or part.bio is None:
+                return None
+            chunks = sorted((c for c in part.chunks if any(c.channel_count.get(cid, 0) for cid in channels)),
+                            key=lambda c: c.message_start_time)
+            # rosbags merges the chunks by time: in sequence when none starts before the last one's end
+            if any(b.message_start_time <= a.message_end_time for a, b in zip(chunks, chunks[1:])):
+                return None
+            sources.append((part.bio, chunks, channels))
+    except (ImportError, AttributeError, TypeError):
+        return None
+
+    def chunk(bio, info, channels: dict) -> tuple[list, list, list]:
+        try:
+            return _chunk_messages(bio, info, channels, decompress, read_exact)
+        except Exception:  # noqa: BLE001 - anything irregular: rosbags' reading decides (raises, or cuts short)
+            found = [m for m in msgsrc(info, channels, info.message_start_time, info.message_end_time + 1, bio)
+                     if m.offset]
+            return [m.connection for m in found], [m.timestamp for m in found], [m.data for m in found]
+
+    def chunks() -> Iterator[tuple[list, list, list]]:
+        for bio, infos, channels in sources:
+            for info in infos:
+                yield chunk(bio, info, channels)
+
+    return chunks()
+
+
+def _connection_map(storage, connections: list) -> dict:
+    """storage connection id -> the reader's connection, as rosbags' DirectoryReader.messages matches them."""
+    found = {}
+    for x in storage.connections:
+        for y in connections:
+            if (y.topic == x.topic and y.msgtype == x.msgtype and y.ext == x.ext
+                    and (not x.digest or not y.digest or y.digest == x.digest)):
+                found[x.id] = y
+                break
+    return found
+
+
+def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> tuple[list, list, list]:
+    """One chunk's messages of ``channels`` in log-time order, read as rosbags' ``msgsrc`` reads them
+    (records of the chunk's time range only); :raises ValueError: where its reading would differ."""
+    bio.seek(info.chunk_start_offset + 9 + 24)
+    (crc,) = struct.unpack("<I", read_exact(bio, 4))
+    bio.seek(info.chunk_start_offset + 9 + 40 + len(info.compression))
+    data = decompress(read_exact(bio, info.compressed_size), info.compression, info.uncompressed_size, crc)
+    start, stop = info.message_start_time, info.message_end_time + 1
+    record, message = _RECORD.unpack_from, _MESSAGE.unpack_from
+    found, times, raws = [], [], []
+    pos, end = 0, len(data)
+    while pos < end:
+        op, size = record(data, pos)
+        body = pos + 9
+        pos = body + size
+        if op == 0x05:
+            if size < _MESSAGE_HEADER or pos > end:
+                raise ValueError("irregular message record")
+            channel, _, t = message(data, body)
+            connection = channels.get(channel)
+            if connection is not None and start <= t < stop:
+                found.append(connection)
+                times.append(t)
+                raws.append(data[body + _MESSAGE_HEADER:pos])
+    if any(b < a for a, b in zip(times, times[1:])):  # rosbags sorts a chunk's messages by time (stable)
+        order = sorted(range(len(times)), key=times.__getitem__)
+        found, times, raws = [found[k] for k in order], [times[k] for k in order], [raws[k] for k in order]
+    return found, times, raws
+
+
 class BagInputs:
     """The messages of the configured topics of an open bag (``reader``), in log-time order.
 
@@ -142,6 +243,25 @@ class BagInputs:
         t0 = self.reader.start_time
         counts = self.counts
         count = 0
+        chunks = mcap_chunks(self.reader, self.connections)
+        if chunks is not None:
+            while True:
+                try:
+                    found, times, raws = next(chunks)
+                except StopIteration:
+                    break
+                except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
+                    raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
+                                   f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
+                for connection, timestamp, raw in zip(found, times, raws):  # (an mcap time is an integer)
+                    count += 1
+                    cid = connection.id
+                    counts[cid] += 1
+                    yield cid, (timestamp - t0) * 1e-9, raw
+                    if bar is not None and not count % 500:
+                        bar.update(500)
+            self.count = count
+            return
         messages = self.reader.messages(connections=self.connections)
         while True:
             try:
@@ -183,4 +303,5 @@ class BagInputs:
                              f"{self.counts[c.id]} could be read: {cause}")
 
 
-__all__ = ["BagInputs", "EXPECTED_TYPES", "JOINT_STATE", "one_line", "open_bag", "topic_roles", "typestore"]
+__all__ = ["BagInputs", "EXPECTED_TYPES", "JOINT_STATE", "mcap_chunks", "one_line", "open_bag", "topic_roles",
+           "typestore"]
