@@ -146,12 +146,12 @@ def mcap_chunks(reader, connections: list) -> Optional[Iterator[tuple[list, list
         for part, channels in plans:
             if not isinstance(part, McapReader) or not part.chunks or part.bio is None:
                 return None
-            chunks = sorted((c for c in part.chunks if any(c.channel_count.get(cid, 0) for cid in channels)),
-                            key=lambda c: c.message_start_time)
+            infos = sorted((c for c in part.chunks if any(c.channel_count.get(cid, 0) for cid in channels)),
+                           key=lambda c: c.message_start_time)
             # rosbags merges the chunks by time: in sequence when none starts before the last one's end
-            if any(b.message_start_time <= a.message_end_time for a, b in zip(chunks, chunks[1:])):
+            if any(b.message_start_time <= a.message_end_time for a, b in zip(infos, infos[1:])):
                 return None
-            sources.append((part.bio, chunks, channels))
+            sources.append((part.bio, infos, channels))
     except (ImportError, AttributeError, TypeError):
         return None
 
@@ -163,12 +163,12 @@ def mcap_chunks(reader, connections: list) -> Optional[Iterator[tuple[list, list
                      if m.offset]
             return [m.connection for m in found], [m.timestamp for m in found], [m.data for m in found]
 
-    def chunks() -> Iterator[tuple[list, list, list]]:
+    def each() -> Iterator[tuple[list, list, list]]:
         for bio, infos, channels in sources:
             for info in infos:
                 yield chunk(bio, info, channels)
 
-    return chunks()
+    return each()
 
 
 def _connection_map(storage, connections: list) -> dict:
