@@ -43,7 +43,7 @@ def _both(bag, topics=None):
         truth = _outcome(lambda: reader.messages(connections=connections))
         chunks = mcap_chunks(reader, connections)
         assert chunks is not None
-        ours = _outcome(lambda: (m for found in chunks for m in zip(*found)))
+        ours = _outcome(lambda: (m for found in chunks for m in found))
     return truth, ours
 
 

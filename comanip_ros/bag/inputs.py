@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import struct
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator, Optional
 
@@ -120,15 +121,16 @@ def topic_roles(reader, config: PipelineConfig, need_description: bool, summary:
 
 
 _RECORD = struct.Struct("<BQ")  # an mcap record's opcode and length
-_MESSAGE = struct.Struct("<HIQ")  # a Message record's channel id, sequence, log time (publish time unread)
+#: a Message record's opcode, length, channel id, sequence and log time (its publish time unread)
+_MESSAGE_RECORD = struct.Struct("<BQHIQ")
 _MESSAGE_HEADER = 22  # channel id, sequence, log time, publish time: the bytes before the data
 
 
-def mcap_chunks(reader, connections: list) -> Optional[Iterator[tuple[list, list, list]]]:
+def mcap_chunks(reader, connections: list) -> Optional[Iterator[list[tuple]]]:
     """The messages of ``connections`` of an open rosbags ``reader`` of mcap storage, a chunk at a time:
-    ``(connections, log times in ns, raw CDR bytes)``, what ``reader.messages(connections)`` yields in its
-    order. None when the bag is not read this way (sqlite3, per-message compression, no chunk index,
-    chunks whose times overlap, a rosbags without these internals): then read it with rosbags."""
+    lists of ``(connection, log time in ns, raw CDR bytes)``, what ``reader.messages(connections)``
+    yields, in its order. None when the bag is not read this way (sqlite3, per-message compression, no
+    chunk index, chunks whose times overlap, a rosbags without these internals): then read it with rosbags."""
     if not connections:  # (rosbags reads every connection then)
         return None
     try:
@@ -155,15 +157,15 @@ def mcap_chunks(reader, connections: list) -> Optional[Iterator[tuple[list, list
     except (ImportError, AttributeError, TypeError):
         return None
 
-    def chunk(bio, info, channels: dict) -> tuple[list, list, list]:
+    def chunk(bio, info, channels: dict) -> list[tuple]:
         try:
             return _chunk_messages(bio, info, channels, decompress, read_exact)
         except Exception:  # noqa: BLE001 - anything irregular: rosbags' reading decides (raises, or cuts short)
-            found = [m for m in msgsrc(info, channels, info.message_start_time, info.message_end_time + 1, bio)
-                     if m.offset]
-            return [m.connection for m in found], [m.timestamp for m in found], [m.data for m in found]
+            return [(m.connection, m.timestamp, m.data)
+                    for m in msgsrc(info, channels, info.message_start_time, info.message_end_time + 1, bio)
+                    if m.offset]
 
-    def each() -> Iterator[tuple[list, list, list]]:
+    def each() -> Iterator[list[tuple]]:
         for bio, infos, channels in sources:
             for info in infos:
                 yield chunk(bio, info, channels)
@@ -183,34 +185,38 @@ def _connection_map(storage, connections: list) -> dict:
     return found
 
 
-def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> tuple[list, list, list]:
-    """One chunk's messages of ``channels`` in log-time order, read as rosbags' ``msgsrc`` reads them
-    (records of the chunk's time range only); :raises ValueError: where its reading would differ."""
+def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[tuple]:
+    """One chunk's ``(connection, log time, bytes)`` of ``channels`` in log-time order, read as rosbags'
+    ``msgsrc`` reads them (records of the chunk's time range only); :raises ValueError: (or
+    ``struct.error``) where its reading would differ."""
     bio.seek(info.chunk_start_offset + 9 + 24)
     (crc,) = struct.unpack("<I", read_exact(bio, 4))
     bio.seek(info.chunk_start_offset + 9 + 40 + len(info.compression))
     data = decompress(read_exact(bio, info.compressed_size), info.compression, info.uncompressed_size, crc)
     start, stop = info.message_start_time, info.message_end_time + 1
-    record, message = _RECORD.unpack_from, _MESSAGE.unpack_from
-    found, times, raws = [], [], []
-    pos, end = 0, len(data)
+    head, record = _MESSAGE_RECORD.unpack_from, _RECORD.unpack_from
+    found: list[tuple] = []
+    append = found.append
+    pos, end, ordered, last = 0, len(data), True, -1
     while pos < end:
-        op, size = record(data, pos)
+        try:  # a message record's header and the channel and time after it, in one call
+            op, size, channel, _, t = head(data, pos)
+        except struct.error:  # a record shorter than that at the chunk's end
+            op, size = record(data, pos)
         body = pos + 9
         pos = body + size
         if op == 0x05:
             if size < _MESSAGE_HEADER or pos > end:
                 raise ValueError("irregular message record")
-            channel, _, t = message(data, body)
             connection = channels.get(channel)
             if connection is not None and start <= t < stop:
-                found.append(connection)
-                times.append(t)
-                raws.append(data[body + _MESSAGE_HEADER:pos])
-    if any(b < a for a, b in zip(times, times[1:])):  # rosbags sorts a chunk's messages by time (stable)
-        order = sorted(range(len(times)), key=times.__getitem__)
-        found, times, raws = [found[k] for k in order], [times[k] for k in order], [raws[k] for k in order]
-    return found, times, raws
+                append((connection, t, data[body + _MESSAGE_HEADER:pos]))
+                if t < last:
+                    ordered = False
+                last = t
+    if not ordered:  # rosbags sorts a chunk's messages by time (a stable sort)
+        found.sort(key=lambda m: m[1])
+    return found
 
 
 class BagInputs:
@@ -237,50 +243,66 @@ class BagInputs:
         total = sum(c.msgcount for c in self.connections)
         return tqdm(total=total, unit="msg", file=sys.stderr, desc="analyzing", mininterval=0.5)
 
-    def messages(self, bar=None) -> Iterator[tuple]:
+    def batches(self, bar=None) -> Iterator[list[tuple]]:
         """``(connection id, time in s from the bag's start, raw CDR bytes)`` of each message, in
-        log-time order; ``bar`` (:meth:`progress`) is advanced as they come. :raises BagError:."""
-        t0 = self.reader.start_time
-        counts = self.counts
-        count = 0
+        log-time order, in lists (an mcap chunk's, or up to 1,000); ``bar`` (:meth:`progress`) is
+        advanced as they come. :raises BagError: after the messages read before the fault are given."""
+        t0, counts, count = self.reader.start_time, self.counts, 0
         chunks = mcap_chunks(self.reader, self.connections)
         if chunks is not None:
             while True:
                 try:
-                    found, times, raws = next(chunks)
+                    chunk = next(chunks)
                 except StopIteration:
                     break
                 except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
-                    raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
-                                   f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
-                for connection, timestamp, raw in zip(found, times, raws):  # (an mcap time is an integer)
-                    count += 1
-                    cid = connection.id
-                    counts[cid] += 1
-                    yield cid, (timestamp - t0) * 1e-9, raw
-                    if bar is not None and not count % 500:
-                        bar.update(500)
+                    raise self._corrupt(count, exc) from exc
+                taken = [(connection.id, (timestamp - t0) * 1e-9, raw) for connection, timestamp, raw in chunk]
+                for cid, n in Counter([m[0] for m in taken]).items():
+                    counts[cid] += n
+                count += len(taken)
+                yield taken
+                if bar is not None:
+                    bar.update(len(taken))
             self.count = count
             return
         messages = self.reader.messages(connections=self.connections)
+        batch: list = []
         while True:
             try:
                 connection, timestamp, raw = next(messages)
             except StopIteration:
                 break
             except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
-                raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
-                               f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
+                if batch:  # what came before the fault is taken first
+                    yield batch
+                raise self._corrupt(count, exc) from exc
             count += 1
             if type(timestamp) is not int:  # an sqlite3 database can hold any value there
+                if batch:
+                    yield batch
                 raise BagError(f"bag '{self.bag}' is corrupt: message {count} (on '{connection.topic}') has the "
                                f"timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
             cid = connection.id
             counts[cid] += 1
-            yield cid, (timestamp - t0) * 1e-9, raw
-            if bar is not None and not count % 500:
-                bar.update(500)
+            batch.append((cid, (timestamp - t0) * 1e-9, raw))
+            if len(batch) == 1000:
+                yield batch
+                batch = []
+                if bar is not None:
+                    bar.update(1000)
+        if batch:
+            yield batch
         self.count = count
+
+    def messages(self, bar=None) -> Iterator[tuple]:
+        """The messages of :meth:`batches` one by one."""
+        for batch in self.batches(bar):
+            yield from batch
+
+    def _corrupt(self, count: int, exc: BaseException) -> BagError:
+        return BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
+                        f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}")
 
     @property
     def duration(self) -> float:

@@ -89,20 +89,22 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
     bar = inputs.progress(options.progress)
     try:
         if read_ahead is None:
-            for cid, now, raw in inputs.messages(bar):
-                handlers[cid](raw, now)
+            for batch in inputs.batches(bar):
+                for cid, now, raw in batch:
+                    handlers[cid](raw, now)
         else:
             before = read_ahead.before
             # The latest time read less the tolerance: only a time before it can be a jump back (the
             # pipeline's latest time is never later), the read-ahead's check is needed then only.
             floor = -math.inf
-            for cid, now, raw in inputs.messages(bar):
-                t = now - CLOCK_JUMP_TOLERANCE
-                if t > floor:
-                    floor = t
-                elif now < floor:
-                    before(now)
-                handlers[cid](raw, now)
+            for batch in inputs.batches(bar):
+                for cid, now, raw in batch:
+                    t = now - CLOCK_JUMP_TOLERANCE
+                    if t > floor:
+                        floor = t
+                    elif now < floor:
+                        before(now)
+                    handlers[cid](raw, now)
             read_ahead.flush()
         evaluator.close()
     except BaseException:  # an error, Ctrl-C, SIGTERM: the workers are ended at once
