@@ -4,8 +4,9 @@ Writes a 60 s, 1 kHz Talos bag (the demo's weight shift), then times ``analyze_b
 decoding, pipeline, CSV; no figure) and ``ManipulabilityAnalyzer.compute`` on the same samples, and
 prints both throughputs and their ratio; then the same analysis with several worker processes.
 Run: ``python benchmarks/bench_bag.py [--seconds 60] [--rate 1000] [--jobs 2] [--breakdown]``;
-``--breakdown`` also times, in each of three rounds, rosbags reading the bag alone and the parts of
-one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping those functions.
+``--breakdown`` also times, in each of three rounds, the bag's reading alone (every message, as the
+analysis reads them: bag/inputs.py ``mcap_chunks`` where the tree has it, else rosbags' reader) and
+the parts of one analysis (evaluation, joint-state preparation, CSV, the rest) by wrapping those functions.
 
 ``--trees DIR [DIR ...]`` compares source trees instead (each a folder holding a ``comanip_ros``, e.g.
 ``git archive <commit> comanip_ros | tar -x -C /tmp/before``): the same bag analysed (1 process) by each
@@ -182,6 +183,7 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
     from rosbags.rosbag2 import Reader
 
     from comanip_ros.bag import analysis, replay
+    from comanip_ros.bag import inputs as bag_inputs
 
     spent = {}
 
@@ -204,7 +206,9 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
             core = 1e6 / core_rate()
             with Reader(bag) as reader:
                 start = time.perf_counter()
-                for _ in reader.messages():
+                chunks = getattr(bag_inputs, "mcap_chunks", lambda reader, connections: None)
+                found = chunks(reader, list(reader.connections))  # (None: rosbags reads the bag)
+                for _ in (reader.messages() if found is None else found):
                     pass
                 reading = time.perf_counter() - start
             spent.clear()
@@ -214,7 +218,7 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
             rounds.append({"bare core evaluation": core, "analysis": 1e6 * total / n,
                            "evaluation": 1e6 * spent["evaluation"] / n,
                            "joint-state preparation": 1e6 * (spent["flush"] - spent["evaluation"]) / n,
-                           "rosbags reading": 1e6 * reading / n, "CSV": 1e6 * spent["csv"] / n,
+                           "bag reading": 1e6 * reading / n, "CSV": 1e6 * spent["csv"] / n,
                            "rest (message handling ...)": 1e6 * (total - spent["flush"] - spent["csv"] - reading) / n})
     finally:
         replay.evaluate_block, replay.JointReadAhead.flush, analysis.write_csv = originals
