@@ -101,6 +101,33 @@ def test_a_bag_of_compressed_messages_is_left_to_rosbags(tmp_path):
         assert mcap_chunks(reader, list(reader.connections)) is None
 
 
+def test_a_bag_of_two_files_reads_file_after_file_as_rosbags_reads_it(tmp_path):
+    """rosbags reads a bag's files one after the other (not merged by time): the second file's times
+    here start before the first's end, and its topics are a superset of the first's."""
+    import yaml
+
+    first = _write(tmp_path / "first", [("/a", 1000 * k, f"a{k}") for k in range(2000)])
+    second = _write(tmp_path / "second", [("/b" if k % 2 else "/a", 500 * k + 7, f"b{k}") for k in range(3000)])
+    both = tmp_path / "both"
+    both.mkdir()
+    shutil.copy(next(first.glob("*.mcap")), both / "both_0.mcap")
+    shutil.copy(next(second.glob("*.mcap")), both / "both_1.mcap")
+    metadata = yaml.safe_load((second / "metadata.yaml").read_text())
+    info = metadata["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = ["both_0.mcap", "both_1.mcap"]
+    info["files"] = []
+    info["message_count"] = 5000
+    for topic in info["topics_with_message_count"]:
+        topic["message_count"] += 2000 if topic["topic_metadata"]["name"] == "/a" else 0
+    (both / "metadata.yaml").write_text(yaml.safe_dump(metadata))
+    truth, ours = _both(both)
+    assert truth[1] is None and len(truth[0]) == 5000
+    assert [t for _, _, t, _ in truth[0]] != sorted(t for _, _, t, _ in truth[0])  # file after file
+    assert ours == truth
+    truth, ours = _both(both, {"/b"})
+    assert len(truth[0]) == 1500 and ours == truth
+
+
 def test_chunks_overlapping_in_time_are_left_to_rosbags(tmp_path):
     # 400 kB messages: a chunk holds about two; the times go back and forth across the chunks
     big = "y" * 400_000
