@@ -120,7 +120,13 @@ def topic_roles(reader, config: PipelineConfig, need_description: bool, summary:
     return roles
 
 
-_RECORD = struct.Struct("<BQ")  # an mcap record's opcode and length
+_RECORD = struct.Struct("<BQ")  # an mcap record's opcode and length ...
+_RECORD_HEADER = 9  # ... their bytes
+#: Bytes from a Chunk record's start to its CRC (after the header and its two times and uncompressed size),
+#: and to its compression's name (after the CRC and the name's length; the compressed size follows the name).
+_CHUNK_CRC = 33
+_CHUNK_COMPRESSION = 41
+_COMPRESSED_SIZE = 8
 #: a Message record's opcode, length, channel id, sequence and log time (its publish time unread)
 _MESSAGE_RECORD = struct.Struct("<BQHIQ")
 _MESSAGE_HEADER = 22  # channel id, sequence, log time, publish time: the bytes before the data
@@ -189,9 +195,9 @@ def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[t
     """One chunk's ``(connection, log time, bytes)`` of ``channels`` in log-time order, read as rosbags'
     ``msgsrc`` reads them (records of the chunk's time range only); :raises ValueError: (or
     ``struct.error``) where its reading would differ."""
-    bio.seek(info.chunk_start_offset + 9 + 24)
+    bio.seek(info.chunk_start_offset + _CHUNK_CRC)
     (crc,) = struct.unpack("<I", read_exact(bio, 4))
-    bio.seek(info.chunk_start_offset + 9 + 40 + len(info.compression))
+    bio.seek(info.chunk_start_offset + _CHUNK_COMPRESSION + len(info.compression) + _COMPRESSED_SIZE)
     data = decompress(read_exact(bio, info.compressed_size), info.compression, info.uncompressed_size, crc)
     start, stop = info.message_start_time, info.message_end_time + 1
     head, record = _MESSAGE_RECORD.unpack_from, _RECORD.unpack_from
@@ -203,7 +209,7 @@ def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[t
             op, size, channel, _, t = head(data, pos)
         except struct.error:  # a record shorter than that at the chunk's end
             op, size = record(data, pos)
-        body = pos + 9
+        body = pos + _RECORD_HEADER
         pos = body + size
         if op == 0x05:
             if size < _MESSAGE_HEADER or pos > end:
