@@ -25,12 +25,12 @@ STORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 def _outcome(read):
-    """``[(connection id, topic, log time, bytes), ...]``, or the error raised part-way: its type, text and
-    what came before it."""
+    """``[(connection id, time in s from the bag's start, bytes), ...]`` and None, or what came before
+    the error raised part-way and the error's type and text."""
     got = []
     try:
-        for connection, t, raw in read():
-            got.append((connection.id, connection.topic, t, bytes(raw)))
+        for cid, t, raw in read():
+            got.append((cid, t, bytes(raw)))
     except Exception as exc:  # noqa: BLE001 - the reader's own errors are what is compared
         return got, (type(exc).__name__, str(exc))
     return got, None
@@ -39,8 +39,9 @@ def _outcome(read):
 def _both(bag, topics=None):
     """What rosbags' reader and ``mcap_chunks`` each give for ``topics`` (all when None)."""
     with Reader(bag) as reader:
+        t0 = reader.start_time
         connections = [c for c in reader.connections if topics is None or c.topic in topics]
-        truth = _outcome(lambda: reader.messages(connections=connections))
+        truth = _outcome(lambda: ((c.id, (t - t0) * 1e-9, raw) for c, t, raw in reader.messages(connections)))
         chunks = mcap_chunks(reader, connections)
         assert chunks is not None
         ours = _outcome(lambda: (m for found in chunks for m in found))
@@ -83,7 +84,7 @@ def test_messages_out_of_time_order_in_a_chunk_are_sorted_as_rosbags_sorts_them(
     times = [50, 10, 30, 10, 20, 50, 0, 30]
     bag = _write(tmp_path / "unordered", [(f"/t{k % 2}", t, f"m{k}") for k, t in enumerate(times)])
     truth, ours = _both(bag)
-    assert [t for _, _, t, _ in truth[0]] == sorted(times)
+    assert [round(t * 1e9) for _, t, _ in truth[0]] == sorted(times)
     assert ours == truth
 
 
@@ -122,7 +123,7 @@ def test_a_bag_of_two_files_reads_file_after_file_as_rosbags_reads_it(tmp_path):
     (both / "metadata.yaml").write_text(yaml.safe_dump(metadata))
     truth, ours = _both(both)
     assert truth[1] is None and len(truth[0]) == 5000
-    assert [t for _, _, t, _ in truth[0]] != sorted(t for _, _, t, _ in truth[0])  # file after file
+    assert [t for _, t, _ in truth[0]] != sorted(t for _, t, _ in truth[0])  # file after file
     assert ours == truth
     truth, ours = _both(both, {"/b"})
     assert len(truth[0]) == 1500 and ours == truth

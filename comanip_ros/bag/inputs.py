@@ -20,6 +20,7 @@ from __future__ import annotations
 import struct
 import sys
 from collections import Counter
+from operator import itemgetter
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator, Optional
 
@@ -134,9 +135,10 @@ _MESSAGE_HEADER = 22  # channel id, sequence, log time, publish time: the bytes 
 
 def mcap_chunks(reader, connections: list) -> Optional[Iterator[list[tuple]]]:
     """The messages of ``connections`` of an open rosbags ``reader`` of mcap storage, a chunk at a time:
-    lists of ``(connection, log time in ns, raw CDR bytes)``, what ``reader.messages(connections)``
-    yields, in its order. None when the bag is not read this way (sqlite3, per-message compression, no
-    chunk index, chunks whose times overlap, a rosbags without these internals): then read it with rosbags."""
+    lists of ``(connection id, log time in s from the bag's start, raw CDR bytes)``, of what
+    ``reader.messages(connections)`` yields, in its order. None when the bag is not read this way (sqlite3,
+    per-message compression, no chunk index, chunks whose times overlap, a rosbags without these
+    internals): then read it with rosbags."""
     if not connections:  # (rosbags reads every connection then)
         return None
     try:
@@ -160,14 +162,15 @@ def mcap_chunks(reader, connections: list) -> Optional[Iterator[list[tuple]]]:
             if any(b.message_start_time <= a.message_end_time for a, b in zip(infos, infos[1:])):
                 return None
             sources.append((part.bio, infos, channels))
+        t0 = reader.start_time
     except (ImportError, AttributeError, TypeError):
         return None
 
     def chunk(bio, info, channels: dict) -> list[tuple]:
         try:
-            return _chunk_messages(bio, info, channels, decompress, read_exact)
+            return _chunk_messages(bio, info, {k: c.id for k, c in channels.items()}, t0, decompress, read_exact)
         except Exception:  # noqa: BLE001 - anything irregular: rosbags' reading decides (raises, or cuts short)
-            return [(m.connection, m.timestamp, m.data)
+            return [(m.connection.id, (m.timestamp - t0) * 1e-9, m.data)
                     for m in msgsrc(info, channels, info.message_start_time, info.message_end_time + 1, bio)
                     if m.offset]
 
@@ -191,10 +194,10 @@ def _connection_map(storage, connections: list) -> dict:
     return found
 
 
-def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[tuple]:
-    """One chunk's ``(connection, log time, bytes)`` of ``channels`` in log-time order, read as rosbags'
-    ``msgsrc`` reads them (records of the chunk's time range only); :raises ValueError: (or
-    ``struct.error``) where its reading would differ."""
+def _chunk_messages(bio, info, channels: dict, t0: int, decompress, read_exact) -> list[tuple]:
+    """One chunk's ``(connection id, log time in s from t0 (ns), bytes)`` of ``channels`` (storage id ->
+    connection id) in log-time order, read as rosbags' ``msgsrc`` reads them (records of the chunk's time
+    range only); :raises ValueError: (or ``struct.error``) where its reading would differ."""
     bio.seek(info.chunk_start_offset + _CHUNK_CRC)
     (crc,) = struct.unpack("<I", read_exact(bio, 4))
     bio.seek(info.chunk_start_offset + _CHUNK_COMPRESSION + len(info.compression) + _COMPRESSED_SIZE)
@@ -202,7 +205,8 @@ def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[t
     start, stop = info.message_start_time, info.message_end_time + 1
     head, record = _MESSAGE_RECORD.unpack_from, _RECORD.unpack_from
     found: list[tuple] = []
-    append = found.append
+    times: list[int] = []  # (the order: the times in s may tie where the ns do not)
+    append, keep = found.append, times.append
     pos, end, ordered, last = 0, len(data), True, -1
     while pos < end:
         try:  # a message record's header and the channel and time after it, in one call
@@ -214,14 +218,15 @@ def _chunk_messages(bio, info, channels: dict, decompress, read_exact) -> list[t
         if op == 0x05:
             if size < _MESSAGE_HEADER or pos > end:
                 raise ValueError("irregular message record")
-            connection = channels.get(channel)
-            if connection is not None and start <= t < stop:
-                append((connection, t, data[body + _MESSAGE_HEADER:pos]))
+            cid = channels.get(channel)
+            if cid is not None and start <= t < stop:
+                append((cid, (t - t0) * 1e-9, data[body + _MESSAGE_HEADER:pos]))
+                keep(t)
                 if t < last:
                     ordered = False
                 last = t
     if not ordered:  # rosbags sorts a chunk's messages by time (a stable sort)
-        found.sort(key=lambda m: m[1])
+        found = [found[k] for k in sorted(range(len(times)), key=times.__getitem__)]
     return found
 
 
@@ -263,13 +268,12 @@ class BagInputs:
                     break
                 except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
                     raise self._corrupt(count, exc) from exc
-                taken = [(connection.id, (timestamp - t0) * 1e-9, raw) for connection, timestamp, raw in chunk]
-                for cid, n in Counter([m[0] for m in taken]).items():
+                for cid, n in Counter(map(itemgetter(0), chunk)).items():
                     counts[cid] += n
-                count += len(taken)
-                yield taken
+                count += len(chunk)
+                yield chunk
                 if bar is not None:
-                    bar.update(len(taken))
+                    bar.update(len(chunk))
             self.count = count
             return
         messages = self.reader.messages(connections=self.connections)
