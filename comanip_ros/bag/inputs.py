@@ -7,11 +7,20 @@ and yields their messages in log-time order with their time (s from the bag's st
 as it comes (a corrupt or truncated bag, a timestamp that is not one). The replay (replay.py) takes
 them through the pipeline; at the end :meth:`BagInputs.account` compares the messages read with the
 bag's metadata.
+
+An mcap bag's chunks are read here (:func:`mcap_chunks`), not through rosbags' message iterator,
+which builds a few Python objects per record and merges the chunks through a heap: about three
+times as long per message. The same records in the same order, or rosbags' own reading wherever
+anything differs from a plain bag (a chunk that does not parse cleanly is read by rosbags, so a
+damaged one raises or is cut short as it would there).
 """
 
 from __future__ import annotations
 
+import struct
 import sys
+from collections import Counter
+from operator import itemgetter
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator, Optional
 
@@ -112,6 +121,115 @@ def topic_roles(reader, config: PipelineConfig, need_description: bool, summary:
     return roles
 
 
+_RECORD = struct.Struct("<BQ")  # an mcap record's opcode and length ...
+_RECORD_HEADER = 9  # ... their bytes
+#: Bytes from a Chunk record's start to its CRC (after the header and its two times and uncompressed size),
+#: and to its compression's name (after the CRC and the name's length; the compressed size follows the name).
+_CHUNK_CRC = 33
+_CHUNK_COMPRESSION = 41
+_COMPRESSED_SIZE = 8
+#: a Message record's opcode, length, channel id, sequence and log time (its publish time unread)
+_MESSAGE_RECORD = struct.Struct("<BQHIQ")
+_MESSAGE_HEADER = 22  # channel id, sequence, log time, publish time: the bytes before the data
+
+
+def mcap_chunks(reader, connections: list) -> Optional[Iterator[list[tuple]]]:
+    """The messages of ``connections`` of an open rosbags ``reader`` of mcap storage, a chunk at a time:
+    lists of ``(connection id, log time in s from the bag's start, raw CDR bytes)``, of what
+    ``reader.messages(connections)`` yields, in its order. None when the bag is not read this way (sqlite3,
+    per-message compression, no chunk index, chunks whose times overlap, a rosbags without these
+    internals): then read it with rosbags."""
+    if not connections:  # (rosbags reads every connection then)
+        return None
+    try:
+        from rosbags.rosbag2.reader import DirectoryReader
+        from rosbags.rosbag2.storage_mcap import McapReader, decompress, msgsrc, read_exact
+
+        storage = reader.storage
+        if isinstance(storage, McapReader):
+            plans = [(storage, {c.id: c for c in connections})]
+        elif isinstance(storage, DirectoryReader) and storage.metadata.compression_mode != "message":
+            plans = [(part, _connection_map(part, connections)) for part in storage.storages]
+        else:
+            return None
+        sources = []
+        for part, channels in plans:
+            if not isinstance(part, McapReader) or not part.chunks or part.bio is None:
+                return None
+            infos = sorted((c for c in part.chunks if any(c.channel_count.get(cid, 0) for cid in channels)),
+                           key=lambda c: c.message_start_time)
+            # rosbags merges the chunks by time: in sequence when none starts before the last one's end
+            if any(b.message_start_time <= a.message_end_time for a, b in zip(infos, infos[1:])):
+                return None
+            sources.append((part.bio, infos, channels))
+        t0 = reader.start_time
+    except (ImportError, AttributeError, TypeError):
+        return None
+
+    def chunk(bio, info, channels: dict) -> list[tuple]:
+        try:
+            return _chunk_messages(bio, info, {k: c.id for k, c in channels.items()}, t0, decompress, read_exact)
+        except Exception:  # noqa: BLE001 - anything irregular: rosbags' reading decides (raises, or cuts short)
+            return [(m.connection.id, (m.timestamp - t0) * 1e-9, m.data)
+                    for m in msgsrc(info, channels, info.message_start_time, info.message_end_time + 1, bio)
+                    if m.offset]
+
+    def each() -> Iterator[list[tuple]]:
+        for bio, infos, channels in sources:
+            for info in infos:
+                yield chunk(bio, info, channels)
+
+    return each()
+
+
+def _connection_map(storage, connections: list) -> dict:
+    """storage connection id -> the reader's connection, as rosbags' DirectoryReader.messages matches them."""
+    found = {}
+    for x in storage.connections:
+        for y in connections:
+            if (y.topic == x.topic and y.msgtype == x.msgtype and y.ext == x.ext
+                    and (not x.digest or not y.digest or y.digest == x.digest)):
+                found[x.id] = y
+                break
+    return found
+
+
+def _chunk_messages(bio, info, channels: dict, t0: int, decompress, read_exact) -> list[tuple]:
+    """One chunk's ``(connection id, log time in s from t0 (ns), bytes)`` of ``channels`` (storage id ->
+    connection id) in log-time order, read as rosbags' ``msgsrc`` reads them (records of the chunk's time
+    range only); :raises ValueError: (or ``struct.error``) where its reading would differ."""
+    bio.seek(info.chunk_start_offset + _CHUNK_CRC)
+    (crc,) = struct.unpack("<I", read_exact(bio, 4))
+    bio.seek(info.chunk_start_offset + _CHUNK_COMPRESSION + len(info.compression) + _COMPRESSED_SIZE)
+    data = decompress(read_exact(bio, info.compressed_size), info.compression, info.uncompressed_size, crc)
+    start, stop = info.message_start_time, info.message_end_time + 1
+    head, record = _MESSAGE_RECORD.unpack_from, _RECORD.unpack_from
+    found: list[tuple] = []
+    times: list[int] = []  # (the order: the times in s may tie where the ns do not)
+    append, keep = found.append, times.append
+    pos, end, ordered, last = 0, len(data), True, -1
+    while pos < end:
+        try:  # a message record's header and the channel and time after it, in one call
+            op, size, channel, _, t = head(data, pos)
+        except struct.error:  # a record shorter than that at the chunk's end
+            op, size = record(data, pos)
+        body = pos + _RECORD_HEADER
+        pos = body + size
+        if op == 0x05:
+            if size < _MESSAGE_HEADER or pos > end:
+                raise ValueError("irregular message record")
+            cid = channels.get(channel)
+            if cid is not None and start <= t < stop:
+                append((cid, (t - t0) * 1e-9, data[body + _MESSAGE_HEADER:pos]))
+                keep(t)
+                if t < last:
+                    ordered = False
+                last = t
+    if not ordered:  # rosbags sorts a chunk's messages by time (a stable sort)
+        found = [found[k] for k in sorted(range(len(times)), key=times.__getitem__)]
+    return found
+
+
 class BagInputs:
     """The messages of the configured topics of an open bag (``reader``), in log-time order.
 
@@ -136,31 +254,65 @@ class BagInputs:
         total = sum(c.msgcount for c in self.connections)
         return tqdm(total=total, unit="msg", file=sys.stderr, desc="analyzing", mininterval=0.5)
 
-    def messages(self, bar=None) -> Iterator[tuple]:
+    def batches(self, bar=None) -> Iterator[list[tuple]]:
         """``(connection id, time in s from the bag's start, raw CDR bytes)`` of each message, in
-        log-time order; ``bar`` (:meth:`progress`) is advanced as they come. :raises BagError:."""
-        t0 = self.reader.start_time
-        counts = self.counts
-        count = 0
+        log-time order, in lists (an mcap chunk's, or up to 1,000); ``bar`` (:meth:`progress`) is
+        advanced as they come. :raises BagError: after the messages read before the fault are given."""
+        t0, counts, count = self.reader.start_time, self.counts, 0
+        chunks = mcap_chunks(self.reader, self.connections)
+        if chunks is not None:
+            while True:
+                try:
+                    chunk = next(chunks)
+                except StopIteration:
+                    break
+                except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
+                    raise self._corrupt(count, exc) from exc
+                for cid, n in Counter(map(itemgetter(0), chunk)).items():
+                    counts[cid] += n
+                count += len(chunk)
+                yield chunk
+                if bar is not None:
+                    bar.update(len(chunk))
+            self.count = count
+            return
         messages = self.reader.messages(connections=self.connections)
+        batch: list = []
         while True:
             try:
                 connection, timestamp, raw = next(messages)
             except StopIteration:
                 break
             except Exception as exc:  # noqa: BLE001 - rosbags and its storage raise many kinds
-                raise BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
-                               f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}") from exc
+                if batch:  # what came before the fault is taken first
+                    yield batch
+                raise self._corrupt(count, exc) from exc
             count += 1
             if type(timestamp) is not int:  # an sqlite3 database can hold any value there
+                if batch:
+                    yield batch
                 raise BagError(f"bag '{self.bag}' is corrupt: message {count} (on '{connection.topic}') has the "
                                f"timestamp {str(timestamp)[:40]!r}, not a whole number of nanoseconds")
             cid = connection.id
             counts[cid] += 1
-            yield cid, (timestamp - t0) * 1e-9, raw
-            if bar is not None and not count % 500:
-                bar.update(500)
+            batch.append((cid, (timestamp - t0) * 1e-9, raw))
+            if len(batch) == 1000:
+                yield batch
+                batch = []
+                if bar is not None:
+                    bar.update(1000)
+        if batch:
+            yield batch
         self.count = count
+
+    def messages(self, bar=None) -> Iterator[tuple]:
+        """The messages of :meth:`batches` one by one."""
+        for batch in self.batches(bar):
+            yield from batch
+
+    def _corrupt(self, count: int, exc: BaseException) -> BagError:
+        return BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "
+                        f"{type(exc).__name__}: {one_line(exc, Path(self.bag))}")
 
     @property
     def duration(self) -> float:
@@ -183,4 +335,5 @@ class BagInputs:
                              f"{self.counts[c.id]} could be read: {cause}")
 
 
-__all__ = ["BagInputs", "EXPECTED_TYPES", "JOINT_STATE", "one_line", "open_bag", "topic_roles", "typestore"]
+__all__ = ["BagInputs", "EXPECTED_TYPES", "JOINT_STATE", "mcap_chunks", "one_line", "open_bag", "topic_roles",
+           "typestore"]
