@@ -152,7 +152,7 @@ def test_parquet_columns_and_types_are_the_records(feasible_set):
 @pytest.fixture(scope="module")
 def analyses(tmp_path_factory):
     """A short demo bag analysed with each feasible set, the output bag written too."""
-    from comanip_ros.bag.analysis import analyze_bag
+    from comanip_ros.bag.analysis import AnalysisOptions, analyze
     from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
     from comanip_ros.pipeline import PipelineConfig
 
@@ -161,9 +161,10 @@ def analyses(tmp_path_factory):
     config = PipelineConfig.from_parameters(TALOS_PARAMETERS)
     out = {}
     for feasible_set in SETS:
-        summary = analyze_bag(bag, replace(config, feasible_set=feasible_set.value), root / feasible_set.value,
-                              write_bag=root / f"out_{feasible_set.value}", figure=False,
-                              feasible_every=2 if feasible_set is FeasibleSet.FRICTION else 1)
+        options = AnalysisOptions(write_bag=root / f"out_{feasible_set.value}", figure=False,
+                                  feasible_every=2 if feasible_set is FeasibleSet.FRICTION else 1)
+        summary = analyze(bag, replace(config, feasible_set=feasible_set.value), root / feasible_set.value, options,
+                          keep_rows=True)  # every row kept: the tests read the numbers behind the CSV
         out[feasible_set] = (summary, root / f"out_{feasible_set.value}")
     return out
 

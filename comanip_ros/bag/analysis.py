@@ -22,11 +22,13 @@ from ..core.feasible_set import FeasibleSet
 from ..exceptions import BagError, OutputError
 from ..pipeline import PipelineConfig
 from .columns import CSV_COLUMNS, csv_columns, stamp_text
-from .csv_table import write_csv
+from .csv_table import CsvTable
 from .inputs import open_bag
 from .options import DEFAULTS, AnalysisOptions
 from .replay import replay_bag
-from .summary import AnalysisSummary, summarise
+from .rows import RowBlock, SampleRows
+from .summary import AnalysisSummary, SummaryColumns, summarise
+from .tables import ParquetTable
 
 
 def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: Optional[Path] = None,
@@ -45,9 +47,15 @@ def analyze_bag(bag: Path, config: PipelineConfig, out_dir: Path, *, write_bag: 
 
 
 def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder],
-            options: AnalysisOptions = DEFAULTS) -> AnalysisSummary:
+            options: AnalysisOptions = DEFAULTS, *, keep_rows: bool = False) -> AnalysisSummary:
     """Analyse ``bag`` with ``options`` into ``out_dir``: a folder, or one prepared already
-    (:func:`output_folder`: only the files it has not checked yet are checked). As :func:`analyze_bag`."""
+    (:func:`output_folder`: only the files it has not checked yet are checked). As :func:`analyze_bag`.
+
+    The writers take the rows as the replay finishes them (rows.py): the table is written as it goes
+    (into a file beside it, renamed once the analysis is done), the summary and the figure keep only
+    the columns they need whole, and the summary's :attr:`~AnalysisSummary.rows` are those columns;
+    ``keep_rows`` keeps every row there instead (a :class:`~comanip_ros.bag.rows.SampleRows`, closed:
+    the tests and the benchmarks)."""
     from rosbags.rosbag2 import Reader
 
     if not isinstance(config, PipelineConfig):
@@ -78,38 +86,77 @@ def analyze(bag: Path, config: PipelineConfig, out_dir: Union[Path, OutputFolder
                        ("guaranteed_acceleration_error", config.guaranteed_acceleration_error)]
     summary = AnalysisSummary(str(bag), thresholds={k: v for k, v in thresholds if v})
     reader = open_bag(Reader, bag)
+    feasible_set = FeasibleSet(config.feasible_set)
+    columns = SummaryColumns(feasible_set)
+    sinks: list = [columns]
+    figure_data = None
+    if options.figure:
+        from .figure import FigureData
+
+        figure_data = FigureData(columns)
+        sinks.append(figure_data)
+    kept = None
+    if keep_rows:
+        kept = SampleRows(feasible=feasible_set is FeasibleSet.TORQUE,
+                          friction_every=options.feasible_every if feasible_set is FeasibleSet.FRICTION else 0)
+        sinks.append(kept)
+    table = folder.path / options.table_file
+    try:
+        if options.table_format == "parquet":
+            writer: Union[CsvTable, ParquetTable] = ParquetTable(table, feasible_set, bag=str(bag))
+        else:
+            writer = CsvTable(table, feasible_set)
+    except OSError as exc:
+        reader.close()
+        raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
+    sinks.append(_Writing(writer, table))
     # The objects made so far (typestore, model, modules) live to the end: keep the collector's
     # full passes, frequent at 1 kHz of evaluations, from walking them all again and again.
     gc.freeze()
     try:
-        rows = replay_bag(reader, config, summary, options)
-    finally:
-        reader.close()
-        gc.unfreeze()
-    summarise(summary, rows)
-    summary.rows = rows
-    table = folder.path / options.table_file
-    try:  # a bag read only in part: its table says so (its metadata, the CSV's first line)
-        if options.table_format == "parquet":
-            from .tables import write_samples
-
-            summary.parquet = write_samples(table, rows, bag=str(bag), summary=summary)
-        else:
-            summary.csv = table
-            write_csv(table, rows, partial=summary.partial_note())
-    except OSError as exc:
-        raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
-    if options.figure:
+        try:
+            replay_bag(reader, config, summary, options, sinks)
+        finally:
+            reader.close()
+            gc.unfreeze()
+        summarise(summary, columns)
+        if kept is not None:
+            kept.close()
+        summary.rows = kept if kept is not None else columns
+        try:  # a bag read only in part: its table says so (its metadata, the CSV's first line)
+            if isinstance(writer, CsvTable):
+                summary.csv = writer.finish(partial=summary.partial_note())
+            else:
+                summary.parquet = writer.finish(summary)
+        except OSError as exc:
+            raise OutputError(f"cannot write '{table}': {exc.strerror or exc}") from exc
+    except BaseException:
+        writer.discard()  # no table of a failed analysis (an earlier run's stays as it was)
+        raise
+    if figure_data is not None:
         from .figure import plot_analysis
 
         summary.figure = folder.path / options.figure_file
         try:
             title = bag.name + (f" (PARTIAL: {summary.samples_read} of {summary.samples_expected} joint_states read)"
                                 if summary.partial else "")
-            plot_analysis(summary.figure, rows, config, title=title)
+            plot_analysis(summary.figure, figure_data, config, title=title)
         except OSError as exc:
             raise OutputError(f"cannot write '{summary.figure}': {exc.strerror or exc}") from exc
     return summary
+
+
+class _Writing:
+    """A table writer as a sink of the rows: a failed write is the table's :class:`OutputError`."""
+
+    def __init__(self, writer, path: Path):
+        self.writer, self.path = writer, path
+
+    def take(self, block: RowBlock) -> None:
+        try:
+            self.writer.take(block)
+        except OSError as exc:
+            raise OutputError(f"cannot write '{self.path}': {exc.strerror or exc}") from exc
 
 
 def _path(value, name: str) -> Path:

@@ -1,20 +1,32 @@
 """The per-sample CSV (``comanip.csv``): the rows of a replay (rows.py) as text, in the columns and
 the text of columns.py (the record's order: the ellipsoid's numbers, the base source, the feasible
 set's numbers and, with the friction set, its most violated contact).
+
+:class:`CsvTable` takes the rows block by block as the replay hands them on, into a file beside the
+table's (``.<name>.part``) that :meth:`CsvTable.finish` renames to it once the analysis is done: a
+failed analysis leaves no table, and an earlier run's stays whole until the new one replaces it. A bag
+read only in part gets the partial line first, which is known only at the end (the file is copied
+then, a chunk at a time).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import shutil
 from pathlib import Path
+from typing import IO, Optional
 
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
 from .columns import NUMBER, PARTIAL_LINE, csv_field, number_index, stamp_text
-from .rows import SampleRows
+from .rows import RowBlock, SampleRows
 
 #: The record's kinds a CSV prints as a number (a flag as 0 or 1).
 _NUMBER_KINDS = ("number", "flag", "count")
+
+#: Rows formatted and written at a time.
+CHUNK = 4096
 
 
 def _layout(feasible_set: FeasibleSet) -> tuple[int, int, bool]:
@@ -28,43 +40,91 @@ def _layout(feasible_set: FeasibleSet) -> tuple[int, int, bool]:
     return before, after, "text" in kinds[base + 1:]
 
 
-def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
-    """The per-sample CSV of ``rows`` (closed) at ``path``; ``partial``: why the bag's rows are not all
-    of it (:meth:`~comanip_ros.bag.summary.AnalysisSummary.partial_note`), the first line then."""
-    feasible_set = rows.feasible_set
-    names = tuple(csv_metrics(feasible_set))
-    before, after, text_last = _layout(feasible_set)
-    friction = feasible_set is FeasibleSet.FRICTION  # its numbers are blank for the samples without one
-    # t, stamp, status, contacts, the ellipsoid's numbers, the base source, then the feasible set's
-    # (the friction set's as one text: blanks among them) and its most violated contact
-    evaluated = "%.6f,%s,%s,%s," + ",".join([NUMBER] * before) + ",%s" + \
-        ("%s" if friction else ("," + NUMBER) * after) + "\n"
-    skipped = "%.6f,%s,%s" + "," * (len(names) - 3) + "\n"
-    with open(path, "w", newline="") as f:
-        if partial:
-            f.write(PARTIAL_LINE + " ".join(partial.split()) + "\n")
-        f.write(",".join(names) + "\n")
-        all_numbers, labels = rows.closed_numbers(), rows.contact_labels()
-        for start in range(0, len(rows.t), CHUNK):  # in chunks: the text of a long bag is never held whole
+def part_path(path: Path) -> Path:
+    """The file a table is written into until it is whole: ``.<name>.part`` beside it."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.part")
+
+
+class CsvTable:
+    """The per-sample CSV at ``path`` with ``feasible_set``'s columns, written as the blocks come
+    (:meth:`take`), whole at :meth:`finish`; :meth:`discard` removes what was written."""
+
+    def __init__(self, path: Path, feasible_set: FeasibleSet):
+        self.path, self.part = Path(path), part_path(path)
+        self.feasible_set = feasible_set = FeasibleSet(feasible_set)
+        names = tuple(csv_metrics(feasible_set))
+        self.before, after, self.text_last = _layout(feasible_set)
+        self.friction = feasible_set is FeasibleSet.FRICTION  # its numbers are blank for the samples without one
+        # t, stamp, status, contacts, the ellipsoid's numbers, the base source, then the feasible set's
+        # (the friction set's as one text: blanks among them) and its most violated contact
+        self.evaluated = "%.6f,%s,%s,%s," + ",".join([NUMBER] * self.before) + ",%s" + \
+            ("%s" if self.friction else ("," + NUMBER) * after) + "\n"
+        self.skipped = "%.6f,%s,%s" + "," * (len(names) - 3) + "\n"
+        self.file: Optional[IO[str]] = open(self.part, "w", newline="")
+        self.file.write(",".join(names) + "\n")
+
+    def take(self, block: RowBlock) -> None:
+        """The lines of ``block`` (the next rows). :raises OSError:."""
+        f = self.file
+        if f is None:
+            raise ValueError(f"the table '{self.path}' is finished")
+        labels = block.labels()
+        for start in range(0, len(block), CHUNK):  # in chunks: the text of a long bag is never held whole
             end = start + CHUNK
-            f.writelines(_lines(rows, start, all_numbers[start:end].tolist(), labels[start:end], evaluated, skipped,
-                                before, friction, text_last))
+            f.writelines(_lines(block, start, block.numbers[start:end].tolist(), labels[start:end], self.evaluated,
+                                self.skipped, self.before, self.friction, self.text_last))
+
+    def finish(self, partial: str = "") -> Path:
+        """The table made whole at :attr:`path`; ``partial``: why the bag's rows are not all of it
+        (:meth:`~comanip_ros.bag.summary.AnalysisSummary.partial_note`), the first line then. :raises OSError:."""
+        f, self.file = self.file, None
+        if f is None:
+            raise ValueError(f"the table '{self.path}' is finished")
+        f.close()
+        if partial:
+            with open(self.part, newline="") as body, open(self.path, "w", newline="") as out:
+                out.write(PARTIAL_LINE + " ".join(partial.split()) + "\n")
+                shutil.copyfileobj(body, out)
+            os.unlink(self.part)
+        else:
+            os.replace(self.part, self.path)
+        return self.path
+
+    def discard(self) -> None:
+        """Remove what was written (an analysis that failed): the table at :attr:`path` is untouched."""
+        f, self.file = self.file, None
+        if f is not None:
+            f.close()
+        try:
+            os.unlink(self.part)
+        except FileNotFoundError:
+            pass
 
 
-#: Rows formatted and written at a time.
-CHUNK = 4096
+def write_csv(path: Path, rows: SampleRows, partial: str = "") -> None:
+    """The per-sample CSV of ``rows`` (a whole table, closed) at ``path``; ``partial`` as
+    :meth:`CsvTable.finish`."""
+    table = CsvTable(path, rows.feasible_set)
+    try:
+        table.take(rows.block())
+        table.finish(partial)
+    except BaseException:
+        table.discard()
+        raise
 
 
-def _lines(rows: SampleRows, start: int, chunk: list, labels: list, evaluated: str, skipped: str, before: int,
+def _lines(block: RowBlock, start: int, chunk: list, labels: list, evaluated: str, skipped: str, before: int,
            friction: bool, text_last: bool) -> list:
-    """The CSV lines of the rows from ``start``, ``chunk`` their numbers (lists) and ``labels`` their contacts."""
+    """The CSV lines of the block's rows from ``start``, ``chunk`` their numbers (lists) and ``labels``
+    their contacts."""
     end = start + len(chunk)
     lines = []
     quoted: dict = {}
-    violated = rows.most_violated
+    violated = block.most_violated
     for k, (t, stamp, status, contacts, numbers, base) in enumerate(zip(
-            rows.t[start:end], rows.stamp[start:end], rows.status[start:end], labels, chunk, rows.base[start:end]),
-            start):
+            block.t[start:end].tolist(), block.stamp[start:end], block.status[start:end], labels, chunk,
+            block.base[start:end]), start):
         if status == "ok":
             label = quoted.get(contacts)
             if label is None:
@@ -82,4 +142,4 @@ def _lines(rows: SampleRows, start: int, chunk: list, labels: list, evaluated: s
     return lines
 
 
-__all__ = ["write_csv"]
+__all__ = ["CsvTable", "part_path", "write_csv"]

@@ -5,23 +5,16 @@ horizontal accelerations (projection and level cut) and their thresholds, empty 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Union
 
 import numpy as np
 
+from ..core.feasible_set import FeasibleSet
 from ..core.metrics import metric
 from .columns import column as column_of
 from .columns import number_index
-
-
-def _phases(t, contacts):
-    """(start, end, contact set) of each run of equal contact sets."""
-    phases, start = [], 0
-    for i in range(1, len(t) + 1):
-        if i == len(t) or contacts[i] != contacts[start]:
-            end = t[i] if i < len(t) else t[-1]
-            phases.append((t[start], end, contacts[start]))
-            start = i
-    return phases
+from .rows import Column, RowBlock, SampleRows
+from .summary import SummaryColumns
 
 
 #: A line of the figure keeps at most twice this many samples: each bucket's lowest and highest.
@@ -53,32 +46,99 @@ def _thresholds(ax, warn: float, error: float) -> None:
             ax.axhline(value, color=color, ls="--", lw=1.2, label=f"{name} threshold ({value:g})")
 
 
-def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
+class FigureData:
+    """A sink of the rows (rows.py :class:`~comanip_ros.bag.rows.RowStream`): what the analysis figure
+    draws, kept as the rows come: the contact phases (a run of equal contact sets is its start), the
+    radii and the torque-limit set's lines of every evaluated sample, and the friction set's points
+    (its samples only); the times and the areas are the summary's ``columns``
+    (:class:`~comanip_ros.bag.summary.SummaryColumns`). The lines are thinned (:func:`envelope`) when
+    drawn: each bucket's size needs the count of the samples, known at the end."""
+
+    TORQUE = ("torque_horizontal_area", "torque_guaranteed_acceleration", "torque_level_cut_guaranteed_acceleration")
+    FRICTION = ("friction_horizontal_area", "friction_guaranteed_acceleration",
+                "friction_level_cut_guaranteed_acceleration", "friction_empty")
+
+    def __init__(self, columns: SummaryColumns):
+        self.columns = columns
+        self.feasible_set = feasible_set = columns.feasible_set
+        self.feasible = feasible_set is FeasibleSet.TORQUE
+        self.friction = feasible_set is FeasibleSet.FRICTION
+        self.index = number_index(feasible_set)  # the record's positions in the numbers
+        self.radii = {radius: Column() for radius in metric("radii").columns}
+        self.lines = {name: Column() for name in (self.TORQUE if self.feasible else ())}
+        self.points = {name: Column() for name in (("t",) + self.FRICTION if self.friction else ())}
+        self.phases: list = []  # (start s, contacts label) of each run of equal contact sets
+
+    def take(self, block: RowBlock) -> None:
+        """The figure's share of ``block`` (the next rows)."""
+        ok = block.ok()
+        if not ok.any():
+            return
+        numbers, index = block.numbers[ok], self.index
+        t = block.t[ok]
+        labels = [label for label, good in zip(block.labels(), ok.tolist()) if good]
+        phases = self.phases
+        for k, label in enumerate(labels):
+            if not phases or phases[-1][1] != label:
+                phases.append((float(t[k]), label))
+        for radius, values in self.radii.items():
+            values.extend(numbers[:, index[radius]])
+        for name, values in self.lines.items():
+            values.extend(numbers[:, index[column_of(name)]])
+        if self.friction:
+            got = np.isfinite(numbers[:, index[column_of("friction_horizontal_area")]])
+            self.points["t"].extend(t[got])
+            for name in self.FRICTION:
+                self.points[name].extend(numbers[got, index[column_of(name)]])
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes of the columns kept (the summary's aside)."""
+        return sum(c.nbytes for c in (*self.radii.values(), *self.lines.values(), *self.points.values()))
+
+    def phase_spans(self) -> list:
+        """(start, end, contact set) of each run of equal contact sets (s)."""
+        phases = self.phases
+        if not phases:
+            return []
+        last = float(self.columns.t.array()[-1])
+        return [(start, phases[k + 1][0] if k + 1 < len(phases) else last, label)
+                for k, (start, label) in enumerate(phases)]
+
+
+def plot_analysis(path: Path, rows: Union[FigureData, SampleRows], config, title: str = "") -> Path:
+    """The analysis figure of ``rows`` (the figure's data, or a whole table, closed) at ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
+    if not isinstance(rows, FigureData):
+        columns = SummaryColumns(rows.feasible_set)
+        data = FigureData(columns)
+        block = rows.block()
+        columns.take(block)
+        data.take(block)
+        rows = data
     feasible = rows.feasible
-    friction = bool(rows.friction_every)
+    friction = rows.friction
     third = feasible or friction
     fig, axes = plt.subplots(3 if third else 2, 1, sharex=True, figsize=(10, 9.0 if third else 6.5),
                              constrained_layout=True)
     ax_area, ax_radii = axes[0], axes[1]
-    if ok.size:
-        t = np.asarray(rows.t, dtype=float)[ok]
-        numbers = rows.numbers
-        index = number_index(rows.feasible_set)  # the record's positions in the numbers
+    if rows.columns.t.size:
+        t = rows.columns.t.array()
+        lines = {name: values.array() for name, values in rows.lines.items()}
+        lines["horizontal_area"] = rows.columns.area.array()
+        points = {name: values.array() for name, values in rows.points.items()}
 
         def of(name: str) -> np.ndarray:  # the record's metric ``name``, evaluated samples
-            return numbers[ok, index[column_of(name)]]
+            return lines[name]
 
-        labels = rows.contact_labels()
-        contacts = [labels[i] for i in ok.tolist()]
         palette = plt.get_cmap("Pastel1").colors
-        sets = list(dict.fromkeys(contacts))
-        for start, end, cset in _phases(t, contacts):
+        spans = rows.phase_spans()
+        sets = list(dict.fromkeys(label for _, _, label in spans))
+        for start, end, cset in spans:
             color = palette[sets.index(cset) % len(palette)]
             for ax in axes:
                 ax.axvspan(start, end, color=color, alpha=0.6, lw=0)
@@ -98,24 +158,24 @@ def plot_analysis(path: Path, rows, config, title: str = "") -> Path:
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         if friction:
-            got = np.isfinite(of("friction_horizontal_area"))
-            ax_area.plot(t[got], of("friction_horizontal_area")[got], color="tab:green", lw=1.2, marker=".", ms=3,
+            t_got = points["t"]  # the samples with a friction set
+            ax_area.plot(t_got, points["friction_horizontal_area"], color="tab:green", lw=1.2, marker=".", ms=3,
                          label="horizontal area (friction set)")
             ax_g = axes[2]
-            ax_g.plot(t[got], of("friction_guaranteed_acceleration")[got], color="tab:green", lw=1.3,
+            ax_g.plot(t_got, points["friction_guaranteed_acceleration"], color="tab:green", lw=1.3,
                       marker=".", ms=3, label="friction set: projection")
-            cut = of("friction_level_cut_guaranteed_acceleration")[got]
-            ax_g.plot(t[got], np.where(np.isfinite(cut), cut, np.nan), color="tab:olive", lw=1.1,
+            cut = points["friction_level_cut_guaranteed_acceleration"]
+            ax_g.plot(t_got, np.where(np.isfinite(cut), cut, np.nan), color="tab:olive", lw=1.1,
                       label="friction set: level cut (CoM height held)")
-            empty = got & (of("friction_empty") > 0.5)
+            empty = points["friction_empty"] > 0.5
             if empty.any():
-                ax_g.plot(t[empty], np.zeros(empty.sum()), "rx", ms=6, label="empty: a contact cannot be kept")
+                ax_g.plot(t_got[empty], np.zeros(empty.sum()), "rx", ms=6, label="empty: a contact cannot be kept")
             _thresholds(ax_g, config.guaranteed_acceleration_warn, config.guaranteed_acceleration_error)
             ax_g.axhline(0.0, color="grey", lw=0.8)
             ax_g.legend(loc="upper right", fontsize=8)
         _thresholds(ax_area, config.area_warn, config.area_error)
         for k, (radius, color) in enumerate(zip(metric("radii").columns, ("tab:red", "tab:green", "tab:blue"))):
-            ax_radii.plot(*envelope(t, numbers[ok, index[radius]]), color=color, lw=1.2, label=f"radius {k + 1}")
+            ax_radii.plot(*envelope(t, rows.radii[radius].array()), color=color, lw=1.2, label=f"radius {k + 1}")
         area_legend = ax_area.legend(loc="upper right", fontsize=8)
         ax_area.add_artist(area_legend)
         ax_radii.legend(handles, labels, loc="upper left", fontsize=8, title="contact phases", title_fontsize=8)

@@ -18,7 +18,7 @@ import numpy as np
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
 from ..exceptions import OutputError
-from .columns import column, number_index, set_numbers, stamp_text
+from .columns import set_numbers, stamp_text
 from .summary import AnalysisSummary
 from .tables import record_columns, write_records
 
@@ -106,13 +106,10 @@ def summary_row(label: str, summary: AnalysisSummary, config_file: str = "", out
 def _time_of_min(summary: AnalysisSummary) -> Optional[float]:
     """When the bag's horizontal area was lowest (s from its start, the first such sample)."""
     rows = summary.rows
-    if rows is None or rows.numbers is None:
+    values = rows.ok_area() if rows is not None else None
+    if rows is None or values is None or not np.isfinite(values).any():
         return None
-    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
-    values = rows.numbers[ok, number_index(rows.feasible_set)[column("horizontal_area")]]
-    if not np.isfinite(values).any():
-        return None
-    return float(rows.t[int(ok[np.nanargmin(values)])])
+    return float(rows.ok_times()[np.nanargmin(values)])
 
 
 #: The feasible sets' numbers of which a fleet row has the min, median and max (the summary's
@@ -151,14 +148,14 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
     ``separation`` s around it. Where thresholds are set, only moments below one are listed (the top
     is not padded with moments that cross none). Dicts of :data:`WORST_COLUMNS` (without rank)."""
     rows = summary.rows
-    if rows is None or rows.numbers is None or count < 1:
+    found = rows.ok_area() if rows is not None else None
+    times = rows.ok_times() if rows is not None else None
+    if rows is None or found is None or times is None or count < 1:
         return []
-    ok = np.flatnonzero(np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=len(rows.status)))
-    values = rows.numbers[ok, number_index(rows.feasible_set)[column("horizontal_area")]].copy()
+    values = found.copy()
     values[~np.isfinite(values)] = np.inf
     area = values.copy()  # (values is masked dip by dip)
-    t = np.asarray(rows.t, dtype=float)[ok]  # log-time order: sorted
-    labels = rows.contact_labels()
+    t = times  # the evaluated samples', in log-time order: sorted
     # The thresholds from the lowest up: a value is below the first one it is under.
     thresholds = sorted((v, n) for n, v in summary.thresholds.items() if n.startswith("area_") and v)
     upper = thresholds[-1][0] if thresholds else None
@@ -168,12 +165,12 @@ def worst_moments(label: str, summary: AnalysisSummary, count: int, separation: 
         value = float(values[k])
         if value == math.inf:
             break
-        i = int(ok[k])
         below = next((name for threshold, name in thresholds if value < threshold), None)
         if upper is not None and below is None:
             break  # above every threshold: so is everything left
-        moments.append({"bag": label, "t": float(t[k]), "stamp": rows.stamp[i], "horizontal_area": value,
-                        "below": below, "contacts": labels[i], "robot": summary.robot or None, "path": summary.bag,
+        stamp, contacts = rows.ok_row(k)
+        moments.append({"bag": label, "t": float(t[k]), "stamp": stamp, "horizontal_area": value,
+                        "below": below, "contacts": contacts, "robot": summary.robot or None, "path": summary.bag,
                         "bag_status": "partial" if summary.partial else "ok"})
         first = last = k
         if upper is not None:  # the whole run below the threshold is this dip

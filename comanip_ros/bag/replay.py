@@ -25,7 +25,7 @@ import contextlib
 import logging
 import math
 from collections import Counter
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
@@ -41,7 +41,7 @@ from .evaluation import BlockNumbers, evaluate_block
 from .inputs import BagInputs, typestore
 from .options import DEFAULTS, AnalysisOptions
 from .output_bag import OutputBag
-from .rows import SampleRows
+from .rows import RowSink, RowStream, SampleRows
 from .summary import AnalysisSummary
 from .workers import end_pool_now, evaluate_in_worker, start_pool
 
@@ -49,9 +49,9 @@ LOG = logging.getLogger(__name__)
 
 
 def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
-               options: AnalysisOptions = DEFAULTS) -> SampleRows:
+               options: AnalysisOptions = DEFAULTS, sinks: Sequence[RowSink] = ()) -> RowStream:
     """Replay the open bag ``reader`` through a pipeline of ``config``: its rows (closed), one per
-    joint_states sample; counts and warnings into ``summary``; with ``options.write_bag`` (checked
+    joint_states sample, handed on to ``sinks`` as they are finished (rows.py); counts and warnings into ``summary``; with ``options.write_bag`` (checked
     already: analysis.py), the node's output topics written there as the samples are evaluated; with
     ``options.jobs`` processes in all, and the friction set of every ``options.feasible_every``-th
     sample. :raises BagError:, :raises OutputError:."""
@@ -63,8 +63,9 @@ def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
     write_bag = options.write_bag
     writer = OutputBag(write_bag, store, types, config) if write_bag is not None else None
     try:
-        rows = SampleRows(feasible=config.feasible_set == FeasibleSet.TORQUE,
-                          friction_every=options.feasible_every if config.feasible_set == FeasibleSet.FRICTION else 0)
+        rows = RowStream(feasible=config.feasible_set == FeasibleSet.TORQUE,
+                         friction_every=options.feasible_every if config.feasible_set == FeasibleSet.FRICTION else 0,
+                         sinks=sinks)
         return _replay(inputs, pipeline, decoder, store, config, summary, writer, options, rows)
     finally:
         if writer is not None:
@@ -73,7 +74,7 @@ def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
 
 def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDecoder, store, config: PipelineConfig,
             summary: AnalysisSummary, writer: Optional[OutputBag], options: AnalysisOptions,
-            rows: SampleRows) -> SampleRows:
+            rows: RowStream) -> RowStream:
     jobs = options.jobs
     if jobs > 1 and writer is not None:
         LOG.warning("--write-bag needs the messages of every cycle: analysing in one process")
@@ -119,16 +120,16 @@ def _replay(inputs: BagInputs, pipeline: BalancePipeline, decoder: JointStateDec
         summary.warn(f"the bag's log time jumped back {pipeline.totals['clock_jumps']} time(s), the last: "
                      f"{pipeline.last_clock_jump}; each reset the joint, contact and base states")
     rows.close()
-    summary.samples_read = len(rows.t)  # (before the output bag closes: its metadata says what was read)
+    summary.samples_read = rows.count  # (before the output bag closes: its metadata says what was read)
     summary.robot = pipeline.robot.name if pipeline.robot is not None else ""
     summary.decoder_fallbacks = sum(d.fallbacks for d in decoders)
     summary.duration = inputs.duration
-    unknown = sum(1 for status in rows.status if status == CONTACT_UNKNOWN)
+    unknown = rows.status_counts[CONTACT_UNKNOWN]
     if unknown:
         silent = pipeline.monitor.silent
         summary.warn(f"{unknown} joint_states sample(s) before the first message of every contact source: contact "
                      f"state unknown, not evaluated" + (f"; never heard from: {', '.join(silent)}" if silent else ""))
-    no_model = sum(1 for status in rows.status if status == "no_model")
+    no_model = rows.status_counts["no_model"]
     if no_model:
         summary.warn(f"{no_model} joint_states sample(s) without a usable robot model"
                      + (f": {pipeline.model_error}" if pipeline.robot is None else " (it came later)"))
@@ -222,7 +223,7 @@ def _decoded(decode, raw, topic: str, undecodable: Counter):
         return None
 
 
-def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: SampleRows, raw, now: float,
+def prepare_sample(pipeline: BalancePipeline, decoder: JointStateDecoder, rows: RowStream, raw, now: float,
                    recorded: Optional[tuple] = None) -> Optional[tuple[int, PreparedState, Any]]:
     """Decode one joint_states message and take it through the pipeline
     (:meth:`~BalancePipeline.take_joint_state`, :meth:`~BalancePipeline.prepare`); one row either
@@ -349,8 +350,8 @@ class JointReadAhead:
             k += 1
         if evaluable:
             self.evaluator.submit(evaluable, np.vstack(prepared_q), np.vstack(prepared_v),
-                                  [rows.contacts[i] for i in evaluable], bases, [None] * len(evaluable),
-                                  [rows.t[i] for i in evaluable])
+                                  rows.contacts_at(evaluable), bases, [None] * len(evaluable),
+                                  rows.times_at(evaluable))
 
 
 class BlockEvaluator:
@@ -362,7 +363,7 @@ class BlockEvaluator:
 
     BLOCK = 256
 
-    def __init__(self, pipeline: BalancePipeline, rows: SampleRows, config: PipelineConfig, writer, workers: int = 0):
+    def __init__(self, pipeline: BalancePipeline, rows: RowStream, config: PipelineConfig, writer, workers: int = 0):
         self.pipeline, self.rows, self.config, self.writer = pipeline, rows, config, writer
         self.workers = max(int(workers), 0)
         self.pool: Optional[concurrent.futures.ProcessPoolExecutor] = None

@@ -1,5 +1,6 @@
 """Tables written as files: the per-sample table as Parquet (``--format parquet``; the CSV is
-csv_table.py's, with the same columns: columns.py's, the record's), and the summary records (a bag's
+csv_table.py's, with the same columns: columns.py's, the record's; :class:`ParquetTable` writes it a
+row group per block of rows as the replay hands them on), and the summary records (a bag's
 summary row, the fleet's rows, its worst moments) as CSV, in the per-sample CSV's text (columns.py),
 or Parquet.
 
@@ -15,7 +16,7 @@ of a sample that was not evaluated, and the friction set's columns of a sample w
 from __future__ import annotations
 
 import json
-import math
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable, Optional, Sequence
 
@@ -25,7 +26,8 @@ from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
 from .columns import NUMBER, csv_field, number_index, stamp_text
 from .extras import require
-from .rows import SampleRows
+from .csv_table import part_path
+from .rows import RowBlock, SampleRows
 
 if TYPE_CHECKING:
     from .summary import AnalysisSummary
@@ -42,30 +44,27 @@ def require_pyarrow():
     return pa, pq
 
 
-def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSummary] = None):
-    """The per-sample table of ``rows`` (closed) as a pyarrow Table, the CSV's columns in its order.
-    Its schema metadata ``comanip`` (JSON) names the bag and the units and, with the analysis'
-    ``summary``, says whether the bag was read whole: ``partial`` (bool), ``partial_note``, and the
-    joint_states messages read and expected (``samples_read``, ``samples_expected``)."""
+def _block_table(block: RowBlock):
+    """The per-sample table of ``block``'s rows as a pyarrow Table (no metadata), the CSV's columns in its order."""
     pa, _ = require_pyarrow()
-    n = len(rows.t)
-    ok = np.fromiter((s == "ok" for s in rows.status), dtype=bool, count=n)
+    n = len(block)
+    ok = block.ok()
     skipped = ~ok
-    labels = rows.contact_labels()
-    numbers = rows.numbers if rows.numbers is not None else np.full((n, rows.width), math.nan)
-    feasible_set = rows.feasible_set
+    labels = block.labels()
+    numbers = block.numbers
+    feasible_set = block.feasible_set
     index = number_index(feasible_set)
     given = {
-        "t": pa.array(np.asarray(rows.t, dtype=np.float64)),
-        "stamp": pa.array(rows.stamp, type=pa.int64()),  # Python ints: exact, None -> null
-        "status": pa.array(rows.status, type=pa.string()),
+        "t": pa.array(np.asarray(block.t, dtype=np.float64)),
+        "stamp": pa.array(block.stamp, type=pa.int64()),  # Python ints: exact, None -> null
+        "status": pa.array(block.status, type=pa.string()),
         "contacts": pa.array([label if good else None for label, good in zip(labels, ok.tolist())], type=pa.string()),
-        "base_orientation": pa.array([b if good else None for b, good in zip(rows.base, ok.tolist())],
+        "base_orientation": pa.array([b if good else None for b, good in zip(block.base, ok.tolist())],
                                      type=pa.string()),
     }
-    if rows.friction_every:
+    if feasible_set is FeasibleSet.FRICTION:
         violated = [None] * n
-        for k, frame in rows.most_violated.items():
+        for k, frame in block.most_violated.items():
             violated[k] = frame
         given["friction_most_violated"] = pa.array(violated, type=pa.string())
     columns = {}
@@ -77,13 +76,81 @@ def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSumm
         # null where the CSV is blank: a sample not evaluated; the friction set's numbers of a sample without one
         mask = np.isnan(values) if m.feasible_set is FeasibleSet.FRICTION else skipped
         columns[name] = pa.array(values > 0.5, mask=mask) if m.kind == "flag" else pa.array(values, mask=mask)
+    return pa.table(columns)
+
+
+def _metadata(bag: str, summary: Optional[AnalysisSummary]) -> dict:
+    """The table's schema metadata ``comanip`` (JSON): the bag, the units and, with the analysis'
+    ``summary``, whether the bag was read whole."""
     about: dict[str, object] = {"bag": bag, "t": "s since the bag's start", "stamp": "header stamp, int64 ns",
-             "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"}
+                                "units": "m/s^2, (m/s^2)^2, (m/s^2)^3"}
     if summary is not None:
         about.update(partial=summary.partial, partial_note=summary.partial_note() or None,
                      samples_read=summary.samples_read, samples_expected=summary.samples_expected)
-    metadata = {"comanip": json.dumps(about)}
-    return pa.table(columns).replace_schema_metadata(metadata)
+    return {"comanip": json.dumps(about)}
+
+
+def sample_table(rows: SampleRows, bag: str = "", summary: Optional[AnalysisSummary] = None):
+    """The per-sample table of ``rows`` (a whole table, closed) as a pyarrow Table, the CSV's columns
+    in its order. Its schema metadata ``comanip`` (JSON) names the bag and the units and, with the
+    analysis' ``summary``, says whether the bag was read whole: ``partial`` (bool), ``partial_note``,
+    and the joint_states messages read and expected (``samples_read``, ``samples_expected``)."""
+    return _block_table(rows.block()).replace_schema_metadata(_metadata(bag, summary))
+
+
+class ParquetTable:
+    """The per-sample table at ``path`` as Parquet, a row group per block as the blocks come
+    (:meth:`take`), into ``.<name>.part`` beside it; :meth:`finish` writes the table at ``path`` from
+    it with the schema metadata known only at the end (:func:`sample_table`'s), a row group at a
+    time; :meth:`discard` removes what was written."""
+
+    def __init__(self, path: Path, feasible_set: FeasibleSet, bag: str = ""):
+        require_pyarrow()
+        self.path, self.part, self.bag = Path(path), part_path(path), bag
+        self.feasible_set = FeasibleSet(feasible_set)
+        self.writer = None
+
+    def take(self, block: RowBlock) -> None:
+        """The rows of ``block`` (the next ones), a row group. :raises OSError:."""
+        _, pq = require_pyarrow()
+        table = _block_table(block)
+        if self.writer is None:
+            self.writer = pq.ParquetWriter(str(self.part), table.schema)
+        self.writer.write_table(table)
+
+    def finish(self, summary: Optional[AnalysisSummary] = None) -> Path:
+        """The table made whole at :attr:`path`, its metadata from ``summary``. :raises OSError:."""
+        pa, pq = require_pyarrow()
+        if self.writer is None:  # no row: the empty table's schema
+            empty = SampleRows(feasible=self.feasible_set is FeasibleSet.TORQUE,
+                               friction_every=1 if self.feasible_set is FeasibleSet.FRICTION else 0)
+            empty.close()
+            self.take(empty.block())
+        writer, self.writer = self.writer, None
+        writer.close()
+        part = pq.ParquetFile(str(self.part))
+        try:
+            schema = part.schema_arrow.with_metadata(_metadata(self.bag, summary))
+            with pq.ParquetWriter(str(self.path), schema) as out:
+                for group in range(part.num_row_groups):
+                    out.write_table(part.read_row_group(group).replace_schema_metadata(schema.metadata))
+        finally:
+            part.close()
+        os.unlink(self.part)
+        return self.path
+
+    def discard(self) -> None:
+        """Remove what was written (an analysis that failed): the table at :attr:`path` is untouched."""
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except OSError:
+                pass
+        try:
+            os.unlink(self.part)
+        except FileNotFoundError:
+            pass
 
 
 def write_samples(path: Path, rows: SampleRows, bag: str = "", summary: Optional[AnalysisSummary] = None) -> Path:
@@ -149,5 +216,5 @@ def read_table(path: Path) -> Optional[object]:
     return pq.read_table(str(path))
 
 
-__all__ = ["require_pyarrow", "sample_table", "write_samples", "record_columns", "write_records",
+__all__ = ["ParquetTable", "require_pyarrow", "sample_table", "write_samples", "record_columns", "write_records",
            "write_records_csv", "write_records_parquet", "read_table"]
