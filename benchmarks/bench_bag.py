@@ -15,6 +15,11 @@ ratio to the first tree's, the same of the medians, and the median over rounds o
 the first tree's in the same round. ``--write-bag`` has each analysis of
 ``--trees`` write the output bag too, ``--feasible-set torque`` evaluate the torque-limit set (its
 topics and mesh markers in the output bag).
+
+``--memory`` measures the memory of one analysis instead: the RSS growth from just before it to its peak
+(Linux: ``/proc/self/status`` VmHWM, reset first), without and with the figure, of this tree or of each of
+``--trees`` (each in a fresh interpreter, turns alternating): ``python benchmarks/bench_bag.py --memory
+--seconds 600 --rounds 1 --trees /tmp/before .`` for issue 29's 10-minute bag.
 """
 
 from __future__ import annotations
@@ -48,11 +53,20 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=5, help="rounds of --trees")
     parser.add_argument("--write-bag", action="store_true", help="--trees: write the output bag as well")
     parser.add_argument("--feasible-set", default="none", choices=("none", "torque"), help="--trees: the set evaluated")
+    parser.add_argument("--memory", action="store_true",
+                        help="the RSS growth of one analysis (peak less the RSS before it), without and with the "
+                             "figure, of this tree or each of --trees in a fresh interpreter (e.g. --seconds 600)")
     parser.add_argument("--time-bag", metavar="BAG", help=argparse.SUPPRESS)  # --trees' child: one tree's rate
+    parser.add_argument("--memory-bag", metavar="BAG", help=argparse.SUPPRESS)  # --memory's child: one analysis
+    parser.add_argument("--figure", action="store_true", help=argparse.SUPPRESS)  # --memory's child: with it
     args = parser.parse_args(argv)
     config = PipelineConfig.from_parameters(dict(TALOS_PARAMETERS, feasible_set=args.feasible_set))
     if args.time_bag:
         return _time_bag(Path(args.time_bag), config, args.write_bag)
+    if args.memory_bag:
+        return _memory_bag(Path(args.memory_bag), config, args.figure)
+    if args.memory:
+        return _compare_memory(args)
     if args.trees:
         return _compare_trees(args)
     # (here, not at the top: the --trees children of trees older than the batch evaluation import this file)
@@ -135,6 +149,75 @@ def _time_bag(bag: Path, config: PipelineConfig, write_bag: bool = False) -> int
     return 0
 
 
+def _status_kb(key: str) -> int:
+    """A line of /proc/self/status in kB (VmRSS, VmHWM)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1])
+    raise RuntimeError(f"no {key} in /proc/self/status (Linux only)")
+
+
+def _memory_bag(bag: Path, config: PipelineConfig, figure: bool) -> int:
+    """Print this interpreter's comanip_ros, its RSS before one analysis of ``bag`` and the growth to the
+    analysis' peak (MB), and the samples read."""
+    import comanip_ros
+
+    if figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401 - imported before the measurement, as the bag tools are
+    with tempfile.TemporaryDirectory() as tmp:
+        gc.collect()
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")  # the peak (VmHWM) reset to the RSS now
+        before = _status_kb("VmRSS")
+        summary = analyze_bag(bag, config, Path(tmp) / "out", figure=figure)
+        peak = _status_kb("VmHWM")
+    print(f"{Path(comanip_ros.__file__).parent} {before / 1024!r} {(peak - before) / 1024!r} {summary.samples_read}")
+    return 0
+
+
+def _compare_memory(args) -> int:
+    """The RSS growth of one analysis, without and with the figure, of each tree (``--trees``, or the
+    comanip_ros imported here), each in a fresh interpreter, the trees' turns alternating."""
+    import comanip_ros
+
+    trees = [str(Path(t).resolve()) for t in args.trees] if args.trees else [str(Path(comanip_ros.__file__).parents[1])]
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "talos"
+        write_demo_bag(bag, duration=args.seconds, rate=args.rate)
+        print(f"a {args.seconds:g} s, {args.rate:g} Hz Talos bag; feasible_set {args.feasible_set}; RSS growth over "
+              f"one analysis (its peak less the RSS before it), one process, {args.rounds} round(s)")
+        growth: dict = {}
+        for r in range(args.rounds):
+            for figure in (False, True):
+                for tree in (trees if r % 2 == 0 else trees[::-1]):
+                    path = [tree] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+                    env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+                    command = [sys.executable, __file__, "--memory-bag", str(bag), "--feasible-set", args.feasible_set]
+                    done = subprocess.run(command + (["--figure"] if figure else []), env=env, capture_output=True,
+                                          text=True, check=False)
+                    if done.returncode:
+                        print(done.stderr, file=sys.stderr)
+                        return 1
+                    package, before, grown, n = done.stdout.split()[-4:]
+                    if not package.startswith(tree):
+                        print(f"'{tree}' ran the comanip_ros of '{package}'", file=sys.stderr)
+                        return 1
+                    growth.setdefault((tree, figure), []).append(float(grown))
+                    print(f"  round {r + 1}: {tree}{' with the figure' if figure else ''}: RSS {float(before):.0f} MB "
+                          f"before, +{float(grown):.0f} MB at the peak ({int(n):,} samples)", flush=True)
+    for figure in (False, True):
+        first = min(growth[(trees[0], figure)])
+        for tree in trees:
+            low = min(growth[(tree, figure)])
+            print(f"{tree}{' with the figure' if figure else ''}: +{low:.0f} MB (least of the rounds) = "
+                  f"{low / first:.2f} x the first tree's")
+    return 0
+
+
 def _compare_trees(args) -> int:
     """The same bag analysed by each of ``args.trees`` in turn, ``args.rounds`` rounds; best rate each."""
     trees = [str(Path(t).resolve()) for t in args.trees]
@@ -181,7 +264,7 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
 
     from rosbags.rosbag2 import Reader
 
-    from comanip_ros.bag import analysis, replay
+    from comanip_ros.bag import csv_table, replay
 
     spent = {}
 
@@ -194,10 +277,11 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - start
         return wrapper
 
-    originals = replay.evaluate_block, replay.JointReadAhead.flush, analysis.write_csv
+    # (the CSV's lines are written as the rows are finished: inside the read-ahead's flush mostly)
+    originals = replay.evaluate_block, replay.JointReadAhead.flush, csv_table.CsvTable.take
     replay.evaluate_block = timed("evaluation", originals[0])
     replay.JointReadAhead.flush = timed("flush", originals[1])
-    analysis.write_csv = timed("csv", originals[2])
+    csv_table.CsvTable.take = timed("csv", originals[2])
     rounds = []
     try:
         for _ in range(3):
@@ -213,11 +297,11 @@ def _breakdown(bag: Path, config: PipelineConfig, out: Path, core_rate) -> None:
             total = time.perf_counter() - start
             rounds.append({"bare core evaluation": core, "analysis": 1e6 * total / n,
                            "evaluation": 1e6 * spent["evaluation"] / n,
-                           "joint-state preparation": 1e6 * (spent["flush"] - spent["evaluation"]) / n,
+                           "joint-state preparation": 1e6 * (spent["flush"] - spent["evaluation"] - spent["csv"]) / n,
                            "rosbags reading": 1e6 * reading / n, "CSV": 1e6 * spent["csv"] / n,
-                           "rest (message handling ...)": 1e6 * (total - spent["flush"] - spent["csv"] - reading) / n})
+                           "rest (message handling ...)": 1e6 * (total - spent["flush"] - reading) / n})
     finally:
-        replay.evaluate_block, replay.JointReadAhead.flush, analysis.write_csv = originals
+        replay.evaluate_block, replay.JointReadAhead.flush, csv_table.CsvTable.take = originals
     print("per sample, median of 3 rounds (us): " + ", ".join(
         f"{k} {statistics.median(r[k] for r in rounds):.1f}" for k in rounds[0]))
 
