@@ -16,7 +16,6 @@ from .columns import number_index
 from .rows import Column, RowBlock, SampleRows
 from .summary import SummaryColumns
 
-
 #: A line of the figure keeps at most twice this many samples: each bucket's lowest and highest.
 ENVELOPE_BUCKETS = 4000
 

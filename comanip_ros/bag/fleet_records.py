@@ -107,9 +107,10 @@ def _time_of_min(summary: AnalysisSummary) -> Optional[float]:
     """When the bag's horizontal area was lowest (s from its start, the first such sample)."""
     rows = summary.rows
     values = rows.ok_area() if rows is not None else None
-    if rows is None or values is None or not np.isfinite(values).any():
+    times = rows.ok_times() if rows is not None else None
+    if values is None or times is None or not np.isfinite(values).any():
         return None
-    return float(rows.ok_times()[np.nanargmin(values)])
+    return float(times[np.nanargmin(values)])
 
 
 #: The feasible sets' numbers of which a fleet row has the min, median and max (the summary's

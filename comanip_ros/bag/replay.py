@@ -51,10 +51,10 @@ LOG = logging.getLogger(__name__)
 def replay_bag(reader, config: PipelineConfig, summary: AnalysisSummary,
                options: AnalysisOptions = DEFAULTS, sinks: Sequence[RowSink] = ()) -> RowStream:
     """Replay the open bag ``reader`` through a pipeline of ``config``: its rows (closed), one per
-    joint_states sample, handed on to ``sinks`` as they are finished (rows.py); counts and warnings into ``summary``; with ``options.write_bag`` (checked
-    already: analysis.py), the node's output topics written there as the samples are evaluated; with
-    ``options.jobs`` processes in all, and the friction set of every ``options.feasible_every``-th
-    sample. :raises BagError:, :raises OutputError:."""
+    joint_states sample, handed on to ``sinks`` as they are finished (rows.py); counts and warnings
+    into ``summary``; with ``options.write_bag`` (checked already: analysis.py), the node's output
+    topics written there as the samples are evaluated; with ``options.jobs`` processes in all, and the
+    friction set of every ``options.feasible_every``-th sample. :raises BagError:, :raises OutputError:."""
     store = typestore()
     types = MessageTypes.from_rosbags(store)
     pipeline = BalancePipeline(config, types)

@@ -16,18 +16,14 @@ import logging
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Union
+from typing import Optional, Union
 
 import numpy as np
 
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics, metric
 from .columns import column, number_index, set_numbers
-
-from .rows import Column, RetainedRows, RowBlock
-
-if TYPE_CHECKING:
-    from .rows import SampleRows
+from .rows import Column, RetainedRows, RowBlock, SampleRows
 
 LOG = logging.getLogger(__name__)
 

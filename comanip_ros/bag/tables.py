@@ -18,15 +18,15 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Optional, Sequence
 
 import numpy as np
 
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
 from .columns import NUMBER, csv_field, number_index, stamp_text
-from .extras import require
 from .csv_table import part_path
+from .extras import require
 from .rows import RowBlock, SampleRows
 
 if TYPE_CHECKING:
@@ -108,7 +108,7 @@ class ParquetTable:
         require_pyarrow()
         self.path, self.part, self.bag = Path(path), part_path(path), bag
         self.feasible_set = FeasibleSet(feasible_set)
-        self.writer = None
+        self.writer: Any = None  # a pyarrow.parquet.ParquetWriter from the first block
 
     def take(self, block: RowBlock) -> None:
         """The rows of ``block`` (the next ones), a row group. :raises OSError:."""
@@ -120,7 +120,7 @@ class ParquetTable:
 
     def finish(self, summary: Optional[AnalysisSummary] = None) -> Path:
         """The table made whole at :attr:`path`, its metadata from ``summary``. :raises OSError:."""
-        pa, pq = require_pyarrow()
+        _, pq = require_pyarrow()
         if self.writer is None:  # no row: the empty table's schema
             empty = SampleRows(feasible=self.feasible_set is FeasibleSet.TORQUE,
                                friction_every=1 if self.feasible_set is FeasibleSet.FRICTION else 0)
