@@ -58,6 +58,7 @@ class RowBlock:
     numbers: np.ndarray  # (rows, width), NaN where not evaluated
     most_violated: dict  # row in the block -> the contact an empty friction set cannot keep
     feasible_set: FeasibleSet
+    _labels: Optional[list] = field(default=None, repr=False)  # made once: every sink reads them
 
     def __len__(self) -> int:
         return len(self.status)
@@ -68,7 +69,9 @@ class RowBlock:
 
     def labels(self) -> list:
         """The ``contacts`` column: frames joined by ``|``."""
-        return contact_labels(self.contacts)
+        if self._labels is None:
+            self._labels = contact_labels(self.contacts)
+        return self._labels
 
 
 class RowSink(Protocol):
