@@ -161,3 +161,35 @@ def test_what_an_analysis_keeps_grows_by_a_few_columns_per_sample_not_by_the_row
     assert samples > 8000 and held_short > 0
     held = (held_long - held_short) / samples
     assert held < 40, f"{held:.0f} bytes a sample"
+
+
+def _envelope_at_once(t, y, buckets):
+    """The envelope searched in one piece (every release before issue 29's memory work)."""
+    n = len(t)
+    if n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    runs = np.concatenate([y, np.full(size * buckets - n, np.nan)]).reshape(buckets, size)
+    low = np.where(np.isnan(runs), np.inf, runs).argmin(axis=1)
+    high = np.where(np.isnan(runs), -np.inf, runs).argmax(axis=1)
+    start = np.arange(buckets) * size
+    keep = np.unique(np.concatenate([start + low, start + high]))
+    keep = keep[keep < n]
+    return t[keep], y[keep]
+
+
+@pytest.mark.parametrize("n", [0, 7, 8000, 8001, 12345, 40000, 99991])
+def test_envelope_in_pieces_keeps_the_samples_of_the_envelope_at_once(n, monkeypatch):
+    """The figure's envelope searched a few hundred samples at a time keeps exactly the samples the
+    search of the whole line keeps (NaN runs, a last run cut short, ties)."""
+    from comanip_ros.bag import figure
+
+    monkeypatch.setattr(figure, "ENVELOPE_SAMPLES", 300)
+    rng = np.random.default_rng(n)
+    t = np.arange(n) * 1e-3
+    y = np.round(rng.normal(size=n), 1)  # ties inside a run
+    y[rng.random(n) < 0.05] = np.nan
+    y[n // 3:n // 3 + 500] = np.nan  # whole runs without a number
+    for buckets in (4000, 7, 1):
+        got, want = figure.envelope(t, y, buckets), _envelope_at_once(t, y, buckets)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1], equal_nan=True)

@@ -18,22 +18,34 @@ from .summary import SummaryColumns
 
 #: A line of the figure keeps at most twice this many samples: each bucket's lowest and highest.
 ENVELOPE_BUCKETS = 4000
+#: Samples of a line the envelope searches at a time.
+ENVELOPE_SAMPLES = 65536
 
 
 def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS) -> tuple[np.ndarray, np.ndarray]:
     """``(t, y)`` thinned to at most ``2 buckets`` samples, in time order: the lowest and the highest sample of
     each of ``buckets`` runs of equal length (an all-NaN run keeps a NaN: the line's gap). At a figure's width
     the line looks the same, and no dip or peak is lost; a long bag's figure is drawn from a few thousand
-    points instead of every sample (600,000 for ten minutes at 1 kHz)."""
+    points instead of every sample (600,000 for ten minutes at 1 kHz). The runs are searched
+    :data:`ENVELOPE_SAMPLES` samples at a time: the search's copies stay that small, whatever the bag."""
     n = len(t)
     if n <= 2 * buckets:
         return t, y
     size = -(-n // buckets)
-    runs = np.concatenate([y, np.full(size * buckets - n, np.nan)]).reshape(buckets, size)
-    low = np.where(np.isnan(runs), np.inf, runs).argmin(axis=1)
-    high = np.where(np.isnan(runs), -np.inf, runs).argmax(axis=1)
-    start = np.arange(buckets) * size
-    keep = np.unique(np.concatenate([start + low, start + high]))
+    step = max(1, ENVELOPE_SAMPLES // size)  # runs searched at a time
+    kept = []
+    for first in range(0, buckets, step):
+        count = min(step, buckets - first)
+        lo, hi = first * size, min((first + count) * size, n)
+        if lo >= n:  # (runs wholly past the end: each would keep only samples past it)
+            break
+        runs = np.concatenate([y[lo:hi], np.full(count * size - (hi - lo), np.nan)]).reshape(count, size)
+        nan = np.isnan(runs)
+        low = np.where(nan, np.inf, runs).argmin(axis=1)
+        high = np.where(nan, -np.inf, runs).argmax(axis=1)
+        start = lo + np.arange(count) * size
+        kept += [start + low, start + high]
+    keep = np.unique(np.concatenate(kept))
     keep = keep[keep < n]
     return t[keep], y[keep]
 

@@ -25,8 +25,8 @@ import numpy as np
 from ..core.feasible_set import FeasibleSet
 from .columns import column, number_index
 
-#: Rows handed on at a time (with 12 numbers a row, 6 MB of numbers; a Parquet row group each).
-CHUNK = 65536
+#: Rows handed on at a time (with 12 numbers a row, 1.5 MB of numbers; a Parquet row group each).
+CHUNK = 16384
 
 
 def _feasible_set(feasible: bool, friction_every: int) -> FeasibleSet:
