@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from comanip_ros.bag.analysis import analyze_bag
+from comanip_ros.bag.analysis import analyze, analyze_bag
 from comanip_ros.bag.csv_table import write_csv
 from comanip_ros.bag.demo import TALOS_PARAMETERS, write_demo_bag
 from comanip_ros.bag.fleet import BagJob, Executor, find_bags, run_fleet
@@ -143,7 +143,7 @@ def _engine_overhead(address: str, jobs: list, runs: list) -> None:
 
 def _writers(bag: Path, config: PipelineConfig, out: Path, rounds: int) -> None:
     """The per-sample table's writers on the rows of one analysis, per sample, best of rounds."""
-    summary = analyze_bag(bag, config, out, figure=False)
+    summary = analyze(bag, config, out, AnalysisOptions(figure=False), keep_rows=True)  # the whole table
     rows, n = summary.rows, summary.samples_read
     analysis = []
     for _ in range(max(rounds, 2)):
