@@ -6,6 +6,7 @@ the summary, the figure's pixels, the fleet's worst moments), with the rows hand
 chunks and out of order, and that what an analysis holds grows by the summary's few columns per
 sample, not by the rows (tracemalloc: bytes, never a time)."""
 
+import os
 import random
 import tracemalloc
 from dataclasses import replace
@@ -193,3 +194,19 @@ def test_envelope_in_pieces_keeps_the_samples_of_the_envelope_at_once(n, monkeyp
     for buckets in (4000, 7, 1):
         got, want = figure.envelope(t, y, buckets), _envelope_at_once(t, y, buckets)
         assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1], equal_nan=True)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux) to fill a disk")
+def test_a_table_that_cannot_be_written_fails_the_analysis_and_leaves_the_earlier_table(demo_bag, tmp_path):
+    """The table's writes fail half way (its file is /dev/full: no space left): the analysis fails with
+    the table's OutputError, nothing of the failed table is left, and an earlier run's table is as it was."""
+    from comanip_ros.exceptions import OutputError
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "comanip.csv").write_text("an earlier run's table\n")
+    (out / ".comanip.csv.part").symlink_to("/dev/full")
+    with pytest.raises(OutputError, match="comanip.csv.*(space|No space)"):
+        analyze_bag(demo_bag, CONFIG, out, figure=False)
+    assert (out / "comanip.csv").read_text() == "an earlier run's table\n"
+    assert sorted(p.name for p in out.iterdir()) == ["comanip.csv"]
