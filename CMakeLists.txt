@@ -35,6 +35,7 @@ install(DIRECTORY comanip_ros/
   PATTERN "__pycache__" EXCLUDE
   PATTERN "*.pyc" EXCLUDE
   PATTERN "*.c" EXCLUDE
+  PATTERN "*.h" EXCLUDE
   PATTERN "*.so" EXCLUDE
   PATTERN "*.pyd" EXCLUDE
 )

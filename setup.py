@@ -39,7 +39,8 @@ test_requires = ["pytest>=7", "pycapacity>=2.1"] + demo_requires + parquet_requi
 # Where a kernel cannot be built the install goes on without it, except in CI, which requires them (and
 # should show the compiler's error at the install, not a skipped test later).
 kernels = [
-    Extension(name, sources=[name.replace(".", "/") + ".c"], optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1")
+    Extension(name, sources=[name.replace(".", "/") + ".c"], depends=["comanip_ros/_kernel_buffers.h"],
+              optional=os.environ.get("COMANIP_REQUIRE_KERNEL") != "1")
     for name in ("comanip_ros.feasible._zonotope_kernel", "comanip_ros.core._cycle_kernel")
 ]
 

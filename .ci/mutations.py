@@ -174,7 +174,7 @@ MUTATIONS = (
 
 
 #: How a copy is made to run the numpy code alone, beside leaving the compiled kernels out: in each kernel's glue.
-KERNEL_OFF = ("_kernel = usable(_kernel)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
+KERNEL_OFF = ("_kernel = load(_MODULE, KERNEL_VERSION, _WHAT)\n", "_kernel = None  # (mutation check: the numpy code alone)\n")
 KERNEL_GLUE = ("feasible/kernel.py", "core/kernel.py")
 KERNEL_FILES = ("_zonotope_kernel*.so", "_zonotope_kernel*.pyd", "_cycle_kernel*.so", "_cycle_kernel*.pyd")
 

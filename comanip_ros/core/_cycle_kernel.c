@@ -11,14 +11,9 @@
  * Arrays are float64, C order, passed as buffers (numpy arrays) with the sizes given; outputs are written
  * into buffers the caller allocates. Nothing is allocated here.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "../_kernel_buffers.h"
 #include <math.h>
-#include <string.h>
 
-#if defined(_MSC_VER) && !defined(__clang__)
-#define restrict __restrict /* MSVC's C without /std:c11 */
-#endif
 #ifndef M_PI /* (MSVC without _USE_MATH_DEFINES) math.pi's double */
 #define M_PI 3.14159265358979323846
 #endif
@@ -32,78 +27,6 @@
 /* Bounds of the sizes taken (a robot's DoF, its contact rows): the work arrays below are this big. */
 #define MAX_NV 512
 #define MAX_ROWS 64 /* (S_cc's copy is on the stack: 32 kB) */
-
-/* ------------------------------------------------------------------------------------------ buffers */
-
-#define MAX_BUFFERS 16
-
-typedef struct {
-    Py_buffer views[MAX_BUFFERS];
-    int count;
-} Buffers;
-
-static void release(Buffers *b)
-{
-    for (int t = 0; t < b->count; ++t)
-        PyBuffer_Release(&b->views[t]);
-    b->count = 0;
-}
-
-/* The data of a C-contiguous buffer of at least n doubles (writable when asked), or NULL with an error. */
-static double *doubles(Buffers *b, PyObject *object, Py_ssize_t n, int writable, const char *name)
-{
-    if (b->count == MAX_BUFFERS) {
-        PyErr_SetString(PyExc_SystemError, "_cycle_kernel: too many buffers for one call");
-        return NULL;
-    }
-    Py_buffer *view = &b->views[b->count];
-    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
-        return NULL;
-    b->count++;
-    const char *format = view->format ? view->format : "B";
-    if (view->itemsize != (Py_ssize_t)sizeof(double) || !(strcmp(format, "d") == 0 || strcmp(format, "<d") == 0 ||
-                                                        strcmp(format, "=d") == 0 || strcmp(format, "@d") == 0)) {
-        PyErr_Format(PyExc_TypeError, "%s: float64 values needed, the buffer holds '%s'", name, format);
-        return NULL;
-    }
-    if (view->len < n * (Py_ssize_t)sizeof(double)) {
-        PyErr_Format(PyExc_ValueError, "%s: %zd doubles needed, the buffer holds %zd", name, n,
-                     view->len / (Py_ssize_t)sizeof(double));
-        return NULL;
-    }
-    return (double *)view->buf;
-}
-
-static int check_count(Py_ssize_t nargs, Py_ssize_t expected, const char *name)
-{
-    if (nargs != expected) {
-        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", name, expected, nargs);
-        return -1;
-    }
-    return 0;
-}
-
-static int size_arg(PyObject *object, Py_ssize_t smallest, Py_ssize_t largest, const char *name, Py_ssize_t *out)
-{
-    Py_ssize_t value = PyLong_AsSsize_t(object);
-    if (value == -1 && PyErr_Occurred())
-        return -1;
-    if (value < smallest || value > largest) {
-        PyErr_Format(PyExc_ValueError, "%s = %zd: must be in %zd .. %zd", name, value, smallest, largest);
-        return -1;
-    }
-    *out = value;
-    return 0;
-}
-
-static int double_arg(PyObject *object, double *out)
-{
-    double value = PyFloat_AsDouble(object);
-    if (value == -1.0 && PyErr_Occurred())
-        return -1;
-    *out = value;
-    return 0;
-}
 
 /* ------------------------------------------------------------------------------------------ S_cc */
 

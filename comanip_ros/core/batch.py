@@ -211,14 +211,9 @@ class BatchEvaluator:
 
     def _stacked(self, q: np.ndarray, v: np.ndarray, layout: _Layout) -> tuple[BatchResult, list]:
         """The centroidal form over the block (all rows valid): the result, and the rows left to the analyzer."""
-        analyzer, robot, model, data = self.analyzer, self.robot, self.model, self.data
+        robot, model, data = self.robot, self.model, self.data
         n, nv, lc = len(q), robot.nv, layout.layout.num_rows
-        # the analyzer's weighting, as compute() takes it (its W^-1 over the actuated DoF, zero elsewhere)
-        winv = np.zeros(nv)
-        winv[robot.actuated_dofs] = analyzer.weighting.inverse_diagonal(robot)
-        base = q[:, :3].copy()
-        qe = q.copy()
-        qe[:, :3] = 0.0  # evaluated with the base at the origin, as compute() does
+        winv, base, qe = self._at_origin(q)
         m = layout.columns  # Jc is zero beyond its first m columns (the contacts' supporting joints)
         MinvRows, Jc, com = np.empty((n, m, nv)), np.zeros((n, lc, m)), np.empty((n, 3))
         computeMinverse, computeJointJacobians = pin.computeMinverse, pin.computeJointJacobians
@@ -260,11 +255,7 @@ class BatchEvaluator:
         assert _kernel is not None
         analyzer, robot, model, data = self.analyzer, self.robot, self.model, self.data
         n, nv, lc = len(q), robot.nv, layout.layout.num_rows
-        winv = np.zeros(nv)
-        winv[robot.actuated_dofs] = analyzer.weighting.inverse_diagonal(robot)
-        base = q[:, :3].copy()
-        qe = q.copy()
-        qe[:, :3] = 0.0  # evaluated with the base at the origin, as compute() does
+        winv, base, qe = self._at_origin(q)
         v = np.ascontiguousarray(v)
         G, GM = np.zeros((4 + lc, nv)), np.empty((4 + lc, nv))  # G's rows 1..3 stay zero: the centroidal form
         SGc, X, vJPM = np.empty((n, 4 + lc, lc)), np.empty((n, lc, 4)), np.empty((n, 4, nv))
@@ -303,6 +294,17 @@ class BatchEvaluator:
             constraint_rows=np.full(n, lc), constraint_rank=np.full(n, lc),
             contact_velocity_residual=np.sqrt(np.einsum("nl,nl->n", Jcv, Jcv)), valid=np.ones(n, dtype=bool))
         return result, slow
+
+    def _at_origin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(W^-1, base, qe)``: the analyzer's weighting as compute() takes it (its W^-1 on the actuated DoF,
+        zero elsewhere; nv), the rows' base positions (N x 3) and the rows with the base at the origin, as
+        compute() evaluates them."""
+        robot = self.robot
+        winv = np.zeros(robot.nv)
+        winv[robot.actuated_dofs] = self.analyzer.weighting.inverse_diagonal(robot)
+        qe = q.copy()
+        qe[:, :3] = 0.0
+        return winv, q[:, :3].copy(), qe
 
     def _drifts(self, qe: np.ndarray, Pv: np.ndarray, layout: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(g, h + g, Jcdot v)`` of every row at its projected velocity (:meth:`_drift_row` per row)."""

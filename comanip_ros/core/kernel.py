@@ -29,18 +29,26 @@ def usable_build(kernel: Optional[ModuleType], version: int, what: str) -> Optio
     return None
 
 
+def load(module: str, version: int, what: str) -> Optional[ModuleType]:
+    """The compiled kernel ``module`` if it is built and a build of interface ``version`` (else None: the
+    numpy code alone, the same results). Imported by name: it has no Python source a type checker reads."""
+    try:
+        kernel = importlib.import_module(module)
+    except ImportError:  # not built (no C compiler at the install)
+        return None
+    return usable_build(kernel, version, what)
+
+
+#: The kernel's module, and what its warnings call it.
+_MODULE, _WHAT = "comanip_ros.core._cycle_kernel", "the cycle kernel"
+
+
 def usable(kernel: Optional[ModuleType]) -> Optional[ModuleType]:
     """``kernel`` if it is a build of the cycle kernel's interface this module is written for, else None."""
-    return usable_build(kernel, KERNEL_VERSION, "the cycle kernel")
+    return usable_build(kernel, KERNEL_VERSION, _WHAT)
 
 
-_kernel: Optional[ModuleType]
-try:  # the compiled kernel (_cycle_kernel.c), built by setup.py where a C compiler is (by name: it has no
-    # Python source the type checker could read)
-    _kernel = importlib.import_module("comanip_ros.core._cycle_kernel")
-except ImportError:  # not built: the numpy code alone, the same results
-    _kernel = None
-_kernel = usable(_kernel)
+_kernel = load(_MODULE, KERNEL_VERSION, _WHAT)
 
 #: The kernel module, or None: the numpy code alone.
 kernel = _kernel
@@ -51,4 +59,4 @@ def compiled() -> bool:
     return kernel is not None
 
 
-__all__ = ["KERNEL_VERSION", "compiled", "kernel", "usable", "usable_build"]
+__all__ = ["KERNEL_VERSION", "compiled", "kernel", "load", "usable", "usable_build"]

@@ -12,15 +12,9 @@
  * with the sizes given per function. No allocation here beyond a few index arrays of at most the
  * number of generators or pairs.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "../_kernel_buffers.h"
 #include <math.h>
 #include <stdlib.h>
-#include <string.h>
-
-#if defined(_MSC_VER) && !defined(__clang__)
-#define restrict __restrict /* MSVC's C without /std:c11 */
-#endif
 
 /* The interface's version: zonotope.py uses a build of this file only if its VERSION is the one it
  * was written for (a stale build left in place by an older install is not). */
@@ -30,83 +24,11 @@
 #define EMPTY (-2)
 #define OVERFLOW (-3) /* a squared generator length is not finite */
 
-/* ------------------------------------------------------------------------------------------ buffers */
-
-#define MAX_BUFFERS 20
-
-typedef struct {
-    Py_buffer views[MAX_BUFFERS];
-    int count;
-} Buffers;
-
-static void release(Buffers *b)
-{
-    for (int t = 0; t < b->count; ++t)
-        PyBuffer_Release(&b->views[t]);
-    b->count = 0;
-}
-
-/* The data of a C-contiguous buffer of at least n doubles (writable when asked), or NULL with an error.
- * n is at most a few times MAX_PAIRS (checked by the callers' size arguments): no overflow. */
-static double *doubles(Buffers *b, PyObject *object, Py_ssize_t n, int writable, const char *name)
-{
-    if (b->count == MAX_BUFFERS) {
-        PyErr_SetString(PyExc_SystemError, "_zonotope_kernel: too many buffers for one call");
-        return NULL;
-    }
-    Py_buffer *view = &b->views[b->count];
-    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0)) < 0)
-        return NULL;
-    b->count++;
-    const char *format = view->format ? view->format : "B";
-    if (view->itemsize != (Py_ssize_t)sizeof(double) || !(strcmp(format, "d") == 0 || strcmp(format, "<d") == 0 ||
-                                                        strcmp(format, "=d") == 0 || strcmp(format, "@d") == 0)) {
-        PyErr_Format(PyExc_TypeError, "%s: float64 values needed, the buffer holds '%s'", name, format);
-        return NULL;
-    }
-    if (view->len < n * (Py_ssize_t)sizeof(double)) {
-        PyErr_Format(PyExc_ValueError, "%s: %zd doubles needed, the buffer holds %zd", name, n,
-                     view->len / (Py_ssize_t)sizeof(double));
-        return NULL;
-    }
-    return (double *)view->buf;
-}
-
-static int check_count(Py_ssize_t nargs, Py_ssize_t expected, const char *name)
-{
-    if (nargs != expected) {
-        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", name, expected, nargs);
-        return -1;
-    }
-    return 0;
-}
-
 /* Bounds of the sizes taken: generators (at most MAX_GENERATORS, whose pairs fit an int) and the
  * pairs and vertices that follow from them. Larger or negative sizes are refused. */
 #define MAX_GENERATORS 4096
 #define MAX_PAIRS ((Py_ssize_t)MAX_GENERATORS * (MAX_GENERATORS - 1) / 2)
 
-static int size_arg(PyObject *object, Py_ssize_t largest, const char *name, Py_ssize_t *out)
-{
-    Py_ssize_t value = PyLong_AsSsize_t(object);
-    if (value == -1 && PyErr_Occurred())
-        return -1;
-    if (value < 0 || value > largest) {
-        PyErr_Format(PyExc_ValueError, "%s = %zd: must be in 0 .. %zd", name, value, largest);
-        return -1;
-    }
-    *out = value;
-    return 0;
-}
-
-static int double_arg(PyObject *object, double *out)
-{
-    double value = PyFloat_AsDouble(object);
-    if (value == -1.0 && PyErr_Occurred())
-        return -1;
-    *out = value;
-    return 0;
-}
 
 static double sign_of(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
 
@@ -131,7 +53,7 @@ static PyObject *clean(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     Py_ssize_t k;
     double tol2;
-    if (size_arg(args[1], MAX_GENERATORS, "k", &k) < 0 || double_arg(args[2], &tol2) < 0)
+    if (size_arg(args[1], 0, MAX_GENERATORS, "k", &k) < 0 || double_arg(args[2], &tol2) < 0)
         return NULL;
     Py_ssize_t Pk = k * (k - 1) / 2;
     double *raw = doubles(&b, args[0], 3 * k, 0, "rawT");
@@ -326,7 +248,7 @@ static PyObject *facets(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return NULL;
     Py_ssize_t m;
     double tol, margin;
-    if (size_arg(args[5], MAX_GENERATORS, "m", &m) < 0 || double_arg(args[7], &tol) < 0 ||
+    if (size_arg(args[5], 0, MAX_GENERATORS, "m", &m) < 0 || double_arg(args[7], &tol) < 0 ||
         double_arg(args[10], &margin) < 0)
         return NULL;
     if (m < 3) {
@@ -485,7 +407,7 @@ static PyObject *zonogon(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         return NULL;
     Py_ssize_t k;
     double tol, scale;
-    if (size_arg(args[1], MAX_GENERATORS, "k", &k) < 0 || double_arg(args[3], &tol) < 0 ||
+    if (size_arg(args[1], 0, MAX_GENERATORS, "k", &k) < 0 || double_arg(args[3], &tol) < 0 ||
         double_arg(args[4], &scale) < 0)
         return NULL;
     double *PT = doubles(&b, args[0], 2 * k, 0, "PT");
@@ -604,7 +526,7 @@ static PyObject *level_cut(PyObject *self, PyObject *const *args, Py_ssize_t nar
         return NULL;
     Py_ssize_t m;
     double cz, tol, trace_sine;
-    if (size_arg(args[3], MAX_GENERATORS, "m", &m) < 0 || double_arg(args[4], &cz) < 0 ||
+    if (size_arg(args[3], 0, MAX_GENERATORS, "m", &m) < 0 || double_arg(args[4], &cz) < 0 ||
         double_arg(args[5], &tol) < 0 || double_arg(args[6], &trace_sine) < 0)
         return NULL;
     Py_ssize_t P = m * (m - 1) / 2, F = 2 * P;
@@ -712,7 +634,7 @@ static PyObject *inner_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
     if (check_count(nargs, 4, "inner_scale") < 0)
         return NULL;
     Py_ssize_t P;
-    if (size_arg(args[2], MAX_PAIRS, "P", &P) < 0)
+    if (size_arg(args[2], 0, MAX_PAIRS, "P", &P) < 0)
         return NULL;
     double *NT = doubles(&b, args[0], 3 * P, 0, "NT");
     double *width = NT ? doubles(&b, args[1], P, 0, "width") : NULL;
@@ -744,7 +666,7 @@ static PyObject *outer_scale(PyObject *self, PyObject *const *args, Py_ssize_t n
     if (check_count(nargs, 4, "outer_scale") < 0)
         return NULL;
     Py_ssize_t n;
-    if (size_arg(args[1], 2 * (MAX_PAIRS + 1), "n", &n) < 0)
+    if (size_arg(args[1], 0, 2 * (MAX_PAIRS + 1), "n", &n) < 0)
         return NULL;
     double *V = doubles(&b, args[0], 3 * n, 0, "VT");
     double *c = V ? doubles(&b, args[2], 3, 0, "center") : NULL;

@@ -8,29 +8,25 @@ numpy code, which gives the same results to round-off at about 2.3 times the cos
 
 from __future__ import annotations
 
-import importlib
 from types import ModuleType
 from typing import Optional
 
-from ..core.kernel import usable_build
+from ..core.kernel import load, usable_build
 
 #: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
 KERNEL_VERSION = 1
+
+#: The kernel's module, and what its warnings call it.
+_MODULE, _WHAT = "comanip_ros.feasible._zonotope_kernel", "the zonotope kernel"
 
 
 def usable(kernel: Optional[ModuleType]) -> Optional[ModuleType]:
     """``kernel`` if it is a build of the interface this module is written for, else None with a warning
     (a stale build left in place by an older install: its functions take other arguments)."""
-    return usable_build(kernel, KERNEL_VERSION, "the zonotope kernel")
+    return usable_build(kernel, KERNEL_VERSION, _WHAT)
 
 
-_kernel: Optional[ModuleType]
-try:  # the compiled kernel (_zonotope_kernel.c), built by setup.py where a C compiler is (by name: it has no
-    # Python source the type checker could read)
-    _kernel = importlib.import_module("comanip_ros.feasible._zonotope_kernel")
-except ImportError:  # not built: the numpy code alone, the same results
-    _kernel = None
-_kernel = usable(_kernel)
+_kernel = load(_MODULE, KERNEL_VERSION, _WHAT)
 
 #: The kernel module, or None: the numpy code alone.
 kernel = _kernel
