@@ -45,6 +45,7 @@ from .contacts import Contact, ContactLayout, as_contacts
 from .dynamics import ContactDynamics, ContactFactor
 from .ellipsoid import ZERO_EIGENVALUE_RTOL, Ellipsoid, horizontal_area, principal_axes
 from .kernel import kernel as _kernel
+from .kernel import takes as kernel_takes
 from .model import RobotModel
 from .weighting import Weighting, as_weighting
 
@@ -68,12 +69,10 @@ _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 _NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
 _empty = np.empty
-# The compiled kernel's two calls (None without it) and the sizes it takes.
+# The compiled kernel's two calls (None without it).
 _project = _kernel.project if _kernel is not None else None
 _center = _kernel.center if _kernel is not None else None
 _FALLBACK = _kernel.FALLBACK if _kernel is not None else None
-_MAX_NV = _kernel.MAX_NV if _kernel is not None else 0
-_MAX_ROWS = _kernel.MAX_ROWS if _kernel is not None else 0
 
 
 class ManipulabilityAnalyzer:
@@ -240,49 +239,45 @@ class ManipulabilityAnalyzer:
         mass = data.mass[0]  # (total, kg; read once: each read of Data's vector costs a microsecond's part)
         if not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
-        kernel = constraint_rows and self._wq is None and b.kernel
+        kernel = False  # whether the compiled kernel made K's solve, J P M^-1, A and its shape
         SGc: Optional[np.ndarray] = None
-        if kernel:  # the compiled kernel: the same products, factorisation and A as the numpy code below
+        if constraint_rows and self._wq is None and b.kernel:
+            # the same products, factorisation and A as the numpy code below
             nv = self.robot.nv
-            SGk, vJPM, A, shape, X = _empty((4 + constraint_rows, constraint_rows)), _empty((4, nv)), \
+            SGc, vJPM, A, shape, X = _empty((4 + constraint_rows, constraint_rows)), _empty((4, nv)), \
                 _empty((3, 3)), _empty(14), b.X
             assert _project is not None  # (b.kernel says so)
             kernel = _project(constraint_rows, nv, 1 if centroidal else 0, G, Minv, v,
                               b.force_sum(mass) if centroidal else _NO_ROWS, self._winv, self.rank_tolerance,
-                              ZERO_EIGENVALUE_RTOL, GM, SGk, X, vJPM, A, shape) != _FALLBACK
+                              ZERO_EIGENVALUE_RTOL, GM, SGc, X, vJPM, A, shape) != _FALLBACK
             if kernel:
-                factor, rank = ContactFactor.of_full_rank(SGk[4:], self.rank_tolerance), constraint_rows
-                v, JPM, Jcv, K = vJPM[0], vJPM[1:], SGk[0], None
-            else:  # redundant contact rows: GM and SGc are made, the numpy code goes on from them
-                SGc = SGk
-        else:
-            if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
-                Jc.dot(Minv, out=JcM)
+                factor, rank = ContactFactor.of_full_rank(SGc[4:], self.rank_tolerance), constraint_rows
+                v, JPM, Jcv, K = vJPM[0], vJPM[1:], SGc[0], None
+            # (else redundant contact rows: GM and SGc are made, the numpy code goes on from them)
+
+        if not kernel:
+            if SGc is None:  # not made by the kernel
+                if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
+                    Jc.dot(Minv, out=JcM)
+                else:
+                    G.dot(Minv, out=GM)
+                GM[0] = v
+            if constraint_rows:
+                if SGc is None:
+                    SGc = GM.dot(JcT)  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
+                    if centroidal:
+                        SGc[1:4] = b.force_sum(mass)  # E / m
+                factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
+                X, rank = factor.solve(SGc[:4].T), factor.rank
+                vJPM = GM4 - X.T.dot(JcM)  # rows [(P v)^T; J P M^-1]
+                v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
             else:
-                G.dot(Minv, out=GM)
-            GM[0] = v
-
-        if kernel:
-            pass  # made by the kernel
-        elif constraint_rows:
-            if SGc is None:
-                SGc = GM.dot(JcT)  # rows [(Jc v)^T; S_jc or 0; S_cc], S_cc contiguous for Eigen
-                if centroidal:
-                    SGc[1:4] = b.force_sum(mass)  # E / m
-            factor = ContactFactor(SGc[4:], self.rank_tolerance)  # (a copy: SGc is this call's)
-            X, rank = factor.solve(SGc[:4].T), factor.rank
-            vJPM = GM4 - X.T.dot(JcM)  # rows [(P v)^T; J P M^-1]
-            v, JPM, K, Jcv = vJPM[0], vJPM[1:], X[:, 1:].T, SGc[0]
-        else:
-            JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
-            factor = _NO_FACTOR
-
-        if kernel:
-            pass  # A made by the kernel
-        elif self._wq is None:
-            A = (JPM * self._winv).dot(JPM.T)
-        else:
-            A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
+                JPM, K, rank, Jcv = GM[1:4].copy(), None, 0, _NO_ROWS  # GM is reused: results must not share it
+                factor = _NO_FACTOR
+            if self._wq is None:
+                A = (JPM * self._winv).dot(JPM.T)
+            else:
+                A = self._joint_acceleration_matrix(Minv, GM[1:], K, G[1:])
 
         # --- velocity and gravity part: cddot_vg = Jdot v - J P M^-1 (h + g) - K Jcdot v
         nle = _nonLinearEffects(model, data, qe, v)
@@ -429,7 +424,7 @@ class _LayoutBuffers:
             self.E[:, off:off + 3] = np.eye(3)
         self.Jc, self.JcT, self.GM4, self.JcM = self.G[4:], self.G[4:].T, self.GM[:4], self.GM[4:]
         #: whether the compiled kernel takes this layout (with contact rows, in its sizes); its X (l x 4)
-        self.kernel = _project is not None and 0 < layout.num_rows <= _MAX_ROWS and nv <= _MAX_NV
+        self.kernel = _project is not None and kernel_takes(layout.num_rows, nv)
         self.X = np.zeros((layout.num_rows, 4))
         self._mass, self._force_sum = math.nan, self.E
         self._gravity, self._gravity_rows = None, self.gamma

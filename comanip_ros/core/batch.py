@@ -44,6 +44,7 @@ from .analyzer import ManipulabilityAnalyzer, minverse_fills_jacobians
 from .contacts import ContactLayout, as_contacts
 from .ellipsoid import ZERO_EIGENVALUE_RTOL, canonical_axes
 from .kernel import kernel as _kernel
+from .kernel import takes as kernel_takes
 
 #: A bound of ``cond(S_cc)`` above which a row goes to the analyzer's own pivoted factorisation
 #: (whose rank tolerance is ``1e9`` by default): far from it, the stacked inverse is as exact.
@@ -200,8 +201,7 @@ class BatchEvaluator:
         rows = np.flatnonzero(ok)
         if len(rows) < n:
             q, v = q[rows], v[rows]
-        stack = self._compiled if _kernel is not None and layout.layout.num_rows <= _kernel.MAX_ROWS \
-            and robot.nv <= _kernel.MAX_NV else self._stacked
+        stack = self._compiled if kernel_takes(layout.layout.num_rows, robot.nv) else self._stacked
         done, slow = stack(q, v, layout)
         done.valid[slow] = False  # (until the analyzer evaluates them)
         result.put(rows, done)

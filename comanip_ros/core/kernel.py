@@ -59,4 +59,10 @@ def compiled() -> bool:
     return kernel is not None
 
 
-__all__ = ["KERNEL_VERSION", "compiled", "kernel", "load", "usable", "usable_build"]
+def takes(rows: int, nv: int) -> bool:
+    """Whether the kernel is in use and takes ``rows`` contact rows (at least one) of a robot of ``nv`` DoF
+    (its bounds: the sizes of its work arrays)."""
+    return kernel is not None and 0 < rows <= kernel.MAX_ROWS and nv <= kernel.MAX_NV
+
+
+__all__ = ["KERNEL_VERSION", "compiled", "kernel", "load", "takes", "usable", "usable_build"]
