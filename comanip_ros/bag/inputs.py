@@ -234,7 +234,7 @@ class BagInputs:
     """The messages of the configured topics of an open bag (``reader``), in log-time order.
 
     ``roles``: :func:`topic_roles`; ``connections``: the bag's connections of those topics. After
-    :meth:`messages`, ``count`` is the number read and ``counts`` the number per connection id."""
+    :meth:`batches`, ``count`` is the number read and ``counts`` the number per connection id."""
 
     def __init__(self, reader, config: PipelineConfig, need_description: bool, summary: AnalysisSummary):
         self.reader, self.bag = reader, summary.bag
@@ -304,11 +304,6 @@ class BagInputs:
         if batch:
             yield batch
         self.count = count
-
-    def messages(self, bar=None) -> Iterator[tuple]:
-        """The messages of :meth:`batches` one by one."""
-        for batch in self.batches(bar):
-            yield from batch
 
     def _corrupt(self, count: int, exc: BaseException) -> BagError:
         return BagError(f"bag '{self.bag}' is corrupt or truncated after {count} messages: "

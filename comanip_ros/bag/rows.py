@@ -33,16 +33,26 @@ def _feasible_set(feasible: bool, friction_every: int) -> FeasibleSet:
     return FeasibleSet.TORQUE if feasible else FeasibleSet.FRICTION if friction_every else FeasibleSet.NONE
 
 
+def contact_label(contacts: tuple) -> str:
+    """A sample's ``contacts`` value: the frames of its contacts (Contact) joined by ``|``."""
+    return "|".join(c.frame for c in contacts)
+
+
 def contact_labels(contacts: Sequence[tuple]) -> list:
-    """The ``contacts`` column of ``contacts`` (tuples of Contact): frames joined by ``|``."""
+    """The ``contacts`` column of ``contacts`` (tuples of Contact): :func:`contact_label` of each."""
     labels: dict = {}  # id -> (tuple, label): the tuples are few and kept alive here
     out = []
     for c in contacts:
         entry = labels.get(id(c))
         if entry is None:
-            entry = labels[id(c)] = (c, "|".join(x.frame for x in c))
+            entry = labels[id(c)] = (c, contact_label(c))
         out.append(entry[1])
     return out
+
+
+def evaluated_mask(status: Sequence[str]) -> np.ndarray:
+    """Which rows of the ``status`` column were evaluated (bool)."""
+    return np.fromiter((s == "ok" for s in status), dtype=bool, count=len(status))
 
 
 @dataclass
@@ -65,7 +75,7 @@ class RowBlock:
 
     def ok(self) -> np.ndarray:
         """Which rows were evaluated (bool)."""
-        return np.fromiter((s == "ok" for s in self.status), dtype=bool, count=len(self.status))
+        return evaluated_mask(self.status)
 
     def labels(self) -> list:
         """The ``contacts`` column: frames joined by ``|``."""
@@ -306,7 +316,7 @@ class SampleRows:
         return contact_labels(self.contacts)
 
     def _ok(self) -> np.ndarray:
-        return np.flatnonzero(np.fromiter((s == "ok" for s in self.status), dtype=bool, count=len(self.status)))
+        return np.flatnonzero(evaluated_mask(self.status))
 
     def ok_times(self) -> Optional[np.ndarray]:
         """The evaluated samples' times (s), None before :meth:`close`."""
@@ -321,7 +331,8 @@ class SampleRows:
     def ok_row(self, k: int) -> tuple:
         """(stamp, contacts label) of the ``k``-th evaluated sample."""
         i = int(self._ok()[k])
-        return self.stamp[i], "|".join(c.frame for c in self.contacts[i])
+        return self.stamp[i], contact_label(self.contacts[i])
 
 
-__all__ = ["CHUNK", "Column", "RetainedRows", "RowBlock", "RowSink", "RowStream", "SampleRows", "contact_labels"]
+__all__ = ["CHUNK", "Column", "RetainedRows", "RowBlock", "RowSink", "RowStream", "SampleRows", "contact_label",
+           "contact_labels", "evaluated_mask"]
