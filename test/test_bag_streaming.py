@@ -210,3 +210,21 @@ def test_a_table_that_cannot_be_written_fails_the_analysis_and_leaves_the_earlie
         analyze_bag(demo_bag, CONFIG, out, figure=False)
     assert (out / "comanip.csv").read_text() == "an earlier run's table\n"
     assert sorted(p.name for p in out.iterdir()) == ["comanip.csv"]
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux) to fill a disk")
+def test_a_partial_table_that_cannot_be_finished_leaves_the_earlier_table(tmp_path):
+    """A bag read in part: its table is written whole again at the end, its partial line first; when that
+    write fails (no space left), the earlier run's table is as it was and nothing else is left."""
+    from comanip_ros.bag.csv_table import CsvTable
+    from comanip_ros.core.feasible_set import FeasibleSet
+
+    path = tmp_path / "comanip.csv"
+    path.write_text("an earlier run's table\n")
+    table = CsvTable(path, FeasibleSet.NONE)
+    (tmp_path / ".comanip.csv.whole").symlink_to("/dev/full")
+    with pytest.raises(OSError):
+        table.finish(partial="read in part")
+    table.discard()
+    assert path.read_text() == "an earlier run's table\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["comanip.csv"]

@@ -11,11 +11,12 @@ then, a chunk at a time).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
 from pathlib import Path
-from typing import IO, Optional
+from typing import IO, Callable, Optional
 
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
@@ -44,6 +45,19 @@ def part_path(path: Path) -> Path:
     """The file a table is written into until it is whole: ``.<name>.part`` beside it."""
     path = Path(path)
     return path.with_name(f".{path.name}.part")
+
+
+def replace_whole(path: Path, write: Callable[[Path], None]) -> None:
+    """The file at ``path`` made by ``write(other)`` into another file beside it, then put in its place:
+    a write that fails leaves the file at ``path`` as it was."""
+    whole = path.with_name(f".{path.name}.whole")
+    try:
+        write(whole)
+        os.replace(whole, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(whole)
+        raise
 
 
 class CsvTable:
@@ -83,9 +97,12 @@ class CsvTable:
             raise ValueError(f"the table '{self.path}' is finished")
         f.close()
         if partial:
-            with open(self.part, newline="") as body, open(self.path, "w", newline="") as out:
-                out.write(PARTIAL_LINE + " ".join(partial.split()) + "\n")
-                shutil.copyfileobj(body, out)
+            def write(whole: Path) -> None:
+                with open(self.part, newline="") as body, open(whole, "w", newline="") as out:
+                    out.write(PARTIAL_LINE + " ".join(partial.split()) + "\n")
+                    shutil.copyfileobj(body, out)
+
+            replace_whole(self.path, write)
             os.unlink(self.part)
         else:
             os.replace(self.part, self.path)
@@ -142,4 +159,4 @@ def _lines(block: RowBlock, start: int, chunk: list, labels: list, evaluated: st
     return lines
 
 
-__all__ = ["CsvTable", "part_path", "write_csv"]
+__all__ = ["CsvTable", "part_path", "replace_whole", "write_csv"]

@@ -25,7 +25,7 @@ import numpy as np
 from ..core.feasible_set import FeasibleSet
 from ..core.metrics import csv_metrics
 from .columns import NUMBER, csv_field, number_index, stamp_text
-from .csv_table import part_path
+from .csv_table import part_path, replace_whole
 from .extras import require
 from .rows import RowBlock, SampleRows
 
@@ -131,9 +131,13 @@ class ParquetTable:
         part = pq.ParquetFile(str(self.part))
         try:
             schema = part.schema_arrow.with_metadata(_metadata(self.bag, summary))
-            with pq.ParquetWriter(str(self.path), schema) as out:
-                for group in range(part.num_row_groups):
-                    out.write_table(part.read_row_group(group).replace_schema_metadata(schema.metadata))
+
+            def write(whole: Path) -> None:
+                with pq.ParquetWriter(str(whole), schema) as out:
+                    for group in range(part.num_row_groups):
+                        out.write_table(part.read_row_group(group).replace_schema_metadata(schema.metadata))
+
+            replace_whole(self.path, write)
         finally:
             part.close()
         os.unlink(self.part)
