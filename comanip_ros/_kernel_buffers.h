@@ -53,6 +53,33 @@ static double *doubles(Buffers *b, PyObject *object, Py_ssize_t n, int writable,
     return (double *)view->buf;
 }
 
+/* The data of a C-contiguous buffer of at least n int64 values (numpy's int64), or NULL with an error. Static
+ * inline: a kernel that takes none has no unused copy. */
+static inline const long long *int64s(Buffers *b, PyObject *object, Py_ssize_t n, const char *name)
+{
+    if (b->count == MAX_BUFFERS) {
+        PyErr_SetString(PyExc_SystemError, "comanip_ros kernel: too many buffers for one call");
+        return NULL;
+    }
+    Py_buffer *view = &b->views[b->count];
+    if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return NULL;
+    b->count++;
+    const char *format = view->format ? view->format : "B";
+    if (format[0] == '<' || format[0] == '=' || format[0] == '@')
+        ++format;
+    if (view->itemsize != (Py_ssize_t)sizeof(long long) || !(strcmp(format, "q") == 0 || strcmp(format, "l") == 0)) {
+        PyErr_Format(PyExc_TypeError, "%s: int64 values needed, the buffer holds '%s'", name, view->format);
+        return NULL;
+    }
+    if (view->len < n * (Py_ssize_t)sizeof(long long)) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd int64 values needed, the buffer holds %zd", name, n,
+                     view->len / (Py_ssize_t)sizeof(long long));
+        return NULL;
+    }
+    return (const long long *)view->buf;
+}
+
 static int check_count(Py_ssize_t nargs, Py_ssize_t expected, const char *name)
 {
     if (nargs != expected) {

@@ -59,7 +59,7 @@ def assert_same(kernel_result, numpy_result) -> None:
             scale = max(scale, float(np.abs(numpy_result.v).max()))
         np.testing.assert_allclose(got, want, rtol=0, atol=RTOL * scale, err_msg=name)
     k, n = kernel_result.dynamics, numpy_result.dynamics
-    for name in ("v", "gamma", "nle", "Minv", "Jc"):
+    for name in ("v", "gamma", "nle", "JcM", "Jc"):
         want = getattr(n, name)
         np.testing.assert_allclose(getattr(k, name), want, rtol=0, atol=RTOL * max(np.abs(want).max(), 1e-300),
                                    err_msg=f"dynamics.{name}")
@@ -118,6 +118,49 @@ def test_redundant_contacts_are_handed_to_the_numpy_code(robots, rng, monkeypatc
         assert_same(got, reference.compute(q, v))
 
 
+def test_a_dof_moving_no_mass_is_handed_to_the_numpy_code(monkeypatch, statuses):
+    """A joint whose links weigh nothing (Talos' head, made massless): M is singular, so the kernel's
+    factorisation of M stops at a zero pivot (SINGULAR) and the numpy code evaluates the cycle from
+    computeMinverse, as it does without the kernel: the same numbers (not finite: no acceleration bounds a
+    massless DoF)."""
+    import pinocchio as pin
+
+    robot = PRESETS["talos"].load()  # its own: its model is changed
+    head = robot.model.getJointId("head_2_joint")
+    robot.model.inertias[head] = pin.Inertia.Zero()
+    contacts = PRESETS["talos"].contacts
+    compiled, reference = ManipulabilityAnalyzer(robot, contacts), numpy_analyzer(monkeypatch, robot, contacts)
+    q = PRESETS["talos"].standing_configuration(robot)
+    statuses.clear()
+    got, want = compiled.compute(q), reference.compute(q)
+    assert statuses == [analyzer_module._SINGULAR]
+    for name in FIELDS:  # (the CoM summed in another order: round-off)
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=RTOL, atol=0, err_msg=name)
+    assert not np.all(np.isfinite(got.matrix))
+
+
+def test_the_dof_tree_is_the_mass_matrix_sparsity(robots, rng):
+    """The parents the kernel's factorisation of M follows: on every preset, M[i, j] is exactly zero
+    wherever neither DoF supports the other, and each DoF's chain of parents ends at the root."""
+    import pinocchio as pin
+
+    for name in PRESETS:
+        robot = robots[name]
+        parent = analyzer_module.dof_parents(robot.model)
+        assert parent is not None and parent.dtype == np.int64 and parent.shape == (robot.nv,), name
+        supports = np.eye(robot.nv, dtype=bool)
+        for k in range(robot.nv):
+            j = parent[k]
+            while j >= 0:
+                assert j < k, name
+                supports[k, j] = True
+                j = parent[j]
+        M = pin.crba(robot.model, robot.model.createData(), robot.random_configuration(rng))
+        related = supports | supports.T
+        assert not np.any(M[~related]), name
+        assert np.count_nonzero(M[related]) > 0.9 * related.sum(), name  # (the relation is not too wide)
+
+
 def test_the_joint_acceleration_weighting_stays_numpy(robots, rng, statuses):
     """A non-diagonal weighting (eq. 21) is the numpy code's alone."""
     robot = robots["talos"]
@@ -127,15 +170,25 @@ def test_the_joint_acceleration_weighting_stays_numpy(robots, rng, statuses):
 
 
 def test_the_kernel_refuses_sizes_beyond_its_bounds():
-    """Sizes it was not written for are refused with an error naming them."""
+    """Sizes it was not written for, and a parent array that is not a tree's, are refused with an error
+    naming them."""
     kernel = kernel_module.kernel
-    arrays = [np.zeros(4)] * 11
+    arrays = [np.zeros(4)] * 13
+
+    def project(l, nv, G=arrays[0], parent=np.full(4, -1)):
+        return kernel.project(l, nv, 1, G, arrays[1], parent, *arrays[2:5], 1e-9, 1e-12, *arrays[5:12])
     with pytest.raises(ValueError, match="l = 0"):
-        kernel.project(0, 3, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+        project(0, 3)
     with pytest.raises(ValueError, match="nv = 100000"):
-        kernel.project(3, 100000, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+        project(3, 100000)
     with pytest.raises(ValueError, match="G: 56 doubles needed"):
-        kernel.project(3, 8, 1, *arrays[:5], 1e-9, 1e-12, *arrays[5:11])
+        project(3, 8)
+    with pytest.raises(TypeError, match="parent: int64"):
+        project(1, 1, np.zeros(5), np.zeros(1))
+    n = 2  # sizes that fit, but DoF 1 its own parent: its loops would not end
+    fits = [np.zeros(s) for s in (5 * n, n * n, n, 3, n)] + [np.zeros(s) for s in (n * n, 5 * n, 5, 4, 4 * n, 9, 14)]
+    with pytest.raises(ValueError, match=r"parent\[1\] = 1"):
+        kernel.project(1, n, 1, fits[0], fits[1], np.array([-1, 1]), *fits[2:5], 1e-9, 1e-12, *fits[5:])
     with pytest.raises(TypeError, match="float64"):
         kernel.center(1, 1, np.zeros(3, np.float32), *arrays[:5])
 

@@ -38,7 +38,9 @@ def test_contact_dynamics_is_pinocchios(name, contacts, robots, rng):
     q = PRESETS[name].standing_configuration(robot)
     q[:3] = (0.4, -0.2, 0.1)  # evaluated with the base at the origin
     v = consistent_velocity(robot, contacts, q, rng, 0.5)
-    e = ManipulabilityAnalyzer(robot, contacts).compute(q, v)
+    analyzer = ManipulabilityAnalyzer(robot, contacts)
+    e = analyzer.compute(q, v)
+    analyzer.compute(robot.random_configuration(rng), v)  # the next cycle changes nothing of the first's
     dyn = e.dynamics
     assert isinstance(dyn, ContactDynamics) and e.in_frame(e.base_rotation).dynamics is dyn
     model, data = robot.model, robot.model.createData()
@@ -47,7 +49,6 @@ def test_contact_dynamics_is_pinocchios(name, contacts, robots, rng):
     np.testing.assert_array_equal(dyn.q, q0)
     M = pin.crba(model, data, q0)
     M = np.triu(M) + np.triu(M, 1).T
-    np.testing.assert_allclose(dyn.Minv, np.linalg.inv(M), rtol=1e-9, atol=1e-9 * np.abs(dyn.Minv).max())
     pin.framesForwardKinematics(model, data, q0)
     rows, rotations = [], []
     for c in contacts:
@@ -57,6 +58,8 @@ def test_contact_dynamics_is_pinocchios(name, contacts, robots, rng):
         rotations.append(data.oMf[fid].rotation.copy())
     Jc = np.vstack(rows)
     np.testing.assert_allclose(dyn.Jc, Jc, atol=1e-12)
+    JcM = Jc @ np.linalg.inv(M)
+    np.testing.assert_allclose(dyn.JcM, JcM, rtol=0, atol=1e-9 * np.abs(JcM).max())
     for R, mine in zip(rotations, dyn.rotations):
         np.testing.assert_allclose(mine, R, atol=1e-12)
     # v projected onto the contacts: Jc v = 0, and v - v_given in range(M^-1 Jc^T).
@@ -99,7 +102,8 @@ def test_a_free_body_in_flight_has_exactly_the_zero_ellipsoid(robots, rng):
 @pytest.fixture
 def mass_matrix_calls(monkeypatch):
     """Counts the mass-matrix algorithms called through ``pinocchio`` and the analyzer's bound call site;
-    the analyzer's once-per-analyzer probe (:func:`minverse_fills_jacobians`) is counted apart."""
+    the analyzer's once-per-analyzer probes (:func:`minverse_fills_jacobians`, :func:`crba_fills_kinematics`)
+    are counted apart."""
     calls: collections.Counter = collections.Counter()
     probing = []
     for name in MASS_MATRIX:
@@ -113,17 +117,17 @@ def mass_matrix_calls(monkeypatch):
 
             monkeypatch.setattr(pin, name, counted)
     monkeypatch.setattr(analyzer_module, "_computeMinverse", pin.computeMinverse)
-    probe = analyzer_module.minverse_fills_jacobians
+    monkeypatch.setattr(analyzer_module, "_crba", pin.crba)
+    for name in ("minverse_fills_jacobians", "crba_fills_kinematics"):
+        def counted_probe(model, _probe=getattr(analyzer_module, name)):
+            calls["probe"] += 1
+            probing.append(True)
+            try:
+                return _probe(model)
+            finally:
+                probing.pop()
 
-    def counted_probe(model):
-        calls["probe"] += 1
-        probing.append(True)
-        try:
-            return probe(model)
-        finally:
-            probing.pop()
-
-    monkeypatch.setattr(analyzer_module, "minverse_fills_jacobians", counted_probe)
+        monkeypatch.setattr(analyzer_module, name, counted_probe)
     return calls
 
 

@@ -2,8 +2,9 @@
 
 Every Pinocchio algorithm an evaluation may call is wrapped, in ``pinocchio`` and wherever a module of
 the package bound it at import, and counted over one ``compute`` (after a first one, which resolves the
-layout): no algorithm twice, at most one pass over the tree at the velocity (``nonLinearEffects``, ``rnea``,
-``forwardKinematics`` with ``v``, ...), no joint Jacobians computed again where ``computeMinverse`` leaves
+layout): no algorithm twice, one mass-matrix pass (``crba`` where the compiled kernel factorises ``M``, else
+``computeMinverse``), at most one pass over the tree at the velocity (``nonLinearEffects``, ``rnea``,
+``forwardKinematics`` with ``v``, ...), no joint Jacobians computed again where the mass-matrix pass leaves
 them, and per contact one frame Jacobian and one drift. The drift read from ``nonLinearEffects`` is
 checked against Pinocchio's own second-order forward kinematics, called here.
 """
@@ -98,8 +99,16 @@ def test_one_evaluation_does_each_pinocchio_pass_once(case, pinocchio_calls, rob
     assert not twice, f"called more than once in one evaluation: {twice} (all: {calls})"
     velocity = {key: n for key, n in calls.items() if key in VELOCITY_PASSES}
     assert sum(velocity.values()) == 1, f"passes over the tree at the velocity: {velocity} (all: {calls})"
-    assert calls.get("computeMinverse") == 1 and "crba" not in calls, calls
-    if analyzer_module.minverse_fills_jacobians(robot.model):
+    # one mass-matrix pass: crba where the compiled kernel factorises M (contacts, a diagonal weighting),
+    # else computeMinverse; neither recomputes the joint Jacobians where it leaves them
+    from comanip_ros.core import kernel
+    if kernel.compiled() and contacts and Weighting(weighting).is_diagonal:
+        assert calls.get("crba") == 1 and "computeMinverse" not in calls, calls
+        fills = analyzer_module.crba_fills_kinematics(robot.model)
+    else:
+        assert calls.get("computeMinverse") == 1 and "crba" not in calls, calls
+        fills = analyzer_module.minverse_fills_jacobians(robot.model)
+    if fills:
         assert "computeJointJacobians" not in calls, calls
     frames = [robot.frame_id(c.frame) for c in contacts]
     for read in ("getFrameJacobian", "getFrameClassicalAcceleration"):
@@ -167,9 +176,10 @@ def test_reused_buffers_carry_nothing_between_weightings_and_contacts(robots, rn
 
 @pytest.mark.parametrize("name", ["talos", "go2"])
 def test_the_batch_does_each_pass_once_per_row(name, pinocchio_calls, robots, rng):
-    """A block of N rows: per row one ``computeMinverse``, one pass at the velocity and per contact one frame
-    Jacobian and one drift; with the cycle's compiled kernel each row's passes run back to back, so no
-    placements are computed again (numpy's stacked form does once per row: its second loop's)."""
+    """A block of N rows: per row one mass-matrix pass (``crba`` with the cycle's compiled kernel, which
+    factorises ``M``, else ``computeMinverse``), one pass at the velocity and per contact one frame Jacobian
+    and one drift; with the kernel each row's passes run back to back, so no placements are computed again
+    (numpy's stacked form does once per row: its second loop's)."""
     from comanip_ros.core import kernel
     from comanip_ros.core.batch import BatchEvaluator
 
@@ -183,7 +193,8 @@ def test_the_batch_does_each_pass_once_per_row(name, pinocchio_calls, robots, rn
     result = evaluator.evaluate(q, v)
     assert result.valid.all()
     calls = dict(pinocchio_calls)
-    assert calls.get("computeMinverse") == n and "crba" not in calls, calls
+    mass = "crba" if kernel.compiled() else "computeMinverse"
+    assert calls.get(mass) == n and not {"crba", "computeMinverse"} - {mass} & set(calls), calls
     assert [k for k in calls if k in VELOCITY_PASSES] == ["nonLinearEffects"] and calls["nonLinearEffects"] == n, calls
     for read in ("getFrameJacobian", "getFrameClassicalAcceleration"):
         assert sorted(k[1] for k, c in calls.items() if isinstance(k, tuple) and k[0] == read for _ in range(c)) \

@@ -20,9 +20,10 @@
 
 /* The interface's version: analyzer.py uses a build of this file only if its VERSION is the one it was
  * written for (a stale build left in place by an older install is not). */
-#define VERSION 1
+#define VERSION 2
 
 #define FALLBACK (-1)
+#define SINGULAR (-2)
 
 /* Bounds of the sizes taken (a robot's DoF, its contact rows): the work arrays below are this big. */
 #define MAX_NV 512
@@ -224,82 +225,231 @@ static void shape_of(const double *restrict A, double zero_rtol, double *restric
     shape[13] = minor <= zero_rtol * major ? 0.0 : M_PI * sqrt(det > 0.0 ? det : 0.0);
 }
 
+/* ------------------------------------------------------------------------------------------ M */
+
+/* The tree of DoF: parent[k] is DoF k's parent DoF (-1 at the root, smaller than k), and run[k] the first DoF
+ * of the run of consecutive DoF ending at k (each the child of the one before it: a joint's DoF, a limb's
+ * joints). A DoF's supports are then a few contiguous runs, walked run by run: for (j = parent[k]; j >= 0;
+ * j = parent[run[j]]) covers run[j] .. j. */
+typedef struct {
+    const long long *parent;
+    Py_ssize_t run[MAX_NV];
+    double dinv[MAX_NV]; /* D's inverse, once factorised */
+} Tree;
+
+static void tree_runs(Tree *t, const long long *parent, Py_ssize_t nv)
+{
+    t->parent = parent;
+    for (Py_ssize_t k = 0; k < nv; ++k)
+        t->run[k] = (k > 0 && parent[k] == k - 1) ? t->run[k - 1] : k;
+}
+
+/* The mass matrix's sparse factorisation M = L^T D L (Featherstone, Rigid Body Dynamics Algorithms, 6.5:
+ * LTDL), in place in F (nv x nv, row-major): L unit lower triangular with L[k][j] != 0 only where DoF j
+ * supports DoF k, which keeps the tree's sparsity, and D on the diagonal. Only those entries of F are
+ * written or read, from M's lower triangle (crba's M is symmetric). Returns 0, or FALLBACK when a pivot is
+ * not positive and finite (a DoF that moves no mass). */
+static int ltdl(const double *restrict M, Tree *restrict t, Py_ssize_t nv, double *restrict F)
+{
+    const long long *parent = t->parent;
+    for (Py_ssize_t k = 0; k < nv; ++k)
+        for (Py_ssize_t j = k, s; j >= 0; j = (Py_ssize_t)parent[s]) {
+            s = t->run[j];
+            memcpy(F + k * nv + s, M + k * nv + s, (size_t)(j - s + 1) * sizeof(double));
+        }
+    Py_ssize_t first[MAX_NV], last[MAX_NV], at[MAX_NV]; /* k's supports as runs, ascending; u's index of each */
+    double u[MAX_NV];
+    for (Py_ssize_t k = nv - 1; k >= 0; --k) {
+        const double d = F[k * nv + k];
+        if (!(d > 0.0) || !isfinite(d))
+            return FALLBACK;
+        const double dinv = 1.0 / d;
+        t->dinv[k] = dinv;
+        Py_ssize_t runs = 0, m = 0;
+        for (Py_ssize_t j = (Py_ssize_t)parent[k], s; j >= 0; j = (Py_ssize_t)parent[s]) {
+            s = t->run[j];
+            ++runs;
+            m += j - s + 1;
+        }
+        Py_ssize_t R = runs, p = m;
+        for (Py_ssize_t j = (Py_ssize_t)parent[k], s; j >= 0; j = (Py_ssize_t)parent[s]) {
+            s = t->run[j];
+            --R;
+            first[R] = s, last[R] = j;
+            p -= j - s + 1;
+            at[R] = p;
+        }
+        double *restrict row = F + k * nv;
+        for (R = 0; R < runs; ++R)
+            memcpy(u + at[R], row + first[R], (size_t)(last[R] - first[R] + 1) * sizeof(double));
+        /* the supports' block less row k's rank one: F[i][j] -= (u_i / d) u_j for j supporting i (in a
+         * tree, each of k's supports supports the ones after it) */
+        for (R = 0; R < runs; ++R)
+            for (Py_ssize_t i = first[R]; i <= last[R]; ++i) {
+                const double a = u[at[R] + i - first[R]] * dinv;
+                double *restrict fi = F + i * nv;
+                for (Py_ssize_t Q = 0; Q <= R; ++Q) {
+                    const double *restrict uq = u + at[Q] - first[Q];
+                    const Py_ssize_t end = Q < R ? last[Q] : i;
+                    for (Py_ssize_t c = first[Q]; c <= end; ++c)
+                        fi[c] -= a * uq[c];
+                }
+                row[i] = a;
+            }
+    }
+    return 0;
+}
+
+/* x <- D^-1 L^-T x: half of a solve with M (the leaves' entries pushed to their supports). Where x is zero
+ * but on a chain from the root (a contact row: the base and one limb), so is the result. */
+static void ltdl_half(const double *restrict F, const Tree *restrict t, Py_ssize_t nv, double *restrict x)
+{
+    const long long *parent = t->parent;
+    for (Py_ssize_t i = nv - 1; i >= 0; --i) {
+        const double xi = x[i];
+        if (xi == 0.0)
+            continue;
+        const double *restrict fi = F + i * nv;
+        for (Py_ssize_t j = (Py_ssize_t)parent[i], s; j >= 0; j = (Py_ssize_t)parent[s]) {
+            s = t->run[j];
+            for (Py_ssize_t c = s; c <= j; ++c)
+                x[c] -= fi[c] * xi;
+        }
+    }
+    for (Py_ssize_t i = 0; i < nv; ++i)
+        x[i] *= t->dinv[i];
+}
+
+/* x <- L^-1 x: the other half (M^-1 = L^-1 D^-1 L^-T). */
+static void ltdl_rest(const double *restrict F, const Tree *restrict t, Py_ssize_t nv, double *restrict x)
+{
+    const long long *parent = t->parent;
+    for (Py_ssize_t i = 0; i < nv; ++i) {
+        const double *restrict fi = F + i * nv;
+        double s = x[i];
+        for (Py_ssize_t j = (Py_ssize_t)parent[i], r; j >= 0; j = (Py_ssize_t)parent[r]) {
+            r = t->run[j];
+            for (Py_ssize_t c = r; c <= j; ++c)
+                s -= fi[c] * x[c];
+        }
+        x[i] = s;
+    }
+}
+
+/* The same for four vectors at once, interleaved (x[4 i + r]: vector r's entry i): four independent sums
+ * share each of L's entries. */
+static void ltdl_rest4(const double *restrict F, const Tree *restrict t, Py_ssize_t nv, double *restrict x)
+{
+    const long long *parent = t->parent;
+    for (Py_ssize_t i = 0; i < nv; ++i) {
+        const double *restrict fi = F + i * nv;
+        double s0 = x[4 * i], s1 = x[4 * i + 1], s2 = x[4 * i + 2], s3 = x[4 * i + 3];
+        for (Py_ssize_t j = (Py_ssize_t)parent[i], r; j >= 0; j = (Py_ssize_t)parent[r]) {
+            r = t->run[j];
+            for (Py_ssize_t c = r; c <= j; ++c) {
+                const double f = fi[c];
+                s0 -= f * x[4 * c], s1 -= f * x[4 * c + 1], s2 -= f * x[4 * c + 2], s3 -= f * x[4 * c + 3];
+            }
+        }
+        x[4 * i] = s0, x[4 * i + 1] = s1, x[4 * i + 2] = s2, x[4 * i + 3] = s3;
+    }
+}
+
 /* ------------------------------------------------------------------------------------------ the cycle */
 
 PyDoc_STRVAR(project_doc,
-"project(l, nv, centroidal, G, Minv, v, Sjc, winv, rank_tolerance, zero_rtol, GM, SGc, X, vJPM, A, shape) -> int\n\n"
-"The configuration-dependent part of a cycle with l > 0 contact rows (analyzer.py's numpy code):\n"
-"GM = [v; J M^-1 or 0; Jc M^-1] from G = [-; J or 0; Jc] ((4 + l) x nv) and M^-1; SGc = GM Jc^T\n"
-"((4 + l) x l; with centroidal its rows 1..3 are Sjc = E / m instead); S_cc = SGc[4:] factorised as\n"
-"Eigen's LDLT; X = S_cc^-1 SGc[:4]^T (l x 4); vJPM = GM[:4] - X^T Jc M^-1 (rows [(P v)^T; J P M^-1]);\n"
-"A = (J P M^-1) diag(winv) (J P M^-1)^T; shape = (radii, axes, volume, horizontal area) of A.\n"
-"Returns l, or FALLBACK with GM and SGc written (redundant contacts: the numpy code goes on from them).");
+"project(l, nv, centroidal, G, M, parent, v, Sjc, winv, rank_tolerance, zero_rtol, F, GM, SGc, X, vJPM, A, shape)"
+" -> int\n\n"
+"The configuration-dependent part of a cycle with l > 0 contact rows (analyzer.py's numpy code), from\n"
+"G = [-; J or 0; Jc] ((4 + l) x nv), the mass matrix M (nv x nv, its lower triangle read) and each DoF's\n"
+"parent DoF in the tree (int64, -1 at the root, smaller than the DoF's own index): M = L^T D L into F\n"
+"(nv x nv); SGc = [(Jc v)^T; S_jc or Sjc = E / m (centroidal); S_cc] ((4 + l) x l), S_jc = J M^-1 Jc^T and\n"
+"S_cc = Jc M^-1 Jc^T as Y^T D^-1 Y with Y = L^-T Jc^T (a contact row's Y is zero but on its limb);\n"
+"S_cc factorised as Eigen's LDLT; X = S_cc^-1 SGc[:4]^T (l x 4); vJPM = [(P v)^T; J P M^-1] (4 x nv);\n"
+"A = (J P M^-1) diag(winv) (J P M^-1)^T; shape = (radii, axes, volume, horizontal area) of A. GM\n"
+"((4 + l) x nv) is work space. Returns l; or FALLBACK with GM = [v; J M^-1 or 0; Jc M^-1] and SGc written\n"
+"(redundant contacts: the numpy code goes on from them); or SINGULAR with nothing else (M not positive\n"
+"definite: a DoF moving no mass).");
 
 static PyObject *project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     Buffers b = {.count = 0};
     PyObject *result = NULL;
-    if (check_count(nargs, 16, "project") < 0)
+    if (check_count(nargs, 18, "project") < 0)
         return NULL;
     Py_ssize_t l, nv, centroidal;
     double rank_tolerance, zero_rtol;
     if (size_arg(args[0], 1, MAX_ROWS, "l", &l) < 0 || size_arg(args[1], 1, MAX_NV, "nv", &nv) < 0 ||
-        size_arg(args[2], 0, 1, "centroidal", &centroidal) < 0 || double_arg(args[8], &rank_tolerance) < 0 ||
-        double_arg(args[9], &zero_rtol) < 0)
+        size_arg(args[2], 0, 1, "centroidal", &centroidal) < 0 || double_arg(args[9], &rank_tolerance) < 0 ||
+        double_arg(args[10], &zero_rtol) < 0)
         return NULL;
     const Py_ssize_t n = 4 + l;
     double *G = doubles(&b, args[3], n * nv, 0, "G");
-    double *Minv = G ? doubles(&b, args[4], nv * nv, 0, "Minv") : NULL;
-    double *v = Minv ? doubles(&b, args[5], nv, 0, "v") : NULL;
-    double *Sjc = v ? doubles(&b, args[6], centroidal ? 3 * l : 0, 0, "Sjc") : NULL;
-    double *winv = Sjc ? doubles(&b, args[7], nv, 0, "winv") : NULL;
-    double *GM = winv ? doubles(&b, args[10], n * nv, 1, "GM") : NULL;
-    double *SGc = GM ? doubles(&b, args[11], n * l, 1, "SGc") : NULL;
-    double *X = SGc ? doubles(&b, args[12], l * 4, 1, "X") : NULL;
-    double *vJPM = X ? doubles(&b, args[13], 4 * nv, 1, "vJPM") : NULL;
-    double *A = vJPM ? doubles(&b, args[14], 9, 1, "A") : NULL;
-    double *shape = A ? doubles(&b, args[15], 14, 1, "shape") : NULL;
+    double *M = G ? doubles(&b, args[4], nv * nv, 0, "M") : NULL;
+    const long long *parent = M ? int64s(&b, args[5], nv, "parent") : NULL;
+    double *v = parent ? doubles(&b, args[6], nv, 0, "v") : NULL;
+    double *Sjc = v ? doubles(&b, args[7], centroidal ? 3 * l : 0, 0, "Sjc") : NULL;
+    double *winv = Sjc ? doubles(&b, args[8], nv, 0, "winv") : NULL;
+    double *F = winv ? doubles(&b, args[11], nv * nv, 1, "F") : NULL;
+    double *GM = F ? doubles(&b, args[12], n * nv, 1, "GM") : NULL;
+    double *SGc = GM ? doubles(&b, args[13], n * l, 1, "SGc") : NULL;
+    double *X = SGc ? doubles(&b, args[14], l * 4, 1, "X") : NULL;
+    double *vJPM = X ? doubles(&b, args[15], 4 * nv, 1, "vJPM") : NULL;
+    double *A = vJPM ? doubles(&b, args[16], 9, 1, "A") : NULL;
+    double *shape = A ? doubles(&b, args[17], 14, 1, "shape") : NULL;
     if (!shape)
         goto done;
-    const double *Jc = G + 4 * nv;
-    /* GM's rows: G's rows times M^-1, a contact row's zero entries (the other limbs' columns) skipped */
-    memcpy(GM, v, (size_t)nv * sizeof(double));
-    for (Py_ssize_t r = 1; r < n; ++r) {
-        double *restrict out = GM + r * nv;
-        memset(out, 0, (size_t)nv * sizeof(double));
-        if (centroidal && r < 4)
-            continue;
-        const double *row = G + r * nv;
-        for (Py_ssize_t k = 0; k < nv; ++k) {
-            const double a = row[k];
-            if (a == 0.0)
-                continue;
-            const double *restrict m = Minv + k * nv;
-            for (Py_ssize_t j = 0; j < nv; ++j)
-                out[j] += a * m[j];
+    for (Py_ssize_t k = 0; k < nv; ++k)
+        if (parent[k] < -1 || parent[k] >= k) {
+            PyErr_Format(PyExc_ValueError, "parent[%zd] = %lld: must be in -1 .. %zd", k, parent[k], k - 1);
+            goto done;
         }
+    Tree tree;
+    tree_runs(&tree, parent, nv);
+    if (ltdl(M, &tree, nv, F) == FALLBACK) {
+        result = PyLong_FromLong(SINGULAR);
+        goto done;
     }
-    /* SGc = GM Jc^T over each contact row's nonzero columns (S_cc's upper triangle mirrored from its lower
-     * one, which the LDLT reads) */
+    const double *Jc = G + 4 * nv;
+    /* GM's rows 1..: W = D^-1 L^-T G^T, row by row (J's rows zero in the centroidal form) */
+    for (Py_ssize_t r = 1; r < n; ++r) {
+        double *restrict w = GM + r * nv;
+        if (centroidal && r < 4) {
+            memset(w, 0, (size_t)nv * sizeof(double));
+            continue;
+        }
+        memcpy(w, G + r * nv, (size_t)nv * sizeof(double));
+        ltdl_half(F, &tree, nv, w);
+    }
+    /* SGc: its row 0 Jc v; its others G M^-1 Jc^T = W D Wc^T over each contact row's limb (Wc's nonzero
+     * entries); S_cc's upper triangle mirrored from its lower one, which the LDLT reads */
     for (Py_ssize_t c = 0; c < l; ++c) {
-        const double *restrict jc = Jc + c * nv;
+        const double *restrict jc = Jc + c * nv, *restrict wc = GM + (4 + c) * nv;
         Py_ssize_t columns[MAX_NV], count = 0;
-        for (Py_ssize_t k = 0; k < nv; ++k)
+        double y[MAX_NV]; /* Y's column c on its limb: D Wc */
+        double s = 0.0;
+        for (Py_ssize_t k = 0; k < nv; ++k) {
             if (jc[k] != 0.0)
+                s += jc[k] * v[k];
+            if (wc[k] != 0.0) {
+                y[count] = F[k * nv + k] * wc[k]; /* D W */
                 columns[count++] = k;
-        for (Py_ssize_t r = 0; r < n; ++r) {
-            if (centroidal && r >= 1 && r < 4) {
+            }
+        }
+        SGc[c] = s;
+        for (Py_ssize_t r = 1; r < n; ++r) {
+            if (centroidal && r < 4) {
                 SGc[r * l + c] = Sjc[(r - 1) * l + c];
                 continue;
             }
             if (r >= 4 && c > r - 4) /* mirrored below */
                 continue;
-            const double *restrict g = GM + r * nv;
-            double s = 0.0;
-            for (Py_ssize_t t = 0; t < count; ++t)
-                s += g[columns[t]] * jc[columns[t]];
-            SGc[r * l + c] = s;
+            const double *restrict w = GM + r * nv;
+            double t = 0.0;
+            for (Py_ssize_t u = 0; u < count; ++u)
+                t += w[columns[u]] * y[u];
+            SGc[r * l + c] = t;
         }
     }
     for (Py_ssize_t i = 0; i < l; ++i)
@@ -309,6 +459,10 @@ static PyObject *project(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_ssize_t perm[MAX_ROWS];
     memcpy(S, SGc + 4 * l, (size_t)(l * l) * sizeof(double));
     if (ldlt(S, l, perm, rank_tolerance) == FALLBACK) {
+        /* the numpy code's products: GM = [v; J M^-1 or 0; Jc M^-1] */
+        memcpy(GM, v, (size_t)nv * sizeof(double));
+        for (Py_ssize_t r = 1; r < n; ++r)
+            ltdl_rest(F, &tree, nv, GM + r * nv);
         result = PyLong_FromLong(FALLBACK);
         goto done;
     }
@@ -318,16 +472,27 @@ static PyObject *project(PyObject *self, PyObject *const *args, Py_ssize_t nargs
             X[c * 4 + r] = SGc[r * l + c];
     for (Py_ssize_t r = 0; r < 4; ++r)
         ldlt_solve(S, l, perm, X + r, 4);
-    /* vJPM = GM[:4] - X^T (Jc M^-1) */
-    memcpy(vJPM, GM, (size_t)(4 * nv) * sizeof(double));
+    /* vJPM = [v; J M^-1 or 0] - X^T Jc M^-1 = [v; 0] + L^-1 ([0; W_J] - X^T Wc), the four rows solved together
+     * (T interleaved: T[4 j + r]) */
+    double T[4 * MAX_NV];
+    for (Py_ssize_t j = 0; j < nv; ++j) {
+        T[4 * j] = 0.0;
+        for (Py_ssize_t r = 1; r < 4; ++r)
+            T[4 * j + r] = centroidal ? 0.0 : GM[r * nv + j];
+    }
     for (Py_ssize_t c = 0; c < l; ++c) {
-        const double *restrict jcm = GM + (4 + c) * nv;
-        for (Py_ssize_t r = 0; r < 4; ++r) {
-            const double x = X[c * 4 + r];
-            double *restrict out = vJPM + r * nv;
-            for (Py_ssize_t j = 0; j < nv; ++j)
-                out[j] -= x * jcm[j];
+        const double *restrict wc = GM + (4 + c) * nv, *restrict x = X + c * 4;
+        for (Py_ssize_t j = 0; j < nv; ++j) {
+            const double w = wc[j];
+            if (w == 0.0) /* (W's contact rows are zero off their limbs) */
+                continue;
+            T[4 * j] -= x[0] * w, T[4 * j + 1] -= x[1] * w, T[4 * j + 2] -= x[2] * w, T[4 * j + 3] -= x[3] * w;
         }
+    }
+    ltdl_rest4(F, &tree, nv, T);
+    for (Py_ssize_t j = 0; j < nv; ++j) {
+        vJPM[j] = v[j] + T[4 * j];
+        vJPM[nv + j] = T[4 * j + 1], vJPM[2 * nv + j] = T[4 * j + 2], vJPM[3 * nv + j] = T[4 * j + 3];
     }
     /* A = (JPM diag(winv)) JPM^T, symmetric */
     const double *JPM = vJPM + nv;
@@ -401,6 +566,7 @@ PyMODINIT_FUNC PyInit__cycle_kernel(void)
     if (!m)
         return NULL;
     if (PyModule_AddIntConstant(m, "VERSION", VERSION) < 0 || PyModule_AddIntConstant(m, "FALLBACK", FALLBACK) < 0 ||
+        PyModule_AddIntConstant(m, "SINGULAR", SINGULAR) < 0 ||
         PyModule_AddIntConstant(m, "MAX_NV", MAX_NV) < 0 || PyModule_AddIntConstant(m, "MAX_ROWS", MAX_ROWS) < 0) {
         Py_DECREF(m);
         return NULL;

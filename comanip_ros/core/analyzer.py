@@ -26,10 +26,13 @@ by the eigenvalue pseudo-inverse with the same relative tolerance. ``Jc#`` is th
 generalised inverse, so the result equals that of a non-redundant subset of the contacts.
 
 Where the compiled kernel is built (:mod:`.kernel`, ``_cycle_kernel.c``), a cycle with contact rows and a
-diagonal weighting does its linear algebra there, in two calls: the products, the same pivoted LDLT of
-``S_cc`` (Eigen's, its pivots in the same order, so the same rank decision), ``A`` and its principal
-axes and horizontal area in one; the centre in the other. With redundant rows the kernel hands over to
-the numpy code below, which stays the reference: the tests compare the two to round-off.
+diagonal weighting does its linear algebra there, in two calls: in one, the mass matrix ``M`` (``crba``,
+half the cost of ``computeMinverse``) factorised as ``L^T D L`` along the tree (each DoF's parent DoF:
+:func:`dof_parents`), the products through it (``S = Y^T D^-1 Y`` with ``Y = L^-T G^T``, zero but on a
+contact's limb), the same pivoted LDLT of ``S_cc`` (Eigen's, its pivots in the same order, so the same
+rank decision), ``A`` and its principal axes and horizontal area; the centre in the other. With
+redundant rows the kernel hands over to the numpy code below, which stays the reference: the tests
+compare the two to round-off.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ RANK_TOLERANCE = 1e-9
 # Bound once: module attribute look-ups add up on a path of fifty calls. (On the path, products are
 # ndarray.dot: on these small arrays numpy's @ costs about 0.8 us more a call, its ufunc machinery.)
 _computeMinverse = pin.computeMinverse
+_crba = pin.crba
 _computeJointJacobians = pin.computeJointJacobians
 _jacobianCenterOfMass = pin.jacobianCenterOfMass
 _getFrameJacobian = pin.getFrameJacobian
@@ -65,6 +69,7 @@ _getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
 _POSITION = pin.KinematicLevel.POSITION
+_WORLD = pin.Convention.WORLD
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 _NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
@@ -73,6 +78,7 @@ _empty = np.empty
 _project = _kernel.project if _kernel is not None else None
 _center = _kernel.center if _kernel is not None else None
 _FALLBACK = _kernel.FALLBACK if _kernel is not None else None
+_SINGULAR = _kernel.SINGULAR if _kernel is not None else None
 
 
 class ManipulabilityAnalyzer:
@@ -118,6 +124,11 @@ class ManipulabilityAnalyzer:
         self._data = robot.model.createData()
         self.rank_tolerance = float(rank_tolerance)
         self._floating = robot.floating_base
+        self._minverse_fills_jacobians = minverse_fills_jacobians(robot.model)
+        self._crba_fills_kinematics = crba_fills_kinematics(robot.model)
+        #: each DoF's parent DoF (the kernel's factor of M follows the tree), None where it is not a tree of DoF
+        self._parent = dof_parents(robot.model)
+        self._factor = np.empty((robot.nv, robot.nv))  # the kernel's L^T D L of M (nothing returned refers to it)
         self._layouts: dict[tuple, ContactLayout] = {}
         self._buffers: dict[ContactLayout, _LayoutBuffers] = {}
         # The last contacts passed as a tuple and their layout: none yet (nothing a caller passes is
@@ -129,7 +140,6 @@ class ManipulabilityAnalyzer:
         self._actuated = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
         self.weighting = weighting
         self.contacts = contacts
-        self._minverse_fills_jacobians = minverse_fills_jacobians(robot.model)
         self._a_gf = self._data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         # torque_limits' last: the key (None: none yet) and its tau_max (empty until the first)
         self._limits: np.ndarray = np.empty(0)
@@ -156,7 +166,7 @@ class ManipulabilityAnalyzer:
                 self._layouts.clear()
                 self._buffers.clear()
             self._layouts[key] = layout
-            self._buffers[layout] = _LayoutBuffers(layout, self.robot.nv)
+            self._buffers[layout] = _LayoutBuffers(layout, self.robot.nv, self._parent)
         if type(contacts) is tuple:
             self._last_contacts, self._last_layout = contacts, layout
         return layout
@@ -194,7 +204,8 @@ class ManipulabilityAnalyzer:
         ``q``, so every output is in the world frame. ``contacts`` overrides the active contacts for
         this call only. The velocity is first projected onto the contacts (``v <- P v``).
 
-        One pass of each Pinocchio algorithm: ``computeMinverse`` (which leaves the joint Jacobians),
+        One pass of each Pinocchio algorithm: the mass matrix's (``crba`` in the world convention where
+        the compiled kernel factorises ``M``, else ``computeMinverse``; both leave the joint Jacobians),
         the CoM (position, or its Jacobian), the frame Jacobians, ``nonLinearEffects`` and the drifts
         read from its accelerations (no second-order kinematics: :meth:`_drift`).
 
@@ -221,12 +232,22 @@ class ManipulabilityAnalyzer:
         b = self._buffers[layout]
         G, GM, rows, Jc, JcT, GM4, JcM = b.G, b.GM, b.rows, b.Jc, b.JcT, b.GM4, b.JcM
 
-        # --- configuration-dependent part: G, M^-1, K, J P M^-1
-        if self._minverse_fills_jacobians:
+        # --- configuration-dependent part: G, M^-1 (or M, factorised by the kernel), K, J P M^-1
+        compiled = constraint_rows and self._wq is None and b.kernel
+        Minv: Optional[np.ndarray] = None
+        M: Optional[np.ndarray] = None
+        if compiled and self._crba_fills_kinematics:  # crba(WORLD) leaves the joint Jacobians, mass and CoM
+            M = _crba(model, data, qe, _WORLD)
+        elif compiled:
+            _computeJointJacobians(model, data, qe)
+            M = _crba(model, data, qe)
+        elif self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         else:
             _computeJointJacobians(model, data, qe)
-        if centroidal:
+        if centroidal and compiled and self._crba_fills_kinematics:
+            com = data.com[0].copy()
+        elif centroidal:
             com = _centerOfMass(model, data, _POSITION, False).copy()
         else:
             G[1:4] = _jacobianCenterOfMass(model, data, False)
@@ -237,26 +258,30 @@ class ManipulabilityAnalyzer:
             else:
                 G[g_rows] = _getFrameJacobian(model, data, fid, _LWA)
         mass = data.mass[0]  # (total, kg; read once: each read of Data's vector costs a microsecond's part)
-        if not self._minverse_fills_jacobians:
+        if not compiled and not self._minverse_fills_jacobians:
             Minv = _computeMinverse(model, data, qe)
         kernel = False  # whether the compiled kernel made K's solve, J P M^-1, A and its shape
         SGc: Optional[np.ndarray] = None
-        if constraint_rows and self._wq is None and b.kernel:
-            # the same products, factorisation and A as the numpy code below
+        if compiled:
+            # the same products, factorisation and A as the numpy code below, from M's sparse factor
             nv = self.robot.nv
             SGc, vJPM, A, shape, X = _empty((4 + constraint_rows, constraint_rows)), _empty((4, nv)), \
                 _empty((3, 3)), _empty(14), b.X
-            assert _project is not None  # (b.kernel says so)
-            kernel = _project(constraint_rows, nv, 1 if centroidal else 0, G, Minv, v,
+            assert _project is not None and self._parent is not None  # (b.kernel says so)
+            status = _project(constraint_rows, nv, 1 if centroidal else 0, G, M, self._parent, v,
                               b.force_sum(mass) if centroidal else _NO_ROWS, self._winv, self.rank_tolerance,
-                              ZERO_EIGENVALUE_RTOL, GM, SGc, X, vJPM, A, shape) != _FALLBACK
+                              ZERO_EIGENVALUE_RTOL, self._factor, GM, SGc, X, vJPM, A, shape)
+            kernel = status == constraint_rows
             if kernel:
                 factor, rank = ContactFactor.of_full_rank(SGc[4:], self.rank_tolerance), constraint_rows
                 v, JPM, Jcv, K = vJPM[0], vJPM[1:], SGc[0], None
+            elif status == _SINGULAR:  # M not positive definite: the numpy code alone, from M^-1
+                SGc, Minv = None, _computeMinverse(model, data, qe)
             # (else redundant contact rows: GM and SGc are made, the numpy code goes on from them)
 
         if not kernel:
             if SGc is None:  # not made by the kernel
+                assert Minv is not None  # (computed wherever the kernel did not make the products)
                 if centroidal:  # the J M^-1 rows stay zero (the weighting's setter keeps them so)
                     Jc.dot(Minv, out=JcM)
                 else:
@@ -309,9 +334,9 @@ class ManipulabilityAnalyzer:
         # The cycle's dynamics, for the sets built on it (the friction set): Jc copied from the reused
         # buffer; the rest is this call's own (com too: the result's is moved by the base position, a
         # new array, when it moves).
-        dynamics = ContactDynamics(qe, v if constraint_rows else v_given, Minv, Jc.copy(), gamma, factor, nle,
-                                   float(mass), com, layout.contacts, layout.offsets, self._actuated,
-                                   layout.frame_ids, model)
+        dynamics = ContactDynamics(qe, v if constraint_rows else v_given, Jc.copy(), None if kernel else JcM.copy(),
+                                   M if kernel else None, gamma, factor, nle, float(mass), com, layout.contacts,
+                                   layout.offsets, self._actuated, layout.frame_ids, model)
         if kernel:  # shape = (radii, axes, volume, horizontal area), as principal_axes and horizontal_area
             radii, axes, volume, area = shape[:3], shape[3:12].reshape(3, 3), shape.item(12), shape.item(13)
         else:
@@ -412,7 +437,7 @@ class _LayoutBuffers:
     __slots__ = ("G", "GM", "gamma", "rows", "Jc", "JcT", "GM4", "JcM", "E", "X", "kernel", "_mass", "_force_sum",
                  "_gravity", "_gravity_rows")
 
-    def __init__(self, layout: ContactLayout, nv: int):
+    def __init__(self, layout: ContactLayout, nv: int, parent: Optional[np.ndarray]):
         n = 4 + layout.num_rows
         #: per contact: (a point contact?, its frame id, its rows in G, its rows in Jc)
         self.rows = tuple((c.kind == "point", fid, slice(4 + off, 4 + off + c.rows), slice(off, off + c.rows))
@@ -424,7 +449,7 @@ class _LayoutBuffers:
             self.E[:, off:off + 3] = np.eye(3)
         self.Jc, self.JcT, self.GM4, self.JcM = self.G[4:], self.G[4:].T, self.GM[:4], self.GM[4:]
         #: whether the compiled kernel takes this layout (with contact rows, in its sizes); its X (l x 4)
-        self.kernel = _project is not None and kernel_takes(layout.num_rows, nv)
+        self.kernel = _project is not None and kernel_takes(layout.num_rows, nv) and parent is not None
         self.X = np.zeros((layout.num_rows, 4))
         self._mass, self._force_sum = math.nan, self.E
         self._gravity, self._gravity_rows = None, self.gamma
@@ -456,3 +481,35 @@ def minverse_fills_jacobians(model: pin.Model) -> bool:
     pin.computeMinverse(model, probe, q)
     Jcom = pin.jacobianCenterOfMass(model, reference, False).copy()
     return bool(np.array_equal(probe.J, J) and np.array_equal(pin.jacobianCenterOfMass(model, probe, False), Jcom))
+
+
+def crba_fills_kinematics(model: pin.Model) -> bool:
+    """Whether ``crba(q, WORLD)`` leaves the world joint Jacobians in ``data.J`` and the mass and CoM in
+    ``data.mass[0]`` and ``data.com[0]``, as ``computeJointJacobians`` and ``centerOfMass`` give them.
+
+    Pinocchio's world-convention CRBA computes them on its way (checked here, once, at a random
+    configuration), which saves a kinematic pass a cycle where the kernel factorises ``M``. Where a
+    version does not, the analyzer calls ``computeJointJacobians`` and ``centerOfMass`` itself.
+    """
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    reference, probe = model.createData(), model.createData()
+    J = pin.computeJointJacobians(model, reference, q).copy()
+    com = pin.centerOfMass(model, reference, q, False).copy()
+    try:
+        pin.crba(model, probe, q, pin.Convention.WORLD)
+    except (TypeError, AttributeError):  # a version without the convention
+        return False
+    return bool(np.array_equal(probe.J, J) and np.allclose(probe.com[0], com, rtol=1e-12, atol=1e-12)
+                and probe.mass[0] == reference.mass[0])
+
+
+def dof_parents(model: pin.Model) -> Optional[np.ndarray]:
+    """Each DoF's parent DoF (nv, int64; -1 at the root): Pinocchio's ``Data.parents_fromRow``, the joint's
+    previous DoF, or for its first the last DoF of its parent joint. ``M[i, j]`` is zero unless one of
+    ``i``, ``j`` supports the other, the sparsity the kernel's factorisation of ``M`` keeps. None where it
+    is not a tree of the nv DoF, each parent before its child (a model with mimic joints, whose rows
+    outnumber the DoF): the kernel is not used."""
+    parent = np.array(model.createData().parents_fromRow, dtype=np.int64)
+    if parent.shape != (model.nv,) or np.any(parent < -1) or np.any(parent >= np.arange(model.nv)):
+        return None
+    return parent

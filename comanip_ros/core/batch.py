@@ -17,7 +17,8 @@ the block:
 
 Where the cycle's compiled kernel is built, each row's linear algebra is its call instead (the analyzer's
 own products, factorisation and rank decision, :meth:`BatchEvaluator._compiled`): one call per row costs
-less than numpy's stacked calls per row. The results equal the per-sample evaluation's to round-off (the
+less than numpy's stacked calls per row, and it factorises the mass matrix itself, so a row's mass-matrix
+pass is ``crba`` instead of ``computeMinverse``. The results equal the per-sample evaluation's to round-off (the
 tests check 1e-12 relative). Rows the
 stacked form does not serve are evaluated one by one with the analyzer, the same numbers: a robot
 without a free base, the ``joint_accelerations`` weighting, no contacts (flight), and contact rows
@@ -40,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ComanipError, ConfigurationError
-from .analyzer import ManipulabilityAnalyzer, minverse_fills_jacobians
+from .analyzer import ManipulabilityAnalyzer, crba_fills_kinematics, dof_parents, minverse_fills_jacobians
 from .contacts import ContactLayout, as_contacts
 from .ellipsoid import ZERO_EIGENVALUE_RTOL, canonical_axes
 from .kernel import kernel as _kernel
@@ -147,6 +148,8 @@ class BatchEvaluator:
         self.robot, self.model = robot, robot.model
         self.data = robot.model.createData()
         self._fills_jacobians = minverse_fills_jacobians(robot.model)
+        self._crba_fills = crba_fills_kinematics(robot.model)
+        self._parent = dof_parents(robot.model)  # (None: not a tree of DoF, the kernel not used)
         self._a_gf = self.data.a_gf  # (a reference into the Data: nonLinearEffects fills it)
         self._layouts: dict[tuple, _Layout] = {}
         self._unit_blocks = _unit_blocks(robot.model)  # None: a joint normalised another way
@@ -201,7 +204,8 @@ class BatchEvaluator:
         rows = np.flatnonzero(ok)
         if len(rows) < n:
             q, v = q[rows], v[rows]
-        stack = self._compiled if kernel_takes(layout.layout.num_rows, robot.nv) else self._stacked
+        stack = self._compiled if kernel_takes(layout.layout.num_rows, robot.nv) and self._parent is not None \
+            else self._stacked
         done, slow = stack(q, v, layout)
         done.valid[slow] = False  # (until the analyzer evaluates them)
         result.put(rows, done)
@@ -260,9 +264,9 @@ class BatchEvaluator:
         G, GM = np.zeros((4 + lc, nv)), np.empty((4 + lc, nv))  # G's rows 1..3 stay zero: the centroidal form
         SGc, X, vJPM = np.empty((n, 4 + lc, lc)), np.empty((n, lc, 4)), np.empty((n, 4, nv))
         A, shape, com = np.empty((n, 3, 3)), np.empty((n, 14)), np.empty((n, 3))
-        computeMinverse, computeJointJacobians = pin.computeMinverse, pin.computeJointJacobians
+        crba, computeJointJacobians, world = pin.crba, pin.computeJointJacobians, pin.Convention.WORLD
         getFrameJacobian, centerOfMass, project = pin.getFrameJacobian, pin.centerOfMass, _kernel.project
-        fills, tolerance, fallback = self._fills_jacobians, analyzer.rank_tolerance, _kernel.FALLBACK
+        fills, tolerance, parent, F = self._crba_fills, analyzer.rank_tolerance, self._parent, np.empty((nv, nv))
         rows = tuple((point, fid, slice(4 + r.start, 4 + r.stop)) for point, fid, r in layout.rows)
         Sjc: Optional[np.ndarray] = None
         nle, gamma = np.zeros((n, nv)), np.zeros((n, lc))
@@ -270,18 +274,21 @@ class BatchEvaluator:
         slow = []
         for i in range(n):  # each row's passes back to back, as the analyzer's (its placements stay the row's)
             qi = qe[i]
-            if not fills:
+            if fills:  # (crba in the world convention leaves the joint Jacobians, the mass and the CoM)
+                M = crba(model, data, qi, world)
+                com[i] = data.com[0]
+            else:
                 computeJointJacobians(model, data, qi)
-            Minv = computeMinverse(model, data, qi)
+                M = crba(model, data, qi)
+                com[i] = centerOfMass(model, data, _POSITION, False)
             for point, fid, r in rows:
                 J = getFrameJacobian(model, data, fid, _LWA)
                 G[r] = J[:3] if point else J
-            com[i] = centerOfMass(model, data, _POSITION, False)
             if Sjc is None:  # E / m, the mass read as the analyzer reads it (the model's now)
                 Sjc = np.ascontiguousarray(layout.Et.T) * (1.0 / data.mass[0])
-            if project(lc, nv, 1, G, Minv, v[i], Sjc, winv, tolerance, ZERO_EIGENVALUE_RTOL, GM, SGc[i], X[i],
-                       vJPM[i], A[i], shape[i]) == fallback:
-                slow.append(i)  # (its numbers are the analyzer's)
+            if project(lc, nv, 1, G, M, parent, v[i], Sjc, winv, tolerance, ZERO_EIGENVALUE_RTOL, F, GM, SGc[i],
+                       X[i], vJPM[i], A[i], shape[i]) != lc:
+                slow.append(i)  # redundant rows or a singular M: the analyzer's numbers
             else:
                 nle[i] = drift_row(qi, vJPM[i, 0], gamma[i], layout.rows)
         gravity = self._gravity_added(gamma, layout)

@@ -99,9 +99,11 @@ class ContactDynamics:
 
     - ``q``: the configuration evaluated (nq, the base position zero); ``v``: the velocity projected
       onto the contacts (nv, ``v <- P v``); Pinocchio's order.
-    - ``Minv``: ``M^-1`` (nv x nv, symmetric), from ``computeMinverse``.
     - ``Jc``: the stacked contact rows (l x nv), every row world-aligned (``LOCAL_WORLD_ALIGNED``);
       ``gamma``: their drift ``Jcdot v`` (l), the classical acceleration (m/s^2, rad/s^2) at ``v``.
+    - :attr:`JcM`: ``Jc M^-1`` (l x nv). The numpy code passes the one it made (``_JcM``); where the
+      compiled kernel evaluated (it factorises ``M`` and never forms ``Jc M^-1`` whole) the evaluation
+      passes the mass matrix ``_M`` (nv x nv, crba's, symmetric) and it is solved for on first access.
     - ``factor``: ``S_cc = Jc M^-1 Jc^T`` factorised (:class:`ContactFactor`).
     - ``nle``: the bias ``h + g`` at ``(q, v)`` (nv; N, N m); ``mass`` (kg); ``com`` (3, m).
     - ``contacts``: the contacts (:class:`~comanip_ros.core.Contact`), ``offsets`` their first rows.
@@ -118,8 +120,9 @@ class ContactDynamics:
 
     q: np.ndarray
     v: np.ndarray
-    Minv: np.ndarray
     Jc: np.ndarray
+    _JcM: Optional[np.ndarray]
+    _M: Optional[np.ndarray]
     gamma: np.ndarray
     factor: ContactFactor
     nle: np.ndarray
@@ -131,6 +134,14 @@ class ContactDynamics:
     frame_ids: tuple = ()
     model: Any = None  # the pinocchio.Model (an untyped library)
     _placements: Optional[tuple] = None
+
+    @property
+    def JcM(self) -> np.ndarray:
+        """``Jc M^-1`` (l x nv), ``M`` the mass matrix at :attr:`q`."""
+        if self._JcM is None:
+            assert self._M is not None  # (one of the two is given)
+            self._JcM = np.linalg.solve(self._M, self.Jc.T).T.copy()
+        return self._JcM
 
     @property
     def placements(self) -> tuple:
@@ -163,8 +174,9 @@ class ContactDynamics:
         on these rows (``docs: feasible-sets.md``, section 2): ``Lambda = -S_cc^+ Jc M^-1 B`` (l x k),
         ``lambda_0 = S_cc^+ (Jc M^-1 (h + g) - Jcdot v)`` (l; N, N m) and the null space of ``S_cc`` (l x r,
         None when r = 0)."""
-        JcM = self.Jc @ self.Minv
-        Lambda = -self.factor.solve(np.ascontiguousarray(JcM[:, self.actuated]))
+        JcM, actuated = self.JcM, self.actuated
+        assert isinstance(actuated, (slice, np.ndarray))  # (an index array or a slice)
+        Lambda = -self.factor.solve(np.ascontiguousarray(JcM[:, actuated]))
         lambda_0 = self.factor.solve(JcM @ self.nle - self.gamma)
         null = self.factor.null_space()
         return Lambda, lambda_0, (null if null.shape[1] else None)

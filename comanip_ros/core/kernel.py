@@ -15,7 +15,7 @@ from types import ModuleType
 from typing import Optional
 
 #: The compiled kernel's interface version this module is written for (``VERSION`` in the C file).
-KERNEL_VERSION = 1
+KERNEL_VERSION = 2
 
 
 def usable_build(kernel: Optional[ModuleType], version: int, what: str) -> Optional[ModuleType]:
