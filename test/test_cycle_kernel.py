@@ -161,6 +161,21 @@ def test_the_dof_tree_is_the_mass_matrix_sparsity(robots, rng):
         assert np.count_nonzero(M[related]) > 0.9 * related.sum(), name  # (the relation is not too wide)
 
 
+def test_a_crba_that_leaves_no_kinematics_is_completed(robots, rng, monkeypatch, statuses):
+    """Where crba's world convention does not leave the joint Jacobians and the CoM (the probe says so:
+    an older Pinocchio), the kernel's cycle computes them itself: the same numbers."""
+    robot, contacts = robots["talos"], PRESETS["talos"].contacts
+    usual = ManipulabilityAnalyzer(robot, contacts)
+    monkeypatch.setattr(analyzer_module, "crba_fills_kinematics", lambda model: False)
+    completed = ManipulabilityAnalyzer(robot, contacts)
+    for q in [robot.random_configuration(rng) for _ in range(3)]:
+        v = 0.3 * rng.normal(size=robot.nv)
+        statuses.clear()
+        got, want = completed.compute(q, v), usual.compute(q, v)
+        assert statuses == [12, 12]
+        assert_same(got, want)
+
+
 def test_the_joint_acceleration_weighting_stays_numpy(robots, rng, statuses):
     """A non-diagonal weighting (eq. 21) is the numpy code's alone."""
     robot = robots["talos"]

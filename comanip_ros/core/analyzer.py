@@ -69,7 +69,8 @@ _getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
 _POSITION = pin.KinematicLevel.POSITION
-_WORLD = pin.Convention.WORLD
+# crba's world convention (Pinocchio 3's; None where a version lacks it: crba_fills_kinematics is then False)
+_WORLD = getattr(getattr(pin, "Convention", None), "WORLD", None)
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 _NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
@@ -495,9 +496,11 @@ def crba_fills_kinematics(model: pin.Model) -> bool:
     reference, probe = model.createData(), model.createData()
     J = pin.computeJointJacobians(model, reference, q).copy()
     com = pin.centerOfMass(model, reference, q, False).copy()
+    if _WORLD is None:
+        return False
     try:
-        pin.crba(model, probe, q, pin.Convention.WORLD)
-    except (TypeError, AttributeError):  # a version without the convention
+        pin.crba(model, probe, q, _WORLD)
+    except TypeError:  # a version whose crba takes no convention
         return False
     return bool(np.array_equal(probe.J, J) and np.allclose(probe.com[0], com, rtol=1e-12, atol=1e-12)
                 and probe.mass[0] == reference.mass[0])
