@@ -69,7 +69,8 @@ static inline const long long *int64s(Buffers *b, PyObject *object, Py_ssize_t n
     if (format[0] == '<' || format[0] == '=' || format[0] == '@')
         ++format;
     if (view->itemsize != (Py_ssize_t)sizeof(long long) || !(strcmp(format, "q") == 0 || strcmp(format, "l") == 0)) {
-        PyErr_Format(PyExc_TypeError, "%s: int64 values needed, the buffer holds '%s'", name, view->format);
+        PyErr_Format(PyExc_TypeError, "%s: int64 values needed, the buffer holds '%s'", name,
+                     view->format ? view->format : "B");
         return NULL;
     }
     if (view->len < n * (Py_ssize_t)sizeof(long long)) {

@@ -143,6 +143,21 @@ def test_redundant_contacts_and_the_weightings_it_leaves_to_the_analyzer(robots,
         _assert_row_equals(result, i, fixed.compute(q[i], v[i]))
 
 
+def test_a_dof_moving_no_mass_leaves_its_rows_to_the_analyzer(rng):
+    """Talos with a massless head: M is singular at every row, so each row goes to the analyzer, whose
+    numbers the batch gives (not finite: no acceleration bounds a DoF that moves no mass)."""
+    robot = PRESETS["talos"].load()  # its own: its model is changed
+    robot.model.inertias[robot.model.getJointId("head_2_joint")] = pin.Inertia.Zero()
+    analyzer = ManipulabilityAnalyzer(robot, PRESETS["talos"].contacts)
+    q, v = _block(robot, rng, 3)
+    result = BatchEvaluator(analyzer).evaluate(q, v)
+    for i in range(3):
+        e = analyzer.compute(q[i], v[i])
+        for name in FIELDS:
+            np.testing.assert_allclose(getattr(result, name)[i], getattr(e, name), rtol=RTOL, atol=0, err_msg=name)
+    assert not np.isfinite(result.matrix).all()
+
+
 def test_wrong_shapes_are_refused(robots):
     robot = robots["go2"]
     evaluator = BatchEvaluator(ManipulabilityAnalyzer(robot, PRESETS["go2"].contacts))

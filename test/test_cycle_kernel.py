@@ -118,6 +118,22 @@ def test_redundant_contacts_are_handed_to_the_numpy_code(robots, rng, monkeypatc
         assert_same(got, reference.compute(q, v))
 
 
+def test_the_kernels_dynamics_pickle_with_their_contact_map(robots, rng):
+    """A kernel-made ContactDynamics keeps crba's M and solves Jc M^-1 on first access; pickled (the node's
+    friction worker is sent it) it carries Jc M^-1 instead of M, and gives the same contact wrench map."""
+    import pickle
+
+    robot, contacts = robots["talos"], PRESETS["talos"].contacts
+    q = robot.random_configuration(rng)
+    dynamics = ManipulabilityAnalyzer(robot, contacts).compute(q, 0.3 * rng.normal(size=robot.nv)).dynamics
+    assert dynamics._JcM is None and dynamics._M is not None  # (the kernel's: not solved yet)
+    back = pickle.loads(pickle.dumps(dynamics))
+    assert back._M is None and back.model is None
+    np.testing.assert_array_equal(back.JcM, dynamics.JcM)
+    for got, want in zip(back.contact_wrench_map()[:2], dynamics.contact_wrench_map()[:2]):
+        np.testing.assert_array_equal(got, want)
+
+
 def test_a_dof_moving_no_mass_is_handed_to_the_numpy_code(monkeypatch, statuses):
     """A joint whose links weigh nothing (Talos' head, made massless): M is singular, so the kernel's
     factorisation of M stops at a zero pivot (SINGULAR) and the numpy code evaluates the cycle from
@@ -161,10 +177,13 @@ def test_the_dof_tree_is_the_mass_matrix_sparsity(robots, rng):
         assert np.count_nonzero(M[related]) > 0.9 * related.sum(), name  # (the relation is not too wide)
 
 
-def test_a_crba_that_leaves_no_kinematics_is_completed(robots, rng, monkeypatch, statuses):
+@pytest.mark.parametrize("name, contacts", [("talos", PRESETS["talos"].contacts),
+                                            ("panda", (Contact("panda_link8", "point"),))])
+def test_a_crba_that_leaves_no_kinematics_is_completed(name, contacts, robots, rng, monkeypatch, statuses):
     """Where crba's world convention does not leave the joint Jacobians and the CoM (the probe says so:
-    an older Pinocchio), the kernel's cycle computes them itself: the same numbers."""
-    robot, contacts = robots["talos"], PRESETS["talos"].contacts
+    an older Pinocchio), the kernel's cycle computes them itself: the same numbers, in the centroidal
+    form (Talos) and the general one (a fixed base in contact: the CoM Jacobian's rows)."""
+    robot = robots[name]
     usual = ManipulabilityAnalyzer(robot, contacts)
     monkeypatch.setattr(analyzer_module, "crba_fills_kinematics", lambda model: False)
     completed = ManipulabilityAnalyzer(robot, contacts)
@@ -172,7 +191,8 @@ def test_a_crba_that_leaves_no_kinematics_is_completed(robots, rng, monkeypatch,
         v = 0.3 * rng.normal(size=robot.nv)
         statuses.clear()
         got, want = completed.compute(q, v), usual.compute(q, v)
-        assert statuses == [12, 12]
+        rows = sum(c.rows for c in contacts)
+        assert statuses == [rows, rows]
         assert_same(got, want)
 
 
@@ -200,10 +220,14 @@ def test_the_kernel_refuses_sizes_beyond_its_bounds():
         project(3, 8)
     with pytest.raises(TypeError, match="parent: int64"):
         project(1, 1, np.zeros(5), np.zeros(1))
+    with pytest.raises(TypeError, match="parent: int64"):
+        project(1, 1, np.zeros(5), np.full(1, -1, dtype=np.int32))
     n = 2  # sizes that fit, but DoF 1 its own parent: its loops would not end
     fits = [np.zeros(s) for s in (5 * n, n * n, n, 3, n)] + [np.zeros(s) for s in (n * n, 5 * n, 5, 4, 4 * n, 9, 14)]
     with pytest.raises(ValueError, match=r"parent\[1\] = 1"):
         kernel.project(1, n, 1, fits[0], fits[1], np.array([-1, 1]), *fits[2:5], 1e-9, 1e-12, *fits[5:])
+    with pytest.raises(ValueError, match=r"parent\[0\] = -2"):
+        kernel.project(1, n, 1, fits[0], fits[1], np.array([-2, 0]), *fits[2:5], 1e-9, 1e-12, *fits[5:])
     with pytest.raises(TypeError, match="float64"):
         kernel.center(1, 1, np.zeros(3, np.float32), *arrays[:5])
 

@@ -162,6 +162,7 @@ class ContactDynamics:
         # The placements computed here, the model left behind (what reads it in another process has its own).
         fields = [getattr(self, name) for name in self.__dataclass_fields__]
         fields[-2:] = None, self.placements
+        fields[3:5] = self.JcM, None  # Jc M^-1 rather than M: l x nv, not nv x nv
         return (ContactDynamics, tuple(fields))
 
     @property
