@@ -69,8 +69,8 @@ _getFrameClassicalAcceleration = pin.getFrameClassicalAcceleration
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ACCELERATION = pin.KinematicLevel.ACCELERATION
 _POSITION = pin.KinematicLevel.POSITION
-# crba's world convention (Pinocchio 3's; None where a version lacks it: crba_fills_kinematics is then False)
-_WORLD = getattr(getattr(pin, "Convention", None), "WORLD", None)
+#: crba's world convention (Pinocchio 3's; None where a version lacks it: crba_fills_kinematics is then False)
+WORLD_CONVENTION = getattr(getattr(pin, "Convention", None), "WORLD", None)
 _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 _NO_FACTOR = ContactFactor(np.zeros((0, 0)), RANK_TOLERANCE)  # no contact rows
@@ -238,7 +238,7 @@ class ManipulabilityAnalyzer:
         Minv: Optional[np.ndarray] = None
         M: Optional[np.ndarray] = None
         if compiled and self._crba_fills_kinematics:  # crba(WORLD) leaves the joint Jacobians, mass and CoM
-            M = _crba(model, data, qe, _WORLD)
+            M = _crba(model, data, qe, WORLD_CONVENTION)
         elif compiled:
             _computeJointJacobians(model, data, qe)
             M = _crba(model, data, qe)
@@ -496,10 +496,10 @@ def crba_fills_kinematics(model: pin.Model) -> bool:
     reference, probe = model.createData(), model.createData()
     J = pin.computeJointJacobians(model, reference, q).copy()
     com = pin.centerOfMass(model, reference, q, False).copy()
-    if _WORLD is None:
+    if WORLD_CONVENTION is None:
         return False
     try:
-        pin.crba(model, probe, q, _WORLD)
+        pin.crba(model, probe, q, WORLD_CONVENTION)
     except TypeError:  # a version whose crba takes no convention
         return False
     return bool(np.array_equal(probe.J, J) and np.allclose(probe.com[0], com, rtol=1e-12, atol=1e-12)

@@ -41,7 +41,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ComanipError, ConfigurationError
-from .analyzer import _WORLD, ManipulabilityAnalyzer, crba_fills_kinematics, dof_parents, minverse_fills_jacobians
+from .analyzer import (
+    WORLD_CONVENTION,
+    ManipulabilityAnalyzer,
+    crba_fills_kinematics,
+    dof_parents,
+    minverse_fills_jacobians,
+)
 from .contacts import ContactLayout, as_contacts
 from .ellipsoid import ZERO_EIGENVALUE_RTOL, canonical_axes
 from .kernel import kernel as _kernel
@@ -264,7 +270,7 @@ class BatchEvaluator:
         G, GM = np.zeros((4 + lc, nv)), np.empty((4 + lc, nv))  # G's rows 1..3 stay zero: the centroidal form
         SGc, X, vJPM = np.empty((n, 4 + lc, lc)), np.empty((n, lc, 4)), np.empty((n, 4, nv))
         A, shape, com = np.empty((n, 3, 3)), np.empty((n, 14)), np.empty((n, 3))
-        crba, computeJointJacobians, world = pin.crba, pin.computeJointJacobians, _WORLD
+        crba, computeJointJacobians, world = pin.crba, pin.computeJointJacobians, WORLD_CONVENTION
         getFrameJacobian, centerOfMass, project = pin.getFrameJacobian, pin.centerOfMass, _kernel.project
         fills, tolerance, parent, F = self._crba_fills, analyzer.rank_tolerance, self._parent, np.empty((nv, nv))
         rows = tuple((point, fid, slice(4 + r.start, 4 + r.stop)) for point, fid, r in layout.rows)
