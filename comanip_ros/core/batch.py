@@ -248,6 +248,8 @@ class BatchEvaluator:
         K = (Sinv @ (layout.Et * (1.0 / mass))).transpose(0, 2, 1)  # (n, 3, l): E S_cc^-1 / m (S_cc^-1 symmetric)
         JPM = -(K @ JcM)  # (n, 3, nv)
         A = (JPM * winv) @ JPM.transpose(0, 2, 1)
+        if slow:  # (their numbers are the analyzer's; a singular M's, a DoF moving no mass, are not even finite)
+            A[slow] = 0.0
         gravity, nle, gamma = self._drifts(qe, Pv, layout)
         center = gravity - (np.einsum("nij,nj->ni", JPM, nle) + np.einsum("nij,nj->ni", K, gamma))
         radii, axes, volume = principal_axes_stacked(A)
