@@ -103,7 +103,7 @@ def test_a_free_body_in_flight_has_exactly_the_zero_ellipsoid(robots, rng):
 def mass_matrix_calls(monkeypatch):
     """Counts the mass-matrix algorithms called through ``pinocchio`` and the analyzer's bound call site;
     the analyzer's once-per-analyzer probes (:func:`minverse_fills_jacobians`, :func:`crba_fills_kinematics`)
-    are counted apart."""
+    and the model's check at its load (``_require_mass``) are counted apart."""
     calls: collections.Counter = collections.Counter()
     probing = []
     for name in MASS_MATRIX:
@@ -118,16 +118,18 @@ def mass_matrix_calls(monkeypatch):
             monkeypatch.setattr(pin, name, counted)
     monkeypatch.setattr(analyzer_module, "_computeMinverse", pin.computeMinverse)
     monkeypatch.setattr(analyzer_module, "_crba", pin.crba)
-    for name in ("minverse_fills_jacobians", "crba_fills_kinematics"):
-        def counted_probe(model, _probe=getattr(analyzer_module, name)):
+    from comanip_ros.core import model as model_module
+    for module, name in ((analyzer_module, "minverse_fills_jacobians"), (analyzer_module, "crba_fills_kinematics"),
+                         (model_module, "_require_mass")):
+        def counted_probe(*args, _probe=getattr(module, name)):
             calls["probe"] += 1
             probing.append(True)
             try:
-                return _probe(model)
+                return _probe(*args)
             finally:
                 probing.pop()
 
-        monkeypatch.setattr(analyzer_module, name, counted_probe)
+        monkeypatch.setattr(module, name, counted_probe)
     return calls
 
 

@@ -171,6 +171,21 @@ def test_bad_urdfs(tmp_path):
         mixed(effort_limits={"elbow": 3.0})
 
 
+def test_a_joint_moving_no_mass_is_refused_naming_it():
+    """A revolute joint whose links carry no inertia (the URDF's massless tip): M is singular at every
+    configuration, so no ellipsoid exists; the load says which joint, and a mass there makes it load."""
+    tip = ('<link name="tip"/><joint name="tip_joint" type="revolute"><parent link="arm"/><child link="tip"/>'
+           '<origin xyz="0 0 0.4"/><axis xyz="1 0 0"/><limit effort="2" lower="-1" upper="1" velocity="1"/></joint>')
+    text = MIXED.format(wheel_limit='<limit effort="3" velocity="1"/>', slide_effort="50").replace("</robot>", tip + "</robot>")
+    with pytest.raises(ModelError, match=r"joint tip_joint moves no mass .*mass matrix is singular"):
+        RobotModel.from_urdf(text, floating_base=False)
+    weighty = text.replace('<link name="tip"/>', '<link name="tip"><inertial><origin xyz="0 0.1 0"/><mass value="0.2"/>'
+                           '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    robot = RobotModel.from_urdf(weighty, floating_base=False)
+    assert "tip_joint" in robot.actuated_names
+    assert np.all(np.isfinite(ManipulabilityAnalyzer(robot, ()).compute(robot.neutral()).matrix))
+
+
 def test_unknown_frames_and_contact_kinds(robots):
     robot = robots["go2"]
     with pytest.raises(ContactError, match="unknown frame 'FL_paw'"):

@@ -366,6 +366,7 @@ class RobotModel:
                 )
             )
         self.joints: tuple[JointInfo, ...] = tuple(joints)
+        _require_mass(model, self.joints)
         self.passive_joints = passive
         self._by_name = {j.name: j for j in self.joints}
         self.actuated_dofs = np.array(
@@ -581,3 +582,24 @@ class RobotModel:
     def __repr__(self) -> str:
         base = "floating" if self.floating_base else "fixed"
         return f"RobotModel('{self.name}', {base} base, nq={self.nq}, nv={self.nv}, actuated={self.num_actuated})"
+
+
+def _require_mass(model: pin.Model, joints: tuple[JointInfo, ...]) -> None:
+    """Refuse a model with a DoF that moves no mass (its links, and those after it, without inertia about
+    its motion, and no armature): the mass matrix ``M`` is then singular at every configuration, and no
+    ellipsoid exists (``M^-1`` is in every equation). Checked on ``M``'s diagonal at the neutral
+    configuration, relative to its largest entry.
+
+    :raises ModelError: naming the joints.
+    """
+    if model.nv == 0:
+        return
+    diagonal = pin.crba(model, model.createData(), pin.neutral(model)).diagonal()
+    floor = 1e-12 * float(diagonal.max())
+    massless = [j.name for j in joints if not np.all(diagonal[j.idx_v:j.idx_v + j.nv] > floor)]
+    if massless:
+        raise ModelError(
+            f"joint{'s' if len(massless) > 1 else ''} {', '.join(massless)} move{'' if len(massless) > 1 else 's'} no "
+            f"mass (no inertia about {'their' if len(massless) > 1 else 'its'} motion in the links after it, no "
+            f"armature): the mass matrix is singular and no ellipsoid exists; give the links it moves their "
+            f"<inertial> in the URDF")
