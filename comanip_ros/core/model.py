@@ -602,4 +602,4 @@ def _require_mass(model: pin.Model, joints: tuple[JointInfo, ...]) -> None:
             f"joint{'s' if len(massless) > 1 else ''} {', '.join(massless)} move{'' if len(massless) > 1 else 's'} no "
             f"mass (no inertia about {'their' if len(massless) > 1 else 'its'} motion in the links after it, no "
             f"armature): the mass matrix is singular and no ellipsoid exists; give the links it moves their "
-            f"<inertial> in the URDF")
+            f"<inertial> in the URDF, or make the joint fixed")
